@@ -1,0 +1,25 @@
+"""Exceptions of the ismpc core: one base class, subclasses that carry context."""
+
+
+class IsmpcError(Exception):
+    """Base class of every error raised on purpose by ismpc."""
+
+
+class ConfigError(IsmpcError, ValueError):
+    """A parameter is out of range or inconsistent (names the field)."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f'{field}: {message}')
+        self.field = field
+
+
+class StateError(IsmpcError, ValueError):
+    """A state or reference given to the controller is not usable (NaN, inf, wrong shape)."""
+
+
+class PlanError(IsmpcError, ValueError):
+    """A footstep plan does not cover what is asked of it (e.g. it ends inside the horizon)."""
+
+
+class ScenarioError(IsmpcError, ValueError):
+    """A scenario file is malformed; the message names the file and the key."""

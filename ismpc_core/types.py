@@ -1,0 +1,135 @@
+"""Plain data exchanged between the core and its users (nodes, CLI, tests).
+
+These are the only core types the ROS layer converts to and from messages. Arrays are numpy
+float arrays; positions are in the fixed `odom` frame, x forward, y left, z up.
+"""
+
+from dataclasses import dataclass, field
+import enum
+
+import numpy as np
+
+
+class Side(enum.IntEnum):
+    """Foot side; values match ismpc/Footstep LEFT/RIGHT."""
+
+    LEFT = 0
+    RIGHT = 1
+
+    def other(self) -> 'Side':
+        return Side.RIGHT if self is Side.LEFT else Side.LEFT
+
+
+class Phase(enum.IntEnum):
+    """Support phase; values match ismpc/FootstepPlan (and biped_interfaces/Phase)."""
+
+    LEFT_STANCE = 0
+    RIGHT_STANCE = 1
+    DOUBLE_STANCE = 2
+
+
+class PlannerStatus(enum.IntEnum):
+    """Planner tick outcome; values match ismpc/MpcStatus."""
+
+    OK = 0
+    INACCURATE = 1
+    FALLBACK = 2
+    STOPPED = 3
+
+
+@dataclass(frozen=True)
+class VelocityReference:
+    """Walking velocity command, as a geometry_msgs/Twist carries it.
+
+    Attributes:
+        vx: forward velocity in the robot's heading frame [m/s].
+        vy: lateral velocity in the robot's heading frame [m/s].
+        wz: yaw rate [rad/s].
+    """
+
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlannerObservation:
+    """What the planner is told each tick.
+
+    Attributes:
+        com_position: CoM (x, y) in odom [m].
+        com_velocity: CoM (vx, vy) in odom [m/s].
+        zmp: measured or previously commanded ZMP (x, y) in odom [m]; None = use the planner's
+            own ZMP (the usual choice: the ZMP is a state of the planner's model).
+        reference: the velocity command.
+    """
+
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    reference: VelocityReference = VelocityReference()
+    zmp: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class PlannedFootstep:
+    """One foot placement with its timing.
+
+    Attributes:
+        side: which foot.
+        position: sole centre (x, y) on the ground, odom [m].
+        yaw: sole heading in odom [rad].
+        touchdown: time the foot lands here [s] (may be in the past for the support foot).
+        liftoff: time it leaves again [s] (inf when it will not leave within the plan).
+    """
+
+    side: Side
+    position: np.ndarray
+    yaw: float
+    touchdown: float
+    liftoff: float
+
+
+@dataclass
+class PlannerOutput:
+    """Everything one planner tick produces.
+
+    Attributes:
+        time: the control instant t_k [s].
+        com_position: CoM reference (x, y, z) for t_k + delta, odom [m] (z = the LIP height).
+        com_velocity: CoM velocity reference (x, y, z) [m/s].
+        com_acceleration: CoM acceleration (x, y, z) of the LIP [m/s^2].
+        zmp: ZMP reference (x, y) [m].
+        phase: support phase at the control instant.
+        footsteps: current support foot (both in double support, the one lifting first),
+            then the planned steps in order.
+        prediction_times: times of the predicted samples [s], shape (N,).
+        com_prediction: predicted CoM (x, y) over the horizon, shape (N, 2).
+        zmp_prediction: predicted ZMP (x, y) over the horizon, shape (N, 2).
+        status: solver outcome of this tick.
+        solve_time: solver-only time [s].
+        tick_time: whole planner tick time [s].
+        iterations: solver iterations.
+        cost: QP objective value.
+        stability_residual: |lhs - rhs| of the stability constraint, worst axis [m].
+        message: human-readable detail (empty when all is well).
+        reference: the reference actually used (after validation and saturation).
+    """
+
+    time: float
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    zmp: np.ndarray
+    phase: Phase
+    footsteps: list[PlannedFootstep]
+    prediction_times: np.ndarray
+    com_prediction: np.ndarray
+    zmp_prediction: np.ndarray
+    status: PlannerStatus
+    solve_time: float
+    tick_time: float
+    iterations: int
+    cost: float
+    stability_residual: float
+    message: str = ''
+    reference: VelocityReference = field(default_factory=VelocityReference)

@@ -1,0 +1,34 @@
+"""pip packaging of ismpc (the ROS 2 build uses CMakeLists.txt + package.xml instead)."""
+
+from setuptools import find_packages, setup
+
+setup(
+    name='ismpc',
+    version='0.1.0',
+    description='Intrinsically Stable MPC gait generation for NAO-class humanoids (ROS 2 Jazzy)',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    packages=find_packages(include=['ismpc_core*', 'ismpc_ros*', 'ismpc_sim_bridge*']),
+    include_package_data=True,
+    package_data={'': ['*.yaml', '*.urdf', '*.msg', '*.launch.py']},
+    install_requires=[
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'osqp>=0.6.3',
+        'pyyaml>=6.0',
+        'matplotlib>=3.6',
+        'rosbags>=0.10',
+        'mcap>=1.1',
+        'pybullet>=3.2.5',
+        'pin>=2.7',
+    ],
+    extras_require={
+        'test': ['pytest>=7', 'ruff>=0.5', 'catkin-pkg>=1.0', 'colcon-core>=0.15',
+                 'colcon-ros>=0.4'],
+    },
+    entry_points={
+        'console_scripts': [
+            'ismpc = ismpc_ros.cli:main',
+        ],
+    },
+)
