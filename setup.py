@@ -23,7 +23,7 @@ setup(
         'pin>=2.7',
     ],
     extras_require={
-        'test': ['pytest>=7', 'ruff>=0.5', 'catkin-pkg>=1.0', 'colcon-core>=0.15',
+        'test': ['pytest>=7', 'ruff>=0.5', 'clarabel>=0.9', 'catkin-pkg>=1.0', 'colcon-core>=0.15',
                  'colcon-ros>=0.4'],
     },
     entry_points={

@@ -1,0 +1,5 @@
+"""Constraint families, one small class each, producing their QP rows (see ismpc_core.qp)."""
+
+from ismpc_core.constraints.zmp import ZmpIntegration, ZmpRegion
+
+__all__ = ['ZmpIntegration', 'ZmpRegion']

@@ -1,0 +1,126 @@
+"""ZMP constraints: the integrator that ties ZMP samples to ZMP velocities, and the regions.
+
+The decision vector keeps the ZMP samples X_z^(k+1) = (x_z^(k+1) ... x_z^(k+N)) next to the
+velocities (sparse form of eq. (7)): instead of the dense X_z^(k+1) = p x_z^k + P Xdot_z^k we
+impose its recursion x_z^(k+j+1) - x_z^(k+j) - delta u^(k+j) = 0, which has O(N) non-zeros,
+so the QP grows linearly with the horizon.
+"""
+
+import numpy as np
+
+from ismpc_core.qp import Constraint, VariableLayout, shifted
+
+
+class ZmpIntegration(Constraint):
+    """Equalities x_z^(j+1) = x_z^j + delta u^j, j = 0..N-1, both axes (eqs. (5), (7)).
+
+    Reads ctx.state[2] (the current ZMP x_z^k, y_z^k).
+
+    Args:
+        dt: delta [s].
+        horizon_steps: N.
+        blocks: ((u block, z block) for x, (u block, z block) for y).
+    """
+
+    name = 'zmp_integration'
+
+    def __init__(self, dt, horizon_steps, blocks=(('ux', 'zx'), ('uy', 'zy'))):
+        self.dt = float(dt)
+        self.N = int(horizon_steps)
+        self.blocks = blocks
+
+    def structure(self, layout: VariableLayout):
+        N = self.N
+        rows, cols = [], []
+        for axis, (ub, zb) in enumerate(self.blocks):
+            r0 = axis * N
+            u = layout.index(ub)
+            z = layout.index(zb)
+            # row j: z_(j+1) - z_j - delta u_j  (z_0 is the known current ZMP, on the rhs)
+            rows += [r0 + np.arange(N), r0 + np.arange(N), r0 + np.arange(1, N)]
+            cols += [z, u, z[:-1]]
+        return np.concatenate(rows), np.concatenate(cols), 2 * N
+
+    def values(self, ctx):
+        N = self.N
+        one_axis = np.concatenate([np.ones(N), np.full(N, -self.dt), -np.ones(N - 1)])
+        vals = np.concatenate([one_axis, one_axis])
+        bound = np.zeros(2 * N)
+        bound[0] = ctx.state[2, 0]
+        bound[N] = ctx.state[2, 1]
+        return vals, bound, bound.copy()
+
+    def row_shift(self, n_rows):
+        N = self.N
+        return np.concatenate([shifted(N), N + shifted(N)])
+
+
+class ZmpRegion(Constraint):
+    """ZMP inside a (possibly rotated, possibly moving) box at every sample, eqs. (6), (8).
+
+    At sample j the box has yaw theta_j and centre c_j = c0_j + sum_m W_jm f_m, where f_m are
+    footstep decision variables (none for assigned footsteps). With R_j the box frame, the two
+    rows per sample are  -h <= R_j' (z_j - c_j) <= h, i.e. for the box axis e = (cos, sin) and
+    e = (-sin, cos):  e'z_j - sum_m W_jm e'f_m in [e'c0_j - h_e, e'c0_j + h_e].
+
+    Reads ctx.regions: an object with `centres` (N, 2), `yaws` (N,), `weights` (N, S) or None,
+    `half_sizes` (N, 2) (box half sides along its own x and y) [m].
+
+    Args:
+        horizon_steps: N.
+        n_footsteps: S, number of footstep variables per axis (0 for assigned plans).
+        z_blocks: ZMP sample blocks (x, y).
+        f_blocks: footstep blocks (x, y) when S > 0.
+    """
+
+    name = 'zmp_region'
+
+    def __init__(self, horizon_steps, n_footsteps=0, z_blocks=('zx', 'zy'),
+                 f_blocks=('fx', 'fy')):
+        self.N = int(horizon_steps)
+        self.S = int(n_footsteps)
+        self.z_blocks = z_blocks
+        self.f_blocks = f_blocks
+
+    def structure(self, layout: VariableLayout):
+        N, S = self.N, self.S
+        zx, zy = (layout.index(b) for b in self.z_blocks)
+        per_row = 2 + 2 * S
+        rows = np.repeat(np.arange(2 * N), per_row)
+        cols = np.empty((N, 2, per_row), dtype=np.int64)
+        cols[:, :, 0] = zx[:, None]
+        cols[:, :, 1] = zy[:, None]
+        if S:
+            fx, fy = (layout.index(b) for b in self.f_blocks)
+            cols[:, :, 2:2 + S] = fx[None, None, :]
+            cols[:, :, 2 + S:] = fy[None, None, :]
+        return rows, cols.reshape(-1), 2 * N
+
+    def values(self, ctx):
+        reg = ctx.regions
+        N, S = self.N, self.S
+        c, s = np.cos(reg.yaws), np.sin(reg.yaws)
+        # box axes per sample: e1 = (c, s), e2 = (-s, c); shape (N, 2 rows, 2 comps)
+        axes = np.stack([np.stack([c, s], axis=1), np.stack([-s, c], axis=1)], axis=1)
+        per_row = 2 + 2 * S
+        vals = np.empty((N, 2, per_row))
+        vals[:, :, 0:2] = axes
+        if S:
+            W = reg.weights
+            vals[:, :, 2:2 + S] = -W[:, None, :] * axes[:, :, 0:1]
+            vals[:, :, 2 + S:] = -W[:, None, :] * axes[:, :, 1:2]
+        mid = np.einsum('nrc,nc->nr', axes, reg.centres)
+        lower = mid - reg.half_sizes
+        upper = mid + reg.half_sizes
+        return vals.reshape(-1), lower.reshape(-1), upper.reshape(-1)
+
+    def row_shift(self, n_rows):
+        return shifted(n_rows, per_sample=2)
+
+    def violation(self, ctx, x: np.ndarray, layout: VariableLayout) -> float:
+        """Largest distance outside the boxes over the horizon for solution x [m]."""
+        vals, lo, up = self.values(ctx)
+        r, cidx, m = self.structure(layout)
+        Ax = np.zeros(m)
+        np.add.at(Ax, r, vals * x[cidx])
+        return float(max(0.0, np.max(lo - Ax), np.max(Ax - up)))

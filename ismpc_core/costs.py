@@ -1,0 +1,58 @@
+"""Cost terms (see ismpc_core.qp.CostTerm). OSQP minimises 1/2 x'Px + q'x, hence the 2s."""
+
+import numpy as np
+
+from ismpc_core.qp import CostTerm, VariableLayout
+
+
+class SquaredNorm(CostTerm):
+    """weight * ||x_block||^2 summed over the given blocks (the paper's ||Xdot_z||^2 terms).
+
+    Args:
+        blocks: layout block names.
+        weight: scalar weight.
+        name: term name.
+    """
+
+    def __init__(self, blocks, weight: float = 1.0, name: str = 'squared_norm'):
+        self.blocks = tuple(blocks)
+        self.weight = float(weight)
+        self.name = name
+
+    def structure(self, layout: VariableLayout):
+        idx = np.concatenate([layout.index(b) for b in self.blocks])
+        self._n = idx.size
+        return idx, idx
+
+    def values(self, ctx):
+        return np.full(self._n, 2.0 * self.weight), None
+
+
+class ZmpCentreCost(CostTerm):
+    """weight * sum_j ||z_j - c_j||^2: ZMP towards the region centre (the paper's smoother ZMP).
+
+    For assigned footsteps (region centres known). Reads ctx.regions.centres (N, 2).
+
+    Args:
+        weight: scalar weight [1/m^2 relative to the velocity cost].
+        z_blocks: ZMP sample blocks (x, y).
+    """
+
+    name = 'zmp_centre'
+
+    def __init__(self, weight: float, z_blocks=('zx', 'zy')):
+        self.weight = float(weight)
+        self.z_blocks = z_blocks
+
+    def structure(self, layout: VariableLayout):
+        self._layout = layout
+        idx = np.concatenate([layout.index(b) for b in self.z_blocks])
+        self._idx = idx
+        return idx, idx
+
+    def values(self, ctx):
+        q = np.zeros(self._layout.size)
+        centres = ctx.regions.centres
+        for axis, b in enumerate(self.z_blocks):
+            q[self._layout[b]] = -2.0 * self.weight * centres[:, axis]
+        return np.full(self._idx.size, 2.0 * self.weight), q

@@ -1,0 +1,259 @@
+"""Intrinsically Stable MPC with assigned footsteps (Sect. III).
+
+Per tick k, the QP of Sect. III-B, in sparse form. Decision vector (stacking order):
+
+    x = (Xdot_z^k [N], X_z^(k+1) [N], Ydot_z^k [N], Y_z^(k+1) [N])
+        blocks 'ux', 'zx', 'uy', 'zy'
+
+    min  ||Xdot_z||^2 + ||Ydot_z||^2 (+ beta ||Z - centres||^2, off by default)
+    s.t. X_z^(k+1) = p x_z^k + P Xdot_z^k        (7), as its recursion (ZmpIntegration)
+         ZMP in the support region at k+1..k+N   (6), (8) (ZmpRegion)
+         stability constraint                    (14) with the chosen tail (StabilityConstraint)
+
+and likewise for y. The first ZMP velocities are applied to the LIP (Sect. III-C).
+"""
+
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+
+from ismpc_core.constraints import ZmpIntegration, ZmpRegion
+from ismpc_core.costs import SquaredNorm, ZmpCentreCost
+from ismpc_core.errors import ConfigError, StateError
+from ismpc_core.footsteps import SupportSequence, anticipative_tail_constant
+from ismpc_core.lip import GRAVITY, LipModel, lip_omega
+from ismpc_core.qp import QpAssembler, VariableLayout
+from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus
+from ismpc_core.stability import StabilityConstraint, make_tail
+
+
+def steps_of(duration: float, dt: float, field_name: str) -> int:
+    """duration / dt as an integer number of samples.
+
+    Raises:
+        ConfigError: if duration is shorter than dt or not a multiple of it.
+    """
+    if not (math.isfinite(duration) and duration >= dt - 1e-12):
+        raise ConfigError(field_name, f'must be at least one sampling period ({dt} s), '
+                                      f'got {duration}')
+    n = round(duration / dt)
+    if abs(n * dt - duration) > 1e-6:
+        raise ConfigError(field_name, f'must be a multiple of the sampling period {dt} s, '
+                                      f'got {duration}')
+    return int(n)
+
+
+@dataclass(frozen=True)
+class IsMpcConfig:
+    """Parameters of the assigned-footstep IS-MPC (defaults: the paper's Sect. IV).
+
+    Attributes:
+        com_height: h_CoM [m].
+        sampling_period: delta [s].
+        horizon_duration: T_h [s], a multiple of delta.
+        tail: 'periodic' (paper), 'truncated' or 'anticipative'.
+        tail_period: gait period replicated by the periodic tail [s] (two steps).
+        zmp_box_size: side of the square ZMP region inside each foot [m].
+        zmp_centre_weight: weight of the optional ZMP-to-centre cost (0 = off, the paper's).
+        gravity: [m/s^2].
+        osqp: solver settings.
+    """
+
+    com_height: float = 0.26
+    sampling_period: float = 0.01
+    horizon_duration: float = 0.6
+    tail: str = 'periodic'
+    tail_period: float = 0.6
+    zmp_box_size: float = 0.02
+    zmp_centre_weight: float = 0.0
+    gravity: float = GRAVITY
+    osqp: OsqpSettings = field(default_factory=OsqpSettings)
+
+    def __post_init__(self):
+        lip_omega(self.com_height, self.gravity)  # validates both
+        if not (math.isfinite(self.sampling_period) and self.sampling_period > 0.0):
+            raise ConfigError('sampling_period', f'must be positive, got {self.sampling_period}')
+        steps_of(self.horizon_duration, self.sampling_period, 'horizon_duration')
+        steps_of(self.tail_period, self.sampling_period, 'tail_period')
+        make_tail(self.tail, 1)
+        if not (math.isfinite(self.zmp_box_size) and self.zmp_box_size > 0.0):
+            raise ConfigError('zmp_box_size', f'must be positive, got {self.zmp_box_size}')
+        if not (math.isfinite(self.zmp_centre_weight) and self.zmp_centre_weight >= 0.0):
+            raise ConfigError('zmp_centre_weight', f'must be >= 0, got {self.zmp_centre_weight}')
+
+    @property
+    def horizon_steps(self) -> int:
+        return steps_of(self.horizon_duration, self.sampling_period, 'horizon_duration')
+
+    @property
+    def tail_period_steps(self) -> int:
+        return steps_of(self.tail_period, self.sampling_period, 'tail_period')
+
+
+@dataclass
+class Regions:
+    """ZMP boxes over the horizon (see ZmpRegion)."""
+
+    centres: np.ndarray
+    yaws: np.ndarray
+    half_sizes: np.ndarray
+    weights: np.ndarray | None = None
+
+
+@dataclass
+class MpcStep:
+    """One solved tick of a LIP MPC.
+
+    Attributes:
+        control: first control per axis (ZMP velocity [m/s] or CoM jerk [m/s^3]).
+        status: solver outcome.
+        solve_time: solver time [s].
+        build_time: QP build + update time [s].
+        iterations: solver iterations.
+        cost: objective value.
+        stability_residual: |lhs - rhs| of (14) [m] (nan for schemes without it).
+        zmp_prediction: predicted ZMP (N, 2) [m] (None on failure).
+        com_prediction: predicted CoM (N, 2) [m] (None on failure).
+        detail: solver message.
+        control_sequence: the whole planned control (N, 2) (None on failure).
+    """
+
+    control: np.ndarray | None
+    status: SolveStatus
+    solve_time: float
+    build_time: float
+    iterations: int
+    cost: float
+    stability_residual: float
+    zmp_prediction: np.ndarray | None
+    com_prediction: np.ndarray | None
+    detail: str = ''
+    control_sequence: np.ndarray | None = None
+
+
+def prediction_matrices(A: np.ndarray, B: np.ndarray, horizon_steps: int):
+    """Phi (N, n, n) and Gamma (N, n, N) with s_(k+j) = Phi_(j-1) s_k + Gamma_(j-1) U, j=1..N.
+
+    From s_(j+1) = A s_j + B u_j:  s_j = A^j s_0 + sum_(i<j) A^(j-1-i) B u_i.
+    """
+    n = A.shape[0]
+    N = horizon_steps
+    phi = np.empty((N, n, n))
+    gamma = np.zeros((N, n, N))
+    powers = [np.eye(n)]
+    for _ in range(N):
+        powers.append(A @ powers[-1])
+    for j in range(1, N + 1):
+        phi[j - 1] = powers[j]
+        for i in range(j):
+            gamma[j - 1, :, i] = powers[j - 1 - i] @ B
+    return phi, gamma
+
+
+class _Context:
+    __slots__ = ('state', 'regions', 'tail_beyond', 'time')
+
+
+def check_state(state) -> np.ndarray:
+    """A (3, 2) finite state array.
+
+    Raises:
+        StateError: wrong shape or non-finite entries.
+    """
+    s = np.asarray(state, dtype=float)
+    if s.shape != (3, 2):
+        raise StateError(f'state must have shape (3, 2) (rows CoM, CoM velocity, ZMP; '
+                         f'columns x, y), got {s.shape}')
+    if not np.all(np.isfinite(s)):
+        raise StateError(f'state is not finite: {s.tolist()}')
+    return s
+
+
+class IsMpc:
+    """Intrinsically Stable MPC tracking an assigned footstep plan (Sect. III).
+
+    Args:
+        config: parameters.
+        plan: the assigned footsteps with timing.
+        solver: QP solver (OSQP with config.osqp by default).
+    """
+
+    def __init__(self, config: IsMpcConfig, plan: SupportSequence, solver=None):
+        self.config = config
+        self.plan = plan
+        self.model = LipModel(config.com_height, config.gravity)
+        self.omega = self.model.omega
+        self.dt = config.sampling_period
+        self.N = config.horizon_steps
+        N = self.N
+        self.layout = VariableLayout([('ux', N), ('zx', N), ('uy', N), ('zy', N)])
+        self.tail = make_tail(config.tail, config.tail_period_steps)
+        self.stability = StabilityConstraint(self.omega, self.dt, N, self.tail)
+        self.region = ZmpRegion(N)
+        costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity')]
+        if config.zmp_centre_weight > 0.0:
+            costs.append(ZmpCentreCost(config.zmp_centre_weight))
+        self.qp = QpAssembler(self.layout, costs,
+                              [ZmpIntegration(self.dt, N), self.region, self.stability],
+                              solver or OsqpSolver(config.osqp),
+                              variable_scale={'ux': 1.0 / self.dt, 'uy': 1.0 / self.dt},
+                              shift_blocks=('ux', 'zx', 'uy', 'zy'))
+        self._half = np.full((N, 2), config.zmp_box_size / 2.0)
+        self._phi, self._gamma = prediction_matrices(*self.model.transition(self.dt), N)
+
+    def regions_at(self, t: float) -> Regions:
+        """Boxes at the horizon samples t + delta, ..., t + N delta."""
+        times = t + self.dt * np.arange(1, self.N + 1)
+        centres, yaws = self.plan.regions(times)
+        return Regions(centres=centres, yaws=yaws, half_sizes=self._half)
+
+    def step(self, state, t: float) -> MpcStep:
+        """Solve the QP at time t from state (3, 2).
+
+        Raises:
+            StateError: non-finite or misshaped state.
+            PlanError: the plan ends inside the horizon.
+        """
+        start = time.perf_counter()
+        s = check_state(state)
+        self.plan.check_covers(t + self.N * self.dt)
+        ctx = _Context()
+        ctx.state = s
+        ctx.time = t
+        ctx.regions = self.regions_at(t)
+        if self.config.tail == 'anticipative':
+            beyond = anticipative_tail_constant(self.plan, t + self.N * self.dt, self.dt,
+                                                self.omega, self.N)
+            ctx.tail_beyond = lambda axis: (None, float(beyond[axis]))
+        sol = self.qp.solve(ctx)
+        res = sol.result
+        if sol.x is None:
+            return MpcStep(None, res.status, res.solve_time, sol.build_time, res.iterations,
+                           res.objective, float('nan'), None, None, res.detail)
+        x = sol.x
+        L = self.layout
+        controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
+        control = controls[0].copy()
+        zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1)
+        com_pred = self._com_prediction(s, controls)
+        residual = self.stability.residual(ctx, x, L)
+        build_time = time.perf_counter() - start - res.solve_time
+        return MpcStep(control, res.status, res.solve_time, build_time, res.iterations,
+                       res.objective, residual, zmp_pred, com_pred, res.detail, controls)
+
+    def _com_prediction(self, state, controls) -> np.ndarray:
+        return self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
+
+    def advance(self, state, control) -> np.ndarray:
+        """The plant: exact LIP integration over one delta (Sect. III-C, step 3)."""
+        return self.model.integrate(state, control, self.dt)
+
+    @staticmethod
+    def com(state) -> np.ndarray:
+        return np.asarray(state)[0]
+
+    @staticmethod
+    def zmp(state) -> np.ndarray:
+        return np.asarray(state)[2]

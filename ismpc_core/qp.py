@@ -1,0 +1,274 @@
+"""Problem -> QP with a fixed sparsity pattern, updated in place every tick.
+
+The pieces:
+
+* `VariableLayout`: named blocks of the decision vector (e.g. 'ux', 'zx', 'fx', ...), in order.
+* `Constraint`: a small object that declares, once, the (row, col) positions of its non-zeros in
+  the stacked A and its row count; and each tick returns the values at those positions with
+  its lower and upper bounds. (This is `rows(state, t) -> (A_block, lower, upper)` split into a
+  structure part and a value part, so that the pattern is computed once.)
+* `CostTerm`: likewise for the upper triangle of P, plus a dense contribution to q.
+* `QpAssembler`: stacks whatever constraints and costs it is given (adding one never edits the
+  assembler), builds the CSC matrices once, maps every tick's values into OSQP's data arrays
+  with a precomputed permutation (duplicates summed), and solves warm-started.
+"""
+
+from dataclasses import dataclass
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from ismpc_core.errors import ConfigError
+from ismpc_core.solvers import OsqpSolver, SolverResult, SolveStatus
+
+
+class VariableLayout:
+    """Named contiguous blocks of the decision vector.
+
+    Args:
+        blocks: (name, size) pairs in stacking order.
+    """
+
+    def __init__(self, blocks):
+        self._slices: dict[str, slice] = {}
+        start = 0
+        for name, size in blocks:
+            if name in self._slices:
+                raise ConfigError('layout', f'duplicate block {name!r}')
+            if size < 0:
+                raise ConfigError('layout', f'block {name!r} has negative size {size}')
+            self._slices[name] = slice(start, start + int(size))
+            start += int(size)
+        self.size = start
+
+    def __getitem__(self, name: str) -> slice:
+        return self._slices[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._slices
+
+    def index(self, name: str, i=None) -> np.ndarray:
+        """Absolute indices of block `name` (all of it, or its element(s) i)."""
+        s = self._slices[name]
+        idx = np.arange(s.start, s.stop)
+        return idx if i is None else idx[i]
+
+    def block_size(self, name: str) -> int:
+        s = self._slices[name]
+        return s.stop - s.start
+
+    def describe(self) -> str:
+        return ', '.join(f'{n}[{s.start}:{s.stop}]' for n, s in self._slices.items())
+
+
+class Constraint:
+    """Base class of a constraint family producing rows  lower <= A_block x <= upper."""
+
+    name = 'constraint'
+
+    def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray, int]:
+        """Local row indices, absolute column indices of the non-zeros, and the row count."""
+        raise NotImplementedError
+
+    def values(self, ctx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Non-zero values (same order as structure), lower and upper bounds."""
+        raise NotImplementedError
+
+    def row_shift(self, n_rows: int) -> np.ndarray:
+        """Local row permutation that moves the multipliers one sample ahead (warm start).
+
+        Row r of the next tick is warm-started from row row_shift[r] of this tick; the
+        default keeps every row where it is.
+        """
+        return np.arange(n_rows)
+
+
+def shifted(n: int, per_sample: int = 1) -> np.ndarray:
+    """Index map advancing a time-indexed block by one sample (the last sample repeats)."""
+    idx = np.arange(n) + per_sample
+    return np.minimum(idx, n - per_sample + np.arange(n) % per_sample)
+
+
+class CostTerm:
+    """Base class of a cost term 1/2 x'P_t x + q_t'x (P_t given by its upper triangle)."""
+
+    name = 'cost'
+
+    def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column indices (row <= col) of the P entries this term touches."""
+        raise NotImplementedError
+
+    def values(self, ctx) -> tuple[np.ndarray, np.ndarray | None]:
+        """P values at those entries, and the dense q contribution (None = zero)."""
+        raise NotImplementedError
+
+
+@dataclass
+class QpSolution:
+    """A solved tick: the raw solver result plus the per-constraint row offsets."""
+
+    result: SolverResult
+    x: np.ndarray | None
+    build_time: float
+    rows: dict
+
+
+def _pattern(rows: np.ndarray, cols: np.ndarray, shape):
+    """CSC pattern of the given triplets, and the triplet -> data-slot map (duplicates shared)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    keys = cols * shape[0] + rows  # CSC order: by column, then by row
+    unique, inverse = np.unique(keys, return_inverse=True)
+    u_cols = unique // shape[0]
+    u_rows = unique % shape[0]
+    indptr = np.zeros(shape[1] + 1, dtype=np.int64)
+    np.add.at(indptr, u_cols + 1, 1)
+    indptr = np.cumsum(indptr)
+    matrix = sp.csc_matrix((np.zeros(unique.size), u_rows, indptr), shape=shape)
+    return matrix, inverse.ravel(), unique.size
+
+
+class QpAssembler:
+    """Stacks cost terms and constraints into one QP and solves it every tick.
+
+    Args:
+        layout: the decision-vector layout.
+        costs: cost terms.
+        constraints: constraint families, stacked in the given order.
+        solver: a solver with setup/update/solve (OSQP by default).
+        shift_blocks: blocks indexed by time sample (a name, or (name, values per sample));
+            between ticks the warm start is moved one sample ahead in these (and in the
+            constraint rows, see Constraint.row_shift), the MPC's natural next guess.
+        variable_scale: optional map block name -> scale d_b; the solver then works on
+            v = x / d (x = D v), i.e. P -> D P D, q -> D q, A -> A D. Used to give the ZMP
+            velocities (whose effect per sample is delta u) the size of the ZMP samples,
+            which ADMM needs to converge in few iterations.
+    """
+
+    def __init__(self, layout: VariableLayout, costs, constraints, solver=None,
+                 variable_scale=None, shift_blocks=()):
+        self.layout = layout
+        self.costs = list(costs)
+        self.constraints = list(constraints)
+        self.solver = solver or OsqpSolver()
+        n = layout.size
+        # P pattern: the union of all cost terms' upper-triangular entries, plus the diagonal
+        # (so OSQP always sees a well-formed P, even for variables with no cost).
+        p_rows, p_cols = [np.arange(n)], [np.arange(n)]
+        for term in self.costs:
+            r, c = term.structure(layout)
+            r = np.asarray(r, dtype=np.int64)
+            c = np.asarray(c, dtype=np.int64)
+            if np.any(r > c):
+                raise ConfigError(term.name, 'cost structure must be upper-triangular')
+            p_rows.append(r)
+            p_cols.append(c)
+        self._p_counts = [a.size for a in p_rows]
+        self.P, self._p_map, self._p_nnz = _pattern(np.concatenate(p_rows),
+                                                     np.concatenate(p_cols), (n, n))
+        a_rows, a_cols = [], []
+        self.rows: dict[str, slice] = {}
+        offset = 0
+        for con in self.constraints:
+            r, c, m = con.structure(layout)
+            a_rows.append(np.asarray(r, dtype=np.int64) + offset)
+            a_cols.append(np.asarray(c, dtype=np.int64))
+            self.rows[con.name] = slice(offset, offset + m)
+            offset += m
+        self.m = offset
+        self.A, self._a_map, self._a_nnz = _pattern(np.concatenate(a_rows) if a_rows else [],
+                                                     np.concatenate(a_cols) if a_cols else [],
+                                                     (self.m, n))
+        d = np.ones(n)
+        for block, scale in (variable_scale or {}).items():
+            d[layout[block]] = float(scale)
+        self.scale = d
+        P_rows = self.P.indices
+        P_cols = np.repeat(np.arange(n), np.diff(self.P.indptr))
+        self._p_scale = d[P_rows] * d[P_cols]
+        A_cols = np.repeat(np.arange(n), np.diff(self.A.indptr))
+        self._a_scale = d[A_cols]
+        self._x_shift = np.arange(n)
+        for entry in shift_blocks:
+            block, per_sample = (entry, 1) if isinstance(entry, str) else entry
+            idx = layout.index(block)
+            self._x_shift[idx] = idx[shifted(idx.size, per_sample)]
+        y_shift = [np.zeros(0, dtype=np.int64)]
+        for con in self.constraints:
+            rows = self.rows[con.name]
+            y_shift.append(rows.start + con.row_shift(rows.stop - rows.start))
+        self._y_shift = np.concatenate(y_shift)
+        self._ready = False
+        self.last_Px = None
+        self.last_Ax = None
+        self.last_q = None
+        self.last_l = None
+        self.last_u = None
+
+    def build(self, ctx):
+        """Evaluate every term at ctx: (Px, q, Ax, l, u) in the fixed pattern."""
+        n = self.layout.size
+        p_vals = [np.zeros(n)]
+        q = np.zeros(n)
+        for term in self.costs:
+            v, qt = term.values(ctx)
+            p_vals.append(np.asarray(v, dtype=float))
+            if qt is not None:
+                q += qt
+        Px = np.bincount(self._p_map, weights=np.concatenate(p_vals), minlength=self._p_nnz)
+        a_vals, lower, upper = [], [], []
+        for con in self.constraints:
+            v, lo, up = con.values(ctx)
+            a_vals.append(np.asarray(v, dtype=float))
+            lower.append(np.asarray(lo, dtype=float))
+            upper.append(np.asarray(up, dtype=float))
+        if a_vals:
+            Ax = np.bincount(self._a_map, weights=np.concatenate(a_vals),
+                             minlength=self._a_nnz)
+            lo = np.concatenate(lower)
+            up = np.concatenate(upper)
+        else:
+            Ax, lo, up = np.zeros(0), np.zeros(0), np.zeros(0)
+        return Px, q, Ax, lo, up
+
+    def solve(self, ctx) -> QpSolution:
+        """Build at ctx, update the solver in place, solve warm-started."""
+        start = time.perf_counter()
+        Px, q, Ax, lo, up = self.build(ctx)
+        if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
+                and not np.any(np.isnan(lo)) and not np.any(np.isnan(up))):
+            build_time = time.perf_counter() - start
+            result = SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'),
+                                  'non-finite QP data')
+            return QpSolution(result, None, build_time, self.rows)
+        if np.any(lo > up + 1e-12):
+            build_time = time.perf_counter() - start
+            result = SolverResult(None, SolveStatus.INFEASIBLE, 0, 0.0, float('nan'),
+                                  'lower bound above upper bound')
+            return QpSolution(result, None, build_time, self.rows)
+        self.last_Px, self.last_q, self.last_Ax, self.last_l, self.last_u = Px, q, Ax, lo, up
+        sPx, sq, sAx = Px * self._p_scale, q * self.scale, Ax * self._a_scale
+        if not self._ready:
+            P = self.P.copy()
+            P.data = sPx
+            A = self.A.copy()
+            A.data = sAx
+            self.solver.setup(P, sq, A, lo, up)
+            self._ready = True
+        else:
+            self.solver.update(q=sq, lower=lo, upper=up, Px=sPx, Ax=sAx)
+        if hasattr(self.solver, 'shift_warm_start'):
+            self.solver.shift_warm_start(self._x_shift, self._y_shift)
+        build_time = time.perf_counter() - start
+        result = self.solver.solve()
+        x = None if result.x is None else result.x * self.scale
+        return QpSolution(result, x, build_time, self.rows)
+
+    def matrices(self):
+        """(P, q, A, l, u) of the last build as scipy matrices (for tests and debugging)."""
+        P = self.P.copy()
+        P.data = np.array(self.last_Px)
+        A = self.A.copy()
+        A.data = np.array(self.last_Ax)
+        return P, self.last_q, A, self.last_l, self.last_u

@@ -1,0 +1,179 @@
+"""Scenario files (`config/scenarios/*.yaml`), INTERFACE.md section 4.
+
+```yaml
+duration: 20.0                 # [s] simulated
+description: free text         # optional
+planner: {}                    # optional overrides of the gait planner's parameters
+commands:                      # piecewise-constant cmd_vel; each entry holds until the next
+  - {t: 0.0, vx: 0.0}
+  - {t: 1.0, vx: 0.08, vy: 0.0, wz: 0.0}
+pushes:                        # published on sim/push at time t
+  - {t: 8.0, force: [0.0, 10.0, 0.0], duration: 0.1, link: ''}
+```
+
+Missing keys default to 0 / empty. Unknown keys, wrong types, negative durations and
+non-monotonic times are rejected with a `ScenarioError` naming the file and the key, before
+anything runs.
+"""
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+
+import yaml
+
+from ismpc_core.errors import ScenarioError
+from ismpc_core.types import VelocityReference
+
+_TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes'}
+_COMMAND_KEYS = {'t', 'vx', 'vy', 'wz'}
+_PUSH_KEYS = {'t', 'force', 'duration', 'link'}
+
+
+@dataclass(frozen=True)
+class Command:
+    """A velocity command that holds from time t [s] until the next one."""
+
+    t: float
+    reference: VelocityReference
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external force [N] (odom frame) on a link ('' = torso) from t for duration [s]."""
+
+    t: float
+    force: tuple[float, float, float]
+    duration: float
+    link: str = ''
+
+    @property
+    def impulse(self) -> tuple[float, float, float]:
+        """Force times duration [N s]."""
+        return tuple(f * self.duration for f in self.force)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed scenario; see the module docstring for the file format."""
+
+    duration: float
+    commands: tuple[Command, ...] = ()
+    pushes: tuple[Push, ...] = ()
+    planner: dict = field(default_factory=dict)
+    description: str = ''
+    name: str = ''
+
+    def reference_at(self, t: float) -> VelocityReference:
+        """The command in force at time t (zero before the first)."""
+        current = VelocityReference()
+        for command in self.commands:
+            if command.t <= t + 1e-12:
+                current = command.reference
+            else:
+                break
+        return current
+
+
+def _number(value, where: str, key: str, *, minimum: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f'{where}: key {key!r} must be a number, got {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f'{where}: key {key!r} must be finite, got {value!r}')
+    if minimum is not None and value < minimum:
+        raise ScenarioError(f'{where}: key {key!r} must be >= {minimum}, got {value!r}')
+    return value
+
+
+def _check_keys(entry, allowed: set[str], where: str) -> None:
+    if not isinstance(entry, dict):
+        raise ScenarioError(f'{where}: expected a mapping, got {type(entry).__name__}')
+    unknown = sorted(set(map(str, entry)) - allowed)
+    if unknown:
+        raise ScenarioError(
+            f'{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}')
+
+
+def parse_scenario(data, source: str = '<scenario>') -> Scenario:
+    """Validate a scenario mapping (as loaded from YAML).
+
+    Args:
+        data: the mapping.
+        source: file name used in error messages.
+
+    Raises:
+        ScenarioError: naming the file and the offending key.
+    """
+    _check_keys(data, _TOP_KEYS, source)
+    if 'duration' not in data:
+        raise ScenarioError(f"{source}: key 'duration' is required")
+    duration = _number(data['duration'], source, 'duration', minimum=0.0)
+    if duration <= 0.0:
+        raise ScenarioError(f"{source}: key 'duration' must be positive, got {duration}")
+    description = data.get('description', '') or ''
+    if not isinstance(description, str):
+        raise ScenarioError(f"{source}: key 'description' must be a string")
+    planner = data.get('planner') or {}
+    if not isinstance(planner, dict):
+        raise ScenarioError(f"{source}: key 'planner' must be a mapping")
+
+    commands = []
+    raw_commands = data.get('commands') or []
+    if not isinstance(raw_commands, list):
+        raise ScenarioError(f"{source}: key 'commands' must be a list")
+    last_t = -math.inf
+    for i, entry in enumerate(raw_commands):
+        where = f'{source}: commands[{i}]'
+        _check_keys(entry, _COMMAND_KEYS, where)
+        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0)
+        if t <= last_t:
+            raise ScenarioError(f"{where}: key 't' must increase, got {t} after {last_t}")
+        last_t = t
+        ref = VelocityReference(*(
+            _number(entry.get(k, 0.0), where, k) for k in ('vx', 'vy', 'wz')))
+        commands.append(Command(t, ref))
+
+    pushes = []
+    raw_pushes = data.get('pushes') or []
+    if not isinstance(raw_pushes, list):
+        raise ScenarioError(f"{source}: key 'pushes' must be a list")
+    last_t = -math.inf
+    for i, entry in enumerate(raw_pushes):
+        where = f'{source}: pushes[{i}]'
+        _check_keys(entry, _PUSH_KEYS, where)
+        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0)
+        if t < last_t:
+            raise ScenarioError(f"{where}: key 't' must not decrease, got {t} after {last_t}")
+        last_t = t
+        force = entry.get('force', [0.0, 0.0, 0.0])
+        if not isinstance(force, list) or len(force) != 3:
+            raise ScenarioError(f"{where}: key 'force' must be a list of 3 numbers [N]")
+        force = tuple(_number(f, where, 'force') for f in force)
+        push_duration = _number(entry.get('duration', 0.0), where, 'duration', minimum=0.0)
+        link = entry.get('link', '') or ''
+        if not isinstance(link, str):
+            raise ScenarioError(f"{where}: key 'link' must be a string")
+        pushes.append(Push(t, force, push_duration, link))
+
+    return Scenario(duration=duration, commands=tuple(commands), pushes=tuple(pushes),
+                    planner=dict(planner), description=description,
+                    name=Path(source).stem if source else '')
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        ScenarioError: unreadable file, bad YAML, or invalid content (names file and key).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f'{path}: cannot read scenario file: {exc.strerror}') from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path}: not valid YAML: {exc}') from exc
+    return parse_scenario(data if data is not None else {}, str(path))

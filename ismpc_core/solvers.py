@@ -1,0 +1,237 @@
+"""QP solvers behind one small interface (OSQP is the default and the only required one).
+
+A solver solves  min 1/2 x'Px + q'x  s.t.  l <= Ax <= u  with P upper-triangular CSC. It is set up
+once with the sparsity pattern and then updated in place (values only) every tick.
+"""
+
+from dataclasses import dataclass
+import enum
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from ismpc_core.errors import ConfigError
+
+
+class SolveStatus(enum.IntEnum):
+    """Solver-independent outcome of one solve."""
+
+    SOLVED = 0
+    INACCURATE = 1
+    INFEASIBLE = 2
+    FAILED = 3
+
+
+@dataclass
+class SolverResult:
+    """Outcome of one solve.
+
+    Attributes:
+        x: primal solution (None unless SOLVED or INACCURATE).
+        status: outcome.
+        iterations: solver iterations.
+        solve_time: solver time, setup/update excluded [s].
+        objective: 1/2 x'Px + q'x (nan when no solution).
+        detail: the solver's own status text.
+    """
+
+    x: np.ndarray | None
+    status: SolveStatus
+    iterations: int
+    solve_time: float
+    objective: float
+    detail: str = ''
+
+
+@dataclass(frozen=True)
+class OsqpSettings:
+    """OSQP settings used by ismpc (see the OSQP docs for their meaning)."""
+
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 4000
+    polish: bool = False
+    adaptive_rho: bool = True
+    check_termination: int = 5
+    warm_start: bool = True
+    scaling: int = 0
+    rho: float = 0.1
+
+    def __post_init__(self):
+        for name in ('eps_abs', 'eps_rel'):
+            value = getattr(self, name)
+            if not (0.0 < value < 1.0):
+                raise ConfigError(f'osqp.{name}', f'must be in (0, 1), got {value}')
+        if self.max_iter < 1:
+            raise ConfigError('osqp.max_iter', f'must be >= 1, got {self.max_iter}')
+
+
+class OsqpSolver:
+    """OSQP with a fixed sparsity pattern, in-place updates and warm starts."""
+
+    name = 'osqp'
+
+    def __init__(self, settings: OsqpSettings | None = None):
+        import osqp  # noqa: PLC0415 (kept local so the module imports without osqp)
+
+        self._osqp = osqp
+        self._v1 = int(str(osqp.__version__).split('.')[0]) >= 1
+        self.settings = settings or OsqpSettings()
+        self._solver = None
+        self._x = None
+        self._y = None
+        self._P_nnz = None
+        self._A_nnz = None
+
+    def setup(self, P: sp.csc_matrix, q, A: sp.csc_matrix, lower, upper) -> None:
+        """Set the problem up once; P upper-triangular CSC, explicit zeros kept."""
+        s = self.settings
+        options = dict(eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=s.max_iter,
+                       adaptive_rho=s.adaptive_rho,
+                       check_termination=s.check_termination, scaling=s.scaling, rho=s.rho,
+                       verbose=False)
+        # OSQP 1.x renamed warm_start/polish -> warm_starting/polishing; 0.6 knows the old ones
+        options['warm_starting' if self._v1 else 'warm_start'] = s.warm_start
+        options['polishing' if self._v1 else 'polish'] = s.polish
+        self._solver = self._osqp.OSQP()
+        self._solver.setup(P=P, q=np.asarray(q, float), A=A, l=np.asarray(lower, float),
+                           u=np.asarray(upper, float), **options)
+        self._P_nnz = P.nnz
+        self._A_nnz = A.nnz
+
+    def update(self, q, lower, upper, Px=None, Ax=None) -> None:
+        """Update vectors and (optionally) matrix values, keeping the pattern."""
+        kwargs = {'q': q, 'l': lower, 'u': upper}
+        if Px is not None:
+            kwargs['Px'] = Px
+        if Ax is not None:
+            kwargs['Ax'] = Ax
+        self._solver.update(**kwargs)
+
+    def solve(self) -> SolverResult:
+        """Solve, warm-started from the previous solution when there is one."""
+        if self._x is not None and self.settings.warm_start:
+            self._solver.warm_start(x=self._x, y=self._y)
+        start = time.perf_counter()
+        res = self._solver.solve(raise_error=False) if self._v1 else self._solver.solve()
+        elapsed = time.perf_counter() - start
+        info = res.info
+        status_val = int(info.status_val)
+        detail = str(info.status)
+        # OSQP codes (0.6 and 1.x agree): 1 solved, 2 solved inaccurate, 3/4 primal infeasible,
+        # 5/6 dual infeasible, -2 (0.6) / 7 (1.x) max iterations, others: failure.
+        solved = status_val == 1
+        # Reaching max_iter counts as a (reduced-accuracy) solution only when the iterate is
+        # nearly primal feasible (residual under 1 mm); otherwise it is a failure.
+        inaccurate = status_val == 2 or (
+            'max' in detail.lower() and res.x is not None and np.all(np.isfinite(res.x))
+            and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3)
+        if solved or inaccurate:
+            x = np.array(res.x)
+            self._x = x
+            self._y = np.array(res.y)
+            status = SolveStatus.SOLVED if solved else SolveStatus.INACCURATE
+            objective = float(info.obj_val)
+        else:
+            x = None
+            self._x = None
+            self._y = None
+            infeasible = 'infeasible' in detail.lower()
+            status = SolveStatus.INFEASIBLE if infeasible else SolveStatus.FAILED
+            objective = float('nan')
+        return SolverResult(x=x, status=status, iterations=int(info.iter), solve_time=elapsed,
+                            objective=objective, detail=detail)
+
+    def shift_warm_start(self, x_index: np.ndarray, y_index: np.ndarray) -> None:
+        """Permute the stored warm start (primal by x_index, dual by y_index)."""
+        if self._x is not None:
+            self._x = self._x[x_index]
+            self._y = self._y[y_index]
+
+    def forget_warm_start(self) -> None:
+        """Drop the stored warm start (after a jump in the problem, e.g. a reset)."""
+        self._x = None
+        self._y = None
+
+
+class ClarabelSolver:
+    """Clarabel (interior point), optional: a cross-check for OSQP, like the paper's quadprog.
+
+    Clarabel solves min 1/2 x'Px + q'x s.t. Ax + s = b, s in K. Rows with l == u become the
+    zero cone; the others become A x <= u and -A x <= -l in the non-negative cone (infinite
+    sides dropped). The problem is rebuilt every solve (no warm start): it is the reference,
+    not the fast path.
+    """
+
+    name = 'clarabel'
+
+    def __init__(self, tol: float = 1e-9):
+        import clarabel  # noqa: PLC0415 (optional dependency)
+
+        self._clarabel = clarabel
+        self.tol = tol
+        self._P = self._A = None
+
+    def setup(self, P, q, A, lower, upper) -> None:
+        self._P, self._A = P.copy(), A.copy()
+        self.update(q, lower, upper)
+
+    def update(self, q, lower, upper, Px=None, Ax=None) -> None:
+        if Px is not None:
+            self._P.data = np.array(Px, dtype=float)
+        if Ax is not None:
+            self._A.data = np.array(Ax, dtype=float)
+        self._q, self._l, self._u = (np.asarray(v, dtype=float) for v in (q, lower, upper))
+
+    def solve(self) -> SolverResult:
+        cl = self._clarabel
+        A = self._A.tocsr()
+        eq = np.isclose(self._l, self._u, rtol=0.0, atol=1e-12)
+        up = ~eq & np.isfinite(self._u) & (self._u < 1e19)
+        lo = ~eq & np.isfinite(self._l) & (self._l > -1e19)
+        blocks = [A[eq], A[up], -A[lo]]
+        b = np.concatenate([self._u[eq], self._u[up], -self._l[lo]])
+        A_all = sp.vstack(blocks, format='csc')
+        cones = [cl.ZeroConeT(int(eq.sum())), cl.NonnegativeConeT(int(up.sum() + lo.sum()))]
+        settings = cl.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = self.tol
+        start = time.perf_counter()
+        sol = cl.DefaultSolver(sp.triu(self._P, format='csc'), self._q, A_all, b, cones,
+                               settings).solve()
+        elapsed = time.perf_counter() - start
+        text = str(sol.status)
+        if text.endswith('Solved') or text.endswith('AlmostSolved'):
+            status = SolveStatus.SOLVED if text.endswith('.Solved') or text == 'Solved' \
+                else SolveStatus.INACCURATE
+            return SolverResult(np.array(sol.x), status, int(sol.iterations), elapsed,
+                                float(sol.obj_val), text)
+        status = SolveStatus.INFEASIBLE if 'Infeasible' in text else SolveStatus.FAILED
+        return SolverResult(None, status, int(sol.iterations), elapsed, float('nan'), text)
+
+
+def available_solvers() -> list[str]:
+    """Names of the solvers importable here."""
+    names = []
+    for name in ('osqp', 'clarabel'):
+        try:
+            make_solver(name)
+        except ImportError:
+            continue
+        names.append(name)
+    return names
+
+
+def make_solver(name: str = 'osqp', **settings):
+    """Solver factory: 'osqp' (default) or 'clarabel' (optional import).
+
+    Raises:
+        ConfigError: unknown name.
+        ImportError: the solver's package is not installed.
+    """
+    if name == 'osqp':
+        return OsqpSolver(OsqpSettings(**settings))
+    if name == 'clarabel':
+        return ClarabelSolver(**settings)
+    raise ConfigError('solver', f'unknown QP solver {name!r}; available: osqp, clarabel')
