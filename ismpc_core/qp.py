@@ -200,6 +200,8 @@ class QpAssembler:
             y_shift.append(rows.start + con.row_shift(rows.stop - rows.start))
         self._y_shift = np.concatenate(y_shift)
         self._ready = False
+        self._sent_Px = None
+        self._sent_Ax = None
         self.last_Px = None
         self.last_Ax = None
         self.last_q = None
@@ -257,7 +259,13 @@ class QpAssembler:
             self.solver.setup(P, sq, A, lo, up)
             self._ready = True
         else:
-            self.solver.update(q=sq, lower=lo, upper=up, Px=sPx, Ax=sAx)
+            # matrices are re-sent only when their values changed: a matrix update makes
+            # OSQP refactor its KKT system, a vector update does not
+            same_P = self._sent_Px is not None and np.array_equal(sPx, self._sent_Px)
+            same_A = self._sent_Ax is not None and np.array_equal(sAx, self._sent_Ax)
+            self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
+                               Ax=None if same_A else sAx)
+        self._sent_Px, self._sent_Ax = sPx, sAx
         if hasattr(self.solver, 'shift_warm_start'):
             self.solver.shift_warm_start(self._x_shift, self._y_shift)
         build_time = time.perf_counter() - start

@@ -121,11 +121,12 @@ class OsqpSolver:
         detail = str(info.status)
         # OSQP codes (0.6 and 1.x agree): 1 solved, 2 solved inaccurate, 3/4 primal infeasible,
         # 5/6 dual infeasible, -2 (0.6) / 7 (1.x) max iterations, others: failure.
-        solved = status_val == 1
+        finite = res.x is not None and bool(np.all(np.isfinite(res.x)))
+        solved = status_val == 1 and finite
         # Reaching max_iter counts as a (reduced-accuracy) solution only when the iterate is
         # nearly primal feasible (residual under 1 mm); otherwise it is a failure.
-        inaccurate = status_val == 2 or (
-            'max' in detail.lower() and res.x is not None and np.all(np.isfinite(res.x))
+        inaccurate = (status_val == 2 and finite) or (
+            'max' in detail.lower() and finite
             and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3)
         if solved or inaccurate:
             x = np.array(res.x)
