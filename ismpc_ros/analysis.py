@@ -1,0 +1,326 @@
+"""Reading a run's bag (standalone runtime or `ros2 bag record`) and summarising it.
+
+Topics are found by their relative name (`walk/com_state` matches `/walk/com_state` and
+`/robot/walk/com_state`), so namespaced runs work too. The summary follows INTERFACE.md
+section 5; quantities that need topics the bag lacks are None.
+"""
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from ismpc_core.errors import IsmpcError
+from ismpc_ros import msgs
+from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
+
+FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
+NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
+FOOT_LENGTH = 0.16  # [m] NAO sole, x extent
+FOOT_WIDTH = 0.088  # [m] NAO sole, y extent
+
+
+class BagError(IsmpcError):
+    """The bag cannot be read."""
+
+
+@dataclass
+class TopicInfo:
+    """What `ismpc bag-info` prints per topic."""
+
+    name: str
+    msgtype: str
+    count: int
+    first: float | None  # [s] bag time of the first message
+    last: float | None
+    rate: float | None  # [Hz] mean rate
+
+
+@dataclass
+class Series:
+    """Samples of one topic: bag times [s] and one value array per quantity."""
+
+    t: np.ndarray
+    values: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+@dataclass
+class RunData:
+    """A run's quantities, as read from its bag."""
+
+    topics: list[TopicInfo]
+    com_state: Series | None = None
+    true_com: Series | None = None
+    com_ref: Series | None = None
+    zmp_ref: Series | None = None
+    cop: Series | None = None
+    status: Series | None = None
+    cmd_vel: Series | None = None
+    plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
+        field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
+
+
+def _bag_path(path: Path | str) -> Path:
+    path = Path(path)
+    if (path / 'metadata.yaml').is_file():
+        return path
+    if (path / 'bag' / 'metadata.yaml').is_file():
+        return path / 'bag'
+    raise BagError(f'{path} is not a rosbag2 directory (nor a run directory with bag/)')
+
+
+def _match(connections, relative: str):
+    wanted = '/' + relative.strip('/')
+    matches = [c for c in connections if c.topic == wanted or c.topic.endswith(wanted)]
+    return sorted(matches, key=lambda c: len(c.topic))[:1]
+
+
+def read_run(path: Path | str) -> RunData:
+    """Read a bag (or a run directory holding bag/) into a RunData.
+
+    Raises:
+        BagError: not a bag, or unreadable.
+    """
+    bag = _bag_path(path)
+    try:
+        reader = AnyReader([bag], default_typestore=msgs.typestore())
+        reader.open()
+    except Exception as exc:  # rosbags raises several reader error types
+        raise BagError(f'cannot read the bag {bag}: {exc}') from exc
+    try:
+        return _read(reader)
+    finally:
+        reader.close()
+
+
+def _read(reader) -> RunData:
+    infos = []
+    for c in sorted(reader.connections, key=lambda c: c.topic):
+        infos.append(TopicInfo(c.topic, c.msgtype, c.msgcount, None, None, None))
+    by_topic = {info.name: info for info in infos}
+    wanted = {}
+    for key, relative in (('com_state', 'walk/com_state'), ('true_com', 'sim/ground_truth/com'),
+                          ('com_ref', 'walk/com_ref'), ('zmp_ref', 'walk/zmp_ref'),
+                          ('cop', 'sim/ground_truth/cop'), ('status', 'walk/mpc_status'),
+                          ('cmd_vel', 'cmd_vel'), ('plans', 'walk/footsteps')):
+        for c in _match(reader.connections, relative):
+            wanted[c.topic] = key
+    samples: dict[str, list] = {key: [] for key in wanted.values()}
+    times: dict[str, list] = {info.name: [] for info in infos}
+    for connection, timestamp, raw in reader.messages():
+        times[connection.topic].append(timestamp * 1e-9)
+        key = wanted.get(connection.topic)
+        if key is None:
+            continue
+        samples[key].append((timestamp * 1e-9, reader.deserialize(raw, connection.msgtype)))
+    for name, stamps in times.items():
+        info = by_topic[name]
+        info.count = len(stamps)
+        if stamps:
+            info.first, info.last = stamps[0], stamps[-1]
+            if len(stamps) > 1 and stamps[-1] > stamps[0]:
+                info.rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    run = RunData(topics=infos)
+    for key in ('com_state', 'true_com', 'com_ref'):
+        if samples.get(key):
+            setattr(run, key, _series(samples[key], lambda m: {
+                'position': [m.position.x, m.position.y, m.position.z],
+                'velocity': [m.velocity.x, m.velocity.y, m.velocity.z]}))
+    for key in ('zmp_ref', 'cop'):
+        if samples.get(key):
+            setattr(run, key, _series(samples[key], lambda m: {
+                'point': [m.point.x, m.point.y, m.point.z]}))
+    if samples.get('status'):
+        run.status = _series(samples['status'], lambda m: {
+            'status': m.status, 'tick_time': m.tick_time, 'solve_time': m.solve_time,
+            'iterations': m.iterations})
+    if samples.get('cmd_vel'):
+        run.cmd_vel = _series(samples['cmd_vel'], lambda m: {
+            'command': [m.linear.x, m.linear.y, m.angular.z]})
+    for t, m in samples.get('plans', []):
+        steps = [(int(s.side), s.pose.position.x, s.pose.position.y,
+                  quaternion_to_yaw(s.pose.orientation), time_from_msg(s.touchdown),
+                  time_from_msg(s.liftoff)) for s in m.steps]
+        run.plans.append((t, int(m.phase), steps))
+    return run
+
+
+def _series(samples, extract) -> Series:
+    t = np.array([s[0] for s in samples])
+    rows = [extract(m) for _, m in samples]
+    values = {key: np.array([row[key] for row in rows], dtype=float) for key in rows[0]}
+    return Series(t, values)
+
+
+def support_feet(plan) -> list[tuple[int, float, float, float]]:
+    """(side, x, y, yaw) of the feet on the ground in a plan (two in double stance)."""
+    _, phase, steps = plan
+    count = 2 if phase == 2 else 1
+    return [(s[0], s[1], s[2], s[3]) for s in steps[:count]]
+
+
+def landed_footsteps(run: RunData) -> list[tuple[int, float, float, float]]:
+    """Every distinct footstep that was a support foot during the run, in order."""
+    seen, result = set(), []
+    for plan in run.plans:
+        for foot in support_feet(plan):
+            key = (foot[0], round(foot[1], 4), round(foot[2], 4))
+            if key not in seen:
+                seen.add(key)
+                result.append(foot)
+    return result
+
+
+def foot_corners(x: float, y: float, yaw: float, length: float = FOOT_LENGTH,
+                 width: float = FOOT_WIDTH) -> np.ndarray:
+    """Corners (4, 2) of a sole rectangle centred at (x, y) with heading yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * [length / 2, width / 2]
+    return local @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    pts = sorted(map(tuple, points))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def in_support_polygon(point, feet, tolerance: float = 1e-3) -> bool:
+    """Whether an (x, y) point lies in the convex hull of the given feet's soles."""
+    if not feet:
+        return False
+    hull = _convex_hull(np.vstack([foot_corners(f[1], f[2], f[3]) for f in feet]))
+    p = np.asarray(point, dtype=float)[:2]
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        edge, rel = b - a, p - a
+        cross = edge[0] * rel[1] - edge[1] * rel[0]
+        if cross < -tolerance * np.linalg.norm(edge):
+            return False
+    return True
+
+
+def _plan_at(run: RunData, t: float):
+    times = [p[0] for p in run.plans]
+    i = int(np.searchsorted(times, t + 1e-9, side='right')) - 1
+    return run.plans[i] if i >= 0 else None
+
+
+def _heading(run: RunData, t: float) -> float | None:
+    plan = _plan_at(run, t)
+    if plan is None:
+        return None
+    yaws = [f[3] for f in support_feet(plan)]
+    return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
+
+
+def velocity_errors(run: RunData, transient: float = 2.0, window: float = 1.0) -> dict:
+    """Mean |commanded - achieved| of vx, vy [m/s] and wz [rad/s] over windows after transients.
+
+    Each constant command is judged on consecutive windows starting `transient` seconds after
+    it begins; the achieved velocity is the CoM displacement over the window in the heading
+    frame of the support feet, and the heading change for wz.
+    """
+    result = {'vx': None, 'vy': None, 'wz': None, 'windows': 0}
+    com = run.true_com or run.com_state
+    if run.cmd_vel is None or com is None or not run.plans:
+        return result
+    t_cmd, commands = run.cmd_vel.t, run.cmd_vel.values['command']
+    changes = [0] + [i for i in range(1, len(t_cmd))
+                     if not np.allclose(commands[i], commands[i - 1])]
+    end_time = float(com.t[-1])
+    errors = []
+    for k, i in enumerate(changes):
+        seg_end = float(t_cmd[changes[k + 1]]) if k + 1 < len(changes) else end_time
+        start = float(t_cmd[i]) + transient
+        while start + window <= seg_end + 1e-9:
+            p0 = com.values['position'][np.searchsorted(com.t, start)][:2]
+            p1 = com.values['position'][min(np.searchsorted(com.t, start + window),
+                                            len(com) - 1)][:2]
+            h0, h1 = _heading(run, start), _heading(run, start + window)
+            if h0 is None or h1 is None:
+                start += window
+                continue
+            mid = math.atan2(math.sin(h0) + math.sin(h1), math.cos(h0) + math.cos(h1))
+            c, s = math.cos(mid), math.sin(mid)
+            d = (p1 - p0) / window
+            achieved = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1],
+                                 math.remainder(h1 - h0, 2 * math.pi) / window])
+            errors.append(np.abs(commands[i] - achieved))
+            start += window
+    if errors:
+        mean = np.mean(errors, axis=0)
+        result.update(vx=float(mean[0]), vy=float(mean[1]), wz=float(mean[2]),
+                      windows=len(errors))
+    return result
+
+
+def cop_in_support(run: RunData) -> float | None:
+    """Fraction of CoP samples inside the support polygon of the plan in force (None: no CoP)."""
+    if run.cop is None or not run.plans:
+        return None
+    inside, total = 0, 0
+    for t, point in zip(run.cop.t, run.cop.values['point']):
+        plan = _plan_at(run, float(t))
+        if plan is None:
+            continue
+        total += 1
+        inside += in_support_polygon(point, support_feet(plan))
+    return inside / total if total else None
+
+
+def path_length(series: Series | None) -> float:
+    """Length of the xy path of a position series [m]."""
+    if series is None or len(series) < 2:
+        return 0.0
+    xy = series.values['position'][:, :2]
+    return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+
+
+def _finite_or_none(value):
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
+              real_time_factor: float | None = None) -> dict:
+    """summary.json of INTERFACE.md section 5 (plus a few diagnostics)."""
+    ticks, fallbacks, counts = np.array([]), 0, {}
+    if run.status is not None:
+        status = run.status.values['status'].astype(int)
+        ticks = run.status.values['tick_time'][status != NO_STATE]
+        fallbacks = int(np.sum(status == FALLBACK))
+        counts = {str(int(k)): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
+    return {
+        'fell': fall_time is not None,
+        'fall_time': _finite_or_none(fall_time),
+        'duration': float(duration),
+        'distance': path_length(run.true_com or run.com_state),
+        'velocity_error': velocity_errors(run),
+        'cop_in_support': cop_in_support(run),
+        'mpc_tick_p50': float(np.percentile(ticks, 50)) if ticks.size else None,
+        'mpc_tick_p99': float(np.percentile(ticks, 99)) if ticks.size else None,
+        'mpc_fallbacks': fallbacks,
+        'mpc_status_counts': counts,
+        'real_time_factor': _finite_or_none(real_time_factor),
+        'topics': {t.name: {'type': t.msgtype, 'count': t.count, 'rate': t.rate}
+                   for t in run.topics},
+    }

@@ -1,0 +1,27 @@
+"""`ismpc plot DIR`: top-view and time-series PNGs of a suite bag."""
+
+from pathlib import Path
+
+NAME = 'plot'
+HELP = 'plot a bag the suite recorded (top view, time series) as PNG files'
+
+
+def add_arguments(parser) -> None:
+    """Arguments of `ismpc plot`."""
+    parser.add_argument('bag', type=Path, help='bag directory, or a run directory with bag/')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='where to write the PNGs (default: the run directory)')
+
+
+def run(args) -> int:
+    """Write the plots and print their paths."""
+    from ismpc_ros.analysis import read_run
+    from ismpc_ros.plots import plot_run
+
+    run_data = read_run(args.bag)
+    out = args.out
+    if out is None:
+        out = args.bag.parent if (args.bag / 'metadata.yaml').is_file() else args.bag
+    for path in plot_run(run_data, out):
+        print(path)
+    return 0

@@ -1,0 +1,40 @@
+"""`ismpc run-graph FILE`: start a node set from a launch-like description in the runtime."""
+
+import logging
+from pathlib import Path
+
+NAME = 'run-graph'
+HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the standalone runtime'
+
+
+def add_arguments(parser) -> None:
+    """Arguments of `ismpc run-graph`."""
+    parser.add_argument('graph', type=Path, help='graph file (see ismpc_ros.graph)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="simulated seconds to run (default: the file's duration)")
+    parser.add_argument('--record', type=Path, default=None,
+                        help='record every topic but /clock to this new bag directory')
+    parser.add_argument('--seed', type=int, default=0, help='runtime seed')
+    parser.add_argument('--quiet', action='store_true', help='only warnings and errors')
+
+
+def run(args) -> int:
+    """Build the graph, run it, print the topics and their message counts."""
+    from ismpc_ros.graph import build_graph, load_graph
+    from ismpc_ros.runtime import Runtime
+
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format='%(message)s')
+    spec = load_graph(args.graph)
+    duration = spec.duration if args.duration is None else args.duration
+    if duration <= 0:
+        raise SystemExit('ismpc run-graph: --duration must be positive')
+    with Runtime(seed=args.seed, record=args.record) as runtime:
+        build_graph(runtime, spec)
+        runtime.run(until=duration)
+        counts = runtime.topic_message_counts()
+        for name, types in runtime.topic_names_and_types():
+            print(f'{name:40s} {types[0]:40s} {counts[name]:8d} msgs')
+    if args.record is not None:
+        print(f'recorded {args.record}')
+    return 0

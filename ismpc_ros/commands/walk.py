@@ -1,0 +1,42 @@
+"""`ismpc walk --plant lip --scenario FILE --out DIR`: walk a scenario, leave a recorded run."""
+
+import logging
+from pathlib import Path
+
+NAME = 'walk'
+HELP = ('walk a scenario: the gait planner node closed on a plant node in the standalone '
+        'runtime, recorded to DIR (bag/, summary.json, plots)')
+
+
+def add_arguments(parser) -> None:
+    """Arguments of `ismpc walk`."""
+    parser.add_argument('--plant', choices=['lip'], default='lip',
+                        help='what the planner walks: lip = the LIP plant node (default)')
+    parser.add_argument('--scenario', required=True, type=Path,
+                        help='scenario file (config/scenarios/*.yaml)')
+    parser.add_argument('--out', required=True, type=Path, help='run directory to write')
+    parser.add_argument('--seed', type=int, default=0, help='seed of the plant noise')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace a previous run in --out')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument('--verbose', action='store_true', help='print every node log line')
+
+
+def run(args) -> int:
+    """Run the walk and print the summary's headline numbers."""
+    from ismpc_core.scenario import load_scenario
+    from ismpc_ros.walk import run_walk
+
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format='%(message)s')
+    scenario = load_scenario(args.scenario)  # a malformed file fails before anything runs
+    summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
+                       plots=not args.no_plots, overwrite=args.overwrite)
+    tick = summary['mpc_tick_p50']
+    fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
+    print(f'{args.out}: {summary["duration"]:.2f} s simulated, {fall}, '
+          f'distance {summary["distance"]:.3f} m, '
+          f'tick p50 {tick * 1e3 if tick is not None else float("nan"):.2f} ms, '
+          f'fallbacks {summary["mpc_fallbacks"]}, '
+          f'real-time factor {summary["real_time_factor"] or float("nan"):.1f}')
+    return 1 if summary['fell'] else 0

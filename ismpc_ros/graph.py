@@ -1,0 +1,182 @@
+"""Node sets for the standalone runtime, described like a launch file, and ros__parameters YAML.
+
+A graph file (`ismpc run-graph FILE`)::
+
+    duration: 10.0                 # [s] default run length
+    namespace: ''                  # prefix of every node's namespace
+    nodes:                         # created in this order (ties in time run in this order)
+      - executable: lip_plant      # as `ros2 run ismpc <executable>`
+        name: lip_plant            # optional (default: the executable)
+        namespace: ''              # optional
+        parameter_files: [../config/lip_plant.yaml]   # ros__parameters files, relative to FILE
+        parameters: {mode: lip}    # overrides, like launch's parameters=[{...}]
+
+Parameter files use the ROS 2 format (`<node name or /**>: {ros__parameters: {...}}`, nested keys
+joined with '.'), so the files in config/ serve `ros2 launch` and the runtime alike.
+"""
+
+from dataclasses import dataclass, field
+import importlib
+from pathlib import Path
+
+import yaml
+
+from ismpc_core.errors import IsmpcError
+
+# executable -> 'module:class' of the node logic (the same names `ros2 run ismpc` knows).
+EXECUTABLES = {
+    'gait_planner': 'ismpc_ros.nodes.gait_planner:GaitPlannerNode',
+    'lip_plant': 'ismpc_ros.nodes.lip_plant:LipPlantNode',
+    'scenario_player': 'ismpc_ros.nodes.scenario_player:ScenarioPlayerNode',
+}
+_GRAPH_KEYS = {'duration', 'namespace', 'nodes'}
+_NODE_KEYS = {'executable', 'name', 'namespace', 'parameter_files', 'parameters'}
+
+
+class GraphFileError(IsmpcError, ValueError):
+    """A graph or parameter file is malformed (names the file and the key)."""
+
+
+def node_class(executable: str):
+    """The node logic class of an executable name.
+
+    Raises:
+        GraphFileError: unknown executable.
+    """
+    if executable not in EXECUTABLES:
+        raise GraphFileError(f'unknown executable {executable!r}; known: {sorted(EXECUTABLES)}')
+    module, _, name = EXECUTABLES[executable].partition(':')
+    return getattr(importlib.import_module(module), name)
+
+
+def _flatten(values: dict, prefix: str = '') -> dict:
+    flat = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') -> dict:
+    """The flat `{name: value}` a ros__parameters file gives a node.
+
+    Entries for `/**`, the node's name and its fully qualified name apply (in that order,
+    later ones win), like rcl's parameter file rules.
+
+    Raises:
+        GraphFileError: the file is missing or not in the ros__parameters format.
+    """
+    path = Path(path)
+    try:
+        content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise GraphFileError(f'{path}: cannot read parameters: {exc}') from exc
+    if not isinstance(content, dict):
+        raise GraphFileError(f'{path}: expected a mapping of node names to ros__parameters')
+    fqn = namespace.rstrip('/') + '/' + node_name
+    result = {}
+    for key in ('/**', node_name, fqn, fqn.lstrip('/')):
+        entry = content.get(key)
+        if entry is None:
+            continue
+        if not isinstance(entry, dict) or 'ros__parameters' not in entry:
+            raise GraphFileError(f'{path}: key {key!r} must hold a ros__parameters mapping')
+        result.update(_flatten(entry['ros__parameters'] or {}))
+    return result
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a graph."""
+
+    executable: str
+    name: str
+    namespace: str = ''
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GraphSpec:
+    """A parsed graph file."""
+
+    nodes: tuple[NodeSpec, ...]
+    duration: float = 10.0
+    namespace: str = ''
+
+
+def load_graph(path: Path | str) -> GraphSpec:
+    """Parse a graph file (see the module docstring).
+
+    Raises:
+        GraphFileError: unknown keys, wrong types, unknown executables, missing files.
+    """
+    path = Path(path)
+    try:
+        content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise GraphFileError(f'{path}: cannot read graph: {exc}') from exc
+    if not isinstance(content, dict):
+        raise GraphFileError(f'{path}: expected a mapping with a nodes list')
+    unknown = set(content) - _GRAPH_KEYS
+    if unknown:
+        raise GraphFileError(f'{path}: unknown key(s) {sorted(unknown)}')
+    duration = content.get('duration', 10.0)
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
+        raise GraphFileError(f'{path}: key duration must be a positive number of seconds')
+    namespace = content.get('namespace', '') or ''
+    entries = content.get('nodes')
+    if not isinstance(entries, list) or not entries:
+        raise GraphFileError(f'{path}: key nodes must be a non-empty list')
+    nodes = []
+    for i, entry in enumerate(entries):
+        where = f'{path}: nodes[{i}]'
+        if not isinstance(entry, dict):
+            raise GraphFileError(f'{where} must be a mapping')
+        unknown = set(entry) - _NODE_KEYS
+        if unknown:
+            raise GraphFileError(f'{where}: unknown key(s) {sorted(unknown)}')
+        executable = entry.get('executable')
+        if executable not in EXECUTABLES:
+            raise GraphFileError(f'{where}: key executable must be one of '
+                                 f'{sorted(EXECUTABLES)}, got {executable!r}')
+        name = entry.get('name') or executable
+        node_ns = '/'.join(t for t in (namespace, entry.get('namespace') or '') if t)
+        parameters = {}
+        files = entry.get('parameter_files') or []
+        if not isinstance(files, list):
+            raise GraphFileError(f'{where}: key parameter_files must be a list')
+        for file in files:
+            parameters.update(load_ros_parameters(path.parent / file, name,
+                                                  '/' + node_ns.strip('/')))
+        overrides = entry.get('parameters') or {}
+        if not isinstance(overrides, dict):
+            raise GraphFileError(f'{where}: key parameters must be a mapping')
+        parameters.update(_flatten(overrides))
+        nodes.append(NodeSpec(executable, name, node_ns, parameters))
+    return GraphSpec(tuple(nodes), float(duration), namespace)
+
+
+def build_graph(runtime, spec: GraphSpec, extra_kwargs: dict | None = None) -> dict:
+    """Create a graph's nodes in a runtime; returns `{name: node logic object}`.
+
+    Overrides that no node declared are reported as warnings (rclpy ignores them silently;
+    here they are usually typos).
+
+    Args:
+        runtime: an `ismpc_ros.runtime.Runtime`.
+        spec: the parsed graph.
+        extra_kwargs: `{node name: {kwarg: value}}` passed to node constructors.
+    """
+    extra_kwargs = extra_kwargs or {}
+    created = {}
+    for node_spec in spec.nodes:
+        handle = runtime.create_node(node_spec.name, namespace=node_spec.namespace,
+                                     parameter_overrides=node_spec.parameters)
+        cls = node_class(node_spec.executable)
+        created[node_spec.name] = cls(handle, **extra_kwargs.get(node_spec.name, {}))
+        unused = sorted(k for k in node_spec.parameters if not handle.has_parameter(k))
+        if unused:
+            handle.get_logger().warning(f'parameters never declared (typos?): {unused}')
+    return created

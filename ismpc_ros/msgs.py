@@ -1,0 +1,334 @@
+"""Message classes that behave the same under rclpy and under the standalone runtime.
+
+Node code gets its classes here and uses them as with rclpy::
+
+    Twist = msgs.get('geometry_msgs/msg/Twist')
+    twist = Twist()
+    twist.linear.x = 0.1
+
+Under ROS (`rclpy` importable, or `ISMPC_MSG_BACKEND=rclpy`) `get` returns the rosidl-generated
+class. Otherwise it returns a class built from rosbags' typestore (`typestore()`): a subclass of
+rosbags' dataclass (so rosbags serialises it) that is default-constructible and checks
+assignments the way rosidl's Python classes do (a float field takes a `float`, not an `int`), so
+code that works here does not raise AssertionError under rclpy.
+"""
+
+import functools
+import importlib
+import os
+
+import numpy as np
+from rosbags.typesys.store import Typestore
+
+from ismpc_core.errors import IsmpcError
+from ismpc_ros.typestore import build_typestore
+
+BACKEND_ENV = 'ISMPC_MSG_BACKEND'  # 'auto' (default), 'rclpy' or 'rosbags'
+
+_NODETYPE_BASE, _NODETYPE_NAME, _NODETYPE_ARRAY, _NODETYPE_SEQUENCE = 1, 2, 3, 4
+_DTYPES = {
+    'bool': np.bool_, 'byte': np.uint8, 'char': np.uint8, 'octet': np.uint8,
+    'int8': np.int8, 'uint8': np.uint8, 'int16': np.int16, 'uint16': np.uint16,
+    'int32': np.int32, 'uint32': np.uint32, 'int64': np.int64, 'uint64': np.uint64,
+    'float32': np.float32, 'float64': np.float64,
+}
+_INT_RANGES = {name: (int(np.iinfo(dt).min), int(np.iinfo(dt).max))
+               for name, dt in _DTYPES.items() if name not in ('bool', 'float32', 'float64')}
+
+
+class MessageTypeError(IsmpcError, TypeError):
+    """Unknown message type, or a field assigned a value of the wrong type."""
+
+
+def normalize_type_name(name: str) -> str:
+    """'geometry_msgs/Twist' or 'geometry_msgs/msg/Twist' -> 'geometry_msgs/msg/Twist'.
+
+    Raises:
+        MessageTypeError: not of the form package/[msg/]Name.
+    """
+    parts = name.strip('/').split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise MessageTypeError(f'not a message type name: {name!r} (use package/msg/Name)')
+    return '/'.join(parts)
+
+
+@functools.cache
+def backend() -> str:
+    """'rclpy' (rosidl classes) or 'rosbags' (typestore classes), decided once per process."""
+    choice = os.environ.get(BACKEND_ENV, 'auto')
+    if choice not in ('auto', 'rclpy', 'rosbags'):
+        raise MessageTypeError(f'{BACKEND_ENV} must be auto, rclpy or rosbags, got {choice!r}')
+    if choice == 'auto':
+        try:
+            importlib.import_module('rclpy')
+        except ImportError:
+            return 'rosbags'
+        return 'rclpy'
+    return choice
+
+
+def get(name: str) -> type:
+    """The message class for a type name, e.g. `get('ismpc/msg/CoMState')`.
+
+    Raises:
+        MessageTypeError: the type is unknown to the active backend.
+    """
+    cls = _CLASSES.get(name)
+    if cls is not None:
+        return cls
+    full = normalize_type_name(name)
+    if backend() == 'rclpy':
+        cls = _rclpy_class(full)
+    else:
+        store = typestore()
+        if full not in store.types:
+            raise MessageTypeError(f'unknown message type {full!r}')
+        cls = store.types[full]
+    _CLASSES[name] = cls
+    return cls
+
+
+_CLASSES: dict[str, type] = {}  # cache of get(): it runs in every message conversion
+
+
+def type_name(msg_or_class) -> str:
+    """'pkg/msg/Name' of a message instance or class of either backend."""
+    cls = msg_or_class if isinstance(msg_or_class, type) else type(msg_or_class)
+    name = getattr(cls, '__msgtype__', None)
+    if name:
+        return name
+    module = cls.__module__.split('.')  # rosidl: pkg.msg._name
+    if len(module) >= 2 and module[1] == 'msg':
+        return f'{module[0]}/msg/{cls.__name__}'
+    raise MessageTypeError(f'{cls!r} is not a message class')
+
+
+@functools.cache
+def _rclpy_class(full: str) -> type:
+    package, _, name = full.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError) as exc:
+        raise MessageTypeError(f'unknown message type {full!r} (is its package built and '
+                               f'sourced?): {exc}') from exc
+
+
+@functools.cache
+def typestore() -> Typestore:
+    """rosbags typestore of the runtime, with every class replaced by its facade (`get`).
+
+    Built once per process; deserialising with it yields facade instances too.
+    """
+    store = build_typestore()
+    builder = _FacadeBuilder(store)
+    for name in list(store.fielddefs):
+        builder.build(name)
+    store.types.update(builder.classes)
+    return store
+
+
+class _FacadeBuilder:
+    """Builds default-constructible, assignment-checking subclasses of rosbags' dataclasses."""
+
+    def __init__(self, store: Typestore):
+        self.store = store
+        self.classes: dict[str, type] = {}
+
+    def build(self, name: str) -> type:
+        if name in self.classes:
+            return self.classes[name]
+        base = self.store.types[name]
+        fields = self.store.fielddefs[name][1]
+        # Resolve nested types first, so the default factories capture facade classes.
+        for _, desc in fields:
+            for ref in _referenced_types(desc):
+                self.build(ref)
+        factories = {fname: self._factory(desc) for fname, desc in fields}
+        checkers = {fname: self._checker(name, fname, desc) for fname, desc in fields}
+        order = tuple(factories)
+        cls = type(base.__name__.split('__')[-1], (base,), {
+            '__init__': _make_init(name, order, factories, checkers),
+            '__setattr__': _make_setattr(name, checkers),
+            '__module__': __name__,
+            '__qualname__': name.replace('/', '.'),
+            '_ismpc_fields': order,
+        })
+        self.classes[name] = cls
+        return cls
+
+    def _factory(self, desc):
+        kind, detail = desc
+        if kind == _NODETYPE_BASE:
+            return _base_default(detail[0])  # a type: calling it gives the default value
+        if kind == _NODETYPE_NAME:
+            return self.classes[detail]
+        sub, size = detail
+        if sub[0] == _NODETYPE_BASE and sub[1][0] != 'string':
+            dtype = _DTYPES[sub[1][0]]
+            length = size if kind == _NODETYPE_ARRAY else 0
+            return lambda: np.zeros(length, dtype=dtype)
+        if kind == _NODETYPE_ARRAY:
+            element = self._factory(sub)
+            return lambda: [element() for _ in range(size)]
+        return list
+
+    def _checker(self, msgtype, fname, desc):
+        kind, detail = desc
+        where = f'{msgtype}.{fname}'
+        if kind == _NODETYPE_BASE:
+            return _base_checker(where, detail[0])
+        if kind == _NODETYPE_NAME:
+            return _nested_checker(where, detail)
+        sub, size = detail
+        fixed = size if kind == _NODETYPE_ARRAY else None
+        bound = size if kind == _NODETYPE_SEQUENCE and size else None
+        if sub[0] == _NODETYPE_BASE and sub[1][0] != 'string':
+            return _array_checker(where, _DTYPES[sub[1][0]], fixed, bound)
+        element = (_base_checker(where, 'string') if sub[0] == _NODETYPE_BASE
+                   else _nested_checker(where, sub[1]))
+        return _list_checker(where, element, fixed, bound)
+
+
+def _referenced_types(desc):
+    kind, detail = desc
+    if kind == _NODETYPE_NAME:
+        return [detail]
+    if kind in (_NODETYPE_ARRAY, _NODETYPE_SEQUENCE):
+        return _referenced_types(detail[0])
+    return []
+
+
+def _base_default(typ: str):
+    if typ == 'string':
+        return str
+    if typ == 'bool':
+        return bool
+    if typ.startswith('float'):
+        return float
+    return int
+
+
+def _base_checker(where: str, typ: str):
+    if typ == 'string':
+        def check(value):
+            if not isinstance(value, str):
+                raise MessageTypeError(f'{where} must be a str, got {value!r}')
+            return value
+    elif typ == 'bool':
+        def check(value):
+            if not isinstance(value, bool):
+                raise MessageTypeError(f'{where} must be a bool, got {value!r}')
+            return value
+    elif typ.startswith('float'):
+        def check(value):
+            # rosidl classes accept only float (np.float64 is one), never int.
+            if not isinstance(value, float):
+                raise MessageTypeError(f'{where} must be a float, got {value!r}')
+            return value
+    else:
+        low, high = _INT_RANGES[typ]
+
+        def check(value):
+            if not isinstance(value, (int, np.integer)) or not low <= value <= high:
+                raise MessageTypeError(f'{where} must be an int in [{low}, {high}] ({typ}), '
+                                       f'got {value!r}')
+            return int(value)
+    return check
+
+
+def _nested_checker(where: str, msgtype: str):
+    def check(value):
+        if getattr(value, '__msgtype__', None) != msgtype:
+            raise MessageTypeError(f'{where} must be a {msgtype}, got {type(value).__name__}')
+        return value
+    return check
+
+
+def _array_checker(where: str, dtype, fixed: int | None, bound: int | None):
+    def check(value):
+        try:
+            array = np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError) as exc:
+            raise MessageTypeError(f'{where}: {exc}') from exc
+        if array.ndim != 1:
+            raise MessageTypeError(f'{where} must be one-dimensional, got shape {array.shape}')
+        if fixed is not None and array.shape[0] != fixed:
+            raise MessageTypeError(f'{where} must have {fixed} elements, got {array.shape[0]}')
+        if bound is not None and array.shape[0] > bound:
+            raise MessageTypeError(f'{where} takes at most {bound} elements')
+        return array
+    return check
+
+
+def _list_checker(where: str, element, fixed: int | None, bound: int | None):
+    def check(value):
+        items = [element(item) for item in value]
+        if fixed is not None and len(items) != fixed:
+            raise MessageTypeError(f'{where} must have {fixed} elements, got {len(items)}')
+        if bound is not None and len(items) > bound:
+            raise MessageTypeError(f'{where} takes at most {bound} elements')
+        return items
+    return check
+
+
+def _make_init(msgtype: str, order, factories, checkers):
+    def slow_init(self, args, kwargs):
+        if len(args) > len(order):
+            raise MessageTypeError(f'{msgtype} takes at most {len(order)} positional fields')
+        unknown = set(kwargs) - set(factories)
+        if unknown:
+            raise MessageTypeError(f'{msgtype} has no field(s) {sorted(unknown)}; fields: '
+                                   f'{list(order)}')
+        # Positional values come from rosbags' deserialiser (trusted); keywords are checked
+        # like assignments, as rosidl's constructors do.
+        for fname, value in zip(order, args):
+            object.__setattr__(self, fname, value)
+        for fname in order[len(args):]:
+            if fname in kwargs:
+                object.__setattr__(self, fname, checkers[fname](kwargs[fname]))
+            else:
+                object.__setattr__(self, fname, factories[fname]())
+
+    # The no-argument case runs for every nested default: generate straight-line code for it.
+    namespace = {'_set': object.__setattr__, '_slow': slow_init}
+    lines = ['def init(self, *args, **kwargs):', '    if args or kwargs:',
+             '        return _slow(self, args, kwargs)']
+    for fname in order:
+        factory = factories[fname]
+        if factory in (int, float, str, bool):
+            lines.append(f'    _set(self, {fname!r}, {factory()!r})')
+        else:
+            namespace[f'_f_{fname}'] = factory
+            lines.append(f'    _set(self, {fname!r}, _f_{fname}())')
+    if not order:
+        lines.append('    pass')
+    exec('\n'.join(lines), namespace)  # noqa: S102 (field names come from parsed .msg files)
+    return namespace['init']
+
+
+def _make_setattr(msgtype: str, checkers):
+    def setattr_checked(self, fname, value):
+        checker = checkers.get(fname)
+        if checker is None:
+            raise MessageTypeError(f'{msgtype} has no field {fname!r}')
+        object.__setattr__(self, fname, checker(value))
+    return setattr_checked
+
+
+def serialize(msg) -> bytes:
+    """CDR bytes of a message of either backend (what DDS and rosbag2 carry)."""
+    if getattr(type(msg), '__msgtype__', None):
+        return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
+    from rclpy.serialization import serialize_message  # rosidl class: only under ROS
+    return serialize_message(msg)
+
+
+def deserialize(data: bytes | memoryview, cls: type):
+    """A message of class `cls` (either backend) from CDR bytes."""
+    name = getattr(cls, '__msgtype__', None)
+    if name:
+        return typestore().deserialize_cdr(data, name)
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(bytes(data), cls)

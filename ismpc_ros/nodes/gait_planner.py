@@ -1,0 +1,169 @@
+"""`gait_planner` node: the IS-MPC gait planner behind the suite's topics.
+
+Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState); a timer of
+`planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,
+`walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
+`walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
+`state_timeout`, or not finite) it does not plan blindly: it publishes only `walk/mpc_status`
+with status NO_STATE, and warns at most once per second.
+
+Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and the planner's as
+`planner.<field>` of `GaitPlannerConfig` (read-only: they shape the QP, restart to change them).
+"""
+
+from dataclasses import dataclass
+import time
+
+from ismpc_core.errors import StateError
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.parameters import (
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+
+NODE_NAME = 'gait_planner'
+PLANNER_PREFIX = 'planner.'
+
+
+@dataclass(frozen=True)
+class GaitPlannerNodeParameters:
+    """The node's own parameters (the planner's are `planner.*`)."""
+
+    frame_id: str = parameter('odom', 'fixed frame of the references and plans',
+                              read_only=True)
+    state_timeout: float = parameter(
+        0.05, 'a walk/com_state older than this is stale: hold, do not plan [s]',
+        minimum=0.001, maximum=10.0)
+    prediction_stride: int = parameter(
+        1, 'publish every n-th predicted sample on walk/*_prediction', minimum=1, maximum=1000)
+    initial_yaw: float = parameter(0.0, 'heading of the feet at the first plan [rad]',
+                                   minimum=-3.1416, maximum=3.1416, read_only=True)
+
+
+def _default_planner_classes():
+    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+    return GaitPlannerConfig, GaitPlanner
+
+
+class GaitPlannerNode:
+    """The node's logic on a node handle (rclpy's Node or the runtime's)."""
+
+    def __init__(self, node, *, config_cls=None, planner_cls=None):
+        """Declare parameters, build the planner, create the topics and the timer.
+
+        Args:
+            node: rclpy Node or ismpc_ros.runtime Node.
+            config_cls: planner configuration class (default ismpc_core.planner's).
+            planner_cls: planner class (default ismpc_core.planner.GaitPlanner).
+
+        Raises:
+            ParameterError: a parameter is out of range or inconsistent.
+        """
+        if config_cls is None or planner_cls is None:
+            default_config, default_planner = _default_planner_classes()
+            config_cls = config_cls or default_config
+            planner_cls = planner_cls or default_planner
+        self.node = node
+        self.params = declare_parameters(node, GaitPlannerNodeParameters)
+        self.config = declare_config_parameters(node, config_cls, PLANNER_PREFIX)
+        self.planner = planner_cls(self.config)
+        watch_parameters(node, GaitPlannerNodeParameters, lambda: self.params, self._apply)
+
+        self._log = node.get_logger()
+        self._clock = node.get_clock()
+        self._reference = None
+        self._state = None
+        self._started = False
+        self._holding = False
+        self.last_output = None
+
+        com_state = msgs.get('ismpc/msg/CoMState')
+        self._pub_com_ref = node.create_publisher(com_state, 'walk/com_ref', QOS_DEPTH)
+        self._pub_zmp_ref = node.create_publisher(msgs.get('geometry_msgs/msg/PointStamped'),
+                                                  'walk/zmp_ref', QOS_DEPTH)
+        self._pub_footsteps = node.create_publisher(msgs.get('ismpc/msg/FootstepPlan'),
+                                                    'walk/footsteps', QOS_DEPTH)
+        path = msgs.get('nav_msgs/msg/Path')
+        self._pub_com_prediction = node.create_publisher(path, 'walk/com_prediction',
+                                                         QOS_DEPTH)
+        self._pub_zmp_prediction = node.create_publisher(path, 'walk/zmp_prediction',
+                                                         QOS_DEPTH)
+        self._pub_status = node.create_publisher(msgs.get('ismpc/msg/MpcStatus'),
+                                                 'walk/mpc_status', QOS_DEPTH)
+        node.create_subscription(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel',
+                                 self._on_cmd_vel, QOS_DEPTH)
+        node.create_subscription(com_state, 'walk/com_state', self._on_com_state, QOS_DEPTH)
+        self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
+
+    def _apply(self, params: GaitPlannerNodeParameters) -> None:
+        self.params = params
+
+    def _warn_throttled(self, text: str) -> None:
+        self._log.warning(text, throttle_duration_sec=1.0,
+                          throttle_time_source_type=self._clock)
+
+    def _on_cmd_vel(self, msg) -> None:
+        try:
+            self._reference = conversions.velocity_reference_from_twist(msg)
+        except StateError as exc:
+            self._warn_throttled(f'ignoring cmd_vel: {exc}')
+
+    def _on_com_state(self, msg) -> None:
+        self._state = msg
+
+    def _state_problem(self, now_ns: int) -> str:
+        if self._state is None:
+            return 'no walk/com_state received yet'
+        stamp = self._state.header.stamp
+        age_ns = now_ns - (stamp.sec * 1_000_000_000 + stamp.nanosec)  # integers: no rounding
+        if age_ns > round(self.params.state_timeout * 1e9):
+            return (f'walk/com_state is stale ({age_ns * 1e-9:.3f} s old > state_timeout '
+                    f'{self.params.state_timeout} s)')
+        return ''
+
+    def _tick(self) -> None:
+        start = time.perf_counter()
+        now_ns = self._clock.now().nanoseconds
+        now = now_ns * 1e-9
+        problem = self._state_problem(now_ns)
+        observation = None
+        if not problem:
+            try:
+                observation = conversions.observation_from_com_state(self._state,
+                                                                     self._reference)
+            except StateError as exc:
+                problem = str(exc)
+        frame = self.params.frame_id
+        if problem:
+            self._holding = True
+            self._warn_throttled(f'holding, not planning: {problem}')
+            self._pub_status.publish(conversions.hold_status_msg(
+                now, frame, f'holding: {problem}', time.perf_counter() - start))
+            return
+        if self._holding:
+            self._log.info('fresh walk/com_state: planning again')
+            self._holding = False
+        if not self._started:
+            self.planner.reset(now, observation.com_position, yaw=self.params.initial_yaw)
+            self._started = True
+        output = self.planner.step(observation, now)
+        self.last_output = output
+        stride = self.params.prediction_stride
+        self._pub_com_ref.publish(conversions.com_ref_msg(output, frame))
+        self._pub_zmp_ref.publish(conversions.zmp_ref_msg(output, frame))
+        self._pub_footsteps.publish(conversions.footstep_plan_msg(output, frame))
+        self._pub_com_prediction.publish(conversions.com_prediction_msg(output, frame, stride))
+        self._pub_zmp_prediction.publish(conversions.zmp_prediction_msg(output, frame, stride))
+        if output.message and int(output.status) != 0:
+            self._warn_throttled(f'planner status {int(output.status)}: {output.message}')
+        self._pub_status.publish(conversions.mpc_status_msg(output, frame,
+                                                            time.perf_counter() - start))
+
+
+def main(args=None) -> int:
+    """`ros2 run ismpc gait_planner`."""
+    from ismpc_ros.ros_adapter import run_node
+    return run_node(GaitPlannerNode, NODE_NAME, args)

@@ -1,0 +1,205 @@
+"""`lip_plant` node: a Linear Inverted Pendulum standing in for the robot behind the same topics.
+
+Consumes the planner's `walk/zmp_ref` (mode `lip`: the LIP's ZMP moves to each reference over
+`reference_period` at constant velocity, the planner's own model, eq. (4)) or `walk/com_ref`
+(mode `ideal`: the CoM is wherever the reference says), and `sim/push` (the force acts on the
+CoM for its duration). Publishes `walk/com_state` (the state estimate the planner closes its
+loop on, with optional seeded noise) and, as a simulator may, `sim/ground_truth/com` and
+`sim/ground_truth/cop` (the LIP's ZMP).
+
+Under the standalone runtime the runtime's clock drives it. Under ROS with `publish_clock` true
+it is the simulator: it runs on its own (wall-clock) timer, keeps simulated time itself and
+publishes `/clock`, so the other nodes run with use_sim_time.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ismpc_core.errors import StateError
+from ismpc_core.lip import LipModel
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.parameters import declare_parameters, parameter, watch_parameters
+
+NODE_NAME = 'lip_plant'
+
+
+@dataclass(frozen=True)
+class LipPlantParameters:
+    """Parameters of the LIP plant."""
+
+    com_height: float = parameter(0.26, 'constant CoM height of the LIP [m]', minimum=0.05,
+                                  maximum=2.0, read_only=True)
+    gravity: float = parameter(9.81, 'gravitational acceleration [m/s^2]', minimum=0.1,
+                               maximum=30.0, read_only=True)
+    integration_period: float = parameter(0.01, 'simulation step [s]', minimum=1e-4,
+                                          maximum=0.1, read_only=True)
+    reference_period: float = parameter(
+        0.01, 'time over which the ZMP reaches each walk/zmp_ref (the planner period) [s]',
+        minimum=1e-4, maximum=1.0)
+    mode: str = parameter('lip', 'lip: integrate the LIP on walk/zmp_ref; ideal: follow '
+                          'walk/com_ref exactly', choices=('lip', 'ideal'), read_only=True)
+    mass: float = parameter(5.3, 'robot mass, for sim/push forces [kg]', minimum=0.1,
+                            maximum=500.0)
+    initial_x: float = parameter(0.0, 'initial CoM x in odom [m]', read_only=True)
+    initial_y: float = parameter(0.0, 'initial CoM y in odom [m]', read_only=True)
+    position_noise: float = parameter(0.0, 'std of the noise on walk/com_state position [m]',
+                                      minimum=0.0, maximum=0.1)
+    velocity_noise: float = parameter(0.0, 'std of the noise on walk/com_state velocity '
+                                      '[m/s]', minimum=0.0, maximum=1.0)
+    seed: int = parameter(0, 'seed of the measurement noise', minimum=0, read_only=True)
+    fall_distance: float = parameter(
+        0.25, 'the LIP has fallen when its CoM is this far from its ZMP [m]', minimum=0.01,
+        maximum=10.0)
+    publish_clock: bool = parameter(False, 'be the clock: keep sim time, publish /clock (ROS)',
+                                    read_only=True)
+    frame_id: str = parameter('odom', 'frame of the published states', read_only=True)
+
+
+class LipPlantNode:
+    """The plant's logic on a node handle (rclpy's Node or the runtime's)."""
+
+    def __init__(self, node):
+        """Declare parameters, create the topics and the simulation timer.
+
+        Raises:
+            ParameterError: a parameter is out of range.
+        """
+        self.node = node
+        self.params = declare_parameters(node, LipPlantParameters)
+        watch_parameters(node, LipPlantParameters, lambda: self.params, self._apply)
+        p = self.params
+        self.model = LipModel(p.com_height, p.gravity)
+        self._rng = np.random.default_rng(p.seed)
+        self._log = node.get_logger()
+        self._clock = node.get_clock()
+        # invariant: rows (CoM position, CoM velocity, ZMP), columns (x, y), odom frame
+        self.state = np.array([[p.initial_x, p.initial_y], [0.0, 0.0],
+                               [p.initial_x, p.initial_y]])
+        self._zmp_velocity = np.zeros(2)
+        self._zmp_motion_left = 0.0  # [s] the current ZMP motion lasts this much longer
+        self._com_ref = None
+        self._zmp_ref = None
+        self._pushes: list[tuple[float, np.ndarray]] = []  # (end time [s], acceleration)
+        self.fallen = False
+        self.fall_time = None
+        self._sim_time_ns = self._clock.now().nanoseconds if not p.publish_clock else 0
+
+        com_state = msgs.get('ismpc/msg/CoMState')
+        self._pub_state = node.create_publisher(com_state, 'walk/com_state', QOS_DEPTH)
+        self._pub_true_com = node.create_publisher(com_state, 'sim/ground_truth/com', QOS_DEPTH)
+        self._pub_true_cop = node.create_publisher(msgs.get('geometry_msgs/msg/PointStamped'),
+                                                   'sim/ground_truth/cop', QOS_DEPTH)
+        self._pub_clock = (node.create_publisher(msgs.get('rosgraph_msgs/msg/Clock'), '/clock',
+                                                 QOS_DEPTH) if p.publish_clock else None)
+        node.create_subscription(msgs.get('geometry_msgs/msg/PointStamped'), 'walk/zmp_ref',
+                                 self._on_zmp_ref, QOS_DEPTH)
+        node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
+        node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
+                                 QOS_DEPTH)
+        self._timer = node.create_timer(p.integration_period, self._step)
+
+    def _apply(self, params: LipPlantParameters) -> None:
+        self.params = params
+
+    def now(self) -> float:
+        """The plant's simulated time [s]."""
+        if self.params.publish_clock:
+            return self._sim_time_ns * 1e-9
+        return self._clock.now().nanoseconds * 1e-9
+
+    def _on_zmp_ref(self, msg) -> None:
+        target = np.array([msg.point.x, msg.point.y])
+        if not np.all(np.isfinite(target)):
+            self._log.warning('ignoring a non-finite walk/zmp_ref', throttle_duration_sec=1.0,
+                              throttle_time_source_type=self._clock)
+            return
+        # Piecewise-constant ZMP velocity reaching the target in one planner period, eq. (4).
+        period = self.params.reference_period
+        self._zmp_velocity = (target - self.state[2]) / period
+        self._zmp_motion_left = period
+        self._zmp_ref = target
+
+    def _on_com_ref(self, msg) -> None:
+        self._com_ref = msg
+
+    def _on_push(self, msg) -> None:
+        force = np.array([msg.force.x, msg.force.y])
+        if not (np.all(np.isfinite(force)) and np.isfinite(msg.duration) and msg.duration >= 0):
+            self._log.warning('ignoring a non-finite sim/push')
+            return
+        self._pushes.append((self.now() + msg.duration, force / self.params.mass))
+        self._log.info(f'push {force.tolist()} N for {msg.duration} s on '
+                       f'{msg.link or "torso"}')
+
+    def _push_acceleration(self, now: float) -> np.ndarray:
+        self._pushes = [(end, acc) for end, acc in self._pushes if end > now + 1e-12]
+        total = np.zeros(2)
+        for _, acceleration in self._pushes:
+            total += acceleration
+        return total
+
+    def _integrate(self, h: float, now: float) -> None:
+        if self.params.mode == 'ideal':
+            if self._com_ref is not None:
+                position, velocity, _ = conversions.com_state_arrays(self._com_ref)
+                self.state[0], self.state[1] = position[:2], velocity[:2]
+            if self._zmp_ref is not None:
+                self.state[2] = self._zmp_ref
+            return
+        moving = min(h, self._zmp_motion_left)
+        if moving > 0.0:
+            self.state = self.model.integrate(self.state, self._zmp_velocity, moving)
+            self._zmp_motion_left -= moving
+        if h - moving > 1e-12:
+            self.state = self.model.integrate(self.state, np.zeros(2), h - moving)
+        # External force on the CoM, applied as a velocity change over the step.
+        self.state[1] += self._push_acceleration(now) * h
+
+    def _step(self) -> None:
+        h = self.params.integration_period
+        if self.params.publish_clock:
+            self._sim_time_ns += int(round(h * 1e9))
+            clock = msgs.get('rosgraph_msgs/msg/Clock')()
+            clock.clock = conversions.time_to_msg(self.now())
+            self._pub_clock.publish(clock)
+        now = self.now()
+        if not self.fallen:
+            try:
+                self._integrate(h, now)
+            except StateError as exc:
+                self._fall(now, str(exc))
+            offset = np.abs(self.state[0] - self.state[2])
+            if not self.fallen and np.max(offset) > self.params.fall_distance:
+                self._fall(now, f'CoM {offset.tolist()} m from the ZMP')
+        self._publish(now)
+
+    def _fall(self, now: float, why: str) -> None:
+        self.fallen = True
+        self.fall_time = now
+        self._log.error(f'the LIP fell at t = {now:.3f} s: {why}; holding its state')
+
+    def _publish(self, now: float) -> None:
+        frame = self.params.frame_id
+        z = self.params.com_height
+        position = np.array([self.state[0, 0], self.state[0, 1], z])
+        velocity = np.array([self.state[1, 0], self.state[1, 1], 0.0])
+        acc_xy = self.model.com_acceleration(self.state)
+        acceleration = np.array([acc_xy[0], acc_xy[1], 0.0])
+        self._pub_true_com.publish(conversions.com_state_msg(now, frame, position, velocity,
+                                                             acceleration))
+        self._pub_true_cop.publish(conversions.point_stamped_msg(now, frame, self.state[2]))
+        p = self.params
+        if p.position_noise > 0.0:
+            position[:2] += self._rng.normal(0.0, p.position_noise, 2)
+        if p.velocity_noise > 0.0:
+            velocity[:2] += self._rng.normal(0.0, p.velocity_noise, 2)
+        self._pub_state.publish(conversions.com_state_msg(now, frame, position, velocity,
+                                                          acceleration))
+
+
+def main(args=None) -> int:
+    """`ros2 run ismpc lip_plant`."""
+    from ismpc_ros.ros_adapter import run_node
+    return run_node(LipPlantNode, NODE_NAME, args)

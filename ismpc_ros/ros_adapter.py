@@ -1,0 +1,43 @@
+"""The one place that talks to rclpy: run a node class of ours as a ROS 2 process.
+
+Node classes of `ismpc_ros.nodes` take a node handle (rclpy's `Node` here, the standalone
+runtime's `Node` elsewhere) and only use the API both share. Jazzy style: `rclpy.init()`, spin
+in a try, `destroy_node()` and `rclpy.try_shutdown()` in finally (Jazzy has no
+`with rclpy.init():`).
+"""
+
+import sys
+
+from ismpc_core.errors import IsmpcError
+
+
+def run_node(node_class, node_name: str, args=None) -> int:
+    """Create an rclpy node named `node_name`, wrap it in `node_class`, spin until shutdown.
+
+    Args:
+        node_class: callable `node_class(node)` building the node's logic on an rclpy node.
+        node_name: default node name (`--ros-args -r __node:=...` renames it).
+        args: command-line arguments (default `sys.argv`), `--ros-args` included.
+
+    Returns:
+        The process exit code: 0 on a normal shutdown, 1 when the node refused to start
+        (e.g. a parameter out of range; the reason is logged as FATAL).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=sys.argv if args is None else args)
+    node = rclpy.create_node(node_name)
+    code = 0
+    try:
+        _shell = node_class(node)  # keeps its publishers, subscriptions and timers alive
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except IsmpcError as exc:
+        node.get_logger().fatal(str(exc))
+        code = 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,132 @@
+"""`ismpc walk` without the CLI: the gait planner node closed on a plant node, recorded.
+
+Graph (creation order = order at equal times): scenario_player (cmd_vel, sim/push), the plant
+(walk/com_state), gait_planner. Leaves in the output directory what INTERFACE.md section 5 asks
+(bag/, summary.json, top_view.png, time_series.png), without the ground-truth topics only the
+physics simulator has.
+"""
+
+import dataclasses
+import json
+from pathlib import Path
+import shutil
+import time
+
+from ismpc_core.errors import IsmpcError, ScenarioError
+from ismpc_ros import analysis
+from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
+from ismpc_ros.nodes.lip_plant import LipPlantNode
+from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
+from ismpc_ros.parameters import config_parameter_fields
+from ismpc_ros.runtime import Runtime
+
+PLANTS = ('lip',)
+CHUNK = 0.1  # [s] simulated time between fall checks
+
+
+class OutputDirError(IsmpcError):
+    """The output directory holds a previous run."""
+
+
+def planner_overrides(planner: dict, config_cls: type, where: str) -> dict:
+    """`planner.<field>` parameter overrides of a scenario's planner section.
+
+    Integers given for float fields become floats (ROS would refuse them).
+
+    Raises:
+        ScenarioError: a key is not a field of the planner configuration.
+    """
+    fields = {name: default for name, default, _ in config_parameter_fields(config_cls)}
+    known = {f.name for f in dataclasses.fields(config_cls)}
+    overrides = {}
+    for key, value in planner.items():
+        if key not in known:
+            raise ScenarioError(f'{where}: planner key {key!r} is not a parameter of the gait '
+                                f'planner; known: {sorted(fields)}')
+        if key not in fields:
+            raise ScenarioError(f'{where}: planner key {key!r} cannot be set from a scenario')
+        default = fields[key]
+        if isinstance(default, float) and isinstance(value, int) and \
+                not isinstance(value, bool):
+            value = float(value)
+        if isinstance(default, tuple) and isinstance(value, (list, tuple)):
+            value = [float(v) for v in value]
+        overrides[PLANNER_PREFIX + key] = value
+    return overrides
+
+
+def _planner_classes(config_cls, planner_cls):
+    if config_cls is None or planner_cls is None:
+        from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+        config_cls = config_cls or GaitPlannerConfig
+        planner_cls = planner_cls or GaitPlanner
+    return config_cls, planner_cls
+
+
+def run_walk(scenario, out_dir: Path | str, *, plant: str = 'lip', seed: int = 0,
+             plots: bool = True, overwrite: bool = False, config_cls=None,
+             planner_cls=None) -> dict:
+    """Walk a scenario in the standalone runtime and leave the run directory.
+
+    Args:
+        scenario: an `ismpc_core.scenario.Scenario` (see `load_scenario`).
+        out_dir: the run directory (created; its bag/ must not exist unless `overwrite`).
+        plant: 'lip' (the robot issue adds 'pybullet').
+        seed: seed of the plant's noise.
+        plots: write the PNG plots.
+        overwrite: replace an existing run in out_dir.
+        config_cls: planner configuration class (default ismpc_core.planner's).
+        planner_cls: planner class (default ismpc_core.planner.GaitPlanner).
+
+    Returns:
+        The summary (also written to out_dir/summary.json).
+
+    Raises:
+        ScenarioError: the scenario's planner section names unknown parameters.
+        OutputDirError: out_dir/bag exists and overwrite is false.
+        ParameterError: a parameter is out of range.
+    """
+    if plant not in PLANTS:
+        raise IsmpcError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
+    config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
+    where = getattr(scenario, 'name', '') or 'scenario'
+    overrides = planner_overrides(dict(scenario.planner), config_cls, where)
+    config = config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})
+    out_dir = Path(out_dir)
+    bag = out_dir / 'bag'
+    if bag.exists():
+        if not overwrite:
+            raise OutputDirError(f'{bag} exists: choose another --out or pass --overwrite')
+        shutil.rmtree(bag)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    runtime = Runtime(seed=seed, record=bag)
+    wall_start = time.perf_counter()
+    try:
+        ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
+        plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
+            'com_height': float(config.com_height),
+            'reference_period': float(config.sampling_period),
+            'integration_period': float(config.sampling_period),
+            'seed': int(seed)}))
+        GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides=overrides),
+                        config_cls=config_cls, planner_cls=planner_cls)
+        end = float(scenario.duration)
+        while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen:
+            runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
+        sim_duration = runtime.now_ns * 1e-9
+    finally:
+        runtime.close()
+    wall = time.perf_counter() - wall_start
+    run = analysis.read_run(bag)
+    summary = analysis.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,
+                                 real_time_factor=sim_duration / wall if wall > 0 else None)
+    summary['plant'] = plant
+    summary['seed'] = int(seed)
+    summary['scenario'] = where
+    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+                                          encoding='utf-8')
+    if plots:
+        from ismpc_ros.plots import plot_run
+        plot_run(run, out_dir)
+    return summary

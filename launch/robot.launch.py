@@ -1,0 +1,35 @@
+"""The real NAO: nao_lola_client (the LoLA bridge) + the suite, use_sim_time false.
+
+    ros2 launch ismpc robot.launch.py [record:=true bag:=DIR] [namespace:=NS]
+
+Run on the robot (nao_lola_client talks to LoLA's socket). The state estimator and whole-body
+nodes that close the loop on the hardware join the suite include with the robot issue; until
+then the gait planner holds (walk/mpc_status NO_STATE) for want of walk/com_state.
+"""
+
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
+
+
+def generate_launch_description():
+    share = FindPackageShare('ismpc')
+    namespace = LaunchConfiguration('namespace')
+    return LaunchDescription([
+        DeclareLaunchArgument('namespace', default_value=''),
+        DeclareLaunchArgument('record', default_value='false'),
+        DeclareLaunchArgument('bag', default_value='ismpc_bag'),
+        Node(package='nao_lola_client', executable='nao_lola_client', name='nao_lola_client',
+             namespace=namespace, output='screen'),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(PathJoinSubstitution([share, 'launch',
+                                                                'suite.launch.py'])),
+            launch_arguments={'use_sim_time': 'false', 'namespace': namespace,
+                              'record': LaunchConfiguration('record'),
+                              'bag': LaunchConfiguration('bag')}.items(),
+        ),
+    ])

@@ -1,0 +1,52 @@
+"""Simulation: the LIP plant as simulator (it publishes /clock) + the suite, use_sim_time true.
+
+    ros2 launch ismpc sim.launch.py [record:=true bag:=DIR] [scenario:=FILE] [namespace:=NS]
+
+The PyBullet bridge replaces the LIP plant when the robot issue lands; the suite include stays.
+With `scenario:=FILE` the scenario_player plays its cmd_vel and pushes; otherwise send Twist on
+cmd_vel (e.g. teleop_twist_keyboard).
+"""
+
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.conditions import IfCondition
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
+
+
+def generate_launch_description():
+    share = FindPackageShare('ismpc')
+    config = PathJoinSubstitution([share, 'config'])
+    namespace = LaunchConfiguration('namespace')
+    scenario = LaunchConfiguration('scenario')
+    return LaunchDescription([
+        DeclareLaunchArgument('namespace', default_value=''),
+        DeclareLaunchArgument('record', default_value='false'),
+        DeclareLaunchArgument('bag', default_value='ismpc_bag'),
+        DeclareLaunchArgument('scenario', default_value='',
+                              description='scenario file to play (empty: none)'),
+        # The simulator owns simulated time: it steps on the wall clock and publishes /clock.
+        Node(
+            package='ismpc', executable='lip_plant', name='lip_plant', namespace=namespace,
+            output='screen', emulate_tty=True,
+            parameters=[PathJoinSubstitution([config, 'lip_plant.yaml']),
+                        {'use_sim_time': False, 'publish_clock': True}],
+        ),
+        Node(
+            package='ismpc', executable='scenario_player', name='scenario_player',
+            namespace=namespace, output='screen', emulate_tty=True,
+            condition=IfCondition(PythonExpression(["'", scenario, "' != ''"])),
+            parameters=[PathJoinSubstitution([config, 'scenario_player.yaml']),
+                        {'use_sim_time': True, 'scenario': scenario}],
+        ),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(PathJoinSubstitution([share, 'launch',
+                                                                'suite.launch.py'])),
+            launch_arguments={'use_sim_time': 'true', 'namespace': namespace,
+                              'record': LaunchConfiguration('record'),
+                              'bag': LaunchConfiguration('bag')}.items(),
+        ),
+    ])

@@ -1,0 +1,29 @@
+"""Shared fixtures of the ROS-layer tests (all run without ROS unless marked otherwise)."""
+
+from pathlib import Path
+
+from fake_planner import FakeConfig, FakePlanner
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def repo() -> Path:
+    """The repository root."""
+    return REPO
+
+
+@pytest.fixture
+def runtime():
+    """A fresh standalone runtime (no recording), closed afterwards."""
+    from ismpc_ros.runtime import Runtime
+    rt = Runtime()
+    yield rt
+    rt.close()
+
+
+@pytest.fixture
+def fake_planner_classes():
+    """(config class, planner class) standing in for ismpc_core.planner."""
+    return FakeConfig, FakePlanner

@@ -1,0 +1,183 @@
+"""The gait_planner and lip_plant nodes in the runtime (fake planner; the real one in walk)."""
+
+import logging
+import math
+
+from fake_planner import FakeConfig, FakePlanner
+import numpy as np
+import pytest
+
+from ismpc_core.lip import LipModel
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes.gait_planner import GaitPlannerNode
+from ismpc_ros.nodes.lip_plant import LipPlantNode
+from ismpc_ros.parameters import ParameterError
+from ismpc_ros.runtime import Parameter
+
+PLANNER_TOPICS = ['/walk/com_ref', '/walk/zmp_ref', '/walk/footsteps', '/walk/com_prediction',
+                  '/walk/zmp_prediction', '/walk/mpc_status']
+
+
+def _planner(runtime, **overrides):
+    node = runtime.create_node('gait_planner', parameter_overrides=overrides)
+    return GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
+
+
+def _collect(runtime, topic, type_name):
+    received = []
+    node = runtime.create_node('probe_' + topic.strip('/').replace('/', '_'))
+    node.create_subscription(msgs.get(type_name), topic, received.append, 100)
+    return received
+
+
+def _state_publisher(runtime, stamp_lag=0.0):
+    node = runtime.create_node('estimator')
+    publisher = node.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_state', 10)
+
+    def tick():
+        t = max(0.0, runtime.now_ns * 1e-9 - stamp_lag)
+        publisher.publish(conversions.com_state_msg(t, 'odom', [0.05, 0.0, 0.26], [0, 0, 0]))
+
+    return node, node.create_timer(0.01, tick)
+
+
+def test_no_state_means_hold_and_a_warning_per_second(runtime, caplog):
+    planner = _planner(runtime)
+    status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
+    refs = _collect(runtime, '/walk/com_ref', 'ismpc/msg/CoMState')
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=3.0)
+    assert len(status) == 300 and all(s.status == s.NO_STATE for s in status)
+    assert 'no walk/com_state' in status[0].message
+    assert refs == [] and planner.planner.steps == []
+    warnings = [r for r in caplog.records if 'holding' in r.getMessage()]
+    assert len(warnings) == 3
+
+
+def test_fresh_state_plans_every_tick_and_resets_once(runtime):
+    # The estimator is created first, so at equal times its state arrives before the tick.
+    _state_publisher(runtime)
+    planner = _planner(runtime)
+    counts_before = runtime.topic_message_counts()
+    runtime.run(until=1.0)
+    counts = runtime.topic_message_counts()
+    for topic in PLANNER_TOPICS:
+        assert counts[topic] - counts_before.get(topic, 0) == 100, topic
+    assert len(planner.planner.resets) == 1
+    reset_time, reset_position, _ = planner.planner.resets[0]
+    assert reset_time == pytest.approx(0.01)
+    np.testing.assert_allclose(reset_position, [0.05, 0.0])
+    assert planner.planner.steps[-1][0] == pytest.approx(1.0)
+
+
+def test_stale_state_holds_then_resumes(runtime):
+    _, timer = _state_publisher(runtime)
+    planner = _planner(runtime, state_timeout=0.05)
+    status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
+    runtime.run(until=0.5)
+    timer.cancel()
+    runtime.run(until=1.0)
+    timer.reset()
+    runtime.run(until=1.5)
+    codes = [(round(conversions.time_from_msg(s.header.stamp), 2), s.status) for s in status]
+    holding = [t for t, code in codes if code == 4]
+    assert holding and min(holding) == pytest.approx(0.56) and max(holding) == 1.0
+    assert all(code == 0 for t, code in codes if t <= 0.55 or t > 1.0)
+    assert len(planner.planner.resets) == 1  # resumed, not restarted
+
+
+def test_cmd_vel_reaches_the_planner_and_non_finite_is_ignored(runtime):
+    _state_publisher(runtime)
+    node = runtime.create_node('teleop')
+    publisher = node.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel', 10)
+    planner = _planner(runtime)
+    good = msgs.get('geometry_msgs/msg/Twist')()
+    good.linear.x = 0.1
+    publisher.publish(good)
+    runtime.run(until=0.1)
+    bad = msgs.get('geometry_msgs/msg/Twist')()
+    bad.linear.x = math.nan
+    publisher.publish(bad)
+    runtime.run(until=0.2)
+    assert all(obs.reference.vx == 0.1 for _, obs in planner.planner.steps)
+
+
+def test_planner_parameters_reject_out_of_range_at_startup_and_live(runtime):
+    with pytest.raises(ParameterError, match='state_timeout.*out of range'):
+        _planner(runtime, state_timeout=-1.0)
+    other = runtime.__class__()  # a fresh graph: the failed node keeps its name
+    planner = _planner(other)
+    result = planner.node.set_parameters([Parameter('state_timeout', value=20.0)])[0]
+    assert not result.successful and 'out of range' in result.reason
+    assert planner.params.state_timeout == 0.05
+    assert planner.node.set_parameters([Parameter('state_timeout', value=0.2)])[0].successful
+    assert planner.params.state_timeout == 0.2
+    assert not planner.node.set_parameters(
+        [Parameter('planner.sampling_period', value=0.02)])[0].successful  # read-only
+    other.close()
+
+
+def _plant(runtime, **overrides):
+    return LipPlantNode(runtime.create_node('lip_plant', parameter_overrides=overrides))
+
+
+def test_lip_plant_follows_zmp_references_with_the_lip_model(runtime):
+    plant = _plant(runtime, initial_x=0.01)
+    node = runtime.create_node('planner_stub')
+    publisher = node.create_publisher(msgs.get('geometry_msgs/msg/PointStamped'), 'walk/zmp_ref',
+                                      10)
+    targets = iter(np.linspace(0.0, 0.02, 50))
+
+    def tick():
+        publisher.publish(conversions.point_stamped_msg(runtime.now_ns * 1e-9, 'odom',
+                                                        [next(targets, 0.02), 0.0]))
+
+    node.create_timer(0.01, tick)
+    states = _collect(runtime, '/walk/com_state', 'ismpc/msg/CoMState')
+    runtime.run(until=0.5)
+    # Replay: the plant steps first at each instant, then the stub's reference arrives.
+    model = LipModel(0.26)
+    state = np.array([[0.01, 0.0], [0.0, 0.0], [0.01, 0.0]])
+    expected = []
+    zmp_targets = list(np.linspace(0.0, 0.02, 50))
+    velocity = np.zeros(2)
+    for k in range(50):
+        state = model.integrate(state, velocity, 0.01)
+        expected.append(state[0, 0])
+        velocity = (np.array([zmp_targets[k], 0.0]) - state[2]) / 0.01
+    assert [s.position.x for s in states] == pytest.approx(expected, abs=1e-12)
+    assert states[0].position.z == pytest.approx(0.26)
+    assert not plant.fallen
+
+
+def test_lip_plant_push_changes_velocity_by_the_impulse(runtime):
+    plant = _plant(runtime, mass=5.0)
+    node = runtime.create_node('pusher')
+    publisher = node.create_publisher(msgs.get('ismpc/msg/Push'), 'sim/push', 10)
+    publisher.publish(conversions.push_msg(0.0, [0.0, 10.0, 0.0], 0.1))
+    runtime.run(until=0.1)
+    # 10 N on 5 kg for 0.1 s: 0.2 m/s, plus what the (slightly) displaced LIP adds.
+    assert plant.state[1, 1] == pytest.approx(0.2, rel=0.05)
+
+
+def test_lip_plant_detects_a_fall(runtime):
+    plant = _plant(runtime, fall_distance=0.1)
+    node = runtime.create_node('pusher')
+    publisher = node.create_publisher(msgs.get('ismpc/msg/Push'), 'sim/push', 10)
+    publisher.publish(conversions.push_msg(0.0, [10.0, 0.0, 0.0], 0.1))
+    runtime.run(until=3.0)
+    assert plant.fallen and 0.1 < plant.fall_time < 1.0
+
+
+def test_lip_plant_noise_is_seeded():
+    from ismpc_ros.runtime import Runtime
+
+    def measure(seed):
+        rt = Runtime()
+        _plant(rt, position_noise=0.01, seed=seed)
+        states = _collect(rt, '/walk/com_state', 'ismpc/msg/CoMState')
+        rt.run(until=0.1)
+        rt.close()
+        return [s.position.x for s in states]
+
+    assert measure(1) == measure(1) != measure(2)

@@ -1,0 +1,265 @@
+"""ROS packaging: package.xml, colcon, CMakeLists/launch/setup references, message files."""
+
+import argparse
+import ast
+import importlib
+import os
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from ismpc_ros.typestore import MESSAGES, NAO_LOLA_MESSAGES
+
+REPO = Path(__file__).resolve().parents[2]
+
+# INTERFACE.md section 3: (constants, fields) per message, as (type, name).
+EXPECTED_FIELDS = {
+    'CoMState': [('std_msgs/Header', 'header'), ('geometry_msgs/Point', 'position'),
+                 ('geometry_msgs/Vector3', 'velocity'), ('geometry_msgs/Vector3', 'acceleration')],
+    'Footstep': [('uint8', 'side'), ('geometry_msgs/Pose', 'pose'),
+                 ('builtin_interfaces/Time', 'touchdown'), ('builtin_interfaces/Time', 'liftoff')],
+    'FootstepPlan': [('std_msgs/Header', 'header'), ('int32', 'phase'), ('Footstep[]', 'steps')],
+    'MpcStatus': [('std_msgs/Header', 'header'), ('uint8', 'status'), ('float64', 'solve_time'),
+                  ('float64', 'tick_time'), ('int32', 'iterations'), ('float64', 'cost'),
+                  ('float64', 'stability_residual'), ('string', 'message')],
+    'Push': [('std_msgs/Header', 'header'), ('string', 'link'),
+             ('geometry_msgs/Vector3', 'force'), ('float64', 'duration')],
+}
+EXPECTED_CONSTANTS = {
+    'Footstep': {'LEFT': 0, 'RIGHT': 1},
+    'FootstepPlan': {'LEFT_STANCE': 0, 'RIGHT_STANCE': 1, 'DOUBLE_STANCE': 2},
+    'MpcStatus': {'OK': 0, 'INACCURATE': 1, 'FALLBACK': 2, 'STOPPED': 3},
+}
+
+
+def _cmake() -> str:
+    return (REPO / 'CMakeLists.txt').read_text()
+
+
+def test_package_xml_parses_with_catkin_pkg():
+    from catkin_pkg.package import parse_package
+    package = parse_package(str(REPO / 'package.xml'))
+    package.validate()
+    assert package.name == 'ismpc'
+    assert package.package_format == 3
+    assert package.get_build_type() == 'ament_cmake'
+    assert 'rosidl_interface_packages' in [g.name for g in package.member_of_groups]
+    buildtool = {d.name for d in package.buildtool_depends}
+    assert {'ament_cmake', 'ament_cmake_python', 'rosidl_default_generators'} <= buildtool
+    exec_deps = {d.name for d in package.exec_depends}
+    assert {'rosidl_default_runtime', 'rclpy', 'launch_ros', 'nao_lola_client'} <= exec_deps
+
+
+def test_every_cmake_find_package_is_a_package_xml_dependency():
+    from catkin_pkg.package import parse_package
+    package = parse_package(str(REPO / 'package.xml'))
+    declared = {d.name for group in (package.buildtool_depends, package.build_depends,
+                                     package.test_depends) for d in group}
+    found = set(re.findall(r'find_package\((\w+)', _cmake()))
+    assert found and found <= declared, found - declared
+
+
+def test_interface_package_name_is_not_a_python_package_of_ours():
+    # rosidl generates a Python module named after the ROS package.
+    assert not (REPO / 'ismpc').exists()
+
+
+def _colcon_packages(workspace: Path) -> list[tuple[str, str]]:
+    colcon = shutil.which('colcon')
+    if colcon:
+        done = subprocess.run([colcon, 'list'], cwd=workspace, capture_output=True, text=True)
+        if done.returncode == 0:
+            rows = [line.split('\t') for line in done.stdout.splitlines() if line.strip()]
+            return [(row[0], row[2].strip('()')) for row in rows]
+    # Without colcon-package-information (the `list` verb): colcon's own discovery API.
+    from colcon_core.package_discovery import add_package_discovery_arguments, discover_packages
+    from colcon_core.package_identification import get_package_identification_extensions
+    parser = argparse.ArgumentParser()
+    add_package_discovery_arguments(parser)
+    cwd = os.getcwd()
+    try:
+        os.chdir(workspace)
+        args = parser.parse_args(['--base-paths', 'src'])
+        found = discover_packages(args, get_package_identification_extensions())
+    finally:
+        os.chdir(cwd)
+    return sorted((d.name, d.type) for d in found)
+
+
+def test_colcon_finds_one_ament_cmake_package(tmp_path):
+    pytest.importorskip('colcon_core')
+    pytest.importorskip('colcon_ros')
+    (tmp_path / 'src').mkdir()
+    (tmp_path / 'src' / 'ismpc').symlink_to(REPO, target_is_directory=True)
+    assert _colcon_packages(tmp_path) == [('ismpc', 'ros.ament_cmake')]
+
+
+def test_cmake_generates_every_message_from_msg_defs():
+    cmake = _cmake()
+    listed = re.search(r'set\(ismpc_MESSAGES ([\w ]+)\)', cmake).group(1).split()
+    assert sorted(listed) == sorted(MESSAGES)
+    for name in listed:
+        assert (REPO / 'msg_defs' / f'{name}.msg').is_file()
+    # rosidl's "<absolute base>:<relative path>" tuple with a msg/ parent folder.
+    assert '"${CMAKE_CURRENT_BINARY_DIR}:msg/${_msg}.msg"' in cmake
+    assert sorted(p.stem for p in (REPO / 'msg_defs').glob('*.msg')) == sorted(MESSAGES)
+
+
+def test_cmake_installs_existing_python_packages_programs_and_directories():
+    cmake = _cmake()
+    for package in re.findall(r'ament_python_install_package\((\w+)\)', cmake):
+        assert (REPO / package / '__init__.py').is_file(), package
+    assert set(re.findall(r'ament_python_install_package\((\w+)\)', cmake)) == {
+        'ismpc_core', 'ismpc_ros', 'ismpc_sim_bridge'}
+    programs = re.search(r'install\(PROGRAMS(.*?)DESTINATION lib/\$\{PROJECT_NAME\}', cmake,
+                         re.S).group(1).split()
+    assert programs
+    for program in programs:
+        path = REPO / program
+        assert path.is_file() and os.access(path, os.X_OK), program
+    for directory in re.search(r'install\(DIRECTORY (.*?) DESTINATION', cmake).group(1).split():
+        assert (REPO / directory).is_dir(), directory
+    assert (REPO / 'test' / 'ros').is_dir()
+
+
+def _programs() -> list[Path]:
+    cmake = _cmake()
+    block = re.search(r'install\(PROGRAMS(.*?)DESTINATION', cmake, re.S).group(1)
+    return [REPO / p for p in block.split()]
+
+
+@pytest.mark.parametrize('program', _programs(), ids=lambda p: p.name)
+def test_every_executable_entry_point_imports(program):
+    tree = ast.parse(program.read_text())
+    imports = [n for n in tree.body if isinstance(n, ast.ImportFrom)]
+    targets = [(n.module, alias.name) for n in imports for alias in n.names
+               if n.module.startswith('ismpc_ros')]
+    assert targets, f'{program} imports no entry point'
+    for module, name in targets:
+        assert callable(getattr(importlib.import_module(module), name))
+    assert program.read_text().startswith('#!/usr/bin/env python3')
+
+
+def test_setup_console_script_imports():
+    setup = (REPO / 'setup.py').read_text()
+    for module, name in re.findall(r"'\w+ = ([\w.]+):(\w+)'", setup):
+        assert callable(getattr(importlib.import_module(module), name))
+
+
+def _launch_files() -> list[Path]:
+    return sorted((REPO / 'launch').glob('*.launch.py'))
+
+
+@pytest.mark.parametrize('launch_file', _launch_files(), ids=lambda p: p.name)
+def test_launch_files_reference_existing_files_and_executables(launch_file):
+    source = launch_file.read_text()
+    tree = ast.parse(source)
+    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in functions
+    strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+               and isinstance(n.value, str)]
+    for name in strings:
+        if name.endswith('.yaml'):
+            assert (REPO / 'config' / name).is_file(), name
+        if name.endswith('.launch.py'):
+            assert (REPO / 'launch' / name).is_file(), name
+    installed = {p.name for p in _programs()}
+    for call in ast.walk(tree):
+        if not isinstance(call, ast.Call):
+            continue
+        keywords = {k.arg: k.value for k in call.keywords if isinstance(k.value, ast.Constant)}
+        if 'package' in keywords and keywords['package'].value == 'ismpc':
+            assert keywords['executable'].value in installed
+
+
+@pytest.mark.parametrize('launch_file', _launch_files(), ids=lambda p: p.name)
+def test_launch_descriptions_build_when_launch_is_installed(launch_file):
+    pytest.importorskip('launch_ros')
+    spec = importlib.util.spec_from_file_location(launch_file.stem.replace('.', '_'),
+                                                  launch_file)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.generate_launch_description().entities
+
+
+def test_graph_file_references_existing_parameter_files():
+    from ismpc_ros.graph import load_graph
+    spec = load_graph(REPO / 'launch' / 'lip_sim.graph.yaml')
+    assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner']
+
+
+def test_parameter_files_use_ros_parameters_format():
+    import yaml
+    for path in (REPO / 'config').glob('*.yaml'):
+        content = yaml.safe_load(path.read_text())
+        assert list(content) == [path.stem], path
+        assert 'ros__parameters' in content[path.stem]
+
+
+def test_msg_files_parse_with_rosbags_and_match_interface():
+    from rosbags.typesys import get_types_from_msg
+    for name in MESSAGES:
+        text = (REPO / 'msg_defs' / f'{name}.msg').read_text()
+        types = get_types_from_msg(text, f'ismpc/msg/{name}')
+        consts, fields = types[f'ismpc/msg/{name}']
+        assert [f[0] for f in fields] == [f[1] for f in EXPECTED_FIELDS[name]]
+        const_values = {c[0]: c[2] for c in consts}
+        for key, value in EXPECTED_CONSTANTS.get(name, {}).items():
+            assert const_values[key] == value
+
+
+def test_msg_files_parse_with_debian_rosidl():
+    python = Path('/usr/bin/python3')
+    if not python.exists():
+        pytest.skip('no Debian python3')
+    probe = subprocess.run([str(python), '-c', 'import rosidl_adapter.parser'],
+                           capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip('python3-rosidl is not installed (apt-get install python3-rosidl)')
+    script = (
+        'import json, sys\n'
+        'from rosidl_adapter.parser import parse_message_file\n'
+        'out = {}\n'
+        'for path in sys.argv[1:]:\n'
+        '    spec = parse_message_file("ismpc", path)\n'
+        '    out[spec.base_type.type] = {\n'
+        '        "fields": [[str(f.type), f.name] for f in spec.fields],\n'
+        '        "constants": {c.name: c.value for c in spec.constants}}\n'
+        'print(json.dumps(out))\n')
+    paths = [str(REPO / 'msg_defs' / f'{name}.msg') for name in MESSAGES]
+    done = subprocess.run([str(python), '-c', script, *paths], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    import json
+    parsed = json.loads(done.stdout)
+    for name, expected in EXPECTED_FIELDS.items():
+        got = [(t.replace('/msg/', '/'), n) for t, n in parsed[name]['fields']]
+        want = [(t if '/' in t or t[0].islower() else f'ismpc/{t}', n) for t, n in expected]
+        assert got == want, name
+        for key, value in EXPECTED_CONSTANTS.get(name, {}).items():
+            assert parsed[name]['constants'][key] == value
+
+
+def test_nao_lola_layouts_match_interface():
+    from ismpc_ros import msgs
+    store = msgs.typestore()
+    assert set(NAO_LOLA_MESSAGES) <= set(store.fielddefs)
+    joint_positions = msgs.get('nao_lola_sensor_msgs/msg/JointPositions')()
+    assert joint_positions.positions.shape == (25,)
+    fsr = [f[0] for f in store.fielddefs['nao_lola_sensor_msgs/msg/FSR'][1]]
+    assert fsr == ['l_foot_front_left', 'l_foot_front_right', 'l_foot_back_left',
+                   'l_foot_back_right', 'r_foot_front_left', 'r_foot_front_right',
+                   'r_foot_back_left', 'r_foot_back_right']
+    command = msgs.get('nao_lola_command_msgs/msg/JointStiffnesses')()
+    assert command.indexes.dtype.name == 'uint8' and command.stiffnesses.dtype.name == 'float32'
+
+
+def test_python_is_310_compatible_syntax():
+    # ast with feature_version catches 3.11+ syntax in the ROS layer (Jazzy ships 3.12, but
+    # the package claims 3.10+).
+    for path in list((REPO / 'ismpc_ros').rglob('*.py')) + _launch_files():
+        ast.parse(path.read_text(), feature_version=(3, 10))
+    assert sys.version_info >= (3, 10)

@@ -1,0 +1,84 @@
+"""The same node classes on rclpy (skipped where rclpy is not installed, as on the dev machine).
+
+No sleeps: the nodes are driven by spin_once with timeouts only as upper bounds, and every
+assertion is on data, never on elapsed time.
+"""
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from fake_planner import FakeConfig, FakePlanner  # noqa: E402
+
+from ismpc_ros import msgs  # noqa: E402
+from ismpc_ros.nodes.gait_planner import GaitPlannerNode  # noqa: E402
+from ismpc_ros.parameters import ParameterError  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def _node(context, name, **overrides):
+    from rclpy.parameter import Parameter
+    return rclpy.create_node(name, context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in overrides.items()])
+
+
+def test_facade_returns_rosidl_classes():
+    assert msgs.backend() == 'rclpy'
+    from geometry_msgs.msg import Twist
+    assert msgs.get('geometry_msgs/msg/Twist') is Twist
+    assert msgs.type_name(Twist()) == 'geometry_msgs/msg/Twist'
+
+
+def test_gait_planner_declares_described_parameters(context):
+    node = _node(context, 'gait_planner')
+    try:
+        shell = GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
+        descriptor = node.describe_parameter('state_timeout')
+        assert descriptor.floating_point_range[0].to_value == 10.0
+        assert node.describe_parameter('planner.sampling_period').read_only
+        from rclpy.parameter import Parameter
+        result = node.set_parameters([Parameter('state_timeout', value=50.0)])[0]
+        assert not result.successful
+        assert node.set_parameters([Parameter('state_timeout', value=0.1)])[0].successful
+        assert shell.params.state_timeout == 0.1
+    finally:
+        node.destroy_node()
+
+
+def test_out_of_range_override_refuses_to_start(context):
+    node = _node(context, 'gait_planner', state_timeout=-1.0)
+    try:
+        with pytest.raises(ParameterError, match='state_timeout'):
+            GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
+    finally:
+        node.destroy_node()
+
+
+def test_holds_without_state_in_rclpy(context):
+    node = _node(context, 'gait_planner')
+    probe = _node(context, 'probe')
+    received = []
+    try:
+        GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
+        probe.create_subscription(msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status',
+                                  received.append, 10)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.add_node(probe)
+        for _ in range(200):
+            executor.spin_once(timeout_sec=0.05)
+            if len(received) >= 3:
+                break
+        assert received and all(s.status == s.NO_STATE for s in received)
+    finally:
+        node.destroy_node()
+        probe.destroy_node()

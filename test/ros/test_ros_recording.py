@@ -1,0 +1,88 @@
+"""rosbag2 recording of the runtime: metadata v9, MCAP, sim-time stamps, readable by both."""
+
+from pathlib import Path
+
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+import yaml
+
+from ismpc_ros import msgs
+from ismpc_ros.runtime import Runtime
+
+
+def _record(bag: Path) -> None:
+    rt = Runtime(record=bag, start_time=2.0)
+    node = rt.create_node('talker', namespace='robot')
+    twist_pub = node.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel', 10)
+    status_pub = node.create_publisher(msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status', 1)
+    node.create_subscription(msgs.get('rosgraph_msgs/msg/Clock'), '/clock', lambda m: None, 10)
+
+    def tick():
+        twist = msgs.get('geometry_msgs/msg/Twist')()
+        twist.linear.x = rt.now_ns * 1e-9
+        twist_pub.publish(twist)
+        status = msgs.get('ismpc/msg/MpcStatus')(status=2, message='fallback')
+        status_pub.publish(status)
+
+    node.create_timer(0.25, tick)
+    rt.run(until=3.0)
+    rt.close()
+
+
+def test_metadata_is_version_9_mcap(tmp_path):
+    bag = tmp_path / 'bag'
+    _record(bag)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9
+    assert info['storage_identifier'] == 'mcap'
+    assert len(info['relative_file_paths']) == 1
+    assert info['relative_file_paths'][0].endswith('.mcap')
+    assert info['message_count'] == 8
+    assert info['starting_time']['nanoseconds_since_epoch'] == 2_250_000_000
+    topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    assert set(topics) == {'/robot/cmd_vel', '/robot/walk/mpc_status'}  # no /clock
+    qos = topics['/robot/walk/mpc_status']['topic_metadata']['offered_qos_profiles'][0]
+    assert qos['reliability'] == 'reliable' and qos['depth'] == 1
+
+
+def test_bag_reads_back_with_rosbags(tmp_path):
+    bag = tmp_path / 'bag'
+    _record(bag)
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {
+            '/robot/cmd_vel': 'geometry_msgs/msg/Twist',
+            '/robot/walk/mpc_status': 'ismpc/msg/MpcStatus'}
+        values = [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()
+                  if c.topic == '/robot/cmd_vel']
+    assert [t for t, _ in values] == [2_250_000_000, 2_500_000_000, 2_750_000_000,
+                                      3_000_000_000]
+    assert [m.linear.x for _, m in values] == [2.25, 2.5, 2.75, 3.0]
+
+
+def test_bag_reads_back_with_the_mcap_reader(tmp_path):
+    bag = tmp_path / 'bag'
+    _record(bag)
+    (mcap_file,) = bag.glob('*.mcap')
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert channels['/robot/walk/mpc_status'].message_encoding == 'cdr'
+        schema = summary.schemas[channels['/robot/walk/mpc_status'].schema_id]
+        assert schema.name == 'ismpc/msg/MpcStatus' and schema.encoding == 'ros2msg'
+        assert b'float64 stability_residual' in schema.data
+        stamps = []
+        for _, _channel, message in reader.iter_messages(topics=['/robot/walk/mpc_status']):
+            stamps.append(message.log_time)
+            decoded = msgs.deserialize(message.data, msgs.get('ismpc/msg/MpcStatus'))
+            assert decoded.status == 2 and decoded.message == 'fallback'
+    assert stamps == [2_250_000_000, 2_500_000_000, 2_750_000_000, 3_000_000_000]
+
+
+def test_existing_bag_directory_is_refused(tmp_path):
+    import pytest
+
+    from ismpc_ros.runtime.recorder import RecorderError
+    (tmp_path / 'bag').mkdir()
+    with pytest.raises(RecorderError, match='exists'):
+        Runtime(record=tmp_path / 'bag')

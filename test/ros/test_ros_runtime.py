@@ -1,0 +1,228 @@
+"""The standalone runtime: names, scheduling, delivery, parameters, logging."""
+
+import logging
+
+import pytest
+
+from ismpc_ros import msgs
+from ismpc_ros.runtime import (
+    GraphError,
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    Parameter,
+    ParameterNotDeclaredException,
+    Runtime,
+)
+from ismpc_ros.runtime.names import InvalidNameError, resolve_topic_name
+
+Twist = msgs.get('geometry_msgs/msg/Twist')
+
+
+@pytest.mark.parametrize('name, namespace, expected', [
+    ('cmd_vel', '', '/cmd_vel'),
+    ('cmd_vel', '/robot', '/robot/cmd_vel'),
+    ('walk/com_state', 'robot/', '/robot/walk/com_state'),
+    ('/clock', '/robot', '/clock'),
+    ('~/debug', '/robot', '/robot/node/debug'),
+])
+def test_topic_names_resolve_like_rcl(name, namespace, expected):
+    assert resolve_topic_name(name, namespace, 'node') == expected
+
+
+@pytest.mark.parametrize('name', ['', 'a//b', 'a/', '1abc', 'a b', '~x'])
+def test_invalid_topic_names_are_rejected(name):
+    with pytest.raises(InvalidNameError):
+        resolve_topic_name(name, '/', 'node')
+
+
+def test_timers_fire_on_sim_time_in_creation_order(runtime):
+    calls = []
+    a = runtime.create_node('a')
+    b = runtime.create_node('b')
+    a.create_timer(0.01, lambda: calls.append(('a', runtime.now_ns)))
+    b.create_timer(0.02, lambda: calls.append(('b', runtime.now_ns)))
+    runtime.run(until=0.04)
+    assert calls == [('a', 10_000_000), ('a', 20_000_000), ('b', 20_000_000),
+                     ('a', 30_000_000), ('a', 40_000_000), ('b', 40_000_000)]
+    assert a.get_clock().now().nanoseconds == 40_000_000
+
+
+def test_time_advances_without_timers(runtime):
+    runtime.run(duration=1.5)
+    assert runtime.now_ns == 1_500_000_000
+
+
+def test_timer_cancel_and_reset(runtime):
+    node = runtime.create_node('n')
+    calls = []
+    timer = node.create_timer(0.1, lambda: calls.append(runtime.now_ns))
+    runtime.run(until=0.2)
+    timer.cancel()
+    runtime.run(until=0.5)
+    assert calls == [100_000_000, 200_000_000]
+    timer.reset()
+    runtime.run(until=0.7)
+    assert calls[2:] == [600_000_000, 700_000_000]
+
+
+def test_messages_are_copies_delivered_after_the_publishing_callback(runtime):
+    talker = runtime.create_node('talker', namespace='robot')
+    listener = runtime.create_node('listener', namespace='robot')
+    publisher = talker.create_publisher(Twist, 'cmd_vel', 10)
+    received = []
+    listener.create_subscription(Twist, '/robot/cmd_vel', received.append, 10)
+    sent = Twist()
+
+    def tick():
+        sent.linear.x = runtime.now_ns * 1e-9
+        publisher.publish(sent)
+        assert received == [] or received[-1].linear.x < sent.linear.x  # not yet delivered
+
+    talker.create_timer(0.1, tick)
+    runtime.run(until=0.3)
+    assert [m.linear.x for m in received] == pytest.approx([0.1, 0.2, 0.3])
+    assert received[0] is not sent
+    assert publisher.topic_name == '/robot/cmd_vel'
+    assert runtime.topic_names_and_types() == [('/robot/cmd_vel', ['geometry_msgs/msg/Twist'])]
+
+
+def test_keep_last_depth_drops_old_messages(runtime):
+    node = runtime.create_node('n')
+    publisher = node.create_publisher(Twist, 'x', 10)
+    received = []
+    node.create_subscription(Twist, 'x', lambda m: received.append(m.linear.x), 1)
+
+    def burst():
+        for value in (1.0, 2.0, 3.0):
+            message = Twist()
+            message.linear.x = value
+            publisher.publish(message)
+
+    node.create_timer(0.1, burst)
+    runtime.run(until=0.1)
+    assert received == [3.0]
+
+
+def test_graph_errors(runtime):
+    node = runtime.create_node('n')
+    node.create_publisher(Twist, 'x', 10)
+    with pytest.raises(GraphError, match='has type'):
+        node.create_publisher(msgs.get('std_msgs/msg/String'), 'x', 10)
+    publisher = node.create_publisher(Twist, 'y', 10)
+    with pytest.raises(msgs.MessageTypeError):
+        publisher.publish(msgs.get('std_msgs/msg/String')())
+    with pytest.raises(GraphError, match='exists already'):
+        runtime.create_node('n')
+    with pytest.raises(GraphError, match='positive'):
+        node.create_timer(0.0, lambda: None)
+
+
+def test_clock_is_published_only_to_subscribers(runtime):
+    node = runtime.create_node('n')
+    stamps = []
+    node.create_subscription(msgs.get('rosgraph_msgs/msg/Clock'), '/clock',
+                             lambda m: stamps.append((m.clock.sec, m.clock.nanosec)), 10)
+    node.create_timer(0.5, lambda: None)
+    runtime.run(until=1.0)
+    assert stamps == [(0, 500_000_000), (1, 0)]
+
+
+def test_destroyed_node_stops(runtime):
+    node = runtime.create_node('n')
+    calls = []
+    node.create_timer(0.1, lambda: calls.append(1))
+    node.destroy_node()
+    runtime.run(until=1.0)
+    assert calls == [] and runtime.nodes == []
+
+
+def test_runs_are_deterministic():
+    def trace(seed):
+        rt = Runtime(seed=seed)
+        node = rt.create_node('n')
+        values = []
+        publisher = node.create_publisher(Twist, 'x', 10)
+        node.create_subscription(Twist, 'x', lambda m: values.append(m.linear.x), 10)
+
+        def tick():
+            message = Twist()
+            message.linear.x = float(rt.rng.normal())
+            publisher.publish(message)
+
+        node.create_timer(0.01, tick)
+        rt.run(until=0.5)
+        rt.close()
+        return values
+
+    assert trace(3) == trace(3)
+    assert trace(3) != trace(4)
+
+
+def _descriptor(low, high, read_only=False):
+    descriptor = msgs.get('rcl_interfaces/msg/ParameterDescriptor')()
+    bounds = msgs.get('rcl_interfaces/msg/FloatingPointRange')(from_value=low, to_value=high,
+                                                              step=0.0)
+    descriptor.floating_point_range = [bounds]
+    descriptor.read_only = read_only
+    return descriptor
+
+
+def test_parameters_follow_rclpy_rules():
+    rt = Runtime()
+    node = rt.create_node('n', parameter_overrides={'gain': 2.0, 'name': 'x', 'count': 3})
+    assert node.get_parameter('use_sim_time').value is True
+    assert node.declare_parameter('gain', 1.0, _descriptor(0.0, 5.0)).value == 2.0
+    assert node.declare_parameter('name', 'y').value == 'x'
+    with pytest.raises(InvalidParameterTypeException):
+        node.declare_parameter('count', 1.0)  # an int override for a double parameter
+    with pytest.raises(ParameterNotDeclaredException):
+        node.get_parameter('nope')
+    results = node.set_parameters([Parameter('gain', value=9.0), Parameter('gain', value=4.0),
+                                   Parameter('gain', value=4)])
+    assert [r.successful for r in results] == [False, True, False]
+    assert 'out of range' in results[0].reason
+    assert node.get_parameter('gain').value == 4.0
+    node.declare_parameter('fixed', 1.0, _descriptor(0.0, 5.0, read_only=True))
+    assert not node.set_parameters([Parameter('fixed', value=2.0)])[0].successful
+    rt.close()
+
+
+def test_out_of_range_override_is_rejected_at_declaration():
+    rt = Runtime()
+    node = rt.create_node('n', parameter_overrides={'gain': 7.0})
+    with pytest.raises(InvalidParameterValueException, match='out of range'):
+        node.declare_parameter('gain', 1.0, _descriptor(0.0, 5.0))
+    rt.close()
+
+
+def test_on_set_callbacks_can_veto(runtime):
+    node = runtime.create_node('n')
+    node.declare_parameter('gain', 1.0)
+    result_cls = msgs.get('rcl_interfaces/msg/SetParametersResult')
+    node.add_on_set_parameters_callback(
+        lambda params: result_cls(successful=params[0].value < 3.0, reason='too big'))
+    assert node.set_parameters([Parameter('gain', value=2.0)])[0].successful
+    result = node.set_parameters([Parameter('gain', value=3.5)])[0]
+    assert not result.successful and result.reason == 'too big'
+    assert node.get_parameter('gain').value == 2.0
+
+
+def test_logger_throttles_on_sim_time(runtime, caplog):
+    node = runtime.create_node('n', namespace='robot')
+    logger = node.get_logger()
+
+    def tick():
+        logger.warning('throttled', throttle_duration_sec=1.0)
+        logger.info('once', once=True)
+        logger.info('skipped', skip_first=True)
+
+    node.create_timer(0.1, tick)
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=2.5)
+    lines = [r.getMessage() for r in caplog.records]
+    throttled = [line for line in lines if 'throttled' in line]
+    assert throttled == ['[WARN] [0.100] [robot.n]: throttled',
+                         '[WARN] [1.100] [robot.n]: throttled',
+                         '[WARN] [2.100] [robot.n]: throttled']
+    assert sum('once' in line for line in lines) == 1
+    assert sum('skipped' in line for line in lines) == 24
