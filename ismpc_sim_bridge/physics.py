@@ -1,0 +1,741 @@
+"""The ROS-free NAO simulator core: PyBullet physics stepped in 12 ms LoLA cycles.
+
+:class:`NaoSim` owns one PyBullet world (DIRECT by default, real-time off, fixed physics step)
+holding a flat ground and the NAO model of :mod:`ismpc_sim_bridge.model`. Each call of
+:meth:`NaoSim.step_cycle` re-applies the retained LoLA commands (:mod:`ismpc_sim_bridge.lola`),
+advances one LoLA cycle of physics substeps and returns a :class:`SimSample`: the sensor readings
+of INTERFACE.md section 1 (with seeded noise), the ground truth of section 2 and the fall status of
+section 5. The ROS bridge node only converts these to messages.
+"""
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+import tempfile
+
+import numpy as np
+import pybullet
+from pybullet_utils import bullet_client
+
+from ismpc_sim_bridge import model
+from ismpc_sim_bridge.lola import LolaCommandState
+from ismpc_sim_bridge.model.posture import DEFAULT_COM_HEIGHT, standing_posture
+from ismpc_sim_bridge.model.urdf import write_urdf
+
+STANDARD_GRAVITY = 9.80665  # [m/s^2], the unit of the FSR readings (kg)
+
+
+@dataclass(frozen=True)
+class NaoSimConfig:
+    """Parameters of the simulator.
+
+    Attributes:
+        physics_dt: Physics step [s] (at most 1 ms; the LoLA cycle must be a whole number of
+            steps).
+        lola_cycle: LoLA cycle [s] (12 ms on the real robot).
+        gravity: Gravity magnitude [m/s^2].
+        solver_iterations: Bullet constraint solver iterations per step (20 keeps the servos
+            and contacts converged standing and is about 20 % faster than 50).
+        contact_stiffness: Stiffness of each robot-ground contact point [N/m], or 0 for Bullet's
+            rigid contacts; finite stiffness makes the load split over the sole determinate
+            (rigid contacts spread the weight arbitrarily over the corners).
+        contact_damping: Damping of each contact point [N s/m].
+        standing_com_height: CoM height of the initial standing posture [m].
+        initial_stiffness: Stiffness of every joint after a reset, in [0, 1].
+        servo_time_constant: Time constant of the position servo at stiffness 1 [s]; stiffness
+            s gives s times the gain (time constant / s) and s times the torque limit.
+        joint_friction: Coulomb friction torque of every joint's gearbox [N m]: a limp joint
+            (stiffness 0) still resists motion with this torque, as the real NAO's gears do.
+        foot_friction: Coulomb friction coefficient of the feet on the ground.
+        link_friction: Friction coefficient of the other links on the ground.
+        joint_position_noise: Standard deviation of the joint encoder noise [rad].
+        accelerometer_noise: Standard deviation of the accelerometer noise [m/s^2].
+        gyroscope_noise: Standard deviation of the gyroscope noise [rad/s].
+        angle_noise: Standard deviation of the torso angle noise [rad].
+        fsr_noise: Standard deviation of the noise of each FSR cell [kg] (readings stay >= 0).
+        fall_tilt: Fall when the torso tilt (angle of its z axis from vertical) exceeds this [rad].
+        fall_height_fraction: Fall when the torso height drops below this fraction of the
+            nominal height.
+        nominal_torso_height: Nominal (walking) torso height above the ground [m]; None = the
+            torso height of the standing posture.
+    """
+
+    physics_dt: float = 0.001
+    lola_cycle: float = 0.012
+    gravity: float = 9.81
+    solver_iterations: int = 20
+    contact_stiffness: float = 1e5
+    contact_damping: float = 1000.0
+    standing_com_height: float = DEFAULT_COM_HEIGHT
+    initial_stiffness: float = 1.0
+    servo_time_constant: float = 0.01
+    joint_friction: float = 0.05
+    foot_friction: float = 1.0
+    link_friction: float = 0.8
+    joint_position_noise: float = 2e-4
+    accelerometer_noise: float = 0.02
+    gyroscope_noise: float = 0.002
+    angle_noise: float = 0.001
+    fsr_noise: float = 0.005
+    fall_tilt: float = 0.5
+    fall_height_fraction: float = 0.6
+    nominal_torso_height: float | None = None
+
+    def __post_init__(self):
+        if not 0.0 < self.physics_dt <= 0.001:
+            raise ValueError(f'physics_dt: must be in (0, 0.001] s, got {self.physics_dt}')
+        ratio = self.lola_cycle / self.physics_dt
+        if not (self.lola_cycle > 0.0 and abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1):
+            raise ValueError(f'lola_cycle: must be a positive multiple of physics_dt, got '
+                             f'{self.lola_cycle} s with physics_dt {self.physics_dt} s')
+        if not self.gravity > 0.0:
+            raise ValueError(f'gravity: must be > 0, got {self.gravity}')
+        if self.solver_iterations < 1:
+            raise ValueError(f'solver_iterations: must be >= 1, got {self.solver_iterations}')
+        if not 0.15 <= self.standing_com_height <= 0.3:
+            raise ValueError(f'standing_com_height: must be in [0.15, 0.3] m, got '
+                             f'{self.standing_com_height}')
+        if not 0.0 <= self.initial_stiffness <= 1.0:
+            raise ValueError(f'initial_stiffness: must be in [0, 1], got {self.initial_stiffness}')
+        if not self.servo_time_constant >= self.physics_dt:
+            raise ValueError(f'servo_time_constant: must be >= physics_dt, got '
+                             f'{self.servo_time_constant}')
+        if not (self.contact_stiffness >= 0.0 and self.contact_damping > 0.0):
+            raise ValueError('contact_stiffness: contact stiffness must be >= 0 (0 = rigid) and '
+                             'damping > 0')
+        for name in ('joint_friction', 'foot_friction', 'link_friction', 'joint_position_noise',
+                     'accelerometer_noise', 'gyroscope_noise', 'angle_noise', 'fsr_noise'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name}: must be finite and >= 0, got {value}')
+        if not 0.0 < self.fall_tilt < math.pi:
+            raise ValueError(f'fall_tilt: must be in (0, pi) rad, got {self.fall_tilt}')
+        if not 0.0 < self.fall_height_fraction < 1.0:
+            raise ValueError(f'fall_height_fraction: must be in (0, 1), got '
+                             f'{self.fall_height_fraction}')
+        if self.nominal_torso_height is not None and not self.nominal_torso_height > 0.0:
+            raise ValueError(f'nominal_torso_height: must be > 0 m, got '
+                             f'{self.nominal_torso_height}')
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per LoLA cycle."""
+        return int(round(self.lola_cycle / self.physics_dt))
+
+
+@dataclass(frozen=True)
+class LolaSensors:
+    """One LoLA cycle of sensor readings (INTERFACE.md section 1). Arrays are float64.
+
+    Attributes:
+        joint_positions: (25,) measured joint positions, LoLA order [rad].
+        joint_stiffnesses: (25,) applied stiffnesses, LoLA order, in [0, 1].
+        joint_velocities: (25,) joint velocities [rad/s] (sim extra for ``joint_states``).
+        joint_efforts: (25,) motor torques [N m] (sim extra for ``joint_states``).
+        fsr: (8,) FSR cell loads [kg], in :data:`ismpc_sim_bridge.model.FSR_FIELD_NAMES` order
+            (l front_left, front_right, back_left, back_right, then r).
+        accelerometer: (3,) specific force in the IMU frame [m/s^2] (+g on z standing).
+        gyroscope: (3,) angular velocity of the torso in the IMU frame [rad/s].
+        angle: (2,) torso roll and pitch [rad].
+        imu_orientation: (4,) orientation of the IMU frame in the world, quaternion (x, y, z, w)
+            (noise-free; the real robot does not publish it).
+    """
+
+    joint_positions: np.ndarray
+    joint_stiffnesses: np.ndarray
+    joint_velocities: np.ndarray
+    joint_efforts: np.ndarray
+    fsr: np.ndarray
+    accelerometer: np.ndarray
+    gyroscope: np.ndarray
+    angle: np.ndarray
+    imu_orientation: np.ndarray
+
+    def fsr_fields(self) -> dict[str, float]:
+        """FSR readings keyed by the nao_lola_sensor_msgs/FSR field names [kg]."""
+        return {name: float(v) for name, v in zip(model.FSR_FIELD_NAMES, self.fsr)}
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """The true state (INTERFACE.md section 2), world (= ``odom``) frame, noise-free.
+
+    Attributes:
+        torso_position: (3,) torso frame origin [m].
+        torso_orientation: (4,) torso orientation, quaternion (x, y, z, w).
+        torso_linear_velocity: (3,) velocity of the torso frame origin, world axes [m/s].
+        torso_angular_velocity: (3,) torso angular velocity, world axes [rad/s].
+        com_position: (3,) whole-body CoM [m].
+        com_velocity: (3,) whole-body CoM velocity [m/s].
+        com_acceleration: (3,) CoM acceleration averaged over the last cycle [m/s^2].
+        cop: (3,) centre of pressure of all ground contacts averaged over the cycle [m], or None
+            without contact.
+        left_sole_position: (3,) l_sole frame origin [m].
+        left_sole_orientation: (4,) l_sole orientation (x, y, z, w).
+        right_sole_position: (3,) r_sole frame origin [m].
+        right_sole_orientation: (4,) r_sole orientation (x, y, z, w).
+        left_normal_force: Ground normal force on the left foot, cycle average [N].
+        right_normal_force: Ground normal force on the right foot, cycle average [N].
+        contact_links: Names of the links touching the ground during the cycle.
+    """
+
+    torso_position: np.ndarray
+    torso_orientation: np.ndarray
+    torso_linear_velocity: np.ndarray
+    torso_angular_velocity: np.ndarray
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    com_acceleration: np.ndarray
+    cop: np.ndarray | None
+    left_sole_position: np.ndarray
+    left_sole_orientation: np.ndarray
+    right_sole_position: np.ndarray
+    right_sole_orientation: np.ndarray
+    left_normal_force: float
+    right_normal_force: float
+    contact_links: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class FallStatus:
+    """Fall detection of INTERFACE.md section 5 (latched: once fallen, stays fallen until reset).
+
+    Attributes:
+        fell: Whether the robot has fallen since the last reset.
+        fall_time: Sim time of the first fall [s], or None.
+        reason: Why ('tilt', 'height', 'contact:<link>'), empty if not fallen.
+    """
+
+    fell: bool = False
+    fall_time: float | None = None
+    reason: str = ''
+
+
+@dataclass(frozen=True)
+class SimSample:
+    """What one LoLA cycle produces.
+
+    Attributes:
+        time: Sim time at the end of the cycle [s].
+        sensors: Sensor readings (section 1).
+        ground_truth: Ground truth (section 2).
+        fall: Fall status (section 5).
+    """
+
+    time: float
+    sensors: LolaSensors
+    ground_truth: GroundTruth
+    fall: FallStatus
+
+
+@dataclass
+class _Push:
+    link_index: int
+    force: np.ndarray
+    end_time: float
+
+
+@dataclass
+class _CycleAccumulator:
+    """Contact quantities summed over the substeps of one cycle."""
+
+    fsr_newton: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    cop_moment: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    normal_total: float = 0.0
+    foot_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    contact_links: set = field(default_factory=set)
+    steps: int = 0
+
+
+def fall_reason(torso_rotation: np.ndarray, torso_height: float, nominal_torso_height: float,
+                non_foot_contacts, max_tilt: float = 0.5, height_fraction: float = 0.6) -> str:
+    """The fall test of INTERFACE.md section 5.
+
+    Args:
+        torso_rotation: (3, 3) torso orientation in the world.
+        torso_height: Torso frame height above the ground [m].
+        nominal_torso_height: Nominal walking torso height [m].
+        non_foot_contacts: Names of links other than the feet touching the ground.
+        max_tilt: Largest torso tilt (angle of its z axis from vertical) that is no fall [rad].
+        height_fraction: Fall below this fraction of the nominal torso height.
+
+    Returns:
+        '' if not fallen, else 'tilt', 'height' or 'contact:<links>'.
+    """
+    tilt = math.acos(max(-1.0, min(1.0, float(torso_rotation[2, 2]))))
+    if tilt > max_tilt:
+        return 'tilt'
+    if torso_height < height_fraction * nominal_torso_height:
+        return 'height'
+    if non_foot_contacts:
+        return 'contact:' + ','.join(sorted(non_foot_contacts))
+    return ''
+
+
+def _rotation(quaternion) -> np.ndarray:
+    return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+
+
+class NaoSim:
+    """PyBullet simulation of the NAO with LoLA semantics, stepped in LoLA cycles.
+
+    Args:
+        seed: Seed of the sensor noise generator.
+        gui: Open a PyBullet GUI window instead of the default headless DIRECT mode.
+        physics_dt: Physics step [s]; overrides ``config.physics_dt`` if given.
+        config: Simulator parameters (default :class:`NaoSimConfig`).
+
+    The world is reset to the standing posture on construction (see :meth:`reset`).
+    """
+
+    def __init__(self, seed: int = 0, gui: bool = False, physics_dt: float | None = None,
+                 config: NaoSimConfig | None = None):
+        config = NaoSimConfig() if config is None else config
+        if physics_dt is not None:
+            config = NaoSimConfig(**{**config.__dict__, 'physics_dt': physics_dt})
+        self.config = config
+        self._seed = seed
+        self._rng = np.random.default_rng(seed)
+        self._client = bullet_client.BulletClient(
+            connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self._setup_world()
+        self.lola = LolaCommandState()
+        self._standing = standing_posture(config.standing_com_height)
+        self.reset()
+
+    # --- world -----------------------------------------------------------------------------------
+    def _setup_world(self) -> None:
+        c = self._client
+        cfg = self.config
+        c.setRealTimeSimulation(0)
+        c.setGravity(0.0, 0.0, -cfg.gravity)
+        c.setPhysicsEngineParameter(fixedTimeStep=cfg.physics_dt, numSubSteps=1,
+                                    numSolverIterations=cfg.solver_iterations,
+                                    deterministicOverlappingPairs=1)
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.ground = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=plane)
+        c.changeDynamics(self.ground, -1, lateralFriction=1.0, restitution=0.0)
+        # the model without its massless frame links, generated from the same table; the sole,
+        # IMU and FSR frames are computed from the table's offsets
+        with tempfile.TemporaryDirectory() as tmp:
+            self.robot = c.loadURDF(
+                str(write_urdf(Path(tmp) / 'nao_physics.urdf', frames=False)),
+                basePosition=(0.0, 0.0, 0.5), flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        num = c.getNumJoints(self.robot)
+        self._link_index = {model.TORSO_FRAME: -1, model.BASE_FRAME: -1, '': -1}
+        joint_index = {}
+        for i in range(num):
+            info = c.getJointInfo(self.robot, i)
+            joint_index[info[1].decode()] = i
+            self._link_index[info[12].decode()] = i
+        self._link_name = {i: n for n, i in self._link_index.items() if n}
+        self._link_name[-1] = model.TORSO_FRAME
+        missing = [n for n in model.URDF_JOINT_NAMES if n not in joint_index]
+        if missing:
+            raise RuntimeError(f'URDF joints missing in PyBullet: {missing}')
+        self._joint_indices = [joint_index[n] for n in model.URDF_JOINT_NAMES]
+        # measured LoLA joints: the URDF joint of the same name (LHipYawPitch for index 7)
+        urdf_pos = {n: k for k, n in enumerate(model.URDF_JOINT_NAMES)}
+        self._lola_from_urdf = np.array([urdf_pos[n] for n in model.LOLA_JOINT_NAMES])
+        self._effort = np.array([model.JOINT_SPECS[n].effort for n in model.URDF_JOINT_NAMES])
+        for k, name in zip(self._joint_indices, model.URDF_JOINT_NAMES):
+            c.changeDynamics(self.robot, k, maxJointVelocity=model.JOINT_SPECS[name].velocity,
+                             jointDamping=0.0)
+        self._foot_indices = [self._link_index[n] for n in model.FOOT_LINKS]
+        self._foot_slot = {index: k for k, index in enumerate(self._foot_indices)}
+        self._sole_offset = tuple(float(v) for v in model.SOLE_IN_ANKLE)
+        for link in range(-1, num):
+            friction = (cfg.foot_friction if link in self._foot_indices else cfg.link_friction)
+            # friction anchors: static friction holds the contact point; without them the feet
+            # creep ~0.3 mm/s standing and the creep leaves internal stress that skews the FSR
+            # split between cells
+            c.changeDynamics(self.robot, link, lateralFriction=friction, restitution=0.0,
+                             linearDamping=0.0, angularDamping=0.0, frictionAnchor=1)
+            if cfg.contact_stiffness > 0.0:
+                c.changeDynamics(self.robot, link, contactStiffness=cfg.contact_stiffness,
+                                 contactDamping=cfg.contact_damping)
+        self._masses = np.array([c.getDynamicsInfo(self.robot, i)[0] for i in range(-1, num)])
+        self.total_mass = float(self._masses.sum())  # [kg]
+        info = c.getDynamicsInfo(self.robot, -1)
+        self._base_inertial_inverse = c.invertTransform(info[3], info[4])
+        self._fsr_geometry = self._fsr_rectangles()
+
+    @staticmethod
+    def _fsr_rectangles() -> list[tuple[float, float, float, float]]:
+        """Per foot, the (x_back, x_front, y_right, y_left) of the FSR cell rectangle [m, sole]."""
+        out = []
+        for side in ('l', 'r'):
+            cells = model.FSR_POSITIONS_IN_SOLE[side]  # FL, FR, BL, BR
+            out.append((0.5 * (cells[2, 0] + cells[3, 0]), 0.5 * (cells[0, 0] + cells[1, 0]),
+                        0.5 * (cells[1, 1] + cells[3, 1]), 0.5 * (cells[0, 1] + cells[2, 1])))
+        return out
+
+    def close(self) -> None:
+        """Disconnect from PyBullet (the object is unusable afterwards)."""
+        if self._client is not None:
+            self._client.disconnect()
+            self._client = None
+
+    def __enter__(self) -> 'NaoSim':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def client(self) -> bullet_client.BulletClient:
+        """The PyBullet client (for visualisation or debugging; not needed to drive the sim)."""
+        return self._client
+
+    @property
+    def time(self) -> float:
+        """Sim time since the last reset [s]."""
+        return self._step_count * self.config.physics_dt
+
+    @property
+    def standing_posture(self) -> np.ndarray:
+        """The standing posture used by :meth:`reset`, LoLA order [rad] (a copy)."""
+        return self._standing.copy()
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Names of the links that can be pushed ('' and 'base_link' are the torso too)."""
+        return tuple(sorted(n for n in self._link_index if n))
+
+    # --- reset -----------------------------------------------------------------------------------
+    def reset(self, posture=None, position_xy=(0.0, 0.0), yaw: float = 0.0,
+              stiffness: float | None = None, seed: int | None = None) -> SimSample:
+        """Put the robot at rest on the ground in a posture, feet flat, and restart the clock.
+
+        The retained LoLA commands become the posture with the given stiffness; pushes are
+        cleared and the fall status too.
+
+        Args:
+            posture: 25 joint positions, LoLA order [rad] (default: the standing posture at
+                ``config.standing_com_height``). The torso is placed upright; the lowest sole
+                touches the ground.
+            position_xy: Torso x, y in the world [m].
+            yaw: Torso yaw [rad].
+            stiffness: Stiffness of every joint (default ``config.initial_stiffness``).
+            seed: Re-seed the sensor noise (default: keep the generator running).
+
+        Returns:
+            The sample of the initial state (time 0).
+
+        Raises:
+            ValueError: If the posture does not have 25 finite values or stiffness is outside
+                [0, 1].
+        """
+        c = self._client
+        q = self._standing if posture is None else np.asarray(posture, dtype=float).reshape(-1)
+        if q.shape[0] != model.NUM_LOLA_JOINTS or not np.all(np.isfinite(q)):
+            raise ValueError(f'posture: need {model.NUM_LOLA_JOINTS} finite joint positions')
+        stiffness = self.config.initial_stiffness if stiffness is None else float(stiffness)
+        if not 0.0 <= stiffness <= 1.0:
+            raise ValueError(f'stiffness: must be in [0, 1], got {stiffness}')
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.lola.reset(q, np.full(model.NUM_LOLA_JOINTS, stiffness))
+        q_urdf = self.lola.urdf_positions()  # clamped, RHipYawPitch coupled
+        for k, value in zip(self._joint_indices, q_urdf):
+            c.resetJointState(self.robot, k, float(value), 0.0)
+        orientation = c.getQuaternionFromEuler((0.0, 0.0, yaw))
+        self._set_torso_pose((0.0, 0.0, 1.0), orientation)
+        soles = self._sole_poses()
+        lowest = min(soles[0][0][2], soles[1][0][2])
+        torso_z = 1.0 - lowest + 1e-4
+        self._set_torso_pose((position_xy[0], position_xy[1], torso_z), orientation)
+        c.resetBaseVelocity(self.robot, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        self._nominal_torso_height = (torso_z if self.config.nominal_torso_height is None
+                                      else self.config.nominal_torso_height)
+        self._step_count = 0
+        self._pushes: list[_Push] = []
+        self._fall = FallStatus()
+        self._commands_dirty = True
+        self._imu_velocity = np.zeros(3)
+        self._com_velocity = self._com()[1]
+        sample = self._read(_CycleAccumulator(), self._imu_velocity, self._com_velocity,
+                            dt=self.config.lola_cycle)
+        self._last_sample = sample
+        return sample
+
+    def _set_torso_pose(self, position, orientation) -> None:
+        """Place the torso *link frame* (PyBullet's base pose is its inertial frame)."""
+        c = self._client
+        info = c.getDynamicsInfo(self.robot, -1)
+        pos, orn = c.multiplyTransforms(position, orientation, info[3], info[4])
+        c.resetBasePositionAndOrientation(self.robot, pos, orn)
+
+    # --- commands --------------------------------------------------------------------------------
+    def apply_joint_positions(self, indexes, positions) -> None:
+        """Merge an ``effectors/joint_positions`` command (see :class:`LolaCommandState`).
+
+        Raises:
+            LolaCommandError: If rejected (nothing applied).
+        """
+        self.lola.apply_positions(indexes, positions)
+        self._commands_dirty = True
+
+    def apply_joint_stiffnesses(self, indexes, stiffnesses) -> None:
+        """Merge an ``effectors/joint_stiffnesses`` command (see :class:`LolaCommandState`).
+
+        Raises:
+            LolaCommandError: If rejected (nothing applied).
+        """
+        self.lola.apply_stiffnesses(indexes, stiffnesses)
+        self._commands_dirty = True
+
+    def push(self, force, duration: float, link: str = '') -> None:
+        """Apply a constant external force at a link's CoM from now on for a duration.
+
+        Args:
+            force: (3,) force in the world (``odom``) frame [N].
+            duration: How long [s] (rounded to physics steps; at least one step if > 0).
+            link: Link name; '' (default), 'torso' or 'base_link' = the torso.
+
+        Raises:
+            ValueError: On an unknown link, a negative or non-finite duration or a bad force.
+        """
+        if link not in self._link_index:
+            raise ValueError(f'link: unknown link {link!r}; known: {self.link_names}')
+        force = np.asarray(force, dtype=float).reshape(-1)
+        if force.shape[0] != 3 or not np.all(np.isfinite(force)):
+            raise ValueError('force: need 3 finite values [N]')
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise ValueError(f'duration: must be finite and >= 0 s, got {duration}')
+        steps = max(1, int(round(duration / self.config.physics_dt))) if duration > 0 else 0
+        self._pushes.append(_Push(self._link_index[link], force,
+                                  (self._step_count + steps) * self.config.physics_dt))
+
+    def _apply_motors(self) -> None:
+        cfg = self.config
+        stiffness = self.lola.urdf_stiffnesses()
+        gains = stiffness * (cfg.physics_dt / cfg.servo_time_constant)
+        self._client.setJointMotorControlArray(
+            self.robot, self._joint_indices, pybullet.POSITION_CONTROL,
+            targetPositions=self.lola.urdf_positions().tolist(),
+            targetVelocities=[0.0] * len(self._joint_indices),
+            positionGains=gains.tolist(), velocityGains=[1.0] * len(self._joint_indices),
+            # velocityGain 1 with positionGain 0 (limp) is a zero-velocity motor limited to the
+            # friction torque: Coulomb joint friction
+            forces=np.maximum(stiffness * self._effort, self.config.joint_friction).tolist())
+        self._commands_dirty = False
+
+    # --- stepping --------------------------------------------------------------------------------
+    def step_cycle(self) -> SimSample:
+        """Advance one LoLA cycle (``config.substeps`` physics steps) and read the sensors.
+
+        Returns:
+            The sample at the end of the cycle.
+        """
+        c = self._client
+        if self._commands_dirty:
+            self._apply_motors()
+        acc = _CycleAccumulator()
+        for _ in range(self.config.substeps):
+            now = self._step_count * self.config.physics_dt
+            self._pushes = [p for p in self._pushes if p.end_time > now + 1e-12]
+            for p in self._pushes:
+                if p.link_index == -1:
+                    point = c.getBasePositionAndOrientation(self.robot)[0]
+                else:
+                    point = c.getLinkState(self.robot, p.link_index)[0]
+                c.applyExternalForce(self.robot, p.link_index, p.force.tolist(), point,
+                                     pybullet.WORLD_FRAME)
+            c.stepSimulation()
+            self._step_count += 1
+            self._accumulate_contacts(acc)
+        imu_velocity_before, com_velocity_before = self._imu_velocity, self._com_velocity
+        sample = self._read(acc, imu_velocity_before, com_velocity_before,
+                            dt=self.config.lola_cycle)
+        self._last_sample = sample
+        return sample
+
+    def run(self, duration: float) -> SimSample:
+        """Step whole LoLA cycles for (at least) a duration with the retained commands.
+
+        Args:
+            duration: Sim time to advance [s].
+
+        Returns:
+            The last sample.
+        """
+        sample = self._last_sample
+        for _ in range(int(math.ceil(duration / self.config.lola_cycle - 1e-9))):
+            sample = self.step_cycle()
+        return sample
+
+    @property
+    def last_sample(self) -> SimSample:
+        """The sample of the last cycle (or of the reset)."""
+        return self._last_sample
+
+    # --- readings --------------------------------------------------------------------------------
+    def _torso_pose(self):
+        c = self._client
+        pos, orn = c.getBasePositionAndOrientation(self.robot)
+        return c.multiplyTransforms(pos, orn, *self._base_inertial_inverse)
+
+    def _sole_poses(self):
+        c = self._client
+        out = []
+        for index in self._foot_indices:
+            state = c.getLinkState(self.robot, index, computeForwardKinematics=1)
+            out.append(c.multiplyTransforms(state[4], state[5], model.SOLE_IN_ANKLE.tolist(),
+                                            (0.0, 0.0, 0.0, 1.0)))
+        return out
+
+    def _com(self):
+        c = self._client
+        base_pos, _ = c.getBasePositionAndOrientation(self.robot)
+        base_vel, _ = c.getBaseVelocity(self.robot)
+        positions = [base_pos]
+        velocities = [base_vel]
+        states = c.getLinkStates(self.robot, list(range(len(self._masses) - 1)),
+                                 computeLinkVelocity=1)
+        for s in states:
+            positions.append(s[0])
+            velocities.append(s[6])
+        m = self._masses[:, None]
+        total = self.total_mass
+        return ((m * np.array(positions)).sum(0) / total,
+                (m * np.array(velocities)).sum(0) / total)
+
+    def _accumulate_contacts(self, acc: _CycleAccumulator) -> None:
+        # plain Python floats: for the ~8 contact points numpy's per-call overhead dominates
+        acc.steps += 1
+        contacts = self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground)
+        if not contacts:
+            return
+        soles = {}
+        foot_load = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # per foot: force, moments in sole frame
+        fsr = acc.fsr_newton
+        mx = my = mz = total = 0.0
+        for contact in contacts:
+            force = contact[9]
+            if force <= 0.0:
+                continue
+            link = contact[3]
+            px, py, pz = contact[6]
+            acc.contact_links.add(link)
+            mx += force * px
+            my += force * py
+            mz += force * pz
+            total += force
+            foot = self._foot_slot.get(link)
+            if foot is None:
+                continue
+            if foot not in soles:
+                state = self._client.getLinkState(self.robot, link, computeForwardKinematics=1)
+                r = self._client.getMatrixFromQuaternion(state[5])
+                ox, oy, oz = self._sole_offset
+                origin = (state[4][0] + r[0] * ox + r[1] * oy + r[2] * oz,
+                          state[4][1] + r[3] * ox + r[4] * oy + r[5] * oz,
+                          state[4][2] + r[6] * ox + r[7] * oy + r[8] * oz)
+                soles[foot] = (origin, r)
+            (sx, sy, sz), r = soles[foot]
+            dx, dy, dz = px - sx, py - sy, pz - sz
+            local_x = r[0] * dx + r[3] * dy + r[6] * dz  # R^T d: the point in the sole frame
+            local_y = r[1] * dx + r[4] * dy + r[7] * dz
+            foot_load[foot][0] += force
+            foot_load[foot][1] += force * local_x
+            foot_load[foot][2] += force * local_y
+        for foot, (force, moment_x, moment_y) in enumerate(foot_load):
+            if force <= 0.0:
+                continue
+            # the sole as a plate on its four cells: split the foot's load at the foot's own
+            # CoP, bilinearly over the cell rectangle (clamped to it), so the cells' CoP is the
+            # true one whenever it lies between the cells
+            x_back, x_front, y_right, y_left = self._fsr_geometry[foot]
+            u = min(max((moment_x / force - x_back) / (x_front - x_back), 0.0), 1.0)
+            v = min(max((moment_y / force - y_right) / (y_left - y_right), 0.0), 1.0)
+            k = 4 * foot
+            fsr[k] += force * u * v
+            fsr[k + 1] += force * u * (1.0 - v)
+            fsr[k + 2] += force * (1.0 - u) * v
+            fsr[k + 3] += force * (1.0 - u) * (1.0 - v)
+            acc.foot_force[foot] += force
+        acc.cop_moment += (mx, my, mz)
+        acc.normal_total += total
+
+    def _read(self, acc: _CycleAccumulator, imu_velocity_before: np.ndarray,
+              com_velocity_before: np.ndarray, dt: float) -> SimSample:
+        c = self._client
+        cfg = self.config
+        rng = self._rng
+        steps = max(acc.steps, 1)
+        # joints
+        states = c.getJointStates(self.robot, self._joint_indices)
+        q = np.array([s[0] for s in states])[self._lola_from_urdf]
+        qd = np.array([s[1] for s in states])[self._lola_from_urdf]
+        tau = np.array([s[3] for s in states])[self._lola_from_urdf]
+        # torso / IMU
+        torso_pos, torso_orn = self._torso_pose()
+        rot = _rotation(torso_orn)
+        base_pos = np.array(c.getBasePositionAndOrientation(self.robot)[0])
+        base_vel, omega = (np.array(v) for v in c.getBaseVelocity(self.robot))
+        torso_pos = np.array(torso_pos)
+        imu_pos = torso_pos + rot @ model.IMU_IN_TORSO
+        imu_velocity = base_vel + np.cross(omega, imu_pos - base_pos)
+        torso_velocity = base_vel + np.cross(omega, torso_pos - base_pos)
+        gravity = np.array([0.0, 0.0, -cfg.gravity])
+        imu_acc = (imu_velocity - imu_velocity_before) / dt
+        accelerometer = rot.T @ (imu_acc - gravity)
+        gyroscope = rot.T @ omega
+        roll = math.atan2(rot[2, 1], rot[2, 2])
+        pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
+        com, com_velocity = self._com()
+        com_acc = (com_velocity - com_velocity_before) / dt
+        self._imu_velocity, self._com_velocity = imu_velocity, com_velocity
+        fsr = acc.fsr_newton / steps / STANDARD_GRAVITY
+        sensors = LolaSensors(
+            joint_positions=q + rng.normal(0.0, cfg.joint_position_noise, q.shape),
+            joint_stiffnesses=self.lola.stiffnesses,
+            joint_velocities=qd,
+            joint_efforts=tau,
+            fsr=np.maximum(fsr + rng.normal(0.0, cfg.fsr_noise, 8) * (fsr > 0.0), 0.0),
+            accelerometer=accelerometer + rng.normal(0.0, cfg.accelerometer_noise, 3),
+            gyroscope=gyroscope + rng.normal(0.0, cfg.gyroscope_noise, 3),
+            angle=np.array([roll, pitch]) + rng.normal(0.0, cfg.angle_noise, 2),
+            imu_orientation=np.array(torso_orn),
+        )
+        soles = self._sole_poses()
+        cop = acc.cop_moment / acc.normal_total if acc.normal_total > 0.0 else None
+        truth = GroundTruth(
+            torso_position=torso_pos,
+            torso_orientation=np.array(torso_orn),
+            torso_linear_velocity=torso_velocity,
+            torso_angular_velocity=omega,
+            com_position=com,
+            com_velocity=com_velocity,
+            com_acceleration=com_acc,
+            cop=cop,
+            left_sole_position=np.array(soles[0][0]),
+            left_sole_orientation=np.array(soles[0][1]),
+            right_sole_position=np.array(soles[1][0]),
+            right_sole_orientation=np.array(soles[1][1]),
+            left_normal_force=float(acc.foot_force[0] / steps),
+            right_normal_force=float(acc.foot_force[1] / steps),
+            contact_links=tuple(sorted(self._link_name[i] for i in acc.contact_links)),
+        )
+        time = self.time
+        if not self._fall.fell:
+            reason = fall_reason(
+                torso_rotation=rot, torso_height=float(torso_pos[2]),
+                nominal_torso_height=self._nominal_torso_height,
+                non_foot_contacts=[self._link_name[i] for i in acc.contact_links
+                                   if i not in self._foot_indices],
+                max_tilt=cfg.fall_tilt, height_fraction=cfg.fall_height_fraction)
+            if reason:
+                self._fall = FallStatus(True, time, reason)
+        return SimSample(time, sensors, truth, self._fall)
+
+    def urdf_joint_positions(self) -> dict[str, float]:
+        """True positions of all 26 URDF revolute joints, including RHipYawPitch [rad]."""
+        states = self._client.getJointStates(self.robot, self._joint_indices)
+        return {name: float(st[0]) for name, st in zip(model.URDF_JOINT_NAMES, states)}
+
+    @property
+    def nominal_torso_height(self) -> float:
+        """Torso height used by the fall test [m] (standing height unless configured)."""
+        return self._nominal_torso_height

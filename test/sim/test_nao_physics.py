@@ -1,0 +1,191 @@
+"""The simulator core: standing, sensors, ground truth, pushes and falls (headless, seeded)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ismpc_sim_bridge import model
+from ismpc_sim_bridge.physics import NaoSim, NaoSimConfig, fall_reason
+
+
+@pytest.fixture(scope='module')
+def sim():
+    with NaoSim(seed=7) as nao:
+        yield nao
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match='physics_dt'):
+        NaoSimConfig(physics_dt=0.002)
+    with pytest.raises(ValueError, match='lola_cycle'):
+        NaoSimConfig(physics_dt=0.0007)
+    with pytest.raises(ValueError, match='initial_stiffness'):
+        NaoSimConfig(initial_stiffness=1.5)
+    with pytest.raises(ValueError, match='accelerometer_noise'):
+        NaoSimConfig(accelerometer_noise=-1.0)
+    assert NaoSimConfig(physics_dt=0.0005).substeps == 24
+
+
+def test_reset_state(sim):
+    sample = sim.reset()
+    truth = sample.ground_truth
+    assert sample.time == 0.0 and not sample.fall.fell
+    assert sim.total_mass == pytest.approx(model.TOTAL_MASS, abs=1e-6)
+    # standing posture: CoM 0.26 m above the soles, over the sole centres, soles on the ground
+    assert truth.com_position[2] == pytest.approx(0.26, abs=2e-3)
+    assert truth.left_sole_position[2] == pytest.approx(0.0, abs=1e-3)
+    assert truth.right_sole_position[1] - truth.left_sole_position[1] == pytest.approx(-0.1)
+    assert truth.com_position[0] == pytest.approx(truth.left_sole_position[0], abs=1e-3)
+    assert np.allclose(sample.sensors.joint_stiffnesses, 1.0)
+
+
+def test_stands_five_seconds_and_sensors_read_standing(sim):
+    sim.reset()
+    samples = [sim.step_cycle() for _ in range(int(round(5.0 / 0.012)))]
+    last = samples[-1]
+    assert last.time == pytest.approx(5.0, abs=0.012)
+    assert not any(s.fall.fell for s in samples)
+    com = np.array([s.ground_truth.com_position for s in samples])
+    assert np.all(np.abs(com[:, 2] - 0.26) < 0.005)  # CoM height held
+    assert np.ptp(com[:, 0]) < 0.002 and np.ptp(com[:, 1]) < 0.002  # no drift
+    for start, end in ((samples[0].ground_truth.left_sole_position,
+                        last.ground_truth.left_sole_position),
+                       (samples[0].ground_truth.right_sole_position,
+                        last.ground_truth.right_sole_position)):
+        assert np.linalg.norm(end[:2] - start[:2]) < 2e-4  # the feet do not creep
+    late = samples[-100:]
+    fsr = np.array([s.sensors.fsr for s in late])
+    assert fsr.sum(1).mean() == pytest.approx(sim.total_mass, rel=0.02)  # FSR total = mass
+    assert np.all(fsr > 0.2)  # every cell loaded standing flat
+    # both feet carry about half the weight
+    assert fsr[:, :4].sum(1).mean() == pytest.approx(fsr[:, 4:].sum(1).mean(), rel=0.25)
+    acc = np.array([s.sensors.accelerometer for s in late]).mean(0)
+    assert acc[2] == pytest.approx(9.81, abs=0.1)
+    assert np.all(np.abs(acc[:2]) < 0.1)
+    gyro = np.array([s.sensors.gyroscope for s in late]).mean(0)
+    assert np.all(np.abs(gyro) < 0.01)
+    angle = np.array([s.sensors.angle for s in late]).mean(0)
+    assert np.all(np.abs(angle) < 0.02)
+    # CoP of the contacts under the CoM in static balance
+    assert np.allclose(last.ground_truth.cop[:2], last.ground_truth.com_position[:2], atol=3e-3)
+    assert last.ground_truth.contact_links == (model.LEFT_FOOT_LINK, model.RIGHT_FOOT_LINK)
+    left = last.ground_truth.left_normal_force + last.ground_truth.right_normal_force
+    assert left == pytest.approx(sim.total_mass * 9.81, rel=0.02)
+
+
+def test_fsr_follow_the_centre_of_pressure(sim):
+    """Leaning forward (ankles pitched down: negative AnklePitch) loads the front cells."""
+    sim.reset()
+    ankles = [model.LOLA_INDEX['LAnklePitch'], model.LOLA_INDEX['RAnklePitch']]
+    q = sim.standing_posture[ankles]
+    for k in range(40):  # ramp over 0.48 s: a step would rock the rigid robot onto its toes
+        sim.apply_joint_positions(ankles, q - 0.06 * (k + 1) / 40)
+        sim.step_cycle()
+    sample = sim.run(1.0)
+    assert not sample.fall.fell
+    fsr = sample.sensors.fsr
+    assert fsr[[0, 1, 4, 5]].sum() > 1.5 * fsr[[2, 3, 6, 7]].sum()  # front > back
+    truth = sample.ground_truth
+    sole_x = 0.5 * (truth.left_sole_position[0] + truth.right_sole_position[0])
+    assert truth.cop[0] > sole_x + 0.01
+    assert truth.cop[0] == pytest.approx(truth.com_position[0], abs=3e-3)  # static balance
+    # the FSR centre of pressure (cell loads at the cell positions) agrees with the true one
+    cells = np.vstack([model.FSR_POSITIONS_IN_SOLE['l'] + truth.left_sole_position,
+                       model.FSR_POSITIONS_IN_SOLE['r'] + truth.right_sole_position])
+    assert fsr @ cells[:, 0] / fsr.sum() == pytest.approx(truth.cop[0], abs=5e-3)
+
+
+def test_free_fall_reads_zero_specific_force(sim):
+    sim.reset()
+    client = sim.client
+    position, orientation = client.getBasePositionAndOrientation(sim.robot)
+    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], 2.0),
+                                           orientation)
+    sim.step_cycle()
+    sample = sim.step_cycle()
+    assert np.linalg.norm(sample.sensors.accelerometer) < 0.3
+    assert sample.ground_truth.cop is None
+    assert sample.ground_truth.com_velocity[2] < -0.1
+    assert np.all(sample.sensors.fsr == 0.0)
+
+
+def test_gyroscope_and_ground_truth_follow_a_rotation(sim):
+    sim.reset()
+    client = sim.client
+    position, orientation = client.getBasePositionAndOrientation(sim.robot)
+    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], 2.0),
+                                           orientation)
+    client.resetBaseVelocity(sim.robot, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))  # yaw 1 rad/s
+    sample = sim.step_cycle()
+    assert sample.sensors.gyroscope[2] == pytest.approx(1.0, abs=0.05)
+    assert sample.ground_truth.torso_angular_velocity[2] == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize('force, falls', [
+    ((0.0, 15.0, 0.0), False),  # 1.5 N s: the capture point stays in the support polygon
+    ((0.0, -15.0, 0.0), False),
+    ((12.0, 0.0, 0.0), False),
+    ((0.0, 60.0, 0.0), True),  # 6 N s: ~1.1 m/s CoM velocity, far outside
+    ((40.0, 0.0, 0.0), True),
+])
+def test_push_falls_or_not_as_physics_says(sim, force, falls):
+    sim.reset()
+    sim.run(0.1)
+    sim.push(force, duration=0.1)
+    sample = sim.run(2.0)
+    assert sample.fall.fell == falls
+    if falls:
+        assert sample.fall.fall_time > 0.1
+        # fell in the push direction
+        direction = np.array(force[:2]) / np.linalg.norm(force[:2])
+        assert (sample.ground_truth.com_position[:2] @ direction) > 0.05
+
+
+def test_push_rejects_bad_input(sim):
+    with pytest.raises(ValueError, match='link'):
+        sim.push((1.0, 0.0, 0.0), 0.1, link='NoSuchLink')
+    with pytest.raises(ValueError, match='duration'):
+        sim.push((1.0, 0.0, 0.0), -0.1)
+    with pytest.raises(ValueError, match='force'):
+        sim.push((1.0, 0.0), 0.1)
+
+
+def test_push_on_a_named_link_moves_it(sim):
+    sim.reset()
+    sim.push((0.0, 0.0, 30.0), duration=0.1, link='LWrist')
+    before = sim.urdf_joint_positions()['LShoulderPitch']
+    sim.run(0.1)
+    assert sim.urdf_joint_positions()['LShoulderPitch'] < before - 0.05  # arm lifted
+
+
+def test_limp_robot_falls_and_the_fall_latches(sim):
+    sample = sim.reset(stiffness=0.0)
+    assert not sample.fall.fell
+    sample = sim.run(1.5)
+    assert sample.fall.fell
+    assert sample.fall.reason in ('tilt', 'height') or sample.fall.reason.startswith('contact:')
+    first = sample.fall.fall_time
+    assert 0.0 < first < 1.5
+    assert sim.step_cycle().fall.fall_time == first  # latched
+    assert not sim.reset().fall.fell  # cleared by a reset
+
+
+def test_fall_reason_definition():
+    upright = np.eye(3)
+    assert fall_reason(upright, 0.30, 0.31, []) == ''
+    tilt = 0.6
+    tilted = np.array([[1.0, 0.0, 0.0], [0.0, math.cos(tilt), -math.sin(tilt)],
+                       [0.0, math.sin(tilt), math.cos(tilt)]])
+    assert fall_reason(tilted, 0.30, 0.31, []) == 'tilt'
+    assert fall_reason(upright, 0.18, 0.31, []) == 'height'  # below 60 % of 0.31 m
+    assert fall_reason(upright, 0.30, 0.31, ['LWrist', 'Head']) == 'contact:Head,LWrist'
+
+
+def test_seeded_noise_is_reproducible():
+    readings = []
+    for _ in range(2):
+        with NaoSim(seed=11) as nao:
+            nao.run(0.12)
+            readings.append(nao.step_cycle().sensors.accelerometer)
+    assert np.array_equal(readings[0], readings[1])
