@@ -1,0 +1,533 @@
+"""CoM and torso state estimation from joint positions, IMU and FSR only (no ground truth).
+
+Kinematic odometry anchored at the support foot:
+
+- torso orientation R = Rz(psi) Ry(theta) Rx(phi): roll phi and pitch theta from the legs'
+  kinematics (support sole flat) corrected by the low-passed difference to the IMU (the LoLA
+  `angle` when given, else a complementary filter of gyro and accelerometer); yaw psi
+  from the kinematics (default: the support sole keeps its anchored yaw, psi = psi_anchor -
+  yaw(Ry(theta) Rx(phi) R_sole_in_torso), exact since a left factor Rz adds to the yaw) or
+  integrated from the gyro;
+- torso position p = p_anchor - R p_sole_in_torso (the support sole does not move);
+- CoM c = p + R c_in_torso (whole-body CoM from the joint positions);
+- when the FSR support detection switches foot, the new support sole's pose is computed from the
+  kinematics (with the old anchor), flattened onto the ground (z = ground height,
+  roll = pitch = 0, x, y and yaw kept) and fixed; the pose is averaged over the samples since the
+  new sole touched down (FSR contact), which divides the joint noise entering the odometry's
+  random walk by sqrt(samples);
+- velocities from Kalman filters: the CoM's with the LIP as process model and the FSR centre of
+  pressure as input (:class:`~ismpc_core.estimation.filters.LipComFilter`), the torso's with
+  constant velocity (:class:`~ismpc_core.estimation.filters.ConstantVelocityFilter`).
+
+The kinematics come from any object with `soles_and_com_in_torso(joints) -> (T_left, T_right,
+com)` (4x4 sole-to-torso transforms, CoM in the torso frame), e.g.
+:class:`ismpc_core.wholebody.RobotModel`; this module itself needs numpy only.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Protocol
+
+import numpy as np
+
+from ismpc_core.errors import ConfigError
+from ismpc_core.estimation.filters import (
+    ConstantVelocityFilter,
+    LipComFilter,
+    SupportDetector,
+)
+from ismpc_core.types import Phase, Side
+
+GRAVITY = 9.80665  # [m/s^2], standard
+# NAO FSR cell positions in the sole frames (x, y) [m]: the published positions in the ankle
+# frames minus the sole centre's 0.02 m offset; FSR field order.
+NAO_FSR_CELLS_IN_SOLE: tuple[tuple[float, float], ...] = (
+    (0.05025, 0.0299), (0.05025, -0.0231), (-0.05025, 0.0299), (-0.04965, -0.0191),
+    (0.05025, 0.0231), (0.05025, -0.0299), (-0.05025, 0.0191), (-0.04965, -0.0299),
+)
+
+
+class Kinematics(Protocol):
+    """Forward kinematics relative to the torso."""
+
+    def soles_and_com_in_torso(self, joint_positions: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(T_left_sole_to_torso (4, 4), T_right_sole_to_torso (4, 4), com_in_torso (3,))."""
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """State estimator parameters.
+
+    Attributes:
+        yaw_source: 'kinematics' (support sole keeps its yaw) or 'gyro' (integrated rate).
+        use_angle: use the IMU's roll/pitch (`angle`) when given; else the complementary filter.
+        tilt_gain: complementary filter: fraction of the accelerometer tilt blended in per second
+            [1/s] (the gyro integrates the rest).
+        max_accel_deviation: accelerometer ignored when | |a| - g | exceeds this [m/s^2].
+        com_acceleration_density: Kalman q of the CoM filter [m^2/s^3].
+        com_measurement_std: Kalman measurement noise of the kinematic CoM [m].
+        torso_acceleration_density: Kalman q of the torso position filter [m^2/s^3].
+        contact_load: FSR load above which a foot is in contact [kg].
+        switch_fraction: fraction of the total load needed to take over support, (0.5, 1].
+        min_total_load: below this total load the robot is lifted: no support, estimate held [kg].
+        ground_height: z of the ground in odom [m].
+        initial_torso_xy: torso (x, y) in odom at the first update / reset [m].
+        initial_yaw: torso yaw in odom at the first update / reset [rad].
+        max_time_gap: a longer gap between updates restarts the velocity filters [s].
+        velocity_model: 'lip' (CoM filter with the LIP and the FSR centre of pressure as input,
+            little lag) or 'constant_velocity' (model-free).
+        gravity: [m/s^2].
+        tilt_fusion_time_constant: torso roll/pitch = kinematic tilt (support sole flat) plus
+            the IMU - kinematic offset low-passed with this time constant [s]; 0 = IMU only.
+        fsr_cells_in_sole: (x, y) of the 8 FSR cells in their sole frames [m], FSR field order
+            (left front-left, front-right, back-left, back-right, then right).
+    """
+
+    yaw_source: str = 'kinematics'
+    velocity_model: str = 'lip'
+    use_angle: bool = True
+    tilt_gain: float = 2.0
+    max_accel_deviation: float = 3.0
+    com_acceleration_density: float = 1.0
+    com_measurement_std: float = 0.001
+    torso_acceleration_density: float = 10.0
+    contact_load: float = 0.3
+    switch_fraction: float = 0.6
+    min_total_load: float = 1.0
+    ground_height: float = 0.0
+    initial_torso_xy: tuple[float, float] = (0.0, 0.0)
+    initial_yaw: float = 0.0
+    max_time_gap: float = 0.1
+    gravity: float = GRAVITY
+    tilt_fusion_time_constant: float = 0.3
+    fsr_cells_in_sole: tuple[tuple[float, float], ...] = NAO_FSR_CELLS_IN_SOLE
+
+    def __post_init__(self):
+        if self.velocity_model not in ('lip', 'constant_velocity'):
+            raise ConfigError('velocity_model', f"must be 'lip' or 'constant_velocity', got "
+                              f'{self.velocity_model!r}')
+        cells = np.asarray(self.fsr_cells_in_sole, dtype=float)
+        if cells.shape != (8, 2) or not np.all(np.isfinite(cells)):
+            raise ConfigError('fsr_cells_in_sole', 'must be 8 finite (x, y) pairs')
+        if not (math.isfinite(self.tilt_fusion_time_constant)
+                and self.tilt_fusion_time_constant >= 0.0):
+            raise ConfigError('tilt_fusion_time_constant', 'must be finite and >= 0')
+        if not (math.isfinite(self.gravity) and self.gravity > 0.0):
+            raise ConfigError('gravity', f'must be > 0, got {self.gravity}')
+        if self.yaw_source not in ('kinematics', 'gyro'):
+            raise ConfigError('yaw_source', f"must be 'kinematics' or 'gyro', got "
+                              f'{self.yaw_source!r}')
+        for name in ('tilt_gain', 'max_accel_deviation', 'com_acceleration_density',
+                     'com_measurement_std', 'torso_acceleration_density', 'contact_load',
+                     'min_total_load', 'max_time_gap'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ConfigError(name, f'must be a finite number > 0, got {value!r}')
+        if not 0.5 < self.switch_fraction <= 1.0:
+            raise ConfigError('switch_fraction', f'must be in (0.5, 1], got '
+                              f'{self.switch_fraction}')
+        if len(self.initial_torso_xy) != 2 or not all(
+                math.isfinite(v) for v in self.initial_torso_xy):
+            raise ConfigError('initial_torso_xy', 'must be two finite numbers')
+        for name in ('ground_height', 'initial_yaw'):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(name, 'must be finite')
+
+
+@dataclass(frozen=True)
+class EstimatorInput:
+    """One sample of the robot's own sensors.
+
+    Attributes:
+        joint_positions: 25 joints, LoLA order [rad].
+        accelerometer: specific force in the torso (IMU) frame, +g on z standing [m/s^2].
+        gyroscope: angular velocity in the torso frame [rad/s].
+        fsr: 8 cell loads [kg]: left front-left, front-right, back-left, back-right, then right.
+        angle: IMU (roll, pitch) [rad], or None.
+    """
+
+    joint_positions: np.ndarray
+    accelerometer: np.ndarray
+    gyroscope: np.ndarray
+    fsr: np.ndarray
+    angle: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class EstimatorOutput:
+    """State estimate in odom.
+
+    Attributes:
+        time: sample time [s].
+        com_position: CoM (x, y, z) [m].
+        com_velocity: CoM velocity [m/s].
+        torso_position: torso frame origin [m].
+        torso_orientation: torso quaternion (x, y, z, w) in odom.
+        torso_linear_velocity: torso origin velocity, odom axes [m/s].
+        torso_angular_velocity: torso angular velocity, torso axes (the gyro) [rad/s].
+        support: support foot, None when the robot is lifted.
+        phase: LEFT_STANCE / RIGHT_STANCE / DOUBLE_STANCE from the FSR contacts (None if lifted).
+        left_load: left foot load [kg].
+        right_load: right foot load [kg].
+        valid: False when the input was unusable and the previous estimate is repeated.
+        message: why not valid (empty otherwise).
+    """
+
+    time: float
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    torso_position: np.ndarray
+    torso_orientation: np.ndarray
+    torso_linear_velocity: np.ndarray
+    torso_angular_velocity: np.ndarray
+    support: Side | None
+    phase: Phase | None
+    left_load: float = 0.0
+    right_load: float = 0.0
+    valid: bool = True
+    message: str = ''
+
+
+def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) [rad]."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr]])
+
+
+def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) of R = Rz(yaw) Ry(pitch) Rx(roll): from R's first column
+    (cy cp, sy cp, -sp) and last row (-sp, cp sr, cp cr) [rad]."""
+    return (math.atan2(rotation[2, 1], rotation[2, 2]),
+            math.asin(max(-1.0, min(1.0, -rotation[2, 0]))),
+            math.atan2(rotation[1, 0], rotation[0, 0]))
+
+
+def quaternion_of(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method, w >= 0)."""
+    m = rotation
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+    q = np.array(q)
+    if q[3] < 0.0:
+        q = -q
+    return q / np.linalg.norm(q)
+
+
+def _vector(value, size: int) -> np.ndarray | None:
+    try:
+        array = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        return None
+    return array
+
+
+@dataclass
+class _Anchor:
+    side: Side
+    position: np.ndarray  # sole centre in odom [m]
+    yaw: float  # [rad]
+
+
+class StateEstimator:
+    """Kinematic-inertial estimator: `update(sample, time) -> EstimatorOutput`.
+
+    Args:
+        kinematics: forward kinematics relative to the torso (e.g. a RobotModel).
+        config: parameters.
+        num_joints: expected joint vector length (25 for the NAO).
+    """
+
+    def __init__(self, kinematics: Kinematics, config: EstimatorConfig | None = None,
+                 num_joints: int = 25):
+        self.kinematics = kinematics
+        self.config = config or EstimatorConfig()
+        self._num_joints = num_joints
+        cfg = self.config
+        self._support = SupportDetector(cfg.contact_load, cfg.switch_fraction,
+                                        cfg.min_total_load)
+        self._make_filters()
+        self._cells = np.asarray(cfg.fsr_cells_in_sole, dtype=float)
+        self._anchor: _Anchor | None = None
+        self._roll = 0.0
+        self._pitch = 0.0
+        self._yaw = cfg.initial_yaw
+        self._initial_xy = np.array(cfg.initial_torso_xy, dtype=float)
+        self._time: float | None = None
+        self._last: EstimatorOutput | None = None
+        self._other_sum = np.zeros(3)  # running sum of the other sole's position [m]
+        self._other_yaw_ref = 0.0  # [rad]
+        self._other_yaw_sum = 0.0  # [rad]
+        self._other_count = 0
+        self._tilt_offset: np.ndarray | None = None  # IMU - kinematic (roll, pitch) [rad]
+
+    @property
+    def output(self) -> EstimatorOutput | None:
+        """The latest estimate (None before the first valid sample)."""
+        return self._last
+
+    def reset(self, torso_xy: tuple[float, float] | None = None, yaw: float | None = None
+              ) -> None:
+        """Restart: the next sample re-defines odom with the torso at `torso_xy`, `yaw`."""
+        cfg = self.config
+        self._initial_xy = np.array(cfg.initial_torso_xy if torso_xy is None else torso_xy,
+                                    dtype=float)
+        self._yaw = cfg.initial_yaw if yaw is None else float(yaw)
+        self._anchor = None
+        self._time = None
+        self._last = None
+        self._other_count = 0
+        self._tilt_offset = None
+        self._support.reset()
+        self._make_filters()
+
+    def _make_filters(self) -> None:
+        cfg = self.config
+        variance = cfg.com_measurement_std ** 2
+        self._com_filter = LipComFilter(cfg.com_acceleration_density, variance)
+        self._torso_filter = ConstantVelocityFilter(cfg.torso_acceleration_density, variance)
+
+    def update(self, sample: EstimatorInput, time: float) -> EstimatorOutput:
+        """Fuse one sample. Never raises: unusable input repeats the last estimate, invalid.
+
+        Args:
+            sample: the sensors.
+            time: sample time [s].
+
+        Returns:
+            The estimate.
+        """
+        try:
+            return self._update(sample, time)
+        except Exception as error:  # noqa: BLE001 - an estimator tick must never raise
+            return self._invalid(time, f'{type(error).__name__}: {error}')
+
+    # ---------------------------------------------------------------- internals
+    def _invalid(self, time, message: str) -> EstimatorOutput:
+        last = self._last
+        if last is None:
+            nan = np.full(3, np.nan)
+            return EstimatorOutput(time, nan, nan.copy(), nan.copy(), np.array([0, 0, 0, 1.0]),
+                                   nan.copy(), nan.copy(), None, None, valid=False,
+                                   message=message)
+        return EstimatorOutput(time, last.com_position, last.com_velocity, last.torso_position,
+                               last.torso_orientation, last.torso_linear_velocity,
+                               last.torso_angular_velocity, last.support, last.phase,
+                               last.left_load, last.right_load, False, message)
+
+    def _update(self, sample: EstimatorInput, time: float) -> EstimatorOutput:
+        cfg = self.config
+        joints = _vector(sample.joint_positions, self._num_joints)
+        accel = _vector(sample.accelerometer, 3)
+        gyro = _vector(sample.gyroscope, 3)
+        fsr = _vector(sample.fsr, 8)
+        if joints is None or accel is None or gyro is None or fsr is None:
+            return self._invalid(time, 'joint, IMU or FSR values missing, mis-shaped or NaN')
+        if not math.isfinite(time):
+            return self._invalid(time, 'time must be finite')
+        angle = None
+        if sample.angle is not None and cfg.use_angle:
+            angle = _vector(sample.angle, 2)
+        dt = 0.0 if self._time is None else time - self._time
+        if self._time is not None and dt <= 0.0:
+            return self._invalid(time, f'time did not advance ({dt:.6f} s)')
+        restart = self._time is None or dt > cfg.max_time_gap
+        self._time = time
+
+        self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)
+        support = self._support.update(fsr)
+        left_in_torso, right_in_torso, com_in_torso = self.kinematics.soles_and_com_in_torso(
+            joints)
+        soles = {Side.LEFT: left_in_torso, Side.RIGHT: right_in_torso}
+        roll, pitch = self._fuse_tilt(None if self._anchor is None else soles[self._anchor.side],
+                                      dt, restart)
+        tilt = rotation_rpy(roll, pitch, 0.0)
+
+        if self._anchor is None:
+            side = support.support or Side.LEFT
+            rotation = rotation_rpy(roll, pitch, self._yaw)
+            sole = soles[side]
+            torso = np.array([self._initial_xy[0], self._initial_xy[1], 0.0])
+            sole_world = torso + rotation @ sole[0:3, 3]
+            torso[2] += cfg.ground_height - sole_world[2]
+            self._anchor = self._flat_anchor(side, torso, rotation, sole)
+        elif support.support is not None and support.support is not self._anchor.side:
+            # switch: the new support sole's pose from the kinematics, then fixed; the mean over
+            # the double support (the sole was already down) when there is one, which averages
+            # the joint noise out of the odometry's random walk
+            if self._other_count > 0:
+                position = self._other_sum / self._other_count
+                self._anchor = _Anchor(support.support,
+                                       np.array([position[0], position[1], cfg.ground_height]),
+                                       self._other_yaw_ref + self._other_yaw_sum
+                                       / self._other_count)
+            else:
+                rotation = self._rotation(tilt, soles[self._anchor.side], gyro, dt)
+                torso = self._anchor.position - rotation @ soles[self._anchor.side][0:3, 3]
+                self._anchor = self._flat_anchor(support.support, torso, rotation,
+                                                 soles[support.support])
+            self._other_count = 0
+
+        sole = soles[self._anchor.side]
+        if cfg.yaw_source == 'kinematics':
+            # psi = psi_anchor - yaw(R_tilt R_sole): the sole keeps its anchored yaw
+            relative = tilt @ sole[0:3, 0:3]
+            self._yaw = self._anchor.yaw - math.atan2(relative[1, 0], relative[0, 0])
+        elif not restart:
+            self._yaw += dt * self._yaw_rate(gyro)
+        rotation = rotation_rpy(roll, pitch, self._yaw)
+        torso = self._anchor.position - rotation @ sole[0:3, 3]
+        com = torso + rotation @ com_in_torso
+        self._accumulate_other_sole(support, soles, torso, rotation)
+
+        if restart:
+            self._com_filter.reset(com)
+            self._torso_filter.reset(torso)
+        else:
+            cop = None
+            if cfg.velocity_model == 'lip':
+                cop = self._centre_of_pressure(fsr, soles, torso, rotation)
+            self._com_filter.update(com, dt, cop, cfg.gravity, cfg.ground_height)
+            self._torso_filter.update(torso, dt)
+        if support.support is None:
+            phase = None
+        elif support.left_contact and support.right_contact:
+            phase = Phase.DOUBLE_STANCE
+        else:
+            phase = Phase.LEFT_STANCE if support.support is Side.LEFT else Phase.RIGHT_STANCE
+        self._last = EstimatorOutput(
+            time=time, com_position=self._com_filter.position,
+            com_velocity=self._com_filter.velocity, torso_position=self._torso_filter.position,
+            torso_orientation=quaternion_of(rotation),
+            torso_linear_velocity=self._torso_filter.velocity, torso_angular_velocity=gyro,
+            support=support.support, phase=phase, left_load=support.left_load,
+            right_load=support.right_load)
+        return self._last
+
+    def _centre_of_pressure(self, fsr, soles, torso, rotation) -> np.ndarray | None:
+        """CoP (x, y) in odom: load-weighted mean of the FSR cells' positions [m]."""
+        loads = np.maximum(fsr, 0.0)
+        total = float(np.sum(loads))
+        if total < self.config.min_total_load:
+            return None
+        cop = np.zeros(2)
+        for offset, side in ((0, Side.LEFT), (4, Side.RIGHT)):
+            weight = loads[offset:offset + 4]
+            if not np.any(weight > 0.0):
+                continue
+            sole = soles[side]
+            world_rotation = rotation @ sole[0:3, 0:3]
+            origin = torso + rotation @ sole[0:3, 3]
+            cells = self._cells[offset:offset + 4]
+            points = origin[0:2] + cells @ world_rotation[0:2, 0:2].T
+            cop += weight @ points
+        return cop / total
+
+    def _accumulate_other_sole(self, support, soles, torso, rotation) -> None:
+        """Running mean of the non-support sole's pose while it is in contact (FSR)."""
+        other = self._anchor.side.other()
+        in_contact = support.left_contact if other is Side.LEFT else support.right_contact
+        if not in_contact:
+            self._other_count = 0
+            return
+        pose = self._flat_anchor(other, torso, rotation, soles[other])
+        if self._other_count == 0:
+            self._other_sum = np.zeros(3)
+            self._other_yaw_ref = pose.yaw
+            self._other_yaw_sum = 0.0
+        self._other_sum = self._other_sum + pose.position
+        # yaw averaged as offsets from the first sample (no wrap-around inside the mean)
+        self._other_yaw_sum += math.remainder(pose.yaw - self._other_yaw_ref, 2.0 * math.pi)
+        self._other_count += 1
+
+    def _rotation(self, tilt, sole, gyro, dt) -> np.ndarray:
+        """Current torso rotation with the yaw of the (old) anchor or the gyro."""
+        if self.config.yaw_source == 'kinematics':
+            relative = tilt @ sole[0:3, 0:3]
+            yaw = self._anchor.yaw - math.atan2(relative[1, 0], relative[0, 0])
+        else:
+            yaw = self._yaw + dt * self._yaw_rate(gyro)
+        return rotation_rpy(0.0, 0.0, yaw) @ tilt
+
+    def _fuse_tilt(self, sole_in_torso: np.ndarray | None, dt: float, restart: bool
+                   ) -> tuple[float, float]:
+        """Torso roll and pitch: kinematic tilt plus the low-passed IMU - kinematics offset.
+
+        With the support sole flat on the ground, R_torso = Rz(psi_sole) R_sole_in_torso^T,
+        whose roll and pitch do not depend on psi_sole (a left Rz leaves the last row alone):
+        the kinematic tilt, as precise as the joint encoders. The IMU - kinematic difference is
+        the support sole's own tilt (0 when flat, slow when the foot rolls over an edge): it is
+        low-passed with time constant tau (alpha = dt / (tau + dt)) and added back, so the IMU's
+        white noise is filtered out while a real foot rotation still comes through.
+        """
+        tau = self.config.tilt_fusion_time_constant
+        if sole_in_torso is None or tau <= 0.0:
+            return self._roll, self._pitch
+        kinematic = rpy_of(sole_in_torso[0:3, 0:3].T)
+        offset = np.array([self._roll - kinematic[0], self._pitch - kinematic[1]])
+        if restart or self._tilt_offset is None:
+            self._tilt_offset = offset
+        else:
+            self._tilt_offset = self._tilt_offset + dt / (tau + dt) * (offset - self._tilt_offset)
+        return kinematic[0] + self._tilt_offset[0], kinematic[1] + self._tilt_offset[1]
+
+    def _flat_anchor(self, side: Side, torso: np.ndarray, rotation: np.ndarray,
+                     sole_in_torso: np.ndarray) -> _Anchor:
+        """Sole pose in odom from the torso pose, flattened onto the ground plane."""
+        position = torso + rotation @ sole_in_torso[0:3, 3]
+        world = rotation @ sole_in_torso[0:3, 0:3]
+        yaw = math.atan2(world[1, 0], world[0, 0])
+        return _Anchor(side, np.array([position[0], position[1], self.config.ground_height]),
+                       yaw)
+
+    def _yaw_rate(self, gyro: np.ndarray) -> float:
+        """Z-Y-X Euler yaw rate from body rates: psi_dot = (sin(phi) w_y + cos(phi) w_z)
+        / cos(theta) [rad/s]."""
+        return (math.sin(self._roll) * gyro[1] + math.cos(self._roll) * gyro[2]) / max(
+            math.cos(self._pitch), 1e-3)
+
+    def _update_tilt(self, accel, gyro, angle, dt) -> None:
+        """Roll and pitch: the IMU angle, else gyro integration blended with the accel tilt.
+
+        Euler rates of Z-Y-X angles from body rates: phi_dot = w_x + tan(theta) (sin(phi) w_y +
+        cos(phi) w_z), theta_dot = cos(phi) w_y - sin(phi) w_z. Accelerometer tilt (at rest the
+        specific force is R^T (0, 0, g)): phi = atan2(a_y, a_z),
+        theta = atan2(-a_x, sqrt(a_y^2 + a_z^2)).
+        """
+        if angle is not None:
+            self._roll, self._pitch = float(angle[0]), float(angle[1])
+            return
+        norm = float(np.linalg.norm(accel))
+        accel_ok = abs(norm - GRAVITY) <= self.config.max_accel_deviation
+        roll_acc = math.atan2(accel[1], accel[2])
+        pitch_acc = math.atan2(-accel[0], math.hypot(accel[1], accel[2]))
+        if dt <= 0.0:
+            if accel_ok:
+                self._roll, self._pitch = roll_acc, pitch_acc
+            return
+        s, c = math.sin(self._roll), math.cos(self._roll)
+        roll = self._roll + dt * (gyro[0] + math.tan(self._pitch) * (s * gyro[1] + c * gyro[2]))
+        pitch = self._pitch + dt * (c * gyro[1] - s * gyro[2])
+        if accel_ok:
+            blend = min(1.0, self.config.tilt_gain * dt)
+            roll += blend * (roll_acc - roll)
+            pitch += blend * (pitch_acc - pitch)
+        self._roll, self._pitch = roll, pitch

@@ -1,0 +1,208 @@
+"""Small filters of the state estimator: constant-velocity Kalman filter, support detection."""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ismpc_core.types import Side
+
+
+class ConstantVelocityFilter:
+    """Kalman filter of a 3-D position and velocity from position measurements.
+
+    Model per axis (the three axes share the same noises, hence one 2x2 covariance): state
+    (p, v), p_{k+1} = p_k + dt v_k, v_{k+1} = v_k + w with white acceleration noise of spectral
+    density q; exact discretisation gives
+    F = [[1, dt], [0, 1]], Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]; measurement z = p + n,
+    var(n) = r. Update: K = P H^T / (H P H^T + r), H = [1, 0].
+
+    Args:
+        acceleration_density: q [m^2 / s^3].
+        measurement_variance: r [m^2].
+    """
+
+    def __init__(self, acceleration_density: float, measurement_variance: float):
+        self._q = acceleration_density
+        self._r = measurement_variance
+        self._state = np.zeros((2, 3))  # rows: position, velocity [m], [m/s]
+        self._covariance = np.eye(2)
+        self._initialised = False
+
+    @property
+    def initialised(self) -> bool:
+        """True once a measurement has been given."""
+        return self._initialised
+
+    @property
+    def position(self) -> np.ndarray:
+        """Filtered position [m]."""
+        return self._state[0].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Filtered velocity [m/s]."""
+        return self._state[1].copy()
+
+    def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Start at a position (velocity default zero, uncertain: variance 1 (m/s)^2)."""
+        self._state[0] = position
+        self._state[1] = 0.0 if velocity is None else velocity
+        self._covariance = np.diag([self._r, 1.0])
+        self._initialised = True
+
+    def shift(self, offset: np.ndarray) -> None:
+        """Move the position estimate by `offset` [m] (e.g. re-anchoring), velocity kept."""
+        self._state[0] += offset
+
+    def update(self, measurement: np.ndarray, dt: float) -> None:
+        """Predict over dt [s] (> 0), then correct with a position measurement [m]."""
+        if not self._initialised:
+            self.reset(measurement)
+            return
+        transition = np.array([[1.0, dt], [0.0, 1.0]])
+        noise = self._q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+        self._state = transition @ self._state
+        covariance = transition @ self._covariance @ transition.T + noise
+        gain = covariance[:, 0] / (covariance[0, 0] + self._r)
+        self._state = self._state + np.outer(gain, measurement - self._state[0])
+        self._covariance = covariance - np.outer(gain, covariance[0])
+
+
+@dataclass
+class SupportState:
+    """Support detection result.
+
+    Attributes:
+        support: the foot carrying most of the weight (with hysteresis), None when unloaded.
+        left_contact: left foot load above the contact threshold.
+        right_contact: same, right foot.
+        left_load: sum of the left FSR cells [kg].
+        right_load: same, right [kg].
+    """
+
+    support: Side | None
+    left_contact: bool
+    right_contact: bool
+    left_load: float
+    right_load: float
+
+
+class SupportDetector:
+    """Support foot from the FSR loads, with hysteresis.
+
+    The support switches to the other foot only when that foot carries at least
+    `switch_fraction` of the total load (> 1/2 gives hysteresis: with 0.6, a foot must carry 60 %
+    to take over, and keeps support until the other carries 60 %). With less than `min_total_load`
+    on both feet together the robot is considered lifted: no support.
+
+    Args:
+        contact_load: load above which a foot is in contact [kg].
+        switch_fraction: fraction of the total load needed to take over support, in (0.5, 1].
+        min_total_load: total load below which there is no support [kg].
+    """
+
+    def __init__(self, contact_load: float, switch_fraction: float, min_total_load: float):
+        self._contact_load = contact_load
+        self._switch = switch_fraction
+        self._min_total = min_total_load
+        self._support: Side | None = None
+
+    @property
+    def support(self) -> Side | None:
+        """Current support foot."""
+        return self._support
+
+    def reset(self) -> None:
+        """Forget the support foot."""
+        self._support = None
+
+    def update(self, fsr: np.ndarray) -> SupportState:
+        """Update from the 8 FSR values [kg] (left front-left, front-right, back-left,
+        back-right, then the right foot's in the same order)."""
+        left = float(np.sum(np.maximum(fsr[0:4], 0.0)))
+        right = float(np.sum(np.maximum(fsr[4:8], 0.0)))
+        total = left + right
+        if total < self._min_total or not math.isfinite(total):
+            self._support = None
+        elif self._support is None:
+            self._support = Side.LEFT if left >= right else Side.RIGHT
+        else:
+            other = Side.RIGHT if self._support is Side.LEFT else Side.LEFT
+            other_load = right if other is Side.RIGHT else left
+            if other_load >= self._switch * total:
+                self._support = other
+        return SupportState(self._support, left > self._contact_load,
+                            right > self._contact_load, left, right)
+
+
+class LipComFilter:
+    """Kalman filter of the CoM with the LIP as process model and the measured CoP as input.
+
+    Horizontal axes: the LIP, c'' = omega^2 (c - p), omega^2 = g / h, with the centre of pressure
+    p (from the FSR) as a known input held over the sample. Exact discretisation of
+    d/dt (c, c') = [[0, 1], [omega^2, 0]] (c, c') + [0, -omega^2] p gives
+    F = [[ch, sh / omega], [omega sh, ch]], G = [1 - ch, -omega sh], ch = cosh(omega dt),
+    sh = sinh(omega dt). Model errors (a whole body is not a LIP, CoP noise) enter as white
+    acceleration noise of density q, with the constant-velocity covariance
+    q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]] (its LIP counterpart differs by O((omega dt)^2),
+    0.5 % at 12 ms). Without a CoP (robot lifted) the horizontal axes fall back to constant
+    velocity. The vertical axis is always constant velocity. Measurement: the kinematic CoM,
+    variance r per axis.
+
+    Args:
+        acceleration_density: q [m^2 / s^3].
+        measurement_variance: r [m^2].
+    """
+
+    def __init__(self, acceleration_density: float, measurement_variance: float):
+        self._q = acceleration_density
+        self._r = measurement_variance
+        self._state = np.zeros((2, 3))  # rows: position [m], velocity [m/s]; columns x, y, z
+        self._covariance = np.tile(np.eye(2), (3, 1, 1))
+        self._initialised = False
+
+    @property
+    def initialised(self) -> bool:
+        """True once a measurement has been given."""
+        return self._initialised
+
+    @property
+    def position(self) -> np.ndarray:
+        """Filtered CoM position [m]."""
+        return self._state[0].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Filtered CoM velocity [m/s]."""
+        return self._state[1].copy()
+
+    def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Start at a position (velocity default zero, variance 1 (m/s)^2)."""
+        self._state[0] = position
+        self._state[1] = 0.0 if velocity is None else velocity
+        self._covariance = np.tile(np.diag([self._r, 1.0]), (3, 1, 1))
+        self._initialised = True
+
+    def update(self, measurement: np.ndarray, dt: float, cop: np.ndarray | None = None,
+               gravity: float = 9.80665, ground_height: float = 0.0) -> None:
+        """Predict over dt [s] with the CoP (x, y) [m] as input, correct with the CoM [m]."""
+        if not self._initialised:
+            self.reset(measurement)
+            return
+        noise = self._q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+        height = max(float(self._state[0, 2]) - ground_height, 0.05)
+        for axis in range(3):
+            if axis < 2 and cop is not None:
+                omega = math.sqrt(gravity / height)
+                ch, sh = math.cosh(omega * dt), math.sinh(omega * dt)
+                transition = np.array([[ch, sh / omega], [omega * sh, ch]])
+                forcing = np.array([1.0 - ch, -omega * sh]) * cop[axis]
+            else:
+                transition = np.array([[1.0, dt], [0.0, 1.0]])
+                forcing = np.zeros(2)
+            state = transition @ self._state[:, axis] + forcing
+            covariance = transition @ self._covariance[axis] @ transition.T + noise
+            gain = covariance[:, 0] / (covariance[0, 0] + self._r)
+            self._state[:, axis] = state + gain * (measurement[axis] - state[0])
+            self._covariance[axis] = covariance - np.outer(gain, covariance[0])

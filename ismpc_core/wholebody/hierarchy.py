@@ -1,0 +1,157 @@
+"""Task-priority damped least squares with saturation of bounded variables (pure numpy).
+
+Each priority level k asks J_k u = e_k. Level k is solved in the null space of the levels above
+(Siciliano-Slotine recursion):
+
+    u_k = u_{k-1} + (J_k N_{k-1})^#_lambda (e_k - J_k u_{k-1}),
+    N_k = N_{k-1} - V_r V_r^T,
+
+where (A)^#_lambda = V diag(s / (s^2 + lambda^2)) U^T is the damped pseudoinverse of
+A = U diag(s) V^T (singular values <= rank_tolerance dropped) and V_r are the right singular
+vectors with s > rank_tolerance. Because the rows
+of J_k N_{k-1} lie in the range of the projector N_{k-1}, N_k is the projector onto
+range(N_{k-1}) intersected with null(J_k N_{k-1}): lower levels never disturb higher ones beyond
+the damping. Damping keeps u bounded near singularities (a stretched knee).
+
+Bounds lower <= u <= upper (joint position and velocity limits) are enforced level by level as
+in "Saturation in the Null Space" (Flacco, De Luca, Khatib 2012), simplified: while a variable
+violates its bound, fix the worst one at that bound (its contribution moves to the right-hand
+sides) and re-solve, unless that would degrade a higher level, in which case the current level is
+scaled down instead. A final clip guarantees feasibility.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PrioritySolution:
+    """Result of :func:`solve_priorities`.
+
+    Attributes:
+        u: the solution, within [lower, upper].
+        saturated: boolean mask of variables fixed at a bound.
+        residuals: per level, ||J_k u - e_k||.
+    """
+
+    u: np.ndarray
+    saturated: np.ndarray
+    residuals: tuple[float, ...]
+
+
+def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, rank_tolerance):
+    """Add one level to a partial solution over the free variables: (u_free, projector)."""
+    jf = jacobian[:, free]
+    residual = target - jacobian @ u_fixed - jf @ u_free
+    projected = jf @ projector
+    left, singular, right_t = np.linalg.svd(projected, full_matrices=False)
+    # directions at or below the rank tolerance are numerical noise of the projection:
+    # they get no gain (else a tiny damping would amplify them into the higher levels)
+    gains = np.where(singular > rank_tolerance,
+                     singular / (singular * singular + damping * damping), 0.0)
+    u_free = u_free + right_t.T @ (gains * (left.T @ residual))
+    kept = right_t[singular > rank_tolerance]
+    return u_free, projector - kept.T @ kept
+
+
+class _Partial:
+    """Solution of the first `depth` levels for one saturation set (reused across levels)."""
+
+    def __init__(self, saturated, u_fixed):
+        self.saturated = saturated
+        self.free = ~saturated
+        self.u_fixed = u_fixed
+        n_free = int(np.count_nonzero(self.free))
+        self.u_free = np.zeros(n_free)
+        self.projector = np.eye(n_free)
+        self.depth = 0
+
+    def extend(self, levels, depth, damping, rank_tolerance) -> np.ndarray:
+        """Solve up to `depth` levels (one level step per missing level); full-size u."""
+        while self.depth < depth:
+            jacobian, target = levels[self.depth]
+            if self.u_free.size:
+                self.u_free, self.projector = _level_step(
+                    jacobian, target, self.free, self.u_fixed, self.u_free, self.projector,
+                    damping, rank_tolerance)
+            self.depth += 1
+        u = self.u_fixed.copy()
+        u[self.free] = self.u_free
+        return u
+
+
+def _residuals(levels, u) -> list[float]:
+    return [float(np.linalg.norm(j @ u - e)) for j, e in levels]
+
+
+def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndarray,
+                     upper: np.ndarray, damping: float = 1e-3, rank_tolerance: float = 1e-6,
+                     residual_tolerance: float = 1e-5) -> PrioritySolution:
+    """Solve the prioritised least-squares problem with box bounds.
+
+    Levels are added one at a time. For level k, the levels 1..k are re-solved with the current
+    set of saturated variables; while the result violates a bound, the worst variable is fixed at
+    that bound, provided this does not worsen any higher level by more than
+    `residual_tolerance`. When it would, level k is scaled instead: u = u_{k-1} + alpha
+    (u_k - u_{k-1}) with the largest alpha in [0, 1] that keeps the bounds (u_{k-1} is feasible
+    and both satisfy the higher levels, so their blend does too), and the levels below it are
+    left out this cycle. Saturation never sacrifices a higher-priority task for a lower one.
+
+    Args:
+        levels: [(J_k (m_k, n), e_k (m_k,))], highest priority first.
+        lower: (n,) lower bounds (-inf for free variables); must satisfy lower <= 0 <= upper so
+            that u = 0 is feasible.
+        upper: (n,) upper bounds (+inf for free variables).
+        damping: lambda of the damped pseudoinverse (units of the singular values).
+        rank_tolerance: singular values at or below it are treated as zero.
+        residual_tolerance: allowed increase of a higher level's residual norm when saturating
+            (units of e).
+
+    Returns:
+        The solution with the saturation mask and per-level residual norms.
+    """
+    n = lower.shape[0]
+    partial = _Partial(np.zeros(n, dtype=bool), np.zeros(n))
+    u = np.zeros(n)  # feasible solution of the levels accepted so far
+    scaled = False
+    for k in range(len(levels)):
+        if scaled:
+            break  # a scaled level used the last freedom the bounds leave: lower levels wait
+        before = _residuals(levels[:k], u)
+        while True:
+            candidate = partial.extend(levels, k + 1, damping, rank_tolerance)
+            saturated = partial.saturated
+            over = np.where(saturated, 0.0, candidate - upper)
+            under = np.where(saturated, 0.0, lower - candidate)
+            j_over, j_under = int(np.argmax(over)), int(np.argmax(under))
+            if max(over[j_over], under[j_under]) <= 1e-12:
+                u = candidate
+                break
+            worst, bound = (j_over, upper[j_over]) if over[j_over] >= under[j_under] else (
+                j_under, lower[j_under])
+            trial_saturated = saturated.copy()
+            trial_saturated[worst] = True
+            trial_fixed = partial.u_fixed.copy()
+            trial_fixed[worst] = bound
+            trial = _Partial(trial_saturated, trial_fixed)
+            after = _residuals(levels[:k], trial.extend(levels, k + 1, damping, rank_tolerance))
+            if all(a <= b + residual_tolerance for a, b in zip(after, before)):
+                partial = trial
+                continue
+            u = u + _max_step(u, candidate - u, lower, upper) * (candidate - u)
+            scaled = True
+            break
+    u = np.clip(u, lower, upper)
+    return PrioritySolution(u, partial.saturated.copy(), tuple(_residuals(levels, u)))
+
+
+def _max_step(u: np.ndarray, direction: np.ndarray, lower: np.ndarray, upper: np.ndarray
+              ) -> float:
+    """Largest alpha in [0, 1] with lower <= u + alpha direction <= upper (u feasible)."""
+    alpha = 1.0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        up = np.where(direction > 0.0, (upper - u) / direction, np.inf)
+        down = np.where(direction < 0.0, (lower - u) / direction, np.inf)
+    alpha = min(alpha, float(np.min(up)), float(np.min(down)))
+    return max(alpha, 0.0)

@@ -1,0 +1,278 @@
+"""State estimator: filters, support detection, accuracy on a synthetic walk, bad inputs.
+
+The synthetic walk is the whole-body controller's own kinematic configuration along a scripted
+gait (feet flat, support feet fixed): exact ground truth by forward kinematics, from which the
+sensors are synthesised with seeded noise.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip('pinocchio')
+
+from ismpc_core.estimation import (  # noqa: E402
+    NAO_FSR_CELLS_IN_SOLE,
+    ConstantVelocityFilter,
+    EstimatorConfig,
+    EstimatorInput,
+    StateEstimator,
+    SupportDetector,
+    quaternion_of,
+    rotation_rpy,
+    rpy_of,
+)
+from ismpc_core.estimation.estimator import GRAVITY  # noqa: E402
+from ismpc_core.types import Phase, Side  # noqa: E402
+from ismpc_core.wholebody import RobotModel, WholeBodyConfig, WholeBodyController  # noqa: E402
+from ismpc_core.wholebody.scripted import ScriptedGait  # noqa: E402
+from ismpc_sim_bridge import model as nao  # noqa: E402
+from ismpc_sim_bridge.model.posture import standing_posture  # noqa: E402
+
+DT = 0.012  # [s]
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return RobotModel.from_urdf(nao.urdf_path())
+
+
+# ------------------------------------------------------------------ pieces
+def test_rotation_helpers_round_trip():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        roll, pitch, yaw = rng.uniform(-1.2, 1.2, 3)
+        rotation = rotation_rpy(roll, pitch, yaw)
+        np.testing.assert_allclose(rotation, pin.rpy.rpyToMatrix(roll, pitch, yaw), atol=1e-12)
+        np.testing.assert_allclose(rpy_of(rotation), (roll, pitch, yaw), atol=1e-12)
+        quaternion = quaternion_of(rotation)
+        np.testing.assert_allclose(
+            pin.Quaternion(quaternion[3], *quaternion[:3]).toRotationMatrix(), rotation,
+            atol=1e-12)
+
+
+def test_constant_velocity_filter_tracks_a_ramp():
+    rng = np.random.default_rng(2)
+    kf = ConstantVelocityFilter(acceleration_density=0.01, measurement_variance=1e-6)
+    velocity = np.array([0.1, -0.05, 0.0])
+    errors = []
+    for k in range(300):
+        t = k * DT
+        kf.update(velocity * t + rng.normal(0.0, 1e-3, 3), DT)
+        if k > 100:
+            errors.append(kf.velocity - velocity)
+    assert np.sqrt(np.mean(np.square(errors))) < 0.015
+    assert np.max(np.abs(np.asarray(errors))) < 0.04
+
+
+def test_support_detector_hysteresis():
+    detector = SupportDetector(contact_load=0.3, switch_fraction=0.6, min_total_load=1.0)
+    left, right = np.full(4, 1.0), np.full(4, 0.2)
+    assert detector.update(np.concatenate([left, right])).support is Side.LEFT
+    # right carries 55 %: not enough to take over
+    state = detector.update(np.concatenate([np.full(4, 0.45), np.full(4, 0.55)]))
+    assert state.support is Side.LEFT and state.left_contact and state.right_contact
+    assert detector.update(np.concatenate([np.full(4, 0.35), np.full(4, 0.65)])).support \
+        is Side.RIGHT
+    # back to 55 % left: right keeps support
+    assert detector.update(np.concatenate([np.full(4, 0.55), np.full(4, 0.45)])).support \
+        is Side.RIGHT
+    assert detector.update(np.zeros(8)).support is None  # lifted
+
+
+# ------------------------------------------------------------------ synthetic walk
+def _synthetic_walk(robot, seed, torso_pitch=0.0, steps=4, joint_noise=5e-4, angle_noise=2e-3):
+    """Ground truth (CoM, CoM velocity, torso pose) and noisy sensors of a scripted walk."""
+    rng = np.random.default_rng(seed)
+    controller = WholeBodyController(robot, WholeBodyConfig(torso_pitch=torso_pitch))
+    gait = ScriptedGait(steps=steps, step_length=0.04, shift_duration=0.6, swing_duration=0.4,
+                        start_time=0.6)
+    data = robot.model.createData()
+    command = None
+    truth, configurations, phases = [], [], []
+    t_end = gait.end_time + 0.3
+    for k in range(int(t_end / DT)):
+        t = k * DT
+        joints = standing_posture(0.26) if command is None else command.joint_positions
+        command = controller.step(joints, gait.reference(t), t)
+        assert not command.status.holding, command.message
+        q = controller.configuration
+        configurations.append(q)
+        truth.append(pin.centerOfMass(robot.model, data, q).copy())
+        phases.append(command.phase)
+    # drop the controller's first cycles (it moves the posture to the lean): the estimator
+    # starts on a robot at rest, as a real one does
+    warm_up = 25
+    truth, configurations, phases = truth[warm_up:], configurations[warm_up:], phases[warm_up:]
+    truth = np.array(truth)
+    accel_com = np.gradient(np.gradient(truth, DT, axis=0), DT, axis=0)
+    samples, torso_truth = [], []
+    for k, q in enumerate(configurations):
+        rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        torso_truth.append((q[0:3].copy(), rotation))
+        k1 = min(k + 1, len(configurations) - 1)
+        q1 = configurations[k1]
+        rotation1 = pin.Quaternion(q1[6], q1[3], q1[4], q1[5]).toRotationMatrix()
+        omega = pin.log3(rotation.T @ rotation1) / DT if k1 != k else np.zeros(3)
+        k0 = max(k - 1, 0)
+        accel_world = (configurations[k1][0:3] - 2 * q[0:3] + configurations[k0][0:3]) / DT ** 2
+        specific_force = rotation.T @ (accel_world + np.array([0.0, 0.0, GRAVITY]))
+        roll, pitch, _ = rpy_of(rotation)
+        joints = robot.joint_positions(q) + rng.normal(0.0, joint_noise, 25)
+        loads = _fsr_loads(robot, data, q, phases[k], truth[k], accel_com[k])
+        samples.append(EstimatorInput(
+            joint_positions=joints,
+            accelerometer=specific_force + rng.normal(0.0, 0.05, 3),
+            gyroscope=omega + rng.normal(0.0, 0.01, 3),
+            fsr=np.maximum(loads + rng.normal(0.0, 0.01, 8), 0.0),
+            angle=np.array([roll, pitch]) + rng.normal(0.0, angle_noise, 2)))
+    velocity = np.gradient(truth, DT, axis=0)
+    return samples, truth, velocity, torso_truth, phases
+
+
+def _fsr_loads(robot, data, q, phase, com, com_acceleration):
+    """FSR cell loads [kg] whose centre of pressure is the LIP ZMP of the true CoM motion.
+
+    ZMP p = c - c''_xy h / (g + c''_z); the weights w >= 0 of the loaded cells solve
+    sum w = 1, sum w r_i = p with the least deviation from equal shares (minimum norm), then are
+    clipped at 0 and renormalised.
+    """
+    pin.framesForwardKinematics(robot.model, data, q)
+    cells = np.asarray(NAO_FSR_CELLS_IN_SOLE)
+    points, columns = [], []
+    for offset, frame, side_phase in ((0, robot.left_sole, Phase.LEFT_STANCE),
+                                      (4, robot.right_sole, Phase.RIGHT_STANCE)):
+        if phase not in (Phase.DOUBLE_STANCE, side_phase):
+            continue
+        placement = data.oMf[frame]
+        for i in range(4):
+            local = np.array([cells[offset + i, 0], cells[offset + i, 1], 0.0])
+            points.append((placement.rotation @ local + placement.translation)[:2])
+            columns.append(offset + i)
+    points = np.array(points)
+    vertical = GRAVITY + com_acceleration[2]
+    zmp = com[:2] - com_acceleration[:2] * com[2] / vertical
+    a = np.vstack([np.ones(len(points)), points.T])
+    w0 = np.full(len(points), 1.0 / len(points))
+    w = w0 + a.T @ np.linalg.solve(a @ a.T, np.concatenate([[1.0], zmp]) - a @ w0)
+    w = np.maximum(w, 0.0)
+    w /= w.sum()
+    loads = np.zeros(8)
+    loads[columns] = w * robot.total_mass * vertical / GRAVITY
+    return loads
+
+
+def _estimate(robot, samples, torso_truth, config=None):
+    first_position, first_rotation = torso_truth[0]
+    config = config or EstimatorConfig()
+    config = dataclasses.replace(config, initial_torso_xy=(first_position[0], first_position[1]),
+                                 initial_yaw=rpy_of(first_rotation)[2])
+    estimator = StateEstimator(robot, config)
+    return [estimator.update(sample, k * DT) for k, sample in enumerate(samples)]
+
+
+@pytest.fixture(scope='module')
+def walk(robot):
+    return _synthetic_walk(robot, seed=3)
+
+
+def test_com_estimate_accuracy_on_a_synthetic_walk(robot, walk):
+    samples, truth, velocity, torso_truth, phases = walk
+    outputs = _estimate(robot, samples, torso_truth)
+    assert all(o.valid for o in outputs)
+    position = np.array([o.com_position for o in outputs])
+    estimated_velocity = np.array([o.com_velocity for o in outputs])
+    error = np.linalg.norm(position - truth, axis=1)
+    settled = slice(10, None)
+    # measured (seed 3): max 1.9 mm, rms 1.3 mm; velocity rms 0.011 m/s, max 0.039 m/s
+    assert np.max(error[settled]) < 0.004  # [m]
+    assert np.sqrt(np.mean(error[settled] ** 2)) < 0.0025
+    velocity_error = np.linalg.norm(estimated_velocity - velocity, axis=1)
+    assert np.sqrt(np.mean(velocity_error[settled] ** 2)) < 0.02  # [m/s]
+    assert np.max(velocity_error[settled]) < 0.08
+    # the support switched with the gait, and the phase followed the FSR
+    supports = {o.support for o in outputs}
+    assert supports == {Side.LEFT, Side.RIGHT}
+    assert {o.phase for o in outputs} >= {Phase.LEFT_STANCE, Phase.RIGHT_STANCE,
+                                          Phase.DOUBLE_STANCE}
+    # torso pose and velocity
+    torso = np.array([o.torso_position for o in outputs])
+    true_torso = np.array([p for p, _ in torso_truth])
+    assert np.max(np.linalg.norm(torso - true_torso, axis=1)[settled]) < 0.008
+    yaw_error = [abs(rpy_of(rotation_from(o.torso_orientation))[2] - rpy_of(r)[2])
+                 for o, (_, r) in zip(outputs, torso_truth)]
+    assert max(yaw_error) < 0.01
+
+
+def rotation_from(quaternion):
+    return pin.Quaternion(quaternion[3], *quaternion[:3]).toRotationMatrix()
+
+
+def test_estimate_with_a_leaning_torso_and_complementary_filter(robot):
+    samples, truth, _, torso_truth, _ = _synthetic_walk(robot, seed=4, torso_pitch=0.15,
+                                                        steps=2)
+    true_pitch = np.array([rpy_of(rotation)[1] for _, rotation in torso_truth])
+    assert np.min(true_pitch[20:]) > 0.12  # leaning (less in single support: lowest priority task)
+    for use_angle, tolerance in ((True, 0.005), (False, 0.03)):
+        outputs = _estimate(robot, samples, torso_truth, EstimatorConfig(use_angle=use_angle))
+        position = np.array([o.com_position for o in outputs])
+        error = np.linalg.norm(position - truth, axis=1)[20:]
+        assert np.max(error) < 0.01, use_angle
+        pitch = np.array([rpy_of(rotation_from(o.torso_orientation))[1] for o in outputs])
+        np.testing.assert_allclose(pitch[20:], true_pitch[20:], atol=tolerance)
+
+
+def test_gyro_yaw_matches_kinematic_yaw(robot, walk):
+    samples, truth, _, torso_truth, _ = walk
+    outputs = _estimate(robot, samples, torso_truth, EstimatorConfig(yaw_source='gyro'))
+    error = np.linalg.norm(np.array([o.com_position for o in outputs]) - truth, axis=1)
+    assert np.max(error[10:]) < 0.01
+
+
+def test_estimate_is_continuous_across_support_switches(robot, walk):
+    samples, _, _, torso_truth, _ = walk
+    outputs = _estimate(robot, samples, torso_truth)
+    position = np.array([o.com_position for o in outputs])
+    jumps = np.linalg.norm(np.diff(position, axis=0), axis=1)
+    assert np.max(jumps) < 0.004  # [m] per 12 ms cycle: no re-anchoring jumps
+
+
+def test_bad_samples_repeat_the_last_estimate(robot, walk):
+    samples, _, _, torso_truth, _ = walk
+    estimator = StateEstimator(robot)
+    first = estimator.update(samples[0], 0.0)
+    assert first.valid
+    broken = dataclasses.replace(samples[1], joint_positions=np.full(25, np.nan))
+    out = estimator.update(broken, DT)
+    assert not out.valid and 'NaN' in out.message
+    np.testing.assert_array_equal(out.com_position, first.com_position)
+    for bad in (dataclasses.replace(samples[1], fsr=np.zeros(3)),
+                dataclasses.replace(samples[1], gyroscope=None)):
+        assert not estimator.update(bad, DT).valid
+    assert not estimator.update(samples[1], 0.0).valid  # time did not advance
+    assert estimator.update(samples[1], DT).valid
+    fresh = StateEstimator(robot)
+    out = fresh.update(broken, 0.0)
+    assert not out.valid and np.all(np.isnan(out.com_position))
+
+
+def test_estimator_config_validation():
+    with pytest.raises(ValueError, match='yaw_source'):
+        EstimatorConfig(yaw_source='magnetometer')
+    with pytest.raises(ValueError, match='switch_fraction'):
+        EstimatorConfig(switch_fraction=0.5)
+    with pytest.raises(ValueError, match='com_measurement_std'):
+        EstimatorConfig(com_measurement_std=0.0)
+
+
+def test_reset_redefines_odom(robot, walk):
+    samples, _, _, _, _ = walk
+    estimator = StateEstimator(robot)
+    estimator.update(samples[0], 0.0)
+    estimator.reset(torso_xy=(1.0, 2.0), yaw=math.pi / 2)
+    out = estimator.update(samples[1], DT)
+    np.testing.assert_allclose(out.torso_position[:2], (1.0, 2.0), atol=1e-9)
+    assert rpy_of(rotation_from(out.torso_orientation))[2] == pytest.approx(math.pi / 2,
+                                                                           abs=0.01)

@@ -1,0 +1,441 @@
+"""Whole-body kinematic controller: swing trajectory, task hierarchy, IK, limits, bad inputs."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip('pinocchio')
+
+from ismpc_core.types import Phase, PlannedFootstep, Side  # noqa: E402
+from ismpc_core.wholebody import (  # noqa: E402
+    LOLA_JOINT_NAMES,
+    RobotModel,
+    StepBounds,
+    StiffnessRamp,
+    SwingTrajectory,
+    WholeBodyConfig,
+    WholeBodyController,
+    WholeBodyReference,
+    WholeBodyStatus,
+)
+from ismpc_core.wholebody.hierarchy import solve_priorities  # noqa: E402
+from ismpc_core.wholebody.scripted import ScriptedGait  # noqa: E402
+from ismpc_core.wholebody.swing import bell, quintic_blend  # noqa: E402
+from ismpc_sim_bridge import model as nao  # noqa: E402
+from ismpc_sim_bridge.model.posture import standing_posture  # noqa: E402
+
+DT = 0.012  # [s] LoLA cycle
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return RobotModel.from_urdf(nao.urdf_path())
+
+
+@pytest.fixture(scope='module')
+def stand():
+    return standing_posture(0.26)
+
+
+def _double_support(width=0.10, x=0.0):
+    return (PlannedFootstep(Side.LEFT, np.array([x, width / 2]), 0.0, -math.inf, math.inf),
+            PlannedFootstep(Side.RIGHT, np.array([x, -width / 2]), 0.0, -math.inf, math.inf))
+
+
+def _fk(robot, q):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    com = pin.centerOfMass(robot.model, data, q)
+    return data, com
+
+
+def _hip_pair(robot, q):
+    left = robot.model.joints[robot.model.getJointId('LHipYawPitch')].idx_q
+    right = robot.model.joints[robot.model.getJointId('RHipYawPitch')].idx_q
+    return q[left], q[right]
+
+
+# ------------------------------------------------------------------ swing trajectory
+def test_blend_and_bell_boundary_conditions():
+    for tau in (0.0, 1.0):
+        s, ds = quintic_blend(tau)
+        b, db = bell(tau)
+        assert s == pytest.approx(tau) and ds == pytest.approx(0.0)
+        assert b == pytest.approx(0.0) and db == pytest.approx(0.0)
+    assert bell(0.5)[0] == pytest.approx(1.0)
+    eps = 1e-6
+    for tau in np.linspace(0.05, 0.95, 7):
+        assert quintic_blend(tau)[1] == pytest.approx(
+            (quintic_blend(tau + eps)[0] - quintic_blend(tau - eps)[0]) / (2 * eps), abs=1e-6)
+        assert bell(tau)[1] == pytest.approx((bell(tau + eps)[0] - bell(tau - eps)[0]) / (2 * eps),
+                                             abs=1e-6)
+
+
+def test_swing_trajectory_ends_apex_and_velocity():
+    swing = SwingTrajectory(start=np.array([0.0, 0.05, 0.0]), start_yaw=3.0,
+                            end=np.array([0.06, 0.07, 0.01]), end_yaw=-3.0, liftoff=1.0,
+                            touchdown=1.3, apex_height=0.025)
+    start, end = swing.sample(1.0), swing.sample(1.3)
+    np.testing.assert_allclose(start.position, [0.0, 0.05, 0.0], atol=1e-12)
+    np.testing.assert_allclose(end.position, [0.06, 0.07, 0.01], atol=1e-12)
+    for state in (start, end, swing.sample(0.5), swing.sample(2.0)):
+        np.testing.assert_allclose(state.linear_velocity, 0.0, atol=1e-12)
+        assert state.yaw_rate == pytest.approx(0.0, abs=1e-12)
+    # yaw goes the short way round (+pi wrap): 3.0 -> -3.0 passes through pi
+    assert abs(swing.sample(1.15).yaw) == pytest.approx(math.pi, abs=1e-9)
+    assert end.yaw == pytest.approx(-3.0)
+    mid = swing.sample(1.15)
+    assert mid.position[2] == pytest.approx(0.005 + 0.025)  # line midpoint + apex
+    eps = 1e-6
+    for t in np.linspace(1.02, 1.28, 6):
+        numeric = (swing.sample(t + eps).position - swing.sample(t - eps).position) / (2 * eps)
+        np.testing.assert_allclose(swing.sample(t).linear_velocity, numeric, atol=1e-6)
+    # zero velocity at the ends also numerically (one-sided differences)
+    np.testing.assert_allclose((swing.sample(1.0 + eps).position - start.position) / eps, 0.0,
+                               atol=1e-6)
+    np.testing.assert_allclose((end.position - swing.sample(1.3 - eps).position) / eps, 0.0,
+                               atol=1e-6)
+
+
+def test_swing_trajectory_rejects_bad_timing():
+    with pytest.raises(ValueError, match='touchdown'):
+        SwingTrajectory(np.zeros(3), 0.0, np.zeros(3), 0.0, 1.0, 1.0, 0.02)
+    with pytest.raises(ValueError, match='apex_height'):
+        SwingTrajectory(np.zeros(3), 0.0, np.zeros(3), 0.0, 0.0, 1.0, -0.01)
+
+
+# ------------------------------------------------------------------ task hierarchy
+def test_priorities_keep_higher_levels_exact():
+    rng = np.random.default_rng(0)
+    high = (rng.standard_normal((3, 6)), rng.standard_normal(3))
+    low = (rng.standard_normal((5, 6)), rng.standard_normal(5))
+    bound = np.full(6, np.inf)
+    solution = solve_priorities([high, low], -bound, bound, damping=1e-9)
+    np.testing.assert_allclose(high[0] @ solution.u, high[1], atol=1e-8)
+    # the low level is the least-squares solution within the null space of the high one
+    null = np.linalg.svd(high[0])[2][3:].T
+    u0 = np.linalg.pinv(high[0]) @ high[1]
+    best = u0 + null @ np.linalg.lstsq(low[0] @ null, low[1] - low[0] @ u0, rcond=None)[0]
+    np.testing.assert_allclose(solution.u, best, atol=1e-7)
+
+
+def test_priorities_saturate_within_bounds():
+    jacobian = np.eye(3)
+    solution = solve_priorities([(jacobian, np.array([2.0, -3.0, 0.5]))], -np.ones(3),
+                                np.ones(3), damping=1e-9)
+    np.testing.assert_allclose(solution.u, [1.0, -1.0, 0.5], atol=1e-12)
+    assert list(solution.saturated) == [True, True, False]
+    # with redundancy, the free variable takes over what the saturated one cannot do
+    solution = solve_priorities([(np.array([[1.0, 1.0]]), np.array([1.5]))],
+                                np.array([-0.2, -10.0]), np.array([0.2, 10.0]), damping=1e-9)
+    assert solution.u[0] <= 0.2 + 1e-12
+    assert solution.u.sum() == pytest.approx(1.5, abs=1e-9)
+
+
+# ------------------------------------------------------------------ model
+def test_model_matches_the_bridge_tables(robot):
+    assert LOLA_JOINT_NAMES == nao.LOLA_JOINT_NAMES
+    np.testing.assert_allclose(robot.lower, nao.LOLA_LOWER_LIMITS)
+    np.testing.assert_allclose(robot.upper, nao.LOLA_UPPER_LIMITS)
+    assert robot.total_mass == pytest.approx(nao.TOTAL_MASS)
+    q = robot.configuration(np.full(25, 0.1))
+    assert _hip_pair(robot, q) == (pytest.approx(0.1), pytest.approx(0.1))
+
+
+# ------------------------------------------------------------------ IK
+def _run(controller, measured, reference_at, t_end, t0=0.0, check=None):
+    command = None
+    steps = int(round((t_end - t0) / DT))
+    for k in range(steps + 1):
+        t = t0 + k * DT
+        joints = measured if command is None else command.joint_positions
+        command = controller.step(joints, reference_at(t), t)
+        if check is not None:
+            check(t, command)
+    return command
+
+
+def test_ik_reaches_a_reachable_com_target(robot, stand):
+    controller = WholeBodyController(robot)
+    feet = _double_support()
+    target = np.array([0.015, 0.03, 0.245])
+    command = _run(controller, stand,
+                   lambda t: WholeBodyReference(t, target, np.zeros(3), feet), 1.5)
+    assert command.status is WholeBodyStatus.OK
+    q = controller.configuration
+    data, com = _fk(robot, q)
+    np.testing.assert_allclose(com, target, atol=1e-4)
+    for frame, y in ((robot.left_sole, 0.05), (robot.right_sole, -0.05)):
+        np.testing.assert_allclose(data.oMf[frame].translation, [0.0, y, 0.0], atol=1e-5)
+        np.testing.assert_allclose(data.oMf[frame].rotation, np.eye(3), atol=1e-5)
+    # torso upright, yaw = feet yaw
+    np.testing.assert_allclose(data.oMf[robot.torso].rotation, np.eye(3), atol=2e-3)
+    # the output joints reproduce the internal configuration (coupled hip included)
+    assert _hip_pair(robot, q)[0] == pytest.approx(_hip_pair(robot, q)[1], abs=0.0)
+    np.testing.assert_allclose(robot.joint_positions(q), command.joint_positions, atol=1e-12)
+
+
+def test_walk_tracks_com_and_swing_and_keeps_hips_coupled(robot, stand):
+    controller = WholeBodyController(robot, WholeBodyConfig(swing_apex_height=0.03))
+    gait = ScriptedGait(steps=3, step_length=0.04, shift_duration=0.6, swing_duration=0.4)
+    phases, apex = set(), {Side.LEFT: 0.0, Side.RIGHT: 0.0}
+
+    def check(t, command):
+        assert not command.status.holding, command.message
+        phases.add(command.phase)
+        q = controller.configuration
+        left, right = _hip_pair(robot, q)
+        assert left == right
+        assert np.all(command.joint_positions >= robot.lower)
+        assert np.all(command.joint_positions <= robot.upper)
+        if t > 0.05:
+            assert command.com_error < 2e-3
+            assert command.sole_error < 2e-3
+        data, _ = _fk(robot, q)
+        for side, frame in ((Side.LEFT, robot.left_sole), (Side.RIGHT, robot.right_sole)):
+            apex[side] = max(apex[side], data.oMf[frame].translation[2])
+
+    _run(controller, stand, gait.reference, gait.end_time + 0.3, check=check)
+    assert phases == {Phase.DOUBLE_STANCE, Phase.LEFT_STANCE, Phase.RIGHT_STANCE}
+    assert apex[Side.LEFT] == pytest.approx(0.03, abs=2e-3)
+    assert apex[Side.RIGHT] == pytest.approx(0.03, abs=2e-3)
+    data, com = _fk(robot, controller.configuration)
+    final = {s.side: s.position for s in gait.footsteps() if s.liftoff == math.inf}
+    np.testing.assert_allclose(data.oMf[robot.left_sole].translation[:2], final[Side.LEFT],
+                               atol=1e-4)
+    np.testing.assert_allclose(data.oMf[robot.right_sole].translation[:2], final[Side.RIGHT],
+                               atol=1e-4)
+    np.testing.assert_allclose(com, gait.com(gait.end_time)[0], atol=1e-3)
+
+
+def test_turning_step_uses_the_coupled_hip(robot, stand):
+    controller = WholeBodyController(robot)
+    t_lift, t_land = 0.3, 0.7
+    plan = (PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, -math.inf, math.inf),
+            PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, -math.inf, t_lift),
+            PlannedFootstep(Side.LEFT, np.array([0.01, 0.06]), 0.3, t_land, math.inf))
+    com = np.array([0.0, -0.04, 0.26])
+    hips = []
+
+    def check(t, command):
+        assert not command.status.holding, command.message
+        left, right = _hip_pair(robot, controller.configuration)
+        assert left == right
+        hips.append(left)
+
+    # first shift the CoM over the right foot with both feet down, then step
+    _run(controller, stand, lambda t: WholeBodyReference(t, com, np.zeros(3), plan), 1.2,
+         check=check)
+    data, _ = _fk(robot, controller.configuration)
+    rotation = data.oMf[robot.left_sole].rotation
+    assert math.atan2(rotation[1, 0], rotation[0, 0]) == pytest.approx(0.3, abs=2e-3)
+    assert max(abs(h) for h in hips) > 0.05  # the hip yaw-pitch did the turning
+
+
+def test_limits_saturate_without_violation(robot, stand):
+    controller = WholeBodyController(robot)
+    feet = _double_support()
+    low = np.array([0.0, 0.0, 0.12])  # far below what the knees allow
+    statuses = set()
+
+    def check(t, command):
+        statuses.add(command.status)
+        assert np.all(command.joint_positions >= robot.lower - 1e-12)
+        assert np.all(command.joint_positions <= robot.upper + 1e-12)
+        q = controller.configuration
+        joints = robot.joint_positions(q)
+        assert np.all(joints >= robot.lower - 1e-12) and np.all(joints <= robot.upper + 1e-12)
+        assert _hip_pair(robot, q)[0] == _hip_pair(robot, q)[1]
+
+    command = _run(controller, stand,
+                   lambda t: WholeBodyReference(t, low, np.zeros(3), feet), 2.0, check=check)
+    assert WholeBodyStatus.SATURATED in statuses or WholeBodyStatus.TRACKING_ERROR in statuses
+    assert command.status is WholeBodyStatus.TRACKING_ERROR
+    assert command.com_error > 0.05
+    # the ankles (first to saturate when crouching with flat feet) sit at their limit margin
+    margin = controller.config.joint_limit_margin
+    for name in ('LAnklePitch', 'RAnklePitch'):
+        index = robot.index(name)
+        assert command.joint_positions[index] == pytest.approx(robot.lower[index] + margin,
+                                                               abs=1e-6)
+    # the feet stayed put although the CoM task is infeasible (it has lower priority)
+    data, _ = _fk(robot, controller.configuration)
+    for frame, y in ((robot.left_sole, 0.05), (robot.right_sole, -0.05)):
+        np.testing.assert_allclose(data.oMf[frame].translation, [0.0, y, 0.0], atol=1e-6)
+        np.testing.assert_allclose(data.oMf[frame].rotation, np.eye(3), atol=1e-6)
+
+
+def test_joint_velocity_limit_bounds_each_cycle(robot, stand):
+    config = WholeBodyConfig(convergence_gain=1.0)
+    controller = WholeBodyController(robot, config)
+    feet = _double_support()
+    jump = np.array([0.0, 0.04, 0.24])  # a jump in the reference
+    previous = stand.copy()
+
+    def check(t, command):
+        nonlocal previous
+        step = np.abs(command.joint_positions - previous)
+        limit = config.joint_velocity_scale * robot.velocity_limit * DT
+        assert np.all(step <= limit + 1e-9)
+        previous = command.joint_positions.copy()
+
+    _run(controller, stand, lambda t: WholeBodyReference(t, jump, np.zeros(3), feet), 0.3,
+         check=check)
+
+
+# ------------------------------------------------------------------ bad inputs
+@pytest.fixture
+def running(robot, stand):
+    controller = WholeBodyController(robot)
+    feet = _double_support()
+    target = np.array([0.0, 0.01, 0.26])
+    command = _run(controller, stand, lambda t: WholeBodyReference(t, target, np.zeros(3), feet),
+                   0.24)
+    return controller, command, feet, target
+
+
+def test_nan_joint_state_holds_the_last_command(running):
+    controller, last, feet, target = running
+    bad = last.joint_positions.copy()
+    bad[3] = np.nan
+    command = controller.step(bad, WholeBodyReference(0.252, target, np.zeros(3), feet), 0.252)
+    assert command.status is WholeBodyStatus.HOLD_INVALID_JOINT_STATE
+    assert command.status.holding
+    np.testing.assert_array_equal(command.joint_positions, last.joint_positions)
+    for wrong in (np.zeros(24), None, 'joints'):
+        command = controller.step(wrong, WholeBodyReference(0.252, target, np.zeros(3), feet),
+                                  0.252)
+        assert command.status is WholeBodyStatus.HOLD_INVALID_JOINT_STATE
+    # and it recovers
+    command = controller.step(last.joint_positions,
+                              WholeBodyReference(0.264, target, np.zeros(3), feet), 0.264)
+    assert command.status is WholeBodyStatus.OK
+
+
+def test_stale_reference_holds(running):
+    controller, last, feet, target = running
+    reference = WholeBodyReference(0.24, target + 0.01, np.zeros(3), feet)
+    command = controller.step(last.joint_positions, reference, 0.24 + 0.051)
+    assert command.status is WholeBodyStatus.HOLD_STALE_REFERENCE
+    assert 'ms old' in command.message
+    np.testing.assert_array_equal(command.joint_positions, last.joint_positions)
+    command = controller.step(last.joint_positions, reference, 0.24 + 0.049)
+    assert not command.status.holding
+
+
+def test_unreachable_footstep_holds_before_liftoff(running):
+    controller, last, _, target = running
+    plan = (PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, -math.inf, 0.4),
+            PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, -math.inf, math.inf),
+            PlannedFootstep(Side.LEFT, np.array([0.45, 0.05]), 0.0, 0.7, math.inf))
+    command = controller.step(last.joint_positions,
+                              WholeBodyReference(0.252, target, np.zeros(3), plan), 0.252)
+    assert command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP
+    assert 'reachable' in command.message
+    np.testing.assert_array_equal(command.joint_positions, last.joint_positions)
+    crossing = plan[:2] + (PlannedFootstep(Side.LEFT, np.array([0.0, -0.1]), 0.0, 0.7,
+                                           math.inf),)
+    command = controller.step(last.joint_positions,
+                              WholeBodyReference(0.264, target, np.zeros(3), crossing), 0.264)
+    assert command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP
+
+
+def test_malformed_references_hold(running):
+    controller, last, feet, target = running
+    t = 0.252
+    bad_refs = [
+        WholeBodyReference(t, np.array([np.nan, 0.0, 0.26]), np.zeros(3), feet),
+        WholeBodyReference(t, target, np.zeros(2), feet),
+        WholeBodyReference(t, target, np.zeros(3), ()),
+        WholeBodyReference(t, target, np.zeros(3), (PlannedFootstep(
+            Side.LEFT, np.array([np.nan, 0.0]), 0.0, 0.0, 1.0),)),
+        WholeBodyReference(math.nan, target, np.zeros(3), feet),
+        'not a reference',
+    ]
+    for reference in bad_refs:
+        command = controller.step(last.joint_positions, reference, t)
+        assert command.status is WholeBodyStatus.HOLD_INVALID_REFERENCE, reference
+        np.testing.assert_array_equal(command.joint_positions, last.joint_positions)
+    # both feet in the air
+    airborne = (PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, 1.0, math.inf),
+                PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, 1.0, math.inf))
+    fresh = WholeBodyController(controller.model)
+    command = fresh.step(last.joint_positions,
+                         WholeBodyReference(t, target, np.zeros(3), airborne), t)
+    assert command.status.holding
+
+
+def test_no_reference_and_internal_errors_never_raise(robot, stand, monkeypatch):
+    controller = WholeBodyController(robot)
+    command = controller.step(stand, None, 0.0)
+    assert command.status is WholeBodyStatus.HOLD_NO_REFERENCE
+    np.testing.assert_allclose(command.joint_positions, robot.clamp(stand))
+    command = controller.step(np.full(25, np.nan), None, 0.0)
+    np.testing.assert_allclose(command.joint_positions, controller.posture)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('boom')
+
+    monkeypatch.setattr(controller, '_solve', broken)
+    reference = WholeBodyReference(0.0, np.array([0.0, 0.0, 0.26]), np.zeros(3),
+                                   _double_support())
+    command = controller.step(stand, reference, 0.0)
+    assert command.status is WholeBodyStatus.HOLD_INTERNAL_ERROR
+    assert 'boom' in command.message
+
+
+# ------------------------------------------------------------------ measured re-anchoring
+def test_reanchor_to_measured_follows_the_joints(robot, stand):
+    controller = WholeBodyController(robot, WholeBodyConfig(reanchor_to_measured=True))
+    feet = _double_support()
+    target = np.array([0.0, 0.02, 0.255])
+    command = _run(controller, stand,
+                   lambda t: WholeBodyReference(t, target, np.zeros(3), feet), 1.0)
+    assert command.status is WholeBodyStatus.OK
+    _, com = _fk(robot, controller.configuration)
+    np.testing.assert_allclose(com, target, atol=2e-3)
+
+
+# ------------------------------------------------------------------ config and ramp
+@pytest.mark.parametrize('field, value', [
+    ('control_period', 0.0), ('max_reference_age', -1.0), ('convergence_gain', 1.5),
+    ('joint_velocity_scale', 0.0), ('swing_apex_height', -0.01), ('ik_joints', ('Nope',)),
+    ('posture', (('HeadYaw', math.nan),)), ('torso_pitch', 1.0), ('damping', math.inf),
+])
+def test_config_validation_names_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        dataclasses.replace(WholeBodyConfig(), **{field: value})
+
+
+def test_step_bounds_validation():
+    with pytest.raises(ValueError, match='min_width'):
+        StepBounds(min_width=0.3, max_width=0.2)
+
+
+def test_stiffness_ramp():
+    ramp = StiffnessRamp(duration=2.0)
+    assert ramp.value(5.0) == 0.0 and not ramp.done(5.0)
+    ramp.start(10.0)
+    values = [ramp.value(10.0 + 0.1 * k) for k in range(21)]
+    assert values[0] == 0.0 and values[-1] == 1.0 and values[10] == pytest.approx(0.5)
+    assert all(b >= a for a, b in zip(values, values[1:]))
+    assert not ramp.done(11.99) and ramp.done(12.0)
+    ramp.start(0.0, initial=0.4)
+    assert ramp.value(0.0) == pytest.approx(0.4) and ramp.value(3.0) == 1.0
+    with pytest.raises(ValueError, match='duration'):
+        StiffnessRamp(duration=0.0)
+    with pytest.raises(ValueError, match='target'):
+        StiffnessRamp(target=1.5)
+
+
+def test_scripted_gait_is_consistent():
+    gait = ScriptedGait(steps=2, step_length=0.03)
+    for t in np.linspace(0.0, gait.end_time + 0.5, 60):
+        plan = gait.plan(t)
+        contacts = {s.side for s in plan if s.touchdown <= t < s.liftoff}
+        assert contacts, t  # never both feet in the air
+    position, velocity = gait.com(gait.end_time + 1.0)
+    np.testing.assert_allclose(velocity, 0.0)
+    assert position[2] == gait.com_height
