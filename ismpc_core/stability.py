@@ -170,11 +170,18 @@ class StabilityConstraint(Constraint):
         s = np.asarray(state)
         return s[0] + s[1] / self.omega - s[2]
 
+    def weights_at(self, ctx) -> np.ndarray:
+        """Horizon weights w of this tick: ctx.stability_weights when the controller switches
+        tails between ticks (a change of values only), else the tail's."""
+        weights = getattr(ctx, 'stability_weights', None)
+        return self.weights if weights is None else weights
+
     def values(self, ctx):
         vals = []
         bound = self.rhs(ctx.state)
+        weights = self.weights_at(ctx)
         for axis in range(2):
-            vals.append(self.gain * self.weights)
+            vals.append(self.gain * weights)
             coeffs, constant = self.tail.beyond(ctx, axis)
             if self.f_blocks is not None:
                 vals.append(self.gain * (np.zeros(self._nf) if coeffs is None else coeffs))
@@ -185,9 +192,10 @@ class StabilityConstraint(Constraint):
         """Worst-axis |lhs - rhs| of (14') for the solution x [m]."""
         worst = 0.0
         bound = self.rhs(ctx.state)
+        weights = self.weights_at(ctx)
         for axis, ub in enumerate(self.u_blocks):
             coeffs, constant = self.tail.beyond(ctx, axis)
-            lhs = self.gain * (self.weights @ x[layout[ub]] + constant)
+            lhs = self.gain * (weights @ x[layout[ub]] + constant)
             if self.f_blocks is not None and coeffs is not None:
                 lhs += self.gain * (coeffs @ x[layout[self.f_blocks[axis]]])
             worst = max(worst, abs(lhs - bound[axis]))

@@ -1,0 +1,85 @@
+"""Kinematic constraint of the footstep variables: a box in the previous foot's frame (Sect. V-A).
+
+For footstep slot m with predecessor p (slot m-1, or for m = 0 the last landed/frozen footstep,
+a constant f_p), in the frame of the predecessor's yaw theta_p (known: orientations are planned
+before the QP, see ismpc_core.gait):
+
+    lower_m <= R(theta_p)' (f_m - f_p) <= upper_m,
+
+two rows per slot. lower/upper encode the step-length bound along the foot and the lateral
+minimum and maximum distance (feet never cross or collide); their sign depends on the side of
+the landing foot. A slot the schedule does not use gets lower = upper = 0 (it repeats its
+predecessor), so the pattern of the QP is the same in every tick.
+"""
+
+import numpy as np
+
+from ismpc_core.qp import Constraint, VariableLayout
+
+
+class FootstepKinematics(Constraint):
+    """Relative box on consecutive footsteps, rows 2m (along) and 2m+1 (across) per slot m.
+
+    Reads ctx.kinematics: an object with `yaws` (S,) the predecessor yaws [rad], `lower` and
+    `upper` (S, 2) in the predecessor's frame [m], and `anchor` (2,) the position of slot 0's
+    constant predecessor [m].
+
+    Args:
+        n_slots: S.
+        f_blocks: footstep blocks (x, y).
+    """
+
+    name = 'footstep_kinematics'
+
+    def __init__(self, n_slots: int, f_blocks=('fx', 'fy')):
+        self.S = int(n_slots)
+        self.f_blocks = f_blocks
+
+    def structure(self, layout: VariableLayout):
+        fx, fy = (layout.index(b) for b in self.f_blocks)
+        rows, cols = [], []
+        for m in range(self.S):
+            for r in (2 * m, 2 * m + 1):
+                rows += [r, r]
+                cols += [fx[m], fy[m]]
+                if m > 0:
+                    rows += [r, r]
+                    cols += [fx[m - 1], fy[m - 1]]
+        return np.array(rows), np.array(cols), 2 * self.S
+
+    def values(self, ctx):
+        kin = ctx.kinematics
+        c, s = np.cos(kin.yaws), np.sin(kin.yaws)
+        vals = []
+        for m in range(self.S):
+            along, across = (c[m], s[m]), (-s[m], c[m])
+            for e in (along, across):
+                vals += [e[0], e[1]]
+                if m > 0:
+                    vals += [-e[0], -e[1]]
+        lower = np.array(kin.lower, dtype=float).reshape(self.S, 2)
+        upper = np.array(kin.upper, dtype=float).reshape(self.S, 2)
+        # slot 0: the predecessor is a constant, moved to the bounds
+        e0 = np.array([[c[0], s[0]], [-s[0], c[0]]])
+        shift = e0 @ np.asarray(kin.anchor, dtype=float)
+        lower[0] += shift
+        upper[0] += shift
+        return np.array(vals), lower.reshape(-1), upper.reshape(-1)
+
+    def violation(self, ctx, footsteps: np.ndarray) -> float:
+        """Largest violation of the boxes by footstep values (S, 2) [m]."""
+        kin = ctx.kinematics
+        worst = 0.0
+        prev = np.asarray(kin.anchor, dtype=float)
+        for m in range(self.S):
+            local = rotation_t(kin.yaws[m]) @ (footsteps[m] - prev)
+            worst = max(worst, float(np.max(kin.lower[m] - local)),
+                        float(np.max(local - kin.upper[m])))
+            prev = footsteps[m]
+        return max(worst, 0.0)
+
+
+def rotation_t(yaw: float) -> np.ndarray:
+    """R(yaw)' (world -> frame of yaw)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, s], [-s, c]])

@@ -1,0 +1,732 @@
+"""The gait planner: IS-MPC with automatic footstep placement from a velocity reference (Sect. V).
+
+One QP per control step. Decision vector (stacking order, blocks of the layout):
+
+    x = (Xdot_z [N], X_z [N], Ydot_z [N], Y_z [N], x_f [S], y_f [S])
+         'ux'        'zx'     'uy'        'zy'     'fx'     'fy'
+
+with S = ceil(T_h / T_step) footstep slots (the paper's S = T_h / T_step when it divides).
+
+    min  ||Xdot_z||^2 + ||Ydot_z||^2 + w ||v_c,ave - v_c,ref||^2                        (15)
+         (+ optional beta ||f - candidates||^2, off by default)
+    s.t. X_z = p x_z + P Xdot_z, as its sparse recursion                                (7)
+         ZMP in the support region of each sample: the landing foot's square in single
+         support, a box sliding between the feet in double support (linear: the timing is
+         fixed, so the box centre is (1 - a) f_(j-1) + a f_j with known a), a box between the
+         feet when standing                                                      (6), (8)
+         stability constraint, unchanged by the footsteps (or, with the anticipative tail,
+         affine in the last footstep)                                                 (14)
+         each footstep in a box relative to the previous one, in its frame          Sect. V-A
+
+Orientations are planned before the QP (ismpc_core.gait.plan_yaws) from the yaw-rate
+reference, so they change values, never the sparsity pattern.
+
+The gait: the planner starts standing (double support, feet side by side). A non-zero
+reference starts walking (one foot becomes the support after `start_delay`); a zero reference
+closes the gait: the next free footstep lands beside the other foot (|along| <= stop_tolerance)
+and the ZMP settles in the box between the feet (if that QP is infeasible, e.g. just after a
+push, the stop is put off by one step). A footstep within `freeze_time` of its touchdown is
+frozen. A failed QP uses the shifted previous plan (FALLBACK); after `max_fallbacks`
+consecutive failures the planner comes to rest (STOPPED, latched until reset()). `step()` never
+raises: bad references are held or saturated and reported in `PlannerOutput.message`.
+"""
+
+from dataclasses import dataclass, field, fields
+import math
+import time as _time
+
+import numpy as np
+
+from ismpc_core.constraints import FootstepKinematics, ZmpIntegration, ZmpRegion
+from ismpc_core.costs import FootstepRegularization, SquaredNorm, VelocityTracking
+from ismpc_core.errors import ConfigError
+from ismpc_core.footsteps import wrap_angle
+from ismpc_core.gait import (
+    Support,
+    SupportKind,
+    candidate_offset,
+    plan_yaws,
+    regions_at,
+    represent,
+    rotation,
+)
+from ismpc_core.lip import GRAVITY, LipModel
+from ismpc_core.mpc import prediction_matrices, steps_of
+from ismpc_core.qp import QpAssembler, VariableLayout
+from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus, make_solver
+from ismpc_core.stability import AnticipativeTail, PeriodicTail, StabilityConstraint, lambda_of
+from ismpc_core.types import (
+    Phase,
+    PlannedFootstep,
+    PlannerObservation,
+    PlannerOutput,
+    PlannerStatus,
+    Side,
+    VelocityReference,
+)
+
+TAILS = ('periodic', 'truncated', 'anticipative')
+
+
+def _param(default, description, minimum=None, maximum=None):
+    return field(default=default, metadata={'description': description, 'minimum': minimum,
+                                            'maximum': maximum})
+
+
+@dataclass(frozen=True)
+class GaitPlannerConfig:
+    """Parameters of the gait planner (defaults: NAO, the paper's Sect. V-B).
+
+    Every field is a ROS parameter `planner.<field>` of the gait_planner node.
+    """
+
+    sampling_period: float = _param(0.01, 'delta, the control period [s]', 0.001, 0.1)
+    com_height: float = _param(0.26, 'h_CoM of the LIP [m]', 0.05, 2.0)
+    gravity: float = _param(GRAVITY, 'gravity [m/s^2]', 0.1, 100.0)
+    step_duration: float = _param(0.3, 'T_step, touchdown to touchdown [s]', 0.02, 5.0)
+    double_support_duration: float = _param(0.1, 'T_ds, part of T_step [s]', 0.0, 5.0)
+    horizon_duration: float = _param(0.6, 'T_h [s]', 0.01, 10.0)
+    velocity_weight: float = _param(1e4, 'w of cost (15)', 0.0, 1e9)
+    velocity_average_samples: int = _param(60, 'nu of cost (15) [samples]: one gait period '
+                                           'by default (the paper: 5, see the docs)', 1, 1000)
+    footstep_weight: float = _param(0.0, 'weight of the footstep-to-candidate term '
+                                    "(0 = off, the paper's cost)", 0.0, 1e9)
+    zmp_box_size: float = _param(0.02, 'side of the ZMP square inside each foot [m]',
+                                 0.001, 0.5)
+    foot_separation: float = _param(0.1, 'nominal lateral distance of the sole centres [m]',
+                                    0.01, 1.0)
+    lateral_distance_min: float = _param(0.095, 'minimum lateral distance of consecutive '
+                                         "footsteps, in the previous foot's frame [m]",
+                                         0.0, 1.0)
+    lateral_distance_max: float = _param(0.16, 'maximum lateral distance [m]', 0.01, 1.0)
+    step_length_forward: float = _param(0.05, 'step length bound forward [m]', 0.0, 1.0)
+    step_length_backward: float = _param(0.05, 'step length bound backward [m]', 0.0, 1.0)
+    max_rotation: float = _param(0.25, 'bound on the yaw between consecutive feet [rad]',
+                                 0.0, 1.5)
+    tail: str = _param('periodic', 'tail of the stability constraint: periodic, truncated '
+                       'or anticipative')
+    freeze_time: float = _param(0.05, 'a footstep this close to touchdown is frozen [s]',
+                                0.0, 5.0)
+    stop_tolerance: float = _param(0.01, 'closing step: |along| distance to the other foot [m]',
+                                   0.0, 0.5)
+    start_delay: float = _param(0.1, 'from the first walk command to the first touchdown [s]',
+                                0.0, 5.0)
+    max_fallbacks: int = _param(10, 'consecutive QP failures before STOPPED', 0, 100000)
+    max_forward_velocity: float = _param(0.15, 'saturation of |vx| [m/s]', 0.0, 10.0)
+    max_lateral_velocity: float = _param(0.08, 'saturation of |vy| [m/s]', 0.0, 10.0)
+    max_yaw_rate: float = _param(0.6, 'saturation of |wz| [rad/s]', 0.0, 10.0)
+    velocity_deadband: float = _param(1e-3, 'a reference below this (all components) means '
+                                      'stop [m/s, rad/s]', 0.0, 1.0)
+    solver: str = _param('osqp', 'QP solver: osqp (default) or clarabel')
+    osqp_max_iter: int = _param(4000, 'OSQP iteration limit', 10, 1000000)
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            if not math.isfinite(value):
+                raise ConfigError(f.name, f'must be finite, got {value}')
+            lo, hi = f.metadata.get('minimum'), f.metadata.get('maximum')
+            if lo is not None and value < lo:
+                raise ConfigError(f.name, f'must be >= {lo}, got {value}')
+            if hi is not None and value > hi:
+                raise ConfigError(f.name, f'must be <= {hi}, got {value}')
+        if self.com_height <= 0.0 or self.sampling_period <= 0.0:
+            raise ConfigError('com_height', 'com_height and sampling_period must be positive')
+        dt = self.sampling_period
+        n_step = steps_of(self.step_duration, dt, 'step_duration')
+        if self.double_support_duration > 0.0:
+            n_ds = steps_of(self.double_support_duration, dt, 'double_support_duration')
+        else:
+            n_ds = 0
+        if n_ds >= n_step:
+            raise ConfigError('double_support_duration',
+                              f'must be shorter than step_duration {self.step_duration}, got '
+                              f'{self.double_support_duration}')
+        steps_of(self.horizon_duration, dt, 'horizon_duration')
+        if self.horizon_duration < self.velocity_average_samples * dt:
+            raise ConfigError('velocity_average_samples', 'the average must fit in the horizon')
+        if self.tail not in TAILS:
+            raise ConfigError('tail', f'unknown tail {self.tail!r}; use one of {TAILS}')
+        if self.lateral_distance_min > self.lateral_distance_max:
+            raise ConfigError('lateral_distance_min', 'must not exceed lateral_distance_max')
+        if not (self.lateral_distance_min <= self.foot_separation
+                <= self.lateral_distance_max):
+            raise ConfigError('foot_separation', 'must lie in [lateral_distance_min, '
+                                                 'lateral_distance_max]')
+        if self.solver not in ('osqp', 'clarabel'):
+            raise ConfigError('solver', f'unknown solver {self.solver!r}; use osqp or clarabel')
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'GaitPlannerConfig':
+        """Build from a mapping (YAML, ROS parameters); unknown keys are an error.
+
+        Raises:
+            ConfigError: an unknown key or a rejected value.
+        """
+        known = {f.name: f for f in fields(cls)}
+        kwargs = {}
+        for key, value in dict(values).items():
+            if key not in known:
+                raise ConfigError(key, f'unknown gait planner parameter; known: {sorted(known)}')
+            default = known[key].default
+            if isinstance(default, float) and isinstance(value, int) \
+                    and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not type(default):
+                raise ConfigError(key, f'must be a {type(default).__name__}, got {value!r}')
+            kwargs[key] = value
+        return cls(**kwargs)
+
+    @property
+    def horizon_steps(self) -> int:
+        return steps_of(self.horizon_duration, self.sampling_period, 'horizon_duration')
+
+    @property
+    def step_samples(self) -> int:
+        return steps_of(self.step_duration, self.sampling_period, 'step_duration')
+
+    @property
+    def double_support_samples(self) -> int:
+        if self.double_support_duration <= 0.0:
+            return 0
+        return steps_of(self.double_support_duration, self.sampling_period,
+                        'double_support_duration')
+
+    @property
+    def footstep_slots(self) -> int:
+        """S: most touchdowns a horizon (t, t + T_h] can hold."""
+        return int(math.ceil(self.horizon_steps / self.step_samples))
+
+
+@dataclass
+class _Kinematics:
+    yaws: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    anchor: np.ndarray
+
+
+class _Context:
+    __slots__ = ('state', 'regions', 'tail_beyond', 'stability_weights', 'kinematics',
+                 'velocity_offset', 'footstep_targets', 'time')
+
+
+@dataclass
+class _Plan:
+    """What one tick decided (kept for freezing, fallback and output)."""
+
+    k: int
+    controls: np.ndarray          # (N, 2) ZMP velocities
+    supports: list                # future supports with their planned positions
+    zmp: np.ndarray               # (N, 2)
+
+
+class GaitPlanner:
+    """IS-MPC gait generation from a velocity reference (see the module docstring).
+
+    Args:
+        config: parameters.
+        solver: QP solver with setup/update/solve (default: config.solver).
+    """
+
+    def __init__(self, config: GaitPlannerConfig | None = None, solver=None):
+        self.config = config = config or GaitPlannerConfig()
+        self.dt = dt = config.sampling_period
+        self.model = LipModel(config.com_height, config.gravity)
+        self.omega = self.model.omega
+        self.N = N = config.horizon_steps
+        self.S = S = config.footstep_slots
+        self.n_step = config.step_samples
+        self.n_ds = config.double_support_samples
+        self.n_freeze = max(1, int(round(config.freeze_time / dt)))
+        self.n_start = max(1, int(round(config.start_delay / dt)))
+        self.lam = lambda_of(self.omega, dt)
+        self.n_tail = int(math.ceil(math.log(1e-6) / math.log(self.lam))) \
+            if config.tail == 'anticipative' else 0
+        self.layout = VariableLayout([('ux', N), ('zx', N), ('uy', N), ('zy', N),
+                                      ('fx', S), ('fy', S)])
+        self.stability = StabilityConstraint(self.omega, dt, N, AnticipativeTail(),
+                                             f_blocks=('fx', 'fy'))
+        self._truncated_weights = self.lam ** np.arange(N)
+        self._periodic_weights = PeriodicTail(2 * self.n_step).horizon_weights(N, self.lam)
+        phi, gamma = prediction_matrices(*self.model.transition(dt), N)
+        self._phi, self._gamma = phi, gamma
+        nu = config.velocity_average_samples
+        self._vel_a = phi[:nu, 1, :].mean(axis=0)        # (3,) on (x_c, xdot_c, x_z)
+        self._vel_g = gamma[:nu, 1, :].mean(axis=0)      # (N,)
+        self.region = ZmpRegion(N, S)
+        self.kinematics = FootstepKinematics(S)
+        costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity'),
+                 VelocityTracking(self._vel_g, config.velocity_weight)]
+        if config.footstep_weight > 0.0:
+            costs.append(FootstepRegularization(config.footstep_weight))
+        if solver is None:
+            if config.solver == 'osqp':
+                solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter))
+            else:
+                solver = make_solver(config.solver)
+        self.qp = QpAssembler(self.layout, costs,
+                              [ZmpIntegration(dt, N), self.region, self.stability,
+                               self.kinematics],
+                              solver, variable_scale={'ux': 1.0 / dt, 'uy': 1.0 / dt},
+                              shift_blocks=('ux', 'zx', 'uy', 'zy'))
+        half = config.zmp_box_size / 2.0
+        self._step_half = np.array([half, half])
+        self._stand_half = np.array([half, half + config.lateral_distance_min / 2.0])
+        self.reset(0.0, np.zeros(2))
+
+    # ------------------------------------------------------------------ state
+
+    def reset(self, time: float, com_position_xy, yaw: float = 0.0, feet=None) -> None:
+        """Start standing at `time`: feet side by side around the CoM (or at `feet`).
+
+        Args:
+            time: the planner's time origin [s].
+            com_position_xy: CoM (x, y) [m]; the ZMP starts under it.
+            yaw: heading of both feet [rad].
+            feet: optional ((left x, y), (right x, y)) sole centres [m].
+
+        Raises:
+            StateError: non-finite arguments.
+        """
+        com = np.asarray(com_position_xy, dtype=float).reshape(2)
+        if not (np.all(np.isfinite(com)) and math.isfinite(yaw)):
+            from ismpc_core.errors import StateError
+            raise StateError(f'reset: non-finite CoM {com.tolist()} or yaw {yaw}')
+        self._t0 = float(time)
+        if feet is None:
+            offset = rotation(yaw) @ np.array([0.0, self.config.foot_separation / 2.0])
+            left, right = com + offset, com - offset
+        else:
+            left, right = (np.asarray(f, dtype=float).reshape(2) for f in feet)
+        self._feet = {Side.LEFT: (left, float(yaw)), Side.RIGHT: (right, float(yaw))}
+        stand = Support(SupportKind.STAND, Side.RIGHT, -self.n_step, float(yaw), right.copy(),
+                        committed=True, other_position=left.copy(), other_yaw=float(yaw))
+        self._committed = [stand]
+        self._zmp = com.copy()
+        self._plan: _Plan | None = None
+        self._reference = VelocityReference()
+        self._failures = 0
+        self._stopped = False
+        self._k_last = None
+
+    @property
+    def stopped(self) -> bool:
+        """True once the planner has given up walking (until reset)."""
+        return self._stopped
+
+    @property
+    def heading(self) -> float:
+        """Heading of the robot: the mean yaw of the two feet [rad]."""
+        return self._heading()
+
+    @property
+    def standing(self) -> bool:
+        """True when the last support is a stand (at rest or coming to rest)."""
+        return self._committed[-1].kind is SupportKind.STAND
+
+    def _k(self, time: float) -> int:
+        return int(round((time - self._t0) / self.dt))
+
+    # -------------------------------------------------------------- references
+
+    def _validate_reference(self, ref) -> tuple[VelocityReference, list[str]]:
+        notes = []
+        c = self.config
+        try:
+            values = [float(ref.vx), float(ref.vy), float(ref.wz)]
+        except (AttributeError, TypeError, ValueError):
+            return self._reference, ['reference malformed: holding the last valid one']
+        if not all(math.isfinite(v) for v in values):
+            return self._reference, [f'reference not finite {values}: holding the last valid '
+                                     f'one']
+        limits = (c.max_forward_velocity, c.max_lateral_velocity, c.max_yaw_rate)
+        saturated = [float(np.clip(v, -lim, lim)) for v, lim in zip(values, limits)]
+        if saturated != values:
+            notes.append(f'reference {values} saturated to {saturated}')
+        result = VelocityReference(*saturated)
+        self._reference = result
+        return result, notes
+
+    def _walking_requested(self, ref: VelocityReference) -> bool:
+        d = self.config.velocity_deadband
+        return max(abs(ref.vx), abs(ref.vy), abs(ref.wz)) > d
+
+    # ------------------------------------------------------------ the schedule
+
+    def _commit(self, k: int) -> None:
+        """Freeze planned supports within n_freeze of touchdown; remember landed feet."""
+        if self._plan is None:
+            return
+        for s in self._plan.supports:
+            if s.committed or s.touchdown - k > self.n_freeze:
+                continue
+            if s.touchdown <= self._committed[-1].touchdown:
+                continue
+            s.committed = True
+            s.slot = -1
+            s.foot_c0 = s.foot_w = None
+            self._committed.append(s)
+            self._feet[s.side] = (np.array(s.position, dtype=float), float(s.yaw))
+            if s.kind is SupportKind.STAND:
+                break
+        del self._committed[:-4]
+
+    def _heading(self) -> float:
+        yl, yr = self._feet[Side.LEFT][1], self._feet[Side.RIGHT][1]
+        return yl + float(wrap_angle(yr - yl)) / 2.0
+
+    def _schedule(self, k: int, ref: VelocityReference, stop_delay: int):
+        """Future supports from the committed ones, with slots and candidates.
+
+        Returns:
+            (supports for the regions, future supports, candidate positions of the future).
+        """
+        c = self.config
+        walk = self._walking_requested(ref)
+        last = self._committed[-1]
+        if last.kind is SupportKind.STAND:
+            if not (walk and last.touchdown <= k):
+                return list(self._committed), [], []
+            # start: the support foot is chosen so that the first swing goes the way of the
+            # lateral / turning reference (left foot first unless going right)
+            first_swing = Side.RIGHT if (ref.vy < 0.0 or (ref.vy == 0.0 and ref.wz < 0.0)) \
+                else Side.LEFT
+            support_side = first_swing.other()
+            pos, yaw = self._feet[support_side]
+            start = Support(SupportKind.STEP, support_side, k + self.n_start, yaw, pos.copy(),
+                            committed=True)
+            self._committed.append(start)
+            last = start
+        end = k + self.N + self.n_tail
+        count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
+        yaws = plan_yaws(last.yaw, count, ref.wz, c.step_duration, c.max_rotation)
+        velocity = np.array([ref.vx, ref.vy]) if walk else np.zeros(2)
+        future, candidates = [], []
+        previous_pos, previous = np.asarray(last.position, dtype=float), last
+        old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
+        for j in range(count):
+            side = previous.side.other()
+            touchdown = last.touchdown + (j + 1) * self.n_step
+            closing = (not walk) and j == stop_delay
+            kind = SupportKind.STAND if closing else SupportKind.STEP
+            yaw = previous.yaw if closing else float(yaws[j])
+            offset = candidate_offset(previous.side, previous.yaw, side, yaw, velocity,
+                                      c.step_duration, c.foot_separation)
+            s = Support(kind, side, touchdown, yaw, np.zeros(2))
+            # candidates are kept kinematically feasible: the offset is clipped to the box
+            lo, hi = self._box(s)
+            R = rotation(previous.yaw)
+            cand = previous_pos + R @ np.clip(R.T @ offset, lo, hi)
+            planned = old.get(touchdown)
+            position = planned.position if (planned is not None and planned.side is side) \
+                else cand
+            s.position = np.array(position, dtype=float)
+            future.append(s)
+            candidates.append(cand)
+            previous_pos, previous = cand, s
+            if closing:
+                break
+        return list(self._committed[-3:]) + future, future, candidates
+
+    def _assign(self, k: int, future, candidates):
+        """Slots for the footsteps inside the horizon; the rest relative to the last slot."""
+        S = self.S
+        last_slot, last_cand = -1, None
+        kin = _Kinematics(np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2)),
+                          np.asarray(self._committed[-1].position, dtype=float))
+        targets = np.zeros((S, 2))
+        previous = self._committed[-1]
+        for s, cand in zip(future, candidates):
+            if s.touchdown <= k + self.N and last_slot + 1 < S:
+                last_slot += 1
+                s.slot = last_slot
+                s.foot_c0, s.foot_w = np.zeros(2), np.eye(S)[last_slot]
+                last_cand = cand
+                targets[last_slot] = cand
+                kin.yaws[last_slot] = previous.yaw
+                lo, hi = self._box(s)
+                kin.lower[last_slot], kin.upper[last_slot] = lo, hi
+            elif last_slot >= 0:
+                s.slot = -1
+                s.foot_c0, s.foot_w = cand - last_cand, np.eye(S)[last_slot]
+            else:
+                s.slot = -1
+                s.foot_c0, s.foot_w = cand, np.zeros(S)
+            previous = s
+        # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
+        for m in range(last_slot + 1, S):
+            targets[m] = targets[m - 1] if m > 0 else kin.anchor
+        return kin, targets, last_slot + 1
+
+    def _box(self, s: Support):
+        """(lower, upper) of a landing foot relative to the previous foot, its frame [m]."""
+        c = self.config
+        if s.kind is SupportKind.STAND:
+            along = (-c.stop_tolerance, c.stop_tolerance)
+        else:
+            along = (-c.step_length_backward, c.step_length_forward)
+        if s.side is Side.LEFT:
+            across = (c.lateral_distance_min, c.lateral_distance_max)
+        else:
+            across = (-c.lateral_distance_max, -c.lateral_distance_min)
+        return np.array([along[0], across[0]]), np.array([along[1], across[1]])
+
+    # ------------------------------------------------------------------ a tick
+
+    def _context(self, k, state, ref, supports, future, candidates):
+        ctx = _Context()
+        kin, targets, used = self._assign(k, future, candidates)
+        represent(supports, self.S)
+        samples = k + 1 + np.arange(self.N + self.n_tail)
+        regions = regions_at(supports, samples, self.n_ds, self.S, self._step_half,
+                             self._stand_half)
+        N = self.N
+        horizon = type(regions)(regions.centres[:N], regions.weights[:N], regions.yaws[:N],
+                                regions.half_sizes[:N])
+        ctx.state = state
+        ctx.time = k * self.dt
+        ctx.regions = horizon
+        ctx.kinematics = kin
+        ctx.footstep_targets = targets
+        stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
+        coeffs = np.zeros(self.S)
+        constant = np.zeros(2)
+        if self.config.tail == 'anticipative':
+            ctx.stability_weights = self._truncated_weights
+            w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
+            dW = np.diff(regions.weights[N - 1:], axis=0)      # u^(k+i), i >= N
+            dC = np.diff(regions.centres[N - 1:], axis=0)
+            coeffs = w @ dW
+            constant = w @ dC
+        elif self.config.tail == 'truncated' or stands:
+            ctx.stability_weights = self._truncated_weights
+        else:
+            ctx.stability_weights = self._periodic_weights
+        ctx.tail_beyond = lambda axis: (coeffs, float(constant[axis]))
+        heading = self._heading()
+        v_ref = rotation(heading) @ np.array([ref.vx, ref.vy]) if self._walking_requested(ref) \
+            else np.zeros(2)
+        ctx.velocity_offset = self._vel_a @ state - v_ref
+        return ctx, used
+
+    def step(self, observation: PlannerObservation, time: float) -> PlannerOutput:
+        """One control step at `time` [s]: plan and return the references. Never raises."""
+        start = _time.perf_counter()
+        try:
+            return self._step(observation, time, start)
+        except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
+            return self._emergency(time, start, f'planner error: {type(exc).__name__}: {exc}')
+
+    def _state(self, observation) -> tuple[np.ndarray, list[str]]:
+        notes = []
+        zmp = self._zmp
+        try:
+            com = np.asarray(observation.com_position, dtype=float).reshape(-1)[:2]
+            vel = np.asarray(observation.com_velocity, dtype=float).reshape(-1)[:2]
+            if observation.zmp is not None:
+                measured = np.asarray(observation.zmp, dtype=float).reshape(-1)[:2]
+                if np.all(np.isfinite(measured)):
+                    zmp = measured
+                else:
+                    notes.append('observed ZMP not finite: using the planned one')
+        except (AttributeError, TypeError, ValueError):
+            com = vel = np.full(2, np.nan)
+        if com.size != 2 or vel.size != 2 or not (np.all(np.isfinite(com))
+                                                   and np.all(np.isfinite(vel))):
+            predicted = self._predicted_state()
+            notes.append('observation not usable (non-finite or misshaped): planning from the '
+                         'predicted state')
+            return predicted, notes
+        return np.stack([com, vel, zmp]), notes
+
+    def _predicted_state(self) -> np.ndarray:
+        last = getattr(self, '_last_state', None)
+        if last is None:
+            return np.stack([self._zmp, np.zeros(2), self._zmp])
+        return last
+
+    def _step(self, observation, time, start) -> PlannerOutput:
+        k = self._k(time)
+        ref, notes = self._validate_reference(observation.reference)
+        if self._stopped:
+            ref = VelocityReference()
+        state, state_notes = self._state(observation)
+        notes += state_notes
+        self._commit(k)
+        walk = self._walking_requested(ref)
+        attempts = 2 if not walk else 1
+        for attempt in range(attempts):
+            supports, future, candidates = self._schedule(k, ref, stop_delay=attempt)
+            ctx, used = self._context(k, state, ref, supports, future, candidates)
+            sol = self.qp.solve(ctx)
+            if sol.x is not None:
+                break
+            if attempt + 1 < attempts:
+                notes.append('stop put off by one step (closing step infeasible now)')
+        result = sol.result
+        if sol.x is not None:
+            self._failures = 0
+            x = sol.x
+            L = self.layout
+            controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
+            zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1)
+            f = np.stack([x[L['fx']], x[L['fy']]], axis=1)
+            for s in future:
+                if s.foot_w is not None:
+                    s.position = s.foot_c0 + s.foot_w @ f
+            self._plan = _Plan(k, controls, future, zmp_pred)
+            residual = self.stability.residual(ctx, x, L)
+            status = PlannerStatus.STOPPED if self._stopped else (
+                PlannerStatus.OK if result.status is SolveStatus.SOLVED
+                else PlannerStatus.INACCURATE)
+            self._last_ctx, self._last_x = ctx, x
+        else:
+            self._failures += 1
+            notes.append(f'QP {result.status.name.lower()}: {result.detail}')
+            if self._failures > self.config.max_fallbacks and not self._stopped:
+                self._stopped = True
+                notes.append(f'{self._failures} consecutive QP failures: coming to rest')
+            controls = self._fallback_controls(k, state, ctx)
+            zmp_pred = state[2] + self.dt * np.cumsum(controls, axis=0)
+            if self._plan is not None:
+                future = self._plan.supports
+            residual = float('nan')
+            status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
+        return self._output(k, time, state, controls, zmp_pred, future, status, result,
+                            residual, notes, ref, start)
+
+    def _fallback_controls(self, k, state, ctx) -> np.ndarray:
+        """The shifted previous plan; without one (or when stopped), a capture-point law."""
+        N = self.N
+        plan = self._plan
+        if plan is not None and not self._stopped and 0 <= k - plan.k < N:
+            shift = k - plan.k
+            rest = plan.controls[shift:]
+            return np.vstack([rest, np.repeat(rest[-1:] * 0.0, shift, axis=0)])
+        # safe behaviour: move the ZMP towards the divergent component clamped into the
+        # current support region, at most 1 m/s; the CoM then comes to rest over it
+        dcm = state[0] + state[1] / self.omega
+        reg = ctx.regions
+        centre = reg.evaluate(np.zeros((self.S, 2)))[0] if self.S else reg.centres[0]
+        if plan is not None:
+            f = np.array([s.position for s in plan.supports[:self.S]] +
+                         [np.zeros(2)] * (self.S - min(self.S, len(plan.supports))))
+            centre = reg.evaluate(f[:self.S])[0]
+        R = rotation(float(reg.yaws[0]))
+        local = np.clip(R.T @ (dcm - centre), -reg.half_sizes[0], reg.half_sizes[0])
+        target = centre + R @ local
+        u = np.clip((target - state[2]) / self.dt, -1.0, 1.0)
+        controls = np.zeros((N, 2))
+        controls[0] = u
+        return controls
+
+    # ---------------------------------------------------------------- output
+
+    def _output(self, k, time, state, controls, zmp_pred, future, status, result, residual,
+                notes, ref, start) -> PlannerOutput:
+        dt = self.dt
+        nxt = self.model.integrate(state, controls[0], dt)
+        self._zmp = nxt[2].copy()
+        self._last_state = nxt
+        self._k_last = k
+        com_pred = self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
+        h = self.config.com_height
+        acc = self.omega ** 2 * (nxt[0] - nxt[2])
+        footsteps = self._footsteps(k, future)
+        phase = self._phase(k)
+        return PlannerOutput(
+            time=float(time),
+            com_position=np.array([nxt[0, 0], nxt[0, 1], h]),
+            com_velocity=np.array([nxt[1, 0], nxt[1, 1], 0.0]),
+            com_acceleration=np.array([acc[0], acc[1], 0.0]),
+            zmp=nxt[2].copy(), phase=phase, footsteps=footsteps,
+            prediction_times=time + dt * np.arange(1, self.N + 1),
+            com_prediction=com_pred, zmp_prediction=zmp_pred, status=status,
+            solve_time=float(result.solve_time), tick_time=_time.perf_counter() - start,
+            iterations=int(result.iterations),
+            cost=float(result.objective) if result.objective is not None else float('nan'),
+            stability_residual=float(residual), message='; '.join(notes), reference=ref)
+
+    def _phase(self, k: int) -> Phase:
+        landed = [s for s in self._committed if s.touchdown <= k]
+        cur = landed[-1] if landed else self._committed[0]
+        if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
+            return Phase.DOUBLE_STANCE
+        return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE
+
+    def _liftoff(self, s: Support, nxt: Support | None) -> float:
+        if s.kind is SupportKind.STAND or nxt is None or nxt.kind is SupportKind.STAND:
+            return math.inf
+        return self._t0 + (nxt.touchdown + self.n_ds) * self.dt
+
+    def _footsteps(self, k: int, future) -> list[PlannedFootstep]:
+        """Current contact(s) first (the one lifting first), then the planned steps."""
+        def t(n):
+            return self._t0 + n * self.dt
+
+        chain = list(self._committed) + [s for s in future if not s.committed]
+        landed = [i for i, s in enumerate(chain) if s.touchdown <= k]
+        i = landed[-1] if landed else 0
+        cur = chain[i]
+        nxt = chain[i + 1] if i + 1 < len(chain) else None
+        steps = []
+
+        def foot(side, touchdown, liftoff):
+            pos, yaw = self._feet[side]
+            return PlannedFootstep(side, np.array(pos, dtype=float), float(yaw), touchdown,
+                                   liftoff)
+
+        before = t(chain[i - 1].touchdown) if i > 0 else t(cur.touchdown)
+        if cur.kind is SupportKind.STAND:
+            # both feet down; when walking resumes, nxt is the support foot and the other
+            # one lifts first, at the end of nxt's double support
+            if nxt is None:
+                steps += [foot(cur.side.other(), before, math.inf),
+                          foot(cur.side, t(cur.touchdown), math.inf)]
+            else:
+                lifting = nxt.side.other()
+                touch = {cur.side: t(cur.touchdown), cur.side.other(): before}
+                steps += [foot(lifting, touch[lifting], t(nxt.touchdown + self.n_ds)),
+                          foot(nxt.side, touch[nxt.side],
+                               self._liftoff(nxt, chain[i + 2] if i + 2 < len(chain) else None))]
+                i += 1  # nxt is already listed as a contact
+        else:
+            if k < cur.touchdown + self.n_ds and i > 0:
+                prev = chain[i - 1]
+                lift = t(cur.touchdown + self.n_ds)
+                if prev.kind is SupportKind.STEP:
+                    steps.append(PlannedFootstep(prev.side, np.array(prev.position, float),
+                                                 float(prev.yaw), t(prev.touchdown), lift))
+                else:
+                    steps.append(foot(cur.side.other(), t(prev.touchdown), lift))
+            steps.append(PlannedFootstep(cur.side, np.array(cur.position, dtype=float),
+                                         float(cur.yaw), t(cur.touchdown),
+                                         self._liftoff(cur, nxt)))
+        for j in range(i + 1, min(len(chain), i + 2 + self.S)):
+            s = chain[j]
+            after = chain[j + 1] if j + 1 < len(chain) else None
+            steps.append(PlannedFootstep(s.side, np.array(s.position, dtype=float),
+                                         float(s.yaw), t(s.touchdown), self._liftoff(s, after)))
+        return steps
+
+    def _emergency(self, time, start, message) -> PlannerOutput:
+        """Output after an unexpected internal error: hold the ZMP, report STOPPED."""
+        self._stopped = True
+        zmp = np.asarray(self._zmp, dtype=float)
+        state = self._predicted_state()
+        N = self.N
+        return PlannerOutput(
+            time=float(time), com_position=np.array([state[0, 0], state[0, 1],
+                                                     self.config.com_height]),
+            com_velocity=np.array([state[1, 0], state[1, 1], 0.0]),
+            com_acceleration=np.zeros(3), zmp=zmp.copy(), phase=Phase.DOUBLE_STANCE,
+            footsteps=[PlannedFootstep(side, np.array(p), float(y), -math.inf, math.inf)
+                       for side, (p, y) in self._feet.items()],
+            prediction_times=time + self.dt * np.arange(1, N + 1),
+            com_prediction=np.tile(state[0], (N, 1)), zmp_prediction=np.tile(zmp, (N, 1)),
+            status=PlannerStatus.STOPPED, solve_time=0.0,
+            tick_time=_time.perf_counter() - start, iterations=0, cost=float('nan'),
+            stability_residual=float('nan'), message=message, reference=VelocityReference())

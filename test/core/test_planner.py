@@ -1,0 +1,250 @@
+"""Gait planner (Sect. V): constraints, tracking, stopping, turning, pushes, failures."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ismpc_core.errors import ConfigError
+from ismpc_core.lip import LipModel
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+from ismpc_core.scenario import Command, Push, Scenario
+from ismpc_core.sim.lip_walk import run_lip_walk, velocity_windows, walk_metrics
+from ismpc_core.solvers import SolverResult, SolveStatus
+from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
+
+TOL = 1e-4  # [m] constraint tolerance: OSQP eps 1e-5 on a problem scaled to the ZMP samples
+
+
+def scenario(duration, *commands, pushes=()):
+    return Scenario(duration=duration,
+                    commands=tuple(Command(t, VelocityReference(*v)) for t, *v in commands),
+                    pushes=tuple(pushes))
+
+
+def assert_feasible(m):
+    assert m['zmp_violation_max'] < TOL
+    assert m['kinematic_violation_max'] < TOL
+    assert m['rotation_violation_max'] < 1e-9
+    assert m['stability_residual_max'] < TOL
+    assert m['status_counts']['FALLBACK'] == 0 and m['status_counts']['STOPPED'] == 0
+
+
+@pytest.mark.parametrize('field,value', [
+    ('com_height', -0.1), ('sampling_period', 0.0), ('double_support_duration', 0.3),
+    ('horizon_duration', 0.005), ('tail', 'bogus'), ('lateral_distance_min', 0.5),
+    ('step_duration', 0.305), ('velocity_weight', float('nan'))])
+def test_config_rejects_bad_values(field, value):
+    with pytest.raises(ConfigError, match=field):
+        GaitPlannerConfig(**{field: value})
+
+
+def test_config_from_dict_names_unknown_and_mistyped_keys():
+    with pytest.raises(ConfigError, match='horizon'):
+        GaitPlannerConfig.from_dict({'horizon': 0.6})
+    with pytest.raises(ConfigError, match='tail'):
+        GaitPlannerConfig.from_dict({'tail': 3})
+    assert GaitPlannerConfig.from_dict({'com_height': 1}).com_height == 1.0
+
+
+def test_start_walk_stop_is_feasible_tracks_and_ends_at_rest():
+    log = run_lip_walk(scenario(8.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0), (4.5, 0, 0, 0)))
+    m = walk_metrics(log)
+    assert_feasible(m)
+    assert m['velocity_error']['vx'] < 0.1 * 0.08   # 10 % of the reference, after transients
+    assert m['ended_at_rest']
+    # it walked: about 0.08 m/s for 4 s
+    assert 0.25 < log.com[-1, 0] < 0.4
+
+
+@pytest.mark.parametrize('tail', ['periodic', 'anticipative'])  # truncated: see the note
+def test_steady_velocity_tracking_each_tail(tail):
+    config = GaitPlannerConfig(tail=tail)
+    log = run_lip_walk(scenario(6.0, (0.0, 0, 0, 0), (0.5, 0.06, 0.02, 0)), config=config)
+    m = walk_metrics(log)
+    assert_feasible(m)
+    windows = velocity_windows(log)
+    assert len(windows) >= 4
+    for _, _, ref, achieved in windows:
+        if ref[0] > 0:
+            # forward within 10 %; lateral: a known steady-state bias of cost (15) against
+            # the ZMP-velocity cost (0.0137 of 0.02 m/s periodic, 0.0094 anticipative, see
+            # the issue note), checked at 60 % so that a regression still shows
+            assert abs(achieved[0] - ref[0]) < 0.1 * 0.06
+            assert 0.4 * ref[1] < achieved[1] < 1.1 * ref[1]
+
+
+def test_turning_in_place_rotates_the_feet_within_the_bound():
+    config = GaitPlannerConfig(max_rotation=0.05)  # binds: 0.3 rad/s * 0.3 s = 0.09 > 0.05
+    log = run_lip_walk(scenario(5.0, (0.0, 0, 0, 0), (0.5, 0, 0, 0.3)), config=config)
+    m = walk_metrics(log)
+    assert_feasible(m)
+    yaws = [yaw for _, _, _, yaw, _ in log.landed]
+    steps = np.diff(yaws)
+    assert np.all(np.abs(steps) <= 0.05 + 1e-9)
+    assert np.sum(np.isclose(steps, 0.05)) >= 5          # the bound is active, turning left
+    assert np.linalg.norm(log.com[-1]) < 0.05             # in place
+
+
+def test_lateral_push_in_single_support_is_recovered_by_replanning_footsteps():
+    push = Push(4.1, (0.0, -10.0, 0.0), 0.1)
+    walk = scenario(8.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0))
+    pushed = dataclasses.replace(walk, pushes=(push,))
+    free, hit = run_lip_walk(walk), run_lip_walk(pushed)
+    m = walk_metrics(hit)
+    assert_feasible(m)
+    assert m['velocity_error']['vx'] < 0.2 * 0.08
+    # the footsteps after the push moved towards the push (y decreased), by more than 1 cm
+    after = [y for (_, _, y, _, td) in hit.landed if td > 4.3]
+    before = [y for (_, _, y, _, td) in free.landed if td > 4.3]
+    n = min(len(after), len(before), 3)
+    assert n >= 2
+    assert min(b - a for a, b in zip(after[:n], before[:n])) > 0.01
+
+
+def test_frozen_footstep_does_not_move_before_touchdown():
+    config = GaitPlannerConfig()
+    planner = GaitPlanner(config)
+    model = LipModel(config.com_height)
+    state = np.zeros((3, 2))
+    seen = {}
+    for k in range(300):
+        t = k * 0.01
+        ref = VelocityReference(0.08 if t < 1.5 else 0.12, 0.03 if t > 2.0 else 0.0)
+        out = planner.step(PlannerObservation(state[0], state[1], ref), t)
+        for f in out.footsteps:
+            if 0 < f.touchdown - t <= config.freeze_time - 1e-9:
+                seen.setdefault(round(f.touchdown, 6), []).append(f.position.copy())
+        state = model.integrate(state, (out.zmp - state[2]) / 0.01, 0.01)
+    assert len(seen) >= 5
+    for positions in seen.values():
+        assert np.max(np.ptp(np.array(positions), axis=0)) == 0.0
+
+
+def _cost_direct(planner, state, U, ref_world):
+    """||Ux||^2 + ||Uy||^2 + w ||mean CoM velocity over nu samples - ref||^2 by simulation."""
+    c = planner.config
+    s = state.copy()
+    vels = []
+    for j in range(c.velocity_average_samples):
+        s = planner.model.integrate(s, U[j], planner.dt)
+        vels.append(s[1].copy())
+    v_ave = np.mean(vels, axis=0)
+    return float(np.sum(U ** 2) + c.velocity_weight * np.sum((v_ave - ref_world) ** 2))
+
+
+def test_qp_cost_matches_finite_differences_of_cost_15():
+    planner = GaitPlanner(GaitPlannerConfig())
+    state = np.array([[0.01, -0.02], [0.05, 0.1], [0.0, 0.01]])
+    ref = VelocityReference(0.08, 0.01, 0.0)
+    planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.0)
+    planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.01)  # walking
+    P, q, _, _, _ = planner.qp.matrices()
+    P = P.toarray()
+    P = P + np.triu(P, 1).T
+    L = planner.layout
+    N = planner.N
+    heading = planner.heading
+    R = np.array([[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
+    ref_world = R @ np.array([ref.vx, ref.vy])
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        x = rng.normal(scale=0.3, size=L.size)
+        U = np.stack([x[L['ux']], x[L['uy']]], axis=1)
+        grad_qp = P @ x + q
+        eps = 1e-6
+        for idx in rng.choice(np.concatenate([L.index('ux')[:8], L.index('uy')[:8],
+                                              L.index('ux')[-3:]]), 8, replace=False):
+            axis = 0 if idx in L.index('ux') else 1
+            j = idx - (L['ux'].start if axis == 0 else L['uy'].start)
+            Up, Um = U.copy(), U.copy()
+            Up[j, axis] += eps
+            Um[j, axis] -= eps
+            fd = (_cost_direct(planner, state, Up, ref_world)
+                  - _cost_direct(planner, state, Um, ref_world)) / (2 * eps)
+            assert fd == pytest.approx(grad_qp[idx], rel=1e-5, abs=1e-6)
+    assert N == 60
+
+
+class FailingSolver:
+    """Sets up fine, never solves."""
+
+    def setup(self, *args, **kwargs):
+        pass
+
+    def update(self, *args, **kwargs):
+        pass
+
+    def solve(self):
+        return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced failure')
+
+
+def test_failing_qp_gives_fallback_then_stopped_without_exception():
+    config = GaitPlannerConfig(max_fallbacks=5)
+    planner = GaitPlanner(config, solver=FailingSolver())
+    statuses = []
+    for k in range(20):
+        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2),
+                                              VelocityReference(0.08)), k * 0.01)
+        statuses.append(out.status)
+        assert np.all(np.isfinite(out.com_position)) and np.all(np.isfinite(out.zmp))
+    assert statuses[:5] == [PlannerStatus.FALLBACK] * 5
+    assert all(s is PlannerStatus.STOPPED for s in statuses[5:])
+    assert planner.stopped
+
+
+def test_failing_qp_mid_walk_uses_the_shifted_previous_plan():
+    log_ok = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)))
+    assert np.all(log_ok.status == 0)
+
+    class FailAfter:
+        def __init__(self, n):
+            from ismpc_core.solvers import OsqpSolver
+            self.inner, self.n, self.calls = OsqpSolver(), n, 0
+
+        def setup(self, *a, **kw):
+            self.inner.setup(*a, **kw)
+
+        def update(self, *a, **kw):
+            self.inner.update(*a, **kw)
+
+        def solve(self):
+            self.calls += 1
+            res = self.inner.solve()
+            if self.n <= self.calls < self.n + 3:
+                return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
+            return res
+
+    log = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), solver=FailAfter(120))
+    assert list(log.status[119:122]) == [int(PlannerStatus.FALLBACK)] * 3
+    assert np.all(log.status[122:] == 0)
+    assert np.max(log.zmp_violation) < TOL   # the shifted plan keeps the ZMP in the support
+
+
+def test_bad_references_are_held_or_saturated_and_reported():
+    config = GaitPlannerConfig()
+    planner = GaitPlanner(config)
+    obs = lambda ref: PlannerObservation(np.zeros(2), np.zeros(2), ref)  # noqa: E731
+    out = planner.step(obs(VelocityReference(0.05, 0.0, 0.1)), 0.0)
+    assert out.message == ''
+    out = planner.step(obs(VelocityReference(float('nan'), 0.0, 0.0)), 0.01)
+    assert 'not finite' in out.message
+    assert out.reference == VelocityReference(0.05, 0.0, 0.1)
+    out = planner.step(obs(VelocityReference(math.inf, 0.0, 0.0)), 0.02)
+    assert out.reference == VelocityReference(0.05, 0.0, 0.1)
+    out = planner.step(obs(VelocityReference(1.0, -1.0, 5.0)), 0.03)
+    assert 'saturated' in out.message
+    assert out.reference == VelocityReference(config.max_forward_velocity,
+                                              -config.max_lateral_velocity,
+                                              config.max_yaw_rate)
+    assert out.status is PlannerStatus.OK
+
+
+def test_non_finite_observation_does_not_raise():
+    planner = GaitPlanner()
+    out = planner.step(PlannerObservation(np.array([np.nan, 0.0]), np.zeros(2)), 0.0)
+    assert 'observation' in out.message
+    assert np.all(np.isfinite(out.com_position))
+    out = planner.step(PlannerObservation(np.zeros(3), np.zeros(1)), 0.01)
+    assert 'observation' in out.message
