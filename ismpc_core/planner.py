@@ -2,14 +2,16 @@
 
 One QP per control step. Decision vector (stacking order, blocks of the layout):
 
-    x = (Xdot_z [N], X_z [N], Ydot_z [N], Y_z [N], x_f [S], y_f [S])
-         'ux'        'zx'     'uy'        'zy'     'fx'     'fy'
+    x = (Xdot_z [N], X_z [N], Ydot_z [N], Y_z [N], x_f [S], y_f [S], v_c,ave [2])
+         'ux'        'zx'     'uy'        'zy'     'fx'     'fy'     'v'
 
 with S = ceil(T_h / T_step) footstep slots (the paper's S = T_h / T_step when it divides).
 
     min  ||Xdot_z||^2 + ||Ydot_z||^2 + w ||v_c,ave - v_c,ref||^2                        (15)
          (+ optional beta ||f - candidates||^2, off by default)
-    s.t. X_z = p x_z + P Xdot_z, as its sparse recursion                                (7)
+    s.t. v_c,ave = a' s_k + g' Xdot_z per axis (the mean CoM velocity of (15) as two
+         auxiliary variables, so that P stays diagonal: ismpc_core.constraints.velocity)
+         X_z = p x_z + P Xdot_z, as its sparse recursion                                (7)
          ZMP in the support region of each sample: the landing foot's square in single
          support, a box sliding between the feet in double support (linear: the timing is
          fixed, so the box centre is (1 - a) f_(j-1) + a f_j with known a), a box between the
@@ -38,7 +40,8 @@ import time as _time
 import numpy as np
 
 from ismpc_core.constraints import FootstepKinematics, ZmpIntegration, ZmpRegion
-from ismpc_core.costs import FootstepRegularization, SquaredNorm, VelocityTracking
+from ismpc_core.constraints.velocity import VelocityAverage
+from ismpc_core.costs import FootstepRegularization, SquaredNorm, TargetCost
 from ismpc_core.errors import ConfigError
 from ismpc_core.footsteps import wrap_angle
 from ismpc_core.gait import (
@@ -119,6 +122,8 @@ class GaitPlannerConfig:
                                       'stop [m/s, rad/s]', 0.0, 1.0)
     solver: str = _param('osqp', 'QP solver: osqp (default) or clarabel')
     osqp_max_iter: int = _param(4000, 'OSQP iteration limit', 10, 1000000)
+    osqp_tolerance: float = _param(1e-4, 'OSQP eps_abs = eps_rel (1e-4: ZMP bounds met to '
+                                   '~1e-5 m)', 1e-9, 1e-2)
 
     def __post_init__(self):
         for f in fields(self):
@@ -210,7 +215,7 @@ class _Kinematics:
 
 class _Context:
     __slots__ = ('state', 'regions', 'tail_beyond', 'stability_weights', 'kinematics',
-                 'velocity_offset', 'footstep_targets', 'time')
+                 'velocity_state_term', 'velocity_reference', 'footstep_targets', 'time')
 
 
 @dataclass
@@ -246,7 +251,7 @@ class GaitPlanner:
         self.n_tail = int(math.ceil(math.log(1e-6) / math.log(self.lam))) \
             if config.tail == 'anticipative' else 0
         self.layout = VariableLayout([('ux', N), ('zx', N), ('uy', N), ('zy', N),
-                                      ('fx', S), ('fy', S)])
+                                      ('fx', S), ('fy', S), ('v', 2)])
         self.stability = StabilityConstraint(self.omega, dt, N, AnticipativeTail(),
                                              f_blocks=('fx', 'fy'))
         self._truncated_weights = self.lam ** np.arange(N)
@@ -259,17 +264,19 @@ class GaitPlanner:
         self.region = ZmpRegion(N, S)
         self.kinematics = FootstepKinematics(S)
         costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity'),
-                 VelocityTracking(self._vel_g, config.velocity_weight)]
+                 TargetCost('v', config.velocity_weight, 'velocity_reference', 'velocity')]
         if config.footstep_weight > 0.0:
             costs.append(FootstepRegularization(config.footstep_weight))
         if solver is None:
             if config.solver == 'osqp':
-                solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter))
+                solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
+                                                 eps_abs=config.osqp_tolerance,
+                                                 eps_rel=config.osqp_tolerance))
             else:
                 solver = make_solver(config.solver)
         self.qp = QpAssembler(self.layout, costs,
                               [ZmpIntegration(dt, N), self.region, self.stability,
-                               self.kinematics],
+                               self.kinematics, VelocityAverage(self._vel_g)],
                               solver, variable_scale={'ux': 1.0 / dt, 'uy': 1.0 / dt},
                               shift_blocks=('ux', 'zx', 'uy', 'zy'))
         half = config.zmp_box_size / 2.0
@@ -311,6 +318,7 @@ class GaitPlanner:
         self._failures = 0
         self._stopped = False
         self._k_last = None
+        self._previous_slots = {}
 
     @property
     def stopped(self) -> bool:
@@ -509,7 +517,8 @@ class GaitPlanner:
         heading = self._heading()
         v_ref = rotation(heading) @ np.array([ref.vx, ref.vy]) if self._walking_requested(ref) \
             else np.zeros(2)
-        ctx.velocity_offset = self._vel_a @ state - v_ref
+        ctx.velocity_state_term = self._vel_a @ state
+        ctx.velocity_reference = v_ref
         return ctx, used
 
     def step(self, observation: PlannerObservation, time: float) -> PlannerOutput:
@@ -561,7 +570,7 @@ class GaitPlanner:
         for attempt in range(attempts):
             supports, future, candidates = self._schedule(k, ref, stop_delay=attempt)
             ctx, used = self._context(k, state, ref, supports, future, candidates)
-            sol = self.qp.solve(ctx)
+            sol = self.qp.solve(ctx, shift=self._slot_shift(future))
             if sol.x is not None:
                 break
             if attempt + 1 < attempts:
@@ -597,6 +606,28 @@ class GaitPlanner:
             status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
         return self._output(k, time, state, controls, zmp_pred, future, status, result,
                             residual, notes, ref, start)
+
+    def _slot_shift(self, future):
+        """Warm-start permutations that follow each footstep to its new slot.
+
+        When a footstep freezes, the later ones move down one slot; without this the warm
+        start would pair them with their predecessors' values (and multipliers).
+        """
+        slots = {s.touchdown: s.slot for s in future if s.slot >= 0}
+        previous = getattr(self, '_previous_slots', {})
+        self._previous_slots = slots
+        moved = {m: previous[t] for t, m in slots.items() if t in previous}
+        if all(m == j for m, j in moved.items()):
+            return None
+        x_shift, y_shift = self.qp.warm_start_shift
+        L = self.layout
+        kin_rows = self.qp.rows[self.kinematics.name]
+        for m, j in moved.items():
+            for block in ('fx', 'fy'):
+                x_shift[L.index(block, m)] = L.index(block, j)
+            for r in (0, 1):
+                y_shift[kin_rows.start + 2 * m + r] = kin_rows.start + 2 * j + r
+        return x_shift, y_shift
 
     def _fallback_controls(self, k, state, ctx) -> np.ndarray:
         """The shifted previous plan; without one (or when stopped), a capture-point law."""

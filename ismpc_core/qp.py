@@ -234,8 +234,19 @@ class QpAssembler:
             Ax, lo, up = np.zeros(0), np.zeros(0), np.zeros(0)
         return Px, q, Ax, lo, up
 
-    def solve(self, ctx) -> QpSolution:
-        """Build at ctx, update the solver in place, solve warm-started."""
+    @property
+    def warm_start_shift(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the default (primal, dual) warm-start permutations (see shift_blocks)."""
+        return self._x_shift.copy(), self._y_shift.copy()
+
+    def solve(self, ctx, shift=None) -> QpSolution:
+        """Build at ctx, update the solver in place, solve warm-started.
+
+        Args:
+            ctx: the tick's data for the constraints and costs.
+            shift: optional (primal, dual) warm-start permutations for this tick instead of
+                the default one-sample shift (e.g. when footstep slots move forward).
+        """
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
         if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
@@ -267,7 +278,8 @@ class QpAssembler:
                                Ax=None if same_A else sAx)
         self._sent_Px, self._sent_Ax = sPx, sAx
         if hasattr(self.solver, 'shift_warm_start'):
-            self.solver.shift_warm_start(self._x_shift, self._y_shift)
+            x_shift, y_shift = (self._x_shift, self._y_shift) if shift is None else shift
+            self.solver.shift_warm_start(x_shift, y_shift)
         build_time = time.perf_counter() - start
         result = self.solver.solve()
         x = None if result.x is None else result.x * self.scale

@@ -135,36 +135,51 @@ def _cost_direct(planner, state, U, ref_world):
 
 
 def test_qp_cost_matches_finite_differences_of_cost_15():
+    """The QP's cost, with the mean velocity v eliminated through its equality rows, differs
+    from cost (15) computed by simulating the LIP by a constant only; checked on the finite
+    differences of both along random ZMP-velocity directions."""
     planner = GaitPlanner(GaitPlannerConfig())
     state = np.array([[0.01, -0.02], [0.05, 0.1], [0.0, 0.01]])
     ref = VelocityReference(0.08, 0.01, 0.0)
     planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.0)
     planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.01)  # walking
-    P, q, _, _, _ = planner.qp.matrices()
+    P, q, A, lower, _ = planner.qp.matrices()
     P = P.toarray()
     P = P + np.triu(P, 1).T
+    A = A.toarray()
     L = planner.layout
-    N = planner.N
+    rows = planner.qp.rows['velocity_average']
+    v_idx = L.index('v')
     heading = planner.heading
     R = np.array([[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
     ref_world = R @ np.array([ref.vx, ref.vy])
+
+    def qp_cost(U):
+        x = np.zeros(L.size)
+        x[L['ux']], x[L['uy']] = U[:, 0], U[:, 1]
+        # rows: v_axis - g'U_axis = a's_axis  =>  v = rhs - (row without v) x
+        Ar = A[rows]
+        x[v_idx] = lower[rows] - (Ar @ x - Ar[:, v_idx] @ x[v_idx])
+        return 0.5 * x @ P @ x + q @ x
+
     rng = np.random.default_rng(3)
-    for _ in range(3):
-        x = rng.normal(scale=0.3, size=L.size)
-        U = np.stack([x[L['ux']], x[L['uy']]], axis=1)
-        grad_qp = P @ x + q
-        eps = 1e-6
-        for idx in rng.choice(np.concatenate([L.index('ux')[:8], L.index('uy')[:8],
-                                              L.index('ux')[-3:]]), 8, replace=False):
-            axis = 0 if idx in L.index('ux') else 1
-            j = idx - (L['ux'].start if axis == 0 else L['uy'].start)
-            Up, Um = U.copy(), U.copy()
-            Up[j, axis] += eps
-            Um[j, axis] -= eps
-            fd = (_cost_direct(planner, state, Up, ref_world)
-                  - _cost_direct(planner, state, Um, ref_world)) / (2 * eps)
-            assert fd == pytest.approx(grad_qp[idx], rel=1e-5, abs=1e-6)
-    assert N == 60
+    U0 = rng.normal(scale=0.3, size=(planner.N, 2))
+    for _ in range(6):
+        d = np.zeros_like(U0)
+        d[:10] = rng.normal(size=(10, 2))        # the first samples carry the velocity term
+        eps = 1e-5
+        fd_qp = (qp_cost(U0 + eps * d) - qp_cost(U0 - eps * d)) / (2 * eps)
+        fd_direct = (_cost_direct(planner, state, U0 + eps * d, ref_world)
+                     - _cost_direct(planner, state, U0 - eps * d, ref_world)) / (2 * eps)
+        assert fd_qp == pytest.approx(fd_direct, rel=1e-6, abs=1e-6)
+    # and the quadratic parts agree: second differences
+    d = rng.normal(size=U0.shape)
+    h = 1e-2
+    second_qp = qp_cost(U0 + h * d) - 2 * qp_cost(U0) + qp_cost(U0 - h * d)
+    second_direct = (_cost_direct(planner, state, U0 + h * d, ref_world)
+                     - 2 * _cost_direct(planner, state, U0, ref_world)
+                     + _cost_direct(planner, state, U0 - h * d, ref_world))
+    assert second_qp == pytest.approx(second_direct, rel=1e-6)
 
 
 class FailingSolver:
