@@ -215,7 +215,8 @@ class _Kinematics:
 
 class _Context:
     __slots__ = ('state', 'regions', 'tail_beyond', 'stability_weights', 'kinematics',
-                 'velocity_state_term', 'velocity_reference', 'footstep_targets', 'time')
+                 'velocity_state_term', 'velocity_reference', 'footstep_targets', 'time',
+                 'origin')
 
 
 @dataclass
@@ -491,6 +492,18 @@ class GaitPlanner:
         samples = k + 1 + np.arange(self.N + self.n_tail)
         regions = regions_at(supports, samples, self.n_ds, self.S, self._step_half,
                              self._stand_half)
+        # The QP works relative to an origin o (the last landed/frozen footstep): positions
+        # stay small far from the odom origin, so OSQP's relative tolerance keeps meaning
+        # millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'
+        # relative to o.
+        o = np.asarray(self._committed[-1].position, dtype=float).copy()
+        regions.centres += (regions.weights.sum(axis=1) - 1.0)[:, None] * o
+        kin.anchor = kin.anchor - o
+        targets = targets - o
+        state = state.copy()
+        state[0] -= o
+        state[2] -= o
+        ctx.origin = o
         N = self.N
         horizon = type(regions)(regions.centres[:N], regions.weights[:N], regions.yaws[:N],
                                 regions.half_sizes[:N])
@@ -581,8 +594,8 @@ class GaitPlanner:
             x = sol.x
             L = self.layout
             controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
-            zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1)
-            f = np.stack([x[L['fx']], x[L['fy']]], axis=1)
+            zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1) + ctx.origin
+            f = np.stack([x[L['fx']], x[L['fy']]], axis=1) + ctx.origin
             for s in future:
                 if s.foot_w is not None:
                     s.position = s.foot_c0 + s.foot_w @ f
@@ -641,11 +654,13 @@ class GaitPlanner:
         # current support region, at most 1 m/s; the CoM then comes to rest over it
         dcm = state[0] + state[1] / self.omega
         reg = ctx.regions
-        centre = reg.evaluate(np.zeros((self.S, 2)))[0] if self.S else reg.centres[0]
+        o = ctx.origin
+        f = np.tile(o, (self.S, 1))
         if plan is not None:
-            f = np.array([s.position for s in plan.supports[:self.S]] +
-                         [np.zeros(2)] * (self.S - min(self.S, len(plan.supports))))
-            centre = reg.evaluate(f[:self.S])[0]
+            for s in plan.supports:
+                if 0 <= s.slot < self.S:
+                    f[s.slot] = s.position
+        centre = reg.evaluate(f - o)[0] + o
         R = rotation(float(reg.yaws[0]))
         local = np.clip(R.T @ (dcm - centre), -reg.half_sizes[0], reg.half_sizes[0])
         target = centre + R @ local

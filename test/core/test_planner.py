@@ -14,7 +14,7 @@ from ismpc_core.sim.lip_walk import run_lip_walk, velocity_windows, walk_metrics
 from ismpc_core.solvers import SolverResult, SolveStatus
 from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
 
-TOL = 1e-4  # [m] constraint tolerance: OSQP eps 1e-5 on a problem scaled to the ZMP samples
+TOL = 2e-4  # [m] constraint tolerance: twice the planner's OSQP eps_abs = eps_rel = 1e-4
 
 
 def scenario(duration, *commands, pushes=()):
