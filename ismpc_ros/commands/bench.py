@@ -1,8 +1,11 @@
 """`ismpc bench [--json FILE]`: per-tick time of the MPC schemes (a benchmark, not a test).
 
 A tick is build + solve + extract for both axes, i.e. everything `IsMpc.step` does, on the
-closed-loop LIP walking the Sect. IV footsteps. Prints p50/p99 per scheme and horizon;
---json writes {"ticks": [{"scheme", "horizon_steps", "p50", "p99", ...}, ...]}.
+closed-loop LIP walking the Sect. IV footsteps ('planner': GaitPlanner.step, footsteps and
+orientation, walking and turning). Prints wall-clock p50/p99 per scheme and horizon and the
+same percentiles of the process CPU time of each tick (`cpu`), which are what a busy machine
+does not inflate; --json writes {"ticks": [{"scheme", "horizon_steps", "p50", "p99",
+"cpu_p50", "cpu_p99", ...}, ...]}.
 """
 
 import json
@@ -36,11 +39,12 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
     plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
     mpc = (IsMpc if scheme == 'ismpc' else StandardMpc)(config, plan)
     state = np.zeros((3, 2))
-    tick, solve, iters = [], [], []
+    tick, solve, iters, cpu = [], [], [], []
     for k in range(ticks + warmup):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         step = mpc.step(state, k * 0.01)
         elapsed = time.perf_counter() - start
+        cpu_elapsed = time.process_time() - cpu_start
         if step.control is None:
             # the scheme failed (the standard MPC at short horizons): time what ran until then
             print(f'  {scheme} N={horizon_steps}: QP failed at tick {k} ({step.status.name}); '
@@ -49,9 +53,10 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
         state = mpc.advance(state, step.control)
         if k >= warmup:
             tick.append(elapsed)
+            cpu.append(cpu_elapsed)
             solve.append(step.solve_time)
             iters.append(step.iterations)
-    return tick, solve, iters
+    return tick, solve, iters, cpu
 
 
 def _bench_planner(horizon_steps, ticks, warmup):
@@ -61,42 +66,47 @@ def _bench_planner(horizon_steps, ticks, warmup):
     config = GaitPlannerConfig(horizon_duration=horizon_steps * 0.01)
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
-    tick, solve, iters = [], [], []
+    tick, solve, iters, cpu = [], [], [], []
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
         t = k * 0.01
         ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         out = planner.step(PlannerObservation(com, vel, ref), t)
         elapsed = time.perf_counter() - start
+        cpu_elapsed = time.process_time() - cpu_start
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k >= warmup:
             tick.append(elapsed)
+            cpu.append(cpu_elapsed)
             solve.append(out.solve_time)
             iters.append(out.iterations)
-    return tick, solve, iters
+    return tick, solve, iters, cpu
 
 
 def run(args) -> int:
     rows = []
     print(f'machine: {platform.machine()}, python {platform.python_version()}')
-    print(f'{"scheme":10s} {"N":>4s} {"tick p50":>9s} {"tick p99":>9s} {"solve p50":>10s} '
-          f'{"iters p50":>9s}')
+    print(f'{"scheme":10s} {"N":>4s} {"tick p50":>9s} {"tick p99":>9s} {"cpu p50":>9s} '
+          f'{"cpu p99":>9s} {"solve p50":>10s} {"iters p50":>9s}')
     for scheme in args.schemes:
         for N in args.horizons:
             if scheme == 'planner':
-                tick, solve, iters = _bench_planner(N, args.ticks, args.warmup)
+                tick, solve, iters, cpu = _bench_planner(N, args.ticks, args.warmup)
             else:
-                tick, solve, iters = _bench_assigned(scheme, N, args.ticks, args.warmup)
+                tick, solve, iters, cpu = _bench_assigned(scheme, N, args.ticks, args.warmup)
             if len(tick) < 2:
                 continue
             row = {'scheme': scheme, 'horizon_steps': N,
                    'p50': float(np.percentile(tick, 50)), 'p99': float(np.percentile(tick, 99)),
+                   'cpu_p50': float(np.percentile(cpu, 50)),
+                   'cpu_p99': float(np.percentile(cpu, 99)),
                    'solve_p50': float(np.percentile(solve, 50)),
                    'solve_p99': float(np.percentile(solve, 99)),
                    'iterations_p50': float(np.percentile(iters, 50)), 'ticks': len(tick)}
             rows.append(row)
             print(f'{scheme:10s} {N:4d} {row["p50"] * 1e3:7.3f}ms {row["p99"] * 1e3:7.3f}ms '
+                  f'{row["cpu_p50"] * 1e3:7.3f}ms {row["cpu_p99"] * 1e3:7.3f}ms '
                   f'{row["solve_p50"] * 1e3:8.3f}ms {row["iterations_p50"]:9.0f}')
     if args.json:
         with open(args.json, 'w') as f:
