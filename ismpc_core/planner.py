@@ -413,6 +413,11 @@ class GaitPlanner:
         count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
         yaws = plan_yaws(last.yaw, count, ref.wz, c.step_duration, c.max_rotation)
         velocity = np.array([ref.vx, ref.vy]) if walk else np.zeros(2)
+        # sideways, the inner foot steps |vy| T_step less than the nominal width: the gait
+        # widens so that it stays above the lateral minimum (else the candidates clip and
+        # the achieved lateral speed falls short of the reference)
+        width = min(max(c.foot_separation, c.lateral_distance_min + abs(velocity[1]) *
+                        c.step_duration), c.lateral_distance_max)
         future, candidates = [], []
         previous_pos, previous = np.asarray(last.position, dtype=float), last
         old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
@@ -423,7 +428,7 @@ class GaitPlanner:
             kind = SupportKind.STAND if closing else SupportKind.STEP
             yaw = previous.yaw if closing else float(yaws[j])
             offset = candidate_offset(previous.side, previous.yaw, side, yaw, velocity,
-                                      c.step_duration, c.foot_separation)
+                                      c.step_duration, width)
             s = Support(kind, side, touchdown, yaw, np.zeros(2))
             # candidates are kept kinematically feasible: the offset is clipped to the box
             lo, hi = self._box(s)

@@ -27,7 +27,7 @@ class LipWalkLog:
 
     Attributes:
         times: t_k [s]; com, com_velocity, zmp: LIP state at t_k (before the tick) [m, m/s].
-        heading: planner heading at t_k [rad]; reference: (vx, vy, wz) used at t_k.
+        heading: planner heading at t_k [rad]; reference: (vx, vy, wz) commanded at t_k.
         status: PlannerStatus per tick; tick_time [s]; stability_residual [m].
         zmp_violation: distance of z^k outside its support (single-support square or the hull
             of the two squares in double support) [m]; kinematic_violation [m] and
@@ -185,7 +185,7 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
         rec['vel'].append(state[1].copy())
         rec['zmp'].append(state[2].copy())
         rec['heading'].append(planner.heading)
-        rec['ref'].append((out.reference.vx, out.reference.vy, out.reference.wz))
+        rec['ref'].append((ref.vx, ref.vy, ref.wz))  # the command (the error is vs it)
         rec['status'].append(int(out.status))
         rec['tick'].append(out.tick_time)
         rec['res'].append(out.stability_residual)
