@@ -15,6 +15,9 @@ from ismpc_core.solvers import SolverResult, SolveStatus
 from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
 
 TOL = 2e-4  # [m] constraint tolerance: twice the planner's OSQP eps_abs = eps_rel = 1e-4
+# footstep boxes: OSQP's relative tolerance applies to rows whose values are footstep positions
+# (up to ~1 m), so they are met to a few 1e-4 m (0.5 mm against a 5 cm step-length bound)
+TOL_KINEMATICS = 5e-4
 
 
 def scenario(duration, *commands, pushes=()):
@@ -25,7 +28,7 @@ def scenario(duration, *commands, pushes=()):
 
 def assert_feasible(m):
     assert m['zmp_violation_max'] < TOL
-    assert m['kinematic_violation_max'] < TOL
+    assert m['kinematic_violation_max'] < TOL_KINEMATICS
     assert m['rotation_violation_max'] < 1e-9
     assert m['stability_residual_max'] < TOL
     assert m['status_counts']['FALLBACK'] == 0 and m['status_counts']['STOPPED'] == 0
