@@ -113,3 +113,51 @@ class TargetCost(CostTerm):
         q[self._layout[self.block]] = -2.0 * self.weight * np.asarray(
             getattr(ctx, self.attribute), dtype=float)
         return np.full(self._n, 2.0 * self.weight), q
+
+
+class ZmpCentreCostWithFootsteps(CostTerm):
+    """beta_t * sum_j ||z_j - c_j||^2 with region centres c_j = c0_j + sum_m W_jm f_m.
+
+    The ZMP-to-centre term of ZmpCentreCost when the centres depend on footstep variables:
+    expanding (z_j - c0_j - W_j f)^2 per axis gives, in OSQP's 1/2 x'Px + q'x form,
+        P_zz = 2 beta I,  P_zf = -2 beta W,  P_ff = 2 beta W'W,
+        q_z = -2 beta c0,  q_f = 2 beta W'c0.
+    The weight beta_t is read each tick from ctx.zmp_centre_weight (0 switches the term off
+    without changing the pattern).
+
+    Reads ctx.regions (centres c0 (N, 2), weights W (N, S)) and ctx.zmp_centre_weight.
+    """
+
+    name = 'zmp_centre_footsteps'
+
+    def __init__(self, horizon_steps: int, n_slots: int, z_blocks=('zx', 'zy'),
+                 f_blocks=('fx', 'fy')):
+        self.N = int(horizon_steps)
+        self.S = int(n_slots)
+        self.z_blocks = z_blocks
+        self.f_blocks = f_blocks
+
+    def structure(self, layout: VariableLayout):
+        self._layout = layout
+        rows, cols = [], []
+        iu, ju = np.triu_indices(self.S)
+        self._iu, self._ju = iu, ju
+        for zb, fb in zip(self.z_blocks, self.f_blocks):
+            z, f = layout.index(zb), layout.index(fb)
+            rows += [z, np.repeat(z, self.S), f[iu]]
+            cols += [z, np.tile(f, self.N), f[ju]]
+        return np.concatenate(rows), np.concatenate(cols)
+
+    def values(self, ctx):
+        beta = float(getattr(ctx, 'zmp_centre_weight', 0.0))
+        W = ctx.regions.weights.reshape(self.N, self.S)
+        c0 = ctx.regions.centres
+        WtW = W.T @ W
+        vals = []
+        q = np.zeros(self._layout.size)
+        for axis, (zb, fb) in enumerate(zip(self.z_blocks, self.f_blocks)):
+            vals += [np.full(self.N, 2.0 * beta), (-2.0 * beta * W).reshape(-1),
+                     2.0 * beta * WtW[self._iu, self._ju]]
+            q[self._layout[zb]] = -2.0 * beta * c0[:, axis]
+            q[self._layout[fb]] = 2.0 * beta * (W.T @ c0[:, axis])
+        return np.concatenate(vals), q

@@ -41,7 +41,12 @@ import numpy as np
 
 from ismpc_core.constraints import FootstepKinematics, ZmpIntegration, ZmpRegion
 from ismpc_core.constraints.velocity import VelocityAverage
-from ismpc_core.costs import FootstepRegularization, SquaredNorm, TargetCost
+from ismpc_core.costs import (
+    FootstepRegularization,
+    SquaredNorm,
+    TargetCost,
+    ZmpCentreCostWithFootsteps,
+)
 from ismpc_core.errors import ConfigError
 from ismpc_core.footsteps import wrap_angle
 from ismpc_core.gait import (
@@ -121,6 +126,16 @@ class GaitPlannerConfig:
     velocity_deadband: float = _param(1e-3, 'a reference below this (all components) means '
                                       'stop [m/s, rad/s]', 0.0, 1.0)
     solver: str = _param('osqp', 'QP solver: osqp (default) or clarabel')
+    zmp_centre_weight: float = _param(0.0, 'weight of the ZMP-to-region-centre term (0 = '
+                                      "the paper's cost)", 0.0, 1e9)
+    recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
+                                           0.0, 1e9)
+    recovery: bool = _param(True, 'when the nominal QP is infeasible (e.g. after a push), '
+                            'plan with the ZMP allowed over the real sole')
+    sole_length: float = _param(0.16, 'sole length, for the recovery plan [m]', 0.01, 1.0)
+    sole_width: float = _param(0.088, 'sole width, for the recovery plan [m]', 0.01, 1.0)
+    recovery_margin: float = _param(0.01, 'margin inside the sole edges in the recovery plan '
+                                    '[m]', 0.0, 0.5)
     osqp_max_iter: int = _param(4000, 'OSQP iteration limit', 10, 1000000)
     osqp_tolerance: float = _param(1e-4, 'OSQP eps_abs = eps_rel (1e-4: ZMP bounds met to '
                                    '~1e-5 m)', 1e-9, 1e-2)
@@ -216,7 +231,7 @@ class _Kinematics:
 class _Context:
     __slots__ = ('state', 'regions', 'tail_beyond', 'stability_weights', 'kinematics',
                  'velocity_state_term', 'velocity_reference', 'footstep_targets', 'time',
-                 'origin')
+                 'origin', 'zmp_centre_weight')
 
 
 @dataclass
@@ -268,6 +283,10 @@ class GaitPlanner:
                  TargetCost('v', config.velocity_weight, 'velocity_reference', 'velocity')]
         if config.footstep_weight > 0.0:
             costs.append(FootstepRegularization(config.footstep_weight))
+        # ZMP towards the region centres: zmp_centre_weight in nominal ticks (0 = the paper's
+        # cost), recovery_centre_weight in recovery plans (brings the CoM back over the
+        # nominal squares, so that the nominal QP becomes feasible again)
+        costs.append(ZmpCentreCostWithFootsteps(N, S))
         if solver is None:
             if config.solver == 'osqp':
                 solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
@@ -283,6 +302,11 @@ class GaitPlanner:
         half = config.zmp_box_size / 2.0
         self._step_half = np.array([half, half])
         self._stand_half = np.array([half, half + config.lateral_distance_min / 2.0])
+        wide = np.array([config.sole_length / 2.0, config.sole_width / 2.0]) - \
+            config.recovery_margin
+        self._wide_step_half = np.maximum(wide, self._step_half)
+        self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
+                                          config.lateral_distance_min / 2.0])
         self.reset(0.0, np.zeros(2))
 
     # ------------------------------------------------------------------ state
@@ -383,12 +407,23 @@ class GaitPlanner:
                 break
         del self._committed[:-4]
 
+    def _stand_centre(self) -> np.ndarray:
+        return 0.5 * (self._feet[Side.LEFT][0] + self._feet[Side.RIGHT][0])
+
     def _heading(self) -> float:
         yl, yr = self._feet[Side.LEFT][1], self._feet[Side.RIGHT][1]
         return yl + float(wrap_angle(yr - yl)) / 2.0
 
-    def _schedule(self, k: int, ref: VelocityReference, stop_delay: int):
+    def _schedule(self, k: int, ref: VelocityReference, stop_delay: int,
+                  step_towards: float | None = None):
         """Future supports from the committed ones, with slots and candidates.
+
+        Args:
+            k: the tick [samples].
+            ref: the velocity reference.
+            stop_delay: with a zero reference, the number of steps before the closing one.
+            step_towards: when standing, take a step anyway (a recovery step) with the foot on
+                this side of the heading (lateral offset sign) even with a zero reference.
 
         Returns:
             (supports for the regions, future supports, candidate positions of the future).
@@ -397,12 +432,16 @@ class GaitPlanner:
         walk = self._walking_requested(ref)
         last = self._committed[-1]
         if last.kind is SupportKind.STAND:
-            if not (walk and last.touchdown <= k):
+            if not ((walk or step_towards is not None) and last.touchdown <= k):
                 return list(self._committed), [], []
             # start: the support foot is chosen so that the first swing goes the way of the
-            # lateral / turning reference (left foot first unless going right)
-            first_swing = Side.RIGHT if (ref.vy < 0.0 or (ref.vy == 0.0 and ref.wz < 0.0)) \
-                else Side.LEFT
+            # lateral / turning reference (left foot first unless going right); a recovery
+            # step swings the foot on the side the CoM is pushed to
+            if step_towards is not None:
+                first_swing = Side.LEFT if step_towards >= 0.0 else Side.RIGHT
+            else:
+                first_swing = Side.RIGHT if (ref.vy < 0.0 or (ref.vy == 0.0 and ref.wz < 0.0)) \
+                    else Side.LEFT
             support_side = first_swing.other()
             pos, yaw = self._feet[support_side]
             start = Support(SupportKind.STEP, support_side, k + self.n_start, yaw, pos.copy(),
@@ -490,13 +529,14 @@ class GaitPlanner:
 
     # ------------------------------------------------------------------ a tick
 
-    def _context(self, k, state, ref, supports, future, candidates):
+    def _context(self, k, state, ref, supports, future, candidates, wide=False):
         ctx = _Context()
         kin, targets, used = self._assign(k, future, candidates)
         represent(supports, self.S)
         samples = k + 1 + np.arange(self.N + self.n_tail)
-        regions = regions_at(supports, samples, self.n_ds, self.S, self._step_half,
-                             self._stand_half)
+        step_half, stand_half = (self._wide_step_half, self._wide_stand_half) if wide else \
+            (self._step_half, self._stand_half)
+        regions = regions_at(supports, samples, self.n_ds, self.S, step_half, stand_half)
         # The QP works relative to an origin o (the last landed/frozen footstep): positions
         # stay small far from the odom origin, so OSQP's relative tolerance keeps meaning
         # millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'
@@ -509,6 +549,8 @@ class GaitPlanner:
         state[0] -= o
         state[2] -= o
         ctx.origin = o
+        ctx.zmp_centre_weight = self.config.recovery_centre_weight if wide else \
+            self.config.zmp_centre_weight
         N = self.N
         horizon = type(regions)(regions.centres[:N], regions.weights[:N], regions.yaws[:N],
                                 regions.half_sizes[:N])
@@ -584,15 +626,45 @@ class GaitPlanner:
         notes += state_notes
         self._commit(k)
         walk = self._walking_requested(ref)
-        attempts = 2 if not walk else 1
-        for attempt in range(attempts):
-            supports, future, candidates = self._schedule(k, ref, stop_delay=attempt)
-            ctx, used = self._context(k, state, ref, supports, future, candidates)
-            sol = self.qp.solve(ctx, shift=self._slot_shift(future))
+        # the nominal QP; when stopping and that fails, the stop one step later; then the
+        # recovery QP, whose ZMP regions are the real soles minus recovery_margin instead of
+        # the nominal central squares (same pattern: only values change)
+        # (stop_delay, wide regions, recovery step side); the first that solves is used
+        last = self._committed[-1]
+        if not walk and last.kind is SupportKind.STAND and last.touchdown <= k:
+            # standing: if the stance cannot hold the CoM, one step then stand again (a
+            # recovery step, on the side the CoM goes), before allowing the wide regions
+            dcm = state[0] + state[1] / self.omega
+            lateral = float((rotation(self._heading()).T @ (dcm - self._stand_centre()))[1])
+            attempts = [(0, False, None), (1, False, lateral)]
+            if self.config.recovery:
+                attempts += [(0, True, None), (1, True, lateral)]
+        elif not walk:
+            attempts = [(0, False, None), (1, False, None)] + \
+                ([(1, True, None)] if self.config.recovery else [])
+        else:
+            attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
+        committed = list(self._committed)
+        for i, (stop_delay, wide, towards) in enumerate(attempts):
+            self._committed = list(committed)  # a start is committed only by its own attempt
+            supports, future, candidates = self._schedule(k, ref, stop_delay=stop_delay,
+                                                          step_towards=towards)
+            ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
+            sol = self.qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
             if sol.x is not None:
                 break
-            if attempt + 1 < attempts:
-                notes.append('stop put off by one step (closing step infeasible now)')
+        else:
+            self._committed = committed
+        recovery = sol.x is not None and wide
+        if sol.x is not None and towards is not None:
+            notes.append('pushed beyond what standing holds: recovery step')
+        elif sol.x is not None and stop_delay > 0:
+            notes.append('stop put off by one step (closing step infeasible now)')
+        if recovery:
+            zmp_excess = self._excess(ctx, sol.x)
+            notes.append(f'nominal QP infeasible: recovery plan with the ZMP up to '
+                         f'{zmp_excess * 1e3:.1f} mm outside the nominal square (inside the '
+                         f'sole)')
         result = sol.result
         if sol.x is not None:
             self._failures = 0
@@ -607,7 +679,7 @@ class GaitPlanner:
             self._plan = _Plan(k, controls, future, zmp_pred)
             residual = self.stability.residual(ctx, x, L)
             status = PlannerStatus.STOPPED if self._stopped else (
-                PlannerStatus.OK if result.status is SolveStatus.SOLVED
+                PlannerStatus.OK if result.status is SolveStatus.SOLVED and not recovery
                 else PlannerStatus.INACCURATE)
             self._last_ctx, self._last_x = ctx, x
         else:
@@ -624,6 +696,22 @@ class GaitPlanner:
             status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
         return self._output(k, time, state, controls, zmp_pred, future, status, result,
                             residual, notes, ref, start)
+
+    def _excess(self, ctx, x) -> float:
+        """Largest distance of the planned ZMP outside the nominal regions [m]."""
+        reg = ctx.regions
+        nominal = type(reg)(reg.centres, reg.weights, reg.yaws, reg.half_sizes)
+        L = self.layout
+        f = np.stack([x[L['fx']], x[L['fy']]], axis=1)
+        z = np.stack([x[L['zx']], x[L['zy']]], axis=1)
+        centres = nominal.evaluate(f)
+        c, s = np.cos(reg.yaws), np.sin(reg.yaws)
+        d = z - centres
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        half = np.where(reg.half_sizes > self._step_half + 1e-12,
+                        reg.half_sizes - (self._wide_step_half - self._step_half),
+                        reg.half_sizes)
+        return float(max(0.0, np.max(np.abs(local) - half)))
 
     def _slot_shift(self, future):
         """Warm-start permutations that follow each footstep to its new slot.

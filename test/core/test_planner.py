@@ -230,7 +230,7 @@ def test_failing_qp_mid_walk_uses_the_shifted_previous_plan():
         def solve(self):
             self.calls += 1
             res = self.inner.solve()
-            if self.n <= self.calls < self.n + 3:
+            if self.n <= self.calls < self.n + 6:  # 3 ticks: nominal and recovery QPs
                 return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
             return res
 
@@ -266,3 +266,62 @@ def test_non_finite_observation_does_not_raise():
     assert np.all(np.isfinite(out.com_position))
     out = planner.step(PlannerObservation(np.zeros(3), np.zeros(1)), 0.01)
     assert 'observation' in out.message
+
+
+def test_push_while_standing_is_caught_by_a_recovery_step():
+    config = GaitPlannerConfig()
+    planner = GaitPlanner(config)
+    model = LipModel(config.com_height)
+    state = np.zeros((3, 2))
+    messages, statuses = [], []
+    for k in range(400):
+        if k == 50:
+            state = state.copy()
+            state[1] += (0.1, 0.0)    # DCM 16 mm ahead: outside the 10 mm stance box
+        out = planner.step(PlannerObservation(state[0], state[1], VelocityReference()), k * 0.01)
+        messages.append(out.message)
+        statuses.append(out.status)
+        state = model.integrate(state, (out.zmp - state[2]) / 0.01, 0.01)
+    assert any('recovery step' in m for m in messages)
+    assert PlannerStatus.FALLBACK not in statuses and PlannerStatus.STOPPED not in statuses
+    assert planner.standing
+    assert np.linalg.norm(state[1]) < 1e-3
+    left, right = out.footsteps[0].position, out.footsteps[1].position
+    assert state[0, 0] > 0.02                       # it stepped forward, with the push
+    assert min(left[0], right[0]) - 0.02 < state[0, 0] < max(left[0], right[0]) + 0.02
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_random_references_and_pushes_never_stop_the_planner(seed):
+    """Random references (all directions, turning, stops) every 0.37 s and small random
+    pushes: every tick returns a finite plan, the planner never gives up (no STOPPED), and
+    OK ticks keep the ZMP in the nominal support."""
+    from ismpc_core.sim.lip_walk import support_violation
+    rng = np.random.default_rng(seed)
+    config = GaitPlannerConfig(tail=('periodic', 'anticipative')[seed])
+    planner = GaitPlanner(config)
+    model = LipModel(config.com_height)
+    state = np.zeros((3, 2))
+    ref = VelocityReference()
+    worst = 0.0
+    statuses = []
+    for k in range(1500):
+        if k % 37 == 0:
+            ref = VelocityReference() if rng.integers(5) == 0 else VelocityReference(
+                *rng.uniform([-0.1, -0.06, -0.5], [0.15, 0.06, 0.5]))
+        if rng.random() < 0.003:
+            state = state.copy()
+            state[1] += rng.normal(scale=0.05, size=2)
+        out = planner.step(PlannerObservation(state[0], state[1], ref), k * 0.01)
+        statuses.append(out.status)
+        assert np.all(np.isfinite(out.zmp)) and np.all(np.isfinite(out.com_position))
+        # z^k was planned by the previous tick: check it when that tick was OK too (after a
+        # recovery plan z^k may lie outside the nominal square, inside the sole)
+        if out.status is PlannerStatus.OK and len(statuses) > 1 and \
+                statuses[-2] is PlannerStatus.OK:
+            worst = max(worst, support_violation(state[2], out.phase, out.footsteps,
+                                                 config.zmp_box_size / 2))
+        state = model.integrate(state, (out.zmp - state[2]) / 0.01, 0.01)
+    assert PlannerStatus.STOPPED not in statuses
+    assert statuses.count(PlannerStatus.OK) > 0.9 * len(statuses)
+    assert worst < 1e-3
