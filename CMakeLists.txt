@@ -36,7 +36,10 @@ ament_python_install_package(ismpc_sim_bridge)
 install(PROGRAMS
   scripts/gait_planner
   scripts/lip_plant
+  scripts/nao_sim_bridge
   scripts/scenario_player
+  scripts/state_estimator
+  scripts/whole_body
   DESTINATION lib/${PROJECT_NAME}
 )
 

@@ -39,13 +39,16 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- Rigid-body model of the whole-body controller (ismpc_core.wholebody); pip name `pin`. -->
+  <exec_depend>pinocchio</exec_depend>
   <!--
     pip-only Python dependencies (no rosdep key; install with
-    `pip install osqp rosbags mcap pybullet`, see setup.py):
+    `pip install osqp rosbags pybullet`, see setup.py):
       osqp      the QP solver of ismpc_core
-      rosbags   the standalone runtime's message types and bag writer (`ismpc walk`)
-      mcap      reading MCAP bags in `ismpc bag-info` / `ismpc plot`
+      rosbags   the standalone runtime's message types and bag writer, and the bag reader of
+                `ismpc bag-info` / `ismpc plot` (MCAP included)
       pybullet  the simulator bridge (ismpc_sim_bridge)
+    Tests only: `pip install mcap catkin-pkg colcon-core colcon-ros` (the test extra of setup.py).
   -->
 
   <test_depend>ament_cmake_pytest</test_depend>

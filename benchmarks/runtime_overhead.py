@@ -1,13 +1,16 @@
 """Overhead of the standalone runtime: per published message, and per planner tick.
 
-    python benchmarks/runtime_overhead.py [--duration 5] [--fake]
+    python benchmarks/runtime_overhead.py [--duration 6] [--messages 2000] [--fake]
 
-1. Per message: wall time of `publish` for small and large messages, with no subscriber, with
-   one subscriber (serialise + deserialise) and with recording to a bag.
-2. Per tick: the planner node closed on the LIP plant in the runtime (recording, as `ismpc walk`)
-   against the bare planner closed on the same LIP in a plain loop. Prints p50/p99 of the
-   node's whole tick, of `planner.step` inside it, and of the bare planner's step, and the
-   share the node + runtime add to a tick (the target: under 20 %).
+1. Per message: wall time of `publish` + delivery for the suite's message shapes, with no
+   subscriber, with one subscriber (serialise + deserialise) and recorded to a bag as well.
+2. Per tick: the `ismpc walk` graph (scenario_player, lip_plant, gait_planner, recorded) in the
+   runtime, stepped one planner period at a time, against the bare planner closed on the same
+   LIP in a plain loop with the same commands. Per tick it measures the bare `planner.step`, the
+   same call inside the node, the node's whole tick callback (conversions, step, publishing) and
+   the whole runtime cycle (every callback of the period, scheduling, delivery, recording).
+   What the node and the runtime add = cycle - step inside the node; the target is under 20 %
+   of the bare step.
 
 Uses ismpc_core.planner when it exists; `--fake` (or its absence) uses the test suite's fake
 planner, which measures the runtime's overhead against a near-zero planner cost.
@@ -22,13 +25,18 @@ import time
 import numpy as np
 
 from ismpc_core.lip import LipModel
-from ismpc_core.types import PlannerObservation, VelocityReference
+from ismpc_core.scenario import parse_scenario
+from ismpc_core.types import PlannerObservation
 from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
+from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
 from ismpc_ros.runtime import Runtime
 
 REPO = Path(__file__).resolve().parents[1]
+CLOCK = time.perf_counter  # --cpu: time.thread_time (immune to other processes' load)
+SCENARIO = {'duration': 6.0, 'commands': [{'t': 0.0}, {'t': 0.5, 'vx': 0.05},
+                                          {'t': 4.0, 'vx': 0.0}]}
 
 
 def planner_classes(fake: bool):
@@ -50,120 +58,185 @@ def _path_message(n: int):
     return conversions.path_msg(0.0, 'odom', times, points)
 
 
+def _footstep_plan(n: int):
+    plan = msgs.get('ismpc/msg/FootstepPlan')()
+    plan.steps = [msgs.get('ismpc/msg/Footstep')() for _ in range(n)]
+    return plan
+
+
 def bench_messages(count: int, workdir: Path) -> None:
-    """Print the per-message publish cost for a few message sizes and graph shapes."""
+    """Print the per-message cost for the suite's message shapes and graph shapes."""
     samples = {
         'Twist': msgs.get('geometry_msgs/msg/Twist')(),
         'MpcStatus': msgs.get('ismpc/msg/MpcStatus')(message='ok'),
-        'Path(100 poses)': _path_message(100),
+        'FootstepPlan(5)': _footstep_plan(5),
+        'Path(60 poses)': _path_message(60),
     }
-    print(f'\n== per published message ({count} each) [us] ==')
-    print(f'{"message":18s} {"no subscriber":>14s} {"1 subscriber":>14s} {"recorded":>14s}')
+    print(f'\n== per published message, best of 5 x {count} [us] ==')
+    print(f'{"message":18s} {"no subscriber":>14s} {"1 subscriber":>14s} {"1 sub + bag":>14s}')
     for label, message in samples.items():
         row = []
         for mode in ('none', 'sub', 'record'):
-            bag = workdir / f'bag_{label[:4]}_{mode}' if mode == 'record' else None
-            runtime = Runtime(record=bag)
-            node = runtime.create_node('bench')
-            publisher = node.create_publisher(type(message), 'topic', 10)
-            if mode == 'sub':
-                node.create_subscription(type(message), 'topic', lambda m: None, 10)
-            start = time.perf_counter()
-            for _ in range(count):
-                publisher.publish(message)
-                runtime._deliver()
-            row.append((time.perf_counter() - start) / count * 1e6)
-            runtime.close()
+            best = float('inf')
+            for repeat in range(5):
+                bag = workdir / f'bag_{label[:4]}_{mode}_{repeat}' if mode == 'record' else None
+                runtime = Runtime(record=bag)
+                node = runtime.create_node('bench')
+                publisher = node.create_publisher(type(message), 'topic', 10)
+                if mode != 'none':
+                    node.create_subscription(type(message), 'topic', lambda m: None, 10)
+                start = CLOCK()
+                for _ in range(count):
+                    publisher.publish(message)
+                    runtime._deliver()
+                best = min(best, (CLOCK() - start) / count * 1e6)
+                runtime.close()
+            row.append(best)
         print(f'{label:18s} {row[0]:14.1f} {row[1]:14.1f} {row[2]:14.1f}')
 
 
-def _percentiles(values) -> str:
-    values = np.asarray(values) * 1e3
-    return f'p50 {np.percentile(values, 50):7.3f} ms   p99 {np.percentile(values, 99):7.3f} ms'
-
-
-def bench_ticks(duration: float, fake: bool, workdir: Path) -> None:
-    """Print planner tick statistics inside the runtime and bare."""
-    config_cls, planner_cls, label = planner_classes(fake)
-    config = config_cls.from_dict({})
-    reference = VelocityReference(vx=0.05)
-
-    # Inside the runtime, recorded, as `ismpc walk` runs it.
-    runtime = Runtime(record=workdir / 'bag_walk')
+def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride: int):
+    """Per-tick (step, node tick, runtime cycle) wall times of the recorded walk graph."""
+    dt = float(config.sampling_period)
+    runtime = Runtime(record=workdir / 'bag_walk', stats_clock=CLOCK)
+    ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
     LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
-        'com_height': float(config.com_height),
-        'reference_period': float(config.sampling_period),
-        'integration_period': float(config.sampling_period)}))
-    node = GaitPlannerNode(runtime.create_node('gait_planner'), config_cls=config_cls,
-                           planner_cls=planner_cls)
-    teleop = runtime.create_node('teleop')
-    cmd = teleop.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel', 10)
-    cmd.publish(conversions.twist_from_velocity_reference(reference))
-    tick_times, step_times = [], []
+        'com_height': float(config.com_height), 'reference_period': dt,
+        'integration_period': dt}))
+    node = GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides={
+        'prediction_stride': stride}), config_cls=config_cls, planner_cls=planner_cls)
+    step_times, tick_times, statuses = [], [], []
     original_tick, original_step = node._tick, node.planner.step
 
     def timed_step(observation, t):
-        start = time.perf_counter()
+        start = CLOCK()
         output = original_step(observation, t)
-        step_times.append(time.perf_counter() - start)
+        step_times.append(CLOCK() - start)
+        statuses.append(int(output.status))
         return output
 
     def timed_tick():
-        start = time.perf_counter()
+        start = CLOCK()
         original_tick()
-        tick_times.append(time.perf_counter() - start)
+        tick_times.append(CLOCK() - start)
 
     node.planner.step = timed_step
     node._timer.callback = timed_tick
-    wall = time.perf_counter()
-    runtime.run(until=duration)
-    wall = time.perf_counter() - wall
+    cycles = []
+    ticks = int(round(scenario.duration / dt))
+    for i in range(1, ticks + 1):
+        start = CLOCK()
+        runtime.run(until=i * dt)
+        cycles.append(CLOCK() - start)
+    stats = dict(runtime.stats)
     runtime.close()
+    return np.array(step_times), np.array(tick_times), np.array(cycles), statuses, stats
 
-    # Bare: the same planner on the same LIP, in a plain loop.
-    bare = planner_cls(config)
-    model = LipModel(config.com_height)
-    state = np.zeros((3, 2))
+
+def _bare(planner_cls, config, scenario):
+    """Per-tick wall times of planner.step closed on an exact LIP in a plain loop."""
+    planner = planner_cls(config)
+    model = LipModel(config.com_height, getattr(config, 'gravity', 9.81))
     dt = float(config.sampling_period)
-    bare_times = []
-    t = dt
-    bare.reset(t, state[0].copy())
-    zmp_velocity = np.zeros(2)
-    for _ in range(int(round(duration / dt))):
-        state = model.integrate(state, zmp_velocity, dt)
+    state = np.zeros((3, 2))
+    times = []
+    ticks = int(round(scenario.duration / dt))
+    planner.reset(dt, state[0].copy())
+    for i in range(1, ticks + 1):
+        t = i * dt
         observation = PlannerObservation(com_position=state[0].copy(),
-                                         com_velocity=state[1].copy(), reference=reference)
-        start = time.perf_counter()
-        output = bare.step(observation, t)
-        bare_times.append(time.perf_counter() - start)
+                                         com_velocity=state[1].copy(),
+                                         reference=scenario.reference_at(t))
+        start = CLOCK()
+        output = planner.step(observation, t)
+        times.append(CLOCK() - start)
         zmp_velocity = (np.asarray(output.zmp)[:2] - state[2]) / dt
-        t += dt
+        state = model.integrate(state, zmp_velocity, dt)
+    return np.array(times)
 
-    skip = min(10, len(step_times) // 10)  # first ticks warm caches up
-    node_ticks, steps, bare_steps = tick_times[skip:], step_times[skip:], bare_times[skip:]
-    print(f'\n== planner tick, {label}, {duration} s simulated ({len(tick_times)} ticks) ==')
-    print(f'bare planner.step           {_percentiles(bare_steps)}')
-    print(f'planner.step in the node    {_percentiles(steps)}')
-    print(f'whole node tick (runtime)   {_percentiles(node_ticks)}')
-    added = np.percentile(node_ticks, 50) - np.percentile(bare_steps, 50)
-    share = added / np.percentile(bare_steps, 50) * 100.0
-    print(f'added by node + runtime     p50 {added * 1e3:7.3f} ms '
-          f'({share:.1f} % of the bare step; target < 20 %)')
-    callbacks = sum(tick_times)
-    print(f'run: {wall:.2f} s wall for {duration} s simulated (real-time factor '
-          f'{duration / wall:.1f}); planner node callbacks {callbacks:.2f} s')
+
+def _round(config_cls, planner_cls, config, scenario, workdir: Path, stride: int,
+           index: int) -> dict:
+    """One bare run and one runtime run: per-tick samples [s] and the runtime's stats."""
+    bare = _bare(planner_cls, config, scenario)
+    steps, ticks, cycles, statuses, stats = _in_runtime(
+        config_cls, planner_cls, config, scenario, workdir / f'round_{index}', stride)
+    skip = 10  # the first ticks warm caches up
+    n = min(len(steps), len(cycles)) - skip
+    total = len(cycles)
+    return {
+        'bare planner.step': bare[skip:],
+        'planner.step in the node': steps[-n:],
+        'node tick callback': ticks[-n:],
+        'runtime cycle (all nodes, bag)': cycles[-n:],
+        # the planner node ticks once per cycle: the rest of the cycle is overhead
+        'added by nodes + runtime per tick': cycles[-n:] - steps[-n:],
+        '  of which the planner node': ticks[-n:] - steps[-n:],
+        'runtime': (stats['publish_seconds'] + stats['deliver_seconds']) / total,
+        'published': stats['published'] / total, 'statuses': statuses,
+        'real_time_factor': scenario.duration / float(np.sum(cycles)),
+    }
+
+
+def bench_ticks(fake: bool, workdir: Path, duration: float, stride: int, rounds: int) -> None:
+    """Print planner tick statistics inside the runtime and bare, best of `rounds`.
+
+    The machine may be shared: each figure is the smallest over the rounds (other processes
+    only ever add time), each round running the bare planner and the runtime back to back.
+    """
+    config_cls, planner_cls, label = planner_classes(fake)
+    config = config_cls.from_dict({})
+    scenario = parse_scenario({**SCENARIO, 'duration': duration}, 'benchmark')
+    results = [_round(config_cls, planner_cls, config, scenario, workdir, stride, i)
+               for i in range(rounds)]
+    statuses = results[0]['statuses']
+    counts = {s: statuses.count(s) for s in sorted(set(statuses))}
+    print(f'\n== planner tick, {label}, {duration} s simulated, prediction_stride {stride}, '
+          f'best of {rounds} rounds (status counts {counts}) ==')
+    best = {}
+    for key in results[0]:
+        if key in ('runtime', 'published', 'statuses', 'real_time_factor'):
+            continue
+        p50 = min(np.percentile(r[key], 50) for r in results)
+        p99 = min(np.percentile(r[key], 99) for r in results)
+        mean = min(np.mean(r[key]) for r in results)
+        best[key] = (p50, mean)
+        print(f'{key:34s} p50 {p50 * 1e3:7.3f} ms   p99 {p99 * 1e3:7.3f} ms   '
+              f'mean {mean * 1e3:7.3f} ms')
+    bare_p50, bare_mean = best['bare planner.step']
+    added_p50, added_mean = best['added by nodes + runtime per tick']
+    node_p50, node_mean = best['  of which the planner node']
+    runtime = min(r['runtime'] for r in results)
+    print(f'nodes + runtime add {added_p50 / bare_p50 * 100.0:.1f} % (p50; mean '
+          f'{added_mean / bare_mean * 100.0:.1f} %) to the bare step, of which the planner '
+          f"node's conversions and publishing {node_p50 / bare_p50 * 100.0:.1f} %")
+    print(f'the runtime itself (serialise, record, deliver: {results[0]["published"]:.1f} '
+          f'messages a tick) {runtime * 1e3:.3f} ms a tick = '
+          f'{runtime / bare_mean * 100.0:.1f} % of the mean bare step (target < 20 %)')
+    print(f'real-time factor in the runtime: {max(r["real_time_factor"] for r in results):.1f}')
 
 
 def main(argv=None) -> int:
     """Run both benchmarks and print their tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=5.0, help='simulated seconds')
+    parser.add_argument('--duration', type=float, default=6.0, help='simulated seconds')
     parser.add_argument('--messages', type=int, default=2000, help='messages per case')
     parser.add_argument('--fake', action='store_true', help='use the fake planner')
+    parser.add_argument('--cpu', action='store_true',
+                        help='time with the thread CPU clock instead of the wall clock (use on a '
+                             'loaded machine)')
+    parser.add_argument('--rounds', type=int, default=3,
+                        help='repeat the tick benchmark, keep the best (a shared machine)')
+    parser.add_argument('--prediction-stride', type=int, default=5,
+                        help="the gait_planner's prediction_stride parameter")
     args = parser.parse_args(argv)
+    global CLOCK
+    CLOCK = time.thread_time if args.cpu else time.perf_counter
+    print(f'clock: {CLOCK.__name__}')
     with tempfile.TemporaryDirectory() as workdir:
         bench_messages(args.messages, Path(workdir))
-        bench_ticks(args.duration, args.fake, Path(workdir))
+        bench_ticks(args.fake, Path(workdir), args.duration, args.prediction_stride,
+                    args.rounds)
     return 0
 
 

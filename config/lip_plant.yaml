@@ -1,7 +1,7 @@
 # ros__parameters of the lip_plant node (the LIP simulation behind the robot's topics).
 # com_height and reference_period must match the planner's planner.com_height and
 # planner.sampling_period (`ismpc walk` sets them from the planner configuration).
-lip_plant:
+/**/lip_plant:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:
     com_height: 0.26           # [m]
     gravity: 9.81              # [m/s^2]

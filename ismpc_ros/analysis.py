@@ -233,14 +233,32 @@ def _heading(run: RunData, t: float) -> float | None:
     return math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
 
 
-def velocity_errors(run: RunData, transient: float = 2.0, window: float = 1.0) -> dict:
+def gait_cycle(run: RunData) -> float | None:
+    """Two step periods [s]: the median interval between planned touchdowns, doubled.
+
+    None when the plans hold no two distinct finite touchdowns (standing).
+    """
+    touchdowns = sorted({round(step[4], 6) for _, _, steps in run.plans for step in steps
+                         if math.isfinite(step[4]) and step[4] > 0.0})
+    intervals = np.diff(touchdowns)
+    intervals = intervals[intervals > 1e-6]
+    return 2.0 * float(np.median(intervals)) if intervals.size else None
+
+
+def velocity_errors(run: RunData, transient: float = 2.0, window: float | None = None) -> dict:
     """Mean |commanded - achieved| of vx, vy [m/s] and wz [rad/s] over windows after transients.
 
     Each constant command is judged on consecutive windows starting `transient` seconds after
     it begins; the achieved velocity is the CoM displacement over the window in the heading
-    frame of the support feet, and the heading change for wz.
+    frame of the support feet, and the heading change for wz. The default window is the
+    shortest whole number of gait cycles (`gait_cycle`) of at least 1 s, so the lateral sway
+    of the gait averages out; 1 s when the plans hold no steps.
     """
     result = {'vx': None, 'vy': None, 'wz': None, 'windows': 0}
+    if window is None:
+        cycle = gait_cycle(run)
+        window = cycle * math.ceil(1.0 / cycle - 1e-9) if cycle else 1.0
+    result['window'] = float(window)
     com = run.true_com or run.com_state
     if run.cmd_vel is None or com is None or not run.plans:
         return result

@@ -25,24 +25,24 @@ TIME_NEVER = (2 ** 31 - 1, _NS - 1)  # (sec, nanosec) standing for +inf
 
 
 # --- time ------------------------------------------------------------------------------------
+def _sec_nanosec(t: float) -> tuple[int, int]:
+    if math.isnan(t):
+        raise StateError('time is NaN')
+    if math.isinf(t) and t > 0:
+        return TIME_NEVER
+    if t <= 0.0:  # -inf: the planner's "on the ground since before the plan began"
+        return 0, 0
+    sec, nanosec = divmod(int(round(t * _NS)), _NS)
+    return TIME_NEVER if sec > TIME_NEVER[0] else (sec, nanosec)
+
+
 def time_to_msg(t: float):
-    """builtin_interfaces/Time of `t` [s]; +inf -> TIME_NEVER, negative -> 0.
+    """builtin_interfaces/Time of `t` [s]; +inf -> TIME_NEVER, negative (-inf too) -> 0.
 
     Raises:
         StateError: NaN.
     """
-    msg = msgs.get('builtin_interfaces/msg/Time')()
-    if math.isnan(t):
-        raise StateError('time is NaN')
-    if math.isinf(t) and t > 0:
-        sec, nanosec = TIME_NEVER
-    else:
-        sec, nanosec = divmod(max(0, int(round(t * _NS))), _NS)
-        if sec > TIME_NEVER[0]:
-            sec, nanosec = TIME_NEVER
-    msg.sec = sec
-    msg.nanosec = nanosec
-    return msg
+    return msgs.constructor('builtin_interfaces/msg/Time')(*_sec_nanosec(float(t)))
 
 
 def time_from_msg(msg) -> float:
@@ -53,8 +53,12 @@ def time_from_msg(msg) -> float:
 
 
 def header(t: float, frame_id: str):
-    """std_msgs/Header stamped `t` [s] in `frame_id`."""
-    return msgs.get('std_msgs/msg/Header')(stamp=time_to_msg(t), frame_id=frame_id)
+    """std_msgs/Header stamped `t` [s] in `frame_id`.
+
+    Raises:
+        StateError: `t` is NaN.
+    """
+    return msgs.constructor('std_msgs/msg/Header')(time_to_msg(t), str(frame_id))
 
 
 def _finite(values, what: str) -> np.ndarray:
@@ -65,15 +69,14 @@ def _finite(values, what: str) -> np.ndarray:
 
 
 def _xyz(values) -> tuple[float, float, float]:
-    v = np.asarray(values, dtype=float).ravel()
-    z = float(v[2]) if v.shape[0] > 2 else 0.0
-    return float(v[0]), float(v[1]), z
+    v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
+    return v[0], v[1], v[2] if len(v) > 2 else 0.0
 
 
 def yaw_to_quaternion(yaw: float):
     """geometry_msgs/Quaternion of a rotation by `yaw` [rad] about z."""
-    return msgs.get('geometry_msgs/msg/Quaternion')(
-        x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+    return msgs.constructor('geometry_msgs/msg/Quaternion')(
+        0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
 
 
 def quaternion_to_yaw(q) -> float:
@@ -130,12 +133,10 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
 # --- outputs: core -> messages ----------------------------------------------------------------
 def com_state_msg(t: float, frame_id: str, position, velocity, acceleration=(0.0, 0.0, 0.0)):
     """ismpc/CoMState from (x, y[, z]) arrays [m, m/s, m/s^2]."""
-    msg = msgs.get('ismpc/msg/CoMState')()
-    msg.header = header(t, frame_id)
-    msg.position.x, msg.position.y, msg.position.z = _xyz(position)
-    msg.velocity.x, msg.velocity.y, msg.velocity.z = _xyz(velocity)
-    msg.acceleration.x, msg.acceleration.y, msg.acceleration.z = _xyz(acceleration)
-    return msg
+    new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
+    return msgs.constructor('ismpc/msg/CoMState')(
+        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*_xyz(position)),
+        new_vector(*_xyz(velocity)), new_vector(*_xyz(acceleration)))
 
 
 def com_ref_msg(output: PlannerOutput, frame_id: str):
@@ -146,10 +147,8 @@ def com_ref_msg(output: PlannerOutput, frame_id: str):
 
 def point_stamped_msg(t: float, frame_id: str, point):
     """geometry_msgs/PointStamped of (x, y[, z])."""
-    msg = msgs.get('geometry_msgs/msg/PointStamped')()
-    msg.header = header(t, frame_id)
-    msg.point.x, msg.point.y, msg.point.z = _xyz(point)
-    return msg
+    return msgs.constructor('geometry_msgs/msg/PointStamped')(
+        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*_xyz(point)))
 
 
 def zmp_ref_msg(output: PlannerOutput, frame_id: str):
@@ -159,13 +158,12 @@ def zmp_ref_msg(output: PlannerOutput, frame_id: str):
 
 def footstep_msg(step: PlannedFootstep):
     """ismpc/Footstep of a planned footstep (sole on the ground, z = 0)."""
-    msg = msgs.get('ismpc/msg/Footstep')()
-    msg.side = int(step.side)
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = _xyz(step.position)
-    msg.pose.orientation = yaw_to_quaternion(float(step.yaw))
-    msg.touchdown = time_to_msg(float(step.touchdown))
-    msg.liftoff = time_to_msg(float(step.liftoff))
-    return msg
+    pose = msgs.constructor('geometry_msgs/msg/Pose')(
+        msgs.constructor('geometry_msgs/msg/Point')(*_xyz(step.position)),
+        yaw_to_quaternion(float(step.yaw)))
+    return msgs.constructor('ismpc/msg/Footstep')(
+        int(step.side), pose, time_to_msg(float(step.touchdown)),
+        time_to_msg(float(step.liftoff)))
 
 
 def footstep_from_msg(msg) -> PlannedFootstep:
@@ -198,27 +196,30 @@ def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int
         z: height of every point [m].
         stride: keep every stride-th sample (the last one is always kept).
     """
-    path_cls = msgs.get('nav_msgs/msg/Path')
-    pose_cls = msgs.get('geometry_msgs/msg/PoseStamped')
-    path = path_cls()
-    path.header = header(t, frame_id)
+    # One PoseStamped per sample, a hundred per tick: built with msgs.constructor (positional,
+    # in .msg order), the values converted to the field types here.
+    new_time = msgs.constructor('builtin_interfaces/msg/Time')
+    new_header = msgs.constructor('std_msgs/msg/Header')
+    new_point = msgs.constructor('geometry_msgs/msg/Point')
+    new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
+    new_pose = msgs.constructor('geometry_msgs/msg/Pose')
+    new_pose_stamped = msgs.constructor('geometry_msgs/msg/PoseStamped')
     times = np.asarray(times, dtype=float)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     indexes = list(range(0, points.shape[0], max(1, int(stride))))
     if points.shape[0] and indexes[-1] != points.shape[0] - 1:
         indexes.append(points.shape[0] - 1)
+    stamps = np.maximum(0, np.round(times[indexes] * _NS)).astype(np.int64)
+    frame_id = str(frame_id)
+    z = float(z)
     poses = []
-    for i in indexes:
-        pose = pose_cls()
-        stamp = pose.header.stamp
-        stamp.sec, stamp.nanosec = divmod(max(0, int(round(float(times[i]) * _NS))), _NS)
-        pose.header.frame_id = frame_id
-        position = pose.pose.position
-        position.x = float(points[i, 0])
-        position.y = float(points[i, 1])
-        position.z = float(z)
-        pose.pose.orientation.w = 1.0
-        poses.append(pose)
+    for stamp, (x, y) in zip(stamps.tolist(), points[indexes].tolist()):
+        sec, nanosec = divmod(stamp, _NS)
+        poses.append(new_pose_stamped(
+            new_header(new_time(sec, nanosec), frame_id),
+            new_pose(new_point(x, y, z), new_quaternion(0.0, 0.0, 0.0, 1.0))))
+    path = msgs.get('nav_msgs/msg/Path')()
+    path.header = header(t, frame_id)
     path.poses = poses
     return path
 

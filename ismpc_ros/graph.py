@@ -11,13 +11,15 @@ A graph file (`ismpc run-graph FILE`)::
         parameter_files: [../config/lip_plant.yaml]   # ros__parameters files, relative to FILE
         parameters: {mode: lip}    # overrides, like launch's parameters=[{...}]
 
-Parameter files use the ROS 2 format (`<node name or /**>: {ros__parameters: {...}}`, nested keys
-joined with '.'), so the files in config/ serve `ros2 launch` and the runtime alike.
+Parameter files use the ROS 2 format (`<node name pattern>: {ros__parameters: {...}}`, rcl's `*`
+and `/**` wildcards included, nested keys joined with '.'), so the files in config/ serve
+`ros2 launch` and the runtime alike.
 """
 
 from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
+import re
 
 import yaml
 
@@ -59,11 +61,29 @@ def _flatten(values: dict, prefix: str = '') -> dict:
     return flat
 
 
+def node_key_matches(key: str, fully_qualified_name: str) -> bool:
+    """Whether a ros__parameters file key applies to a node, with rcl's wildcard rules.
+
+    A key is a node's fully qualified name, a leading '/' implied (`gait_planner` is
+    `/gait_planner`); `*` stands for any part of one name token and `/**` for any number of
+    namespace tokens, none included (`/**/gait_planner` matches `/gait_planner` and
+    `/robot/gait_planner`; `/**` matches every node).
+    """
+    key = '/' + key.lstrip('/')
+    pattern = []
+    for token in key.split('/')[1:]:
+        if token == '**':
+            pattern.append('(?:/[^/]+)*')
+        else:
+            pattern.append('/' + '[^/]*'.join(re.escape(part) for part in token.split('*')))
+    return re.fullmatch(''.join(pattern), fully_qualified_name) is not None
+
+
 def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') -> dict:
     """The flat `{name: value}` a ros__parameters file gives a node.
 
-    Entries for `/**`, the node's name and its fully qualified name apply (in that order,
-    later ones win), like rcl's parameter file rules.
+    Every entry whose key matches the node's fully qualified name (`node_key_matches`)
+    applies, in file order, later ones winning, as rclpy applies a `--params-file`.
 
     Raises:
         GraphFileError: the file is missing or not in the ros__parameters format.
@@ -77,9 +97,8 @@ def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') 
         raise GraphFileError(f'{path}: expected a mapping of node names to ros__parameters')
     fqn = namespace.rstrip('/') + '/' + node_name
     result = {}
-    for key in ('/**', node_name, fqn, fqn.lstrip('/')):
-        entry = content.get(key)
-        if entry is None:
+    for key, entry in content.items():
+        if not isinstance(key, str) or not node_key_matches(key, fqn):
             continue
         if not isinstance(entry, dict) or 'ros__parameters' not in entry:
             raise GraphFileError(f'{path}: key {key!r} must hold a ros__parameters mapping')

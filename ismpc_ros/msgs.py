@@ -10,12 +10,16 @@ Under ROS (`rclpy` importable, or `ISMPC_MSG_BACKEND=rclpy`) `get` returns the r
 class. Otherwise it returns a class built from rosbags' typestore (`typestore()`): a subclass of
 rosbags' dataclass (so rosbags serialises it) that is default-constructible and checks
 assignments the way rosidl's Python classes do (a float field takes a `float`, not an `int`), so
-code that works here does not raise AssertionError under rclpy.
+code that works here does not raise AssertionError under rclpy. Hot loops build messages with
+`constructor(name)(*fields)` instead, unchecked on this backend except under
+`ISMPC_MSG_CHECKS=strict`, which the test suite sets.
 """
 
 import functools
 import importlib
 import os
+import struct
+import sys
 
 import numpy as np
 from rosbags.typesys.store import Typestore
@@ -155,6 +159,7 @@ class _FacadeBuilder:
             '__qualname__': name.replace('/', '.'),
             '_ismpc_fields': order,
         })
+        cls._ismpc_build = _make_builder(cls, order)
         self.classes[name] = cls
         return cls
 
@@ -291,10 +296,16 @@ def _make_init(msgtype: str, order, factories, checkers):
             else:
                 object.__setattr__(self, fname, factories[fname]())
 
-    # The no-argument case runs for every nested default: generate straight-line code for it.
+    # The no-argument case runs for every nested default, and the all-positional case for
+    # every deserialised message and `constructor`: generate straight-line code for both.
     namespace = {'_set': object.__setattr__, '_slow': slow_init}
-    lines = ['def init(self, *args, **kwargs):', '    if args or kwargs:',
-             '        return _slow(self, args, kwargs)']
+    lines = ['def init(self, *args, **kwargs):']
+    if order:
+        lines += [f'    if len(args) == {len(order)} and not kwargs:',
+                  f'        ({", ".join(f"_v{i}" for i in range(len(order)))},) = args']
+        lines += [f'        _set(self, {fname!r}, _v{i})' for i, fname in enumerate(order)]
+        lines.append('        return')
+    lines += ['    if args or kwargs:', '        return _slow(self, args, kwargs)']
     for fname in order:
         factory = factories[fname]
         if factory in (int, float, str, bool):
@@ -308,6 +319,50 @@ def _make_init(msgtype: str, order, factories, checkers):
     return namespace['init']
 
 
+CHECKS_ENV = 'ISMPC_MSG_CHECKS'  # 'strict': `constructor` checks every field (the tests set it)
+
+
+@functools.cache
+def constructor(name: str):
+    """A fast builder of `name` messages from all their fields, positionally, in .msg order.
+
+    For hot loops (one nav_msgs/Path pose after another): on the rosbags backend it is the
+    trusted positional path of the deserialiser, without the per-assignment checks, so callers
+    must pass values of the field types (`float(...)`, `int(...)`, nested messages of the right
+    class); on the rclpy backend it passes them as keywords, which rosidl checks. With
+    `ISMPC_MSG_CHECKS=strict` (set by the test suite) the rosbags backend checks them as
+    rosidl would, so a conversion that passes the tests cannot fail under rclpy.
+
+    Raises:
+        MessageTypeError: the type is unknown to the active backend.
+    """
+    cls = get(name)
+    if backend() == 'rclpy':
+        fields = tuple(cls.get_fields_and_field_types())
+    elif os.environ.get(CHECKS_ENV) == 'strict':
+        fields = cls._ismpc_fields
+    else:
+        return cls._ismpc_build
+
+    def build(*values):
+        if len(values) != len(fields):
+            raise MessageTypeError(f'{name} has {len(fields)} fields {list(fields)}, got '
+                                   f'{len(values)} values')
+        return cls(**dict(zip(fields, values)))
+    return build
+
+
+def _make_builder(cls: type, order):
+    """`build(*fields)`: a new `cls` with its attributes stored directly (no __init__)."""
+    arguments = ', '.join(f'_v{i}' for i in range(len(order)))
+    lines = [f'def build({arguments}):', '    obj = _new(_cls)', '    d = obj.__dict__']
+    lines += [f'    d[{fname!r}] = _v{i}' for i, fname in enumerate(order)]
+    lines.append('    return obj')
+    namespace = {'_new': object.__new__, '_cls': cls}
+    exec('\n'.join(lines), namespace)  # noqa: S102 (field names come from parsed .msg files)
+    return namespace['build']
+
+
 def _make_setattr(msgtype: str, checkers):
     def setattr_checked(self, fname, value):
         checker = checkers.get(fname)
@@ -317,12 +372,91 @@ def _make_setattr(msgtype: str, checkers):
     return setattr_checked
 
 
-def serialize(msg) -> bytes:
-    """CDR bytes of a message of either backend (what DDS and rosbag2 carry)."""
-    if getattr(type(msg), '__msgtype__', None):
-        return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
-    from rclpy.serialization import serialize_message  # rosidl class: only under ROS
-    return serialize_message(msg)
+_SIZE_HINTS: dict[str, int] = {}  # per type: a buffer size that held its messages so far
+_CDR_LE_HEADER = b'\x00\x01\x00\x00'  # CDR encapsulation, little endian
+
+
+def serialize(msg) -> bytes | memoryview:
+    """CDR bytes of a message of either backend (what DDS and rosbag2 carry).
+
+    Facade messages are written by rosbags' generated serialiser straight into a buffer sized
+    from the previous messages of the type, which skips rosbags' size pass (a third of the
+    cost for small messages); a message that does not fit is serialised again the usual way.
+    nav_msgs/Path, the largest message of a planner tick, has its own one-pack-per-pose
+    writer (`_serialize_path`). The bytes are always `typestore().serialize_cdr(msg, type)`'s.
+    """
+    name = getattr(type(msg), '__msgtype__', None)
+    if not name:
+        from rclpy.serialization import serialize_message  # rosidl class: only under ROS
+        return serialize_message(msg)
+    store = typestore()
+    if name == 'nav_msgs/msg/Path':
+        data = _serialize_path(msg)
+        if data is not None:
+            return data
+    if sys.byteorder == 'little':
+        hint = _SIZE_HINTS.get(name)
+        if hint is not None:
+            buffer = memoryview(bytearray(hint))
+            try:
+                end = store.get_msgdef(name).serialize_cdr_le(buffer[4:], 0, msg, store) + 4
+            except (struct.error, ValueError, IndexError):
+                end = None  # too small for this one
+            if end is not None:
+                buffer[:4] = _CDR_LE_HEADER
+                return buffer[:end].toreadonly()
+    data = store.serialize_cdr(msg, name)
+    _SIZE_HINTS[name] = max(_SIZE_HINTS.get(name, 0), 2 * len(data) + 64)
+    return data
+
+
+def _align(pos: int, size: int) -> int:
+    return pos + (-pos) % size
+
+
+@functools.cache
+def _pose_stamped_struct(frame_length: int, phase: int) -> struct.Struct:
+    """CDR of one PoseStamped whose frame_id has `frame_length` bytes, starting at an offset
+    `phase` (mod 8) from the payload start: stamp, frame_id (+NUL), pad to 8, 7 doubles."""
+    head = 12 + frame_length + 1
+    pad = _align(phase + head, 8) - (phase + head)
+    return struct.Struct(f'<iII{frame_length + 1}s{pad}x7d')
+
+
+def _serialize_path(msg) -> memoryview | None:
+    """nav_msgs/Path in CDR (little endian) with one pack per pose; None when not applicable.
+
+    The predicted-trajectory Paths are the largest messages of a tick, and rosbags' generic
+    serialiser walks every nested field of every pose. Applies when every pose shares one
+    frame_id (what `conversions.path_msg` builds); the bytes are rosbags' (tested).
+    """
+    poses = msg.poses
+    frame = msg.header.frame_id.encode()
+    pose_frames = {pose.header.frame_id for pose in poses}
+    if sys.byteorder != 'little' or len(pose_frames) > 1:
+        return None
+    pose_frame = pose_frames.pop().encode() if poses else b''
+    start = _align(12 + len(frame) + 1, 4)
+    first = start + 4
+    rest = _align(first + _pose_stamped_struct(len(pose_frame), first % 8).size, 8)
+    stride = _pose_stamped_struct(len(pose_frame), 0).size
+    size = 4 + (rest + stride * (len(poses) - 1) if poses else first)
+    buffer = bytearray(size)
+    buffer[:4] = _CDR_LE_HEADER
+    stamp = msg.header.stamp
+    struct.pack_into(f'<iII{len(frame) + 1}s', buffer, 4, stamp.sec, stamp.nanosec,
+                     len(frame) + 1, frame)
+    struct.pack_into('<I', buffer, 4 + start, len(poses))
+    offset = 4 + first
+    for pose in poses:
+        layout = _pose_stamped_struct(len(pose_frame), (offset - 4) % 8)
+        stamp = pose.header.stamp
+        position, orientation = pose.pose.position, pose.pose.orientation
+        layout.pack_into(buffer, offset, stamp.sec, stamp.nanosec, len(pose_frame) + 1,
+                         pose_frame, position.x, position.y, position.z, orientation.x,
+                         orientation.y, orientation.z, orientation.w)
+        offset += layout.size
+    return memoryview(buffer).toreadonly()
 
 
 def deserialize(data: bytes | memoryview, cls: type):

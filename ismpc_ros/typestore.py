@@ -12,6 +12,8 @@ so the two backends share one definition of every field.
 
 import os
 from pathlib import Path
+import site
+import sysconfig
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
@@ -46,8 +48,10 @@ class InterfaceError(IsmpcError):
 def message_dir_candidates() -> list[Path]:
     """Where the suite's `.msg` files may be, in order of preference.
 
-    `$ISMPC_MSG_DIR`, the source tree's `msg_defs/` (editable install or checkout), then the ROS
-    install's `share/ismpc/msg/` (found through `$AMENT_PREFIX_PATH`).
+    `$ISMPC_MSG_DIR`, the source tree's `msg_defs/` (editable install or checkout), the ROS
+    install's `share/ismpc/msg/` (found through `$AMENT_PREFIX_PATH`), then the same folder
+    under the Python installation's data prefixes (where a non-editable pip install puts the
+    files, when setup.py installs them as data files).
     """
     candidates = []
     if os.environ.get(MSG_DIR_ENV):
@@ -56,6 +60,8 @@ def message_dir_candidates() -> list[Path]:
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         if prefix:
             candidates.append(Path(prefix) / 'share' / PACKAGE / 'msg')
+    for prefix in (sysconfig.get_path('data'), site.getuserbase()):
+        candidates.append(Path(prefix) / 'share' / PACKAGE / 'msg')
     return candidates
 
 

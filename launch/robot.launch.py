@@ -8,21 +8,23 @@ then the gait planner holds (walk/mpc_status NO_STATE) for want of walk/com_stat
 """
 
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.launch_description import LaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
-
-from launch import LaunchDescription
 
 
 def generate_launch_description():
     share = FindPackageShare('ismpc')
     namespace = LaunchConfiguration('namespace')
     return LaunchDescription([
-        DeclareLaunchArgument('namespace', default_value=''),
-        DeclareLaunchArgument('record', default_value='false'),
-        DeclareLaunchArgument('bag', default_value='ismpc_bag'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of every node and topic'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='record every topic but /clock with ros2 bag'),
+        DeclareLaunchArgument('bag', default_value='ismpc_bag',
+                              description='output directory of the bag (must not exist)'),
         Node(package='nao_lola_client', executable='nao_lola_client', name='nao_lola_client',
              namespace=namespace, output='screen'),
         IncludeLaunchDescription(

@@ -9,12 +9,11 @@ cmd_vel (e.g. teleop_twist_keyboard).
 
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
 from launch.conditions import IfCondition
+from launch.launch_description import LaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
-
-from launch import LaunchDescription
 
 
 def generate_launch_description():
@@ -23,9 +22,12 @@ def generate_launch_description():
     namespace = LaunchConfiguration('namespace')
     scenario = LaunchConfiguration('scenario')
     return LaunchDescription([
-        DeclareLaunchArgument('namespace', default_value=''),
-        DeclareLaunchArgument('record', default_value='false'),
-        DeclareLaunchArgument('bag', default_value='ismpc_bag'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of every node and topic'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='record every topic but /clock with ros2 bag'),
+        DeclareLaunchArgument('bag', default_value='ismpc_bag',
+                              description='output directory of the bag (must not exist)'),
         DeclareLaunchArgument('scenario', default_value='',
                               description='scenario file to play (empty: none)'),
         # The simulator owns simulated time: it steps on the wall clock and publishes /clock.

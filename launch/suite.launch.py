@@ -6,18 +6,31 @@ Arguments: use_sim_time, namespace, record (true: `ros2 bag record` every topic 
 
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.launch_description import LaunchDescription
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-from launch import LaunchDescription
+# Every topic but /clock (topics only: Jazzy's --all adds service events), MCAP storage.
+RECORD_COMMAND = ['ros2', 'bag', 'record', '--all-topics', '--exclude-regex', '^/clock$',
+                  '--storage', 'mcap', '--output']
+
+
+def _record_condition(record, use_sim_time, sim: bool) -> IfCondition:
+    """record is true and use_sim_time is `sim` (launch booleans: true/false, 1/0, ...)."""
+    def truth(value):
+        return ["('", value, "'.lower() in ('true', '1', 'yes', 'on'))"]
+    return IfCondition(PythonExpression(
+        [*truth(record), ' and ', '' if sim else 'not ', *truth(use_sim_time)]))
 
 
 def generate_launch_description():
     config = PathJoinSubstitution([FindPackageShare('ismpc'), 'config'])
-    use_sim_time = ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)
+    use_sim_time = LaunchConfiguration('use_sim_time')
     namespace = LaunchConfiguration('namespace')
+    record = LaunchConfiguration('record')
+    bag = LaunchConfiguration('bag')
     return LaunchDescription([
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='run on /clock (true in simulation)'),
@@ -26,18 +39,21 @@ def generate_launch_description():
         DeclareLaunchArgument('record', default_value='false',
                               description='record every topic but /clock with ros2 bag'),
         DeclareLaunchArgument('bag', default_value='ismpc_bag',
-                              description='output directory of the recorded bag'),
+                              description='output directory of the recorded bag (must not exist)'),
         Node(
             package='ismpc', executable='gait_planner', name='gait_planner',
             namespace=namespace, output='screen', emulate_tty=True,
             parameters=[PathJoinSubstitution([config, 'gait_planner.yaml']),
-                        {'use_sim_time': use_sim_time}],
+                        {'use_sim_time': ParameterValue(use_sim_time, value_type=bool)}],
+        ),
+        # Simulation: stamp with /clock. On the robot there is no /clock, and --use-sim-time
+        # would record nothing, so the wall-clock recorder runs instead.
+        ExecuteProcess(
+            condition=_record_condition(record, use_sim_time, sim=True),
+            cmd=[*RECORD_COMMAND, bag, '--use-sim-time'], output='screen',
         ),
         ExecuteProcess(
-            condition=IfCondition(LaunchConfiguration('record')),
-            cmd=['ros2', 'bag', 'record', '--all', '--exclude-regex', '^/clock$',
-                 '--storage', 'mcap', '--output', LaunchConfiguration('bag'),
-                 '--use-sim-time'],
-            output='screen',
+            condition=_record_condition(record, use_sim_time, sim=False),
+            cmd=[*RECORD_COMMAND, bag], output='screen',
         ),
     ])

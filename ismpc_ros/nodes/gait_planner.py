@@ -38,7 +38,8 @@ class GaitPlannerNodeParameters:
         0.05, 'a walk/com_state older than this is stale: hold, do not plan [s]',
         minimum=0.001, maximum=10.0)
     prediction_stride: int = parameter(
-        1, 'publish every n-th predicted sample on walk/*_prediction', minimum=1, maximum=1000)
+        5, 'publish every n-th predicted sample on walk/*_prediction (and the last)',
+        minimum=1, maximum=1000)
     initial_yaw: float = parameter(0.0, 'heading of the feet at the first plan [rad]',
                                    minimum=-3.1416, maximum=3.1416, read_only=True)
 

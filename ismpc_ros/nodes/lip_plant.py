@@ -95,7 +95,8 @@ class LipPlantNode:
                                                  QOS_DEPTH) if p.publish_clock else None)
         node.create_subscription(msgs.get('geometry_msgs/msg/PointStamped'), 'walk/zmp_ref',
                                  self._on_zmp_ref, QOS_DEPTH)
-        node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
+        if p.mode == 'ideal':  # (read-only) the lip mode never looks at walk/com_ref
+            node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
         self._timer = node.create_timer(p.integration_period, self._step)

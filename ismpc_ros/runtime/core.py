@@ -415,7 +415,8 @@ class Runtime:
     """
 
     def __init__(self, *, start_time: float = 0.0, seed: int = 0, record=None,
-                 record_exclude: tuple[str, ...] = (CLOCK_TOPIC,)):
+                 record_exclude: tuple[str, ...] = (CLOCK_TOPIC,),
+                 stats_clock=_walltime.perf_counter):
         """Create a runtime.
 
         Args:
@@ -423,6 +424,8 @@ class Runtime:
             seed: seed of `rng`, for nodes or tools that need runtime-level randomness.
             record: a new bag directory to record every topic to (None: no recording).
             record_exclude: resolved topics never recorded.
+            stats_clock: the clock of `stats` [s] (benchmarks on a loaded machine pass
+                `time.thread_time`, the runtime thread's CPU time).
         """
         self.now_ns = int(round(start_time * _NS))
         self.seed = int(seed)
@@ -436,8 +439,9 @@ class Runtime:
         self._clock_cls = msgs.get('rosgraph_msgs/msg/Clock')
         self.recorder = (BagRecorder(record, msgs.typestore(), exclude=record_exclude)
                          if record is not None else None)
-        # Wall time spent in publish (serialise, record, enqueue) and delivery (deserialise),
-        # and the number of published messages: the runtime's own overhead.
+        # Time spent in publish (serialise, record, enqueue) and delivery (deserialise), and
+        # the number of published messages: the runtime's own overhead.
+        self._stats_clock = stats_clock
         self.stats = {'publish_seconds': 0.0, 'deliver_seconds': 0.0, 'published': 0,
                       'delivered': 0, 'timer_calls': 0}
 
@@ -558,7 +562,7 @@ class Runtime:
             self._publish(clock_topic, message)
 
     def _publish(self, topic: _Topic, msg) -> None:
-        start = _walltime.perf_counter()
+        start = self._stats_clock()
         if msgs.type_name(msg) != topic.msgtype:
             raise msgs.MessageTypeError(
                 f'{topic.name} carries {topic.msgtype}, got {msgs.type_name(msg)}')
@@ -572,15 +576,15 @@ class Runtime:
                 subscription.queue.append(data)
                 self._ready.append(subscription)
         self.stats['published'] += 1
-        self.stats['publish_seconds'] += _walltime.perf_counter() - start
+        self.stats['publish_seconds'] += self._stats_clock() - start
 
     def _deliver(self) -> None:
         while self._ready and not self._stop:
             subscription = self._ready.popleft()
             if not subscription.queue:
                 continue  # dropped by keep-last, or the subscription was destroyed
-            start = _walltime.perf_counter()
+            start = self._stats_clock()
             message = msgs.deserialize(subscription.queue.popleft(), subscription.msg_type)
-            self.stats['deliver_seconds'] += _walltime.perf_counter() - start
+            self.stats['deliver_seconds'] += self._stats_clock() - start
             self.stats['delivered'] += 1
             subscription.callback(message)

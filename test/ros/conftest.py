@@ -1,6 +1,10 @@
 """Shared fixtures of the ROS-layer tests (all run without ROS unless marked otherwise)."""
 
+import os
 from pathlib import Path
+
+# Message builders check every field here as rosidl would under rclpy (ismpc_ros.msgs).
+os.environ.setdefault('ISMPC_MSG_CHECKS', 'strict')
 
 from fake_planner import FakeConfig, FakePlanner
 import pytest

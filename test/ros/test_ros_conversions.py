@@ -34,6 +34,9 @@ def test_time_round_trip_and_never():
     assert (never.sec, never.nanosec) == conversions.TIME_NEVER
     assert conversions.time_from_msg(never) == math.inf
     assert conversions.time_to_msg(-1.0).sec == 0
+    # the real planner marks a foot standing since before the plan with touchdown -inf
+    since_ever = conversions.time_to_msg(-math.inf)
+    assert (since_ever.sec, since_ever.nanosec) == (0, 0)
     with pytest.raises(StateError):
         conversions.time_to_msg(math.nan)
 

@@ -94,3 +94,73 @@ def test_backend_is_rosbags_without_rclpy():
         assert msgs.backend() == 'rosbags'
     else:
         pytest.skip('rclpy is installed: the rclpy backend is the default')
+
+
+def test_serialize_matches_rosbags_byte_for_byte_as_sizes_grow():
+    # msgs.serialize writes into a buffer sized from earlier messages of the type; a larger
+    # message must fall back and still give rosbags' exact bytes.
+    from ismpc_ros import conversions
+    store = msgs.typestore()
+    rng = np.random.default_rng(3)
+    messages = []
+    for n in (0, 1, 3, 40, 2, 200):
+        times = np.arange(n) * 0.01
+        messages.append(conversions.path_msg(0.5, 'odom' * (n % 3 + 1), times,
+                                             rng.normal(size=(n, 2))))
+        plan = msgs.get('ismpc/msg/FootstepPlan')(phase=n % 3)
+        plan.steps = [msgs.get('ismpc/msg/Footstep')(side=i % 2) for i in range(n % 7)]
+        messages.append(plan)
+        messages.append(msgs.get('ismpc/msg/MpcStatus')(message='x' * (n * 7), cost=1.5))
+        messages.append(msgs.get('nao_lola_command_msgs/msg/JointPositions')(
+            indexes=list(range(n % 26)), positions=rng.normal(size=n % 26)))
+    mixed = conversions.path_msg(1.0, 'odom', [0.1, 0.2, 0.3], np.ones((3, 2)))
+    mixed.poses[1].header.frame_id = 'base_link'  # not one frame: the generic serialiser
+    messages.append(mixed)
+    for frame in ('', 'map', 'odom_link'):  # every alignment phase of the per-pose layout
+        messages.append(conversions.path_msg(2.0, frame, np.arange(5) * 0.1,
+                                             rng.normal(size=(5, 2)), z=0.26))
+    for message in messages:
+        data = msgs.serialize(message)
+        assert bytes(data) == bytes(store.serialize_cdr(message, message.__msgtype__))
+        back = msgs.deserialize(data, type(message))
+        assert bytes(msgs.serialize(back)) == bytes(data)
+
+
+@pytest.fixture
+def builders(monkeypatch):
+    """Switch msgs.constructor between 'fast' (production) and 'strict' (tests) builders."""
+    def use(mode: str) -> None:
+        if mode == 'strict':
+            monkeypatch.setenv(msgs.CHECKS_ENV, 'strict')
+        else:
+            monkeypatch.delenv(msgs.CHECKS_ENV, raising=False)
+        msgs.constructor.cache_clear()
+    yield use
+    msgs.constructor.cache_clear()
+
+
+def test_fast_and_strict_builders_make_the_same_messages(builders):
+    from ismpc_core.types import PlannedFootstep, Side
+    from ismpc_ros import conversions
+
+    def build():
+        times = np.arange(7) * 0.01
+        return [conversions.com_state_msg(1.25, 'odom', [0.1, -0.2, 0.26], [0.3, 0.0, 0.0]),
+                conversions.point_stamped_msg(2.0, 'odom', [0.5, 0.25]),
+                conversions.path_msg(0.5, 'odom', times, np.column_stack([times, -times]),
+                                     z=0.26, stride=3),
+                conversions.footstep_msg(PlannedFootstep(Side.RIGHT, np.array([0.1, -0.05]),
+                                                         0.3, -math.inf, math.inf))]
+    builders('strict')
+    strict = build()
+    with pytest.raises(msgs.MessageTypeError, match='must be a float'):
+        msgs.constructor('geometry_msgs/msg/Point')(1, 2.0, 3.0)  # rosidl would assert too
+    builders('fast')
+    fast = build()
+    point = msgs.constructor('geometry_msgs/msg/Point')(1.0, 2.0, 3.0)
+    assert type(point) is msgs.get('geometry_msgs/msg/Point') and point.z == 3.0
+    with pytest.raises(msgs.MessageTypeError):
+        point.x = 1  # built unchecked, still checked afterwards
+    for a, b in zip(strict, fast):
+        assert type(a) is type(b)
+        assert bytes(msgs.serialize(a)) == bytes(msgs.serialize(b))

@@ -68,13 +68,15 @@ def test_interface_package_name_is_not_a_python_package_of_ours():
     assert not (REPO / 'ismpc').exists()
 
 
-def _colcon_packages(workspace: Path) -> list[tuple[str, str]]:
+def _colcon_packages(workspace: Path, base_path: str = 'src') -> list[tuple[str, str]]:
+    """(name, type) of the packages colcon discovers in `workspace/base_path`."""
     colcon = shutil.which('colcon')
     if colcon:
-        done = subprocess.run([colcon, 'list'], cwd=workspace, capture_output=True, text=True)
+        done = subprocess.run([colcon, '--log-base', os.devnull, 'list', '--base-paths',
+                               base_path], cwd=workspace, capture_output=True, text=True)
         if done.returncode == 0:
             rows = [line.split('\t') for line in done.stdout.splitlines() if line.strip()]
-            return [(row[0], row[2].strip('()')) for row in rows]
+            return sorted((row[0], row[2].strip('()')) for row in rows)
     # Without colcon-package-information (the `list` verb): colcon's own discovery API.
     from colcon_core.package_discovery import add_package_discovery_arguments, discover_packages
     from colcon_core.package_identification import get_package_identification_extensions
@@ -83,7 +85,7 @@ def _colcon_packages(workspace: Path) -> list[tuple[str, str]]:
     cwd = os.getcwd()
     try:
         os.chdir(workspace)
-        args = parser.parse_args(['--base-paths', 'src'])
+        args = parser.parse_args(['--base-paths', base_path])
         found = discover_packages(args, get_package_identification_extensions())
     finally:
         os.chdir(cwd)
@@ -91,11 +93,33 @@ def _colcon_packages(workspace: Path) -> list[tuple[str, str]]:
 
 
 def test_colcon_finds_one_ament_cmake_package(tmp_path):
+    # The Jazzy workflow: the clone in <workspace>/src, `colcon build` in the workspace.
     pytest.importorskip('colcon_core')
     pytest.importorskip('colcon_ros')
     (tmp_path / 'src').mkdir()
     (tmp_path / 'src' / 'ismpc').symlink_to(REPO, target_is_directory=True)
     assert _colcon_packages(tmp_path) == [('ismpc', 'ros.ament_cmake')]
+    # The clone used as the workspace itself finds the same single package.
+    assert _colcon_packages(REPO, '.') == [('ismpc', 'ros.ament_cmake')]
+
+
+def test_the_root_package_generates_the_messages():
+    # colcon does not descend into a package, so a package.xml below the root (say in
+    # msg_defs/) would never be built: the root package must be the interface package.
+    from catkin_pkg.package import parse_package
+    nested = [p for p in REPO.rglob('package.xml') if p.parent != REPO and
+              not {'build', 'install', 'log', '.git'} & set(p.relative_to(REPO).parts)]
+    assert nested == []
+    package = parse_package(str(REPO / 'package.xml'))
+    assert 'rosidl_interface_packages' in [g.name for g in package.member_of_groups]
+    assert 'rosidl_default_generators' in {d.name for d in package.buildtool_depends}
+    assert 'rosidl_default_runtime' in {d.name for d in package.exec_depends}
+    cmake = _cmake()
+    assert re.search(r'project\(ismpc\)', cmake)
+    assert re.search(r'rosidl_generate_interfaces\(\$\{PROJECT_NAME\}', cmake)
+    # ament_cmake_python and rosidl both install Python; ours must not shadow rosidl's module.
+    installed = set(re.findall(r'ament_python_install_package\((\w+)\)', cmake))
+    assert package.name not in installed
 
 
 def test_cmake_generates_every_message_from_msg_defs():
@@ -162,11 +186,14 @@ def test_launch_files_reference_existing_files_and_executables(launch_file):
     assert 'generate_launch_description' in functions
     strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
                and isinstance(n.value, str)]
+    installed_dirs = re.search(r'install\(DIRECTORY (.*?) DESTINATION share/\$\{PROJECT_NAME\}',
+                               _cmake()).group(1).split()
     for name in strings:
+        # FindPackageShare('ismpc') + 'config' / 'launch': installed to share/ismpc/
         if name.endswith('.yaml'):
-            assert (REPO / 'config' / name).is_file(), name
+            assert (REPO / 'config' / name).is_file() and 'config' in installed_dirs, name
         if name.endswith('.launch.py'):
-            assert (REPO / 'launch' / name).is_file(), name
+            assert (REPO / 'launch' / name).is_file() and 'launch' in installed_dirs, name
     installed = {p.name for p in _programs()}
     for call in ast.walk(tree):
         if not isinstance(call, ast.Call):
@@ -192,34 +219,82 @@ def test_graph_file_references_existing_parameter_files():
     assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner']
 
 
-def test_parameter_files_use_ros_parameters_format():
+def test_parameter_files_use_ros_parameters_format_for_any_namespace():
     import yaml
-    for path in (REPO / 'config').glob('*.yaml'):
+
+    from ismpc_ros.graph import EXECUTABLES, load_ros_parameters, node_key_matches
+    for path in sorted((REPO / 'config').glob('*.yaml')):
         content = yaml.safe_load(path.read_text())
-        assert list(content) == [path.stem], path
-        assert 'ros__parameters' in content[path.stem]
+        assert len(content) == 1 and 'ros__parameters' in list(content.values())[0], path
+    for executable in EXECUTABLES:  # the nodes of ismpc_ros (one file each)
+        path = REPO / 'config' / f'{executable}.yaml'
+        content = yaml.safe_load(path.read_text())
+        # rcl prefixes a key without '/' with '/', so `gait_planner:` would not reach
+        # /robot/gait_planner under `namespace:=robot`: the files use `/**/<node>`.
+        assert list(content) == [f'/**/{path.stem}'], path
+        assert 'ros__parameters' in content[f'/**/{path.stem}']
+        for namespace in ('/', '/robot', '/a/b'):
+            assert load_ros_parameters(path, path.stem, namespace), (path, namespace)
+        assert node_key_matches(list(content)[0], f'/robot/{path.stem}')
+        assert not node_key_matches(list(content)[0], f'/robot/{path.stem}_2')
 
 
-def test_msg_files_parse_with_rosbags_and_match_interface():
-    from rosbags.typesys import get_types_from_msg
-    for name in MESSAGES:
-        text = (REPO / 'msg_defs' / f'{name}.msg').read_text()
-        types = get_types_from_msg(text, f'ismpc/msg/{name}')
-        consts, fields = types[f'ismpc/msg/{name}']
-        assert [f[0] for f in fields] == [f[1] for f in EXPECTED_FIELDS[name]]
-        const_values = {c[0]: c[2] for c in consts}
-        for key, value in EXPECTED_CONSTANTS.get(name, {}).items():
-            assert const_values[key] == value
+def test_ros_parameter_file_keys_follow_rcl_wildcards(tmp_path):
+    from ismpc_ros.graph import load_ros_parameters
+    path = tmp_path / 'params.yaml'
+    path.write_text(
+        '/**:\n  ros__parameters: {a: 1, b: 1, c: 1}\n'
+        'gait_planner:\n  ros__parameters: {b: 2}\n'
+        '/robot/*:\n  ros__parameters: {c: 3, nested: {x: 0.5}}\n'
+        '/robot/other:\n  ros__parameters: {c: 4}\n')
+    assert load_ros_parameters(path, 'gait_planner') == {'a': 1, 'b': 2, 'c': 1}
+    assert load_ros_parameters(path, 'gait_planner', '/robot') == {
+        'a': 1, 'b': 1, 'c': 3, 'nested.x': 0.5}
+    assert load_ros_parameters(path, 'gait_planner', '/robot/deeper') == {'a': 1, 'b': 1, 'c': 1}
+
+
+DEBIAN_PYTHON = Path('/usr/bin/python3')
+ROSIDL_APT = 'apt-get install -y python3-rosidl python3-empy'
+
+# msg -> IDL with rosidl_adapter, then IDL -> definitions with rosidl_parser: the two steps
+# rosidl_generate_interfaces runs before any generator (CMakeLists.txt feeds it <build>/msg/).
+_IDL_SCRIPT = """
+import json, pathlib, sys
+from rosidl_adapter import convert_to_idl
+from rosidl_parser.definition import AbstractNestedType, AbstractString, Message, NamespacedType
+from rosidl_parser.parser import parse_idl_string
+base, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+def name(t):
+    if isinstance(t, AbstractNestedType):
+        return name(t.value_type) + '[]'
+    if isinstance(t, NamespacedType):
+        return '/'.join(t.namespaced_name())
+    return 'string' if isinstance(t, AbstractString) else t.typename
+result = {}
+for msg in sorted((base / 'msg').glob('*.msg')):
+    idl = convert_to_idl(base, 'ismpc', msg.relative_to(base), out)
+    (message,) = parse_idl_string(idl.read_text(encoding='utf-8')).get_elements_of_type(Message)
+    result[message.structure.namespaced_type.name] = {
+        'idl': str(idl.relative_to(out)),
+        'fields': [[name(m.type), m.name] for m in message.structure.members],
+        'constants': {c.name: c.value for c in message.constants}}
+sys.stdout.write('JSON' + json.dumps(result))
+"""
+_IDL_BASIC = {'float64': 'double', 'float32': 'float', 'bool': 'boolean', 'byte': 'octet'}
+
+
+def _debian_python(*modules: str) -> str:
+    if not DEBIAN_PYTHON.exists():
+        pytest.skip('no Debian /usr/bin/python3')
+    probe = subprocess.run([str(DEBIAN_PYTHON), '-c', f'import {", ".join(modules)}'],
+                           capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f'Debian rosidl is not installed ({ROSIDL_APT})')
+    return str(DEBIAN_PYTHON)
 
 
 def test_msg_files_parse_with_debian_rosidl():
-    python = Path('/usr/bin/python3')
-    if not python.exists():
-        pytest.skip('no Debian python3')
-    probe = subprocess.run([str(python), '-c', 'import rosidl_adapter.parser'],
-                           capture_output=True)
-    if probe.returncode != 0:
-        pytest.skip('python3-rosidl is not installed (apt-get install python3-rosidl)')
+    python = _debian_python('rosidl_adapter.parser')
     script = (
         'import json, sys\n'
         'from rosidl_adapter.parser import parse_message_file\n'
@@ -231,7 +306,7 @@ def test_msg_files_parse_with_debian_rosidl():
         '        "constants": {c.name: c.value for c in spec.constants}}\n'
         'print(json.dumps(out))\n')
     paths = [str(REPO / 'msg_defs' / f'{name}.msg') for name in MESSAGES]
-    done = subprocess.run([str(python), '-c', script, *paths], capture_output=True, text=True)
+    done = subprocess.run([python, '-c', script, *paths], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     import json
     parsed = json.loads(done.stdout)
@@ -239,6 +314,36 @@ def test_msg_files_parse_with_debian_rosidl():
         got = [(t.replace('/msg/', '/'), n) for t, n in parsed[name]['fields']]
         want = [(t if '/' in t or t[0].islower() else f'ismpc/{t}', n) for t, n in expected]
         assert got == want, name
+        for key, value in EXPECTED_CONSTANTS.get(name, {}).items():
+            assert parsed[name]['constants'][key] == value
+
+
+def test_msg_files_convert_to_idl_and_parse_like_rosidl_generate_interfaces(tmp_path):
+    python = _debian_python('rosidl_adapter.msg', 'rosidl_parser.parser', 'em')
+    base = tmp_path / 'build'
+    (base / 'msg').mkdir(parents=True)
+    for name in MESSAGES:  # what CMakeLists.txt's configure_file(... COPYONLY) does
+        shutil.copy(REPO / 'msg_defs' / f'{name}.msg', base / 'msg' / f'{name}.msg')
+    done = subprocess.run([python, '-c', _IDL_SCRIPT, str(base), str(tmp_path / 'idl')],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    import json
+    parsed = json.loads(done.stdout.split('JSON', 1)[1])
+    assert sorted(parsed) == sorted(MESSAGES)
+    for name, expected in EXPECTED_FIELDS.items():
+        assert parsed[name]['idl'] == f'msg/{name}.idl'
+        want = []
+        for typ, field in expected:
+            array = typ.endswith('[]')
+            typ = typ.removesuffix('[]')
+            if '/' in typ:
+                typ = typ.replace('/', '/msg/')
+            elif typ[0].isupper():
+                typ = f'ismpc/msg/{typ}'
+            else:
+                typ = _IDL_BASIC.get(typ, typ)
+            want.append([typ + ('[]' if array else ''), field])
+        assert parsed[name]['fields'] == want, name
         for key, value in EXPECTED_CONSTANTS.get(name, {}).items():
             assert parsed[name]['constants'][key] == value
 
@@ -263,3 +368,31 @@ def test_python_is_310_compatible_syntax():
     for path in list((REPO / 'ismpc_ros').rglob('*.py')) + _launch_files():
         ast.parse(path.read_text(), feature_version=(3, 10))
     assert sys.version_info >= (3, 10)
+
+
+def test_message_files_are_found_in_every_install_layout(tmp_path, monkeypatch):
+    import sysconfig
+
+    from ismpc_ros import typestore
+    # A non-editable pip install has no msg_defs/ beside the packages: setup.py must install
+    # the files to <data prefix>/share/ismpc/msg, the same place as the ROS install.
+    candidates = typestore.message_dir_candidates()
+    assert Path(sysconfig.get_path('data')) / 'share' / 'ismpc' / 'msg' in candidates
+    assert candidates[0] == REPO / 'msg_defs'
+    # $ISMPC_MSG_DIR comes first, then the ROS install (AMENT_PREFIX_PATH).
+    share = tmp_path / 'install' / 'share' / 'ismpc' / 'msg'
+    share.mkdir(parents=True)
+    for name in MESSAGES:
+        shutil.copy(REPO / 'msg_defs' / f'{name}.msg', share)
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path / 'install'))
+    assert share in typestore.message_dir_candidates()
+    monkeypatch.setenv(typestore.MSG_DIR_ENV, str(share))
+    assert typestore.find_message_dir() == share
+    monkeypatch.setenv(typestore.MSG_DIR_ENV, str(tmp_path / 'nowhere'))
+    assert typestore.find_message_dir() == REPO / 'msg_defs'
+
+
+def test_every_script_is_an_installed_executable():
+    # `ros2 run ismpc <node>` finds only what install(PROGRAMS ...) puts in lib/ismpc.
+    scripts = {p.name for p in (REPO / 'scripts').iterdir() if p.is_file()}
+    assert scripts == {p.name for p in _programs()}

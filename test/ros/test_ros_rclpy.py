@@ -82,3 +82,34 @@ def test_holds_without_state_in_rclpy(context):
     finally:
         node.destroy_node()
         probe.destroy_node()
+
+
+def test_real_planner_closes_the_loop_on_the_lip_plant_in_rclpy(context):
+    # The classes of `ismpc walk`, on rclpy: every planner topic flows, with rosidl messages
+    # built by ismpc_ros.conversions (msgs.constructor's rclpy branch included).
+    pytest.importorskip('ismpc_core.planner')
+    from ismpc_ros.nodes.lip_plant import LipPlantNode
+    plant_node = _node(context, 'lip_plant')
+    planner_node = _node(context, 'gait_planner')
+    probe = _node(context, 'probe')
+    received = {'walk/mpc_status': [], 'walk/footsteps': [], 'walk/com_prediction': []}
+    types = {'walk/mpc_status': 'ismpc/msg/MpcStatus', 'walk/footsteps': 'ismpc/msg/FootstepPlan',
+             'walk/com_prediction': 'nav_msgs/msg/Path'}
+    try:
+        LipPlantNode(plant_node)
+        GaitPlannerNode(planner_node)
+        for topic, queue in received.items():
+            probe.create_subscription(msgs.get(types[topic]), topic, queue.append, 10)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        for node in (plant_node, planner_node, probe):
+            executor.add_node(node)
+        for _ in range(2000):  # an upper bound, not a timing: stop at 20 planned ticks
+            executor.spin_once(timeout_sec=0.05)
+            if sum(s.status == s.OK for s in received['walk/mpc_status']) >= 20:
+                break
+        assert sum(s.status == s.OK for s in received['walk/mpc_status']) >= 20
+        assert received['walk/footsteps'] and received['walk/footsteps'][-1].steps
+        assert received['walk/com_prediction'][-1].poses
+    finally:
+        for node in (plant_node, planner_node, probe):
+            node.destroy_node()
