@@ -1,0 +1,22 @@
+# ros__parameters of the state_estimator node (walk/com_state, odom and TF odom -> base_link from
+# joint_states, imu and sensors/fsr only). The estimator.* parameters are
+# ismpc_core.estimation.EstimatorConfig's fields (read-only: restart to change).
+state_estimator:
+  ros__parameters:
+    use_ground_truth: false    # DEBUGGING ONLY: republish sim/ground_truth/{com,odom}
+    frame_id: odom
+    base_frame_id: base_link
+    publish_tf: true           # TF odom -> base_link on /tf
+    input_timeout: 0.05        # [s] older imu / sensors/fsr samples: hold the estimate
+    urdf: ''                   # empty: the NAO model of ismpc_sim_bridge.model
+    estimator:
+      yaw_source: kinematics   # kinematics (support sole keeps its yaw) or gyro
+      velocity_model: lip      # lip (CoM filter with the FSR CoP as input) or constant_velocity
+      use_angle: true          # roll/pitch from the imu orientation when it is given
+      contact_load: 0.3        # [kg] FSR load of a foot in contact
+      switch_fraction: 0.6     # fraction of the total load that takes over support
+      com_measurement_std: 0.001      # [m]
+      com_acceleration_density: 1.0   # [m^2/s^3]
+      tilt_fusion_time_constant: 0.3  # [s]
+      initial_torso_xy: [0.0, 0.0]    # [m] torso in odom at the first sample
+      initial_yaw: 0.0                # [rad]

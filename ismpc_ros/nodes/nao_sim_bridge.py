@@ -1,0 +1,404 @@
+"""`nao_sim_bridge` node: the PyBullet NAO behind the real robot's topics (nao_lola_client).
+
+Wraps :class:`ismpc_sim_bridge.physics.NaoSim` (headless unless `gui`; fixed physics step
+`sim.physics_dt`, LoLA cycle `sim.lola_cycle`). A timer of one LoLA cycle on the node clock
+applies the retained LoLA commands, steps the physics one cycle and publishes, every cycle
+(INTERFACE.md sections 1-2, all stamped with the end of the cycle):
+
+- `sensors/joint_positions`, `sensors/joint_stiffnesses`, `sensors/fsr`, `sensors/accelerometer`,
+  `sensors/gyroscope`, `sensors/angle` (nao_lola_sensor_msgs, with the simulator's seeded noise),
+- `imu` (sensor_msgs/Imu in `ImuTorsoAccelerometer_frame`; orientation from the LoLA angle with
+  yaw 0, which the IMU cannot observe) and `joint_states` (the 25 LoLA joints, with velocity and
+  effort), published last so that a node triggered by `joint_states` has this cycle's IMU and FSR,
+- `sim/ground_truth/odom` (torso pose in `odom`, twist in `base_link` as nav_msgs says),
+  `sim/ground_truth/com`, `sim/ground_truth/cop` (only while in contact) and
+  `sim/ground_truth/feet` ([left sole, right sole]).
+
+Subscribes `effectors/joint_positions` and `effectors/joint_stiffnesses` (reliable, depth 1) with
+the LoLA semantics of :mod:`ismpc_sim_bridge.lola` (merge per index, retain, clamp, LHipYawPitch
+drives both hips; a message whose arrays differ in length is rejected with a logged error and
+nothing of it is applied), `sim/push` (ismpc/Push) and `sim/reset` (std_msgs/Empty: the standalone
+runtime has no services; the reset happens at the start of the next cycle).
+
+Clock: the physics and the clock never drift apart. Under the standalone runtime
+(`publish_clock` false) the runtime's clock is the sim clock and the cycle timer advances the
+physics by exactly the time that passed. Under ROS, as a Gazebo or MuJoCo bridge, run it with
+`publish_clock` true and use_sim_time false: it paces itself on a wall-clock timer
+(`real_time_factor`), keeps simulated time itself and publishes `/clock` once per cycle, before
+the cycle's sensor messages; every other node runs with use_sim_time.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ismpc_core.estimation import quaternion_of, rotation_rpy
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.parameters import (
+    ParameterError,
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+from ismpc_sim_bridge import model
+from ismpc_sim_bridge.errors import LolaCommandError
+
+NODE_NAME = 'nao_sim_bridge'
+SIM_PREFIX = 'sim.'
+COMMAND_QOS_DEPTH = 1  # INTERFACE.md section 1: the bridge subscribes reliable, depth 1
+_NS = 1_000_000_000
+LARGE_VARIANCE = 1e6  # [rad^2] covariance of an unobservable orientation component (yaw)
+
+
+@dataclass(frozen=True)
+class NaoSimBridgeParameters:
+    """The node's own parameters (the simulator's are `sim.*`, NaoSimConfig's fields)."""
+
+    gui: bool = parameter(False, 'open a PyBullet window (default headless, DIRECT)',
+                          read_only=True)
+    seed: int = parameter(0, 'seed of the sensor noise (also re-seeds it on sim/reset)',
+                          minimum=0, read_only=True)
+    publish_clock: bool = parameter(
+        False, 'be the clock: keep sim time, publish /clock, pace on the wall clock (ROS; '
+        'needs use_sim_time false)', read_only=True)
+    real_time_factor: float = parameter(
+        1.0, 'with publish_clock: simulated seconds per wall second the timer aims at',
+        minimum=0.01, maximum=100.0, read_only=True)
+    initial_x: float = parameter(0.0, 'torso x in odom after a reset [m]', minimum=-100.0,
+                                 maximum=100.0)
+    initial_y: float = parameter(0.0, 'torso y in odom after a reset [m]', minimum=-100.0,
+                                 maximum=100.0)
+    initial_yaw: float = parameter(0.0, 'torso yaw in odom after a reset [rad]',
+                                   minimum=-3.1416, maximum=3.1416)
+    frame_id: str = parameter('odom', 'fixed world frame of the ground truth', read_only=True)
+    base_frame_id: str = parameter('base_link', 'torso frame (child of the ground-truth odom)',
+                                   read_only=True)
+    imu_frame_id: str = parameter(model.IMU_FRAME, 'frame of the imu message', read_only=True)
+    publish_ground_truth: bool = parameter(True, 'publish sim/ground_truth/*')
+
+
+def _default_sim_classes():
+    from ismpc_sim_bridge.physics import NaoSim, NaoSimConfig
+    return NaoSimConfig, NaoSim
+
+
+# --- pure conversions: simulator sample -> messages --------------------------------------------
+def _float32_array(values) -> np.ndarray:
+    return np.asarray(values, dtype=np.float32)
+
+
+def _stamp(t_ns: int):
+    sec, nanosec = divmod(int(t_ns), _NS)
+    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+
+
+def _header(t_ns: int, frame_id: str):
+    return msgs.get('std_msgs/msg/Header')(stamp=_stamp(t_ns), frame_id=frame_id)
+
+
+def _set_xyz(target, values) -> None:
+    target.x, target.y, target.z = (float(v) for v in values)
+
+
+def _set_quaternion(target, xyzw) -> None:
+    target.x, target.y, target.z, target.w = (float(v) for v in xyzw)
+
+
+def _rotation_of_quaternion(xyzw) -> np.ndarray:
+    x, y, z, w = (float(v) for v in xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def lola_sensor_msgs(sensors) -> dict:
+    """The six nao_lola_sensor_msgs of one cycle of `LolaSensors`, keyed by topic."""
+    joint_positions = msgs.get('nao_lola_sensor_msgs/msg/JointPositions')()
+    joint_positions.positions = _float32_array(sensors.joint_positions)
+    joint_stiffnesses = msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses')()
+    joint_stiffnesses.stiffnesses = _float32_array(sensors.joint_stiffnesses)
+    fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
+    for name, value in sensors.fsr_fields().items():
+        setattr(fsr, name, float(value))
+    accelerometer = msgs.get('nao_lola_sensor_msgs/msg/Accelerometer')()
+    _set_xyz(accelerometer, sensors.accelerometer)
+    gyroscope = msgs.get('nao_lola_sensor_msgs/msg/Gyroscope')()
+    _set_xyz(gyroscope, sensors.gyroscope)
+    angle = msgs.get('nao_lola_sensor_msgs/msg/Angle')()
+    angle.x, angle.y = float(sensors.angle[0]), float(sensors.angle[1])
+    return {'sensors/joint_positions': joint_positions,
+            'sensors/joint_stiffnesses': joint_stiffnesses, 'sensors/fsr': fsr,
+            'sensors/accelerometer': accelerometer, 'sensors/gyroscope': gyroscope,
+            'sensors/angle': angle}
+
+
+def joint_state_msg(t_ns: int, sensors):
+    """sensor_msgs/JointState of the 25 LoLA joints (measured position, velocity, effort)."""
+    msg = msgs.get('sensor_msgs/msg/JointState')()
+    msg.header = _header(t_ns, '')
+    msg.name = list(model.LOLA_JOINT_NAMES)
+    msg.position = [float(v) for v in sensors.joint_positions]
+    msg.velocity = [float(v) for v in sensors.joint_velocities]
+    msg.effort = [float(v) for v in sensors.joint_efforts]
+    return msg
+
+
+def imu_covariances(angle_std: float, gyro_std: float, accel_std: float):
+    """(orientation, angular velocity, linear acceleration) row-major 3x3 covariances of `imu`.
+
+    The orientation's yaw gets a huge variance: it is not observed (REP-145 has no "unknown" for
+    one component).
+    """
+    return (np.diag([angle_std ** 2, angle_std ** 2, LARGE_VARIANCE]).ravel(),
+            (np.eye(3) * gyro_std ** 2).ravel(), (np.eye(3) * accel_std ** 2).ravel())
+
+
+def imu_msg(t_ns: int, frame_id: str, sensors, covariances):
+    """sensor_msgs/Imu: orientation from the LoLA angle (yaw 0, unobservable), gyro, accel.
+
+    Args:
+        t_ns: stamp [ns].
+        frame_id: the IMU frame.
+        sensors: one cycle's `LolaSensors`.
+        covariances: what `imu_covariances` returns.
+    """
+    msg = msgs.get('sensor_msgs/msg/Imu')()
+    msg.header = _header(t_ns, frame_id)
+    roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
+    _set_quaternion(msg.orientation, quaternion_of(rotation_rpy(roll, pitch, 0.0)))
+    _set_xyz(msg.angular_velocity, sensors.gyroscope)
+    _set_xyz(msg.linear_acceleration, sensors.accelerometer)
+    (msg.orientation_covariance, msg.angular_velocity_covariance,
+     msg.linear_acceleration_covariance) = covariances
+    return msg
+
+
+def odometry_msg(t_ns: int, frame_id: str, child_frame_id: str, position, orientation,
+                 linear_velocity_in_world, angular_velocity_in_world):
+    """nav_msgs/Odometry: pose in `frame_id`, twist in `child_frame_id` (nav_msgs convention)."""
+    msg = msgs.get('nav_msgs/msg/Odometry')()
+    msg.header = _header(t_ns, frame_id)
+    msg.child_frame_id = child_frame_id
+    _set_xyz(msg.pose.pose.position, position)
+    _set_quaternion(msg.pose.pose.orientation, orientation)
+    rotation = _rotation_of_quaternion(orientation)
+    _set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(linear_velocity_in_world))
+    _set_xyz(msg.twist.twist.angular, rotation.T @ np.asarray(angular_velocity_in_world))
+    return msg
+
+
+def feet_msg(t_ns: int, frame_id: str, truth):
+    """geometry_msgs/PoseArray [left sole, right sole] in `frame_id`."""
+    msg = msgs.get('geometry_msgs/msg/PoseArray')()
+    msg.header = _header(t_ns, frame_id)
+    poses = []
+    for position, orientation in ((truth.left_sole_position, truth.left_sole_orientation),
+                                  (truth.right_sole_position, truth.right_sole_orientation)):
+        pose = msgs.get('geometry_msgs/msg/Pose')()
+        _set_xyz(pose.position, position)
+        _set_quaternion(pose.orientation, orientation)
+        poses.append(pose)
+    msg.poses = poses
+    return msg
+
+
+class NaoSimBridgeNode:
+    """The bridge's logic on a node handle (rclpy's Node or the runtime's)."""
+
+    def __init__(self, node, *, config_cls=None, sim_cls=None):
+        """Declare parameters, start the simulator, create the topics and the cycle timer.
+
+        Args:
+            node: rclpy Node or ismpc_ros.runtime Node.
+            config_cls: simulator configuration class (default NaoSimConfig).
+            sim_cls: simulator class (default ismpc_sim_bridge.physics.NaoSim).
+
+        Raises:
+            ParameterError: a parameter is out of range, or publish_clock is set on a node that
+                runs on sim time.
+        """
+        if config_cls is None or sim_cls is None:
+            default_config, default_sim = _default_sim_classes()
+            config_cls = config_cls or default_config
+            sim_cls = sim_cls or default_sim
+        self.node = node
+        self.params = declare_parameters(node, NaoSimBridgeParameters)
+        self.config = declare_config_parameters(node, config_cls, SIM_PREFIX)
+        watch_parameters(node, NaoSimBridgeParameters, lambda: self.params, self._apply)
+        p = self.params
+        where = node.get_fully_qualified_name()
+        if p.publish_clock and node.get_parameter('use_sim_time').value:
+            raise ParameterError(f'{where}: publish_clock needs use_sim_time false (the bridge '
+                                 'is the clock; its timer cannot wait on its own /clock)')
+        self._log = node.get_logger()
+        self._clock = node.get_clock()
+        self._cycle_ns = int(round(self.config.lola_cycle * _NS))
+        self.sim = sim_cls(seed=p.seed, gui=p.gui, config=self.config)
+        self._imu_covariances = imu_covariances(self.config.angle_noise,
+                                                self.config.gyroscope_noise,
+                                                self.config.accelerometer_noise)
+        self._reset_requested = False
+        self.fallen = False
+        self.fall_time = None  # [s] node-clock time of the fall
+        self.fall_reason = ''
+        self.rejected_commands = 0  # effectors/* messages rejected (LoLA semantics)
+        self.last_sample = None  # the SimSample of the last cycle (or of the last reset)
+        # invariant: stamp of the sample = self._time_offset_ns + round(sample.time * 1e9)
+        self._sim_time_ns = 0  # with publish_clock: the simulated time this node keeps
+        self._time_offset_ns = 0
+        self._reset_sim(self._now_ns())
+
+        sensor_types = {
+            'sensors/joint_positions': 'nao_lola_sensor_msgs/msg/JointPositions',
+            'sensors/joint_stiffnesses': 'nao_lola_sensor_msgs/msg/JointStiffnesses',
+            'sensors/fsr': 'nao_lola_sensor_msgs/msg/FSR',
+            'sensors/accelerometer': 'nao_lola_sensor_msgs/msg/Accelerometer',
+            'sensors/gyroscope': 'nao_lola_sensor_msgs/msg/Gyroscope',
+            'sensors/angle': 'nao_lola_sensor_msgs/msg/Angle',
+        }
+        self._pub_clock = (node.create_publisher(msgs.get('rosgraph_msgs/msg/Clock'), '/clock',
+                                                 QOS_DEPTH) if p.publish_clock else None)
+        self._pub_sensors = {topic: node.create_publisher(msgs.get(type_name), topic, QOS_DEPTH)
+                             for topic, type_name in sensor_types.items()}
+        self._pub_imu = node.create_publisher(msgs.get('sensor_msgs/msg/Imu'), 'imu', QOS_DEPTH)
+        self._pub_joint_states = node.create_publisher(msgs.get('sensor_msgs/msg/JointState'),
+                                                       'joint_states', QOS_DEPTH)
+        self._pub_true_odom = node.create_publisher(msgs.get('nav_msgs/msg/Odometry'),
+                                                    'sim/ground_truth/odom', QOS_DEPTH)
+        self._pub_true_com = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
+                                                   'sim/ground_truth/com', QOS_DEPTH)
+        self._pub_true_cop = node.create_publisher(msgs.get('geometry_msgs/msg/PointStamped'),
+                                                   'sim/ground_truth/cop', QOS_DEPTH)
+        self._pub_true_feet = node.create_publisher(msgs.get('geometry_msgs/msg/PoseArray'),
+                                                    'sim/ground_truth/feet', QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_command_msgs/msg/JointPositions'),
+                                 'effectors/joint_positions', self._on_joint_positions,
+                                 COMMAND_QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_command_msgs/msg/JointStiffnesses'),
+                                 'effectors/joint_stiffnesses', self._on_joint_stiffnesses,
+                                 COMMAND_QOS_DEPTH)
+        node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
+                                 QOS_DEPTH)
+        node.create_subscription(msgs.get('std_msgs/msg/Empty'), 'sim/reset', self._on_reset,
+                                 QOS_DEPTH)
+        period = self.config.lola_cycle / (p.real_time_factor if p.publish_clock else 1.0)
+        self._timer = node.create_timer(period, self._cycle)
+        self._log.info(f'NAO simulation ready: physics step {self.config.physics_dt * 1e3:g} ms, '
+                       f'LoLA cycle {self.config.lola_cycle * 1e3:g} ms, '
+                       f'{"GUI" if p.gui else "headless"}')
+
+    def _apply(self, params: NaoSimBridgeParameters) -> None:
+        self.params = params
+
+    def close(self) -> None:
+        """Disconnect the physics (the node publishes nothing afterwards)."""
+        self._timer.cancel()
+        self.sim.close()
+
+    def _now_ns(self) -> int:
+        if self.params.publish_clock:
+            return self._sim_time_ns
+        return self._clock.now().nanoseconds
+
+    # --- subscriptions ---------------------------------------------------------------------
+    def _on_joint_positions(self, msg) -> None:
+        self._command(self.sim.apply_joint_positions, msg.indexes, msg.positions,
+                      'effectors/joint_positions')
+
+    def _on_joint_stiffnesses(self, msg) -> None:
+        self._command(self.sim.apply_joint_stiffnesses, msg.indexes, msg.stiffnesses,
+                      'effectors/joint_stiffnesses')
+
+    def _command(self, apply, indexes, values, topic: str) -> None:
+        try:
+            apply(np.asarray(indexes, dtype=int), np.asarray(values, dtype=float))
+        except (LolaCommandError, TypeError, ValueError) as exc:
+            self.rejected_commands += 1
+            self._log.error(f'rejected {topic} (nothing applied): {exc}')
+
+    def _on_push(self, msg) -> None:
+        frame = msg.header.frame_id
+        if frame not in ('', self.params.frame_id):
+            self._log.error(f'rejected sim/push: force in frame {frame!r}, expected '
+                            f'{self.params.frame_id!r}')
+            return
+        force = (msg.force.x, msg.force.y, msg.force.z)
+        try:
+            self.sim.push(force, float(msg.duration), msg.link)
+        except ValueError as exc:
+            self._log.error(f'rejected sim/push: {exc}')
+            return
+        self._log.info(f'push {[round(f, 3) for f in force]} N for {msg.duration} s on '
+                       f'{msg.link or "torso"}')
+
+    def _on_reset(self, _msg) -> None:
+        self._reset_requested = True  # at the start of the next cycle: physics and clock agree
+
+    # --- the LoLA cycle --------------------------------------------------------------------
+    def _reset_sim(self, sample_time_ns: int) -> None:
+        """Reset the world so that its time 0 is `sample_time_ns` on the node clock."""
+        p = self.params
+        self.last_sample = self.sim.reset(position_xy=(p.initial_x, p.initial_y),
+                                          yaw=p.initial_yaw,
+                                          stiffness=self.config.initial_stiffness, seed=p.seed)
+        self._time_offset_ns = sample_time_ns
+        self.fallen = False
+        self.fall_time = None
+        self.fall_reason = ''
+
+    def _cycle(self) -> None:
+        if self.params.publish_clock:
+            self._sim_time_ns += self._cycle_ns
+            clock = msgs.get('rosgraph_msgs/msg/Clock')()
+            clock.clock = _stamp(self._sim_time_ns)
+            self._pub_clock.publish(clock)
+        now_ns = self._now_ns()
+        if self._reset_requested:
+            self._reset_requested = False
+            self._reset_sim(now_ns - self._cycle_ns)
+            self._log.info('sim/reset: the robot stands at the initial pose again')
+        sample = self.sim.step_cycle()
+        stamp_ns = self._time_offset_ns + int(round(sample.time * _NS))
+        if stamp_ns != now_ns:
+            # a late wall-clock timer (ROS without publish_clock): stamp with physics time
+            self._log.warning(f'the physics is {(now_ns - stamp_ns) * 1e-9:.3f} s behind the '
+                              'node clock', throttle_duration_sec=5.0,
+                              throttle_time_source_type=self._clock)
+        self.last_sample = sample
+        if sample.fall.fell and not self.fallen:
+            self.fallen = True
+            self.fall_time = (self._time_offset_ns + int(round(sample.fall.fall_time * _NS))
+                              ) * 1e-9
+            self.fall_reason = sample.fall.reason
+            self._log.error(f'the robot fell at t = {self.fall_time:.3f} s ({self.fall_reason})')
+        self._publish(stamp_ns, sample)
+
+    def _publish(self, t_ns: int, sample) -> None:
+        p = self.params
+        sensors = sample.sensors
+        for topic, msg in lola_sensor_msgs(sensors).items():
+            self._pub_sensors[topic].publish(msg)
+        self._pub_imu.publish(imu_msg(t_ns, p.imu_frame_id, sensors, self._imu_covariances))
+        if p.publish_ground_truth:
+            truth = sample.ground_truth
+            t = t_ns * 1e-9
+            self._pub_true_odom.publish(odometry_msg(
+                t_ns, p.frame_id, p.base_frame_id, truth.torso_position, truth.torso_orientation,
+                truth.torso_linear_velocity, truth.torso_angular_velocity))
+            self._pub_true_com.publish(conversions.com_state_msg(
+                t, p.frame_id, truth.com_position, truth.com_velocity, truth.com_acceleration))
+            if truth.cop is not None and all(math.isfinite(v) for v in truth.cop):
+                self._pub_true_cop.publish(conversions.point_stamped_msg(t, p.frame_id,
+                                                                         truth.cop))
+            self._pub_true_feet.publish(feet_msg(t_ns, p.frame_id, truth))
+        self._pub_joint_states.publish(joint_state_msg(t_ns, sensors))
+
+
+def main(args=None) -> int:
+    """`ros2 run ismpc nao_sim_bridge --ros-args -p publish_clock:=true -p use_sim_time:=false`."""
+    from ismpc_ros.ros_adapter import run_node
+    return run_node(NaoSimBridgeNode, NODE_NAME, args)

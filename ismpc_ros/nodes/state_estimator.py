@@ -1,0 +1,361 @@
+"""`state_estimator` node: CoM and torso state in `odom` from the robot's own sensors.
+
+Wraps :class:`ismpc_core.estimation.StateEstimator` (kinematic odometry anchored at the FSR
+support foot, Kalman-filtered velocities). Inputs, and only these (INTERFACE.md section 3):
+`joint_states` (sensor_msgs/JointState, joints matched by name), `imu` (sensor_msgs/Imu: specific
+force, angular rate, and roll and pitch of the orientation unless its covariance says it is
+absent) and `sensors/fsr` (nao_lola_sensor_msgs/FSR, which has no header). Each `joint_states`
+sample runs one update with the latest IMU and FSR samples, stamped with the joint state's time,
+and publishes `walk/com_state` (ismpc/CoMState; acceleration 0: not estimated), `odom`
+(nav_msgs/Odometry: torso pose in `odom`, twist in `base_link`) and the TF `odom -> base_link` on
+`/tf` (tf2_msgs/TFMessage).
+
+Bad input (a NaN or missing joint, a malformed or non-finite IMU or FSR message, an IMU sample
+older than `input_timeout`, a time that does not advance) is reported (throttled warning) and the
+estimate is held: nothing is published for that sample, so consumers see the estimate go stale
+rather than a wrong one. No exception leaves a callback.
+
+`use_ground_truth` (debugging only, never by default) republishes the simulator's
+`sim/ground_truth/com` and `sim/ground_truth/odom` instead: controllers must not need them.
+
+Parameters: the node's own (`StateEstimatorParameters`) and the estimator's as `estimator.<field>`
+of `EstimatorConfig` (read-only).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ismpc_core.estimation import EstimatorConfig, EstimatorInput, StateEstimator, rpy_of
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.parameters import (
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+
+NODE_NAME = 'state_estimator'
+ESTIMATOR_PREFIX = 'estimator.'
+TF_TOPIC = '/tf'
+_NS = 1_000_000_000
+FSR_FIELDS = ('l_foot_front_left', 'l_foot_front_right', 'l_foot_back_left',
+              'l_foot_back_right', 'r_foot_front_left', 'r_foot_front_right',
+              'r_foot_back_left', 'r_foot_back_right')  # nao_lola_sensor_msgs/FSR order
+
+
+class InputError(ValueError):
+    """A sensor message cannot be used (says which and why)."""
+
+
+@dataclass(frozen=True)
+class StateEstimatorParameters:
+    """The node's own parameters (the estimator's are `estimator.*`)."""
+
+    use_ground_truth: bool = parameter(
+        False, 'DEBUGGING ONLY: republish sim/ground_truth/{com,odom} as the estimate',
+        read_only=True)
+    frame_id: str = parameter('odom', 'fixed frame of the estimate', read_only=True)
+    base_frame_id: str = parameter('base_link', 'torso frame (TF child of odom)',
+                                   read_only=True)
+    publish_tf: bool = parameter(True, 'publish the TF odom -> base_link on /tf')
+    input_timeout: float = parameter(
+        0.05, 'an imu or sensors/fsr sample older than this, relative to the joint state, is '
+        'stale: hold [s]', minimum=0.001, maximum=10.0)
+    urdf: str = parameter('', 'robot URDF for the kinematics (empty: the NAO model of '
+                          'ismpc_sim_bridge.model)', read_only=True)
+
+
+def _default_kinematics(urdf: str):
+    from ismpc_core.wholebody import RobotModel
+    if not urdf:
+        from ismpc_sim_bridge import model
+        urdf = model.urdf_path()
+    return RobotModel.from_urdf(urdf)
+
+
+# --- pure conversions: messages -> estimator inputs -------------------------------------------
+def stamp_ns(header) -> int:
+    """Integer nanoseconds of a header's stamp."""
+    return int(header.stamp.sec) * _NS + int(header.stamp.nanosec)
+
+
+def _finite_vector(values, size: int, what: str) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f'{what}: {exc}') from exc
+    if array.shape != (size,):
+        raise InputError(f'{what}: expected {size} values, got {array.shape[0]}')
+    if not np.all(np.isfinite(array)):
+        raise InputError(f'{what} is not finite: {array.tolist()}')
+    return array
+
+
+class JointOrder:
+    """Maps a JointState's names to the estimator's joint order (cached per name list)."""
+
+    def __init__(self, joint_names):
+        self.joint_names = tuple(joint_names)
+        self._cache: tuple[tuple[str, ...], np.ndarray] | None = None
+
+    def positions(self, msg) -> np.ndarray:
+        """Joint positions in the estimator's order [rad].
+
+        Raises:
+            InputError: names and positions differ in length, a joint is missing, or a
+                position is not finite.
+        """
+        names = tuple(msg.name)
+        position = np.asarray(msg.position, dtype=float).reshape(-1)
+        if position.shape[0] != len(names):
+            raise InputError(f'joint_states: {len(names)} names but {position.shape[0]} '
+                             'positions')
+        if self._cache is None or self._cache[0] != names:
+            where = {name: i for i, name in enumerate(names)}
+            missing = [n for n in self.joint_names if n not in where]
+            if missing:
+                raise InputError(f'joint_states lacks {missing}')
+            self._cache = (names, np.array([where[n] for n in self.joint_names]))
+        joints = position[self._cache[1]]
+        if not np.all(np.isfinite(joints)):
+            bad = [n for n, v in zip(self.joint_names, joints) if not math.isfinite(v)]
+            raise InputError(f'joint_states: {bad} not finite')
+        return joints
+
+
+def imu_sample(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(specific force [m/s^2], angular rate [rad/s], (roll, pitch) [rad] or None) of an Imu.
+
+    The orientation counts as absent when `orientation_covariance[0]` is -1 (REP-145); its
+    yaw is never used (an IMU without magnetometer does not observe it).
+
+    Raises:
+        InputError: a used field is not finite, or the orientation is not a unit quaternion.
+    """
+    accel = _finite_vector([msg.linear_acceleration.x, msg.linear_acceleration.y,
+                            msg.linear_acceleration.z], 3, 'imu linear_acceleration')
+    gyro = _finite_vector([msg.angular_velocity.x, msg.angular_velocity.y,
+                           msg.angular_velocity.z], 3, 'imu angular_velocity')
+    if float(msg.orientation_covariance[0]) == -1.0:
+        return accel, gyro, None
+    q = _finite_vector([msg.orientation.x, msg.orientation.y, msg.orientation.z,
+                        msg.orientation.w], 4, 'imu orientation')
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > 1e-3:
+        raise InputError(f'imu orientation is not a unit quaternion (norm {norm:.4f})')
+    x, y, z, w = q / norm
+    rotation = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    roll, pitch, _ = rpy_of(rotation)
+    return accel, gyro, np.array([roll, pitch])
+
+
+def fsr_sample(msg) -> np.ndarray:
+    """The 8 FSR loads [kg] of a nao_lola_sensor_msgs/FSR, in the estimator's order.
+
+    Raises:
+        InputError: a field is missing or not finite.
+    """
+    try:
+        values = [getattr(msg, name) for name in FSR_FIELDS]
+    except AttributeError as exc:
+        raise InputError(f'sensors/fsr: {exc}') from exc
+    return _finite_vector(values, 8, 'sensors/fsr')
+
+
+# --- pure conversions: estimate -> messages ----------------------------------------------------
+def _rotation_of_quaternion(xyzw) -> np.ndarray:
+    x, y, z, w = (float(v) for v in xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _stamp(t_ns: int):
+    sec, nanosec = divmod(int(t_ns), _NS)
+    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+
+
+def _set_xyz(target, values) -> None:
+    target.x, target.y, target.z = (float(v) for v in values)
+
+
+def _set_quaternion(target, xyzw) -> None:
+    target.x, target.y, target.z, target.w = (float(v) for v in xyzw)
+
+
+def odometry_from_estimate(t_ns: int, frame_id: str, child_frame_id: str, estimate):
+    """nav_msgs/Odometry of an EstimatorOutput: pose in odom, twist in the torso frame."""
+    msg = msgs.get('nav_msgs/msg/Odometry')()
+    msg.header = msgs.get('std_msgs/msg/Header')(stamp=_stamp(t_ns), frame_id=frame_id)
+    msg.child_frame_id = child_frame_id
+    _set_xyz(msg.pose.pose.position, estimate.torso_position)
+    _set_quaternion(msg.pose.pose.orientation, estimate.torso_orientation)
+    rotation = _rotation_of_quaternion(estimate.torso_orientation)
+    _set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(estimate.torso_linear_velocity))
+    _set_xyz(msg.twist.twist.angular, estimate.torso_angular_velocity)  # gyro: torso axes
+    return msg
+
+
+def transform_from_odometry(odometry):
+    """tf2_msgs/TFMessage holding the transform header.frame_id -> child_frame_id of an Odometry.
+    """
+    transform = msgs.get('geometry_msgs/msg/TransformStamped')()
+    transform.header = odometry.header
+    transform.child_frame_id = odometry.child_frame_id
+    position = odometry.pose.pose.position
+    transform.transform.translation.x = position.x
+    transform.transform.translation.y = position.y
+    transform.transform.translation.z = position.z
+    transform.transform.rotation = odometry.pose.pose.orientation
+    message = msgs.get('tf2_msgs/msg/TFMessage')()
+    message.transforms = [transform]
+    return message
+
+
+class StateEstimatorNode:
+    """The estimator's logic on a node handle (rclpy's Node or the runtime's)."""
+
+    def __init__(self, node, *, kinematics=None):
+        """Declare parameters, build the estimator, create the topics.
+
+        Args:
+            node: rclpy Node or ismpc_ros.runtime Node.
+            kinematics: forward kinematics (default: RobotModel of the `urdf` parameter).
+
+        Raises:
+            ParameterError: a parameter is out of range or inconsistent.
+        """
+        self.node = node
+        self.params = declare_parameters(node, StateEstimatorParameters)
+        self.config = declare_config_parameters(node, EstimatorConfig, ESTIMATOR_PREFIX)
+        watch_parameters(node, StateEstimatorParameters, lambda: self.params, self._apply)
+        self._log = node.get_logger()
+        self._clock = node.get_clock()
+        self.last_output = None
+        self.held = 0  # joint states that gave no estimate (reported, estimate held)
+        self.bad_inputs = 0  # imu / sensors/fsr messages that could not be used (reported)
+        self._imu = None  # (stamp [ns], accel, gyro, angle)
+        self._fsr = None  # (received [ns, node clock], loads)
+
+        p = self.params
+        self._pub_state = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
+                                                'walk/com_state', QOS_DEPTH)
+        self._pub_odom = node.create_publisher(msgs.get('nav_msgs/msg/Odometry'), 'odom',
+                                               QOS_DEPTH)
+        self._pub_tf = node.create_publisher(msgs.get('tf2_msgs/msg/TFMessage'), TF_TOPIC,
+                                             QOS_DEPTH)
+        if p.use_ground_truth:
+            self.estimator = None
+            self._log.warning('use_ground_truth: republishing the simulator ground truth '
+                              'as the estimate (debugging only)')
+            node.create_subscription(msgs.get('ismpc/msg/CoMState'), 'sim/ground_truth/com',
+                                     self._on_true_com, QOS_DEPTH)
+            node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'sim/ground_truth/odom',
+                                     self._on_true_odom, QOS_DEPTH)
+            return
+        if kinematics is None:
+            kinematics = _default_kinematics(p.urdf)
+        self.estimator = StateEstimator(kinematics, self.config)
+        self._joints = JointOrder(kinematics.spec.joint_names if hasattr(kinematics, 'spec')
+                                  else _lola_joint_names())
+        node.create_subscription(msgs.get('sensor_msgs/msg/Imu'), 'imu', self._on_imu,
+                                 QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/FSR'), 'sensors/fsr',
+                                 self._on_fsr, QOS_DEPTH)
+        node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
+                                 self._on_joint_states, QOS_DEPTH)
+
+    def _apply(self, params: StateEstimatorParameters) -> None:
+        self.params = params
+
+    def _report(self, text: str) -> None:
+        self._log.warning(f'holding the estimate: {text}', throttle_duration_sec=1.0,
+                          throttle_time_source_type=self._clock)
+
+    # --- inputs ------------------------------------------------------------------------------
+    def _on_imu(self, msg) -> None:
+        try:
+            accel, gyro, angle = imu_sample(msg)
+            self._imu = (stamp_ns(msg.header), accel, gyro, angle)
+        except (InputError, AttributeError, TypeError, ValueError) as exc:
+            self._imu = None
+            self.bad_inputs += 1
+            self._report(f'bad imu: {exc}')
+
+    def _on_fsr(self, msg) -> None:
+        try:
+            self._fsr = (self._clock.now().nanoseconds, fsr_sample(msg))
+        except (InputError, TypeError, ValueError) as exc:
+            self._fsr = None
+            self.bad_inputs += 1
+            self._report(f'bad sensors/fsr: {exc}')
+
+    def _inputs(self, msg) -> tuple[int, EstimatorInput]:
+        t_ns = stamp_ns(msg.header)
+        joints = self._joints.positions(msg)
+        timeout_ns = int(round(self.params.input_timeout * _NS))
+        if self._imu is None:
+            raise InputError('no usable imu sample')
+        if abs(t_ns - self._imu[0]) > timeout_ns:
+            raise InputError(f'imu is {(t_ns - self._imu[0]) * 1e-9:.3f} s off the joint state')
+        if self._fsr is None:
+            raise InputError('no usable sensors/fsr sample')
+        fsr_age = self._clock.now().nanoseconds - self._fsr[0]
+        if fsr_age > timeout_ns:
+            raise InputError(f'sensors/fsr is stale ({fsr_age * 1e-9:.3f} s old)')
+        _, accel, gyro, angle = self._imu
+        return t_ns, EstimatorInput(joints, accel, gyro, self._fsr[1], angle)
+
+    def _on_joint_states(self, msg) -> None:
+        try:
+            t_ns, sample = self._inputs(msg)
+        except (InputError, AttributeError, TypeError, ValueError) as exc:
+            self.held += 1
+            self._report(str(exc))
+            return
+        estimate = self.estimator.update(sample, t_ns * 1e-9)  # never raises
+        if not estimate.valid:
+            self.held += 1
+            self._report(estimate.message)
+            return
+        self.last_output = estimate
+        self._publish(t_ns, estimate)
+
+    # --- outputs -----------------------------------------------------------------------------
+    def _publish(self, t_ns: int, estimate) -> None:
+        p = self.params
+        self._pub_state.publish(conversions.com_state_msg(
+            t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity))
+        odometry = odometry_from_estimate(t_ns, p.frame_id, p.base_frame_id, estimate)
+        self._pub_odom.publish(odometry)
+        if p.publish_tf:
+            self._pub_tf.publish(transform_from_odometry(odometry))
+
+    def _on_true_com(self, msg) -> None:
+        msg.header.frame_id = self.params.frame_id
+        self._pub_state.publish(msg)
+
+    def _on_true_odom(self, msg) -> None:
+        msg.header.frame_id = self.params.frame_id
+        msg.child_frame_id = self.params.base_frame_id
+        self._pub_odom.publish(msg)
+        if self.params.publish_tf:
+            self._pub_tf.publish(transform_from_odometry(msg))
+
+
+def _lola_joint_names() -> tuple[str, ...]:
+    from ismpc_core.wholebody.joints import LOLA_JOINT_NAMES
+    return LOLA_JOINT_NAMES
+
+
+def main(args=None) -> int:
+    """`ros2 run ismpc state_estimator`."""
+    from ismpc_ros.ros_adapter import run_node
+    return run_node(StateEstimatorNode, NODE_NAME, args)

@@ -1,0 +1,285 @@
+"""The nao_sim_bridge node in the standalone runtime (headless PyBullet, seeded, ~1 s of sim each).
+
+Contract topics, types and rate (INTERFACE.md sections 1-2), the LoLA command semantics through
+the effectors/* topics, sim/push, sim/reset and the clock modes.
+"""
+
+import logging
+
+import numpy as np
+import pytest
+
+from ismpc_ros import msgs
+from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+from ismpc_ros.parameters import ParameterError
+from ismpc_ros.runtime import Runtime
+from ismpc_sim_bridge import model
+
+pytest.importorskip('pybullet')
+
+CYCLE_NS = 12_000_000
+CONTRACT = {
+    '/sensors/joint_positions': 'nao_lola_sensor_msgs/msg/JointPositions',
+    '/sensors/joint_stiffnesses': 'nao_lola_sensor_msgs/msg/JointStiffnesses',
+    '/sensors/fsr': 'nao_lola_sensor_msgs/msg/FSR',
+    '/sensors/accelerometer': 'nao_lola_sensor_msgs/msg/Accelerometer',
+    '/sensors/gyroscope': 'nao_lola_sensor_msgs/msg/Gyroscope',
+    '/sensors/angle': 'nao_lola_sensor_msgs/msg/Angle',
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/imu': 'sensor_msgs/msg/Imu',
+    '/sim/ground_truth/odom': 'nav_msgs/msg/Odometry',
+    '/sim/ground_truth/com': 'ismpc/msg/CoMState',
+    '/sim/ground_truth/cop': 'geometry_msgs/msg/PointStamped',
+    '/sim/ground_truth/feet': 'geometry_msgs/msg/PoseArray',
+}
+SUBSCRIBED = {
+    '/effectors/joint_positions': 'nao_lola_command_msgs/msg/JointPositions',
+    '/effectors/joint_stiffnesses': 'nao_lola_command_msgs/msg/JointStiffnesses',
+    '/sim/push': 'ismpc/msg/Push',
+    '/sim/reset': 'std_msgs/msg/Empty',
+}
+HEAD_YAW, HEAD_PITCH = model.LOLA_INDEX['HeadYaw'], model.LOLA_INDEX['HeadPitch']
+
+
+def _ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+@pytest.fixture
+def graph():
+    """(runtime, bridge, probe node) with the bridge on default parameters."""
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge'))
+    probe = runtime.create_node('probe')
+    yield runtime, bridge, probe
+    runtime.close()
+    bridge.close()
+
+
+def _collect(probe, topic, type_name):
+    received = []
+    probe.create_subscription(msgs.get(type_name), topic, received.append, 100)
+    return received
+
+
+def _at(runtime, probe, t, action):
+    """Run `action()` once, in a probe timer callback at sim time t [s] (not on a bridge tick)."""
+    timer = None
+
+    def fire():
+        timer.cancel()
+        action()
+
+    timer = probe.create_timer(t - runtime.now_ns * 1e-9, fire)
+
+
+def _command(probe, kind='positions'):
+    type_name = f'nao_lola_command_msgs/msg/Joint{kind.capitalize()}'
+    publisher = probe.create_publisher(msgs.get(type_name), f'effectors/joint_{kind}', 1)
+
+    def send(indexes, values):
+        msg = msgs.get(type_name)()
+        msg.indexes = np.asarray(indexes, dtype=np.uint8)
+        setattr(msg, kind, np.asarray(values, dtype=np.float32))
+        publisher.publish(msg)
+
+    return send
+
+
+def test_publishes_every_contract_topic_once_per_lola_cycle(graph):
+    runtime, bridge, probe = graph
+    received = {topic: _collect(probe, topic, type_name) for topic, type_name in
+                CONTRACT.items()}
+    runtime.run(until=1.2)
+    types = dict(runtime.topic_names_and_types())
+    for topic, type_name in {**CONTRACT, **SUBSCRIBED}.items():
+        assert types[topic] == [type_name], topic
+    for topic, messages in received.items():
+        assert len(messages) == 100, topic  # 1.2 s / 12 ms; standing: always in contact
+    stamps = [_ns(m.header) for m in received['/joint_states']]
+    assert stamps == [CYCLE_NS * (k + 1) for k in range(100)]
+    for topic in ('/imu', '/sim/ground_truth/odom', '/sim/ground_truth/com',
+                  '/sim/ground_truth/feet', '/sim/ground_truth/cop'):
+        assert [_ns(m.header) for m in received[topic]] == stamps, topic
+
+    joint_state = received['/joint_states'][-1]
+    assert list(joint_state.name) == list(model.LOLA_JOINT_NAMES)
+    assert len(joint_state.position) == len(joint_state.velocity) == 25
+    np.testing.assert_allclose(joint_state.position,
+                               received['/sensors/joint_positions'][-1].positions, atol=1e-6)
+    np.testing.assert_allclose(received['/sensors/joint_stiffnesses'][-1].stiffnesses, 1.0)
+    fsr = received['/sensors/fsr'][-1]
+    total = sum(getattr(fsr, name) for name in model.FSR_FIELD_NAMES)
+    assert total == pytest.approx(bridge.sim.total_mass, rel=0.05)  # kg, as LoLA reports
+    assert received['/sensors/accelerometer'][-1].z == pytest.approx(9.81, abs=0.3)
+    imu = received['/imu'][-1]
+    assert imu.header.frame_id == model.IMU_FRAME
+    assert imu.linear_acceleration.z == pytest.approx(9.81, abs=0.3)
+    assert abs(imu.angular_velocity.x) < 0.05 and imu.orientation.w == pytest.approx(1, abs=1e-3)
+    assert imu.orientation_covariance[0] == pytest.approx(bridge.config.angle_noise ** 2)
+    assert imu.orientation_covariance[8] > 1.0  # yaw: not observed
+    odom = received['/sim/ground_truth/odom'][-1]
+    assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+    com = received['/sim/ground_truth/com'][-1]
+    assert com.position.z == pytest.approx(0.26, abs=0.005)
+    feet = received['/sim/ground_truth/feet'][-1]
+    assert len(feet.poses) == 2
+    assert feet.poses[0].position.y - feet.poses[1].position.y == pytest.approx(0.1, abs=2e-3)
+    cop = received['/sim/ground_truth/cop'][-1].point
+    assert (cop.x, cop.y) == pytest.approx((com.position.x, com.position.y), abs=5e-3)
+
+
+def test_commands_merge_per_index_are_retained_and_clamped(graph):
+    runtime, bridge, probe = graph
+    send = _command(probe)
+    positions = _collect(probe, '/sensors/joint_positions',
+                         'nao_lola_sensor_msgs/msg/JointPositions')
+    _at(runtime, probe, 0.105, lambda: send([HEAD_YAW], [0.5]))
+    _at(runtime, probe, 0.205, lambda: send([HEAD_PITCH], [2.0]))  # above the 0.514872 limit
+    runtime.run(until=1.0)
+    lola = bridge.sim.lola.positions
+    assert lola[HEAD_YAW] == pytest.approx(0.5, abs=1e-6)  # kept after the second message
+    assert lola[HEAD_PITCH] == pytest.approx(model.LOLA_UPPER_LIMITS[HEAD_PITCH], abs=1e-6)
+    measured = positions[-1].positions
+    assert measured[HEAD_YAW] == pytest.approx(0.5, abs=0.01)
+    assert measured[HEAD_PITCH] == pytest.approx(0.514872, abs=0.01)
+    standing = bridge.sim.standing_posture
+    others = [i for i in range(25) if i not in (HEAD_YAW, HEAD_PITCH)]
+    np.testing.assert_allclose(lola[others], standing[others], atol=1e-9)  # untouched
+
+
+def test_depth_one_keeps_the_newest_of_queued_commands(graph):
+    runtime, bridge, probe = graph
+    send = _command(probe)
+
+    def burst():
+        send([HEAD_PITCH], [0.3])  # dropped: both are queued before the bridge takes one
+        send([HEAD_YAW], [-0.4])
+
+    _at(runtime, probe, 0.105, burst)
+    runtime.run(until=0.2)
+    lola = bridge.sim.lola.positions
+    assert lola[HEAD_YAW] == pytest.approx(-0.4, abs=1e-6)
+    assert lola[HEAD_PITCH] == bridge.sim.standing_posture[HEAD_PITCH]
+
+
+def test_length_mismatch_is_rejected_with_an_error_and_nothing_applied(graph, caplog):
+    runtime, bridge, probe = graph
+    send_positions = _command(probe)
+    send_stiffnesses = _command(probe, 'stiffnesses')
+    _at(runtime, probe, 0.105, lambda: send_positions([HEAD_YAW, HEAD_PITCH], [0.5]))
+    _at(runtime, probe, 0.205, lambda: send_stiffnesses([HEAD_YAW], [0.2, 0.3]))
+    before = bridge.sim.lola.positions, bridge.sim.lola.stiffnesses
+    with caplog.at_level(logging.ERROR, logger='ismpc'):
+        runtime.run(until=0.5)
+    assert bridge.rejected_commands == 2
+    np.testing.assert_array_equal(bridge.sim.lola.positions, before[0])
+    np.testing.assert_array_equal(bridge.sim.lola.stiffnesses, before[1])
+    errors = [r.getMessage() for r in caplog.records if r.levelno == logging.ERROR]
+    assert len(errors) == 2
+    assert 'effectors/joint_positions' in errors[0] and '2 indexes but 1' in errors[0]
+    assert 'effectors/joint_stiffnesses' in errors[1] and 'nothing applied' in errors[1]
+
+
+def test_stiffness_zero_is_limp_and_stiffness_is_clamped(graph):
+    runtime, bridge, probe = graph
+    send_positions = _command(probe)
+    send_stiffnesses = _command(probe, 'stiffnesses')
+    positions = _collect(probe, '/sensors/joint_positions',
+                         'nao_lola_sensor_msgs/msg/JointPositions')
+    stiffnesses = _collect(probe, '/sensors/joint_stiffnesses',
+                           'nao_lola_sensor_msgs/msg/JointStiffnesses')
+    _at(runtime, probe, 0.105, lambda: send_stiffnesses([HEAD_YAW], [0.0]))
+    _at(runtime, probe, 0.205, lambda: send_positions([HEAD_YAW], [0.8]))
+    runtime.run(until=0.7)
+    assert stiffnesses[-1].stiffnesses[HEAD_YAW] == 0.0
+    assert abs(positions[-1].positions[HEAD_YAW]) < 0.05  # limp: the target is not tracked
+    _at(runtime, probe, 0.705, lambda: send_stiffnesses([HEAD_YAW], [1.5]))
+    runtime.run(until=1.3)
+    assert stiffnesses[-1].stiffnesses[HEAD_YAW] == 1.0  # clamped to [0, 1]
+    assert positions[-1].positions[HEAD_YAW] == pytest.approx(0.8, abs=0.01)
+
+
+def test_lhipyawpitch_drives_both_hip_yaw_pitch_joints(graph):
+    runtime, bridge, probe = graph
+    send = _command(probe)
+    index = model.LOLA_INDEX['LHipYawPitch']
+    assert 'RHipYawPitch' not in model.LOLA_INDEX
+    _at(runtime, probe, 0.105, lambda: send([index], [-0.15]))
+    runtime.run(until=0.8)
+    joints = bridge.sim.urdf_joint_positions()
+    assert joints['LHipYawPitch'] == pytest.approx(-0.15, abs=0.01)
+    assert joints['RHipYawPitch'] == pytest.approx(joints['LHipYawPitch'], abs=0.005)
+
+
+def test_push_on_the_topic_moves_the_robot_and_bad_pushes_are_rejected(graph, caplog):
+    runtime, bridge, probe = graph
+    com = _collect(probe, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+    publisher = probe.create_publisher(msgs.get('ismpc/msg/Push'), 'sim/push', 10)
+
+    def push(link='', force=(0.0, 15.0, 0.0)):
+        msg = msgs.get('ismpc/msg/Push')()
+        msg.header.frame_id = 'odom'
+        msg.link = link
+        msg.force.x, msg.force.y, msg.force.z = (float(f) for f in force)
+        msg.duration = 0.1
+        publisher.publish(msg)
+
+    _at(runtime, probe, 0.295, lambda: push(link='no_such_link'))
+    with caplog.at_level(logging.ERROR, logger='ismpc'):
+        runtime.run(until=0.5)
+    assert any('rejected sim/push' in r.getMessage() for r in caplog.records)
+    quiet = np.array([m.position.y for m in com])
+    assert np.ptp(quiet) < 1e-3  # the rejected push did nothing
+    _at(runtime, probe, 0.505, push)
+    runtime.run(until=1.0)
+    pushed = np.array([m.position.y for m in com[len(quiet):]])
+    assert pushed.max() - quiet[-1] > 3e-3  # moved along +y by the force
+    assert not bridge.fallen
+
+
+def test_reset_restores_the_standing_robot_and_the_clock_runs_on(graph):
+    runtime, bridge, probe = graph
+    send = _command(probe)
+    states = _collect(probe, '/joint_states', 'sensor_msgs/msg/JointState')
+    com = _collect(probe, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+    reset = probe.create_publisher(msgs.get('std_msgs/msg/Empty'), 'sim/reset', 10)
+    _at(runtime, probe, 0.105, lambda: send([HEAD_YAW, model.LOLA_INDEX['LShoulderPitch']],
+                                            [0.6, 0.3]))
+    runtime.run(until=0.6)
+    initial = com[0].position.x
+    _at(runtime, probe, 0.605, lambda: reset.publish(msgs.get('std_msgs/msg/Empty')()))
+    runtime.run(until=0.612)
+    np.testing.assert_allclose(bridge.sim.lola.positions, bridge.sim.standing_posture)
+    assert states[-1].position[HEAD_YAW] == pytest.approx(0.0, abs=0.01)
+    assert com[-1].position.x == pytest.approx(initial, abs=1e-3)
+    stamps = [_ns(m.header) for m in states]
+    assert np.all(np.diff(stamps) == CYCLE_NS)  # sim time monotonic, no jump at the reset
+    assert bridge.sim.time == pytest.approx(0.012)  # the world restarted one cycle ago
+
+
+def test_publish_clock_mode_keeps_its_own_time_and_publishes_clock():
+    runtime = Runtime()
+    with pytest.raises(ParameterError, match='use_sim_time false'):
+        NaoSimBridgeNode(runtime.create_node('on_sim_time',
+                                             parameter_overrides={'publish_clock': True}))
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'publish_clock': True, 'use_sim_time': False, 'real_time_factor': 2.0}))
+    probe = runtime.create_node('probe')
+    states = _collect(probe, '/joint_states', 'sensor_msgs/msg/JointState')
+    try:
+        runtime.run(until=0.12)  # here the runtime's clock plays the wall clock
+        assert runtime.topic_message_counts()['/clock'] == 20  # a cycle per 6 ms
+        assert [_ns(m.header) for m in states] == [CYCLE_NS * (k + 1) for k in range(20)]
+        assert bridge.sim.time == pytest.approx(0.24)
+    finally:
+        runtime.close()
+        bridge.close()
+
+
+def test_simulator_parameters_are_validated_with_their_name():
+    runtime = Runtime()
+    with pytest.raises(ParameterError, match='physics_dt'):
+        NaoSimBridgeNode(runtime.create_node('nao_sim_bridge',
+                                             parameter_overrides={'sim.physics_dt': 0.002}))
+    runtime.close()

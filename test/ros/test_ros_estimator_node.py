@@ -1,0 +1,284 @@
+"""The state_estimator node in the standalone runtime: against the bridge's ground truth, and on
+synthetic sensor streams for bad input (no physics needed there).
+"""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from ismpc_ros import msgs
+from ismpc_ros.nodes.state_estimator import (
+    InputError,
+    JointOrder,
+    StateEstimatorNode,
+    fsr_sample,
+    imu_sample,
+)
+from ismpc_ros.runtime import Runtime
+from ismpc_sim_bridge import model
+
+pytest.importorskip('pinocchio')
+
+CYCLE = 0.012  # [s]
+# Bounds of the estimate against the simulator's ground truth, standing then swaying side to side
+# (27 mm peak to peak, 2 s period) for 4 s. Measured with seed 0: 0.4 mm, 6 mm/s rms, 0.4 mm;
+# over 10 s and seeds 0 and 1: at most 1.4 mm, 8 mm/s rms, 1.4 mm. The bounds leave 2.5-3x
+# margin and catch e.g. a 0.02 rad roll bias of the IMU (1.3 mm, 1.5 mm).
+COM_POSITION_BOUND = 0.001  # [m] max horizontal error
+COM_VELOCITY_RMS_BOUND = 0.02  # [m/s] rms of the horizontal velocity error
+TORSO_POSITION_BOUND = 0.001  # [m] max error of the odom torso position
+
+
+def _ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def _by_stamp(probe, topic, type_name):
+    received = {}
+    probe.create_subscription(msgs.get(type_name), topic,
+                              lambda m: received.__setitem__(_ns(m.header), m), 100)
+    return received
+
+
+def _xy(vector) -> np.ndarray:
+    return np.array([vector.x, vector.y])
+
+
+def _sway(probe, amplitude=0.1, period=2.0):
+    """Side-to-side sway, feet flat: hips and ankles roll by +-amplitude in parallel [rad]."""
+    standing = model.LOLA_INDEX
+    indexes = [standing['LHipRoll'], standing['RHipRoll'], standing['LAnkleRoll'],
+               standing['RAnkleRoll']]
+    from ismpc_sim_bridge.model.posture import standing_posture
+    q0 = standing_posture()[indexes]
+    cls = msgs.get('nao_lola_command_msgs/msg/JointPositions')
+    publisher = probe.create_publisher(cls, 'effectors/joint_positions', 1)
+    clock = probe.get_clock()
+
+    def tick():
+        t = clock.now().nanoseconds * 1e-9
+        a = amplitude * min(t / period, 1.0) * math.sin(2.0 * math.pi * t / period)
+        msg = cls()
+        msg.indexes = np.array(indexes, dtype=np.uint8)
+        msg.positions = (q0 + np.array([a, a, -a, -a])).astype(np.float32)
+        publisher.publish(msg)
+
+    probe.create_timer(0.01, tick)
+
+
+@pytest.fixture
+def simulated():
+    """(runtime, bridge, estimator node factory, probe) around a headless NaoSim."""
+    pytest.importorskip('pybullet')
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge'))
+    probe = runtime.create_node('probe')
+    yield runtime, bridge, probe
+    runtime.close()
+    bridge.close()
+
+
+def test_estimate_follows_the_ground_truth_standing_and_swaying(simulated):
+    runtime, bridge, probe = simulated
+    estimator = StateEstimatorNode(runtime.create_node('state_estimator'))
+    _sway(probe)
+    estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+    truth = _by_stamp(probe, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+    odom = _by_stamp(probe, '/odom', 'nav_msgs/msg/Odometry')
+    true_odom = _by_stamp(probe, '/sim/ground_truth/odom', 'nav_msgs/msg/Odometry')
+    tf = []
+    probe.create_subscription(msgs.get('tf2_msgs/msg/TFMessage'), '/tf', tf.append, 100)
+    runtime.run(until=4.0)
+
+    assert estimator.held == estimator.bad_inputs == 0 and not bridge.fallen
+    assert len(estimate) == len(truth) == len(odom) == len(tf) == round(4.0 / CYCLE)
+    assert sorted(estimate) == sorted(truth)  # one estimate per joint state, same stamps
+    stamps = sorted(truth)
+    true_com = np.array([_xy(truth[s].position) for s in stamps])
+    assert np.ptp(true_com[:, 1]) > 0.02  # it did sway
+    position_error = np.linalg.norm(
+        np.array([_xy(estimate[s].position) for s in stamps]) - true_com, axis=1)
+    velocity_error = np.linalg.norm(
+        np.array([_xy(estimate[s].velocity) - _xy(truth[s].velocity) for s in stamps]), axis=1)
+    torso_error = np.linalg.norm(np.array(
+        [[odom[s].pose.pose.position.x - true_odom[s].pose.pose.position.x,
+          odom[s].pose.pose.position.y - true_odom[s].pose.pose.position.y,
+          odom[s].pose.pose.position.z - true_odom[s].pose.pose.position.z] for s in stamps]),
+        axis=1)
+    assert position_error.max() < COM_POSITION_BOUND
+    assert math.sqrt(np.mean(velocity_error ** 2)) < COM_VELOCITY_RMS_BOUND
+    assert torso_error.max() < TORSO_POSITION_BOUND
+    assert abs(estimate[stamps[-1]].position.z - truth[stamps[-1]].position.z) < 0.003
+    last = tf[-1].transforms[0]
+    assert (last.header.frame_id, last.child_frame_id) == ('odom', 'base_link')
+    assert last.transform.translation.x == odom[stamps[-1]].pose.pose.position.x
+
+
+def test_use_ground_truth_republishes_the_simulator_truth(simulated):
+    runtime, _, probe = simulated
+    node = StateEstimatorNode(runtime.create_node(
+        'state_estimator', parameter_overrides={'use_ground_truth': True}))
+    estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+    truth = _by_stamp(probe, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+    odom = _by_stamp(probe, '/odom', 'nav_msgs/msg/Odometry')
+    runtime.run(until=0.24)
+    assert node.estimator is None and len(estimate) == len(odom) == 20
+    for stamp, msg in truth.items():
+        assert _xy(estimate[stamp].position) == pytest.approx(_xy(msg.position))
+
+
+# --- synthetic sensors: bad input ----------------------------------------------------------------
+class SyntheticRobot:
+    """Publishes a standing robot's imu, sensors/fsr and joint_states every 12 ms; `faults`
+    maps a cycle number to what goes wrong in it."""
+
+    def __init__(self, runtime, faults):
+        from ismpc_sim_bridge.model.posture import standing_posture
+        self.node = runtime.create_node('synthetic_robot')
+        self.faults = faults
+        self.cycle = 0
+        self.posture = standing_posture()
+        self._imu = self.node.create_publisher(msgs.get('sensor_msgs/msg/Imu'), 'imu', 10)
+        self._fsr = self.node.create_publisher(msgs.get('nao_lola_sensor_msgs/msg/FSR'),
+                                               'sensors/fsr', 10)
+        self._joints = self.node.create_publisher(msgs.get('sensor_msgs/msg/JointState'),
+                                                  'joint_states', 10)
+        self.node.create_timer(CYCLE, self.tick)
+
+    def tick(self):
+        self.cycle += 1
+        fault = self.faults.get(self.cycle, '')
+        stamp = self.node.get_clock().now().to_msg()
+        imu = msgs.get('sensor_msgs/msg/Imu')()
+        imu.header.stamp = stamp
+        imu.orientation.w = 1.0
+        imu.linear_acceleration.z = math.nan if fault == 'nan imu' else 9.81
+        fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
+        for name in model.FSR_FIELD_NAMES:
+            setattr(fsr, name, 5.3 / 8)
+        joints = msgs.get('sensor_msgs/msg/JointState')()
+        joints.header.stamp = stamp
+        joints.name = list(model.LOLA_JOINT_NAMES)
+        position = self.posture.copy()
+        if fault == 'nan joint':
+            position[model.LOLA_INDEX['LKneePitch']] = math.nan
+        joints.position = position.tolist()
+        if fault == 'short joint state':
+            joints.position = position[:20].tolist()
+        if fault == 'no imu':
+            imu = None
+        if imu is not None:
+            self._imu.publish(imu)
+        self._fsr.publish(fsr)
+        self._joints.publish(joints)
+
+
+def test_bad_input_is_reported_and_held_never_raised(caplog):
+    faults = {20: 'nan joint', 120: 'short joint state', 220: 'nan imu', 320: 'no imu'}
+    runtime = Runtime()
+    SyntheticRobot(runtime, faults)
+    node = StateEstimatorNode(runtime.create_node('state_estimator'))
+    probe = runtime.create_node('probe')
+    estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=400 * CYCLE)
+    runtime.close()
+    bad = {round(c * CYCLE * 1e9) for c in faults}
+    # 'no imu': its joint state is paired with the previous cycle's IMU sample (12 ms old, within
+    # input_timeout), as a real bridge with a lost message would be; the others are held
+    held = bad - {round(320 * CYCLE * 1e9)}
+    assert node.held == 3 and node.bad_inputs == 1  # the NaN IMU leaves its cycle without one
+    assert not held & set(estimate) and len(estimate) == 400 - 3
+    assert all(np.all(np.isfinite(_xy(m.position))) for m in estimate.values())
+    warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
+    assert len(warnings) == 3  # faults 1.2 s apart: throttling lets each through
+    assert 'LKneePitch' in warnings[0] and '25 names but 20 positions' in warnings[1]
+    assert 'imu linear_acceleration is not finite' in warnings[2]
+    before, after = estimate[round(19 * CYCLE * 1e9)], estimate[round(21 * CYCLE * 1e9)]
+    assert _xy(after.position) == pytest.approx(_xy(before.position), abs=1e-3)  # held through
+
+
+def test_stale_imu_holds_the_estimate():
+    runtime = Runtime()
+    robot = SyntheticRobot(runtime, {c: 'no imu' for c in range(10, 30)})
+    node = StateEstimatorNode(runtime.create_node('state_estimator',
+                                                  parameter_overrides={'input_timeout': 0.03}))
+    probe = runtime.create_node('probe')
+    estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+    runtime.run(until=40 * CYCLE)
+    runtime.close()
+    assert robot.cycle == 40
+    # cycles 10 and 11 still pair with the IMU of cycle 9 (<= 30 ms); 12..29 are held
+    assert node.held == 18 and node.bad_inputs == 0 and len(estimate) == 40 - 18
+
+
+def test_message_conversions_report_bad_fields():
+    order = JointOrder(model.LOLA_JOINT_NAMES)
+    msg = msgs.get('sensor_msgs/msg/JointState')()
+    msg.name = list(reversed(model.LOLA_JOINT_NAMES))
+    msg.position = [float(i) for i in range(25)]
+    np.testing.assert_array_equal(order.positions(msg), np.arange(25.0)[::-1])
+    msg.name = list(model.LOLA_JOINT_NAMES[:-1]) + ['Tail']
+    with pytest.raises(InputError, match='lacks'):
+        order.positions(msg)
+    imu = msgs.get('sensor_msgs/msg/Imu')()
+    imu.orientation.w = 1.0
+    imu.orientation_covariance = np.array([-1.0] + [0.0] * 8)
+    assert imu_sample(imu)[2] is None  # REP-145: no orientation
+    imu.orientation_covariance = np.zeros(9)
+    imu.orientation.x = math.sin(0.05)
+    imu.orientation.w = math.cos(0.05)
+    assert imu_sample(imu)[2] == pytest.approx([0.1, 0.0])  # roll 0.1 rad
+    imu.orientation.w = 2.0
+    with pytest.raises(InputError, match='unit quaternion'):
+        imu_sample(imu)
+    fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
+    fsr.r_foot_back_left = math.inf
+    with pytest.raises(InputError, match='sensors/fsr'):
+        fsr_sample(fsr)
+
+
+def test_yawed_start_odometry_pose_and_body_twist_match_the_ground_truth():
+    pytest.importorskip('pybullet')
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+    from ismpc_ros.nodes.state_estimator import stamp_ns
+    yaw, start = 0.6, (0.3, -0.2)
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'initial_x': start[0], 'initial_y': start[1], 'initial_yaw': yaw}))
+    StateEstimatorNode(runtime.create_node('state_estimator', parameter_overrides={
+        'estimator.initial_torso_xy': list(start), 'estimator.initial_yaw': yaw}))
+    probe = runtime.create_node('probe')
+    _sway(probe, period=1.0)
+    odom = _by_stamp(probe, '/odom', 'nav_msgs/msg/Odometry')
+    truth = _by_stamp(probe, '/sim/ground_truth/odom', 'nav_msgs/msg/Odometry')
+    try:
+        runtime.run(until=2.5)
+    finally:
+        runtime.close()
+        bridge.close()
+    stamps = [s for s in sorted(truth) if s >= 1_000_000_000]  # after the first sway period
+    assert stamps and all(stamp_ns(odom[s].header) == s for s in stamps)
+
+    def twist(msg):
+        return np.array([msg.twist.twist.linear.x, msg.twist.twist.linear.y])
+
+    true_twist = np.array([twist(truth[s]) for s in stamps])
+    # swaying along the robot's own y axis: in base_link the twist is lateral whatever the yaw
+    assert np.ptp(true_twist[:, 1]) > 0.05 and np.max(np.abs(true_twist[:, 0])) < 0.02
+    estimated_twist = np.array([twist(odom[s]) for s in stamps])
+    rms = math.sqrt(np.mean((estimated_twist - true_twist) ** 2))
+    cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+    in_odom = estimated_twist @ np.array([[cos_yaw, sin_yaw], [-sin_yaw, cos_yaw]])  # R v
+    rms_if_odom = math.sqrt(np.mean((in_odom - true_twist) ** 2))
+    # measured 0.013 m/s, and 0.035 m/s if the twist were given in odom (the frame is visible)
+    assert rms < 0.02 and rms_if_odom > 2.0 * rms  # [m/s]
+    for s in stamps[::20]:
+        estimate, true = odom[s].pose.pose, truth[s].pose.pose
+        assert (estimate.position.x, estimate.position.y) == pytest.approx(
+            (true.position.x, true.position.y), abs=1e-3)
+        yaw_estimate = 2 * math.atan2(estimate.orientation.z, estimate.orientation.w)
+        assert yaw_estimate == pytest.approx(yaw, abs=0.01)
