@@ -1,5 +1,7 @@
 """pip packaging of ismpc (the ROS 2 build uses CMakeLists.txt + package.xml instead)."""
 
+from glob import glob
+
 from setuptools import find_packages, setup
 
 setup(
@@ -11,6 +13,8 @@ setup(
     packages=find_packages(include=['ismpc_core*', 'ismpc_ros*', 'ismpc_sim_bridge*']),
     include_package_data=True,
     package_data={'': ['*.yaml', '*.urdf', '*.msg', '*.launch.py']},
+    # the suite's .msg files (ismpc_ros.typestore finds them here after a non-editable install)
+    data_files=[('share/ismpc/msg', sorted(glob('msg_defs/*.msg')))],
     install_requires=[
         'numpy>=1.26',
         'scipy>=1.11',
@@ -24,7 +28,7 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=7', 'ruff>=0.5', 'clarabel>=0.9', 'catkin-pkg>=1.0', 'colcon-core>=0.15',
-                 'colcon-ros>=0.4'],
+                 'colcon-ros>=0.4', 'colcon-package-information>=0.4'],
     },
     entry_points={
         'console_scripts': [
