@@ -130,6 +130,10 @@ class GaitPlannerConfig:
                                       "the paper's cost)", 0.0, 1e9)
     recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
                                            0.0, 1e9)
+    state_feedback_position: float = _param(1.0, 'gain on the measured CoM position (1 = '
+                                            'measured every tick, the paper; 0 = own LIP)',
+                                            0.0, 1.0)
+    state_feedback_velocity: float = _param(1.0, 'gain on the measured CoM velocity', 0.0, 1.0)
     recovery: bool = _param(True, 'when the nominal QP is infeasible (e.g. after a push), '
                             'plan with the ZMP allowed over the real sole')
     sole_length: float = _param(0.16, 'sole length, for the recovery plan [m]', 0.01, 1.0)
@@ -344,6 +348,7 @@ class GaitPlanner:
         self._stopped = False
         self._k_last = None
         self._previous_slots = {}
+        self._last_state = None
 
     @property
     def stopped(self) -> bool:
@@ -609,7 +614,18 @@ class GaitPlanner:
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')
             return predicted, notes
-        return np.stack([com, vel, zmp]), notes
+        measured = np.stack([com, vel, zmp])
+        predicted = getattr(self, '_last_state', None)
+        if predicted is None:
+            return measured, notes
+        # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
+        # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
+        # controller's tracking error and a noisy estimator feed back into the plan
+        c = self.config
+        used = measured.copy()
+        used[0] = predicted[0] + c.state_feedback_position * (com - predicted[0])
+        used[1] = predicted[1] + c.state_feedback_velocity * (vel - predicted[1])
+        return used, notes
 
     def _predicted_state(self) -> np.ndarray:
         last = getattr(self, '_last_state', None)

@@ -325,3 +325,22 @@ def test_random_references_and_pushes_never_stop_the_planner(seed):
     assert PlannerStatus.STOPPED not in statuses
     assert statuses.count(PlannerStatus.OK) > 0.9 * len(statuses)
     assert worst < 1e-3
+
+
+def test_state_feedback_gain_zero_plans_on_the_planners_own_lip():
+    """K = 0: what the observation says is ignored (open loop on the planner's LIP); K = 1:
+    a disturbed observation changes the plan."""
+    def run(gain, disturb):
+        config = GaitPlannerConfig(state_feedback_position=gain, state_feedback_velocity=gain)
+        planner = GaitPlanner(config)
+        out = None
+        for k in range(120):
+            com, vel = (np.zeros(2), np.zeros(2)) if out is None else \
+                (out.com_position[:2], out.com_velocity[:2])
+            if disturb and k >= 80:
+                vel = vel + np.array([0.0, 0.1])
+            out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08)), k * 0.01)
+        return out.footsteps[-1].position
+
+    assert np.allclose(run(0.0, True), run(0.0, False))
+    assert np.linalg.norm(run(1.0, True) - run(1.0, False)) > 0.005
