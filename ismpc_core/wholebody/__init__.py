@@ -8,6 +8,7 @@ Typical use::
     command.joint_positions  # 25 targets, LoLA order; command.status says what happened
 """
 
+from ismpc_core.wholebody.activation import HeightBlend
 from ismpc_core.wholebody.config import DEFAULT_POSTURE, StepBounds, WholeBodyConfig
 from ismpc_core.wholebody.controller import (
     WholeBodyCommand,
@@ -22,8 +23,8 @@ from ismpc_core.wholebody.stiffness import StiffnessRamp
 from ismpc_core.wholebody.swing import SwingTrajectory
 
 __all__ = [
-    'DEFAULT_POSTURE', 'FootScheduler', 'FootTarget', 'LEG_JOINT_NAMES', 'LOLA_JOINT_NAMES',
-    'ModelSpec', 'RobotModel', 'StepBounds', 'StiffnessRamp', 'SwingTrajectory',
-    'WholeBodyCommand', 'WholeBodyConfig', 'WholeBodyController', 'WholeBodyReference',
-    'WholeBodyStatus',
+    'DEFAULT_POSTURE', 'FootScheduler', 'FootTarget', 'HeightBlend', 'LEG_JOINT_NAMES',
+    'LOLA_JOINT_NAMES', 'ModelSpec', 'RobotModel', 'StepBounds', 'StiffnessRamp',
+    'SwingTrajectory', 'WholeBodyCommand', 'WholeBodyConfig', 'WholeBodyController',
+    'WholeBodyReference', 'WholeBodyStatus',
 ]

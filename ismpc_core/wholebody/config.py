@@ -90,6 +90,18 @@ class WholeBodyConfig:
             position-controlled NAO) = integrate the commanded configuration, measured joints
             used only at start.
         min_swing_duration: a swing shorter than this is stretched [s].
+        max_contact_mismatch: a plan that puts a foot the controller has on the ground (it
+            never swung there, e.g. after a refused step) farther than this from where it
+            stands is refused: hold [m].
+        tilt_compensation_gain: fraction k of the measured torso roll and pitch (the whole
+            robot rocking on a sole edge, which the kinematic model does not see) added to the
+            torso orientation reference, in [0, 1]: k = 1 puts the model's torso where the real
+            one is, so the joints bring the support sole back flat on the ground, but nothing
+            brings the torso back upright (it drifted to 0.22 rad in 15 s of PyBullet walking);
+            0.75 keeps it within 0.012 rad and survives twice the push of k = 0
+            (benchmarks/pybullet_walk.py). 0 = off (the default; the tilt is only used when
+            step() is given it).
+        max_tilt_compensation: bound of that correction per axis [rad].
     """
 
     control_period: float = 0.012
@@ -108,12 +120,15 @@ class WholeBodyConfig:
     tracking_tolerance: float = 0.02
     reanchor_to_measured: bool = False
     min_swing_duration: float = 0.02
+    max_contact_mismatch: float = 0.03
+    tilt_compensation_gain: float = 0.0
+    max_tilt_compensation: float = 0.2
 
     def __post_init__(self):
         for name in ('control_period', 'max_reference_age', 'damping', 'tracking_tolerance',
-                     'min_swing_duration'):
+                     'min_swing_duration', 'max_contact_mismatch'):
             _positive(name, getattr(self, name))
-        for name in ('swing_apex_height', 'joint_limit_margin'):
+        for name in ('swing_apex_height', 'joint_limit_margin', 'max_tilt_compensation'):
             _non_negative(name, getattr(self, name))
         if not math.isfinite(self.ground_height):
             raise ConfigError('ground_height', 'must be finite')
@@ -123,6 +138,9 @@ class WholeBodyConfig:
         if not 0.0 < self.convergence_gain <= 1.0:
             raise ConfigError('convergence_gain', f'must be in (0, 1], got '
                               f'{self.convergence_gain}')
+        if not 0.0 <= self.tilt_compensation_gain <= 1.0:
+            raise ConfigError('tilt_compensation_gain', f'must be in [0, 1], got '
+                              f'{self.tilt_compensation_gain}')
         if not 0.0 <= self.posture_gain <= 1.0:
             raise ConfigError('posture_gain', f'must be in [0, 1], got {self.posture_gain}')
         if not 0.0 < self.joint_velocity_scale <= 1.0:

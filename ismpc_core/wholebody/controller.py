@@ -184,6 +184,7 @@ class WholeBodyController:
         self._q: np.ndarray | None = None
         self._last_command: np.ndarray | None = None
         self._last_phase: Phase | None = None
+        self._tilt = np.zeros(2)
 
     # ---------------------------------------------------------------- public API
     @property
@@ -201,6 +202,28 @@ class WholeBodyController:
         """The nominal posture, 25 joints in LoLA order [rad]."""
         return self._posture.copy()
 
+    @property
+    def phase(self) -> Phase | None:
+        """Support phase of the last tracking step (None before the first one)."""
+        return self._last_phase
+
+    def hold_posture(self, joint_positions) -> None:
+        """Set the posture held when the controller cannot track (until its next command).
+
+        For activation: the posture held during the stiffness ramp stays the safe one if the
+        first tracking steps must hold (the measured joints may have sagged meanwhile).
+
+        Args:
+            joint_positions: 25 joints, LoLA order [rad] (clamped to the limits).
+
+        Raises:
+            ValueError: not 25 finite values.
+        """
+        joints = _finite_vector(joint_positions, self.model.num_joints)
+        if joints is None:
+            raise ValueError(f'hold posture must be {self.model.num_joints} finite values')
+        self._last_command = self.model.clamp(joints)
+
     def reset(self) -> None:
         """Forget the internal state: the next valid step re-anchors to the measured joints."""
         self._q = None
@@ -210,18 +233,22 @@ class WholeBodyController:
                                         self.config.min_swing_duration)
 
     def step(self, joint_positions: np.ndarray, reference: WholeBodyReference | None,
-             time: float) -> WholeBodyCommand:
+             time: float, torso_tilt=None) -> WholeBodyCommand:
         """One control cycle. Never raises: failures are reported in the returned status.
 
         Args:
             joint_positions: measured joints, LoLA order [rad].
             reference: the planner's latest reference, or None if none arrived yet.
             time: current time [s] (sim or robot clock, the reference's clock).
+            torso_tilt: measured torso (roll, pitch) in odom [rad] (e.g. the IMU's `angle`),
+                for config.tilt_compensation_gain; None (or non-finite) = no compensation.
 
         Returns:
             The joint targets and what happened.
         """
         start = _time.perf_counter()
+        tilt = _finite_vector(torso_tilt, 2) if torso_tilt is not None else None
+        self._tilt = np.zeros(2) if tilt is None else tilt
         try:
             command = self._step(joint_positions, reference, time)
         except Exception as error:  # noqa: BLE001 - the control step must never raise
@@ -275,7 +302,8 @@ class WholeBodyController:
 
         dt = cfg.control_period
         target_time = time + dt
-        problem = self._unreachable_step(reference.footsteps, target_time)
+        problem = (self._unreachable_step(reference.footsteps, target_time)
+                   or self._contact_mismatch(reference.footsteps, target_time))
         if problem:
             return self._hold(measured, WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP, problem)
         targets, phase, message = self._scheduler.update(list(reference.footsteps), target_time)
@@ -362,7 +390,8 @@ class WholeBodyController:
         if not self._scheduler.initialised:
             return ''
         bounds = self.config.step_bounds
-        latest = {side: self._scheduler.contact_pose(side) for side in Side}
+        # a swinging foot counts where it lands (the next step is placed relative to that)
+        latest = {side: self._scheduler.landing_pose(side) for side in Side}
         upcoming = sorted((s for s in footsteps if s.touchdown > time), key=lambda s: s.touchdown)
         seen = set()
         for step in upcoming:
@@ -386,6 +415,24 @@ class WholeBodyController:
             latest[side] = (np.array([xy[0], xy[1], z]), float(step.yaw))
             if len(seen) == 2:
                 break
+        return ''
+
+    def _contact_mismatch(self, footsteps, time) -> str:
+        """A plan placing a grounded foot elsewhere (a step never taken) [m]."""
+        seen = set()
+        for step in footsteps:
+            side = Side(step.side)
+            if side in seen or not step.touchdown <= time < step.liftoff:
+                continue
+            seen.add(side)
+            if not self._scheduler.in_contact(side):
+                continue
+            position, _ = self._scheduler.contact_pose(side)
+            xy = np.asarray(step.position, dtype=float).reshape(-1)[:2]
+            if float(np.linalg.norm(xy - position[:2])) > self.config.max_contact_mismatch:
+                return (f'the plan has the {side.name.lower()} foot on the ground at '
+                        f'({xy[0]:.3f}, {xy[1]:.3f}) but it stands at ({position[0]:.3f}, '
+                        f'{position[1]:.3f}): a step that was not taken')
         return ''
 
     def _solve(self, q, targets: dict[Side, FootTarget], com_target, com_velocity, dt):
@@ -436,7 +483,11 @@ class WholeBodyController:
 
         torso = pin.updateFramePlacement(model, data, self.model.torso)
         mean_yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
-        torso_ref = rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch)
+        # tilt compensation: the torso reference leans as the real robot does (see config)
+        tilt = np.clip(cfg.tilt_compensation_gain * self._tilt, -cfg.max_tilt_compensation,
+                       cfg.max_tilt_compensation)
+        torso_ref = (rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch + tilt[1])
+                     @ _rotation_x(tilt[0]))
         torso_jacobian = pin.getFrameJacobian(
             model, data, self.model.torso, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:6] @ selection
         torso_delta = gain * pin.log3(torso_ref @ torso.rotation.T)
@@ -479,6 +530,11 @@ class WholeBodyController:
 
 def _rotation(q: np.ndarray) -> np.ndarray:
     return pin.Quaternion(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix()
+
+
+def _rotation_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _rotation_y(angle: float) -> np.ndarray:

@@ -83,6 +83,17 @@ class FootScheduler:
                                     float(right_yaw), math.inf),
         }
 
+    def in_contact(self, side: Side) -> bool:
+        """Whether the remembered state of a sole is on the ground."""
+        return self._feet[side].in_contact
+
+    def landing_pose(self, side: Side) -> tuple[np.ndarray, float]:
+        """Where a sole is or will be on the ground: its contact pose, or its swing's end."""
+        memory = self._feet[side]
+        if memory.in_contact or memory.swing is None:
+            return memory.position.copy(), memory.yaw
+        return memory.swing.end.copy(), memory.swing.end_yaw
+
     def contact_pose(self, side: Side) -> tuple[np.ndarray, float]:
         """Remembered contact (or lift-off) pose of a sole: (position [m], yaw [rad])."""
         memory = self._feet[side]

@@ -439,3 +439,134 @@ def test_scripted_gait_is_consistent():
     position, velocity = gait.com(gait.end_time + 1.0)
     np.testing.assert_allclose(velocity, 0.0)
     assert position[2] == gait.com_height
+
+
+def test_a_step_never_taken_keeps_holding(running):
+    controller, last, _, target = running
+    # the left step is refused before lift-off; once its touch-down passes, the plan has the
+    # left foot standing 0.45 m ahead: still refused, the foot is where it was
+    plan = (PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, -math.inf, 0.3),
+            PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, -math.inf, math.inf),
+            PlannedFootstep(Side.LEFT, np.array([0.45, 0.05]), 0.0, 0.5, math.inf))
+    for t in (0.252, 0.4, 0.6, 1.0):
+        command = controller.step(last.joint_positions,
+                                  WholeBodyReference(t, target, np.zeros(3), plan), t)
+        assert command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP, t
+        np.testing.assert_array_equal(command.joint_positions, last.joint_positions)
+    assert 'not taken' in command.message
+    # a plan that agrees with the feet again is tracked
+    feet = _double_support()
+    command = controller.step(last.joint_positions,
+                              WholeBodyReference(1.012, target, np.zeros(3), feet), 1.012)
+    assert not command.status.holding
+
+
+def test_hold_posture_is_the_safe_posture_before_the_first_command(robot, stand):
+    controller = WholeBodyController(robot)
+    held = stand.copy()
+    held[robot.index('HeadYaw')] = 0.3
+    controller.hold_posture(held)
+    sagged = stand.copy()
+    sagged[robot.index('LKneePitch')] += 0.1
+    command = controller.step(sagged, None, 0.0)
+    assert command.status is WholeBodyStatus.HOLD_NO_REFERENCE
+    np.testing.assert_array_equal(command.joint_positions, robot.clamp(held))
+    with pytest.raises(ValueError, match='finite'):
+        controller.hold_posture(np.full(25, np.nan))
+
+
+def test_swing_sole_reaches_its_target_by_forward_kinematics(robot, stand):
+    controller = WholeBodyController(robot, WholeBodyConfig(swing_apex_height=0.015))
+    landing = np.array([0.04, 0.06])
+    plan = (PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, -math.inf, math.inf),
+            PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, -math.inf, 0.8),
+            PlannedFootstep(Side.LEFT, landing, 0.0, 1.2, math.inf))
+    com = np.array([0.0, -0.04, 0.25])
+    mid_swing = {}
+
+    def check(t, command):
+        assert not command.status.holding, command.message
+        if abs(t - 1.0) < DT / 2:
+            data, _ = _fk(robot, controller.configuration)
+            mid_swing['z'] = data.oMf[robot.left_sole].translation[2]
+
+    _run(controller, stand, lambda t: WholeBodyReference(t, com, np.zeros(3), plan), 1.5,
+         check=check)
+    data, com_now = _fk(robot, controller.configuration)
+    np.testing.assert_allclose(data.oMf[robot.left_sole].translation, [*landing, 0.0],
+                               atol=1e-4)
+    np.testing.assert_allclose(data.oMf[robot.left_sole].rotation, np.eye(3), atol=1e-4)
+    np.testing.assert_allclose(data.oMf[robot.right_sole].translation, [0.0, -0.05, 0.0],
+                               atol=1e-5)
+    np.testing.assert_allclose(com_now, com, atol=1e-3)
+    assert mid_swing['z'] == pytest.approx(0.015, abs=1e-3)
+
+
+def test_next_step_is_checked_against_where_the_swing_foot_lands(robot, stand):
+    # right swings 0 -> 0.1 m while the left is planned to 0.2 m: 0.2 m from the right foot's
+    # lift-off pose (beyond max_forward 0.15) but 0.1 m from where it lands: reachable
+    controller = WholeBodyController(robot, WholeBodyConfig(swing_apex_height=0.01))
+    plan = (PlannedFootstep(Side.LEFT, np.array([0.0, 0.05]), 0.0, -math.inf, 1.1),
+            PlannedFootstep(Side.RIGHT, np.array([0.0, -0.05]), 0.0, -math.inf, 0.6),
+            PlannedFootstep(Side.RIGHT, np.array([0.1, -0.05]), 0.0, 1.0, math.inf),
+            PlannedFootstep(Side.LEFT, np.array([0.2, 0.05]), 0.0, 1.5, math.inf))
+    com = np.array([0.0, 0.04, 0.25])
+
+    def check(t, command):
+        assert not command.status.holding, (t, command.message)
+
+    _run(controller, stand, lambda t: WholeBodyReference(t, com, np.zeros(3), plan), 0.9,
+         check=check)
+
+
+def test_tilt_compensation_leans_the_model_torso_feet_flat(robot, stand):
+    config = WholeBodyConfig(tilt_compensation_gain=0.5, max_tilt_compensation=0.2)
+    controller = WholeBodyController(robot, config)
+    feet = _double_support()
+    com = np.array([0.0, 0.0, 0.25])
+    command = None
+    for k in range(120):
+        t = k * DT
+        joints = stand if command is None else command.joint_positions
+        command = controller.step(joints, WholeBodyReference(t, com, np.zeros(3), feet), t,
+                                  torso_tilt=(0.06, -0.04))
+        assert not command.status.holding, command.message
+    data, com_now = _fk(robot, controller.configuration)
+    rotation = data.oMf[robot.torso].rotation
+    roll = math.atan2(rotation[2, 1], rotation[2, 2])
+    pitch = math.asin(-rotation[2, 0])
+    assert roll == pytest.approx(0.03, abs=2e-3) and pitch == pytest.approx(-0.02, abs=2e-3)
+    for frame in (robot.left_sole, robot.right_sole):
+        np.testing.assert_allclose(data.oMf[frame].rotation, np.eye(3), atol=1e-5)
+    np.testing.assert_allclose(com_now, com, atol=1e-3)
+    # without a tilt (None or NaN) the torso goes back upright
+    for k in range(120, 240):
+        t = k * DT
+        command = controller.step(command.joint_positions,
+                                  WholeBodyReference(t, com, np.zeros(3), feet), t,
+                                  torso_tilt=None if k < 180 else (math.nan, 0.0))
+    data, _ = _fk(robot, controller.configuration)
+    np.testing.assert_allclose(data.oMf[robot.torso].rotation, np.eye(3), atol=2e-3)
+
+
+def test_height_blend_goes_from_the_measured_to_the_reference_height():
+    from ismpc_core.wholebody import HeightBlend
+    blend = HeightBlend(duration=1.0)
+    position, velocity = np.array([0.1, 0.0, 0.25]), np.array([0.05, 0.0, 0.0])
+    unchanged = blend.apply(0.5, position, velocity)  # before start: untouched
+    np.testing.assert_array_equal(unchanged[0], position)
+    blend.start(2.0, 0.26)
+    z0, v0 = blend.apply(2.0, position, velocity)
+    assert z0[2] == pytest.approx(0.26) and v0[2] == pytest.approx(0.0)
+    np.testing.assert_array_equal(z0[:2], position[:2])
+    mid, rate = blend.apply(2.5, position, velocity)
+    assert mid[2] == pytest.approx(0.255) and rate[2] == pytest.approx(-0.01 * 1.875)
+    end, end_rate = blend.apply(3.0, position, velocity)
+    assert end[2] == pytest.approx(0.25) and end_rate[2] == pytest.approx(0.0)
+    # numeric derivative agrees with the rate
+    h = 1e-6
+    numeric = (blend.apply(2.3 + h, position, velocity)[0][2]
+               - blend.apply(2.3 - h, position, velocity)[0][2]) / (2 * h)
+    assert blend.apply(2.3, position, velocity)[1][2] == pytest.approx(numeric, rel=1e-6)
+    with pytest.raises(ValueError, match='duration'):
+        HeightBlend(duration=0.0)

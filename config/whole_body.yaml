@@ -1,0 +1,23 @@
+# ros__parameters of the whole_body node (ismpc_ros/nodes/whole_body.py).
+# `ros2 param describe /whole_body <name>` shows each parameter's range and unit. The controller.*
+# parameters are ismpc_core.wholebody.WholeBodyConfig's fields (read-only: restart to change);
+# controller.max_reference_age is replaced by the node's max_reference_age.
+/**/whole_body:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
+  ros__parameters:
+    joint_input: joint_states     # or sensors/joint_positions (LoLA order, no stamp)
+    max_reference_age: 0.05       # [s] older walk/com_ref or walk/footsteps: hold the posture
+    reference_lead: 0.01          # [s] walk/com_ref holds the CoM for stamp + this (planner delta)
+    stiffness: 1.0                # walking stiffness
+    initial_stiffness: 0.0        # ramp start if sensors/joint_stiffnesses never arrived
+    ramp_duration: 1.0            # [s] stiffness ramp on activation, posture held
+    height_settle_duration: 1.0   # [s] CoM height: measured -> planner's, after the ramp
+    autostart: true               # activate on the first valid joint state
+    urdf: ''                      # empty: the suite's NAO model (ismpc_sim_bridge.model)
+    controller:
+      control_period: 0.012       # [s] LoLA cycle: one step per joint state
+      swing_apex_height: 0.015    # [m] (0.03 m makes the PyBullet NAO fall, see pybullet_walk)
+      convergence_gain: 0.5       # fraction of the task error corrected per cycle
+      posture_gain: 0.05
+      joint_velocity_scale: 0.8   # fraction of the velocity limits the IK may use
+      tracking_tolerance: 0.02    # [m] larger CoM/sole errors are reported
+      tilt_compensation_gain: 0.75  # torso reference leans with the IMU roll/pitch (0 = off)

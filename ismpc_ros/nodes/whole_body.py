@@ -1,0 +1,344 @@
+"""`whole_body` node: the kinematic whole-body controller between the planner and the robot.
+
+Subscribes the joint state (`joint_states`, sensor_msgs/JointState by name, or
+`sensors/joint_positions`, nao_lola_sensor_msgs/JointPositions in LoLA order: parameter
+`joint_input`), the planner's `walk/com_ref` (ismpc/CoMState) and `walk/footsteps`
+(ismpc/FootstepPlan), and `sensors/joint_stiffnesses` (only to start the ramp from what the robot
+has) and `sensors/angle`. On each incoming joint state it runs one step of
+:class:`ismpc_core.wholebody.WholeBodyController` and publishes `effectors/joint_positions` and
+`effectors/joint_stiffnesses` (nao_lola_command_msgs, reliable), all 25 LoLA indexes. The
+IMU's `sensors/angle` (torso roll, pitch) feeds the controller's tilt compensation
+(`controller.tilt_compensation_gain`; ignored when older than `max_reference_age`).
+
+Activation (on the first valid joint state when `autostart` is true, or on `activate()`): the
+measured posture is held while the stiffness ramps from the robot's (or `initial_stiffness`) to
+`stiffness` over `ramp_duration`; only then does the controller command motion, the CoM height
+going from the measured one to the planner's over `height_settle_duration`.
+
+Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
+`max_reference_age` (walk/com_ref or walk/footsteps stamp), a malformed plan or a footstep outside
+the reachable region -> the safe posture (the last command; before any, the measured joints) is
+published and the reason logged (throttled to once per second per reason kind).
+
+Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
+the controller extrapolates it with its velocity to each control instant.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ismpc_core.types import Phase
+from ismpc_core.wholebody import (
+    LOLA_JOINT_NAMES,
+    HeightBlend,
+    RobotModel,
+    StiffnessRamp,
+    WholeBodyConfig,
+    WholeBodyController,
+    WholeBodyReference,
+    WholeBodyStatus,
+)
+from ismpc_ros import conversions, msgs
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.parameters import (
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+
+NODE_NAME = 'whole_body'
+CONTROLLER_PREFIX = 'controller.'
+NUM_JOINTS = len(LOLA_JOINT_NAMES)
+REPORT_PERIOD = 1.0  # [s] repeated hold reasons are logged at most this often
+_INDEXES = np.arange(NUM_JOINTS, dtype=np.uint8)
+
+
+@dataclass(frozen=True)
+class WholeBodyNodeParameters:
+    """The node's own parameters (the controller's are `controller.*`)."""
+
+    joint_input: str = parameter(
+        'joint_states', 'joint state topic: joint_states (by name) or sensors/joint_positions '
+        '(LoLA order)', choices=('joint_states', 'sensors/joint_positions'), read_only=True)
+    max_reference_age: float = parameter(
+        0.05, 'a walk/com_ref or walk/footsteps older than this is stale: hold [s]',
+        minimum=0.001, maximum=10.0)
+    reference_lead: float = parameter(
+        0.01, 'walk/com_ref holds the CoM for its stamp plus this (planner delta) [s]',
+        minimum=0.0, maximum=0.1)
+    stiffness: float = parameter(1.0, 'joint stiffness while walking', minimum=0.0,
+                                 maximum=1.0, read_only=True)
+    initial_stiffness: float = parameter(
+        0.0, 'ramp start when sensors/joint_stiffnesses was not received', minimum=0.0,
+        maximum=1.0, read_only=True)
+    ramp_duration: float = parameter(1.0, 'stiffness ramp on activation [s]', minimum=0.01,
+                                     maximum=10.0, read_only=True)
+    height_settle_duration: float = parameter(
+        1.0, 'after the ramp, the CoM height goes from the measured to the planned one over '
+        'this [s]', minimum=0.01, maximum=10.0, read_only=True)
+    autostart: bool = parameter(True, 'activate on the first valid joint state',
+                                read_only=True)
+    urdf: str = parameter('', "robot URDF (empty: the suite's NAO model)", read_only=True)
+
+
+# --- pure conversions (message <-> arrays) ------------------------------------------------------
+def joint_positions_from_joint_state(msg) -> np.ndarray:
+    """25 joint positions in LoLA order from a sensor_msgs/JointState (by name).
+
+    Missing joints, a name/position length mismatch or non-finite values give NaN entries (the
+    controller then holds); extra names (e.g. RHipYawPitch) are ignored.
+    """
+    out = np.full(NUM_JOINTS, np.nan)
+    names, positions = list(msg.name), np.asarray(msg.position, dtype=float).reshape(-1)
+    if len(names) != positions.size:
+        return out
+    index = {name: k for k, name in enumerate(LOLA_JOINT_NAMES)}
+    for name, value in zip(names, positions):
+        k = index.get(name)
+        if k is not None:
+            out[k] = value
+    return out
+
+
+def joint_positions_from_lola(msg) -> np.ndarray:
+    """25 joint positions from nao_lola_sensor_msgs/JointPositions (NaN if misshaped)."""
+    values = np.asarray(msg.positions, dtype=float).reshape(-1)
+    return values if values.size == NUM_JOINTS else np.full(NUM_JOINTS, np.nan)
+
+
+def lola_positions_msg(positions) -> object:
+    """nao_lola_command_msgs/JointPositions for all 25 indexes [rad]."""
+    msg = msgs.get('nao_lola_command_msgs/msg/JointPositions')()
+    msg.indexes = _INDEXES.copy()
+    msg.positions = np.asarray(positions, dtype=np.float32).reshape(-1)
+    return msg
+
+
+def lola_stiffnesses_msg(stiffness: float) -> object:
+    """nao_lola_command_msgs/JointStiffnesses: the same stiffness on all 25 indexes."""
+    msg = msgs.get('nao_lola_command_msgs/msg/JointStiffnesses')()
+    msg.indexes = _INDEXES.copy()
+    msg.stiffnesses = np.full(NUM_JOINTS, stiffness, dtype=np.float32)
+    return msg
+
+
+def reference_from_msgs(com_ref, footsteps, reference_lead: float) -> WholeBodyReference:
+    """The controller's reference from the latest walk/com_ref and walk/footsteps.
+
+    Its time is the older of the two stamps (that is the age the staleness check sees); the CoM
+    is moved back along its velocity from stamp + reference_lead to that time.
+
+    Raises:
+        StateError: a footstep time is NaN (from the conversions).
+    """
+    com_time = conversions.time_from_msg(com_ref.header.stamp)
+    plan_time = conversions.time_from_msg(footsteps.header.stamp)
+    position, velocity, _ = conversions.com_state_arrays(com_ref)
+    time = min(com_time, plan_time)
+    position = position - velocity * (com_time + reference_lead - time)
+    steps = tuple(conversions.footstep_from_msg(step) for step in footsteps.steps)
+    return WholeBodyReference(time, position, velocity, steps)
+
+
+class WholeBodyNode:
+    """The node's logic on a node handle (rclpy's Node or the runtime's)."""
+
+    def __init__(self, node, *, model: RobotModel | None = None):
+        """Declare parameters, load the model, build the controller, create the topics.
+
+        Args:
+            node: rclpy Node or ismpc_ros.runtime Node.
+            model: robot model (default: from the `urdf` parameter or the suite's NAO).
+
+        Raises:
+            ParameterError: a parameter is out of range or inconsistent.
+        """
+        self.node = node
+        self.params = declare_parameters(node, WholeBodyNodeParameters)
+        self.config = declare_config_parameters(node, WholeBodyConfig, CONTROLLER_PREFIX)
+        watch_parameters(node, WholeBodyNodeParameters, lambda: self.params, self._apply)
+        if model is None:
+            path = self.params.urdf
+            if not path:
+                from ismpc_sim_bridge import model as nao
+                path = nao.urdf_path()
+            model = RobotModel.from_urdf(path)
+        self.controller = WholeBodyController(model, self._controller_config())
+        self.ramp = StiffnessRamp(duration=self.params.ramp_duration,
+                                  target=self.params.stiffness)
+        self.height = HeightBlend(self.params.height_settle_duration)
+        self._log = node.get_logger()
+        self._clock = node.get_clock()
+        self._com_ref = None
+        self._footsteps = None
+        self._measured_stiffness = None
+        self._angle = None
+        self._hold_posture = None
+        self._ramp_finished = False
+        self._holding_kind = None
+        self._reported_at = -math.inf
+        self.active = False
+        self.last_command = None
+        self.last_status = None
+
+        self._pub_positions = node.create_publisher(
+            msgs.get('nao_lola_command_msgs/msg/JointPositions'), 'effectors/joint_positions',
+            QOS_DEPTH)
+        self._pub_stiffnesses = node.create_publisher(
+            msgs.get('nao_lola_command_msgs/msg/JointStiffnesses'),
+            'effectors/joint_stiffnesses', QOS_DEPTH)
+        if self.params.joint_input == 'joint_states':
+            node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
+                                     self._on_joint_state, QOS_DEPTH)
+        else:
+            node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/JointPositions'),
+                                     'sensors/joint_positions', self._on_lola_positions,
+                                     QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses'),
+                                 'sensors/joint_stiffnesses', self._on_stiffnesses, QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
+                                 self._on_angle, QOS_DEPTH)
+        com_state = msgs.get('ismpc/msg/CoMState')
+        node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
+        node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
+                                 self._on_footsteps, QOS_DEPTH)
+
+    def _controller_config(self) -> WholeBodyConfig:
+        # the node checks the age itself (reference time = the older stamp), same limit
+        return WholeBodyConfig(**{**self.config.__dict__,
+                                  'max_reference_age': self.params.max_reference_age})
+
+    def _apply(self, params: WholeBodyNodeParameters) -> None:
+        self.params = params
+        self.controller.config = self._controller_config()
+
+    # --- inputs ----------------------------------------------------------------------------------
+    def _on_com_ref(self, msg) -> None:
+        self._com_ref = msg
+
+    def _on_footsteps(self, msg) -> None:
+        self._footsteps = msg
+
+    def _on_stiffnesses(self, msg) -> None:
+        values = np.asarray(msg.stiffnesses, dtype=float)
+        if values.size and np.all(np.isfinite(values)):
+            self._measured_stiffness = float(np.clip(values.min(), 0.0, 1.0))
+
+    def _on_angle(self, msg) -> None:
+        # no header on sensors/*: the arrival time stamps it
+        self._angle = (np.array([msg.x, msg.y], dtype=float), self._now())
+
+    def _tilt(self, now: float):
+        """Torso (roll, pitch) for the tilt compensation, None when missing or old."""
+        if self._angle is None or now - self._angle[1] > self.params.max_reference_age:
+            return None
+        return self._angle[0]
+
+    def _on_joint_state(self, msg) -> None:
+        self._control(joint_positions_from_joint_state(msg))
+
+    def _on_lola_positions(self, msg) -> None:
+        self._control(joint_positions_from_lola(msg))
+
+    # --- activation ------------------------------------------------------------------------------
+    def activate(self) -> None:
+        """Start the stiffness ramp now (holding the posture measured next)."""
+        now = self._now()
+        initial = (self._measured_stiffness if self._measured_stiffness is not None
+                   else self.params.initial_stiffness)
+        self.ramp.start(now, initial=initial)
+        self.active = True
+        self._log.info(f'activating: stiffness {initial:.2f} -> {self.params.stiffness:.2f} '
+                       f'over {self.params.ramp_duration:.2f} s, holding the posture')
+
+    def _now(self) -> float:
+        return self._clock.now().nanoseconds * 1e-9
+
+    # --- control ---------------------------------------------------------------------------------
+    def _control(self, measured: np.ndarray) -> None:
+        now = self._now()
+        valid = measured.shape == (NUM_JOINTS,) and bool(np.all(np.isfinite(measured)))
+        if not self.active:
+            if not valid:
+                self._report('invalid_joints', 'not activating: the joint state is not '
+                             f'{NUM_JOINTS} finite values')
+                return
+            if not self.params.autostart:
+                return
+            self.activate()
+        if not self.ramp.done(now):
+            if self._hold_posture is None:
+                if not valid:
+                    self._report('invalid_joints', 'ramping: joint state not finite, waiting')
+                    return
+                self._hold_posture = self.controller.model.clamp(measured)
+            self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.ramp.value(now)))
+            self._pub_positions.publish(lola_positions_msg(self._hold_posture))
+            self.last_command = self._hold_posture.copy()
+            return
+        reference = self._reference(now)
+        if not self._ramp_finished:
+            # a hold before the first tracking step keeps the ramp's posture
+            self._ramp_finished = True
+            if self._hold_posture is not None:
+                self.controller.hold_posture(self._hold_posture)
+        if valid and not self.height.started:
+            left, right, com = self.controller.model.soles_and_com_in_torso(measured)
+            self.height.start(now, com[2] - min(left[2, 3], right[2, 3]))
+        command = self.controller.step(measured, reference, now, torso_tilt=self._tilt(now))
+        joints = command.joint_positions
+        self.last_status = command.status
+        self.last_command = np.asarray(joints, dtype=float).copy()
+        self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.params.stiffness))
+        self._pub_positions.publish(lola_positions_msg(joints))
+        if command.status.holding:
+            self._report(command.status.name, f'holding the posture '
+                         f'({command.status.name}): {command.message}')
+        else:
+            if self._holding_kind is not None:
+                self._log.info('tracking the planner again')
+                self._holding_kind = None
+            if command.status is WholeBodyStatus.TRACKING_ERROR:
+                self._log.warning(command.message, throttle_duration_sec=1.0,
+                                  throttle_time_source_type=self._clock)
+
+    def _reference(self, now: float) -> WholeBodyReference | None:
+        if self._com_ref is None or self._footsteps is None:
+            return None
+        try:
+            reference = reference_from_msgs(self._com_ref, self._footsteps,
+                                            self.params.reference_lead)
+            position, velocity = self.height.apply(reference.time, reference.com_position,
+                                                   reference.com_velocity)
+            return WholeBodyReference(reference.time, position, velocity, reference.footsteps)
+        except Exception as exc:  # noqa: BLE001 - a bad message must not stop the controller
+            self._report('bad_reference', f'cannot read the planner reference: {exc}')
+            return _invalid_reference(now)
+
+    def _report(self, kind: str, text: str) -> None:
+        """Warn now when the reason changes, then at most once per second (sim time)."""
+        now = self._now()
+        if kind == self._holding_kind and now - self._reported_at < REPORT_PERIOD:
+            return
+        self._holding_kind = kind
+        self._reported_at = now
+        self._log.warning(text)
+
+    @property
+    def phase(self) -> Phase | None:
+        """Support phase of the last tracking step (None before)."""
+        return self.controller.phase
+
+
+def _invalid_reference(now: float) -> WholeBodyReference:
+    """A reference the controller rejects as malformed (so it holds and says why)."""
+    return WholeBodyReference(now, np.full(3, math.nan), np.zeros(3), ())
+
+
+def main(args=None) -> int:
+    """`ros2 run ismpc whole_body`."""
+    from ismpc_ros.ros_adapter import run_node
+    return run_node(WholeBodyNode, NODE_NAME, args)
