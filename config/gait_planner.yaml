@@ -9,6 +9,15 @@
                                # walk/*_prediction: 1 = all, 5 = every 50 ms
     planner:
       sampling_period: 0.01    # [s] the node's timer period
-      com_height: 0.26         # [m]
+      com_height: 0.25         # [m] the PyBullet NAO: 0.26-0.28 m saturates knee and hip
+                               # roll torques (benchmarks/pybullet_walk.py); the paper: 0.26
       step_duration: 0.3       # [s]
       double_support_duration: 0.1  # [s]
+      horizon_duration: 0.6    # [s] T_h = 2 T_step, S = 2 footsteps (the paper)
+      tail: periodic           # periodic (the paper), anticipative or truncated
+      # The kinematic whole-body controller follows the reference a few cycles late; fed
+      # back every tick (gain 1, the paper's loop on the LIP), that lag integrates and the
+      # robot walks away from its plan. 0 = the planner runs on its own LIP (the whole-body
+      # and tilt compensation absorb disturbances), as in benchmarks/pybullet_walk.py.
+      state_feedback_position: 0.0
+      state_feedback_velocity: 0.0

@@ -2,7 +2,7 @@
 # `ros2 param describe /nao_sim_bridge <name>` shows each parameter's range and unit. The sim.*
 # parameters are ismpc_sim_bridge.physics.NaoSimConfig's fields (read-only: restart to change).
 # In ROS (sim.launch.py) the bridge is the clock: publish_clock true, use_sim_time false.
-nao_sim_bridge:
+/**/nao_sim_bridge:  # any namespace (rcl wildcard)
   ros__parameters:
     gui: false                 # true: a PyBullet window; default headless (DIRECT)
     seed: 0                    # sensor noise

@@ -1,7 +1,7 @@
 # ros__parameters of the state_estimator node (walk/com_state, odom and TF odom -> base_link from
 # joint_states, imu and sensors/fsr only). The estimator.* parameters are
 # ismpc_core.estimation.EstimatorConfig's fields (read-only: restart to change).
-state_estimator:
+/**/state_estimator:  # any namespace (rcl wildcard)
   ros__parameters:
     use_ground_truth: false    # DEBUGGING ONLY: republish sim/ground_truth/{com,odom}
     frame_id: odom

@@ -61,6 +61,8 @@ class RunData:
     cop: Series | None = None
     status: Series | None = None
     cmd_vel: Series | None = None
+    true_yaw: Series | None = None    # torso yaw of sim/ground_truth/odom ('yaw' [rad])
+    true_feet: Series | None = None   # sim/ground_truth/feet: 'left', 'right' = (x, y, z, yaw)
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
 
@@ -107,7 +109,9 @@ def _read(reader) -> RunData:
     for key, relative in (('com_state', 'walk/com_state'), ('true_com', 'sim/ground_truth/com'),
                           ('com_ref', 'walk/com_ref'), ('zmp_ref', 'walk/zmp_ref'),
                           ('cop', 'sim/ground_truth/cop'), ('status', 'walk/mpc_status'),
-                          ('cmd_vel', 'cmd_vel'), ('plans', 'walk/footsteps')):
+                          ('cmd_vel', 'cmd_vel'), ('plans', 'walk/footsteps'),
+                          ('true_odom', 'sim/ground_truth/odom'),
+                          ('true_feet', 'sim/ground_truth/feet')):
         for c in _match(reader.connections, relative):
             wanted[c.topic] = key
     samples: dict[str, list] = {key: [] for key in wanted.values()}
@@ -142,6 +146,18 @@ def _read(reader) -> RunData:
     if samples.get('cmd_vel'):
         run.cmd_vel = _series(samples['cmd_vel'], lambda m: {
             'command': [m.linear.x, m.linear.y, m.angular.z]})
+    if samples.get('true_odom'):
+        run.true_yaw = _series(samples['true_odom'], lambda m: {
+            'yaw': quaternion_to_yaw(m.pose.pose.orientation)})
+    if samples.get('true_feet'):
+        def feet(m):
+            poses = list(m.poses)[:2]
+            rows = [[p.position.x, p.position.y, p.position.z, quaternion_to_yaw(p.orientation)]
+                    for p in poses]
+            return {'left': rows[0], 'right': rows[1]}
+        run.true_feet = _series([(t, m) for t, m in samples['true_feet'] if len(m.poses) >= 2],
+                                feet) if any(len(m.poses) >= 2
+                                             for _, m in samples['true_feet']) else None
     for t, m in samples.get('plans', []):
         steps = [(int(s.side), s.pose.position.x, s.pose.position.y,
                   quaternion_to_yaw(s.pose.orientation), time_from_msg(s.touchdown),
@@ -226,6 +242,9 @@ def _plan_at(run: RunData, t: float):
 
 
 def _heading(run: RunData, t: float) -> float | None:
+    if run.true_yaw is not None and len(run.true_yaw):
+        i = min(int(np.searchsorted(run.true_yaw.t, t)), len(run.true_yaw) - 1)
+        return float(run.true_yaw.values['yaw'][i])
     plan = _plan_at(run, t)
     if plan is None:
         return None
@@ -292,9 +311,37 @@ def velocity_errors(run: RunData, transient: float = 2.0, window: float | None =
     return result
 
 
+CONTACT_HEIGHT = 0.002  # [m] a true sole this close to the ground is a contact
+
+
+def true_support_feet(run: RunData, t: float) -> list[tuple[int, float, float, float]]:
+    """(side, x, y, yaw) of the true soles on the ground at t (sim/ground_truth/feet)."""
+    feet = run.true_feet
+    i = min(int(np.searchsorted(feet.t, t)), len(feet) - 1)
+    result = []
+    for side, key in ((0, 'left'), (1, 'right')):
+        x, y, z, yaw = feet.values[key][i]
+        if z < CONTACT_HEIGHT:
+            result.append((side, x, y, yaw))
+    return result
+
+
 def cop_in_support(run: RunData) -> float | None:
-    """Fraction of CoP samples inside the support polygon of the plan in force (None: no CoP)."""
-    if run.cop is None or not run.plans:
+    """Fraction of CoP samples inside the support polygon (None: no CoP).
+
+    The true support polygon (the hull of the true soles within CONTACT_HEIGHT of the ground)
+    when the bag has sim/ground_truth/feet; else the support feet of the plan in force.
+    """
+    if run.cop is None:
+        return None
+    if run.true_feet is not None and len(run.true_feet):
+        inside, total = 0, 0
+        for t, point in zip(run.cop.t, run.cop.values['point']):
+            feet = true_support_feet(run, float(t))
+            total += 1
+            inside += in_support_polygon(point, feet)
+        return inside / total if total else None
+    if not run.plans:
         return None
     inside, total = 0, 0
     for t, point in zip(run.cop.t, run.cop.values['point']):

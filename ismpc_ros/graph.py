@@ -30,6 +30,9 @@ EXECUTABLES = {
     'gait_planner': 'ismpc_ros.nodes.gait_planner:GaitPlannerNode',
     'lip_plant': 'ismpc_ros.nodes.lip_plant:LipPlantNode',
     'scenario_player': 'ismpc_ros.nodes.scenario_player:ScenarioPlayerNode',
+    'nao_sim_bridge': 'ismpc_ros.nodes.nao_sim_bridge:NaoSimBridgeNode',
+    'state_estimator': 'ismpc_ros.nodes.state_estimator:StateEstimatorNode',
+    'whole_body': 'ismpc_ros.nodes.whole_body:WholeBodyNode',
 }
 _GRAPH_KEYS = {'duration', 'namespace', 'nodes'}
 _NODE_KEYS = {'executable', 'name', 'namespace', 'parameter_files', 'parameters'}

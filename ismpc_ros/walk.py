@@ -1,9 +1,15 @@
-"""`ismpc walk` without the CLI: the gait planner node closed on a plant node, recorded.
+"""`ismpc walk` without the CLI: the gait planner node closed on a plant, recorded.
 
-Graph (creation order = order at equal times): scenario_player (cmd_vel, sim/push), the plant
-(walk/com_state), gait_planner. Leaves in the output directory what INTERFACE.md section 5 asks
-(bag/, summary.json, top_view.png, time_series.png), without the ground-truth topics only the
-physics simulator has.
+Graphs (creation order = order at equal times):
+
+* `pybullet` (default, the robot): scenario_player (cmd_vel, sim/push), nao_sim_bridge (the
+  PyBullet NAO behind nao_lola_client's topics), state_estimator (walk/com_state from
+  joint_states, imu, fsr), gait_planner, whole_body (effectors/*), each with its
+  `config/<node>.yaml`, as `sim.launch.py` starts them;
+* `lip`: scenario_player, lip_plant (the LIP behind walk/com_state), gait_planner.
+
+Leaves in the output directory what INTERFACE.md section 5 asks (bag/, summary.json,
+top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 """
 
 import dataclasses
@@ -20,7 +26,8 @@ from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
 from ismpc_ros.parameters import config_parameter_fields
 from ismpc_ros.runtime import Runtime
 
-PLANTS = ('lip',)
+PLANTS = ('pybullet', 'lip')
+CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
 CHUNK = 0.1  # [s] simulated time between fall checks
 
 
@@ -63,7 +70,35 @@ def _planner_classes(config_cls, planner_cls):
     return config_cls, planner_cls
 
 
-def run_walk(scenario, out_dir: Path | str, *, plant: str = 'lip', seed: int = 0,
+def _node_parameters(node_name: str, overrides: dict | None = None) -> dict:
+    """The node's config/<node>.yaml values (as a launch file passes them) plus overrides."""
+    from ismpc_ros.graph import load_ros_parameters
+    path = CONFIG_DIR / f'{node_name}.yaml'
+    values = load_ros_parameters(path, node_name) if path.exists() else {}
+    values.update(overrides or {})
+    return values
+
+
+def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls):
+    """scenario_player, nao_sim_bridge, state_estimator, gait_planner, whole_body."""
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+    from ismpc_ros.nodes.state_estimator import StateEstimatorNode
+    from ismpc_ros.nodes.whole_body import WholeBodyNode
+    ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
+    bridge = NaoSimBridgeNode(runtime.create_node(
+        'nao_sim_bridge', parameter_overrides=_node_parameters(
+            'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False})))
+    StateEstimatorNode(runtime.create_node(
+        'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
+    GaitPlannerNode(runtime.create_node(
+        'gait_planner', parameter_overrides=_node_parameters('gait_planner', overrides)),
+        config_cls=config_cls, planner_cls=planner_cls)
+    WholeBodyNode(runtime.create_node(
+        'whole_body', parameter_overrides=_node_parameters('whole_body')))
+    return bridge
+
+
+def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: int = 0,
              plots: bool = True, overwrite: bool = False, config_cls=None,
              planner_cls=None) -> dict:
     """Walk a scenario in the standalone runtime and leave the run directory.
@@ -71,7 +106,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'lip', seed: int = 0
     Args:
         scenario: an `ismpc_core.scenario.Scenario` (see `load_scenario`).
         out_dir: the run directory (created; its bag/ must not exist unless `overwrite`).
-        plant: 'lip' (the robot issue adds 'pybullet').
+        plant: 'pybullet' (the simulated NAO, default) or 'lip'.
         seed: seed of the plant's noise.
         plots: write the PNG plots.
         overwrite: replace an existing run in out_dir.
@@ -102,21 +137,28 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'lip', seed: int = 0
 
     runtime = Runtime(seed=seed, record=bag)
     wall_start = time.perf_counter()
+    plant_node = None
     try:
-        ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
-        plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
-            'com_height': float(config.com_height),
-            'reference_period': float(config.sampling_period),
-            'integration_period': float(config.sampling_period),
-            'seed': int(seed)}))
-        GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides=overrides),
-                        config_cls=config_cls, planner_cls=planner_cls)
+        if plant == 'pybullet':
+            plant_node = _robot_graph(runtime, scenario, overrides, seed, config_cls,
+                                      planner_cls)
+        else:
+            ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
+            plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
+                'com_height': float(config.com_height),
+                'reference_period': float(config.sampling_period),
+                'integration_period': float(config.sampling_period),
+                'seed': int(seed)}))
+            GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides=overrides),
+                            config_cls=config_cls, planner_cls=planner_cls)
         end = float(scenario.duration)
         while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen:
             runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
         sim_duration = runtime.now_ns * 1e-9
     finally:
         runtime.close()
+        if plant_node is not None and hasattr(plant_node, 'close'):
+            plant_node.close()
     wall = time.perf_counter() - wall_start
     run = analysis.read_run(bag)
     summary = analysis.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,

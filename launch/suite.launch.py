@@ -1,5 +1,8 @@
 """The suite's nodes, shared by sim.launch.py and robot.launch.py (they differ by one include).
 
+state_estimator, gait_planner and whole_body: everything between the robot's nao_lola topics
+(joint_states, imu, sensors/*, effectors/*) and cmd_vel.
+
 Arguments: use_sim_time, namespace, record (true: `ros2 bag record` every topic but /clock to
 `bag`, MCAP), bag.
 """
@@ -40,10 +43,24 @@ def generate_launch_description():
                               description='record every topic but /clock with ros2 bag'),
         DeclareLaunchArgument('bag', default_value='ismpc_bag',
                               description='output directory of the recorded bag (must not exist)'),
+        # joint_states + imu + sensors/fsr -> walk/com_state, odom, /tf
+        Node(
+            package='ismpc', executable='state_estimator', name='state_estimator',
+            namespace=namespace, output='screen', emulate_tty=True,
+            parameters=[PathJoinSubstitution([config, 'state_estimator.yaml']),
+                        {'use_sim_time': ParameterValue(use_sim_time, value_type=bool)}],
+        ),
         Node(
             package='ismpc', executable='gait_planner', name='gait_planner',
             namespace=namespace, output='screen', emulate_tty=True,
             parameters=[PathJoinSubstitution([config, 'gait_planner.yaml']),
+                        {'use_sim_time': ParameterValue(use_sim_time, value_type=bool)}],
+        ),
+        # walk/com_ref + walk/footsteps + joint_states -> effectors/joint_{positions,stiffnesses}
+        Node(
+            package='ismpc', executable='whole_body', name='whole_body',
+            namespace=namespace, output='screen', emulate_tty=True,
+            parameters=[PathJoinSubstitution([config, 'whole_body.yaml']),
                         {'use_sim_time': ParameterValue(use_sim_time, value_type=bool)}],
         ),
         # Simulation: stamp with /clock. On the robot there is no /clock, and --use-sim-time

@@ -1,4 +1,4 @@
-"""`ismpc walk --plant lip --scenario FILE --out DIR`: walk a scenario, leave a recorded run."""
+"""`ismpc walk [--plant pybullet|lip] --scenario FILE --out DIR`: walk a scenario, recorded."""
 
 import logging
 from pathlib import Path
@@ -10,8 +10,9 @@ HELP = ('walk a scenario: the gait planner node closed on a plant node in the st
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc walk`."""
-    parser.add_argument('--plant', choices=['lip'], default='lip',
-                        help='what the planner walks: lip = the LIP plant node (default)')
+    parser.add_argument('--plant', choices=['pybullet', 'lip'], default='pybullet',
+                        help='what the planner walks: pybullet = the simulated NAO (bridge, '
+                             'estimator, whole-body nodes; default), lip = the LIP plant node')
     parser.add_argument('--scenario', required=True, type=Path,
                         help='scenario file (config/scenarios/*.yaml)')
     parser.add_argument('--out', required=True, type=Path, help='run directory to write')

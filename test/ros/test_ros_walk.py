@@ -12,7 +12,13 @@ from ismpc_core.errors import ScenarioError
 from ismpc_core.scenario import load_scenario
 from ismpc_ros import cli
 from ismpc_ros.analysis import read_run
-from ismpc_ros.walk import OutputDirError, run_walk
+from ismpc_ros.walk import OutputDirError
+from ismpc_ros.walk import run_walk as _run_walk
+
+
+def run_walk(*args, **kwargs):
+    """These tests walk the LIP plant (the PyBullet robot is test/sim's)."""
+    return _run_walk(*args, plant='lip', **kwargs)
 
 # INTERFACE.md section 3 (+ the section 2 topics a simulator publishes), resolved.
 EXPECTED_TOPICS = {
