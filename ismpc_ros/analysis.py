@@ -61,7 +61,7 @@ class RunData:
     cop: Series | None = None
     status: Series | None = None
     cmd_vel: Series | None = None
-    true_yaw: Series | None = None    # torso yaw of sim/ground_truth/odom ('yaw' [rad])
+    true_yaw: Series | None = None    # sim/ground_truth/odom: torso 'yaw' [rad], 'position'
     true_feet: Series | None = None   # sim/ground_truth/feet: 'left', 'right' = (x, y, z, yaw)
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
@@ -148,7 +148,9 @@ def _read(reader) -> RunData:
             'command': [m.linear.x, m.linear.y, m.angular.z]})
     if samples.get('true_odom'):
         run.true_yaw = _series(samples['true_odom'], lambda m: {
-            'yaw': quaternion_to_yaw(m.pose.pose.orientation)})
+            'yaw': quaternion_to_yaw(m.pose.pose.orientation),
+            'position': [m.pose.pose.position.x, m.pose.pose.position.y,
+                         m.pose.pose.position.z]})
     if samples.get('true_feet'):
         def feet(m):
             poses = list(m.poses)[:2]
@@ -378,7 +380,8 @@ def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
         'fell': fall_time is not None,
         'fall_time': _finite_or_none(fall_time),
         'duration': float(duration),
-        'distance': path_length(run.true_com or run.com_state),
+        # INTERFACE.md: the torso's xy path length (the true one when the bag has it)
+        'distance': path_length(run.true_yaw or run.true_com or run.com_state),
         'velocity_error': velocity_errors(run),
         'cop_in_support': cop_in_support(run),
         'mpc_tick_p50': float(np.percentile(ticks, 50)) if ticks.size else None,

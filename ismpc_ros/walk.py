@@ -18,6 +18,8 @@ from pathlib import Path
 import shutil
 import time
 
+import numpy as np
+
 from ismpc_core.errors import IsmpcError, ScenarioError
 from ismpc_ros import analysis
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
@@ -90,17 +92,38 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls):
             'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False})))
     StateEstimatorNode(runtime.create_node(
         'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
-    GaitPlannerNode(runtime.create_node(
+    planner = GaitPlannerNode(runtime.create_node(
         'gait_planner', parameter_overrides=_node_parameters('gait_planner', overrides)),
         config_cls=config_cls, planner_cls=planner_cls)
     WholeBodyNode(runtime.create_node(
         'whole_body', parameter_overrides=_node_parameters('whole_body')))
-    return bridge
+    return bridge, planner
+
+
+def _track(plant_node, path: list) -> None:
+    """Add the true torso's xy motion since the last call to path = [length, last xy]."""
+    sample = getattr(plant_node, 'last_sample', None)
+    if sample is None:
+        return
+    xy = np.asarray(sample.ground_truth.torso_position[:2], dtype=float)
+    if path:
+        path[0] += float(np.linalg.norm(xy - path[1]))
+        path[1] = xy
+    else:
+        path.extend([0.0, xy])
+
+
+def _progress_line(t: float, planner_node, path: list) -> str:
+    """'t = ... s, distance ... m (torso path, 0.1 s samples), planner status'."""
+    output = getattr(planner_node, 'last_output', None)
+    status = output.status.name if output is not None else 'NO_STATE'
+    distance = f'{path[0]:.2f} m' if path else 'n/a'
+    return f'  t = {t:5.1f} s   distance {distance}   planner {status}'
 
 
 def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: int = 0,
              plots: bool = True, overwrite: bool = False, config_cls=None,
-             planner_cls=None) -> dict:
+             planner_cls=None, progress=None, progress_period: float = 2.0) -> dict:
     """Walk a scenario in the standalone runtime and leave the run directory.
 
     Args:
@@ -112,6 +135,8 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         overwrite: replace an existing run in out_dir.
         config_cls: planner configuration class (default ismpc_core.planner's).
         planner_cls: planner class (default ismpc_core.planner.GaitPlanner).
+        progress: optional callable given a progress line every `progress_period` sim seconds.
+        progress_period: [s] of sim time.
 
     Returns:
         The summary (also written to out_dir/summary.json).
@@ -140,8 +165,8 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     plant_node = None
     try:
         if plant == 'pybullet':
-            plant_node = _robot_graph(runtime, scenario, overrides, seed, config_cls,
-                                      planner_cls)
+            plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
+                                                    config_cls, planner_cls)
         else:
             ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
             plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
@@ -149,11 +174,18 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
                 'reference_period': float(config.sampling_period),
                 'integration_period': float(config.sampling_period),
                 'seed': int(seed)}))
-            GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides=overrides),
-                            config_cls=config_cls, planner_cls=planner_cls)
+            planner_node = GaitPlannerNode(
+                runtime.create_node('gait_planner', parameter_overrides=overrides),
+                config_cls=config_cls, planner_cls=planner_cls)
         end = float(scenario.duration)
+        path, next_report = [], 0.0
         while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen:
             runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
+            now = runtime.now_ns * 1e-9
+            _track(plant_node, path)
+            if progress is not None and (now >= next_report - 1e-9 or now >= end - 1e-9):
+                progress(_progress_line(now, planner_node, path))
+                next_report += progress_period
         sim_duration = runtime.now_ns * 1e-9
     finally:
         runtime.close()

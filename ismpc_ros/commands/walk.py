@@ -31,8 +31,11 @@ def run(args) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format='%(message)s')
     scenario = load_scenario(args.scenario)  # a malformed file fails before anything runs
+    print(f'walking {args.scenario} ({scenario.duration:.1f} s simulated) on the '
+          f'{args.plant} plant', flush=True)
     summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
-                       plots=not args.no_plots, overwrite=args.overwrite)
+                       plots=not args.no_plots, overwrite=args.overwrite,
+                       progress=lambda line: print(line, flush=True))
     tick = summary['mpc_tick_p50']
     fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
     print(f'{args.out}: {summary["duration"]:.2f} s simulated, {fall}, '
@@ -40,4 +43,10 @@ def run(args) -> int:
           f'tick p50 {tick * 1e3 if tick is not None else float("nan"):.2f} ms, '
           f'fallbacks {summary["mpc_fallbacks"]}, '
           f'real-time factor {summary["real_time_factor"] or float("nan"):.1f}')
+    err = summary.get('velocity_error') or {}
+    if err.get('vx') is not None:
+        print(f'  velocity error vx {err["vx"]:.4f} m/s, vy {err["vy"]:.4f} m/s, wz '
+              f'{err["wz"]:.4f} rad/s; CoP in support {summary["cop_in_support"]}; tick p99 '
+              f'{(summary["mpc_tick_p99"] or float("nan")) * 1e3:.2f} ms -> '
+              f'{args.out}/summary.json')
     return 1 if summary['fell'] else 0
