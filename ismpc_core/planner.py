@@ -130,6 +130,8 @@ class GaitPlannerConfig:
                                       "the paper's cost)", 0.0, 1e9)
     recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
                                            0.0, 1e9)
+    velocity_integral_gain: float = _param(0.5, 'integral action per step on the velocity '
+                                           'error (0 = cost (15) alone)', 0.0, 2.0)
     state_feedback_position: float = _param(1.0, 'gain on the measured CoM position (1 = '
                                             'measured every tick, the paper; 0 = own LIP)',
                                             0.0, 1.0)
@@ -349,6 +351,7 @@ class GaitPlanner:
         self._k_last = None
         self._previous_slots = {}
         self._last_state = None
+        self._velocity_integral = np.zeros(2)
 
     @property
     def stopped(self) -> bool:
@@ -394,10 +397,11 @@ class GaitPlanner:
 
     # ------------------------------------------------------------ the schedule
 
-    def _commit(self, k: int) -> None:
+    def _commit(self, k: int, ref: VelocityReference | None = None) -> None:
         """Freeze planned supports within n_freeze of touchdown; remember landed feet."""
         if self._plan is None:
             return
+        count = len(self._committed)
         for s in self._plan.supports:
             if s.committed or s.touchdown - k > self.n_freeze:
                 continue
@@ -410,7 +414,34 @@ class GaitPlanner:
             self._feet[s.side] = (np.array(s.position, dtype=float), float(s.yaw))
             if s.kind is SupportKind.STAND:
                 break
+        if ref is not None:
+            for i in range(count, len(self._committed)):
+                self._integrate_velocity(self._committed[:i + 1], ref)
         del self._committed[:-4]
+
+    def _integrate_velocity(self, chain, ref: VelocityReference) -> None:
+        """Integral action on the step velocity (velocity_integral_gain; 0 = off).
+
+        With the footsteps a, b, c of three consecutive STEPs, the gait's midline moved by
+        (c - a) / 2 in one step: v_step = R(psi)' (c - a) / (2 T_step) in the heading frame.
+        I += gain (v_ref - v_step), and the planner tracks v_ref + I. Cost (15) alone leaves a
+        steady-state error (the plan keeps promising the velocity later in the horizon, most
+        visibly sideways: 0.0137 of 0.02 m/s on the LIP); the integral removes it. I is
+        bounded by half the reference plus 1 cm/s, and cleared when stopping.
+        """
+        gain = self.config.velocity_integral_gain
+        if gain <= 0.0 or len(chain) < 3 or not self._walking_requested(ref):
+            return
+        a, _, c = chain[-3:]
+        if any(s.kind is not SupportKind.STEP for s in chain[-3:]):
+            return
+        psi = c.yaw + float(wrap_angle(a.yaw - c.yaw)) / 2.0
+        v_step = rotation(psi).T @ (np.asarray(c.position) - np.asarray(a.position)) / (
+            2.0 * self.config.step_duration)
+        command = np.array([ref.vx, ref.vy])
+        bound = 0.5 * np.abs(command) + 0.01
+        self._velocity_integral = np.clip(self._velocity_integral + gain * (command - v_step),
+                                          -bound, bound)
 
     def _stand_centre(self) -> np.ndarray:
         return 0.5 * (self._feet[Side.LEFT][0] + self._feet[Side.RIGHT][0])
@@ -640,8 +671,16 @@ class GaitPlanner:
             ref = VelocityReference()
         state, state_notes = self._state(observation)
         notes += state_notes
-        self._commit(k)
+        self._commit(k, ref)
         walk = self._walking_requested(ref)
+        if not walk:
+            self._velocity_integral = np.zeros(2)
+        command = ref
+        if walk and np.any(self._velocity_integral):
+            # the planner tracks command + I (see _integrate_velocity); walk/stop decisions
+            # and the reported reference stay the command's
+            ref = VelocityReference(ref.vx + float(self._velocity_integral[0]),
+                                    ref.vy + float(self._velocity_integral[1]), ref.wz)
         # the nominal QP; when stopping and that fails, the stop one step later; then the
         # recovery QP, whose ZMP regions are the real soles minus recovery_margin instead of
         # the nominal central squares (same pattern: only values change)
@@ -711,7 +750,7 @@ class GaitPlanner:
             residual = float('nan')
             status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
         return self._output(k, time, state, controls, zmp_pred, future, status, result,
-                            residual, notes, ref, start)
+                            residual, notes, command, start)
 
     def _excess(self, ctx, x) -> float:
         """Largest distance of the planned ZMP outside the nominal regions [m]."""

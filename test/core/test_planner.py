@@ -71,11 +71,10 @@ def test_steady_velocity_tracking_each_tail(tail):
     assert len(windows) >= 4
     for _, _, ref, achieved in windows:
         if ref[0] > 0:
-            # forward within 10 %; lateral: a known steady-state bias of cost (15) against
-            # the ZMP-velocity cost (0.0137 of 0.02 m/s periodic, 0.0094 anticipative, see
-            # the issue note), checked at 60 % so that a regression still shows
+            # within 10 % of the larger component (with the default integral action; cost
+            # (15) alone leaves 0.0137 of 0.02 m/s sideways, see the next test)
             assert abs(achieved[0] - ref[0]) < 0.1 * 0.06
-            assert 0.4 * ref[1] < achieved[1] < 1.1 * ref[1]
+            assert abs(achieved[1] - ref[1]) < 0.1 * 0.06
 
 
 def test_turning_in_place_rotates_the_feet_within_the_bound():
@@ -344,3 +343,14 @@ def test_state_feedback_gain_zero_plans_on_the_planners_own_lip():
 
     assert np.allclose(run(0.0, True), run(0.0, False))
     assert np.linalg.norm(run(1.0, True) - run(1.0, False)) > 0.005
+
+
+def test_without_integral_action_cost_15_leaves_a_sideways_steady_state_error():
+    """The measured limitation that motivates velocity_integral_gain: with it off, walking at
+    (0.06, 0.02) m/s achieves about 0.014 m/s sideways; with it on, 0.02."""
+    scenario_ = scenario(8.0, (0.0, 0, 0, 0), (0.5, 0.06, 0.02, 0))
+    off = velocity_windows(run_lip_walk(scenario_, config=GaitPlannerConfig(
+        velocity_integral_gain=0.0)))[-1][3]
+    on = velocity_windows(run_lip_walk(scenario_))[-1][3]
+    assert off[1] < 0.8 * 0.02
+    assert abs(on[1] - 0.02) < 0.1 * 0.02
