@@ -6,8 +6,9 @@
    (0.1 s double support), so 4.1 s is the middle of the left foot's single support; +y pushes
    away from the swing foot, -y towards it.
 2. The fastest forward speed sustained for 10 s: the command ramps up in 4 steps of 1 s and
-   holds for 10 s; sustained = no fall and the true speed over the last 10 s within 20 % of
-   the command.
+   holds for 10 s; sustained = no fall, the true speed over the last 10 s within 20 % of the
+   command and the true CoP in the true support polygon in at least 95 % of the samples (the
+   acceptance of `ismpc walk`).
 
     python benchmarks/robot_limits.py [--push-only | --speed-only] [--json FILE]
 
@@ -66,7 +67,7 @@ def speed_sustained(speed: float) -> tuple[bool, float]:
     i, j = np.searchsorted(com.t, [4.5, 14.4])
     achieved = float(np.linalg.norm(com.values['position'][j, :2] - com.values['position'][i, :2])
                      / (com.t[j] - com.t[i]))
-    ok = abs(achieved - speed) <= 0.2 * speed
+    ok = abs(achieved - speed) <= 0.2 * speed and (summary['cop_in_support'] or 0.0) >= 0.95
     print(f'  {speed:.3f} m/s: achieved {achieved:.3f} m/s over 10 s, CoP in support '
           f'{summary["cop_in_support"]:.3f} -> {"sustained" if ok else "not sustained"}',
           flush=True)
