@@ -9,8 +9,16 @@
    LIP in a plain loop with the same commands. Per tick it measures the bare `planner.step`, the
    same call inside the node, the node's whole tick callback (conversions, step, publishing) and
    the whole runtime cycle (every callback of the period, scheduling, delivery, recording).
-   What the node and the runtime add = cycle - step inside the node; the target is under 20 %
-   of the bare step.
+   What the node and the runtime add = cycle - step inside the node.
+
+   The runtime's own cost, the figure of the target (under 20 % of the mean bare step), is
+   everything between the clock reads of `Runtime._publish` and of the delivery in
+   `Runtime._deliver` (`Runtime.stats`): the type check, serialising each message once,
+   appending it to the MCAP bag, queueing it per subscriber, deserialising a copy per delivery,
+   and those clock reads. Reported next to it, and not hidden: the scheduling around the
+   callbacks (timer heap, clock advance and /clock, dispatch: the cycle minus the time in node
+   callbacks, the runtime's publish time inside them given back), and closing the bag (chunk
+   index, summary, metadata.yaml), once per run.
 
 Uses ismpc_core.planner when it exists; `--fake` (or its absence) uses the test suite's fake
 planner, which measures the runtime's overhead against a near-zero planner cost.
@@ -122,6 +130,20 @@ def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride
 
     node.planner.step = timed_step
     node._timer.callback = timed_tick
+    in_nodes = [0.0]  # time in node callbacks, minus the runtime's publish time inside them
+
+    def timed(callback):
+        def call(*args):
+            publish_before = runtime.stats['publish_seconds']
+            start = CLOCK()
+            callback(*args)
+            elapsed = CLOCK() - start
+            in_nodes[0] += elapsed - (runtime.stats['publish_seconds'] - publish_before)
+        return call
+
+    for each in runtime.nodes:
+        for entity in each._timers + each._subscriptions:
+            entity.callback = timed(entity.callback)
     cycles = []
     ticks = int(round(scenario.duration / dt))
     for i in range(1, ticks + 1):
@@ -129,7 +151,10 @@ def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride
         runtime.run(until=i * dt)
         cycles.append(CLOCK() - start)
     stats = dict(runtime.stats)
+    stats['node_seconds'] = in_nodes[0]
+    start = CLOCK()
     runtime.close()
+    stats['close_seconds'] = CLOCK() - start
     return np.array(step_times), np.array(tick_times), np.array(cycles), statuses, stats
 
 
@@ -173,7 +198,12 @@ def _round(config_cls, planner_cls, config, scenario, workdir: Path, stride: int
         'added by nodes + runtime per tick': cycles[-n:] - steps[-n:],
         '  of which the planner node': ticks[-n:] - steps[-n:],
         'runtime': (stats['publish_seconds'] + stats['deliver_seconds']) / total,
-        'published': stats['published'] / total, 'statuses': statuses,
+        # the rest of the cycles: neither node code nor publish/delivery
+        'scheduling': (float(np.sum(cycles)) - stats['node_seconds'] - stats['publish_seconds']
+                       - stats['deliver_seconds']) / total,
+        'close': stats['close_seconds'],
+        'published': stats['published'] / total, 'delivered': stats['delivered'] / total,
+        'statuses': statuses,
         'real_time_factor': scenario.duration / float(np.sum(cycles)),
     }
 
@@ -195,7 +225,8 @@ def bench_ticks(fake: bool, workdir: Path, duration: float, stride: int, rounds:
           f'best of {rounds} rounds (status counts {counts}) ==')
     best = {}
     for key in results[0]:
-        if key in ('runtime', 'published', 'statuses', 'real_time_factor'):
+        if key in ('runtime', 'scheduling', 'close', 'published', 'delivered', 'statuses',
+                   'real_time_factor'):
             continue
         p50 = min(np.percentile(r[key], 50) for r in results)
         p99 = min(np.percentile(r[key], 99) for r in results)
@@ -207,12 +238,21 @@ def bench_ticks(fake: bool, workdir: Path, duration: float, stride: int, rounds:
     added_p50, added_mean = best['added by nodes + runtime per tick']
     node_p50, node_mean = best['  of which the planner node']
     runtime = min(r['runtime'] for r in results)
+    scheduling = min(r['scheduling'] for r in results)
+    close = min(r['close'] for r in results)
+    ticks = len(results[0]['statuses'])
     print(f'nodes + runtime add {added_p50 / bare_p50 * 100.0:.1f} % (p50; mean '
           f'{added_mean / bare_mean * 100.0:.1f} %) to the bare step, of which the planner '
           f"node's conversions and publishing {node_p50 / bare_p50 * 100.0:.1f} %")
-    print(f'the runtime itself (serialise, record, deliver: {results[0]["published"]:.1f} '
-          f'messages a tick) {runtime * 1e3:.3f} ms a tick = '
-          f'{runtime / bare_mean * 100.0:.1f} % of the mean bare step (target < 20 %)')
+    print(f'the runtime itself ({results[0]["published"]:.1f} messages published and '
+          f'{results[0]["delivered"]:.1f} delivered a tick: type check, serialise once, append '
+          f'to the MCAP bag, queue, deserialise a copy per delivery, the timing clock reads) '
+          f'{runtime * 1e3:.3f} ms a tick = {runtime / bare_mean * 100.0:.1f} % of the mean bare '
+          f'step (target < 20 %)')
+    print(f'  not in that figure: scheduling (timer heap, clock and /clock, dispatch) '
+          f'{scheduling * 1e3:.3f} ms a tick = {scheduling / bare_mean * 100.0:.1f} %, so all '
+          f'runtime work {(runtime + scheduling) / bare_mean * 100.0:.1f} %; closing the bag '
+          f'{close * 1e3:.1f} ms once = {close / ticks * 1e3:.3f} ms a tick over this run')
     print(f'real-time factor in the runtime: {max(r["real_time_factor"] for r in results):.1f}')
 
 

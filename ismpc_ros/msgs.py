@@ -18,13 +18,12 @@ code that works here does not raise AssertionError under rclpy. Hot loops build 
 import functools
 import importlib
 import os
-import struct
-import sys
 
 import numpy as np
 from rosbags.typesys.store import Typestore
 
 from ismpc_core.errors import IsmpcError
+from ismpc_ros import fast_cdr
 from ismpc_ros.typestore import build_typestore
 
 BACKEND_ENV = 'ISMPC_MSG_BACKEND'  # 'auto' (default), 'rclpy' or 'rosbags'
@@ -372,97 +371,88 @@ def _make_setattr(msgtype: str, checkers):
     return setattr_checked
 
 
-_SIZE_HINTS: dict[str, int] = {}  # per type: a buffer size that held its messages so far
-_CDR_LE_HEADER = b'\x00\x01\x00\x00'  # CDR encapsulation, little endian
+@functools.cache
+def codecs() -> fast_cdr.Codecs:
+    """The struct-based CDR writers and readers of the rosbags backend (`ismpc_ros.fast_cdr`)."""
+    return fast_cdr.Codecs(typestore())
 
 
 def serialize(msg) -> bytes | memoryview:
     """CDR bytes of a message of either backend (what DDS and rosbag2 carry).
 
-    Facade messages are written by rosbags' generated serialiser straight into a buffer sized
-    from the previous messages of the type, which skips rosbags' size pass (a third of the
-    cost for small messages); a message that does not fit is serialised again the usual way.
-    nav_msgs/Path, the largest message of a planner tick, has its own one-pack-per-pose
-    writer (`_serialize_path`). The bytes are always `typestore().serialize_cdr(msg, type)`'s.
+    Facade messages are written by `fast_cdr`'s writer of their type, one `struct` pack per
+    message; the bytes are always `typestore().serialize_cdr(msg, type)`'s (tested for every
+    type). A message that writer cannot take (a field of the wrong type, an array of the wrong
+    length, ...) goes through rosbags, which then serialises it or raises its own error.
     """
     name = getattr(type(msg), '__msgtype__', None)
     if not name:
         from rclpy.serialization import serialize_message  # rosidl class: only under ROS
         return serialize_message(msg)
-    store = typestore()
-    if name == 'nav_msgs/msg/Path':
-        data = _serialize_path(msg)
-        if data is not None:
-            return data
-    if sys.byteorder == 'little':
-        hint = _SIZE_HINTS.get(name)
-        if hint is not None:
-            buffer = memoryview(bytearray(hint))
-            try:
-                end = store.get_msgdef(name).serialize_cdr_le(buffer[4:], 0, msg, store) + 4
-            except (struct.error, ValueError, IndexError):
-                end = None  # too small for this one
-            if end is not None:
-                buffer[:4] = _CDR_LE_HEADER
-                return buffer[:end].toreadonly()
-    data = store.serialize_cdr(msg, name)
-    _SIZE_HINTS[name] = max(_SIZE_HINTS.get(name, 0), 2 * len(data) + 64)
-    return data
-
-
-def _align(pos: int, size: int) -> int:
-    return pos + (-pos) % size
+    write = codecs().writer(name)
+    if write is not None:
+        try:
+            return write(msg)
+        except Exception:  # noqa: BLE001 (rosbags below reports what is wrong, if anything)
+            pass
+    return typestore().serialize_cdr(msg, name)
 
 
 @functools.cache
-def _pose_stamped_struct(frame_length: int, phase: int) -> struct.Struct:
-    """CDR of one PoseStamped whose frame_id has `frame_length` bytes, starting at an offset
-    `phase` (mod 8) from the payload start: stamp, frame_id (+NUL), pad to 8, 7 doubles."""
-    head = 12 + frame_length + 1
-    pad = _align(phase + head, 8) - (phase + head)
-    return struct.Struct(f'<iII{frame_length + 1}s{pad}x7d')
+def serializer(name: str):
+    """`serialize` for messages of one type: `write(msg) -> bytes` (the runtime keeps one per
+    topic, skipping the per-message look-ups of `serialize`)."""
+    full = normalize_type_name(name)
+    write = codecs().writer(full) if backend() == 'rosbags' else None
+    if write is None:
+        return serialize
+    store = typestore()
+
+    def serialize_one(msg) -> bytes | memoryview:
+        try:
+            return write(msg)
+        except Exception:  # noqa: BLE001 (rosbags below reports what is wrong, if anything)
+            return store.serialize_cdr(msg, full)
+    return serialize_one
 
 
-def _serialize_path(msg) -> memoryview | None:
-    """nav_msgs/Path in CDR (little endian) with one pack per pose; None when not applicable.
+@functools.cache
+def deserializer(cls: type):
+    """`deserialize` into one class: `read(data) -> msg` (the runtime keeps one per
+    subscription)."""
+    name = getattr(cls, '__msgtype__', None)
+    read = codecs().reader(name) if name and hasattr(cls, '_ismpc_build') else None
+    if read is None:
+        return functools.partial(_deserialize_into, cls)
+    store = typestore()
 
-    The predicted-trajectory Paths are the largest messages of a tick, and rosbags' generic
-    serialiser walks every nested field of every pose. Applies when every pose shares one
-    frame_id (what `conversions.path_msg` builds); the bytes are rosbags' (tested).
-    """
-    poses = msg.poses
-    frame = msg.header.frame_id.encode()
-    pose_frames = {pose.header.frame_id for pose in poses}
-    if sys.byteorder != 'little' or len(pose_frames) > 1:
-        return None
-    pose_frame = pose_frames.pop().encode() if poses else b''
-    start = _align(12 + len(frame) + 1, 4)
-    first = start + 4
-    rest = _align(first + _pose_stamped_struct(len(pose_frame), first % 8).size, 8)
-    stride = _pose_stamped_struct(len(pose_frame), 0).size
-    size = 4 + (rest + stride * (len(poses) - 1) if poses else first)
-    buffer = bytearray(size)
-    buffer[:4] = _CDR_LE_HEADER
-    stamp = msg.header.stamp
-    struct.pack_into(f'<iII{len(frame) + 1}s', buffer, 4, stamp.sec, stamp.nanosec,
-                     len(frame) + 1, frame)
-    struct.pack_into('<I', buffer, 4 + start, len(poses))
-    offset = 4 + first
-    for pose in poses:
-        layout = _pose_stamped_struct(len(pose_frame), (offset - 4) % 8)
-        stamp = pose.header.stamp
-        position, orientation = pose.pose.position, pose.pose.orientation
-        layout.pack_into(buffer, offset, stamp.sec, stamp.nanosec, len(pose_frame) + 1,
-                         pose_frame, position.x, position.y, position.z, orientation.x,
-                         orientation.y, orientation.z, orientation.w)
-        offset += layout.size
-    return memoryview(buffer).toreadonly()
+    def deserialize_one(data):
+        try:
+            return read(data)
+        except Exception:  # noqa: BLE001 (rosbags below reports what is wrong, if anything)
+            return store.deserialize_cdr(data, name)
+    return deserialize_one
+
+
+def _deserialize_into(cls: type, data):
+    return deserialize(data, cls)
 
 
 def deserialize(data: bytes | memoryview, cls: type):
-    """A message of class `cls` (either backend) from CDR bytes."""
+    """A message of class `cls` (either backend) from CDR bytes.
+
+    On the rosbags backend `fast_cdr`'s reader of the type builds the message (the same
+    facade objects as `typestore().deserialize_cdr`, tested for every type); data it does not
+    take (big-endian, malformed) goes through rosbags, which reads it or raises its own error.
+    """
     name = getattr(cls, '__msgtype__', None)
     if name:
+        read = codecs().reader(name)
+        if read is not None:
+            try:
+                return read(data)
+            except Exception:  # noqa: BLE001 (rosbags below reports what is wrong, if anything)
+                pass
         return typestore().deserialize_cdr(data, name)
     from rclpy.serialization import deserialize_message
     return deserialize_message(bytes(data), cls)

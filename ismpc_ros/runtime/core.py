@@ -7,7 +7,9 @@ suite's nodes use, so the same node classes run here and under rclpy.
 Scheduling is deterministic: time jumps to the earliest timer deadline (ties: creation order),
 each due timer fires, and after every callback the messages it published are delivered in
 publication order (a subscription keeps at most its QoS depth, like keep-last) before anything
-else runs. Subscribers receive deserialised copies, as between ROS processes. Nothing waits on
+else runs. Subscribers receive deserialised copies, as between ROS processes: a message is
+serialised once (`msgs.serializer`), the same immutable bytes go to the bag and to every
+subscriber's queue, and each delivery deserialises its own message from them. Nothing waits on
 the wall clock: a run goes as fast as its callbacks compute.
 """
 
@@ -55,9 +57,12 @@ def qos_depth(qos_profile) -> int:
 
 
 class _Topic:
-    def __init__(self, name: str, msgtype: str):
+    def __init__(self, name: str, msgtype: str, msg_class: type):
         self.name = name
         self.msgtype = msgtype
+        self.msg_class = msg_class  # messages of this class need no type-name check
+        self.serialize = msgs.serializer(msgtype)
+        self.bag = None  # the recorder's channel handle once the topic is recorded
         self.publishers: list[Publisher] = []
         self.subscriptions: list[Subscription] = []
         self.message_count = 0
@@ -109,6 +114,7 @@ class Subscription:
         self._topic = topic
         self.msg_type = msg_type
         self.callback = callback
+        self.deserialize = msgs.deserializer(msg_type)
         self.queue: collections.deque = collections.deque(maxlen=depth)
         self._destroyed = False
 
@@ -521,7 +527,7 @@ class Runtime:
         msgtype = msgs.type_name(msg_type)
         topic = self._topics.get(name)
         if topic is None:
-            topic = self._topics[name] = _Topic(name, msgtype)
+            topic = self._topics[name] = _Topic(name, msgtype, msg_type)
         elif topic.msgtype != msgtype:
             raise GraphError(f'topic {name} has type {topic.msgtype}, not {msgtype}')
         return topic
@@ -529,6 +535,7 @@ class Runtime:
     def _on_advertise(self, topic: _Topic, publisher: Publisher) -> None:
         if self.recorder is not None:
             self.recorder.add_topic(topic.name, topic.msgtype, offered_qos(publisher.qos_depth))
+            topic.bag = self.recorder.channel(topic.name)
 
     def _forget(self, node: Node) -> None:
         self._nodes.remove(node)
@@ -562,29 +569,37 @@ class Runtime:
             self._publish(clock_topic, message)
 
     def _publish(self, topic: _Topic, msg) -> None:
+        # Everything between the two clock reads is the runtime's cost of a publication:
+        # type check, serialising once, recording those bytes, queueing them per subscriber.
         start = self._stats_clock()
-        if msgs.type_name(msg) != topic.msgtype:
+        if type(msg) is not topic.msg_class and msgs.type_name(msg) != topic.msgtype:
             raise msgs.MessageTypeError(
                 f'{topic.name} carries {topic.msgtype}, got {msgs.type_name(msg)}')
         topic.message_count += 1
-        record = self.recorder is not None and self.recorder.wants(topic.name)
-        if topic.subscriptions or record:
-            data = msgs.serialize(msg)
-            if record:
-                self.recorder.write(topic.name, self.now_ns, data)
-            for subscription in topic.subscriptions:
+        bag = topic.bag
+        subscriptions = topic.subscriptions
+        if subscriptions or bag is not None:
+            data = topic.serialize(msg)  # immutable bytes: shared by the bag and every queue
+            if bag is not None:
+                self.recorder.append(bag, self.now_ns, data)
+            ready = self._ready
+            for subscription in subscriptions:
                 subscription.queue.append(data)
-                self._ready.append(subscription)
-        self.stats['published'] += 1
-        self.stats['publish_seconds'] += self._stats_clock() - start
+                ready.append(subscription)
+        stats = self.stats
+        stats['published'] += 1
+        stats['publish_seconds'] += self._stats_clock() - start
 
     def _deliver(self) -> None:
-        while self._ready and not self._stop:
-            subscription = self._ready.popleft()
-            if not subscription.queue:
+        ready, stats, clock = self._ready, self.stats, self._stats_clock
+        while ready and not self._stop:
+            subscription = ready.popleft()
+            queue = subscription.queue
+            if not queue:
                 continue  # dropped by keep-last, or the subscription was destroyed
-            start = self._stats_clock()
-            message = msgs.deserialize(subscription.queue.popleft(), subscription.msg_type)
-            self.stats['deliver_seconds'] += self._stats_clock() - start
-            self.stats['delivered'] += 1
+            start = clock()
+            # a new message per subscriber: callbacks may change theirs
+            message = subscription.deserialize(queue.popleft())
+            stats['deliver_seconds'] += clock() - start
+            stats['delivered'] += 1
             subscription.callback(message)

@@ -2,9 +2,19 @@
 
 What `ros2 bag record` would write for the same graph: one connection per topic (resolved name,
 type, the publishers' offered QoS), CDR payloads, receive stamps in simulated time.
+
+rosbags' `Writer` writes the bag. Its `write` costs several microseconds a message (a BytesIO
+per record, min/max and counter updates in two objects, a connection lookup in a list), a
+large share of the runtime's cost per message, so `BagRecorder` appends each MCAP message
+record to rosbags' open chunk itself, with one `struct` pack, exactly as rosbags'
+`McapWriter.write` would (same bytes, same chunking; tested against `Writer.write`), and hands
+the per-connection counts and time bounds to the writer when the bag is closed. That path
+relies on rosbags' MCAP writer internals (0.11): when they are not as expected (another
+version, compression), every message goes through `Writer.write` instead.
 """
 
 from pathlib import Path
+import struct
 
 from rosbags.interfaces import (
     Qos,
@@ -20,6 +30,11 @@ from rosbags.typesys.store import Typestore
 from ismpc_core.errors import IsmpcError
 
 BAG_VERSION = 9
+# An MCAP Message record up to its data: opcode, record length, channel id, sequence,
+# log time, publish time (https://mcap.dev/spec#message-op0x05).
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+_MESSAGE_RECORD_FIELDS = 2 + 4 + 8 + 8  # the record length counts these and the data
+_CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk once it exceeds this [bytes]
 
 
 class RecorderError(IsmpcError):
@@ -61,33 +76,113 @@ class BagRecorder:
         self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._connections = {}
-        self.message_counts: dict[str, int] = {}
+        self._channels: dict[str, _Channel] = {}
+        self._storage = self._writer.storage if _appendable(self._writer) else None
+
+    @property
+    def message_counts(self) -> dict[str, int]:
+        """Messages written so far per recorded topic."""
+        return {topic: channel.count for topic, channel in self._channels.items()}
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
         """Register a topic (once; later publishers of the same topic add nothing)."""
         if topic in self.exclude or topic in self._connections:
             return
-        self._connections[topic] = self._writer.add_connection(
+        connection = self._writer.add_connection(
             topic, msgtype, typestore=self._typestore, offered_qos_profiles=[qos])
-        self.message_counts[topic] = 0
+        self._connections[topic] = connection
+        self._channels[topic] = _Channel(connection)
 
     def wants(self, topic: str) -> bool:
         """Whether messages of this topic are recorded."""
         return topic in self._connections
 
+    def channel(self, topic: str) -> '_Channel | None':
+        """The handle `append` takes for a registered topic (None: not recorded)."""
+        return self._channels.get(topic)
+
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one serialised message stamped at `timestamp_ns` (simulated time)."""
-        self._writer.write(self._connections[topic], timestamp_ns, data)
-        self.message_counts[topic] += 1
+        self.append(self._channels[topic], timestamp_ns, data)
+
+    def append(self, channel: '_Channel', timestamp_ns: int, data: bytes | memoryview) -> None:
+        """`write` to the topic of a `channel` handle (what the runtime calls)."""
+        channel.count += 1
+        storage = self._storage
+        if storage is None:
+            self._writer.write(channel.connection, timestamp_ns, data)
+            return
+        # invariant: the chunk, its message index and its time bounds are what
+        # McapWriter.write leaves (see the module docstring); the counts and the bag's time
+        # bounds are kept in the `_Channel`s and handed over in `close`.
+        chunk = storage.chunk
+        stream = chunk.bio
+        chunk.msgs[channel.id].append((timestamp_ns, stream.tell()))
+        stream.write(_MESSAGE_RECORD.pack(0x05, _MESSAGE_RECORD_FIELDS + len(data), channel.id,
+                                          0, timestamp_ns, timestamp_ns))
+        stream.write(data)
+        if timestamp_ns < chunk.message_start_time:
+            chunk.message_start_time = timestamp_ns
+        if timestamp_ns > chunk.message_end_time:
+            chunk.message_end_time = timestamp_ns
+        if timestamp_ns < channel.first_ns:
+            channel.first_ns = timestamp_ns
+        if timestamp_ns > channel.last_ns:
+            channel.last_ns = timestamp_ns
+        if stream.tell() > _CHUNK_LIMIT:
+            storage.close_chunk()
 
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        if self._writer is None:
+            return
+        if self._storage is not None:
+            self._hand_over_statistics()
+        self._writer.close()
+        self._writer = None
+
+    def _hand_over_statistics(self) -> None:
+        """Give rosbags' Writer and McapWriter the counts and time bounds `append` kept."""
+        writer, storage = self._writer, self._storage
+        for channel in self._channels.values():
+            if not channel.count:
+                continue
+            writer.counts[channel.id] += channel.count
+            storage.channel_stats[channel.id] += channel.count
+            writer.min_timestamp = min(writer.min_timestamp, channel.first_ns)
+            writer.max_timestamp = max(writer.max_timestamp, channel.last_ns)
+            storage.message_start_time = min(storage.message_start_time, channel.first_ns)
+            storage.message_end_time = max(storage.message_end_time, channel.last_ns)
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self.close()
+
+
+class _Channel:
+    """A recorded topic: its rosbags connection, its messages so far and their time bounds."""
+
+    __slots__ = ('connection', 'id', 'count', 'first_ns', 'last_ns')
+
+    def __init__(self, connection):
+        self.connection = connection
+        self.id = connection.id
+        self.count = 0
+        self.first_ns = 2**63 - 1  # rosbags' initial bounds
+        self.last_ns = 0
+
+
+def _appendable(writer: Writer) -> bool:
+    """Whether `BagRecorder.write` can append to the writer's MCAP chunk itself."""
+    storage = getattr(writer, 'storage', None)
+    chunk = getattr(storage, 'chunk', None)
+    return (getattr(getattr(writer, 'compression_mode', None), 'name', None) == 'NONE'
+            and type(storage).__name__ == 'McapWriter'
+            and all(hasattr(writer, name) for name in ('counts', 'min_timestamp',
+                                                        'max_timestamp'))
+            and all(hasattr(storage, name) for name in (
+                'channel_stats', 'message_start_time', 'message_end_time', 'close_chunk'))
+            and all(hasattr(chunk, name) for name in (
+                'bio', 'msgs', 'message_start_time', 'message_end_time')))

@@ -3,11 +3,13 @@
 from pathlib import Path
 
 from mcap.reader import make_reader
+import numpy as np
 from rosbags.highlevel import AnyReader
 import yaml
 
-from ismpc_ros import msgs
+from ismpc_ros import conversions, msgs
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.runtime.recorder import BagRecorder, offered_qos
 
 
 def _record(bag: Path) -> None:
@@ -86,3 +88,79 @@ def test_existing_bag_directory_is_refused(tmp_path):
     (tmp_path / 'bag').mkdir()
     with pytest.raises(RecorderError, match='exists'):
         Runtime(record=tmp_path / 'bag')
+
+
+def _write_many(recorder: BagRecorder, rng) -> list[tuple[str, int, bytes]]:
+    """Several topics, more than one MCAP chunk (> 1 MiB), uneven stamps; what was written."""
+    store = msgs.typestore()
+    topics = {'/a': 'geometry_msgs/msg/Twist', '/b': 'nav_msgs/msg/Path',
+              '/c': 'ismpc/msg/MpcStatus'}
+    for depth, (topic, msgtype) in enumerate(topics.items(), start=1):
+        recorder.add_topic(topic, msgtype, offered_qos(depth))
+    recorder.add_topic('/a', 'geometry_msgs/msg/Twist', offered_qos(5))  # once only
+    written = []
+    for i in range(3000):
+        topic = ('/a', '/b', '/c')[i % 3]
+        if topic == '/b':
+            times = np.arange(int(rng.integers(0, 40))) * 0.01
+            message = conversions.path_msg(i * 0.01, 'odom', times,
+                                           rng.normal(size=(len(times), 2)))
+        elif topic == '/c':
+            message = msgs.get('ismpc/msg/MpcStatus')(message='ü' * int(rng.integers(9)))
+        else:
+            message = msgs.get('geometry_msgs/msg/Twist')()
+            message.linear.x = float(rng.normal())
+        data = msgs.serialize(message)
+        assert bytes(data) == bytes(store.serialize_cdr(message, topics[topic]))
+        stamp = 5_000_000 * i + int(rng.integers(0, 3_000_000))  # not monotonic across topics
+        recorder.write(topic, stamp, data)
+        written.append((topic, stamp, bytes(data)))
+    return written
+
+
+def test_fast_append_writes_what_rosbags_writer_writes(tmp_path):
+    bags = {}
+    for mode in ('fast', 'rosbags'):
+        bag = tmp_path / mode / 'bag'
+        with BagRecorder(bag, msgs.typestore()) as recorder:
+            if mode == 'fast':
+                assert recorder._storage is not None  # the fast path is in use here
+            else:
+                recorder._storage = None  # every message through rosbags' Writer.write
+            written = _write_many(recorder, np.random.default_rng(2))
+            assert recorder.message_counts == {'/a': 1000, '/b': 1000, '/c': 1000}
+        bags[mode] = bag
+    (fast,), (reference,) = (list(bags[m].glob('*.mcap')) for m in ('fast', 'rosbags'))
+    assert fast.read_bytes() == reference.read_bytes()
+    assert ((bags['fast'] / 'metadata.yaml').read_text()
+            == (bags['rosbags'] / 'metadata.yaml').read_text())
+    with open(fast, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+        assert len(summary.chunk_indexes) > 1
+        assert summary.statistics.message_count == 3000
+    with AnyReader([bags['fast']], default_typestore=msgs.typestore()) as reader:
+        back = sorted((c.topic, t, bytes(raw)) for c, t, raw in reader.messages())
+    assert back == sorted(written)
+
+
+def test_runtime_bag_holds_the_published_bytes(tmp_path):
+    bag = tmp_path / 'bag'
+    rt = Runtime(record=bag)
+    node = rt.create_node('n')
+    plan_type = msgs.get('ismpc/msg/FootstepPlan')
+    publisher = node.create_publisher(plan_type, 'walk/footsteps', 10)
+    sent = []
+
+    def tick():
+        plan = plan_type(phase=len(sent) % 3)
+        plan.header.frame_id = 'odom'
+        plan.steps = [msgs.get('ismpc/msg/Footstep')(side=i % 2) for i in range(len(sent))]
+        publisher.publish(plan)
+        sent.append(bytes(msgs.typestore().serialize_cdr(plan, 'ismpc/msg/FootstepPlan')))
+
+    node.create_timer(0.1, tick)
+    node.create_subscription(plan_type, 'walk/footsteps', lambda m: m.steps.clear(), 10)
+    rt.run(until=0.5)
+    rt.close()
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        assert [bytes(raw) for _, _, raw in reader.messages()] == sent

@@ -2,6 +2,7 @@
 
 import logging
 
+import numpy as np
 import pytest
 
 from ismpc_ros import msgs
@@ -84,6 +85,94 @@ def test_messages_are_copies_delivered_after_the_publishing_callback(runtime):
     assert received[0] is not sent
     assert publisher.topic_name == '/robot/cmd_vel'
     assert runtime.topic_names_and_types() == [('/robot/cmd_vel', ['geometry_msgs/msg/Twist'])]
+
+
+def test_each_subscriber_gets_its_own_copy(runtime):
+    plan_type = msgs.get('ismpc/msg/FootstepPlan')
+    joints_type = msgs.get('nao_lola_command_msgs/msg/JointPositions')
+    node = runtime.create_node('n')
+    plans = node.create_publisher(plan_type, 'plan', 10)
+    joints = node.create_publisher(joints_type, 'joints', 10)
+    seen = {'plan': [], 'joints': []}
+
+    def vandal(message):  # changes everything it can of its copy
+        if hasattr(message, 'steps'):
+            message.steps[0].pose.position.x = 9.0
+            message.steps.append(msgs.get('ismpc/msg/Footstep')())
+            message.header.frame_id = 'changed'
+        else:
+            with pytest.raises(ValueError):
+                message.positions[0] = 9.0  # read-only views of the payload, as rosbags'
+            message.positions = np.zeros(2, dtype=np.float32)
+
+    for topic, message_type in (('plan', plan_type), ('joints', joints_type)):
+        node.create_subscription(message_type, topic, vandal, 10)
+        node.create_subscription(message_type, topic, seen[topic].append, 10)
+        node.create_subscription(message_type, topic, vandal, 10)
+        node.create_subscription(message_type, topic, seen[topic].append, 10)
+    plan = plan_type(phase=2)
+    plan.header.frame_id = 'odom'
+    plan.steps = [msgs.get('ismpc/msg/Footstep')(side=1)]
+    command = joints_type(indexes=[3, 4], positions=[0.5, -0.5])
+
+    def tick():
+        plans.publish(plan)
+        joints.publish(command)
+
+    node.create_timer(0.1, tick)
+    runtime.run(until=0.2)
+    assert len(seen['plan']) == 4 and len(seen['joints']) == 4
+    for received in seen['plan']:
+        assert received == plan and received is not plan
+        assert received.steps[0].pose.position.x == 0.0 and len(received.steps) == 1
+    for received in seen['joints']:
+        assert received.positions.tolist() == [0.5, -0.5]
+    assert plan.header.frame_id == 'odom' and len(plan.steps) == 1
+
+
+def test_a_message_is_serialised_once_for_all_subscribers_and_the_bag(tmp_path, monkeypatch):
+    calls = []
+    original = msgs.serializer
+
+    def counting(name):
+        serialize = original(name)
+
+        def serialize_counted(message):
+            calls.append(name)
+            return serialize(message)
+        return serialize_counted
+
+    monkeypatch.setattr(msgs, 'serializer', counting)
+    rt = Runtime(record=tmp_path / 'bag')
+    node = rt.create_node('n')
+    publisher = node.create_publisher(Twist, 'x', 10)
+    received = []
+    for _ in range(3):
+        node.create_subscription(Twist, 'x', received.append, 10)
+    node.create_timer(0.1, lambda: publisher.publish(Twist()))
+    rt.run(until=0.3)
+    rt.close()
+    assert calls == ['geometry_msgs/msg/Twist'] * 3 and len(received) == 9
+    assert rt.recorder.message_counts == {'/x': 3}
+
+
+def test_delivery_follows_publication_order_across_topics(runtime):
+    node = runtime.create_node('n')
+    order = []
+    publishers = {name: node.create_publisher(Twist, name, 10) for name in ('a', 'b', 'c')}
+    for name in ('c', 'a', 'b'):  # subscribed in another order than published
+        node.create_subscription(Twist, name, lambda m, name=name: order.append(
+            (name, m.linear.x)), 10)
+
+    def tick():
+        for value, name in enumerate(('b', 'a', 'c', 'a')):
+            message = Twist()
+            message.linear.x = float(value)
+            publishers[name].publish(message)
+
+    node.create_timer(0.1, tick)
+    runtime.run(until=0.1)
+    assert order == [('b', 0.0), ('a', 1.0), ('c', 2.0), ('a', 3.0)]
 
 
 def test_keep_last_depth_drops_old_messages(runtime):
