@@ -69,7 +69,9 @@ class IsMpcConfig:
     zmp_box_size: float = 0.02
     zmp_centre_weight: float = 0.0
     gravity: float = GRAVITY
-    osqp: OsqpSettings = field(default_factory=OsqpSettings)
+    # eps 1e-4: ZMP bounds met to ~1e-5 m, the results of Sect. IV unchanged (lip-compare:
+    # same boundedness and asymmetry as with 1e-5) at about 2/3 of the iterations
+    osqp: OsqpSettings = field(default_factory=lambda: OsqpSettings(eps_abs=1e-4, eps_rel=1e-4))
 
     def __post_init__(self):
         lip_omega(self.com_height, self.gravity)  # validates both

@@ -33,6 +33,7 @@ consecutive failures the planner comes to rest (STOPPED, latched until reset()).
 raises: bad references are held or saturated and reported in `PlannerOutput.message`.
 """
 
+import copy
 from dataclasses import dataclass, field, fields
 import math
 import time as _time
@@ -290,21 +291,30 @@ class GaitPlanner:
         if config.footstep_weight > 0.0:
             costs.append(FootstepRegularization(config.footstep_weight))
         # ZMP towards the region centres: zmp_centre_weight in nominal ticks (0 = the paper's
-        # cost), recovery_centre_weight in recovery plans (brings the CoM back over the
-        # nominal squares, so that the nominal QP becomes feasible again)
-        costs.append(ZmpCentreCostWithFootsteps(N, S))
-        if solver is None:
-            if config.solver == 'osqp':
-                solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
-                                                 eps_abs=config.osqp_tolerance,
-                                                 eps_rel=config.osqp_tolerance))
-            else:
-                solver = make_solver(config.solver)
-        self.qp = QpAssembler(self.layout, costs,
-                              [ZmpIntegration(dt, N), self.region, self.stability,
-                               self.kinematics, VelocityAverage(self._vel_g)],
-                              solver, variable_scale={'ux': 1.0 / dt, 'uy': 1.0 / dt},
-                              shift_blocks=('ux', 'zx', 'uy', 'zy'))
+        # cost: the term is then left out of the pattern, its z-f cross terms cost ~20 % of a
+        # tick), recovery_centre_weight in recovery plans (brings the CoM back over the
+        # nominal squares, so that the nominal QP becomes feasible again). The recovery plans
+        # have their own assembler (same constraints, this cost added) and solver.
+        centre = ZmpCentreCostWithFootsteps(N, S)
+
+        def make(extra_costs, qp_solver):
+            if qp_solver is None:
+                if config.solver == 'osqp':
+                    qp_solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
+                                                        eps_abs=config.osqp_tolerance,
+                                                        eps_rel=config.osqp_tolerance))
+                else:
+                    qp_solver = make_solver(config.solver)
+            return QpAssembler(self.layout, costs + extra_costs,
+                               [ZmpIntegration(dt, N), self.region, self.stability,
+                                self.kinematics, VelocityAverage(self._vel_g)],
+                               qp_solver, variable_scale={'ux': 1.0 / dt, 'uy': 1.0 / dt},
+                               shift_blocks=('ux', 'zx', 'uy', 'zy'))
+
+        # an injected solver (tests) is copied for the recovery QP before either is set up
+        recovery_solver = None if solver is None else copy.deepcopy(solver)
+        self.qp = make([centre] if config.zmp_centre_weight > 0.0 else [], solver)
+        self.recovery_qp = make([centre], recovery_solver)
         half = config.zmp_box_size / 2.0
         self._step_half = np.array([half, half])
         self._stand_half = np.array([half, half + config.lateral_distance_min / 2.0])
@@ -705,7 +715,8 @@ class GaitPlanner:
             supports, future, candidates = self._schedule(k, ref, stop_delay=stop_delay,
                                                           step_towards=towards)
             ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
-            sol = self.qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
+            qp = self.recovery_qp if wide else self.qp
+            sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
             if sol.x is not None:
                 break
         else:

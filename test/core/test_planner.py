@@ -211,14 +211,21 @@ def test_failing_qp_gives_fallback_then_stopped_without_exception():
     assert planner.stopped
 
 
-def test_failing_qp_mid_walk_uses_the_shifted_previous_plan():
+def test_failing_qp_mid_walk_uses_the_shifted_previous_plan(monkeypatch):
     log_ok = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)))
     assert np.all(log_ok.status == 0)
 
+    ticks = {'failing': set(range(119, 122))}   # shared by the nominal and recovery copies
+
     class FailAfter:
-        def __init__(self, n):
+        """OSQP, but every solve fails while the shared tick counter is in 'failing'."""
+
+        def __init__(self):
             from ismpc_core.solvers import OsqpSolver
-            self.inner, self.n, self.calls = OsqpSolver(), n, 0
+            self.inner = OsqpSolver()
+
+        def __deepcopy__(self, memo):
+            return FailAfter()
 
         def setup(self, *a, **kw):
             self.inner.setup(*a, **kw)
@@ -227,13 +234,18 @@ def test_failing_qp_mid_walk_uses_the_shifted_previous_plan():
             self.inner.update(*a, **kw)
 
         def solve(self):
-            self.calls += 1
             res = self.inner.solve()
-            if self.n <= self.calls < self.n + 6:  # 3 ticks: nominal and recovery QPs
+            if ticks['now'] in ticks['failing']:
                 return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
             return res
 
-    log = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), solver=FailAfter(120))
+    step = GaitPlanner.step
+
+    def counting_step(self, observation, time):
+        ticks['now'] = int(round(time / 0.01))
+        return step(self, observation, time)
+    monkeypatch.setattr(GaitPlanner, 'step', counting_step)
+    log = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), solver=FailAfter())
     assert list(log.status[119:122]) == [int(PlannerStatus.FALLBACK)] * 3
     assert np.all(log.status[122:] == 0)
     assert np.max(log.zmp_violation) < TOL   # the shifted plan keeps the ZMP in the support
