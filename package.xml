@@ -22,6 +22,7 @@
   <exec_depend>rosidl_default_runtime</exec_depend>
   <!-- Nodes, launch and recording. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

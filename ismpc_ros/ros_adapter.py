@@ -41,3 +41,59 @@ def run_node(node_class, node_name: str, args=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
+    """Like run_node, as a managed (lifecycle) node: the node's logic is built on `configure`,
+    `activate` calls its `activate()` (the whole-body node's stiffness ramp), `deactivate`
+    stops its commands (LoLA keeps the last posture). With the node's `autostart` parameter
+    true (the default) it configures and activates itself at startup; set it false to drive
+    the transitions with `ros2 lifecycle set <node> configure|activate|deactivate`.
+
+    Returns:
+        0 on a normal shutdown, 1 when configuring failed (the reason is logged as FATAL).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+    class _Managed(LifecycleNode):
+        shell = None
+        autostart = True
+        failed = False
+
+        def on_configure(self, state):
+            try:
+                self.shell = node_class(self)
+            except IsmpcError as exc:
+                self.get_logger().fatal(str(exc))
+                self.failed = True
+                return TransitionCallbackReturn.FAILURE
+            # activation is the lifecycle's from here on, not the first joint state's
+            self.autostart = bool(self.shell.params.autostart)
+            self.shell.manual_activation()
+            return TransitionCallbackReturn.SUCCESS
+
+        def on_activate(self, state):
+            self.shell.activate()
+            return super().on_activate(state)
+
+        def on_deactivate(self, state):
+            self.shell.deactivate()
+            return super().on_deactivate(state)
+
+    rclpy.init(args=sys.argv if args is None else args)
+    node = _Managed(node_name)
+    try:
+        node.trigger_configure()
+        if node.failed:
+            return 1
+        if node.autostart:
+            node.trigger_activate()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

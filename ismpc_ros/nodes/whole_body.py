@@ -13,7 +13,10 @@ IMU's `sensors/angle` (torso roll, pitch) feeds the controller's tilt compensati
 Activation (on the first valid joint state when `autostart` is true, or on `activate()`): the
 measured posture is held while the stiffness ramps from the robot's (or `initial_stiffness`) to
 `stiffness` over `ramp_duration`; only then does the controller command motion, the CoM height
-going from the measured one to the planner's over `height_settle_duration`.
+going from the measured one to the planner's over `height_settle_duration`. Under ROS
+(`ros2 run ismpc whole_body`) it is a managed (lifecycle) node, see
+`ismpc_ros.ros_adapter.run_lifecycle_node`: configure builds it, activate starts the ramp,
+deactivate stops commanding; with `autostart` true it configures and activates itself.
 
 Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
 `max_reference_age` (walk/com_ref or walk/footsteps stamp), a malformed plan or a footstep outside
@@ -244,12 +247,24 @@ class WholeBodyNode:
         self._control(joint_positions_from_lola(msg))
 
     # --- activation ------------------------------------------------------------------------------
+    def manual_activation(self) -> None:
+        """From now on only activate() starts the ramp (a lifecycle node drives it)."""
+        import dataclasses
+        self.params = dataclasses.replace(self.params, autostart=False)
+
+    def deactivate(self) -> None:
+        """Stop commanding (LoLA keeps the last posture); activate() ramps again."""
+        self.active = False
+        self._log.info('deactivated: no more commands, the robot keeps the last posture')
+
     def activate(self) -> None:
         """Start the stiffness ramp now (holding the posture measured next)."""
         now = self._now()
         initial = (self._measured_stiffness if self._measured_stiffness is not None
                    else self.params.initial_stiffness)
         self.ramp.start(now, initial=initial)
+        self._hold_posture = None      # hold the posture measured at this (re)activation
+        self._ramp_finished = False
         self.active = True
         self._log.info(f'activating: stiffness {initial:.2f} -> {self.params.stiffness:.2f} '
                        f'over {self.params.ramp_duration:.2f} s, holding the posture')
@@ -340,5 +355,5 @@ def _invalid_reference(now: float) -> WholeBodyReference:
 
 def main(args=None) -> int:
     """`ros2 run ismpc whole_body`."""
-    from ismpc_ros.ros_adapter import run_node
-    return run_node(WholeBodyNode, NODE_NAME, args)
+    from ismpc_ros.ros_adapter import run_lifecycle_node
+    return run_lifecycle_node(WholeBodyNode, NODE_NAME, args)

@@ -298,6 +298,33 @@ def test_autostart_off_waits_for_activate(runtime, robot, stand):
     assert node.active and node.last_status in (WholeBodyStatus.OK, WholeBodyStatus.SATURATED)
 
 
+def test_lifecycle_hooks_activate_deactivate_and_ramp_again(runtime, robot, stand):
+    """What the rclpy lifecycle wrapper calls: manual_activation on configure (autostart
+    ignored from then on), activate() and deactivate() on the transitions."""
+    node = _node(runtime, robot)            # autostart true, as in config/whole_body.yaml
+    node.manual_activation()
+    positions = _collect(runtime, '/effectors/joint_positions',
+                         'nao_lola_command_msgs/msg/JointPositions')
+    stiffnesses = _collect(runtime, '/effectors/joint_stiffnesses',
+                           'nao_lola_command_msgs/msg/JointStiffnesses')
+    Robot(runtime, stand)
+    Planner(runtime, robot, stand)
+    runtime.run(until=0.2)
+    assert positions == [] and not node.active      # joint states alone do not activate
+    node.activate()
+    runtime.run(until=0.5)
+    assert node.active and positions
+    node.deactivate()
+    count = len(positions)
+    runtime.run(until=0.7)
+    assert len(positions) <= count + 1 and not node.active   # at most the cycle in flight
+    before = len(stiffnesses)
+    node.activate()                                     # the ramp starts again from low
+    runtime.run(until=0.75)
+    ramped = [float(np.max(m.stiffnesses)) for m in stiffnesses[before:]]
+    assert ramped and ramped[0] < 1.0
+
+
 def test_bad_parameter_is_refused(runtime, robot):
     with pytest.raises(ParameterError, match='max_reference_age'):
         _node(runtime, robot, max_reference_age=-1.0)
