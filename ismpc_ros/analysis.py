@@ -363,6 +363,14 @@ def path_length(series: Series | None) -> float:
     return float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
 
 
+def displacement(series: Series | None) -> float:
+    """Straight-line xy distance from the first to the last sample of a position series [m]."""
+    if series is None or len(series) < 2:
+        return 0.0
+    xy = series.values['position'][:, :2]
+    return float(np.linalg.norm(xy[-1] - xy[0]))
+
+
 def _finite_or_none(value):
     return float(value) if value is not None and math.isfinite(value) else None
 
@@ -382,6 +390,8 @@ def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
         'duration': float(duration),
         # INTERFACE.md: the torso's xy path length (the true one when the bag has it)
         'distance': path_length(run.true_yaw or run.true_com or run.com_state),
+        # start to end, without the sway the path length includes [m]
+        'displacement': displacement(run.true_yaw or run.true_com or run.com_state),
         'velocity_error': velocity_errors(run),
         'cop_in_support': cop_in_support(run),
         'mpc_tick_p50': float(np.percentile(ticks, 50)) if ticks.size else None,

@@ -39,7 +39,8 @@ def run(args) -> int:
     tick = summary['mpc_tick_p50']
     fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
     print(f'{args.out}: {summary["duration"]:.2f} s simulated, {fall}, '
-          f'distance {summary["distance"]:.3f} m, '
+          f'distance {summary["distance"]:.3f} m (torso path; '
+          f'{summary.get("displacement", 0.0):.3f} m start to end), '
           f'tick p50 {tick * 1e3 if tick is not None else float("nan"):.2f} ms, '
           f'fallbacks {summary["mpc_fallbacks"]}, '
           f'real-time factor {summary["real_time_factor"] or float("nan"):.1f}')
