@@ -28,9 +28,21 @@ reference starts walking (one foot becomes the support after `start_delay`); a z
 closes the gait: the next free footstep lands beside the other foot (|along| <= stop_tolerance)
 and the ZMP settles in the box between the feet (if that QP is infeasible, e.g. just after a
 push, the stop is put off by one step). A footstep within `freeze_time` of its touchdown is
-frozen. A failed QP uses the shifted previous plan (FALLBACK); after `max_fallbacks`
-consecutive failures the planner comes to rest (STOPPED, latched until reset()). `step()` never
-raises: bad references are held or saturated and reported in `PlannerOutput.message`.
+frozen.
+
+When the nominal QP is infeasible (a push): from standing, a recovery step (one step, then
+stand); else a recovery plan on the same pattern whose ZMP regions are the real soles minus
+`recovery_margin`, with a ZMP-to-centre cost that brings the CoM back over the nominal squares
+(status INACCURATE, the excess in the message). When that fails too, the shifted previous
+plan (FALLBACK); after `max_fallbacks` consecutive failures the planner comes to rest
+(STOPPED, latched until reset()). `step()` never raises: bad references are held or saturated
+and reported in `PlannerOutput.message`.
+
+Two additions to the paper's loop, both parameters: integral action per step on the velocity
+error (`velocity_integral_gain`, see `_integrate_velocity`), and gains on the measured state
+(`state_feedback_position/velocity`: 1 = measured every tick as in the paper, 0 = the planner
+integrates its own LIP, which is what a kinematically controlled robot needs, see
+config/gait_planner.yaml).
 """
 
 import copy
