@@ -13,6 +13,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_ros import msgs
 from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
 
@@ -197,44 +198,16 @@ def landed_footsteps(run: RunData) -> list[tuple[int, float, float, float]]:
 def foot_corners(x: float, y: float, yaw: float, length: float = FOOT_LENGTH,
                  width: float = FOOT_WIDTH) -> np.ndarray:
     """Corners (4, 2) of a sole rectangle centred at (x, y) with heading yaw."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * [length / 2, width / 2]
-    return local @ np.array([[c, s], [-s, c]]) + [x, y]
-
-
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    pts = sorted(map(tuple, points))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return rectangle_corners((x, y), yaw, (length / 2, width / 2))
 
 
 def in_support_polygon(point, feet, tolerance: float = 1e-3) -> bool:
-    """Whether an (x, y) point lies in the convex hull of the given feet's soles."""
+    """Whether an (x, y) point lies in the convex hull of the given feet's soles (within
+    tolerance [m])."""
     if not feet:
         return False
-    hull = _convex_hull(np.vstack([foot_corners(f[1], f[2], f[3]) for f in feet]))
-    p = np.asarray(point, dtype=float)[:2]
-    for i in range(len(hull)):
-        a, b = hull[i], hull[(i + 1) % len(hull)]
-        edge, rel = b - a, p - a
-        cross = edge[0] * rel[1] - edge[1] * rel[0]
-        if cross < -tolerance * np.linalg.norm(edge):
-            return False
-    return True
+    hull = convex_hull(np.vstack([foot_corners(f[1], f[2], f[3]) for f in feet]))
+    return polygon_violation(point, hull) <= tolerance
 
 
 def _plan_at(run: RunData, t: float):

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from ismpc_core.footsteps import wrap_angle
+from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_core.lip import LipModel
 from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
 from ismpc_core.scenario import Scenario
@@ -60,50 +61,11 @@ def _rot_t(yaw):
     return np.array([[c, s], [-s, c]])
 
 
-def _square_corners(position, yaw, half):
-    c, s = math.cos(yaw), math.sin(yaw)
-    R = np.array([[c, -s], [s, c]])
-    corners = np.array([[half, half], [-half, half], [-half, -half], [half, -half]])
-    return np.asarray(position) + corners @ R.T
-
-
-def _hull(points):
-    """Convex hull (counter-clockwise) of 2-D points, monotone chain."""
-    pts = sorted(map(tuple, np.round(points, 12)))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def polygon_violation(point, polygon) -> float:
-    """Distance of point outside a convex CCW polygon (0 inside) [m] (edge-normal bound)."""
-    worst = -math.inf
-    n = len(polygon)
-    for i in range(n):
-        a, b = polygon[i], polygon[(i + 1) % n]
-        edge = b - a
-        normal = np.array([edge[1], -edge[0]]) / max(np.linalg.norm(edge), 1e-15)  # outward
-        worst = max(worst, float(normal @ (np.asarray(point) - a)))
-    return max(0.0, worst)
-
-
 def support_violation(zmp, phase: Phase, footsteps, half: float) -> float:
     """z outside the support: the contact's square, or the hull of both in double stance."""
     contacts = footsteps[:2] if phase is Phase.DOUBLE_STANCE else footsteps[:1]
-    corners = np.vstack([_square_corners(f.position, f.yaw, half) for f in contacts])
-    return polygon_violation(zmp, _hull(corners))
+    corners = np.vstack([rectangle_corners(f.position, f.yaw, half) for f in contacts])
+    return polygon_violation(zmp, convex_hull(corners))
 
 
 def footstep_violations(footsteps, config: GaitPlannerConfig) -> tuple[float, float]:
