@@ -2,9 +2,10 @@
 
     ros2 launch ismpc robot.launch.py [record:=true bag:=DIR] [namespace:=NS]
 
-Run on the robot (nao_lola_client talks to LoLA's socket). The state estimator and whole-body
-nodes that close the loop on the hardware join the suite include with the robot issue; until
-then the gait planner holds (walk/mpc_status NO_STATE) for want of walk/com_state.
+Run on the robot (nao_lola_client talks to LoLA's socket). The suite include is the one of
+sim.launch.py: state_estimator (needs nao_lola_client's joint_states, imu and sensors/fsr),
+gait_planner and whole_body (a managed node that activates itself, ramping the stiffness up
+before it commands). Without imu the estimator holds and the planner reports NO_STATE.
 """
 
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription

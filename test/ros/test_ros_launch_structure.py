@@ -174,3 +174,26 @@ def test_sim_plays_a_scenario_only_when_given_and_the_plant_is_the_clock(load_la
     plant_files, plant_overrides = nodes['lip_plant'].kwargs['parameters']
     assert resolve(plant_files, context) == '<share:ismpc>/config/lip_plant.yaml'
     assert plant_overrides == {'use_sim_time': False, 'publish_clock': True}
+
+
+def test_sim_runs_the_pybullet_robot_by_default_and_the_lip_on_request(load_launch):
+    sim = load_launch('sim.launch.py')
+    defaults = declared(sim)
+    assert defaults['plant'] == 'pybullet'
+    nodes = {n.kwargs['executable']: n for n in of_kind(sim, 'Node')}
+    assert condition_holds(nodes['nao_sim_bridge'], defaults)
+    assert not condition_holds(nodes['lip_plant'], defaults)
+    lip = {**defaults, 'plant': 'lip'}
+    assert condition_holds(nodes['lip_plant'], lip)
+    assert not condition_holds(nodes['nao_sim_bridge'], lip)
+    files, overrides = nodes['nao_sim_bridge'].kwargs['parameters']
+    assert resolve(files, defaults) == '<share:ismpc>/config/nao_sim_bridge.yaml'
+    assert overrides == {'use_sim_time': False, 'publish_clock': True}
+
+
+def test_the_suite_holds_estimator_planner_and_whole_body(load_launch):
+    suite = load_launch('suite.launch.py')
+    executables = [n.kwargs['executable'] for n in of_kind(suite, 'Node')]
+    assert executables == ['state_estimator', 'gait_planner', 'whole_body']
+    for name in executables:
+        assert (REPO / 'config' / f'{name}.yaml').is_file()
