@@ -5,7 +5,8 @@ Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState)
 `walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
 `walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
 `state_timeout`, or not finite) it does not plan blindly: it publishes only `walk/mpc_status`
-with status NO_STATE, and warns at most once per second.
+with status NO_STATE, and warns at most once per second (during its first second, before any
+estimate has arrived, it only logs once at INFO that it is waiting: the estimator starts after it).
 
 Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and the planner's as
 `planner.<field>` of `GaitPlannerConfig` (read-only: they shape the QP, restart to change them).
@@ -79,6 +80,7 @@ class GaitPlannerNode:
         self._state = None
         self._started = False
         self._holding = False
+        self._first_tick = None
         self.last_output = None
 
         com_state = msgs.get('ismpc/msg/CoMState')
@@ -129,6 +131,8 @@ class GaitPlannerNode:
         start = time.perf_counter()
         now_ns = self._clock.now().nanoseconds
         now = now_ns * 1e-9
+        if self._first_tick is None:
+            self._first_tick = now
         problem = self._state_problem(now_ns)
         observation = None
         if not problem:
@@ -140,7 +144,11 @@ class GaitPlannerNode:
         frame = self.params.frame_id
         if problem:
             self._holding = True
-            self._warn_throttled(f'holding, not planning: {problem}')
+            if self._state is None and not self._started and now - self._first_tick < 1.0:
+                # the estimator starts after us: waiting for its first message is normal
+                self._log.info(f'waiting for walk/com_state: {problem}', once=True)
+            else:
+                self._warn_throttled(f'holding, not planning: {problem}')
             self._pub_status.publish(conversions.hold_status_msg(
                 now, frame, f'holding: {problem}', time.perf_counter() - start))
             return

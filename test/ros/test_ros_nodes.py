@@ -50,8 +50,10 @@ def test_no_state_means_hold_and_a_warning_per_second(runtime, caplog):
     assert len(status) == 300 and all(s.status == s.NO_STATE for s in status)
     assert 'no walk/com_state' in status[0].message
     assert refs == [] and planner.planner.steps == []
+    # the first second is the normal wait for the estimator's first message (one INFO line),
+    # then one warning per second
     warnings = [r for r in caplog.records if 'holding' in r.getMessage()]
-    assert len(warnings) == 3
+    assert len(warnings) == 2 and all(r.levelno == logging.WARNING for r in warnings)
 
 
 def test_fresh_state_plans_every_tick_and_resets_once(runtime):
