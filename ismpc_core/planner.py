@@ -370,7 +370,6 @@ class GaitPlanner:
         self._reference = VelocityReference()
         self._failures = 0
         self._stopped = False
-        self._k_last = None
         self._previous_slots = {}
         self._last_state = None
         self._velocity_integral = np.zeros(2)
@@ -668,7 +667,7 @@ class GaitPlanner:
                          'predicted state')
             return predicted, notes
         measured = np.stack([com, vel, zmp])
-        predicted = getattr(self, '_last_state', None)
+        predicted = self._last_state
         if predicted is None:
             return measured, notes
         # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
@@ -681,7 +680,7 @@ class GaitPlanner:
         return used, notes
 
     def _predicted_state(self) -> np.ndarray:
-        last = getattr(self, '_last_state', None)
+        last = self._last_state
         if last is None:
             return np.stack([self._zmp, np.zeros(2), self._zmp])
         return last
@@ -759,7 +758,6 @@ class GaitPlanner:
             status = PlannerStatus.STOPPED if self._stopped else (
                 PlannerStatus.OK if result.status is SolveStatus.SOLVED and not recovery
                 else PlannerStatus.INACCURATE)
-            self._last_ctx, self._last_x = ctx, x
         else:
             self._failures += 1
             notes.append(f'QP {result.status.name.lower()}: {result.detail}')
@@ -798,7 +796,7 @@ class GaitPlanner:
         start would pair them with their predecessors' values (and multipliers).
         """
         slots = {s.touchdown: s.slot for s in future if s.slot >= 0}
-        previous = getattr(self, '_previous_slots', {})
+        previous = self._previous_slots
         self._previous_slots = slots
         moved = {m: previous[t] for t, m in slots.items() if t in previous}
         if all(m == j for m, j in moved.items()):
@@ -848,7 +846,6 @@ class GaitPlanner:
         nxt = self.model.integrate(state, controls[0], dt)
         self._zmp = nxt[2].copy()
         self._last_state = nxt
-        self._k_last = k
         com_pred = self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
         h = self.config.com_height
         acc = self.omega ** 2 * (nxt[0] - nxt[2])

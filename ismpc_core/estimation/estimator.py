@@ -37,6 +37,7 @@ from ismpc_core.estimation.filters import (
     SupportDetector,
 )
 from ismpc_core.types import Phase, Side
+from ismpc_core.validation import finite_vector
 
 GRAVITY = 9.80665  # [m/s^2], standard
 # NAO FSR cell positions in the sole frames (x, y) [m]: the published positions in the ankle
@@ -230,16 +231,6 @@ def quaternion_of(rotation: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def _vector(value, size: int) -> np.ndarray | None:
-    try:
-        array = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        return None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        return None
-    return array
-
-
 @dataclass
 class _Anchor:
     side: Side
@@ -335,17 +326,17 @@ class StateEstimator:
 
     def _update(self, sample: EstimatorInput, time: float) -> EstimatorOutput:
         cfg = self.config
-        joints = _vector(sample.joint_positions, self._num_joints)
-        accel = _vector(sample.accelerometer, 3)
-        gyro = _vector(sample.gyroscope, 3)
-        fsr = _vector(sample.fsr, 8)
+        joints = finite_vector(sample.joint_positions, self._num_joints)
+        accel = finite_vector(sample.accelerometer, 3)
+        gyro = finite_vector(sample.gyroscope, 3)
+        fsr = finite_vector(sample.fsr, 8)
         if joints is None or accel is None or gyro is None or fsr is None:
             return self._invalid(time, 'joint, IMU or FSR values missing, mis-shaped or NaN')
         if not math.isfinite(time):
             return self._invalid(time, 'time must be finite')
         angle = None
         if sample.angle is not None and cfg.use_angle:
-            angle = _vector(sample.angle, 2)
+            angle = finite_vector(sample.angle, 2)
         dt = 0.0 if self._time is None else time - self._time
         if self._time is not None and dt <= 0.0:
             return self._invalid(time, f'time did not advance ({dt:.6f} s)')

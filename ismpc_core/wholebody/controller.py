@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from ismpc_core.types import Phase, PlannedFootstep, PlannerOutput, Side
+from ismpc_core.validation import finite_vector
 from ismpc_core.wholebody.config import WholeBodyConfig
 from ismpc_core.wholebody.hierarchy import solve_priorities
 from ismpc_core.wholebody.model import RobotModel, rotation_yaw, rotation_z
@@ -124,20 +125,10 @@ class WholeBodyCommand:
     compute_time: float = 0.0
 
 
-def _finite_vector(value, size: int) -> np.ndarray | None:
-    try:
-        array = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        return None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
-        return None
-    return array
-
-
 def _valid_footstep(step) -> bool:
     if not isinstance(step, PlannedFootstep):
         return False
-    xy = _finite_vector(step.position, np.asarray(step.position).size)
+    xy = finite_vector(step.position, np.asarray(step.position).size)
     return (xy is not None and xy.size in (2, 3) and math.isfinite(step.yaw)
             and not math.isnan(step.touchdown) and not math.isnan(step.liftoff)
             and step.touchdown <= step.liftoff and int(step.side) in (0, 1))
@@ -219,7 +210,7 @@ class WholeBodyController:
         Raises:
             ValueError: not 25 finite values.
         """
-        joints = _finite_vector(joint_positions, self.model.num_joints)
+        joints = finite_vector(joint_positions, self.model.num_joints)
         if joints is None:
             raise ValueError(f'hold posture must be {self.model.num_joints} finite values')
         self._last_command = self.model.clamp(joints)
@@ -247,7 +238,7 @@ class WholeBodyController:
             The joint targets and what happened.
         """
         start = _time.perf_counter()
-        tilt = _finite_vector(torso_tilt, 2) if torso_tilt is not None else None
+        tilt = finite_vector(torso_tilt, 2) if torso_tilt is not None else None
         self._tilt = np.zeros(2) if tilt is None else tilt
         try:
             command = self._step(joint_positions, reference, time)
@@ -273,7 +264,7 @@ class WholeBodyController:
 
     def _step(self, joint_positions, reference, time) -> WholeBodyCommand:
         cfg = self.config
-        measured = _finite_vector(joint_positions, self.model.num_joints)
+        measured = finite_vector(joint_positions, self.model.num_joints)
         if measured is None:
             return self._hold(None, WholeBodyStatus.HOLD_INVALID_JOINT_STATE,
                               f'joint state must be {self.model.num_joints} finite values')
@@ -338,9 +329,9 @@ class WholeBodyController:
             return f'reference must be a WholeBodyReference, got {type(reference).__name__}'
         if not (isinstance(reference.time, (int, float)) and math.isfinite(reference.time)):
             return 'reference time must be finite'
-        if _finite_vector(reference.com_position, 3) is None:
+        if finite_vector(reference.com_position, 3) is None:
             return 'CoM position must be 3 finite values'
-        if _finite_vector(reference.com_velocity, 3) is None:
+        if finite_vector(reference.com_velocity, 3) is None:
             return 'CoM velocity must be 3 finite values'
         if not reference.footsteps:
             return 'the footstep plan is empty'
