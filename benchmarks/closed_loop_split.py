@@ -62,6 +62,14 @@ def main() -> int:
 
     runtimes = []
     original_init = Runtime.__init__
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+    worker_cpu = []
+    original_close = NaoSimBridgeNode.close
+
+    def close(self):
+        worker_cpu.append(self.sim.worker_cpu_seconds())
+        original_close(self)
+    NaoSimBridgeNode.close = close
 
     def keep(self, *a, **kw):
         original_init(self, *a, **kw)
@@ -77,6 +85,9 @@ def main() -> int:
     print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall ({cpu:.1f} s CPU): '
           f'real-time factor {sim / wall:.2f} (wall), {sim / cpu:.2f} (CPU); '
           f'fell: {summary["fell"]}')
+    if worker_cpu and worker_cpu[-1] > 0.0:
+        print(f'physics process: {worker_cpu[-1]:.1f} s CPU ({1e3 * worker_cpu[-1] / sim:.1f} ms '
+              'per sim s: stepping, contacts, sensors), in parallel with this process')
     print(f'{"node":18s} {"CPU s":>7s} {"% CPU":>6s} {"ms per sim s":>13s}')
     accounted = 0.0
     for node, (c, _) in sorted(totals.items(), key=lambda kv: -kv[1][0]):

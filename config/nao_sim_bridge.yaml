@@ -15,6 +15,7 @@
     base_frame_id: base_link
     imu_frame_id: ImuTorsoAccelerometer_frame
     publish_ground_truth: true # sim/ground_truth/{odom,com,cop,feet}
+    physics_process: true      # physics in a child process, in parallel (same samples)
     sim:
       physics_dt: 0.001        # [s] fixed physics step (<= 1 ms)
       lola_cycle: 0.012        # [s] LoLA cycle: the node's timer period (83.3 Hz)

@@ -90,13 +90,17 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls):
     bridge = NaoSimBridgeNode(runtime.create_node(
         'nao_sim_bridge', parameter_overrides=_node_parameters(
             'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False})))
-    StateEstimatorNode(runtime.create_node(
-        'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
-    planner = GaitPlannerNode(runtime.create_node(
-        'gait_planner', parameter_overrides=_node_parameters('gait_planner', overrides)),
-        config_cls=config_cls, planner_cls=planner_cls)
-    WholeBodyNode(runtime.create_node(
-        'whole_body', parameter_overrides=_node_parameters('whole_body')))
+    try:
+        StateEstimatorNode(runtime.create_node(
+            'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
+        planner = GaitPlannerNode(runtime.create_node(
+            'gait_planner', parameter_overrides=_node_parameters('gait_planner', overrides)),
+            config_cls=config_cls, planner_cls=planner_cls)
+        WholeBodyNode(runtime.create_node(
+            'whole_body', parameter_overrides=_node_parameters('whole_body')))
+    except BaseException:
+        bridge.close()  # and its physics process
+        raise
     return bridge, planner
 
 

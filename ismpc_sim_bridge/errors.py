@@ -13,3 +13,7 @@ class LolaCommandError(IsmpcError, ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f'{field}: {message}')
         self.field = field
+
+
+class SimulationProcessError(IsmpcError, RuntimeError):
+    """The simulator's child process could not be started, or died."""

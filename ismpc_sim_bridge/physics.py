@@ -272,6 +272,47 @@ def fall_reason(torso_rotation: np.ndarray, torso_height: float, nominal_torso_h
     return ''
 
 
+class _BoundClient:
+    """A BulletClient whose functions are bound once.
+
+    BulletClient builds a new ``functools.partial`` on every attribute access; the physics
+    loop makes about 70 calls a LoLA cycle, so the bound functions are kept.
+    """
+
+    def __init__(self, client: bullet_client.BulletClient):
+        self._bullet = client
+
+    def __getattr__(self, name: str):
+        function = getattr(self._bullet, name)
+        setattr(self, name, function)  # later lookups find it without __getattr__
+        return function
+
+
+def validate_push(force, duration: float, link: str, link_names) -> np.ndarray:
+    """Check a push request (see :meth:`NaoSim.push`) without a simulator.
+
+    Args:
+        force: (3,) force in the world frame [N].
+        duration: [s], finite and >= 0.
+        link: '' (the torso) or one of `link_names`.
+        link_names: The links that can be pushed (:attr:`NaoSim.link_names`).
+
+    Returns:
+        The force as a (3,) float array.
+
+    Raises:
+        ValueError: On an unknown link, a negative or non-finite duration or a bad force.
+    """
+    if link != '' and link not in link_names:
+        raise ValueError(f'link: unknown link {link!r}; known: {tuple(link_names)}')
+    force = np.asarray(force, dtype=float).reshape(-1)
+    if force.shape[0] != 3 or not np.all(np.isfinite(force)):
+        raise ValueError('force: need 3 finite values [N]')
+    if not (math.isfinite(duration) and duration >= 0.0):
+        raise ValueError(f'duration: must be finite and >= 0 s, got {duration}')
+    return force
+
+
 def _rotation(quaternion) -> np.ndarray:
     return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
 
@@ -296,8 +337,9 @@ class NaoSim:
         self.config = config
         self._seed = seed
         self._rng = np.random.default_rng(seed)
-        self._client = bullet_client.BulletClient(
+        self._bullet = bullet_client.BulletClient(
             connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self._client = _BoundClient(self._bullet)
         self._setup_world()
         self.lola = LolaCommandState()
         self._standing = standing_posture(config.standing_com_height)
@@ -373,7 +415,7 @@ class NaoSim:
     def close(self) -> None:
         """Disconnect from PyBullet (the object is unusable afterwards)."""
         if self._client is not None:
-            self._client.disconnect()
+            self._bullet.disconnect()
             self._client = None
 
     def __enter__(self) -> 'NaoSim':
@@ -385,7 +427,7 @@ class NaoSim:
     @property
     def client(self) -> bullet_client.BulletClient:
         """The PyBullet client (for visualisation or debugging; not needed to drive the sim)."""
-        return self._client
+        return self._bullet
 
     @property
     def time(self) -> float:
@@ -496,13 +538,7 @@ class NaoSim:
         Raises:
             ValueError: On an unknown link, a negative or non-finite duration or a bad force.
         """
-        if link not in self._link_index:
-            raise ValueError(f'link: unknown link {link!r}; known: {self.link_names}')
-        force = np.asarray(force, dtype=float).reshape(-1)
-        if force.shape[0] != 3 or not np.all(np.isfinite(force)):
-            raise ValueError('force: need 3 finite values [N]')
-        if not (math.isfinite(duration) and duration >= 0.0):
-            raise ValueError(f'duration: must be finite and >= 0 s, got {duration}')
+        force = validate_push(force, duration, link, self.link_names)
         steps = max(1, int(round(duration / self.config.physics_dt))) if duration > 0 else 0
         self._pushes.append(_Push(self._link_index[link], force,
                                   (self._step_count + steps) * self.config.physics_dt))

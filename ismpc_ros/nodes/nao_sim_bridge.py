@@ -1,9 +1,10 @@
 """`nao_sim_bridge` node: the PyBullet NAO behind the real robot's topics (nao_lola_client).
 
 Wraps :class:`ismpc_sim_bridge.physics.NaoSim` (headless unless `gui`; fixed physics step
-`sim.physics_dt`, LoLA cycle `sim.lola_cycle`). A timer of one LoLA cycle on the node clock
-applies the retained LoLA commands, steps the physics one cycle and publishes, every cycle
-(INTERFACE.md sections 1-2, all stamped with the end of the cycle):
+`sim.physics_dt`, LoLA cycle `sim.lola_cycle`) in a
+:class:`ismpc_sim_bridge.pipeline.PipelinedSim`. A timer of one LoLA cycle on the node clock
+publishes, every cycle, the state at the cycle boundary (INTERFACE.md sections 1-2, all stamped
+with it), after handing the commands retained by then to the physics of the next cycle:
 
 - `sensors/joint_positions`, `sensors/joint_stiffnesses`, `sensors/fsr`, `sensors/accelerometer`,
   `sensors/gyroscope`, `sensors/angle` (nao_lola_sensor_msgs, with the simulator's seeded noise),
@@ -14,11 +15,18 @@ applies the retained LoLA commands, steps the physics one cycle and publishes, e
   `sim/ground_truth/com`, `sim/ground_truth/cop` (only while in contact) and
   `sim/ground_truth/feet` ([left sole, right sole]).
 
+Command timing is nao_lola_client's. Its loop publishes a sensor packet and right away sends the
+commands it retained before that publish. So a command that answers the sample stamped t acts
+over the cycle starting at t + 12 ms, one LoLA cycle later, on the robot as here. That leaves
+the next cycle's physics independent of the nodes' replies: with `physics_process` (default)
+it runs in a child process while the other nodes work.
+
 Subscribes `effectors/joint_positions` and `effectors/joint_stiffnesses` (reliable, depth 1) with
 the LoLA semantics of :mod:`ismpc_sim_bridge.lola` (merge per index, retain, clamp, LHipYawPitch
 drives both hips; a message whose arrays differ in length is rejected with a logged error and
 nothing of it is applied), `sim/push` (ismpc/Push) and `sim/reset` (std_msgs/Empty: the standalone
-runtime has no services; the reset happens at the start of the next cycle).
+runtime has no services; the reset happens at the start of the next cycle). A push, like a
+command, starts at the next cycle boundary.
 
 Clock: the physics and the clock never drift apart. Under the standalone runtime
 (`publish_clock` false) the runtime's clock is the sim clock and the cycle timer advances the
@@ -45,6 +53,7 @@ from ismpc_ros.parameters import (
 )
 from ismpc_sim_bridge import model
 from ismpc_sim_bridge.errors import LolaCommandError
+from ismpc_sim_bridge.pipeline import PipelinedSim
 
 NODE_NAME = 'nao_sim_bridge'
 SIM_PREFIX = 'sim.'
@@ -78,6 +87,9 @@ class NaoSimBridgeParameters:
                                    read_only=True)
     imu_frame_id: str = parameter(model.IMU_FRAME, 'frame of the imu message', read_only=True)
     publish_ground_truth: bool = parameter(True, 'publish sim/ground_truth/*')
+    physics_process: bool = parameter(
+        True, 'step the physics in a child process, in parallel with the other nodes (the same '
+        'samples as in this process, bit for bit)', read_only=True)
 
 
 def _default_sim_classes():
@@ -237,7 +249,8 @@ class NaoSimBridgeNode:
         self._log = node.get_logger()
         self._clock = node.get_clock()
         self._cycle_ns = int(round(self.config.lola_cycle * _NS))
-        self.sim = sim_cls(seed=p.seed, gui=p.gui, config=self.config)
+        self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
+                                process=p.physics_process)
         self._imu_covariances = imu_covariances(self.config.angle_noise,
                                                 self.config.gyroscope_noise,
                                                 self.config.accelerometer_noise)
