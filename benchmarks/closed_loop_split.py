@@ -3,11 +3,16 @@
 Runs `ismpc walk --plant pybullet` (physics + scenario_player, nao_sim_bridge,
 state_estimator, gait_planner, whole_body + recording) on a scenario and times every callback
 of every node with the process CPU clock (immune to other processes' load) and the wall clock.
-The bridge's share includes the physics stepping (its cycle callback steps PyBullet) and
-building its messages; publishing (serialise, record, enqueue) and delivery (deserialise) are
-the runtime's and are counted separately from the runtime's own statistics.
+The physics runs in the bridge's child process (`physics_process`, the default) in parallel
+with this process: its CPU time is printed on its own line, and the bridge's share here is
+handing commands over, collecting the sample and building its messages (with
+`--in-process` the bridge's share includes the physics stepping). Publishing (serialise,
+record, enqueue) and delivery (deserialise) are the runtime's and are counted separately from
+the runtime's own statistics. The real-time factor is printed for the whole `run_walk` call
+(start-up, the loop, bag close and analysis) and for the closed loop alone.
 
     python benchmarks/closed_loop_split.py [--scenario config/scenarios/straight.yaml]
+        [--in-process]
 """
 
 import argparse
@@ -54,11 +59,23 @@ def _instrument(totals):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenario', default=str(REPO / 'config/scenarios/straight.yaml'))
+    parser.add_argument('--in-process', action='store_true',
+                        help='the physics in this process (nao_sim_bridge physics_process false)')
     args = parser.parse_args()
     totals = collections.defaultdict(lambda: [0.0, 0.0])
     _instrument(totals)
     from ismpc_ros import walk
     from ismpc_ros.runtime import Runtime
+
+    if args.in_process:
+        node_parameters = walk._node_parameters
+
+        def in_process(node_name, overrides=None):
+            values = node_parameters(node_name, overrides)
+            if node_name == 'nao_sim_bridge':
+                values['physics_process'] = False
+            return values
+        walk._node_parameters = in_process
 
     runtimes = []
     original_init = Runtime.__init__
@@ -75,6 +92,17 @@ def main() -> int:
         original_init(self, *a, **kw)
         runtimes.append(self)
     Runtime.__init__ = keep
+    loop = [0.0, 0.0]  # wall, CPU inside Runtime.run: the closed loop without start-up
+    original_run = Runtime.run
+
+    def timed_run(self, *a, **kw):
+        c0, w0 = time.process_time(), time.perf_counter()
+        try:
+            return original_run(self, *a, **kw)
+        finally:
+            loop[0] += time.perf_counter() - w0
+            loop[1] += time.process_time() - c0
+    Runtime.run = timed_run
     scenario = load_scenario(args.scenario)
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
@@ -85,6 +113,8 @@ def main() -> int:
     print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall ({cpu:.1f} s CPU): '
           f'real-time factor {sim / wall:.2f} (wall), {sim / cpu:.2f} (CPU); '
           f'fell: {summary["fell"]}')
+    print(f'closed loop alone (Runtime.run, no start-up or analysis): {loop[0]:.1f} s wall, '
+          f'real-time factor {sim / loop[0]:.2f}')
     if worker_cpu and worker_cpu[-1] > 0.0:
         print(f'physics process: {worker_cpu[-1]:.1f} s CPU ({1e3 * worker_cpu[-1] / sim:.1f} ms '
               'per sim s: stepping, contacts, sensors), in parallel with this process')

@@ -29,8 +29,9 @@ def run_node(node_class, node_name: str, args=None) -> int:
     rclpy.init(args=sys.argv if args is None else args)
     node = rclpy.create_node(node_name)
     code = 0
+    shell = None  # the node's logic: keeps its publishers, subscriptions and timers alive
     try:
-        _shell = node_class(node)  # keeps its publishers, subscriptions and timers alive
+        shell = node_class(node)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -38,6 +39,8 @@ def run_node(node_class, node_name: str, args=None) -> int:
         node.get_logger().fatal(str(exc))
         code = 1
     finally:
+        if hasattr(shell, 'close'):
+            shell.close()  # the bridge's physics process
         node.destroy_node()
         rclpy.try_shutdown()
     return code

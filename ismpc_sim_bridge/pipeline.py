@@ -20,9 +20,10 @@ same order as the in-process mode, so both give bit-identical samples (a test ch
 The LoLA command state is mirrored in this process, so a bad command is rejected at once, with
 the same :class:`~ismpc_sim_bridge.errors.LolaCommandError`, and never reaches the child.
 
-The child is ``python -m ismpc_sim_bridge.pipeline FD``. It talks pickles over a socket pair
-(FD), not stdout, because PyBullet prints to stdout. It ignores SIGINT (the parent shuts it
-down) and exits when the parent goes away.
+The child is ``python -m ismpc_sim_bridge.pipeline FD`` (POSIX: the socket is inherited). It
+talks pickles over a socket pair (FD), not stdout, because PyBullet prints to stdout. It ignores
+SIGINT (the parent shuts it down) and exits when the parent goes away. A failure in the child
+is raised again in the parent, from the call that collects the result.
 """
 
 from collections.abc import Callable
@@ -86,12 +87,15 @@ class _ProcessStepper:
         self._conn = multiprocessing.connection.Connection(parent.detach())
         self._in_flight = False  # a 'step' was sent and its reply not yet read
         self._step_reply = None
-        self._send(('init', sim_cls, kwargs))
-        if not self._conn.poll(_START_TIMEOUT):
+        try:
+            self._send(('init', sim_cls, kwargs))
+            if not self._conn.poll(_START_TIMEOUT):
+                raise SimulationProcessError(f'the physics process did not start within '
+                                             f'{_START_TIMEOUT:g} s')
+            self._reply()  # re-raises what the simulator's constructor raised
+        except BaseException:
             self.close()
-            raise SimulationProcessError(f'the physics process did not start within '
-                                         f'{_START_TIMEOUT:g} s')
-        self._reply()
+            raise
 
     def _send(self, request) -> None:
         try:
@@ -274,8 +278,8 @@ class PipelinedSim:
         """
         if not self._in_flight:  # after a reset: nothing to lag behind yet
             self._start()
+        self._in_flight = False  # even if the step failed: its reply has been read
         sample = self._stepper.collect()
-        self._in_flight = False
         self._start()
         self.last_sample = sample
         return sample

@@ -283,3 +283,37 @@ def test_simulator_parameters_are_validated_with_their_name():
         NaoSimBridgeNode(runtime.create_node('nao_sim_bridge',
                                              parameter_overrides={'sim.physics_dt': 0.002}))
     runtime.close()
+
+
+def _reply_run(physics_process: bool) -> list:
+    """The bridge with a probe answering each joint_states with a head command, 0.3 s."""
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'physics_process': physics_process}))
+    probe = runtime.create_node('probe')
+    send = _command(probe)
+    states = []
+
+    def answer(msg):
+        states.append((_ns(msg.header), list(msg.position)))
+        send([HEAD_YAW], [0.02 * len(states)])  # a reply that depends on the sample
+    probe.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states', answer,
+                              10)
+    try:
+        runtime.run(until=0.3)
+        assert bridge.sim.process is physics_process
+    finally:
+        runtime.close()
+        bridge.close()
+    return states
+
+
+def test_the_physics_process_changes_nothing_but_the_speed():
+    # replies to each sample go through the child process and back: the same joint states
+    in_process, child = _reply_run(False), _reply_run(True)
+    assert len(in_process) == 25
+    assert child == in_process
+    # a reply to the sample at t acts from t + 12 ms: the head starts moving a cycle later
+    head = [position[HEAD_YAW] for _, position in in_process]
+    assert abs(head[1] - head[0]) < 2e-3  # only encoder noise: no command has acted yet
+    assert head[-1] - head[0] > 0.05

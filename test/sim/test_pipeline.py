@@ -1,11 +1,12 @@
 """nao_lola's command timing (PipelinedSim), in this process and with the physics in a child."""
 
 import dataclasses
+import subprocess
 
 import numpy as np
 import pytest
 
-from ismpc_sim_bridge import model
+from ismpc_sim_bridge import model, pipeline
 from ismpc_sim_bridge.errors import LolaCommandError, SimulationProcessError
 from ismpc_sim_bridge.physics import NaoSim, NaoSimConfig
 from ismpc_sim_bridge.pipeline import PipelinedSim
@@ -127,3 +128,22 @@ def test_a_dead_child_is_a_clear_error_and_close_stops_it():
     healthy.step_cycle()
     healthy.close()
     assert process.poll() is not None
+
+
+class _BrokenSim(NaoSim):
+    """A simulator whose constructor fails (a bad model, a missing display, ...)."""
+
+    def __init__(self, **kwargs):
+        raise RuntimeError('no world today')
+
+
+def test_a_simulator_that_cannot_start_is_reported_and_leaves_no_process(monkeypatch):
+    started, original = [], subprocess.Popen
+
+    def popen(*args, **kwargs):
+        started.append(original(*args, **kwargs))
+        return started[-1]
+    monkeypatch.setattr(pipeline.subprocess, 'Popen', popen)
+    with pytest.raises(RuntimeError, match='no world today'):  # the child's error, here
+        PipelinedSim(_BrokenSim, process=True)
+    assert len(started) == 1 and started[0].poll() is not None
