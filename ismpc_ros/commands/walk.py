@@ -48,6 +48,7 @@ def run(args) -> int:
     if err.get('vx') is not None:
         print(f'  velocity error vx {err["vx"]:.4f} m/s, vy {err["vy"]:.4f} m/s, wz '
               f'{err["wz"]:.4f} rad/s; CoP in support {summary["cop_in_support"]}; tick p99 '
-              f'{(summary["mpc_tick_p99"] or float("nan")) * 1e3:.2f} ms -> '
+              f'{(summary["mpc_tick_p99"] or float("nan")) * 1e3:.2f} ms (max '
+              f'{(summary["mpc_tick_max"] or float("nan")) * 1e3:.2f}) -> '
               f'{args.out}/summary.json')
     return 1 if summary['fell'] else 0

@@ -35,7 +35,8 @@ EXPECTED_TOPICS = {
     '/sim/ground_truth/cop': 'geometry_msgs/msg/PointStamped',
 }
 SUMMARY_KEYS = {'fell', 'fall_time', 'duration', 'distance', 'velocity_error', 'cop_in_support',
-                'mpc_tick_p50', 'mpc_tick_p99', 'mpc_fallbacks', 'real_time_factor'}
+                'mpc_tick_p50', 'mpc_tick_p99', 'mpc_tick_max', 'mpc_fallbacks',
+                'real_time_factor'}
 
 
 def _scenario(tmp_path: Path, duration=2.0, planner=None) -> Path:
@@ -164,7 +165,7 @@ def test_real_planner_walks_a_scenario_through_the_cli(tmp_path):
     assert sum(counts.values()) == 400 and set(counts) <= {'0', '1'}, counts
     assert counts['0'] >= 390 and summary['mpc_fallbacks'] == 0, counts
     assert summary['cop_in_support'] == pytest.approx(1.0)
-    assert 0.0 < summary['mpc_tick_p50'] <= summary['mpc_tick_p99']
+    assert 0.0 < summary['mpc_tick_p50'] <= summary['mpc_tick_p99'] <= summary['mpc_tick_max']
     assert summary['velocity_error']['windows'] >= 1
     assert summary['velocity_error']['vx'] < 0.01  # [m/s], of 0.05 commanded
     # windows of whole gait cycles (2 x 0.3 s steps): the lateral sway averages out
