@@ -445,6 +445,8 @@ class Runtime:
         self._clock_cls = msgs.get('rosgraph_msgs/msg/Clock')
         self.recorder = (BagRecorder(record, msgs.typestore(), exclude=record_exclude)
                          if record is not None else None)
+        if self.recorder is not None:
+            self.recorder.defer_chunk_close = True  # closed between callbacks (_deliver)
         # Time spent in publish (serialise, record, enqueue) and delivery (deserialise), and
         # the number of published messages: the runtime's own overhead.
         self._stats_clock = stats_clock
@@ -591,7 +593,9 @@ class Runtime:
         stats['publish_seconds'] += self._stats_clock() - start
 
     def _deliver(self) -> None:
-        ready, stats, clock = self._ready, self.stats, self._stats_clock
+        ready, stats, clock, recorder = self._ready, self.stats, self._stats_clock, self.recorder
+        if recorder is not None and recorder.chunk_full:
+            recorder.flush()  # filled by the timer callback that just returned
         while ready and not self._stop:
             subscription = ready.popleft()
             queue = subscription.queue
@@ -603,3 +607,5 @@ class Runtime:
             stats['deliver_seconds'] += clock() - start
             stats['delivered'] += 1
             subscription.callback(message)
+            if recorder is not None and recorder.chunk_full:
+                recorder.flush()  # between callbacks: no node pays for the bag's I/O

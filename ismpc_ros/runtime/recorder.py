@@ -11,6 +11,11 @@ record to rosbags' open chunk itself, with one `struct` pack, exactly as rosbags
 the per-connection counts and time bounds to the writer when the bag is closed. That path
 relies on rosbags' MCAP writer internals (0.11): when they are not as expected (another
 version, compression), every message goes through `Writer.write` instead.
+
+Closing a full chunk (about 1 MB: its message index and a write) takes a few milliseconds.
+With `defer_chunk_close` (the runtime sets it) `append` only marks the chunk full, and the
+runtime calls `flush` between callbacks: the node whose publication filled the chunk does not
+pay for the bag's I/O, as with `ros2 bag record`, which records in a process of its own.
 """
 
 from pathlib import Path
@@ -78,6 +83,8 @@ class BagRecorder:
         self._connections = {}
         self._channels: dict[str, _Channel] = {}
         self._storage = self._writer.storage if _appendable(self._writer) else None
+        self.defer_chunk_close = False  # True: append marks a full chunk, flush closes it
+        self.chunk_full = False  # a full chunk waits for flush
 
     @property
     def message_counts(self) -> dict[str, int]:
@@ -130,7 +137,16 @@ class BagRecorder:
         if timestamp_ns > channel.last_ns:
             channel.last_ns = timestamp_ns
         if stream.tell() > _CHUNK_LIMIT:
-            storage.close_chunk()
+            if self.defer_chunk_close:
+                self.chunk_full = True
+            else:
+                storage.close_chunk()
+
+    def flush(self) -> None:
+        """Close the chunk that `append` found full (with `defer_chunk_close`)."""
+        if self.chunk_full:
+            self.chunk_full = False
+            self._storage.close_chunk()
 
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml."""

@@ -164,3 +164,35 @@ def test_runtime_bag_holds_the_published_bytes(tmp_path):
     rt.close()
     with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
         assert [bytes(raw) for _, _, raw in reader.messages()] == sent
+
+
+def test_the_runtime_closes_full_chunks_between_callbacks_not_inside_them(tmp_path):
+    bag = tmp_path / 'bag'
+    rt = Runtime(record=bag)
+    node = rt.create_node('n')
+    path_type = msgs.get('nav_msgs/msg/Path')
+    publisher = node.create_publisher(path_type, 'walk/com_prediction', 10)
+    times = np.arange(2000) * 0.01
+    big = conversions.path_msg(0.0, 'odom', times, np.zeros((times.size, 2)))  # ~0.1 MB
+    seen = []
+
+    def tick():
+        storage = rt.recorder._storage
+        chunk = storage.chunk
+        for _ in range(4):
+            publisher.publish(big)
+        # inside the callback the full chunk stays open (no bag I/O in the node's time)
+        seen.append((storage.chunk is chunk, rt.recorder.chunk_full))
+
+    node.create_timer(0.01, tick)
+    rt.run(until=0.2)
+    assert all(same for same, _ in seen)
+    assert any(full for _, full in seen)  # chunks did fill up, and were closed after
+    assert not rt.recorder.chunk_full
+    rt.close()
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+        assert len(summary.chunk_indexes) > 3
+        assert summary.statistics.message_count == 80
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        assert sum(1 for _ in reader.messages()) == 80
