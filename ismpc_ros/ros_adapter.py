@@ -63,14 +63,14 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
     class _Managed(LifecycleNode):
         shell = None
         autostart = True
-        failed = False
 
         def on_configure(self, state):
+            if self.shell is not None:  # configured again after a cleanup: same parameters
+                return TransitionCallbackReturn.SUCCESS
             try:
                 self.shell = node_class(self)
             except IsmpcError as exc:
                 self.get_logger().fatal(str(exc))
-                self.failed = True
                 return TransitionCallbackReturn.FAILURE
             # activation is the lifecycle's from here on, not the first joint state's
             self.autostart = bool(self.shell.params.autostart)
@@ -87,16 +87,19 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
 
     rclpy.init(args=sys.argv if args is None else args)
     node = _Managed(node_name)
+    code = 0
     try:
-        node.trigger_configure()
-        if node.failed:
-            return 1
-        if node.autostart:
-            node.trigger_activate()
-        rclpy.spin(node)
+        # rclpy turns an exception in a transition callback into ERROR: stop on anything
+        # but SUCCESS rather than activating an unconfigured node
+        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            code = 1
+        else:
+            if node.autostart:
+                node.trigger_activate()
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
