@@ -19,7 +19,7 @@
     sim:
       physics_dt: 0.001        # [s] fixed physics step (<= 1 ms)
       lola_cycle: 0.012        # [s] LoLA cycle: the node's timer period (83.3 Hz)
-      solver_iterations: 20
+      solver_iterations: 15       # PyBullet solver iterations per step (see NaoSimConfig)
       initial_stiffness: 1.0   # stiffness of every joint after a reset, in [0, 1]
       servo_time_constant: 0.01  # [s] position servo at stiffness 1
       joint_position_noise: 0.0002  # [rad] std

@@ -34,8 +34,11 @@ class NaoSimConfig:
             steps).
         lola_cycle: LoLA cycle [s] (12 ms on the real robot).
         gravity: Gravity magnitude [m/s^2].
-        solver_iterations: Bullet constraint solver iterations per step (20 keeps the servos
-            and contacts converged standing and is about 20 % faster than 50).
+        solver_iterations: Bullet constraint solver iterations per step. 15 tracks a loaded
+            servo as 50 do (a 0.1 rad crouch of both knees standing: within 0.05 mrad; 12
+            leaves 1.4 mrad, 10 leaves 3.5) and is about 8 % faster than 20. Foot slip is not
+            converged at any of these: the straight scenario's 20 s walk ends with a heading
+            of -0.004, 0.045, 0.086 and 0.012 rad at 15, 20, 30 and 50.
         contact_stiffness: Stiffness of each robot-ground contact point [N/m], or 0 for Bullet's
             rigid contacts; finite stiffness makes the load split over the sole determinate
             (rigid contacts spread the weight arbitrarily over the corners).
@@ -63,7 +66,7 @@ class NaoSimConfig:
     physics_dt: float = 0.001
     lola_cycle: float = 0.012
     gravity: float = 9.81
-    solver_iterations: int = 20
+    solver_iterations: int = 15
     contact_stiffness: float = 1e5
     contact_damping: float = 1000.0
     standing_com_height: float = DEFAULT_COM_HEIGHT
