@@ -8,26 +8,19 @@ import numpy as np
 from ismpc_core.types import Side
 
 
-class ConstantVelocityFilter:
-    """Kalman filter of a 3-D position and velocity from position measurements.
-
-    Model per axis (the three axes share the same noises, hence one 2x2 covariance): state
-    (p, v), p_{k+1} = p_k + dt v_k, v_{k+1} = v_k + w with white acceleration noise of spectral
-    density q; exact discretisation gives
-    F = [[1, dt], [0, 1]], Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]; measurement z = p + n,
-    var(n) = r. Update: K = P H^T / (H P H^T + r), H = [1, 0].
-
-    Args:
-        acceleration_density: q [m^2 / s^3].
-        measurement_variance: r [m^2].
-    """
+class _PositionVelocityFilter:
+    """What the two Kalman filters share: a (position, velocity) state of 3 axes, the noise
+    parameters, the initialisation on the first measurement and the accessors."""
 
     def __init__(self, acceleration_density: float, measurement_variance: float):
         self._q = acceleration_density
         self._r = measurement_variance
-        self._state = np.zeros((2, 3))  # rows: position, velocity [m], [m/s]
-        self._covariance = np.eye(2)
+        self._state = np.zeros((2, 3))  # rows: position [m], velocity [m/s]; columns x, y, z
+        self._covariance = self._initial_covariance(1.0)
         self._initialised = False
+
+    def _initial_covariance(self, position_variance: float) -> np.ndarray:
+        raise NotImplementedError
 
     @property
     def initialised(self) -> bool:
@@ -48,8 +41,26 @@ class ConstantVelocityFilter:
         """Start at a position (velocity default zero, uncertain: variance 1 (m/s)^2)."""
         self._state[0] = position
         self._state[1] = 0.0 if velocity is None else velocity
-        self._covariance = np.diag([self._r, 1.0])
+        self._covariance = self._initial_covariance(self._r)
         self._initialised = True
+
+
+class ConstantVelocityFilter(_PositionVelocityFilter):
+    """Kalman filter of a 3-D position and velocity from position measurements.
+
+    Model per axis (the three axes share the same noises, hence one 2x2 covariance): state
+    (p, v), p_{k+1} = p_k + dt v_k, v_{k+1} = v_k + w with white acceleration noise of spectral
+    density q; exact discretisation gives
+    F = [[1, dt], [0, 1]], Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]; measurement z = p + n,
+    var(n) = r. Update: K = P H^T / (H P H^T + r), H = [1, 0].
+
+    Args:
+        acceleration_density: q [m^2 / s^3].
+        measurement_variance: r [m^2].
+    """
+
+    def _initial_covariance(self, position_variance: float) -> np.ndarray:
+        return np.diag([position_variance, 1.0])  # one 2x2 for all three axes
 
     def shift(self, offset: np.ndarray) -> None:
         """Move the position estimate by `offset` [m] (e.g. re-anchoring), velocity kept."""
@@ -136,7 +147,7 @@ class SupportDetector:
                             right > self._contact_load, left, right)
 
 
-class LipComFilter:
+class LipComFilter(_PositionVelocityFilter):
     """Kalman filter of the CoM with the LIP as process model and the measured CoP as input.
 
     Horizontal axes: the LIP, c'' = omega^2 (c - p), omega^2 = g / h, with the centre of pressure
@@ -155,34 +166,8 @@ class LipComFilter:
         measurement_variance: r [m^2].
     """
 
-    def __init__(self, acceleration_density: float, measurement_variance: float):
-        self._q = acceleration_density
-        self._r = measurement_variance
-        self._state = np.zeros((2, 3))  # rows: position [m], velocity [m/s]; columns x, y, z
-        self._covariance = np.tile(np.eye(2), (3, 1, 1))
-        self._initialised = False
-
-    @property
-    def initialised(self) -> bool:
-        """True once a measurement has been given."""
-        return self._initialised
-
-    @property
-    def position(self) -> np.ndarray:
-        """Filtered CoM position [m]."""
-        return self._state[0].copy()
-
-    @property
-    def velocity(self) -> np.ndarray:
-        """Filtered CoM velocity [m/s]."""
-        return self._state[1].copy()
-
-    def reset(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
-        """Start at a position (velocity default zero, variance 1 (m/s)^2)."""
-        self._state[0] = position
-        self._state[1] = 0.0 if velocity is None else velocity
-        self._covariance = np.tile(np.diag([self._r, 1.0]), (3, 1, 1))
-        self._initialised = True
+    def _initial_covariance(self, position_variance: float) -> np.ndarray:
+        return np.tile(np.diag([position_variance, 1.0]), (3, 1, 1))  # a 2x2 per axis
 
     def update(self, measurement: np.ndarray, dt: float, cop: np.ndarray | None = None,
                gravity: float = 9.80665, ground_height: float = 0.0) -> None:
