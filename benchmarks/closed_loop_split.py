@@ -67,16 +67,6 @@ def main() -> int:
     from ismpc_ros import walk
     from ismpc_ros.runtime import Runtime
 
-    if args.in_process:
-        node_parameters = walk._node_parameters
-
-        def in_process(node_name, overrides=None):
-            values = node_parameters(node_name, overrides)
-            if node_name == 'nao_sim_bridge':
-                values['physics_process'] = False
-            return values
-        walk._node_parameters = in_process
-
     runtimes = []
     original_init = Runtime.__init__
     from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
@@ -106,7 +96,8 @@ def main() -> int:
     scenario = load_scenario(args.scenario)
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
-        summary = walk.run_walk(scenario, out, plant='pybullet', plots=False)
+        summary = walk.run_walk(scenario, out, plant='pybullet', plots=False,
+                                physics_process=not args.in_process)
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     sim = summary['duration']
     stats = runtimes[-1].stats if runtimes else {}

@@ -81,7 +81,8 @@ def _node_parameters(node_name: str, overrides: dict | None = None) -> dict:
     return values
 
 
-def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls):
+def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
+                 physics_process=True):
     """scenario_player, nao_sim_bridge, state_estimator, gait_planner, whole_body."""
     from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
     from ismpc_ros.nodes.state_estimator import StateEstimatorNode
@@ -89,7 +90,8 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls):
     ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
     bridge = NaoSimBridgeNode(runtime.create_node(
         'nao_sim_bridge', parameter_overrides=_node_parameters(
-            'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False})))
+            'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False,
+                               'physics_process': bool(physics_process)})))
     try:
         StateEstimatorNode(runtime.create_node(
             'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
@@ -127,7 +129,8 @@ def _progress_line(t: float, planner_node, path: list) -> str:
 
 def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: int = 0,
              plots: bool = True, overwrite: bool = False, config_cls=None,
-             planner_cls=None, progress=None, progress_period: float = 2.0) -> dict:
+             planner_cls=None, progress=None, progress_period: float = 2.0,
+             physics_process: bool = True) -> dict:
     """Walk a scenario in the standalone runtime and leave the run directory.
 
     Args:
@@ -141,6 +144,8 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         planner_cls: planner class (default ismpc_core.planner.GaitPlanner).
         progress: optional callable given a progress line every `progress_period` sim seconds.
         progress_period: [s] of sim time.
+        physics_process: with the pybullet plant, step the physics in the bridge's child
+            process (its `physics_process` parameter; the samples are the same either way).
 
     Returns:
         The summary (also written to out_dir/summary.json).
@@ -170,7 +175,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     try:
         if plant == 'pybullet':
             plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
-                                                    config_cls, planner_cls)
+                                                    config_cls, planner_cls, physics_process)
         else:
             ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
             plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={

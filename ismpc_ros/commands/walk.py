@@ -20,6 +20,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--overwrite', action='store_true',
                         help='replace a previous run in --out')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
+    parser.add_argument('--physics-in-process', action='store_true',
+                        help="step the physics in this process (nao_sim_bridge's "
+                             'physics_process false: the same samples, slower)')
     parser.add_argument('--verbose', action='store_true', help='print every node log line')
 
 
@@ -35,6 +38,7 @@ def run(args) -> int:
           f'{args.plant} plant', flush=True)
     summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
                        plots=not args.no_plots, overwrite=args.overwrite,
+                       physics_process=not args.physics_in_process,
                        progress=lambda line: print(line, flush=True))
     tick = summary['mpc_tick_p50']
     fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'

@@ -106,3 +106,19 @@ def test_survives_a_lateral_push_while_walking(tmp_path):
                          pushes=[Push(4.1, (0.0, 10.0, 0.0), 0.1)])
     summary = run_walk(scenario, tmp_path, plant='pybullet', plots=False)
     assert not summary['fell']
+
+
+def test_the_physics_process_leaves_the_whole_walk_unchanged(tmp_path):
+    # `ismpc walk --physics-in-process` against the default: the same bag, message for message
+    scenario = _scenario(1.5, [(0.0, 0.0, 0.0, 0.0), (0.3, 0.06, 0.0, 0.0)],
+                         [Push(1.0, (0.0, 4.0, 0.0), 0.05)])
+    runs = {}
+    for physics_process in (True, False):
+        out = tmp_path / str(physics_process)
+        run_walk(scenario, out, plant='pybullet', plots=False, physics_process=physics_process)
+        runs[physics_process] = analysis.read_run(out / 'bag')
+    child, local = runs[True], runs[False]
+    for series in ('true_com', 'com_state', 'com_ref'):
+        np.testing.assert_array_equal(getattr(child, series).t, getattr(local, series).t)
+        np.testing.assert_array_equal(getattr(child, series).values['position'],
+                                      getattr(local, series).values['position'])
