@@ -29,6 +29,7 @@ is raised again in the parent, from the call that collects the result.
 from collections.abc import Callable
 import multiprocessing.connection
 import os
+import pickle
 import signal
 import socket
 import subprocess
@@ -306,8 +307,8 @@ def _serve(fd: int) -> int:
         while True:
             try:
                 request = conn.recv()
-            except EOFError:
-                return 0  # the parent went away
+            except (EOFError, ConnectionError):
+                return 0  # the parent went away (closed, or exited with a reply unread)
             op = request[0]
             try:
                 if op == 'init':
@@ -325,12 +326,19 @@ def _serve(fd: int) -> int:
                 else:
                     raise ValueError(f'unknown request {op!r}')
             except Exception as exc:  # noqa: BLE001 - every failure goes back to the parent
+                value = exc
+                status = 'error'
+            else:
+                status = 'ok'
+            try:
                 try:
-                    conn.send(('error', exc))
-                except Exception:  # noqa: BLE001 - an exception that does not pickle
-                    conn.send(('error', SimulationProcessError(f'{type(exc).__name__}: {exc}')))
-                continue
-            conn.send(('ok', value))
+                    conn.send((status, value))
+                except (pickle.PicklingError, TypeError, AttributeError):
+                    # an exception (or value) that does not pickle: its text does
+                    conn.send(('error', SimulationProcessError(
+                        f'{type(value).__name__}: {value}')))
+            except ConnectionError:
+                return 0  # the parent went away
     finally:
         if sim is not None:
             sim.close()

@@ -30,8 +30,14 @@ def run(args) -> int:
     if duration <= 0:
         raise SystemExit('ismpc run-graph: --duration must be positive')
     with Runtime(seed=args.seed, record=args.record) as runtime:
-        build_graph(runtime, spec)
-        runtime.run(until=duration)
+        nodes = {}
+        try:
+            nodes = build_graph(runtime, spec)
+            runtime.run(until=duration)
+        finally:
+            for logic in nodes.values():
+                if hasattr(logic, 'close'):
+                    logic.close()  # the bridge's physics process
         counts = runtime.topic_message_counts()
         for name, types in runtime.topic_names_and_types():
             print(f'{name:40s} {types[0]:40s} {counts[name]:8d} msgs')

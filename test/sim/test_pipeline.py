@@ -1,7 +1,9 @@
 """nao_lola's command timing (PipelinedSim), in this process and with the physics in a child."""
 
 import dataclasses
+import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -147,3 +149,17 @@ def test_a_simulator_that_cannot_start_is_reported_and_leaves_no_process(monkeyp
     with pytest.raises(RuntimeError, match='no world today'):  # the child's error, here
         PipelinedSim(_BrokenSim, process=True)
     assert len(started) == 1 and started[0].poll() is not None
+
+
+def test_a_parent_that_exits_without_closing_leaves_no_child_and_no_traceback():
+    # a step in flight (its reply unread) when the parent exits: the child sees the socket
+    # reset, exits quietly; run() returns only once the child has closed the shared stderr
+    code = ('from ismpc_sim_bridge.physics import NaoSim\n'
+            'from ismpc_sim_bridge.pipeline import PipelinedSim\n'
+            'sim = PipelinedSim(NaoSim)\n'
+            'sim.step_cycle()\n')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=120, env=env)
+    assert result.returncode == 0, result.stderr
+    assert 'Traceback' not in result.stderr
