@@ -82,17 +82,6 @@ def main() -> int:
         original_init(self, *a, **kw)
         runtimes.append(self)
     Runtime.__init__ = keep
-    loop = [0.0, 0.0]  # wall, CPU inside Runtime.run: the closed loop without start-up
-    original_run = Runtime.run
-
-    def timed_run(self, *a, **kw):
-        c0, w0 = time.process_time(), time.perf_counter()
-        try:
-            return original_run(self, *a, **kw)
-        finally:
-            loop[0] += time.perf_counter() - w0
-            loop[1] += time.process_time() - c0
-    Runtime.run = timed_run
     scenario = load_scenario(args.scenario)
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
@@ -104,8 +93,9 @@ def main() -> int:
     print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall ({cpu:.1f} s CPU): '
           f'real-time factor {sim / wall:.2f} (wall), {sim / cpu:.2f} (CPU); '
           f'fell: {summary["fell"]}')
-    print(f'closed loop alone (Runtime.run, no start-up or analysis): {loop[0]:.1f} s wall, '
-          f'real-time factor {sim / loop[0]:.2f}')
+    print(f'closed loop alone (summary.json: no start-up, bag close or analysis): '
+          f'{summary["loop_seconds"]:.1f} s wall, real-time factor '
+          f'{summary["real_time_factor"]:.2f}; start-up {summary["startup_seconds"]:.1f} s')
     if worker_cpu and worker_cpu[-1] > 0.0:
         print(f'physics process: {worker_cpu[-1]:.1f} s CPU ({1e3 * worker_cpu[-1] / sim:.1f} ms '
               'per sim s: stepping, contacts, sensors), in parallel with this process')

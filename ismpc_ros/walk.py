@@ -188,8 +188,12 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
                 config_cls=config_cls, planner_cls=planner_cls)
         end = float(scenario.duration)
         path, next_report = [], 0.0
+        startup = time.perf_counter() - wall_start  # building the nodes (and the physics)
+        loop = 0.0  # [s] wall time inside the closed loop
         while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen:
+            loop_start = time.perf_counter()
             runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
+            loop += time.perf_counter() - loop_start
             now = runtime.now_ns * 1e-9
             _track(plant_node, path)
             if progress is not None and (now >= next_report - 1e-9 or now >= end - 1e-9):
@@ -200,10 +204,13 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         runtime.close()
         if plant_node is not None and hasattr(plant_node, 'close'):
             plant_node.close()
-    wall = time.perf_counter() - wall_start
     run = analysis.read_run(bag)
+    # the closed loop's rate, as a simulator reports it while running: start-up (building
+    # the nodes, loading the model, starting the physics process) is reported apart
     summary = analysis.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,
-                                 real_time_factor=sim_duration / wall if wall > 0 else None)
+                                 real_time_factor=sim_duration / loop if loop > 0 else None)
+    summary['startup_seconds'] = float(startup)
+    summary['loop_seconds'] = float(loop)
     summary['plant'] = plant
     summary['seed'] = int(seed)
     summary['scenario'] = where

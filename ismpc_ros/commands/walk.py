@@ -47,7 +47,8 @@ def run(args) -> int:
           f'{summary.get("displacement", 0.0):.3f} m start to end), '
           f'tick p50 {tick * 1e3 if tick is not None else float("nan"):.2f} ms, '
           f'fallbacks {summary["mpc_fallbacks"]}, '
-          f'real-time factor {summary["real_time_factor"] or float("nan"):.1f}')
+          f'real-time factor {summary["real_time_factor"] or float("nan"):.1f} '
+          f'(after {summary["startup_seconds"]:.1f} s of start-up)')
     err = summary.get('velocity_error') or {}
     if err.get('vx') is not None:
         print(f'  velocity error vx {err["vx"]:.4f} m/s, vy {err["vy"]:.4f} m/s, wz '

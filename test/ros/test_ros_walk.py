@@ -36,7 +36,7 @@ EXPECTED_TOPICS = {
 }
 SUMMARY_KEYS = {'fell', 'fall_time', 'duration', 'distance', 'velocity_error', 'cop_in_support',
                 'mpc_tick_p50', 'mpc_tick_p99', 'mpc_tick_max', 'mpc_fallbacks',
-                'real_time_factor'}
+                'real_time_factor', 'startup_seconds', 'loop_seconds'}
 
 
 def _scenario(tmp_path: Path, duration=2.0, planner=None) -> Path:
@@ -166,6 +166,10 @@ def test_real_planner_walks_a_scenario_through_the_cli(tmp_path):
     assert counts['0'] >= 390 and summary['mpc_fallbacks'] == 0, counts
     assert summary['cop_in_support'] == pytest.approx(1.0)
     assert 0.0 < summary['mpc_tick_p50'] <= summary['mpc_tick_p99'] <= summary['mpc_tick_max']
+    # the closed loop's rate, start-up apart
+    assert summary['real_time_factor'] == pytest.approx(summary['duration']
+                                                        / summary['loop_seconds'])
+    assert summary['startup_seconds'] > 0.0
     assert summary['velocity_error']['windows'] >= 1
     assert summary['velocity_error']['vx'] < 0.01  # [m/s], of 0.05 commanded
     # windows of whole gait cycles (2 x 0.3 s steps): the lateral sway averages out
