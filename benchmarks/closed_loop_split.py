@@ -56,6 +56,16 @@ def _instrument(totals):
             setattr(cls, name, functools.wraps(method)(timed))
 
 
+def machine_speed() -> float:
+    """Seconds a fixed pure-Python loop takes now. This VM's speed drifts by up to 1.7x for
+    minutes at a time, so the real-time factor is printed next to it, to compare runs."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(10_000_000):
+        total += i
+    return time.perf_counter() - start
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenario', default=str(REPO / 'config/scenarios/straight.yaml'))
@@ -83,12 +93,16 @@ def main() -> int:
         runtimes.append(self)
     Runtime.__init__ = keep
     scenario = load_scenario(args.scenario)
+    speed_before = machine_speed()
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
         summary = walk.run_walk(scenario, out, plant='pybullet', plots=False,
                                 physics_process=not args.in_process)
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     sim = summary['duration']
+    speed_after = machine_speed()
+    print(f'machine speed: a reference Python loop took {speed_before:.2f} s before the run and '
+          f'{speed_after:.2f} s after (lower is faster; compare runs by it)')
     stats = runtimes[-1].stats if runtimes else {}
     print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall ({cpu:.1f} s CPU): '
           f'real-time factor {sim / wall:.2f} (wall), {sim / cpu:.2f} (CPU); '
