@@ -17,7 +17,7 @@ setup(
     data_files=[('share/ismpc/msg', sorted(glob('msg_defs/*.msg')))],
     install_requires=[
         'numpy>=1.26',
-        'scipy>=1.11',
+        'scipy>=1.11.4',  # has wheels for Python 3.12 (Jazzy's); 1.11.1 has none
         'osqp>=0.6.3',
         'pyyaml>=6.0',
         'matplotlib>=3.6',
