@@ -118,7 +118,7 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
     for k in range(len(levels)):
         if scaled:
             break  # a scaled level used the last freedom the bounds leave: lower levels wait
-        before = _residuals(levels[:k], u)
+        before = None  # the higher levels' residuals at u, needed only to judge a saturation
         while True:
             candidate = partial.extend(levels, k + 1, damping, rank_tolerance)
             saturated = partial.saturated
@@ -136,6 +136,8 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
             trial_fixed[worst] = bound
             trial = _Partial(trial_saturated, trial_fixed)
             after = _residuals(levels[:k], trial.extend(levels, k + 1, damping, rank_tolerance))
+            if before is None:
+                before = _residuals(levels[:k], u)
             if all(a <= b + residual_tolerance for a, b in zip(after, before)):
                 partial = trial
                 continue
