@@ -50,7 +50,13 @@ import time
 
 import numpy as np
 
-from ismpc_core.estimation import EstimatorConfig, EstimatorInput, StateEstimator, rpy_of
+from ismpc_core.estimation import (
+    EstimatorConfig,
+    EstimatorInput,
+    StateEstimator,
+    rotation_of_quaternion,
+    rpy_of,
+)
 from ismpc_core.footsteps import SupportSequence
 from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.types import PlannedFootstep, PlannerObservation, Side, VelocityReference
@@ -64,14 +70,6 @@ from ismpc_core.wholebody import (
 )
 from ismpc_sim_bridge import model as nao
 from ismpc_sim_bridge.physics import NaoSim
-
-
-def _rotation(quaternion) -> np.ndarray:
-    x, y, z, w = quaternion
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def straight_plan(n_steps: int, stride: float, width: float, step_duration: float,
@@ -338,7 +336,7 @@ def support_relative_com(robot, gait, sensors, estimate, truth, t, ground_truth)
         offsets = [(com - soles[Side(s.side)])[:2] for s in contact]
     else:
         left, right, com_in_torso = robot.soles_and_com_in_torso(sensors.joint_positions)
-        rotation = _rotation(estimate.torso_orientation)
+        rotation = rotation_of_quaternion(estimate.torso_orientation)
         soles = {Side.LEFT: left, Side.RIGHT: right}
         offsets = [(rotation @ (com_in_torso - soles[Side(s.side)][0:3, 3]))[:2]
                    for s in contact]
@@ -356,7 +354,7 @@ def support_polygon_contains(point_xy, feet, margin: float = 0.0) -> bool:
     """
     corners = []
     for position, quaternion in feet:
-        rotation = _rotation(quaternion)
+        rotation = rotation_of_quaternion(quaternion)
         corners.extend((position + rotation @ c)[:2] for c in nao.SOLE_CORNERS_IN_SOLE)
     hull = _convex_hull(np.array(corners))
     p = np.asarray(point_xy, dtype=float)
@@ -395,7 +393,7 @@ def run(args) -> dict:
     controller = WholeBodyController(robot, WholeBodyConfig(
         swing_apex_height=args.apex_height, control_period=dt,
         convergence_gain=args.convergence_gain, tilt_compensation_gain=args.tilt_gain))
-    torso_yaw = rpy_of(_rotation(truth.torso_orientation))[2]
+    torso_yaw = rpy_of(rotation_of_quaternion(truth.torso_orientation))[2]
     estimator = StateEstimator(robot, EstimatorConfig(
         initial_torso_xy=(float(truth.torso_position[0]), float(truth.torso_position[1])),
         initial_yaw=torso_yaw, gravity=sim.config.gravity))
@@ -486,7 +484,8 @@ def run(args) -> dict:
         log['vel_true'].append(truth.com_velocity)
         log['com_est'].append(estimate.com_position)
         log['torso'].append(truth.torso_position)
-        log['tilt'].append(math.acos(min(1.0, _rotation(truth.torso_orientation)[2, 2])))
+        torso_z = rotation_of_quaternion(truth.torso_orientation)[2, 2]
+        log['tilt'].append(math.acos(min(1.0, torso_z)))
         if truth.cop is not None:
             feet = []
             if truth.left_normal_force > 0.0:

@@ -21,7 +21,13 @@ import time
 
 import numpy as np
 
-from ismpc_core.estimation import EstimatorConfig, EstimatorInput, StateEstimator, rpy_of
+from ismpc_core.estimation import (
+    EstimatorConfig,
+    EstimatorInput,
+    StateEstimator,
+    rotation_of_quaternion,
+    rpy_of,
+)
 from ismpc_core.types import PlannedFootstep, Side
 from ismpc_core.wholebody import (
     RobotModel,
@@ -33,14 +39,6 @@ from ismpc_core.wholebody import (
 from ismpc_core.wholebody.scripted import ScriptedGait
 from ismpc_sim_bridge import model as nao
 from ismpc_sim_bridge.physics import NaoSim
-
-
-def _rotation(quaternion) -> np.ndarray:
-    x, y, z, w = quaternion
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 class SwayThenStep:
@@ -187,7 +185,7 @@ def run(args) -> dict:
     robot = RobotModel.from_urdf(nao.urdf_path())
     controller = WholeBodyController(robot, WholeBodyConfig(
         swing_apex_height=args.apex_height, control_period=sim.config.lola_cycle))
-    torso_yaw = rpy_of(_rotation(truth.torso_orientation))[2]
+    torso_yaw = rpy_of(rotation_of_quaternion(truth.torso_orientation))[2]
     estimator = StateEstimator(robot, EstimatorConfig(
         initial_torso_xy=(float(truth.torso_position[0]), float(truth.torso_position[1])),
         initial_yaw=torso_yaw, gravity=sim.config.gravity))

@@ -52,6 +52,27 @@ def time_from_msg(msg) -> float:
     return msg.sec + msg.nanosec * 1e-9
 
 
+def time_msg_ns(t_ns: int):
+    """builtin_interfaces/Time of an integer time [ns] (exact: no float seconds)."""
+    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+
+
+def header_ns(t_ns: int, frame_id: str):
+    """std_msgs/Header stamped at an integer time [ns] in `frame_id`."""
+    return msgs.get('std_msgs/msg/Header')(stamp=time_msg_ns(t_ns), frame_id=frame_id)
+
+
+def set_xyz(target, values) -> None:
+    """Set the x, y, z fields of a Vector3/Point-like message from 3 values."""
+    target.x, target.y, target.z = (float(v) for v in values)
+
+
+def set_quaternion(target, xyzw) -> None:
+    """Set a geometry_msgs/Quaternion from (x, y, z, w)."""
+    target.x, target.y, target.z, target.w = (float(v) for v in xyzw)
+
+
 def header(t: float, frame_id: str):
     """std_msgs/Header stamped `t` [s] in `frame_id`.
 

@@ -15,6 +15,7 @@ from ismpc_core.estimation.estimator import (
     Kinematics,
     StateEstimator,
     quaternion_of,
+    rotation_of_quaternion,
     rotation_rpy,
     rpy_of,
 )
@@ -28,5 +29,6 @@ from ismpc_core.estimation.filters import (
 __all__ = [
     'ConstantVelocityFilter', 'EstimatorConfig', 'EstimatorInput', 'EstimatorOutput',
     'Kinematics', 'LipComFilter', 'NAO_FSR_CELLS_IN_SOLE', 'StateEstimator', 'SupportDetector',
-    'SupportState', 'quaternion_of', 'rotation_rpy', 'rpy_of',
+    'SupportState', 'quaternion_of', 'rotation_of_quaternion',
+    'rotation_rpy', 'rpy_of',
 ]

@@ -209,6 +209,15 @@ def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
             math.atan2(rotation[1, 0], rotation[0, 0]))
 
 
+def rotation_of_quaternion(xyzw) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w), the inverse of `quaternion_of`."""
+    x, y, z, w = (float(v) for v in xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def quaternion_of(rotation: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method, w >= 0)."""
     m = rotation

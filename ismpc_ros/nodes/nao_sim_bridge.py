@@ -41,8 +41,9 @@ import math
 
 import numpy as np
 
-from ismpc_core.estimation import quaternion_of, rotation_rpy
+from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
 from ismpc_ros import conversions, msgs
+from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, time_msg_ns
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
     ParameterError,
@@ -102,31 +103,6 @@ def _float32_array(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float32)
 
 
-def _stamp(t_ns: int):
-    sec, nanosec = divmod(int(t_ns), _NS)
-    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
-
-
-def _header(t_ns: int, frame_id: str):
-    return msgs.get('std_msgs/msg/Header')(stamp=_stamp(t_ns), frame_id=frame_id)
-
-
-def _set_xyz(target, values) -> None:
-    target.x, target.y, target.z = (float(v) for v in values)
-
-
-def _set_quaternion(target, xyzw) -> None:
-    target.x, target.y, target.z, target.w = (float(v) for v in xyzw)
-
-
-def _rotation_of_quaternion(xyzw) -> np.ndarray:
-    x, y, z, w = (float(v) for v in xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def lola_sensor_msgs(sensors) -> dict:
     """The six nao_lola_sensor_msgs of one cycle of `LolaSensors`, keyed by topic."""
     joint_positions = msgs.get('nao_lola_sensor_msgs/msg/JointPositions')()
@@ -137,9 +113,9 @@ def lola_sensor_msgs(sensors) -> dict:
     for name, value in sensors.fsr_fields().items():
         setattr(fsr, name, float(value))
     accelerometer = msgs.get('nao_lola_sensor_msgs/msg/Accelerometer')()
-    _set_xyz(accelerometer, sensors.accelerometer)
+    set_xyz(accelerometer, sensors.accelerometer)
     gyroscope = msgs.get('nao_lola_sensor_msgs/msg/Gyroscope')()
-    _set_xyz(gyroscope, sensors.gyroscope)
+    set_xyz(gyroscope, sensors.gyroscope)
     angle = msgs.get('nao_lola_sensor_msgs/msg/Angle')()
     angle.x, angle.y = float(sensors.angle[0]), float(sensors.angle[1])
     return {'sensors/joint_positions': joint_positions,
@@ -151,7 +127,7 @@ def lola_sensor_msgs(sensors) -> dict:
 def joint_state_msg(t_ns: int, sensors):
     """sensor_msgs/JointState of the 25 LoLA joints (measured position, velocity, effort)."""
     msg = msgs.get('sensor_msgs/msg/JointState')()
-    msg.header = _header(t_ns, '')
+    msg.header = header_ns(t_ns, '')
     msg.name = list(model.LOLA_JOINT_NAMES)
     msg.position = [float(v) for v in sensors.joint_positions]
     msg.velocity = [float(v) for v in sensors.joint_velocities]
@@ -179,11 +155,11 @@ def imu_msg(t_ns: int, frame_id: str, sensors, covariances):
         covariances: what `imu_covariances` returns.
     """
     msg = msgs.get('sensor_msgs/msg/Imu')()
-    msg.header = _header(t_ns, frame_id)
+    msg.header = header_ns(t_ns, frame_id)
     roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
-    _set_quaternion(msg.orientation, quaternion_of(rotation_rpy(roll, pitch, 0.0)))
-    _set_xyz(msg.angular_velocity, sensors.gyroscope)
-    _set_xyz(msg.linear_acceleration, sensors.accelerometer)
+    set_quaternion(msg.orientation, quaternion_of(rotation_rpy(roll, pitch, 0.0)))
+    set_xyz(msg.angular_velocity, sensors.gyroscope)
+    set_xyz(msg.linear_acceleration, sensors.accelerometer)
     (msg.orientation_covariance, msg.angular_velocity_covariance,
      msg.linear_acceleration_covariance) = covariances
     return msg
@@ -193,26 +169,26 @@ def odometry_msg(t_ns: int, frame_id: str, child_frame_id: str, position, orient
                  linear_velocity_in_world, angular_velocity_in_world):
     """nav_msgs/Odometry: pose in `frame_id`, twist in `child_frame_id` (nav_msgs convention)."""
     msg = msgs.get('nav_msgs/msg/Odometry')()
-    msg.header = _header(t_ns, frame_id)
+    msg.header = header_ns(t_ns, frame_id)
     msg.child_frame_id = child_frame_id
-    _set_xyz(msg.pose.pose.position, position)
-    _set_quaternion(msg.pose.pose.orientation, orientation)
-    rotation = _rotation_of_quaternion(orientation)
-    _set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(linear_velocity_in_world))
-    _set_xyz(msg.twist.twist.angular, rotation.T @ np.asarray(angular_velocity_in_world))
+    set_xyz(msg.pose.pose.position, position)
+    set_quaternion(msg.pose.pose.orientation, orientation)
+    rotation = rotation_of_quaternion(orientation)
+    set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(linear_velocity_in_world))
+    set_xyz(msg.twist.twist.angular, rotation.T @ np.asarray(angular_velocity_in_world))
     return msg
 
 
 def feet_msg(t_ns: int, frame_id: str, truth):
     """geometry_msgs/PoseArray [left sole, right sole] in `frame_id`."""
     msg = msgs.get('geometry_msgs/msg/PoseArray')()
-    msg.header = _header(t_ns, frame_id)
+    msg.header = header_ns(t_ns, frame_id)
     poses = []
     for position, orientation in ((truth.left_sole_position, truth.left_sole_orientation),
                                   (truth.right_sole_position, truth.right_sole_orientation)):
         pose = msgs.get('geometry_msgs/msg/Pose')()
-        _set_xyz(pose.position, position)
-        _set_quaternion(pose.orientation, orientation)
+        set_xyz(pose.position, position)
+        set_quaternion(pose.orientation, orientation)
         poses.append(pose)
     msg.poses = poses
     return msg
@@ -367,7 +343,7 @@ class NaoSimBridgeNode:
         if self.params.publish_clock:
             self._sim_time_ns += self._cycle_ns
             clock = msgs.get('rosgraph_msgs/msg/Clock')()
-            clock.clock = _stamp(self._sim_time_ns)
+            clock.clock = time_msg_ns(self._sim_time_ns)
             self._pub_clock.publish(clock)
         now_ns = self._now_ns()
         if self._reset_requested:

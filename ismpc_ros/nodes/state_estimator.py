@@ -27,8 +27,15 @@ import math
 
 import numpy as np
 
-from ismpc_core.estimation import EstimatorConfig, EstimatorInput, StateEstimator, rpy_of
+from ismpc_core.estimation import (
+    EstimatorConfig,
+    EstimatorInput,
+    StateEstimator,
+    rotation_of_quaternion,
+    rpy_of,
+)
 from ismpc_ros import conversions, msgs
+from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
     declare_config_parameters,
@@ -146,12 +153,7 @@ def imu_sample(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > 1e-3:
         raise InputError(f'imu orientation is not a unit quaternion (norm {norm:.4f})')
-    x, y, z, w = q / norm
-    rotation = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    roll, pitch, _ = rpy_of(rotation)
+    roll, pitch, _ = rpy_of(rotation_of_quaternion(q / norm))
     return accel, gyro, np.array([roll, pitch])
 
 
@@ -169,37 +171,16 @@ def fsr_sample(msg) -> np.ndarray:
 
 
 # --- pure conversions: estimate -> messages ----------------------------------------------------
-def _rotation_of_quaternion(xyzw) -> np.ndarray:
-    x, y, z, w = (float(v) for v in xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def _stamp(t_ns: int):
-    sec, nanosec = divmod(int(t_ns), _NS)
-    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
-
-
-def _set_xyz(target, values) -> None:
-    target.x, target.y, target.z = (float(v) for v in values)
-
-
-def _set_quaternion(target, xyzw) -> None:
-    target.x, target.y, target.z, target.w = (float(v) for v in xyzw)
-
-
 def odometry_from_estimate(t_ns: int, frame_id: str, child_frame_id: str, estimate):
     """nav_msgs/Odometry of an EstimatorOutput: pose in odom, twist in the torso frame."""
     msg = msgs.get('nav_msgs/msg/Odometry')()
-    msg.header = msgs.get('std_msgs/msg/Header')(stamp=_stamp(t_ns), frame_id=frame_id)
+    msg.header = header_ns(t_ns, frame_id)
     msg.child_frame_id = child_frame_id
-    _set_xyz(msg.pose.pose.position, estimate.torso_position)
-    _set_quaternion(msg.pose.pose.orientation, estimate.torso_orientation)
-    rotation = _rotation_of_quaternion(estimate.torso_orientation)
-    _set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(estimate.torso_linear_velocity))
-    _set_xyz(msg.twist.twist.angular, estimate.torso_angular_velocity)  # gyro: torso axes
+    set_xyz(msg.pose.pose.position, estimate.torso_position)
+    set_quaternion(msg.pose.pose.orientation, estimate.torso_orientation)
+    rotation = rotation_of_quaternion(estimate.torso_orientation)
+    set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(estimate.torso_linear_velocity))
+    set_xyz(msg.twist.twist.angular, estimate.torso_angular_velocity)  # gyro: torso axes
     return msg
 
 

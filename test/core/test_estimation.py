@@ -21,6 +21,7 @@ from ismpc_core.estimation import (  # noqa: E402
     StateEstimator,
     SupportDetector,
     quaternion_of,
+    rotation_of_quaternion,
     rotation_rpy,
     rpy_of,
 )
@@ -276,3 +277,11 @@ def test_reset_redefines_odom(robot, walk):
     np.testing.assert_allclose(out.torso_position[:2], (1.0, 2.0), atol=1e-9)
     assert rpy_of(rotation_from(out.torso_orientation))[2] == pytest.approx(math.pi / 2,
                                                                            abs=0.01)
+
+
+def test_rotation_of_quaternion_inverts_quaternion_of():
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        rotation = rotation_rpy(*rng.uniform(-3.0, 3.0, 3))
+        np.testing.assert_allclose(rotation_of_quaternion(quaternion_of(rotation)), rotation,
+                                   atol=1e-12)
