@@ -28,9 +28,14 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 )
 
 # Python packages (rosidl generates the `ismpc` Python module; none of ours carries that name).
-ament_python_install_package(ismpc_core)
-ament_python_install_package(ismpc_ros)
-ament_python_install_package(ismpc_sim_bridge)
+# `ismpc ros-build` (the pip route) turns this off: there pip has installed them already, and a
+# second copy on the path would shadow an editable install.
+option(ISMPC_INSTALL_PYTHON "install ismpc_core, ismpc_ros and ismpc_sim_bridge" ON)
+if(ISMPC_INSTALL_PYTHON)
+  ament_python_install_package(ismpc_core)
+  ament_python_install_package(ismpc_ros)
+  ament_python_install_package(ismpc_sim_bridge)
+endif()
 
 # Node executables, so that `ros2 run ismpc <node>` finds them.
 install(PROGRAMS

@@ -9,9 +9,11 @@
     reference_lead: 0.01          # [s] walk/com_ref holds the CoM for stamp + this (planner delta)
     stiffness: 1.0                # walking stiffness
     initial_stiffness: 0.0        # ramp start if sensors/joint_stiffnesses never arrived
+    stiffness_timeout: 0.1        # [s] wait for sensors/joint_stiffnesses after the first
+                                  # joint state before ramping from initial_stiffness
     ramp_duration: 1.0            # [s] stiffness ramp on activation, posture held
     height_settle_duration: 1.0   # [s] CoM height: measured -> planner's, after the ramp
-    autostart: true               # activate on the first valid joint state
+    autostart: true               # activate as soon as the robot is measured
     urdf: ''                      # empty: the suite's NAO model (ismpc_sim_bridge.model)
     controller:
       control_period: 0.012       # [s] LoLA cycle: one step per joint state

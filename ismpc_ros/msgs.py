@@ -6,9 +6,17 @@ Node code gets its classes here and uses them as with rclpy::
     twist = Twist()
     twist.linear.x = 0.1
 
-Under ROS (`rclpy` importable, or `ISMPC_MSG_BACKEND=rclpy`) `get` returns the rosidl-generated
-class. Otherwise it returns a class built from rosbags' typestore (`typestore()`): a subclass of
-rosbags' dataclass (so rosbags serialises it) that is default-constructible and checks
+Two backends, one per process at a time (`backend()`):
+
+- `rclpy`: `get` returns the rosidl-generated class. A node process under ROS selects it
+  (`ismpc_ros.ros_adapter`); `auto` picks it only when rclpy *and* the suite's own messages
+  (`ismpc.msg`, from a sourced workspace or `ismpc ros-build`, see `ismpc_ros.ros_env`) import.
+- `rosbags`: otherwise, and always for the standalone runtime unless `ISMPC_MSG_BACKEND` says
+  otherwise (`prefer_backend`), so that `ismpc walk` is the same with or without rclpy
+  installed.
+
+On the rosbags backend `get` returns a class built from rosbags' typestore (`typestore()`): a
+subclass of rosbags' dataclass (so rosbags serialises it) that is default-constructible and checks
 assignments the way rosidl's Python classes do (a float field takes a `float`, not an `int`), so
 code that works here does not raise AssertionError under rclpy. Hot loops build messages with
 `constructor(name)(*fields)` instead, unchecked on this backend except under
@@ -57,19 +65,66 @@ def normalize_type_name(name: str) -> str:
     return '/'.join(parts)
 
 
-@functools.cache
+_selected: str | None = None  # the backend in use, once decided
+
+
+def _auto_backend() -> str:
+    try:
+        importlib.import_module('rclpy')
+    except ImportError:
+        return 'rosbags'
+    from ismpc_ros import ros_env
+    return 'rclpy' if ros_env.activate() else 'rosbags'
+
+
 def backend() -> str:
-    """'rclpy' (rosidl classes) or 'rosbags' (typestore classes), decided once per process."""
-    choice = os.environ.get(BACKEND_ENV, 'auto')
-    if choice not in ('auto', 'rclpy', 'rosbags'):
-        raise MessageTypeError(f'{BACKEND_ENV} must be auto, rclpy or rosbags, got {choice!r}')
-    if choice == 'auto':
-        try:
-            importlib.import_module('rclpy')
-        except ImportError:
-            return 'rosbags'
-        return 'rclpy'
-    return choice
+    """'rclpy' (rosidl classes) or 'rosbags' (typestore classes), decided once per process
+    (`$ISMPC_MSG_BACKEND`: auto, the default, rclpy or rosbags) unless `select_backend`
+    changes it."""
+    global _selected
+    if _selected is None:
+        choice = os.environ.get(BACKEND_ENV, 'auto')
+        if choice not in ('auto', 'rclpy', 'rosbags'):
+            raise MessageTypeError(f'{BACKEND_ENV} must be auto, rclpy or rosbags, got '
+                                   f'{choice!r}')
+        _selected = _auto_backend() if choice == 'auto' else choice
+    return _selected
+
+
+def select_backend(name: str) -> str:
+    """Use `name` ('rclpy' or 'rosbags') from now on in this process; returns the previous one.
+
+    Classes obtained before stay what they are: a process selects its backend before it builds
+    nodes (a node process under ROS: rclpy; the standalone runtime: `prefer_backend`).
+
+    Raises:
+        MessageTypeError: unknown name, or 'rclpy' without the suite's messages importable.
+    """
+    global _selected
+    if name not in ('rclpy', 'rosbags'):
+        raise MessageTypeError(f'unknown message backend {name!r}; use rclpy or rosbags')
+    previous = _selected
+    if name == 'rclpy' and previous != 'rclpy':
+        from ismpc_ros import ros_env
+        if not ros_env.activate():
+            raise MessageTypeError(
+                "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace "
+                "where the ismpc package is built, or run `ismpc ros-build` (pip install -e "
+                "'.[ros]' first)")
+    if name != previous:
+        _CLASSES.clear()
+        for cached in (_rclpy_class, constructor, serializer, deserializer):
+            cached.cache_clear()
+    _selected = name
+    return previous or name
+
+
+def prefer_backend(name: str) -> str:
+    """`select_backend(name)` unless `$ISMPC_MSG_BACKEND` names a backend explicitly."""
+    if os.environ.get(BACKEND_ENV, 'auto') != 'auto':
+        return backend()
+    select_backend(name)
+    return name
 
 
 def get(name: str) -> type:

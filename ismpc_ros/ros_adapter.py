@@ -1,63 +1,158 @@
-"""The one place that talks to rclpy: run a node class of ours as a ROS 2 process.
+"""The one place that talks to rclpy: run node classes of ours as a ROS 2 process.
 
 Node classes of `ismpc_ros.nodes` take a node handle (rclpy's `Node` here, the standalone
 runtime's `Node` elsewhere) and only use the API both share. Jazzy style: `rclpy.init()`, spin
 in a try, `destroy_node()` and `rclpy.try_shutdown()` in finally (Jazzy has no
 `with rclpy.init():`).
+
+Shutdown: rclpy's own signal handlers shut the context down at once, while a callback may be
+publishing, which then raises ("publisher's context is invalid") and kills the process with a
+traceback. Here SIGINT and SIGTERM (what `ros2 launch` sends, in that order) only ask the spin
+loop to stop; it returns after the callback in progress (within `_SPIN_PERIOD`), then the
+nodes' logic is closed (the bridge's physics process), the nodes destroyed and the context shut
+down, and the process exits 0. An error raised by rclpy once the context is no longer valid
+(a publish, a take or the wait set racing an external shutdown) ends the loop the same way.
+A bad parameter or any `IsmpcError` while building a node is logged as FATAL: exit 1.
+
+Messages: a node process selects the rclpy message backend (`ismpc_ros.msgs`), after making
+the suite's messages importable from an `ismpc ros-build` prefix when no workspace is sourced
+(`ismpc_ros.ros_env.activate`).
 """
 
+import signal
 import sys
+import threading
 
 from ismpc_core.errors import IsmpcError
 
+_SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
 
-def run_node(node_class, node_name: str, args=None) -> int:
-    """Create an rclpy node named `node_name`, wrap it in `node_class`, spin until shutdown.
+
+class _StopRequest:
+    """SIGINT/SIGTERM handlers that ask the spin loop to stop (restored on `restore`)."""
+
+    def __init__(self):
+        self.event = threading.Event()
+        self.signal = None
+        self._previous = {}
+        for number in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[number] = signal.signal(number, self._handle)
+            except ValueError:  # not the main thread (tests): no handlers
+                pass
+
+    def _handle(self, number, frame):
+        self.signal = self.signal or number
+        self.event.set()
+
+    def restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
+def _init(args):
+    """rclpy.init without rclpy's signal handlers, the rclpy message backend selected."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from ismpc_ros import msgs
+    msgs.select_backend('rclpy')
+    rclpy.init(args=sys.argv if args is None else args,
+               signal_handler_options=SignalHandlerOptions.NO)
+
+
+def spin_until_stopped(executor, context, stop: threading.Event) -> None:
+    """Spin until `stop` is set or the context is shut down.
+
+    Errors that rclpy raises because the context became invalid under a callback end the
+    loop quietly; any other error propagates.
+    """
+    from rclpy.executors import ExternalShutdownException
+    while not stop.is_set() and context.ok():
+        try:
+            executor.spin_once(timeout_sec=_SPIN_PERIOD)
+        except ExternalShutdownException:
+            return
+        except Exception:
+            if stop.is_set() or not context.ok():
+                return  # shutting down under a callback: nothing left to do
+            raise
+
+
+def _close(shells, nodes) -> None:
+    for shell in shells:
+        close = getattr(shell, 'close', None)
+        if close is not None:
+            try:
+                close()  # the bridge's physics process
+            except Exception as exc:  # noqa: BLE001 (shutting down: report, go on)
+                print(f'[ismpc] closing {type(shell).__name__}: {exc}', file=sys.stderr)
+    for node in nodes:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001,S110 (already destroyed with its context)
+            pass
+
+
+def run_nodes(specs, args=None) -> int:
+    """Create rclpy nodes, wrap each in its logic class, spin them on one executor.
 
     Args:
-        node_class: callable `node_class(node)` building the node's logic on an rclpy node.
-        node_name: default node name (`--ros-args -r __node:=...` renames it).
+        specs: `[(node_class, node_name), ...]`: `node_class(node)` builds a node's logic on
+            an rclpy node named `node_name` (`--ros-args -r __node:=...` renames a lone node).
         args: command-line arguments (default `sys.argv`), `--ros-args` included.
 
     Returns:
-        The process exit code: 0 on a normal shutdown, 1 when the node refused to start
-        (e.g. a parameter out of range; the reason is logged as FATAL).
+        The process exit code: 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
+        1 when a node refused to start (e.g. a parameter out of range; logged as FATAL).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
 
-    rclpy.init(args=sys.argv if args is None else args)
-    node = rclpy.create_node(node_name)
+    stop = _StopRequest()
     code = 0
-    shell = None  # the node's logic: keeps its publishers, subscriptions and timers alive
+    nodes, shells = [], []
     try:
-        shell = node_class(node)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except IsmpcError as exc:
-        node.get_logger().fatal(str(exc))
-        code = 1
+        _init(args)
+        context = rclpy.get_default_context()
+        executor = SingleThreadedExecutor(context=context)
+        try:
+            for node_class, node_name in specs:
+                node = rclpy.create_node(node_name)
+                nodes.append(node)
+                shells.append(node_class(node))
+                executor.add_node(node)
+        except IsmpcError as exc:
+            nodes[-1].get_logger().fatal(str(exc))
+            code = 1
+        if code == 0:
+            spin_until_stopped(executor, context, stop.event)
     finally:
-        if hasattr(shell, 'close'):
-            shell.close()  # the bridge's physics process
-        node.destroy_node()
+        _close(shells, nodes)
         rclpy.try_shutdown()
+        stop.restore()
     return code
+
+
+def run_node(node_class, node_name: str, args=None) -> int:
+    """`run_nodes` for one node: what every node executable's `main` calls."""
+    return run_nodes([(node_class, node_name)], args)
 
 
 def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
     """Like run_node, as a managed (lifecycle) node: the node's logic is built on `configure`,
-    `activate` calls its `activate()` (the whole-body node's stiffness ramp), `deactivate`
-    stops its commands (LoLA keeps the last posture). With the node's `autostart` parameter
-    true (the default) it configures and activates itself at startup; set it false to drive
-    the transitions with `ros2 lifecycle set <node> configure|activate|deactivate`.
+    `activate` calls its `activate()` (which arms the whole-body node's stiffness ramp: it
+    starts once the robot is measured), `deactivate` stops its commands (LoLA keeps the last
+    posture). With the node's `autostart` parameter true (the default) it configures itself at
+    startup and takes the activate transition itself as soon as the robot is measured (the
+    logic's `activation_request`); set it false to drive the transitions with
+    `ros2 lifecycle set <node> configure|activate|deactivate`.
 
     Returns:
         0 on a normal shutdown, 1 when configuring failed (the reason is logged as FATAL).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
     class _Managed(LifecycleNode):
@@ -72,10 +167,18 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
             except IsmpcError as exc:
                 self.get_logger().fatal(str(exc))
                 return TransitionCallbackReturn.FAILURE
-            # activation is the lifecycle's from here on, not the first joint state's
+            # activation is the lifecycle's from here on: with autostart, the logic asks for
+            # the transition once the robot is measured
             self.autostart = bool(self.shell.params.autostart)
-            self.shell.manual_activation()
+            if self.autostart:
+                self.shell.activation_request = self._request_activation
+            else:
+                self.shell.manual_activation()
             return TransitionCallbackReturn.SUCCESS
+
+        def _request_activation(self):
+            self.shell.activation_request = None  # once: later activations are manual
+            self.trigger_activate()
 
         def on_activate(self, state):
             self.shell.activate()
@@ -85,21 +188,25 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
             self.shell.deactivate()
             return super().on_deactivate(state)
 
-    rclpy.init(args=sys.argv if args is None else args)
-    node = _Managed(node_name)
+    stop = _StopRequest()
     code = 0
+    node = None
     try:
+        _init(args)
+        context = rclpy.get_default_context()
+        node = _Managed(node_name)
         # rclpy turns an exception in a transition callback into ERROR: stop on anything
         # but SUCCESS rather than activating an unconfigured node
         if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             code = 1
         else:
-            if node.autostart:
-                node.trigger_activate()
-            rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            spin_until_stopped(executor, context, stop.event)
     finally:
-        node.destroy_node()
+        _close([node.shell] if node is not None and node.shell is not None else [],
+               [node] if node is not None else [])
         rclpy.try_shutdown()
+        stop.restore()
     return code
+

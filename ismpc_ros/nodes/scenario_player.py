@@ -3,6 +3,10 @@
 The scenario (INTERFACE.md section 4) is loaded by `ismpc_core.scenario.load_scenario` from the
 `scenario` parameter. `cmd_vel` is published at `command_rate` (as a teleop would) with the
 command in force; each push is published once, at the first tick at or after its time.
+
+Scenario times are simulated time (`use_sim_time`, and the standalone runtime): 0 is when the
+simulator started. On the wall clock (`use_sim_time` false, e.g. beside a real robot) they
+count from the player's start instead of the epoch.
 """
 
 from dataclasses import dataclass
@@ -52,6 +56,9 @@ class ScenarioPlayerNode:
             scenario = load_scenario(self.params.scenario)
         self.scenario = scenario
         self._clock = node.get_clock()
+        # rclpy's clock on the wall clock (no sim time): times count from our start
+        wall = hasattr(self._clock, 'ros_time_is_active') and not self._clock.ros_time_is_active
+        self._origin_ns = self._clock.now().nanoseconds if wall else 0
         self._pending_pushes = sorted(scenario.pushes, key=lambda p: p.t)
         self._pub_cmd = node.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel',
                                               QOS_DEPTH)
@@ -64,7 +71,8 @@ class ScenarioPlayerNode:
         self._publish_command()  # the first command holds from the start
 
     def _now(self) -> float:
-        return self._clock.now().nanoseconds * 1e-9
+        """[s] scenario time: sim time, or wall time since the player started."""
+        return (self._clock.now().nanoseconds - self._origin_ns) * 1e-9
 
     def _publish_command(self) -> None:
         reference = self.scenario.reference_at(self._now())
@@ -74,7 +82,8 @@ class ScenarioPlayerNode:
         now = self._now()
         while self._pending_pushes and self._pending_pushes[0].t <= now + 1e-9:
             push = self._pending_pushes.pop(0)
-            self._pub_push.publish(conversions.push_msg(now, push.force, push.duration,
+            stamp = self._clock.now().nanoseconds * 1e-9  # the node clock, not scenario time
+            self._pub_push.publish(conversions.push_msg(stamp, push.force, push.duration,
                                                         push.link, self.params.frame_id))
         if not self._pending_pushes:
             self._push_timer.cancel()

@@ -10,13 +10,17 @@ has) and `sensors/angle`. On each incoming joint state it runs one step of
 IMU's `sensors/angle` (torso roll, pitch) feeds the controller's tilt compensation
 (`controller.tilt_compensation_gain`; ignored when older than `max_reference_age`).
 
-Activation (on the first valid joint state when `autostart` is true, or on `activate()`): the
-measured posture is held while the stiffness ramps from the robot's (or `initial_stiffness`) to
-`stiffness` over `ramp_duration`; only then does the controller command motion, the CoM height
-going from the measured one to the planner's over `height_settle_duration`. Under ROS
-(`ros2 run ismpc whole_body`) it is a managed (lifecycle) node, see
-`ismpc_ros.ros_adapter.run_lifecycle_node`: configure builds it, activate starts the ramp,
-deactivate stops commanding; with `autostart` true it configures and activates itself.
+Activation (when `autostart` is true: as soon as the robot is measured; or on `activate()`):
+the node never commands before it has measured the robot. The stiffness ramp starts only once a
+valid joint state has arrived on a running clock, and, when `sensors/joint_stiffnesses` has
+arrived too, from the stiffness it reports (waiting up to `stiffness_timeout` after the first
+joint state for it, then from `initial_stiffness`, with a warning): a robot standing stiff is
+never dropped to a limp start value. The measured posture is held during the ramp; only then
+does the controller command motion, the CoM height going from the measured one to the
+planner's over `height_settle_duration`. Under ROS (`ros2 run ismpc whole_body`) it is a
+managed (lifecycle) node, see `ismpc_ros.ros_adapter.run_lifecycle_node`: configure builds it,
+activate arms the ramp (started as above), deactivate stops commanding; with `autostart` true
+it configures itself and takes the activate transition when the robot is measured.
 
 Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
 `max_reference_age` (walk/com_ref or walk/footsteps stamp), a malformed plan or a footstep outside
@@ -82,7 +86,10 @@ class WholeBodyNodeParameters:
     height_settle_duration: float = parameter(
         1.0, 'after the ramp, the CoM height goes from the measured to the planned one over '
         'this [s]', minimum=0.01, maximum=10.0, read_only=True)
-    autostart: bool = parameter(True, 'activate on the first valid joint state',
+    stiffness_timeout: float = parameter(
+        0.1, 'after the first valid joint state, wait this long for sensors/joint_stiffnesses '
+        'before ramping from initial_stiffness [s]', minimum=0.0, maximum=10.0, read_only=True)
+    autostart: bool = parameter(True, 'activate as soon as the robot is measured',
                                 read_only=True)
     urdf: str = parameter('', "robot URDF (empty: the suite's NAO model)", read_only=True)
 
@@ -180,7 +187,10 @@ class WholeBodyNode:
         self._measured_stiffness = None
         self._angle = None
         self._hold_posture = None
+        self._ramp_started = False
         self._ramp_finished = False
+        self._first_measured = None     # [s] node time of the first valid joint state
+        self.activation_request = None  # lifecycle: called instead of activate() (autostart)
         self._holding_kind = None
         self._reported_at = -math.inf
         self.active = False
@@ -258,16 +268,31 @@ class WholeBodyNode:
         self._log.info('deactivated: no more commands, the robot keeps the last posture')
 
     def activate(self) -> None:
-        """Start the stiffness ramp now (holding the posture measured next)."""
-        now = self._now()
-        initial = (self._measured_stiffness if self._measured_stiffness is not None
-                   else self.params.initial_stiffness)
-        self.ramp.start(now, initial=initial)
+        """Arm the stiffness ramp: it starts on the next joint state that measures the robot
+        (see the module docstring), holding the posture measured then."""
         self._hold_posture = None      # hold the posture measured at this (re)activation
+        self._ramp_started = False
         self._ramp_finished = False
         self.active = True
-        self._log.info(f'activating: stiffness {initial:.2f} -> {self.params.stiffness:.2f} '
-                       f'over {self.params.ramp_duration:.2f} s, holding the posture')
+        self._log.info('activated: the stiffness ramp starts once the robot is measured')
+
+    def _measured_enough(self, now: float) -> float | None:
+        """The ramp's start stiffness once the robot is measured well enough, else None."""
+        if self._measured_stiffness is not None:
+            return self._measured_stiffness
+        if now - self._first_measured < self.params.stiffness_timeout - 1e-9:
+            return None
+        self._report('no_stiffness', 'no sensors/joint_stiffnesses within '
+                     f'{self.params.stiffness_timeout:.2f} s of the first joint state: ramping '
+                     f'from initial_stiffness {self.params.initial_stiffness:.2f}')
+        return self.params.initial_stiffness
+
+    def _start_ramp(self, now: float, initial: float, measured: np.ndarray) -> None:
+        self.ramp.start(now, initial=initial)
+        self._hold_posture = self.controller.model.clamp(measured)
+        self._ramp_started = True
+        self._log.info(f'ramping: stiffness {initial:.2f} -> {self.params.stiffness:.2f} '
+                       f'over {self.params.ramp_duration:.2f} s, holding the measured posture')
 
     def _now(self) -> float:
         return self._clock.now().nanoseconds * 1e-9
@@ -276,20 +301,33 @@ class WholeBodyNode:
     def _control(self, measured: np.ndarray) -> None:
         now = self._now()
         valid = measured.shape == (NUM_JOINTS,) and bool(np.all(np.isfinite(measured)))
-        if not self.active:
-            if not valid:
-                self._report('invalid_joints', 'not activating: the joint state is not '
-                             f'{NUM_JOINTS} finite values')
-                return
-            if not self.params.autostart:
-                return
-            self.activate()
-        if not self.ramp.done(now):
-            if self._hold_posture is None:
+        if not self._ramp_started:
+            # nothing is commanded before the robot is measured: a valid joint state on a
+            # running clock (under rclpy, sim time reads 0 until /clock arrives) and its
+            # stiffness
+            if not valid or (now <= 0.0 and getattr(self._clock, 'ros_time_is_active', False)):
                 if not valid:
-                    self._report('invalid_joints', 'ramping: joint state not finite, waiting')
+                    self._report('invalid_joints', 'not activating: the joint state is not '
+                                 f'{NUM_JOINTS} finite values')
+                return
+            if self._first_measured is None:
+                self._first_measured = now
+            initial = self._measured_enough(now)
+            if initial is None:
+                return
+            if not self.active:
+                if not self.params.autostart:
                     return
-                self._hold_posture = self.controller.model.clamp(measured)
+                if self.activation_request is not None:
+                    self.activation_request()  # the lifecycle transition calls activate()
+                else:
+                    self.activate()
+                if not self.active:
+                    return
+            self._start_ramp(now, initial, measured)
+        if not self.active:
+            return
+        if not self.ramp.done(now):
             self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.ramp.value(now)))
             self._pub_positions.publish(lola_positions_msg(self._hold_posture))
             self.last_command = self._hold_posture.copy()

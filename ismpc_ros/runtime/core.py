@@ -433,6 +433,9 @@ class Runtime:
             stats_clock: the clock of `stats` [s] (benchmarks on a loaded machine pass
                 `time.thread_time`, the runtime thread's CPU time).
         """
+        # the standalone runtime is the same with or without ROS installed: typestore messages
+        # unless $ISMPC_MSG_BACKEND asks for rclpy's
+        msgs.prefer_backend('rosbags')
         self.now_ns = int(round(start_time * _NS))
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)

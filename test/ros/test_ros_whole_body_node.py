@@ -33,7 +33,10 @@ def stand():
 
 
 def _node(runtime, robot, **overrides):
-    params = {'ramp_duration': RAMP, 'initial_stiffness': 0.2, **overrides}
+    # these robots publish no sensors/joint_stiffnesses: ramp from initial_stiffness at once
+    # (the wait for a reported stiffness is tested on its own below)
+    params = {'ramp_duration': RAMP, 'initial_stiffness': 0.2, 'stiffness_timeout': 0.0,
+              **overrides}
     return WholeBodyNode(runtime.create_node('whole_body', parameter_overrides=params),
                          model=robot)
 
@@ -166,6 +169,80 @@ def test_ramp_starts_from_the_reported_stiffness(runtime, robot, stand):
     runtime.run(until=0.05)
     assert node.active
     assert float(stiffnesses[0].stiffnesses[0]) == pytest.approx(0.6, abs=1e-6)
+
+
+def _stiffness_publisher(runtime):
+    source = runtime.create_node('bridge')
+    pub = source.create_publisher(msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses'),
+                                  'sensors/joint_stiffnesses', 10)
+
+    def publish(value):
+        msg = msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses')()
+        msg.stiffnesses = np.full(25, value, dtype=np.float32)
+        pub.publish(msg)
+    return publish
+
+
+def test_waits_for_the_reported_stiffness_that_arrives_after_the_joint_states(
+        runtime, robot, stand):
+    # Under DDS the topics of one LoLA cycle arrive in any order: a stiffness reported a few
+    # cycles after the first joint state is still the ramp's start, never initial_stiffness.
+    node = _node(runtime, robot, initial_stiffness=0.0, stiffness_timeout=0.1)
+    stiffnesses = _collect(runtime, '/effectors/joint_stiffnesses',
+                           'nao_lola_command_msgs/msg/JointStiffnesses')
+    positions = _collect(runtime, '/effectors/joint_positions',
+                         'nao_lola_command_msgs/msg/JointPositions')
+    Robot(runtime, stand)
+    runtime.run(until=0.05)
+    assert stiffnesses == [] and positions == [] and not node.active
+    _stiffness_publisher(runtime)(1.0)   # the robot stands stiff
+    runtime.run(until=0.1)
+    assert node.active
+    assert float(stiffnesses[0].stiffnesses[0]) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_ramps_from_initial_stiffness_when_none_is_reported_in_time(runtime, robot, stand):
+    node = _node(runtime, robot, initial_stiffness=0.3, stiffness_timeout=0.1)
+    stiffnesses = _collect(runtime, '/effectors/joint_stiffnesses',
+                           'nao_lola_command_msgs/msg/JointStiffnesses')
+    Robot(runtime, stand)
+    runtime.run(until=0.09)
+    assert stiffnesses == [] and not node.active
+    runtime.run(until=0.2)
+    assert node.active
+    assert float(stiffnesses[0].stiffnesses[0]) == pytest.approx(0.3, abs=1e-6)
+
+
+def test_manual_activation_before_any_joint_state_commands_nothing_until_measured(
+        runtime, robot, stand):
+    # a lifecycle `activate` that comes before the robot is up (the 0.2 s fall under
+    # ros2 launch): armed, but no stiffness is commanded from an unmeasured value
+    node = _node(runtime, robot, stiffness_timeout=0.1)
+    node.manual_activation()
+    stiffnesses = _collect(runtime, '/effectors/joint_stiffnesses',
+                           'nao_lola_command_msgs/msg/JointStiffnesses')
+    node.activate()
+    runtime.run(until=0.3)
+    assert stiffnesses == []
+    report = _stiffness_publisher(runtime)
+    report(0.9)
+    Robot(runtime, stand)
+    runtime.run(until=0.35)
+    assert stiffnesses and float(stiffnesses[0].stiffnesses[0]) == pytest.approx(0.9, abs=1e-6)
+
+
+def test_autostart_goes_through_the_activation_request(runtime, robot, stand):
+    # what the lifecycle wrapper installs: the transition, which then calls activate()
+    node = _node(runtime, robot)
+    calls = []
+
+    def request():
+        calls.append(runtime.now_ns)
+        node.activate()
+    node.activation_request = request
+    Robot(runtime, stand)
+    runtime.run(until=0.1)
+    assert len(calls) == 1 and node.active
 
 
 def test_tracks_a_step_and_the_foot_lands_where_planned(runtime, robot, stand):
