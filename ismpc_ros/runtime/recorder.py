@@ -18,6 +18,7 @@ runtime calls `flush` between callbacks: the node whose publication filled the c
 pay for the bag's I/O, as with `ros2 bag record`, which records in a process of its own.
 """
 
+from collections.abc import Sequence
 from pathlib import Path
 import struct
 
@@ -91,12 +92,27 @@ class BagRecorder:
         """Messages written so far per recorded topic."""
         return {topic: channel.count for topic, channel in self._channels.items()}
 
-    def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
-        """Register a topic (once; later publishers of the same topic add nothing)."""
+    def add_topic(self, topic: str, msgtype: str, qos: Qos | Sequence[Qos],
+                  type_hash: str | None = None) -> None:
+        """Register a topic (once; later publishers of the same topic add nothing).
+
+        Args:
+            topic: resolved topic name.
+            msgtype: 'pkg/msg/Name'; its definition comes from the typestore.
+            qos: the publisher's offered QoS, or one per publisher (as rosbag2 stores them).
+            type_hash: the 'RIHS01_...' type description hash to store (rosbag2 stores the
+                publishers'); None: the typestore's hash of `msgtype`.
+        """
         if topic in self.exclude or topic in self._connections:
             return
-        connection = self._writer.add_connection(
-            topic, msgtype, typestore=self._typestore, offered_qos_profiles=[qos])
+        profiles = [qos] if isinstance(qos, Qos) else list(qos)
+        if type_hash is None:
+            connection = self._writer.add_connection(
+                topic, msgtype, typestore=self._typestore, offered_qos_profiles=profiles)
+        else:
+            msgdef, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
+            connection = self._writer.add_connection(
+                topic, msgtype, msgdef=msgdef, rihs01=type_hash, offered_qos_profiles=profiles)
         self._connections[topic] = connection
         self._channels[topic] = _Channel(connection)
 
@@ -108,11 +124,18 @@ class BagRecorder:
         """The handle `append` takes for a registered topic (None: not recorded)."""
         return self._channels.get(topic)
 
-    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Append one serialised message stamped at `timestamp_ns` (simulated time)."""
-        self.append(self._channels[topic], timestamp_ns, data)
+    def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview,
+              publish_time_ns: int | None = None) -> None:
+        """Append one serialised message stamped at `timestamp_ns` (simulated time).
 
-    def append(self, channel: '_Channel', timestamp_ns: int, data: bytes | memoryview) -> None:
+        `publish_time_ns` is the MCAP publish time (rosbag2: the sender's DDS source
+        timestamp); None: `timestamp_ns`. rosbags' own `Writer.write` path (see the module
+        docstring) cannot store it and writes `timestamp_ns` there.
+        """
+        self.append(self._channels[topic], timestamp_ns, data, publish_time_ns)
+
+    def append(self, channel: '_Channel', timestamp_ns: int, data: bytes | memoryview,
+               publish_time_ns: int | None = None) -> None:
         """`write` to the topic of a `channel` handle (what the runtime calls)."""
         channel.count += 1
         storage = self._storage
@@ -126,7 +149,9 @@ class BagRecorder:
         stream = chunk.bio
         chunk.msgs[channel.id].append((timestamp_ns, stream.tell()))
         stream.write(_MESSAGE_RECORD.pack(0x05, _MESSAGE_RECORD_FIELDS + len(data), channel.id,
-                                          0, timestamp_ns, timestamp_ns))
+                                          0, timestamp_ns,
+                                          timestamp_ns if publish_time_ns is None
+                                          else publish_time_ns))
         stream.write(data)
         if timestamp_ns < chunk.message_start_time:
             chunk.message_start_time = timestamp_ns

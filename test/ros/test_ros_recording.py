@@ -196,3 +196,41 @@ def test_the_runtime_closes_full_chunks_between_callbacks_not_inside_them(tmp_pa
         assert summary.statistics.message_count == 80
     with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
         assert sum(1 for _ in reader.messages()) == 80
+
+
+def test_a_topic_stores_every_publishers_qos_and_the_given_type_hash(tmp_path):
+    bag = tmp_path / 'bag'
+    with BagRecorder(bag, msgs.typestore()) as recorder:
+        recorder.add_topic('/a', 'std_msgs/msg/String',
+                           [offered_qos(7), offered_qos(1, reliable=False, transient_local=True)],
+                           type_hash='RIHS01_' + 'ab' * 32)
+        recorder.add_topic('/b', 'std_msgs/msg/String', offered_qos(3))
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    topics = {t['topic_metadata']['name']: t['topic_metadata']
+              for t in info['topics_with_message_count']}
+    first, second = topics['/a']['offered_qos_profiles']
+    assert (first['depth'], first['reliability'], first['durability']) == (7, 'reliable',
+                                                                            'volatile')
+    assert (second['depth'], second['reliability'], second['durability']) == (
+        1, 'best_effort', 'transient_local')
+    assert topics['/a']['type_description_hash'] == 'RIHS01_' + 'ab' * 32
+    # without a hash: the typestore's, as before
+    assert (topics['/b']['type_description_hash']
+            == msgs.typestore().hash_rihs01('std_msgs/msg/String'))
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        assert reader.connections[0].msgdef.data.startswith('string data')
+
+
+def test_write_stores_a_publish_time_apart_from_the_log_time(tmp_path):
+    bag = tmp_path / 'bag'
+    string = msgs.get('std_msgs/msg/String')
+    with BagRecorder(bag, msgs.typestore()) as recorder:
+        recorder.add_topic('/a', 'std_msgs/msg/String', offered_qos(10))
+        recorder.write('/a', 2_000, msgs.serialize(string(data='x')), publish_time_ns=1_500)
+        recorder.write('/a', 3_000, msgs.serialize(string(data='y')))  # publish = log time
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:
+        times = [(m.log_time, m.publish_time)
+                 for _, _, m in make_reader(stream).iter_messages()]
+    assert times == [(2_000, 1_500), (3_000, 3_000)]
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        assert [t for _, t, _ in reader.messages()] == [2_000, 3_000]
