@@ -26,6 +26,24 @@ import threading
 from ismpc_core.errors import IsmpcError
 
 _SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
+EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'single' (rclpy's SingleThreadedExecutor) or 'events'
+
+
+def make_executor(context):
+    """The executor of a node process: `$ISMPC_EXECUTOR`, 'single' by default.
+
+    'events' is rclpy's experimental EventsExecutor (C++ event queue instead of rebuilding a
+    wait set in Python on every spin).
+    """
+    import os
+    choice = os.environ.get(EXECUTOR_ENV, 'single')
+    if choice == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if choice != 'single':
+        raise IsmpcError(f'{EXECUTOR_ENV} must be single or events, got {choice!r}')
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
 
 
 class _StopRequest:
@@ -94,65 +112,25 @@ def _close(shells, nodes) -> None:
             pass
 
 
-def run_nodes(specs, args=None) -> int:
-    """Create rclpy nodes, wrap each in its logic class, spin them on one executor.
+class NodeSpec:
+    """One node of a process: its logic class, name, parameter overrides, lifecycle or not."""
 
-    Args:
-        specs: `[(node_class, node_name), ...]`: `node_class(node)` builds a node's logic on
-            an rclpy node named `node_name` (`--ros-args -r __node:=...` renames a lone node).
-        args: command-line arguments (default `sys.argv`), `--ros-args` included.
-
-    Returns:
-        The process exit code: 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
-        1 when a node refused to start (e.g. a parameter out of range; logged as FATAL).
-    """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    stop = _StopRequest()
-    code = 0
-    nodes, shells = [], []
-    try:
-        _init(args)
-        context = rclpy.get_default_context()
-        executor = SingleThreadedExecutor(context=context)
-        try:
-            for node_class, node_name in specs:
-                node = rclpy.create_node(node_name)
-                nodes.append(node)
-                shells.append(node_class(node))
-                executor.add_node(node)
-        except IsmpcError as exc:
-            nodes[-1].get_logger().fatal(str(exc))
-            code = 1
-        if code == 0:
-            spin_until_stopped(executor, context, stop.event)
-    finally:
-        _close(shells, nodes)
-        rclpy.try_shutdown()
-        stop.restore()
-    return code
+    def __init__(self, node_class, node_name: str, overrides: dict | None = None,
+                 lifecycle: bool = False):
+        self.node_class = node_class
+        self.node_name = node_name
+        self.overrides = dict(overrides or {})
+        self.lifecycle = lifecycle
 
 
-def run_node(node_class, node_name: str, args=None) -> int:
-    """`run_nodes` for one node: what every node executable's `main` calls."""
-    return run_nodes([(node_class, node_name)], args)
+def _parameter_overrides(values: dict) -> list:
+    from rclpy.parameter import Parameter
+    return [Parameter(name, value=value) for name, value in values.items()]
 
 
-def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
-    """Like run_node, as a managed (lifecycle) node: the node's logic is built on `configure`,
-    `activate` calls its `activate()` (which arms the whole-body node's stiffness ramp: it
-    starts once the robot is measured), `deactivate` stops its commands (LoLA keeps the last
-    posture). With the node's `autostart` parameter true (the default) it configures itself at
-    startup and takes the activate transition itself as soon as the robot is measured (the
-    logic's `activation_request`); set it false to drive the transitions with
-    `ros2 lifecycle set <node> configure|activate|deactivate`.
-
-    Returns:
-        0 on a normal shutdown, 1 when configuring failed (the reason is logged as FATAL).
-    """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+def _lifecycle_node(spec: NodeSpec):
+    """A managed node whose `configure` builds `spec.node_class`'s logic (see
+    `run_lifecycle_node`)."""
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 
     class _Managed(LifecycleNode):
@@ -163,7 +141,7 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
             if self.shell is not None:  # configured again after a cleanup: same parameters
                 return TransitionCallbackReturn.SUCCESS
             try:
-                self.shell = node_class(self)
+                self.shell = spec.node_class(self)
             except IsmpcError as exc:
                 self.get_logger().fatal(str(exc))
                 return TransitionCallbackReturn.FAILURE
@@ -188,25 +166,82 @@ def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
             self.shell.deactivate()
             return super().on_deactivate(state)
 
+    return _Managed(spec.node_name,
+                    parameter_overrides=_parameter_overrides(spec.overrides))
+
+
+def run_nodes(specs, args=None) -> int:
+    """Create rclpy nodes, build each one's logic, spin them all on one executor.
+
+    The process of one node executable, and the composed suite (`ismpc suite`: several nodes
+    in one process, as a component container holds them).
+
+    Args:
+        specs: `NodeSpec`s (or `(node_class, node_name)` pairs): `node_class(node)` builds a
+            node's logic on an rclpy node named `node_name` (`--ros-args -r __node:=...`
+            renames a lone node); lifecycle specs are managed nodes (`run_lifecycle_node`).
+        args: command-line arguments (default `sys.argv`), `--ros-args` included.
+
+    Returns:
+        The process exit code: 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
+        1 when a node refused to start (e.g. a parameter out of range; logged as FATAL).
+    """
+    import rclpy
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    specs = [s if isinstance(s, NodeSpec) else NodeSpec(*s) for s in specs]
     stop = _StopRequest()
     code = 0
-    node = None
+    nodes, shells = [], []
     try:
         _init(args)
         context = rclpy.get_default_context()
-        node = _Managed(node_name)
-        # rclpy turns an exception in a transition callback into ERROR: stop on anything
-        # but SUCCESS rather than activating an unconfigured node
-        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-            code = 1
-        else:
-            executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)
+        for spec in specs:
+            if spec.lifecycle:
+                node = _lifecycle_node(spec)
+                nodes.append(node)
+                # rclpy turns an exception in a transition callback into ERROR: stop on
+                # anything but SUCCESS rather than activating an unconfigured node
+                if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    code = 1
+                    break
+                shells.append(node.shell)
+            else:
+                node = rclpy.create_node(spec.node_name, parameter_overrides=_parameter_overrides(
+                    spec.overrides))
+                nodes.append(node)
+                try:
+                    shells.append(spec.node_class(node))
+                except IsmpcError as exc:
+                    node.get_logger().fatal(str(exc))
+                    code = 1
+                    break
             executor.add_node(node)
+        if code == 0:
             spin_until_stopped(executor, context, stop.event)
     finally:
-        _close([node.shell] if node is not None and node.shell is not None else [],
-               [node] if node is not None else [])
+        _close(shells, nodes)
         rclpy.try_shutdown()
         stop.restore()
     return code
 
+
+def run_node(node_class, node_name: str, args=None) -> int:
+    """`run_nodes` for one node: what every node executable's `main` calls."""
+    return run_nodes([NodeSpec(node_class, node_name)], args)
+
+
+def run_lifecycle_node(node_class, node_name: str, args=None) -> int:
+    """Like run_node, as a managed (lifecycle) node: the node's logic is built on `configure`,
+    `activate` calls its `activate()` (which arms the whole-body node's stiffness ramp: it
+    starts once the robot is measured), `deactivate` stops its commands (LoLA keeps the last
+    posture). With the node's `autostart` parameter true (the default) it configures itself at
+    startup and takes the activate transition itself as soon as the robot is measured (the
+    logic's `activation_request`); set it false to drive the transitions with
+    `ros2 lifecycle set <node> configure|activate|deactivate`.
+
+    Returns:
+        0 on a normal shutdown, 1 when configuring failed (the reason is logged as FATAL).
+    """
+    return run_nodes([NodeSpec(node_class, node_name, lifecycle=True)], args)

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from ismpc_core.errors import IsmpcError, ScenarioError
-from ismpc_ros import analysis
+from ismpc_ros import analysis, config
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
@@ -29,7 +29,6 @@ from ismpc_ros.parameters import config_parameter_fields
 from ismpc_ros.runtime import Runtime
 
 PLANTS = ('pybullet', 'lip')
-CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
 CHUNK = 0.1  # [s] simulated time between fall checks
 
 
@@ -72,11 +71,16 @@ def _planner_classes(config_cls, planner_cls):
     return config_cls, planner_cls
 
 
-def _node_parameters(node_name: str, overrides: dict | None = None) -> dict:
-    """The node's config/<node>.yaml values (as a launch file passes them) plus overrides."""
+def _node_parameters(node_name: str, overrides: dict | None = None,
+                     file: Path | None = None) -> dict:
+    """The node's parameter file values (as a launch file passes them) plus overrides.
+
+    Raises:
+        ConfigFileError: the file (default config/<node>.yaml) does not exist.
+    """
     from ismpc_ros.graph import load_ros_parameters
-    path = CONFIG_DIR / f'{node_name}.yaml'
-    values = load_ros_parameters(path, node_name) if path.exists() else {}
+    path = config.config_file(f'{node_name}.yaml') if file is None else file
+    values = load_ros_parameters(path, node_name)
     values.update(overrides or {})
     return values
 
@@ -96,7 +100,8 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
         StateEstimatorNode(runtime.create_node(
             'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
         planner = GaitPlannerNode(runtime.create_node(
-            'gait_planner', parameter_overrides=_node_parameters('gait_planner', overrides)),
+            'gait_planner', parameter_overrides=_node_parameters(
+                'gait_planner', overrides, config.planner_file('pybullet'))),
             config_cls=config_cls, planner_cls=planner_cls)
         WholeBodyNode(runtime.create_node(
             'whole_body', parameter_overrides=_node_parameters('whole_body')))
@@ -160,7 +165,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
     where = getattr(scenario, 'name', '') or 'scenario'
     overrides = planner_overrides(dict(scenario.planner), config_cls, where)
-    config = config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})
+    config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})  # validate
     out_dir = Path(out_dir)
     bag = out_dir / 'bag'
     if bag.exists():
@@ -177,14 +182,16 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
             plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
                                                     config_cls, planner_cls, physics_process)
         else:
+            # the LIP's own planner file; the plant's pendulum is the planner's model
+            planner_values = _node_parameters('gait_planner', overrides,
+                                              config.planner_file('lip'))
             ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
-            plant_node = LipPlantNode(runtime.create_node('lip_plant', parameter_overrides={
-                'com_height': float(config.com_height),
-                'reference_period': float(config.sampling_period),
-                'integration_period': float(config.sampling_period),
-                'seed': int(seed)}))
+            plant_node = LipPlantNode(runtime.create_node(
+                'lip_plant', parameter_overrides=_node_parameters(
+                    'lip_plant', {**config.lip_plant_overrides(planner_values),
+                                  'seed': int(seed)})))
             planner_node = GaitPlannerNode(
-                runtime.create_node('gait_planner', parameter_overrides=overrides),
+                runtime.create_node('gait_planner', parameter_overrides=planner_values),
                 config_cls=config_cls, planner_cls=planner_cls)
         end = float(scenario.duration)
         path, next_report = [], 0.0

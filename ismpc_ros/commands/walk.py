@@ -23,6 +23,16 @@ def add_arguments(parser) -> None:
     parser.add_argument('--physics-in-process', action='store_true',
                         help="step the physics in this process (nao_sim_bridge's "
                              'physics_process false: the same samples, slower)')
+    parser.add_argument('--middleware', choices=['runtime', 'rclpy'], default='runtime',
+                        help='runtime = the standalone runtime, deterministic, as fast as it '
+                             'computes (default); rclpy = every node its own ROS 2 process over '
+                             'DDS on the wall clock (needs `ismpc ros-build`)')
+    parser.add_argument('--layout', choices=['processes', 'composed'], default='processes',
+                        help='with --middleware rclpy: a process per node (default), or the '
+                             "suite's nodes composed in one process (`ismpc suite`)")
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='with --middleware rclpy: ROS_DOMAIN_ID of the run (default: one '
+                             'of its own, from the process id)')
     parser.add_argument('--verbose', action='store_true', help='print every node log line')
 
 
@@ -36,10 +46,19 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)  # a malformed file fails before anything runs
     print(f'walking {args.scenario} ({scenario.duration:.1f} s simulated) on the '
           f'{args.plant} plant', flush=True)
-    summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
-                       plots=not args.no_plots, overwrite=args.overwrite,
-                       physics_process=not args.physics_in_process,
-                       progress=lambda line: print(line, flush=True))
+    if args.middleware == 'rclpy':
+        from ismpc_ros.ros_walk import run_walk_rclpy
+        print(f'  middleware rclpy, layout {args.layout}: node logs in {args.out}/logs/',
+              flush=True)
+        summary = run_walk_rclpy(args.scenario, args.out, plant=args.plant,
+                                 layout=args.layout, seed=args.seed, plots=not args.no_plots,
+                                 overwrite=args.overwrite, domain_id=args.domain_id,
+                                 progress=lambda line: print(line, flush=True))
+    else:
+        summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
+                           plots=not args.no_plots, overwrite=args.overwrite,
+                           physics_process=not args.physics_in_process,
+                           progress=lambda line: print(line, flush=True))
     tick = summary['mpc_tick_p50']
     fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
     print(f'{args.out}: {summary["duration"]:.2f} s simulated, {fall}, '
@@ -56,4 +75,16 @@ def run(args) -> int:
               f'{(summary["mpc_tick_p99"] or float("nan")) * 1e3:.2f} ms (max '
               f'{(summary["mpc_tick_max"] or float("nan")) * 1e3:.2f}) -> '
               f'{args.out}/summary.json')
+    if summary.get('middleware') == 'rclpy':
+        rate = summary.get('clock_rate') or float('nan')
+        status = summary.get('mpc_status_rate') or float('nan')
+        cpu = ', '.join(f'{k} {v:.1f} s' for k, v in (summary.get('cpu_seconds') or {}).items()
+                        if v is not None)
+        print(f'  /clock {rate:.1f} Hz, walk/mpc_status {status:.1f} Hz (wall); CPU: {cpu}')
+        if summary.get('leftover_processes'):
+            print(f"  {summary['leftover_processes']} process(es) of the run were left behind "
+                  'and killed', flush=True)
+    if summary.get('interrupted'):
+        print(f'{args.out}: interrupted; the bag and summary.json are kept')
+        return 128 + int(summary.get('signal') or 2)
     return 1 if summary['fell'] else 0

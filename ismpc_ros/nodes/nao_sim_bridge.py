@@ -77,6 +77,10 @@ class NaoSimBridgeParameters:
     real_time_factor: float = parameter(
         1.0, 'with publish_clock: simulated seconds per wall second the timer aims at',
         minimum=0.01, maximum=100.0, read_only=True)
+    wait_for_clock_subscribers: int = parameter(
+        0, 'with publish_clock: hold sim time at 0 and publish nothing until /clock has this '
+        'many subscribers (the nodes on sim time), so that none misses the first samples',
+        minimum=0, maximum=1000, read_only=True)
     initial_x: float = parameter(0.0, 'torso x in odom after a reset [m]', minimum=-100.0,
                                  maximum=100.0)
     initial_y: float = parameter(0.0, 'torso y in odom after a reset [m]', minimum=-100.0,
@@ -238,6 +242,7 @@ class NaoSimBridgeNode:
         self.last_sample = None  # the SimSample of the last cycle (or of the last reset)
         # invariant: stamp of the sample = self._time_offset_ns + round(sample.time * 1e9)
         self._sim_time_ns = 0  # with publish_clock: the simulated time this node keeps
+        self._started = not p.publish_clock  # with publish_clock: sim time has started
         self._time_offset_ns = 0
         self._reset_sim(self._now_ns())
 
@@ -339,8 +344,25 @@ class NaoSimBridgeNode:
         self.fall_time = None
         self.fall_reason = ''
 
+    def _waiting_for_subscribers(self) -> bool:
+        """With publish_clock, whether sim time is still held for /clock's subscribers."""
+        if self._started:
+            return False
+        wanted = self.params.wait_for_clock_subscribers
+        have = self._pub_clock.get_subscription_count()
+        if have < wanted:
+            self._log.info(f'holding sim time at 0: /clock has {have} of {wanted} subscribers',
+                           throttle_duration_sec=2.0)
+            return True
+        self._started = True
+        if wanted:
+            self._log.info(f'/clock has {have} subscribers: starting sim time')
+        return False
+
     def _cycle(self) -> None:
         if self.params.publish_clock:
+            if self._waiting_for_subscribers():
+                return
             self._sim_time_ns += self._cycle_ns
             clock = msgs.get('rosgraph_msgs/msg/Clock')()
             clock.clock = time_msg_ns(self._sim_time_ns)

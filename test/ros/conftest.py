@@ -10,6 +10,33 @@ from fake_planner import FakeConfig, FakePlanner
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+REQUIRE_ROS_ENV = 'ISMPC_REQUIRE_ROS'  # set (by .ci/run): rclpy and the ROS build must be here
+
+
+def pytest_sessionstart(session):
+    """With $ISMPC_REQUIRE_ROS, stop at once unless rclpy and the suite's messages import:
+    the rclpy tests would otherwise skip and a broken ROS set-up would pass unseen."""
+    if not os.environ.get(REQUIRE_ROS_ENV):
+        return
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        pytest.exit(f'{REQUIRE_ROS_ENV} is set but rclpy does not import: {exc}', returncode=3)
+    from ismpc_ros import ros_env
+    if not ros_env.activate():
+        pytest.exit(f"{REQUIRE_ROS_ENV} is set but the suite's ROS messages do not import: "
+                    'run `ismpc ros-build`', returncode=3)
+
+
+@pytest.fixture(autouse=True)
+def rosbags_backend():
+    """The typestore message classes, as the standalone runtime uses them, in every test
+    here, also where rclpy and the suite's ROS messages are installed (test_ros_rclpy.py
+    selects rclpy's for its own tests)."""
+    from ismpc_ros import msgs
+    previous = msgs.select_backend('rosbags')
+    yield
+    msgs.select_backend(previous)
 
 
 @pytest.fixture

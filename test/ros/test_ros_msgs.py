@@ -87,13 +87,20 @@ def test_non_finite_floats_are_allowed_in_fields():
     assert math.isnan(back.cost)
 
 
-def test_backend_is_rosbags_without_rclpy():
+def test_auto_backend_is_rclpy_only_with_the_suites_messages():
+    # rclpy alone is not enough: without ismpc.msg the nodes could not build their messages
     try:
         import rclpy  # noqa: F401
     except ImportError:
-        assert msgs.backend() == 'rosbags'
-    else:
-        pytest.skip('rclpy is installed: the rclpy backend is the default')
+        assert msgs._auto_backend() == 'rosbags'
+        return
+    from ismpc_ros import ros_env
+    assert msgs._auto_backend() == ('rclpy' if ros_env.activate() else 'rosbags')
+
+
+def test_select_backend_refuses_unknown_names():
+    with pytest.raises(msgs.MessageTypeError, match='unknown message backend'):
+        msgs.select_backend('zenoh')
 
 
 def test_serialize_matches_rosbags_byte_for_byte_as_sizes_grow():

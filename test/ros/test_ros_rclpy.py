@@ -17,6 +17,18 @@ from ismpc_ros.parameters import ParameterError  # noqa: E402
 pytestmark = pytest.mark.ros
 
 
+@pytest.fixture(autouse=True)
+def rclpy_backend():
+    """rosidl classes for these tests (the standalone runtime's tests use rosbags' in the
+    same process); skipped where the suite's messages are not built."""
+    try:
+        previous = msgs.select_backend('rclpy')
+    except msgs.MessageTypeError as exc:
+        pytest.skip(str(exc))
+    yield
+    msgs.select_backend(previous)
+
+
 @pytest.fixture
 def context():
     ctx = rclpy.Context()

@@ -1,0 +1,489 @@
+"""`ismpc walk --middleware rclpy`: the walk's graph as real ROS 2 processes over Fast DDS.
+
+The same nodes as the standalone walk (`ismpc_ros.walk`), each one the node executable that
+`ros2 run ismpc <node>` starts (`<prefix>/lib/ismpc/<node>`, built by `ismpc ros-build` or a
+colcon workspace), with the shipped parameter files as `--params-file`:
+
+* layout `processes` (default): one OS process per node, as `sim.launch.py` starts them;
+* layout `composed`: the plant in its own process, the suite's nodes in one (`ismpc suite`,
+  one executor, as a component container holds them).
+
+The clock is the wall clock: the plant (nao_sim_bridge or lip_plant, `use_sim_time` false,
+`publish_clock` true) paces itself to real time and publishes `/clock`; every other node runs
+on sim time. The bag is recorded by `ismpc_ros.ros_recorder`, a process that subscribes to
+every topic but /clock and writes the serialized bytes (rosbag2 is not pip-installable).
+
+Order: the recorder and the suite start first; once the monitor (an rclpy node in this process)
+sees every node and their subscriptions in the graph, the plant starts, and with it sim time.
+The run ends at the scenario's duration in sim time, when the plant reports a fall (its log
+line), when a process dies, or on SIGINT/SIGTERM (the summary then says `interrupted`). Then
+the plant, the suite and last the recorder get SIGINT (SIGTERM, then SIGKILL, if one does not
+exit in time); a process of the run still alive after that (found by the run's id in its
+environment: the bridge's physics child included) is killed and reported.
+
+Isolation: every run gets its own `ROS_DOMAIN_ID` (unless given) and localhost-only
+discovery (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), so parallel runs and tests do not see
+each other. Each process's output goes to `DIR/logs/<process>.log`; the parameter files of the
+run (the scenario's planner overrides, the LIP plant's model from the planner file) to
+`DIR/params/`.
+"""
+
+import json
+import os
+from pathlib import Path
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+
+import yaml
+
+from ismpc_core.errors import IsmpcError
+from ismpc_ros import analysis, config, ros_env
+from ismpc_ros.walk import OutputDirError, planner_overrides
+
+LAYOUTS = ('processes', 'composed')
+RUN_ID_ENV = 'ISMPC_RUN_ID'
+_FALL_LINE = re.compile(r'fell at t = ([-+0-9.eE]+) s')
+_STOP_TIMEOUT = 10.0  # [s] per process and signal before escalating
+
+
+class RosWalkError(IsmpcError):
+    """The ROS walk cannot start or a process failed (names the process and its log)."""
+
+
+class _Process:
+    """A child process of the run, its log file and its resource usage once reaped."""
+
+    def __init__(self, name: str, command: list[str], env: dict, log_dir: Path):
+        self.name = name
+        self.command = command
+        self.log_path = log_dir / f'{name}.log'
+        self._log = open(self.log_path, 'w', encoding='utf-8')  # noqa: SIM115 (closed in reap)
+        self.popen = subprocess.Popen(command, env=env, stdout=self._log,
+                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        self.returncode = None
+        self.cpu_seconds = None
+
+    def poll(self) -> int | None:
+        """The exit code once the process has exited (reaped with its resource usage)."""
+        if self.returncode is None:
+            pid, status, usage = os.wait4(self.popen.pid, os.WNOHANG)
+            if pid:
+                self._reaped(status, usage)
+        return self.returncode
+
+    def _reaped(self, status, usage) -> None:
+        self.returncode = os.waitstatus_to_exitcode(status)
+        self.popen.returncode = self.returncode
+        self.cpu_seconds = usage.ru_utime + usage.ru_stime
+        self._log.close()
+
+    def stop(self) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL, each after `_STOP_TIMEOUT`; returns the code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.poll() is not None:
+                break
+            try:
+                self.popen.send_signal(sig)
+            except ProcessLookupError:
+                pass
+            deadline = time.monotonic() + _STOP_TIMEOUT
+            while self.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+        if self.returncode is None:
+            _, status, usage = os.wait4(self.popen.pid, 0)
+            self._reaped(status, usage)
+        return self.returncode
+
+    def log_tail(self, lines: int = 12) -> str:
+        try:
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+
+def _executable_dir() -> Path:
+    """`<prefix>/lib/ismpc`, where `ros2 run ismpc` finds the node executables."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        directory = Path(get_package_prefix('ismpc')) / 'lib' / 'ismpc'
+    except PackageNotFoundError as exc:
+        raise RosWalkError('the ismpc package is not installed for ROS: run `ismpc ros-build` '
+                           '(or source a workspace where it is built)') from exc
+    if not (directory / 'gait_planner').is_file():
+        raise RosWalkError(f'{directory} has no node executables: run `ismpc ros-build` again')
+    return directory
+
+
+def _write_params(path: Path, node: str, values: dict) -> Path:
+    """A ros__parameters file for one node (dotted names nested, as rcl reads them)."""
+    nested: dict = {}
+    for name, value in values.items():
+        parts = name.split('.')
+        level = nested
+        for part in parts[:-1]:
+            level = level.setdefault(part, {})
+        level[parts[-1]] = list(value) if isinstance(value, tuple) else value
+    path.write_text(yaml.safe_dump({f'/**/{node}': {'ros__parameters': nested}},
+                                   sort_keys=False), encoding='utf-8')
+    return path
+
+
+def _domain_id() -> int:
+    """A domain of its own for this run: 1..100 from the process id (0 is the default's)."""
+    return 1 + os.getpid() % 100
+
+
+def _prepare_out_dir(out_dir: Path, overwrite: bool) -> None:
+    bag = out_dir / 'bag'
+    if bag.exists():
+        if not overwrite:
+            raise OutputDirError(f'{bag} exists: choose another --out or pass --overwrite')
+        shutil.rmtree(bag)
+    for name in ('logs', 'params'):
+        if (out_dir / name).is_dir() and overwrite:
+            shutil.rmtree(out_dir / name)
+    for name in ('logs', 'params'):
+        (out_dir / name).mkdir(parents=True, exist_ok=True)
+
+
+def leftover_processes(run_id: str) -> list[int]:
+    """Pids of live processes whose environment carries this run's id."""
+    marker = f'{RUN_ID_ENV}={run_id}'.encode()
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes()
+            state = (entry / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+        except OSError:
+            continue
+        if marker in environ.split(b'\0') and state != 'Z':
+            found.append(int(entry.name))
+    return found
+
+
+class _Monitor:
+    """This process's rclpy node: the graph at start-up, /clock during the run."""
+
+    def __init__(self, context):
+        import rclpy
+        from rclpy.qos import QoSProfile
+        self.node = rclpy.create_node('ismpc_walk_monitor', context=context)
+        from rosgraph_msgs.msg import Clock
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.sim_time = 0.0
+        self.clock_count = 0
+        self.first_clock_wall = None
+        self.last_clock_wall = None
+        self.first_clock_sim = None
+        self.node.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=100))
+        from ismpc.msg import MpcStatus
+        self.status_count = 0
+        self.status_wall = [None, None]
+        self.node.create_subscription(MpcStatus, '/walk/mpc_status', self._on_status,
+                                      QoSProfile(depth=100))
+
+    def _on_status(self, msg) -> None:
+        now = time.monotonic()
+        if self.status_wall[0] is None:
+            self.status_wall[0] = now
+        self.status_wall[1] = now
+        self.status_count += 1
+
+    def rates(self) -> dict:
+        """Messages per wall second of /clock and walk/mpc_status, between their first and
+        last arrivals."""
+        def rate(count, first, last):
+            return (count - 1) / (last - first) if count > 1 and last > first else None
+        return {'clock_rate': rate(self.clock_count, self.first_clock_wall,
+                                   self.last_clock_wall),
+                'mpc_status_rate': rate(self.status_count, *self.status_wall)}
+
+    def _on_clock(self, msg) -> None:
+        now = time.monotonic()
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self.first_clock_wall is None:
+            self.first_clock_wall = now
+            self.first_clock_sim = self.sim_time
+        self.last_clock_wall = now
+        self.clock_count += 1
+
+    def spin(self, seconds: float) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def graph_ready(self, names: list[str], subscribed: dict[str, int]) -> str:
+        """'' when every node is in the graph and each topic has its subscribers, else what
+        is missing."""
+        present = {name for name, _ in self.node.get_node_names_and_namespaces()}
+        missing = [n for n in names if n not in present]
+        if missing:
+            return f'nodes not up yet: {missing}'
+        for topic, count in subscribed.items():
+            have = self.node.count_subscribers(topic)
+            if have < count:
+                return f'{topic}: {have} of {count} subscribers'
+        return ''
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+
+
+def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, params_dir: Path,
+          executables: Path, real_time_factor: float):
+    """The processes of a run: [(name, command)], the plant's last; and what to wait for."""
+    from ismpc_core.planner import GaitPlannerConfig
+    from ismpc_ros.graph import load_ros_parameters
+    python = sys.executable
+    overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig,
+                                  getattr(scenario, 'name', '') or str(scenario_path))
+    planner_file = config.planner_file(plant)
+    planner_values = load_ros_parameters(planner_file, 'gait_planner')
+    planner_values.update(overrides)
+    run_planner = _write_params(params_dir / 'gait_planner.yaml', 'gait_planner', overrides)
+    sim = ['-p', 'use_sim_time:=true']
+
+    def node(name, files, extra=()):
+        args = [item for f in files for item in ('--params-file', str(f))]
+        return [python, str(executables / name), '--ros-args', *args, *sim, *extra]
+
+    processes = [('recorder', [python, '-m', 'ismpc_ros.ros_recorder', '--output', 'BAG',
+                               '--ros-args', *sim])]
+    scenario_args = ['-p', f'scenario:={scenario_path.resolve()}']
+    if layout == 'composed':
+        processes.append(('suite', [python, '-m', 'ismpc_ros.cli', 'suite', '--plant', plant,
+                                    '--scenario', str(scenario_path.resolve()),
+                                    '--use-sim-time', '--ros-args', '--params-file',
+                                    str(run_planner)]))
+    else:
+        if plant == 'pybullet':
+            processes.append(('state_estimator',
+                              node('state_estimator', [config.config_file(
+                                  'state_estimator.yaml')])))
+        processes.append(('gait_planner', node('gait_planner', [planner_file, run_planner])))
+        if plant == 'pybullet':
+            processes.append(('whole_body',
+                              node('whole_body', [config.config_file('whole_body.yaml')])))
+        processes.append(('scenario_player',
+                          node('scenario_player', [config.config_file('scenario_player.yaml')],
+                               scenario_args)))
+    names = ['ismpc_recorder', 'gait_planner', 'scenario_player']
+    if plant == 'pybullet':
+        names += ['state_estimator', 'whole_body']
+    # every node on sim time subscribes /clock, and so does the monitor
+    clock = ['-p', 'use_sim_time:=false', '-p', 'publish_clock:=true', '-p', f'seed:={seed}',
+             '-p', f'wait_for_clock_subscribers:={len(names) + 1}']
+    if plant == 'pybullet':
+        plant_name = 'nao_sim_bridge'
+        files = [config.config_file('nao_sim_bridge.yaml')]
+        clock += ['-p', f'real_time_factor:={float(real_time_factor)}']
+    else:
+        plant_name = 'lip_plant'
+        model = _write_params(params_dir / 'lip_plant.yaml', 'lip_plant',
+                              config.lip_plant_overrides(planner_values))
+        files = [config.config_file('lip_plant.yaml'), model]
+    plant_args = [item for f in files for item in ('--params-file', str(f))]
+    processes.append((plant_name, [python, str(executables / plant_name), '--ros-args',
+                                   *plant_args, *clock]))
+    subscribed = {'/walk/com_state': 1, '/cmd_vel': 1}
+    if plant == 'pybullet':
+        subscribed.update({'/joint_states': 2, '/walk/com_ref': 1})
+    else:
+        subscribed['/walk/zmp_ref'] = 0
+    return processes, names, subscribed
+
+
+def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
+                   layout: str = 'processes', seed: int = 0, plots: bool = True,
+                   overwrite: bool = False, domain_id: int | None = None, progress=None,
+                   progress_period: float = 2.0, real_time_factor: float = 1.0,
+                   startup_timeout: float = 90.0) -> dict:
+    """Walk a scenario with every node a real rclpy process; leave the run directory.
+
+    Args:
+        scenario_path: the scenario file (`scenario_player` reads it; it is validated here
+            first).
+        out_dir: the run directory (bag/, summary.json, plots, logs/, params/).
+        plant: 'pybullet' or 'lip'.
+        layout: 'processes' (a process per node) or 'composed' (`ismpc suite`).
+        seed: the plant's noise seed.
+        plots: write the PNG plots.
+        overwrite: replace a previous run's bag, logs and parameters.
+        domain_id: ROS_DOMAIN_ID of the run (default: one of its own, see `_domain_id`).
+        progress: optional callable given a progress line every `progress_period` sim s.
+        progress_period: [s] sim time.
+        real_time_factor: the bridge's pacing (sim seconds per wall second).
+        startup_timeout: [s] wall time for the graph to come up before the plant starts.
+
+    Returns:
+        The summary (also written to DIR/summary.json).
+
+    Raises:
+        RosWalkError: rclpy or the ROS build is missing, a process failed to start or died.
+        OutputDirError: DIR/bag exists and overwrite is false.
+        ScenarioError: a malformed scenario.
+    """
+    from ismpc_core.scenario import load_scenario
+    if plant not in config.PLANNER_FILES:
+        raise RosWalkError(f'unknown plant {plant!r}; available: {sorted(config.PLANNER_FILES)}')
+    if layout not in LAYOUTS:
+        raise RosWalkError(f'unknown layout {layout!r}; available: {list(LAYOUTS)}')
+    scenario_path = Path(scenario_path)
+    scenario = load_scenario(scenario_path)
+    try:
+        import rclpy
+    except ImportError as exc:
+        raise RosWalkError("rclpy is not installed: pip install -e '.[ros]' && ismpc ros-build"
+                           ) from exc
+    from ismpc_ros import msgs
+    msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
+    executables = _executable_dir()
+    out_dir = Path(out_dir)
+    _prepare_out_dir(out_dir, overwrite)
+    bag = out_dir / 'bag'
+    run_id = uuid.uuid4().hex
+    domain = _domain_id() if domain_id is None else int(domain_id)
+    env = ros_env.child_environment()
+    env.update({'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                'PYTHONUNBUFFERED': '1', 'RCUTILS_COLORIZED_OUTPUT': '0', RUN_ID_ENV: run_id,
+                'ISMPC_MSG_BACKEND': 'rclpy'})
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy in favour of the range
+    processes, names, subscribed = _plan(scenario, scenario_path, plant, layout, seed,
+                                         out_dir / 'params', executables, real_time_factor)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+
+    stop = threading.Event()
+    received = {}
+
+    def on_signal(number, frame):
+        received.setdefault('signal', number)
+        stop.set()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    monitor = _Monitor(context)
+    children: list[_Process] = []
+    fall_time, failure, sim_duration, loop_sim = None, None, 0.0, 0.0
+    wall_start = time.perf_counter()
+    loop_seconds = 0.0
+    try:
+        for name, command in processes[:-1]:
+            command = [str(bag) if part == 'BAG' else part for part in command]
+            children.append(_Process(name, command, env, out_dir / 'logs'))
+        deadline = time.monotonic() + startup_timeout
+        waiting = monitor.graph_ready(names, subscribed)
+        while waiting and not stop.is_set():
+            dead = [c for c in children if c.poll() is not None]
+            if dead:
+                failure = _died(dead[0])
+                break
+            if time.monotonic() > deadline:
+                failure = f'the graph did not come up in {startup_timeout:.0f} s ({waiting})'
+                break
+            monitor.spin(0.1)
+            waiting = monitor.graph_ready(names, subscribed)
+        startup = time.perf_counter() - wall_start
+        if failure is None and not stop.is_set():
+            plant_name, command = processes[-1]
+            plant_process = _Process(plant_name, command, env, out_dir / 'logs')
+            children.append(plant_process)
+            next_report = 0.0
+            while not stop.is_set():
+                monitor.spin(0.05)
+                sim_duration = monitor.sim_time
+                if sim_duration >= scenario.duration - 1e-9:
+                    break
+                fall_time = _fall_time(plant_process.log_path)
+                if fall_time is not None:
+                    break
+                dead = [c for c in children if c.poll() is not None]
+                if dead:
+                    failure = _died(dead[0])
+                    break
+                if progress is not None and sim_duration >= next_report:
+                    progress(f'  t = {sim_duration:5.1f} s   /clock {monitor.clock_count} '
+                             f'messages')
+                    next_report += progress_period
+            if monitor.first_clock_wall is not None:
+                loop_seconds = monitor.last_clock_wall - monitor.first_clock_wall
+                loop_sim = monitor.sim_time - monitor.first_clock_sim
+    finally:
+        exit_codes = {}
+        # the plant first (sim time stops), the recorder last (it keeps what the others sent)
+        order = sorted(children, key=lambda c: (c.name == 'recorder', c is not children[-1]))
+        for child in order:
+            exit_codes[child.name] = child.stop()
+        leftovers = leftover_processes(run_id)
+        for pid in leftovers:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+    if fall_time is None:
+        fall_time = _fall_time(out_dir / 'logs' / f'{processes[-1][0]}.log')
+    if failure is not None and not (bag / 'metadata.yaml').is_file():
+        raise RosWalkError(failure)
+    run = analysis.read_run(bag)
+    summary = analysis.summarize(run, duration=sim_duration, fall_time=fall_time,
+                                 real_time_factor=(loop_sim / loop_seconds
+                                                   if loop_seconds > 0 else None))
+    status_count = next((t.count for t in run.topics if t.name.endswith('walk/mpc_status')), 0)
+    summary.update({
+        'middleware': 'rclpy', 'layout': layout, 'plant': plant, 'seed': int(seed),
+        'scenario': getattr(scenario, 'name', '') or str(scenario_path),
+        'startup_seconds': float(startup if 'startup' in locals() else 0.0),
+        'loop_seconds': float(loop_seconds),
+        **monitor.rates(),
+        # in the bag: the planner's ticks per simulated second
+        'mpc_status_per_sim_second': status_count / sim_duration if sim_duration > 0 else None,
+        'cpu_seconds': {c.name: c.cpu_seconds for c in children},
+        'exit_codes': exit_codes,
+        'leftover_processes': len(leftovers),
+        'interrupted': 'signal' in received,
+        'signal': received.get('signal'),
+        'failure': failure,
+        'ros_domain_id': domain,
+        'parent_cpu_seconds': _own_cpu(),
+    })
+    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+                                          encoding='utf-8')
+    if plots:
+        from ismpc_ros.plots import plot_run
+        plot_run(run, out_dir)
+    if failure is not None:
+        raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')
+    return summary
+
+
+def _own_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _died(child: _Process) -> str:
+    return (f'{child.name} exited with code {child.returncode} (log {child.log_path}):\n'
+            f'{child.log_tail()}')
+
+
+def _fall_time(log_path: Path) -> float | None:
+    try:
+        text = log_path.read_text(encoding='utf-8', errors='replace')
+    except OSError:
+        return None
+    match = _FALL_LINE.search(text)
+    return float(match.group(1)) if match else None

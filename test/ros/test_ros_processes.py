@@ -1,0 +1,269 @@
+"""The suite under real rclpy, each node its own OS process, through its public interface.
+
+Skipped where rclpy or the suite's ROS messages are missing (`pip install -e '.[ros]' &&
+ismpc ros-build` makes them; .ci/run does). Every process runs under a ROS domain of its own
+with localhost-only discovery, and every wait is bounded: these tests never hang a CI run.
+"""
+
+import itertools
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from ismpc_ros import ros_env  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+if not ros_env.activate():
+    pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
+                allow_module_level=True)
+
+from ismpc_ros.ros_walk import RUN_ID_ENV, _executable_dir, leftover_processes  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+_DOMAINS = itertools.count(101 + os.getpid() % 50)
+
+
+def _env(run_id: str = '') -> dict:
+    env = ros_env.child_environment()
+    env.update({'ROS_DOMAIN_ID': str(next(_DOMAINS) % 200 + 1),
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1',
+                'RCUTILS_COLORIZED_OUTPUT': '0'})
+    if run_id:
+        env[RUN_ID_ENV] = run_id
+    return env
+
+
+def _node_command(name: str, *ros_args: str) -> list[str]:
+    return [sys.executable, str(_executable_dir() / name), '--ros-args', *ros_args]
+
+
+def _config(name: str) -> str:
+    return str(REPO / 'config' / name)
+
+
+def _wait_for(predicate, timeout: float, poll: float = 0.05) -> bool:
+    """Poll until predicate() or timeout [s] (an upper bound, never a timing assertion)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(poll)
+    return predicate()
+
+
+class _Probe:
+    """An rclpy node of the test, on the process's domain."""
+
+    def __init__(self, env: dict):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('probe', context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def call(self, client, request, timeout: float = 20.0):
+        assert client.wait_for_service(timeout_sec=timeout), f'no {client.srv_name} service'
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), f'{client.srv_name} did not answer'
+        return future.result()
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _stop(process: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> str:
+    process.send_signal(sig)
+    out, _ = process.communicate(timeout=timeout)
+    return out
+
+
+@pytest.mark.parametrize('node', ['gait_planner', 'state_estimator', 'whole_body',
+                                  'lip_plant', 'scenario_player', 'nao_sim_bridge'])
+def test_a_bad_parameter_stops_the_node_with_exit_1_and_a_fatal_line(node):
+    bad = {'gait_planner': 'state_timeout:=-1.0', 'state_estimator': 'input_timeout:=0.0',
+           'whole_body': 'stiffness:=2.0', 'lip_plant': 'mass:=-1.0',
+           'scenario_player': f'scenario:={REPO}/config/scenarios/no_such_file.yaml',
+           'nao_sim_bridge': 'real_time_factor:=0.0'}[node]
+    result = subprocess.run(_node_command(node, '-p', bad), env=_env(), capture_output=True,
+                            text=True, timeout=60)
+    output = result.stdout + result.stderr
+    assert result.returncode == 1, output
+    assert '[FATAL]' in output and 'Traceback' not in output, output
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('node, args', [
+    ('gait_planner', ['--params-file', _config('gait_planner.yaml')]),
+    ('state_estimator', ['--params-file', _config('state_estimator.yaml')]),
+    ('whole_body', ['--params-file', _config('whole_body.yaml')]),
+    ('scenario_player', ['-p', f'scenario:={REPO}/config/scenarios/straight.yaml']),
+    ('nao_sim_bridge', ['--params-file', _config('nao_sim_bridge.yaml'), '-p',
+                        'publish_clock:=true']),
+])
+def test_sigint_and_sigterm_end_a_node_with_exit_0_no_traceback_and_no_child_left(
+        node, args, sig):
+    run_id = f'test-{node}-{int(sig)}-{os.getpid()}'
+    env = _env(run_id)
+    process = subprocess.Popen(_node_command(node, *args), env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    probe = _Probe(env)
+    try:
+        # up and spinning: its parameter services answer
+        assert _wait_for(lambda: f'/{node}' in probe.node.get_fully_qualified_node_names(),
+                         60.0), 'the node never appeared'
+        if node == 'nao_sim_bridge':  # its physics child is up once it publishes
+            assert _wait_for(lambda: probe.node.count_publishers('/clock') > 0, 30.0)
+        out = _stop(process, sig)
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, out
+    assert 'Traceback' not in out and 'context is invalid' not in out, out
+    assert _wait_for(lambda: not leftover_processes(run_id), 10.0), 'a child process was left'
+
+
+def test_set_parameters_refuses_out_of_range_values_and_read_only_ones():
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import DescribeParameters, SetParameters
+    env = _env()
+    process = subprocess.Popen(_node_command('gait_planner', '--params-file',
+                                             _config('gait_planner.yaml')),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    try:
+        client = probe.node.create_client(SetParameters, '/gait_planner/set_parameters')
+
+        def set_double(name, value):
+            request = SetParameters.Request()
+            request.parameters = [Parameter(name=name, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=value))]
+            return probe.call(client, request).results[0]
+        assert not set_double('state_timeout', 50.0).successful     # above its 10 s maximum
+        assert set_double('state_timeout', 0.1).successful
+        assert not set_double('planner.com_height', 0.3).successful  # read-only: shapes the QP
+        describe = probe.node.create_client(DescribeParameters,
+                                            '/gait_planner/describe_parameters')
+        request = DescribeParameters.Request(names=['state_timeout'])
+        descriptor = probe.call(describe, request).descriptors[0]
+        assert descriptor.floating_point_range[0].to_value == pytest.approx(10.0)
+    finally:
+        probe.close()
+        out = _stop(process)
+    assert process.returncode == 0, out
+
+
+def test_whole_body_lifecycle_transitions():
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    env = _env()
+    process = subprocess.Popen(_node_command('whole_body', '--params-file',
+                                             _config('whole_body.yaml'), '-p',
+                                             'autostart:=false'),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    try:
+        get_state = probe.node.create_client(GetState, '/whole_body/get_state')
+        change = probe.node.create_client(ChangeState, '/whole_body/change_state')
+
+        def state():
+            return probe.call(get_state, GetState.Request()).current_state.label
+
+        def transition(transition_id):
+            request = ChangeState.Request()
+            request.transition.id = transition_id
+            return probe.call(change, request).success
+        assert state() == 'inactive'          # configured at start, not activated
+        assert transition(Transition.TRANSITION_ACTIVATE) and state() == 'active'
+        assert transition(Transition.TRANSITION_DEACTIVATE) and state() == 'inactive'
+        assert transition(Transition.TRANSITION_ACTIVATE) and state() == 'active'
+    finally:
+        probe.close()
+        out = _stop(process)
+    assert process.returncode == 0, out
+    assert 'Traceback' not in out, out
+
+
+def _walk(tmp_path: Path, scenario: Path, *extra: str, timeout: float = 240.0):
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--scenario', str(scenario), '--out', str(tmp_path / 'run'), '--no-plots',
+               *extra]
+    return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                          env=_env(), cwd=REPO)
+
+
+def _summary(tmp_path: Path) -> dict:
+    import json
+    return json.loads((tmp_path / 'run' / 'summary.json').read_text())
+
+
+def _scenario(tmp_path: Path, duration: float, vx: float) -> Path:
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(f'duration: {duration}\ncommands:\n  - {{t: 0.0, vx: 0.0}}\n'
+                    f'  - {{t: 1.0, vx: {vx}}}\n', encoding='utf-8')
+    return path
+
+
+def test_the_lip_loop_walks_a_scenario_under_rclpy(tmp_path):
+    result = _walk(tmp_path, REPO / 'config' / 'scenarios' / 'walk_and_stop.yaml',
+                   '--plant', 'lip')
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = _summary(tmp_path)
+    assert not summary['fell'] and summary['duration'] >= 10.0 - 0.05
+    assert summary['exit_codes'] and set(summary['exit_codes'].values()) == {0}
+    assert summary['leftover_processes'] == 0
+    counts = summary['mpc_status_counts']
+    assert counts.get('0', 0) > 0.9 * sum(counts.values())      # planned, OK
+    assert summary['displacement'] > 0.2                          # walked, then stopped
+
+
+def test_the_robot_walks_8_seconds_under_rclpy(tmp_path):
+    result = _walk(tmp_path, _scenario(tmp_path, 8.0, 0.08))
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = _summary(tmp_path)
+    assert not summary['fell'], summary
+    assert summary['displacement'] > 0.2
+    assert set(summary['exit_codes'].values()) == {0}, summary['exit_codes']
+    assert summary['leftover_processes'] == 0
+    topics = summary['topics']
+    assert topics['/walk/mpc_status']['count'] > 300 and topics['/joint_states']['count'] > 300
+
+
+def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
+    from ismpc_ros import analysis
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
+               '--out', str(tmp_path / 'run'), '--no-plots']
+    process = subprocess.Popen(command, env=_env(), cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for line in process.stdout:   # bounded: the scenario lasts 60 s
+            lines.append(line)
+            if 't =   4.' in line or 't =   6.' in line:
+                break
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    output = ''.join(lines) + out
+    assert process.returncode == 130, output
+    assert 'Traceback' not in output, output
+    summary = _summary(tmp_path)
+    assert summary['interrupted'] and summary['leftover_processes'] == 0
+    assert set(summary['exit_codes'].values()) <= {0}, summary['exit_codes']
+    run = analysis.read_run(tmp_path / 'run' / 'bag')
+    assert run.status is not None and len(run.status.t) > 100
