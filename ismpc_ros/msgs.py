@@ -163,6 +163,16 @@ def type_name(msg_or_class) -> str:
     raise MessageTypeError(f'{cls!r} is not a message class')
 
 
+def rclpy_class(name: str) -> type:
+    """The rosidl-generated class of a type, whichever backend is selected (the type support
+    of rclpy's publishers and subscriptions, the classes of its APIs).
+
+    Raises:
+        MessageTypeError: the type's package is not built (or not importable).
+    """
+    return _rclpy_class(normalize_type_name(name))
+
+
 @functools.cache
 def _rclpy_class(full: str) -> type:
     package, _, name = full.split('/')

@@ -89,9 +89,17 @@ def check_value(name: str, value, default, spec: ParameterSpec) -> str:
     return ''
 
 
-def descriptor_for(name: str, default, spec: ParameterSpec):
+def _interface_class(node, name: str) -> type:
+    """A class for the node's own parameter API: the rosidl one behind the `cdr` transport
+    (`ismpc_ros.ros_adapter.FastTransportNode.interface_class`), else the backend's."""
+    return getattr(node, 'interface_class', msgs.get)(name)
+
+
+def descriptor_for(name: str, default, spec: ParameterSpec, node=None):
     """The rcl_interfaces/msg/ParameterDescriptor declared for a field."""
-    descriptor = msgs.get('rcl_interfaces/msg/ParameterDescriptor')()
+    def cls(type_name):
+        return _interface_class(node, type_name)
+    descriptor = cls('rcl_interfaces/msg/ParameterDescriptor')()
     descriptor.name = name
     description = spec.description
     if spec.choices:
@@ -100,13 +108,13 @@ def descriptor_for(name: str, default, spec: ParameterSpec):
     descriptor.read_only = bool(spec.read_only)
     bounded = spec.minimum is not None or spec.maximum is not None
     if bounded and isinstance(default, float):
-        bounds = msgs.get('rcl_interfaces/msg/FloatingPointRange')()
+        bounds = cls('rcl_interfaces/msg/FloatingPointRange')()
         bounds.from_value = float(-math.inf if spec.minimum is None else spec.minimum)
         bounds.to_value = float(math.inf if spec.maximum is None else spec.maximum)
         bounds.step = 0.0
         descriptor.floating_point_range = [bounds]
     elif bounded and isinstance(default, int) and not isinstance(default, bool):
-        bounds = msgs.get('rcl_interfaces/msg/IntegerRange')()
+        bounds = cls('rcl_interfaces/msg/IntegerRange')()
         bounds.from_value = int(-2 ** 63 if spec.minimum is None else math.ceil(spec.minimum))
         bounds.to_value = int(2 ** 63 - 1 if spec.maximum is None else math.floor(spec.maximum))
         bounds.step = 0
@@ -167,7 +175,8 @@ def declare_parameters(node, schema: type, prefix: str = ''):
         spec = spec_of(field)
         try:
             declared = node.declare_parameter(name, _ros_value(field.default),
-                                              descriptor_for(name, field.default, spec))
+                                              descriptor_for(name, field.default, spec,
+                                                             node))
         except Exception as exc:  # rclpy's and the runtime's exception types differ
             raise ParameterError(f'{where}: cannot declare parameter {name!r}: {exc}') from exc
         values[field.name] = _schema_value(declared.value, field.default)
@@ -189,7 +198,7 @@ def watch_parameters(node, schema: type, current: Callable[[], object],
         The on-set-parameters callback that was registered.
     """
     names = {prefix + f.name: f.name for f in dataclasses.fields(schema)}
-    result_cls = msgs.get('rcl_interfaces/msg/SetParametersResult')
+    result_cls = _interface_class(node, 'rcl_interfaces/msg/SetParametersResult')
 
     def on_set(parameters):
         changes = {names[p.name]: p.value for p in parameters if p.name in names}
@@ -264,7 +273,7 @@ def declare_config_parameters(node, config_cls: type, prefix: str, read_only: bo
         full = prefix + name
         try:
             declared = node.declare_parameter(full, _ros_value(default),
-                                              descriptor_for(full, default, spec))
+                                              descriptor_for(full, default, spec, node))
         except Exception as exc:  # rclpy's and the runtime's exception types differ
             raise ParameterError(f'{where}: cannot declare parameter {full!r}: {exc}') from exc
         value = _schema_value(declared.value, default)

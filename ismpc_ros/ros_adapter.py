@@ -14,8 +14,15 @@ down, and the process exits 0. An error raised by rclpy once the context is no l
 (a publish, a take or the wait set racing an external shutdown) ends the loop the same way.
 A bad parameter or any `IsmpcError` while building a node is logged as FATAL: exit 1.
 
-Messages: a node process selects the rclpy message backend (`ismpc_ros.msgs`), after making
-the suite's messages importable from an `ismpc ros-build` prefix when no workspace is sourced
+Messages (`$ISMPC_ROS_TRANSPORT`): by default (`cdr`) the nodes keep the message classes
+of the standalone runtime (`ismpc_ros.msgs`' rosbags backend) and rclpy carries their CDR
+bytes: publishers publish the bytes `ismpc_ros.fast_cdr` writes (rclpy's publish of serialized
+data), subscriptions are raw and read them back with its readers (`FastTransportNode`). On the
+wire and in a bag this is the same CDR that rosidl's classes give (tested against rclpy's own
+serialization), but a publish costs a few microseconds of Python instead of rosidl's per-field
+conversion, which made publishing most of a node's CPU time. `rosidl` uses rclpy's generated
+classes throughout (the rclpy backend). Either way the suite's messages must be importable, for
+the type support: from a sourced workspace or an `ismpc ros-build` prefix
 (`ismpc_ros.ros_env.activate`).
 """
 
@@ -26,6 +33,7 @@ import threading
 from ismpc_core.errors import IsmpcError
 
 _SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
+TRANSPORT_ENV = 'ISMPC_ROS_TRANSPORT'  # 'cdr' (default) or 'rosidl', see the module docstring
 EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'single' (rclpy's SingleThreadedExecutor) or 'events'
 
 
@@ -68,13 +76,81 @@ class _StopRequest:
             signal.signal(number, handler)
 
 
+def transport() -> str:
+    """'cdr' or 'rosidl': how a node process's messages reach rclpy (module docstring)."""
+    import os
+    choice = os.environ.get(TRANSPORT_ENV, 'cdr')
+    if choice not in ('cdr', 'rosidl'):
+        raise IsmpcError(f'{TRANSPORT_ENV} must be cdr or rosidl, got {choice!r}')
+    return choice
+
+
+class _RawPublisher:
+    """An rclpy publisher of a rosidl type that is given our messages and sends their CDR."""
+
+    def __init__(self, publisher, write):
+        self._publisher = publisher
+        self._write = write
+
+    def publish(self, msg) -> None:
+        self._publisher.publish(bytes(self._write(msg)))  # bytes: rclpy publishes them as-is
+
+    def __getattr__(self, name):
+        return getattr(self._publisher, name)
+
+
+class FastTransportNode:
+    """An rclpy node as the node classes see it, with `cdr` transport (module docstring).
+
+    Everything but `create_publisher` and `create_subscription` is the rclpy node's own.
+    """
+
+    def __init__(self, node):
+        self._node = node
+
+    def __getattr__(self, name):
+        return getattr(self._node, name)
+
+    @staticmethod
+    def interface_class(name: str) -> type:
+        """The rosidl class of a type, for rclpy's own APIs (parameter descriptors)."""
+        from ismpc_ros import msgs
+        return msgs.rclpy_class(name)
+
+    def create_publisher(self, msg_type, topic, qos, **kwargs):
+        from ismpc_ros import msgs
+        name = msgs.type_name(msg_type)
+        publisher = self._node.create_publisher(msgs.rclpy_class(name), topic, qos, **kwargs)
+        return _RawPublisher(publisher, msgs.serializer(name))
+
+    def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
+        from ismpc_ros import msgs
+        name = msgs.type_name(msg_type)
+        read = msgs.deserializer(msg_type)
+
+        def on_data(data):
+            callback(read(data))
+        return self._node.create_subscription(msgs.rclpy_class(name), topic, on_data, qos,
+                                              raw=True, **kwargs)
+
+
+def _handle(node):
+    """The node handle given to our node classes."""
+    return FastTransportNode(node) if transport() == 'cdr' else node
+
+
 def _init(args):
-    """rclpy.init without rclpy's signal handlers, the rclpy message backend selected."""
+    """rclpy.init without rclpy's signal handlers, the message backend of the transport."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ismpc_ros import msgs
-    msgs.select_backend('rclpy')
+    from ismpc_ros import msgs, ros_env
+    if not ros_env.activate():
+        raise msgs.MessageTypeError(
+            "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace where "
+            "the ismpc package is built, or run `ismpc ros-build` (pip install -e '.[ros]' "
+            'first)')
+    msgs.select_backend('rosbags' if transport() == 'cdr' else 'rclpy')
     rclpy.init(args=sys.argv if args is None else args,
                signal_handler_options=SignalHandlerOptions.NO)
 
@@ -141,7 +217,7 @@ def _lifecycle_node(spec: NodeSpec):
             if self.shell is not None:  # configured again after a cleanup: same parameters
                 return TransitionCallbackReturn.SUCCESS
             try:
-                self.shell = spec.node_class(self)
+                self.shell = spec.node_class(_handle(self))
             except IsmpcError as exc:
                 self.get_logger().fatal(str(exc))
                 return TransitionCallbackReturn.FAILURE
@@ -212,7 +288,7 @@ def run_nodes(specs, args=None) -> int:
                     spec.overrides))
                 nodes.append(node)
                 try:
-                    shells.append(spec.node_class(node))
+                    shells.append(spec.node_class(_handle(node)))
                 except IsmpcError as exc:
                     node.get_logger().fatal(str(exc))
                     code = 1

@@ -356,7 +356,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     env = ros_env.child_environment()
     env.update({'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                 'PYTHONUNBUFFERED': '1', 'RCUTILS_COLORIZED_OUTPUT': '0', RUN_ID_ENV: run_id,
-                'ISMPC_MSG_BACKEND': 'rclpy'})
+                })
     env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy in favour of the range
     processes, names, subscribed = _plan(scenario, scenario_path, plant, layout, seed,
                                          out_dir / 'params', executables, real_time_factor)

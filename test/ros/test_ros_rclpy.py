@@ -125,3 +125,48 @@ def test_real_planner_closes_the_loop_on_the_lip_plant_in_rclpy(context):
     finally:
         for node in (plant_node, planner_node, probe):
             node.destroy_node()
+
+
+def test_cdr_transport_carries_the_same_messages_as_rosidl(context):
+    # FastTransportNode publishes our CDR bytes and reads raw ones: a rosidl subscriber and a
+    # rosidl publisher on the other side see and send the very same messages.
+    import numpy as np
+
+    from ismpc_ros import conversions
+    from ismpc_ros.ros_adapter import FastTransportNode
+    ours, theirs = _node(context, 'ours'), _node(context, 'theirs')
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(ours)
+    executor.add_node(theirs)
+    received_rosidl, received_ours = [], []
+    try:
+        msgs.select_backend('rosbags')
+        fast = FastTransportNode(ours)
+        path_cls = msgs.get('nav_msgs/msg/Path')
+        publisher = fast.create_publisher(path_cls, 'paths', 10)
+        fast.create_subscription(path_cls, 'back', received_ours.append, 10)
+        sent = conversions.path_msg(1.25, 'odom', np.arange(7) * 0.01,
+                                    np.linspace(0.0, 1.0, 14).reshape(7, 2))
+        rosidl_path = msgs.rclpy_class('nav_msgs/msg/Path')
+        theirs.create_subscription(rosidl_path, 'paths', received_rosidl.append, 10)
+        back = theirs.create_publisher(rosidl_path, 'back', 10)
+        for _ in range(400):  # an upper bound: stop once both directions arrived
+            if publisher.get_subscription_count() and back.get_subscription_count():
+                if not received_rosidl:
+                    publisher.publish(sent)
+                if received_rosidl and not received_ours:
+                    back.publish(received_rosidl[0])
+            executor.spin_once(timeout_sec=0.02)
+            if received_ours:
+                break
+        assert received_rosidl and received_ours
+        got = received_rosidl[0]
+        assert got.header.frame_id == 'odom' and len(got.poses) == 7
+        assert [p.pose.position.y for p in got.poses] == pytest.approx(
+            [p.pose.position.y for p in sent.poses])
+        assert type(received_ours[0]) is path_cls      # read back into our classes
+        assert msgs.serialize(received_ours[0]) == msgs.serialize(sent)
+    finally:
+        msgs.select_backend('rclpy')
+        ours.destroy_node()
+        theirs.destroy_node()
