@@ -1,6 +1,6 @@
 """The bag recorder of the rclpy route: what `ros2 bag record` would leave, without rosbag2.
 
-    python -m ismpc_ros.ros_recorder --output DIR [--exclude-regex REGEX] \\
+    python -m ismpc_ros.ros_recorder --output DIR [--exclude-regex REGEX] [--use-sim-time] \\
         [--ros-args -p use_sim_time:=true]
 
 stands for ``ros2 bag record --all-topics --exclude-regex '^/clock$' --storage mcap
@@ -335,14 +335,19 @@ class StopRequest:
 
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
-    """The recorder's own arguments (everything from --ros-args on is rclpy's).
+    """The recorder's own arguments (the --ros-args sections are rclpy's).
 
     Raises:
         SystemExit: bad arguments (code 2, argparse's message).
     """
-    own = list(argv)
-    if '--ros-args' in own:
-        own = own[:own.index('--ros-args')]
+    own, ros_section = [], False
+    for arg in argv:  # rcl's rule: --ros-args ... up to '--' or the end
+        if arg == '--ros-args':
+            ros_section = True
+        elif ros_section and arg == '--':
+            ros_section = False
+        elif not ros_section:
+            own.append(arg)
     parser = argparse.ArgumentParser(
         prog='python -m ismpc_ros.ros_recorder',
         description="record every topic to a rosbag2 directory (MCAP, metadata version 9), as "
@@ -351,6 +356,9 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
                         help='bag directory to create (must not exist)')
     parser.add_argument('--exclude-regex', default=DEFAULT_EXCLUDE,
                         help=f'topics not to record (re.search; default {DEFAULT_EXCLUDE!r})')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help="stamp with /clock (as -p use_sim_time:=true; ros2 bag record's "
+                             'flag of that name)')
     parser.add_argument('--depth', type=int, default=SUBSCRIPTION_DEPTH,
                         help='keep-last depth of the subscriptions '
                              f'(default {SUBSCRIPTION_DEPTH})')
@@ -393,6 +401,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
     from ismpc_ros.runtime.recorder import BagRecorder, RecorderError
@@ -410,7 +419,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         rclpy.init(args=['ros_recorder', *argv], context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node(NODE_NAME, context=context)
+        overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
+        node = rclpy.create_node(NODE_NAME, context=context, parameter_overrides=overrides)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         recorder = TopicRecorder(node, bag, typestore, args.exclude_regex, args.depth)

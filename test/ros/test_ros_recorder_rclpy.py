@@ -81,6 +81,10 @@ def test_arguments_before_ros_args_are_the_recorders():
     args = ros_recorder.parse_arguments(['-o', 'out/bag', '--ros-args', '-p',
                                          'use_sim_time:=true'])
     assert args.output == Path('out/bag') and args.exclude_regex == '^/clock$'
+    assert not args.use_sim_time
+    args = ros_recorder.parse_arguments(['--ros-args', '-r', '__ns:=/x', '--', '-o', 'b',
+                                         '--use-sim-time'])
+    assert args.output == Path('b') and args.use_sim_time
     with pytest.raises(SystemExit):
         ros_recorder.parse_arguments(['-o', 'b', '--exclude-regex', '('])
 
@@ -284,7 +288,7 @@ def test_system_time_recording_stopped_by_sigterm(tmp_path, ros, recorder_proces
     from nav_msgs.msg import Goals
     unknown = node.create_publisher(Goals, 'robot/goals', 10)
     wall_before = time.time_ns()
-    recorder = recorder_process(tmp_path, env)
+    recorder = recorder_process(tmp_path, env, ros_args=('-p', 'use_sim_time:=false'))
     assert _spin_until(node, lambda: reliable.get_subscription_count() >= 1
                        and best_effort.get_subscription_count() >= 1)
     for i in range(50):
