@@ -43,8 +43,16 @@ error (`velocity_integral_gain`, see `_integrate_velocity`), and gains on the me
 (`state_feedback_position/velocity`: 1 = measured every tick as in the paper, 0 = the planner
 integrates its own LIP, which is what a kinematically controlled robot needs, see
 config/gait_planner.yaml).
+
+The paper measures the state at t_k and plans at t_k. Through a middleware the state arrives
+late: an observation stamped t_s < t_k (`PlannerObservation.stamp`) is first predicted to t_k
+with the ZMP the planner itself commanded over [t_s, t_k] (`ZmpHistory`, exact LIP
+propagation), and only then compared with the planner's own prediction by the feedback gains
+(`delay_compensation`; see `_state`). A stamp more than half a sample after t_k, or older than
+the horizon, is not used (the planner plans from its own prediction and says so).
 """
 
+import collections
 import copy
 from dataclasses import dataclass, field, fields
 import math
@@ -71,7 +79,7 @@ from ismpc_core.gait import (
     represent,
     rotation,
 )
-from ismpc_core.lip import GRAVITY, LipModel
+from ismpc_core.lip import GRAVITY, LipModel, lip_transition
 from ismpc_core.mpc import prediction_matrices, steps_of
 from ismpc_core.qp import QpAssembler, VariableLayout
 from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus, make_solver
@@ -149,6 +157,9 @@ class GaitPlannerConfig:
                                             'measured every tick, the paper; 0 = own LIP)',
                                             0.0, 1.0)
     state_feedback_velocity: float = _param(1.0, 'gain on the measured CoM velocity', 0.0, 1.0)
+    delay_compensation: bool = _param(True, 'predict an observation stamped before the tick '
+                                      'to the tick time with the ZMP commanded since (False: '
+                                      'use it as if measured at the tick)')
     recovery: bool = _param(True, 'when the nominal QP is infeasible (e.g. after a push), '
                             'plan with the ZMP allowed over the real sole')
     sole_length: float = _param(0.16, 'sole length, for the recovery plan [m]', 0.01, 1.0)
@@ -237,6 +248,102 @@ class GaitPlannerConfig:
     def footstep_slots(self) -> int:
         """S: most touchdowns a horizon (t, t + T_h] can hold."""
         return int(math.ceil(self.horizon_steps / self.step_samples))
+
+
+class ZmpHistory:
+    """The ZMP trajectory the planner commanded, to predict a late measurement to the tick time.
+
+    Each tick j at time t_j starts the ZMP at z_j with the first control sample u_j of its plan
+    (xdot_z^j of Xdot_z^j, step 2 of the paper's Sect. III-C), held for one sampling period
+    delta: z(t) = z_j + (t - t_j) u_j, eq. (5) (the planner's model, and what the LIP plant
+    does with walk/zmp_ref); then the ZMP rests until the next tick (a held or late tick). So
+    z(t) is piecewise linear, and on every piece between the breakpoints {t_j, t_j + delta}
+    the ZMP velocity is constant. Before the first recorded tick the ZMP is taken at rest at
+    the first recorded z (the planner starts standing).
+
+    On a piece of length h with constant u the LIP + ZMP-velocity system (eq. (1)-(4)),
+    d/dt (x_c, xdot_c, x_z) = [[0, 1, 0], [w^2, 0, -w^2], [0, 0, 0]] s + (0, 0, 1) u, has the
+    exact solution s(t + h) = A(h) s(t) + B(h) u (`ismpc_core.lip.lip_transition`: the matrix
+    exponential in closed form, for any h > 0, not only the grid's delta). A measurement
+    taken at t_s is carried to t_k by composing these transitions over the pieces of
+    [t_s, t_k]: exact for the LIP, for stamps anywhere (timer jitter), with no external force.
+
+    Args:
+        sampling_period: delta [s].
+        length: ticks kept (the oldest are dropped).
+    """
+
+    def __init__(self, sampling_period: float, length: int):
+        self.period = float(sampling_period)
+        self._ticks = collections.deque(maxlen=int(length))  # (t_j [s], z_j (2,), u_j (2,))
+
+    def clear(self) -> None:
+        """Forget every tick (a reset)."""
+        self._ticks.clear()
+
+    def record(self, time: float, zmp, zmp_velocity) -> None:
+        """A tick at `time` [s] commanded the ZMP from `zmp` [m] at `zmp_velocity` [m/s].
+
+        A tick at or before a recorded one replaces it and everything after it.
+        """
+        while self._ticks and self._ticks[-1][0] >= time:
+            self._ticks.pop()
+        self._ticks.append((float(time), np.array(zmp, dtype=float).reshape(2),
+                            np.array(zmp_velocity, dtype=float).reshape(2)))
+
+    def zmp_at(self, t: float, default) -> np.ndarray:
+        """The commanded ZMP at time t [s] (`default` when nothing is recorded)."""
+        if not self._ticks:
+            return np.array(default, dtype=float).reshape(2)
+        current = None
+        for tick in self._ticks:
+            if tick[0] > t:
+                break
+            current = tick
+        if current is None:
+            return self._ticks[0][1].copy()
+        t_j, z_j, u_j = current
+        return z_j + u_j * min(t - t_j, self.period)
+
+    def pieces(self, t_from: float, t_to: float) -> list[tuple[float, np.ndarray]]:
+        """(duration [s], ZMP velocity [m/s]) of the constant-velocity pieces of [t_from, t_to]."""
+        result = []
+        ticks = list(self._ticks)
+        rest = np.zeros(2)
+        # the pieces of the whole timeline, in order: at rest before the first tick, then per
+        # tick its ramp (until the next tick at the latest) and its rest until the next tick
+        timeline = [(-math.inf, ticks[0][0] if ticks else math.inf, rest)]
+        for j, (t_j, _, u_j) in enumerate(ticks):
+            t_next = ticks[j + 1][0] if j + 1 < len(ticks) else math.inf
+            ramp_end = min(t_j + self.period, t_next)
+            timeline += [(t_j, ramp_end, u_j), (ramp_end, t_next, rest)]
+        for a, b, u in timeline:
+            h = min(b, t_to) - max(a, t_from)
+            if h > 1e-12:  # [s] below this a piece is rounding, not time
+                result.append((h, u))
+        return result
+
+    def propagate(self, omega: float, com_position, com_velocity, zmp, t_from: float,
+                  t_to: float) -> np.ndarray:
+        """The LIP state at t_to of a CoM measured at t_from, under the commanded ZMP motion.
+
+        Args:
+            omega: w of eq. (1) [1/s].
+            com_position: CoM (x, y) at t_from [m].
+            com_velocity: CoM (vx, vy) at t_from [m/s].
+            zmp: the ZMP (x, y) at t_from [m] (usually `zmp_at(t_from, ...)`).
+            t_from: the measurement's time [s].
+            t_to: the prediction's time [s], >= t_from.
+
+        Returns:
+            Rows (CoM position, CoM velocity, ZMP) at t_to, columns (x, y).
+        """
+        state = np.stack([np.asarray(com_position, dtype=float),
+                          np.asarray(com_velocity, dtype=float), np.asarray(zmp, dtype=float)])
+        for h, u in self.pieces(t_from, t_to):
+            A, B = lip_transition(omega, h)   # s(t + h) = A(h) s(t) + B(h) u, eq. (4) exact
+            state = A @ state + np.outer(B, u)
+        return state
 
 
 @dataclass
@@ -335,6 +442,10 @@ class GaitPlanner:
         self._wide_step_half = np.maximum(wide, self._step_half)
         self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
                                           config.lateral_distance_min / 2.0])
+        # an observation may be at most one horizon old: 2 N ticks cover that with room for
+        # ticks closer than delta (a timer catching up)
+        self.max_observation_age = N * dt  # [s]
+        self._zmp_history = ZmpHistory(dt, 2 * N + 2)
         self.reset(0.0, np.zeros(2))
 
     # ------------------------------------------------------------------ state
@@ -373,6 +484,7 @@ class GaitPlanner:
         self._previous_slots = {}
         self._last_state = None
         self._velocity_integral = np.zeros(2)
+        self._zmp_history.clear()
 
     @property
     def stopped(self) -> bool:
@@ -646,16 +758,52 @@ class GaitPlanner:
         except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
             return self._emergency(time, start, f'planner error: {type(exc).__name__}: {exc}')
 
-    def _state(self, observation) -> tuple[np.ndarray, list[str]]:
+    def observation_age(self, observation, time: float) -> tuple[float, str]:
+        """How old an observation is at the tick `time` [s], and why it is unusable ('' = ok).
+
+        The age is time - stamp (0 without a stamp). Ages within 1 us of 0 are 0 (float
+        rounding of equal clock readings), so an undelayed loop is planned bit for bit as
+        without stamps. A stamp up to half a sample after `time` is the same sample (0);
+        later, it is from the future: a clock mismatch, not a measurement of this tick. Older
+        than the horizon, the planner has nothing to predict it with.
+        """
+        stamp = getattr(observation, 'stamp', None)
+        if stamp is None:
+            return 0.0, ''
+        try:
+            age = float(time) - float(stamp)
+        except (TypeError, ValueError):
+            return 0.0, f'observation stamp {stamp!r} is not a time'
+        if not math.isfinite(age):
+            return 0.0, f'observation stamp {stamp!r} is not finite'
+        if age < -0.5 * self.dt:
+            return age, (f'observation stamped {-age:.4f} s after the tick time {time:.4f} s '
+                         f'(a clock mismatch)')
+        if age > self.max_observation_age:
+            return age, (f'observation {age:.4f} s old, older than the horizon '
+                         f'{self.max_observation_age:.2f} s')
+        return (age if age > 1e-6 else 0.0), ''
+
+    def _state(self, observation, time: float) -> tuple[np.ndarray, list[str]]:
+        """The state the QP starts from at the tick `time`: measured, delayed, fed back.
+
+        A measurement stamped t_s = time - age (age > 0: the loop's delay) is first carried
+        to t_k = time with the ZMP the planner commanded over [t_s, t_k] (`ZmpHistory`: the
+        exact LIP transition per piece, eq. (4)), so that the feedback compares like with
+        like: s = s_pred(t_k) + K (s_meas(t_k | t_s) - s_pred(t_k)). Without that, K = 1
+        plans from where the CoM was `age` ago as if it were there now (at 20 ms and 0.1 m/s,
+        2 mm behind), every tick.
+        """
         notes = []
         zmp = self._zmp
+        observed_zmp = None
         try:
             com = np.asarray(observation.com_position, dtype=float).reshape(-1)[:2]
             vel = np.asarray(observation.com_velocity, dtype=float).reshape(-1)[:2]
             if observation.zmp is not None:
                 measured = np.asarray(observation.zmp, dtype=float).reshape(-1)[:2]
                 if np.all(np.isfinite(measured)):
-                    zmp = measured
+                    zmp = observed_zmp = measured
                 else:
                     notes.append('observed ZMP not finite: using the planned one')
         except (AttributeError, TypeError, ValueError):
@@ -666,6 +814,19 @@ class GaitPlanner:
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')
             return predicted, notes
+        age, problem = self.observation_age(observation, time)
+        if problem:
+            notes.append(f'{problem}: planning from the predicted state')
+            return self._predicted_state(), notes
+        if age > 0.0 and self.config.delay_compensation:
+            t_s = time - age
+            # the ZMP at t_s: measured, else commanded (before any command: the reset's)
+            z_s = observed_zmp if observed_zmp is not None else \
+                self._zmp_history.zmp_at(t_s, self._zmp)
+            late = self._zmp_history.propagate(self.omega, com, vel, z_s, t_s, time)
+            com, vel = late[0], late[1]
+            if observed_zmp is not None:
+                zmp = late[2]
         measured = np.stack([com, vel, zmp])
         predicted = self._last_state
         if predicted is None:
@@ -690,7 +851,7 @@ class GaitPlanner:
         ref, notes = self._validate_reference(observation.reference)
         if self._stopped:
             ref = VelocityReference()
-        state, state_notes = self._state(observation)
+        state, state_notes = self._state(observation, time)
         notes += state_notes
         self._commit(k, ref)
         walk = self._walking_requested(ref)
@@ -846,6 +1007,7 @@ class GaitPlanner:
         nxt = self.model.integrate(state, controls[0], dt)
         self._zmp = nxt[2].copy()
         self._last_state = nxt
+        self._zmp_history.record(time, state[2], controls[0])
         com_pred = self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
         h = self.config.com_height
         acc = self.omega ** 2 * (nxt[0] - nxt[2])
@@ -931,6 +1093,8 @@ class GaitPlanner:
         self._stopped = True
         zmp = np.asarray(self._zmp, dtype=float)
         state = self._predicted_state()
+        if isinstance(time, (int, float)) and math.isfinite(time):
+            self._zmp_history.record(time, zmp, np.zeros(2))  # the ZMP is held
         N = self.N
         return PlannerOutput(
             time=float(time), com_position=np.array([state[0, 0], state[0, 1],

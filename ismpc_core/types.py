@@ -62,12 +62,16 @@ class PlannerObservation:
         zmp: measured or previously commanded ZMP (x, y) in odom [m]; None = use the planner's
             own ZMP (the usual choice: the ZMP is a state of the planner's model).
         reference: the velocity command.
+        stamp: when the CoM position and velocity were measured [s], on the clock of the
+            step's `time`; None = at the step's time. An older stamp (a loop delay) is
+            predicted forward to the step's time (GaitPlanner, `delay_compensation`).
     """
 
     com_position: np.ndarray
     com_velocity: np.ndarray
     reference: VelocityReference = VelocityReference()
     zmp: np.ndarray | None = None
+    stamp: float | None = None
 
 
 @dataclass(frozen=True)
