@@ -51,8 +51,14 @@ What differs:
   typestore's is warned about (the bag then stores the publishers' hash, as rosbag2 does).
 - A topic whose publishers' QoS changes after subscribing keeps its first subscription (as
   rosbag2) but is not warned about.
-- SIGKILL leaves an MCAP without summary and no metadata.yaml (rosbag2: the same MCAP, no
-  metadata.yaml either).
+- On a stop, the messages already in the readers are taken (at most `DRAIN_LIMIT` of wall
+  time) before the close, so a publisher that saw its reliable samples acknowledged finds them
+  all in the bag.
+- SIGKILL leaves an MCAP without its summary and no metadata.yaml.
+
+Like `ros2 bag record -a`, it records /rosout and /parameter_events (its own log lines too)
+unless the exclude regex names them. Cost (2 vCPUs, machine shared): 20-37 % of one core for
+20 topics at 80-100 Hz (1600-2000 messages/s), nearly all of it rclpy's executor; 1.4 % idle.
 """
 
 import argparse
