@@ -140,6 +140,9 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
                                zmp=None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
+    The observation's stamp is the message's header stamp [s]: the planner predicts a late
+    state forward to its tick time.
+
     Raises:
         StateError: the position or velocity is not finite.
     """
@@ -148,7 +151,8 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
         com_position=_finite(position[:2], 'walk/com_state position'),
         com_velocity=_finite(velocity[:2], 'walk/com_state velocity'),
         reference=VelocityReference() if reference is None else reference,
-        zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2])
+        zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
+        stamp=time_from_msg(msg.header.stamp))
 
 
 # --- outputs: core -> messages ----------------------------------------------------------------

@@ -4,9 +4,14 @@ Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState)
 `planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,
 `walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
 `walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
-`state_timeout`, or not finite) it does not plan blindly: it publishes only `walk/mpc_status`
-with status NO_STATE, and warns at most once per second (during its first second, before any
-estimate has arrived, it only logs once at INFO that it is waiting: the estimator starts after it).
+`state_timeout`, stamped more than `future_stamp_tolerance` after the node's clock, or not
+finite) it does not plan blindly: it publishes only `walk/mpc_status` with status NO_STATE,
+and warns at most once per second (during its first second, before any estimate has arrived,
+it only logs once at INFO that it is waiting: the estimator starts after it).
+
+A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
+the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
+(one or two samples under rclpy) is not mistaken for the state of now.
 
 Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and the planner's as
 `planner.<field>` of `GaitPlannerConfig` (read-only: they shape the QP, restart to change them).
@@ -38,6 +43,9 @@ class GaitPlannerNodeParameters:
     state_timeout: float = parameter(
         0.05, 'a walk/com_state older than this is stale: hold, do not plan [s]',
         minimum=0.001, maximum=10.0)
+    future_stamp_tolerance: float = parameter(
+        0.001, 'a walk/com_state stamped later than the clock by more than this is not fresh: '
+        'hold, do not plan [s]', minimum=0.0, maximum=1.0)
     prediction_stride: int = parameter(
         5, 'publish every n-th predicted sample on walk/*_prediction (and the last)',
         minimum=1, maximum=1000)
@@ -125,6 +133,12 @@ class GaitPlannerNode:
         if age_ns > round(self.params.state_timeout * 1e9):
             return (f'walk/com_state is stale ({age_ns * 1e-9:.3f} s old > state_timeout '
                     f'{self.params.state_timeout} s)')
+        if -age_ns > round(self.params.future_stamp_tolerance * 1e9):
+            # not a measurement of this tick: the stamp's clock runs ahead of ours (a /clock
+            # message not yet received, a publisher on another clock)
+            return (f'walk/com_state is stamped {-age_ns * 1e-9:.3f} s in the future (> '
+                    f'future_stamp_tolerance {self.params.future_stamp_tolerance} s): clocks '
+                    f'disagree')
         return ''
 
     def _tick(self) -> None:

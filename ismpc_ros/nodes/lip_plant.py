@@ -7,11 +7,22 @@ CoM for its duration). Publishes `walk/com_state` (the state estimate the planne
 loop on, with optional seeded noise) and, as a simulator may, `sim/ground_truth/com` and
 `sim/ground_truth/cop` (the LIP's ZMP).
 
+`measurement_delay` makes `walk/com_state` a transport delay: each step publishes the state the
+LIP had that long before, stamped with that earlier time (the ground truth stays undelayed).
+So the standalone runtime, which delivers every message at once, reproduces deterministically
+the loop delay of one to two samples that rclpy's delivery adds.
+
+The LIP is the planner's model: its `com_height`, `reference_period` and `integration_period`
+come from the planner's parameter file (`ismpc_ros.config.lip_plant_overrides`, applied by
+every launcher). As a guard, a `walk/com_ref` whose z (the planner's LIP height) differs from
+`com_height` by more than 1 mm is logged as an error (at most every 10 s).
+
 Under the standalone runtime the runtime's clock drives it. Under ROS with `publish_clock` true
 it is the simulator: it runs on its own (wall-clock) timer, keeps simulated time itself and
 publishes `/clock`, so the other nodes run with use_sim_time.
 """
 
+import collections
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +34,7 @@ from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import declare_parameters, parameter, watch_parameters
 
 NODE_NAME = 'lip_plant'
+COM_HEIGHT_TOLERANCE = 1e-3  # [m] walk/com_ref z against com_height
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,9 @@ class LipPlantParameters:
     fall_distance: float = parameter(
         0.25, 'the LIP has fallen when its CoM is this far from its ZMP [m]', minimum=0.01,
         maximum=10.0)
+    measurement_delay: float = parameter(
+        0.0, 'walk/com_state is the state this long ago, stamped then (a transport delay) [s]',
+        minimum=0.0, maximum=1.0, read_only=True)
     publish_clock: bool = parameter(False, 'be the clock: keep sim time, publish /clock (ROS)',
                                     read_only=True)
     frame_id: str = parameter('odom', 'frame of the published states', read_only=True)
@@ -85,6 +100,11 @@ class LipPlantNode:
         self.fallen = False
         self.fall_time = None
         self._sim_time_ns = self._clock.now().nanoseconds if not p.publish_clock else 0
+        # (time [ns], position, velocity, acceleration) of the published states, for the
+        # delayed walk/com_state; the initial state is the state at the start
+        self._measurements = collections.deque()
+        self._delay_ns = int(round(p.measurement_delay * 1e9))
+        self._remember(self._now_ns())
 
         com_state = msgs.get('ismpc/msg/CoMState')
         self._pub_state = node.create_publisher(com_state, 'walk/com_state', QOS_DEPTH)
@@ -95,8 +115,8 @@ class LipPlantNode:
                                                  QOS_DEPTH) if p.publish_clock else None)
         node.create_subscription(msgs.get('geometry_msgs/msg/PointStamped'), 'walk/zmp_ref',
                                  self._on_zmp_ref, QOS_DEPTH)
-        if p.mode == 'ideal':  # (read-only) the lip mode never looks at walk/com_ref
-            node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
+        # lip mode: walk/com_ref only for the com_height guard; ideal mode follows it
+        node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
         self._timer = node.create_timer(p.integration_period, self._step)
@@ -106,9 +126,12 @@ class LipPlantNode:
 
     def now(self) -> float:
         """The plant's simulated time [s]."""
+        return self._now_ns() * 1e-9
+
+    def _now_ns(self) -> int:
         if self.params.publish_clock:
-            return self._sim_time_ns * 1e-9
-        return self._clock.now().nanoseconds * 1e-9
+            return self._sim_time_ns
+        return self._clock.now().nanoseconds
 
     def _on_zmp_ref(self, msg) -> None:
         target = np.array([msg.point.x, msg.point.y])
@@ -123,7 +146,15 @@ class LipPlantNode:
         self._zmp_ref = target
 
     def _on_com_ref(self, msg) -> None:
-        self._com_ref = msg
+        height = self.params.com_height
+        if not abs(msg.position.z - height) <= COM_HEIGHT_TOLERANCE:
+            self._log.error(
+                f'walk/com_ref z = {msg.position.z} m (the LIP height of the planner) but '
+                f'com_height = {height} m here: the planner plans for another pendulum; take '
+                f'com_height from the parameter file of the planner (planner.com_height)',
+                throttle_duration_sec=10.0, throttle_time_source_type=self._clock)
+        if self.params.mode == 'ideal':
+            self._com_ref = msg
 
     def _on_push(self, msg) -> None:
         force = np.array([msg.force.x, msg.force.y])
@@ -181,23 +212,43 @@ class LipPlantNode:
         self.fall_time = now
         self._log.error(f'the LIP fell at t = {now:.3f} s: {why}; holding its state')
 
-    def _publish(self, now: float) -> None:
-        frame = self.params.frame_id
+    def _remember(self, now_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keep the current state for the delayed walk/com_state; returns its 3-vectors."""
         z = self.params.com_height
         position = np.array([self.state[0, 0], self.state[0, 1], z])
         velocity = np.array([self.state[1, 0], self.state[1, 1], 0.0])
         acc_xy = self.model.com_acceleration(self.state)
         acceleration = np.array([acc_xy[0], acc_xy[1], 0.0])
+        self._measurements.append((now_ns, position, velocity, acceleration))
+        return position, velocity, acceleration
+
+    def _delayed(self, now_ns: int):
+        """The newest kept state at least measurement_delay old (None: none yet)."""
+        due = now_ns - self._delay_ns
+        kept = self._measurements
+        while len(kept) > 1 and kept[1][0] <= due:
+            kept.popleft()
+        return kept[0] if kept and kept[0][0] <= due else None
+
+    def _publish(self, now: float) -> None:
+        frame = self.params.frame_id
+        now_ns = self._now_ns()
+        position, velocity, acceleration = self._remember(now_ns)
         self._pub_true_com.publish(conversions.com_state_msg(now, frame, position, velocity,
                                                              acceleration))
         self._pub_true_cop.publish(conversions.point_stamped_msg(now, frame, self.state[2]))
+        measured = self._delayed(now_ns)
+        if measured is None:  # the delay has not elapsed since the start
+            return
+        stamp_ns, position, velocity, acceleration = measured
+        position, velocity = position.copy(), velocity.copy()
         p = self.params
         if p.position_noise > 0.0:
             position[:2] += self._rng.normal(0.0, p.position_noise, 2)
         if p.velocity_noise > 0.0:
             velocity[:2] += self._rng.normal(0.0, p.velocity_noise, 2)
-        self._pub_state.publish(conversions.com_state_msg(now, frame, position, velocity,
-                                                          acceleration))
+        self._pub_state.publish(conversions.com_state_msg(stamp_ns * 1e-9, frame, position,
+                                                          velocity, acceleration))
 
 
 def main(args=None) -> int:

@@ -183,3 +183,81 @@ def test_lip_plant_noise_is_seeded():
         return [s.position.x for s in states]
 
     assert measure(1) == measure(1) != measure(2)
+
+
+def test_future_stamp_holds_with_a_truthful_message(runtime):
+    # a state stamped 20 ms after the node's clock (a /clock not yet received, another
+    # clock) is not a measurement of this tick: NO_STATE, never planned from
+    _state_publisher(runtime, stamp_lag=-0.02)
+    planner = _planner(runtime)
+    status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
+    runtime.run(until=0.5)
+    assert status and all(s.status == s.NO_STATE for s in status)
+    assert 'stamped 0.020 s in the future' in status[-1].message
+    assert 'future_stamp_tolerance' in status[-1].message
+    assert planner.planner.steps == []
+
+
+def test_stamp_within_the_tolerance_and_late_stamps_are_planned_with_their_stamp(runtime):
+    _state_publisher(runtime, stamp_lag=0.02)
+    planner = _planner(runtime)
+    runtime.run(until=0.3)
+    t, observation = planner.planner.steps[-1]
+    assert observation.stamp == pytest.approx(t - 0.02, abs=1e-9)  # the core predicts it
+    other = runtime.__class__()
+    _state_publisher(other, stamp_lag=-0.0005)
+    planner = _planner(other, future_stamp_tolerance=0.001)
+    other.run(until=0.3)
+    assert len(planner.planner.steps) == 30
+    other.close()
+
+
+def test_lip_plant_measurement_delay_publishes_the_earlier_state_stamped_then(runtime):
+    def run(delay):
+        rt = runtime.__class__()
+        plant = _plant(rt, initial_x=0.01, measurement_delay=delay)
+        node = rt.create_node('pusher')
+        push = node.create_publisher(msgs.get('ismpc/msg/Push'), 'sim/push', 10)
+        push.publish(conversions.push_msg(0.0, [0.0, 2.0, 0.0], 0.05))
+        states = _collect(rt, '/walk/com_state', 'ismpc/msg/CoMState')
+        truth = _collect(rt, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+        rt.run(until=0.3)
+        rt.close()
+        assert not plant.fallen
+        return ([(s.header.stamp.sec, s.header.stamp.nanosec, s.position.x, s.position.y,
+                  s.velocity.y) for s in states],
+                [(s.header.stamp.sec, s.header.stamp.nanosec, s.position.x, s.position.y,
+                  s.velocity.y) for s in truth])
+
+    undelayed, truth = run(0.0)
+    assert undelayed == truth
+    delayed, truth_delayed = run(0.02)
+    assert truth_delayed == truth  # the plant itself is unchanged
+    # at 0.01 and 0.02 s: the state at 0.0 (the start) is due at 0.02 only; then every
+    # step publishes the state of two steps before, stamped with its own time
+    assert delayed[0] == (0, 0, 0.01, 0.0, 0.0)
+    assert delayed[1:] == truth[:-2] and len(delayed) == 29
+    odd, _ = run(0.015)  # not a multiple of the step: the newest state at least 15 ms old
+    assert odd == delayed
+
+
+def test_lip_plant_logs_a_planner_with_another_com_height(runtime, caplog):
+    _plant(runtime)  # com_height 0.26
+    node = runtime.create_node('planner_stub')
+    publisher = node.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_ref', 10)
+    height = [0.2605]
+
+    def tick():
+        publisher.publish(conversions.com_state_msg(runtime.now_ns * 1e-9, 'odom',
+                                                    [0.0, 0.0, height[0]], [0, 0, 0]))
+
+    node.create_timer(0.01, tick)
+    with caplog.at_level(logging.ERROR, logger='ismpc'):
+        runtime.run(until=1.0)  # within 1 mm: quiet
+        assert not [r for r in caplog.records if 'com_height' in r.getMessage()]
+        height[0] = 0.25
+        runtime.run(until=12.0)
+    errors = [r for r in caplog.records if 'com_height' in r.getMessage()]
+    assert len(errors) == 2 and all(r.levelno == logging.ERROR for r in errors)  # every 10 s
+    assert 'z = 0.25 m' in errors[0].getMessage()
+    assert 'com_height = 0.26 m' in errors[0].getMessage()
