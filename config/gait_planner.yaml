@@ -1,6 +1,8 @@
 # ros__parameters of the gait_planner node (sim.launch.py, robot.launch.py, ismpc run-graph).
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit. The planner.*
 # parameters are ismpc_core.planner.GaitPlannerConfig's fields (read-only: restart to change).
+# This is the robot's file; the LIP plant (plant:=lip) has its own, gait_planner_lip.yaml
+# (state feedback 1 and com_height 0.26: the paper's loop on the LIP).
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:
     frame_id: odom
@@ -19,5 +21,7 @@
       # back every tick (gain 1, the paper's loop on the LIP), that lag integrates and the
       # robot walks away from its plan. 0 = the planner runs on its own LIP (the whole-body
       # and tilt compensation absorb disturbances), as in benchmarks/pybullet_walk.py.
+      # (planner.delay_compensation, default true, predicts a late walk/com_state to the tick
+      # time; with feedback 0 that only matters for the first state after a reset.)
       state_feedback_position: 0.0
       state_feedback_velocity: 0.0

@@ -11,6 +11,10 @@ A graph file (`ismpc run-graph FILE`)::
         parameter_files: [../config/lip_plant.yaml]   # ros__parameters files, relative to FILE
         parameters: {mode: lip}    # overrides, like launch's parameters=[{...}]
 
+A `lip_plant` beside a `gait_planner` in the same namespace is the planner's pendulum: its
+`com_height`, `reference_period` and `integration_period` are always the planner's
+(`ismpc_ros.config.lip_plant_overrides` of the planner's parameters), as in every launcher.
+
 Parameter files use the ROS 2 format (`<node name pattern>: {ros__parameters: {...}}`, rcl's `*`
 and `/**` wildcards included, nested keys joined with '.'), so the files in config/ serve
 `ros2 launch` and the runtime alike.
@@ -177,7 +181,21 @@ def load_graph(path: Path | str) -> GraphSpec:
             raise GraphFileError(f'{where}: key parameters must be a mapping')
         parameters.update(_flatten(overrides))
         nodes.append(NodeSpec(executable, name, node_ns, parameters))
-    return GraphSpec(tuple(nodes), float(duration), namespace)
+    return GraphSpec(_lip_plants_follow_planners(nodes), float(duration), namespace)
+
+
+def _lip_plants_follow_planners(nodes: list) -> tuple:
+    """Each lip_plant with the pendulum of the gait_planner of its namespace (if one)."""
+    from ismpc_ros.config import lip_plant_overrides
+    planners = {n.namespace: n.parameters for n in nodes if n.executable == 'gait_planner'}
+    result = []
+    for n in nodes:
+        if n.executable == 'lip_plant' and n.namespace in planners:
+            parameters = dict(n.parameters)
+            parameters.update(lip_plant_overrides(planners[n.namespace]))
+            n = NodeSpec(n.executable, n.name, n.namespace, parameters)
+        result.append(n)
+    return tuple(result)
 
 
 def build_graph(runtime, spec: GraphSpec, extra_kwargs: dict | None = None) -> dict:
