@@ -1,68 +1,24 @@
-"""Simulation: a simulator (it publishes /clock) + the suite, use_sim_time true.
+"""Simulation: a simulated plant (it publishes /clock) and the walking nodes, on sim time.
 
-    ros2 launch ismpc sim.launch.py [plant:=pybullet|lip] [record:=true bag:=DIR]
-        [scenario:=FILE] [namespace:=NS]
+    ros2 launch ismpc sim.launch.py [plant:=pybullet|lip] [scenario:=FILE]
+        [record:=true [bag:=DIR]] [namespace:=NS]
 
-plant:=pybullet (default): nao_sim_bridge, the PyBullet NAO behind nao_lola_client's topics
-(robot.launch.py starts nao_lola_client instead; the suite include is the same). plant:=lip:
-the LIP plant publishes walk/com_state itself (the estimator and whole-body nodes then idle).
-With `scenario:=FILE` the scenario_player plays its cmd_vel and pushes; otherwise send Twist on
-cmd_vel (e.g. teleop_twist_keyboard).
+plant:=pybullet (default): nao_sim_bridge, the PyBullet NAO behind nao_lola_client's topics,
+and the suite of robot.launch.py (state_estimator, gait_planner with gait_planner.yaml,
+whole_body). plant:=lip: lip_plant and gait_planner (gait_planner_lip.yaml) only, as
+`ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, and its com_height and
+periods are read from the planner's file. With scenario:=FILE the scenario_player plays its
+cmd_vel and pushes (and its `planner:` section overrides the planner's parameters); otherwise
+send Twist on cmd_vel. An unknown plant, a scenario that does not load or record:=true without
+`ros2` stops the launch with an error before any node starts (ismpc_ros.launch_description).
 """
 
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
-from launch.conditions import IfCondition
+from launch.actions import OpaqueFunction
 from launch.launch_description import LaunchDescription
-from launch.launch_description_sources import PythonLaunchDescriptionSource
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
-from launch_ros.actions import Node
-from launch_ros.substitutions import FindPackageShare
+
+from ismpc_ros import launch_description
 
 
 def generate_launch_description():
-    share = FindPackageShare('ismpc')
-    config = PathJoinSubstitution([share, 'config'])
-    namespace = LaunchConfiguration('namespace')
-    scenario = LaunchConfiguration('scenario')
-    plant = LaunchConfiguration('plant')
-    return LaunchDescription([
-        DeclareLaunchArgument('namespace', default_value='',
-                              description='namespace of every node and topic'),
-        DeclareLaunchArgument('record', default_value='false',
-                              description='record every topic but /clock with ros2 bag'),
-        DeclareLaunchArgument('bag', default_value='ismpc_bag',
-                              description='output directory of the bag (must not exist)'),
-        DeclareLaunchArgument('scenario', default_value='',
-                              description='scenario file to play (empty: none)'),
-        DeclareLaunchArgument('plant', default_value='pybullet',
-                              description='simulator: pybullet (the NAO) or lip'),
-        # The simulator owns simulated time: it steps on the wall clock and publishes /clock.
-        Node(
-            package='ismpc', executable='nao_sim_bridge', name='nao_sim_bridge',
-            namespace=namespace, output='screen', emulate_tty=True,
-            condition=IfCondition(PythonExpression(["'", plant, "' == 'pybullet'"])),
-            parameters=[PathJoinSubstitution([config, 'nao_sim_bridge.yaml']),
-                        {'use_sim_time': False, 'publish_clock': True}],
-        ),
-        Node(
-            package='ismpc', executable='lip_plant', name='lip_plant', namespace=namespace,
-            output='screen', emulate_tty=True,
-            condition=IfCondition(PythonExpression(["'", plant, "' == 'lip'"])),
-            parameters=[PathJoinSubstitution([config, 'lip_plant.yaml']),
-                        {'use_sim_time': False, 'publish_clock': True}],
-        ),
-        Node(
-            package='ismpc', executable='scenario_player', name='scenario_player',
-            namespace=namespace, output='screen', emulate_tty=True,
-            condition=IfCondition(PythonExpression(["'", scenario, "' != ''"])),
-            parameters=[PathJoinSubstitution([config, 'scenario_player.yaml']),
-                        {'use_sim_time': True, 'scenario': scenario}],
-        ),
-        IncludeLaunchDescription(
-            PythonLaunchDescriptionSource(PathJoinSubstitution([share, 'launch',
-                                                                'suite.launch.py'])),
-            launch_arguments={'use_sim_time': 'true', 'namespace': namespace,
-                              'record': LaunchConfiguration('record'),
-                              'bag': LaunchConfiguration('bag')}.items(),
-        ),
-    ])
+    return LaunchDescription([*launch_description.sim_arguments(),
+                              OpaqueFunction(function=launch_description.sim_actions)])

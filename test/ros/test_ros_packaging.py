@@ -178,29 +178,57 @@ def _launch_files() -> list[Path]:
     return sorted((REPO / 'launch').glob('*.launch.py'))
 
 
+LAUNCH_MODULE = REPO / 'ismpc_ros' / 'launch_description.py'
+
+
+def _installed_dirs() -> list[str]:
+    return re.search(r'install\(DIRECTORY (.*?) DESTINATION share/\$\{PROJECT_NAME\}',
+                     _cmake()).group(1).split()
+
+
 @pytest.mark.parametrize('launch_file', _launch_files(), ids=lambda p: p.name)
-def test_launch_files_reference_existing_files_and_executables(launch_file):
-    source = launch_file.read_text()
-    tree = ast.parse(source)
+def test_launch_files_build_on_the_installed_launch_module(launch_file):
+    tree = ast.parse(launch_file.read_text())
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in functions
+    imported = {(n.module, a.name) for n in tree.body if isinstance(n, ast.ImportFrom)
+                for a in n.names}
+    # the launch files run from share/ismpc/launch: the module must be an installed package's
+    assert ('ismpc_ros', 'launch_description') in imported
+    assert 'ament_python_install_package(ismpc_ros)' in _cmake()
+    assert 'launch' in _installed_dirs()
+    attributes = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+                  and isinstance(n.value, ast.Name) and n.value.id == 'launch_description'}
+    module = ast.parse(LAUNCH_MODULE.read_text())
+    defined = {n.name for n in module.body if isinstance(n, ast.FunctionDef)}
+    assert attributes and attributes <= defined
+
+
+def test_the_launch_module_references_existing_files_and_executables():
+    tree = ast.parse(LAUNCH_MODULE.read_text())
     strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
                and isinstance(n.value, str)]
-    installed_dirs = re.search(r'install\(DIRECTORY (.*?) DESTINATION share/\$\{PROJECT_NAME\}',
-                               _cmake()).group(1).split()
-    for name in strings:
-        # FindPackageShare('ismpc') + 'config' / 'launch': installed to share/ismpc/
-        if name.endswith('.yaml'):
-            assert (REPO / 'config' / name).is_file() and 'config' in installed_dirs, name
-        if name.endswith('.launch.py'):
-            assert (REPO / 'launch' / name).is_file() and 'launch' in installed_dirs, name
+    yamls = [name for name in strings if name.endswith('.yaml')]
+    assert yamls and 'config' in _installed_dirs()
+    for name in yamls:  # found through ismpc_ros.config: config/ or share/ismpc/config
+        assert (REPO / 'config' / name).is_file(), name
+    from ismpc_ros.config import PLANNER_FILES
+    for name in PLANNER_FILES.values():
+        assert (REPO / 'config' / name).is_file(), name
     installed = {p.name for p in _programs()}
-    for call in ast.walk(tree):
-        if not isinstance(call, ast.Call):
-            continue
-        keywords = {k.arg: k.value for k in call.keywords if isinstance(k.value, ast.Constant)}
-        if 'package' in keywords and keywords['package'].value == 'ismpc':
-            assert keywords['executable'].value in installed
+    executables = [call.args[0].value for call in ast.walk(tree)
+                   if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == '_node'
+                   and call.args and isinstance(call.args[0], ast.Constant)]
+    assert set(executables) == {'nao_sim_bridge', 'lip_plant', 'scenario_player',
+                                'state_estimator', 'gait_planner', 'whole_body'}
+    assert set(executables) <= installed
+
+
+def _real_launch_context(**arguments):
+    from launch import LaunchContext
+    context = LaunchContext()
+    context.launch_configurations.update(arguments)
+    return context
 
 
 @pytest.mark.parametrize('launch_file', _launch_files(), ids=lambda p: p.name)
@@ -210,7 +238,31 @@ def test_launch_descriptions_build_when_launch_is_installed(launch_file):
                                                   launch_file)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.generate_launch_description().entities
+    description = module.generate_launch_description()
+    assert description.entities
+    # what `ros2 launch --show-args` lists: the file's own arguments, nothing included
+    listed = [a.name for a in description.get_launch_arguments()]
+    expected = {'sim': ['plant', 'scenario', 'namespace', 'record', 'bag'],
+                'robot': ['namespace', 'record', 'bag'],
+                'suite': ['use_sim_time', 'namespace', 'record', 'bag']}
+    assert listed == expected[launch_file.name.split('.')[0]]
+
+
+def test_launch_actions_build_on_the_real_launch_api():
+    pytest.importorskip('launch_ros')
+    from launch.actions import ExecuteProcess, RegisterEventHandler
+    from launch_ros.actions import Node
+
+    from ismpc_ros import launch_description
+    base = {'namespace': 'robot', 'record': 'false', 'bag': 'b', 'scenario': ''}
+    for plant, count in (('pybullet', 4), ('lip', 2)):
+        actions = launch_description.sim_actions(_real_launch_context(**base, plant=plant))
+        assert len(actions) == count and all(isinstance(a, Node) for a in actions)
+    actions = launch_description.suite_actions(_real_launch_context(**base,
+                                                                    use_sim_time='true'))
+    assert len(actions) == 3
+    actions = launch_description.recorder_actions('new_bag', use_sim_time=True)
+    assert [type(a) for a in actions] == [ExecuteProcess, RegisterEventHandler]
 
 
 def test_graph_file_references_existing_parameter_files():

@@ -1,0 +1,408 @@
+"""The launch files' building blocks: arguments, checks and nodes, in one place.
+
+launch/sim.launch.py, launch/robot.launch.py and launch/suite.launch.py are each a list of
+`DeclareLaunchArgument`s (only the arguments that file honours) and one `OpaqueFunction`
+(`sim_actions`, `robot_actions`, `suite_actions`). The function runs at launch time, with the
+arguments' values, and returns the nodes:
+
+- it checks every argument first and raises `LaunchArgumentError` (launch prints it as
+  "Caught exception in launch ...: <message>", stops, exit code 1) before any node starts:
+  a scenario file that does not load, a boolean that is neither true nor false, record:=true
+  without `ros2` on PATH or with an existing bag directory, the robot's driver package
+  missing. `plant` is checked by launch itself (its `choices`).
+- it picks the parameter files through `ismpc_ros.config` (the same files as `ismpc walk`;
+  a missing file is an error, never a node on its defaults). The planner's file is the
+  plant's (`config.PLANNER_FILES`), and the LIP plant's pendulum (com_height,
+  reference_period, integration_period) is read from that very file
+  (`config.lip_plant_overrides`), with a scenario's `planner:` overrides applied to both.
+- the suite nodes (state_estimator, gait_planner, whole_body) are the same in simulation and
+  on the robot; only the driver and use_sim_time differ. The whole-body node measures the
+  robot before it commands: it ramps its stiffness only after a joint state and the
+  reported `sensors/joint_stiffnesses` (its own rule, on the robot as in simulation), so no
+  launch file overrides its initial stiffness or its activation.
+- record:=true runs `ros2 bag record` (every topic but /clock, MCAP) and watches it: if it
+  exits with an error while the launch runs, the launch stops (exit code 1) with a message
+  saying why, so a run never goes on without the bag that was asked for.
+
+This module imports `launch` and `launch_ros`, so only a launch file (or a test with
+stand-ins for them) imports it.
+"""
+
+from pathlib import Path
+import shutil
+
+from launch.actions import (
+    DeclareLaunchArgument,
+    ExecuteProcess,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
+from launch.event_handlers import OnProcessExit
+from launch_ros.actions import Node
+
+from ismpc_core.errors import IsmpcError, ScenarioError
+from ismpc_ros import config
+
+PACKAGE = 'ismpc'
+PLANTS = tuple(config.PLANNER_FILES)  # ('pybullet', 'lip'): the choices of plant:=
+ROBOT_PLANNER_PLANT = 'pybullet'  # the NAO's planner file (gait_planner.yaml), sim or real
+DRIVER_PACKAGE = 'nao_lola_client'
+# Every topic but /clock (topics only: Jazzy's --all adds service events), MCAP storage.
+RECORD_COMMAND = ['ros2', 'bag', 'record', '--all-topics', '--exclude-regex', '^/clock$',
+                  '--storage', 'mcap', '--output']
+RECORDER_NAME = 'ros2_bag_record'
+# launch's own boolean words (launch.conditions.evaluate_condition_expression)
+TRUE_WORDS = ('true', '1')
+FALSE_WORDS = ('false', '0')
+
+
+class LaunchArgumentError(IsmpcError, ValueError):
+    """A launch argument cannot be honoured; the message names the argument and the value."""
+
+
+class RecorderError(IsmpcError, RuntimeError):
+    """The bag recorder exited while the launch was running: the bag is not being recorded."""
+
+
+# --- arguments ----------------------------------------------------------------------------
+
+def declare_namespace() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument('namespace', default_value='',
+                                 description='namespace of every node and topic (empty: none)')
+
+
+def declare_record() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument(
+        'record', default_value='false',
+        description='true: record every topic but /clock with `ros2 bag record` (MCAP); '
+                    'refused when `ros2` is not on PATH')
+
+
+def declare_bag() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument('bag', default_value='ismpc_bag',
+                                 description='output directory of the bag (must not exist)')
+
+
+def declare_plant() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument(
+        'plant', default_value='pybullet', choices=list(PLANTS),
+        description='simulator: pybullet (the NAO: bridge, estimator, planner, whole-body) '
+                    'or lip (the LIP plant and the planner only)')
+
+
+def declare_scenario() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument(
+        'scenario', default_value='',
+        description='scenario file to play on cmd_vel and sim/push (empty: none; send '
+                    'cmd_vel yourself)')
+
+
+def declare_use_sim_time() -> DeclareLaunchArgument:
+    return DeclareLaunchArgument(
+        'use_sim_time', default_value='false',
+        description='true: run on /clock (a simulator started apart); false: wall time')
+
+
+def sim_arguments() -> list:
+    return [declare_plant(), declare_scenario(), declare_namespace(), declare_record(),
+            declare_bag()]
+
+
+def robot_arguments() -> list:
+    return [declare_namespace(), declare_record(), declare_bag()]
+
+
+def suite_arguments() -> list:
+    return [declare_use_sim_time(), declare_namespace(), declare_record(), declare_bag()]
+
+
+# --- reading and checking the arguments ---------------------------------------------------
+
+def argument(context, name: str) -> str:
+    """The value of launch argument `name` (declared, so always set at execution)."""
+    return context.launch_configurations[name]
+
+
+def boolean_argument(context, name: str) -> bool:
+    """A boolean launch argument, in launch's words (true/false/1/0, any case).
+
+    Raises:
+        LaunchArgumentError: any other value.
+    """
+    value = argument(context, name)
+    if value.strip().lower() in TRUE_WORDS:
+        return True
+    if value.strip().lower() in FALSE_WORDS:
+        return False
+    raise LaunchArgumentError(f'{name}:={value} is not a boolean: use true or false')
+
+
+def namespace_key(namespace: str) -> str:
+    """The namespace as a node's fully qualified prefix ('' -> '/', 'robot' -> '/robot')."""
+    return '/' + namespace.strip('/')
+
+
+def scenario_file(value: str) -> tuple[str, dict]:
+    """Load and check a scenario for scenario_player and its planner overrides.
+
+    Args:
+        value: the scenario:= argument (a path; relative to the launch's working directory).
+
+    Returns:
+        (absolute path for the scenario_player node, the scenario's `planner.<field>`
+        parameter overrides of the gait planner, as `ismpc walk` applies them).
+
+    Raises:
+        LaunchArgumentError: the file does not load (the message is the loader's: file, key).
+    """
+    from ismpc_core.scenario import load_scenario
+    path = Path(value).expanduser().resolve()
+    try:
+        scenario = load_scenario(path)
+        overrides = {}
+        if scenario.planner:
+            from ismpc_core.planner import GaitPlannerConfig
+            from ismpc_ros.walk import planner_overrides
+            overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig, str(path))
+    except ScenarioError as exc:
+        raise LaunchArgumentError(f'scenario:={value}: {exc}') from exc
+    return str(path), overrides
+
+
+def check_recording(bag: str, which=shutil.which) -> None:
+    """Refuse record:=true up front when it cannot produce the bag.
+
+    Raises:
+        LaunchArgumentError: `ros2` is not on PATH, bag:= is empty, or the bag exists.
+    """
+    if which('ros2') is None:
+        raise LaunchArgumentError(
+            'record:=true needs `ros2 bag record` (rosbag2), but there is no `ros2` on PATH: '
+            'source a ROS 2 install with rosbag2, or run without record:=true')
+    if not bag.strip():
+        raise LaunchArgumentError('record:=true needs a bag:= directory')
+    if Path(bag).expanduser().exists():
+        raise LaunchArgumentError(f'bag:={bag} exists: `ros2 bag record` would refuse it; '
+                                  'choose another bag:= or remove it')
+
+
+def check_driver_package(package: str = DRIVER_PACKAGE) -> None:
+    """Refuse the robot launch when its driver package is not installed.
+
+    Raises:
+        LaunchArgumentError: `package` is not on AMENT_PREFIX_PATH.
+    """
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        get_package_prefix(package)
+    except (PackageNotFoundError, ValueError, LookupError) as exc:
+        raise LaunchArgumentError(
+            f'robot.launch.py runs the real NAO through the {package} package, which is not '
+            f'installed here (not on AMENT_PREFIX_PATH): build ros-sports/nao_lola on the '
+            f'robot, or use sim.launch.py') from exc
+
+
+def parameter_file(name: str) -> str:
+    """A parameter file of the suite (`ismpc_ros.config.config_file`), as a string.
+
+    Raises:
+        LaunchArgumentError: the file is not found.
+    """
+    try:
+        return str(config.config_file(name))
+    except config.ConfigFileError as exc:
+        raise LaunchArgumentError(str(exc)) from exc
+
+
+def planner_parameter_file(plant: str) -> str:
+    """The gait planner's parameter file for a plant (`config.PLANNER_FILES`).
+
+    Raises:
+        LaunchArgumentError: unknown plant or the file is not found.
+    """
+    if plant not in config.PLANNER_FILES:
+        raise LaunchArgumentError(f'plant:={plant} is not one of {list(PLANTS)}')
+    return parameter_file(config.PLANNER_FILES[plant])
+
+
+def lip_plant_parameters(planner_file: str, planner_overrides: dict, namespace: str) -> dict:
+    """The LIP plant's com_height, reference_period and integration_period: the planner's.
+
+    Args:
+        planner_file: the gait planner's parameter file (the one its node gets).
+        planner_overrides: `planner.<field>` overrides the planner node gets on top of it.
+        namespace: the nodes' namespace (selects the file's entries as rcl does).
+    """
+    from ismpc_ros.graph import load_ros_parameters
+    try:
+        parameters = load_ros_parameters(planner_file, 'gait_planner', namespace_key(namespace))
+    except IsmpcError as exc:
+        raise LaunchArgumentError(str(exc)) from exc
+    return config.lip_plant_overrides({**parameters, **planner_overrides})
+
+
+# --- nodes ----------------------------------------------------------------------------------
+
+def _node(executable: str, namespace: str, parameters: list, package: str = PACKAGE) -> Node:
+    return Node(package=package, executable=executable, name=executable, namespace=namespace,
+                output='screen', emulate_tty=True, parameters=parameters)
+
+
+def bridge_node(namespace: str) -> Node:
+    """nao_sim_bridge: the PyBullet NAO behind nao_lola_client's topics; it is the clock."""
+    return _node('nao_sim_bridge', namespace, [
+        parameter_file('nao_sim_bridge.yaml'), {'use_sim_time': False, 'publish_clock': True}])
+
+
+def lip_plant_node(namespace: str, pendulum: dict) -> Node:
+    """lip_plant: the LIP behind walk/com_state; it is the clock.
+
+    Args:
+        pendulum: `lip_plant_parameters(...)` (they override lip_plant.yaml).
+    """
+    return _node('lip_plant', namespace, [
+        parameter_file('lip_plant.yaml'),
+        {**pendulum, 'use_sim_time': False, 'publish_clock': True}])
+
+
+def scenario_player_node(namespace: str, scenario: str, use_sim_time: bool) -> Node:
+    return _node('scenario_player', namespace, [
+        parameter_file('scenario_player.yaml'),
+        {'use_sim_time': use_sim_time, 'scenario': scenario}])
+
+
+def planner_node(namespace: str, use_sim_time: bool, planner_file: str,
+                 planner_overrides: dict) -> Node:
+    return _node('gait_planner', namespace, [
+        planner_file, {**planner_overrides, 'use_sim_time': use_sim_time}])
+
+
+def suite_nodes(namespace: str, use_sim_time: bool, planner_file: str,
+                planner_overrides: dict | None = None) -> list:
+    """state_estimator, gait_planner, whole_body: between the nao_lola topics and cmd_vel."""
+    return [
+        # joint_states + imu + sensors/fsr -> walk/com_state, odom, /tf
+        _node('state_estimator', namespace, [parameter_file('state_estimator.yaml'),
+                                             {'use_sim_time': use_sim_time}]),
+        planner_node(namespace, use_sim_time, planner_file, planner_overrides or {}),
+        # walk/com_ref + walk/footsteps + joint_states -> effectors/joint_{positions,
+        # stiffnesses}, after it has measured the robot (see the module docstring)
+        _node('whole_body', namespace, [parameter_file('whole_body.yaml'),
+                                        {'use_sim_time': use_sim_time}]),
+    ]
+
+
+def recorder_actions(bag: str, use_sim_time: bool) -> list:
+    """`ros2 bag record` to `bag` and the handler that stops the launch if it exits early.
+
+    With use_sim_time the bag is stamped with /clock; on the robot there is no /clock (and
+    --use-sim-time would record nothing), so it records on the wall clock.
+    """
+    recorder = ExecuteProcess(
+        cmd=[*RECORD_COMMAND, bag, *(['--use-sim-time'] if use_sim_time else [])],
+        name=RECORDER_NAME, output='screen')
+
+    def exited(event, context):
+        return recorder_exited(event.returncode, context.is_shutdown, bag)
+    return [recorder, RegisterEventHandler(OnProcessExit(target_action=recorder,
+                                                         on_exit=exited))]
+
+
+def recorder_exited(returncode: int, shutting_down: bool, bag: str) -> list:
+    """What the launch does when the recorder exits (an OnProcessExit handler's actions).
+
+    While the launch stops, the recorder's exit is expected (0: the bag is closed). Before
+    that, a non-zero exit means the bag is not being recorded: the launch stops, with an
+    error and exit code 1 (an action that raises `RecorderError`: launch reports "Caught
+    exception in launch ...: <reason>" and shuts every node down; a plain `Shutdown` action
+    would end the launch with exit code 0).
+    """
+    if shutting_down:
+        if returncode == 0:
+            return [LogInfo(msg=f'recorder stopped, bag {bag} closed')]
+        return [LogInfo(msg=f'recorder exited with code {returncode} while stopping: the bag '
+                            f'{bag} may be incomplete')]
+    if returncode == 0:
+        return [LogInfo(msg=f'recorder exited (code 0): bag {bag} is closed; the rest of the '
+                            'run is not recorded')]
+    reason = (f'the recorder (`ros2 bag record`) exited with code {returncode}: bag {bag} is '
+              'not being recorded (see its output above); stopping the launch')
+    return [OpaqueFunction(function=_stop_launch, args=[reason])]
+
+
+def _stop_launch(context, reason: str):
+    raise RecorderError(reason)
+
+
+# --- the three launch files -----------------------------------------------------------------
+
+def sim_actions(context) -> list:
+    """sim.launch.py: the plant (the clock), the scenario_player, the planner (and, with the
+    robot, the estimator and the whole-body node), the recorder; all on sim time.
+
+    Raises:
+        LaunchArgumentError: see the module docstring.
+    """
+    plant = argument(context, 'plant')
+    namespace = argument(context, 'namespace')
+    record = boolean_argument(context, 'record')
+    bag = argument(context, 'bag')
+    scenario, overrides = ('', {})
+    if argument(context, 'scenario'):
+        scenario, overrides = scenario_file(argument(context, 'scenario'))
+    if record:
+        check_recording(bag)
+    planner_file = planner_parameter_file(plant)
+    if plant == 'lip':
+        # as `ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, so an
+        # estimator and a whole-body node would only idle
+        actions = [lip_plant_node(namespace, lip_plant_parameters(planner_file, overrides,
+                                                                  namespace)),
+                   planner_node(namespace, True, planner_file, overrides)]
+    else:
+        actions = [bridge_node(namespace),
+                   *suite_nodes(namespace, True, planner_file, overrides)]
+    if scenario:
+        actions.append(scenario_player_node(namespace, scenario, use_sim_time=True))
+    if record:
+        actions += recorder_actions(bag, use_sim_time=True)
+    return actions
+
+
+def robot_actions(context) -> list:
+    """robot.launch.py: nao_lola_client + the suite on wall time (+ the recorder).
+
+    Raises:
+        LaunchArgumentError: see the module docstring.
+    """
+    namespace = argument(context, 'namespace')
+    record = boolean_argument(context, 'record')
+    bag = argument(context, 'bag')
+    check_driver_package()
+    if record:
+        check_recording(bag)
+    actions = [Node(package=DRIVER_PACKAGE, executable=DRIVER_PACKAGE, name=DRIVER_PACKAGE,
+                    namespace=namespace, output='screen'),
+               *suite_nodes(namespace, False, planner_parameter_file(ROBOT_PLANNER_PLANT))]
+    if record:
+        actions += recorder_actions(bag, use_sim_time=False)
+    return actions
+
+
+def suite_actions(context) -> list:
+    """suite.launch.py: the suite alone (+ the recorder), for a driver started apart.
+
+    Raises:
+        LaunchArgumentError: see the module docstring.
+    """
+    use_sim_time = boolean_argument(context, 'use_sim_time')
+    namespace = argument(context, 'namespace')
+    record = boolean_argument(context, 'record')
+    bag = argument(context, 'bag')
+    if record:
+        check_recording(bag)
+    actions = suite_nodes(namespace, use_sim_time, planner_parameter_file(ROBOT_PLANNER_PLANT))
+    if record:
+        actions += recorder_actions(bag, use_sim_time=use_sim_time)
+    return actions
