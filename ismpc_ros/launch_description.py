@@ -249,21 +249,30 @@ def _node(executable: str, namespace: str, parameters: list, package: str = PACK
                 output='screen', emulate_tty=True, parameters=parameters)
 
 
-def bridge_node(namespace: str) -> Node:
-    """nao_sim_bridge: the PyBullet NAO behind nao_lola_client's topics; it is the clock."""
+def bridge_node(namespace: str, clock_subscribers: int = 0) -> Node:
+    """nao_sim_bridge: the PyBullet NAO behind nao_lola_client's topics; it is the clock.
+
+    Args:
+        clock_subscribers: sim time starts once /clock has this many subscribers (the nodes
+            the launch starts on sim time), so none misses the first samples.
+    """
     return _node('nao_sim_bridge', namespace, [
-        parameter_file('nao_sim_bridge.yaml'), {'use_sim_time': False, 'publish_clock': True}])
+        parameter_file('nao_sim_bridge.yaml'),
+        {'use_sim_time': False, 'publish_clock': True,
+         'wait_for_clock_subscribers': int(clock_subscribers)}])
 
 
-def lip_plant_node(namespace: str, pendulum: dict) -> Node:
+def lip_plant_node(namespace: str, pendulum: dict, clock_subscribers: int = 0) -> Node:
     """lip_plant: the LIP behind walk/com_state; it is the clock.
 
     Args:
         pendulum: `lip_plant_parameters(...)` (they override lip_plant.yaml).
+        clock_subscribers: as for `bridge_node`.
     """
     return _node('lip_plant', namespace, [
         parameter_file('lip_plant.yaml'),
-        {**pendulum, 'use_sim_time': False, 'publish_clock': True}])
+        {**pendulum, 'use_sim_time': False, 'publish_clock': True,
+         'wait_for_clock_subscribers': int(clock_subscribers)}])
 
 
 def scenario_player_node(namespace: str, scenario: str, use_sim_time: bool) -> Node:
@@ -357,14 +366,20 @@ def sim_actions(context) -> list:
     if plant == 'lip':
         # as `ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, so an
         # estimator and a whole-body node would only idle
-        actions = [lip_plant_node(namespace, lip_plant_parameters(planner_file, overrides,
-                                                                  namespace)),
-                   planner_node(namespace, True, planner_file, overrides)]
+        actions = [planner_node(namespace, True, planner_file, overrides)]
     else:
-        actions = [bridge_node(namespace),
-                   *suite_nodes(namespace, True, planner_file, overrides)]
+        actions = suite_nodes(namespace, True, planner_file, overrides)
     if scenario:
         actions.append(scenario_player_node(namespace, scenario, use_sim_time=True))
+    # every node started here on sim time subscribes /clock (the recorder too): the plant
+    # holds sim time at 0 until they are all there
+    subscribers = len(actions) + (1 if record else 0)
+    if plant == 'lip':
+        plant_node = lip_plant_node(namespace, lip_plant_parameters(planner_file, overrides,
+                                                                    namespace), subscribers)
+    else:
+        plant_node = bridge_node(namespace, subscribers)
+    actions.insert(0, plant_node)
     if record:
         actions += recorder_actions(bag, use_sim_time=True)
     return actions

@@ -17,6 +17,7 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 `planner.<field>` of `GaitPlannerConfig` (read-only: they shape the QP, restart to change them).
 """
 
+import collections
 from dataclasses import dataclass
 import time
 
@@ -31,6 +32,8 @@ from ismpc_ros.parameters import (
 )
 
 NODE_NAME = 'gait_planner'
+STATE_BUFFER = 4  # walk/com_state messages kept (see _select_state)
+EARLY_ARRIVAL = 1.5  # [samples] a newer state up to this far ahead arrived before its /clock
 PLANNER_PREFIX = 'planner.'
 
 
@@ -86,6 +89,7 @@ class GaitPlannerNode:
         self._clock = node.get_clock()
         self._reference = None
         self._state = None
+        self._states = collections.deque(maxlen=STATE_BUFFER)  # the latest walk/com_state
         self._started = False
         self._holding = False
         self._first_tick = None
@@ -123,9 +127,35 @@ class GaitPlannerNode:
             self._warn_throttled(f'ignoring cmd_vel: {exc}')
 
     def _on_com_state(self, msg) -> None:
+        self._states.append(msg)
         self._state = msg
 
+    def _select_state(self, now_ns: int) -> None:
+        """Plan from the newest walk/com_state that is not ahead of the node clock.
+
+        Under ROS the estimate of the next instant can arrive before the /clock message of
+        that instant (two topics, no order between them): when the newest state is ahead by
+        less than `EARLY_ARRIVAL` samples, it is kept for a later tick and the previous one, a
+        sample older, is used now (predicted forward by the planner). A newest state further
+        ahead means the clocks disagree: it is reported (NO_STATE), never planned from.
+        """
+        tolerance = round(self.params.future_stamp_tolerance * 1e9)
+        if self._states:
+            stamp = self._states[-1].header.stamp
+            ahead = stamp.sec * 1_000_000_000 + stamp.nanosec - now_ns
+            if ahead > round(EARLY_ARRIVAL * self.config.sampling_period * 1e9) + tolerance:
+                self._state = self._states[-1]
+                return
+        for msg in reversed(self._states):
+            stamp = msg.header.stamp
+            if stamp.sec * 1_000_000_000 + stamp.nanosec - now_ns <= tolerance:
+                self._state = msg
+                return
+        # all of them are ahead: the newest, which _state_problem reports as such
+        self._state = self._states[-1] if self._states else None
+
     def _state_problem(self, now_ns: int) -> str:
+        self._select_state(now_ns)
         if self._state is None:
             return 'no walk/com_state received yet'
         stamp = self._state.header.stamp

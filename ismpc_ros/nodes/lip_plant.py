@@ -30,7 +30,7 @@ import numpy as np
 from ismpc_core.errors import StateError
 from ismpc_core.lip import LipModel
 from ismpc_ros import conversions, msgs
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, ClockStartGate
 from ismpc_ros.parameters import declare_parameters, parameter, watch_parameters
 
 NODE_NAME = 'lip_plant'
@@ -69,6 +69,9 @@ class LipPlantParameters:
         minimum=0.0, maximum=1.0, read_only=True)
     publish_clock: bool = parameter(False, 'be the clock: keep sim time, publish /clock (ROS)',
                                     read_only=True)
+    wait_for_clock_subscribers: int = parameter(
+        0, 'with publish_clock: hold sim time at 0 and publish nothing until /clock has this '
+        'many subscribers (the nodes on sim time)', minimum=0, maximum=1000, read_only=True)
     frame_id: str = parameter('odom', 'frame of the published states', read_only=True)
 
 
@@ -119,6 +122,8 @@ class LipPlantNode:
         node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
+        self._start_gate = (ClockStartGate(self._pub_clock, p.wait_for_clock_subscribers,
+                                           self._log) if p.publish_clock else None)
         self._timer = node.create_timer(p.integration_period, self._step)
 
     def _apply(self, params: LipPlantParameters) -> None:
@@ -192,6 +197,8 @@ class LipPlantNode:
     def _step(self) -> None:
         h = self.params.integration_period
         if self.params.publish_clock:
+            if self._start_gate.waiting():
+                return
             self._sim_time_ns += int(round(h * 1e9))
             clock = msgs.get('rosgraph_msgs/msg/Clock')()
             clock.clock = conversions.time_to_msg(self.now())

@@ -44,7 +44,7 @@ import numpy as np
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
 from ismpc_ros import conversions, msgs
 from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, time_msg_ns
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, ClockStartGate
 from ismpc_ros.parameters import (
     ParameterError,
     declare_config_parameters,
@@ -242,7 +242,6 @@ class NaoSimBridgeNode:
         self.last_sample = None  # the SimSample of the last cycle (or of the last reset)
         # invariant: stamp of the sample = self._time_offset_ns + round(sample.time * 1e9)
         self._sim_time_ns = 0  # with publish_clock: the simulated time this node keeps
-        self._started = not p.publish_clock  # with publish_clock: sim time has started
         self._time_offset_ns = 0
         self._reset_sim(self._now_ns())
 
@@ -256,6 +255,8 @@ class NaoSimBridgeNode:
         }
         self._pub_clock = (node.create_publisher(msgs.get('rosgraph_msgs/msg/Clock'), '/clock',
                                                  QOS_DEPTH) if p.publish_clock else None)
+        self._start_gate = (ClockStartGate(self._pub_clock, p.wait_for_clock_subscribers,
+                                           self._log) if p.publish_clock else None)
         self._pub_sensors = {topic: node.create_publisher(msgs.get(type_name), topic, QOS_DEPTH)
                              for topic, type_name in sensor_types.items()}
         self._pub_imu = node.create_publisher(msgs.get('sensor_msgs/msg/Imu'), 'imu', QOS_DEPTH)
@@ -344,24 +345,9 @@ class NaoSimBridgeNode:
         self.fall_time = None
         self.fall_reason = ''
 
-    def _waiting_for_subscribers(self) -> bool:
-        """With publish_clock, whether sim time is still held for /clock's subscribers."""
-        if self._started:
-            return False
-        wanted = self.params.wait_for_clock_subscribers
-        have = self._pub_clock.get_subscription_count()
-        if have < wanted:
-            self._log.info(f'holding sim time at 0: /clock has {have} of {wanted} subscribers',
-                           throttle_duration_sec=2.0)
-            return True
-        self._started = True
-        if wanted:
-            self._log.info(f'/clock has {have} subscribers: starting sim time')
-        return False
-
     def _cycle(self) -> None:
         if self.params.publish_clock:
-            if self._waiting_for_subscribers():
+            if self._start_gate.waiting():
                 return
             self._sim_time_ns += self._cycle_ns
             clock = msgs.get('rosgraph_msgs/msg/Clock')()

@@ -213,7 +213,9 @@ def test_sim_pybullet_runs_the_bridge_and_the_suite_on_sim_time(stubs):
     assert all(kind(a) == 'Node' for a in actions)  # no scenario_player, no recorder
     file, overrides = parameters(nodes['nao_sim_bridge'])
     assert file == REPO / 'config' / 'nao_sim_bridge.yaml'
-    assert overrides == {'use_sim_time': False, 'publish_clock': True}  # it is the clock
+    # it is the clock, held at 0 until the three suite nodes subscribe /clock
+    assert overrides == {'use_sim_time': False, 'publish_clock': True,
+                         'wait_for_clock_subscribers': 3}
     for name in SUITE:
         file, overrides = parameters(nodes[name])
         expected = 'gait_planner.yaml' if name == 'gait_planner' else f'{name}.yaml'
@@ -237,8 +239,20 @@ def test_sim_lip_runs_the_lip_plant_and_the_planner_only(stubs):
     assert overrides == {'com_height': planner['com_height'],
                          'reference_period': planner['sampling_period'],
                          'integration_period': planner['sampling_period'],
-                         'use_sim_time': False, 'publish_clock': True}
+                         'use_sim_time': False, 'publish_clock': True,
+                         'wait_for_clock_subscribers': 1}   # the planner
     assert planner['state_feedback_position'] == 1.0  # the LIP's file, not the robot's
+
+
+def test_the_plant_waits_for_every_node_on_sim_time_the_launch_starts(stubs, fake_ros2,
+                                                                        tmp_path):
+    scenario = REPO / 'config' / 'scenarios' / 'straight.yaml'
+    for plant, expected in (('pybullet', 3 + 1 + 1), ('lip', 1 + 1 + 1)):
+        nodes = nodes_of(actions_of(load('sim.launch.py'), plant=plant, scenario=str(scenario),
+                                    record='true', bag=str(tmp_path / f'bag_{plant}')))
+        plant_node = nodes['nao_sim_bridge' if plant == 'pybullet' else 'lip_plant']
+        # the suite (or the planner), the scenario_player and the recorder
+        assert parameters(plant_node)[1]['wait_for_clock_subscribers'] == expected, plant
 
 
 def test_the_lip_plant_follows_whatever_the_planner_file_says(stubs, monkeypatch, tmp_path):

@@ -198,6 +198,28 @@ def test_future_stamp_holds_with_a_truthful_message(runtime):
     assert planner.planner.steps == []
 
 
+def test_a_state_that_arrives_before_its_clock_waits_and_the_previous_one_is_planned(
+        runtime):
+    # Under ROS walk/com_state of t + 10 ms may be taken before /clock reaches it: the tick
+    # at t plans from the state of t (kept), the early one is used at the next tick.
+    node = runtime.create_node('estimator')
+    publisher = node.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_state', 10)
+
+    def tick():
+        now = runtime.now_ns * 1e-9
+        for t in (now, now + 0.01):   # this instant's state, then the next one's, early
+            publisher.publish(conversions.com_state_msg(t, 'odom', [0.05, 0.0, 0.26],
+                                                        [0, 0, 0]))
+    node.create_timer(0.01, tick)
+    planner = _planner(runtime)
+    status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
+    runtime.run(until=0.3)
+    assert status and all(s.status != s.NO_STATE for s in status[1:])
+    stamps = [observation.stamp for _, observation in planner.planner.steps]
+    ticks = [t for t, _ in planner.planner.steps]
+    assert max(abs(s - t) for s, t in zip(stamps, ticks)) < 1e-9   # never the early one
+
+
 def test_stamp_within_the_tolerance_and_late_stamps_are_planned_with_their_stamp(runtime):
     _state_publisher(runtime, stamp_lag=0.02)
     planner = _planner(runtime)
