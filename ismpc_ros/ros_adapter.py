@@ -34,17 +34,21 @@ from ismpc_core.errors import IsmpcError
 
 _SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
 TRANSPORT_ENV = 'ISMPC_ROS_TRANSPORT'  # 'cdr' (default) or 'rosidl', see the module docstring
-EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'single' (rclpy's SingleThreadedExecutor) or 'events'
+EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'events' (default) or 'single'
 
 
 def make_executor(context):
-    """The executor of a node process: `$ISMPC_EXECUTOR`, 'single' by default.
+    """The executor of a node process: `$ISMPC_EXECUTOR`, 'events' by default.
 
-    'events' is rclpy's experimental EventsExecutor (C++ event queue instead of rebuilding a
-    wait set in Python on every spin).
+    'events' is rclpy's EventsExecutor (`rclpy.experimental`, in Jazzy's rclpy 7.1): a C++
+    event queue. 'single' is rclpy's SingleThreadedExecutor, which rebuilds a wait set of every
+    entity in Python on each spin: about 250 us per callback here, against 40 us, which on the
+    robot loop's ~2000 callbacks a second was most of a core (measured: the loop reached 73 %
+    of real time with it, 100 % with events; see the README). The events executor cannot hand
+    a subscription callback the message info (our nodes take none; the recorder copes).
     """
     import os
-    choice = os.environ.get(EXECUTOR_ENV, 'single')
+    choice = os.environ.get(EXECUTOR_ENV, 'events')
     if choice == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)

@@ -31,7 +31,10 @@ rosbag2_storage qos.cpp, rosbag2_storage_mcap):
   starting recording..."), so nothing published before the first /clock is recorded and no
   message is stamped 0. Then the log time of a message is the node clock (sim time) when its
   callback runs. Without sim time it is the rmw's reception timestamp (system time). The MCAP
-  publish time is the sender's DDS source timestamp (system time), the sequence 0.
+  publish time is the sender's DDS source timestamp (system time), the sequence 0. Under
+  rclpy's EventsExecutor (`$ISMPC_EXECUTOR`, the default, see `ismpc_ros.ros_adapter`), which
+  cannot pass the message info, the log time is the node clock in both cases and the publish
+  time equals it.
 - Stopping: SIGINT, SIGTERM and SIGHUP end the recording; messages already received are
   taken, the bag is closed (metadata.yaml written), exit code 0. rclpy's own signal handling
   is off (it would shut the context down under running callbacks): the handlers only set a
@@ -177,7 +180,7 @@ class TopicRecorder:
     """
 
     def __init__(self, node, bag, typestore, exclude_regex: str = DEFAULT_EXCLUDE,
-                 depth: int = SUBSCRIPTION_DEPTH):
+                 depth: int = SUBSCRIPTION_DEPTH, message_info: bool = True):
         """Start discovering (the first poll runs at once).
 
         Args:
@@ -186,6 +189,10 @@ class TopicRecorder:
             typestore: the bag's typestore; a type it lacks (not in `fielddefs`) is skipped.
             exclude_regex: topics matched by it (`re.search`) are not recorded.
             depth: the subscriptions' keep-last depth.
+            message_info: take the rmw's message info (receive and source timestamps) with
+                each message; rclpy's EventsExecutor cannot pass it (SystemError), so without
+                it the node clock stamps the message and the MCAP publish time is the log
+                time.
 
         Raises:
             re.error: the regex does not compile.
@@ -206,6 +213,7 @@ class TopicRecorder:
         self._warned_types: set[str] = set()
         self._qos_classes = (QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy)
         self._depth = int(depth)
+        self._message_info = bool(message_info)
         if self._sim_time:
             self._logger.info('use_sim_time set, waiting for /clock before starting recording...')
         self._timer = node.create_timer(DISCOVERY_PERIOD, self.discover,
@@ -301,6 +309,12 @@ class TopicRecorder:
     def _callback(self, channel):
         """The raw subscription's callback for one recorded topic (the hot path)."""
         append = self._bag.append
+        if not self._message_info:
+            now = self._clock.now
+
+            def record_node_time(data):
+                append(channel, now().nanoseconds, data)
+            return record_node_time
         if self._sim_time:
             now = self._clock.now
 
@@ -406,7 +420,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     ros_env.activate()  # the suite's messages of `ismpc ros-build`, if built and not sourced
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
@@ -427,9 +440,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                    signal_handler_options=SignalHandlerOptions.NO)
         overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
         node = rclpy.create_node(NODE_NAME, context=context, parameter_overrides=overrides)
-        executor = SingleThreadedExecutor(context=context)
+        from ismpc_ros.ros_adapter import make_executor
+        executor = make_executor(context)  # $ISMPC_EXECUTOR, as the nodes'
         executor.add_node(node)
-        recorder = TopicRecorder(node, bag, typestore, args.exclude_regex, args.depth)
+        recorder = TopicRecorder(node, bag, typestore, args.exclude_regex, args.depth,
+                                 message_info=isinstance(executor, rclpy.executors.Executor))
         node.get_logger().info(f"Recording to '{args.output}'")
         _spin_until(executor, stop, recorder)
     finally:

@@ -8,31 +8,60 @@ QOS_DEPTH = 10  # reliable, keep-last 10, volatile: INTERFACE.md's default for t
 
 
 
-class ClockStartGate:
-    """A plant that publishes /clock holds sim time at 0 until /clock has its subscribers.
+class WallClockPacer:
+    """How a plant that publishes /clock keeps sim time on the wall clock.
 
-    Nodes that start with the simulator (a launch file, `ismpc walk --middleware rclpy`) are
-    discovered over DDS within a second or two; a plant that started stepping at once would
-    run its first samples, the robot standing up, for nobody. With `wanted` subscribers (the
-    plant's `wait_for_clock_subscribers`: every node on sim time subscribes /clock) the plant
-    starts when they are all matched. 0 starts at once.
+    Start: sim time is held at 0 until /clock has `wanted` subscribers (the plant's
+    `wait_for_clock_subscribers`: every node on sim time subscribes /clock). Nodes that start
+    with the simulator (a launch file, `ismpc walk --middleware rclpy`) are discovered over
+    DDS within a second or two; a plant that started stepping at once would run its first
+    samples, the robot standing up, for nobody. 0 starts at once.
+
+    Pace: the plant's wall timer may fire late (a loaded machine); a late tick is not lost but
+    caught up: `steps()` is how many sim-time steps of `step` [s] bring sim time to where the
+    wall clock says it should be (times `real_time_factor`), at most `max_burst` at once. Sim
+    time that falls more than `max_lag` [s] behind is given up (the origin moves, the run goes
+    on slower than real time, and the plant warns), rather than racing to catch up.
     """
 
-    def __init__(self, publisher, wanted: int, logger):
+    def __init__(self, publisher, wanted: int, logger, step: float, real_time_factor: float,
+                 max_burst: int = 6, max_lag: float = 0.1, wall=None):
+        import time
         self._publisher = publisher
         self._wanted = int(wanted)
         self._log = logger
-        self.started = self._wanted <= 0
+        self._step = float(step)
+        self._rate = float(real_time_factor)
+        self._max_burst = int(max_burst)
+        self._max_lag = float(max_lag)
+        self._wall = wall or time.monotonic
+        self._origin = None  # (wall time, sim steps done then)
+        self._done = 0       # sim steps done since the start
+        self.started = False
 
-    def waiting(self) -> bool:
-        """True while sim time must stay at 0 (call once per timer tick)."""
-        if self.started:
-            return False
-        have = self._publisher.get_subscription_count()
-        if have < self._wanted:
-            self._log.info(f'holding sim time at 0: /clock has {have} of {self._wanted} '
-                           'subscribers', throttle_duration_sec=2.0)
-            return True
+    def _start(self) -> bool:
+        if self._wanted > 0:
+            have = self._publisher.get_subscription_count()
+            if have < self._wanted:
+                self._log.info(f'holding sim time at 0: /clock has {have} of {self._wanted} '
+                               'subscribers', throttle_duration_sec=2.0)
+                return False
+            self._log.info(f'/clock has {have} subscribers: starting sim time')
         self.started = True
-        self._log.info(f'/clock has {have} subscribers: starting sim time')
-        return False
+        self._origin = (self._wall(), 0)
+        return True
+
+    def steps(self) -> int:
+        """Sim-time steps to take now (call once per timer tick; 0 while holding)."""
+        if not self.started and not self._start():
+            return 0
+        wall, done = self._origin
+        due = int((self._wall() - wall) * self._rate / self._step + 1e-9) - (self._done - done)
+        if due * self._step > self._max_lag:
+            self._log.warning(f'sim time is {due * self._step:.3f} s behind the wall clock: '
+                              'running slower than real time', throttle_duration_sec=5.0)
+            self._origin = (self._wall(), self._done)
+            due = 1
+        due = max(1, min(due, self._max_burst)) if due > 0 else 0
+        self._done += due
+        return due

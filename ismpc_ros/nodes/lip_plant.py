@@ -30,7 +30,7 @@ import numpy as np
 from ismpc_core.errors import StateError
 from ismpc_core.lip import LipModel
 from ismpc_ros import conversions, msgs
-from ismpc_ros.nodes import QOS_DEPTH, ClockStartGate
+from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
 from ismpc_ros.parameters import declare_parameters, parameter, watch_parameters
 
 NODE_NAME = 'lip_plant'
@@ -122,8 +122,9 @@ class LipPlantNode:
         node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
-        self._start_gate = (ClockStartGate(self._pub_clock, p.wait_for_clock_subscribers,
-                                           self._log) if p.publish_clock else None)
+        self._pacer = (WallClockPacer(self._pub_clock, p.wait_for_clock_subscribers,
+                                      self._log, p.integration_period, 1.0)
+                       if p.publish_clock else None)
         self._timer = node.create_timer(p.integration_period, self._step)
 
     def _apply(self, params: LipPlantParameters) -> None:
@@ -195,10 +196,18 @@ class LipPlantNode:
         self.state[1] += self._push_acceleration(now) * h
 
     def _step(self) -> None:
+        """The timer: one period on the runtime's clock; with publish_clock, the periods the
+        wall clock asks for (`WallClockPacer`)."""
+        if self.params.publish_clock:
+            for _ in range(self._pacer.steps()):
+                self._advance()
+            return
+        self._advance()
+
+    def _advance(self) -> None:
+        """One integration period: /clock (with publish_clock), the LIP, walk/com_state."""
         h = self.params.integration_period
         if self.params.publish_clock:
-            if self._start_gate.waiting():
-                return
             self._sim_time_ns += int(round(h * 1e9))
             clock = msgs.get('rosgraph_msgs/msg/Clock')()
             clock.clock = conversions.time_to_msg(self.now())

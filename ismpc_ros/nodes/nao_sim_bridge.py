@@ -44,7 +44,7 @@ import numpy as np
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
 from ismpc_ros import conversions, msgs
 from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, time_msg_ns
-from ismpc_ros.nodes import QOS_DEPTH, ClockStartGate
+from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
 from ismpc_ros.parameters import (
     ParameterError,
     declare_config_parameters,
@@ -77,6 +77,11 @@ class NaoSimBridgeParameters:
     real_time_factor: float = parameter(
         1.0, 'with publish_clock: simulated seconds per wall second the timer aims at',
         minimum=0.01, maximum=100.0, read_only=True)
+    clock_steps: int = parameter(
+        6, 'with publish_clock: /clock messages per LoLA cycle (sim time advances in steps of '
+        "lola_cycle / clock_steps; 6 = 2 ms, on which both the 12 ms cycle and the planner's "
+        '10 ms timer fall, so that timers on sim time fire on time)', minimum=1, maximum=120,
+        read_only=True)
     wait_for_clock_subscribers: int = parameter(
         0, 'with publish_clock: hold sim time at 0 and publish nothing until /clock has this '
         'many subscribers (the nodes on sim time), so that none misses the first samples',
@@ -255,8 +260,6 @@ class NaoSimBridgeNode:
         }
         self._pub_clock = (node.create_publisher(msgs.get('rosgraph_msgs/msg/Clock'), '/clock',
                                                  QOS_DEPTH) if p.publish_clock else None)
-        self._start_gate = (ClockStartGate(self._pub_clock, p.wait_for_clock_subscribers,
-                                           self._log) if p.publish_clock else None)
         self._pub_sensors = {topic: node.create_publisher(msgs.get(type_name), topic, QOS_DEPTH)
                              for topic, type_name in sensor_types.items()}
         self._pub_imu = node.create_publisher(msgs.get('sensor_msgs/msg/Imu'), 'imu', QOS_DEPTH)
@@ -280,8 +283,18 @@ class NaoSimBridgeNode:
                                  QOS_DEPTH)
         node.create_subscription(msgs.get('std_msgs/msg/Empty'), 'sim/reset', self._on_reset,
                                  QOS_DEPTH)
-        period = self.config.lola_cycle / (p.real_time_factor if p.publish_clock else 1.0)
-        self._timer = node.create_timer(period, self._cycle)
+        steps = p.clock_steps if p.publish_clock else 1
+        self._clock_step_ns = self._cycle_ns // steps
+        if self._clock_step_ns * steps != self._cycle_ns:
+            raise ParameterError(f'{where}: clock_steps {steps} does not divide the LoLA cycle '
+                                 f'({self._cycle_ns} ns) into whole nanoseconds')
+        self._clock_step = 0  # with publish_clock: /clock steps since the last cycle
+        period = self.config.lola_cycle / steps / (p.real_time_factor if p.publish_clock
+                                                   else 1.0)
+        self._pacer = (WallClockPacer(self._pub_clock, p.wait_for_clock_subscribers, self._log,
+                                      self._clock_step_ns * 1e-9, p.real_time_factor,
+                                      max_burst=2 * steps) if p.publish_clock else None)
+        self._timer = node.create_timer(period, self._tick)
         self._log.info(f'NAO simulation ready: physics step {self.config.physics_dt * 1e3:g} ms, '
                        f'LoLA cycle {self.config.lola_cycle * 1e3:g} ms, '
                        f'{"GUI" if p.gui else "headless"}')
@@ -345,14 +358,24 @@ class NaoSimBridgeNode:
         self.fall_time = None
         self.fall_reason = ''
 
-    def _cycle(self) -> None:
-        if self.params.publish_clock:
-            if self._start_gate.waiting():
-                return
-            self._sim_time_ns += self._cycle_ns
+    def _tick(self) -> None:
+        """The timer: one LoLA cycle on the runtime's clock; with publish_clock, the clock
+        steps that the wall clock asks for (`WallClockPacer`), a cycle at every
+        `clock_steps`-th."""
+        if not self.params.publish_clock:
+            self._cycle()
+            return
+        for _ in range(self._pacer.steps()):
+            self._sim_time_ns += self._clock_step_ns
             clock = msgs.get('rosgraph_msgs/msg/Clock')()
             clock.clock = time_msg_ns(self._sim_time_ns)
             self._pub_clock.publish(clock)
+            self._clock_step += 1
+            if self._clock_step == self.params.clock_steps:
+                self._clock_step = 0
+                self._cycle()
+
+    def _cycle(self) -> None:
         now_ns = self._now_ns()
         if self._reset_requested:
             self._reset_requested = False

@@ -255,8 +255,11 @@ def test_sim_time_recording_stopped_by_sigint(tmp_path, ros, recorder_process):
     assert all(10 * 10**9 <= t <= 20 * 10**9 + 990_000_000 for t in stamps)
     cmd_stamps = [t for t, _, _ in messages['/cmd_vel']]
     assert cmd_stamps == sorted(cmd_stamps)
-    # publish times: the sender's DDS source timestamps (wall clock)
-    assert all(wall_before <= p <= time.time_ns() for _, p, _ in messages['/cmd_vel'])
+    if os.environ.get('ISMPC_EXECUTOR', 'events') == 'single':
+        # publish times: the sender's DDS source timestamps (wall clock)
+        assert all(wall_before <= p <= time.time_ns() for _, p, _ in messages['/cmd_vel'])
+    else:  # the events executor hands no message info: the publish time is the log time
+        assert all(p == t for t, p, _ in messages['/cmd_vel'])
     topics = {t['topic_metadata']['name']: t for t in metadata['topics_with_message_count']}
     assert topics['/cmd_vel']['message_count'] == 100
     offered = topics['/chatter']['topic_metadata']['offered_qos_profiles']
