@@ -48,6 +48,10 @@ from ismpc_ros import analysis, config, ros_env
 from ismpc_ros.walk import OutputDirError, planner_overrides
 
 LAYOUTS = ('processes', 'composed')
+# the plant's sample topic (its rate per wall second is the plant's real-time rate)
+PLANT_OUTPUT = {'pybullet': ('/joint_states', 'sensor_msgs/msg/JointState'),
+                'lip': ('/walk/com_state', 'ismpc/msg/CoMState')}
+NOMINAL_PLANT_RATE = {'pybullet': 1.0 / 0.012, 'lip': 100.0}  # [Hz] LoLA cycle, LIP period
 RUN_ID_ENV = 'ISMPC_RUN_ID'
 _FALL_LINE = re.compile(r'fell at t = ([-+0-9.eE]+) s')
 _STOP_TIMEOUT = 10.0  # [s] per process and signal before escalating
@@ -174,13 +178,21 @@ def leftover_processes(run_id: str) -> list[int]:
 class _Monitor:
     """This process's rclpy node: the graph at start-up, /clock during the run."""
 
-    def __init__(self, context):
+    def __init__(self, context, plant_topic: str, plant_type: str):
         import rclpy
         from rclpy.qos import QoSProfile
+
+        from ismpc_ros import msgs
+        from ismpc_ros.ros_adapter import make_executor
         self.node = rclpy.create_node('ismpc_walk_monitor', context=context)
         from rosgraph_msgs.msg import Clock
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor = make_executor(context)
         self.executor.add_node(self.node)
+        # the plant's samples (LoLA cycles, LIP periods), counted as bytes
+        self.plant_count = 0
+        self.plant_wall = [None, None]
+        self.node.create_subscription(msgs.rclpy_class(plant_type), plant_topic,
+                                      self._on_plant, QoSProfile(depth=100), raw=True)
         self.sim_time = 0.0
         self.clock_count = 0
         self.first_clock_wall = None
@@ -192,6 +204,13 @@ class _Monitor:
         self.status_wall = [None, None]
         self.node.create_subscription(MpcStatus, '/walk/mpc_status', self._on_status,
                                       QoSProfile(depth=100))
+
+    def _on_plant(self, data) -> None:
+        now = time.monotonic()
+        if self.plant_wall[0] is None:
+            self.plant_wall[0] = now
+        self.plant_wall[1] = now
+        self.plant_count += 1
 
     def _on_status(self, msg) -> None:
         now = time.monotonic()
@@ -207,6 +226,7 @@ class _Monitor:
             return (count - 1) / (last - first) if count > 1 and last > first else None
         return {'clock_rate': rate(self.clock_count, self.first_clock_wall,
                                    self.last_clock_wall),
+                'plant_rate': rate(self.plant_count, *self.plant_wall),
                 'mpc_status_rate': rate(self.status_count, *self.status_wall)}
 
     def _on_clock(self, msg) -> None:
@@ -372,7 +392,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    monitor = _Monitor(context)
+    monitor = _Monitor(context, *PLANT_OUTPUT[plant])
     children: list[_Process] = []
     fall_time, failure, sim_duration, loop_sim = None, None, 0.0, 0.0
     wall_start = time.perf_counter()

@@ -77,10 +77,12 @@ def run(args) -> int:
               f'{args.out}/summary.json')
     if summary.get('middleware') == 'rclpy':
         rate = summary.get('clock_rate') or float('nan')
+        plant = summary.get('plant_rate') or float('nan')
         status = summary.get('mpc_status_rate') or float('nan')
         cpu = ', '.join(f'{k} {v:.1f} s' for k, v in (summary.get('cpu_seconds') or {}).items()
                         if v is not None)
-        print(f'  /clock {rate:.1f} Hz, walk/mpc_status {status:.1f} Hz (wall); CPU: {cpu}')
+        print(f'  per wall second: plant samples {plant:.1f} Hz, /clock {rate:.1f} Hz, '
+              f'walk/mpc_status {status:.1f} Hz; CPU: {cpu}')
         if summary.get('leftover_processes'):
             print(f"  {summary['leftover_processes']} process(es) of the run were left behind "
                   'and killed', flush=True)

@@ -25,8 +25,18 @@ class WallClockPacer:
     """
 
     def __init__(self, publisher, wanted: int, logger, step: float, real_time_factor: float,
-                 max_burst: int = 6, max_lag: float = 0.1, wall=None):
-        import time
+                 wall, max_burst: int = 6, max_lag: float = 0.1):
+        """Args:
+            publisher: the /clock publisher (its subscription count opens the start).
+            wanted: subscribers to wait for (0: start at once).
+            logger: the node's logger.
+            step: [s] of sim time a step.
+            real_time_factor: sim seconds per wall second.
+            wall: `() -> float` [s], the wall clock: the plant node's own clock (its
+                use_sim_time is false), so that the standalone runtime can play it in tests.
+            max_burst: steps at most per call.
+            max_lag: [s] of sim time given up beyond, either way (a clock jump).
+        """
         self._publisher = publisher
         self._wanted = int(wanted)
         self._log = logger
@@ -34,7 +44,7 @@ class WallClockPacer:
         self._rate = float(real_time_factor)
         self._max_burst = int(max_burst)
         self._max_lag = float(max_lag)
-        self._wall = wall or time.monotonic
+        self._wall = wall
         self._origin = None  # (wall time, sim steps done then)
         self._done = 0       # sim steps done since the start
         self.started = False
@@ -56,11 +66,13 @@ class WallClockPacer:
         if not self.started and not self._start():
             return 0
         wall, done = self._origin
-        due = int((self._wall() - wall) * self._rate / self._step + 1e-9) - (self._done - done)
-        if due * self._step > self._max_lag:
+        # the first step is due at the start (the first timer tick), then one per `step`
+        due = int((self._wall() - wall) * self._rate / self._step + 1e-9) + 1 - \
+            (self._done - done)
+        if abs(due * self._step) > self._max_lag:  # far behind, or the wall clock jumped
             self._log.warning(f'sim time is {due * self._step:.3f} s behind the wall clock: '
                               'running slower than real time', throttle_duration_sec=5.0)
-            self._origin = (self._wall(), self._done)
+            self._origin = (self._wall(), self._done)  # this call does its first step
             due = 1
         due = max(1, min(due, self._max_burst)) if due > 0 else 0
         self._done += due

@@ -123,7 +123,8 @@ class LipPlantNode:
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
         self._pacer = (WallClockPacer(self._pub_clock, p.wait_for_clock_subscribers,
-                                      self._log, p.integration_period, 1.0)
+                                      self._log, p.integration_period, 1.0,
+                                      lambda: self._clock.now().nanoseconds * 1e-9)
                        if p.publish_clock else None)
         self._timer = node.create_timer(p.integration_period, self._step)
 

@@ -293,6 +293,7 @@ class NaoSimBridgeNode:
                                                    else 1.0)
         self._pacer = (WallClockPacer(self._pub_clock, p.wait_for_clock_subscribers, self._log,
                                       self._clock_step_ns * 1e-9, p.real_time_factor,
+                                      lambda: self._clock.now().nanoseconds * 1e-9,
                                       max_burst=2 * steps) if p.publish_clock else None)
         self._timer = node.create_timer(period, self._tick)
         self._log.info(f'NAO simulation ready: physics step {self.config.physics_dt * 1e3:g} ms, '

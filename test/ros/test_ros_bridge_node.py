@@ -269,7 +269,8 @@ def test_publish_clock_mode_keeps_its_own_time_and_publishes_clock():
     states = _collect(probe, '/joint_states', 'sensor_msgs/msg/JointState')
     try:
         runtime.run(until=0.12)  # here the runtime's clock plays the wall clock
-        assert runtime.topic_message_counts()['/clock'] == 20  # a cycle per 6 ms
+        # a cycle per 6 ms, /clock in 6 steps of each
+        assert runtime.topic_message_counts()['/clock'] == 20 * bridge.params.clock_steps
         assert [_ns(m.header) for m in states] == [CYCLE_NS * (k + 1) for k in range(20)]
         assert bridge.sim.time == pytest.approx(0.24)
     finally:

@@ -283,3 +283,49 @@ def test_lip_plant_logs_a_planner_with_another_com_height(runtime, caplog):
     assert len(errors) == 2 and all(r.levelno == logging.ERROR for r in errors)  # every 10 s
     assert 'z = 0.25 m' in errors[0].getMessage()
     assert 'com_height = 0.26 m' in errors[0].getMessage()
+
+
+class _Publisher:
+    def __init__(self, count):
+        self.count = count
+
+    def get_subscription_count(self):
+        return self.count
+
+
+class _Logger:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text, **kwargs):
+        self.lines.append(('info', text))
+
+    def warning(self, text, **kwargs):
+        self.lines.append(('warning', text))
+
+
+def test_wall_clock_pacer_waits_for_subscribers_catches_up_and_gives_up_beyond_the_lag():
+    from ismpc_ros.nodes import WallClockPacer
+    wall = [100.0]
+    publisher, log = _Publisher(1), _Logger()
+    pacer = WallClockPacer(publisher, 3, log, step=0.002, real_time_factor=1.0,
+                           wall=lambda: wall[0], max_burst=12, max_lag=0.1)
+    assert pacer.steps() == 0 and not pacer.started        # 1 of 3 subscribers
+    publisher.count = 3
+    assert pacer.steps() == 1                               # the first step at the start
+    wall[0] += 0.002
+    assert pacer.steps() == 1                               # on time: one per 2 ms
+    wall[0] += 0.0101
+    assert pacer.steps() == 5                               # a late tick is made up
+    wall[0] += 0.05
+    assert pacer.steps() == 12                              # at most max_burst at once
+    wall[0] += 0.002
+    assert pacer.steps() == 12 and pacer.steps() == 2       # then the rest
+    wall[0] += 0.5                                          # far behind: given up
+    assert pacer.steps() == 1 and log.lines[-1][0] == 'warning'
+    wall[0] += 0.002
+    assert pacer.steps() == 1
+    wall[0] -= 10.0                                         # the wall clock jumped back
+    assert pacer.steps() == 1
+    wall[0] += 0.002
+    assert pacer.steps() == 1
