@@ -11,7 +11,8 @@
     initial_stiffness: 0.0        # ramp start if sensors/joint_stiffnesses never arrived
     stiffness_timeout: 0.1        # [s] wait for sensors/joint_stiffnesses after the first
                                   # joint state before ramping from initial_stiffness
-    ramp_duration: 1.0            # [s] stiffness ramp on activation, posture held
+    ramp_duration: 1.0            # [s] a full 0 -> 1 stiffness ramp on activation, posture
+                                  # held (a smaller change: proportionally shorter)
     height_settle_duration: 1.0   # [s] CoM height: measured -> planner's, after the ramp
     autostart: true               # activate as soon as the robot is measured
     urdf: ''                      # empty: the suite's NAO model (ismpc_sim_bridge.model)

@@ -462,15 +462,15 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     summary = analysis.summarize(run, duration=sim_duration, fall_time=fall_time,
                                  real_time_factor=(loop_sim / loop_seconds
                                                    if loop_seconds > 0 else None))
-    status_count = next((t.count for t in run.topics if t.name.endswith('walk/mpc_status')), 0)
+    status_topic = next((t for t in run.topics if t.name.endswith('walk/mpc_status')), None)
     summary.update({
         'middleware': 'rclpy', 'layout': layout, 'plant': plant, 'seed': int(seed),
         'scenario': getattr(scenario, 'name', '') or str(scenario_path),
         'startup_seconds': float(startup if 'startup' in locals() else 0.0),
         'loop_seconds': float(loop_seconds),
         **monitor.rates(),
-        # in the bag: the planner's ticks per simulated second
-        'mpc_status_per_sim_second': status_count / sim_duration if sim_duration > 0 else None,
+        # in the bag (first to last message): the planner's ticks per simulated second
+        'mpc_status_per_sim_second': status_topic.rate if status_topic is not None else None,
         'cpu_seconds': {c.name: c.cpu_seconds for c in children},
         'exit_codes': exit_codes,
         'leftover_processes': len(leftovers),

@@ -81,8 +81,10 @@ class WholeBodyNodeParameters:
     initial_stiffness: float = parameter(
         0.0, 'ramp start when sensors/joint_stiffnesses was not received', minimum=0.0,
         maximum=1.0, read_only=True)
-    ramp_duration: float = parameter(1.0, 'stiffness ramp on activation [s]', minimum=0.01,
-                                     maximum=10.0, read_only=True)
+    ramp_duration: float = parameter(
+        1.0, 'duration of a full (0 to 1) stiffness ramp on activation; a smaller change takes '
+        'proportionally less, none when the robot has the walking stiffness already [s]',
+        minimum=0.01, maximum=10.0, read_only=True)
     height_settle_duration: float = parameter(
         1.0, 'after the ramp, the CoM height goes from the measured to the planned one over '
         'this [s]', minimum=0.01, maximum=10.0, read_only=True)

@@ -422,8 +422,11 @@ def test_stiffness_ramp():
     assert values[0] == 0.0 and values[-1] == 1.0 and values[10] == pytest.approx(0.5)
     assert all(b >= a for a, b in zip(values, values[1:]))
     assert not ramp.done(11.99) and ramp.done(12.0)
-    ramp.start(0.0, initial=0.4)
-    assert ramp.value(0.0) == pytest.approx(0.4) and ramp.value(3.0) == 1.0
+    ramp.start(0.0, initial=0.4)   # 0.6 of a full ramp: 1.2 s, the same rate of change
+    assert ramp.value(0.0) == pytest.approx(0.4) and ramp.value(0.6) == pytest.approx(0.7)
+    assert not ramp.done(1.19) and ramp.done(1.2) and ramp.value(1.2) == 1.0
+    ramp.start(5.0, initial=1.0)   # already stiff: nothing to ramp
+    assert ramp.done(5.0) and ramp.value(5.0) == 1.0
     with pytest.raises(ValueError, match='duration'):
         StiffnessRamp(duration=0.0)
     with pytest.raises(ValueError, match='target'):
