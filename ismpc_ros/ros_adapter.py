@@ -50,9 +50,14 @@ def make_executor(context):
     import os
     choice = os.environ.get(EXECUTOR_ENV, 'events')
     if choice == 'events':
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    if choice != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy older than 7.1's backport: the classic one
+            print('[ismpc] rclpy has no EventsExecutor: using the SingleThreadedExecutor',
+                  file=sys.stderr)
+        else:
+            return EventsExecutor(context=context)
+    elif choice != 'single':
         raise IsmpcError(f'{EXECUTOR_ENV} must be single or events, got {choice!r}')
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor(context=context)

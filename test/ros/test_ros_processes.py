@@ -267,3 +267,31 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     assert set(summary['exit_codes'].values()) <= {0}, summary['exit_codes']
     run = analysis.read_run(tmp_path / 'run' / 'bag')
     assert run.status is not None and len(run.status.t) > 100
+
+
+def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
+    # use_sim_time false: scenario times count from the player's start, not from the epoch
+    # (where every command but the last would be long past)
+    from geometry_msgs.msg import Twist
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text('duration: 60.0\ncommands:\n  - {t: 0.0, vx: 0.0}\n'
+                        '  - {t: 3.0, vx: 0.05}\n  - {t: 50.0, vx: 0.0}\n', encoding='utf-8')
+    env = _env()
+    process = subprocess.Popen(_node_command('scenario_player', '-p', f'scenario:={scenario}',
+                                             '-p', 'use_sim_time:=false'),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    seen = []
+    try:
+        probe.node.create_subscription(Twist, '/cmd_vel', lambda m: seen.append(m.linear.x),
+                                       10)
+        deadline = time.monotonic() + 30.0   # an upper bound: stop once 0.05 came after 0
+        while time.monotonic() < deadline and not (0.05 in seen and 0.0 in seen):
+            probe.executor.spin_once(timeout_sec=0.05)
+    finally:
+        probe.close()
+        out = _stop(process)
+    assert 0.0 in seen and 0.05 in seen, seen
+    assert seen.index(0.0) < seen.index(0.05)                # in the scenario's order
+    assert process.returncode == 0, out
