@@ -239,6 +239,11 @@ def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
         RosEnvError: rclpy or colcon is missing, or the build fails (names the log).
     """
     base = prefix() if base is None else Path(base)
+    venv = Path(sys.prefix).resolve()
+    if venv == REPO or REPO in venv.parents:
+        raise RosEnvError(f'the venv {venv} is inside the source tree {REPO}: CMake refuses the '
+                          'include paths it would export from there; make the venv elsewhere '
+                          '(e.g. python3 -m venv ~/ismpc-ros)')
     for module in ('rclpy', 'colcon_core'):
         try:
             importlib.import_module(module)
