@@ -269,17 +269,27 @@ def run_nodes(specs, args=None) -> int:
 
     Returns:
         The process exit code: 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
-        1 when a node refused to start (e.g. a parameter out of range; logged as FATAL).
+        1 when a node refused to start (e.g. a parameter out of range; logged as FATAL), 2
+        when rclpy or the suite's ROS messages are missing (said on stderr).
     """
-    import rclpy
-    from rclpy.lifecycle import TransitionCallbackReturn
+    try:
+        import rclpy
+        from rclpy.lifecycle import TransitionCallbackReturn
+    except ImportError as exc:
+        print(f"[ismpc] rclpy is not installed ({exc}): pip install -e '.[ros]' && "
+              'ismpc ros-build, or source a ROS 2 Jazzy install', file=sys.stderr)
+        return 2
 
     specs = [s if isinstance(s, NodeSpec) else NodeSpec(*s) for s in specs]
     stop = _StopRequest()
     code = 0
     nodes, shells = [], []
     try:
-        _init(args)
+        try:
+            _init(args)
+        except IsmpcError as exc:  # the suite's messages are not built
+            print(f'[ismpc] {exc}', file=sys.stderr)
+            return 2
         context = rclpy.get_default_context()
         executor = make_executor(context)
         for spec in specs:

@@ -108,3 +108,15 @@ def test_lip_plant_takes_its_pendulum_from_the_planner_parameters():
                          'integration_period': 0.005}
     from ismpc_core.planner import GaitPlannerConfig
     assert config.lip_plant_overrides({})['com_height'] == GaitPlannerConfig().com_height
+
+
+def test_a_node_executable_without_rclpy_says_so_and_exits_2(repo):
+    import importlib.util
+    import subprocess
+    import sys
+    if importlib.util.find_spec('rclpy') is not None:
+        pytest.skip('rclpy is installed here')
+    result = subprocess.run([sys.executable, str(repo / 'scripts' / 'gait_planner')],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert 'rclpy is not installed' in result.stderr and 'Traceback' not in result.stderr
