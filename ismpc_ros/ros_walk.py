@@ -53,6 +53,7 @@ PLANT_OUTPUT = {'pybullet': ('/joint_states', 'sensor_msgs/msg/JointState'),
                 'lip': ('/walk/com_state', 'ismpc/msg/CoMState')}
 NOMINAL_PLANT_RATE = {'pybullet': 1.0 / 0.012, 'lip': 100.0}  # [Hz] LoLA cycle, LIP period
 RUN_ID_ENV = 'ISMPC_RUN_ID'
+_STATUS_NAMES = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE'}
 _FALL_LINE = re.compile(r'fell at t = ([-+0-9.eE]+) s')
 _STOP_TIMEOUT = 10.0  # [s] per process and signal before escalating
 
@@ -202,6 +203,7 @@ class _Monitor:
         from ismpc.msg import MpcStatus
         self.status_count = 0
         self.status_wall = [None, None]
+        self.last_status = None
         self.node.create_subscription(MpcStatus, '/walk/mpc_status', self._on_status,
                                       QoSProfile(depth=100))
 
@@ -218,6 +220,7 @@ class _Monitor:
             self.status_wall[0] = now
         self.status_wall[1] = now
         self.status_count += 1
+        self.last_status = int(msg.status)
 
     def rates(self) -> dict:
         """Messages per wall second of /clock and walk/mpc_status, between their first and
@@ -394,7 +397,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     monitor = _Monitor(context, *PLANT_OUTPUT[plant])
     children: list[_Process] = []
-    fall_time, failure, sim_duration, loop_sim = None, None, 0.0, 0.0
+    fall_time, failure, sim_duration, loop_sim, startup = None, None, 0.0, 0.0, 0.0
     wall_start = time.perf_counter()
     loop_seconds = 0.0
     try:
@@ -432,8 +435,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                     failure = _died(dead[0])
                     break
                 if progress is not None and sim_duration >= next_report:
-                    progress(f'  t = {sim_duration:5.1f} s   /clock {monitor.clock_count} '
-                             f'messages')
+                    status = _STATUS_NAMES.get(monitor.last_status, 'NO_STATE')
+                    progress(f'  t = {sim_duration:5.1f} s   planner {status}')
                     next_report += progress_period
             if monitor.first_clock_wall is not None:
                 loop_seconds = monitor.last_clock_wall - monitor.first_clock_wall
@@ -466,7 +469,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     summary.update({
         'middleware': 'rclpy', 'layout': layout, 'plant': plant, 'seed': int(seed),
         'scenario': getattr(scenario, 'name', '') or str(scenario_path),
-        'startup_seconds': float(startup if 'startup' in locals() else 0.0),
+        'startup_seconds': float(startup),
         'loop_seconds': float(loop_seconds),
         **monitor.rates(),
         # in the bag (first to last message): the planner's ticks per simulated second
