@@ -42,9 +42,10 @@ def make_executor(context):
 
     'events' is rclpy's EventsExecutor (`rclpy.experimental`, in Jazzy's rclpy 7.1): a C++
     event queue. 'single' is rclpy's SingleThreadedExecutor, which rebuilds a wait set of every
-    entity in Python on each spin: about 250 us per callback here, against 40 us, which on the
-    robot loop's ~2000 callbacks a second was most of a core (measured: the loop reached 73 %
-    of real time with it, 100 % with events; see the README). The events executor cannot hand
+    entity in Python on each spin: 183 us of CPU per timer callback here, against 71 us
+    (`benchmarks/ros_transport.py`), which on the robot loop's thousands of callbacks a second
+    was most of a core (the loop reached 73 % of real time with it, 100 % with events; see the
+    README). The events executor cannot hand
     a subscription callback the message info (our nodes take none; the recorder copes).
     """
     import os
