@@ -45,6 +45,7 @@ import yaml
 
 from ismpc_core.errors import IsmpcError
 from ismpc_ros import analysis, config, ros_env
+from ismpc_ros.ros_recorder import NODE_NAME as RECORDER_NODE
 from ismpc_ros.walk import OutputDirError, planner_overrides
 
 LAYOUTS = ('processes', 'composed')
@@ -141,6 +142,20 @@ def _write_params(path: Path, node: str, values: dict) -> Path:
     return path
 
 
+def run_environment(domain_id: int, run_id: str = '', **extra) -> dict:
+    """The environment of a run's processes: the ROS build (`ros_env.child_environment`), a
+    domain of their own with localhost-only discovery, unbuffered uncoloured logs, and the
+    run's id (`leftover_processes` finds them by it)."""
+    env = ros_env.child_environment()
+    env.update({'ROS_DOMAIN_ID': str(int(domain_id)),
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1',
+                'RCUTILS_COLORIZED_OUTPUT': '0', **extra})
+    if run_id:
+        env[RUN_ID_ENV] = run_id
+    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy in favour of the range
+    return env
+
+
 def _domain_id() -> int:
     """A domain of its own for this run: 1..100 from the process id (0 is the default's)."""
     return 1 + os.getpid() % 100
@@ -176,70 +191,69 @@ def leftover_processes(run_id: str) -> list[int]:
     return found
 
 
+class _Arrivals:
+    """Count of a topic's messages and the wall times of the first and last one."""
+
+    def __init__(self):
+        self.count = 0
+        self.first = None  # [s] time.monotonic()
+        self.last = None
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if self.first is None:
+            self.first = now
+        self.last = now
+        self.count += 1
+
+    def rate(self) -> float | None:
+        """[Hz] messages per wall second between the first and the last arrival."""
+        if self.count < 2 or not self.last > self.first:
+            return None
+        return (self.count - 1) / (self.last - self.first)
+
+
 class _Monitor:
     """This process's rclpy node: the graph at start-up, /clock during the run."""
 
     def __init__(self, context, plant_topic: str, plant_type: str):
         import rclpy
         from rclpy.qos import QoSProfile
+        from rosgraph_msgs.msg import Clock
 
         from ismpc_ros import msgs
         from ismpc_ros.ros_adapter import make_executor
         self.node = rclpy.create_node('ismpc_walk_monitor', context=context)
-        from rosgraph_msgs.msg import Clock
         self.executor = make_executor(context)
         self.executor.add_node(self.node)
+        qos = QoSProfile(depth=100)
         # the plant's samples (LoLA cycles, LIP periods), counted as bytes
-        self.plant_count = 0
-        self.plant_wall = [None, None]
+        self.plant = _Arrivals()
         self.node.create_subscription(msgs.rclpy_class(plant_type), plant_topic,
-                                      self._on_plant, QoSProfile(depth=100), raw=True)
+                                      lambda data: self.plant.tick(), qos, raw=True)
+        self.clock = _Arrivals()
         self.sim_time = 0.0
-        self.clock_count = 0
-        self.first_clock_wall = None
-        self.last_clock_wall = None
         self.first_clock_sim = None
-        self.node.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=100))
-        from ismpc.msg import MpcStatus
-        self.status_count = 0
-        self.status_wall = [None, None]
+        self.node.create_subscription(Clock, '/clock', self._on_clock, qos)
+        self.status = _Arrivals()
         self.last_status = None
-        self.node.create_subscription(MpcStatus, '/walk/mpc_status', self._on_status,
-                                      QoSProfile(depth=100))
-
-    def _on_plant(self, data) -> None:
-        now = time.monotonic()
-        if self.plant_wall[0] is None:
-            self.plant_wall[0] = now
-        self.plant_wall[1] = now
-        self.plant_count += 1
+        self.node.create_subscription(msgs.rclpy_class('ismpc/msg/MpcStatus'),
+                                      '/walk/mpc_status', self._on_status, qos)
 
     def _on_status(self, msg) -> None:
-        now = time.monotonic()
-        if self.status_wall[0] is None:
-            self.status_wall[0] = now
-        self.status_wall[1] = now
-        self.status_count += 1
+        self.status.tick()
         self.last_status = int(msg.status)
 
-    def rates(self) -> dict:
-        """Messages per wall second of /clock and walk/mpc_status, between their first and
-        last arrivals."""
-        def rate(count, first, last):
-            return (count - 1) / (last - first) if count > 1 and last > first else None
-        return {'clock_rate': rate(self.clock_count, self.first_clock_wall,
-                                   self.last_clock_wall),
-                'plant_rate': rate(self.plant_count, *self.plant_wall),
-                'mpc_status_rate': rate(self.status_count, *self.status_wall)}
-
     def _on_clock(self, msg) -> None:
-        now = time.monotonic()
         self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
-        if self.first_clock_wall is None:
-            self.first_clock_wall = now
+        if self.first_clock_sim is None:
             self.first_clock_sim = self.sim_time
-        self.last_clock_wall = now
-        self.clock_count += 1
+        self.clock.tick()
+
+    def rates(self) -> dict:
+        """Messages per wall second of /clock, the plant's samples and walk/mpc_status."""
+        return {'clock_rate': self.clock.rate(), 'plant_rate': self.plant.rate(),
+                'mpc_status_rate': self.status.rate()}
 
     def spin(self, seconds: float) -> None:
         self.executor.spin_once(timeout_sec=seconds)
@@ -300,7 +314,7 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
         processes.append(('scenario_player',
                           node('scenario_player', [config.config_file('scenario_player.yaml')],
                                scenario_args)))
-    names = ['ismpc_recorder', 'gait_planner', 'scenario_player']
+    names = [RECORDER_NODE, 'gait_planner', 'scenario_player']
     if plant == 'pybullet':
         names += ['state_estimator', 'whole_body']
     # every node on sim time subscribes /clock, and so does the monitor
@@ -376,11 +390,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     bag = out_dir / 'bag'
     run_id = uuid.uuid4().hex
     domain = _domain_id() if domain_id is None else int(domain_id)
-    env = ros_env.child_environment()
-    env.update({'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-                'PYTHONUNBUFFERED': '1', 'RCUTILS_COLORIZED_OUTPUT': '0', RUN_ID_ENV: run_id,
-                })
-    env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy in favour of the range
+    env = run_environment(domain, run_id)
     processes, names, subscribed = _plan(scenario, scenario_path, plant, layout, seed,
                                          out_dir / 'params', executables, real_time_factor)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
@@ -421,13 +431,14 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
             plant_name, command = processes[-1]
             plant_process = _Process(plant_name, command, env, out_dir / 'logs')
             children.append(plant_process)
+            plant_log = _FallWatch(plant_process.log_path)
             next_report = 0.0
             while not stop.is_set():
                 monitor.spin(0.05)
                 sim_duration = monitor.sim_time
                 if sim_duration >= scenario.duration - 1e-9:
                     break
-                fall_time = _fall_time(plant_process.log_path)
+                fall_time = plant_log.fall_time()
                 if fall_time is not None:
                     break
                 dead = [c for c in children if c.poll() is not None]
@@ -438,8 +449,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                     status = _STATUS_NAMES.get(monitor.last_status, 'NO_STATE')
                     progress(f'  t = {sim_duration:5.1f} s   planner {status}')
                     next_report += progress_period
-            if monitor.first_clock_wall is not None:
-                loop_seconds = monitor.last_clock_wall - monitor.first_clock_wall
+            if monitor.clock.first is not None:
+                loop_seconds = monitor.clock.last - monitor.clock.first
                 loop_sim = monitor.sim_time - monitor.first_clock_sim
     finally:
         exit_codes = {}
@@ -458,7 +469,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         for number, handler in previous.items():
             signal.signal(number, handler)
     if fall_time is None:
-        fall_time = _fall_time(out_dir / 'logs' / f'{processes[-1][0]}.log')
+        fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
         raise RosWalkError(failure)
     run = analysis.read_run(bag)
@@ -503,10 +514,24 @@ def _died(child: _Process) -> str:
             f'{child.log_tail()}')
 
 
-def _fall_time(log_path: Path) -> float | None:
-    try:
-        text = log_path.read_text(encoding='utf-8', errors='replace')
-    except OSError:
-        return None
-    match = _FALL_LINE.search(text)
-    return float(match.group(1)) if match else None
+class _FallWatch:
+    """The plant's "fell at t = ..." log line, read incrementally (the run polls it at 20 Hz:
+    only what the plant wrote since the last call is read)."""
+
+    def __init__(self, log_path: Path):
+        self.path = log_path
+        self._offset = 0
+        self._pending = ''  # a line not yet ended
+
+    def fall_time(self) -> float | None:
+        """[s] the fall time the plant logged, None (so far) without one."""
+        try:
+            with open(self.path, encoding='utf-8', errors='replace') as log:
+                log.seek(self._offset)
+                text = self._pending + log.read()
+                self._offset = log.tell()
+        except OSError:
+            return None
+        complete, _, self._pending = text.rpartition('\n')
+        match = _FALL_LINE.search(complete)
+        return float(match.group(1)) if match else None

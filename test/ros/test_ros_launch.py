@@ -9,14 +9,12 @@ on a ROS domain of its own with localhost-only discovery; every wait is bounded 
 timing assertion).
 """
 
-import itertools
 import os
 from pathlib import Path
 import signal
 import stat
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -33,10 +31,12 @@ if not ros_env.activate():
     pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
                 allow_module_level=True)
 
-from ismpc_ros.ros_walk import RUN_ID_ENV, leftover_processes  # noqa: E402
+from ros_processes import process_env, wait_for  # noqa: E402
+
+from ismpc_ros.ros_walk import leftover_processes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-_DOMAINS = itertools.count(151 + os.getpid() % 40)
+
 # `ros2 launch ismpc FILE ARGS...`, as ros2launch runs it (a terminal's Ctrl-C reaches it)
 _DRIVER = """
 import os, signal, sys
@@ -64,28 +64,10 @@ def _installed():
         pytest.skip(f'no sim.launch.py in {launch_dir}')
 
 
-def _env(run_id: str, **extra) -> dict:
-    env = ros_env.child_environment()
-    env.update({'ROS_DOMAIN_ID': str(next(_DOMAINS) % 200 + 1),
-                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1',
-                'RCUTILS_COLORIZED_OUTPUT': '0', RUN_ID_ENV: run_id, **extra})
-    return env
-
-
 def _launch(file_name: str, *arguments: str, env: dict, cwd: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-c', _DRIVER, file_name, *arguments], env=env,
                             cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
-
-
-def _wait_for(predicate, timeout: float, poll: float = 0.05) -> bool:
-    """Poll until predicate() or timeout [s] (an upper bound, never a timing assertion)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(poll)
-    return predicate()
 
 
 def _no_ros2_path(tmp_path: Path) -> str:
@@ -139,7 +121,7 @@ def test_nonsense_stops_the_launch_before_any_node(tmp_path, file_name, argument
             pytest.skip('nao_lola_client is installed here')
         except PackageNotFoundError:
             pass
-    env = _env(f'launch-refusal-{os.getpid()}', PATH=_no_ros2_path(tmp_path))
+    env = process_env(f'launch-refusal-{os.getpid()}', PATH=_no_ros2_path(tmp_path))
     process = _launch(file_name, *arguments, env=env, cwd=tmp_path)
     out, _ = process.communicate(timeout=120)
     assert process.returncode == 1, out
@@ -149,7 +131,7 @@ def test_nonsense_stops_the_launch_before_any_node(tmp_path, file_name, argument
 
 def test_lip_walks_and_every_node_exits_0_on_ctrl_c(tmp_path):
     run_id = f'launch-lip-{os.getpid()}'
-    env = _env(run_id)
+    env = process_env(run_id)
     process = _launch('sim.launch.py', 'plant:=lip', 'namespace:=launch_test',
                       f'scenario:={STRAIGHT}', env=env, cwd=tmp_path)
     probe = _ComProbe(env, 'launch_test')
@@ -158,7 +140,7 @@ def test_lip_walks_and_every_node_exits_0_on_ctrl_c(tmp_path):
         def walked():
             probe.spin()
             return bool(probe.x) and probe.x[-1] > 0.05 or process.poll() is not None
-        assert _wait_for(walked, timeout=180.0, poll=0.0)
+        assert wait_for(walked, timeout=180.0, poll=0.0)
         assert process.poll() is None, process.communicate(timeout=10)[0]
     finally:
         probe.close()
@@ -170,21 +152,21 @@ def test_lip_walks_and_every_node_exits_0_on_ctrl_c(tmp_path):
         assert f'[{node}-' in out and 'process has died' not in out, out
     assert out.count('process has finished cleanly') == 3, out
     assert 'Traceback' not in out, out
-    assert _wait_for(lambda: not leftover_processes(run_id), timeout=10.0)
+    assert wait_for(lambda: not leftover_processes(run_id), timeout=10.0)
 
 
 def test_sigint_to_the_launch_alone_ends_the_robot_sim_with_exit_0_and_no_child(tmp_path):
     # launch forwards nothing on a SIGINT of its own (a terminal signals the whole group);
     # it escalates to SIGTERM after 5 s: every node and the bridge's physics child must end
     run_id = f'launch-pybullet-{os.getpid()}'
-    env = _env(run_id)
+    env = process_env(run_id)
     process = _launch('sim.launch.py', env=env, cwd=tmp_path)
     probe = _ComProbe(env, '')
     try:
         def estimating():
             probe.spin()
             return len(probe.x) > 50 or process.poll() is not None
-        assert _wait_for(estimating, timeout=180.0, poll=0.0)
+        assert wait_for(estimating, timeout=180.0, poll=0.0)
         assert process.poll() is None, process.communicate(timeout=10)[0]
     finally:
         probe.close()
@@ -194,14 +176,14 @@ def test_sigint_to_the_launch_alone_ends_the_robot_sim_with_exit_0_and_no_child(
     assert process.returncode == 0, out
     assert out.count('process has finished cleanly') == 4, out
     assert 'process has died' not in out and 'Traceback' not in out, out
-    assert _wait_for(lambda: not leftover_processes(run_id), timeout=10.0), \
+    assert wait_for(lambda: not leftover_processes(run_id), timeout=10.0), \
         leftover_processes(run_id)
 
 
 def test_a_recorder_that_dies_stops_the_launch_with_exit_1(tmp_path):
     _script(tmp_path / 'bin' / 'ros2', '#!/bin/sh\necho "recorder: cannot open storage" >&2\n'
             'sleep 2\nexit 3\n')
-    env = _env(f'launch-recorder-{os.getpid()}',
+    env = process_env(f'launch-recorder-{os.getpid()}',
                PATH=f'{tmp_path / "bin"}{os.pathsep}{os.environ.get("PATH", "")}')
     process = _launch('sim.launch.py', 'plant:=lip', 'record:=true', 'bag:=bag', env=env,
                       cwd=tmp_path)

@@ -5,7 +5,6 @@ ismpc ros-build` makes them; .ci/run does). Every process runs under a ROS domai
 with localhost-only discovery, and every wait is bounded: these tests never hang a CI run.
 """
 
-import itertools
 import os
 from pathlib import Path
 import signal
@@ -25,20 +24,11 @@ if not ros_env.activate():
     pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
                 allow_module_level=True)
 
-from ismpc_ros.ros_walk import RUN_ID_ENV, _executable_dir, leftover_processes  # noqa: E402
+from ros_processes import process_env, wait_for  # noqa: E402
+
+from ismpc_ros.ros_walk import _executable_dir, leftover_processes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-_DOMAINS = itertools.count(101 + os.getpid() % 50)
-
-
-def _env(run_id: str = '') -> dict:
-    env = ros_env.child_environment()
-    env.update({'ROS_DOMAIN_ID': str(next(_DOMAINS) % 200 + 1),
-                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1',
-                'RCUTILS_COLORIZED_OUTPUT': '0'})
-    if run_id:
-        env[RUN_ID_ENV] = run_id
-    return env
 
 
 def _node_command(name: str, *ros_args: str) -> list[str]:
@@ -47,16 +37,6 @@ def _node_command(name: str, *ros_args: str) -> list[str]:
 
 def _config(name: str) -> str:
     return str(REPO / 'config' / name)
-
-
-def _wait_for(predicate, timeout: float, poll: float = 0.05) -> bool:
-    """Poll until predicate() or timeout [s] (an upper bound, never a timing assertion)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(poll)
-    return predicate()
 
 
 class _Probe:
@@ -94,7 +74,7 @@ def test_a_bad_parameter_stops_the_node_with_exit_1_and_a_fatal_line(node):
            'whole_body': 'stiffness:=2.0', 'lip_plant': 'mass:=-1.0',
            'scenario_player': f'scenario:={REPO}/config/scenarios/no_such_file.yaml',
            'nao_sim_bridge': 'real_time_factor:=0.0'}[node]
-    result = subprocess.run(_node_command(node, '-p', bad), env=_env(), capture_output=True,
+    result = subprocess.run(_node_command(node, '-p', bad), env=process_env(), capture_output=True,
                             text=True, timeout=60)
     output = result.stdout + result.stderr
     assert result.returncode == 1, output
@@ -113,16 +93,16 @@ def test_a_bad_parameter_stops_the_node_with_exit_1_and_a_fatal_line(node):
 def test_sigint_and_sigterm_end_a_node_with_exit_0_no_traceback_and_no_child_left(
         node, args, sig):
     run_id = f'test-{node}-{int(sig)}-{os.getpid()}'
-    env = _env(run_id)
+    env = process_env(run_id)
     process = subprocess.Popen(_node_command(node, *args), env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True)
     probe = _Probe(env)
     try:
         # up and spinning: its parameter services answer
-        assert _wait_for(lambda: f'/{node}' in probe.node.get_fully_qualified_node_names(),
+        assert wait_for(lambda: f'/{node}' in probe.node.get_fully_qualified_node_names(),
                          60.0), 'the node never appeared'
         if node == 'nao_sim_bridge':  # its physics child is up once it publishes
-            assert _wait_for(lambda: probe.node.count_publishers('/clock') > 0, 30.0)
+            assert wait_for(lambda: probe.node.count_publishers('/clock') > 0, 30.0)
         out = _stop(process, sig)
     finally:
         probe.close()
@@ -130,13 +110,13 @@ def test_sigint_and_sigterm_end_a_node_with_exit_0_no_traceback_and_no_child_lef
             process.kill()
     assert process.returncode == 0, out
     assert 'Traceback' not in out and 'context is invalid' not in out, out
-    assert _wait_for(lambda: not leftover_processes(run_id), 10.0), 'a child process was left'
+    assert wait_for(lambda: not leftover_processes(run_id), 10.0), 'a child process was left'
 
 
 def test_set_parameters_refuses_out_of_range_values_and_read_only_ones():
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import DescribeParameters, SetParameters
-    env = _env()
+    env = process_env()
     process = subprocess.Popen(_node_command('gait_planner', '--params-file',
                                              _config('gait_planner.yaml')),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -167,7 +147,7 @@ def test_set_parameters_refuses_out_of_range_values_and_read_only_ones():
 def test_whole_body_lifecycle_transitions():
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState, GetState
-    env = _env()
+    env = process_env()
     process = subprocess.Popen(_node_command('whole_body', '--params-file',
                                              _config('whole_body.yaml'), '-p',
                                              'autostart:=false'),
@@ -201,7 +181,7 @@ def _walk(tmp_path: Path, scenario: Path, *extra: str, timeout: float = 240.0):
                '--scenario', str(scenario), '--out', str(tmp_path / 'run'), '--no-plots',
                *extra]
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
-                          env=_env(), cwd=REPO)
+                          env=process_env(), cwd=REPO)
 
 
 def _summary(tmp_path: Path) -> dict:
@@ -246,7 +226,7 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
                '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
                '--out', str(tmp_path / 'run'), '--no-plots']
-    process = subprocess.Popen(command, env=_env(), cwd=REPO, stdout=subprocess.PIPE,
+    process = subprocess.Popen(command, env=process_env(), cwd=REPO, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True)
     lines = []
     try:
@@ -276,7 +256,7 @@ def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text('duration: 60.0\ncommands:\n  - {t: 0.0, vx: 0.0}\n'
                         '  - {t: 3.0, vx: 0.05}\n  - {t: 50.0, vx: 0.0}\n', encoding='utf-8')
-    env = _env()
+    env = process_env()
     process = subprocess.Popen(_node_command('scenario_player', '-p', f'scenario:={scenario}',
                                              '-p', 'use_sim_time:=false'),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

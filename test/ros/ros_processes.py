@@ -1,0 +1,26 @@
+"""Helpers of the tests that run the suite as real rclpy processes (test_ros_processes.py,
+test_ros_launch.py): their environment and bounded waits."""
+
+import itertools
+import os
+import time
+
+from ismpc_ros.ros_walk import run_environment
+
+_DOMAINS = itertools.count(os.getpid())
+
+
+def process_env(run_id: str = '', **extra) -> dict:
+    """A run environment on a ROS domain of its own (1..200, a new one per call in this
+    pytest process; from the pid, so that parallel pytest processes differ too)."""
+    return run_environment(next(_DOMAINS) % 200 + 1, run_id, **extra)
+
+
+def wait_for(predicate, timeout: float, poll: float = 0.05) -> bool:
+    """Poll until predicate() or timeout [s] (an upper bound, never a timing assertion)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(poll)
+    return predicate()
