@@ -17,6 +17,12 @@
       double_support_duration: 0.1  # [s]
       horizon_duration: 0.6    # [s] T_h = 2 T_step, S = 2 footsteps (the paper)
       tail: periodic           # periodic (the paper), anticipative or truncated
+      # the NAO's sole (ismpc_sim_bridge/model/table.py): 160 x 88.8 mm, its centre 30 mm
+      # ahead of and 5.62 mm outward of the ankle; standing with the ankles under the hips
+      # (100 mm apart), the sole centres are 111.2 mm apart
+      foot_separation: 0.111   # [m] nominal lateral distance of the sole centres
+      sole_length: 0.16        # [m] for the recovery plans
+      sole_width: 0.0888       # [m]
       # The kinematic whole-body controller follows the reference a few cycles late; fed
       # back every tick (gain 1, the paper's loop on the LIP), that lag integrates and the
       # robot walks away from its plan. 0 = the planner runs on its own LIP (the whole-body

@@ -19,8 +19,8 @@ from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
-FOOT_LENGTH = 0.16  # [m] NAO sole, x extent
-FOOT_WIDTH = 0.088  # [m] NAO sole, y extent
+FOOT_LENGTH = 0.16  # [m] NAO sole, x extent (= ismpc_sim_bridge.model.SOLE_SIZE, tested)
+FOOT_WIDTH = 0.0888  # [m] NAO sole, y extent
 
 
 class BagError(IsmpcError):

@@ -388,7 +388,8 @@ class NaoSim:
                              jointDamping=0.0)
         self._foot_indices = [self._link_index[n] for n in model.FOOT_LINKS]
         self._foot_slot = {index: k for k, index in enumerate(self._foot_indices)}
-        self._sole_offset = tuple(float(v) for v in model.SOLE_IN_ANKLE)
+        self._sole_offset = [tuple(float(v) for v in model.SOLE_IN_ANKLE[side])
+                             for side in ('l', 'r')]  # in _foot_indices order
         for link in range(-1, num):
             friction = (cfg.foot_friction if link in self._foot_indices else cfg.link_friction)
             # friction anchors: static friction holds the contact point; without them the feet
@@ -618,10 +619,9 @@ class NaoSim:
     def _sole_poses(self):
         c = self._client
         out = []
-        for index in self._foot_indices:
+        for index, offset in zip(self._foot_indices, self._sole_offset):
             state = c.getLinkState(self.robot, index, computeForwardKinematics=1)
-            out.append(c.multiplyTransforms(state[4], state[5], model.SOLE_IN_ANKLE.tolist(),
-                                            (0.0, 0.0, 0.0, 1.0)))
+            out.append(c.multiplyTransforms(state[4], state[5], offset, (0.0, 0.0, 0.0, 1.0)))
         return out
 
     def _com(self):
@@ -667,7 +667,7 @@ class NaoSim:
             if foot not in soles:
                 state = self._client.getLinkState(self.robot, link, computeForwardKinematics=1)
                 r = self._client.getMatrixFromQuaternion(state[5])
-                ox, oy, oz = self._sole_offset
+                ox, oy, oz = self._sole_offset[foot]
                 origin = (state[4][0] + r[0] * ox + r[1] * oy + r[2] * oz,
                           state[4][1] + r[3] * ox + r[4] * oy + r[5] * oz,
                           state[4][2] + r[6] * ox + r[7] * oy + r[8] * oz)

@@ -21,7 +21,7 @@ from ismpc_sim_bridge.model.table import (
     IMU_XYZ_IN_TORSO,
     JOINTS,
     LINKS,
-    SOLE_CENTRE_X_IN_ANKLE,
+    SOLE_CENTRE_IN_ANKLE,
     SOLE_LENGTH,
     SOLE_WIDTH,
     JointSpec,
@@ -65,9 +65,11 @@ LEFT_FOOT_LINK = 'LFoot'  # ankle-roll link carrying the sole box
 RIGHT_FOOT_LINK = 'RFoot'
 FOOT_LINKS = (LEFT_FOOT_LINK, RIGHT_FOOT_LINK)
 
-# Sole geometry: the sole frame is the centre of the sole rectangle on the ground plane.
-SOLE_IN_ANKLE = np.array([SOLE_CENTRE_X_IN_ANKLE, 0.0, -FOOT_HEIGHT])  # [m], foot link frame
-SOLE_SIZE = (SOLE_LENGTH, SOLE_WIDTH)  # [m] (x, y)
+# Sole geometry: the sole frame is the centre of the sole rectangle on the ground plane, 30 mm
+# forward of the ankle and 5.62 mm outward (model/table.py gives the measured outline).
+SOLE_IN_ANKLE: dict[str, np.ndarray] = {  # 'l' / 'r' -> (3,) [m], in the foot link frame
+    side: np.array([*SOLE_CENTRE_IN_ANKLE[side], -FOOT_HEIGHT]) for side in ('l', 'r')}
+SOLE_SIZE = (SOLE_LENGTH, SOLE_WIDTH)  # [m] (x, y): 0.160 x 0.0888
 SOLE_CORNERS_IN_SOLE = np.array([  # [m] (x, y, z) front-left, front-right, back-right, back-left
     [SOLE_LENGTH / 2, SOLE_WIDTH / 2, 0.0], [SOLE_LENGTH / 2, -SOLE_WIDTH / 2, 0.0],
     [-SOLE_LENGTH / 2, -SOLE_WIDTH / 2, 0.0], [-SOLE_LENGTH / 2, SOLE_WIDTH / 2, 0.0]])
@@ -78,7 +80,8 @@ FSR_CELLS = FSR_CELL_NAMES  # front_left, front_right, back_left, back_right
 FSR_FIELD_NAMES: tuple[str, ...] = tuple(
     f'{side}_foot_{cell}' for side in ('l', 'r') for cell in FSR_CELL_NAMES)
 FSR_POSITIONS_IN_SOLE: dict[str, np.ndarray] = {  # 'l' / 'r' -> (4, 3) [m]
-    side: np.array([[x - SOLE_CENTRE_X_IN_ANKLE, y, 0.0] for x, y in FSR_XY_IN_ANKLE[side]])
+    side: np.array([[x - SOLE_IN_ANKLE[side][0], y - SOLE_IN_ANKLE[side][1], 0.0]
+                    for x, y in FSR_XY_IN_ANKLE[side]])
     for side in ('l', 'r')
 }
 

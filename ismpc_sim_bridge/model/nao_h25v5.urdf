@@ -98,12 +98,12 @@
       <inertia ixx="8.72911e-05" ixy="8.71925e-06" ixz="-2.10563e-06" iyy="0.000353024" iyz="3.73459e-07" izz="0.000412846"/>
     </inertial>
     <visual>
-      <origin xyz="0.02 0 -0.03519" rpy="0 0 0"/>
-      <geometry><box size="0.16 0.088 0.02"/></geometry>
+      <origin xyz="0.03 0.00562 -0.03519" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.0888 0.02"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.02 0 -0.03519" rpy="0 0 0"/>
-      <geometry><box size="0.16 0.088 0.02"/></geometry>
+      <origin xyz="0.03 0.00562 -0.03519" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.0888 0.02"/></geometry>
     </collision>
   </link>
   <link name="RPelvis">
@@ -164,12 +164,12 @@
       <inertia ixx="8.71513e-05" ixy="-8.53992e-06" ixz="-2.35184e-06" iyy="0.000352156" iyz="-4.81708e-07" izz="0.000412125"/>
     </inertial>
     <visual>
-      <origin xyz="0.02 0 -0.03519" rpy="0 0 0"/>
-      <geometry><box size="0.16 0.088 0.02"/></geometry>
+      <origin xyz="0.03 -0.00562 -0.03519" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.0888 0.02"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.02 0 -0.03519" rpy="0 0 0"/>
-      <geometry><box size="0.16 0.088 0.02"/></geometry>
+      <origin xyz="0.03 -0.00562 -0.03519" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.0888 0.02"/></geometry>
     </collision>
   </link>
   <link name="LShoulder">
@@ -584,51 +584,51 @@
   <joint name="l_sole_joint" type="fixed">
     <parent link="LFoot"/>
     <child link="l_sole"/>
-    <origin xyz="0.02 0 -0.04519" rpy="0 0 0"/>
+    <origin xyz="0.03 0.00562 -0.04519" rpy="0 0 0"/>
   </joint>
   <joint name="r_sole_joint" type="fixed">
     <parent link="RFoot"/>
     <child link="r_sole"/>
-    <origin xyz="0.02 0 -0.04519" rpy="0 0 0"/>
+    <origin xyz="0.03 -0.00562 -0.04519" rpy="0 0 0"/>
   </joint>
   <joint name="l_sole_fsr_front_left_joint" type="fixed">
     <parent link="l_sole"/>
     <child link="l_sole_fsr_front_left"/>
-    <origin xyz="0.05025 0.0299 0" rpy="0 0 0"/>
+    <origin xyz="0.04025 0.02428 0" rpy="0 0 0"/>
   </joint>
   <joint name="l_sole_fsr_front_right_joint" type="fixed">
     <parent link="l_sole"/>
     <child link="l_sole_fsr_front_right"/>
-    <origin xyz="0.05025 -0.0231 0" rpy="0 0 0"/>
+    <origin xyz="0.04025 -0.02872 0" rpy="0 0 0"/>
   </joint>
   <joint name="l_sole_fsr_back_left_joint" type="fixed">
     <parent link="l_sole"/>
     <child link="l_sole_fsr_back_left"/>
-    <origin xyz="-0.05025 0.0299 0" rpy="0 0 0"/>
+    <origin xyz="-0.06025 0.02428 0" rpy="0 0 0"/>
   </joint>
   <joint name="l_sole_fsr_back_right_joint" type="fixed">
     <parent link="l_sole"/>
     <child link="l_sole_fsr_back_right"/>
-    <origin xyz="-0.04965 -0.0191 0" rpy="0 0 0"/>
+    <origin xyz="-0.05965 -0.02472 0" rpy="0 0 0"/>
   </joint>
   <joint name="r_sole_fsr_front_left_joint" type="fixed">
     <parent link="r_sole"/>
     <child link="r_sole_fsr_front_left"/>
-    <origin xyz="0.05025 0.0231 0" rpy="0 0 0"/>
+    <origin xyz="0.04025 0.02872 0" rpy="0 0 0"/>
   </joint>
   <joint name="r_sole_fsr_front_right_joint" type="fixed">
     <parent link="r_sole"/>
     <child link="r_sole_fsr_front_right"/>
-    <origin xyz="0.05025 -0.0299 0" rpy="0 0 0"/>
+    <origin xyz="0.04025 -0.02428 0" rpy="0 0 0"/>
   </joint>
   <joint name="r_sole_fsr_back_left_joint" type="fixed">
     <parent link="r_sole"/>
     <child link="r_sole_fsr_back_left"/>
-    <origin xyz="-0.05025 0.0191 0" rpy="0 0 0"/>
+    <origin xyz="-0.06025 0.02472 0" rpy="0 0 0"/>
   </joint>
   <joint name="r_sole_fsr_back_right_joint" type="fixed">
     <parent link="r_sole"/>
     <child link="r_sole_fsr_back_right"/>
-    <origin xyz="-0.04965 -0.0299 0" rpy="0 0 0"/>
+    <origin xyz="-0.05965 -0.02428 0" rpy="0 0 0"/>
   </joint>
 </robot>

@@ -140,12 +140,29 @@ TIBIA_LENGTH = 0.1029
 FOOT_HEIGHT = 0.04519  # ankle -> sole plane
 
 # --- sole and FSR cells ------------------------------------------------------------------------
-SOLE_LENGTH = 0.16  # [m] along x
-SOLE_WIDTH = 0.088  # [m] along y
+# The sole is a rectangle on the ground plane, placed about the ankle as an SPL team measured it
+# on the real foot (public RobotDimensions of a B-Human-derived code base, in mm: sole origin
+# below the ankle; 110 to the front edge, 50 to the back edge, 50.02 to the outer edge, 38.78
+# to the inner edge; sole centre (30, +-5.62), friction 0.7). Aldebaran publishes only the
+# overall size (about 160 x 88 mm); centred 20 mm forward and 0 mm sideways, as this model had
+# it before, the outer edge ended 5.6 mm short of the real one: the lateral support ended
+# 94 mm from the robot's midline instead of 100.
+SOLE_FRONT_IN_ANKLE = 0.110  # [m] ankle axis -> front edge
+SOLE_BACK_IN_ANKLE = 0.050  # [m] ankle axis -> back edge
+SOLE_OUTER_IN_ANKLE = 0.05002  # [m] ankle axis -> outer edge (+y for the left foot)
+SOLE_INNER_IN_ANKLE = 0.03878  # [m] ankle axis -> inner edge
+SOLE_LENGTH = SOLE_FRONT_IN_ANKLE + SOLE_BACK_IN_ANKLE  # [m] along x: 0.160
+SOLE_WIDTH = SOLE_OUTER_IN_ANKLE + SOLE_INNER_IN_ANKLE  # [m] along y: 0.0888
 FOOT_BOX_HEIGHT = 0.02  # [m] thickness of the collision box, bottom face on the sole plane
-# The sole frame sits at the centre of the sole on the ground plane: the centroid of the four FSR
-# cells, 0.020 m forward of the ankle axis (the real NAO's ankle is behind the sole centre).
-SOLE_CENTRE_X_IN_ANKLE = 0.020
+# The sole frame sits at the centre of the sole rectangle on the ground plane: 30 mm forward of
+# the ankle axis and 5.62 mm outward (+y on the left foot, -y on the right). The FSR cells'
+# centroid is 10 mm behind it (20.2 mm forward of the ankle).
+SOLE_CENTRE_X_IN_ANKLE = 0.5 * (SOLE_FRONT_IN_ANKLE - SOLE_BACK_IN_ANKLE)  # [m] 0.030
+SOLE_CENTRE_OUTWARD_IN_ANKLE = 0.5 * (SOLE_OUTER_IN_ANKLE - SOLE_INNER_IN_ANKLE)  # [m] 0.00562
+SOLE_CENTRE_IN_ANKLE = {  # side -> (x, y) [m] of the sole centre in the foot link frame
+    'l': (SOLE_CENTRE_X_IN_ANKLE, SOLE_CENTRE_OUTWARD_IN_ANKLE),
+    'r': (SOLE_CENTRE_X_IN_ANKLE, -SOLE_CENTRE_OUTWARD_IN_ANKLE),
+}
 # FSR cell positions in the ankle (foot link) frame, x and y [m], Aldebaran "FSR" page; the cells
 # lie on the sole plane. Order = nao_lola_sensor_msgs/FSR fields: front_left, front_right,
 # back_left, back_right.
@@ -227,15 +244,16 @@ _Y_CYL = (math.pi / 2.0, 0.0, 0.0)  # cylinder axis along the link's y
 _X_CYL = (0.0, math.pi / 2.0, 0.0)  # cylinder axis along the link's x
 
 
-def _foot_shapes() -> tuple[Collision, ...]:
-    """Box foot of the real sole size, its bottom face on the sole plane.
+def _foot_shapes(side: str) -> tuple[Collision, ...]:
+    """Box foot of the real sole size and place, its bottom face on the sole plane.
 
     (Four small corner spheres were tried for a fixed set of contact points: they let a limp,
     collapsing robot sink into the ground and launch itself; with friction anchors the box's
     contact manifold is steady enough.)
     """
+    x, y = SOLE_CENTRE_IN_ANKLE[side]
     return (Collision('box', (SOLE_LENGTH, SOLE_WIDTH, FOOT_BOX_HEIGHT),
-                      (SOLE_CENTRE_X_IN_ANKLE, 0.0, -FOOT_HEIGHT + FOOT_BOX_HEIGHT / 2.0)),)
+                      (x, y, -FOOT_HEIGHT + FOOT_BOX_HEIGHT / 2.0)),)
 
 
 _COLLISIONS = {
@@ -245,8 +263,8 @@ _COLLISIONS = {
     'RThigh': (Collision('cylinder', (0.03, 0.07), (0.0, 0.0, -0.05)),),
     'LTibia': (Collision('cylinder', (0.028, 0.07), (0.0, 0.0, -0.05)),),
     'RTibia': (Collision('cylinder', (0.028, 0.07), (0.0, 0.0, -0.05)),),
-    'LFoot': _foot_shapes(),
-    'RFoot': _foot_shapes(),
+    'LFoot': _foot_shapes('l'),
+    'RFoot': _foot_shapes('r'),
     'LBicep': (Collision('cylinder', (0.025, 0.07), (0.05, 0.0, 0.0), _X_CYL),),
     'RBicep': (Collision('cylinder', (0.025, 0.07), (0.05, 0.0, 0.0), _X_CYL),),
     'LForeArm': (Collision('cylinder', (0.022, 0.05), (0.025, 0.0, 0.0), _X_CYL),),
@@ -333,13 +351,14 @@ JOINTS: tuple[JointSpec, ...] = (
     # frames
     JointSpec('base_link_joint', 'torso', 'base_link', (0.0, 0.0, 0.0), 'fixed'),
     JointSpec('imu_joint', 'torso', 'ImuTorsoAccelerometer_frame', IMU_XYZ_IN_TORSO, 'fixed'),
-    JointSpec('l_sole_joint', 'LFoot', 'l_sole', (SOLE_CENTRE_X_IN_ANKLE, 0.0, -FOOT_HEIGHT),
+    JointSpec('l_sole_joint', 'LFoot', 'l_sole', (*SOLE_CENTRE_IN_ANKLE['l'], -FOOT_HEIGHT),
               'fixed'),
-    JointSpec('r_sole_joint', 'RFoot', 'r_sole', (SOLE_CENTRE_X_IN_ANKLE, 0.0, -FOOT_HEIGHT),
+    JointSpec('r_sole_joint', 'RFoot', 'r_sole', (*SOLE_CENTRE_IN_ANKLE['r'], -FOOT_HEIGHT),
               'fixed'),
 ) + tuple(
     JointSpec(f'{side}_sole_fsr_{cell}_joint', f'{side}_sole', f'{side}_sole_fsr_{cell}',
-              (xy[0] - SOLE_CENTRE_X_IN_ANKLE, xy[1], 0.0), 'fixed')
+              (xy[0] - SOLE_CENTRE_IN_ANKLE[side][0], xy[1] - SOLE_CENTRE_IN_ANKLE[side][1], 0.0),
+              'fixed')
     for side in 'lr' for cell, xy in zip(FSR_CELL_NAMES, FSR_XY_IN_ANKLE[side])
 )
 

@@ -56,14 +56,26 @@ def test_total_mass():
 
 
 def test_sole_and_fsr_geometry():
-    # sole centre: 20 mm ahead of the ankle, FootHeight below it, at the FSR cells' centroid
-    assert np.allclose(model.SOLE_IN_ANKLE, (0.02, 0.0, -0.04519))
-    for side in 'lr':
+    # the measured sole: -50..+110 mm along x about the ankle, 38.78 mm inward and 50.02 mm
+    # outward; its centre (the sole frame) 30 mm ahead and 5.62 mm outward, FootHeight below
+    assert np.allclose(model.SOLE_IN_ANKLE['l'], (0.03, 0.00562, -0.04519))
+    assert np.allclose(model.SOLE_IN_ANKLE['r'], (0.03, -0.00562, -0.04519))
+    assert model.SOLE_SIZE == pytest.approx((0.16, 0.0888))
+    for side, outward in (('l', 1.0), ('r', -1.0)):
+        centre = model.SOLE_IN_ANKLE[side]
+        assert centre[0] + model.SOLE_SIZE[0] / 2 == pytest.approx(0.110)
+        assert centre[0] - model.SOLE_SIZE[0] / 2 == pytest.approx(-0.050)
+        assert outward * centre[1] + model.SOLE_SIZE[1] / 2 == pytest.approx(0.05002)
         cells = model.FSR_POSITIONS_IN_SOLE[side]
         assert cells.shape == (4, 3)
-        assert abs(cells[:, 0].mean()) < 1e-3
+        assert cells[:, 0].mean() == pytest.approx(-0.0098, abs=1e-3)  # FSR centroid behind
         assert np.all(np.abs(cells[:, 0]) < model.SOLE_SIZE[0] / 2)
         assert np.all(np.abs(cells[:, 1]) < model.SOLE_SIZE[1] / 2)
+    # the collision box is the sole rectangle
+    for foot, side in zip(model.FOOT_LINKS, 'lr'):
+        (box,) = model.LINK_SPECS[foot].collisions
+        assert box.size[:2] == pytest.approx(model.SOLE_SIZE)
+        assert box.xyz[:2] == pytest.approx(tuple(model.SOLE_IN_ANKLE[side][:2]))
     assert model.FSR_FIELD_NAMES[0] == 'l_foot_front_left'
     assert model.FSR_FIELD_NAMES[7] == 'r_foot_back_right'
 
@@ -115,10 +127,10 @@ def test_pybullet_and_pinocchio_agree(tmp_path, frames):
             assert mass_bullet == pytest.approx(model.TOTAL_MASS, abs=1e-6)
             assert np.allclose(pin.centerOfMass(pin_model, data, q), com_bullet, atol=1e-6)
             pin.framesForwardKinematics(pin_model, data, q)
-            for frame_id, foot in zip(sole_ids, model.FOOT_LINKS):
+            for frame_id, foot, side in zip(sole_ids, model.FOOT_LINKS, 'lr'):
                 state = client.getLinkState(body, links[foot], computeForwardKinematics=1)
                 sole = client.multiplyTransforms(state[4], state[5],
-                                                 model.SOLE_IN_ANKLE.tolist(), (0, 0, 0, 1))
+                                                 model.SOLE_IN_ANKLE[side].tolist(), (0, 0, 0, 1))
                 assert np.allclose(data.oMf[frame_id].translation, sole[0], atol=1e-6)
                 rot = np.array(client.getMatrixFromQuaternion(sole[1])).reshape(3, 3)
                 assert np.allclose(data.oMf[frame_id].rotation, rot, atol=1e-6)
@@ -139,3 +151,16 @@ def test_standing_posture_reaches_the_com_height():
     assert q23[model.LOLA_INDEX['LKneePitch']] > q[model.LOLA_INDEX['LKneePitch']]
     with pytest.raises(ValueError, match='com_height'):
         standing_posture(0.29)  # straight legs put the CoM about 0.278 m high
+
+
+def test_the_planner_and_the_analysis_use_the_model_sole():
+    from ismpc_ros import analysis, config
+    from ismpc_ros.graph import load_ros_parameters
+    assert (analysis.FOOT_LENGTH, analysis.FOOT_WIDTH) == pytest.approx(model.SOLE_SIZE)
+    values = load_ros_parameters(config.planner_file('pybullet'), 'gait_planner')
+    assert (values['planner.sole_length'], values['planner.sole_width']) == \
+        pytest.approx(model.SOLE_SIZE)
+    # the nominal stance: the ankles under the hips, the sole centres 2 x 5.62 mm further out
+    ankles = 2 * model.JOINT_SPECS['LHipYawPitch'].xyz[1]
+    soles = ankles + model.SOLE_IN_ANKLE['l'][1] - model.SOLE_IN_ANKLE['r'][1]
+    assert values['planner.foot_separation'] == pytest.approx(soles, abs=1e-3)
