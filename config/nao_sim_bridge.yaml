@@ -21,7 +21,10 @@
       lola_cycle: 0.012        # [s] LoLA cycle: the node's timer period (83.3 Hz)
       solver_iterations: 15       # PyBullet solver iterations per step (see NaoSimConfig)
       initial_stiffness: 1.0   # stiffness of every joint after a reset, in [0, 1]
-      servo_time_constant: 0.01  # [s] position servo at stiffness 1
+      servo_time_constant: 0.02  # [s] position servos (an assumption, see NaoSimConfig)
+      servo_dead_band: 0.0015    # [rad] leg servos (an assumption)
+      gear_efficiency: 0.7       # leg gearboxes (an assumption): the DC motor line
+      foot_friction: 0.7         # feet on the ground (NAO soles on carpet)
       joint_position_noise: 0.0002  # [rad] std
       accelerometer_noise: 0.02     # [m/s^2] std
       gyroscope_noise: 0.002        # [rad/s] std

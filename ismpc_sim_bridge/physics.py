@@ -45,11 +45,29 @@ class NaoSimConfig:
         contact_damping: Damping of each contact point [N s/m].
         standing_com_height: CoM height of the initial standing posture [m].
         initial_stiffness: Stiffness of every joint after a reset, in [0, 1].
-        servo_time_constant: Time constant of the position servo at stiffness 1 [s]; stiffness
-            s gives s times the gain (time constant / s) and s times the torque limit.
+        servo_time_constant: Time constant of the position servos [s]: an error e is closed at
+            the speed e / servo_time_constant, within the torque the motor has (see
+            :meth:`NaoSim._servo_legs`). An assumption (no published NAO step response):
+            0.02 s, with 12 ms LoLA cycles and the bridge's one-cycle command latency, puts the
+            measured joint about 3 cycles behind its command, as SPL teams describe the NAO.
+        servo_dead_band: Dead band of the leg joints' position servos [rad]: an error within it
+            gets no torque, so a loaded joint rests this far from its target (backlash of the
+            gear train and the quantisation of its 12-bit encoder: 2 pi / 4096 = 1.5 mrad).
+            An assumption; its effect is measured in the README.
+        gear_efficiency: eta of the leg gearboxes: a leg joint's torque is at most
+            ``stiffness x effort`` (the firmware's current limit, scaled by the LoLA stiffness
+            as NAOqi documents it: a fraction of the maximum current) and at most
+            ``eta tau_stall (1 - |omega| / omega_0)``, its DC motor's speed-torque line
+            (:data:`ismpc_sim_bridge.model.LEG_MOTORS`). An assumption: 0.7, a multi-stage
+            spur gear train's typical efficiency; its effect is measured in the README.
+        continuous_torque_factor: 0 (default) or a cap of every leg joint's torque at this
+            multiple of its motor's nominal continuous torque (2.47 or 1.61 N m at the joint):
+            a stand-in for the thermal protection of a robot that has been walking a while.
         joint_friction: Coulomb friction torque of every joint's gearbox [N m]: a limp joint
             (stiffness 0) still resists motion with this torque, as the real NAO's gears do.
-        foot_friction: Coulomb friction coefficient of the feet on the ground.
+        foot_friction: Coulomb friction coefficient of the feet on the ground (Bullet
+            multiplies the two bodies' coefficients; the ground's is 1). 0.7: NAO soles on
+            carpet (the SPL team data of model/table.py); 1.0 was this model's old value.
         link_friction: Friction coefficient of the other links on the ground.
         joint_position_noise: Standard deviation of the joint encoder noise [rad].
         accelerometer_noise: Standard deviation of the accelerometer noise [m/s^2].
@@ -71,9 +89,12 @@ class NaoSimConfig:
     contact_damping: float = 1000.0
     standing_com_height: float = DEFAULT_COM_HEIGHT
     initial_stiffness: float = 1.0
-    servo_time_constant: float = 0.01
+    servo_time_constant: float = 0.02
+    servo_dead_band: float = 0.0015
+    gear_efficiency: float = 0.7
+    continuous_torque_factor: float = 0.0
     joint_friction: float = 0.05
-    foot_friction: float = 1.0
+    foot_friction: float = 0.7
     link_friction: float = 0.8
     joint_position_noise: float = 2e-4
     accelerometer_noise: float = 0.02
@@ -106,8 +127,11 @@ class NaoSimConfig:
         if not (self.contact_stiffness >= 0.0 and self.contact_damping > 0.0):
             raise ValueError('contact_stiffness: contact stiffness must be >= 0 (0 = rigid) and '
                              'damping > 0')
+        if not 0.0 < self.gear_efficiency <= 1.0:
+            raise ValueError(f'gear_efficiency: must be in (0, 1], got {self.gear_efficiency}')
         for name in ('joint_friction', 'foot_friction', 'link_friction', 'joint_position_noise',
-                     'accelerometer_noise', 'gyroscope_noise', 'angle_noise', 'fsr_noise'):
+                     'accelerometer_noise', 'gyroscope_noise', 'angle_noise', 'fsr_noise',
+                     'servo_dead_band', 'continuous_torque_factor'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name}: must be finite and >= 0, got {value}')
@@ -316,6 +340,29 @@ def validate_push(force, duration: float, link: str, link_names) -> np.ndarray:
     return force
 
 
+def dc_motor_torque_limit(current_limit, speed, line_torque, no_load_speed,
+                          friction: float = 0.0) -> np.ndarray:
+    """The torque a geared DC motor can give at a speed, within a current limit.
+
+    tau_max = max(min(current_limit, line_torque (1 - |omega| / omega_0)), friction): the
+    speed-torque line of a DC motor at full voltage (line_torque = eta tau_stall at the joint)
+    cut by the current limit; never below the gearbox's friction torque, which a joint resists
+    with even when its motor gives nothing (limp, or beyond no-load speed).
+
+    Args:
+        current_limit: Torque at the current limit [N m] (stiffness x effort).
+        speed: Joint speed omega [rad/s] (its sign does not matter).
+        line_torque: eta tau_stall, the line's torque at zero speed [N m].
+        no_load_speed: omega_0 [rad/s].
+        friction: Gearbox friction torque [N m].
+
+    Returns:
+        tau_max [N m], same shape as the broadcast inputs.
+    """
+    line = np.asarray(line_torque) * np.maximum(1.0 - np.abs(speed) / no_load_speed, 0.0)
+    return np.maximum(np.minimum(current_limit, line), friction)
+
+
 def _rotation(quaternion) -> np.ndarray:
     return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
 
@@ -386,6 +433,7 @@ class NaoSim:
         for k, name in zip(self._joint_indices, model.URDF_JOINT_NAMES):
             c.changeDynamics(self.robot, k, maxJointVelocity=model.JOINT_SPECS[name].velocity,
                              jointDamping=0.0)
+        self._setup_actuators(joint_index)
         self._foot_indices = [self._link_index[n] for n in model.FOOT_LINKS]
         self._foot_slot = {index: k for k, index in enumerate(self._foot_indices)}
         self._sole_offset = [tuple(float(v) for v in model.SOLE_IN_ANKLE[side])
@@ -405,6 +453,43 @@ class NaoSim:
         info = c.getDynamicsInfo(self.robot, -1)
         self._base_inertial_inverse = c.invertTransform(info[3], info[4])
         self._fsr_geometry = self._fsr_rectangles()
+
+    def _setup_actuators(self, joint_index: dict[str, int]) -> None:
+        """One hip yaw-pitch motor, and the leg motors' tables (see :meth:`_servo_legs`).
+
+        The real NAO has one motor for LHipYawPitch and RHipYawPitch. Here a gear constraint
+        (ratio -1 in Bullet's convention, i.e. q_R = q_L; rigid: 1 kN m, far above any load)
+        makes them one joint, and only the left joint has a motor, whose torque limit is the
+        one motor's: the right joint's motor is off (force 0) and never commanded.
+        """
+        c = self._client
+        left, right = joint_index['LHipYawPitch'], joint_index['RHipYawPitch']
+        self._hip_gear = c.createConstraint(self.robot, left, self.robot, right,
+                                            pybullet.JOINT_GEAR, (1.0, 0.0, 0.0),
+                                            (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        c.changeConstraint(self._hip_gear, gearRatio=-1.0, maxForce=1000.0, erp=0.8)
+        names = model.URDF_JOINT_NAMES
+        coupled = set(model.COUPLED_JOINTS)
+        # leg joints with a motor of their own, servoed every physics step; the others
+        # (head, arms, hands) keep one servo setting per LoLA cycle
+        self._legs = np.array([k for k, n in enumerate(names)
+                               if n in model.LEG_MOTORS and n not in coupled])
+        self._others = np.array([k for k, n in enumerate(names) if n not in model.LEG_MOTORS])
+        self._passive = [self._joint_indices[k] for k, n in enumerate(names) if n in coupled]
+        self._leg_bodies = [self._joint_indices[k] for k in self._legs]
+        self._other_bodies = [self._joint_indices[k] for k in self._others]
+        motors = [model.LEG_MOTORS[names[k]] for k in self._legs]
+        cfg = self.config
+        self._leg_line = cfg.gear_efficiency * np.array([m.stall_torque for m in motors])
+        self._leg_no_load = np.array([m.no_load_speed for m in motors])
+        cap = self._effort[self._legs].copy()
+        if cfg.continuous_torque_factor > 0.0:
+            cap = np.minimum(cap, cfg.continuous_torque_factor
+                             * np.array([m.nominal_torque for m in motors]))
+        self._leg_effort = cap
+        self._leg_gain = [cfg.physics_dt / cfg.servo_time_constant] * len(self._legs)
+        self._leg_zero = [0.0] * len(self._legs)
+        self._leg_one = [1.0] * len(self._legs)
 
     @staticmethod
     def _fsr_rectangles() -> list[tuple[float, float, float, float]]:
@@ -548,18 +633,58 @@ class NaoSim:
                                   (self._step_count + steps) * self.config.physics_dt))
 
     def _apply_motors(self) -> None:
+        """Servo settings held for a LoLA cycle: head and arms, the passive hip joint.
+
+        Stiffness s scales a joint's torque limit (NAOqi: the stiffness is a fraction of the
+        motor's maximum current), not its servo gain; s = 0 leaves the gearbox friction.
+        """
         cfg = self.config
         stiffness = self.lola.urdf_stiffnesses()
-        gains = stiffness * (cfg.physics_dt / cfg.servo_time_constant)
+        targets = self.lola.urdf_positions()
+        self._leg_targets = targets[self._legs]
+        self._leg_current_cap = stiffness[self._legs] * self._leg_effort
+        k = self._others
+        gains = np.where(stiffness[k] > 0.0, cfg.physics_dt / cfg.servo_time_constant, 0.0)
         self._client.setJointMotorControlArray(
-            self.robot, self._joint_indices, pybullet.POSITION_CONTROL,
-            targetPositions=self.lola.urdf_positions().tolist(),
-            targetVelocities=[0.0] * len(self._joint_indices),
-            positionGains=gains.tolist(), velocityGains=[1.0] * len(self._joint_indices),
+            self.robot, self._other_bodies, pybullet.POSITION_CONTROL,
+            targetPositions=targets[k].tolist(), targetVelocities=[0.0] * len(k),
+            positionGains=gains.tolist(), velocityGains=[1.0] * len(k),
             # velocityGain 1 with positionGain 0 (limp) is a zero-velocity motor limited to the
             # friction torque: Coulomb joint friction
-            forces=np.maximum(stiffness * self._effort, self.config.joint_friction).tolist())
+            forces=np.maximum(stiffness[k] * self._effort[k], cfg.joint_friction).tolist())
+        self._client.setJointMotorControlArray(
+            self.robot, self._passive, pybullet.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * len(self._passive), forces=[0.0] * len(self._passive))
         self._commands_dirty = False
+
+    def _servo_legs(self) -> None:
+        """Set the leg servos for the next physics step from the joints' state now.
+
+        For each leg joint with target q*, measured (true) q and speed omega:
+
+        - dead band d: the servo acts on e = sign(q* - q) max(|q* - q| - d, 0), i.e. its
+          target is q + e (Bullet's position motor: speed e / servo_time_constant, implicit);
+        - torque limit: |tau| <= min(s effort, eta tau_stall (1 - |omega| / omega_0)) (never
+          below the gearbox friction): the current limit scaled by the stiffness s, and the
+          DC motor's speed-torque line through the gearbox (eta, tau_stall, omega_0 of
+          :data:`ismpc_sim_bridge.model.LEG_MOTORS`). The line is applied to both signs of
+          the torque, which is conservative when the motor brakes.
+        """
+        c = self._client
+        cfg = self.config
+        states = c.getJointStates(self.robot, self._leg_bodies)
+        q = np.fromiter((st[0] for st in states), float, len(states))
+        speed = np.fromiter((abs(st[1]) for st in states), float, len(states))
+        error = self._leg_targets - q
+        if cfg.servo_dead_band > 0.0:
+            error = np.sign(error) * np.maximum(np.abs(error) - cfg.servo_dead_band, 0.0)
+        cap = dc_motor_torque_limit(self._leg_current_cap, speed, self._leg_line,
+                                    self._leg_no_load, cfg.joint_friction)
+        c.setJointMotorControlArray(
+            self.robot, self._leg_bodies, pybullet.POSITION_CONTROL,
+            targetPositions=(q + error).tolist(), targetVelocities=self._leg_zero,
+            positionGains=np.where(self._leg_current_cap > 0.0, self._leg_gain, 0.0).tolist(),
+            velocityGains=self._leg_one, forces=cap.tolist())
 
     # --- stepping --------------------------------------------------------------------------------
     def step_cycle(self) -> SimSample:
@@ -582,6 +707,7 @@ class NaoSim:
                     point = c.getLinkState(self.robot, p.link_index)[0]
                 c.applyExternalForce(self.robot, p.link_index, p.force.tolist(), point,
                                      pybullet.WORLD_FRAME)
+            self._servo_legs()
             c.stepSimulation()
             self._step_count += 1
             self._accumulate_contacts(acc)

@@ -20,12 +20,14 @@ from ismpc_sim_bridge.model.table import (
     FSR_XY_IN_ANKLE,
     IMU_XYZ_IN_TORSO,
     JOINTS,
+    LEG_MOTORS,
     LINKS,
     SOLE_CENTRE_IN_ANKLE,
     SOLE_LENGTH,
     SOLE_WIDTH,
     JointSpec,
     LinkSpec,
+    MotorSpec,
 )
 from ismpc_sim_bridge.model.urdf import URDF_FILE, generate_urdf
 
@@ -142,6 +144,7 @@ def urdf_to_lola_positions(urdf_positions: dict[str, float]) -> np.ndarray:
 __all__ = [
     'BASE_FRAME', 'COUPLED_JOINTS', 'FOOT_LINKS', 'FSR_CELLS', 'FSR_FIELD_NAMES',
     'FSR_POSITIONS_IN_SOLE', 'IMU_FRAME', 'IMU_IN_TORSO', 'JOINT_SPECS', 'LEFT_FOOT_LINK',
+    'LEG_MOTORS', 'MotorSpec',
     'LEFT_SOLE_FRAME', 'LINK_SPECS', 'LOLA_INDEX', 'LOLA_JOINT_NAMES', 'LOLA_LOWER_LIMITS',
     'LOLA_MAX_EFFORT', 'LOLA_MAX_VELOCITY', 'LOLA_UPPER_LIMITS', 'NUM_LOLA_JOINTS',
     'RIGHT_FOOT_LINK', 'RIGHT_SOLE_FRAME', 'SOLE_CORNERS_IN_SOLE', 'SOLE_IN_ANKLE', 'SOLE_SIZE',

@@ -175,6 +175,44 @@ IMU_XYZ_IN_TORSO = (-0.008, 0.00606, 0.027)  # ImuTorsoAccelerometer_frame [m]
 
 _SQ = math.sqrt(0.5)
 
+
+@dataclass(frozen=True)
+class MotorSpec:
+    """A leg joint's DC motor and gearbox, as seen at the joint.
+
+    A DC motor at full voltage gives the torque tau = tau_stall (1 - omega / omega_0) at speed
+    omega (the speed-torque line: back-EMF eats the voltage), so the torque it can give falls
+    linearly from stall to zero at no-load speed. Through the gearbox (ratio n, efficiency
+    eta) the joint sees n times the motor torque, times eta, at 1/n of its speed.
+
+    Attributes:
+        name: Motor and gear type.
+        ratio: Gear reduction ratio.
+        no_load_speed: omega_0 at the joint [rad/s] (also the joint's velocity limit).
+        stall_torque: tau_stall at the joint before gearbox losses [N m] (motor stall x ratio).
+        nominal_torque: Continuous (thermally sustainable) torque at the joint [N m].
+    """
+
+    name: str
+    ratio: float
+    no_load_speed: float
+    stall_torque: float
+    nominal_torque: float
+
+
+# NAO leg motors: Maxon RE-max 24 with two gear ratios (published NAO motor page, V3.2 onwards;
+# ../shared/MEASURED.md): type A drives the hip yaw-pitch, hip rolls and ankle rolls, type B the
+# hip, knee and ankle pitches. Their no-load speeds at the joint are the joints' velocity limits.
+MOTOR_A = MotorSpec('RE-max 24, ratio 201.3', 201.3, 4.16174, 11.97, 2.47)
+MOTOR_B = MotorSpec('RE-max 24, ratio 130.85', 130.85, 6.40239, 7.78, 1.61)
+LEG_MOTORS: dict[str, MotorSpec] = {
+    f'{side}{joint}': motor
+    for side in 'LR'
+    for joint, motor in (('HipYawPitch', MOTOR_A), ('HipRoll', MOTOR_A), ('HipPitch', MOTOR_B),
+                         ('KneePitch', MOTOR_B), ('AnklePitch', MOTOR_B),
+                         ('AnkleRoll', MOTOR_A))
+}
+
 # --- links: (mass [kg], CoM [m], inertia about CoM [kg m^2]) -------------------------------------
 # The hand joint (LHand/RHand, finger closure) moves a nearly massless finger link; 1 g of the
 # published "wrist and hand" mass is put there so the physics engine has a sane link to drive

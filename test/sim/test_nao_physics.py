@@ -35,7 +35,8 @@ def test_reset_state(sim):
     # standing posture: CoM 0.26 m above the soles, over the sole centres, soles on the ground
     assert truth.com_position[2] == pytest.approx(0.26, abs=2e-3)
     assert truth.left_sole_position[2] == pytest.approx(0.0, abs=1e-3)
-    assert truth.right_sole_position[1] - truth.left_sole_position[1] == pytest.approx(-0.1)
+    # ankles under the hips (100 mm apart), sole centres 5.62 mm outward of each
+    assert truth.right_sole_position[1] - truth.left_sole_position[1] == pytest.approx(-0.11124)
     assert truth.com_position[0] == pytest.approx(truth.left_sole_position[0], abs=1e-3)
     assert np.allclose(sample.sensors.joint_stiffnesses, 1.0)
 
