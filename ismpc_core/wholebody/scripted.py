@@ -33,7 +33,8 @@ class ScriptedGait:
         shift_duration: double-support CoM shift [s].
         swing_duration: single support [s].
         step_length: landing x ahead of the support foot [m] (0 = step in place).
-        feet_width: lateral sole-centre distance [m].
+        feet_width: lateral sole-centre distance [m] (0.111: the NAO standing with its ankles
+            under its hips, each sole centre 5.62 mm outward of its ankle).
         com_height: CoM z [m].
         sway_fraction: CoM lateral excursion toward the support sole, fraction of feet_width / 2.
         com_forward: CoM x offset ahead of the sole centres [m].
@@ -46,7 +47,7 @@ class ScriptedGait:
     shift_duration: float = 0.8
     swing_duration: float = 0.5
     step_length: float = 0.0
-    feet_width: float = 0.10
+    feet_width: float = 0.111
     com_height: float = 0.26
     sway_fraction: float = 0.8
     com_forward: float = 0.0

@@ -215,12 +215,16 @@ def test_estimate_with_a_leaning_torso_and_complementary_filter(robot):
     samples, truth, _, torso_truth, _ = _synthetic_walk(robot, seed=4, torso_pitch=0.15,
                                                         steps=2)
     true_pitch = np.array([rpy_of(rotation)[1] for _, rotation in torso_truth])
-    assert np.min(true_pitch[20:]) > 0.12  # leaning (less in single support: lowest priority task)
-    for use_angle, tolerance in ((True, 0.005), (False, 0.03)):
+    # leaning 0.15 rad, less in single support (the torso is the lowest-priority task): with
+    # the CoM over the measured sole's centre, 30 mm ahead of the ankles, about 0.08 rad
+    assert np.min(true_pitch[20:]) > 0.07
+    # CoM error bounds: with the angle sensor 0.9 mm is measured; gyro only 10.8 mm (9.8 mm
+    # with the old sole, 10 mm further back)
+    for use_angle, tolerance, bound in ((True, 0.005, 0.002), (False, 0.03, 0.012)):
         outputs = _estimate(robot, samples, torso_truth, EstimatorConfig(use_angle=use_angle))
         position = np.array([o.com_position for o in outputs])
         error = np.linalg.norm(position - truth, axis=1)[20:]
-        assert np.max(error) < 0.01, use_angle
+        assert np.max(error) < bound, use_angle
         pitch = np.array([rpy_of(rotation_from(o.torso_orientation))[1] for o in outputs])
         np.testing.assert_allclose(pitch[20:], true_pitch[20:], atol=tolerance)
 

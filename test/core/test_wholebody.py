@@ -39,7 +39,12 @@ def stand():
     return standing_posture(0.26)
 
 
-def _double_support(width=0.10, x=0.0):
+# the standing posture's sole centres: ankles under the hips (100 mm), each sole centre 5.62 mm
+# outward of its ankle
+STANCE = 0.11124  # [m]
+
+
+def _double_support(width=STANCE, x=0.0):
     return (PlannedFootstep(Side.LEFT, np.array([x, width / 2]), 0.0, -math.inf, math.inf),
             PlannedFootstep(Side.RIGHT, np.array([x, -width / 2]), 0.0, -math.inf, math.inf))
 
@@ -167,7 +172,7 @@ def test_ik_reaches_a_reachable_com_target(robot, stand):
     q = controller.configuration
     data, com = _fk(robot, q)
     np.testing.assert_allclose(com, target, atol=1e-4)
-    for frame, y in ((robot.left_sole, 0.05), (robot.right_sole, -0.05)):
+    for frame, y in ((robot.left_sole, STANCE / 2), (robot.right_sole, -STANCE / 2)):
         np.testing.assert_allclose(data.oMf[frame].translation, [0.0, y, 0.0], atol=1e-5)
         np.testing.assert_allclose(data.oMf[frame].rotation, np.eye(3), atol=1e-5)
     # torso upright, yaw = feet yaw
@@ -262,7 +267,7 @@ def test_limits_saturate_without_violation(robot, stand):
                                                                abs=1e-6)
     # the feet stayed put although the CoM task is infeasible (it has lower priority)
     data, _ = _fk(robot, controller.configuration)
-    for frame, y in ((robot.left_sole, 0.05), (robot.right_sole, -0.05)):
+    for frame, y in ((robot.left_sole, STANCE / 2), (robot.right_sole, -STANCE / 2)):
         np.testing.assert_allclose(data.oMf[frame].translation, [0.0, y, 0.0], atol=1e-6)
         np.testing.assert_allclose(data.oMf[frame].rotation, np.eye(3), atol=1e-6)
 
