@@ -1,6 +1,8 @@
 # ros__parameters of the gait_planner node closed on the LIP plant (plant:=lip, ismpc walk
 # --plant lip, launch/lip_sim.graph.yaml; ismpc_ros.config.planner_file('lip')). Same format
-# and keys as gait_planner.yaml (the robot's); it differs in two places, both the paper's loop:
+# and keys as gait_planner.yaml (the robot's); it differs in two places, both the paper's loop
+# (and in the sole: the robot's file has the measured NAO sole, 88.8 mm wide, its centres
+# 111 mm apart standing; here the planner's defaults, 88 mm and 100 mm):
 # - state feedback 1: the LIP plant is the planner's own model, exactly, so the measured state
 #   is fed back every tick (the paper's Sect. V loop). The robot's file has 0 because its
 #   kinematic whole-body controller lags the reference a few cycles; the LIP does not lag, and

@@ -124,7 +124,8 @@ def test_publishes_every_contract_topic_once_per_lola_cycle(graph):
     assert com.position.z == pytest.approx(0.26, abs=0.005)
     feet = received['/sim/ground_truth/feet'][-1]
     assert len(feet.poses) == 2
-    assert feet.poses[0].position.y - feet.poses[1].position.y == pytest.approx(0.1, abs=2e-3)
+    # sole centres: the ankles 100 mm apart, each sole centre 5.62 mm outward of its ankle
+    assert feet.poses[0].position.y - feet.poses[1].position.y == pytest.approx(0.1112, abs=2e-3)
     cop = received['/sim/ground_truth/cop'][-1].point
     assert (cop.x, cop.y) == pytest.approx((com.position.x, com.position.y), abs=5e-3)
 

@@ -9,7 +9,10 @@ from ismpc_ros.graph import NodeSpec, build_graph, load_graph, load_ros_paramete
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNodeParameters
 from ismpc_ros.runtime import Runtime
 
-LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity'}
+# the paper's loop and pendulum; the robot's file also has the measured NAO sole (its width and
+# the stance of its centres), the LIP the planner's defaults
+LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
+            'foot_separation', 'sole_width'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:
