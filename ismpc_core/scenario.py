@@ -13,12 +13,14 @@ pushes:                        # published on sim/push at time t
 
 Missing keys default to 0 / empty. Unknown keys, wrong types, negative durations and
 non-monotonic times are rejected with a `ScenarioError` naming the file and the key, before
-anything runs.
+anything runs. Numbers follow YAML 1.2 (`1e6` and `1.0e6` are floats; PyYAML alone reads them
+as strings, YAML 1.1). A file must be UTF-8 text of at most `MAX_FILE_BYTES`.
 """
 
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
+import re
 
 import yaml
 
@@ -28,6 +30,22 @@ from ismpc_core.types import VelocityReference
 _TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes'}
 _COMMAND_KEYS = {'t', 'vx', 'vy', 'wz'}
 _PUSH_KEYS = {'t', 'force', 'duration', 'link'}
+MAX_FILE_BYTES = 1 << 20  # [bytes] a scenario is a few hundred; this refuses /dev/zero & co.
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's float syntax (core schema).
+
+    YAML 1.1 (PyYAML) needs a dot and a signed exponent, so `1e6` and `1.0e6` load as strings;
+    YAML 1.2 reads both as floats, as every YAML 1.2 parser and JSON do.
+    """
+
+
+_Yaml12Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?'
+               r'|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$'),
+    list('-+0123456789.'))
 
 
 @dataclass(frozen=True)
@@ -63,6 +81,7 @@ class Scenario:
     planner: dict = field(default_factory=dict)
     description: str = ''
     name: str = ''
+    source: str = ''  # the file it came from (error messages name it)
 
     def reference_at(self, t: float) -> VelocityReference:
         """The command in force at time t (zero before the first)."""
@@ -158,22 +177,35 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
 
     return Scenario(duration=duration, commands=tuple(commands), pushes=tuple(pushes),
                     planner=dict(planner), description=description,
-                    name=Path(source).stem if source else '')
+                    name=Path(source).stem if source else '', source=source)
 
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario file.
 
     Raises:
-        ScenarioError: unreadable file, bad YAML, or invalid content (names file and key).
+        ScenarioError: unreadable, larger than `MAX_FILE_BYTES`, not UTF-8, bad YAML, or
+            invalid content (the message names the file and the key).
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        if path.is_dir():
+            raise ScenarioError(f'{path}: is a directory, not a scenario file')
+        with path.open('rb') as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read scenario file: {exc.strerror}') from exc
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(f'{path}: larger than {MAX_FILE_BYTES} bytes: not a scenario file')
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f'{path}: not UTF-8 text (byte {exc.start}): not a scenario '
+                            'file') from exc
+    try:
+        data = yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         raise ScenarioError(f'{path}: not valid YAML: {exc}') from exc
+    except RecursionError as exc:
+        raise ScenarioError(f'{path}: YAML nested too deeply') from exc
     return parse_scenario(data if data is not None else {}, str(path))

@@ -66,15 +66,26 @@ class RunData:
     true_feet: Series | None = None   # sim/ground_truth/feet: 'left', 'right' = (x, y, z, yaw)
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
+    recovered: str | None = None  # how a bag cut short was read (None: a complete bag)
 
 
 def _bag_path(path: Path | str) -> Path:
+    """The bag directory: `path` or `path/bag`, with a metadata.yaml or an .mcap file."""
     path = Path(path)
-    if (path / 'metadata.yaml').is_file():
-        return path
-    if (path / 'bag' / 'metadata.yaml').is_file():
-        return path / 'bag'
-    raise BagError(f'{path} is not a rosbag2 directory (nor a run directory with bag/)')
+    for candidate in (path, path / 'bag'):
+        if (candidate / 'metadata.yaml').is_file() or _mcap_files(candidate):
+            return candidate
+    if not path.exists():
+        raise BagError(f'{path} does not exist')
+    raise BagError(f'{path} is not a rosbag2 directory (nor a run directory with bag/): no '
+                   'metadata.yaml and no .mcap file in it')
+
+
+def _mcap_files(directory: Path) -> list[Path]:
+    try:
+        return sorted(p for p in directory.glob('*.mcap') if p.is_file())
+    except OSError:
+        return []
 
 
 def _match(connections, relative: str):
@@ -86,19 +97,45 @@ def _match(connections, relative: str):
 def read_run(path: Path | str) -> RunData:
     """Read a bag (or a run directory holding bag/) into a RunData.
 
+    A bag that was cut short (no metadata.yaml, or an MCAP file without its footer: the
+    recorder was killed) is recovered by streaming what was written
+    (`ismpc_ros.bag_recovery`); `RunData.recovered` then says so.
+
     Raises:
         BagError: not a bag, or unreadable.
     """
     bag = _bag_path(path)
+    failure = None
+    if (bag / 'metadata.yaml').is_file():
+        try:
+            reader = AnyReader([bag], default_typestore=msgs.typestore())
+            reader.open()
+        except Exception as exc:  # rosbags raises several reader error types
+            failure = exc
+        else:
+            try:
+                return _read(reader)
+            finally:
+                reader.close()
+    files = _mcap_files(bag)
+    if not files:
+        raise BagError(f'cannot read the bag {bag}: {failure}')
+    return _recover(bag, files)
+
+
+def _recover(bag: Path, files: list[Path]) -> RunData:
+    """Stream the bag's MCAP file(s) without metadata or footer (see `read_run`)."""
+    from ismpc_ros.bag_recovery import RecoveredReader, RecoveryError
+    if len(files) > 1:
+        raise BagError(f'cannot recover the bag {bag}: {len(files)} .mcap files without '
+                       'metadata.yaml (one is expected)')
     try:
-        reader = AnyReader([bag], default_typestore=msgs.typestore())
-        reader.open()
-    except Exception as exc:  # rosbags raises several reader error types
+        reader = RecoveredReader(files[0], msgs.typestore())
+    except (RecoveryError, OSError) as exc:
         raise BagError(f'cannot read the bag {bag}: {exc}') from exc
-    try:
-        return _read(reader)
-    finally:
-        reader.close()
+    run = _read(reader)
+    run.recovered = reader.note()
+    return run
 
 
 def _read(reader) -> RunData:

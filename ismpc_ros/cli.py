@@ -1,12 +1,63 @@
-"""The `ismpc` console script: `ismpc <subcommand> ...` (see `ismpc --help`)."""
+"""The `ismpc` console script: `ismpc <subcommand> ...` (see `ismpc --help`).
+
+Exit codes mean one thing each (`EXIT_CODES`, printed by every `--help`): 0 ok, 1 the robot fell
+(or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming the
+file, the key or the value), 3 an internal error (one line on stderr, the traceback in a log
+file), 130 / 143 interrupted by SIGINT / SIGTERM.
+"""
 
 import argparse
+import errno
 import importlib
+import importlib.metadata
+import os
+from pathlib import Path
 import pkgutil
+import signal
 import sys
+import tempfile
+import traceback
 
 from ismpc_core.errors import IsmpcError
 import ismpc_ros.commands
+from ismpc_ros.interrupt import exit_code, raising_on_sigterm
+
+EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
+ERROR_LOG = 'error.log'  # the traceback of an internal error, in the run directory
+
+
+def version() -> str:
+    """The installed distribution's version ('unknown' when run from an uninstalled tree)."""
+    try:
+        return importlib.metadata.version('ismpc')
+    except importlib.metadata.PackageNotFoundError:
+        return 'unknown'
+
+
+def exit_codes_text(fell: str = 'the robot fell') -> str:
+    """The exit-code table of `--help`; `fell` says what 1 means for the command."""
+    return ('exit codes:\n'
+            '  0    ok\n'
+            f'  1    {fell}\n'
+            '  2    bad input or usage (one line naming the file, the key or the value)\n'
+            f'  3    internal error (one line on stderr; the traceback in {ERROR_LOG} of the run\n'
+            '       directory, or in a file under the temporary directory)\n'
+            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM')
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilog's line breaks and appends '(default: X)' where a default means
+    something (not for flags, required options or defaults of None)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        if ('%(default)' in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.required or not action.option_strings):
+            return text
+        default = action.default
+        if isinstance(default, (list, tuple)):
+            default = ' '.join(str(v) for v in default)
+        return f'{text} (default: {default})'
 
 
 def _commands():
@@ -19,23 +70,82 @@ def _commands():
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The `ismpc` parser with one subparser per module of `ismpc_ros.commands`."""
     parser = argparse.ArgumentParser(
-        prog='ismpc', description='Intrinsically Stable MPC gait generation for NAO-class robots.')
+        prog='ismpc', description='Intrinsically Stable MPC gait generation for NAO-class robots.',
+        epilog=exit_codes_text(), formatter_class=_HelpFormatter)
+    parser.add_argument('--version', action='version', version=f'%(prog)s {version()}')
     sub = parser.add_subparsers(dest='command', required=True, metavar='<command>')
     for module in _commands():
-        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP,
+                           formatter_class=_HelpFormatter,
+                           epilog=exit_codes_text(getattr(module, 'EXIT_FELL',
+                                                          'not used by this command')))
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+def _run_directory(args) -> Path | None:
+    """The command's output directory when it exists (where the error log goes)."""
+    for name in ('out', 'record'):
+        value = getattr(args, name, None)
+        if value and Path(value).is_dir():
+            return Path(value)
+    return None
+
+
+def _write_traceback(args, exc: BaseException) -> str:
+    """Write the traceback to the run directory's error log (or a temporary file); its path."""
+    text = ''.join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    directory = _run_directory(args)
+    if directory is not None:
+        try:
+            path = directory / ERROR_LOG
+            path.write_text(text, encoding='utf-8')
+            return str(path)
+        except OSError:
+            pass
     try:
-        return int(args._run(args) or 0)
-    except IsmpcError as exc:
-        print(f'ismpc {args.command}: error: {exc}', file=sys.stderr)
-        return 2
+        fd, path = tempfile.mkstemp(prefix=f'ismpc-{args.command}-', suffix='.log')
+        with os.fdopen(fd, 'w', encoding='utf-8') as stream:
+            stream.write(text)
+        return path
+    except OSError:
+        return '(none: no writable place for it)'
+
+
+def _os_error_line(exc: OSError) -> str:
+    where = exc.filename if exc.filename is not None else ''
+    what = exc.strerror or str(exc)
+    if exc.errno == errno.ENOSPC:
+        what += ' (the disk is full)'
+    return f'{where}: {what}' if where else what
+
+
+def main(argv=None) -> int:
+    """Run `ismpc`; returns the exit code (see `exit_codes_text`)."""
+    args = build_parser().parse_args(argv)
+    prefix = f'ismpc {args.command}'
+    with raising_on_sigterm():
+        try:
+            return int(args._run(args) or 0)
+        except IsmpcError as exc:
+            print(f'{prefix}: error: {exc}', file=sys.stderr)
+            return int(getattr(exc, 'exit_code', EXIT_USAGE))
+        except KeyboardInterrupt as exc:
+            code = exit_code(exc)
+            print(f'{prefix}: interrupted by {signal.Signals(code - 128).name}', file=sys.stderr)
+            return code
+        except OSError as exc:
+            # the machine refused (disk full, permissions) where no check could say so first
+            print(f'{prefix}: error: {_os_error_line(exc)}', file=sys.stderr)
+            return EXIT_USAGE
+        except Exception as exc:  # noqa: BLE001 (the last resort: one line, the rest in a log)
+            log = _write_traceback(args, exc)
+            print(f'{prefix}: internal error: {type(exc).__name__}: {exc} (traceback in {log})',
+                  file=sys.stderr)
+            return EXIT_INTERNAL
 
 
 if __name__ == '__main__':

@@ -33,7 +33,6 @@ import os
 from pathlib import Path
 import re
 import resource
-import shutil
 import signal
 import subprocess
 import sys
@@ -46,7 +45,7 @@ import yaml
 from ismpc_core.errors import IsmpcError
 from ismpc_ros import analysis, config, ros_env
 from ismpc_ros.ros_recorder import NODE_NAME as RECORDER_NODE
-from ismpc_ros.walk import OutputDirError, planner_overrides
+from ismpc_ros.walk import planner_overrides, prepare_run_dir
 
 LAYOUTS = ('processes', 'composed')
 # the plant's sample topic (its rate per wall second is the plant's real-time rate)
@@ -162,16 +161,7 @@ def _domain_id() -> int:
 
 
 def _prepare_out_dir(out_dir: Path, overwrite: bool) -> None:
-    bag = out_dir / 'bag'
-    if bag.exists():
-        if not overwrite:
-            raise OutputDirError(f'{bag} exists: choose another --out or pass --overwrite')
-        shutil.rmtree(bag)
-    for name in ('logs', 'params'):
-        if (out_dir / name).is_dir() and overwrite:
-            shutil.rmtree(out_dir / name)
-    for name in ('logs', 'params'):
-        (out_dir / name).mkdir(parents=True, exist_ok=True)
+    prepare_run_dir(out_dir, overwrite, subdirs=('logs', 'params'))  # what --overwrite may do
 
 
 def leftover_processes(run_id: str) -> list[int]:
@@ -367,7 +357,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
 
     Raises:
         RosWalkError: rclpy or the ROS build is missing, a process failed to start or died.
-        OutputDirError: DIR/bag exists and overwrite is false.
+        OutputDirError: DIR holds a previous run and overwrite is false, or other files.
         ScenarioError: a malformed scenario.
     """
     from ismpc_core.scenario import load_scenario

@@ -14,26 +14,145 @@ top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 
 import dataclasses
 import json
+import math
+import os
 from pathlib import Path
 import shutil
 import time
 
 import numpy as np
 
-from ismpc_core.errors import IsmpcError, ScenarioError
+from ismpc_core.errors import ConfigError, IsmpcError, ScenarioError
 from ismpc_ros import analysis, config
+from ismpc_ros.interrupt import StopRequest
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
 from ismpc_ros.parameters import config_parameter_fields
 from ismpc_ros.runtime import Runtime
+from ismpc_sim_bridge.errors import SimulationProcessError
 
 PLANTS = ('pybullet', 'lip')
-CHUNK = 0.1  # [s] simulated time between fall checks
+CHUNK = 0.1  # [s] simulated time between fall checks (and signal checks)
+SEED_LIMIT = 2**32  # seeds are in [0, 2**32), numpy's and PyBullet's range
+# What a run writes into its directory (`ismpc walk`, both middlewares): what `--overwrite`
+# may replace, each with the entries it may hold (None: a file).
+RUN_OUTPUTS = {'bag': ('metadata.yaml', '*.mcap'), 'logs': ('*.log',), 'params': ('*.yaml',),
+               'summary.json': None, 'top_view.png': None, 'time_series.png': None,
+               'error.log': None}
 
 
 class OutputDirError(IsmpcError):
-    """The output directory holds a previous run."""
+    """The output directory cannot take the run (it holds a previous run or other files, it is
+    a file, or it cannot be written)."""
+
+
+class WalkFailedError(IsmpcError):
+    """The closed loop could not go on (the physics process died); the bag and summary.json
+    were kept. `exit_code` 3: an internal failure, not bad input."""
+
+    exit_code = 3
+
+
+def _previous_outputs(out_dir: Path) -> tuple[list[Path], list[str]]:
+    """A run directory's entries that a run wrote, and the others (as 'name' strings)."""
+    ours, others = [], []
+    for entry in sorted(out_dir.iterdir()):
+        patterns = RUN_OUTPUTS.get(entry.name, ())
+        if patterns is None and entry.is_file() and not entry.is_symlink():
+            ours.append(entry)
+        elif patterns and entry.is_dir() and not entry.is_symlink():
+            inside = sorted(entry.iterdir())
+            strange = [p.name for p in inside
+                       if p.is_symlink() or not p.is_file()
+                       or not any(p.match(pattern) for pattern in patterns)]
+            if strange:
+                others.extend(f'{entry.name}/{name}' for name in strange)
+            else:
+                ours.append(entry)
+        else:
+            others.append(entry.name + ('/' if entry.is_dir() else ''))
+    return ours, others
+
+
+def prepare_run_dir(out_dir: Path | str, overwrite: bool, subdirs: tuple[str, ...] = ()) -> Path:
+    """Check the run directory and make it ready; nothing is touched unless every check passes.
+
+    A directory that holds a previous run's outputs (`RUN_OUTPUTS`) is refused unless
+    `overwrite`; with `overwrite` those outputs are removed, and the directory is refused,
+    untouched, when it holds anything else too (a run never deletes what it did not write).
+
+    Args:
+        out_dir: the run directory (created with its parents when missing).
+        overwrite: replace a previous run's outputs.
+        subdirs: subdirectories to create (e.g. 'logs').
+
+    Returns:
+        The directory.
+
+    Raises:
+        OutputDirError: naming the path and why.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputDirError(f'{out_dir} exists and is not a directory: choose another --out')
+    ancestor = out_dir
+    while not ancestor.exists():
+        if ancestor.parent == ancestor:
+            break
+        ancestor = ancestor.parent
+    if ancestor.exists() and not ancestor.is_dir():
+        raise OutputDirError(f'{out_dir}: {ancestor} is a file, not a directory')
+    if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputDirError(f'{out_dir}: {ancestor} is not writable (permission denied)')
+    if out_dir.is_dir():
+        try:
+            ours, others = _previous_outputs(out_dir)
+        except OSError as exc:
+            raise OutputDirError(f'{out_dir}: cannot list it: {exc.strerror}') from exc
+        blocked = [name for name in others if name.split('/')[0].rstrip('/') in RUN_OUTPUTS]
+        if blocked:  # where this run would write, something a run did not write
+            raise OutputDirError(
+                f'{out_dir} holds files no run wrote where a run writes '
+                f'({", ".join(blocked[:5])}{", ..." if len(blocked) > 5 else ""}): nothing was '
+                'touched; choose another --out')
+        if ours and not overwrite:
+            raise OutputDirError(f'{out_dir} holds a previous run ({ours[0].name}): choose '
+                                 'another --out or pass --overwrite')
+        if ours and others:
+            raise OutputDirError(
+                f'{out_dir} holds files no run wrote ({", ".join(others[:5])}'
+                f'{", ..." if len(others) > 5 else ""}): --overwrite replaces only a previous '
+                'run, so nothing was touched; choose another --out')
+        for entry in ours:
+            try:
+                shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+            except OSError as exc:
+                raise OutputDirError(f'{entry}: cannot remove it: {exc.strerror}') from exc
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for name in subdirs:
+            (out_dir / name).mkdir(exist_ok=True)
+    except OSError as exc:
+        raise OutputDirError(f'{out_dir}: cannot create it: {exc.strerror}') from exc
+    return out_dir
+
+
+def json_safe(value, path: str = '', replaced: list | None = None):
+    """`value` with every non-finite float replaced by None (JSON has no inf or NaN).
+
+    The paths of the replaced values are appended to `replaced` (e.g. 'distance').
+    """
+    if isinstance(value, dict):
+        return {k: json_safe(v, f'{path}.{k}' if path else str(k), replaced)
+                for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v, f'{path}[{i}]', replaced) for i, v in enumerate(value)]
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        if replaced is not None:
+            replaced.append(path)
+        return None
+    return value
 
 
 def planner_overrides(planner: dict, config_cls: type, where: str) -> dict:
@@ -48,6 +167,7 @@ def planner_overrides(planner: dict, config_cls: type, where: str) -> dict:
     known = {f.name for f in dataclasses.fields(config_cls)}
     overrides = {}
     for key, value in planner.items():
+        key = str(key)
         if key not in known:
             raise ScenarioError(f'{where}: planner key {key!r} is not a parameter of the gait '
                                 f'planner; known: {sorted(fields)}')
@@ -58,9 +178,26 @@ def planner_overrides(planner: dict, config_cls: type, where: str) -> dict:
                 not isinstance(value, bool):
             value = float(value)
         if isinstance(default, tuple) and isinstance(value, (list, tuple)):
-            value = [float(v) for v in value]
+            try:
+                value = [float(v) for v in value]
+            except (TypeError, ValueError):
+                raise ScenarioError(f'{where}: planner key {key!r} must be a list of numbers, '
+                                    f'got {value!r}') from None
         overrides[PLANNER_PREFIX + key] = value
     return overrides
+
+
+def check_push_links(scenario, link_names, where: str) -> None:
+    """Every push of the scenario names '' (the torso) or a link of the plant.
+
+    Raises:
+        ScenarioError: naming the file, the push and the known links.
+    """
+    known = set(link_names) | {'', 'base_link'}
+    for i, push in enumerate(scenario.pushes):
+        if push.link not in known:
+            raise ScenarioError(f"{where}: pushes[{i}]: key 'link': unknown link {push.link!r}; "
+                                f"known: '' (the torso), {sorted(known - {''})}")
 
 
 def _planner_classes(config_cls, planner_cls):
@@ -111,25 +248,43 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
     return bridge, planner
 
 
-def _track(plant_node, path: list) -> None:
-    """Add the true torso's xy motion since the last call to path = [length, last xy]."""
+def _position(plant_node) -> np.ndarray | None:
+    """The plant's true xy [m]: the torso of the robot, the CoM of the LIP (None: no sample)."""
     sample = getattr(plant_node, 'last_sample', None)
-    if sample is None:
-        return
-    xy = np.asarray(sample.ground_truth.torso_position[:2], dtype=float)
-    if path:
-        path[0] += float(np.linalg.norm(xy - path[1]))
-        path[1] = xy
-    else:
-        path.extend([0.0, xy])
+    if sample is not None:
+        return np.asarray(sample.ground_truth.torso_position[:2], dtype=float)
+    state = getattr(plant_node, 'state', None)
+    return None if state is None else np.asarray(state[0][:2], dtype=float)
 
 
-def _progress_line(t: float, planner_node, path: list) -> str:
-    """'t = ... s, distance ... m (torso path, 0.1 s samples), planner status'."""
-    output = getattr(planner_node, 'last_output', None)
-    status = output.status.name if output is not None else 'NO_STATE'
-    distance = f'{path[0]:.2f} m' if path else 'n/a'
-    return f'  t = {t:5.1f} s   distance {distance}   planner {status}'
+class Progress:
+    """Progress lines: time, displacement from the start, speed over the last period, status.
+
+    The displacement is the straight line from the start (the torso path with its sideways
+    sway is about 1.7 times longer on the robot and says little about the walk).
+    """
+
+    def __init__(self, plant_node, planner_node):
+        self._plant, self._planner = plant_node, planner_node
+        self._start = None
+        self._last = None  # (t [s], xy [m]) of the previous line
+
+    def line(self, t: float) -> str:
+        """'t = 2.0 s  walked 0.10 m  speed 0.05 m/s  planner OK'."""
+        xy = _position(self._plant)
+        output = getattr(self._planner, 'last_output', None)
+        status = output.status.name if output is not None else 'NO_STATE'
+        walked = speed = 'n/a'
+        if xy is not None and np.all(np.isfinite(xy)):
+            if self._start is None:
+                self._start = xy
+            walked = f'{np.linalg.norm(xy - self._start):.2f} m'
+            if self._last is not None and t > self._last[0]:
+                speed = f'{np.linalg.norm(xy - self._last[1]) / (t - self._last[0]):.3f} m/s'
+            self._last = (t, xy)
+        elif xy is not None:
+            walked = 'non-finite'
+        return f'  t = {t:5.1f} s   walked {walked:>7s}   speed {speed:>9s}   planner {status}'
 
 
 def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: int = 0,
@@ -138,13 +293,19 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
              physics_process: bool = True) -> dict:
     """Walk a scenario in the standalone runtime and leave the run directory.
 
+    Everything that can be checked is checked before the directory is touched (plant, seed,
+    the scenario's planner section, the directory). SIGINT or SIGTERM during the walk ends it
+    between two 0.1 s steps: the bag is closed with its metadata and the summary says
+    `interrupted` (with the signal); a second signal raises at once. An exception or a full
+    disk closes the bag and the physics process all the same.
+
     Args:
         scenario: an `ismpc_core.scenario.Scenario` (see `load_scenario`).
-        out_dir: the run directory (created; its bag/ must not exist unless `overwrite`).
+        out_dir: the run directory (see `prepare_run_dir`).
         plant: 'pybullet' (the simulated NAO, default) or 'lip'.
-        seed: seed of the plant's noise.
+        seed: seed of the plant's noise, in [0, 2**32).
         plots: write the PNG plots.
-        overwrite: replace an existing run in out_dir.
+        overwrite: replace a previous run in out_dir (only what a run wrote).
         config_cls: planner configuration class (default ismpc_core.planner's).
         planner_cls: planner class (default ismpc_core.planner.GaitPlanner).
         progress: optional callable given a progress line every `progress_period` sim seconds.
@@ -156,61 +317,79 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         The summary (also written to out_dir/summary.json).
 
     Raises:
-        ScenarioError: the scenario's planner section names unknown parameters.
-        OutputDirError: out_dir/bag exists and overwrite is false.
+        ScenarioError: the scenario's planner section is invalid, or a push names an unknown
+            link (the message names the file).
+        WalkFailedError: the physics process died mid-walk (bag and summary kept).
+        OutputDirError: out_dir holds a previous run and overwrite is false, or it holds other
+            files, or it cannot be written.
         ParameterError: a parameter is out of range.
     """
     if plant not in PLANTS:
         raise IsmpcError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or \
+            not 0 <= seed < SEED_LIMIT:
+        raise IsmpcError(f'seed must be an integer in [0, 2**32), got {seed!r}')
     config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
-    where = getattr(scenario, 'name', '') or 'scenario'
+    where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
     overrides = planner_overrides(dict(scenario.planner), config_cls, where)
-    config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})  # validate
-    out_dir = Path(out_dir)
+    try:
+        config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise ScenarioError(f'{where}: planner: {exc}') from exc
+    created = not Path(out_dir).exists()
+    out_dir = prepare_run_dir(out_dir, overwrite)
     bag = out_dir / 'bag'
-    if bag.exists():
-        if not overwrite:
-            raise OutputDirError(f'{bag} exists: choose another --out or pass --overwrite')
-        shutil.rmtree(bag)
-    out_dir.mkdir(parents=True, exist_ok=True)
 
     runtime = Runtime(seed=seed, record=bag)
     wall_start = time.perf_counter()
-    plant_node = None
+    plant_node, stop, sim_duration, loop, startup = None, StopRequest(), 0.0, 0.0, 0.0
+    started = False  # the closed loop ran (before: a refused input leaves nothing behind)
+    failure = None  # why the loop could not go on
     try:
-        if plant == 'pybullet':
-            plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
-                                                    config_cls, planner_cls, physics_process)
-        else:
-            # the LIP's own planner file; the plant's pendulum is the planner's model
-            planner_values = _node_parameters('gait_planner', overrides,
-                                              config.planner_file('lip'))
-            ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
-            plant_node = LipPlantNode(runtime.create_node(
-                'lip_plant', parameter_overrides=_node_parameters(
-                    'lip_plant', {**config.lip_plant_overrides(planner_values),
-                                  'seed': int(seed)})))
-            planner_node = GaitPlannerNode(
-                runtime.create_node('gait_planner', parameter_overrides=planner_values),
-                config_cls=config_cls, planner_cls=planner_cls)
-        end = float(scenario.duration)
-        path, next_report = [], 0.0
-        startup = time.perf_counter() - wall_start  # building the nodes (and the physics)
-        loop = 0.0  # [s] wall time inside the closed loop
-        while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen:
-            loop_start = time.perf_counter()
-            runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
-            loop += time.perf_counter() - loop_start
-            now = runtime.now_ns * 1e-9
-            _track(plant_node, path)
-            if progress is not None and (now >= next_report - 1e-9 or now >= end - 1e-9):
-                progress(_progress_line(now, planner_node, path))
-                next_report += progress_period
-        sim_duration = runtime.now_ns * 1e-9
-    finally:
-        runtime.close()
-        if plant_node is not None and hasattr(plant_node, 'close'):
-            plant_node.close()
+        with stop:
+            if plant == 'pybullet':
+                plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
+                                                        config_cls, planner_cls,
+                                                        physics_process)
+                check_push_links(scenario, plant_node.sim.link_names, where)
+            else:
+                # the LIP's own planner file; the plant's pendulum is the planner's model
+                planner_values = _node_parameters('gait_planner', overrides,
+                                                  config.planner_file('lip'))
+                ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
+                plant_node = LipPlantNode(runtime.create_node(
+                    'lip_plant', parameter_overrides=_node_parameters(
+                        'lip_plant', {**config.lip_plant_overrides(planner_values),
+                                      'seed': int(seed)})))
+                planner_node = GaitPlannerNode(
+                    runtime.create_node('gait_planner', parameter_overrides=planner_values),
+                    config_cls=config_cls, planner_cls=planner_cls)
+            end = float(scenario.duration)
+            reporter, next_report = Progress(plant_node, planner_node), 0.0
+            startup = time.perf_counter() - wall_start  # building the nodes (and the physics)
+            started = True
+            while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen \
+                    and stop.signal is None and failure is None:
+                loop_start = time.perf_counter()
+                try:
+                    runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
+                except SimulationProcessError as exc:  # the plant is gone: keep what it made
+                    failure = f'at t = {runtime.now_ns * 1e-9:.2f} s: {exc}'
+                loop += time.perf_counter() - loop_start  # [s] wall time inside the loop
+                now = runtime.now_ns * 1e-9
+                if progress is not None and (now >= next_report - 1e-9 or now >= end - 1e-9):
+                    progress(reporter.line(now))
+                    next_report += progress_period
+            sim_duration = runtime.now_ns * 1e-9
+    except BaseException:
+        _close_all(runtime, plant_node, raise_first=False)  # the exception that came first wins
+        if not started:
+            _remove_unstarted(out_dir, created)
+        raise
+    if failure is None:
+        _close_all(runtime, plant_node)
+    else:
+        _close_all(runtime, plant_node, raise_first=False)  # the plant's close fails too
     run = analysis.read_run(bag)
     # the closed loop's rate, as a simulator reports it while running: start-up (building
     # the nodes, loading the model, starting the physics process) is reported apart
@@ -221,9 +400,49 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     summary['plant'] = plant
     summary['seed'] = int(seed)
     summary['scenario'] = where
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
-                                          encoding='utf-8')
+    summary['interrupted'] = stop.signal is not None
+    summary['signal'] = stop.signal
+    summary['failure'] = failure
+    plot_error = None
     if plots:
         from ismpc_ros.plots import plot_run
-        plot_run(run, out_dir)
+        try:
+            plot_run(run, out_dir)
+        except (ValueError, OverflowError, FloatingPointError) as exc:
+            plot_error = f'{type(exc).__name__}: {exc}'  # non-finite data (a blown-up plant)
+    summary['plot_error'] = plot_error
+    replaced = []
+    summary = json_safe(summary, replaced=replaced)
+    summary['non_finite'] = replaced  # values that were inf or NaN (null in the file)
+    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+                                          encoding='utf-8')
+    if failure is not None:
+        raise WalkFailedError(f'the walk stopped {failure}; the bag and summary.json are kept in '
+                         f'{out_dir}')
     return summary
+
+
+def _remove_unstarted(out_dir: Path, created: bool) -> None:
+    """Remove what a run refused during its start-up wrote: its empty bag (and the directory
+    when this run created it and it is empty)."""
+    shutil.rmtree(out_dir / 'bag', ignore_errors=True)
+    if created:
+        try:
+            out_dir.rmdir()
+        except OSError:
+            pass
+
+
+def _close_all(runtime, plant_node, raise_first: bool = True) -> None:
+    """Close the runtime (and its bag) and the plant (and its physics process), both even
+    when the first raises; the first error is raised after both were tried (`raise_first`)."""
+    errors = []
+    for close in (runtime.close, getattr(plant_node, 'close', None)):
+        if close is None:
+            continue
+        try:
+            close()
+        except Exception as exc:  # noqa: BLE001 (re-raised below, after the other close)
+            errors.append(exc)
+    if errors and raise_first:
+        raise errors[0]

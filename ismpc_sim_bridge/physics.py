@@ -14,8 +14,12 @@ from pathlib import Path
 import tempfile
 
 import numpy as np
-import pybullet
-from pybullet_utils import bullet_client
+
+from ismpc_sim_bridge.quiet import c_output_silenced
+
+with c_output_silenced():  # PyBullet prints its build time on import
+    import pybullet
+    from pybullet_utils import bullet_client
 
 from ismpc_sim_bridge import model
 from ismpc_sim_bridge.lola import LolaCommandState
@@ -387,8 +391,9 @@ class NaoSim:
         self.config = config
         self._seed = seed
         self._rng = np.random.default_rng(seed)
-        self._bullet = bullet_client.BulletClient(
-            connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        with c_output_silenced(not gui):  # PyBullet prints "argv[0]=" on connect
+            self._bullet = bullet_client.BulletClient(
+                connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._client = _BoundClient(self._bullet)
         self._setup_world()
         self.lola = LolaCommandState()

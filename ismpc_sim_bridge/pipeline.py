@@ -22,7 +22,8 @@ the same :class:`~ismpc_sim_bridge.errors.LolaCommandError`, and never reaches t
 
 The child is ``python -m ismpc_sim_bridge.pipeline FD`` (POSIX: the socket is inherited). It
 talks pickles over a socket pair (FD), not stdout, because PyBullet prints to stdout. It ignores
-SIGINT (the parent shuts it down) and exits when the parent goes away. A failure in the child
+SIGINT and SIGTERM (a terminal or `timeout` signals the whole group; the parent shuts it down)
+and exits when the parent goes away. A failure in the child
 is raised again in the parent, from the call that collects the result.
 """
 
@@ -301,6 +302,7 @@ class PipelinedSim:
 def _serve(fd: int) -> int:
     """The child's loop: build the simulator, then answer requests in order."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     conn = multiprocessing.connection.Connection(fd)
     sim = None
     try:

@@ -8,7 +8,9 @@ HELP = 'summarise a bag the suite recorded (standalone runtime or ros2 bag recor
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc bag-info`."""
-    parser.add_argument('bag', type=Path, help='bag directory, or a run directory with bag/')
+    parser.add_argument('bag', type=Path, help='bag directory, or a run directory with bag/ '
+                        '(a bag cut short, without metadata.yaml or MCAP footer, is recovered '
+                        'by streaming what was written)')
 
 
 def run(args) -> int:
@@ -18,13 +20,19 @@ def run(args) -> int:
     from ismpc_ros.analysis import NO_STATE, read_run
 
     run_data = read_run(args.bag)
-    print(f'{"topic":36s} {"type":36s} {"count":>7s} {"rate [Hz]":>10s} {"first [s]":>10s} '
-          f'{"last [s]":>10s}')
+    if run_data.recovered:
+        print(f'{args.bag}: {run_data.recovered}')
+    # columns as wide as the longest name (namespaced topics, long type names)
+    topic_width = max([len('topic')] + [len(t.name) for t in run_data.topics])
+    type_width = max([len('type')] + [len(t.msgtype) for t in run_data.topics])
+    print(f'{"topic":{topic_width}s}  {"type":{type_width}s} {"count":>7s} {"rate [Hz]":>10s} '
+          f'{"first [s]":>10s} {"last [s]":>10s}')
     for t in run_data.topics:
         rate = f'{t.rate:10.2f}' if t.rate else f'{"-":>10s}'
         first = f'{t.first:10.3f}' if t.first is not None else f'{"-":>10s}'
         last = f'{t.last:10.3f}' if t.last is not None else f'{"-":>10s}'
-        print(f'{t.name:36s} {t.msgtype:36s} {t.count:7d} {rate} {first} {last}')
+        print(f'{t.name:{topic_width}s}  {t.msgtype:{type_width}s} {t.count:7d} {rate} {first} '
+              f'{last}')
     if run_data.status is not None:
         status = run_data.status.values['status'].astype(int)
         ticks = run_data.status.values['tick_time'][status != NO_STATE]
@@ -33,7 +41,7 @@ def run(args) -> int:
                            for k, n in zip(*np.unique(status, return_counts=True)))
         print(f'mpc_status: {counts}')
         if ticks.size:
-            print(f'tick time: p50 {np.percentile(ticks, 50) * 1e3:.3f} ms, '
-                  f'p99 {np.percentile(ticks, 99) * 1e3:.3f} ms, '
-                  f'max {np.max(ticks) * 1e3:.3f} ms')
+            print(f'tick time: p50 {np.percentile(ticks, 50) * 1e3:.2f} ms, '
+                  f'p99 {np.percentile(ticks, 99) * 1e3:.2f} ms, '
+                  f'max {np.max(ticks) * 1e3:.2f} ms')
     return 0

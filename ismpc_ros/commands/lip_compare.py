@@ -11,10 +11,12 @@ import json
 from pathlib import Path
 
 from ismpc_core.baselines.standard import StandardMpc
+from ismpc_core.errors import IsmpcError
 from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.sim.closed_loop import run_closed_loop, run_metrics
 from ismpc_core.solvers import make_solver
+from ismpc_ros.commands import positive_float
 
 NAME = 'lip-compare'
 HELP = 'IS-MPC vs standard (jerk) MPC on the LIP with assigned footsteps (paper Sect. IV)'
@@ -22,12 +24,14 @@ HELP = 'IS-MPC vs standard (jerk) MPC on the LIP with assigned footsteps (paper 
 
 def add_arguments(parser):
     parser.add_argument('--out', required=True, help='output directory')
-    parser.add_argument('--duration', type=float, default=8.0, help='simulated time [s]')
-    parser.add_argument('--horizons', type=float, nargs='+', default=[0.9, 0.65, 0.6],
+    parser.add_argument('--duration', type=positive_float(' [s]'), default=8.0,
+                        help='simulated time [s]')
+    parser.add_argument('--horizons', type=positive_float(' [s]'), nargs='+',
+                        default=[0.9, 0.65, 0.6],
                         help='prediction horizons T_h [s]')
-    parser.add_argument('--stride', type=float, default=0.1,
+    parser.add_argument('--stride', type=positive_float(' [m]'), default=0.1,
                         help='forward distance between footsteps [m]')
-    parser.add_argument('--width', type=float, default=0.1,
+    parser.add_argument('--width', type=positive_float(' [m]'), default=0.1,
                         help='lateral distance between the feet [m]')
     parser.add_argument('--transient', type=float, default=2.0,
                         help='start transient left out of the lateral statistics [s]')
@@ -56,6 +60,9 @@ def _run(scheme, tail, horizon, args):
 
 
 def run(args) -> int:
+    if not 0.0 <= args.transient < args.duration:
+        raise IsmpcError(f'--transient {args.transient} s must be in [0, --duration '
+                         f'{args.duration} s)')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs, study = [], []

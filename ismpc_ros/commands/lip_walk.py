@@ -14,18 +14,22 @@ from ismpc_core.errors import IsmpcError
 from ismpc_core.scenario import Command, Push, Scenario, load_scenario
 from ismpc_core.sim.lip_walk import DEFAULT_MASS, run_lip_walk, walk_metrics
 from ismpc_core.types import PlannerStatus, VelocityReference
+from ismpc_ros.commands import positive_float
 
 NAME = 'lip-walk'
 HELP = 'gait planner (automatic footsteps, turning, stopping, pushes) on the LIP (Sect. V)'
+EXIT_FELL = 'a scenario ended STOPPED (the planner gave up)'
 
 
 def add_arguments(parser):
     parser.add_argument('--scenario', nargs='+', help='scenario file(s) (config/scenarios/)')
     parser.add_argument('--out', help='output directory')
-    parser.add_argument('--mass', type=float, default=DEFAULT_MASS, help='robot mass [kg]')
+    parser.add_argument('--mass', type=positive_float(' [kg]'), default=DEFAULT_MASS,
+                        help='robot mass [kg]')
     parser.add_argument('--max-push', action='store_true',
                         help='find the largest recovered lateral push by bisection')
-    parser.add_argument('--push-duration', type=float, default=0.1, help='push duration [s]')
+    parser.add_argument('--push-duration', type=positive_float(' [s]'), default=0.1,
+                        help='push duration [s]')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
 
 
@@ -75,16 +79,11 @@ def run(args) -> int:
                 {'duration': d, 'mass': args.mass, 'impulse': results}, indent=2))
         return 0
     if not args.scenario or not args.out:
-        print('ismpc lip-walk: give --scenario FILE... and --out DIR (or --max-push)')
-        return 2
+        raise IsmpcError('give --scenario FILE... and --out DIR (or --max-push)')
     out = Path(args.out)
     failed = 0
     for path in args.scenario:
-        try:
-            scenario = load_scenario(path)
-        except IsmpcError as exc:
-            print(f'error: {exc}')
-            return 2
+        scenario = load_scenario(path)
         name = Path(path).stem
         log = run_lip_walk(scenario, mass=args.mass)
         metrics = walk_metrics(log)

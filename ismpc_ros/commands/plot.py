@@ -19,9 +19,11 @@ def run(args) -> int:
     from ismpc_ros.plots import plot_run
 
     run_data = read_run(args.bag)
+    if run_data.recovered:
+        print(f'{args.bag}: {run_data.recovered}')
     out = args.out
     if out is None:
-        out = args.bag.parent if (args.bag / 'metadata.yaml').is_file() else args.bag
+        out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent
     for path in plot_run(run_data, out):
         print(path)
     return 0

@@ -3,6 +3,8 @@
 import logging
 from pathlib import Path
 
+from ismpc_ros.commands import positive_float, seed
+
 NAME = 'run-graph'
 HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the standalone runtime'
 
@@ -10,16 +12,17 @@ HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the st
 def add_arguments(parser) -> None:
     """Arguments of `ismpc run-graph`."""
     parser.add_argument('graph', type=Path, help='graph file (see ismpc_ros.graph)')
-    parser.add_argument('--duration', type=float, default=None,
+    parser.add_argument('--duration', type=positive_float(' [s]'), default=None,
                         help="simulated seconds to run (default: the file's duration)")
     parser.add_argument('--record', type=Path, default=None,
                         help='record every topic but /clock to this new bag directory')
-    parser.add_argument('--seed', type=int, default=0, help='runtime seed')
+    parser.add_argument('--seed', type=seed, default=0, help='runtime seed')
     parser.add_argument('--quiet', action='store_true', help='only warnings and errors')
 
 
 def run(args) -> int:
     """Build the graph, run it, print the topics and their message counts."""
+    from ismpc_core.errors import IsmpcError
     from ismpc_ros.graph import build_graph, load_graph
     from ismpc_ros.runtime import Runtime
 
@@ -27,8 +30,8 @@ def run(args) -> int:
                         format='%(message)s')
     spec = load_graph(args.graph)
     duration = spec.duration if args.duration is None else args.duration
-    if duration <= 0:
-        raise SystemExit('ismpc run-graph: --duration must be positive')
+    if not duration > 0:
+        raise IsmpcError(f'{args.graph}: duration must be positive, got {duration}')
     with Runtime(seed=args.seed, record=args.record) as runtime:
         nodes = {}
         try:

@@ -11,7 +11,7 @@ HELP = ("run the suite's nodes (pybullet plant: state_estimator, gait_planner, w
 def add_arguments(parser) -> None:
     """Arguments of `ismpc suite`."""
     parser.add_argument('--plant', choices=['pybullet', 'lip'], default='pybullet',
-                        help='which suite: pybullet = the robot (default), lip = the LIP plant')
+                        help='which suite: pybullet = the robot, lip = the LIP plant')
     parser.add_argument('--scenario', default=None,
                         help='also play this scenario file (scenario_player)')
     parser.add_argument('--use-sim-time', action='store_true',

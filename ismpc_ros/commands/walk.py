@@ -2,21 +2,26 @@
 
 import logging
 from pathlib import Path
+import signal
+import sys
+
+from ismpc_ros.commands import seed
 
 NAME = 'walk'
 HELP = ('walk a scenario: the gait planner node closed on a plant node in the standalone '
         'runtime, recorded to DIR (bag/, summary.json, plots)')
+EXIT_FELL = 'the robot fell'
 
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc walk`."""
     parser.add_argument('--plant', choices=['pybullet', 'lip'], default='pybullet',
                         help='what the planner walks: pybullet = the simulated NAO (bridge, '
-                             'estimator, whole-body nodes; default), lip = the LIP plant node')
+                             'estimator, whole-body nodes), lip = the LIP plant node')
     parser.add_argument('--scenario', required=True, type=Path,
                         help='scenario file (config/scenarios/*.yaml)')
     parser.add_argument('--out', required=True, type=Path, help='run directory to write')
-    parser.add_argument('--seed', type=int, default=0, help='seed of the plant noise')
+    parser.add_argument('--seed', type=seed, default=0, help='seed of the plant noise')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace a previous run in --out')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG plots')
@@ -25,10 +30,10 @@ def add_arguments(parser) -> None:
                              'physics_process false: the same samples, slower)')
     parser.add_argument('--middleware', choices=['runtime', 'rclpy'], default='runtime',
                         help='runtime = the standalone runtime, deterministic, as fast as it '
-                             'computes (default); rclpy = every node its own ROS 2 process over '
+                             'computes; rclpy = every node its own ROS 2 process over '
                              'DDS on the wall clock (needs `ismpc ros-build`)')
     parser.add_argument('--layout', choices=['processes', 'composed'], default='processes',
-                        help='with --middleware rclpy: a process per node (default), or the '
+                        help='with --middleware rclpy: a process per node, or the '
                              "suite's nodes composed in one process (`ismpc suite`)")
     parser.add_argument('--domain-id', type=int, default=None,
                         help='with --middleware rclpy: ROS_DOMAIN_ID of the run (default: one '
@@ -59,22 +64,8 @@ def run(args) -> int:
                            plots=not args.no_plots, overwrite=args.overwrite,
                            physics_process=not args.physics_in_process,
                            progress=lambda line: print(line, flush=True))
-    tick = summary['mpc_tick_p50']
-    fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
-    print(f'{args.out}: {summary["duration"]:.2f} s simulated, {fall}, '
-          f'distance {summary["distance"]:.3f} m (torso path; '
-          f'{summary.get("displacement", 0.0):.3f} m start to end), '
-          f'tick p50 {tick * 1e3 if tick is not None else float("nan"):.2f} ms, '
-          f'fallbacks {summary["mpc_fallbacks"]}, '
-          f'real-time factor {summary["real_time_factor"] or float("nan"):.1f} '
-          f'(after {summary["startup_seconds"]:.1f} s of start-up)')
-    err = summary.get('velocity_error') or {}
-    if err.get('vx') is not None:
-        print(f'  velocity error vx {err["vx"]:.4f} m/s, vy {err["vy"]:.4f} m/s, wz '
-              f'{err["wz"]:.4f} rad/s; CoP in support {summary["cop_in_support"]}; tick p99 '
-              f'{(summary["mpc_tick_p99"] or float("nan")) * 1e3:.2f} ms (max '
-              f'{(summary["mpc_tick_max"] or float("nan")) * 1e3:.2f}) -> '
-              f'{args.out}/summary.json')
+    for line in headline(summary, args.out):
+        print(line)
     if summary.get('middleware') == 'rclpy':
         rate = summary.get('clock_rate') or float('nan')
         plant = summary.get('plant_rate') or float('nan')
@@ -87,6 +78,42 @@ def run(args) -> int:
             print(f"  {summary['leftover_processes']} process(es) of the run were left behind "
                   'and killed', flush=True)
     if summary.get('interrupted'):
-        print(f'{args.out}: interrupted; the bag and summary.json are kept')
-        return 128 + int(summary.get('signal') or 2)
+        number = int(summary.get('signal') or signal.SIGINT)
+        print(f'{args.out}: interrupted by {signal.Signals(number).name} at '
+              f'{summary["duration"]:.1f} s: the bag {Path(args.out) / "bag"} is closed and '
+              'complete up to there, summary.json says interrupted', file=sys.stderr)
+        return 128 + number
     return 1 if summary['fell'] else 0
+
+
+def _ms(seconds) -> str:
+    return f'{seconds * 1e3:.2f} ms' if seconds is not None else 'n/a'
+
+
+def headline(summary: dict, out) -> list[str]:
+    """The summary's numbers as printed after a walk: rounded, each with its unit."""
+    fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
+    def metres(key):
+        value = summary.get(key)
+        return f'{value:.2f} m' if value is not None else 'n/a'
+    rtf = summary.get('real_time_factor')
+    lines = [f'{out}: {summary["duration"]:.2f} s simulated, {fall}, walked '
+             f'{metres("displacement")} start to end (torso path {metres("distance")} with the '
+             f'sway), planner tick p50 {_ms(summary["mpc_tick_p50"])}, fallbacks '
+             f'{summary["mpc_fallbacks"]}, real-time factor '
+             f'{f"{rtf:.1f}x" if rtf is not None else "n/a"} (after '
+             f'{summary["startup_seconds"]:.1f} s of start-up)']
+    err = summary.get('velocity_error') or {}
+    if err.get('vx') is not None:
+        cop = summary.get('cop_in_support')
+        lines.append(f'  velocity error vx {err["vx"]:.3f} m/s, vy {err["vy"]:.3f} m/s, wz '
+                     f'{err["wz"]:.3f} rad/s; CoP in support '
+                     f'{f"{cop * 100:.1f} %" if cop is not None else "n/a"}; tick p99 '
+                     f'{_ms(summary["mpc_tick_p99"])} (max {_ms(summary["mpc_tick_max"])}) -> '
+                     f'{out}/summary.json')
+    if summary.get('non_finite'):
+        lines.append(f'  non-finite values (null in summary.json): '
+                     f'{", ".join(summary["non_finite"][:6])}')
+    if summary.get('plot_error'):
+        lines.append(f'  no plots: {summary["plot_error"]}')
+    return lines

@@ -218,7 +218,7 @@ def test_bag_info_and_plot_read_a_ros2_bag_record_style_bag(tmp_path, capsys):
     assert cli.main(['bag-info', str(bag)]) == 0
     out = capsys.readouterr().out
     assert '/robot/walk/com_state' in out and '100.00' in out
-    assert 'OK 40, NO_STATE 10' in out and 'p50 2.000 ms' in out
+    assert 'OK 40, NO_STATE 10' in out and 'p50 2.00 ms' in out
     run = read_run(bag)
     assert len(run.com_state) == 50 and run.status is not None
     assert cli.main(['plot', str(bag), '--out', str(tmp_path / 'png')]) == 0
