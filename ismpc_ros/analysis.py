@@ -387,7 +387,18 @@ def _finite_or_none(value):
 
 def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
               real_time_factor: float | None = None) -> dict:
-    """summary.json of INTERFACE.md section 5 (plus a few diagnostics)."""
+    """summary.json of INTERFACE.md section 5 (plus a few diagnostics).
+
+    A blown-up run (a CoM at 1e295 m) gives inf or NaN values, without overflow warnings;
+    `ismpc_ros.walk.json_safe` writes them as null.
+    """
+    with np.errstate(over='ignore', invalid='ignore'):
+        return _summarize(run, duration=duration, fall_time=fall_time,
+                          real_time_factor=real_time_factor)
+
+
+def _summarize(run: RunData, *, duration: float, fall_time: float | None,
+               real_time_factor: float | None) -> dict:
     ticks, fallbacks, counts = np.array([]), 0, {}
     if run.status is not None:
         status = run.status.values['status'].astype(int)

@@ -75,7 +75,8 @@ class EstimatorConfig:
         ground_height: z of the ground in odom [m].
         initial_torso_xy: torso (x, y) in odom at the first update / reset [m].
         initial_yaw: torso yaw in odom at the first update / reset [rad].
-        max_time_gap: a longer gap between updates restarts the velocity filters [s].
+        max_time_gap: a longer gap between updates, or a jump back in time longer than this,
+            restarts the velocity filters [s].
         velocity_model: 'lip' (CoM filter with the LIP and the FSR centre of pressure as input,
             little lag) or 'constant_velocity' (model-free).
         gravity: [m/s^2].
@@ -347,9 +348,14 @@ class StateEstimator:
         if sample.angle is not None and cfg.use_angle:
             angle = finite_vector(sample.angle, 2)
         dt = 0.0 if self._time is None else time - self._time
-        if self._time is not None and dt <= 0.0:
+        if self._time is not None and -cfg.max_time_gap <= dt <= 0.0:
             return self._invalid(time, f'time did not advance ({dt:.6f} s)')
-        restart = self._time is None or dt > cfg.max_time_gap
+        # a gap longer than max_time_gap either way restarts the filters: a clock that jumped
+        # back (a restarted simulation, a looped bag) must not hold the estimate until it
+        # catches up with the old time
+        restart = self._time is None or abs(dt) > cfg.max_time_gap
+        if dt < 0.0:
+            dt = 0.0
         self._time = time
 
         self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)

@@ -4,10 +4,12 @@ Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState)
 `planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,
 `walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
 `walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
-`state_timeout`, stamped more than `future_stamp_tolerance` after the node's clock, or not
-finite) it does not plan blindly: it publishes only `walk/mpc_status` with status NO_STATE,
-and warns at most once per second (during its first second, before any estimate has arrived,
-it only logs once at INFO that it is waiting: the estimator starts after it).
+`state_timeout`, stamped more than `future_stamp_tolerance` after the node's clock, not
+finite, or beyond any physical bound: faster than `max_com_speed` or farther than
+`max_com_distance` from the CoM it planned last) it does not plan blindly: it publishes only
+`walk/mpc_status` with status NO_STATE, and warns at most once per second (during its first
+second, before any estimate has arrived, it only logs once at INFO that it is waiting: the
+estimator starts after it).
 
 A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
 the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
@@ -19,7 +21,10 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 
 import collections
 from dataclasses import dataclass
+import math
 import time
+
+import numpy as np
 
 from ismpc_core.errors import StateError
 from ismpc_ros import conversions, msgs
@@ -49,6 +54,12 @@ class GaitPlannerNodeParameters:
     future_stamp_tolerance: float = parameter(
         0.001, 'a walk/com_state stamped later than the clock by more than this is not fresh: '
         'hold, do not plan [s]', minimum=0.0, maximum=1.0)
+    max_com_speed: float = parameter(
+        10.0, 'a walk/com_state velocity faster than this is beyond any physical bound: hold, '
+        'do not plan [m/s]', minimum=0.01, maximum=1000.0)
+    max_com_distance: float = parameter(
+        10.0, 'a walk/com_state farther than this from the planned CoM is beyond any physical '
+        'bound: hold, do not plan [m]', minimum=0.01, maximum=1000.0)
     prediction_stride: int = parameter(
         5, 'publish every n-th predicted sample on walk/*_prediction (and the last)',
         minimum=1, maximum=1000)
@@ -171,6 +182,23 @@ class GaitPlannerNode:
                     f'disagree')
         return ''
 
+    def _implausible(self, observation) -> str:
+        """Why a finite state is still not one to plan from ('' = it is): faster than
+        `max_com_speed`, or farther than `max_com_distance` from the CoM the planner planned
+        last (a glitch, a blown-up plant; a QP on such data reports nothing useful)."""
+        speed = math.hypot(*observation.com_velocity)  # (no overflow warning at 1e300)
+        if speed > self.params.max_com_speed:
+            return (f'walk/com_state velocity {speed:.3g} m/s is above max_com_speed '
+                    f'{self.params.max_com_speed} m/s')
+        if self.last_output is not None:
+            planned = np.asarray(self.last_output.com_position, dtype=float)[:2]
+            with np.errstate(over='ignore', invalid='ignore'):
+                distance = math.hypot(*(observation.com_position - planned))
+            if not distance <= self.params.max_com_distance:
+                return (f'walk/com_state is {distance:.3g} m from the planned CoM (> '
+                        f'max_com_distance {self.params.max_com_distance} m)')
+        return ''
+
     def _tick(self) -> None:
         start = time.perf_counter()
         now_ns = self._clock.now().nanoseconds
@@ -185,6 +213,8 @@ class GaitPlannerNode:
                                                                      self._reference)
             except StateError as exc:
                 problem = str(exc)
+            else:
+                problem = self._implausible(observation)
         frame = self.params.frame_id
         if problem:
             self._holding = True

@@ -11,7 +11,8 @@ and publishes `walk/com_state` (ismpc/CoMState; acceleration 0: not estimated), 
 `/tf` (tf2_msgs/TFMessage).
 
 Bad input (a NaN or missing joint, a malformed or non-finite IMU or FSR message, an IMU sample
-older than `input_timeout`, a time that does not advance) is reported (throttled warning) and the
+older than `input_timeout`, a time that does not advance, a joint state stamped more than
+`future_stamp_tolerance` after the node clock) is reported (throttled warning) and the
 estimate is held: nothing is published for that sample, so consumers see the estimate go stale
 rather than a wrong one. No exception leaves a callback.
 
@@ -71,6 +72,9 @@ class StateEstimatorParameters:
     input_timeout: float = parameter(
         0.05, 'an imu or sensors/fsr sample older than this, relative to the joint state, is '
         'stale: hold [s]', minimum=0.001, maximum=10.0)
+    future_stamp_tolerance: float = parameter(
+        0.05, 'a joint state stamped later than the node clock by more than this is from '
+        'another clock: hold, do not estimate from it [s]', minimum=0.0, maximum=10.0)
     urdf: str = parameter('', 'robot URDF for the kinematics (empty: the NAO model of '
                           'ismpc_sim_bridge.model)', read_only=True)
 
@@ -280,6 +284,15 @@ class StateEstimatorNode:
 
     def _inputs(self, msg) -> tuple[int, EstimatorInput]:
         t_ns = stamp_ns(msg.header)
+        now_ns = self._clock.now().nanoseconds
+        ahead_ns = t_ns - now_ns
+        # (a node clock at 0 has not received /clock yet: nothing to compare with)
+        if now_ns > 0 and ahead_ns > round(self.params.future_stamp_tolerance * _NS):
+            # estimating from it would move the estimator's time ahead and hold every later
+            # sample until the clock caught up
+            raise InputError(f'joint_states stamped {ahead_ns * 1e-9:.3f} s after the node '
+                             f'clock (> future_stamp_tolerance '
+                             f'{self.params.future_stamp_tolerance} s): clocks disagree')
         joints = self._joints.positions(msg)
         timeout_ns = int(round(self.params.input_timeout * _NS))
         if self._imu is None:

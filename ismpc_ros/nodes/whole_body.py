@@ -23,9 +23,12 @@ activate arms the ramp (started as above), deactivate stops commanding; with `au
 it configures itself and takes the activate transition when the robot is measured.
 
 Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
-`max_reference_age` (walk/com_ref or walk/footsteps stamp), a malformed plan or a footstep outside
-the reachable region -> the safe posture (the last command; before any, the measured joints) is
-published and the reason logged (throttled to once per second per reason kind).
+`max_reference_age` or stamped more than `future_stamp_tolerance` after the node clock
+(walk/com_ref or walk/footsteps stamp), a finite but absurd reference (a CoM velocity above
+`max_com_speed`, a CoM farther than `max_com_distance` from the support footstep), a malformed
+plan or a footstep outside the reachable region -> the safe posture (the last command; before
+any, the measured joints) is published and the reason logged (throttled to once per second per
+reason kind).
 
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
@@ -76,6 +79,15 @@ class WholeBodyNodeParameters:
     reference_lead: float = parameter(
         0.01, 'walk/com_ref holds the CoM for its stamp plus this (planner delta) [s]',
         minimum=0.0, maximum=0.1)
+    future_stamp_tolerance: float = parameter(
+        0.02, 'a walk/com_ref or walk/footsteps stamped later than the node clock by more than '
+        'this is from another clock: hold [s]', minimum=0.0, maximum=1.0)
+    max_com_speed: float = parameter(
+        10.0, 'a walk/com_ref velocity faster than this is not a plan: hold [m/s]',
+        minimum=0.01, maximum=1000.0)
+    max_com_distance: float = parameter(
+        10.0, 'a walk/com_ref farther than this from the support footstep is not a plan: '
+        'hold [m]', minimum=0.01, maximum=1000.0)
     stiffness: float = parameter(1.0, 'joint stiffness while walking', minimum=0.0,
                                  maximum=1.0, read_only=True)
     initial_stiffness: float = parameter(
@@ -364,6 +376,10 @@ class WholeBodyNode:
         if self._com_ref is None or self._footsteps is None:
             return None
         try:
+            problem = self._implausible(now)
+            if problem:
+                self._report('implausible_reference', f'holding the posture: {problem}')
+                return _invalid_reference(now)
             reference = reference_from_msgs(self._com_ref, self._footsteps,
                                             self.params.reference_lead)
             position, velocity = self.height.apply(reference.time, reference.com_position,
@@ -372,6 +388,36 @@ class WholeBodyNode:
         except Exception as exc:  # noqa: BLE001 - a bad message must not stop the controller
             self._report('bad_reference', f'cannot read the planner reference: {exc}')
             return _invalid_reference(now)
+
+    def _implausible(self, now: float) -> str:
+        """Why the latest reference is not one to track ('' = it is): a stamp from the
+        future, a non-finite value anywhere in it, or a finite but physically absurd CoM."""
+        p = self.params
+        for name, msg in (('walk/com_ref', self._com_ref), ('walk/footsteps', self._footsteps)):
+            ahead = conversions.time_from_msg(msg.header.stamp) - now
+            if now > 0.0 and ahead > p.future_stamp_tolerance:  # (0: no /clock yet)
+                return (f'{name} is stamped {ahead:.3f} s after the node clock (> '
+                        f'future_stamp_tolerance {p.future_stamp_tolerance} s): clocks disagree')
+        position, velocity, acceleration = conversions.com_state_arrays(self._com_ref)
+        if not all(np.all(np.isfinite(v)) for v in (position, velocity, acceleration)):
+            return 'walk/com_ref has non-finite values'
+        for i, step in enumerate(self._footsteps.steps):
+            pose = step.pose
+            values = (pose.position.x, pose.position.y, pose.position.z, pose.orientation.x,
+                      pose.orientation.y, pose.orientation.z, pose.orientation.w)
+            if not all(math.isfinite(v) for v in values):
+                return f'walk/footsteps step {i} has non-finite values'
+        speed = math.hypot(*velocity)  # (no overflow warning at 1e300)
+        if speed > p.max_com_speed:  # NaN compares false: the controller rejects it
+            return (f'walk/com_ref velocity {speed:.3g} m/s is above max_com_speed '
+                    f'{p.max_com_speed} m/s')
+        if self._footsteps.steps:
+            foot = self._footsteps.steps[0].pose.position
+            distance = math.hypot(position[0] - foot.x, position[1] - foot.y)
+            if distance > p.max_com_distance:
+                return (f'walk/com_ref is {distance:.3g} m from the support footstep (> '
+                        f'max_com_distance {p.max_com_distance} m)')
+        return ''
 
     def _report(self, kind: str, text: str) -> None:
         """Warn now when the reason changes, then at most once per second (sim time)."""
