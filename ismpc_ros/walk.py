@@ -224,28 +224,33 @@ def _node_parameters(node_name: str, overrides: dict | None = None,
 
 def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
                  physics_process=True):
-    """scenario_player, nao_sim_bridge, state_estimator, gait_planner, whole_body."""
+    """scenario_player, nao_sim_bridge, state_estimator, gait_planner, whole_body.
+
+    Returns:
+        (bridge, planner, {node name: node logic}).
+    """
     from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
     from ismpc_ros.nodes.state_estimator import StateEstimatorNode
     from ismpc_ros.nodes.whole_body import WholeBodyNode
-    ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
-    bridge = NaoSimBridgeNode(runtime.create_node(
+    nodes = {'scenario_player': ScenarioPlayerNode(runtime.create_node('scenario_player'),
+                                                   scenario=scenario)}
+    bridge = nodes['nao_sim_bridge'] = NaoSimBridgeNode(runtime.create_node(
         'nao_sim_bridge', parameter_overrides=_node_parameters(
             'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False,
                                'physics_process': bool(physics_process)})))
     try:
-        StateEstimatorNode(runtime.create_node(
+        nodes['state_estimator'] = StateEstimatorNode(runtime.create_node(
             'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
-        planner = GaitPlannerNode(runtime.create_node(
+        planner = nodes['gait_planner'] = GaitPlannerNode(runtime.create_node(
             'gait_planner', parameter_overrides=_node_parameters(
                 'gait_planner', overrides, config.planner_file('pybullet'))),
             config_cls=config_cls, planner_cls=planner_cls)
-        WholeBodyNode(runtime.create_node(
+        nodes['whole_body'] = WholeBodyNode(runtime.create_node(
             'whole_body', parameter_overrides=_node_parameters('whole_body')))
     except BaseException:
         bridge.close()  # and its physics process
         raise
-    return bridge, planner
+    return bridge, planner, nodes
 
 
 def _position(plant_node) -> np.ndarray | None:
@@ -290,7 +295,7 @@ class Progress:
 def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: int = 0,
              plots: bool = True, overwrite: bool = False, config_cls=None,
              planner_cls=None, progress=None, progress_period: float = 2.0,
-             physics_process: bool = True) -> dict:
+             physics_process: bool = True, on_start=None) -> dict:
     """Walk a scenario in the standalone runtime and leave the run directory.
 
     Everything that can be checked is checked before the directory is touched (plant, seed,
@@ -312,6 +317,8 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         progress_period: [s] of sim time.
         physics_process: with the pybullet plant, step the physics in the bridge's child
             process (its `physics_process` parameter; the samples are the same either way).
+        on_start: optional callable given the runtime and {node name: node logic} once the
+            graph is built (fault injection, instrumentation).
 
     Returns:
         The summary (also written to out_dir/summary.json).
@@ -348,22 +355,25 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     try:
         with stop:
             if plant == 'pybullet':
-                plant_node, planner_node = _robot_graph(runtime, scenario, overrides, seed,
-                                                        config_cls, planner_cls,
-                                                        physics_process)
+                plant_node, planner_node, nodes = _robot_graph(
+                    runtime, scenario, overrides, seed, config_cls, planner_cls,
+                    physics_process)
                 check_push_links(scenario, plant_node.sim.link_names, where)
             else:
                 # the LIP's own planner file; the plant's pendulum is the planner's model
                 planner_values = _node_parameters('gait_planner', overrides,
                                                   config.planner_file('lip'))
-                ScenarioPlayerNode(runtime.create_node('scenario_player'), scenario=scenario)
-                plant_node = LipPlantNode(runtime.create_node(
+                nodes = {'scenario_player': ScenarioPlayerNode(
+                    runtime.create_node('scenario_player'), scenario=scenario)}
+                plant_node = nodes['lip_plant'] = LipPlantNode(runtime.create_node(
                     'lip_plant', parameter_overrides=_node_parameters(
                         'lip_plant', {**config.lip_plant_overrides(planner_values),
                                       'seed': int(seed)})))
-                planner_node = GaitPlannerNode(
+                planner_node = nodes['gait_planner'] = GaitPlannerNode(
                     runtime.create_node('gait_planner', parameter_overrides=planner_values),
                     config_cls=config_cls, planner_cls=planner_cls)
+            if on_start is not None:
+                on_start(runtime, nodes)
             end = float(scenario.duration)
             reporter, next_report = Progress(plant_node, planner_node), 0.0
             startup = time.perf_counter() - wall_start  # building the nodes (and the physics)

@@ -12,9 +12,9 @@ and publishes `walk/com_state` (ismpc/CoMState; acceleration 0: not estimated), 
 
 Bad input (a NaN or missing joint, a malformed or non-finite IMU or FSR message, an IMU sample
 older than `input_timeout`, a time that does not advance, a joint state stamped more than
-`future_stamp_tolerance` after the node clock) is reported (throttled warning) and the
-estimate is held: nothing is published for that sample, so consumers see the estimate go stale
-rather than a wrong one. No exception leaves a callback.
+`future_stamp_tolerance` after the node clock, an IMU frozen for `frozen_imu_samples`) is
+reported (throttled warning) and the estimate is held: nothing is published for that sample,
+so consumers see the estimate go stale rather than a wrong one. No exception leaves a callback.
 
 `use_ground_truth` (debugging only, never by default) republishes the simulator's
 `sim/ground_truth/com` and `sim/ground_truth/odom` instead: controllers must not need them.
@@ -75,6 +75,10 @@ class StateEstimatorParameters:
     future_stamp_tolerance: float = parameter(
         0.05, 'a joint state stamped later than the node clock by more than this is from '
         'another clock: hold, do not estimate from it [s]', minimum=0.0, maximum=10.0)
+    frozen_imu_samples: int = parameter(
+        10, 'this many consecutive imu samples with bit-identical specific force and angular '
+        'rate mean a frozen sensor (a real one is never that still): hold; 0 = never',
+        minimum=0, maximum=100000)
     urdf: str = parameter('', 'robot URDF for the kinematics (empty: the NAO model of '
                           'ismpc_sim_bridge.model)', read_only=True)
 
@@ -227,6 +231,7 @@ class StateEstimatorNode:
         self.held = 0  # joint states that gave no estimate (reported, estimate held)
         self.bad_inputs = 0  # imu / sensors/fsr messages that could not be used (reported)
         self._imu = None  # (stamp [ns], accel, gyro, angle)
+        self._imu_repeats = 0  # consecutive imu samples identical to the one before
         self._fsr = None  # (received [ns, node clock], loads)
 
         p = self.params
@@ -268,6 +273,10 @@ class StateEstimatorNode:
     def _on_imu(self, msg) -> None:
         try:
             accel, gyro, angle = imu_sample(msg)
+            previous = self._imu
+            same = (previous is not None and np.array_equal(previous[1], accel)
+                    and np.array_equal(previous[2], gyro))
+            self._imu_repeats = self._imu_repeats + 1 if same else 0
             self._imu = (stamp_ns(msg.header), accel, gyro, angle)
         except (InputError, AttributeError, TypeError, ValueError) as exc:
             self._imu = None
@@ -297,6 +306,10 @@ class StateEstimatorNode:
         timeout_ns = int(round(self.params.input_timeout * _NS))
         if self._imu is None:
             raise InputError('no usable imu sample')
+        frozen = self.params.frozen_imu_samples
+        if frozen and self._imu_repeats + 1 >= frozen:
+            raise InputError(f'imu frozen: {self._imu_repeats + 1} identical samples in a row '
+                             f'(frozen_imu_samples {frozen})')
         if abs(t_ns - self._imu[0]) > timeout_ns:
             raise InputError(f'imu is {(t_ns - self._imu[0]) * 1e-9:.3f} s off the joint state')
         if self._fsr is None:

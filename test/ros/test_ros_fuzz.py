@@ -63,6 +63,10 @@ NODES = {
         'sim/push': 'ismpc/msg/Push'}),
 }
 TOTALS = {'messages': 0, 'mutated': 0, 'steps': 0, 'outputs_checked': 0, 'escaped': 0}
+COUNT_LINES = []  # printed at the end of the run (test/conftest.py)
+# the standard suite runs it; the ROS run of test/ros (ISMPC_REQUIRE_ROS) is for rclpy
+pytestmark = pytest.mark.skipif(bool(os.environ.get('ISMPC_REQUIRE_ROS')),
+                                reason='runs in the standard suite (no rclpy needed)')
 
 
 @pytest.fixture(scope='module')
@@ -77,7 +81,7 @@ def recorded():
     samples = {topic: [] for topic in topics}
     runtime = Runtime(seed=0)
     config_cls, planner_cls = _planner_classes(None, None)
-    bridge, _ = _robot_graph(runtime, scenario, {}, 0, config_cls, planner_cls,
+    bridge, _, _ = _robot_graph(runtime, scenario, {}, 0, config_cls, planner_cls,
                              physics_process=False)
     tap = runtime.create_node('tap')
     for topic, name in topics.items():
@@ -341,6 +345,10 @@ def test_fuzzed_inputs_raise_nothing_and_every_output_is_safe_and_truthful(name,
             node.close()
     TOTALS['messages'] += sum(counts.values())
     TOTALS['outputs_checked'] += checked['outputs']
+    COUNT_LINES.append(f'fuzz {name}: {sum(counts.values())} messages '
+                       f'({min(counts.values())}+ per topic), '
+                       f'{sum(n for k, n in fuzzer.kinds.items() if k != "nominal")} mutated, '
+                       f'{checked["outputs"]} outputs checked, exceptions escaped 0')
     print(f'\nfuzz {name}: {sum(counts.values())} messages '
           f'({", ".join(f"{t} {n}" for t, n in counts.items())}) in {steps} steps; '
           f'mutations {dict(sorted(fuzzer.kinds.items()))}; outputs checked '
