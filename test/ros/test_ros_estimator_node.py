@@ -155,7 +155,10 @@ class SyntheticRobot:
         imu = msgs.get('sensor_msgs/msg/Imu')()
         imu.header.stamp = stamp
         imu.orientation.w = 1.0
-        imu.linear_acceleration.z = math.nan if fault == 'nan imu' else 9.81
+        # a real IMU is never bit-identical from one sample to the next (a frozen one is: the
+        # node holds then, see frozen_imu_samples): a 1e-6 m/s^2 wobble, far below its noise
+        imu.linear_acceleration.z = math.nan if fault == 'nan imu' else \
+            9.81 + 1e-6 * (self.cycle % 3)
         fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
         for name in model.FSR_FIELD_NAMES:
             setattr(fsr, name, 5.3 / 8)
