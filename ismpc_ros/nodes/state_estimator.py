@@ -73,7 +73,7 @@ class StateEstimatorParameters:
         0.05, 'an imu or sensors/fsr sample older than this, relative to the joint state, is '
         'stale: hold [s]', minimum=0.001, maximum=10.0)
     future_stamp_tolerance: float = parameter(
-        0.05, 'a joint state stamped later than the node clock by more than this is from '
+        0.1, 'a joint state stamped later than the node clock by more than this is from '
         'another clock: hold, do not estimate from it [s]', minimum=0.0, maximum=10.0)
     frozen_imu_samples: int = parameter(
         10, 'this many consecutive imu samples with bit-identical specific force and angular '

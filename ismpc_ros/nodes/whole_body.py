@@ -80,7 +80,7 @@ class WholeBodyNodeParameters:
         0.01, 'walk/com_ref holds the CoM for its stamp plus this (planner delta) [s]',
         minimum=0.0, maximum=0.1)
     future_stamp_tolerance: float = parameter(
-        0.02, 'a walk/com_ref or walk/footsteps stamped later than the node clock by more than '
+        0.1, 'a walk/com_ref or walk/footsteps stamped later than the node clock by more than '
         'this is from another clock: hold [s]', minimum=0.0, maximum=1.0)
     max_com_speed: float = parameter(
         10.0, 'a walk/com_ref velocity faster than this is not a plan: hold [m/s]',
