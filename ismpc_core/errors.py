@@ -23,3 +23,19 @@ class PlanError(IsmpcError, ValueError):
 
 class ScenarioError(IsmpcError, ValueError):
     """A scenario file is malformed; the message names the file and the key."""
+
+
+class QpDataError(IsmpcError, ValueError):
+    """The QP solver refused the problem data of an update or a setup; nothing was solved.
+
+    Attributes:
+        solver: the solver's name.
+        code: the solver's exit code (0 when the data was refused before reaching it).
+        detail: what was wrong.
+    """
+
+    def __init__(self, solver: str, code: int, detail: str):
+        super().__init__(f'{solver} refused the QP data (code {code}): {detail}')
+        self.solver = solver
+        self.code = code
+        self.detail = detail

@@ -19,7 +19,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ismpc_core.errors import ConfigError
+from ismpc_core.errors import ConfigError, QpDataError
 from ismpc_core.solvers import OsqpSolver, SolverResult, SolveStatus
 
 
@@ -252,7 +252,7 @@ class QpAssembler:
         if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
                 and not np.any(np.isnan(lo)) and not np.any(np.isnan(up))):
             build_time = time.perf_counter() - start
-            result = SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'),
+            result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
                                   'non-finite QP data')
             return QpSolution(result, None, build_time, self.rows)
         if np.any(lo > up + 1e-12):
@@ -262,20 +262,28 @@ class QpAssembler:
             return QpSolution(result, None, build_time, self.rows)
         self.last_Px, self.last_q, self.last_Ax, self.last_l, self.last_u = Px, q, Ax, lo, up
         sPx, sq, sAx = Px * self._p_scale, q * self.scale, Ax * self._a_scale
-        if not self._ready:
-            P = self.P.copy()
-            P.data = sPx
-            A = self.A.copy()
-            A.data = sAx
-            self.solver.setup(P, sq, A, lo, up)
-            self._ready = True
-        else:
-            # matrices are re-sent only when their values changed: a matrix update makes
-            # OSQP refactor its KKT system, a vector update does not
-            same_P = self._sent_Px is not None and np.array_equal(sPx, self._sent_Px)
-            same_A = self._sent_Ax is not None and np.array_equal(sAx, self._sent_Ax)
-            self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
-                               Ax=None if same_A else sAx)
+        try:
+            if not self._ready:
+                P = self.P.copy()
+                P.data = sPx
+                A = self.A.copy()
+                A.data = sAx
+                self.solver.setup(P, sq, A, lo, up)
+                self._ready = True
+            else:
+                # matrices are re-sent only when their values changed: a matrix update makes
+                # OSQP refactor its KKT system, a vector update does not
+                same_P = self._sent_Px is not None and np.array_equal(sPx, self._sent_Px)
+                same_A = self._sent_Ax is not None and np.array_equal(sAx, self._sent_Ax)
+                self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
+                                   Ax=None if same_A else sAx)
+        except QpDataError as exc:
+            # refused data is never solved, and the previous solution is not returned: the
+            # tick reports REJECTED; the next tick re-sends everything
+            self._sent_Px = self._sent_Ax = None
+            build_time = time.perf_counter() - start
+            result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), str(exc))
+            return QpSolution(result, None, build_time, self.rows)
         self._sent_Px, self._sent_Ax = sPx, sAx
         if hasattr(self.solver, 'shift_warm_start'):
             x_shift, y_shift = (self._x_shift, self._y_shift) if shift is None else shift

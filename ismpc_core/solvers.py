@@ -11,7 +11,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ismpc_core.errors import ConfigError
+from ismpc_core.errors import ConfigError, QpDataError
 
 
 class SolveStatus(enum.IntEnum):
@@ -21,6 +21,7 @@ class SolveStatus(enum.IntEnum):
     INACCURATE = 1
     INFEASIBLE = 2
     FAILED = 3
+    REJECTED = 4   # the solver refused the data (setup or update): nothing was solved
 
 
 @dataclass
@@ -68,7 +69,15 @@ class OsqpSettings:
 
 
 class OsqpSolver:
-    """OSQP with a fixed sparsity pattern, in-place updates and warm starts."""
+    """OSQP with a fixed sparsity pattern, in-place updates and warm starts.
+
+    Data OSQP would refuse is refused here first, with `QpDataError`, and OSQP's own exit code
+    of every update is checked (the Python wrapper of OSQP 1.x drops it, and a refused update
+    leaves the previous problem in place: solving it would return the previous tick's solution
+    as if it were this one's). After a refusal, `solve` returns `SolveStatus.REJECTED` until a
+    later update is accepted, and that update sets the problem up afresh (the refused call may
+    have changed part of OSQP's data).
+    """
 
     name = 'osqp'
 
@@ -79,13 +88,15 @@ class OsqpSolver:
         self._v1 = int(str(osqp.__version__).split('.')[0]) >= 1
         self.settings = settings or OsqpSettings()
         self._solver = None
+        self._core = None      # OSQP 1.x's compiled solver, called directly (return codes)
         self._x = None
         self._y = None
-        self._P_nnz = None
-        self._A_nnz = None
+        self._P = None         # the pattern and last accepted values (to set up afresh)
+        self._A = None
+        self._rejected = None  # why the last setup/update was refused (None: accepted)
+        self._infinity = 1e30  # OSQP_INFTY: OSQP clips the bounds to +-this
 
-    def setup(self, P: sp.csc_matrix, q, A: sp.csc_matrix, lower, upper) -> None:
-        """Set the problem up once; P upper-triangular CSC, explicit zeros kept."""
+    def _options(self) -> dict:
         s = self.settings
         options = dict(eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=s.max_iter,
                        adaptive_rho=s.adaptive_rho,
@@ -94,34 +105,121 @@ class OsqpSolver:
         # OSQP 1.x renamed warm_start/polish -> warm_starting/polishing; 0.6 knows the old ones
         options['warm_starting' if self._v1 else 'warm_start'] = s.warm_start
         options['polishing' if self._v1 else 'polish'] = s.polish
-        self._solver = self._osqp.OSQP()
-        self._solver.setup(P=P, q=np.asarray(q, float), A=A, l=np.asarray(lower, float),
-                           u=np.asarray(upper, float), **options)
-        self._P_nnz = P.nnz
-        self._A_nnz = A.nnz
+        return options
+
+    def _reject(self, code: int, detail: str):
+        """Record a refusal: no solution until an accepted update (which sets up afresh)."""
+        self._rejected = detail
+        self._solver = self._core = None
+        self._x = self._y = None
+        raise QpDataError(self.name, code, detail)
+
+    def _bounds(self, q, lower, upper, Px, Ax):
+        """The bounds clipped to +-OSQP_INFTY as OSQP does, after checking what it would refuse.
+
+        Raises:
+            QpDataError: non-finite q or matrix values, NaN bounds, or lower > upper after the
+                clipping (a bound beyond 1e30 on the wrong side, e.g. a state of 1e295 m).
+        """
+        if not np.all(np.isfinite(q)):
+            self._reject(0, 'q is not finite')
+        for label, values in (('P', Px), ('A', Ax)):
+            if values is not None and not np.all(np.isfinite(values)):
+                self._reject(0, f'the values of {label} are not finite')
+        lo = np.maximum(lower, -self._infinity)
+        up = np.minimum(upper, self._infinity)
+        bad = ~(lo <= up)  # NaN compares False
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            self._reject(0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]: lower above '
+                            f'upper once clipped to +-{self._infinity:g} (or NaN)')
+        return lo, up
+
+    def setup(self, P: sp.csc_matrix, q, A: sp.csc_matrix, lower, upper) -> None:
+        """Set the problem up once; P upper-triangular CSC, explicit zeros kept.
+
+        Raises:
+            QpDataError: data OSQP refuses (see `_bounds`; OSQP's own refusals too).
+        """
+        q = np.asarray(q, float)
+        lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float),
+                              P.data, A.data)
+        self._P, self._A = P.copy(), A.copy()
+        solver = self._osqp.OSQP()
+        try:
+            solver.setup(P=P, q=q, A=A, l=lo, u=up, **self._options())
+        except Exception as exc:  # noqa: BLE001 - OSQP raises ValueError or OSQPException(code)
+            code = exc.args[0] if exc.args and isinstance(exc.args[0], int) else 0
+            self._reject(code, f'setup refused: {type(exc).__name__}: {exc}')
+        self._solver = solver
+        self._core = getattr(solver, '_solver', None) if self._v1 else None
+        if self._core is not None and not hasattr(self._core, 'update_data_vec'):
+            self._core = None
+        self._rejected = None
 
     def update(self, q, lower, upper, Px=None, Ax=None) -> None:
-        """Update vectors and (optionally) matrix values, keeping the pattern."""
-        kwargs = {'q': q, 'l': lower, 'u': upper}
+        """Update vectors and (optionally) matrix values, keeping the pattern.
+
+        Raises:
+            QpDataError: the data is refused (by the checks of `_bounds` or by OSQP's exit
+                code); the solver then reports REJECTED until an update is accepted.
+        """
+        q = np.asarray(q, float)
+        lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float), Px, Ax)
         if Px is not None:
-            kwargs['Px'] = Px
+            self._P.data = np.array(Px, dtype=float)
         if Ax is not None:
-            kwargs['Ax'] = Ax
-        self._solver.update(**kwargs)
+            self._A.data = np.array(Ax, dtype=float)
+        if self._solver is None:
+            # after a refusal: set up afresh from the pattern and the last accepted values
+            self.setup(self._P, q, self._A, lo, up)
+            return
+        if self._core is None:  # OSQP 0.6: its update raises on bad data
+            kwargs = {'q': q, 'l': lo, 'u': up}
+            if Px is not None:
+                kwargs['Px'] = Px
+            if Ax is not None:
+                kwargs['Ax'] = Ax
+            try:
+                self._solver.update(**kwargs)
+            except (ValueError, RuntimeError) as exc:
+                self._reject(0, f'update refused: {exc}')
+            return
+        code = self._core.update_data_vec(q=q, l=lo, u=up)
+        if code:
+            self._reject(int(code), 'update of q, l, u refused')
+        if Px is not None or Ax is not None:
+            code = self._core.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+            if code:
+                self._reject(int(code), 'update of the matrix values refused (KKT matrix '
+                                        'not quasi-definite: P not convex?)')
 
     def solve(self) -> SolverResult:
-        """Solve, warm-started from the previous solution when there is one."""
+        """Solve, warm-started from the previous solution when there is one.
+
+        Returns REJECTED (no solution) when the last setup or update was refused.
+        """
+        if self._solver is None:
+            detail = self._rejected or 'not set up'
+            return SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), detail)
         if self._x is not None and self.settings.warm_start:
             self._solver.warm_start(x=self._x, y=self._y)
         start = time.perf_counter()
-        res = self._solver.solve(raise_error=False) if self._v1 else self._solver.solve()
-        elapsed = time.perf_counter() - start
-        info = res.info
+        if self._core is not None:
+            # the compiled solver directly: the wrapper's result namespace costs ~10 us a tick
+            self._core.solve()
+            elapsed = time.perf_counter() - start
+            info = self._core.info
+            res_x, res_y = self._core.solution.x, self._core.solution.y
+        else:
+            res = self._solver.solve(raise_error=False) if self._v1 else self._solver.solve()
+            elapsed = time.perf_counter() - start
+            info, res_x, res_y = res.info, res.x, res.y
         status_val = int(info.status_val)
         detail = str(info.status)
         # OSQP codes (0.6 and 1.x agree): 1 solved, 2 solved inaccurate, 3/4 primal infeasible,
         # 5/6 dual infeasible, -2 (0.6) / 7 (1.x) max iterations, others: failure.
-        finite = res.x is not None and bool(np.all(np.isfinite(res.x)))
+        finite = res_x is not None and bool(np.all(np.isfinite(res_x)))
         solved = status_val == 1 and finite
         # Reaching max_iter counts as a (reduced-accuracy) solution only when the iterate is
         # nearly primal feasible (residual under 1 mm); otherwise it is a failure.
@@ -129,9 +227,9 @@ class OsqpSolver:
             'max' in detail.lower() and finite
             and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3)
         if solved or inaccurate:
-            x = np.array(res.x)
+            x = np.array(res_x)
             self._x = x
-            self._y = np.array(res.y)
+            self._y = np.array(res_y)
             status = SolveStatus.SOLVED if solved else SolveStatus.INACCURATE
             objective = float(info.obj_val)
         else:

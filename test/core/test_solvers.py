@@ -1,0 +1,89 @@
+"""The QP solver interface: refused data is an error status, never a stale solution (D8)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from ismpc_core.errors import IsmpcError, QpDataError
+from ismpc_core.planner import GaitPlanner
+from ismpc_core.solvers import OsqpSolver, SolveStatus
+from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
+
+
+def box_qp(solver, centre):
+    """min ||x - centre||^2 s.t. -1 <= x <= 1 (solution: centre clipped to the box)."""
+    P = sp.triu(sp.csc_matrix(2.0 * np.eye(2)), format='csc')
+    A = sp.csc_matrix(np.eye(2))
+    solver.setup(P, -2.0 * np.asarray(centre, float), A, -np.ones(2), np.ones(2))
+    return solver
+
+
+def test_osqp_solves_the_box_qp():
+    result = box_qp(OsqpSolver(), [0.5, 3.0]).solve()
+    assert result.status is SolveStatus.SOLVED
+    np.testing.assert_allclose(result.x, [0.5, 1.0], atol=1e-3)
+
+
+@pytest.mark.parametrize('q, lower, upper', [
+    # a state of 1e295 m (the D8 push): bounds beyond OSQP's infinity (1e30), lower above
+    # upper once OSQP clips them
+    (np.zeros(2), np.array([1e300, -1.0]), np.array([1e300, 1.0])),
+    (np.zeros(2), np.array([-1.0, -1.0]), np.array([np.nan, 1.0])),
+    (np.array([np.inf, 0.0]), -np.ones(2), np.ones(2)),
+])
+def test_refused_update_is_rejected_not_the_previous_solution(q, lower, upper):
+    solver = box_qp(OsqpSolver(), [0.5, 0.25])
+    assert solver.solve().status is SolveStatus.SOLVED
+    with pytest.raises(QpDataError) as info:
+        solver.update(q, lower, upper)
+    assert isinstance(info.value, IsmpcError) and info.value.solver == 'osqp'
+    result = solver.solve()
+    assert result.status is SolveStatus.REJECTED
+    assert result.x is None
+    # the next accepted update is solved afresh, on its own data
+    solver.update(-2.0 * np.array([-0.2, 0.7]), -np.ones(2), np.ones(2))
+    result = solver.solve()
+    assert result.status is SolveStatus.SOLVED
+    np.testing.assert_allclose(result.x, [-0.2, 0.7], atol=1e-3)
+
+
+def test_exit_code_of_a_refused_matrix_update_is_checked():
+    # P = diag(-1, 1) passes the finiteness check but OSQP refuses its KKT matrix (exit code
+    # 1, which OSQP's Python wrapper drops): the solver must not solve the old problem
+    solver = box_qp(OsqpSolver(), [0.5, 0.25])
+    assert solver.solve().status is SolveStatus.SOLVED
+    with pytest.raises(QpDataError) as info:
+        solver.update(np.zeros(2), -np.ones(2), np.ones(2), Px=np.array([-1.0, 1.0]))
+    assert info.value.code != 0
+    assert solver.solve().status is SolveStatus.REJECTED
+
+
+def test_refused_setup_is_rejected():
+    solver = OsqpSolver()
+    with pytest.raises(QpDataError):
+        P = sp.triu(sp.csc_matrix(np.eye(2)), format='csc')
+        solver.setup(P, np.zeros(2), sp.csc_matrix(np.eye(2)), np.array([2.0, 0.0]),
+                     np.array([1.0, 1.0]))
+    assert solver.solve().status is SolveStatus.REJECTED
+
+
+def test_planner_never_reports_ok_after_a_1e300_newton_push():
+    # D8: a push of 1e300 N for 0.1 s on the LIP (5.3 kg). Before the fix OSQP refused every
+    # update, the stale plan was returned and the planner said OK for 110 ticks.
+    planner = GaitPlanner()
+    planner.reset(0.0, np.zeros(2))
+    com, vel = np.zeros(2), np.zeros(2)
+    statuses, messages = [], []
+    for k in range(130):
+        if k == 100:
+            vel = vel + np.array([0.0, -1e300 * 0.1 / 5.3])
+        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, 0.0)),
+                           k * 0.01)
+        statuses.append(out.status)
+        messages.append(out.message)
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+    assert all(s is PlannerStatus.OK for s in statuses[:100])
+    after = statuses[100:]
+    assert PlannerStatus.OK not in after and PlannerStatus.INACCURATE not in after
+    assert after[0] is PlannerStatus.FALLBACK and after[-1] is PlannerStatus.STOPPED
+    assert 'QP rejected' in messages[100]
