@@ -14,6 +14,8 @@ class SquaredNorm(CostTerm):
         name: term name.
     """
 
+    constant_values = True
+
     def __init__(self, blocks, weight: float = 1.0, name: str = 'squared_norm'):
         self.blocks = tuple(blocks)
         self.weight = float(weight)
@@ -39,6 +41,7 @@ class ZmpCentreCost(CostTerm):
     """
 
     name = 'zmp_centre'
+    constant_values = True
 
     def __init__(self, weight: float, z_blocks=('zx', 'zy')):
         self.weight = float(weight)
@@ -68,6 +71,7 @@ class FootstepRegularization(CostTerm):
     """
 
     name = 'footstep_regularization'
+    constant_values = True
 
     def __init__(self, weight: float, f_blocks=('fx', 'fy')):
         self.weight = float(weight)
@@ -95,6 +99,8 @@ class TargetCost(CostTerm):
         attribute: name of the ctx attribute holding the target (block-sized array).
         name: term name.
     """
+
+    constant_values = True
 
     def __init__(self, block: str, weight: float, attribute: str, name: str = 'target'):
         self.block = block

@@ -63,9 +63,14 @@ class VariableLayout:
 
 
 class Constraint:
-    """Base class of a constraint family producing rows  lower <= A_block x <= upper."""
+    """Base class of a constraint family producing rows  lower <= A_block x <= upper.
+
+    A family whose matrix values never change (`constant_values = True`) has them written into
+    the assembler's data array once; every tick only its bounds are taken from `values`.
+    """
 
     name = 'constraint'
+    constant_values = False
 
     def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray, int]:
         """Local row indices, absolute column indices of the non-zeros, and the row count."""
@@ -91,9 +96,14 @@ def shifted(n: int, per_sample: int = 1) -> np.ndarray:
 
 
 class CostTerm:
-    """Base class of a cost term 1/2 x'P_t x + q_t'x (P_t given by its upper triangle)."""
+    """Base class of a cost term 1/2 x'P_t x + q_t'x (P_t given by its upper triangle).
+
+    With `constant_values = True` the P values are taken once (only q is read every tick);
+    when every term is constant, P is built once and never re-sent to the solver.
+    """
 
     name = 'cost'
+    constant_values = False
 
     def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices (row <= col) of the P entries this term touches."""
@@ -180,6 +190,17 @@ class QpAssembler:
         self.A, self._a_map, self._a_nnz = _pattern(np.concatenate(a_rows) if a_rows else [],
                                                      np.concatenate(a_cols) if a_cols else [],
                                                      (self.m, n))
+        # invariant: A has no duplicate (row, col) (each row belongs to one constraint, which
+        # lists a column once per row), so every constraint owns the data slots
+        # _a_slots[i] and writes its values there directly (no bincount)
+        self._a_unique = self._a_map.size == self._a_nnz
+        self._a_slots, start = [], 0
+        for rows_i in a_rows:
+            self._a_slots.append(self._a_map[start:start + rows_i.size])
+            start += rows_i.size
+        self._p_constant = all(term.constant_values for term in self.costs)
+        self._Px_cache = None
+        self._Ax_base = None  # A data with the constant constraints' values in place
         d = np.ones(n)
         for block, scale in (variable_scale or {}).items():
             d[layout[block]] = float(scale)
@@ -209,30 +230,57 @@ class QpAssembler:
         self.last_u = None
 
     def build(self, ctx):
-        """Evaluate every term at ctx: (Px, q, Ax, l, u) in the fixed pattern."""
+        """Evaluate every term at ctx: (Px, q, Ax, l, u) in the fixed pattern.
+
+        Px is the sum over the terms' triplets mapped to P's data slots (duplicates summed);
+        with constant terms only it is computed on the first call and reused. A's values go
+        straight into each constraint's own data slots (see `_a_unique`); those of constant
+        constraints are written once.
+        """
         n = self.layout.size
-        p_vals = [np.zeros(n)]
         q = np.zeros(n)
-        for term in self.costs:
-            v, qt = term.values(ctx)
-            p_vals.append(np.asarray(v, dtype=float))
-            if qt is not None:
-                q += qt
-        Px = np.bincount(self._p_map, weights=np.concatenate(p_vals), minlength=self._p_nnz)
-        a_vals, lower, upper = [], [], []
-        for con in self.constraints:
-            v, lo, up = con.values(ctx)
-            a_vals.append(np.asarray(v, dtype=float))
-            lower.append(np.asarray(lo, dtype=float))
-            upper.append(np.asarray(up, dtype=float))
-        if a_vals:
+        if self._p_constant and self._Px_cache is not None:
+            for term in self.costs:
+                qt = term.values(ctx)[1]
+                if qt is not None:
+                    q += qt
+            Px = self._Px_cache
+        else:
+            p_vals = [np.zeros(n)]
+            for term in self.costs:
+                v, qt = term.values(ctx)
+                p_vals.append(np.asarray(v, dtype=float))
+                if qt is not None:
+                    q += qt
+            Px = np.bincount(self._p_map, weights=np.concatenate(p_vals),
+                             minlength=self._p_nnz)
+            if self._p_constant:
+                self._Px_cache = Px
+        if not self.constraints:
+            return Px, q, np.zeros(0), np.zeros(0), np.zeros(0)
+        lower, upper = [], []
+        if self._a_unique:
+            first = self._Ax_base is None
+            Ax = np.zeros(self._a_nnz) if first else self._Ax_base.copy()
+            for con, slots in zip(self.constraints, self._a_slots):
+                v, lo, up = con.values(ctx)
+                if first or not con.constant_values:
+                    Ax[slots] = v
+                lower.append(lo)
+                upper.append(up)
+            if first:
+                self._Ax_base = Ax.copy()
+        else:
+            a_vals = []
+            for con in self.constraints:
+                v, lo, up = con.values(ctx)
+                a_vals.append(np.asarray(v, dtype=float))
+                lower.append(lo)
+                upper.append(up)
             Ax = np.bincount(self._a_map, weights=np.concatenate(a_vals),
                              minlength=self._a_nnz)
-            lo = np.concatenate(lower)
-            up = np.concatenate(upper)
-        else:
-            Ax, lo, up = np.zeros(0), np.zeros(0), np.zeros(0)
-        return Px, q, Ax, lo, up
+        return (Px, q, Ax, np.concatenate(lower).astype(float, copy=False),
+                np.concatenate(upper).astype(float, copy=False))
 
     @property
     def warm_start_shift(self) -> tuple[np.ndarray, np.ndarray]:
@@ -249,13 +297,13 @@ class QpAssembler:
         """
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
-        if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
-                and not np.any(np.isnan(lo)) and not np.any(np.isnan(up))):
+        if not (np.isfinite(Px).all() and np.isfinite(q).all() and np.isfinite(Ax).all()
+                and not np.isnan(lo).any() and not np.isnan(up).any()):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
                                   'non-finite QP data')
             return QpSolution(result, None, build_time, self.rows)
-        if np.any(lo > up + 1e-12):
+        if (lo > up + 1e-12).any():
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.INFEASIBLE, 0, 0.0, float('nan'),
                                   'lower bound above upper bound')

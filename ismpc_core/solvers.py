@@ -121,15 +121,15 @@ class OsqpSolver:
             QpDataError: non-finite q or matrix values, NaN bounds, or lower > upper after the
                 clipping (a bound beyond 1e30 on the wrong side, e.g. a state of 1e295 m).
         """
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             self._reject(0, 'q is not finite')
         for label, values in (('P', Px), ('A', Ax)):
-            if values is not None and not np.all(np.isfinite(values)):
+            if values is not None and not np.isfinite(values).all():
                 self._reject(0, f'the values of {label} are not finite')
         lo = np.maximum(lower, -self._infinity)
         up = np.minimum(upper, self._infinity)
         bad = ~(lo <= up)  # NaN compares False
-        if np.any(bad):
+        if bad.any():
             i = int(np.flatnonzero(bad)[0])
             self._reject(0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]: lower above '
                             f'upper once clipped to +-{self._infinity:g} (or NaN)')
@@ -219,7 +219,7 @@ class OsqpSolver:
         detail = str(info.status)
         # OSQP codes (0.6 and 1.x agree): 1 solved, 2 solved inaccurate, 3/4 primal infeasible,
         # 5/6 dual infeasible, -2 (0.6) / 7 (1.x) max iterations, others: failure.
-        finite = res_x is not None and bool(np.all(np.isfinite(res_x)))
+        finite = res_x is not None and bool(np.isfinite(res_x).all())
         solved = status_val == 1 and finite
         # Reaching max_iter counts as a (reduced-accuracy) solution only when the iterate is
         # nearly primal feasible (residual under 1 mm); otherwise it is a failure.
@@ -227,9 +227,10 @@ class OsqpSolver:
             'max' in detail.lower() and finite
             and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3)
         if solved or inaccurate:
-            x = np.array(res_x)
+            # OSQP 1.x hands out fresh arrays (they own their data); 0.6 views its own
+            x = res_x if self._core is not None else np.array(res_x)
             self._x = x
-            self._y = np.array(res_y)
+            self._y = res_y if self._core is not None else np.array(res_y)
             status = SolveStatus.SOLVED if solved else SolveStatus.INACCURATE
             objective = float(info.obj_val)
         else:

@@ -50,13 +50,11 @@ class FootstepKinematics(Constraint):
     def values(self, ctx):
         kin = ctx.kinematics
         c, s = np.cos(kin.yaws), np.sin(kin.yaws)
-        vals = []
-        for m in range(self.S):
-            along, across = (c[m], s[m]), (-s[m], c[m])
-            for e in (along, across):
-                vals += [e[0], e[1]]
-                if m > 0:
-                    vals += [-e[0], -e[1]]
+        # per slot m the rows along = (c, s) and across = (-s, c), each on f_m and (m > 0)
+        # with the opposite sign on f_(m-1): the order of structure()
+        axes = np.stack([np.stack([c, s], axis=1), np.stack([-s, c], axis=1)], axis=1)
+        vals = np.concatenate([axes[0].reshape(-1),
+                               np.concatenate([axes[1:], -axes[1:]], axis=2).reshape(-1)])
         lower = np.array(kin.lower, dtype=float).reshape(self.S, 2)
         upper = np.array(kin.upper, dtype=float).reshape(self.S, 2)
         # slot 0: the predecessor is a constant, moved to the bounds
@@ -64,7 +62,7 @@ class FootstepKinematics(Constraint):
         shift = e0 @ np.asarray(kin.anchor, dtype=float)
         lower[0] += shift
         upper[0] += shift
-        return np.array(vals), lower.reshape(-1), upper.reshape(-1)
+        return vals, lower.reshape(-1), upper.reshape(-1)
 
     def violation(self, ctx, footsteps: np.ndarray) -> float:
         """Largest violation of the boxes by footstep values (S, 2) [m]."""

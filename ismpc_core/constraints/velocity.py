@@ -32,6 +32,7 @@ class VelocityAverage(Constraint):
     """
 
     name = 'velocity_average'
+    constant_values = True
 
     def __init__(self, g, u_blocks=('ux', 'uy'), v_block='v'):
         g = np.asarray(g, dtype=float)

@@ -23,6 +23,7 @@ class ZmpIntegration(Constraint):
     """
 
     name = 'zmp_integration'
+    constant_values = True
 
     def __init__(self, dt, horizon_steps, blocks=(('ux', 'zx'), ('uy', 'zy'))):
         self.dt = float(dt)
