@@ -82,7 +82,13 @@ from ismpc_core.gait import (
 from ismpc_core.lip import GRAVITY, LipModel, lip_transition
 from ismpc_core.mpc import prediction_matrices, steps_of
 from ismpc_core.qp import QpAssembler, VariableLayout
-from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus, make_solver
+from ismpc_core.solvers import (
+    SOLVER_NAMES,
+    OsqpSettings,
+    OsqpSolver,
+    SolveStatus,
+    make_solver,
+)
 from ismpc_core.stability import AnticipativeTail, PeriodicTail, StabilityConstraint, lambda_of
 from ismpc_core.types import (
     Phase,
@@ -146,7 +152,7 @@ class GaitPlannerConfig:
     max_yaw_rate: float = _param(0.6, 'saturation of |wz| [rad/s]', 0.0, 10.0)
     velocity_deadband: float = _param(1e-3, 'a reference below this (all components) means '
                                       'stop [m/s, rad/s]', 0.0, 1.0)
-    solver: str = _param('osqp', 'QP solver: osqp (default) or clarabel')
+    solver: str = _param('osqp', 'QP solver: osqp (default), clarabel or piqp')
     zmp_centre_weight: float = _param(0.0, 'weight of the ZMP-to-region-centre term (0 = '
                                       "the paper's cost)", 0.0, 1e9)
     recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
@@ -205,8 +211,9 @@ class GaitPlannerConfig:
                 <= self.lateral_distance_max):
             raise ConfigError('foot_separation', 'must lie in [lateral_distance_min, '
                                                  'lateral_distance_max]')
-        if self.solver not in ('osqp', 'clarabel'):
-            raise ConfigError('solver', f'unknown solver {self.solver!r}; use osqp or clarabel')
+        if self.solver not in SOLVER_NAMES:
+            raise ConfigError('solver', f'unknown solver {self.solver!r}; use one of '
+                                        f'{SOLVER_NAMES}')
 
     @classmethod
     def from_dict(cls, values: dict) -> 'GaitPlannerConfig':

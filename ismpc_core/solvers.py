@@ -121,18 +121,12 @@ class OsqpSolver:
             QpDataError: non-finite q or matrix values, NaN bounds, or lower > upper after the
                 clipping (a bound beyond 1e30 on the wrong side, e.g. a state of 1e295 m).
         """
-        if not np.isfinite(q).all():
-            self._reject(0, 'q is not finite')
-        for label, values in (('P', Px), ('A', Ax)):
-            if values is not None and not np.isfinite(values).all():
-                self._reject(0, f'the values of {label} are not finite')
         lo = np.maximum(lower, -self._infinity)
         up = np.minimum(upper, self._infinity)
-        bad = ~(lo <= up)  # NaN compares False
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            self._reject(0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]: lower above '
-                            f'upper once clipped to +-{self._infinity:g} (or NaN)')
+        try:
+            check_data(self.name, q, lo, up, Px, Ax)
+        except QpDataError as exc:
+            self._reject(0, f'{exc.detail} (OSQP clips the bounds to +-{self._infinity:g})')
         return lo, up
 
     def setup(self, P: sp.csc_matrix, q, A: sp.csc_matrix, lower, upper) -> None:
@@ -311,10 +305,165 @@ class ClarabelSolver:
         return SolverResult(None, status, int(sol.iterations), elapsed, float('nan'), text)
 
 
+def check_data(name: str, q, lower, upper, Px=None, Ax=None) -> None:
+    """Refuse QP data no solver can use: non-finite q or matrix values, NaN or crossed bounds.
+
+    Raises:
+        QpDataError: names the first bad entry.
+    """
+    if not np.isfinite(q).all():
+        raise QpDataError(name, 0, 'q is not finite')
+    for label, values in (('P', Px), ('A', Ax)):
+        if values is not None and not np.isfinite(values).all():
+            raise QpDataError(name, 0, f'the values of {label} are not finite')
+    bad = ~(lower <= upper)  # NaN compares False
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise QpDataError(name, 0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]')
+
+
+class PiqpSolver:
+    """PIQP (proximal interior point), optional: the solver of the paper's lab's IS-MPC code.
+
+    PIQP solves  min 1/2 x'Px + c'x  s.t.  Ax = b,  h_l <= Gx <= h_u.  The rows of our
+    l <= Ax <= u with l == u are its equalities, the others its G. That split is made at setup
+    with index maps into A's data (built once), so an update only gathers values; when a row
+    changes kind (a footstep slot falls out of use: its bounds become 0 = 0) the problem is set
+    up afresh. An interior-point method has no use for a warm start; it does not take one.
+
+    Args:
+        eps_abs: absolute tolerance (PIQP's eps_abs).
+        eps_rel: relative tolerance (PIQP's eps_rel).
+        max_iter: iteration limit.
+    """
+
+    name = 'piqp'
+
+    def __init__(self, eps_abs: float = 1e-6, eps_rel: float = 1e-6, max_iter: int = 250):
+        import piqp  # noqa: PLC0415 (optional dependency: pip install 'ismpc[solvers]')
+
+        for field_name, value in (('eps_abs', eps_abs), ('eps_rel', eps_rel)):
+            if not (0.0 < value < 1.0):
+                raise ConfigError(f'piqp.{field_name}', f'must be in (0, 1), got {value}')
+        if max_iter < 1:
+            raise ConfigError('piqp.max_iter', f'must be >= 1, got {max_iter}')
+        self._piqp = piqp
+        self.eps_abs, self.eps_rel, self.max_iter = eps_abs, eps_rel, int(max_iter)
+        self._solver = None
+        self._P = self._A = None
+        self._eq = None
+        self._rejected = None
+
+    def _split(self, A: sp.csc_matrix, eq: np.ndarray):
+        """A[eq] and A[~eq] with the maps from A's data slots to theirs."""
+        marker = A.copy()
+        marker.data = np.arange(1, A.nnz + 1, dtype=float)  # +1: no explicit zero is dropped
+        parts = []
+        for rows in (eq, ~eq):
+            block = marker[np.flatnonzero(rows)].tocsc()
+            block.sort_indices()
+            slots = block.data.astype(np.int64) - 1
+            block.data = A.data[slots]
+            parts.append((block, slots))
+        return parts
+
+    def _setup(self, q, lower, upper) -> None:
+        piqp = self._piqp
+        eq = lower == upper
+        (self._A_eq, self._eq_slots), (self._G, self._in_slots) = self._split(self._A, eq)
+        self._eq = eq
+        solver = piqp.SparseSolver()
+        settings = solver.settings
+        settings.eps_abs, settings.eps_rel = self.eps_abs, self.eps_rel
+        settings.max_iter = self.max_iter
+        settings.verbose = False
+        try:
+            solver.setup(self._P, q, self._A_eq, upper[eq], self._G, lower[~eq], upper[~eq])
+        except Exception as exc:  # noqa: BLE001 - PIQP raises ValueError/RuntimeError
+            self._solver = None
+            self._rejected = f'setup refused: {type(exc).__name__}: {exc}'
+            raise QpDataError(self.name, 0, self._rejected) from exc
+        self._solver = solver
+        self._rejected = None
+
+    def setup(self, P, q, A, lower, upper) -> None:
+        """Set the problem up; P upper-triangular CSC, explicit zeros kept.
+
+        Raises:
+            QpDataError: unusable data (see `check_data`).
+        """
+        q, lower, upper = (np.asarray(v, dtype=float) for v in (q, lower, upper))
+        self._P, self._A = P.copy(), A.copy()
+        self._guard(q, lower, upper, P.data, A.data)
+        self._setup(q, lower, upper)
+
+    def _guard(self, q, lower, upper, Px, Ax):
+        try:
+            check_data(self.name, q, lower, upper, Px, Ax)
+        except QpDataError as exc:
+            self._solver = None
+            self._rejected = exc.detail
+            raise
+
+    def update(self, q, lower, upper, Px=None, Ax=None) -> None:
+        """Update vectors and matrix values (same pattern).
+
+        Raises:
+            QpDataError: unusable data; `solve` then reports REJECTED until an update is
+                accepted.
+        """
+        q, lower, upper = (np.asarray(v, dtype=float) for v in (q, lower, upper))
+        self._guard(q, lower, upper, Px, Ax)
+        if Px is not None:
+            self._P.data = np.array(Px, dtype=float)
+        if Ax is not None:
+            self._A.data = np.array(Ax, dtype=float)
+        eq = lower == upper
+        if self._solver is None or not np.array_equal(eq, self._eq):
+            self._setup(q, lower, upper)
+            return
+        kwargs = {'c': q, 'b': upper[eq], 'h_l': lower[~eq], 'h_u': upper[~eq]}
+        if Px is not None:
+            kwargs['P'] = self._P
+        if Ax is not None:
+            self._A_eq.data = self._A.data[self._eq_slots]
+            self._G.data = self._A.data[self._in_slots]
+            kwargs['A'], kwargs['G'] = self._A_eq, self._G
+        try:
+            self._solver.update(**kwargs)
+        except Exception as exc:  # noqa: BLE001
+            self._solver = None
+            self._rejected = f'update refused: {type(exc).__name__}: {exc}'
+            raise QpDataError(self.name, 0, self._rejected) from exc
+
+    def solve(self) -> SolverResult:
+        """Solve (REJECTED, no solution, when the last setup or update was refused)."""
+        if self._solver is None:
+            return SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
+                                self._rejected or 'not set up')
+        piqp = self._piqp
+        start = time.perf_counter()
+        status = self._solver.solve()
+        elapsed = time.perf_counter() - start
+        info = self._solver.result.info
+        text = str(status)
+        if status == piqp.PIQP_SOLVED:
+            x = np.array(self._solver.result.x)
+            if np.isfinite(x).all():
+                return SolverResult(x, SolveStatus.SOLVED, int(info.iter), elapsed,
+                                    float(info.primal_obj), text)
+        infeasible = status in (piqp.PIQP_PRIMAL_INFEASIBLE, piqp.PIQP_DUAL_INFEASIBLE)
+        return SolverResult(None, SolveStatus.INFEASIBLE if infeasible else SolveStatus.FAILED,
+                            int(info.iter), elapsed, float('nan'), text)
+
+
+SOLVER_NAMES = ('osqp', 'clarabel', 'piqp')
+
+
 def available_solvers() -> list[str]:
     """Names of the solvers importable here."""
     names = []
-    for name in ('osqp', 'clarabel'):
+    for name in SOLVER_NAMES:
         try:
             make_solver(name)
         except ImportError:
@@ -324,7 +473,7 @@ def available_solvers() -> list[str]:
 
 
 def make_solver(name: str = 'osqp', **settings):
-    """Solver factory: 'osqp' (default) or 'clarabel' (optional import).
+    """Solver factory: 'osqp' (default), 'clarabel' or 'piqp' (optional imports).
 
     Raises:
         ConfigError: unknown name.
@@ -334,4 +483,6 @@ def make_solver(name: str = 'osqp', **settings):
         return OsqpSolver(OsqpSettings(**settings))
     if name == 'clarabel':
         return ClarabelSolver(**settings)
-    raise ConfigError('solver', f'unknown QP solver {name!r}; available: osqp, clarabel')
+    if name == 'piqp':
+        return PiqpSolver(**settings)
+    raise ConfigError('solver', f'unknown QP solver {name!r}; use one of {SOLVER_NAMES}')

@@ -1,12 +1,14 @@
 """The QP solver interface: refused data is an error status, never a stale solution (D8)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 from ismpc_core.errors import IsmpcError, QpDataError
 from ismpc_core.planner import GaitPlanner
-from ismpc_core.solvers import OsqpSolver, SolveStatus
+from ismpc_core.solvers import OsqpSolver, SolveStatus, available_solvers, make_solver
 from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
 
 
@@ -87,3 +89,37 @@ def test_planner_never_reports_ok_after_a_1e300_newton_push():
     assert PlannerStatus.OK not in after and PlannerStatus.INACCURATE not in after
     assert after[0] is PlannerStatus.FALLBACK and after[-1] is PlannerStatus.STOPPED
     assert 'QP rejected' in messages[100]
+
+
+@pytest.mark.parametrize('name', [n for n in available_solvers() if n != 'osqp'])
+def test_other_backends_solve_the_box_qp_and_refuse_bad_data(name):
+    solver = box_qp(make_solver(name), [0.5, 3.0])
+    result = solver.solve()
+    assert result.status is SolveStatus.SOLVED
+    np.testing.assert_allclose(result.x, [0.5, 1.0], atol=1e-5)
+    if name == 'piqp':  # same contract as OSQP: refused data, then REJECTED, then afresh
+        with pytest.raises(QpDataError):
+            solver.update(np.zeros(2), np.array([2.0, -1.0]), np.ones(2))
+        assert solver.solve().status is SolveStatus.REJECTED
+        solver.update(-2.0 * np.array([-0.2, 0.7]), -np.ones(2), np.ones(2))
+        np.testing.assert_allclose(solver.solve().x, [-0.2, 0.7], atol=1e-5)
+
+
+@pytest.mark.skipif('piqp' not in available_solvers(), reason='piqp not installed')
+def test_gait_planner_on_piqp_matches_clarabel():
+    # the same planner through the same interface on PIQP: every tick solved, and the
+    # closed loop equal to the interior-point reference (Clarabel) to 1e-4 m
+    from dataclasses import replace
+
+    from ismpc_core.scenario import load_scenario
+    from ismpc_core.sim.lip_walk import planner_config_for, run_lip_walk
+    path = Path(__file__).resolve().parents[2] / 'config' / 'scenarios' / 'direction_change.yaml'
+    scenario = replace(load_scenario(path), duration=4.0)
+    logs = {}
+    for name in ('piqp', 'clarabel'):
+        if name not in available_solvers():
+            pytest.skip(f'{name} not installed')
+        config = replace(planner_config_for(scenario), solver=name)
+        logs[name] = run_lip_walk(scenario, config, snapshot_every=0)
+        assert np.all(logs[name].status == int(PlannerStatus.OK))
+    assert np.max(np.abs(logs['piqp'].com - logs['clarabel'].com)) < 1e-4
