@@ -341,10 +341,19 @@ class QpAssembler:
         x = None if result.x is None else result.x * self.scale
         return QpSolution(result, x, build_time, self.rows)
 
-    def matrices(self):
-        """(P, q, A, l, u) of the last build as scipy matrices (for tests and debugging)."""
+    def matrices(self, scaled: bool = False):
+        """(P, q, A, l, u) of the last build as scipy matrices (for tests and benchmarks).
+
+        Args:
+            scaled: the problem in the solver's variables v = x / d (what the solver was
+                given: P -> D P D, q -> D q, A -> A D), instead of the problem in x.
+        """
         P = self.P.copy()
-        P.data = np.array(self.last_Px)
         A = self.A.copy()
+        if scaled:
+            P.data = self.last_Px * self._p_scale
+            A.data = self.last_Ax * self._a_scale
+            return P, self.last_q * self.scale, A, self.last_l.copy(), self.last_u.copy()
+        P.data = np.array(self.last_Px)
         A.data = np.array(self.last_Ax)
         return P, self.last_q, A, self.last_l, self.last_u
