@@ -9,15 +9,26 @@ handing commands over, collecting the sample and building its messages (with
 `--in-process` the bridge's share includes the physics stepping). Publishing (serialise,
 record, enqueue) and delivery (deserialise) are the runtime's and are counted separately from
 the runtime's own statistics. The real-time factor is printed for the whole `run_walk` call
-(start-up, the loop, bag close and analysis) and for the closed loop alone.
+(start-up, the loop, bag close and analysis) and for the closed loop alone (summary.json's
+`real_time_factor`). CPU is given per process: this one (the nodes, the runtime, recording)
+and the physics child, and their sum per simulated second; the per-node shares are of this
+process's CPU. The load average before and after is printed with the numbers, since the
+machine's other work slows the wall clock (not the CPU figures).
 
     python benchmarks/closed_loop_split.py [--scenario config/scenarios/straight.yaml]
-        [--in-process]
+        [--in-process] [--json FILE]
+
+--json FILE writes the same numbers: {"scenario", "simulated_seconds", "wall_seconds",
+"real_time_factor", "loop_real_time_factor", "cpu_seconds": {"this_process",
+"physics_process", "total_per_sim_second"}, "nodes": {name: {"cpu_seconds", "wall_seconds",
+"cpu_ms_per_sim_second"}}, "runtime": {...}, "machine_speed", "load_average", "fell"}.
 """
 
 import argparse
 import collections
 import functools
+import json
+import os
 from pathlib import Path
 import tempfile
 import time
@@ -71,6 +82,7 @@ def main() -> int:
     parser.add_argument('--scenario', default=str(REPO / 'config/scenarios/straight.yaml'))
     parser.add_argument('--in-process', action='store_true',
                         help='the physics in this process (nao_sim_bridge physics_process false)')
+    parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
     args = parser.parse_args()
     totals = collections.defaultdict(lambda: [0.0, 0.0])
     _instrument(totals)
@@ -93,6 +105,7 @@ def main() -> int:
         runtimes.append(self)
     Runtime.__init__ = keep
     scenario = load_scenario(args.scenario)
+    load_before = load_average()
     speed_before = machine_speed()
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
@@ -101,32 +114,62 @@ def main() -> int:
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     sim = summary['duration']
     speed_after = machine_speed()
+    load_after = load_average()
+    physics = worker_cpu[-1] if worker_cpu and worker_cpu[-1] > 0.0 else 0.0
+    print(f'load average before / after: {load_before} / {load_after}')
     print(f'machine speed: a reference Python loop took {speed_before:.2f} s before the run and '
           f'{speed_after:.2f} s after (lower is faster; compare runs by it)')
     stats = runtimes[-1].stats if runtimes else {}
-    print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall ({cpu:.1f} s CPU): '
-          f'real-time factor {sim / wall:.2f} (wall), {sim / cpu:.2f} (CPU); '
-          f'fell: {summary["fell"]}')
+    print(f'{args.scenario}: {sim:.1f} s simulated in {wall:.1f} s wall: real-time factor '
+          f'{sim / wall:.2f}; fell: {summary["fell"]}')
     print(f'closed loop alone (summary.json: no start-up, bag close or analysis): '
           f'{summary["loop_seconds"]:.1f} s wall, real-time factor '
           f'{summary["real_time_factor"]:.2f}; start-up {summary["startup_seconds"]:.1f} s')
-    if worker_cpu and worker_cpu[-1] > 0.0:
-        print(f'physics process: {worker_cpu[-1]:.1f} s CPU ({1e3 * worker_cpu[-1] / sim:.1f} ms '
-              'per sim s: stepping, contacts, sensors), in parallel with this process')
-    print(f'{"node":18s} {"CPU s":>7s} {"% CPU":>6s} {"ms per sim s":>13s}')
+    print(f'CPU: this process {cpu:.1f} s ({1e3 * cpu / sim:.0f} ms per sim s), physics '
+          f'process {physics:.1f} s ({1e3 * physics / sim:.0f} ms per sim s'
+          + (', in parallel with this one)' if physics else ': in this process)')
+          + f'; together {(cpu + physics) / sim:.2f} s per sim s')
+    print(f'{"node":18s} {"CPU s":>7s} {"% of this process":>18s} {"ms per sim s":>13s}')
     accounted = 0.0
-    for node, (c, _) in sorted(totals.items(), key=lambda kv: -kv[1][0]):
+    nodes = {}
+    for node, (c, w) in sorted(totals.items(), key=lambda kv: -kv[1][0]):
         accounted += c
-        print(f'{node:18s} {c:7.2f} {100 * c / cpu:5.1f}% {1e3 * c / sim:13.1f}')
+        nodes[node] = {'cpu_seconds': c, 'wall_seconds': w, 'cpu_ms_per_sim_second': 1e3 * c / sim}
+        print(f'{node:18s} {c:7.2f} {100 * c / cpu:17.1f}% {1e3 * c / sim:13.1f}')
     pub = stats.get('publish_seconds', 0.0)
     dlv = stats.get('deliver_seconds', 0.0)
-    print(f'{"runtime publish":18s} {pub:7.2f} {100 * pub / cpu:5.1f}%  '
+    print(f'{"runtime publish":18s} {pub:7.2f} {100 * pub / cpu:17.1f}%  '
           f'(inside the callbacks above: serialise, record, enqueue)')
-    print(f'{"runtime deliver":18s} {dlv:7.2f} {100 * dlv / cpu:5.1f}%  (deserialise)')
+    print(f'{"runtime deliver":18s} {dlv:7.2f} {100 * dlv / cpu:17.1f}%  (deserialise)')
     rest = cpu - accounted - dlv
-    print(f'{"other":18s} {rest:7.2f} {100 * rest / cpu:5.1f}%  '
+    print(f'{"other":18s} {rest:7.2f} {100 * rest / cpu:17.1f}%  '
           f'(scheduling, bag close, analysis, start-up)')
+    if args.json:
+        result = {
+            'scenario': str(args.scenario), 'physics_in_process': bool(args.in_process),
+            'simulated_seconds': sim, 'wall_seconds': wall, 'real_time_factor': sim / wall,
+            'loop_seconds': summary['loop_seconds'],
+            'loop_real_time_factor': summary['real_time_factor'],
+            'startup_seconds': summary['startup_seconds'], 'fell': summary['fell'],
+            'cpu_seconds': {'this_process': cpu, 'physics_process': physics,
+                            'total_per_sim_second': (cpu + physics) / sim},
+            'nodes': nodes,
+            'runtime': {'publish_seconds': pub, 'deliver_seconds': dlv, 'other_seconds': rest},
+            'machine_speed': {'before_seconds': speed_before, 'after_seconds': speed_after},
+            'load_average': {'before': load_before, 'after': load_after},
+        }
+        with open(args.json, 'w') as f:
+            json.dump(result, f, indent=2)
+        print(f'wrote {args.json}')
     return 0
+
+
+def load_average() -> str:
+    """The 1, 5 and 15 min load averages as text ('n/a' where the OS has none)."""
+    try:
+        return ' '.join(f'{v:.2f}' for v in os.getloadavg())
+    except OSError:
+        return 'n/a'
 
 
 if __name__ == '__main__':
