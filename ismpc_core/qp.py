@@ -297,8 +297,10 @@ class QpAssembler:
         """
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
-        if not (np.isfinite(Px).all() and np.isfinite(q).all() and np.isfinite(Ax).all()
-                and not np.isnan(lo).any() and not np.isnan(up).any()):
+        cached_P = Px is self._Px_cache and self._sent_Px is not None
+        if not ((cached_P or np.isfinite(Px).all()) and np.isfinite(q).all()
+                and np.isfinite(Ax).all() and not np.isnan(lo).any()
+                and not np.isnan(up).any()):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
                                   'non-finite QP data')
@@ -309,7 +311,9 @@ class QpAssembler:
                                   'lower bound above upper bound')
             return QpSolution(result, None, build_time, self.rows)
         self.last_Px, self.last_q, self.last_Ax, self.last_l, self.last_u = Px, q, Ax, lo, up
-        sPx, sq, sAx = Px * self._p_scale, q * self.scale, Ax * self._a_scale
+        # a cached (constant) P was scaled and sent before: the same array goes again
+        sPx = self._sent_Px if cached_P else Px * self._p_scale
+        sq, sAx = q * self.scale, Ax * self._a_scale
         try:
             if not self._ready:
                 P = self.P.copy()
@@ -321,7 +325,8 @@ class QpAssembler:
             else:
                 # matrices are re-sent only when their values changed: a matrix update makes
                 # OSQP refactor its KKT system, a vector update does not
-                same_P = self._sent_Px is not None and np.array_equal(sPx, self._sent_Px)
+                same_P = cached_P or (self._sent_Px is not None
+                                      and np.array_equal(sPx, self._sent_Px))
                 same_A = self._sent_Ax is not None and np.array_equal(sAx, self._sent_Ax)
                 self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
                                    Ax=None if same_A else sAx)

@@ -102,10 +102,10 @@ class ZmpRegion(Constraint):
         N, S = self.N, self.S
         c, s = np.cos(reg.yaws), np.sin(reg.yaws)
         # box axes per sample: e1 = (c, s), e2 = (-s, c); shape (N, 2 rows, 2 comps)
-        axes = np.stack([np.stack([c, s], axis=1), np.stack([-s, c], axis=1)], axis=1)
         per_row = 2 + 2 * S
         vals = np.empty((N, 2, per_row))
-        vals[:, :, 0:2] = axes
+        vals[:, 0, 0], vals[:, 0, 1], vals[:, 1, 0], vals[:, 1, 1] = c, s, -s, c
+        axes = vals[:, :, 0:2]
         if S:
             W = reg.weights
             vals[:, :, 2:2 + S] = -W[:, None, :] * axes[:, :, 0:1]
