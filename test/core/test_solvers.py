@@ -123,3 +123,25 @@ def test_gait_planner_on_piqp_matches_clarabel():
         logs[name] = run_lip_walk(scenario, config, snapshot_every=0)
         assert np.all(logs[name].status == int(PlannerStatus.OK))
     assert np.max(np.abs(logs['piqp'].com - logs['clarabel'].com)) < 1e-4
+
+
+@pytest.mark.skipif('clarabel' not in available_solvers(), reason='clarabel not installed')
+def test_condensed_planner_qp_has_the_sparse_optimum():
+    # `ismpc bench --backends` compares against the condensed (dense) formulation: it must be
+    # the same problem, i.e. its optimum mapped back (x = T y + t) is the sparse one's
+    from ismpc_ros.commands.bench import _Condensed, _planner_qps
+    qps, planner = _planner_qps(60, 5)
+    P, q, A, lower, upper = qps[-1]
+    sparse = make_solver('clarabel', tol=1e-10)
+    sparse.setup(P, q, A, lower, upper)
+    x = sparse.solve().x
+    condensed = _Condensed(planner.qp, P, A)
+    Pc, qc, Ac, lc, uc, t = condensed.form(P, q, A, lower, upper)
+    Pp, Ap = condensed.pattern(lc.size)
+    Pp.data, Ap.data = Pc, Ac
+    dense = make_solver('clarabel', tol=1e-10)
+    dense.setup(Pp, qc, Ap, lc, uc)
+    y = dense.solve().x
+    x_dense = condensed.T @ y + t
+    z = np.concatenate([planner.layout.index(b) for b in ('zx', 'zy', 'ux', 'uy')])
+    np.testing.assert_allclose(x_dense[z], x[z], atol=1e-6)
