@@ -410,7 +410,7 @@ class GaitPlanner:
         nu = config.velocity_average_samples
         self._vel_a = phi[:nu, 1, :].mean(axis=0)        # (3,) on (x_c, xdot_c, x_z)
         self._vel_g = gamma[:nu, 1, :].mean(axis=0)      # (N,)
-        self.region = ZmpRegion(N, S)
+        self.region = ZmpRegion(N, S, slot_period=self.n_step)
         self.kinematics = FootstepKinematics(S)
         costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity'),
                  TargetCost('v', config.velocity_weight, 'velocity_reference', 'velocity')]

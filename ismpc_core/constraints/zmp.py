@@ -8,6 +8,7 @@ so the QP grows linearly with the horizon.
 
 import numpy as np
 
+from ismpc_core.errors import PlanError
 from ismpc_core.qp import Constraint, VariableLayout, shifted
 
 
@@ -67,21 +68,42 @@ class ZmpRegion(Constraint):
     Reads ctx.regions: an object with `centres` (N, 2), `yaws` (N,), `weights` (N, S) or None,
     `half_sizes` (N, 2) (box half sides along its own x and y) [m].
 
+    Sparsity: row j couples z_j with every slot m that can carry sample j's region. Slot m
+    lands at the earliest at sample 1 + m P (P = `slot_period`, the samples per step: slot 0 is
+    the first touchdown after t_k, later ones follow every P samples), and sample j's region
+    is a blend of the supports landed by then, so W_jm = 0 for m > (j - 1) // P (j = 1..N).
+    With slot_period given only those slots are in the pattern: about half of the N S
+    entries of the full pattern, which at long horizons is most of the QP's non-zeros. A
+    weight outside it is refused (it would silently be dropped).
+
     Args:
         horizon_steps: N.
         n_footsteps: S, number of footstep variables per axis (0 for assigned plans).
         z_blocks: ZMP sample blocks (x, y).
         f_blocks: footstep blocks (x, y) when S > 0.
+        slot_period: P [samples] (None: every slot in every row).
     """
 
     name = 'zmp_region'
 
     def __init__(self, horizon_steps, n_footsteps=0, z_blocks=('zx', 'zy'),
-                 f_blocks=('fx', 'fy')):
+                 f_blocks=('fx', 'fy'), slot_period=None):
         self.N = int(horizon_steps)
         self.S = int(n_footsteps)
         self.z_blocks = z_blocks
         self.f_blocks = f_blocks
+        N, S = self.N, self.S
+        # band[i, m]: slot m may weigh on sample i + 1 (i = 0..N-1)
+        if slot_period is None:
+            self._band = np.ones((N, S), dtype=bool)
+        else:
+            self._band = np.arange(S)[None, :] <= (np.arange(N) // int(slot_period))[:, None]
+        self._full_band = bool(self._band.all())
+        # kept entries of the full per-row layout [z_x, z_y, f_x(0..S-1), f_y(0..S-1)]
+        keep = np.ones((N, 2, 2 + 2 * S), dtype=bool)
+        keep[:, :, 2:2 + S] = self._band[:, None, :]
+        keep[:, :, 2 + S:] = self._band[:, None, :]
+        self._keep = keep.reshape(-1)
 
     def structure(self, layout: VariableLayout):
         N, S = self.N, self.S
@@ -95,9 +117,14 @@ class ZmpRegion(Constraint):
             fx, fy = (layout.index(b) for b in self.f_blocks)
             cols[:, :, 2:2 + S] = fx[None, None, :]
             cols[:, :, 2 + S:] = fy[None, None, :]
-        return rows, cols.reshape(-1), 2 * N
+        return rows[self._keep], cols.reshape(-1)[self._keep], 2 * N
 
     def values(self, ctx):
+        """Non-zeros in the order of structure(), and the bounds.
+
+        Raises:
+            PlanError: a region weight outside the band of the pattern (see the class).
+        """
         reg = ctx.regions
         N, S = self.N, self.S
         c, s = np.cos(reg.yaws), np.sin(reg.yaws)
@@ -108,12 +135,17 @@ class ZmpRegion(Constraint):
         axes = vals[:, :, 0:2]
         if S:
             W = reg.weights
+            if not self._full_band and W[~self._band].any():
+                raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
+                                'by its sample (outside the sparsity pattern)')
             vals[:, :, 2:2 + S] = -W[:, None, :] * axes[:, :, 0:1]
             vals[:, :, 2 + S:] = -W[:, None, :] * axes[:, :, 1:2]
         mid = np.einsum('nrc,nc->nr', axes, reg.centres)
         lower = mid - reg.half_sizes
         upper = mid + reg.half_sizes
-        return vals.reshape(-1), lower.reshape(-1), upper.reshape(-1)
+        flat = vals.reshape(-1)
+        return (flat if self._full_band else flat[self._keep]), lower.reshape(-1), \
+            upper.reshape(-1)
 
     def row_shift(self, n_rows):
         return shifted(n_rows, per_sample=2)

@@ -12,9 +12,13 @@ code before the QP assembly was made faster. It holds, tick by tick, the closed 
   landed footsteps.
 
 The comparison allows the solver's tolerance: OSQP stops at eps_abs = eps_rel = 1e-4 in both
-schemes, which bounds the ZMP error of one solve to about 1e-4 m; the loop carries it on, so
-positions are compared to 1e-3 m and statuses exactly. A refactor that keeps the QP data
-bit-identical reproduces the trace exactly; one that reorders a sum may move the last digits.
+schemes, which bounds the ZMP error of one solve to about 1e-4 m, so positions are compared to
+1e-4 m and statuses exactly. (That is tight enough to catch a tolerance of 1e-3 instead of
+1e-4, or a ZMP square 1 % smaller: both move the straight walk by more than 1e-4 m.) A refactor that keeps the QP data
+bit-identical reproduces the trace exactly; one that changes the sparsity pattern (OSQP then
+orders its factorisation differently) moves the last digits. After the 25 N push the LIP,
+no longer controlled, diverges exponentially and so does any such difference: there positions
+are compared while the stored CoM is within 0.5 m of the ZMP.
 
     PYTHONPATH=. python test/core/test_planner_trace.py    # rewrite the trace (only on purpose)
 """
@@ -33,7 +37,8 @@ from ismpc_core.sim.lip_walk import run_lip_walk
 
 REPO = Path(__file__).resolve().parents[2]
 TRACE = Path(__file__).resolve().parent / 'data' / 'planner_trace.npz'
-POSITION_TOLERANCE = 1e-3   # [m]
+POSITION_TOLERANCE = 1e-4   # [m]
+DIVERGED = 0.5              # [m] CoM-ZMP distance: the pendulum has fallen (as closed_loop's)
 
 ASSIGNED_CASES = [('periodic', 0.6), ('periodic', 0.9), ('anticipative', 0.6)]
 PLANNER_SCENARIOS = ['straight', 'direction_change', 'walk_and_stop', 'turn_in_place',
@@ -80,10 +85,22 @@ def stored():
         return dict(data)
 
 
+def _bounded_ticks(stored, prefix) -> int:
+    """Ticks before the stored CoM gets DIVERGED from the ZMP (after STOPPED the LIP diverges
+    exponentially, and so does any last-digit difference: positions are compared up to there,
+    the statuses over the whole run)."""
+    com, zmp = stored[f'{prefix}/com'], stored[f'{prefix}/zmp']
+    far = np.flatnonzero(np.linalg.norm(com - zmp, axis=1) > DIVERGED)
+    return int(far[0]) if far.size else com.shape[0]
+
+
 def _compare(stored, prefix, now):
+    bounded = _bounded_ticks(stored, prefix)
     for key, value in now.items():
         ref = stored[f'{prefix}/{key}']
         assert value.shape == ref.shape, f'{prefix}/{key}: shape {value.shape} != {ref.shape}'
+        if key in ('com', 'zmp'):
+            value, ref = value[:bounded], ref[:bounded]
         if key == 'status':
             mismatch = np.flatnonzero(value != ref)
             assert mismatch.size == 0, (f'{prefix}: status differs from tick {mismatch[0]} '
@@ -110,6 +127,10 @@ def test_push_traces_cover_recovery_and_fallback(stored):
     assert np.all(stored['planner/lateral_push/status'] <= 1)
     fallback = stored['planner/lateral_push_fallback/status']
     assert np.any(fallback == 2) and np.any(fallback == 3)
+    # positions are compared in the fallback run up to its divergence, well after STOPPED
+    assert _bounded_ticks(stored, 'planner/lateral_push_fallback') > np.argmax(fallback == 3)
+    for name in PLANNER_SCENARIOS[:-1]:
+        assert _bounded_ticks(stored, f'planner/{name}') == stored[f'planner/{name}/com'].shape[0]
 
 
 def main() -> int:
