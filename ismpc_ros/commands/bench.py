@@ -11,7 +11,8 @@ horizon's tick against the ratio of the horizons (linear cost: equal).
 
 `--backends` compares QP formulations and solvers on the same problems: the planner's QPs of
 one closed loop per horizon are recorded (as given to the solver) and replayed through
-`ismpc_core.solvers` on sparse OSQP (the default), sparse PIQP, and OSQP on the condensed
+`ismpc_core.solvers` on sparse OSQP (the planner's settings, and at eps 1e-6, for an accuracy
+comparable with PIQP's), sparse PIQP, and OSQP on the condensed
 (dense) formulation, in which the ZMP samples and the mean velocity are eliminated through
 their equalities (x = T y + t; Hessian T'PT, constraints A T, dense). Each replay is timed per
 QP (update + solve, plus the condensing for the dense one) and its ZMP samples are
@@ -47,10 +48,11 @@ def add_arguments(parser):
     parser.add_argument('--rounds', type=int, default=3,
                         help='repeat each case and keep the round with the lowest p50 (this '
                              'shared VM runs up to ~1.7x slower for minutes at a time)')
-    parser.add_argument('--schemes', nargs='+', default=['ismpc', 'planner'],
+    parser.add_argument('--schemes', nargs='*', default=['ismpc', 'planner'],
                         choices=['ismpc', 'standard', 'planner'],
                         help='ismpc = assigned footsteps (Sect. III); planner = gait planner '
-                             'with footsteps and orientation (Sect. V); standard = jerk MPC')
+                             'with footsteps and orientation (Sect. V); standard = jerk MPC '
+                             '(none: only --backends)')
     parser.add_argument('--backends', action='store_true',
                         help="also replay the planner's QPs on sparse OSQP, sparse PIQP and "
                              'condensed (dense) OSQP, against Clarabel at 1e-9')
@@ -188,9 +190,10 @@ def _replay(name, qps, planner, reference):
     config = planner.config
     dense = name == 'osqp-dense'
     if name.startswith('osqp'):
-        solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
-                                         eps_abs=config.osqp_tolerance,
-                                         eps_rel=config.osqp_tolerance))
+        # the planner's settings; 'osqp-1e-6' at a tolerance near PIQP's accuracy
+        eps = 1e-6 if name == 'osqp-1e-6' else config.osqp_tolerance
+        solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter, eps_abs=eps,
+                                         eps_rel=eps))
     else:
         solver = make_solver(name)
     layout = planner.layout
@@ -236,7 +239,7 @@ def _backends(horizons, ticks):
     from ismpc_core.solvers import available_solvers, make_solver  # noqa: PLC0415
 
     have = available_solvers()
-    names = ['osqp', 'osqp-dense'] + [n for n in ('piqp',) if n in have]
+    names = ['osqp', 'osqp-1e-6', 'osqp-dense'] + [n for n in ('piqp',) if n in have]
     print(f"\nbackends on the same QPs (the planner's, {ticks} ticks per horizon; time = update "
           f'+ solve [+ condensing]; err = max |ZMP - Clarabel 1e-9| [m])')
     print(f'{"backend":11s} {"N":>4s} {"time p50":>9s} {"time p99":>9s} {"solve p50":>10s} '
@@ -288,8 +291,9 @@ def run(args) -> int:
     rows = []
     print(f'machine: {platform.machine()}, python {platform.python_version()}, load average '
           f'{_load()}')
-    print(f'{"scheme":10s} {"N":>4s} {"tick p50":>9s} {"tick p99":>9s} {"cpu p50":>9s} '
-          f'{"cpu p99":>9s} {"solve p50":>10s} {"tick/solve":>10s} {"iters p50":>9s}')
+    if args.schemes:
+        print(f'{"scheme":10s} {"N":>4s} {"tick p50":>9s} {"tick p99":>9s} {"cpu p50":>9s} '
+              f'{"cpu p99":>9s} {"solve p50":>10s} {"tick/solve":>10s} {"iters p50":>9s}')
     for scheme in args.schemes:
         for N in args.horizons:
             best = None
