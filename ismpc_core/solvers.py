@@ -266,19 +266,42 @@ class ClarabelSolver:
         self._clarabel = clarabel
         self.tol = tol
         self._P = self._A = None
+        self._rejected = None
 
     def setup(self, P, q, A, lower, upper) -> None:
+        """Keep the problem (Clarabel is set up at every solve).
+
+        Raises:
+            QpDataError: unusable data (see `check_data`).
+        """
         self._P, self._A = P.copy(), A.copy()
-        self.update(q, lower, upper)
+        self.update(q, lower, upper, Px=P.data, Ax=A.data)
 
     def update(self, q, lower, upper, Px=None, Ax=None) -> None:
+        """Replace vectors and (optionally) matrix values.
+
+        Raises:
+            QpDataError: unusable data; `solve` then reports REJECTED until an update is
+                accepted.
+        """
+        q, lower, upper = (np.asarray(v, dtype=float) for v in (q, lower, upper))
+        self._rejected = None
+        try:
+            check_data(self.name, q, lower, upper, Px, Ax)
+        except QpDataError as exc:
+            self._rejected = exc.detail
+            raise
         if Px is not None:
             self._P.data = np.array(Px, dtype=float)
         if Ax is not None:
             self._A.data = np.array(Ax, dtype=float)
-        self._q, self._l, self._u = (np.asarray(v, dtype=float) for v in (q, lower, upper))
+        self._q, self._l, self._u = q, lower, upper
 
     def solve(self) -> SolverResult:
+        """Solve from scratch (REJECTED, no solution, after a refused update)."""
+        if self._rejected is not None or self._P is None:
+            return SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
+                                self._rejected or 'not set up')
         cl = self._clarabel
         A = self._A.tocsr()
         eq = np.isclose(self._l, self._u, rtol=0.0, atol=1e-12)

@@ -97,12 +97,12 @@ def test_other_backends_solve_the_box_qp_and_refuse_bad_data(name):
     result = solver.solve()
     assert result.status is SolveStatus.SOLVED
     np.testing.assert_allclose(result.x, [0.5, 1.0], atol=1e-5)
-    if name == 'piqp':  # same contract as OSQP: refused data, then REJECTED, then afresh
-        with pytest.raises(QpDataError):
-            solver.update(np.zeros(2), np.array([2.0, -1.0]), np.ones(2))
-        assert solver.solve().status is SolveStatus.REJECTED
-        solver.update(-2.0 * np.array([-0.2, 0.7]), -np.ones(2), np.ones(2))
-        np.testing.assert_allclose(solver.solve().x, [-0.2, 0.7], atol=1e-5)
+    # same contract as OSQP: refused data, then REJECTED, then solved afresh
+    with pytest.raises(QpDataError):
+        solver.update(np.zeros(2), np.array([2.0, -1.0]), np.ones(2))
+    assert solver.solve().status is SolveStatus.REJECTED
+    solver.update(-2.0 * np.array([-0.2, 0.7]), -np.ones(2), np.ones(2))
+    np.testing.assert_allclose(solver.solve().x, [-0.2, 0.7], atol=1e-5)
 
 
 @pytest.mark.skipif('piqp' not in available_solvers(), reason='piqp not installed')
