@@ -16,9 +16,9 @@ schemes, which bounds the ZMP error of one solve to about 1e-4 m, so positions a
 1e-4 m and statuses exactly. (That is tight enough to catch a tolerance of 1e-3 instead of
 1e-4, or a ZMP square 1 % smaller: both move the straight walk by more than 1e-4 m.) A
 refactor that keeps the QP data bit-identical reproduces the trace exactly; one that changes
-the sparsity pattern (OSQP then orders its factorisation differently) moves the last digits. After the 25 N push the LIP,
-no longer controlled, diverges exponentially and so does any such difference: there positions
-are compared while the stored CoM is within 0.5 m of the ZMP.
+the sparsity pattern (OSQP then orders its factorisation differently) moves the last digits.
+After the 25 N push the LIP, no longer controlled, diverges exponentially and so does any such
+difference: there positions are compared while the stored CoM is within 0.5 m of the ZMP.
 
     PYTHONPATH=. python test/core/test_planner_trace.py    # rewrite the trace (only on purpose)
 """
