@@ -42,8 +42,10 @@ install(PROGRAMS
   scripts/gait_planner
   scripts/lip_plant
   scripts/nao_sim_bridge
+  scripts/robot_state
   scripts/scenario_player
   scripts/state_estimator
+  scripts/walk_visualizer
   scripts/whole_body
   DESTINATION lib/${PROJECT_NAME}
 )

@@ -37,6 +37,8 @@ EXECUTABLES = {
     'nao_sim_bridge': 'ismpc_ros.nodes.nao_sim_bridge:NaoSimBridgeNode',
     'state_estimator': 'ismpc_ros.nodes.state_estimator:StateEstimatorNode',
     'whole_body': 'ismpc_ros.nodes.whole_body:WholeBodyNode',
+    'walk_visualizer': 'ismpc_ros.nodes.walk_visualizer:WalkVisualizerNode',
+    'robot_state': 'ismpc_ros.nodes.robot_state:RobotStateNode',
 }
 _GRAPH_KEYS = {'duration', 'namespace', 'nodes'}
 _NODE_KEYS = {'executable', 'name', 'namespace', 'parameter_files', 'parameters'}

@@ -105,10 +105,23 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
             config_cls=config_cls, planner_cls=planner_cls)
         WholeBodyNode(runtime.create_node(
             'whole_body', parameter_overrides=_node_parameters('whole_body')))
+        _viewer_nodes(runtime, robot=True)
     except BaseException:
         bridge.close()  # and its physics process
         raise
     return bridge, planner
+
+
+def _viewer_nodes(runtime, robot: bool) -> None:
+    """walk_visualizer (walk/markers) and, on the robot, robot_state (/tf of every link,
+    /robot_description), so that the bag opens in Foxglove or RViz as it is."""
+    from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
+    WalkVisualizerNode(runtime.create_node(
+        'walk_visualizer', parameter_overrides=_node_parameters('walk_visualizer')))
+    if robot:
+        from ismpc_ros.nodes.robot_state import RobotStateNode
+        RobotStateNode(runtime.create_node(
+            'robot_state', parameter_overrides=_node_parameters('robot_state')))
 
 
 def _track(plant_node, path: list) -> None:
@@ -193,6 +206,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
             planner_node = GaitPlannerNode(
                 runtime.create_node('gait_planner', parameter_overrides=planner_values),
                 config_cls=config_cls, planner_cls=planner_cls)
+            _viewer_nodes(runtime, robot=False)
         end = float(scenario.duration)
         path, next_report = [], 0.0
         startup = time.perf_counter() - wall_start  # building the nodes (and the physics)

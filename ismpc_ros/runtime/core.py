@@ -56,6 +56,13 @@ def qos_depth(qos_profile) -> int:
     return depth
 
 
+def is_transient_local(qos_profile) -> bool:
+    """Whether an rclpy-style QoS argument asks for transient-local durability (rclpy's
+    `DurabilityPolicy.TRANSIENT_LOCAL`, or anything whose `durability` is named so)."""
+    durability = getattr(qos_profile, 'durability', None)
+    return str(getattr(durability, 'name', durability)).lower() == 'transient_local'
+
+
 class _Topic:
     def __init__(self, name: str, msgtype: str, msg_class: type):
         self.name = name
@@ -78,6 +85,7 @@ class Publisher:
         self._topic = topic
         self.msg_type = msg_type
         self.qos_depth = depth
+        self.transient_local = False
         self._destroyed = False
 
     @property
@@ -228,6 +236,7 @@ class Node:
         self._check_alive()
         entity = self._runtime._topic(self.resolve_topic_name(topic), msg_type)
         publisher = Publisher(self._runtime, self, entity, msg_type, qos_depth(qos_profile))
+        publisher.transient_local = is_transient_local(qos_profile)  # recorded as offered
         entity.publishers.append(publisher)
         self._publishers.append(publisher)
         self._runtime._on_advertise(entity, publisher)
@@ -539,7 +548,8 @@ class Runtime:
 
     def _on_advertise(self, topic: _Topic, publisher: Publisher) -> None:
         if self.recorder is not None:
-            self.recorder.add_topic(topic.name, topic.msgtype, offered_qos(publisher.qos_depth))
+            self.recorder.add_topic(topic.name, topic.msgtype, offered_qos(
+                publisher.qos_depth, transient_local=publisher.transient_local))
             topic.bag = self.recorder.channel(topic.name)
 
     def _forget(self, node: Node) -> None:

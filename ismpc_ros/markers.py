@@ -1,0 +1,197 @@
+"""visualization_msgs/MarkerArray of the walk (what `walk_visualizer` publishes on walk/markers).
+
+Pure functions from the planner's latest messages to markers, tested without spinning. One
+array per publication, starting with a DELETEALL marker (so nothing stale stays in RViz or
+Foxglove, live or from a bag), then, in the namespaces:
+
+- `footsteps`: every step of walk/footsteps as a thin box of the sole's size (left blue, right
+  red); the current support (the first step, two in double stance) opaque, planned ones
+  translucent;
+- `footstep_numbers`: each step's number, counted from the first support of the run;
+- `support_polygon`: the convex hull of the support soles, a closed line on the ground;
+- `zmp_prediction`, `com_prediction`: the planned paths (walk/*_prediction);
+- `zmp_ref`, `com_ref`: spheres at the current references;
+- `push`: an arrow into the CoM along a push's force (odom frame) while it acts.
+
+A marker with a non-finite number anywhere (pose, scale, points) is dropped, never published:
+RViz rejects such a marker with an error and Foxglove draws garbage.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from ismpc_core.geometry import convex_hull, rectangle_corners
+from ismpc_ros import msgs
+from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
+
+ARROW, CUBE, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 1, 2, 4, 9  # visualization_msgs/Marker
+ADD, DELETEALL = 0, 3
+SIDE_COLOURS = {0: (0.12, 0.47, 0.71), 1: (0.84, 0.15, 0.16)}  # left, right (r, g, b)
+SOLE_THICKNESS = 0.004  # [m] of the footstep boxes
+DOUBLE_STANCE = 2       # ismpc/FootstepPlan.DOUBLE_STANCE
+
+
+@dataclass(frozen=True)
+class MarkerStyle:
+    """Sizes of the markers.
+
+    Attributes:
+        sole_length: [m] footstep box, along the foot.
+        sole_width: [m] footstep box, across the foot.
+        line_width: [m] paths and the support polygon.
+        sphere_diameter: [m] the CoM and ZMP references.
+        push_scale: [m/N] arrow length per newton of push force.
+    """
+
+    sole_length: float = 0.16
+    sole_width: float = 0.088
+    line_width: float = 0.006
+    sphere_diameter: float = 0.025
+    push_scale: float = 0.01
+
+
+@dataclass
+class WalkView:
+    """The latest messages the markers are drawn from (None: not received yet)."""
+
+    footsteps: object = None        # ismpc/FootstepPlan
+    com_prediction: object = None   # nav_msgs/Path
+    zmp_prediction: object = None   # nav_msgs/Path
+    com_ref: object = None          # ismpc/CoMState
+    zmp_ref: object = None          # geometry_msgs/PointStamped
+    com_state: object = None        # ismpc/CoMState (where a push arrow points)
+    pushes: tuple = ()              # ismpc/Push messages that may still act
+    first_step_number: int = 0      # number of the plan's first step
+
+
+def _colour(rgb, alpha: float):
+    colour = msgs.get('std_msgs/msg/ColorRGBA')()
+    colour.r, colour.g, colour.b = (float(v) for v in rgb)
+    colour.a = float(alpha)
+    return colour
+
+
+def _point(x: float, y: float, z: float):
+    point = msgs.get('geometry_msgs/msg/Point')()
+    point.x, point.y, point.z = float(x), float(y), float(z)
+    return point
+
+
+def _marker(header, ns: str, marker_id: int, kind: int, colour, scale=(1.0, 1.0, 1.0)):
+    marker = msgs.get('visualization_msgs/msg/Marker')()
+    marker.header = header
+    marker.ns = ns
+    marker.id = int(marker_id)
+    marker.type = kind
+    marker.action = ADD
+    marker.pose.orientation.w = 1.0
+    marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in scale)
+    marker.color = colour
+    return marker
+
+
+def is_finite_marker(marker) -> bool:
+    """Whether every number of a marker's pose, scale and points is finite."""
+    p, q, s = marker.pose.position, marker.pose.orientation, marker.scale
+    values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w, s.x, s.y, s.z]
+    values += [v for point in marker.points for v in (point.x, point.y, point.z)]
+    return all(math.isfinite(v) for v in values)
+
+
+def _footstep_markers(header, plan, style: MarkerStyle, first_number: int) -> list:
+    result = []
+    support = 2 if plan.phase == DOUBLE_STANCE else 1
+    for i, step in enumerate(plan.steps):
+        rgb = SIDE_COLOURS.get(int(step.side), (0.5, 0.5, 0.5))
+        box = _marker(header, 'footsteps', i, CUBE, _colour(rgb, 0.9 if i < support else 0.35),
+                      (style.sole_length, style.sole_width, SOLE_THICKNESS))
+        box.pose.position = _point(step.pose.position.x, step.pose.position.y,
+                                   SOLE_THICKNESS / 2)
+        box.pose.orientation = step.pose.orientation
+        result.append(box)
+        label = _marker(header, 'footstep_numbers', i, TEXT_VIEW_FACING,
+                        _colour((1.0, 1.0, 1.0), 1.0), (0.0, 0.0, 0.04))
+        label.pose.position = _point(step.pose.position.x, step.pose.position.y, 0.03)
+        label.text = str(first_number + i)
+        result.append(label)
+    feet = [step for step in plan.steps[:support]]
+    if feet:
+        corners = np.vstack([rectangle_corners(
+            (s.pose.position.x, s.pose.position.y), quaternion_to_yaw(s.pose.orientation),
+            (style.sole_length / 2, style.sole_width / 2)) for s in feet])
+        hull = convex_hull(corners)
+        polygon = _marker(header, 'support_polygon', 0, LINE_STRIP,
+                          _colour((0.2, 0.8, 0.2), 1.0), (style.line_width, 0.0, 0.0))
+        polygon.points = [_point(x, y, 0.002) for x, y in np.vstack([hull, hull[:1]])]
+        result.append(polygon)
+    return result
+
+
+def _path_marker(header, ns: str, path, rgb, style: MarkerStyle):
+    line = _marker(header, ns, 0, LINE_STRIP, _colour(rgb, 1.0), (style.line_width, 0.0, 0.0))
+    line.points = [_point(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                   for p in path.poses]
+    return line
+
+
+def _sphere(header, ns: str, position, rgb, style: MarkerStyle):
+    d = style.sphere_diameter
+    sphere = _marker(header, ns, 0, SPHERE, _colour(rgb, 1.0), (d, d, d))
+    sphere.pose.position = _point(position.x, position.y, position.z)
+    return sphere
+
+
+def push_active(push, now: float, minimum_display: float = 0.0) -> bool:
+    """Whether a push (ismpc/Push) acts at `now` [s]: from its stamp for its duration (at
+    least `minimum_display` [s], so that a short push is seen at 10-20 Hz)."""
+    start = time_from_msg(push.header.stamp)
+    return start - 1e-9 <= now < start + max(float(push.duration), minimum_display)
+
+
+def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle = MarkerStyle(),
+                 minimum_push_display: float = 0.0):
+    """The MarkerArray of the walk at `now` [s]; returns (array, dropped non-finite markers).
+
+    Args:
+        view: the latest messages.
+        now: [s] node clock (the markers' stamp, and which pushes act).
+        frame_id: frame of every marker (the planner's, normally odom).
+        style: sizes.
+        minimum_push_display: [s] see `push_active`.
+    """
+    from ismpc_ros.conversions import header
+    stamp = header(now, frame_id)
+    clear = msgs.get('visualization_msgs/msg/Marker')()
+    clear.header = stamp
+    clear.action = DELETEALL
+    candidates = []
+    if view.footsteps is not None:
+        candidates += _footstep_markers(stamp, view.footsteps, style, view.first_step_number)
+    if view.zmp_prediction is not None:
+        candidates.append(_path_marker(stamp, 'zmp_prediction', view.zmp_prediction,
+                                       (0.17, 0.63, 0.17), style))
+    if view.com_prediction is not None:
+        candidates.append(_path_marker(stamp, 'com_prediction', view.com_prediction,
+                                       (0.1, 0.1, 0.1), style))
+    if view.zmp_ref is not None:
+        candidates.append(_sphere(stamp, 'zmp_ref', view.zmp_ref.point, (0.17, 0.63, 0.17),
+                                  style))
+    if view.com_ref is not None:
+        candidates.append(_sphere(stamp, 'com_ref', view.com_ref.position, (0.1, 0.1, 0.1),
+                                  style))
+    if view.com_state is not None:
+        target = view.com_state.position
+        for i, push in enumerate(p for p in view.pushes
+                                 if push_active(p, now, minimum_push_display)):
+            arrow = _marker(stamp, 'push', i, ARROW, _colour((0.8, 0.0, 0.8), 1.0),
+                            (0.012, 0.025, 0.03))
+            force = np.array([push.force.x, push.force.y, push.force.z]) * style.push_scale
+            arrow.points = [_point(target.x - force[0], target.y - force[1],
+                                   target.z - force[2]), _point(target.x, target.y, target.z)]
+            candidates.append(arrow)
+    kept = [m for m in candidates if is_finite_marker(m)]
+    array = msgs.get('visualization_msgs/msg/MarkerArray')()
+    array.markers = [clear] + kept
+    return array, len(candidates) - len(kept)
