@@ -66,6 +66,8 @@ class RunData:
     true_feet: Series | None = None   # sim/ground_truth/feet: 'left', 'right' = (x, y, z, yaw)
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
+    # sim/push: (t [s], force (x, y, z) [N], duration [s], link)
+    pushes: list[tuple[float, tuple, float, str]] = field(default_factory=list)
 
 
 def _bag_path(path: Path | str) -> Path:
@@ -112,7 +114,7 @@ def _read(reader) -> RunData:
                           ('cop', 'sim/ground_truth/cop'), ('status', 'walk/mpc_status'),
                           ('cmd_vel', 'cmd_vel'), ('plans', 'walk/footsteps'),
                           ('true_odom', 'sim/ground_truth/odom'),
-                          ('true_feet', 'sim/ground_truth/feet')):
+                          ('true_feet', 'sim/ground_truth/feet'), ('pushes', 'sim/push')):
         for c in _match(reader.connections, relative):
             wanted[c.topic] = key
     samples: dict[str, list] = {key: [] for key in wanted.values()}
@@ -161,6 +163,8 @@ def _read(reader) -> RunData:
         run.true_feet = _series([(t, m) for t, m in samples['true_feet'] if len(m.poses) >= 2],
                                 feet) if any(len(m.poses) >= 2
                                              for _, m in samples['true_feet']) else None
+    run.pushes = [(time_from_msg(m.header.stamp), (m.force.x, m.force.y, m.force.z),
+                   float(m.duration), m.link) for _, m in samples.get('pushes', [])]
     for t, m in samples.get('plans', []):
         steps = [(int(s.side), s.pose.position.x, s.pose.position.y,
                   quaternion_to_yaw(s.pose.orientation), time_from_msg(s.touchdown),

@@ -1,63 +1,42 @@
-"""Plots of a LIP walk (ismpc lip-walk): top view and time series."""
+"""Plots of a LIP walk (`ismpc lip-walk`): the same top view and time series as a robot run.
 
-from pathlib import Path
+The LIP log becomes an `ismpc_ros.plots.WalkTrace`: the CoM and ZMP of the pendulum, the
+footsteps as they became the contact, the command, the planner's status and tick time. The
+shaded support region is the planner's ZMP constraint (the contact's square, the hull of both
+squares in double support, `ismpc_core.sim.lip_walk.support_extent`). A push on the LIP is a
+jump of the CoM velocity: its arrow is the velocity change (m/s), not a force.
+"""
 
-import matplotlib
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ismpc_ros.lip_plots import box_corners  # noqa: E402
+from ismpc_ros.plots import WalkTrace, write_plots
 
 SOLE = (0.08, 0.044)  # NAO sole half sizes [m]
 
 
+def lip_trace(log, title: str) -> WalkTrace:
+    """The WalkTrace of an `ismpc_core.sim.lip_walk.LipWalkLog`."""
+    pushes = []
+    for t, dv in log.pushes:
+        i = min(int(np.searchsorted(log.times, t)), len(log.times) - 1)
+        dv = np.asarray(dv, dtype=float)[:2]
+        pushes.append((t, log.com[i, :2], dv, f'dv {np.hypot(*dv):.2f} m/s at {t:.1f} s'))
+    support = getattr(log, 'support', None)
+    displacement = float(np.linalg.norm(log.com[-1, :2] - log.com[0, :2]))
+    full = (f'{title} - LIP, {log.times[-1] - log.times[0]:.1f} s, CoM moved '
+            f'{displacement:.2f} m, {len(log.landed)} footsteps'
+            f'{", " + str(len(pushes)) + " push(es)" if pushes else ""}')
+    return WalkTrace(
+        title=full, t=log.times, com=log.com[:, :2], com_velocity=log.com_velocity[:, :2],
+        zmp_t=log.times, zmp=log.zmp[:, :2], heading_t=log.times, heading=log.heading,
+        command_t=log.times, command=np.asarray(log.reference, dtype=float),
+        footsteps=[tuple(f) for f in log.landed], pushes=pushes,
+        support_t=log.times if support is not None else None, support=support,
+        support_label='ZMP constraint (contact squares), x / y extent',
+        status_t=log.times, status=np.asarray(log.status),
+        tick_ms=np.asarray(log.tick_time) * 1e3, sole_half=SOLE)
+
+
 def plot_walk(directory, log, title: str) -> None:
     """Write top_view.png and time_series.png of a LipWalkLog into directory."""
-    directory = Path(directory)
-    fig, ax = plt.subplots(figsize=(8, 6))
-    for side, x, y, yaw, _ in log.landed:
-        colour = 'tab:blue' if side == 0 else 'tab:red'
-        c = box_corners((x, y), yaw, SOLE)
-        ax.fill(c[:, 0], c[:, 1], fill=False, edgecolor=colour, lw=0.8)
-        s = box_corners((x, y), yaw, (0.01, 0.01))
-        ax.fill(s[:, 0], s[:, 1], color=colour, alpha=0.3)
-    ax.plot(log.zmp[:, 0], log.zmp[:, 1], 'g-', lw=0.8, label='ZMP')
-    ax.plot(log.com[:, 0], log.com[:, 1], 'k-', lw=1.2, label='CoM')
-    for t, dv in log.pushes:
-        i = int(np.searchsorted(log.times, t))
-        ax.annotate('', xy=log.com[i] + 0.2 * dv, xytext=log.com[i],
-                    arrowprops={'arrowstyle': '->', 'color': 'm'})
-    ax.set_aspect('equal')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.set_title(title, fontsize=9)
-    ax.legend(loc='best', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(directory / 'top_view.png', dpi=120)
-    plt.close(fig)
-
-    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
-    t = log.times
-    for i, name in enumerate(('x', 'y')):
-        axes[i].plot(t, log.com[:, i], 'k-', label=f'CoM {name}')
-        axes[i].plot(t, log.zmp[:, i], 'g-', lw=0.8, label=f'ZMP {name}')
-        axes[i].set_ylabel(f'{name} [m]')
-        axes[i].legend(loc='best', fontsize=8)
-    c, s = np.cos(log.heading), np.sin(log.heading)
-    v_fwd = c * log.com_velocity[:, 0] + s * log.com_velocity[:, 1]
-    v_lat = -s * log.com_velocity[:, 0] + c * log.com_velocity[:, 1]
-    axes[2].plot(t, v_fwd, 'k-', lw=0.8, label='CoM vx (heading frame)')
-    axes[2].plot(t, v_lat, 'c-', lw=0.6, label='CoM vy')
-    axes[2].plot(t, log.reference[:, 0], 'k--', label='ref vx')
-    axes[2].plot(t, log.reference[:, 1], 'c--', label='ref vy')
-    axes[2].set_ylabel('[m/s]')
-    axes[2].legend(loc='best', fontsize=8)
-    axes[3].plot(t, log.heading, 'b-', label='heading')
-    axes[3].set_ylabel('[rad]')
-    axes[3].set_xlabel('t [s]')
-    axes[3].legend(loc='best', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(directory / 'time_series.png', dpi=120)
-    plt.close(fig)
+    write_plots(lip_trace(log, title), directory)

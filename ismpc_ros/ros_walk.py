@@ -498,7 +498,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                                           encoding='utf-8')
     if plots:
         from ismpc_ros.plots import plot_run
-        plot_run(run, out_dir)
+        plot_run(run, out_dir, title=f"{summary['scenario']} ({plant} plant, rclpy)")
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')
     return summary

@@ -239,5 +239,5 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
                                           encoding='utf-8')
     if plots:
         from ismpc_ros.plots import plot_run
-        plot_run(run, out_dir)
+        plot_run(run, out_dir, title=f'{where} ({plant} plant)')
     return summary

@@ -33,6 +33,8 @@ class LipWalkLog:
         zmp_violation: distance of z^k outside its support (single-support square or the hull
             of the two squares in double support) [m]; kinematic_violation [m] and
             rotation_violation [rad] of the planned footsteps of the tick.
+        support: (xmin, xmax, ymin, ymax) [m] of the ZMP's region per tick (the region of
+            zmp_violation).
         footsteps: (t_k, footsteps) snapshots every `snapshot_every` ticks; pushes: (t, dv).
         landed: (side, x, y, yaw, touchdown) of each support foot as it became the contact.
     """
@@ -49,6 +51,7 @@ class LipWalkLog:
     zmp_violation: np.ndarray
     kinematic_violation: np.ndarray
     rotation_violation: np.ndarray
+    support: np.ndarray | None = None  # (xmin, xmax, ymin, ymax) of the ZMP's region per tick
     footsteps: list = field(default_factory=list)
     pushes: list = field(default_factory=list)
     landed: list = field(default_factory=list)
@@ -66,6 +69,14 @@ def support_violation(zmp, phase: Phase, footsteps, half: float) -> float:
     contacts = footsteps[:2] if phase is Phase.DOUBLE_STANCE else footsteps[:1]
     corners = np.vstack([rectangle_corners(f.position, f.yaw, half) for f in contacts])
     return polygon_violation(zmp, convex_hull(corners))
+
+
+def support_extent(phase: Phase, footsteps, half: float) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) [m] of the region `support_violation` measures against."""
+    contacts = footsteps[:2] if phase is Phase.DOUBLE_STANCE else footsteps[:1]
+    corners = np.vstack([rectangle_corners(f.position, f.yaw, half) for f in contacts])
+    low, high = corners.min(axis=0), corners.max(axis=0)
+    return float(low[0]), float(high[0]), float(low[1]), float(high[1])
 
 
 def footstep_violations(footsteps, config: GaitPlannerConfig) -> tuple[float, float]:
@@ -127,7 +138,7 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
     pushes = sorted(scenario.pushes, key=lambda p: p.t)
     n = int(round(scenario.duration / dt))
     rec = {key: [] for key in ('t', 'com', 'vel', 'zmp', 'heading', 'ref', 'status', 'tick',
-                               'res', 'zv', 'kv', 'rv')}
+                               'res', 'zv', 'kv', 'rv', 'support')}
     log_fs, log_push, landed = [], [], []
     half = config.zmp_box_size / 2.0
     last_contact = None
@@ -152,6 +163,7 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
         rec['tick'].append(out.tick_time)
         rec['res'].append(out.stability_residual)
         rec['zv'].append(support_violation(state[2], out.phase, out.footsteps, half))
+        rec['support'].append(support_extent(out.phase, out.footsteps, half))
         kv, rv = footstep_violations(out.footsteps, config)
         rec['kv'].append(kv)
         rec['rv'].append(rv)
@@ -172,7 +184,8 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
                       heading=arr['heading'], reference=arr['ref'], status=arr['status'],
                       tick_time=arr['tick'], stability_residual=arr['res'],
                       zmp_violation=arr['zv'], kinematic_violation=arr['kv'],
-                      rotation_violation=arr['rv'], footsteps=log_fs, pushes=log_push,
+                      rotation_violation=arr['rv'], support=arr['support'].reshape(-1, 4),
+                      footsteps=log_fs, pushes=log_push,
                       landed=landed, final_footsteps=list(out.footsteps) if out else [],
                       stop_tolerance=config.stop_tolerance)
 

@@ -37,11 +37,11 @@ def bag(tmp_path_factory):
                 messages.setdefault(connection.topic, []).append(
                     (stamp * 1e-9, reader.deserialize(raw, connection.msgtype)))
     metadata = yaml.safe_load((out / 'bag' / 'metadata.yaml').read_text(encoding='utf-8'))
-    return messages, metadata
+    return messages, metadata, out
 
 
 def test_the_bag_holds_the_robot_description_offered_transient_local(bag):
-    messages, metadata = bag
+    messages, metadata, _ = bag
     with open(urdf_path(), encoding='utf-8') as f:
         assert [m.data for _, m in messages['/robot_description']] == [f.read()]
     topics = {t['topic_metadata']['name']: t['topic_metadata']
@@ -51,7 +51,7 @@ def test_the_bag_holds_the_robot_description_offered_transient_local(bag):
 
 
 def test_the_bag_holds_every_link_frame_on_tf_hanging_from_odom(bag):
-    messages, _ = bag
+    messages, _, _ = bag
     with open(urdf_path(), encoding='utf-8') as f:
         links = set(UrdfTree.from_text(f.read()).links)
     parents = {}
@@ -89,7 +89,7 @@ def _matrix(tr) -> np.ndarray:
 
 
 def test_the_soles_on_tf_are_where_the_simulator_has_them(bag):
-    messages, _ = bag
+    messages, _, _ = bag
     for t_true, feet in messages['/sim/ground_truth/feet'][::40]:
         latest = _latest_transforms(messages, t_true)
         if 'l_sole' not in latest:
@@ -105,7 +105,7 @@ def test_the_soles_on_tf_are_where_the_simulator_has_them(bag):
 
 
 def test_the_markers_come_at_15_hz_finite_with_the_push_while_it_acts(bag):
-    messages, _ = bag
+    messages, _, _ = bag
     arrays = messages['/walk/markers']
     stamps = np.array([t for t, _ in arrays])
     assert np.median(np.diff(stamps)) == pytest.approx(1 / 15, rel=0.02)
@@ -120,3 +120,16 @@ def test_the_markers_come_at_15_hz_finite_with_the_push_while_it_acts(bag):
             'com_prediction', 'zmp_ref', 'com_ref', 'push'} <= namespaces
     numbers = [int(m.text) for _, a in arrays for m in a.markers if m.ns == 'footstep_numbers']
     assert max(numbers) >= 6 and not math.isnan(max(numbers))   # 2.5 s of 0.3 s steps
+
+
+def test_the_run_plots_show_the_push_and_the_actual_soles(bag):
+    from ismpc_ros.analysis import read_run
+    from ismpc_ros.plots import plot_run, run_trace
+    _, _, out = bag
+    run = read_run(out / 'bag')
+    trace = run_trace(run, 'viewer (pybullet plant)')
+    assert [p[0] for p in trace.pushes] == [pytest.approx(PUSH_T)]
+    assert len(trace.actual) >= 6 and len(trace.footsteps) >= 6
+    assert trace.title.startswith('viewer (pybullet plant) - 3.0 s')
+    for path in plot_run(run, out / 'plots', 'viewer'):
+        assert path.stat().st_size > 20_000
