@@ -1,5 +1,5 @@
 # walk_visualizer: walk/markers (visualization_msgs/MarkerArray) for RViz and Foxglove
-walk_visualizer:
+/**/walk_visualizer:
   ros__parameters:
     publish_rate: 15.0        # [Hz] on its own timer, never inside the planner's tick
     frame_id: odom

@@ -15,11 +15,13 @@ arguments' values, and returns the nodes:
   plant's (`config.PLANNER_FILES`), and the LIP plant's pendulum (com_height,
   reference_period, integration_period) is read from that very file
   (`config.lip_plant_overrides`), with a scenario's `planner:` overrides applied to both.
-- the suite nodes (state_estimator, gait_planner, whole_body) are the same in simulation and
-  on the robot; only the driver and use_sim_time differ. The whole-body node measures the
-  robot before it commands: it ramps its stiffness only after a joint state and the
-  reported `sensors/joint_stiffnesses` (its own rule, on the robot as in simulation), so no
-  launch file overrides its initial stiffness or its activation.
+- the suite nodes (state_estimator, gait_planner, whole_body, and for RViz and Foxglove
+  walk_visualizer and robot_state) are the same in simulation and on the robot; only the
+  driver and use_sim_time differ. With the LIP plant: gait_planner and walk_visualizer.
+  The whole-body node measures the robot before it commands: it ramps its stiffness only
+  after a joint state and the reported `sensors/joint_stiffnesses` (its own rule, on the
+  robot as in simulation), so no launch file overrides its initial stiffness or its
+  activation.
 - record:=true runs `ros2 bag record` (every topic but /clock, MCAP) and watches it: if it
   exits with an error while the launch runs, the launch stops (exit code 1) with a message
   saying why, so a run never goes on without the bag that was asked for.
@@ -289,7 +291,8 @@ def planner_node(namespace: str, use_sim_time: bool, planner_file: str,
 
 def suite_nodes(namespace: str, use_sim_time: bool, planner_file: str,
                 planner_overrides: dict | None = None) -> list:
-    """state_estimator, gait_planner, whole_body: between the nao_lola topics and cmd_vel."""
+    """state_estimator, gait_planner, whole_body (between the nao_lola topics and cmd_vel),
+    walk_visualizer and robot_state."""
     return [
         # joint_states + imu + sensors/fsr -> walk/com_state, odom, /tf
         _node('state_estimator', namespace, [parameter_file('state_estimator.yaml'),
@@ -299,7 +302,19 @@ def suite_nodes(namespace: str, use_sim_time: bool, planner_file: str,
         # stiffnesses}, after it has measured the robot (see the module docstring)
         _node('whole_body', namespace, [parameter_file('whole_body.yaml'),
                                         {'use_sim_time': use_sim_time}]),
+        *viewer_nodes(namespace, use_sim_time, robot=True),
     ]
+
+
+def viewer_nodes(namespace: str, use_sim_time: bool, robot: bool) -> list:
+    """walk_visualizer (walk/markers) and, with a robot, robot_state (/tf of the links from
+    joint_states, /robot_description), for RViz and Foxglove."""
+    nodes = [_node('walk_visualizer', namespace, [parameter_file('walk_visualizer.yaml'),
+                                                  {'use_sim_time': use_sim_time}])]
+    if robot:
+        nodes.append(_node('robot_state', namespace, [parameter_file('robot_state.yaml'),
+                                                      {'use_sim_time': use_sim_time}]))
+    return nodes
 
 
 def recorder_actions(bag: str, use_sim_time: bool) -> list:
@@ -366,7 +381,8 @@ def sim_actions(context) -> list:
     if plant == 'lip':
         # as `ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, so an
         # estimator and a whole-body node would only idle
-        actions = [planner_node(namespace, True, planner_file, overrides)]
+        actions = [planner_node(namespace, True, planner_file, overrides),
+                   *viewer_nodes(namespace, True, robot=False)]
     else:
         actions = suite_nodes(namespace, True, planner_file, overrides)
     if scenario:

@@ -34,7 +34,7 @@ EXPECTED_ARGUMENTS = {
     'robot.launch.py': ['namespace', 'record', 'bag'],
     'suite.launch.py': ['use_sim_time', 'namespace', 'record', 'bag'],
 }
-SUITE = ['state_estimator', 'gait_planner', 'whole_body']
+SUITE = ['state_estimator', 'gait_planner', 'whole_body', 'walk_visualizer', 'robot_state']
 
 
 class Recorded:
@@ -213,9 +213,9 @@ def test_sim_pybullet_runs_the_bridge_and_the_suite_on_sim_time(stubs):
     assert all(kind(a) == 'Node' for a in actions)  # no scenario_player, no recorder
     file, overrides = parameters(nodes['nao_sim_bridge'])
     assert file == REPO / 'config' / 'nao_sim_bridge.yaml'
-    # it is the clock, held at 0 until the three suite nodes subscribe /clock
+    # it is the clock, held at 0 until the five suite nodes subscribe /clock
     assert overrides == {'use_sim_time': False, 'publish_clock': True,
-                         'wait_for_clock_subscribers': 3}
+                         'wait_for_clock_subscribers': 5}
     for name in SUITE:
         file, overrides = parameters(nodes[name])
         expected = 'gait_planner.yaml' if name == 'gait_planner' else f'{name}.yaml'
@@ -228,7 +228,8 @@ def test_sim_pybullet_runs_the_bridge_and_the_suite_on_sim_time(stubs):
 
 def test_sim_lip_runs_the_lip_plant_and_the_planner_only(stubs):
     nodes = nodes_of(actions_of(load('sim.launch.py'), plant='lip'))
-    assert list(nodes) == ['lip_plant', 'gait_planner']  # as `ismpc walk --plant lip`
+    # as `ismpc walk --plant lip`
+    assert list(nodes) == ['lip_plant', 'gait_planner', 'walk_visualizer']
     file, overrides = parameters(nodes['gait_planner'])
     assert file == REPO / 'config' / 'gait_planner_lip.yaml'
     assert overrides == {'use_sim_time': True}
@@ -240,14 +241,14 @@ def test_sim_lip_runs_the_lip_plant_and_the_planner_only(stubs):
                          'reference_period': planner['sampling_period'],
                          'integration_period': planner['sampling_period'],
                          'use_sim_time': False, 'publish_clock': True,
-                         'wait_for_clock_subscribers': 1}   # the planner
+                         'wait_for_clock_subscribers': 2}   # planner, visualizer
     assert planner['state_feedback_position'] == 1.0  # the LIP's file, not the robot's
 
 
 def test_the_plant_waits_for_every_node_on_sim_time_the_launch_starts(stubs, fake_ros2,
                                                                         tmp_path):
     scenario = REPO / 'config' / 'scenarios' / 'straight.yaml'
-    for plant, expected in (('pybullet', 3 + 1 + 1), ('lip', 1 + 1 + 1)):
+    for plant, expected in (('pybullet', 5 + 1 + 1), ('lip', 2 + 1 + 1)):
         nodes = nodes_of(actions_of(load('sim.launch.py'), plant=plant, scenario=str(scenario),
                                     record='true', bag=str(tmp_path / f'bag_{plant}')))
         plant_node = nodes['nao_sim_bridge' if plant == 'pybullet' else 'lip_plant']

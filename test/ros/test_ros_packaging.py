@@ -220,7 +220,8 @@ def test_the_launch_module_references_existing_files_and_executables():
                    if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == '_node'
                    and call.args and isinstance(call.args[0], ast.Constant)]
     assert set(executables) == {'nao_sim_bridge', 'lip_plant', 'scenario_player',
-                                'state_estimator', 'gait_planner', 'whole_body'}
+                                'state_estimator', 'gait_planner', 'whole_body',
+                                'walk_visualizer', 'robot_state'}
     assert set(executables) <= installed
 
 
