@@ -133,3 +133,33 @@ def test_the_run_plots_show_the_push_and_the_actual_soles(bag):
     assert trace.title.startswith('viewer (pybullet plant) - 3.0 s')
     for path in plot_run(run, out / 'plots', 'viewer'):
         assert path.stat().st_size > 20_000
+
+
+def test_every_topic_the_viewer_configurations_use_is_in_the_bag(bag):
+    import json
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[2]
+    _, metadata, _ = bag
+    recorded = {t['topic_metadata']['name']
+                for t in metadata['rosbag2_bagfile_information']['topics_with_message_count']}
+    layout = json.loads((repo / 'config' / 'ismpc.foxglove.json').read_text())
+    used = set()
+    for panel in layout['configById'].values():
+        used |= {p['value'].split('.')[0] for p in panel.get('paths', [])}
+        used |= {t for t, c in panel.get('topics', {}).items() if c.get('visible')}
+        used |= {layer['topic'] for layer in panel.get('layers', {}).values() if 'topic' in layer}
+    rviz = yaml.safe_load((repo / 'config' / 'ismpc.rviz').read_text())
+
+    def topics(node):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in ('Topic', 'Description Topic') and isinstance(value, dict):
+                    yield value['Value']
+                else:
+                    yield from topics(value)
+        elif isinstance(node, list):
+            for item in node:
+                yield from topics(item)
+    used |= set(topics(rviz))
+    assert {'/walk/markers', '/robot_description'} <= used
+    assert used <= recorded, used - recorded

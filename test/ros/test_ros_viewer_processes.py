@@ -1,0 +1,147 @@
+"""walk_visualizer and robot_state as rclpy processes of their own, over DDS.
+
+Skipped where rclpy or the suite's ROS messages are missing. The node executables are taken
+from the installed `lib/ismpc` when it has them, else from this checkout's `scripts/`.
+"""
+
+import math
+from pathlib import Path
+import signal
+import subprocess
+import sys
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from ismpc_ros import ros_env  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+if not ros_env.activate():
+    pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
+                allow_module_level=True)
+
+from ros_processes import process_env, wait_for  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _command(name: str, *ros_args: str) -> list[str]:
+    from ismpc_ros.ros_walk import RosWalkError, _executable_dir
+    try:
+        executable = _executable_dir() / name
+    except RosWalkError:
+        executable = None
+    if executable is None or not executable.is_file():
+        executable = REPO / 'scripts' / name
+    return [sys.executable, str(executable), '--ros-args', *ros_args]
+
+
+class _Probe:
+    def __init__(self, env: dict):
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('probe', context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        return wait_for(lambda: self.executor.spin_once(timeout_sec=0.02) or predicate(),
+                        timeout, poll=0.0)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _stop(process: subprocess.Popen) -> str:
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=20)
+    return out
+
+
+def test_robot_state_latches_the_description_and_publishes_every_link():
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from tf2_msgs.msg import TFMessage
+
+    from ismpc_ros.urdf_tree import UrdfTree
+    from ismpc_sim_bridge.model import LOLA_JOINT_NAMES, urdf_path
+    env = process_env()
+    process = subprocess.Popen(_command('robot_state', '--params-file',
+                                        str(REPO / 'config' / 'robot_state.yaml')),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    try:
+        assert wait_for(lambda: '/robot_state' in probe.node.get_fully_qualified_node_names(),
+                        60.0), 'the node never appeared'
+        # subscribed after the node published it: transient local brings it anyway
+        descriptions, transforms = [], []
+        probe.node.create_subscription(String, '/robot_description', descriptions.append,
+                                       probe.latched)
+        probe.node.create_subscription(TFMessage, '/tf', transforms.append, 10)
+        publisher = probe.node.create_publisher(JointState, 'joint_states', 10)
+
+        def publish():
+            msg = JointState()
+            msg.header.stamp = probe.node.get_clock().now().to_msg()
+            msg.name = list(LOLA_JOINT_NAMES)
+            msg.position = [0.1] * len(LOLA_JOINT_NAMES)
+            publisher.publish(msg)
+        probe.node.create_timer(0.012, publish)
+        assert probe.spin_until(lambda: descriptions and len(transforms) >= 5, 30.0)
+        out = _stop(process)
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0 and 'Traceback' not in out, out
+    assert descriptions[0].data == Path(urdf_path()).read_text(encoding='utf-8')
+    children = {t.child_frame_id for t in transforms[-1].transforms}
+    assert children | {'base_link'} == set(UrdfTree.from_text(descriptions[0].data).links)
+
+
+def test_walk_visualizer_publishes_finite_markers_of_a_plan():
+    from geometry_msgs.msg import Pose
+    from ismpc.msg import Footstep, FootstepPlan
+    from visualization_msgs.msg import MarkerArray
+    env = process_env()
+    process = subprocess.Popen(_command('walk_visualizer', '--params-file',
+                                        str(REPO / 'config' / 'walk_visualizer.yaml')),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    try:
+        assert wait_for(lambda: '/walk_visualizer' in
+                        probe.node.get_fully_qualified_node_names(), 60.0)
+        arrays = []
+        probe.node.create_subscription(MarkerArray, 'walk/markers', arrays.append, 10)
+        publisher = probe.node.create_publisher(FootstepPlan, 'walk/footsteps', 10)
+
+        def publish():
+            plan = FootstepPlan()
+            plan.header.frame_id = 'odom'
+            plan.phase = FootstepPlan.LEFT_STANCE
+            for side, y, x in ((Footstep.LEFT, 0.05, 0.0), (Footstep.RIGHT, -0.05, math.nan)):
+                step = Footstep(side=side, pose=Pose())
+                step.pose.position.x, step.pose.position.y = x, y
+                step.pose.orientation.w = 1.0
+                plan.steps.append(step)
+            publisher.publish(plan)
+        probe.node.create_timer(0.01, publish)
+        assert probe.spin_until(lambda: any(len(a.markers) > 1 for a in arrays), 30.0)
+        out = _stop(process)
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0 and 'Traceback' not in out, out
+    drawn = [m for a in arrays for m in a.markers]
+    assert {m.ns for m in drawn} >= {'footsteps', 'footstep_numbers', 'support_polygon'}
+    for m in drawn:  # the NaN step is dropped, never published
+        p = m.pose.position
+        assert all(math.isfinite(v) for v in (p.x, p.y, p.z)), m
