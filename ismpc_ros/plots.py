@@ -143,7 +143,7 @@ def _arrow(vector, trace: WalkTrace) -> np.ndarray:
     return np.asarray(vector, dtype=float) * (0.1 / largest if largest > 0 else 0.0)
 
 
-def plot_top_view(trace: WalkTrace, path: Path) -> Path:
+def plot_top_view(trace: WalkTrace, path: Path, dpi: int = 110) -> Path:
     """The top view (see the module docstring) into `path`."""
     low, high = _limits(trace)
     span = high - low
@@ -204,7 +204,7 @@ def plot_top_view(trace: WalkTrace, path: Path) -> Path:
     bar.set_label('touchdown [s]')
     ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.12 * 4.0 / max(axes_height, 1.6)),
               ncol=4, fontsize=8, frameon=False)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -254,7 +254,7 @@ def _status_spans(ax, trace: WalkTrace) -> None:
                    alpha=0.35, lw=0, label=label)
 
 
-def plot_time_series(trace: WalkTrace, path: Path) -> Path:
+def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
     """The time series (see the module docstring) into `path`."""
     fig, axes = plt.subplots(5, 1, figsize=(11, 12.5), sharex=True, layout='constrained',
                              height_ratios=[1.2, 1.2, 1.0, 0.7, 0.9])
@@ -313,7 +313,7 @@ def plot_time_series(trace: WalkTrace, path: Path) -> Path:
     ax.legend(loc='upper left', fontsize=7, ncol=4)
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 

@@ -11,3 +11,5 @@ nodes:
     parameter_files: [../config/lip_plant.yaml]
   - executable: gait_planner
     parameter_files: [../config/gait_planner_lip.yaml]
+  - executable: walk_visualizer
+    parameter_files: [../config/walk_visualizer.yaml]

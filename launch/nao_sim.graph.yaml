@@ -12,3 +12,7 @@ nodes:
     parameter_files: [../config/gait_planner.yaml]
   - executable: whole_body
     parameter_files: [../config/whole_body.yaml]
+  - executable: walk_visualizer
+    parameter_files: [../config/walk_visualizer.yaml]
+  - executable: robot_state
+    parameter_files: [../config/robot_state.yaml]

@@ -269,7 +269,7 @@ def test_launch_actions_build_on_the_real_launch_api():
 def test_graph_file_references_existing_parameter_files():
     from ismpc_ros.graph import load_graph
     spec = load_graph(REPO / 'launch' / 'lip_sim.graph.yaml')
-    assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner']
+    assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner', 'walk_visualizer']
 
 
 def test_parameter_files_use_ros_parameters_format_for_any_namespace():
