@@ -4,6 +4,7 @@ Skipped where rclpy or the suite's ROS messages are missing. The node executable
 from the installed `lib/ismpc` when it has them, else from this checkout's `scripts/`.
 """
 
+import contextlib
 import math
 from pathlib import Path
 import signal
@@ -57,10 +58,27 @@ class _Probe:
         rclpy.try_shutdown(context=self.context)
 
 
-def _stop(process: subprocess.Popen) -> str:
-    process.send_signal(signal.SIGINT)
-    out, _ = process.communicate(timeout=20)
-    return out
+@contextlib.contextmanager
+def _running(name: str):
+    """(process, probe) of the node `name` with its config file, up; stopped with SIGINT
+    at the end, which must exit 0 without a traceback."""
+    env = process_env()
+    process = subprocess.Popen(_command(name, '--params-file', str(REPO / 'config' /
+                                                                  f'{name}.yaml')),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = _Probe(env)
+    try:
+        assert wait_for(lambda: f'/{name}' in probe.node.get_fully_qualified_node_names(),
+                        60.0), 'the node never appeared'
+        yield process, probe
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=20)
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0 and 'Traceback' not in out, out
 
 
 def test_robot_state_latches_the_description_and_publishes_every_link():
@@ -70,15 +88,7 @@ def test_robot_state_latches_the_description_and_publishes_every_link():
 
     from ismpc_ros.urdf_tree import UrdfTree
     from ismpc_sim_bridge.model import LOLA_JOINT_NAMES, urdf_path
-    env = process_env()
-    process = subprocess.Popen(_command('robot_state', '--params-file',
-                                        str(REPO / 'config' / 'robot_state.yaml')),
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    probe = _Probe(env)
-    try:
-        assert wait_for(lambda: '/robot_state' in probe.node.get_fully_qualified_node_names(),
-                        60.0), 'the node never appeared'
+    with _running('robot_state') as (_, probe):
         # subscribed after the node published it: transient local brings it anyway
         descriptions, transforms = [], []
         probe.node.create_subscription(String, '/robot_description', descriptions.append,
@@ -94,12 +104,6 @@ def test_robot_state_latches_the_description_and_publishes_every_link():
             publisher.publish(msg)
         probe.node.create_timer(0.012, publish)
         assert probe.spin_until(lambda: descriptions and len(transforms) >= 5, 30.0)
-        out = _stop(process)
-    finally:
-        probe.close()
-        if process.poll() is None:
-            process.kill()
-    assert process.returncode == 0 and 'Traceback' not in out, out
     assert descriptions[0].data == Path(urdf_path()).read_text(encoding='utf-8')
     children = {t.child_frame_id for t in transforms[-1].transforms}
     assert children | {'base_link'} == set(UrdfTree.from_text(descriptions[0].data).links)
@@ -109,15 +113,7 @@ def test_walk_visualizer_publishes_finite_markers_of_a_plan():
     from geometry_msgs.msg import Pose
     from ismpc.msg import Footstep, FootstepPlan
     from visualization_msgs.msg import MarkerArray
-    env = process_env()
-    process = subprocess.Popen(_command('walk_visualizer', '--params-file',
-                                        str(REPO / 'config' / 'walk_visualizer.yaml')),
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    probe = _Probe(env)
-    try:
-        assert wait_for(lambda: '/walk_visualizer' in
-                        probe.node.get_fully_qualified_node_names(), 60.0)
+    with _running('walk_visualizer') as (_, probe):
         arrays = []
         probe.node.create_subscription(MarkerArray, 'walk/markers', arrays.append, 10)
         publisher = probe.node.create_publisher(FootstepPlan, 'walk/footsteps', 10)
@@ -134,12 +130,6 @@ def test_walk_visualizer_publishes_finite_markers_of_a_plan():
             publisher.publish(plan)
         probe.node.create_timer(0.01, publish)
         assert probe.spin_until(lambda: any(len(a.markers) > 1 for a in arrays), 30.0)
-        out = _stop(process)
-    finally:
-        probe.close()
-        if process.poll() is None:
-            process.kill()
-    assert process.returncode == 0 and 'Traceback' not in out, out
     drawn = [m for a in arrays for m in a.markers]
     assert {m.ns for m in drawn} >= {'footsteps', 'footstep_numbers', 'support_polygon'}
     for m in drawn:  # the NaN step is dropped, never published

@@ -33,6 +33,7 @@ EXPECTED_TOPICS = {
     '/sim/push': 'ismpc/msg/Push',
     '/sim/ground_truth/com': 'ismpc/msg/CoMState',
     '/sim/ground_truth/cop': 'geometry_msgs/msg/PointStamped',
+    '/walk/markers': 'visualization_msgs/msg/MarkerArray',   # walk_visualizer, 15 Hz
 }
 SUMMARY_KEYS = {'fell', 'fall_time', 'duration', 'distance', 'velocity_error', 'cop_in_support',
                 'mpc_tick_p50', 'mpc_tick_p99', 'mpc_tick_max', 'mpc_fallbacks',
@@ -72,7 +73,9 @@ def check_bag_against_interface(out: Path, duration: float) -> dict:
     assert {name: t.msgtype for name, t in topics.items()} == EXPECTED_TOPICS
     ticks = int(round(duration / PLANNER_PERIOD))
     for name in EXPECTED_TOPICS:
-        if name.startswith('/walk/') or name.startswith('/sim/ground_truth/'):
+        if name == '/walk/markers':
+            assert topics[name].rate == pytest.approx(15.0), name
+        elif name.startswith('/walk/') or name.startswith('/sim/ground_truth/'):
             # every 10 ms tick, from 0.01 s to the end, stamped in sim time
             assert topics[name].count == ticks, name
             assert topics[name].first == pytest.approx(PLANNER_PERIOD), name
