@@ -3,7 +3,5 @@
   ros__parameters:
     publish_rate: 15.0        # [Hz] on its own timer, never inside the planner's tick
     frame_id: odom
-    sole_length: 0.16         # [m] footstep boxes (the NAO sole)
-    sole_width: 0.088         # [m]
     push_scale: 0.01          # [m/N] push arrow length
     push_min_display: 0.2     # [s] a short push stays visible this long

@@ -24,6 +24,7 @@ import numpy as np
 
 from ismpc_core.geometry import convex_hull, rectangle_corners
 from ismpc_ros import msgs
+from ismpc_ros.analysis import FOOT_LENGTH, FOOT_WIDTH
 from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
 
 ARROW, CUBE, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 1, 2, 4, 9  # visualization_msgs/Marker
@@ -45,8 +46,8 @@ class MarkerStyle:
         push_scale: [m/N] arrow length per newton of push force.
     """
 
-    sole_length: float = 0.16
-    sole_width: float = 0.088
+    sole_length: float = FOOT_LENGTH
+    sole_width: float = FOOT_WIDTH
     line_width: float = 0.006
     sphere_diameter: float = 0.025
     push_scale: float = 0.01

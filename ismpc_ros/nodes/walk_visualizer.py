@@ -14,6 +14,7 @@ most once a second), and a failure to draw is logged, never raised.
 from dataclasses import dataclass
 
 from ismpc_ros import msgs
+from ismpc_ros.analysis import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
 from ismpc_ros.markers import MarkerStyle, WalkView, push_active, walk_markers
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import declare_parameters, parameter
@@ -29,9 +30,9 @@ class WalkVisualizerParameters:
                                     maximum=50.0, read_only=True)
     frame_id: str = parameter('odom', "frame of the markers (the planner's frame)",
                               read_only=True)
-    sole_length: float = parameter(0.16, 'footstep box length, along the foot [m]',
+    sole_length: float = parameter(FOOT_LENGTH, 'footstep box length, along the foot [m]',
                                    minimum=0.01, maximum=1.0, read_only=True)
-    sole_width: float = parameter(0.088, 'footstep box width, across the foot [m]',
+    sole_width: float = parameter(FOOT_WIDTH, 'footstep box width, across the foot [m]',
                                   minimum=0.01, maximum=1.0, read_only=True)
     push_scale: float = parameter(0.01, 'push arrow length per newton [m/N]', minimum=1e-4,
                                   maximum=1.0, read_only=True)
