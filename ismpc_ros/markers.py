@@ -68,16 +68,13 @@ class WalkView:
 
 
 def _colour(rgb, alpha: float):
-    colour = msgs.get('std_msgs/msg/ColorRGBA')()
-    colour.r, colour.g, colour.b = (float(v) for v in rgb)
-    colour.a = float(alpha)
-    return colour
+    r, g, b = (float(v) for v in rgb)
+    return msgs.constructor('std_msgs/msg/ColorRGBA')(r, g, b, float(alpha))
 
 
 def _point(x: float, y: float, z: float):
-    point = msgs.get('geometry_msgs/msg/Point')()
-    point.x, point.y, point.z = float(x), float(y), float(z)
-    return point
+    # many per array (paths, polygons): positional, in .msg order, unchecked
+    return msgs.constructor('geometry_msgs/msg/Point')(float(x), float(y), float(z))
 
 
 def _marker(header, ns: str, marker_id: int, kind: int, colour, scale=(1.0, 1.0, 1.0)):

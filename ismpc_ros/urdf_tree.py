@@ -220,6 +220,53 @@ class UrdfTree:
         return result
 
 
+def _quaternion_product(a, b) -> tuple[float, float, float, float]:
+    """a * b of (x, y, z, w) quaternions (b's rotation first)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+class PoseSolver:
+    """`UrdfTree.joint_transforms` as translations and quaternions, for publishing often.
+
+    A revolute joint turns its child about the joint origin, so its translation is the
+    origin's and its rotation is q_origin * q_axis(angle), with q_axis(a) = (sin(a/2) axis,
+    cos(a/2)): a few multiplications instead of 4x4 matrices. Prismatic and inverted joints
+    go through the matrices.
+    """
+
+    def __init__(self, tree: UrdfTree):
+        self.tree = tree
+        self._rows = []
+        for j in tree.joints:
+            origin_q = matrix_to_quaternion(j.origin[:3, :3])
+            origin_t = tuple(float(v) for v in j.origin[:3, 3])
+            fast = not j.inverted and j.kind in ('revolute', 'continuous', 'fixed')
+            self._rows.append((j, fast, origin_t, origin_q, tuple(float(v) for v in j.axis)))
+
+    def poses(self, positions: dict[str, float]) -> list[tuple[str, str, tuple, tuple]]:
+        """(parent, child, (x, y, z) [m], (qx, qy, qz, qw)) of every joint (see
+        `UrdfTree.joint_transforms` for the positions' rules)."""
+        result = []
+        for j, fast, origin_t, origin_q, axis in self._rows:
+            if not fast:
+                matrix = UrdfTree([j], j.parent).joint_transforms(positions)[0][2]
+                result.append((j.parent, j.child, tuple(float(v) for v in matrix[:3, 3]),
+                               matrix_to_quaternion(matrix[:3, :3])))
+                continue
+            if j.kind == 'fixed':
+                result.append((j.parent, j.child, origin_t, origin_q))
+                continue
+            q = j.mimic[1] * _position(positions, j.mimic[0]) + j.mimic[2] if j.mimic \
+                else _position(positions, j.name)
+            s, c = math.sin(0.5 * q), math.cos(0.5 * q)
+            rotation = _quaternion_product(origin_q, (axis[0] * s, axis[1] * s, axis[2] * s, c))
+            result.append((j.parent, j.child, origin_t, rotation))
+        return result
+
+
 def _position(positions: dict[str, float], name: str) -> float:
     value = positions.get(name, 0.0)
     return float(value) if math.isfinite(value) else 0.0

@@ -25,7 +25,7 @@ from ismpc_ros import msgs
 from ismpc_ros.conversions import time_from_msg
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import ParameterError, declare_parameters, parameter
-from ismpc_ros.urdf_tree import UrdfError, UrdfTree, matrix_to_quaternion
+from ismpc_ros.urdf_tree import PoseSolver, UrdfError, UrdfTree
 
 NODE_NAME = 'robot_state'
 TF_TOPIC = '/tf'
@@ -77,20 +77,18 @@ def read_description(urdf: str) -> str:
         raise ParameterError(f'urdf: cannot read {urdf}: {exc}') from exc
 
 
-def transforms_msg(tree: UrdfTree, positions: dict, stamp):
+def transforms_msg(solver: PoseSolver, positions: dict, stamp):
     """tf2_msgs/TFMessage of every joint's transform at `positions`, stamped `stamp`."""
     new_transform = msgs.constructor('geometry_msgs/msg/Transform')
     new_stamped = msgs.constructor('geometry_msgs/msg/TransformStamped')
     new_header = msgs.constructor('std_msgs/msg/Header')
     new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
     new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
-    transforms = []
-    for parent, child, matrix in tree.joint_transforms(positions):
-        x, y, z = (float(v) for v in matrix[:3, 3])
-        transforms.append(new_stamped(new_header(stamp, parent), child, new_transform(
-            new_vector(x, y, z), new_quaternion(*matrix_to_quaternion(matrix[:3, :3])))))
     message = msgs.get('tf2_msgs/msg/TFMessage')()
-    message.transforms = transforms
+    message.transforms = [
+        new_stamped(new_header(stamp, parent), child,
+                    new_transform(new_vector(*translation), new_quaternion(*rotation)))
+        for parent, child, translation, rotation in solver.poses(positions)]
     return message
 
 
@@ -115,6 +113,7 @@ class RobotStateNode:
             self.tree = UrdfTree.from_text(self.description).rooted_at(p.root_frame)
         except UrdfError as exc:
             raise ParameterError(f'{node.get_fully_qualified_name()}: urdf: {exc}') from exc
+        self._solver = PoseSolver(self.tree)
         self._joint_state = None
         self._sent_stamp = None
         self.published = 0
@@ -148,7 +147,7 @@ class RobotStateNode:
             return
         try:
             positions = dict(zip(msg.name, (float(v) for v in msg.position)))
-            self._pub_tf.publish(transforms_msg(self.tree, positions, msg.header.stamp))
+            self._pub_tf.publish(transforms_msg(self._solver, positions, msg.header.stamp))
         except Exception as exc:  # a malformed message must not stop the node
             self._log.error(f'cannot publish the link transforms: {exc}',
                             throttle_duration_sec=1.0)

@@ -11,7 +11,13 @@ from ismpc_ros.markers import DELETEALL, MarkerStyle, WalkView, is_finite_marker
 from ismpc_ros.nodes.robot_state import RobotStateNode
 from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
 from ismpc_ros.parameters import ParameterError
-from ismpc_ros.urdf_tree import UrdfError, UrdfTree, matrix_to_quaternion, rpy_matrix
+from ismpc_ros.urdf_tree import (
+    PoseSolver,
+    UrdfError,
+    UrdfTree,
+    matrix_to_quaternion,
+    rpy_matrix,
+)
 from ismpc_sim_bridge.model import LOLA_JOINT_NAMES, urdf_path
 
 
@@ -78,6 +84,20 @@ def test_rerooting_at_base_link_keeps_every_frame_and_inverts_the_path():
 def test_a_malformed_urdf_is_refused_naming_the_problem(text, match):
     with pytest.raises(UrdfError, match=match):
         UrdfTree.from_text(text)
+
+
+def test_the_pose_solver_gives_the_matrices_transforms():
+    tree = UrdfTree.from_text(_urdf_text()).rooted_at('base_link')
+    solver = PoseSolver(tree)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        positions = {name: float(rng.uniform(-1.0, 1.0)) for name in LOLA_JOINT_NAMES}
+        for (p0, c0, matrix), (p1, c1, t, q) in zip(tree.joint_transforms(positions),
+                                                    solver.poses(positions)):
+            assert (p0, c0) == (p1, c1)
+            assert np.allclose(t, matrix[:3, 3], atol=1e-12)
+            expected = np.array(matrix_to_quaternion(matrix[:3, :3]))
+            assert min(np.linalg.norm(expected - q), np.linalg.norm(expected + q)) < 1e-12
 
 
 def test_quaternion_of_a_rotation_matrix_round_trips():
