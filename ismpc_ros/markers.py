@@ -114,7 +114,8 @@ def _footstep_markers(header, plan, style: MarkerStyle, first_number: int) -> li
         label.pose.position = _point(step.pose.position.x, step.pose.position.y, 0.03)
         label.text = str(first_number + i)
         result.append(label)
-    feet = [step for step in plan.steps[:support]]
+    feet = [step for step in plan.steps[:support]
+            if math.isfinite(step.pose.position.x) and math.isfinite(step.pose.position.y)]
     if feet:
         corners = np.vstack([rectangle_corners(
             (s.pose.position.x, s.pose.position.y), quaternion_to_yaw(s.pose.orientation),

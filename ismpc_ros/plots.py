@@ -209,6 +209,12 @@ def plot_top_view(trace: WalkTrace, path: Path, dpi: int = 110) -> Path:
     return path
 
 
+def _legend(ax, **kwargs) -> None:
+    """A legend, when the panel has anything labelled (a bag may lack a topic)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
 def _wrapped(title: str) -> str:
     return '\n'.join(textwrap.wrap(title, 120)) or ' '
 
@@ -269,7 +275,7 @@ def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
                     label='planned ZMP')
         ax.plot(trace.t, trace.com[:, axis], 'k-', lw=1.3, label='CoM')
         ax.set_ylabel(f'{name} [m] (odom)')
-        ax.legend(loc='upper left', fontsize=7, ncol=4)
+        _legend(ax, loc='upper left', fontsize=7, ncol=4)
     _mark_pushes(axes, trace)
     mids, per_step = step_velocities(trace)
     c_t = trace.command_t
@@ -287,7 +293,7 @@ def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
             ax.plot(mids, per_step[:, i], 'o-', color=colour, ms=2.5, lw=0.9,
                     label=f'{name}, mean over each gait cycle')
     ax.set_ylabel('velocity [m/s]\n(heading frame)')
-    ax.legend(loc='best', fontsize=7, ncol=3)
+    _legend(ax, loc='best', fontsize=7, ncol=3)
     ax = axes[3]
     if c_t is not None:
         ax.step(c_t, trace.command[:, 2], where='post', color='tab:purple', ls='--', lw=1.2,
@@ -296,7 +302,7 @@ def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
         ax.plot(mids, per_step[:, 2], 'o-', color='tab:purple', ms=2.5, lw=0.9,
                 label='wz, mean over each gait cycle')
     ax.set_ylabel('yaw rate [rad/s]')
-    ax.legend(loc='best', fontsize=7, ncol=2)
+    _legend(ax, loc='best', fontsize=7, ncol=2)
     ax = axes[4]
     _status_spans(ax, trace)
     if trace.tick_ms is not None:
@@ -310,7 +316,7 @@ def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
         ax.set_ylim(0.0, max(CONTROL_PERIOD_MS * 1.3, float(np.nanmax(trace.tick_ms)) * 1.1))
     ax.set_ylabel('planner [ms]')
     ax.set_xlabel('time [s]')
-    ax.legend(loc='upper left', fontsize=7, ncol=4)
+    _legend(ax, loc='upper left', fontsize=7, ncol=4)
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=dpi)
