@@ -131,3 +131,19 @@ def test_the_docs_generator_refuses_a_config_file_with_an_undeclared_parameter(m
     monkeypatch.setenv('ISMPC_CONFIG_DIR', str(folder))
     with pytest.raises(ValueError, match='publish_rat'):
         docs.render_parameters()
+
+
+REPOSITORY_PATH = re.compile(
+    r'(?<![\w/.-])((?:config|launch|docs|benchmarks|test|ismpc_core|ismpc_ros|ismpc_sim_bridge|'
+    r'msg_defs|scripts)/[\w./-]+\.(?:py|md|yaml|json|rviz|msg|urdf|png))\b')
+
+
+def test_every_repository_file_the_readme_docs_and_docstrings_name_exists():
+    missing = []
+    for path in _markdown_files() + list(_python_files()):
+        for match in REPOSITORY_PATH.finditer(path.read_text(encoding='utf-8')):
+            name = match.group(1)
+            placeholder = re.fullmatch(r'[A-Z]', Path(name).stem) or '*' in name
+            if not placeholder and not (REPO / name).exists():
+                missing.append(f'{path.relative_to(REPO)}: {name}')
+    assert not missing, '\n'.join(missing)
