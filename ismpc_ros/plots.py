@@ -204,7 +204,7 @@ def plot_top_view(trace: WalkTrace, path: Path, dpi: int = 110) -> Path:
     bar.set_label('touchdown [s]')
     ax.legend(loc='upper center', bbox_to_anchor=(0.5, -0.12 * 4.0 / max(axes_height, 1.6)),
               ncol=4, fontsize=8, frameon=False)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, bbox_inches='tight')  # nothing clipped, whatever the aspect
     plt.close(fig)
     return path
 
@@ -319,7 +319,7 @@ def plot_time_series(trace: WalkTrace, path: Path, dpi: int = 100) -> Path:
     _legend(ax, loc='upper left', fontsize=7, ncol=4)
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, bbox_inches='tight')  # nothing clipped, whatever the aspect
     plt.close(fig)
     return path
 
