@@ -19,7 +19,7 @@ plan's feet makes an integrator with the kinematic controller and the robot walk
 compared with the state commanded `delay` ticks ago (the servo lag). A corrected state with no
 feasible QP is dropped for the tick; a failed QP uses the shifted previous plan.
 
-Reported (no asserts: a benchmark): fall (INTERFACE.md section 5), velocity over 3 s windows
+Reported (no asserts: a benchmark): fall (docs/outputs.md), velocity over 3 s windows
 after the start transient and before the stop, fraction of contact samples whose true CoP lies in
 the true support polygon (and with a 5 mm margin), torso tilt, CoM tracking, estimator error,
 per-cycle times of MPC, whole-body controller and estimator, real-time factor.

@@ -1,4 +1,4 @@
-"""Scenario files (`config/scenarios/*.yaml`), INTERFACE.md section 4.
+"""Scenario files (`config/scenarios/*.yaml`), docs/scenarios.md.
 
 ```yaml
 duration: 20.0                 # [s] simulated

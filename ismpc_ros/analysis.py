@@ -1,8 +1,8 @@
 """Reading a run's bag (standalone runtime or `ros2 bag record`) and summarising it.
 
 Topics are found by their relative name (`walk/com_state` matches `/walk/com_state` and
-`/robot/walk/com_state`), so namespaced runs work too. The summary follows INTERFACE.md
-section 5; quantities that need topics the bag lacks are None.
+`/robot/walk/com_state`), so namespaced runs work too. The summary follows
+docs/outputs.md; quantities that need topics the bag lacks are None.
 """
 
 from dataclasses import dataclass, field
@@ -354,7 +354,7 @@ def _finite_or_none(value):
 
 def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
               real_time_factor: float | None = None) -> dict:
-    """summary.json of INTERFACE.md section 5 (plus a few diagnostics)."""
+    """summary.json of docs/outputs.md (plus a few diagnostics)."""
     ticks, fallbacks, counts = np.array([]), 0, {}
     if run.status is not None:
         status = run.status.values['status'].astype(int)
@@ -365,7 +365,7 @@ def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
         'fell': fall_time is not None,
         'fall_time': _finite_or_none(fall_time),
         'duration': float(duration),
-        # INTERFACE.md: the torso's xy path length (the true one when the bag has it)
+        # docs/outputs.md: the torso's xy path length (the true one when the bag has it)
         'distance': path_length(run.true_yaw or run.true_com or run.com_state),
         # start to end, without the sway the path length includes [m]
         'displacement': displacement(run.true_yaw or run.true_com or run.com_state),

@@ -45,7 +45,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = 'ismpc'
 
 # Stand-ins: package -> (dependencies, {message name: definition}). Field layouts as released
-# for Jazzy (ros-sports/nao_lola; ros2/geometry2's tf2_msgs), INTERFACE.md section 1.
+# for Jazzy (ros-sports/nao_lola; ros2/geometry2's tf2_msgs), docs/interface.md section 1.
 _TF_MESSAGE = 'geometry_msgs/TransformStamped[] transforms\n'
 
 

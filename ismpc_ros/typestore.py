@@ -4,7 +4,7 @@ Registers, on top of rosbags' `Stores.ROS2_JAZZY` (std_msgs, geometry_msgs, nav_
 
 - the suite's messages, read from the `.msg` files of `msg_defs/` (ROS type `ismpc/msg/<Name>`),
 - the released `nao_lola_sensor_msgs` / `nao_lola_command_msgs` types that the hardware contract
-  uses (INTERFACE.md section 1), whose field layouts are written out below.
+  uses (docs/interface.md section 1), whose field layouts are written out below.
 
 Under ROS the same `.msg` files are compiled by rosidl (CMakeLists.txt); here rosbags parses them,
 so the two backends share one definition of every field.
@@ -24,7 +24,7 @@ PACKAGE = 'ismpc'  # the ROS package that generates msg_defs/ (types are ismpc/m
 MESSAGES = ('CoMState', 'Footstep', 'FootstepPlan', 'MpcStatus', 'Push')
 MSG_DIR_ENV = 'ISMPC_MSG_DIR'  # overrides where the .msg files are looked for
 
-# Field layouts of nao_lola (ros-sports/nao_lola, Jazzy release), INTERFACE.md section 1.
+# Field layouts of nao_lola (ros-sports/nao_lola, Jazzy release), docs/interface.md section 1.
 NAO_LOLA_MESSAGES = {
     'nao_lola_sensor_msgs/msg/JointPositions': 'float32[25] positions\n',
     'nao_lola_sensor_msgs/msg/JointStiffnesses': 'float32[25] stiffnesses\n',

@@ -8,7 +8,7 @@ Graphs (creation order = order at equal times):
   `config/<node>.yaml`, as `sim.launch.py` starts them;
 * `lip`: scenario_player, lip_plant (the LIP behind walk/com_state), gait_planner.
 
-Leaves in the output directory what INTERFACE.md section 5 asks (bag/, summary.json,
+Leaves in the output directory what docs/outputs.md asks (bag/, summary.json,
 top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 """
 

@@ -4,8 +4,8 @@
 holding a flat ground and the NAO model of :mod:`ismpc_sim_bridge.model`. Each call of
 :meth:`NaoSim.step_cycle` re-applies the retained LoLA commands (:mod:`ismpc_sim_bridge.lola`),
 advances one LoLA cycle of physics substeps and returns a :class:`SimSample`: the sensor readings
-of INTERFACE.md section 1 (with seeded noise), the ground truth of section 2 and the fall status of
-section 5. The ROS bridge node only converts these to messages.
+of docs/interface.md section 1 (with seeded noise), the ground truth of its section 2 and the fall
+status of docs/outputs.md. The ROS bridge node only converts these to messages.
 """
 
 from dataclasses import dataclass, field
@@ -152,7 +152,7 @@ class NaoSimConfig:
 
 @dataclass(frozen=True)
 class LolaSensors:
-    """One LoLA cycle of sensor readings (INTERFACE.md section 1). Arrays are float64.
+    """One LoLA cycle of sensor readings (docs/interface.md section 1). Arrays are float64.
 
     Attributes:
         joint_positions: (25,) measured joint positions, LoLA order [rad].
@@ -185,7 +185,7 @@ class LolaSensors:
 
 @dataclass(frozen=True)
 class GroundTruth:
-    """The true state (INTERFACE.md section 2), world (= ``odom``) frame, noise-free.
+    """The true state (docs/interface.md section 2), world (= ``odom``) frame, noise-free.
 
     Attributes:
         torso_position: (3,) torso frame origin [m].
@@ -225,7 +225,7 @@ class GroundTruth:
 
 @dataclass(frozen=True)
 class FallStatus:
-    """Fall detection of INTERFACE.md section 5 (latched: once fallen, stays fallen until reset).
+    """Fall detection of docs/outputs.md (latched: once fallen, stays fallen until reset).
 
     Attributes:
         fell: Whether the robot has fallen since the last reset.
@@ -276,7 +276,7 @@ class _CycleAccumulator:
 
 def fall_reason(torso_rotation: np.ndarray, torso_height: float, nominal_torso_height: float,
                 non_foot_contacts, max_tilt: float = 0.5, height_fraction: float = 0.6) -> str:
-    """The fall test of INTERFACE.md section 5.
+    """The fall test of docs/outputs.md.
 
     Args:
         torso_rotation: (3, 3) torso orientation in the world.

@@ -1,6 +1,7 @@
 """Joint names of the NAO command interface (LoLA order); no dependencies."""
 
-# LoLA JointIndexes order (INTERFACE.md section 1); LHipYawPitch drives both hip yaw-pitch joints.
+# LoLA JointIndexes order (docs/interface.md section 1); LHipYawPitch drives both hip
+# yaw-pitch joints.
 LOLA_JOINT_NAMES: tuple[str, ...] = (
     'HeadYaw', 'HeadPitch', 'LShoulderPitch', 'LShoulderRoll', 'LElbowYaw', 'LElbowRoll',
     'LWristYaw', 'LHipYawPitch', 'LHipRoll', 'LHipPitch', 'LKneePitch', 'LAnklePitch',

@@ -1,6 +1,6 @@
 """`ismpc lip-walk --scenario FILE --out DIR`: the gait planner on the LIP (paper Sect. V).
 
-Runs each scenario (INTERFACE.md section 4; pushes act as CoM-velocity jumps of
+Runs each scenario (docs/scenarios.md; pushes act as CoM-velocity jumps of
 force * duration / mass) and writes, per scenario, DIR/<name>/metrics.json and plots
 (top view with the landed footsteps, CoM and ZMP; x, y, heading and velocity over time).
 `--max-push` instead finds by bisection the largest lateral impulse (0.1 s push, mid single

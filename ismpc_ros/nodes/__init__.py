@@ -4,7 +4,8 @@ Each module defines a class taking a node handle (`rclpy.node.Node` or
 `ismpc_ros.runtime.Node`) and a `main()` for `ros2 run ismpc <module>`.
 """
 
-QOS_DEPTH = 10  # reliable, keep-last 10, volatile: INTERFACE.md's default for the suite's topics
+# reliable, keep-last 10, volatile: docs/interface.md's default for the suite's topics
+QOS_DEPTH = 10
 
 
 

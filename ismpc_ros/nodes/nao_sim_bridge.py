@@ -3,8 +3,8 @@
 Wraps :class:`ismpc_sim_bridge.physics.NaoSim` (headless unless `gui`; fixed physics step
 `sim.physics_dt`, LoLA cycle `sim.lola_cycle`) in a
 :class:`ismpc_sim_bridge.pipeline.PipelinedSim`. A timer of one LoLA cycle on the node clock
-publishes, every cycle, the state at the cycle boundary (INTERFACE.md sections 1-2, all stamped
-with it), after handing the commands retained by then to the physics of the next cycle:
+publishes, every cycle, the state at the cycle boundary (docs/interface.md sections 1-2, all
+stamped with it), after handing the commands retained by then to the physics of the next cycle:
 
 - `sensors/joint_positions`, `sensors/joint_stiffnesses`, `sensors/fsr`, `sensors/accelerometer`,
   `sensors/gyroscope`, `sensors/angle` (nao_lola_sensor_msgs, with the simulator's seeded noise),
@@ -58,7 +58,7 @@ from ismpc_sim_bridge.pipeline import PipelinedSim
 
 NODE_NAME = 'nao_sim_bridge'
 SIM_PREFIX = 'sim.'
-COMMAND_QOS_DEPTH = 1  # INTERFACE.md section 1: the bridge subscribes reliable, depth 1
+COMMAND_QOS_DEPTH = 1  # docs/interface.md section 1: the bridge subscribes reliable, depth 1
 _NS = 1_000_000_000
 LARGE_VARIANCE = 1e6  # [rad^2] covariance of an unobservable orientation component (yaw)
 

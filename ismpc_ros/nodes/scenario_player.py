@@ -1,6 +1,6 @@
 """`scenario_player` node: plays a scenario file's commands on `cmd_vel` and pushes on `sim/push`.
 
-The scenario (INTERFACE.md section 4) is loaded by `ismpc_core.scenario.load_scenario` from the
+The scenario (docs/scenarios.md) is loaded by `ismpc_core.scenario.load_scenario` from the
 `scenario` parameter. `cmd_vel` is published at `command_rate` (as a teleop would) with the
 command in force; each push is published once, at the first tick at or after its time.
 

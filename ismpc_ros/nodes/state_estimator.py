@@ -1,7 +1,7 @@
 """`state_estimator` node: CoM and torso state in `odom` from the robot's own sensors.
 
 Wraps :class:`ismpc_core.estimation.StateEstimator` (kinematic odometry anchored at the FSR
-support foot, Kalman-filtered velocities). Inputs, and only these (INTERFACE.md section 3):
+support foot, Kalman-filtered velocities). Inputs, and only these (docs/interface.md section 3):
 `joint_states` (sensor_msgs/JointState, joints matched by name), `imu` (sensor_msgs/Imu: specific
 force, angular rate, and roll and pitch of the orientation unless its covariance says it is
 absent) and `sensors/fsr` (nao_lola_sensor_msgs/FSR, which has no header). Each `joint_states`

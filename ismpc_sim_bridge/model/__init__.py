@@ -4,7 +4,7 @@ Typical use::
 
     from ismpc_sim_bridge import model
     pin_model = pinocchio.buildModelFromUrdf(model.urdf_path(), pinocchio.JointModelFreeFlyer())
-    q_lola = np.zeros(model.NUM_LOLA_JOINTS)           # LoLA index order (INTERFACE.md 1)
+    q_lola = np.zeros(model.NUM_LOLA_JOINTS)           # LoLA index order (docs/interface.md 1)
     q_urdf = model.lola_to_urdf_positions(q_lola)      # dict joint name -> position, 26 joints
 
 The URDF has 26 revolute joints: the 25 LoLA joints plus ``RHipYawPitch``, which carries a
@@ -31,7 +31,7 @@ from ismpc_sim_bridge.model.table import (
 )
 from ismpc_sim_bridge.model.urdf import URDF_FILE, generate_urdf
 
-# LoLA JointIndexes order (INTERFACE.md section 1); there is no RHipYawPitch index.
+# LoLA JointIndexes order (docs/interface.md section 1); there is no RHipYawPitch index.
 LOLA_JOINT_NAMES: tuple[str, ...] = (
     'HeadYaw', 'HeadPitch', 'LShoulderPitch', 'LShoulderRoll', 'LElbowYaw', 'LElbowRoll',
     'LWristYaw', 'LHipYawPitch', 'LHipRoll', 'LHipPitch', 'LKneePitch', 'LAnklePitch',

@@ -1,7 +1,7 @@
 """The nao_sim_bridge node in the standalone runtime (headless PyBullet, seeded, ~1 s of sim each).
 
-Contract topics, types and rate (INTERFACE.md sections 1-2), the LoLA command semantics through
-the effectors/* topics, sim/push, sim/reset and the clock modes.
+Contract topics, types and rate (docs/interface.md sections 1-2), the LoLA command semantics
+through the effectors/* topics, sim/push, sim/reset and the clock modes.
 """
 
 import logging

@@ -88,6 +88,16 @@ def test_every_docs_page_a_docstring_or_comment_cites_exists():
     assert not problems, '\n'.join(problems)
 
 
+def test_nothing_cites_a_contract_file_the_repository_does_not_have():
+    cited = []
+    for path in list(_python_files()) + _markdown_files():
+        for number, line in enumerate(path.read_text(encoding='utf-8').splitlines(), 1):
+            if 'INTERFACE' + '.md' in line:  # spelt so that this file does not cite it
+                cited.append(f'{path.relative_to(REPO)}:{number}')
+    assert not cited, 'cite docs/interface.md (or scenarios.md, outputs.md) instead: ' + \
+        ', '.join(cited)
+
+
 def test_the_scenario_example_of_the_docs_loads(tmp_path):
     from ismpc_core.scenario import load_scenario
     text = (REPO / 'docs' / 'scenarios.md').read_text(encoding='utf-8')

@@ -16,7 +16,7 @@ from ismpc_ros.typestore import MESSAGES, NAO_LOLA_MESSAGES
 
 REPO = Path(__file__).resolve().parents[2]
 
-# INTERFACE.md section 3: (constants, fields) per message, as (type, name).
+# docs/interface.md section 3: (constants, fields) per message, as (type, name).
 EXPECTED_FIELDS = {
     'CoMState': [('std_msgs/Header', 'header'), ('geometry_msgs/Point', 'position'),
                  ('geometry_msgs/Vector3', 'velocity'), ('geometry_msgs/Vector3', 'acceleration')],

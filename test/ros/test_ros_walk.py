@@ -1,4 +1,5 @@
-"""`ismpc walk` end to end: planner node closed on the LIP plant node, bag per INTERFACE.md."""
+"""`ismpc walk` end to end: planner node closed on the LIP plant node, bag per
+docs/interface.md."""
 
 import json
 from pathlib import Path
@@ -20,7 +21,7 @@ def run_walk(*args, **kwargs):
     """These tests walk the LIP plant (the PyBullet robot is test/sim's)."""
     return _run_walk(*args, plant='lip', **kwargs)
 
-# INTERFACE.md section 3 (+ the section 2 topics a simulator publishes), resolved.
+# docs/interface.md section 3 (+ the section 2 topics a simulator publishes), resolved.
 EXPECTED_TOPICS = {
     '/cmd_vel': 'geometry_msgs/msg/Twist',
     '/walk/com_state': 'ismpc/msg/CoMState',
@@ -49,14 +50,14 @@ def _scenario(tmp_path: Path, duration=2.0, planner=None) -> Path:
     return path
 
 
-# INTERFACE.md sections 1 and 3: every suite topic is reliable, keep-last 10.
+# docs/interface.md sections 1 and 3: every suite topic is reliable, keep-last 10.
 EXPECTED_QOS = {'reliability': 'reliable', 'history': 'keep_last', 'depth': 10,
                 'durability': 'volatile'}
 PLANNER_PERIOD = 0.01  # [s] the gait_planner's timer (planner.sampling_period)
 
 
 def check_bag_against_interface(out: Path, duration: float) -> dict:
-    """The run directory's bag holds INTERFACE.md's topics, types, QoS and rates.
+    """The run directory's bag holds docs/interface.md's topics, types, QoS and rates.
 
     Returns the topics, `{name: TopicInfo}`.
     """
@@ -153,7 +154,7 @@ def test_cli_reports_bad_files_cleanly(tmp_path, capsys):
 
 
 def test_real_planner_walks_a_scenario_through_the_cli(tmp_path):
-    # `ismpc walk --plant lip` with ismpc_core.planner: the bag is INTERFACE.md's, and the
+    # `ismpc walk --plant lip` with ismpc_core.planner: the bag is docs/interface.md's, and the
     # planner walks the commanded velocity without falling or failing.
     pytest.importorskip('ismpc_core.planner')
     out = tmp_path / 'run'

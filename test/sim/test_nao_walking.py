@@ -2,8 +2,8 @@
 
 Each run is the graph of `ismpc walk --plant pybullet`: scenario_player, nao_sim_bridge,
 state_estimator, gait_planner, whole_body, recorded; the checks read the bag like any user
-would. Acceptance of issue 5, on short scenarios so that CI stays fast: no fall (INTERFACE.md
-section 5), velocity within 20 % of the command over a 3 s window after the start transient,
+would. Acceptance of issue 5, on short scenarios so that CI stays fast: no fall
+(docs/outputs.md), velocity within 20 % of the command over a 3 s window after the start transient,
 true CoP in the true support polygon in at least 95 % of contact samples, the stop ends
 standing.
 """
