@@ -1,8 +1,8 @@
 """Reading a run's bag (standalone runtime or `ros2 bag record`) and summarising it.
 
 Topics are found by their relative name (`walk/com_state` matches `/walk/com_state` and
-`/robot/walk/com_state`), so namespaced runs work too. The summary follows INTERFACE.md
-section 5; quantities that need topics the bag lacks are None.
+`/robot/walk/com_state`), so namespaced runs work too. The summary follows
+docs/outputs.md; quantities that need topics the bag lacks are None.
 """
 
 from dataclasses import dataclass, field
@@ -67,6 +67,8 @@ class RunData:
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
     recovered: str | None = None  # how a bag cut short was read (None: a complete bag)
+    # sim/push: (t [s], force (x, y, z) [N], duration [s], link)
+    pushes: list[tuple[float, tuple, float, str]] = field(default_factory=list)
 
 
 def _bag_path(path: Path | str) -> Path:
@@ -149,7 +151,7 @@ def _read(reader) -> RunData:
                           ('cop', 'sim/ground_truth/cop'), ('status', 'walk/mpc_status'),
                           ('cmd_vel', 'cmd_vel'), ('plans', 'walk/footsteps'),
                           ('true_odom', 'sim/ground_truth/odom'),
-                          ('true_feet', 'sim/ground_truth/feet')):
+                          ('true_feet', 'sim/ground_truth/feet'), ('pushes', 'sim/push')):
         for c in _match(reader.connections, relative):
             wanted[c.topic] = key
     samples: dict[str, list] = {key: [] for key in wanted.values()}
@@ -198,6 +200,8 @@ def _read(reader) -> RunData:
         run.true_feet = _series([(t, m) for t, m in samples['true_feet'] if len(m.poses) >= 2],
                                 feet) if any(len(m.poses) >= 2
                                              for _, m in samples['true_feet']) else None
+    run.pushes = [(time_from_msg(m.header.stamp), (m.force.x, m.force.y, m.force.z),
+                   float(m.duration), m.link) for _, m in samples.get('pushes', [])]
     for t, m in samples.get('plans', []):
         steps = [(int(s.side), s.pose.position.x, s.pose.position.y,
                   quaternion_to_yaw(s.pose.orientation), time_from_msg(s.touchdown),
@@ -387,7 +391,7 @@ def _finite_or_none(value):
 
 def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
               real_time_factor: float | None = None) -> dict:
-    """summary.json of INTERFACE.md section 5 (plus a few diagnostics).
+    """summary.json of docs/outputs.md (plus a few diagnostics).
 
     A blown-up run (a CoM at 1e295 m) gives inf or NaN values, without overflow warnings;
     `ismpc_ros.walk.json_safe` writes them as null.
@@ -409,7 +413,7 @@ def _summarize(run: RunData, *, duration: float, fall_time: float | None,
         'fell': fall_time is not None,
         'fall_time': _finite_or_none(fall_time),
         'duration': float(duration),
-        # INTERFACE.md: the torso's xy path length (the true one when the bag has it)
+        # docs/outputs.md: the torso's xy path length (the true one when the bag has it)
         'distance': path_length(run.true_yaw or run.true_com or run.com_state),
         # start to end, without the sway the path length includes [m]
         'displacement': displacement(run.true_yaw or run.true_com or run.com_state),

@@ -8,7 +8,7 @@ Graphs (creation order = order at equal times):
   `config/<node>.yaml`, as `sim.launch.py` starts them;
 * `lip`: scenario_player, lip_plant (the LIP behind walk/com_state), gait_planner.
 
-Leaves in the output directory what INTERFACE.md section 5 asks (bag/, summary.json,
+Leaves in the output directory what docs/outputs.md asks (bag/, summary.json,
 top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 """
 
@@ -247,10 +247,23 @@ def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
             config_cls=config_cls, planner_cls=planner_cls)
         nodes['whole_body'] = WholeBodyNode(runtime.create_node(
             'whole_body', parameter_overrides=_node_parameters('whole_body')))
+        _viewer_nodes(runtime, robot=True)
     except BaseException:
         bridge.close()  # and its physics process
         raise
     return bridge, planner, nodes
+
+
+def _viewer_nodes(runtime, robot: bool) -> None:
+    """walk_visualizer (walk/markers) and, on the robot, robot_state (/tf of every link,
+    /robot_description), so that the bag opens in Foxglove or RViz as it is."""
+    from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
+    WalkVisualizerNode(runtime.create_node(
+        'walk_visualizer', parameter_overrides=_node_parameters('walk_visualizer')))
+    if robot:
+        from ismpc_ros.nodes.robot_state import RobotStateNode
+        RobotStateNode(runtime.create_node(
+            'robot_state', parameter_overrides=_node_parameters('robot_state')))
 
 
 def _position(plant_node) -> np.ndarray | None:
@@ -372,6 +385,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
                 planner_node = nodes['gait_planner'] = GaitPlannerNode(
                     runtime.create_node('gait_planner', parameter_overrides=planner_values),
                     config_cls=config_cls, planner_cls=planner_cls)
+                _viewer_nodes(runtime, robot=False)
             if on_start is not None:
                 on_start(runtime, nodes)
             end = float(scenario.duration)
@@ -417,7 +431,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     if plots:
         from ismpc_ros.plots import plot_run
         try:
-            plot_run(run, out_dir)
+            plot_run(run, out_dir, title=f'{where} ({plant} plant)')
         except (ValueError, OverflowError, FloatingPointError) as exc:
             plot_error = f'{type(exc).__name__}: {exc}'  # non-finite data (a blown-up plant)
     summary['plot_error'] = plot_error

@@ -16,7 +16,7 @@ from ismpc_ros.typestore import MESSAGES, NAO_LOLA_MESSAGES
 
 REPO = Path(__file__).resolve().parents[2]
 
-# INTERFACE.md section 3: (constants, fields) per message, as (type, name).
+# docs/interface.md section 3: (constants, fields) per message, as (type, name).
 EXPECTED_FIELDS = {
     'CoMState': [('std_msgs/Header', 'header'), ('geometry_msgs/Point', 'position'),
                  ('geometry_msgs/Vector3', 'velocity'), ('geometry_msgs/Vector3', 'acceleration')],
@@ -220,7 +220,8 @@ def test_the_launch_module_references_existing_files_and_executables():
                    if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == '_node'
                    and call.args and isinstance(call.args[0], ast.Constant)]
     assert set(executables) == {'nao_sim_bridge', 'lip_plant', 'scenario_player',
-                                'state_estimator', 'gait_planner', 'whole_body'}
+                                'state_estimator', 'gait_planner', 'whole_body',
+                                'walk_visualizer', 'robot_state'}
     assert set(executables) <= installed
 
 
@@ -268,7 +269,7 @@ def test_launch_actions_build_on_the_real_launch_api():
 def test_graph_file_references_existing_parameter_files():
     from ismpc_ros.graph import load_graph
     spec = load_graph(REPO / 'launch' / 'lip_sim.graph.yaml')
-    assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner']
+    assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner', 'walk_visualizer']
 
 
 def test_parameter_files_use_ros_parameters_format_for_any_namespace():
