@@ -1,0 +1,18 @@
+# `ismpc sweep config/sweeps/push_map.yaml --out out/push_map`: the largest survivable push
+# of the walking robot (0.08 m/s) per direction and phase of the step, by bisection on the
+# force (0.1 s pushes), drawn as a polar map of impulses (push_map.png).
+description: push-recovery map, 8 directions x 3 phases of the left foot's step
+scenario: ../scenarios/lateral_push.yaml
+duration: 6.0
+parameters:
+  pushes[0].force[1]: 0.0   # the scenario's own push off
+push:
+  step_start: 3.9           # [s] a touchdown of the left foot (0.5 s start + 0.1 + 11 x 0.3)
+push_map:
+  directions: 8             # every 45 deg from 0 (forward); 90 = left = away from the swing foot
+  phases: [0.167, 0.5, 0.833]  # mid double support, early and late single support
+  duration: 0.1             # [s]
+  max_force: 64.0           # [N]
+  tolerance: 2.0            # [N]
+metrics: [fell, fall_time, cop_in_support]
+timeout: 300

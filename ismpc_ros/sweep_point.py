@@ -1,0 +1,313 @@
+"""One point of a sweep: its scenario, its parameter files, and its `ismpc walk` process.
+
+`prepare_point` turns a point's parameters (`sweep_spec`) into a scenario mapping, a seed and
+per-node parameter overrides, and checks them before anything runs. `run_point` (what an
+executor calls, in a thread of the local pool or in a Ray worker) writes them into the
+point's run directory, runs `python -m ismpc_ros.cli walk` there as a process of its own
+(killed, with its process group, after the timeout), and returns the point's table row:
+status (`ok`, `fell`, `error`, `timeout`), the chosen metrics of its summary.json, its wall
+time and the peak resident memory of its process tree. It never raises: a point that cannot
+run is an `error` row with the reason in `message`.
+"""
+
+import copy
+import math
+import os
+from pathlib import Path
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import yaml
+
+from ismpc_core.errors import IsmpcError
+from ismpc_ros.sweep_spec import METRICS, SweepError
+
+STATUSES = ('ok', 'fell', 'error', 'timeout')
+_INDEXED = re.compile(r'^(commands|pushes)\[(\d+)\]\.(\w+)(?:\[([0-2])\])?$')
+RSS_SAMPLE_PERIOD = 0.2  # [s]
+# the walk processes running in this process's threads, killed by `kill_running` when the
+# sweep is interrupted (they run in sessions of their own, out of reach of the terminal's ^C)
+_RUNNING: set = set()
+_RUNNING_LOCK = threading.Lock()
+
+
+def _step_duration(data: dict, plant: str, node_overrides: dict) -> float:
+    """[s] the planner's step duration: the scenario's planner section, else its file."""
+    planner = data.get('planner') or {}
+    if 'step_duration' in planner:
+        return float(planner['step_duration'])
+    key = 'planner.step_duration'
+    if key in node_overrides.get('gait_planner', {}):
+        return float(node_overrides['gait_planner'][key])
+    from ismpc_ros import config
+    from ismpc_ros.graph import load_ros_parameters
+    return float(load_ros_parameters(config.planner_file(plant), 'gait_planner')[key])
+
+
+def swept_push(push: dict, step_duration: float) -> dict:
+    """The scenario entry of a sweep's push.
+
+    The force is horizontal: magnitude F [N] at direction theta [deg] in odom gives
+    `F (cos theta, sin theta, 0)`. Its time is `push.time` if given, else
+    `step_start + phase * step_duration` (phase a fraction of the step after a touchdown).
+
+    Raises:
+        SweepError: no force given, or neither a time nor a step_start.
+    """
+    if 'force' not in push:
+        raise SweepError('the swept push needs push.force [N] (fixed or an axis)')
+    if 'time' in push:
+        t = float(push['time'])
+    elif 'step_start' in push:
+        t = float(push['step_start']) + float(push.get('phase', 0.0)) * step_duration
+    else:
+        raise SweepError('the swept push needs push.time or push.step_start (+ push.phase)')
+    theta = math.radians(float(push.get('direction', 0.0)))
+    force = float(push['force'])
+    return {'t': t, 'force': [force * math.cos(theta), force * math.sin(theta), 0.0],
+            'duration': float(push.get('duration', 0.1)), 'link': ''}
+
+
+def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> dict:
+    """A point's walk: `{'scenario': mapping, 'seed': int, 'nodes': {node: {name: value}}}`.
+
+    Args:
+        params: the point's parameters (names as in `sweep_spec`).
+        scenario_data: the base scenario mapping (not modified).
+        plant: 'pybullet' or 'lip'.
+        push: the spec's fixed push values (the point's push.* parameters win).
+
+    Raises:
+        SweepError: a path that the base scenario does not have, a bad push.
+        ScenarioError: the resulting scenario is invalid (names the point's key).
+    """
+    from ismpc_core.scenario import parse_scenario
+    data = copy.deepcopy(scenario_data)
+    seed, nodes, push = 0, {}, dict(push)
+    for name, value in params.items():
+        match = _INDEXED.match(name)
+        if name == 'seed':
+            seed = int(value)
+        elif name.startswith('push.'):
+            push[name[5:]] = value
+        elif name == 'duration':
+            data['duration'] = value
+        elif name.startswith('planner.'):
+            data['planner'] = {**(data.get('planner') or {}), name[8:]: value}
+        elif match:
+            key, index, field, component = match.groups()
+            entries = data.get(key) or []
+            if int(index) >= len(entries):
+                raise SweepError(f'{name}: the base scenario has {len(entries)} {key}')
+            entry = entries[int(index)]
+            if component is None:
+                entry[field] = value
+            else:
+                force = list(entry.get(field, [0.0, 0.0, 0.0]))
+                force[int(component)] = value
+                entry[field] = force
+        else:
+            node, parameter = name.split('.', 1)
+            nodes.setdefault(node, {})[parameter] = value
+    if push:
+        entry = swept_push(push, _step_duration(data, plant, nodes))
+        data['pushes'] = sorted([*(data.get('pushes') or []), entry], key=lambda p: p['t'])
+    parse_scenario(data, f'point {params}')
+    return {'scenario': data, 'seed': seed, 'nodes': nodes}
+
+
+def _set_nested(mapping: dict, dotted: str, value, where: str) -> None:
+    keys = dotted.split('.')
+    for key in keys[:-1]:
+        if not isinstance(mapping.get(key), dict):
+            raise SweepError(f'{where}: no parameter {dotted!r} in the file')
+        mapping = mapping[key]
+    if keys[-1] not in mapping or isinstance(mapping[keys[-1]], dict):
+        raise SweepError(f'{where}: no parameter {dotted!r} in the file (only parameters '
+                         'the file sets can be swept)')
+    old = mapping[keys[-1]]
+    if isinstance(old, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    mapping[keys[-1]] = value
+
+
+def write_config_dir(nodes: dict, directory: Path) -> Path:
+    """A copy of the parameter folder with the nodes' overrides written into their files.
+
+    Raises:
+        SweepError: a parameter that its node's file does not set.
+    """
+    from ismpc_ros import config
+    from ismpc_ros.graph import node_key_matches
+    source = config.config_dir()
+    directory.mkdir(parents=True, exist_ok=True)
+    for path in source.glob('*.yaml'):
+        shutil.copy2(path, directory / path.name)
+    for node, values in nodes.items():
+        files = [config.PLANNER_FILES[p] for p in config.PLANNER_FILES] \
+            if node == 'gait_planner' else [f'{node}.yaml']
+        for name in files:
+            path = directory / name
+            content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+            entries = [v for k, v in content.items() if node_key_matches(k, f'/{node}')]
+            if not entries:
+                raise SweepError(f'{name}: has no entry for the node {node}')
+            for parameter, value in values.items():
+                _set_nested(entries[-1]['ros__parameters'], parameter, value,
+                            f'{node}.{parameter} ({name})')
+            path.write_text(yaml.safe_dump(content, sort_keys=False), encoding='utf-8')
+    return directory
+
+
+def _tree_rss_bytes(pid: int) -> int:
+    """Resident memory of a process and its descendants [bytes] (Linux /proc; 0 elsewhere)."""
+    total, stack, page = 0, [pid], os.sysconf('SC_PAGE_SIZE') if hasattr(os, 'sysconf') else 0
+    while stack:
+        p = stack.pop()
+        try:
+            with open(f'/proc/{p}/statm') as f:
+                total += int(f.read().split()[1]) * page
+            for task in os.listdir(f'/proc/{p}/task'):
+                with open(f'/proc/{p}/task/{task}/children') as f:
+                    stack.extend(int(c) for c in f.read().split())
+        except (OSError, ValueError):
+            continue
+    return total
+
+
+class _PeakRss:
+    """Samples a process tree's resident memory every RSS_SAMPLE_PERIOD in a thread."""
+
+    def __init__(self, pid: int):
+        self.peak = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(pid,), daemon=True)
+        self._thread.start()
+
+    def _run(self, pid):
+        while not self._stop.is_set():
+            self.peak = max(self.peak, _tree_rss_bytes(pid))
+            self._stop.wait(RSS_SAMPLE_PERIOD)
+
+    def stop(self) -> float | None:
+        self._stop.set()
+        self._thread.join()
+        return self.peak / 2**20 if self.peak else None
+
+
+def _kill_group(process: subprocess.Popen) -> None:
+    """SIGTERM the point's process group, SIGKILL it 5 s later if still there."""
+    for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            process.wait(wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def kill_running() -> None:
+    """Kill the walk processes of the points running in this process (an interrupt)."""
+    with _RUNNING_LOCK:
+        processes = list(_RUNNING)
+    for process in processes:
+        _kill_group(process)
+
+
+def metrics_of(summary: dict, metrics) -> dict:
+    """The chosen metrics of a summary as flat columns (None where absent)."""
+    row = {}
+    for name in metrics:
+        sub = METRICS[name]
+        value = summary.get(name)
+        if sub:
+            for key in sub:
+                row[f'{name}.{key}'] = value.get(key) if isinstance(value, dict) else None
+        else:
+            row[name] = value
+    return row
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [ln for ln in path.read_text(errors='replace').splitlines() if ln.strip()]
+    except OSError:
+        return ''
+    return lines[-1][-300:] if lines else ''
+
+
+def run_point(task: dict) -> dict:
+    """Run one point and return its table row; never raises.
+
+    Args:
+        task: `id`, `params`, `walk` (from `prepare_point`), `plant`, `metrics`, `timeout`
+            [s], `physics_in_process`, `run_dir`, `keep_bags`.
+
+    Returns:
+        `{'point', 'status', **params, **metrics, 'seconds', 'peak_rss_mb', 'run_dir',
+        'message'}`.
+    """
+    import json
+    row = {'point': task['id'], 'status': 'error', **task['params'],
+           **metrics_of({}, task['metrics']), 'seconds': None, 'peak_rss_mb': None,
+           'run_dir': str(task['run_dir']), 'message': ''}
+    start = time.perf_counter()
+    try:
+        run_dir = Path(task['run_dir'])
+        if run_dir.exists():
+            shutil.rmtree(run_dir)  # a point that was cut short by an interruption
+        run_dir.mkdir(parents=True)
+        walk = task['walk']
+        scenario = run_dir / 'scenario.yaml'
+        scenario.write_text(yaml.safe_dump(walk['scenario'], sort_keys=False), encoding='utf-8')
+        env = dict(os.environ)
+        if walk['nodes']:
+            from ismpc_ros.config import CONFIG_DIR_ENV
+            env[CONFIG_DIR_ENV] = str(write_config_dir(walk['nodes'], run_dir / 'config'))
+        command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--plant', task['plant'],
+                   '--scenario', str(scenario), '--out', str(run_dir), '--seed',
+                   str(walk['seed']), '--no-plots']
+        if task['physics_in_process'] and task['plant'] == 'pybullet':
+            command.append('--physics-in-process')
+        log = run_dir / 'walk.log'
+        with open(log, 'wb') as out:
+            process = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL, env=env,
+                                       start_new_session=True)
+            with _RUNNING_LOCK:
+                _RUNNING.add(process)
+            rss = _PeakRss(process.pid)
+            try:
+                code = process.wait(task['timeout'])
+            except subprocess.TimeoutExpired:
+                code = None
+            finally:
+                if process.poll() is None:
+                    _kill_group(process)
+                with _RUNNING_LOCK:
+                    _RUNNING.discard(process)
+                row['peak_rss_mb'] = rss.stop()
+        summary_path = run_dir / 'summary.json'
+        if code is None:
+            row['status'] = 'timeout'
+            row['message'] = f'killed after {task["timeout"]:g} s'
+        elif summary_path.is_file() and code in (0, 1):
+            summary = json.loads(summary_path.read_text(encoding='utf-8'))
+            row.update(metrics_of(summary, task['metrics']))
+            row['status'] = 'fell' if summary.get('fell') else 'ok'
+        else:
+            row['message'] = f'exit code {code}: {_last_line(log)}'
+        if row['status'] == 'ok' and not task['keep_bags']:
+            shutil.rmtree(run_dir / 'bag', ignore_errors=True)
+    except (OSError, IsmpcError, ValueError, yaml.YAMLError) as exc:
+        row['message'] = f'{type(exc).__name__}: {exc}'
+    row['seconds'] = time.perf_counter() - start
+    return row
