@@ -7,7 +7,8 @@ as points finish (`imap_unordered`), so the caller can record each one at once.
 * `LocalExecutor(workers)`: `workers` threads (default: one per core), each supervising one
   walk process at a time, so at most `workers` walks run at once.
 * `RayExecutor(address, workers)`: one Ray task (1 CPU) per point. Without an address it
-  starts a local Ray instance with `workers` CPUs (default: all); with `auto` or a
+  starts a local Ray instance of its own with `workers` CPUs (default: all) and stops it
+  when closed; with `auto` or a
   `host:port` it joins a running cluster, whose nodes must have ismpc installed (the same
   version) and see the output directory at the same path, since each point writes its run
   directory where its task runs.
@@ -20,6 +21,7 @@ from ismpc_core.errors import IsmpcError
 from ismpc_ros.sweep_point import kill_running, run_point
 
 EXECUTORS = ('local', 'ray')
+NICENESS_ENV = 'RAY_worker_niceness'  # read by the raylet that ray.init starts
 
 
 class ExecutorError(IsmpcError):
@@ -96,13 +98,22 @@ class RayExecutor:
             kwargs['runtime_env'] = {'env_vars': {
                 k: os.environ[k] for k in ('PYTHONPATH', 'ISMPC_CONFIG_DIR')
                 if k in os.environ}}
+            niceness = os.environ.get(NICENESS_ENV)
             if address is None:
+                # 'local': a new instance even where a cluster runs (ray.init(None) would join
+                # the machine's latest one)
+                address = 'local'
                 kwargs['num_cpus'] = workers or default_workers()
+                # Ray starts its workers at niceness 15: on a shared machine the points would
+                # then run behind every other process (a cluster's own setting is kept)
+                os.environ.setdefault(NICENESS_ENV, '0')
             try:
                 ray.init(address=address, **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
-                raise ExecutorError(f'cannot start or reach Ray at {address or "local"}: '
-                                    f'{exc}') from exc
+                raise ExecutorError(f'cannot start or reach Ray at {address}: {exc}') from exc
+            finally:
+                if niceness is None:
+                    os.environ.pop(NICENESS_ENV, None)
         self.workers = int(ray.cluster_resources().get('CPU', 1))
         self._remote = ray.remote(num_cpus=1, max_retries=0)(run_point)
 

@@ -251,7 +251,7 @@ def plot_push_map(limits, path, *, title: str = '') -> Path:
     import numpy as np
     variants = list(dict.fromkeys(lim.cell.variant for lim in limits))
     fig, axes = plt.subplots(1, len(variants), subplot_kw={'projection': 'polar'},
-                             figsize=(5.2 * len(variants), 5.2), squeeze=False)
+                             figsize=(5.4 * len(variants), 5.9), squeeze=False)
     top = max((lim.impulse for lim in limits), default=1.0) * 1.1 or 1.0
     for ax, variant in zip(axes[0], variants):
         mine = [lim for lim in limits if lim.cell.variant == variant]
@@ -263,17 +263,19 @@ def plot_push_map(limits, path, *, title: str = '') -> Path:
             closed = len(curve) > 2
             line, = ax.plot(np.append(theta, theta[0]) if closed else theta,
                             np.append(r, r[0]) if closed else r, '-o',
-                            label=f'phase {phase:.2f}')
+                            label=f'{phase:.2f}')
             censored = [lim.censored for lim in curve]
             if any(censored):
                 ax.plot(theta[censored], r[censored], 'o', mfc='white',
                         color=line.get_color())
-        ax.set_theta_zero_location('N')  # forward (+x) up, left (+y) to the left
+        ax.set_theta_zero_location('N')  # a top view: forward (+x) up, left (+y) to the left
         ax.set_ylim(0.0, top)
-        ax.set_title(variant or title or 'largest survivable push [N s]', fontsize=10)
-        ax.legend(loc='lower left', bbox_to_anchor=(-0.15, -0.15), fontsize=8)
-    if title and len(variants) > 1:
-        fig.suptitle(title, fontsize=11)
+        ax.set_title(f'{variant + ": " if variant else ""}largest survivable push [N s]\n'
+                     'by direction (0 deg = forward, 90 deg = left)', fontsize=9)
+        ax.legend(title='phase of the step', loc='lower left', bbox_to_anchor=(-0.2, -0.17),
+                  fontsize=8, title_fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -10,6 +10,9 @@ HELP = ('run a sweep spec (config/sweeps/*.yaml): one `ismpc walk` per point on 
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc sweep`."""
+    parser.epilog = ('exit code 0 when every point ran (a fall is a result), 1 when a point '
+                     'errored or timed out, 2 on a bad spec or argument, 130 when interrupted '
+                     '(run the same command again to resume)')
     parser.add_argument('spec', type=Path, help='sweep spec file (config/sweeps/*.yaml)')
     parser.add_argument('--out', required=True, type=Path,
                         help='output directory; rerun into it to resume an interrupted sweep')
