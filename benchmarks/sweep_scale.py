@@ -2,7 +2,7 @@
 
 The points are short robot walks (`--duration` s of the straight scenario, 0.08 m/s from
 1 s, physics in the walk's process as sweeps run it), one per seed. Prints, per executor:
-the sweep's wall time, its speed-up over sequential, the mean wall time per point, and for
+the sweep's wall time, its speed-up over sequential, the mean wall and CPU time per point, and for
 Ray its start-up time and its overhead per point against the local pool with as many
 workers; then the peak resident memory of one point's process tree, also with the physics
 in a child process (`physics_in_process: false`). Prints the load average before and after.
@@ -74,8 +74,9 @@ def main() -> int:
         sequential = results['sequential'][0]
         for label, (wall, rows) in results.items():
             per_point = statistics.mean(r['seconds'] for r in rows)
+            cpu = statistics.mean(r['cpu_seconds'] or 0.0 for r in rows)
             print(f'{label:12s}: {wall:7.1f} s, speed-up {sequential / wall:4.2f}, '
-                  f'{per_point:5.2f} s per point (its own wall time)')
+                  f'{per_point:5.2f} s per point (its own wall time), {cpu:4.2f} s of CPU')
         if 'ray (local)' in results:
             overhead = (results['ray (local)'][0] - results['local pool'][0]) / args.points
             print(f'ray start-up {ray_start:.1f} s (not in its sweep time); overhead per '

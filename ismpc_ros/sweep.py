@@ -7,8 +7,8 @@ directory holds:
 
 * `results.csv`: one row per finished point, in the order they finished: `point` (a hash of
   its parameters), `status` (`ok`, `fell`, `error`, `timeout`), the parameters, the metrics,
-  `seconds` (its wall time), `peak_rss_mb` (its process tree's peak resident memory),
-  `run_dir` and `message` (why an `error`);
+  `seconds` (its wall time), `cpu_seconds` and `peak_rss_mb` (its process tree's CPU time
+  and peak resident memory, sampled every 0.2 s), `run_dir` and `message` (why an `error`);
 * `points/<point>/`: each point's scenario.yaml, walk.log and summary.json; its bag only for
   a point that failed, or with `keep_bags`;
 * `sweep.json`: the spec's fingerprint, so that a rerun into the same directory resumes
@@ -31,7 +31,7 @@ from ismpc_ros.sweep_spec import SweepError, metric_columns, point_id
 
 TABLE = 'results.csv'
 STATE = 'sweep.json'
-TAIL_COLUMNS = ('seconds', 'peak_rss_mb', 'run_dir', 'message')
+TAIL_COLUMNS = ('seconds', 'cpu_seconds', 'peak_rss_mb', 'run_dir', 'message')
 
 
 def _cell(value) -> str:
@@ -183,7 +183,7 @@ def open_run(spec, out_dir, columns: list[str], *, executor, overwrite: bool = F
 
 
 def table_columns(spec, parameter_names: list[str]) -> list[str]:
-    """`point`, `status`, the parameters, the metrics, then seconds, memory, run_dir, message."""
+    """`point`, `status`, the parameters, the metrics, then times, memory, run_dir, message."""
     return ['point', 'status', *parameter_names, *metric_columns(spec.metrics), *TAIL_COLUMNS]
 
 

@@ -39,8 +39,9 @@ def default_workers() -> int:
 def _error_row(task: dict, exc: BaseException) -> dict:
     from ismpc_ros.sweep_point import metrics_of
     return {'point': task['id'], 'status': 'error', **task['params'],
-            **metrics_of({}, task['metrics']), 'seconds': None, 'peak_rss_mb': None,
-            'run_dir': str(task['run_dir']), 'message': f'{type(exc).__name__}: {exc}'}
+            **metrics_of({}, task['metrics']), 'seconds': None, 'cpu_seconds': None,
+            'peak_rss_mb': None, 'run_dir': str(task['run_dir']),
+            'message': f'{type(exc).__name__}: {exc}'}
 
 
 class LocalExecutor:

@@ -6,8 +6,8 @@ executor calls, in a thread of the local pool or in a Ray worker) writes them in
 point's run directory, runs `python -m ismpc_ros.cli walk` there as a process of its own
 (killed, with its process group, after the timeout), and returns the point's table row:
 status (`ok`, `fell`, `error`, `timeout`), the chosen metrics of its summary.json, its wall
-time and the peak resident memory of its process tree. It never raises: a point that cannot
-run is an `error` row with the reason in `message`.
+time, and the CPU time and peak resident memory of its process tree. It never raises: a
+point that cannot run is an `error` row with the reason in `message`.
 """
 
 import copy
@@ -84,7 +84,10 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
 
     Raises:
         SweepError: a path that the base scenario does not have, a bad push.
-        ScenarioError: the resulting scenario is invalid (names the point's key).
+        ScenarioError: the resulting scenario is invalid (names the point's key), or a
+            planner key is not a planner parameter.
+        ConfigError: a planner value out of range (node parameters are checked by the
+            node when the walk starts: such a point is an error row).
     """
     from ismpc_core.scenario import parse_scenario
     data = copy.deepcopy(scenario_data)
@@ -117,7 +120,13 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
     if push:
         entry = swept_push(push, _step_duration(data, plant, nodes))
         data['pushes'] = sorted([*(data.get('pushes') or []), entry], key=lambda p: p['t'])
-    parse_scenario(data, f'point {params}')
+    where = f'point {params}'
+    parse_scenario(data, where)
+    if data.get('planner'):  # as run_walk checks them, before the walk starts
+        from ismpc_core.planner import GaitPlannerConfig
+        from ismpc_ros.walk import planner_overrides
+        planner_overrides(data['planner'], GaitPlannerConfig, where)
+        GaitPlannerConfig.from_dict(data['planner'])
     return {'scenario': data, 'seed': seed, 'nodes': nodes}
 
 
@@ -164,40 +173,52 @@ def write_config_dir(nodes: dict, directory: Path) -> Path:
     return directory
 
 
-def _tree_rss_bytes(pid: int) -> int:
-    """Resident memory of a process and its descendants [bytes] (Linux /proc; 0 elsewhere)."""
-    total, stack, page = 0, [pid], os.sysconf('SC_PAGE_SIZE') if hasattr(os, 'sysconf') else 0
+def _tree_usage(pid: int) -> tuple[int, float]:
+    """Resident memory [bytes] and CPU time [s] of a process and its descendants (Linux
+    /proc; (0, 0.0) elsewhere)."""
+    rss, cpu, stack = 0, 0.0, [pid]
+    page, tick = os.sysconf('SC_PAGE_SIZE'), os.sysconf('SC_CLK_TCK')
     while stack:
         p = stack.pop()
         try:
             with open(f'/proc/{p}/statm') as f:
-                total += int(f.read().split()[1]) * page
+                rss += int(f.read().split()[1]) * page
+            with open(f'/proc/{p}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+            # utime, stime, and cutime, cstime of its children already reaped
+            cpu += sum(int(v) for v in fields[11:15]) / tick
             for task in os.listdir(f'/proc/{p}/task'):
                 with open(f'/proc/{p}/task/{task}/children') as f:
                     stack.extend(int(c) for c in f.read().split())
-        except (OSError, ValueError):
+        except (OSError, ValueError, IndexError):
             continue
-    return total
+    return rss, cpu
 
 
-class _PeakRss:
-    """Samples a process tree's resident memory every RSS_SAMPLE_PERIOD in a thread."""
+class _Usage:
+    """Samples a process tree's resident memory and CPU time every RSS_SAMPLE_PERIOD.
+
+    The peak memory is that of the samples; the CPU time is the last sample's, so it misses
+    at most one period of the process's end.
+    """
 
     def __init__(self, pid: int):
-        self.peak = 0
+        self.peak, self.cpu = 0, 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, args=(pid,), daemon=True)
         self._thread.start()
 
     def _run(self, pid):
         while not self._stop.is_set():
-            self.peak = max(self.peak, _tree_rss_bytes(pid))
+            rss, cpu = _tree_usage(pid)
+            self.peak, self.cpu = max(self.peak, rss), max(self.cpu, cpu)
             self._stop.wait(RSS_SAMPLE_PERIOD)
 
-    def stop(self) -> float | None:
+    def stop(self) -> tuple[float | None, float | None]:
+        """Stop sampling: (peak resident memory [MiB], CPU time [s]), None where unknown."""
         self._stop.set()
         self._thread.join()
-        return self.peak / 2**20 if self.peak else None
+        return (self.peak / 2**20 if self.peak else None), (self.cpu if self.peak else None)
 
 
 def _kill_group(process: subprocess.Popen) -> None:
@@ -252,13 +273,13 @@ def run_point(task: dict) -> dict:
             [s], `physics_in_process`, `run_dir`, `keep_bags`.
 
     Returns:
-        `{'point', 'status', **params, **metrics, 'seconds', 'peak_rss_mb', 'run_dir',
-        'message'}`.
+        `{'point', 'status', **params, **metrics, 'seconds', 'cpu_seconds', 'peak_rss_mb',
+        'run_dir', 'message'}`.
     """
     import json
     row = {'point': task['id'], 'status': 'error', **task['params'],
-           **metrics_of({}, task['metrics']), 'seconds': None, 'peak_rss_mb': None,
-           'run_dir': str(task['run_dir']), 'message': ''}
+           **metrics_of({}, task['metrics']), 'seconds': None, 'cpu_seconds': None,
+           'peak_rss_mb': None, 'run_dir': str(task['run_dir']), 'message': ''}
     start = time.perf_counter()
     try:
         run_dir = Path(task['run_dir'])
@@ -284,7 +305,7 @@ def run_point(task: dict) -> dict:
                                        start_new_session=True)
             with _RUNNING_LOCK:
                 _RUNNING.add(process)
-            rss = _PeakRss(process.pid)
+            usage = _Usage(process.pid)
             try:
                 code = process.wait(task['timeout'])
             except subprocess.TimeoutExpired:
@@ -294,7 +315,7 @@ def run_point(task: dict) -> dict:
                     _kill_group(process)
                 with _RUNNING_LOCK:
                     _RUNNING.discard(process)
-                row['peak_rss_mb'] = rss.stop()
+                row['peak_rss_mb'], row['cpu_seconds'] = usage.stop()
         summary_path = run_dir / 'summary.json'
         if code is None:
             row['status'] = 'timeout'

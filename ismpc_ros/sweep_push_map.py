@@ -8,7 +8,8 @@ cells' points at once, so one round is as many parallel walks as there are open 
 k. The new bracket is the first fall f and the largest survived force below it (survival is
 not assumed monotone beyond that: a force that survives above a fall is not trusted). With
 k points per round the bracket shrinks by (k + 1) per round, so a cell needs
-ceil(log(max_force / tolerance) / log(k + 1)) rounds after round 0.
+ceil(log(max_force / tolerance) / log(k + 1)) rounds after round 0. A walk that errors or
+times out counts as a fall (and makes `ismpc sweep` exit 1): read `results.csv` then.
 
 The API that benchmarks use (`largest_survivable_pushes`) takes the cells, a base scenario,
 fixed parameters and an executor, and returns one `PushLimit` per cell. `bisect_limits` is
@@ -275,7 +276,8 @@ def plot_push_map(limits, path, *, title: str = '') -> Path:
         ax.legend(title='phase of the step', loc='lower left', bbox_to_anchor=(-0.2, -0.17),
                   fontsize=8, title_fontsize=8)
     if title:
-        fig.suptitle(title, fontsize=10)
+        import textwrap
+        fig.suptitle(textwrap.fill(title, 60 * len(variants)), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

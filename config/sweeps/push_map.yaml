@@ -1,7 +1,7 @@
 # `ismpc sweep config/sweeps/push_map.yaml --out out/push_map`: the largest survivable push
 # of the walking robot (0.08 m/s) per direction and phase of the step, by bisection on the
 # force (0.1 s pushes), drawn as a polar map of impulses (push_map.png).
-description: push-recovery map, 8 directions x 3 phases of the left foot's step
+description: push-recovery map of the robot walking at 0.08 m/s, 0.1 s pushes, 8 directions x 3 phases of the left foot's step
 scenario: ../scenarios/lateral_push.yaml
 duration: 6.0
 parameters:

@@ -5,7 +5,7 @@ import math
 from conftest import REPO
 import pytest
 
-from ismpc_core.errors import ScenarioError
+from ismpc_core.errors import ConfigError, ScenarioError
 from ismpc_ros.graph import load_ros_parameters
 from ismpc_ros.sweep import run_sweep
 from ismpc_ros.sweep_executors import ExecutorError, LocalExecutor, make_executor
@@ -134,6 +134,10 @@ def test_a_point_changes_what_its_parameters_name_and_nothing_else():
         prepare_point({'pushes[1].t': 1.0}, base, 'lip', {})
     with pytest.raises(ScenarioError):
         prepare_point({'duration': -1.0}, base, 'lip', {})
+    with pytest.raises(ScenarioError, match='not a parameter'):
+        prepare_point({'planner.no_such_field': 1.0}, base, 'lip', {})
+    with pytest.raises(ConfigError, match='com_height'):
+        prepare_point({'planner.com_height': -0.2}, base, 'lip', {})
 
 
 def test_node_overrides_go_into_a_copy_of_the_config_folder(tmp_path):
