@@ -241,12 +241,12 @@ def test_a_crashing_and_a_hanging_point_are_recorded_and_the_sweep_goes_on(tmp_p
 def test_push_map_api_on_the_lip(tmp_path):
     cells = [PushCell(90.0, 0.667), PushCell(270.0, 0.667)]
     limits = largest_survivable_pushes(
-        SCENARIO, cells, step_start=3.9, out_dir=tmp_path, plant='lip', max_force=40.0,
-        tolerance=10.0, parameters={'pushes[0].force[1]': 0.0, 'duration': 5.0})
+        SCENARIO, cells, step_start=3.9, out_dir=tmp_path, plant='lip', max_force=32.0,
+        tolerance=4.0, parameters={'pushes[0].force[1]': 0.0, 'duration': 5.0})
     assert [lim.cell for lim in limits] == cells
     for lim in limits:
         # the LIP's own limits (README, `ismpc lip-walk --max-push`): 1.22 and 1.59 N s
-        assert 5.0 < lim.force < 25.0 and lim.fall_force - lim.force <= 10.0
+        assert 8.0 <= lim.force < 20.0 and lim.fall_force - lim.force <= 4.0
         assert lim.impulse == pytest.approx(lim.force * 0.1)
     assert limits[1].force > limits[0].force  # towards the swing foot (-y) takes more
     png = plot_push_map(limits, tmp_path / 'map.png')
