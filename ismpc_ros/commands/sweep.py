@@ -8,11 +8,12 @@ HELP = ('run a sweep spec (config/sweeps/*.yaml): one `ismpc walk` per point on 
         'push and draws DIR/push_map.png')
 
 
+# what exit code 1 means (the CLI's exit-code table in --help); a fall is a result, not 1
+EXIT_FELL = 'a point errored or timed out (falls are results: 0)'
+
+
 def add_arguments(parser) -> None:
     """Arguments of `ismpc sweep`."""
-    parser.epilog = ('exit code 0 when every point ran (a fall is a result), 1 when a point '
-                     'errored or timed out, 2 on a bad spec or argument, 130 when interrupted '
-                     '(run the same command again to resume)')
     parser.add_argument('spec', type=Path, help='sweep spec file (config/sweeps/*.yaml)')
     parser.add_argument('--out', required=True, type=Path,
                         help='output directory; rerun into it to resume an interrupted sweep')
@@ -72,10 +73,11 @@ def run(args) -> int:
             rows = run_sweep(spec, args.out, executor=executor, limit=args.limit,
                              keep_bags=args.keep_bags, overwrite=args.overwrite,
                              progress=_print)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from ismpc_ros.interrupt import exit_code
         print(f'\nismpc sweep: interrupted; finished points are in {args.out}/results.csv: '
               'run the same command again to resume', flush=True)
-        return 130
+        return exit_code(exc)  # 130 (SIGINT) or 143 (SIGTERM)
     finally:
         executor.close()
     counts = {s: sum(r['status'] == s for r in rows) for s in ('ok', 'fell', 'error', 'timeout')}
