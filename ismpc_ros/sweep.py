@@ -32,6 +32,8 @@ from ismpc_ros.sweep_spec import SweepError, metric_columns, point_id
 TABLE = 'results.csv'
 STATE = 'sweep.json'
 TAIL_COLUMNS = ('seconds', 'cpu_seconds', 'peak_rss_mb', 'run_dir', 'message')
+# read back as written: a point's hash can look like a number ('10464214e808' is 1e808)
+TEXT_COLUMNS = frozenset({'point', 'status', 'variant', 'run_dir', 'message'})
 
 
 def _cell(value) -> str:
@@ -44,7 +46,9 @@ def _cell(value) -> str:
     return str(value)
 
 
-def _parse_cell(text: str):
+def _parse_cell(text: str, column: str = ''):
+    if column in TEXT_COLUMNS:
+        return text
     if text == '':
         return None
     if text in ('true', 'false'):
@@ -74,7 +78,7 @@ class ResultsTable:
                     # a line torn by an interruption (too few or too many cells) is dropped
                     if raw.get('status') in STATUSES and None not in raw and \
                             None not in raw.values():
-                        self.rows[raw['point']] = {k: _parse_cell(v) for k, v in raw.items()}
+                        self.rows[raw['point']] = {k: _parse_cell(v, k) for k, v in raw.items()}
         with open(self.path, 'w', newline='', encoding='utf-8') as f:
             writer = csv.DictWriter(f, self.columns)
             writer.writeheader()
@@ -86,7 +90,7 @@ class ResultsTable:
         cells = {k: _cell(row.get(k)) for k in self.columns}
         with open(self.path, 'a', newline='', encoding='utf-8') as f:
             csv.DictWriter(f, self.columns).writerow(cells)
-        self.rows[row['point']] = {k: _parse_cell(v) for k, v in cells.items()}
+        self.rows[row['point']] = {k: _parse_cell(v, k) for k, v in cells.items()}
 
 
 def _clock(seconds: float) -> str:

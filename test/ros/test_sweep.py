@@ -7,7 +7,7 @@ import pytest
 
 from ismpc_core.errors import ConfigError, ScenarioError
 from ismpc_ros.graph import load_ros_parameters
-from ismpc_ros.sweep import run_sweep
+from ismpc_ros.sweep import ResultsTable, run_sweep
 from ismpc_ros.sweep_executors import ExecutorError, LocalExecutor, make_executor
 from ismpc_ros.sweep_point import prepare_point, swept_push, write_config_dir
 from ismpc_ros.sweep_push_map import (
@@ -223,6 +223,19 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_points(tmp_path):
     assert rows[0] == first[0]
     assert table.read_text().count('\n') == 4  # header + 3 rows
     executor.inner.close()
+
+
+def test_the_table_reads_back_what_it_wrote_also_ids_that_look_like_numbers(tmp_path):
+    columns = ['point', 'status', 'seed', 'fell', 'distance', 'message']
+    table = ResultsTable(tmp_path / 'results.csv', columns)
+    rows = [{'point': '10464214e808', 'status': 'fell', 'seed': 3, 'fell': True,
+             'distance': 0.1 + 0.2, 'message': ''},
+            {'point': '123456789012', 'status': 'error', 'seed': 4, 'fell': None,
+             'distance': None, 'message': 'exit code 2: 1.5'}]
+    for row in rows:
+        table.append(row)
+    again = ResultsTable(tmp_path / 'results.csv', columns)
+    assert list(again.rows.values()) == list(table.rows.values()) == rows
 
 
 def test_a_crashing_and_a_hanging_point_are_recorded_and_the_sweep_goes_on(tmp_path):
