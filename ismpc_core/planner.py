@@ -39,10 +39,28 @@ plan (FALLBACK); after `max_fallbacks` consecutive failures the planner comes to
 and reported in `PlannerOutput.message`.
 
 Two additions to the paper's loop, both parameters: integral action per step on the velocity
-error (`velocity_integral_gain`, see `_integrate_velocity`), and gains on the measured state
-(`state_feedback_position/velocity`: 1 = measured every tick as in the paper, 0 = the planner
-integrates its own LIP, which is what a kinematically controlled robot needs, see
-config/gait_planner.yaml).
+error (`velocity_integral_gain`, see `_integrate_velocity`), and how the measured state enters
+(`feedback_mode`, gains `state_feedback_position/velocity`, see `_state`):
+
+- 'state' (the paper, and the LIP plant's configuration with gains 1): the QP starts from
+      s_k = s_pred,k + K (s_meas,k - s_pred,k),
+  s_pred,k the planner's own prediction of tick k (eq. (4) with the ZMP it commanded), K = 1
+  the measured state every tick, K = 0 the planner's own LIP;
+- 'disturbance' (the robot's configuration, config/gait_planner.yaml): a kinematic whole-body
+  controller puts its CoM where it is told, a few cycles late (the lag L = feedback_delay),
+  and the robot's measured CoM is that plus what the controller cannot see (a tilt over a
+  sole edge after a push, compliance, slip). The disturbance is the measurement against the
+  reference sent L earlier, r_(k-L), minus its slow mean b (time constant
+  `feedback_bias_time_constant`: estimator drift, a steady tracking offset), beyond a dead band
+  beta (`feedback_deadband_*`: the tracking noise), times the gain K:
+      d_k = m_k - r_(k-L),  b_k = b_(k-1) + a (d_k - b_(k-1)),  a = delta / (tau + delta)
+      e_k = K dz_beta(d_k - b_k),  dz_beta(x) = sign(x) max(|x| - beta, 0)
+  The QP plans from s_k = r_k + e_k (r_k: the planner's own state, which the controller is
+  tracking), so the footsteps and the ZMP answer the push; the reference the controller is
+  sent is the plan minus the disturbance, r_(k+1) = s_(k+1|k) - e_k, so the controller does not
+  chase a displacement it did not cause (that chase, fed back again L later, is what integrates
+  the lag with K = 1 in 'state' mode), and d_k never counts a correction twice. Below the dead
+  band, e_k = 0 and the walk is planned exactly as with K = 0.
 
 The paper measures the state at t_k and plans at t_k. Through a middleware the state arrives
 late: an observation stamped t_s < t_k (`PlannerObservation.stamp`) is first predicted to t_k
@@ -101,6 +119,7 @@ from ismpc_core.types import (
 )
 
 TAILS = ('periodic', 'truncated', 'anticipative')
+FEEDBACK_MODES = ('state', 'disturbance')
 
 
 def _param(default, description, minimum=None, maximum=None):
@@ -147,7 +166,9 @@ class GaitPlannerConfig:
     start_delay: float = _param(0.1, 'from the first walk command to the first touchdown [s]',
                                 0.0, 5.0)
     max_fallbacks: int = _param(10, 'consecutive QP failures before STOPPED', 0, 100000)
-    max_forward_velocity: float = _param(0.15, 'saturation of |vx| [m/s]', 0.0, 10.0)
+    max_forward_velocity: float = _param(0.15, 'saturation of vx forward [m/s]', 0.0, 10.0)
+    max_backward_velocity: float = _param(0.15, 'saturation of -vx (walking backwards) [m/s]',
+                                          0.0, 10.0)
     max_lateral_velocity: float = _param(0.08, 'saturation of |vy| [m/s]', 0.0, 10.0)
     max_yaw_rate: float = _param(0.6, 'saturation of |wz| [rad/s]', 0.0, 10.0)
     velocity_deadband: float = _param(1e-3, 'a reference below this (all components) means '
@@ -163,6 +184,23 @@ class GaitPlannerConfig:
                                             'measured every tick, the paper; 0 = own LIP)',
                                             0.0, 1.0)
     state_feedback_velocity: float = _param(1.0, 'gain on the measured CoM velocity', 0.0, 1.0)
+    feedback_mode: str = _param('state', 'what the gains act on: state (the measured state '
+                                'against the prediction, the paper) or disturbance (against '
+                                'the state planned feedback_delay earlier, see _state)')
+    feedback_delay: float = _param(0.02, 'disturbance mode: how far the measured CoM lags '
+                                   "the planned one (the whole-body controller's tracking "
+                                   'lag) [s]', 0.0, 0.5)
+    feedback_deadband_position: float = _param(0.0, 'disturbance mode: CoM position '
+                                               'deviations below this are noise [m]',
+                                               0.0, 0.5)
+    feedback_deadband_velocity: float = _param(0.0, 'disturbance mode: CoM velocity '
+                                               'deviations below this are noise [m/s]',
+                                               0.0, 5.0)
+    feedback_bias_time_constant: float = _param(0.0, 'disturbance mode: the deviation is '
+                                                'taken relative to its own low-passed mean '
+                                                '(estimator drift, tracking bias) with this '
+                                                'time constant (0 = no bias removal) [s]',
+                                                0.0, 100.0)
     delay_compensation: bool = _param(True, 'predict an observation stamped before the tick '
                                       'to the tick time with the ZMP commanded since (False: '
                                       'use it as if measured at the tick)')
@@ -211,6 +249,9 @@ class GaitPlannerConfig:
                 <= self.lateral_distance_max):
             raise ConfigError('foot_separation', 'must lie in [lateral_distance_min, '
                                                  'lateral_distance_max]')
+        if self.feedback_mode not in FEEDBACK_MODES:
+            raise ConfigError('feedback_mode', f'unknown feedback mode {self.feedback_mode!r}; '
+                                               f'use one of {FEEDBACK_MODES}')
         if self.solver not in SOLVER_NAMES:
             raise ConfigError('solver', f'unknown solver {self.solver!r}; use one of '
                                         f'{SOLVER_NAMES}')
@@ -453,6 +494,10 @@ class GaitPlanner:
         # ticks closer than delta (a timer catching up)
         self.max_observation_age = N * dt  # [s]
         self._zmp_history = ZmpHistory(dt, 2 * N + 2)
+        self.n_feedback_delay = int(round(config.feedback_delay / dt))
+        # disturbance feedback: the state planned from at each of the last ticks, and the
+        # correction applied at each (see _state)
+        self._planned_states = collections.deque(maxlen=max(self.n_feedback_delay, 1))
         self.reset(0.0, np.zeros(2))
 
     # ------------------------------------------------------------------ state
@@ -492,6 +537,9 @@ class GaitPlanner:
         self._last_state = None
         self._velocity_integral = np.zeros(2)
         self._zmp_history.clear()
+        self._planned_states.clear()
+        self._offset = np.zeros((2, 2))
+        self._deviation_bias = None
 
     @property
     def stopped(self) -> bool:
@@ -523,8 +571,9 @@ class GaitPlanner:
         if not all(math.isfinite(v) for v in values):
             return self._reference, [f'reference not finite {values}: holding the last valid '
                                      f'one']
-        limits = (c.max_forward_velocity, c.max_lateral_velocity, c.max_yaw_rate)
-        saturated = [float(np.clip(v, -lim, lim)) for v, lim in zip(values, limits)]
+        lower = (-c.max_backward_velocity, -c.max_lateral_velocity, -c.max_yaw_rate)
+        upper = (c.max_forward_velocity, c.max_lateral_velocity, c.max_yaw_rate)
+        saturated = [float(np.clip(v, lo, hi)) for v, lo, hi in zip(values, lower, upper)]
         if saturated != values:
             notes.append(f'reference {values} saturated to {saturated}')
         result = VelocityReference(*saturated)
@@ -800,8 +849,14 @@ class GaitPlanner:
         like: s = s_pred(t_k) + K (s_meas(t_k | t_s) - s_pred(t_k)). Without that, K = 1
         plans from where the CoM was `age` ago as if it were there now (at 20 ms and 0.1 m/s,
         2 mm behind), every tick.
+
+        In 'disturbance' mode (module docstring) the comparison is with the state planned
+        `feedback_delay` earlier instead, and the fed-back part e_k is kept in `_offset`:
+        `_output` subtracts it from the reference it sends and from its own next state.
+        Until a full delay of planned states exists (after a reset), nothing is fed back.
         """
         notes = []
+        self._offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
         zmp = self._zmp
         observed_zmp = None
         try:
@@ -843,8 +898,33 @@ class GaitPlanner:
         # controller's tracking error and a noisy estimator feed back into the plan
         c = self.config
         used = measured.copy()
-        used[0] = predicted[0] + c.state_feedback_position * (com - predicted[0])
-        used[1] = predicted[1] + c.state_feedback_velocity * (vel - predicted[1])
+        if c.feedback_mode == 'state':
+            used[0] = predicted[0] + c.state_feedback_position * (com - predicted[0])
+            used[1] = predicted[1] + c.state_feedback_velocity * (vel - predicted[1])
+            return used, notes
+        used[0], used[1] = predicted[0], predicted[1]
+        if self.n_feedback_delay == 0:
+            lagged = predicted
+        elif len(self._planned_states) < self.n_feedback_delay:
+            return used, notes
+        else:
+            lagged = self._planned_states[0]
+        deviation = np.stack([com, vel]) - lagged[:2]
+        if c.feedback_bias_time_constant > 0.0:
+            # slow part of the deviation (estimator drift, a steady tracking offset) is bias,
+            # not a disturbance: low-pass it (alpha = delta / (tau + delta)) and remove it
+            if self._deviation_bias is None:
+                self._deviation_bias = deviation.copy()
+            alpha = self.dt / (c.feedback_bias_time_constant + self.dt)
+            self._deviation_bias += alpha * (deviation - self._deviation_bias)
+            deviation = deviation - self._deviation_bias
+        bands = (c.feedback_deadband_position, c.feedback_deadband_velocity)
+        gains = (c.state_feedback_position, c.state_feedback_velocity)
+        for row in range(2):
+            d = deviation[row]
+            d = np.sign(d) * np.maximum(np.abs(d) - bands[row], 0.0)
+            self._offset[row] = gains[row] * d
+        used[:2] = predicted[:2] + self._offset
         return used, notes
 
     def _predicted_state(self) -> np.ndarray:
@@ -1013,6 +1093,12 @@ class GaitPlanner:
         dt = self.dt
         nxt = self.model.integrate(state, controls[0], dt)
         self._zmp = nxt[2].copy()
+        if self.config.feedback_mode == 'disturbance':
+            virtual = state.copy()
+            virtual[:2] -= self._offset
+            self._planned_states.append(virtual)
+            nxt = nxt.copy()
+            nxt[:2] -= self._offset
         self._last_state = nxt
         self._zmp_history.record(time, state[2], controls[0])
         com_pred = self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls

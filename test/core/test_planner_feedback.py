@@ -1,0 +1,98 @@
+"""The planner's disturbance feedback (feedback_mode 'disturbance') and its velocity limits."""
+
+import numpy as np
+import pytest
+
+from ismpc_core.errors import ConfigError
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+from ismpc_core.types import PlannerObservation, VelocityReference
+
+DT = 0.01
+WALK = VelocityReference(0.08)
+DISTURBANCE = dict(feedback_mode='disturbance', state_feedback_position=0.5,
+                   state_feedback_velocity=0.5, feedback_delay=0.03,
+                   feedback_deadband_position=0.003, feedback_deadband_velocity=0.1)
+OFF = dict(state_feedback_position=0.0, state_feedback_velocity=0.0)
+
+
+def _walk(config, ticks, measure, start=0):
+    """Run the planner `ticks` ticks; measure(k, lagged_output) -> (com, vel) observed."""
+    planner = GaitPlanner(config)
+    planner.reset(0.0, np.zeros(2))
+    outputs = []
+    for k in range(start, start + ticks):
+        # the output of tick k - 4 holds the planned CoM of tick k - 3
+        lagged = outputs[-4] if len(outputs) >= 4 else None
+        com, vel = measure(k, lagged)
+        outputs.append(planner.step(PlannerObservation(com, vel, WALK), k * DT))
+    return outputs
+
+
+def _follow(offset_from=None, offset=(0.0, 0.0)):
+    """A robot that tracks com_ref three ticks late, displaced by `offset` from tick k."""
+    def measure(k, lagged):
+        if lagged is None:
+            return np.zeros(2), np.zeros(2)
+        extra = np.asarray(offset) if offset_from is not None and k >= offset_from else np.zeros(2)
+        return lagged.com_position[:2] + extra, lagged.com_velocity[:2]
+    return measure
+
+
+def test_a_deviation_inside_the_dead_band_plans_as_without_feedback():
+    on = _walk(GaitPlannerConfig(**DISTURBANCE), 120, _follow(60, np.array([0.0, 0.002])))
+    off = _walk(GaitPlannerConfig(**OFF), 120, _follow(60, np.array([0.0, 0.002])))
+    for a, b in zip(on, off):
+        np.testing.assert_array_equal(a.com_position, b.com_position)
+        assert [f.position.tolist() for f in a.footsteps] == \
+            [f.position.tolist() for f in b.footsteps]
+
+
+def test_a_lasting_displacement_moves_the_footsteps_but_not_the_tracked_reference():
+    # 10 mm sideways from tick 60 on, as a tilted robot would be: the plan starts from the
+    # displaced CoM (gain 0.5 x (10 - 3) mm), the reference the controller tracks does not
+    # chase it (it would push the robot further out), and the displacement is not integrated
+    config = GaitPlannerConfig(**DISTURBANCE)
+    shift = np.array([0.0, 0.01])
+    on = _walk(config, 110, _follow(60, shift))
+    off = _walk(config, 110, _follow())
+    expected = 0.5 * (0.01 - 0.003)
+    k = 60  # the first tick that sees the displacement
+    np.testing.assert_allclose(on[k].com_prediction[0, 1] - off[k].com_prediction[0, 1],
+                               expected, atol=2e-3)
+    moved = max(abs(a.footsteps[1].position[1] - b.footsteps[1].position[1])
+                for a, b in zip(on[61:90], off[61:90]))
+    assert moved > 0.003
+    # the tracked reference differs from the undisturbed one by the plan's reaction only,
+    # never by the accumulated displacement
+    drift = max(abs(a.com_position[1] - b.com_position[1]) for a, b in zip(on, off))
+    assert drift < 0.01
+
+
+def test_the_paper_loop_is_unchanged_in_state_mode():
+    config = GaitPlannerConfig()
+    assert config.feedback_mode == 'state'
+    planner = GaitPlanner(config)
+    planner.reset(0.0, np.zeros(2))
+    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2), WALK), 0.0)
+    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2), WALK), DT)
+    # gain 1: the QP starts from the measurement
+    assert out.com_prediction[0, 1] == pytest.approx(0.004, abs=1e-3)
+
+
+@pytest.mark.parametrize('field, value', [('feedback_mode', 'observer'),
+                                          ('feedback_delay', -0.01),
+                                          ('feedback_deadband_position', -1.0),
+                                          ('max_backward_velocity', -0.1)])
+def test_bad_feedback_settings_are_refused_naming_the_field(field, value):
+    with pytest.raises(ConfigError, match=field):
+        GaitPlannerConfig(**{field: value})
+
+
+def test_backward_and_forward_velocities_saturate_separately():
+    config = GaitPlannerConfig(max_forward_velocity=0.2, max_backward_velocity=0.15)
+    planner = GaitPlanner(config)
+    planner.reset(0.0, np.zeros(2))
+    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), VelocityReference(-1.0)), 0.0)
+    assert out.reference.vx == pytest.approx(-0.15)
+    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), VelocityReference(1.0)), DT)
+    assert out.reference.vx == pytest.approx(0.2)
