@@ -13,9 +13,13 @@
       sampling_period: 0.01    # [s] the node's timer period
       com_height: 0.25         # [m] the PyBullet NAO: 0.26-0.28 m saturates knee and hip
                                # roll torques (benchmarks/pybullet_walk.py); the paper: 0.26
-      step_duration: 0.3       # [s]
-      double_support_duration: 0.1  # [s]
-      horizon_duration: 0.6    # [s] T_h = 2 T_step, S = 2 footsteps (the paper)
+      # The paper's timing (0.3 s steps, 0.1 s double support) falls at 0.2 m/s (ankle pitch
+      # torque); 0.05 s double support walks it with the CoP in support 94.4 % of the time,
+      # 0.25 s steps 98.8 % (benchmarks/robot_limits.py)
+      step_duration: 0.25      # [s]
+      double_support_duration: 0.05  # [s]
+      horizon_duration: 0.5    # [s] T_h = 2 T_step, S = 2 footsteps (as the paper)
+      velocity_average_samples: 50  # nu of cost (15): one gait period
       tail: periodic           # periodic (the paper), anticipative or truncated
       # the NAO's sole (ismpc_sim_bridge/model/table.py): 160 x 88.8 mm, its centre 30 mm
       # ahead of and 5.62 mm outward of the ankle; standing with the ankles under the hips
@@ -23,11 +27,28 @@
       foot_separation: 0.111   # [m] nominal lateral distance of the sole centres
       sole_length: 0.16        # [m] for the recovery plans
       sole_width: 0.0888       # [m]
-      # The kinematic whole-body controller follows the reference a few cycles late; fed
-      # back every tick (gain 1, the paper's loop on the LIP), that lag integrates and the
-      # robot walks away from its plan. 0 = the planner runs on its own LIP (the whole-body
-      # and tilt compensation absorb disturbances), as in benchmarks/pybullet_walk.py.
-      # (planner.delay_compensation, default true, predicts a late walk/com_state to the tick
-      # time; with feedback 0 that only matters for the first state after a reset.)
-      state_feedback_position: 0.0
+      # the command limits (cmd_vel saturates here), each walkable for 10 s alone and at 80 %
+      # combined (benchmarks/robot_limits.py; scenarios in config/scenarios/limits/)
+      max_forward_velocity: 0.2    # [m/s]
+      max_backward_velocity: 0.15  # [m/s]
+      max_lateral_velocity: 0.1    # [m/s]
+      max_yaw_rate: 0.6            # [rad/s]
+      step_length_forward: 0.08    # [m] 0.06 m per step at 0.2 m/s, room for a push
+      step_length_backward: 0.06   # [m] 0.045 m per step at 0.15 m/s
+      # State feedback from walk/com_state (the estimator), as a disturbance: the measured CoM
+      # against the CoM the planner sent feedback_delay earlier (the kinematic whole-body
+      # controller's tracking lag, measured 0.04 s), minus its slow mean (estimator drift),
+      # beyond a dead band (the tracking noise, 2.3 mm at most), times the gain. The QP plans
+      # from its own state plus that deviation; the reference it sends is the plan minus the
+      # deviation, so the controller does not chase a tilt it cannot undo. The velocity is not
+      # fed back: the estimate's velocity error after a push (0.3 m/s) made the gait
+      # oscillate (see ismpc_core/planner.py, GaitPlanner._state, and the README).
+      feedback_mode: disturbance
+      state_feedback_position: 0.3
       state_feedback_velocity: 0.0
+      feedback_delay: 0.04               # [s]
+      feedback_deadband_position: 0.003  # [m]
+      feedback_bias_time_constant: 1.0   # [s]
+      # the heading of the estimator's odom (gyro-integrated yaw, config/state_estimator.yaml)
+      # against the commanded one: a push that turns the robot on its sole is turned back
+      heading_feedback_gain: 1.0         # [1/s] yaw rate per radian of heading error

@@ -10,13 +10,17 @@
     input_timeout: 0.05        # [s] older imu / sensors/fsr samples: hold the estimate
     urdf: ''                   # empty: the NAO model of ismpc_sim_bridge.model
     estimator:
-      yaw_source: kinematics   # kinematics (support sole keeps its yaw) or gyro
+      yaw_source: gyro         # kinematics (support sole keeps its yaw) or gyro: the gyro
+                               # sees a support sole turning under a push, which the
+                               # planner's heading feedback turns back (gait_planner.yaml)
       velocity_model: lip      # lip (CoM filter with the FSR CoP as input) or constant_velocity
       use_angle: true          # roll/pitch from the imu orientation when it is given
       contact_load: 0.3        # [kg] FSR load of a foot in contact
       switch_fraction: 0.6     # fraction of the total load that takes over support
       com_measurement_std: 0.001      # [m]
       com_acceleration_density: 1.0   # [m^2/s^3]
-      tilt_fusion_time_constant: 0.3  # [s]
+      tilt_fusion_time_constant: 0.03 # [s] a sole rolling over its edge under a push shows
+                                      # in the CoM estimate within ~30 ms (0.3 s: 16 mm of
+                                      # the true 24 mm missing 0.15 s after an 18 N push)
       initial_torso_xy: [0.0, 0.0]    # [m] torso in odom at the first sample
       initial_yaw: 0.0                # [rad]

@@ -196,6 +196,10 @@ class GaitPlannerConfig:
     feedback_deadband_velocity: float = _param(0.0, 'disturbance mode: CoM velocity '
                                                'deviations below this are noise [m/s]',
                                                0.0, 5.0)
+    heading_feedback_gain: float = _param(0.0, 'yaw-rate correction per radian of the '
+                                          'measured heading behind the commanded one (0 = '
+                                          'off; the observation must carry a heading) [1/s]',
+                                          0.0, 10.0)
     feedback_bias_time_constant: float = _param(0.0, 'disturbance mode: the deviation is '
                                                 'taken relative to its own low-passed mean '
                                                 '(estimator drift, tracking bias) with this '
@@ -536,6 +540,7 @@ class GaitPlanner:
         self._previous_slots = {}
         self._last_state = None
         self._velocity_integral = np.zeros(2)
+        self._commanded_heading = float(yaw)  # [rad] yaw plus the integral of the command
         self._zmp_history.clear()
         self._planned_states.clear()
         self._offset = np.zeros((2, 2))
@@ -631,6 +636,37 @@ class GaitPlanner:
         bound = 0.5 * np.abs(command) + 0.01
         self._velocity_integral = np.clip(self._velocity_integral + gain * (command - v_step),
                                           -bound, bound)
+
+    def _correct_heading(self, observation, ref: VelocityReference, walk: bool,
+                         notes: list) -> VelocityReference:
+        """Yaw-rate correction towards the commanded heading (heading_feedback_gain; 0 = off).
+
+        The commanded heading integrates the yaw-rate command, psi_c,k+1 = psi_c,k + delta
+        wz_ref (from the reset's yaw). A push that turns the robot on its support sole (slip,
+        which the plan cannot see) leaves the measured heading psi behind psi_c; the plan then
+        turns at wz_ref + k_psi wrap(psi_c - psi), saturated at max_yaw_rate, until the robot
+        faces where it was told to, so that the commanded velocity holds in the world frame.
+        Only while walking; standing, psi_c follows psi (nothing to correct).
+        """
+        c = self.config
+        heading = getattr(observation, 'heading', None)
+        if c.heading_feedback_gain <= 0.0 or heading is None:
+            return ref
+        try:
+            heading = float(heading)
+        except (TypeError, ValueError):
+            heading = math.nan
+        if not math.isfinite(heading):
+            notes.append('observed heading not finite: no heading correction')
+            return ref
+        if not walk:
+            self._commanded_heading = heading
+            return ref
+        error = float(wrap_angle(self._commanded_heading - heading))
+        self._commanded_heading = float(wrap_angle(self._commanded_heading + self.dt * ref.wz))
+        wz = float(np.clip(ref.wz + c.heading_feedback_gain * error, -c.max_yaw_rate,
+                           c.max_yaw_rate))
+        return VelocityReference(ref.vx, ref.vy, wz)
 
     def _stand_centre(self) -> np.ndarray:
         return 0.5 * (self._feet[Side.LEFT][0] + self._feet[Side.RIGHT][0])
@@ -945,6 +981,7 @@ class GaitPlanner:
         if not walk:
             self._velocity_integral = np.zeros(2)
         command = ref
+        ref = self._correct_heading(observation, ref, walk, notes)
         if walk and np.any(self._velocity_integral):
             # the planner tracks command + I (see _integrate_velocity); walk/stop decisions
             # and the reported reference stay the command's

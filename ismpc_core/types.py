@@ -65,6 +65,8 @@ class PlannerObservation:
         stamp: when the CoM position and velocity were measured [s], on the clock of the
             step's `time`; None = at the step's time. An older stamp (a loop delay) is
             predicted forward to the step's time (GaitPlanner, `delay_compensation`).
+        heading: measured torso yaw in odom [rad] (e.g. the estimator's gyro-integrated yaw);
+            None = not measured (GaitPlanner's `heading_feedback_gain` then does nothing).
     """
 
     com_position: np.ndarray
@@ -72,6 +74,7 @@ class PlannerObservation:
     reference: VelocityReference = VelocityReference()
     zmp: np.ndarray | None = None
     stamp: float | None = None
+    heading: float | None = None
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,10 @@ finite, or beyond any physical bound: faster than `max_com_speed` or farther tha
 second, before any estimate has arrived, it only logs once at INFO that it is waiting: the
 estimator starts after it).
 
+The heading the planner corrects towards the command (`planner.heading_feedback_gain`) is the
+torso yaw of the estimator's `odom` (nav_msgs/Odometry), when one no older than `state_timeout`
+has arrived; without it the planner plans without the correction.
+
 A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
 the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
 (one or two samples under rclpy) is not mistaken for the state of now.
@@ -20,7 +24,7 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 """
 
 import collections
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import time
 
@@ -122,6 +126,10 @@ class GaitPlannerNode:
         node.create_subscription(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel',
                                  self._on_cmd_vel, QOS_DEPTH)
         node.create_subscription(com_state, 'walk/com_state', self._on_com_state, QOS_DEPTH)
+        self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
+        if getattr(self.config, 'heading_feedback_gain', 0.0) > 0.0:
+            node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
+                                     QOS_DEPTH)
         self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
 
     def _apply(self, params: GaitPlannerNodeParameters) -> None:
@@ -140,6 +148,26 @@ class GaitPlannerNode:
     def _on_com_state(self, msg) -> None:
         self._states.append(msg)
         self._state = msg
+
+    def _on_odom(self, msg) -> None:
+        try:
+            stamp = msg.header.stamp
+            yaw = conversions.quaternion_to_yaw(msg.pose.pose.orientation)
+            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        except (AttributeError, TypeError, ValueError) as exc:
+            self._warn_throttled(f'ignoring odom: {exc}')
+            return
+        if math.isfinite(yaw):
+            self._odom = (stamp_ns, yaw)
+
+    def _heading(self, now_ns: int) -> float | None:
+        """The latest odom yaw if it is fresh (state_timeout), else None."""
+        if self._odom is None:
+            return None
+        stamp_ns, yaw = self._odom
+        if abs(now_ns - stamp_ns) > round(self.params.state_timeout * 1e9):
+            return None
+        return yaw
 
     def _select_state(self, now_ns: int) -> None:
         """Plan from the newest walk/com_state that is not ahead of the node clock.
@@ -211,6 +239,8 @@ class GaitPlannerNode:
             try:
                 observation = conversions.observation_from_com_state(self._state,
                                                                      self._reference)
+                if self._odom is not None:
+                    observation = replace(observation, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:

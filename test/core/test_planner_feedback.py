@@ -96,3 +96,37 @@ def test_backward_and_forward_velocities_saturate_separately():
     assert out.reference.vx == pytest.approx(-0.15)
     out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), VelocityReference(1.0)), DT)
     assert out.reference.vx == pytest.approx(0.2)
+
+
+def _turn_rate(config, heading, ticks=40):
+    planner = GaitPlanner(config)
+    planner.reset(0.0, np.zeros(2))
+    out = None
+    for k in range(ticks):
+        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), WALK, heading=heading),
+                           k * DT)
+    return out, planner
+
+
+def test_a_heading_behind_the_command_turns_the_plan_back():
+    config = GaitPlannerConfig(heading_feedback_gain=1.0)
+    # walking straight from heading 0 (the reset's), measured 0.2 rad to the left: the plan
+    # turns right, and the reported reference stays the command
+    out, planner = _turn_rate(config, 0.2)
+    assert out.reference == WALK
+    assert planner.heading < -0.01
+    _, straight = _turn_rate(config, 0.0)
+    assert abs(straight.heading) < 1e-9
+    _, unmeasured = _turn_rate(config, None)
+    assert abs(unmeasured.heading) < 1e-9
+
+
+def test_without_the_gain_the_measured_heading_is_ignored():
+    _, planner = _turn_rate(GaitPlannerConfig(), 0.2)
+    assert abs(planner.heading) < 1e-9
+
+
+def test_a_non_finite_heading_is_reported_and_ignored():
+    out, planner = _turn_rate(GaitPlannerConfig(heading_feedback_gain=1.0), float('nan'))
+    assert 'heading not finite' in out.message
+    assert abs(planner.heading) < 1e-9

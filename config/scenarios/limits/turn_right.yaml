@@ -1,0 +1,6 @@
+description: 'speed limit turn_right, (vx, vy, wz) = (0.000, 0.000, -0.600) for 10 s from standing, then stop (benchmarks/robot_limits.py --write-scenarios)'
+duration: 13.5
+commands:
+  - {t: 0.0, vx: 0.0}
+  - {t: 0.5, vx: 0.000, vy: 0.000, wz: -0.600}
+  - {t: 10.5, vx: 0.0}

@@ -1,0 +1,112 @@
+"""The planner's loop closed on the state estimate, and the command limits (issue 10).
+
+Through `ismpc walk` (run_walk), read from the bag as a user would:
+- on the PyBullet NAO, a lateral push in single support moves the next planned footstep
+  (the planner plans from walk/com_state, config/gait_planner.yaml's disturbance feedback);
+- the backwards limit and the combined command at 80 % of the limits walk 10 s and stop;
+- on the LIP plant, the paper's full feedback and the disturbance feedback recover a lateral
+  push, and without feedback the walk and the stop are stable.
+"""
+
+import math
+
+import pytest
+
+from ismpc_core.scenario import Command, Push, Scenario
+from ismpc_core.types import VelocityReference
+from ismpc_ros import analysis
+from ismpc_ros.walk import run_walk
+
+WALK = 0.08  # [m/s]
+# the middle of the left foot's single support: touchdown at 3.85 s (0.6 s + 13 steps of
+# 0.25 s), 0.05 s of double support, single support to 4.1 s; the push is centred on 4.0 s
+PUSH_START = 3.95  # [s]
+PUSH = (0.0, 18.0, 0.0)  # [N] towards the support foot (away from the swing foot), 0.1 s
+OFF = {'feedback_mode': 'state', 'state_feedback_position': 0.0,
+       'state_feedback_velocity': 0.0}
+
+
+def _walk(tmp_path, name, commands, duration, pushes=(), planner=None, plant='pybullet'):
+    scenario = Scenario(duration=duration,
+                        commands=tuple(Command(t, VelocityReference(*v)) for t, v in commands),
+                        pushes=tuple(pushes), planner=dict(planner or {}), name=name)
+    out = tmp_path / name
+    summary = run_walk(scenario, out, plant=plant, plots=False)
+    return summary, analysis.read_run(out / 'bag')
+
+
+def _next_step(run, t):
+    """(time, the first planned footstep not on the ground) of the first plan at or after t."""
+    for stamp, phase, steps in run.plans:
+        if stamp >= t - 1e-9:
+            on_ground = 2 if phase == 2 else 1
+            return stamp, steps[on_ground] if len(steps) > on_ground else None
+    return None, None
+
+
+def _largest_footstep_change(run, reference, t_from, t_to):
+    """Largest distance [m] between the next planned footstep of two runs over [t_from, t_to]
+    (same foot, same touchdown)."""
+    largest = 0.0
+    for stamp, phase, steps in run.plans:
+        if not t_from <= stamp <= t_to:
+            continue
+        on_ground = 2 if phase == 2 else 1
+        _, other = _next_step(reference, stamp)
+        if other is None or len(steps) <= on_ground:
+            continue
+        step = steps[on_ground]
+        if step[0] == other[0] and abs(step[4] - other[4]) < 1e-3:
+            largest = max(largest, math.hypot(step[1] - other[1], step[2] - other[2]))
+    return largest
+
+
+@pytest.fixture(scope='module')
+def unpushed(tmp_path_factory):
+    return _walk(tmp_path_factory.mktemp('unpushed'), 'unpushed',
+                 [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))], 5.0)
+
+
+def test_a_lateral_push_moves_the_next_footstep_within_0_3_s(tmp_path, unpushed):
+    summary, run = _walk(tmp_path, 'pushed', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))],
+                         5.0, pushes=(Push(PUSH_START, PUSH, 0.1),))
+    assert not summary['fell']
+    change = _largest_footstep_change(run, unpushed[1], PUSH_START, PUSH_START + 0.3)
+    assert change >= 0.01
+    # before the push, the plans are the same (the feedback's dead band leaves the unpushed
+    # walk as it was)
+    assert _largest_footstep_change(run, unpushed[1], 1.0, PUSH_START) < 1e-6
+
+
+def test_the_unpushed_walk_is_planned_as_without_feedback(tmp_path, unpushed):
+    _, run = _walk(tmp_path, 'off', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))], 5.0,
+                   planner=OFF)
+    assert _largest_footstep_change(run, unpushed[1], 0.5, 5.0) < 1e-6
+
+
+@pytest.mark.parametrize('name, command', [('backward', (-0.15, 0.0, 0.0)),
+                                           ('combined', (0.16, 0.08, 0.48)),
+                                           ('combined_backward', (-0.12, -0.08, -0.48))])
+def test_commands_at_the_limits_walk_10_s_and_stop(tmp_path, name, command):
+    summary, run = _walk(tmp_path, name, [(0.0, (0.0, 0.0, 0.0)), (0.5, command),
+                                          (10.5, (0.0, 0.0, 0.0))], 13.5)
+    assert not summary['fell']
+    assert summary['cop_in_support'] >= 0.95
+    assert run.plans[-1][1] == 2  # standing at the end
+
+
+@pytest.mark.parametrize('label, planner, push', [
+    ('paper', {}, True),
+    ('disturbance', {'feedback_mode': 'disturbance', 'state_feedback_position': 0.3,
+                     'state_feedback_velocity': 0.3, 'feedback_delay': 0.0}, True),
+    # without feedback the planner never sees a push (the LIP then diverges from its plan):
+    # walking and stopping stay stable
+    ('off', OFF, False)])
+def test_the_lip_plant_walks_with_and_without_feedback(tmp_path, label, planner, push):
+    pushes = (Push(4.1, (0.0, -10.0, 0.0), 0.1),) if push else ()
+    summary, run = _walk(tmp_path, label, [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
+                                           (6.0, (0.0, 0.0, 0.0))], 8.0, pushes=pushes,
+                         planner=planner, plant='lip')
+    assert not summary['fell']
+    assert summary['mpc_fallbacks'] == 0
+    assert run.plans[-1][1] == 2
