@@ -4,9 +4,11 @@
 # (and in the sole: the robot's file has the measured NAO sole, 88.8 mm wide, its centres
 # 111 mm apart standing; here the planner's defaults, 88 mm and 100 mm):
 # - state feedback 1: the LIP plant is the planner's own model, exactly, so the measured state
-#   is fed back every tick (the paper's Sect. V loop). The robot's file has 0 because its
-#   kinematic whole-body controller lags the reference a few cycles; the LIP does not lag, and
-#   with feedback 0 the plan would never see a push or the loop delay (it falls under rclpy).
+#   is fed back every tick (the paper's Sect. V loop). The robot's file feeds back a disturbance
+#   instead (feedback_mode: disturbance) because its kinematic whole-body controller lags the
+#   reference a few cycles; the LIP does not lag, and with feedback 0 the plan would never see
+#   a push or the loop delay (it falls under rclpy). The robot's file also has its own timing
+#   (0.25 s steps), command limits, step box and heading feedback.
 # - com_height 0.26 m (the paper's NAO). The robot's 0.25 m keeps the PyBullet NAO's knees and
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file

@@ -10,9 +10,15 @@ from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNodeParamete
 from ismpc_ros.runtime import Runtime
 
 # the paper's loop and pendulum; the robot's file also has the measured NAO sole (its width and
-# the stance of its centres), the LIP the planner's defaults
+# the stance of its centres), its timing, command limits and step box, and its disturbance and
+# heading feedback; the LIP the planner's defaults
 LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
-            'foot_separation', 'sole_width'}
+            'foot_separation', 'sole_width', 'step_duration', 'double_support_duration',
+            'horizon_duration', 'velocity_average_samples', 'max_forward_velocity',
+            'max_lateral_velocity', 'step_length_forward',
+            'step_length_backward', 'feedback_mode', 'feedback_delay',
+            'feedback_deadband_position', 'feedback_bias_time_constant',
+            'heading_feedback_gain'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:
@@ -31,7 +37,7 @@ def test_the_lip_planner_file_is_the_papers_loop_and_otherwise_the_robots(repo):
     lip_config, robot_config = _planner_config(lip), _planner_config(robot)
     assert lip_config.state_feedback_position == lip_config.state_feedback_velocity == 1.0
     assert lip_config.com_height == 0.26 and lip_config.delay_compensation
-    assert robot_config.state_feedback_position == 0.0 and robot_config.com_height == 0.25
+    assert robot_config.feedback_mode == 'disturbance' and robot_config.com_height == 0.25
     differ = {f.name for f in dataclasses.fields(GaitPlannerConfig)
               if getattr(lip_config, f.name) != getattr(robot_config, f.name)}
     assert differ == LIP_KEYS
