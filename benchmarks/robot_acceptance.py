@@ -5,7 +5,8 @@ Each scenario of `config/scenarios/` is walked by the whole suite in the standal
 fall, the mean velocity error over whole gait cycles after the transients (vx, vy [mm/s], wz
 [mrad/s], `summary.json`'s `velocity_error`), the true CoP in the true support polygon, the
 planner tick p99. With `--limits`, `benchmarks/robot_limits.py` follows: the largest lateral
-push either way and the fastest forward speed sustained for 10 s.
+push either way (mid left single support, the robot's feedback) and the fastest forward
+command walkable for 10 s (its full tables: `python benchmarks/robot_limits.py`).
 
     python benchmarks/robot_acceptance.py [--limits] [--scenarios NAME ...] [--json FILE]
 
@@ -53,7 +54,7 @@ def main() -> int:
     parser.add_argument('--scenarios', nargs='+', help='scenario names (default: all)')
     parser.add_argument('--limits', action='store_true',
                         help='also the push limits and the fastest speed (robot_limits)')
-    parser.add_argument('--speeds', type=float, nargs='+', default=[0.10, 0.12, 0.13, 0.14])
+    parser.add_argument('--speeds', type=float, nargs='+', default=[0.15, 0.18, 0.2])
     parser.add_argument('--json', help='write the results here')
     args = parser.parse_args()
     names = args.scenarios or sorted(p.stem for p in SCENARIOS.glob('*.yaml'))
@@ -75,17 +76,19 @@ def main() -> int:
     if args.limits:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import robot_limits
-        for label, sign in (('away', 1.0), ('towards', -1.0)):
-            print(f'largest lateral push {label} from the swing foot (0.1 s, mid single '
+        for label, direction in (('away', 'away_from_swing'), ('towards', 'toward_swing')):
+            print(f'largest lateral push {label} from the swing foot (0.1 s, mid left single '
                   f'support, 0.08 m/s):', flush=True)
-            result[f'push_{label}'] = force = robot_limits.largest_push(sign)
+            result[f'push_{label}'] = force = robot_limits.largest_push(
+                direction, 'left_single', 'on')
             print(f'  -> {force:.1f} N', flush=True)
         fastest = None
-        print('forward speed sustained for 10 s:', flush=True)
+        print('forward speed walkable for 10 s:', flush=True)
         for speed in args.speeds:
-            ok, achieved = robot_limits.speed_sustained(speed)
-            result[f'speed_{speed:.3f}'] = {'sustained': ok, 'achieved': achieved}
-            if ok:
+            row = robot_limits.speed_walkable(f'forward_{speed:.3f}', (speed, 0.0, 0.0))
+            result[f'speed_{speed:.3f}'] = {'sustained': row['walkable'],
+                                            'achieved': row['achieved']}
+            if row['walkable']:
                 fastest = speed
         result['fastest_sustained'] = fastest
         print(f'  -> fastest sustained: {fastest} m/s')
