@@ -8,7 +8,7 @@
 #   instead (feedback_mode: disturbance) because its kinematic whole-body controller lags the
 #   reference a few cycles; the LIP does not lag, and with feedback 0 the plan would never see
 #   a push or the loop delay (it falls under rclpy). The robot's file also has its own timing
-#   (0.25 s steps), command limits, step box and heading feedback.
+#   (0.25 s steps), command limits and step box.
 # - com_height 0.26 m (the paper's NAO). The robot's 0.25 m keeps the PyBullet NAO's knees and
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file

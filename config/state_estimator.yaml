@@ -10,9 +10,9 @@
     input_timeout: 0.05        # [s] older imu / sensors/fsr samples: hold the estimate
     urdf: ''                   # empty: the NAO model of ismpc_sim_bridge.model
     estimator:
-      yaw_source: gyro         # kinematics (support sole keeps its yaw) or gyro: the gyro
-                               # sees a support sole turning under a push, which the
-                               # planner's heading feedback turns back (gait_planner.yaml)
+      yaw_source: kinematics   # kinematics (support sole keeps its yaw) or gyro (sees a
+                               # sole turning under a push, but drifts by -0.021 rad/s on a
+                               # straight walk: see gait_planner.yaml heading_feedback_gain)
       velocity_model: lip      # lip (CoM filter with the FSR CoP as input) or constant_velocity
       use_angle: true          # roll/pitch from the imu orientation when it is given
       contact_load: 0.3        # [kg] FSR load of a foot in contact

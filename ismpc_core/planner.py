@@ -200,6 +200,8 @@ class GaitPlannerConfig:
                                           'measured heading behind the commanded one (0 = '
                                           'off; the observation must carry a heading) [1/s]',
                                           0.0, 10.0)
+    heading_feedback_deadband: float = _param(0.0, "heading errors below this are the gait's "
+                                              'own yaw sway: not corrected [rad]', 0.0, 1.0)
     feedback_bias_time_constant: float = _param(0.0, 'disturbance mode: the deviation is '
                                                 'taken relative to its own low-passed mean '
                                                 '(estimator drift, tracking bias) with this '
@@ -644,7 +646,8 @@ class GaitPlanner:
         The commanded heading integrates the yaw-rate command, psi_c,k+1 = psi_c,k + delta
         wz_ref (from the reset's yaw). A push that turns the robot on its support sole (slip,
         which the plan cannot see) leaves the measured heading psi behind psi_c; the plan then
-        turns at wz_ref + k_psi wrap(psi_c - psi), saturated at max_yaw_rate, until the robot
+        turns at wz_ref + k_psi dz(wrap(psi_c - psi)), saturated at max_yaw_rate (dz: the dead
+        band `heading_feedback_deadband`, the gait's own yaw sway), until the robot
         faces where it was told to, so that the commanded velocity holds in the world frame.
         Only while walking; standing, psi_c follows psi (nothing to correct).
         """
@@ -663,6 +666,8 @@ class GaitPlanner:
             self._commanded_heading = heading
             return ref
         error = float(wrap_angle(self._commanded_heading - heading))
+        band = c.heading_feedback_deadband
+        error = math.copysign(max(abs(error) - band, 0.0), error)
         self._commanded_heading = float(wrap_angle(self._commanded_heading + self.dt * ref.wz))
         wz = float(np.clip(ref.wz + c.heading_feedback_gain * error, -c.max_yaw_rate,
                            c.max_yaw_rate))

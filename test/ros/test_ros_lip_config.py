@@ -10,15 +10,14 @@ from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNodeParamete
 from ismpc_ros.runtime import Runtime
 
 # the paper's loop and pendulum; the robot's file also has the measured NAO sole (its width and
-# the stance of its centres), its timing, command limits and step box, and its disturbance and
-# heading feedback; the LIP the planner's defaults
+# the stance of its centres), its timing, command limits and step box, and its disturbance
+# feedback; the LIP the planner's defaults
 LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
             'foot_separation', 'sole_width', 'step_duration', 'double_support_duration',
             'horizon_duration', 'velocity_average_samples', 'max_forward_velocity',
             'max_lateral_velocity', 'step_length_forward',
             'step_length_backward', 'feedback_mode', 'feedback_delay',
-            'feedback_deadband_position', 'feedback_bias_time_constant',
-            'heading_feedback_gain'}
+            'feedback_deadband_position', 'feedback_bias_time_constant'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:
