@@ -60,7 +60,10 @@ error (`velocity_integral_gain`, see `_integrate_velocity`), and how the measure
   sent is the plan minus the disturbance, r_(k+1) = s_(k+1|k) - e_k, so the controller does not
   chase a displacement it did not cause (that chase, fed back again L later, is what integrates
   the lag with K = 1 in 'state' mode), and d_k never counts a correction twice. Below the dead
-  band, e_k = 0 and the walk is planned exactly as with K = 0.
+  band, e_k = 0 and the walk is planned exactly as with K = 0. This is for a kinematically
+  controlled robot, which puts its CoM where it is told: a plant that integrates the ZMP
+  itself (the LIP plant) never receives the correction and runs away from the plan after a
+  push; it needs 'state'.
 
 The paper measures the state at t_k and plans at t_k. Through a middleware the state arrives
 late: an observation stamped t_s < t_k (`PlannerObservation.stamp`) is first predicted to t_k
