@@ -4,10 +4,10 @@ Through `ismpc walk` (run_walk), read from the bag as a user would:
 - on the PyBullet NAO, a lateral push in single support moves the next planned footstep
   (the planner plans from walk/com_state, config/gait_planner.yaml's disturbance feedback);
 - the backwards limit and the combined command at 80 % of the limits walk 10 s and stop;
-- on the LIP plant, the paper's full feedback recovers a lateral push, and without feedback
-  the walk and the stop are stable. (The robot's disturbance feedback is not for a plant that
-  integrates the ZMP itself: its reference correction does not reach the LIP plant, which then
-  runs away from the plan after a push.)
+- on the LIP plant, the paper's full feedback recovers a lateral push; without feedback the
+  plant runs away from the plan, push or not (the LIP is unstable). (The robot's disturbance
+  feedback is not for a plant that integrates the ZMP itself: its reference correction does
+  not reach the LIP plant, which then runs away from the plan after a push.)
 """
 
 import math
@@ -97,16 +97,18 @@ def test_commands_at_the_limits_walk_10_s_and_stop(tmp_path, name, command):
     assert run.plans[-1][1] == 2  # standing at the end
 
 
-@pytest.mark.parametrize('label, planner, push', [
-    ('paper', {}, True),
-    # without feedback the planner never sees a push (the LIP then diverges from its plan):
-    # walking and stopping stay stable
-    ('off', OFF, False)])
-def test_the_lip_plant_walks_with_and_without_feedback(tmp_path, label, planner, push):
-    pushes = (Push(4.1, (0.0, -10.0, 0.0), 0.1),) if push else ()
-    summary, run = _walk(tmp_path, label, [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
-                                           (6.0, (0.0, 0.0, 0.0))], 8.0, pushes=pushes,
-                         planner=planner, plant='lip')
+def test_the_lip_plant_recovers_a_push_with_the_papers_feedback(tmp_path):
+    summary, run = _walk(tmp_path, 'paper', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
+                                             (6.0, (0.0, 0.0, 0.0))], 8.0,
+                         pushes=(Push(4.1, (0.0, -10.0, 0.0), 0.1),), plant='lip')
     assert not summary['fell']
     assert summary['mpc_fallbacks'] == 0
     assert run.plans[-1][1] == 2
+
+
+def test_without_feedback_the_lip_plant_runs_away_from_the_plan(tmp_path):
+    # the README's claim: the LIP is unstable, so a planner on its own LIP (feedback 0) loses
+    # the plant even without a push; the LIP configuration keeps the paper's feedback
+    summary, _ = _walk(tmp_path, 'off', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
+                                         (6.0, (0.0, 0.0, 0.0))], 8.0, planner=OFF, plant='lip')
+    assert summary['fell']
