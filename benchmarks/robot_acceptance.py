@@ -76,12 +76,13 @@ def main() -> int:
     if args.limits:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import robot_limits
-        for label, direction in (('away', 'away_from_swing'), ('towards', 'toward_swing')):
-            print(f'largest lateral push {label} from the swing foot (0.1 s, mid left single '
-                  f'support, 0.08 m/s):', flush=True)
-            result[f'push_{label}'] = force = robot_limits.largest_push(
-                direction, 'left_single', 'on')
-            print(f'  -> {force:.1f} N', flush=True)
+        print('largest lateral pushes (0.1 s, mid left single support, 0.08 m/s):',
+              flush=True)
+        labels = {('away_from_swing', 'left_single', 'on'): 'away',
+                  ('toward_swing', 'left_single', 'on'): 'towards'}
+        for key, force in robot_limits.largest_pushes(list(labels)).items():
+            result[f'push_{labels[key]}'] = force
+            print(f'  -> {labels[key]} from the swing foot: {force:.1f} N', flush=True)
         fastest = None
         print('forward speed walkable for 10 s:', flush=True)
         for speed in args.speeds:

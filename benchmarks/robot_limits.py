@@ -30,8 +30,11 @@ reproduces one row of the speed table. Prints every run; no asserts.
 """
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import json
 import math
+import multiprocessing
+import os
 from pathlib import Path
 import tempfile
 
@@ -40,6 +43,7 @@ import numpy as np
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.types import VelocityReference
 from ismpc_ros import analysis, msgs
+from ismpc_ros.sweep_push_map import PushCell, bisect_limits
 from ismpc_ros.walk import run_walk
 from ismpc_sim_bridge import model
 from ismpc_sim_bridge.physics import NaoSimConfig, dc_motor_torque_limit
@@ -163,18 +167,39 @@ def push_survived(direction: str, phase: str, force: float, feedback: str) -> bo
     return not summary['fell']
 
 
-def largest_push(direction: str, phase: str, feedback: str, high: float = 36.0,
-                 tolerance: float = 3.0) -> float:
-    """Bisection on the force [N] in [0, high]: the largest survived, within `tolerance`.
+def _push_cell(direction: str, phase: str, feedback: str) -> PushCell:
+    """The sweep's push-map cell of a push: direction [deg] in the walking frame (0 forward,
+    90 left), phase = its start time [s], variant = the feedback."""
+    x, y, _ = push_vector(direction, phase, 1.0)
+    return PushCell(math.degrees(math.atan2(y, x)) % 360.0, PHASES[phase][0], feedback)
 
-    `high` itself is not run (4 runs instead of 5): a result of high - tolerance or more
-    means "at least that" (the table marks it with >=).
+
+def _survived(point) -> bool:
+    (direction, phase, feedback), force = point
+    return push_survived(direction, phase, force, feedback)
+
+
+def largest_pushes(keys, high: float = 36.0, tolerance: float = 3.0,
+                   workers: int | None = None) -> dict:
+    """The largest survived force [N] of each (direction, phase, feedback), by bisection.
+
+    The bisection is the sweep's (`ismpc_ros.sweep_push_map.bisect_limits`): `high` first
+    (surviving it means "at least that"), then halving [largest survived, smallest fallen]
+    until it is `tolerance` wide, all keys' walks of a round run in parallel on `workers`
+    processes (default: one per core). Each walk is deterministic, so the result is that of
+    a sequential bisection.
     """
-    lo, hi = 0.0, high
-    while hi - lo > tolerance:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if push_survived(direction, phase, mid, feedback) else (lo, mid)
-    return lo
+    keys = list(keys)
+    cells = {_push_cell(*key): key for key in keys}
+
+    def evaluate(points):
+        jobs = [(cells[cell], force) for cell, force in points]
+        with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
+                                 mp_context=multiprocessing.get_context('spawn')) as pool:
+            return list(pool.map(_survived, jobs))
+
+    limits = bisect_limits(list(cells), evaluate, max_force=high, tolerance=tolerance)
+    return {cells[cell]: lo for cell, (lo, _, _) in limits.items()}
 
 
 def speed_scenario(name: str, command, planner=None) -> Scenario:
@@ -247,6 +272,8 @@ def main() -> int:
     parser.add_argument('--phases', nargs='+', choices=sorted(PHASES), default=list(PHASES))
     parser.add_argument('--speeds', nargs='+', choices=sorted(SPEED_COMMANDS),
                         default=list(SPEED_COMMANDS))
+    parser.add_argument('--workers', type=int, default=None,
+                        help='parallel walks of a bisection round (default: one per core)')
     parser.add_argument('--json', help='write the results here')
     parser.add_argument('--write-scenarios', metavar='DIR',
                         help='write the speed commands as scenario files and exit')
@@ -256,14 +283,15 @@ def main() -> int:
         return 0
     result = {'push': {}, 'speed': {}}
     if not args.speed_only:
-        for phase in args.phases:
-            for direction in args.directions:
-                for feedback in args.feedback:
-                    print(f'largest push {direction}, {PUSH_DURATION} s from '
-                          f'{PHASES[phase][0]} s ({phase}), feedback {feedback}:', flush=True)
-                    force = largest_push(direction, phase, feedback)
-                    result['push'][f'{phase}/{direction}/{feedback}'] = force
-                    print(f'  -> {force:.1f} N ({force * PUSH_DURATION:.2f} N s)', flush=True)
+        keys = [(direction, phase, feedback) for phase in args.phases
+                for direction in args.directions for feedback in args.feedback]
+        print(f'largest pushes ({PUSH_DURATION} s) of {len(keys)} direction/phase/feedback '
+              f'cells, each round of the bisection in parallel:', flush=True)
+        for (direction, phase, feedback), force in largest_pushes(keys,
+                                                                  workers=args.workers).items():
+            result['push'][f'{phase}/{direction}/{feedback}'] = force
+            print(f'  {direction}, from {PHASES[phase][0]} s ({phase}), feedback {feedback}: '
+                  f'{force:.1f} N ({force * PUSH_DURATION:.2f} N s)', flush=True)
         print('\npush margins [N] (0.1 s, walking at 0.08 m/s; bisection in [0, 36] N to 3 N, '
               '>= : the highest force tried survived):')
         print('| phase | direction | ' + ' | '.join(f'feedback {f}' for f in args.feedback)
@@ -271,7 +299,7 @@ def main() -> int:
         for phase in args.phases:
             for direction in args.directions:
                 forces = [result['push'][f'{phase}/{direction}/{f}'] for f in args.feedback]
-                cells = ' | '.join(('>= ' if force >= 36.0 - 3.0 else '') + f'{force:.1f}'
+                cells = ' | '.join(('>= ' if force >= 36.0 else '') + f'{force:.1f}'
                                    for force in forces)
                 print(f'| {phase} | {direction} | {cells} |')
     if not args.push_only:
