@@ -11,8 +11,8 @@ axes:
   push.direction: {values: [90.0, 270.0]}          # [deg] +y (left, away from the swing
                                                    # foot) and -y (towards it)
 push:
-  step_start: 3.9      # [s] a touchdown of the left foot: 0.5 s start + 0.1 s + 11 x 0.3 s
-  phase: 0.667         # fraction of the 0.3 s step: 0.333 ends double support; 0.667 = 4.1 s
+  step_start: 3.85     # [s] a touchdown of the left foot: 0.5 s start + 0.1 s + 13 x 0.25 s
+  phase: 0.667         # fraction of the 0.25 s step: 0.2 ends double support; 0.667 = 4.02 s
   duration: 0.1        # [s]
 metrics: [fell, fall_time, distance, velocity_error, cop_in_support, mpc_tick_p99]
 timeout: 300           # [s] of wall time per point

@@ -7,10 +7,10 @@ duration: 6.0
 parameters:
   pushes[0].force[1]: 0.0   # the scenario's own push off
 push:
-  step_start: 3.9           # [s] a touchdown of the left foot (0.5 s start + 0.1 + 11 x 0.3)
+  step_start: 3.85          # [s] a touchdown of the left foot (0.5 s start + 0.1 + 13 x 0.25)
 push_map:
   directions: 8             # every 45 deg from 0 (forward); 90 = left = away from the swing foot
-  phases: [0.167, 0.5, 0.833]  # mid double support, early and late single support
+  phases: [0.1, 0.5, 0.833]    # of the 0.25 s step: mid double support (0.05 s), early and late single support
   duration: 0.1             # [s]
   max_force: 64.0           # [N]
   tolerance: 2.0            # [N]

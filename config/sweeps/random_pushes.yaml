@@ -13,7 +13,7 @@ axes:
   push.phase: {range: [0.0, 1.0]}         # of the step after the touchdown at step_start
   seed: {range: [0, 1000]}
 push:
-  step_start: 4.1      # [s] a touchdown: 1.0 s start + 0.1 s + 10 x 0.3 s
+  step_start: 4.1      # [s] a touchdown: 1.0 s start + 0.1 s + 12 x 0.25 s
   duration: 0.1        # [s]
 metrics: [fell, fall_time, velocity_error, cop_in_support, mpc_tick_p99]
 timeout: 300
