@@ -52,6 +52,11 @@ def time_from_msg(msg) -> float:
     return msg.sec + msg.nanosec * 1e-9
 
 
+def stamp_ns(header) -> int:
+    """Integer nanoseconds of a std_msgs/Header's stamp (exact: no float seconds)."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
 def time_msg_ns(t_ns: int):
     """builtin_interfaces/Time of an integer time [ns] (exact: no float seconds)."""
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)

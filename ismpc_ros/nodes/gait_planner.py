@@ -151,9 +151,8 @@ class GaitPlannerNode:
 
     def _on_odom(self, msg) -> None:
         try:
-            stamp = msg.header.stamp
             yaw = conversions.quaternion_to_yaw(msg.pose.pose.orientation)
-            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            stamp_ns = conversions.stamp_ns(msg.header)
         except (AttributeError, TypeError, ValueError) as exc:
             self._warn_throttled(f'ignoring odom: {exc}')
             return
@@ -180,14 +179,12 @@ class GaitPlannerNode:
         """
         tolerance = round(self.params.future_stamp_tolerance * 1e9)
         if self._states:
-            stamp = self._states[-1].header.stamp
-            ahead = stamp.sec * 1_000_000_000 + stamp.nanosec - now_ns
+            ahead = conversions.stamp_ns(self._states[-1].header) - now_ns
             if ahead > round(EARLY_ARRIVAL * self.config.sampling_period * 1e9) + tolerance:
                 self._state = self._states[-1]
                 return
         for msg in reversed(self._states):
-            stamp = msg.header.stamp
-            if stamp.sec * 1_000_000_000 + stamp.nanosec - now_ns <= tolerance:
+            if conversions.stamp_ns(msg.header) - now_ns <= tolerance:
                 self._state = msg
                 return
         # all of them are ahead: the newest, which _state_problem reports as such
@@ -197,8 +194,7 @@ class GaitPlannerNode:
         self._select_state(now_ns)
         if self._state is None:
             return 'no walk/com_state received yet'
-        stamp = self._state.header.stamp
-        age_ns = now_ns - (stamp.sec * 1_000_000_000 + stamp.nanosec)  # integers: no rounding
+        age_ns = now_ns - conversions.stamp_ns(self._state.header)  # integers: no rounding
         if age_ns > round(self.params.state_timeout * 1e9):
             return (f'walk/com_state is stale ({age_ns * 1e-9:.3f} s old > state_timeout '
                     f'{self.params.state_timeout} s)')

@@ -36,7 +36,7 @@ from ismpc_core.estimation import (
     rpy_of,
 )
 from ismpc_ros import conversions, msgs
-from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz
+from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, stamp_ns
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
     declare_config_parameters,
@@ -92,11 +92,6 @@ def _default_kinematics(urdf: str):
 
 
 # --- pure conversions: messages -> estimator inputs -------------------------------------------
-def stamp_ns(header) -> int:
-    """Integer nanoseconds of a header's stamp."""
-    return int(header.stamp.sec) * _NS + int(header.stamp.nanosec)
-
-
 def _finite_vector(values, size: int, what: str) -> np.ndarray:
     try:
         array = np.asarray(values, dtype=float).reshape(-1)

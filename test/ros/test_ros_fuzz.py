@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from ismpc_ros import msgs
+from ismpc_ros.conversions import stamp_ns
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
@@ -201,10 +202,6 @@ class Fuzzer:
 
 
 # --- the checks ---------------------------------------------------------------------------------
-def _stamp_ns(msg) -> int:
-    return int(msg.header.stamp.sec) * _NS + int(msg.header.stamp.nanosec)
-
-
 def _finite_msg(msg) -> bool:
     for path, what in _float_paths(msg):
         value = _get(msg, path)
@@ -217,7 +214,7 @@ def _usable_state(msg, now_ns: int, node) -> bool:
     """What the planner may plan from: finite, fresh, not ahead beyond the early-arrival
     allowance, within the physical bounds (independent of the node's own selection)."""
     p = node.params
-    age = now_ns - _stamp_ns(msg)
+    age = now_ns - stamp_ns(msg.header)
     ahead_allowance = int(1.5 * node.config.sampling_period * _NS) + int(
         p.future_stamp_tolerance * _NS) + 1
     position = np.array([msg.position.x, msg.position.y])
@@ -286,7 +283,7 @@ def test_fuzzed_inputs_raise_nothing_and_every_output_is_safe_and_truthful(name,
             com, plan = delivered['walk/com_ref'], delivered['walk/footsteps']
             assert com and plan and _finite_msg(com[-1]) and _finite_msg(plan[-1]), \
                 f'{status.name} on a non-finite reference'
-            ahead = max(_stamp_ns(com[-1]), _stamp_ns(plan[-1])) - runtime.now_ns
+            ahead = max(stamp_ns(com[-1].header), stamp_ns(plan[-1].header)) - runtime.now_ns
             assert ahead <= node.params.future_stamp_tolerance * _NS + 1, \
                 f'{status.name} on a reference from the future'
             speed = math.hypot(com[-1].velocity.x, com[-1].velocity.y, com[-1].velocity.z)
@@ -304,9 +301,9 @@ def test_fuzzed_inputs_raise_nothing_and_every_output_is_safe_and_truthful(name,
 
     def on_estimate(msg):
         assert _finite_msg(msg), 'non-finite estimate published'
-        assert _stamp_ns(msg) == _stamp_ns(delivered['joint_states'][-1]), \
+        assert stamp_ns(msg.header) == stamp_ns(delivered['joint_states'][-1].header), \
             'estimate not stamped as its joint state'
-        assert _stamp_ns(msg) <= runtime.now_ns + int(
+        assert stamp_ns(msg.header) <= runtime.now_ns + int(
             node.params.future_stamp_tolerance * _NS), 'estimate from a future joint state'
         checked['outputs'] += 1
 
