@@ -492,7 +492,7 @@ class NaoSim:
             cap = np.minimum(cap, cfg.continuous_torque_factor
                              * np.array([m.nominal_torque for m in motors]))
         self._leg_effort = cap
-        self._leg_gain = [cfg.physics_dt / cfg.servo_time_constant] * len(self._legs)
+        self._leg_gain = cfg.physics_dt / cfg.servo_time_constant
         self._leg_zero = [0.0] * len(self._legs)
         self._leg_one = [1.0] * len(self._legs)
 
@@ -648,6 +648,8 @@ class NaoSim:
         targets = self.lola.urdf_positions()
         self._leg_targets = targets[self._legs]
         self._leg_current_cap = stiffness[self._legs] * self._leg_effort
+        # held for the cycle: _servo_legs sets them every physics step
+        self._leg_gains = np.where(self._leg_current_cap > 0.0, self._leg_gain, 0.0).tolist()
         k = self._others
         gains = np.where(stiffness[k] > 0.0, cfg.physics_dt / cfg.servo_time_constant, 0.0)
         self._client.setJointMotorControlArray(
@@ -688,7 +690,7 @@ class NaoSim:
         c.setJointMotorControlArray(
             self.robot, self._leg_bodies, pybullet.POSITION_CONTROL,
             targetPositions=(q + error).tolist(), targetVelocities=self._leg_zero,
-            positionGains=np.where(self._leg_current_cap > 0.0, self._leg_gain, 0.0).tolist(),
+            positionGains=self._leg_gains,
             velocityGains=self._leg_one, forces=cap.tolist())
 
     # --- stepping --------------------------------------------------------------------------------
