@@ -5,9 +5,22 @@ import itertools
 import os
 import time
 
+import pytest
+
 from ismpc_ros.ros_walk import run_environment
 
 _DOMAINS = itertools.count(os.getpid())
+
+
+def rclpy_or_skip():
+    """rclpy, with the suite's built messages found (`ros_env.activate()`); otherwise the
+    calling test module is skipped (call it at module level, before importing ROS code)."""
+    rclpy = pytest.importorskip('rclpy')
+    from ismpc_ros import ros_env
+    if not ros_env.activate():
+        pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
+                    allow_module_level=True)
+    return rclpy
 
 
 def process_env(run_id: str = '', **extra) -> dict:

@@ -21,17 +21,11 @@ import pytest
 pytest.importorskip('launch.actions')  # not the repository's launch/ folder
 pytest.importorskip('launch_ros')
 pytest.importorskip('ros2launch')
-rclpy = pytest.importorskip('rclpy')
+from ros_processes import process_env, rclpy_or_skip, wait_for
 
-from ismpc_ros import ros_env  # noqa: E402
+rclpy = rclpy_or_skip()
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-if not ros_env.activate():
-    pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
-                allow_module_level=True)
-
-from ros_processes import process_env, wait_for  # noqa: E402
 
 from ismpc_ros.ros_walk import leftover_processes  # noqa: E402
 

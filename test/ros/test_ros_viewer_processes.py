@@ -12,18 +12,11 @@ import subprocess
 import sys
 
 import pytest
+from ros_processes import process_env, rclpy_or_skip, wait_for
 
-rclpy = pytest.importorskip('rclpy')
-
-from ismpc_ros import ros_env  # noqa: E402
+rclpy = rclpy_or_skip()
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-if not ros_env.activate():
-    pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
-                allow_module_level=True)
-
-from ros_processes import process_env, wait_for  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
