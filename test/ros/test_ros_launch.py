@@ -142,9 +142,9 @@ def test_lip_walks_and_every_node_exits_0_on_ctrl_c(tmp_path):
             os.killpg(process.pid, signal.SIGINT)  # Ctrl-C: the terminal signals the group
         out, _ = process.communicate(timeout=60)
     assert process.returncode == 0, out
-    for node in ('lip_plant', 'gait_planner', 'scenario_player'):
+    for node in ('lip_plant', 'gait_planner', 'walk_visualizer', 'scenario_player'):
         assert f'[{node}-' in out and 'process has died' not in out, out
-    assert out.count('process has finished cleanly') == 3, out
+    assert out.count('process has finished cleanly') == 4, out
     assert 'Traceback' not in out, out
     assert wait_for(lambda: not leftover_processes(run_id), timeout=10.0)
 
@@ -168,7 +168,8 @@ def test_sigint_to_the_launch_alone_ends_the_robot_sim_with_exit_0_and_no_child(
             process.send_signal(signal.SIGINT)
         out, _ = process.communicate(timeout=60)
     assert process.returncode == 0, out
-    assert out.count('process has finished cleanly') == 4, out
+    # nao_sim_bridge, state_estimator, gait_planner, whole_body, walk_visualizer, robot_state
+    assert out.count('process has finished cleanly') == 6, out
     assert 'process has died' not in out and 'Traceback' not in out, out
     assert wait_for(lambda: not leftover_processes(run_id), timeout=10.0), \
         leftover_processes(run_id)
@@ -184,5 +185,6 @@ def test_a_recorder_that_dies_stops_the_launch_with_exit_1(tmp_path):
     out, _ = process.communicate(timeout=120)
     assert process.returncode == 1, out
     assert 'the recorder (`ros2 bag record`) exited with code 3: bag bag' in out, out
-    assert out.count('process has finished cleanly') == 2, out  # lip_plant, gait_planner
+    # lip_plant, gait_planner, walk_visualizer
+    assert out.count('process has finished cleanly') == 3, out
     assert 'Traceback' not in out, out
