@@ -29,6 +29,9 @@ class SquaredNorm(CostTerm):
     def values(self, ctx):
         return np.full(self._n, 2.0 * self.weight), None
 
+    def linear(self, ctx):
+        return None
+
 
 class ZmpCentreCost(CostTerm):
     """weight * sum_j ||z_j - c_j||^2: ZMP towards the region centre (the paper's smoother ZMP).
@@ -115,10 +118,13 @@ class TargetCost(CostTerm):
         return idx, idx
 
     def values(self, ctx):
+        return np.full(self._n, 2.0 * self.weight), self.linear(ctx)
+
+    def linear(self, ctx):
         q = np.zeros(self._layout.size)
         q[self._layout[self.block]] = -2.0 * self.weight * np.asarray(
             getattr(ctx, self.attribute), dtype=float)
-        return np.full(self._n, 2.0 * self.weight), q
+        return q
 
 
 class ZmpCentreCostWithFootsteps(CostTerm):

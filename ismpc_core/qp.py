@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ismpc_core.errors import ConfigError, QpDataError
-from ismpc_core.solvers import OsqpSolver, SolverResult, SolveStatus
+from ismpc_core.solvers import OsqpSolver, SolverResult, SolveStatus, all_finite, any_nan
 
 
 class VariableLayout:
@@ -80,6 +80,12 @@ class Constraint:
         """Non-zero values (same order as structure), lower and upper bounds."""
         raise NotImplementedError
 
+    def bounds(self, ctx) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds alone: all the assembler reads of a family with
+        `constant_values` after its first tick (override to skip computing the values)."""
+        _, lower, upper = self.values(ctx)
+        return lower, upper
+
     def row_shift(self, n_rows: int) -> np.ndarray:
         """Local row permutation that moves the multipliers one sample ahead (warm start).
 
@@ -112,6 +118,11 @@ class CostTerm:
     def values(self, ctx) -> tuple[np.ndarray, np.ndarray | None]:
         """P values at those entries, and the dense q contribution (None = zero)."""
         raise NotImplementedError
+
+    def linear(self, ctx) -> np.ndarray | None:
+        """The dense q contribution alone (None = zero): all the assembler reads once P is
+        cached (override to skip computing the P values)."""
+        return self.values(ctx)[1]
 
 
 @dataclass
@@ -187,6 +198,7 @@ class QpAssembler:
             self.rows[con.name] = slice(offset, offset + m)
             offset += m
         self.m = offset
+        self._row_slices = [self.rows[con.name] for con in self.constraints]
         self.A, self._a_map, self._a_nnz = _pattern(np.concatenate(a_rows) if a_rows else [],
                                                      np.concatenate(a_cols) if a_cols else [],
                                                      (self.m, n))
@@ -233,19 +245,23 @@ class QpAssembler:
         """Evaluate every term at ctx: (Px, q, Ax, l, u) in the fixed pattern.
 
         Px is the sum over the terms' triplets mapped to P's data slots (duplicates summed);
-        with constant terms only it is computed on the first call and reused. A's values go
-        straight into each constraint's own data slots (see `_a_unique`); those of constant
-        constraints are written once.
+        with constant terms only it is computed on the first call and reused (then only each
+        term's q is read, `CostTerm.linear`). A's values go straight into each constraint's
+        own data slots (see `_a_unique`); those of constant constraints are written once and
+        afterwards only their bounds are read (`Constraint.bounds`). The bounds are written
+        into the rows of l and u each constraint owns.
         """
         n = self.layout.size
-        q = np.zeros(n)
         if self._p_constant and self._Px_cache is not None:
+            q = None
             for term in self.costs:
-                qt = term.values(ctx)[1]
+                qt = term.linear(ctx)
                 if qt is not None:
-                    q += qt
+                    q = np.array(qt, dtype=float) if q is None else q + qt
+            q = np.zeros(n) if q is None else q
             Px = self._Px_cache
         else:
+            q = np.zeros(n)
             p_vals = [np.zeros(n)]
             for term in self.costs:
                 v, qt = term.values(ctx)
@@ -258,29 +274,26 @@ class QpAssembler:
                 self._Px_cache = Px
         if not self.constraints:
             return Px, q, np.zeros(0), np.zeros(0), np.zeros(0)
-        lower, upper = [], []
+        lower, upper = np.empty(self.m), np.empty(self.m)
         if self._a_unique:
             first = self._Ax_base is None
             Ax = np.zeros(self._a_nnz) if first else self._Ax_base.copy()
-            for con, slots in zip(self.constraints, self._a_slots):
-                v, lo, up = con.values(ctx)
+            for con, slots, rows in zip(self.constraints, self._a_slots, self._row_slices):
                 if first or not con.constant_values:
+                    v, lower[rows], upper[rows] = con.values(ctx)
                     Ax[slots] = v
-                lower.append(lo)
-                upper.append(up)
+                else:
+                    lower[rows], upper[rows] = con.bounds(ctx)
             if first:
                 self._Ax_base = Ax.copy()
         else:
             a_vals = []
-            for con in self.constraints:
-                v, lo, up = con.values(ctx)
+            for con, rows in zip(self.constraints, self._row_slices):
+                v, lower[rows], upper[rows] = con.values(ctx)
                 a_vals.append(np.asarray(v, dtype=float))
-                lower.append(lo)
-                upper.append(up)
             Ax = np.bincount(self._a_map, weights=np.concatenate(a_vals),
                              minlength=self._a_nnz)
-        return (Px, q, Ax, np.concatenate(lower).astype(float, copy=False),
-                np.concatenate(upper).astype(float, copy=False))
+        return Px, q, Ax, lower, upper
 
     @property
     def warm_start_shift(self) -> tuple[np.ndarray, np.ndarray]:
@@ -298,9 +311,8 @@ class QpAssembler:
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
         cached_P = Px is self._Px_cache and self._sent_Px is not None
-        if not ((cached_P or np.isfinite(Px).all()) and np.isfinite(q).all()
-                and np.isfinite(Ax).all() and not np.isnan(lo).any()
-                and not np.isnan(up).any()):
+        if not ((cached_P or all_finite(Px)) and all_finite(q) and all_finite(Ax)
+                and not any_nan(lo) and not any_nan(up)):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
                                   'non-finite QP data')

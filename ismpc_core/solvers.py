@@ -6,6 +6,7 @@ once with the sparsity pattern and then updated in place (values only) every tic
 
 from dataclasses import dataclass
 import enum
+import math
 import time
 
 import numpy as np
@@ -328,18 +329,37 @@ class ClarabelSolver:
         return SolverResult(None, status, int(sol.iterations), elapsed, float('nan'), text)
 
 
+def all_finite(values) -> bool:
+    """np.isfinite(values).all() for a float array, at the cost of one sum.
+
+    A sum is finite only if every entry is (an inf or NaN entry makes it inf or NaN); a
+    non-finite sum of finite entries (an overflow) is settled by the entrywise test.
+    """
+    values = np.asarray(values)
+    return bool(math.isfinite(values.sum())) or bool(np.isfinite(values).all())
+
+
+def any_nan(values) -> bool:
+    """np.isnan(values).any() for a float array, at the cost of one sum (as `all_finite`:
+    a NaN sum without a NaN entry, from +inf and -inf entries, is settled entrywise)."""
+    values = np.asarray(values)
+    return bool(math.isnan(values.sum())) and bool(np.isnan(values).any())
+
+
 def check_data(name: str, q, lower, upper, Px=None, Ax=None) -> None:
     """Refuse QP data no solver can use: non-finite q or matrix values, NaN or crossed bounds.
 
     Raises:
         QpDataError: names the first bad entry.
     """
-    if not np.isfinite(q).all():
+    if not all_finite(q):
         raise QpDataError(name, 0, 'q is not finite')
     for label, values in (('P', Px), ('A', Ax)):
-        if values is not None and not np.isfinite(values).all():
+        if values is not None and not all_finite(values):
             raise QpDataError(name, 0, f'the values of {label} are not finite')
-    bad = ~(lower <= upper)  # NaN compares False
+    if (lower <= upper).all():  # NaN compares False
+        return
+    bad = ~(lower <= upper)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise QpDataError(name, 0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]')

@@ -179,12 +179,12 @@ class StabilityConstraint(Constraint):
     def values(self, ctx):
         vals = []
         bound = self.rhs(ctx.state)
-        weights = self.weights_at(ctx)
+        gw = self.gain * self.weights_at(ctx)
         for axis in range(2):
-            vals.append(self.gain * weights)
+            vals.append(gw)
             coeffs, constant = self.tail.beyond(ctx, axis)
             if self.f_blocks is not None:
-                vals.append(self.gain * (np.zeros(self._nf) if coeffs is None else coeffs))
+                vals.append(np.zeros(self._nf) if coeffs is None else self.gain * coeffs)
             bound[axis] -= self.gain * constant
         return np.concatenate(vals), bound, bound.copy()
 

@@ -45,24 +45,34 @@ class FootstepKinematics(Constraint):
                 if m > 0:
                     rows += [r, r]
                     cols += [fx[m - 1], fy[m - 1]]
+        # per slot m the rows along = (c, s) and across = (-s, c) of the predecessor's yaw,
+        # each on f_m and (m > 0) with the opposite sign on f_(m-1): the order above, as a
+        # gather from (cos(yaw_0..S-1), sin(yaw_0..S-1)) with signs
+        pick, sign = [], []
+        for m in range(self.S):
+            c, s = m, self.S + m
+            pick += [c, s] + ([c, s] if m > 0 else []) + [s, c] + ([s, c] if m > 0 else [])
+            sign += [1, 1] + ([-1, -1] if m > 0 else []) + [-1, 1] + ([1, -1] if m > 0 else [])
+        self._pick = np.array(pick, dtype=np.int64)
+        self._sign = np.array(sign, dtype=float)
         return np.array(rows), np.array(cols), 2 * self.S
 
     def values(self, ctx):
         kin = ctx.kinematics
-        c, s = np.cos(kin.yaws), np.sin(kin.yaws)
-        # per slot m the rows along = (c, s) and across = (-s, c), each on f_m and (m > 0)
-        # with the opposite sign on f_(m-1): the order of structure()
-        axes = np.stack([np.stack([c, s], axis=1), np.stack([-s, c], axis=1)], axis=1)
-        vals = np.concatenate([axes[0].reshape(-1),
-                               np.concatenate([axes[1:], -axes[1:]], axis=2).reshape(-1)])
-        lower = np.array(kin.lower, dtype=float).reshape(self.S, 2)
-        upper = np.array(kin.upper, dtype=float).reshape(self.S, 2)
-        # slot 0: the predecessor is a constant, moved to the bounds
-        e0 = np.array([[c[0], s[0]], [-s[0], c[0]]])
-        shift = e0 @ np.asarray(kin.anchor, dtype=float)
-        lower[0] += shift
-        upper[0] += shift
-        return vals, lower.reshape(-1), upper.reshape(-1)
+        yaws = np.asarray(kin.yaws, dtype=float)
+        cs = np.concatenate([np.cos(yaws), np.sin(yaws)])
+        vals = self._sign * cs[self._pick]
+        lower = np.array(kin.lower, dtype=float).reshape(-1)
+        upper = np.array(kin.upper, dtype=float).reshape(-1)
+        # slot 0: the predecessor is a constant, moved to the bounds: R(theta_0)' anchor
+        c, s = float(cs[0]), float(cs[self.S])
+        ax, ay = (float(v) for v in kin.anchor)
+        along, across = c * ax + s * ay, -s * ax + c * ay
+        lower[0] += along
+        lower[1] += across
+        upper[0] += along
+        upper[1] += across
+        return vals, lower, upper
 
     def violation(self, ctx, footsteps: np.ndarray) -> float:
         """Largest violation of the boxes by footstep values (S, 2) [m]."""

@@ -51,5 +51,9 @@ class VelocityAverage(Constraint):
 
     def values(self, ctx):
         one_axis = np.concatenate([[1.0], -self.g])
-        bound = np.asarray(ctx.velocity_state_term, dtype=float).copy()
-        return np.concatenate([one_axis, one_axis]), bound, bound.copy()
+        lower, upper = self.bounds(ctx)
+        return np.concatenate([one_axis, one_axis]), lower.copy(), upper.copy()
+
+    def bounds(self, ctx):
+        bound = np.asarray(ctx.velocity_state_term, dtype=float)
+        return bound, bound

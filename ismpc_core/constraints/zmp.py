@@ -47,10 +47,14 @@ class ZmpIntegration(Constraint):
         N = self.N
         one_axis = np.concatenate([np.ones(N), np.full(N, -self.dt), -np.ones(N - 1)])
         vals = np.concatenate([one_axis, one_axis])
-        bound = np.zeros(2 * N)
+        lower, upper = self.bounds(ctx)
+        return vals, lower, upper.copy()
+
+    def bounds(self, ctx):
+        bound = np.zeros(2 * self.N)
         bound[0] = ctx.state[2, 0]
-        bound[N] = ctx.state[2, 1]
-        return vals, bound, bound.copy()
+        bound[self.N] = ctx.state[2, 1]
+        return bound, bound
 
     def row_shift(self, n_rows):
         N = self.N
@@ -103,7 +107,20 @@ class ZmpRegion(Constraint):
         keep = np.ones((N, 2, 2 + 2 * S), dtype=bool)
         keep[:, :, 2:2 + S] = self._band[:, None, :]
         keep[:, :, 2 + S:] = self._band[:, None, :]
-        self._keep = keep.reshape(-1)
+        self._keep = np.flatnonzero(keep.reshape(-1))
+        self._outside = ~self._band
+        # where each kept non-zero comes from in values()' source vector
+        # [c (N), s (N), -s (N), -W c (N S), -W s (N S), W s (N S)]: rows along e1 = (c, s)
+        # with -W c on f_x and -W s on f_y; rows across e2 = (-s, c) with W s and -W c
+        n = np.arange(N)[:, None]
+        m = np.arange(S)[None, :]
+        wc, ws, wsp = 3 * N + n * S + m, 3 * N + N * S + n * S + m, 3 * N + 2 * N * S + n * S + m
+        source = np.empty((N, 2, 2 + 2 * S), dtype=np.int64)
+        source[:, 0, 0], source[:, 0, 1] = n[:, 0], N + n[:, 0]
+        source[:, 1, 0], source[:, 1, 1] = 2 * N + n[:, 0], n[:, 0]
+        source[:, 0, 2:2 + S], source[:, 0, 2 + S:] = wc, ws
+        source[:, 1, 2:2 + S], source[:, 1, 2 + S:] = wsp, wc
+        self._source = source.reshape(-1)[self._keep]
 
     def structure(self, layout: VariableLayout):
         N, S = self.N, self.S
@@ -126,26 +143,30 @@ class ZmpRegion(Constraint):
             PlanError: a region weight outside the band of the pattern (see the class).
         """
         reg = ctx.regions
-        N, S = self.N, self.S
         c, s = np.cos(reg.yaws), np.sin(reg.yaws)
-        # box axes per sample: e1 = (c, s), e2 = (-s, c); shape (N, 2 rows, 2 comps)
-        per_row = 2 + 2 * S
-        vals = np.empty((N, 2, per_row))
-        vals[:, 0, 0], vals[:, 0, 1], vals[:, 1, 0], vals[:, 1, 1] = c, s, -s, c
-        axes = vals[:, :, 0:2]
-        if S:
+        minus_s = -s
+        # box axes per sample: e1 = (c, s), e2 = (-s, c); the row of e on sample j has e on
+        # z_j and -W_jm e on f_m: gathered (`_source`) from c, s, -s and the products
+        if self.S:
             W = reg.weights
-            if not self._full_band and W[~self._band].any():
+            if not self._full_band and W[self._outside].any():
                 raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
                                 'by its sample (outside the sparsity pattern)')
-            vals[:, :, 2:2 + S] = -W[:, None, :] * axes[:, :, 0:1]
-            vals[:, :, 2 + S:] = -W[:, None, :] * axes[:, :, 1:2]
-        mid = np.einsum('nrc,nc->nr', axes, reg.centres)
+            minus_w = -W
+            source = np.concatenate([c, s, minus_s, (minus_w * c[:, None]).reshape(-1),
+                                     (minus_w * s[:, None]).reshape(-1),
+                                     (W * s[:, None]).reshape(-1)])
+        else:
+            source = np.concatenate([c, s, minus_s])
+        vals = source[self._source]
+        # e'c0 per sample and row
+        cx, cy = reg.centres[:, 0], reg.centres[:, 1]
+        mid = np.empty((self.N, 2))
+        mid[:, 0] = c * cx + s * cy
+        mid[:, 1] = c * cy - s * cx
         lower = mid - reg.half_sizes
         upper = mid + reg.half_sizes
-        flat = vals.reshape(-1)
-        return (flat if self._full_band else flat[self._keep]), lower.reshape(-1), \
-            upper.reshape(-1)
+        return vals, lower.reshape(-1), upper.reshape(-1)
 
     def row_shift(self, n_rows):
         return shifted(n_rows, per_sample=2)
