@@ -28,7 +28,7 @@ i.e. the midline point advances by v T_step per step (rotated by the mean headin
 and each foot sits half the nominal width to its side. f_j is f_(j-1) plus a known offset.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import enum
 import math
 
@@ -72,6 +72,10 @@ class Support:
             horizon).
         other_position: for a STAND, the other foot's position (x, y) [m] when known.
         other_yaw: for a STAND, the other foot's yaw [rad].
+        foot_c0: the landing foot as a function of the footstep slots f of the current QP:
+            foot_c0 + f[foot_slot] (foot_slot -1: foot_c0 alone); None = the constant
+            `position` (set by the planner each tick).
+        foot_slot: see foot_c0.
     """
 
     kind: SupportKind
@@ -83,13 +87,8 @@ class Support:
     slot: int = -1
     other_position: np.ndarray | None = None
     other_yaw: float = 0.0
-    # the landing foot as a function of the slots: foot_c0 + foot_w @ f (set by the planner;
-    # None = the constant `position`), and the region it gives (set by represent())
     foot_c0: np.ndarray | None = None
-    foot_w: np.ndarray | None = None
-    foot_repr: tuple | None = field(default=None, repr=False)
-    c0: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    weights: np.ndarray | None = None
+    foot_slot: int = -1
 
 
 def plan_yaws(previous_yaw: float, count: int, yaw_rate: float, step_duration: float,
@@ -134,60 +133,123 @@ class Regions:
         return self.centres + self.weights @ np.asarray(footsteps).reshape(-1, 2)
 
 
-def regions_at(supports: list[Support], samples: np.ndarray, ds_samples: int, n_slots: int,
-               step_half: np.ndarray, stand_half: np.ndarray) -> Regions:
-    """Regions of the schedule at the given sample indices.
+def support_table(supports: list[Support], n_slots: int, step_half, stand_half) -> np.ndarray:
+    """Each support's region as one row [c0 (2), weights (S), half sides (2), yaw, dyaw].
 
-    supports must be ordered by touchdown, the first one active at samples[0] or earlier, each
-    with its c0/weights filled (see represent()).
+    The centre is c0 + sum_m weights[m] f_m: a STEP's own foot (weight 1 on its slot, or a
+    constant), a STAND the mean of its landing foot and the foot before it (the previous
+    support's foot when that is a STEP, whose yaw becomes the STAND's other_yaw, in place;
+    else its other_position). yaw is the box yaw (a STAND's: midway between its feet), dyaw
+    = wrap(yaw_i - yaw_(i-1)) the turn from the previous row (0 for the first).
+
+    Args:
+        supports: ordered by touchdown.
+        n_slots: S.
+        step_half: half sides of a STEP's box (2,) [m].
+        stand_half: half sides of a STAND's box (2,) [m].
+
+    Returns:
+        shape (len(supports), S + 6).
     """
-    T = np.array([s.touchdown for s in supports])
-    C0 = np.array([s.c0 for s in supports])
-    W = np.array([s.weights for s in supports]).reshape(len(supports), n_slots)
-    Y = np.array([s.yaw if s.kind is SupportKind.STEP else _stand_yaw(s) for s in supports])
-    H = np.array([step_half if s.kind is SupportKind.STEP else stand_half for s in supports])
-    idx = np.searchsorted(T, samples, side='right') - 1
-    idx = np.maximum(idx, 0)
-    if ds_samples > 0:
-        a = np.clip((samples - T[idx]) / ds_samples, 0.0, 1.0)
-    else:
-        a = np.ones(samples.shape)
-    a = np.where(idx == 0, 1.0, a)  # the first support listed is fully active
-    prev = np.maximum(idx - 1, 0)
-    b = 1.0 - a
-    centres = b[:, None] * C0[prev] + a[:, None] * C0[idx]
-    weights = b[:, None] * W[prev] + a[:, None] * W[idx]
-    yaws = Y[prev] + a * wrap_angle(Y[idx] - Y[prev])
-    half = b[:, None] * H[prev] + a[:, None] * H[idx]
-    return Regions(centres, weights, yaws, half)
+    rows = []
+    previous = None   # (support, its foot's c0, weights) of the previous row
+    step_half = [float(v) for v in step_half]
+    stand_half = [float(v) for v in stand_half]
+    yaw_before = None
+    for s in supports:
+        w = [0.0] * n_slots
+        if s.foot_c0 is None:
+            c0 = [float(v) for v in s.position]
+        else:
+            c0 = [float(v) for v in s.foot_c0]
+            if s.foot_slot >= 0:
+                w[s.foot_slot] = 1.0
+        foot = (s, c0, w)
+        if s.kind is SupportKind.STAND:
+            if previous is not None and previous[0].kind is SupportKind.STEP:
+                _, pc0, pw = previous
+                c0 = [0.5 * (c0[0] + pc0[0]), 0.5 * (c0[1] + pc0[1])]
+                w = [0.5 * (a + b) for a, b in zip(w, pw)]
+                s.other_yaw = previous[0].yaw
+            elif s.other_position is not None:
+                c0 = [0.5 * (c0[0] + float(s.other_position[0])),
+                      0.5 * (c0[1] + float(s.other_position[1]))]
+                w = [0.5 * a for a in w]
+            yaw = _stand_yaw(s)
+            half = stand_half
+        else:
+            yaw = float(s.yaw)
+            half = step_half
+        dyaw = 0.0 if yaw_before is None else _wrap(yaw - yaw_before)
+        rows.append(c0 + w + half + [yaw, dyaw])
+        previous, yaw_before = foot, yaw
+    return np.array(rows, dtype=float).reshape(len(supports), n_slots + 6)
+
+
+def _wrap(angle: float) -> float:
+    """wrap_angle for one float (the same floor-mod arithmetic, bit for bit)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class RegionBlend:
+    """Regions of the schedule at a run of samples, from the supports' rows (support_table).
+
+    At sample i the region is support idx_i's (the last landed by then) blended with the one
+    before it: X_i = (1 - a_i) X_(idx-1) + a_i X_idx for the centre, weights and half sides,
+    yaw_i = yaw_(idx-1) + a_i wrap(yaw_idx - yaw_(idx-1)), with a_i = clip((i - T_idx) /
+    T_ds, 0, 1) the double-support progress (a = 1 on the first support listed). (idx, a)
+    depend only on the touchdowns relative to the first sample, which the fixed timing makes
+    periodic in the tick: they are computed once per such pattern and kept (up to
+    `max_patterns`, then the table restarts).
+
+    Args:
+        ds_samples: T_ds [samples].
+        n_slots: S.
+        max_patterns: size of the pattern table.
+    """
+
+    def __init__(self, ds_samples: int, n_slots: int, max_patterns: int = 512):
+        self.ds = int(ds_samples)
+        self.S = int(n_slots)
+        self.max_patterns = int(max_patterns)
+        self._patterns: dict = {}
+
+    def _pattern(self, touchdowns, first_sample: int, n_samples: int):
+        key = (tuple(t - first_sample for t in touchdowns), n_samples)
+        found = self._patterns.get(key)
+        if found is not None:
+            return found
+        if len(self._patterns) >= self.max_patterns:
+            self._patterns.clear()
+        T = np.array(touchdowns)
+        samples = first_sample + np.arange(n_samples)
+        idx = np.searchsorted(T, samples, side='right') - 1
+        idx = np.maximum(idx, 0)
+        if self.ds > 0:
+            a = np.clip((samples - T[idx]) / self.ds, 0.0, 1.0)
+        else:
+            a = np.ones(samples.shape)
+        a = np.where(idx == 0, 1.0, a)  # the first support listed is fully active
+        prev = np.maximum(idx - 1, 0)
+        found = (idx, prev, a, (1.0 - a)[:, None], a[:, None])
+        self._patterns[key] = found
+        return found
+
+    def regions(self, supports: list[Support], table: np.ndarray, first_sample: int,
+                n_samples: int) -> 'Regions':
+        """Regions at samples first_sample .. first_sample + n_samples - 1.
+
+        supports must be ordered by touchdown, the first one active at first_sample or
+        earlier; table is their support_table().
+        """
+        idx, prev, a, b2, a2 = self._pattern([s.touchdown for s in supports], first_sample,
+                                             n_samples)
+        S = self.S
+        at_prev, at_idx = table[prev], table[idx]
+        blend = b2 * at_prev + a2 * at_idx
+        yaws = at_prev[:, S + 4] + a * at_idx[:, S + 5]
+        return Regions(blend[:, :2], blend[:, 2:2 + S], yaws, blend[:, 2 + S:4 + S])
 
 
 def _stand_yaw(support: Support) -> float:
     return support.yaw + float(wrap_angle(support.other_yaw - support.yaw)) / 2.0
-
-
-def represent(supports: list[Support], n_slots: int) -> None:
-    """Fill c0/weights of each support from its position, slot and kind (in place).
-
-    A STEP on a slot has weight 1 there; a committed STEP is a constant; a STAND is the mean of
-    its landing foot (slot or constant) and the foot before it (the previous support's foot).
-    """
-    previous = None
-    for s in supports:
-        if s.foot_w is None:
-            c0, w = np.asarray(s.position, dtype=float).copy(), np.zeros(n_slots)
-        else:
-            c0, w = np.asarray(s.foot_c0, dtype=float).copy(), np.asarray(s.foot_w, float)
-        foot = (c0, w)
-        if s.kind is SupportKind.STAND:
-            if previous is not None and previous.kind is SupportKind.STEP:
-                pc0, pw = previous.foot_repr
-                c0 = 0.5 * (c0 + pc0)
-                w = 0.5 * (w + pw)
-                s.other_yaw = previous.yaw
-            elif s.other_position is not None:
-                c0 = 0.5 * (c0 + np.asarray(s.other_position, dtype=float))
-                w = 0.5 * w
-        s.foot_repr = foot
-        s.c0, s.weights = c0, w
-        previous = s

@@ -92,13 +92,13 @@ from ismpc_core.costs import (
 from ismpc_core.errors import ConfigError
 from ismpc_core.footsteps import wrap_angle
 from ismpc_core.gait import (
+    RegionBlend,
     Support,
     SupportKind,
     candidate_offset,
     plan_yaws,
-    regions_at,
-    represent,
     rotation,
+    support_table,
 )
 from ismpc_core.lip import GRAVITY, LipModel, lip_transition
 from ismpc_core.mpc import prediction_matrices, steps_of
@@ -499,6 +499,17 @@ class GaitPlanner:
         self._wide_step_half = np.maximum(wide, self._step_half)
         self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
                                           config.lateral_distance_min / 2.0])
+        # the kinematic box of a landing foot per (kind, side), see _box; read-only
+        self._boxes = {}
+        for kind in SupportKind:
+            for side in Side:
+                lo, hi = self._box(Support(kind, side, 0, 0.0, np.zeros(2)))
+                lo.flags.writeable = hi.flags.writeable = False
+                self._boxes[kind, side] = (lo, hi)
+        self._origin2 = np.zeros(2)
+        self._origin2.flags.writeable = False
+        self._blend = RegionBlend(self.n_ds, S)
+        self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
         # ticks closer than delta (a timer catching up)
         self.max_observation_age = N * dt  # [s]
@@ -608,7 +619,7 @@ class GaitPlanner:
                 continue
             s.committed = True
             s.slot = -1
-            s.foot_c0 = s.foot_w = None
+            s.foot_c0, s.foot_slot = None, -1
             self._committed.append(s)
             self._feet[s.side] = (np.array(s.position, dtype=float), float(s.yaw))
             if s.kind is SupportKind.STAND:
@@ -697,7 +708,6 @@ class GaitPlanner:
         Returns:
             (supports for the regions, future supports, candidate positions of the future).
         """
-        c = self.config
         walk = self._walking_requested(ref)
         last = self._committed[-1]
         if last.kind is SupportKind.STAND:
@@ -719,6 +729,31 @@ class GaitPlanner:
             last = start
         end = k + self.N + self.n_tail
         count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
+        chain = self._chain(last, count, ref, walk, stop_delay)
+        future, candidates = [], []
+        old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
+        for kind, side, touchdown, yaw, cand in chain:
+            planned = old.get(touchdown)
+            position = planned.position if (planned is not None and planned.side is side) \
+                else cand
+            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float)))
+            candidates.append(cand)
+        return list(self._committed[-3:]) + future, future, candidates
+
+    def _chain(self, last: Support, count: int, ref: VelocityReference, walk: bool,
+               stop_delay: int) -> list:
+        """(kind, side, touchdown, yaw, candidate) of the next `count` supports after `last`.
+
+        A function of its arguments alone (`last`'s side, yaw, position and touchdown), so
+        it is kept per argument set: with a steady reference it is the same for every tick
+        of a step. The candidates are read-only.
+        """
+        key = (last.touchdown, last.side, last.yaw, float(last.position[0]),
+               float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay)
+        found = self._chains.get(key)
+        if found is not None:
+            return found
+        c = self.config
         yaws = plan_yaws(last.yaw, count, ref.wz, c.step_duration, c.max_rotation)
         velocity = np.array([ref.vx, ref.vy]) if walk else np.zeros(2)
         # sideways, the inner foot steps |vy| T_step less than the nominal width: the gait
@@ -726,32 +761,30 @@ class GaitPlanner:
         # the achieved lateral speed falls short of the reference)
         width = min(max(c.foot_separation, c.lateral_distance_min + abs(velocity[1]) *
                         c.step_duration), c.lateral_distance_max)
-        future, candidates = [], []
-        previous_pos, previous = np.asarray(last.position, dtype=float), last
-        old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
+        chain = []
+        previous_pos, previous_side, previous_yaw = \
+            np.asarray(last.position, dtype=float), last.side, last.yaw
         for j in range(count):
-            side = previous.side.other()
+            side = previous_side.other()
             touchdown = last.touchdown + (j + 1) * self.n_step
             closing = (not walk) and j == stop_delay
             kind = SupportKind.STAND if closing else SupportKind.STEP
-            yaw = previous.yaw if closing else float(yaws[j])
-            offset = candidate_offset(previous.side, previous.yaw, side, yaw, velocity,
+            yaw = previous_yaw if closing else float(yaws[j])
+            offset = candidate_offset(previous_side, previous_yaw, side, yaw, velocity,
                                       c.step_duration, width)
-            s = Support(kind, side, touchdown, yaw, np.zeros(2))
             # candidates are kept kinematically feasible: the offset is clipped to the box
-            lo, hi = self._box(s)
-            R = rotation(previous.yaw)
+            lo, hi = self._boxes[kind, side]
+            R = rotation(previous_yaw)
             cand = previous_pos + R @ np.clip(R.T @ offset, lo, hi)
-            planned = old.get(touchdown)
-            position = planned.position if (planned is not None and planned.side is side) \
-                else cand
-            s.position = np.array(position, dtype=float)
-            future.append(s)
-            candidates.append(cand)
-            previous_pos, previous = cand, s
+            cand.flags.writeable = False
+            chain.append((kind, side, touchdown, yaw, cand))
+            previous_pos, previous_side, previous_yaw = cand, side, yaw
             if closing:
                 break
-        return list(self._committed[-3:]) + future, future, candidates
+        if len(self._chains) >= 64:
+            self._chains.clear()
+        self._chains[key] = chain
+        return chain
 
     def _assign(self, k: int, future, candidates):
         """Slots for the footsteps inside the horizon; the rest relative to the last slot."""
@@ -761,22 +794,22 @@ class GaitPlanner:
                           np.asarray(self._committed[-1].position, dtype=float))
         targets = np.zeros((S, 2))
         previous = self._committed[-1]
+        horizon_end = k + self.N
         for s, cand in zip(future, candidates):
-            if s.touchdown <= k + self.N and last_slot + 1 < S:
+            if s.touchdown <= horizon_end and last_slot + 1 < S:
                 last_slot += 1
                 s.slot = last_slot
-                s.foot_c0, s.foot_w = np.zeros(2), np.eye(S)[last_slot]
+                s.foot_c0, s.foot_slot = self._origin2, last_slot
                 last_cand = cand
                 targets[last_slot] = cand
                 kin.yaws[last_slot] = previous.yaw
-                lo, hi = self._box(s)
-                kin.lower[last_slot], kin.upper[last_slot] = lo, hi
+                kin.lower[last_slot], kin.upper[last_slot] = self._boxes[s.kind, s.side]
             elif last_slot >= 0:
                 s.slot = -1
-                s.foot_c0, s.foot_w = cand - last_cand, np.eye(S)[last_slot]
+                s.foot_c0, s.foot_slot = cand - last_cand, last_slot
             else:
                 s.slot = -1
-                s.foot_c0, s.foot_w = cand, np.zeros(S)
+                s.foot_c0, s.foot_slot = cand, -1
             previous = s
         # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
         for m in range(last_slot + 1, S):
@@ -801,11 +834,10 @@ class GaitPlanner:
     def _context(self, k, state, ref, supports, future, candidates, wide=False):
         ctx = _Context()
         kin, targets, used = self._assign(k, future, candidates)
-        represent(supports, self.S)
-        samples = k + 1 + np.arange(self.N + self.n_tail)
         step_half, stand_half = (self._wide_step_half, self._wide_stand_half) if wide else \
             (self._step_half, self._stand_half)
-        regions = regions_at(supports, samples, self.n_ds, self.S, step_half, stand_half)
+        table = support_table(supports, self.S, step_half, stand_half)
+        regions = self._blend.regions(supports, table, k + 1, self.N + self.n_tail)
         # The QP works relative to an origin o (the last landed/frozen footstep): positions
         # stay small far from the odom origin, so OSQP's relative tolerance keeps meaning
         # millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'
@@ -1044,8 +1076,9 @@ class GaitPlanner:
             zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1) + ctx.origin
             f = np.stack([x[L['fx']], x[L['fy']]], axis=1) + ctx.origin
             for s in future:
-                if s.foot_w is not None:
-                    s.position = s.foot_c0 + s.foot_w @ f
+                if s.foot_c0 is not None:
+                    s.position = s.foot_c0 + f[s.foot_slot] if s.foot_slot >= 0 else \
+                        s.foot_c0 + 0.0
             self._plan = _Plan(k, controls, future, zmp_pred)
             residual = self.stability.residual(ctx, x, L)
             status = PlannerStatus.STOPPED if self._stopped else (
