@@ -457,10 +457,20 @@ class GaitPlanner:
         self._periodic_weights = PeriodicTail(2 * self.n_step).horizon_weights(N, self.lam)
         phi, gamma = prediction_matrices(*self.model.transition(dt), N)
         self._phi, self._gamma = phi, gamma
+        # the CoM rows, contiguous: com_(k+j) = phi_j[0] s_k + gamma_j[0] U
+        self._com_phi = np.ascontiguousarray(phi[:, 0, :])
+        self._com_gamma = np.ascontiguousarray(gamma[:, 0, :])
+        self._prediction_offsets = dt * np.arange(1, N + 1)  # [s]
         nu = config.velocity_average_samples
         self._vel_a = phi[:nu, 1, :].mean(axis=0)        # (3,) on (x_c, xdot_c, x_z)
         self._vel_g = gamma[:nu, 1, :].mean(axis=0)      # (N,)
         self.region = ZmpRegion(N, S, slot_period=self.n_step)
+        # (n, 2) gathers of the solution: columns (x, y) of the ZMP velocities, the ZMP
+        # samples and the footsteps
+        L = self.layout
+        self._u_columns = np.stack([L.index('ux'), L.index('uy')], axis=1)
+        self._z_columns = np.stack([L.index('zx'), L.index('zy')], axis=1)
+        self._f_columns = np.stack([L.index('fx'), L.index('fy')], axis=1)
         self.kinematics = FootstepKinematics(S)
         costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity'),
                  TargetCost('v', config.velocity_weight, 'velocity_reference', 'velocity')]
@@ -594,7 +604,7 @@ class GaitPlanner:
                                      f'one']
         lower = (-c.max_backward_velocity, -c.max_lateral_velocity, -c.max_yaw_rate)
         upper = (c.max_forward_velocity, c.max_lateral_velocity, c.max_yaw_rate)
-        saturated = [float(np.clip(v, lo, hi)) for v, lo, hi in zip(values, lower, upper)]
+        saturated = [min(max(v, lo), hi) for v, lo, hi in zip(values, lower, upper)]
         if saturated != values:
             notes.append(f'reference {values} saturated to {saturated}')
         result = VelocityReference(*saturated)
@@ -1071,16 +1081,15 @@ class GaitPlanner:
         if sol.x is not None:
             self._failures = 0
             x = sol.x
-            L = self.layout
-            controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
-            zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1) + ctx.origin
-            f = np.stack([x[L['fx']], x[L['fy']]], axis=1) + ctx.origin
+            controls = x[self._u_columns]
+            zmp_pred = x[self._z_columns] + ctx.origin
+            f = x[self._f_columns] + ctx.origin
             for s in future:
                 if s.foot_c0 is not None:
                     s.position = s.foot_c0 + f[s.foot_slot] if s.foot_slot >= 0 else \
                         s.foot_c0 + 0.0
             self._plan = _Plan(k, controls, future, zmp_pred)
-            residual = self.stability.residual(ctx, x, L)
+            residual = self.stability.residual(ctx, x, self.layout)
             status = PlannerStatus.STOPPED if self._stopped else (
                 PlannerStatus.OK if result.status is SolveStatus.SOLVED and not recovery
                 else PlannerStatus.INACCURATE)
@@ -1179,7 +1188,7 @@ class GaitPlanner:
             nxt[:2] -= self._offset
         self._last_state = nxt
         self._zmp_history.record(time, state[2], controls[0])
-        com_pred = self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
+        com_pred = self._com_phi @ state + self._com_gamma @ controls
         h = self.config.com_height
         acc = self.omega ** 2 * (nxt[0] - nxt[2])
         footsteps = self._footsteps(k, future)
@@ -1190,7 +1199,7 @@ class GaitPlanner:
             com_velocity=np.array([nxt[1, 0], nxt[1, 1], 0.0]),
             com_acceleration=np.array([acc[0], acc[1], 0.0]),
             zmp=nxt[2].copy(), phase=phase, footsteps=footsteps,
-            prediction_times=time + dt * np.arange(1, self.N + 1),
+            prediction_times=time + self._prediction_offsets,
             com_prediction=com_pred, zmp_prediction=zmp_pred, status=status,
             solve_time=float(result.solve_time), tick_time=_time.perf_counter() - start,
             iterations=int(result.iterations),
