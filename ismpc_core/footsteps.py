@@ -14,6 +14,7 @@ next, as Sect. III-B says. The robot starts in double support (support 0).
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -84,12 +85,31 @@ class SupportSequence:
 
     def regions(self, times):
         """Region centres (n, 2) and yaws (n,) at the given times."""
-        idx, a = phase_schedule(times, self.touchdowns, self.double_support_duration)
+        times = np.asarray(times, dtype=float)
+        touchdowns, centres, yaws, turns = self._table
+        # phase_schedule, without its masks: support idx, previous prev = max(idx - 1, 0)
+        idx = np.searchsorted(touchdowns, times + 1e-9, side='right')
         prev = np.maximum(idx - 1, 0)
-        c = (1.0 - a)[:, None] * self.centres[prev] + a[:, None] * self.centres[idx]
-        dyaw = wrap_angle(self.yaws[idx] - self.yaws[prev])
-        yaw = self.yaws[prev] + a * dyaw
+        if self.double_support_duration > 0.0:
+            since = times - touchdowns[prev]
+            a = np.where(idx >= 1, np.clip(since / self.double_support_duration, 0.0, 1.0),
+                         1.0)
+        else:
+            a = np.ones(times.shape)
+        c = (1.0 - a)[:, None] * centres[prev] + a[:, None] * centres[idx]
+        # wrap(yaw_idx - yaw_prev) is turns[idx] (0 on support 0, where prev = idx = 0)
+        yaw = yaws[prev] + a * turns[idx]
         return c, yaw
+
+    @functools.cached_property
+    def _table(self):
+        """(touchdowns, centres, yaws, turns = wrap(yaw_i - yaw_(i-1)), 0 for i = 0) as
+        float arrays, computed once (the sequence is frozen)."""
+        yaws = np.asarray(self.yaws, dtype=float)
+        turns = np.zeros(yaws.shape)
+        turns[1:] = wrap_angle(yaws[1:] - yaws[:-1])
+        return (np.asarray(self.touchdowns, dtype=float),
+                np.asarray(self.centres, dtype=float), yaws, turns)
 
     def phase(self, t: float) -> tuple[int, float]:
         """(support index, double-support progress) at time t."""

@@ -153,15 +153,15 @@ def support_table(supports: list[Support], n_slots: int, step_half, stand_half) 
     """
     rows = []
     previous = None   # (support, its foot's c0, weights) of the previous row
-    step_half = [float(v) for v in step_half]
-    stand_half = [float(v) for v in stand_half]
+    step_half = np.asarray(step_half, dtype=float).tolist()
+    stand_half = np.asarray(stand_half, dtype=float).tolist()
     yaw_before = None
     for s in supports:
         w = [0.0] * n_slots
         if s.foot_c0 is None:
-            c0 = [float(v) for v in s.position]
+            c0 = np.asarray(s.position, dtype=float).tolist()
         else:
-            c0 = [float(v) for v in s.foot_c0]
+            c0 = np.asarray(s.foot_c0, dtype=float).tolist()
             if s.foot_slot >= 0:
                 w[s.foot_slot] = 1.0
         foot = (s, c0, w)

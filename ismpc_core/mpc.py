@@ -25,7 +25,7 @@ from ismpc_core.errors import ConfigError, StateError
 from ismpc_core.footsteps import SupportSequence, anticipative_tail_constant
 from ismpc_core.lip import GRAVITY, LipModel, lip_omega
 from ismpc_core.qp import QpAssembler, VariableLayout
-from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus
+from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus, all_finite
 from ismpc_core.stability import StabilityConstraint, make_tail
 
 
@@ -168,7 +168,7 @@ def check_state(state) -> np.ndarray:
     if s.shape != (3, 2):
         raise StateError(f'state must have shape (3, 2) (rows CoM, CoM velocity, ZMP; '
                          f'columns x, y), got {s.shape}')
-    if not np.all(np.isfinite(s)):
+    if not all_finite(s):
         raise StateError(f'state is not finite: {s.tolist()}')
     return s
 
@@ -204,10 +204,18 @@ class IsMpc:
                               shift_blocks=('ux', 'zx', 'uy', 'zy'))
         self._half = np.full((N, 2), config.zmp_box_size / 2.0)
         self._phi, self._gamma = prediction_matrices(*self.model.transition(self.dt), N)
+        # the CoM rows, contiguous: com_(k+j) = phi_j[0] s_k + gamma_j[0] U
+        self._com_phi = np.ascontiguousarray(self._phi[:, 0, :])
+        self._com_gamma = np.ascontiguousarray(self._gamma[:, 0, :])
+        self._sample_offsets = self.dt * np.arange(1, N + 1)  # [s] of the horizon samples
+        # (N, 2) gathers of the solution: ZMP velocities and ZMP samples, columns (x, y)
+        L = self.layout
+        self._u_columns = np.stack([L.index('ux'), L.index('uy')], axis=1)
+        self._z_columns = np.stack([L.index('zx'), L.index('zy')], axis=1)
 
     def regions_at(self, t: float) -> Regions:
         """Boxes at the horizon samples t + delta, ..., t + N delta."""
-        times = t + self.dt * np.arange(1, self.N + 1)
+        times = t + self._sample_offsets
         centres, yaws = self.plan.regions(times)
         return Regions(centres=centres, yaws=yaws, half_sizes=self._half)
 
@@ -235,18 +243,17 @@ class IsMpc:
             return MpcStep(None, res.status, res.solve_time, sol.build_time, res.iterations,
                            res.objective, float('nan'), None, None, res.detail)
         x = sol.x
-        L = self.layout
-        controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
+        controls = x[self._u_columns]
         control = controls[0].copy()
-        zmp_pred = np.stack([x[L['zx']], x[L['zy']]], axis=1)
+        zmp_pred = x[self._z_columns]
         com_pred = self._com_prediction(s, controls)
-        residual = self.stability.residual(ctx, x, L)
+        residual = self.stability.residual(ctx, x, self.layout)
         build_time = time.perf_counter() - start - res.solve_time
         return MpcStep(control, res.status, res.solve_time, build_time, res.iterations,
                        res.objective, residual, zmp_pred, com_pred, res.detail, controls)
 
     def _com_prediction(self, state, controls) -> np.ndarray:
-        return self._phi[:, 0, :] @ state + self._gamma[:, 0, :] @ controls
+        return self._com_phi @ state + self._com_gamma @ controls
 
     def advance(self, state, control) -> np.ndarray:
         """The plant: exact LIP integration over one delta (Sect. III-C, step 3)."""

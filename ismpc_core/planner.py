@@ -518,6 +518,9 @@ class GaitPlanner:
                 self._boxes[kind, side] = (lo, hi)
         self._origin2 = np.zeros(2)
         self._origin2.flags.writeable = False
+        self._no_tail = (np.zeros(S), np.zeros(2))  # s_beyond = 0: (coefficients, constant)
+        for a in self._no_tail:
+            a.flags.writeable = False
         self._blend = RegionBlend(self.n_ds, S)
         self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
@@ -863,16 +866,15 @@ class GaitPlanner:
         ctx.zmp_centre_weight = self.config.recovery_centre_weight if wide else \
             self.config.zmp_centre_weight
         N = self.N
-        horizon = type(regions)(regions.centres[:N], regions.weights[:N], regions.yaws[:N],
-                                regions.half_sizes[:N])
+        horizon = regions if self.n_tail == 0 else type(regions)(
+            regions.centres[:N], regions.weights[:N], regions.yaws[:N], regions.half_sizes[:N])
         ctx.state = state
         ctx.time = k * self.dt
         ctx.regions = horizon
         ctx.kinematics = kin
         ctx.footstep_targets = targets
         stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
-        coeffs = np.zeros(self.S)
-        constant = np.zeros(2)
+        coeffs, constant = self._no_tail
         if self.config.tail == 'anticipative':
             ctx.stability_weights = self._truncated_weights
             w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
