@@ -522,6 +522,8 @@ class GaitPlanner:
         for a in self._no_tail:
             a.flags.writeable = False
         self._blend = RegionBlend(self.n_ds, S)
+        self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
+        self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
         # ticks closer than delta (a timer catching up)
@@ -855,13 +857,11 @@ class GaitPlanner:
         # stay small far from the odom origin, so OSQP's relative tolerance keeps meaning
         # millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'
         # relative to o.
-        o = np.asarray(self._committed[-1].position, dtype=float).copy()
+        o = np.array(self._committed[-1].position, dtype=float)
         regions.centres += (regions.weights.sum(axis=1) - 1.0)[:, None] * o
         kin.anchor = kin.anchor - o
         targets = targets - o
-        state = state.copy()
-        state[0] -= o
-        state[2] -= o
+        state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
         ctx.origin = o
         ctx.zmp_centre_weight = self.config.recovery_centre_weight if wide else \
             self.config.zmp_centre_weight
@@ -888,8 +888,15 @@ class GaitPlanner:
             ctx.stability_weights = self._periodic_weights
         ctx.tail_beyond = lambda axis: (coeffs, float(constant[axis]))
         heading = self._heading()
-        v_ref = rotation(heading) @ np.array([ref.vx, ref.vy]) if self._walking_requested(ref) \
-            else np.zeros(2)
+        if self._walking_requested(ref):
+            key = (heading, ref.vx, ref.vy)
+            if self._v_ref[0] != key:   # the heading changes at touchdowns only
+                v_ref = rotation(heading) @ np.array([ref.vx, ref.vy])
+                v_ref.flags.writeable = False
+                self._v_ref = (key, v_ref)
+            v_ref = self._v_ref[1]
+        else:
+            v_ref = np.zeros(2)
         ctx.velocity_state_term = self._vel_a @ state
         ctx.velocity_reference = v_ref
         return ctx, used
