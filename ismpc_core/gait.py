@@ -121,12 +121,16 @@ class Regions:
         weights: dependence on the footstep slots (n, S).
         yaws: box yaw (n,) [rad].
         half_sizes: box half sides along its own axes (n, 2) [m].
+        box_values: optional ismpc_core.constraints.zmp.box_rows values of these samples.
+        box_mid: the box centres in their own axes that come with box_values (n, 2) [m].
     """
 
     centres: np.ndarray
     weights: np.ndarray
     yaws: np.ndarray
     half_sizes: np.ndarray
+    box_values: np.ndarray | None = None
+    box_mid: np.ndarray | None = None
 
     def evaluate(self, footsteps) -> np.ndarray:
         """Actual centres (n, 2) for footstep slot values (S, 2)."""

@@ -83,6 +83,7 @@ import numpy as np
 
 from ismpc_core.constraints import FootstepKinematics, ZmpIntegration, ZmpRegion
 from ismpc_core.constraints.velocity import VelocityAverage
+from ismpc_core.constraints.zmp import box_rows
 from ismpc_core.costs import (
     FootstepRegularization,
     SquaredNorm,
@@ -93,6 +94,7 @@ from ismpc_core.errors import ConfigError
 from ismpc_core.footsteps import wrap_angle
 from ismpc_core.gait import (
     RegionBlend,
+    Regions,
     Support,
     SupportKind,
     candidate_offset,
@@ -522,6 +524,8 @@ class GaitPlanner:
         for a in self._no_tail:
             a.flags.writeable = False
         self._blend = RegionBlend(self.n_ds, S)
+        self._windows = {}        # wide -> the region window of _regions
+        self._last_chain = None   # the chain of the last _schedule
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self._chains = {}
@@ -727,6 +731,7 @@ class GaitPlanner:
         last = self._committed[-1]
         if last.kind is SupportKind.STAND:
             if not ((walk or step_towards is not None) and last.touchdown <= k):
+                self._last_chain = None
                 return list(self._committed), [], []
             # start: the support foot is chosen so that the first swing goes the way of the
             # lateral / turning reference (left foot first unless going right); a recovery
@@ -744,7 +749,7 @@ class GaitPlanner:
             last = start
         end = k + self.N + self.n_tail
         count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
-        chain = self._chain(last, count, ref, walk, stop_delay)
+        chain = self._last_chain = self._chain(last, count, ref, walk, stop_delay)
         future, candidates = [], []
         old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
         for kind, side, touchdown, yaw, cand in chain:
@@ -849,16 +854,8 @@ class GaitPlanner:
     def _context(self, k, state, ref, supports, future, candidates, wide=False):
         ctx = _Context()
         kin, targets, used = self._assign(k, future, candidates)
-        step_half, stand_half = (self._wide_step_half, self._wide_stand_half) if wide else \
-            (self._step_half, self._stand_half)
-        table = support_table(supports, self.S, step_half, stand_half)
-        regions = self._blend.regions(supports, table, k + 1, self.N + self.n_tail)
-        # The QP works relative to an origin o (the last landed/frozen footstep): positions
-        # stay small far from the odom origin, so OSQP's relative tolerance keeps meaning
-        # millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'
-        # relative to o.
         o = np.array(self._committed[-1].position, dtype=float)
-        regions.centres += (regions.weights.sum(axis=1) - 1.0)[:, None] * o
+        regions, horizon = self._regions(k, supports, future, o, wide)
         kin.anchor = kin.anchor - o
         targets = targets - o
         state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
@@ -866,8 +863,6 @@ class GaitPlanner:
         ctx.zmp_centre_weight = self.config.recovery_centre_weight if wide else \
             self.config.zmp_centre_weight
         N = self.N
-        horizon = regions if self.n_tail == 0 else type(regions)(
-            regions.centres[:N], regions.weights[:N], regions.yaws[:N], regions.half_sizes[:N])
         ctx.state = state
         ctx.time = k * self.dt
         ctx.regions = horizon
@@ -900,6 +895,52 @@ class GaitPlanner:
         ctx.velocity_state_term = self._vel_a @ state
         ctx.velocity_reference = v_ref
         return ctx, used
+
+    def _regions(self, k, supports, future, origin, wide):
+        """ZMP regions of samples k+1 .. k+N+n_tail relative to the origin, and of the horizon.
+
+        The QP works relative to an origin o (the last landed/frozen footstep): positions stay
+        small far from the odom origin, so OSQP's relative tolerance keeps meaning
+        millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'.
+
+        The region of a sample depends only on the supports that shape it (the timing is
+        fixed): the committed ones (by identity: their positions are final), the chain the
+        future ones come from (`_chain`, kept per argument set) and the slots they take. So
+        the regions, and their rows of the ZMP constraint (box_rows), are evaluated once for a
+        window of samples reaching a step past the horizon, and every tick with the same
+        supports reads its slice of the window: bit for bit what evaluating them at that tick
+        gives, at the cost of a few views.
+
+        Returns:
+            (regions of the N + n_tail samples, regions of the N horizon samples).
+        """
+        n = self.N + self.n_tail
+        key = (wide, tuple(id(s) for s in supports if s.committed), id(self._last_chain),
+               tuple(s.slot for s in future))
+        window = self._windows.get(wide)
+        if window is None or window[0] != key or not \
+                (window[1] <= k + 1 and k + 1 + n <= window[1] + window[2].yaws.shape[0]):
+            step_half, stand_half = (self._wide_step_half, self._wide_stand_half) if wide \
+                else (self._step_half, self._stand_half)
+            table = support_table(supports, self.S, step_half, stand_half)
+            reg = self._blend.regions(supports, table, k + 1, n + self.n_step)
+            reg.centres += (reg.weights.sum(axis=1) - 1.0)[:, None] * origin
+            reg.box_values, reg.box_mid = box_rows(reg.centres, reg.weights, reg.yaws)
+            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid):
+                a.flags.writeable = False   # slices go out every tick: never written
+            # (the supports and chain are kept so that the ids in the key stay theirs)
+            window = (key, k + 1, reg, list(supports), self._last_chain)
+            self._windows[wide] = window
+        reg = window[2]
+        start = k + 1 - window[1]
+
+        def cut(stop):
+            return Regions(reg.centres[start:stop], reg.weights[start:stop],
+                           reg.yaws[start:stop], reg.half_sizes[start:stop],
+                           reg.box_values[start:stop], reg.box_mid[start:stop])
+
+        regions = cut(start + n)
+        return regions, (regions if self.n_tail == 0 else cut(start + self.N))
 
     def step(self, observation: PlannerObservation, time: float) -> PlannerOutput:
         """One control step at `time` [s]: plan and return the references. Never raises."""

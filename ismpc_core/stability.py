@@ -148,6 +148,7 @@ class StabilityConstraint(Constraint):
         self.u_blocks = u_blocks
         self.f_blocks = f_blocks
         self.weights = tail.horizon_weights(self.N, self.lam)
+        self._last_values = None  # ((weights, coeffs x, coeffs y), values) of values()
 
     def structure(self, layout: VariableLayout):
         rows, cols = [], []
@@ -177,16 +178,27 @@ class StabilityConstraint(Constraint):
         return self.weights if weights is None else weights
 
     def values(self, ctx):
-        vals = []
         bound = self.rhs(ctx.state)
-        gw = self.gain * self.weights_at(ctx)
+        weights = self.weights_at(ctx)
+        beyond = [self.tail.beyond(ctx, axis) for axis in range(2)]
         for axis in range(2):
-            vals.append(gw)
-            coeffs, constant = self.tail.beyond(ctx, axis)
-            if self.f_blocks is not None:
-                vals.append(np.zeros(self._nf) if coeffs is None else self.gain * coeffs)
-            bound[axis] -= self.gain * constant
-        return np.concatenate(vals), bound, bound.copy()
+            bound[axis] -= self.gain * beyond[axis][1]
+        # the values change only with the weights and footstep coefficients (the same arrays
+        # from tick to tick, unless a tail that depends on the footsteps changes them): kept
+        # while the very same arrays come back
+        sources = (weights, beyond[0][0], beyond[1][0])
+        last = self._last_values
+        if last is None or any(a is not b for a, b in zip(sources, last[0])):
+            vals = []
+            gw = self.gain * weights
+            for axis in range(2):
+                vals.append(gw)
+                coeffs = beyond[axis][0]
+                if self.f_blocks is not None:
+                    vals.append(np.zeros(self._nf) if coeffs is None else self.gain * coeffs)
+            # (the sources are kept with the values: their ids cannot be reused meanwhile)
+            last = self._last_values = (sources, np.concatenate(vals))
+        return last[1].copy(), bound, bound.copy()
 
     def residual(self, ctx, x: np.ndarray, layout: VariableLayout) -> float:
         """Worst-axis |lhs - rhs| of (14') for the solution x [m]."""

@@ -61,6 +61,36 @@ class ZmpIntegration(Constraint):
         return np.concatenate([shifted(N), N + shifted(N)])
 
 
+def box_rows(centres, weights, yaws) -> tuple[np.ndarray, np.ndarray]:
+    """The region rows of eq. (6)/(8) per sample, in ZmpRegion's full per-row layout.
+
+    Args:
+        centres: c0 (n, 2) [m].
+        weights: W (n, S), or None (no footstep variables).
+        yaws: box yaws (n,) [rad].
+
+    Returns:
+        values (n, 2, 2 + 2 S): per sample the rows of e1 = (c, s) and e2 = (-s, c) with
+        entries [e on (z_x, z_y), -W e_x on f_x (S), -W e_y on f_y (S)]; and mid (n, 2) =
+        (e1'c0, e2'c0), the box centre in its own axes.
+    """
+    c, s = np.cos(yaws), np.sin(yaws)
+    S = 0 if weights is None else weights.shape[1]
+    values = np.empty((c.shape[0], 2, 2 + 2 * S))
+    values[:, 0, 0], values[:, 0, 1], values[:, 1, 0], values[:, 1, 1] = c, s, -s, c
+    if S:
+        minus_w = -weights
+        values[:, 0, 2:2 + S] = minus_w * c[:, None]
+        values[:, 0, 2 + S:] = minus_w * s[:, None]
+        values[:, 1, 2:2 + S] = weights * s[:, None]
+        values[:, 1, 2 + S:] = minus_w * c[:, None]
+    cx, cy = centres[:, 0], centres[:, 1]
+    mid = np.empty((c.shape[0], 2))
+    mid[:, 0] = c * cx + s * cy
+    mid[:, 1] = c * cy - s * cx
+    return values, mid
+
+
 class ZmpRegion(Constraint):
     """ZMP inside a (possibly rotated, possibly moving) box at every sample, eqs. (6), (8).
 
@@ -70,7 +100,9 @@ class ZmpRegion(Constraint):
     e = (-sin, cos):  e'z_j - sum_m W_jm e'f_m in [e'c0_j - h_e, e'c0_j + h_e].
 
     Reads ctx.regions: an object with `centres` (N, 2), `yaws` (N,), `weights` (N, S) or None,
-    `half_sizes` (N, 2) (box half sides along its own x and y) [m].
+    `half_sizes` (N, 2) (box half sides along its own x and y) [m], and optionally
+    `box_values`/`box_mid`, the `box_rows` of those samples computed beforehand (a caller
+    that evaluates them once for a run of ticks, see GaitPlanner).
 
     Sparsity: row j couples z_j with every slot m that can carry sample j's region. Slot m
     lands at the earliest at sample 1 + m P (P = `slot_period`, the samples per step: slot 0 is
@@ -109,9 +141,9 @@ class ZmpRegion(Constraint):
         keep[:, :, 2 + S:] = self._band[:, None, :]
         self._keep = np.flatnonzero(keep.reshape(-1))
         self._outside = ~self._band
-        # where each kept non-zero comes from in values()' source vector
-        # [c (N), s (N), -s (N), -W c (N S), -W s (N S), W s (N S)]: rows along e1 = (c, s)
-        # with -W c on f_x and -W s on f_y; rows across e2 = (-s, c) with W s and -W c
+        # without precomputed rows: where each kept non-zero comes from in values()' source
+        # vector [c (N), s (N), -s (N), -W c (N S), -W s (N S), W s (N S)] (box_rows' entries,
+        # gathered straight into the kept layout)
         n = np.arange(N)[:, None]
         m = np.arange(S)[None, :]
         wc, ws, wsp = 3 * N + n * S + m, 3 * N + N * S + n * S + m, 3 * N + 2 * N * S + n * S + m
@@ -143,6 +175,14 @@ class ZmpRegion(Constraint):
             PlanError: a region weight outside the band of the pattern (see the class).
         """
         reg = ctx.regions
+        full = getattr(reg, 'box_values', None)
+        if full is not None:
+            if self.S and not self._full_band and reg.weights[self._outside].any():
+                raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
+                                'by its sample (outside the sparsity pattern)')
+            mid = reg.box_mid
+            return full.reshape(-1)[self._keep], (mid - reg.half_sizes).reshape(-1), \
+                (mid + reg.half_sizes).reshape(-1)
         c, s = np.cos(reg.yaws), np.sin(reg.yaws)
         minus_s = -s
         # box axes per sample: e1 = (c, s), e2 = (-s, c); the row of e on sample j has e on
