@@ -108,9 +108,7 @@ class LipModel:
         """
         s = np.asarray(state, dtype=float)
         u = np.asarray(zmp_velocity, dtype=float)
-        # a finite sum means finite entries; a non-finite one is settled entrywise
-        if not (math.isfinite(s.sum() + u.sum())
-                or (np.all(np.isfinite(s)) and np.all(np.isfinite(u)))):
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(u))):
             raise StateError(f'LIP state/input not finite: state={s.tolist()}, u={u.tolist()}')
         A, B = self.transition(dt)
         if s.ndim == 1:

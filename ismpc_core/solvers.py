@@ -6,7 +6,6 @@ once with the sparsity pattern and then updated in place (values only) every tic
 
 from dataclasses import dataclass
 import enum
-import math
 import time
 
 import numpy as np
@@ -330,20 +329,13 @@ class ClarabelSolver:
 
 
 def all_finite(values) -> bool:
-    """np.isfinite(values).all() for a float array, at the cost of one sum.
-
-    A sum is finite only if every entry is (an inf or NaN entry makes it inf or NaN); a
-    non-finite sum of finite entries (an overflow) is settled by the entrywise test.
-    """
-    values = np.asarray(values)
-    return bool(math.isfinite(values.sum())) or bool(np.isfinite(values).all())
+    """True when every entry of a float array is finite."""
+    return bool(np.isfinite(values).all())
 
 
 def any_nan(values) -> bool:
-    """np.isnan(values).any() for a float array, at the cost of one sum (as `all_finite`:
-    a NaN sum without a NaN entry, from +inf and -inf entries, is settled entrywise)."""
-    values = np.asarray(values)
-    return bool(math.isnan(values.sum())) and bool(np.isnan(values).any())
+    """True when an entry of a float array is NaN."""
+    return bool(np.isnan(values).any())
 
 
 def check_data(name: str, q, lower, upper, Px=None, Ax=None) -> None:
