@@ -62,8 +62,12 @@ def test_region_window_gives_the_regions_of_each_tick(tail):
         out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
         assert 'planner error' not in out.message
         com, vel = out.com_position[:2], out.com_velocity[:2]
-    # the window is read far more often than it is built (else nothing was reused)
+        if k in (120, 290):
+            vel = vel + np.array([0.0, 0.2])  # a lateral push: recovery (wide) regions
+    # the window is read far more often than it is built (else nothing was reused), and the
+    # recovery plans had theirs
     assert window_reads[0] >= 420 and builds[0] < window_reads[0] / 4
+    assert True in planner._windows
 
 
 def test_precomputed_box_rows_give_the_same_region_values():
