@@ -108,12 +108,12 @@ class LipModel:
         """
         s = np.asarray(state, dtype=float)
         u = np.asarray(zmp_velocity, dtype=float)
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(u))):
+        if not (np.isfinite(s).all() and np.isfinite(u).all()):
             raise StateError(f'LIP state/input not finite: state={s.tolist()}, u={u.tolist()}')
         A, B = self.transition(dt)
         if s.ndim == 1:
             return A @ s + B * float(u)
-        return A @ s + np.outer(B, u)
+        return A @ s + B[:, None] * u  # the outer product B u'
 
     def com_acceleration(self, state) -> np.ndarray:
         """CoM acceleration w^2 (x_c - x_z), eq. (1) [m/s^2]."""

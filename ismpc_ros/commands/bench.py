@@ -19,8 +19,15 @@ QP (update + solve, plus the condensing for the dense one) and its ZMP samples a
 compared with Clarabel at tolerance 1e-9 on the same QP (`err` [m]; the footsteps are left out
 of it: at the default footstep_weight 0 they are not unique at the optimum).
 
+`--parts` times each piece of a steady walking planner tick (ismpc_ros.commands.bench_parts).
+
+The solve time is the wall clock around OSQP's compiled solve call alone (not OSQP's own
+info.solve_time, and not the update before it, whose matrix part refactors the KKT system);
+the tick is everything `step()` does, that update included.
+
 --json writes {"ticks": [{"scheme", "horizon_steps", "p50", "p99", "cpu_p50", "cpu_p99",
-"solve_p50", "tick_over_solve", ...}, ...], "slopes": [...], "backends": [...]}.
+"solve_p50", "tick_over_solve", ...}, ...], "slopes": [...], "backends": [...],
+"parts": [...]}.
 """
 
 import json
@@ -34,6 +41,7 @@ import scipy.sparse as sp
 from ismpc_core.baselines.standard import StandardMpc
 from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
+from ismpc_ros.commands.bench_parts import print_parts
 
 NAME = 'bench'
 HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
@@ -58,6 +66,9 @@ def add_arguments(parser):
                              'condensed (dense) OSQP, against Clarabel at 1e-9')
     parser.add_argument('--replay-ticks', type=int, default=150,
                         help='QPs replayed per horizon and backend (with --backends)')
+    parser.add_argument('--parts', action='store_true',
+                        help='also time each piece of a planner tick (min over repeats: '
+                             'where the non-solve time goes)')
 
 
 def _bench_assigned(scheme, horizon_steps, ticks, warmup):
@@ -331,10 +342,11 @@ def run(args) -> int:
         if fit:
             slopes.append(fit)
     backends = _backends(args.horizons, args.replay_ticks) if args.backends else []
+    parts = print_parts(args.horizons) if args.parts else []
     print(f'load average after the run: {_load()}')
     if args.json:
         with open(args.json, 'w') as f:
-            json.dump({'ticks': rows, 'slopes': slopes, 'backends': backends,
+            json.dump({'ticks': rows, 'slopes': slopes, 'backends': backends, 'parts': parts,
                        'load_average': _load()}, f, indent=2)
         print(f'wrote {args.json}')
     return 0
