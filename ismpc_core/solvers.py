@@ -197,14 +197,15 @@ class OsqpSolver:
             detail = self._rejected or 'not set up'
             return SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), detail)
         if self._x is not None and self.settings.warm_start:
-            self._solver.warm_start(x=self._x, y=self._y)
+            (self._core or self._solver).warm_start(self._x, self._y)
         start = time.perf_counter()
         if self._core is not None:
             # the compiled solver directly: the wrapper's result namespace costs ~10 us a tick
             self._core.solve()
             elapsed = time.perf_counter() - start
             info = self._core.info
-            res_x, res_y = self._core.solution.x, self._core.solution.y
+            solution = self._core.solution
+            res_x, res_y = solution.x, solution.y
         else:
             res = self._solver.solve(raise_error=False) if self._v1 else self._solver.solve()
             elapsed = time.perf_counter() - start
