@@ -67,7 +67,9 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
                lambda: solver.update(sq, lower, upper, Ax=sAx)),
               ('OSQP solve (wrapper, shifted own warm start)', solver.solve)]
     x = qp.solve(ctx).x
-    controls, zmp = x[planner._u_columns], x[planner._z_columns]
+    L = planner.layout
+    controls = np.stack([x[L['ux']], x[L['uy']]], axis=1)
+    zmp = np.stack([x[L['zx']], x[L['zy']]], axis=1)
     result = SolverResult(x, SolveStatus.SOLVED, 1, 0.0, 0.0)
     parts += [('stability residual', lambda: planner.stability.residual(ctx, x,
                                                                         planner.layout)),
