@@ -86,30 +86,32 @@ class SupportSequence:
     def regions(self, times):
         """Region centres (n, 2) and yaws (n,) at the given times."""
         times = np.asarray(times, dtype=float)
-        touchdowns, centres, yaws, turns = self._table
+        touchdowns, table, turns = self._table
         # phase_schedule, without its masks: support idx, previous prev = max(idx - 1, 0)
         idx = np.searchsorted(touchdowns, times + 1e-9, side='right')
         prev = np.maximum(idx - 1, 0)
         if self.double_support_duration > 0.0:
             since = times - touchdowns[prev]
-            a = np.where(idx >= 1, np.clip(since / self.double_support_duration, 0.0, 1.0),
-                         1.0)
+            # np.clip(since / T_ds, 0, 1) as its two ufuncs
+            a = np.where(idx >= 1, np.minimum(np.maximum(since / self.double_support_duration,
+                                                         0.0), 1.0), 1.0)
         else:
             a = np.ones(times.shape)
-        c = (1.0 - a)[:, None] * centres[prev] + a[:, None] * centres[idx]
+        at_prev, at_idx = table[prev], table[idx]
+        c = (1.0 - a)[:, None] * at_prev[:, :2] + a[:, None] * at_idx[:, :2]
         # wrap(yaw_idx - yaw_prev) is turns[idx] (0 on support 0, where prev = idx = 0)
-        yaw = yaws[prev] + a * turns[idx]
+        yaw = at_prev[:, 2] + a * turns[idx]
         return c, yaw
 
     @functools.cached_property
     def _table(self):
-        """(touchdowns, centres, yaws, turns = wrap(yaw_i - yaw_(i-1)), 0 for i = 0) as
-        float arrays, computed once (the sequence is frozen)."""
+        """(touchdowns, rows (centre x, centre y, yaw), turns = wrap(yaw_i - yaw_(i-1)), 0 for
+        i = 0) as float arrays, computed once (the sequence is frozen)."""
         yaws = np.asarray(self.yaws, dtype=float)
         turns = np.zeros(yaws.shape)
         turns[1:] = wrap_angle(yaws[1:] - yaws[:-1])
-        return (np.asarray(self.touchdowns, dtype=float),
-                np.asarray(self.centres, dtype=float), yaws, turns)
+        rows = np.column_stack([np.asarray(self.centres, dtype=float), yaws])
+        return np.asarray(self.touchdowns, dtype=float), rows, turns
 
     def phase(self, t: float) -> tuple[int, float]:
         """(support index, double-support progress) at time t."""
