@@ -311,13 +311,15 @@ class QpAssembler:
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
         cached_P = Px is self._Px_cache and self._sent_Px is not None
+        # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False)
+        bounds_ok = bool((lo <= up + 1e-12).all())
         if not ((cached_P or all_finite(Px)) and all_finite(q) and all_finite(Ax)
-                and not any_nan(lo) and not any_nan(up)):
+                and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
                                   'non-finite QP data')
             return QpSolution(result, None, build_time, self.rows)
-        if (lo > up + 1e-12).any():
+        if not bounds_ok:
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.INFEASIBLE, 0, 0.0, float('nan'),
                                   'lower bound above upper bound')
@@ -337,9 +339,10 @@ class QpAssembler:
             else:
                 # matrices are re-sent only when their values changed: a matrix update makes
                 # OSQP refactor its KKT system, a vector update does not
+                # (same pattern, so the same shapes: an entrywise comparison)
                 same_P = cached_P or (self._sent_Px is not None
-                                      and np.array_equal(sPx, self._sent_Px))
-                same_A = self._sent_Ax is not None and np.array_equal(sAx, self._sent_Ax)
+                                      and bool((sPx == self._sent_Px).all()))
+                same_A = self._sent_Ax is not None and bool((sAx == self._sent_Ax).all())
                 self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
                                    Ax=None if same_A else sAx)
         except QpDataError as exc:
