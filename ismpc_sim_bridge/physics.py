@@ -268,12 +268,13 @@ class _Push:
 
 @dataclass
 class _CycleAccumulator:
-    """Contact quantities summed over the substeps of one cycle."""
+    """Contact quantities summed over the substeps of one cycle (Python floats: they are
+    summed a few values at a time, where numpy's per-element overhead dominates)."""
 
-    fsr_newton: np.ndarray = field(default_factory=lambda: np.zeros(8))
-    cop_moment: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fsr_newton: list = field(default_factory=lambda: [0.0] * 8)
+    cop_moment: list = field(default_factory=lambda: [0.0] * 3)
     normal_total: float = 0.0
-    foot_force: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    foot_force: list = field(default_factory=lambda: [0.0] * 2)
     contact_links: set = field(default_factory=set)
     steps: int = 0
 
@@ -646,10 +647,11 @@ class NaoSim:
         cfg = self.config
         stiffness = self.lola.urdf_stiffnesses()
         targets = self.lola.urdf_positions()
-        self._leg_targets = targets[self._legs]
-        self._leg_current_cap = stiffness[self._legs] * self._leg_effort
-        # held for the cycle: _servo_legs sets them every physics step
-        self._leg_gains = np.where(self._leg_current_cap > 0.0, self._leg_gain, 0.0).tolist()
+        current_cap = stiffness[self._legs] * self._leg_effort
+        # held for the cycle, as Python floats: _servo_legs works on them every physics step
+        self._leg_servo = list(zip(targets[self._legs].tolist(), current_cap.tolist(),
+                                   self._leg_line.tolist(), self._leg_no_load.tolist()))
+        self._leg_gains = np.where(current_cap > 0.0, self._leg_gain, 0.0).tolist()
         k = self._others
         gains = np.where(stiffness[k] > 0.0, cfg.physics_dt / cfg.servo_time_constant, 0.0)
         self._client.setJointMotorControlArray(
@@ -676,22 +678,30 @@ class NaoSim:
           DC motor's speed-torque line through the gearbox (eta, tau_stall, omega_0 of
           :data:`ismpc_sim_bridge.model.LEG_MOTORS`). The line is applied to both signs of
           the torque, which is conservative when the motor brakes.
+
+        Both are :func:`dc_motor_torque_limit` and the dead band written out on Python floats,
+        the same operations in the same order (so the same bits): for 11 joints numpy's
+        per-call overhead was half of this method's time.
         """
         c = self._client
-        cfg = self.config
-        states = c.getJointStates(self.robot, self._leg_bodies)
-        q = np.fromiter((st[0] for st in states), float, len(states))
-        speed = np.fromiter((abs(st[1]) for st in states), float, len(states))
-        error = self._leg_targets - q
-        if cfg.servo_dead_band > 0.0:
-            error = np.sign(error) * np.maximum(np.abs(error) - cfg.servo_dead_band, 0.0)
-        cap = dc_motor_torque_limit(self._leg_current_cap, speed, self._leg_line,
-                                    self._leg_no_load, cfg.joint_friction)
+        band = self.config.servo_dead_band
+        friction = self.config.joint_friction
+        positions = []
+        limits = []
+        for (q, omega, _, _), (target, current_cap, line_torque, no_load) in zip(
+                c.getJointStates(self.robot, self._leg_bodies), self._leg_servo):
+            error = target - q
+            if band > 0.0:
+                excess = abs(error) - band
+                error = 0.0 if excess <= 0.0 else (excess if error > 0.0 else -excess)
+            positions.append(q + error)
+            line = line_torque * max(1.0 - abs(omega) / no_load, 0.0)
+            cap = line if line < current_cap else current_cap
+            limits.append(cap if cap > friction else friction)
         c.setJointMotorControlArray(
             self.robot, self._leg_bodies, pybullet.POSITION_CONTROL,
-            targetPositions=(q + error).tolist(), targetVelocities=self._leg_zero,
-            positionGains=self._leg_gains,
-            velocityGains=self._leg_one, forces=cap.tolist())
+            targetPositions=positions, targetVelocities=self._leg_zero,
+            positionGains=self._leg_gains, velocityGains=self._leg_one, forces=limits)
 
     # --- stepping --------------------------------------------------------------------------------
     def step_cycle(self) -> SimSample:
@@ -705,8 +715,9 @@ class NaoSim:
             self._apply_motors()
         acc = _CycleAccumulator()
         for _ in range(self.config.substeps):
-            now = self._step_count * self.config.physics_dt
-            self._pushes = [p for p in self._pushes if p.end_time > now + 1e-12]
+            if self._pushes:
+                now = self._step_count * self.config.physics_dt
+                self._pushes = [p for p in self._pushes if p.end_time > now + 1e-12]
             for p in self._pushes:
                 if p.link_index == -1:
                     point = c.getBasePositionAndOrientation(self.robot)[0]
@@ -776,12 +787,14 @@ class NaoSim:
     def _accumulate_contacts(self, acc: _CycleAccumulator) -> None:
         # plain Python floats: for the ~8 contact points numpy's per-call overhead dominates
         acc.steps += 1
-        contacts = self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground)
+        c = self._client
+        contacts = c.getContactPoints(bodyA=self.robot, bodyB=self.ground)
         if not contacts:
             return
         soles = {}
         foot_load = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # per foot: force, moments in sole frame
-        fsr = acc.fsr_newton
+        foot_slot = self._foot_slot
+        links = acc.contact_links
         mx = my = mz = total = 0.0
         for contact in contacts:
             force = contact[9]
@@ -789,29 +802,30 @@ class NaoSim:
                 continue
             link = contact[3]
             px, py, pz = contact[6]
-            acc.contact_links.add(link)
+            links.add(link)
             mx += force * px
             my += force * py
             mz += force * pz
             total += force
-            foot = self._foot_slot.get(link)
+            foot = foot_slot.get(link)
             if foot is None:
                 continue
-            if foot not in soles:
-                state = self._client.getLinkState(self.robot, link, computeForwardKinematics=1)
-                r = self._client.getMatrixFromQuaternion(state[5])
+            sole = soles.get(foot)
+            if sole is None:
+                state = c.getLinkState(self.robot, link, computeForwardKinematics=1)
+                r = c.getMatrixFromQuaternion(state[5])
                 ox, oy, oz = self._sole_offset[foot]
                 origin = (state[4][0] + r[0] * ox + r[1] * oy + r[2] * oz,
                           state[4][1] + r[3] * ox + r[4] * oy + r[5] * oz,
                           state[4][2] + r[6] * ox + r[7] * oy + r[8] * oz)
-                soles[foot] = (origin, r)
-            (sx, sy, sz), r = soles[foot]
+                sole = soles[foot] = (origin, r)
+            (sx, sy, sz), r = sole
             dx, dy, dz = px - sx, py - sy, pz - sz
-            local_x = r[0] * dx + r[3] * dy + r[6] * dz  # R^T d: the point in the sole frame
-            local_y = r[1] * dx + r[4] * dy + r[7] * dz
-            foot_load[foot][0] += force
-            foot_load[foot][1] += force * local_x
-            foot_load[foot][2] += force * local_y
+            load = foot_load[foot]
+            load[0] += force
+            load[1] += force * (r[0] * dx + r[3] * dy + r[6] * dz)  # R^T d: the point in the
+            load[2] += force * (r[1] * dx + r[4] * dy + r[7] * dz)  # sole frame, x and y
+        fsr = acc.fsr_newton
         for foot, (force, moment_x, moment_y) in enumerate(foot_load):
             if force <= 0.0:
                 continue
@@ -827,7 +841,10 @@ class NaoSim:
             fsr[k + 2] += force * (1.0 - u) * v
             fsr[k + 3] += force * (1.0 - u) * (1.0 - v)
             acc.foot_force[foot] += force
-        acc.cop_moment += (mx, my, mz)
+        moment = acc.cop_moment
+        moment[0] += mx
+        moment[1] += my
+        moment[2] += mz
         acc.normal_total += total
 
     def _read(self, acc: _CycleAccumulator, imu_velocity_before: np.ndarray,
@@ -859,7 +876,7 @@ class NaoSim:
         com, com_velocity = self._com()
         com_acc = (com_velocity - com_velocity_before) / dt
         self._imu_velocity, self._com_velocity = imu_velocity, com_velocity
-        fsr = acc.fsr_newton / steps / STANDARD_GRAVITY
+        fsr = np.array(acc.fsr_newton) / steps / STANDARD_GRAVITY
         sensors = LolaSensors(
             joint_positions=q + rng.normal(0.0, cfg.joint_position_noise, q.shape),
             joint_stiffnesses=self.lola.stiffnesses,
@@ -872,7 +889,8 @@ class NaoSim:
             imu_orientation=np.array(torso_orn),
         )
         soles = self._sole_poses()
-        cop = acc.cop_moment / acc.normal_total if acc.normal_total > 0.0 else None
+        cop = (np.array(acc.cop_moment) / acc.normal_total if acc.normal_total > 0.0
+               else None)
         truth = GroundTruth(
             torso_position=torso_pos,
             torso_orientation=np.array(torso_orn),
