@@ -76,8 +76,10 @@ class LolaCommandState:
         if idx.shape[0] != val.shape[0]:
             raise LolaCommandError(
                 field, f'{idx.shape[0]} indexes but {val.shape[0]} {field}: command rejected')
-        if idx.size and (not np.all(np.equal(np.mod(idx, 1), 0)) or idx.min() < 0
-                         or idx.max() >= NUM_LOLA_JOINTS):
+        # (an integer array needs no whole-number test: the bridge's and the whole-body
+        # node's every-cycle commands skip numpy's mod)
+        if idx.size and ((idx.dtype.kind not in 'iu' and not np.all(np.equal(np.mod(idx, 1), 0)))
+                         or idx.min() < 0 or idx.max() >= NUM_LOLA_JOINTS):
             raise LolaCommandError('indexes', f'must be integers in 0..{NUM_LOLA_JOINTS - 1}, '
                                    f'got {idx.tolist()}: command rejected')
         if not np.all(np.isfinite(val)):

@@ -138,9 +138,9 @@ def joint_state_msg(t_ns: int, sensors):
     msg = msgs.get('sensor_msgs/msg/JointState')()
     msg.header = header_ns(t_ns, '')
     msg.name = list(model.LOLA_JOINT_NAMES)
-    msg.position = [float(v) for v in sensors.joint_positions]
-    msg.velocity = [float(v) for v in sensors.joint_velocities]
-    msg.effort = [float(v) for v in sensors.joint_efforts]
+    msg.position = np.asarray(sensors.joint_positions, dtype=float).tolist()
+    msg.velocity = np.asarray(sensors.joint_velocities, dtype=float).tolist()
+    msg.effort = np.asarray(sensors.joint_efforts, dtype=float).tolist()
     return msg
 
 
