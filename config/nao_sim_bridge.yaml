@@ -17,9 +17,9 @@
     publish_ground_truth: true # sim/ground_truth/{odom,com,cop,feet}
     physics_process: true      # physics in a child process, in parallel (same samples)
     sim:
-      physics_dt: 0.001        # [s] fixed physics step (<= 1 ms)
+      physics_dt: 0.002        # [s] fixed physics step (<= 2 ms)
       lola_cycle: 0.012        # [s] LoLA cycle: the node's timer period (83.3 Hz)
-      solver_iterations: 15       # PyBullet solver iterations per step (see NaoSimConfig)
+      solver_iterations: 30       # PyBullet solver iterations per step (see NaoSimConfig)
       initial_stiffness: 1.0   # stiffness of every joint after a reset, in [0, 1]
       servo_time_constant: 0.02  # [s] position servos (an assumption, see NaoSimConfig)
       servo_dead_band: 0.0015    # [rad] leg servos (an assumption)

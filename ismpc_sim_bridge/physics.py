@@ -34,15 +34,22 @@ class NaoSimConfig:
     """Parameters of the simulator.
 
     Attributes:
-        physics_dt: Physics step [s] (at most 1 ms; the LoLA cycle must be a whole number of
-            steps).
+        physics_dt: Physics step [s] (at most 2 ms; the LoLA cycle must be a whole number of
+            steps). 2 ms (6 steps a LoLA cycle) with 30 solver iterations costs about 0.63x
+            the CPU of 1 ms with 15 (standing, same run) and rests a loaded leg joint 1.78 mrad
+            from its target (1 ms: 2.11 at 15 iterations, 1.79 at 20; the dead band is 1.5);
+            at 15 iterations a 2 ms step leaves 3.45 mrad and the hip yaw-pitch pair 0.34 mrad
+            apart, hence the iterations. The soft contacts are the same spring and damper at
+            any step (Bullet turns stiffness and damping into the step's ERP and CFM). The
+            walks, pushes and servo tests before and after are in the README.
         lola_cycle: LoLA cycle [s] (12 ms on the real robot).
         gravity: Gravity magnitude [m/s^2].
-        solver_iterations: Bullet constraint solver iterations per step. 15 tracks a loaded
-            servo as 50 do (a 0.1 rad crouch of both knees standing: within 0.05 mrad; 12
-            leaves 1.4 mrad, 10 leaves 3.5) and is about 8 % faster than 20. Foot slip is not
-            converged at any of these: the straight scenario's 20 s walk ends with a heading
-            of -0.004, 0.045, 0.086 and 0.012 rad at 15, 20, 30 and 50.
+        solver_iterations: Bullet constraint solver iterations per step. At the 2 ms step,
+            30 (see physics_dt). At 1 ms, 15 tracked a loaded servo as 50 do (a 0.1 rad
+            crouch of both knees standing: within 0.05 mrad; 12 left 1.4 mrad, 10 left 3.5).
+            Foot slip is not converged at any of these: at 1 ms the straight scenario's 20 s
+            walk ended with a heading of -0.004, 0.045, 0.086 and 0.012 rad at 15, 20, 30 and
+            50 iterations.
         contact_stiffness: Stiffness of each robot-ground contact point [N/m], or 0 for Bullet's
             rigid contacts; finite stiffness makes the load split over the sole determinate
             (rigid contacts spread the weight arbitrarily over the corners).
@@ -85,10 +92,10 @@ class NaoSimConfig:
             torso height of the standing posture.
     """
 
-    physics_dt: float = 0.001
+    physics_dt: float = 0.002
     lola_cycle: float = 0.012
     gravity: float = 9.81
-    solver_iterations: int = 15
+    solver_iterations: int = 30
     contact_stiffness: float = 1e5
     contact_damping: float = 1000.0
     standing_com_height: float = DEFAULT_COM_HEIGHT
@@ -110,8 +117,8 @@ class NaoSimConfig:
     nominal_torso_height: float | None = None
 
     def __post_init__(self):
-        if not 0.0 < self.physics_dt <= 0.001:
-            raise ValueError(f'physics_dt: must be in (0, 0.001] s, got {self.physics_dt}')
+        if not 0.0 < self.physics_dt <= 0.002:
+            raise ValueError(f'physics_dt: must be in (0, 0.002] s, got {self.physics_dt}')
         ratio = self.lola_cycle / self.physics_dt
         if not (self.lola_cycle > 0.0 and abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1):
             raise ValueError(f'lola_cycle: must be a positive multiple of physics_dt, got '

@@ -283,7 +283,7 @@ def test_simulator_parameters_are_validated_with_their_name():
     runtime = Runtime()
     with pytest.raises(ParameterError, match='physics_dt'):
         NaoSimBridgeNode(runtime.create_node('nao_sim_bridge',
-                                             parameter_overrides={'sim.physics_dt': 0.002}))
+                                             parameter_overrides={'sim.physics_dt': 0.003}))
     runtime.close()
 
 

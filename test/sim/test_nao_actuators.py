@@ -37,7 +37,7 @@ def test_hip_yaw_pitch_is_one_joint_with_one_motor(sim):
     for k in range(60):
         sim.step_cycle()
         q = sim.urdf_joint_positions()
-        # a gear constraint, solved with the contacts in 15 iterations: a few mrad apart
+        # a gear constraint, solved with the contacts in 30 iterations: a few mrad apart
         # while the feet on the ground load it, like the real linkage's backlash
         tolerance = 6e-3 if k < 20 else 3e-3
         assert q['RHipYawPitch'] == pytest.approx(q['LHipYawPitch'], abs=tolerance)
@@ -59,7 +59,7 @@ def test_a_fast_knee_stays_under_its_motor_line(sim):
         speed = np.abs(sensors.joint_velocities[knees])
         torque = np.abs(sensors.joint_efforts[knees])
         line = cfg.gear_efficiency * motor.stall_torque * (1.0 - speed / motor.no_load_speed)
-        # the limit is set from the speed at the start of each 1 ms step: allow its change
+        # the limit is set from the speed at the start of each 2 ms step: allow its change
         assert np.all(torque <= np.maximum(line, 0.0) + 0.4)
         saturated += int(np.any((speed > 1.0) & (torque > 0.5 * line)))
     assert saturated > 0  # the line was reached, not just respected
@@ -73,7 +73,7 @@ def test_a_loaded_leg_joint_rests_at_the_edge_of_the_dead_band():
         error = np.abs(true - nao.lola.positions)
         band = nao.config.servo_dead_band
         legs = [IDX[f'{s}{j}'] for s in 'LR' for j in ('HipPitch', 'KneePitch', 'AnklePitch')]
-        assert np.all(error[legs] <= band + 1e-3)  # + what 15 solver iterations leave
+        assert np.all(error[legs] <= band + 1e-3)  # + what 30 solver iterations leave
     with NaoSim(seed=3, config=NaoSimConfig(joint_position_noise=0.0,
                                             servo_dead_band=0.0)) as stiff:
         stiff.run(1.0)

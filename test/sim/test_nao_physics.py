@@ -17,7 +17,7 @@ def sim():
 
 def test_config_validation_names_the_field():
     with pytest.raises(ValueError, match='physics_dt'):
-        NaoSimConfig(physics_dt=0.002)
+        NaoSimConfig(physics_dt=0.003)
     with pytest.raises(ValueError, match='lola_cycle'):
         NaoSimConfig(physics_dt=0.0007)
     with pytest.raises(ValueError, match='initial_stiffness'):
@@ -25,6 +25,7 @@ def test_config_validation_names_the_field():
     with pytest.raises(ValueError, match='accelerometer_noise'):
         NaoSimConfig(accelerometer_noise=-1.0)
     assert NaoSimConfig(physics_dt=0.0005).substeps == 24
+    assert NaoSimConfig().substeps == 6  # the 2 ms default
 
 
 def test_reset_state(sim):
