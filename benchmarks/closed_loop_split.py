@@ -47,8 +47,13 @@ NODES = {
 
 
 def _instrument(totals):
-    """Wrap every `_on_*`, `_tick`, `_cycle`, ... callback method of the node classes."""
+    """Wrap every `_on_*`, `_tick`, `_cycle`, ... callback method of the node classes.
+
+    A wrapped method called from another one of the same node (the bridge's `_tick` calls its
+    `_cycle`) is counted once, in the outer call: before, the bridge's time was counted twice.
+    """
     import importlib
+    depth = collections.Counter()
     for node, (module, cls_name) in NODES.items():
         cls = getattr(importlib.import_module(module), cls_name)
         for name in list(vars(cls)):
@@ -58,12 +63,16 @@ def _instrument(totals):
             method = getattr(cls, name)
 
             def timed(self, *args, _method=method, _node=node, **kwargs):
+                if depth[_node]:
+                    return _method(self, *args, **kwargs)
+                depth[_node] += 1
                 c0, w0 = time.process_time(), time.perf_counter()
                 try:
                     return _method(self, *args, **kwargs)
                 finally:
                     totals[_node][0] += time.process_time() - c0
                     totals[_node][1] += time.perf_counter() - w0
+                    depth[_node] -= 1
             setattr(cls, name, functools.wraps(method)(timed))
 
 
