@@ -1,8 +1,9 @@
 """Real-time factor of the whole closed loop and its time split per node (a benchmark).
 
 Runs `ismpc walk --plant pybullet` (physics + scenario_player, nao_sim_bridge,
-state_estimator, gait_planner, whole_body + recording) on a scenario and times every callback
-of every node with the process CPU clock (immune to other processes' load) and the wall clock.
+state_estimator, gait_planner, whole_body, walk_visualizer, robot_state + recording) on a
+scenario and times every callback of every node with the process CPU clock (immune to other
+processes' load) and the wall clock.
 The physics runs in the bridge's child process (`physics_process`, the default) in parallel
 with this process: its CPU time is printed on its own line, and the bridge's share here is
 handing commands over, collecting the sample and building its messages (with
@@ -43,6 +44,9 @@ NODES = {
     'gait_planner': ('ismpc_ros.nodes.gait_planner', 'GaitPlannerNode'),
     'whole_body': ('ismpc_ros.nodes.whole_body', 'WholeBodyNode'),
     'scenario_player': ('ismpc_ros.nodes.scenario_player', 'ScenarioPlayerNode'),
+    # the viewer's nodes (issue 13), on timers of their own: before they were in 'other'
+    'walk_visualizer': ('ismpc_ros.nodes.walk_visualizer', 'WalkVisualizerNode'),
+    'robot_state': ('ismpc_ros.nodes.robot_state', 'RobotStateNode'),
 }
 
 
@@ -58,7 +62,7 @@ def _instrument(totals):
         cls = getattr(importlib.import_module(module), cls_name)
         for name in list(vars(cls)):
             if not (name.startswith('_on_') or name in ('_tick', '_cycle', '_publish_command',
-                                                        '_push_timer')):
+                                                        '_push_timer', '_publish')):
                 continue
             method = getattr(cls, name)
 
