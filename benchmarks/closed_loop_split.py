@@ -1,8 +1,9 @@
 """Real-time factor of the whole closed loop and its time split per node (a benchmark).
 
 Runs `ismpc walk --plant pybullet` (physics + scenario_player, nao_sim_bridge,
-state_estimator, gait_planner, whole_body + recording) on a scenario and times every callback
-of every node with the process CPU clock (immune to other processes' load) and the wall clock.
+state_estimator, gait_planner, whole_body, walk_visualizer, robot_state + recording) on a
+scenario and times every callback of every node with the process CPU clock (immune to other
+processes' load) and the wall clock.
 The physics runs in the bridge's child process (`physics_process`, the default) in parallel
 with this process: its CPU time is printed on its own line, and the bridge's share here is
 handing commands over, collecting the sample and building its messages (with
@@ -43,27 +44,39 @@ NODES = {
     'gait_planner': ('ismpc_ros.nodes.gait_planner', 'GaitPlannerNode'),
     'whole_body': ('ismpc_ros.nodes.whole_body', 'WholeBodyNode'),
     'scenario_player': ('ismpc_ros.nodes.scenario_player', 'ScenarioPlayerNode'),
+    # the viewer's nodes (issue 13), on timers of their own: before they were in 'other'
+    'walk_visualizer': ('ismpc_ros.nodes.walk_visualizer', 'WalkVisualizerNode'),
+    'robot_state': ('ismpc_ros.nodes.robot_state', 'RobotStateNode'),
 }
 
 
 def _instrument(totals):
-    """Wrap every `_on_*`, `_tick`, `_cycle`, ... callback method of the node classes."""
+    """Wrap every `_on_*`, `_tick`, `_cycle`, ... callback method of the node classes.
+
+    A wrapped method called from another one of the same node (the bridge's `_tick` calls its
+    `_cycle`) is counted once, in the outer call: before, the bridge's time was counted twice.
+    """
     import importlib
+    depth = collections.Counter()
     for node, (module, cls_name) in NODES.items():
         cls = getattr(importlib.import_module(module), cls_name)
         for name in list(vars(cls)):
             if not (name.startswith('_on_') or name in ('_tick', '_cycle', '_publish_command',
-                                                        '_push_timer')):
+                                                        '_push_timer', '_publish')):
                 continue
             method = getattr(cls, name)
 
             def timed(self, *args, _method=method, _node=node, **kwargs):
+                if depth[_node]:
+                    return _method(self, *args, **kwargs)
+                depth[_node] += 1
                 c0, w0 = time.process_time(), time.perf_counter()
                 try:
                     return _method(self, *args, **kwargs)
                 finally:
                     totals[_node][0] += time.process_time() - c0
                     totals[_node][1] += time.perf_counter() - w0
+                    depth[_node] -= 1
             setattr(cls, name, functools.wraps(method)(timed))
 
 
