@@ -166,7 +166,9 @@ class LolaSensors:
         fsr: (8,) FSR cell loads [kg], in :data:`ismpc_sim_bridge.model.FSR_FIELD_NAMES` order
             (l front_left, front_right, back_left, back_right, then r).
         accelerometer: (3,) specific force in the IMU frame [m/s^2] (+g on z standing).
-        gyroscope: (3,) angular velocity of the torso in the IMU frame [rad/s].
+        gyroscope: (3,) angular velocity of the torso in the IMU frame, its mean over the cycle
+            (the rotation of the cycle over its duration, as an integrating MEMS gyro reports
+            it; see `NaoSim._read`) [rad/s].
         angle: (2,) torso roll and pitch [rad].
         imu_orientation: (4,) orientation of the IMU frame in the world, quaternion (x, y, z, w)
             (noise-free; the real robot does not publish it).
@@ -369,6 +371,23 @@ def dc_motor_torque_limit(current_limit, speed, line_torque, no_load_speed,
 
 def _rotation(quaternion) -> np.ndarray:
     return np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+
+
+def rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The rotation vector theta * u of a rotation matrix (the log map of SO(3)) [rad].
+
+    R = exp([theta u]x) has trace 1 + 2 cos(theta) and R - R^T = 2 sin(theta) [u]x, so
+    theta u = theta / (2 sin(theta)) vee(R - R^T), with theta / sin(theta) -> 1 at 0 (its
+    series, 1 + theta^2 / 6, below 1e-4 rad). Meant for the small rotation of one cycle
+    (theta < pi: near pi the axis is ill-conditioned and not needed here).
+    """
+    r = np.asarray(rotation, dtype=float)
+    cos_theta = min(max(0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0), -1.0), 1.0)
+    theta = math.acos(cos_theta)
+    vee = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    scale = 0.5 * (1.0 + theta * theta / 6.0) if theta < 1e-4 else \
+        0.5 * theta / math.sin(theta)
+    return scale * vee
 
 
 class NaoSim:
@@ -589,6 +608,7 @@ class NaoSim:
         self._fall = FallStatus()
         self._commands_dirty = True
         self._imu_velocity = np.zeros(3)
+        self._torso_rotation = None  # the gyro's previous orientation (none: at rest)
         self._com_velocity = self._com()[1]
         sample = self._read(_CycleAccumulator(), self._imu_velocity, self._com_velocity,
                             dt=self.config.lola_cycle)
@@ -853,7 +873,17 @@ class NaoSim:
         gravity = np.array([0.0, 0.0, -cfg.gravity])
         imu_acc = (imu_velocity - imu_velocity_before) / dt
         accelerometer = rot.T @ (imu_acc - gravity)
-        gyroscope = rot.T @ omega
+        # The gyro reports the cycle's mean body rate, omega_b = log(R_(k-1)^T R_k) / dt
+        # (R_k = R_(k-1) exp([omega_b dt]x)), as the accelerometer reports the cycle's mean
+        # acceleration. A point sample of the rate at the end of the cycle would alias: the
+        # joint commands step once a cycle, so the torso's yaw rate repeats a +-0.017 rad/s
+        # shape every 12 ms, and the end-of-cycle samples of a straight walk averaged
+        # -0.018 rad/s against a true +0.0014 (integrated, 0.43 rad of false yaw in 24 s).
+        if self._torso_rotation is None:
+            gyroscope = rot.T @ omega
+        else:
+            gyroscope = rotation_vector(self._torso_rotation.T @ rot) / dt
+        self._torso_rotation = rot
         roll = math.atan2(rot[2, 1], rot[2, 2])
         pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
         com, com_velocity = self._com()
