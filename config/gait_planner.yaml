@@ -49,8 +49,8 @@
       feedback_delay: 0.04               # [s]
       feedback_deadband_position: 0.003  # [m]
       feedback_bias_time_constant: 1.0   # [s]
-      # the heading of the estimator's odom against the commanded one would turn back a push
-      # that turns the robot on its sole (1.0 with yaw_source: gyro), but the estimator's gyro
-      # yaw drifts by -0.021 rad/s on a straight walk (the true yaw: +0.0017 rad/s), and the
-      # planner then turns the robot to follow it: off until that is fixed (see the README)
-      heading_feedback_gain: 0.0         # [1/s] yaw rate per radian of heading error
+      # the heading of the estimator's odom (its gyro-integrated yaw) against the commanded
+      # one: a push that turns the robot on its sole is turned back at wz_ref + gain x error
+      # (saturated at max_yaw_rate); 2/s brings a diagonal 18 N push's 0.3 rad back within
+      # 2 s (config/scenarios/diagonal_push.yaml; 1/s: 3 s, 3/s: 1.5 s)
+      heading_feedback_gain: 2.0         # [1/s] yaw rate per radian of heading error

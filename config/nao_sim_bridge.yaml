@@ -28,5 +28,7 @@
       joint_position_noise: 0.0002  # [rad] std
       accelerometer_noise: 0.02     # [m/s^2] std
       gyroscope_noise: 0.002        # [rad/s] std
+      gyroscope_bias: [0.0, 0.0, 0.0]  # [rad/s] constant offset (the state estimator measures
+                                       # it while the robot stands still)
       angle_noise: 0.001            # [rad] std
       fsr_noise: 0.005              # [kg] std

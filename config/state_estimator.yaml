@@ -10,9 +10,12 @@
     input_timeout: 0.05        # [s] older imu / sensors/fsr samples: hold the estimate
     urdf: ''                   # empty: the NAO model of ismpc_sim_bridge.model
     estimator:
-      yaw_source: kinematics   # kinematics (support sole keeps its yaw) or gyro (sees a
-                               # sole turning under a push, but drifts by -0.021 rad/s on a
-                               # straight walk: see gait_planner.yaml heading_feedback_gain)
+      yaw_source: gyro         # gyro (integrated: sees a sole turning under a push, which
+                               # gait_planner.yaml's heading_feedback_gain turns back) or
+                               # kinematics (the support sole keeps its yaw: blind to slip)
+      gyro_bias_time_constant: 1.0  # [s] the gyro bias, measured while standing still
+      gyro_still_time: 0.3          # [s] both feet in contact this long = standing
+      gyro_still_rate: 0.03         # [rad/s] an axis faster than this is moving
       velocity_model: lip      # lip (CoM filter with the FSR CoP as input) or constant_velocity
       use_angle: true          # roll/pitch from the imu orientation when it is given
       contact_load: 0.3        # [kg] FSR load of a foot in contact

@@ -76,6 +76,8 @@ class NaoSimConfig:
         joint_position_noise: Standard deviation of the joint encoder noise [rad].
         accelerometer_noise: Standard deviation of the accelerometer noise [m/s^2].
         gyroscope_noise: Standard deviation of the gyroscope noise [rad/s].
+        gyroscope_bias: Constant offset of the gyroscope, IMU axes [rad/s] (0: an ideal
+            gyro; a real one has one, which the state estimator measures while standing).
         angle_noise: Standard deviation of the torso angle noise [rad].
         fsr_noise: Standard deviation of the noise of each FSR cell [kg] (readings stay >= 0).
         fall_tilt: Fall when the torso tilt (angle of its z axis from vertical) exceeds this [rad].
@@ -103,6 +105,7 @@ class NaoSimConfig:
     joint_position_noise: float = 2e-4
     accelerometer_noise: float = 0.02
     gyroscope_noise: float = 0.002
+    gyroscope_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
     angle_noise: float = 0.001
     fsr_noise: float = 0.005
     fall_tilt: float = 0.5
@@ -139,6 +142,10 @@ class NaoSimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name}: must be finite and >= 0, got {value}')
+        if len(self.gyroscope_bias) != 3 or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) for v in self.gyroscope_bias):
+            raise ValueError(f'gyroscope_bias: must be three finite numbers [rad/s], got '
+                             f'{self.gyroscope_bias!r}')
         if not 0.0 < self.fall_tilt < math.pi:
             raise ValueError(f'fall_tilt: must be in (0, pi) rad, got {self.fall_tilt}')
         if not 0.0 < self.fall_height_fraction < 1.0:
@@ -897,7 +904,8 @@ class NaoSim:
             joint_efforts=tau,
             fsr=np.maximum(fsr + rng.normal(0.0, cfg.fsr_noise, 8) * (fsr > 0.0), 0.0),
             accelerometer=accelerometer + rng.normal(0.0, cfg.accelerometer_noise, 3),
-            gyroscope=gyroscope + rng.normal(0.0, cfg.gyroscope_noise, 3),
+            gyroscope=gyroscope + np.asarray(cfg.gyroscope_bias)
+            + rng.normal(0.0, cfg.gyroscope_noise, 3),
             angle=np.array([roll, pitch]) + rng.normal(0.0, cfg.angle_noise, 2),
             imu_orientation=np.array(torso_orn),
         )

@@ -7,7 +7,13 @@ Kinematic odometry anchored at the support foot:
   `angle` when given, else a complementary filter of gyro and accelerometer); yaw psi
   from the kinematics (default: the support sole keeps its anchored yaw, psi = psi_anchor -
   yaw(Ry(theta) Rx(phi) R_sole_in_torso), exact since a left factor Rz adds to the yaw) or
-  integrated from the gyro;
+  integrated from the gyro (which sees a sole turning under a push, the kinematics cannot);
+- gyro bias b: while the robot stands (both feet in contact for `gyro_still_time`) the gyro
+  measures its bias alone, on each axis whose w - b is below `gyro_still_rate` (the yaw
+  axis always: no turn on two feet without a slip; pitch and roll only between the ankles'
+  sway), so b_k = b_(k-1) + a (w_k - b_(k-1)), a = dt / (tau + dt)
+  (`gyro_bias_time_constant` tau); every use of the gyro takes w - b. Walking, b is held: a
+  walk's double support is far shorter than `gyro_still_time`, and its rates are not bias;
 - torso position p = p_anchor - R p_sole_in_torso (the support sole does not move);
 - CoM c = p + R c_in_torso (whole-body CoM from the joint positions);
 - when the FSR support detection switches foot, the new support sole's pose is computed from the
@@ -84,6 +90,12 @@ class EstimatorConfig:
             the IMU - kinematic offset low-passed with this time constant [s]; 0 = IMU only.
         fsr_cells_in_sole: (x, y) of the 8 FSR cells in their sole frames [m], FSR field order
             (left front-left, front-right, back-left, back-right, then right).
+        gyro_bias_time_constant: the gyro bias is the gyro low-passed with this time constant
+            while the robot stands still [s]; 0 = no bias estimate (the gyro is taken as is).
+        gyro_still_time: standing means both feet in contact for at least this long [s] (a
+            walk's double support, 0.05 s, never is).
+        gyro_still_rate: an axis whose bias-corrected rate exceeds this is moving, not biased
+            (a standing robot swaying or pushed), and is not calibrated then [rad/s].
     """
 
     yaw_source: str = 'kinematics'
@@ -104,6 +116,9 @@ class EstimatorConfig:
     gravity: float = GRAVITY
     tilt_fusion_time_constant: float = 0.3
     fsr_cells_in_sole: tuple[tuple[float, float], ...] = NAO_FSR_CELLS_IN_SOLE
+    gyro_bias_time_constant: float = 1.0
+    gyro_still_time: float = 0.3
+    gyro_still_rate: float = 0.03
 
     def __post_init__(self):
         if self.velocity_model not in ('lip', 'constant_velocity'):
@@ -135,6 +150,14 @@ class EstimatorConfig:
         for name in ('ground_height', 'initial_yaw'):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(name, 'must be finite')
+        for name in ('gyro_bias_time_constant', 'gyro_still_time'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ConfigError(name, f'must be a finite number >= 0, got {value!r}')
+        if not (isinstance(self.gyro_still_rate, (int, float))
+                and math.isfinite(self.gyro_still_rate) and self.gyro_still_rate > 0.0):
+            raise ConfigError('gyro_still_rate', f'must be a finite number > 0, got '
+                              f'{self.gyro_still_rate!r}')
 
 
 @dataclass(frozen=True)
@@ -279,6 +302,15 @@ class StateEstimator:
         self._other_yaw_sum = 0.0  # [rad]
         self._other_count = 0
         self._tilt_offset: np.ndarray | None = None  # IMU - kinematic (roll, pitch) [rad]
+        # the gyro's bias (a sensor property: kept across reset()) and how long the robot
+        # has stood still
+        self._gyro_bias = np.zeros(3)  # [rad/s]
+        self._still_time = 0.0  # [s]
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The gyro bias estimated while standing still, torso axes [rad/s] (a copy)."""
+        return self._gyro_bias.copy()
 
     @property
     def output(self) -> EstimatorOutput | None:
@@ -358,8 +390,11 @@ class StateEstimator:
             dt = 0.0
         self._time = time
 
+        raw_gyro = gyro
+        gyro = raw_gyro - self._gyro_bias
         self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)
         support = self._support.update(fsr)
+        self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
         left_in_torso, right_in_torso, com_in_torso = self.kinematics.soles_and_com_in_torso(
             joints)
         soles = {Side.LEFT: left_in_torso, Side.RIGHT: right_in_torso}
@@ -503,6 +538,21 @@ class StateEstimator:
         yaw = math.atan2(world[1, 0], world[0, 0])
         return _Anchor(side, np.array([position[0], position[1], self.config.ground_height]),
                        yaw)
+
+    def _calibrate_gyro(self, raw_gyro: np.ndarray, support, dt: float) -> None:
+        """Bias estimate while standing still (module docstring): b += a (w - b)."""
+        cfg = self.config
+        standing = support.left_contact and support.right_contact
+        self._still_time = self._still_time + dt if standing else 0.0
+        if cfg.gyro_bias_time_constant <= 0.0 or dt <= 0.0 \
+                or self._still_time < cfg.gyro_still_time:
+            return
+        # per axis: a standing robot still sways in pitch and roll on its ankles, which
+        # must not stop the yaw axis (that cannot turn on two feet without slipping)
+        residual = raw_gyro - self._gyro_bias
+        quiet = np.abs(residual) < cfg.gyro_still_rate
+        alpha = dt / (cfg.gyro_bias_time_constant + dt)
+        self._gyro_bias = self._gyro_bias + alpha * np.where(quiet, residual, 0.0)
 
     def _yaw_rate(self, gyro: np.ndarray) -> float:
         """Z-Y-X Euler yaw rate from body rates: psi_dot = (sin(phi) w_y + cos(phi) w_z)

@@ -236,6 +236,76 @@ def test_gyro_yaw_matches_kinematic_yaw(robot, walk):
     assert np.max(error[10:]) < 0.01
 
 
+def _biased(samples, bias, rng, stand_samples):
+    """`stand_samples` standing samples (the first sample's pose, at rest) and then the walk,
+    every gyro reading offset by `bias`."""
+    first = samples[0]
+    stand = [dataclasses.replace(first, gyroscope=bias + rng.normal(0.0, 0.01, 3))
+             for _ in range(stand_samples)]
+    return stand + [dataclasses.replace(s, gyroscope=s.gyroscope + bias) for s in samples]
+
+
+def _yaws(outputs):
+    return np.unwrap([rpy_of(rotation_of_quaternion(o.torso_orientation))[2] for o in outputs])
+
+
+def test_gyro_bias_is_measured_standing_and_removed_from_the_yaw(robot, walk):
+    """A gyro offset, measured in 3 s of standing, no longer turns the gyro yaw walking."""
+    samples, _, _, torso_truth, _ = walk
+    bias = np.array([0.004, -0.006, 0.01])  # [rad/s]
+    stand = 250  # 3 s
+    biased = _biased(samples, bias, np.random.default_rng(7), stand)
+    torso = [torso_truth[0]] * stand + list(torso_truth)
+    true_yaw = np.unwrap([rpy_of(rotation)[2] for _, rotation in torso])
+    drift = {}
+    for tau in (1.0, 0.0):
+        config = EstimatorConfig(yaw_source='gyro', gyro_bias_time_constant=tau)
+        first_position, first_rotation = torso[0]
+        estimator = StateEstimator(robot, dataclasses.replace(
+            config, initial_torso_xy=tuple(first_position[:2]),
+            initial_yaw=rpy_of(first_rotation)[2]))
+        outputs = [estimator.update(sample, k * DT) for k, sample in enumerate(biased)]
+        assert all(o.valid for o in outputs)
+        error = _yaws(outputs) - true_yaw
+        drift[tau] = abs(error[-1] - error[stand])  # [rad] over the walk
+        if tau > 0.0:
+            # 2.7 time constants of standing leave 7 % of the yaw axis' bias (measured:
+            # 0.0097 of 0.01); roll and pitch also calibrate in the scripted gait's 0.6 s
+            # weight shifts, on a swaying torso (measured: 0.0053 of 0.004, -0.0052 of -0.006)
+            assert abs(estimator.gyro_bias[2] - bias[2]) < 0.001
+            np.testing.assert_allclose(estimator.gyro_bias[:2], bias[:2], atol=0.003)
+    walk_time = len(samples) * DT
+    # uncalibrated, the yaw turns at the bias rate; calibrated, at what is left of it
+    assert drift[0.0] > 0.8 * bias[2] * walk_time
+    assert drift[1.0] < 0.1 * drift[0.0]
+
+
+def test_gyro_bias_is_held_on_one_foot(robot, walk):
+    """No calibration outside standing: a single support's rates are motion, not bias."""
+    samples, _, _, _, phases = walk
+    estimator = StateEstimator(robot, EstimatorConfig(yaw_source='gyro'))
+    bias = np.array([0.0, 0.0, 0.01])
+    for k, sample in enumerate(_biased(samples[:1], bias, np.random.default_rng(8), 250)):
+        estimator.update(sample, k * DT)
+    calibrated = estimator.gyro_bias
+    assert abs(calibrated[2] - 0.01) < 0.0015
+    single = [s for s, phase in zip(samples, phases) if phase is Phase.LEFT_STANCE][:20]
+    assert len(single) == 20
+    # a steady single support (the same sample), the gyro reading a yaw rate beside the bias
+    t = 251 * DT
+    for sample in [single[0]] * 100:
+        t += DT
+        estimator.update(dataclasses.replace(sample, gyroscope=bias + [0.0, 0.0, 0.02]), t)
+    np.testing.assert_array_equal(estimator.gyro_bias, calibrated)
+
+
+def test_gyro_bias_options_are_validated():
+    for name, value in (('gyro_bias_time_constant', -1.0), ('gyro_still_time', math.nan),
+                        ('gyro_still_rate', 0.0)):
+        with pytest.raises(ValueError, match=name):
+            EstimatorConfig(**{name: value})
+
+
 def test_estimate_is_continuous_across_support_switches(robot, walk):
     samples, _, _, torso_truth, _ = walk
     outputs = _estimate(robot, samples, torso_truth)

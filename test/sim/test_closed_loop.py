@@ -4,6 +4,8 @@ Through `ismpc walk` (run_walk), read from the bag as a user would:
 - on the PyBullet NAO, a lateral push in single support moves the next planned footstep
   (the planner plans from walk/com_state, config/gait_planner.yaml's disturbance feedback);
 - the backwards limit and the combined command at 80 % of the limits walk 10 s and stop;
+- after a diagonal push that turns the robot on its sole, the heading feedback brings the
+  world-frame velocity back to the command within 3 s;
 - on the LIP plant, the paper's full feedback recovers a lateral push; without feedback the
   plant runs away from the plan, push or not (the LIP is unstable). (The robot's disturbance
   feedback is not for a plant that integrates the ZMP itself: its reference correction does
@@ -11,10 +13,12 @@ Through `ismpc walk` (run_walk), read from the bag as a user would:
 """
 
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from ismpc_core.scenario import Command, Push, Scenario
+from ismpc_core.scenario import Command, Push, Scenario, load_scenario
 from ismpc_core.types import VelocityReference
 from ismpc_ros import analysis
 from ismpc_ros.walk import run_walk
@@ -112,3 +116,52 @@ def test_without_feedback_the_lip_plant_runs_away_from_the_plan(tmp_path):
     summary, _ = _walk(tmp_path, 'off', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
                                          (6.0, (0.0, 0.0, 0.0))], 8.0, planner=OFF, plant='lip')
     assert summary['fell']
+
+
+def _world_windows(run, t_from, width=0.5):
+    """(t, vx, vy, wz) of the true CoM and torso yaw, world frame, per `width` window from
+    t_from to the end (a window of two steps averages the gait's sway out)."""
+    com, yaw = run.true_com, run.true_yaw
+    headings = np.unwrap(yaw.values['yaw'])
+    rows = []
+    for t0 in np.arange(t_from, com.t[-1] - width + 1e-9, width):
+        i, j = np.searchsorted(com.t, [t0, t0 + width])
+        a, b = np.searchsorted(yaw.t, [t0, t0 + width])
+        v = (com.values['position'][j - 1, :2] - com.values['position'][i, :2]) / (
+            com.t[j - 1] - com.t[i])
+        rows.append((t0, v[0], v[1], (headings[b - 1] - headings[a]) / (yaw.t[b - 1] - yaw.t[a])))
+    return rows
+
+
+@pytest.fixture(scope='module')
+def diagonal_push():
+    return load_scenario(Path(__file__).parents[2] / 'config' / 'scenarios'
+                         / 'diagonal_push.yaml')
+
+
+def test_after_a_diagonal_push_the_heading_comes_back_within_3_s(tmp_path, diagonal_push):
+    """Issue 10, item 4: 18 N along (+x, +y) turns the robot on its sole; the planner turns it
+    back to the commanded heading (gait_planner.yaml heading_feedback_gain, on the
+    estimator's gyro yaw), so that 3 s after the push the world-frame velocity is the
+    command's, (0.08, 0, 0), within 20 % or 0.02 on each of vx, vy and wz."""
+    push = diagonal_push.pushes[0]
+    command = diagonal_push.reference_at(push.t)
+    summary, run = _walk(tmp_path, 'heading', [(c.t, (c.reference.vx, c.reference.vy,
+                                                      c.reference.wz))
+                                               for c in diagonal_push.commands],
+                         diagonal_push.duration, pushes=diagonal_push.pushes)
+    assert not summary['fell']
+    windows = _world_windows(run, push.t + 3.0)
+    assert len(windows) >= 3
+    for t0, vx, vy, wz in windows:
+        for measured, commanded in ((vx, command.vx), (vy, command.vy), (wz, command.wz)):
+            assert abs(measured - commanded) <= max(0.2 * abs(commanded), 0.02), (t0, vx, vy, wz)
+    assert abs(np.unwrap(run.true_yaw.values['yaw'])[-1]) < 0.05  # [rad] measured 0.004
+    # without the heading feedback the push's turn stays (measured 0.31 rad)
+    summary, run = _walk(tmp_path, 'no_heading', [(c.t, (c.reference.vx, c.reference.vy,
+                                                         c.reference.wz))
+                                                  for c in diagonal_push.commands],
+                         diagonal_push.duration, pushes=diagonal_push.pushes,
+                         planner={'heading_feedback_gain': 0.0})
+    assert not summary['fell']
+    assert abs(np.unwrap(run.true_yaw.values['yaw'])[-1]) > 0.2

@@ -49,12 +49,45 @@ def _window_velocity(run, start, end):
 
 
 @pytest.fixture(scope='module')
-def walk_and_stop(tmp_path_factory):
+def walk_and_stop_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp('walk_and_stop')
     scenario = _scenario(9.0, [(0.0, 0.0, 0.0, 0.0), (1.0, 0.08, 0.0, 0.0),
                                (6.0, 0.0, 0.0, 0.0)])
     summary = run_walk(scenario, out, plant='pybullet', plots=False)
+    return summary, out
+
+
+@pytest.fixture(scope='module')
+def walk_and_stop(walk_and_stop_dir):
+    summary, out = walk_and_stop_dir
     return summary, analysis.read_run(out / 'bag')
+
+
+def test_the_gyro_integrates_to_the_true_yaw(walk_and_stop_dir):
+    """The sim's gyro is the cycle's mean rate: integrated, it turns as the torso does, and
+    so does the estimator's gyro yaw (odom). (End-of-cycle point samples aliased the
+    per-cycle joint commands into a -0.018 rad/s bias: 0.16 rad over this walk.)"""
+    from rosbags.highlevel import AnyReader
+
+    from ismpc_ros import msgs
+
+    _, out = walk_and_stop_dir
+    rates, truth, odom = [], [], []
+    with AnyReader([out / 'bag'], default_typestore=msgs.typestore()) as reader:
+        wanted = {'/imu': rates, '/sim/ground_truth/odom': truth, '/odom': odom}
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for connection, stamp, raw in reader.messages(connections=connections):
+            message = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == '/imu':
+                rates.append((stamp * 1e-9, message.angular_velocity.z))
+            else:
+                wanted[connection.topic].append(
+                    (stamp * 1e-9, analysis.quaternion_to_yaw(message.pose.pose.orientation)))
+    rates, truth, odom = (np.array(x) for x in (rates, truth, odom))
+    integrated = np.sum(np.diff(rates[:, 0]) * rates[1:, 1])
+    true_turn = np.unwrap(truth[:, 1])[-1] - truth[0, 1]
+    assert abs(integrated - true_turn) < 0.01  # [rad] over 9 s (measured 0.0006 on 24 s)
+    assert abs(np.unwrap(odom[:, 1])[-1] - np.unwrap(truth[:, 1])[-1]) < 0.01
 
 
 def test_walks_without_falling_at_the_commanded_speed(walk_and_stop):
