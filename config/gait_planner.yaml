@@ -50,7 +50,8 @@
       feedback_deadband_position: 0.003  # [m]
       feedback_bias_time_constant: 1.0   # [s]
       # the heading of the estimator's odom (its gyro-integrated yaw) against the commanded
-      # one: a push that turns the robot on its sole is turned back at wz_ref + gain x error
-      # (saturated at max_yaw_rate); 2/s brings a diagonal 18 N push's 0.3 rad back within
-      # 2 s (config/scenarios/diagonal_push.yaml; 1/s: 3 s, 3/s: 1.5 s)
-      heading_feedback_gain: 2.0         # [1/s] yaw rate per radian of heading error
+      # one, averaged over a gait cycle (the torso's yaw sways with every step): a push that
+      # turns the robot on its sole is turned back at wz_ref + gain x error (saturated at
+      # max_yaw_rate); 1.5/s brings a diagonal 18 N push's 0.3 rad back within 2 s, without
+      # overshoot (config/scenarios/diagonal_push.yaml; 1/s: 2.5 s; 2/s overshoots)
+      heading_feedback_gain: 1.5         # [1/s] yaw rate per radian of heading error

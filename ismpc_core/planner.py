@@ -507,6 +507,9 @@ class GaitPlanner:
         # disturbance feedback: the state planned from at each of the last ticks, and the
         # correction applied at each (see _state)
         self._planned_states = collections.deque(maxlen=max(self.n_feedback_delay, 1))
+        # heading feedback: the errors of the last gait cycle (see _correct_heading)
+        self._heading_errors = collections.deque(
+            maxlen=max(int(round(2.0 * config.step_duration / dt)), 1))
         self.reset(0.0, np.zeros(2))
 
     # ------------------------------------------------------------------ state
@@ -546,6 +549,7 @@ class GaitPlanner:
         self._last_state = None
         self._velocity_integral = np.zeros(2)
         self._commanded_heading = float(yaw)  # [rad] yaw plus the integral of the command
+        self._heading_errors.clear()  # the last gait cycle's heading errors [rad]
         self._zmp_history.clear()
         self._planned_states.clear()
         self._offset = np.zeros((2, 2))
@@ -649,10 +653,18 @@ class GaitPlanner:
         The commanded heading integrates the yaw-rate command, psi_c,k+1 = psi_c,k + delta
         wz_ref (from the reset's yaw). A push that turns the robot on its support sole (slip,
         which the plan cannot see) leaves the measured heading psi behind psi_c; the plan then
-        turns at wz_ref + k_psi dz(wrap(psi_c - psi)), saturated at max_yaw_rate (dz: the dead
-        band `heading_feedback_deadband`, the gait's own yaw sway), until the robot
-        faces where it was told to, so that the commanded velocity holds in the world frame.
-        Only while walking; standing, psi_c follows psi (nothing to correct).
+        turns at wz_ref + k_psi dz(e_k), saturated at max_yaw_rate (dz: the dead band
+        `heading_feedback_deadband`), until the robot faces where it was told to, so that the
+        commanded velocity holds in the world frame. Only while walking; standing, psi_c
+        follows psi (nothing to correct).
+
+        e_k is the mean of wrap(psi_c,i - psi_i) over the last gait cycle (two steps,
+        2 T_step / delta ticks; fewer just after the walk starts): the torso's yaw sways
+        back and forth with every step, and fed back tick by tick, that sway (+-0.02 rad on
+        the NAO) alternated the footsteps' yaws, which shifted every other footstep by
+        +-4 mm along the walk (a limp: 0.024 / 0.016 m steps for 0.02). Over a whole cycle
+        the sway averages out; a turn's lag does not enter, since psi_c and psi are taken at
+        the same ticks. The mean lags a step change by half a cycle (0.25 s on the NAO).
         """
         c = self.config
         heading = getattr(observation, 'heading', None)
@@ -667,8 +679,10 @@ class GaitPlanner:
             return ref
         if not walk:
             self._commanded_heading = heading
+            self._heading_errors.clear()
             return ref
-        error = float(wrap_angle(self._commanded_heading - heading))
+        self._heading_errors.append(float(wrap_angle(self._commanded_heading - heading)))
+        error = math.fsum(self._heading_errors) / len(self._heading_errors)
         band = c.heading_feedback_deadband
         error = math.copysign(max(abs(error) - band, 0.0), error)
         self._commanded_heading = float(wrap_angle(self._commanded_heading + self.dt * ref.wz))

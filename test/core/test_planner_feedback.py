@@ -1,5 +1,7 @@
 """The planner's disturbance feedback (feedback_mode 'disturbance') and its velocity limits."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -130,3 +132,27 @@ def test_a_non_finite_heading_is_reported_and_ignored():
     out, planner = _turn_rate(GaitPlannerConfig(heading_feedback_gain=1.0), float('nan'))
     assert 'heading not finite' in out.message
     assert abs(planner.heading) < 1e-9
+
+
+def test_the_heading_error_is_averaged_over_a_gait_cycle():
+    """The torso's yaw sways with every step: a sway at the gait period is not fed back (tick
+    by tick it turned the planned footsteps one way and then the other), a lasting error is."""
+    config = GaitPlannerConfig(heading_feedback_gain=1.0)
+    cycle = 2.0 * config.step_duration  # [s]
+
+    def turn_planned(heading_at):
+        """Largest yaw spread of the planned footsteps of a tick over the last 150 ticks."""
+        planner = GaitPlanner(config)
+        planner.reset(0.0, np.zeros(2))
+        spread = []
+        for k in range(300):
+            t = k * DT
+            out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), WALK,
+                                                  heading=heading_at(t)), t)
+            spread.append(np.ptp([s.yaw for s in out.footsteps]))
+        return max(spread[150:])
+
+    # measured: 0 with the cycle's average, 0.021 rad fed back tick by tick; a lasting
+    # 0.02 rad error turns the plan, 0.024 rad over the horizon's footsteps
+    assert turn_planned(lambda t: 0.02 * math.sin(2.0 * math.pi * t / cycle + 1.0)) < 1e-3
+    assert turn_planned(lambda t: 0.02) > 0.01
