@@ -125,6 +125,11 @@ TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 
 
+def _dead_zone(x, band: float) -> np.ndarray:
+    """dz_beta(x) = sign(x) max(|x| - beta, 0), per component."""
+    return np.sign(x) * np.maximum(np.abs(x) - band, 0.0)
+
+
 def _param(default, description, minimum=None, maximum=None):
     return field(default=default, metadata={'description': description, 'minimum': minimum,
                                             'maximum': maximum})
@@ -199,6 +204,13 @@ class GaitPlannerConfig:
     feedback_deadband_velocity: float = _param(0.0, 'disturbance mode: CoM velocity '
                                                'deviations below this are noise [m/s]',
                                                0.0, 5.0)
+    state_feedback_dcm: float = _param(0.0, 'disturbance mode: gain on the deviation of the '
+                                       'measured divergent component (DCM, x + xdot / omega) '
+                                       'from the planned one, fed back into the DCM alone (the '
+                                       'convergent component x - xdot / omega kept as planned)',
+                                       0.0, 1.0)
+    feedback_deadband_dcm: float = _param(0.0, 'disturbance mode: DCM deviations below this are '
+                                          'noise [m]', 0.0, 0.5)
     heading_feedback_gain: float = _param(0.0, 'yaw-rate correction per radian of the '
                                           'measured heading behind the commanded one (0 = '
                                           'off; the observation must carry a heading) [1/s]',
@@ -965,9 +977,15 @@ class GaitPlanner:
         bands = (c.feedback_deadband_position, c.feedback_deadband_velocity)
         gains = (c.state_feedback_position, c.state_feedback_velocity)
         for row in range(2):
-            d = deviation[row]
-            d = np.sign(d) * np.maximum(np.abs(d) - bands[row], 0.0)
-            self._offset[row] = gains[row] * d
+            self._offset[row] = gains[row] * _dead_zone(deviation[row], bands[row])
+        if c.state_feedback_dcm > 0.0:
+            # divergent component only: e_xi = K_xi dz(d_c + d_v / omega) split so that the
+            # planned DCM moves by e_xi and the convergent component x - xdot / omega not:
+            # (e_c, e_v) = (e_xi / 2, omega e_xi / 2)
+            dcm = _dead_zone(deviation[0] + deviation[1] / self.omega, c.feedback_deadband_dcm)
+            e_dcm = c.state_feedback_dcm * dcm
+            self._offset[0] += 0.5 * e_dcm
+            self._offset[1] += 0.5 * self.omega * e_dcm
         used[:2] = predicted[:2] + self._offset
         return used, notes
 

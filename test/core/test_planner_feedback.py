@@ -68,6 +68,43 @@ def test_a_lasting_displacement_moves_the_footsteps_but_not_the_tracked_referenc
     assert drift < 0.01
 
 
+def _states_with_and_without(config, extra_velocity, ticks=60):
+    """The QP's start state at tick `ticks` of a robot that follows com_ref three ticks late,
+    with and without `extra_velocity` [m/s] added to that tick's measured velocity (two
+    planners walked alike: the walk is deterministic)."""
+    states = []
+    for extra in (np.zeros(2), np.asarray(extra_velocity)):
+        planner = GaitPlanner(config)
+        planner.reset(0.0, np.zeros(2))
+        outputs = []
+        for k in range(ticks):
+            lagged = outputs[-4] if len(outputs) >= 4 else None
+            com, vel = _follow()(k, lagged)
+            outputs.append(planner.step(PlannerObservation(com, vel, WALK), k * DT))
+        com, vel = _follow()(ticks, outputs[-4])
+        state, _ = planner._state(PlannerObservation(com, vel + extra, WALK), ticks * DT)
+        states.append(state)
+    return states[0], states[1], planner.omega
+
+
+def test_the_divergent_component_is_fed_back_alone():
+    # a measured velocity 0.2 m/s above the planned one is a DCM 0.2 / omega ahead; gain 0.5
+    # beyond a 10 mm dead band moves the planned DCM by 0.5 (0.2 / omega - 0.01) and leaves
+    # the convergent component x - xdot / omega as planned
+    config = GaitPlannerConfig(feedback_mode='disturbance', state_feedback_position=0.0,
+                               state_feedback_velocity=0.0, state_feedback_dcm=0.5,
+                               feedback_deadband_dcm=0.01, feedback_delay=0.03)
+    plain, pushed, omega = _states_with_and_without(config, (0.0, 0.2))
+    shift = pushed - plain
+    expected = 0.5 * (0.2 / omega - 0.01)
+    assert shift[0, 1] + shift[1, 1] / omega == pytest.approx(expected, rel=1e-9)
+    assert shift[0, 1] - shift[1, 1] / omega == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_array_equal(shift[:, 0], 0.0)  # nothing along x
+    # inside the dead band: nothing
+    plain, small, _ = _states_with_and_without(config, (0.0, 0.9 * 0.01 * omega))
+    np.testing.assert_array_equal(small, plain)
+
+
 def test_the_paper_loop_is_unchanged_in_state_mode():
     config = GaitPlannerConfig()
     assert config.feedback_mode == 'state'
@@ -82,6 +119,8 @@ def test_the_paper_loop_is_unchanged_in_state_mode():
 @pytest.mark.parametrize('field, value', [('feedback_mode', 'observer'),
                                           ('feedback_delay', -0.01),
                                           ('feedback_deadband_position', -1.0),
+                                          ('state_feedback_dcm', 1.5),
+                                          ('feedback_deadband_dcm', -0.01),
                                           ('max_backward_velocity', -0.1)])
 def test_bad_feedback_settings_are_refused_naming_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
