@@ -36,12 +36,15 @@ import math
 import multiprocessing
 import os
 from pathlib import Path
+import pickle
 import tempfile
 
 import numpy as np
+import yaml
 
+from ismpc_core.geometry import convex_hull
 from ismpc_core.scenario import Command, Push, Scenario
-from ismpc_core.types import VelocityReference
+from ismpc_core.types import PlannerStatus, VelocityReference
 from ismpc_ros import analysis, msgs
 from ismpc_ros.sweep_push_map import PushCell, bisect_limits
 from ismpc_ros.walk import run_walk
@@ -61,6 +64,8 @@ LIMITS = (0.2, 0.1, 0.6)  # [m/s, m/s, rad/s]
 HOLD = 10.0  # [s] each command
 SATURATION_TORQUE = 0.95  # fraction of the effort limit
 SATURATION_RANGE = 0.02  # [rad] from a joint limit
+JOINT_WINDOW_END = 0.1  # [s] before a fall (which saturates every joint itself)
+COP_EDGE = 0.003  # [m] a true CoP this close to the support polygon's edge is at the edge
 
 
 def _speed_commands():
@@ -153,18 +158,145 @@ def push_vector(direction: str, phase: str, force: float) -> tuple[float, float,
             'away_from_swing': (0.0, -swing * force, 0.0)}[direction]
 
 
-def push_survived(direction: str, phase: str, force: float, feedback: str) -> bool:
+def push_scenario(direction: str, phase: str, force: float, planner: dict) -> Scenario:
+    """Walk at WALK_SPEED from 0.5 s, the push in `phase` (none if force is 0)."""
     start, _ = PHASES[phase]
-    scenario = Scenario(duration=start + 2.5,
-                        commands=(Command(0.0, VelocityReference()),
-                                  Command(0.5, VelocityReference(WALK_SPEED))),
-                        pushes=(Push(start, push_vector(direction, phase, force),
-                                     PUSH_DURATION),),
-                        planner=dict(FEEDBACK[feedback]), name='push')
-    summary, _, _ = _run(scenario)
-    outcome = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'survived'
-    print(f'    {force:5.1f} N: {outcome}', flush=True)
-    return not summary['fell']
+    pushes = (Push(start, push_vector(direction, phase, force), PUSH_DURATION),) \
+        if force > 0.0 else ()
+    return Scenario(duration=start + 2.5,
+                    commands=(Command(0.0, VelocityReference()),
+                              Command(0.5, VelocityReference(WALK_SPEED))),
+                    pushes=pushes, planner=dict(planner), name='push')
+
+
+def footstep_change(plans, reference, t_from: float, t_to: float) -> float:
+    """Largest distance [m] between the next planned footstep (the first not on the ground)
+    of two runs' plans over [t_from, t_to], same foot and touchdown (the closed-loop test's
+    measure, test/sim/test_closed_loop.py)."""
+    def next_step(plan):
+        _, phase, steps = plan
+        on_ground = 2 if phase == 2 else 1
+        return steps[on_ground] if len(steps) > on_ground else None
+
+    times = [p[0] for p in reference]
+    largest = 0.0
+    for plan in plans:
+        if not t_from <= plan[0] <= t_to:
+            continue
+        i = int(np.searchsorted(times, plan[0] - 1e-9))
+        if i >= len(reference):
+            break
+        step, other = next_step(plan), next_step(reference[i])
+        if step is None or other is None:
+            continue
+        if step[0] == other[0] and abs(step[4] - other[4]) < 1e-3:
+            largest = max(largest, math.hypot(step[1] - other[1], step[2] - other[2]))
+    return largest
+
+
+def _edge_distance(point, feet) -> float:
+    """Signed distance [m] of a point from the support polygon's nearest edge line
+    (negative inside; the largest signed distance to the edges' lines)."""
+    hull = convex_hull(np.vstack([analysis.foot_corners(f[1], f[2], f[3]) for f in feet]))
+    p = np.asarray(point, dtype=float)[:2]
+    worst = -math.inf
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        edge = b - a
+        normal = np.array([edge[1], -edge[0]]) / max(float(np.linalg.norm(edge)), 1e-15)
+        worst = max(worst, float(normal @ (p - a)))
+    return worst
+
+
+def fall_diagnosis(bag, run, summary, push_start: float, reference_plans) -> dict:
+    """What a fallen push walk did between the push and the fall.
+
+    Returns:
+        {'footstep_change': [m] largest move of the next planned footstep against the same
+        walk unpushed, within 0.3 s of the push and up to the fall (None without a reference),
+        'recovery_ticks' / 'fallback_ticks': planner ticks with status INACCURATE (recovery
+        plan: nominal QP infeasible) / FALLBACK (no QP solved),
+        'cop_at_edge': fraction of the true CoP samples within COP_EDGE of the true support
+        polygon's edge or beyond, 'saturation': joint_saturation's worst joint, (name, torque
+        fraction, range fraction, largest |torque| / limit), up to JOINT_WINDOW_END before the
+        fall (at least over the push)}.
+    """
+    fall = summary['fall_time'] if summary['fell'] else push_start + 2.0
+    result = {'footstep_change': None, 'recovery_ticks': 0, 'fallback_ticks': 0,
+              'cop_at_edge': None, 'saturation': None}
+    if reference_plans is not None:
+        result['footstep_change'] = footstep_change(run.plans, reference_plans, push_start,
+                                                    min(push_start + 0.3, fall))
+    if run.status is not None:
+        t = np.asarray(run.status.t)
+        status = np.asarray(run.status.values['status'])[(t >= push_start) & (t <= fall)]
+        result['recovery_ticks'] = int(np.sum(status == PlannerStatus.INACCURATE))
+        result['fallback_ticks'] = int(np.sum(status == PlannerStatus.FALLBACK))
+    if run.cop is not None and run.true_feet is not None and len(run.true_feet):
+        near, total = 0, 0
+        for t, point in zip(run.cop.t, run.cop.values['point']):
+            if not push_start <= t <= fall - 0.05:
+                continue
+            feet = analysis.true_support_feet(run, float(t))
+            if not feet:
+                continue
+            total += 1
+            near += _edge_distance(point, feet) >= -COP_EDGE
+        result['cop_at_edge'] = near / total if total else None
+    saturation = joint_saturation(bag, push_start, max(fall - JOINT_WINDOW_END,
+                                                       push_start + PUSH_DURATION))
+    if saturation:
+        name, (torque, at_range, largest) = max(saturation.items(),
+                                                key=lambda kv: max(kv[1][0], kv[1][1]))
+        result['saturation'] = (name, torque, at_range, largest)
+    return result
+
+
+def diagnosis_text(d: dict) -> str:
+    parts = []
+    if d['footstep_change'] is not None:
+        parts.append(f'next footstep moved {d["footstep_change"] * 1e3:.1f} mm')
+    parts.append(f'recovery {d["recovery_ticks"]} / fallback {d["fallback_ticks"]} ticks')
+    if d['cop_at_edge'] is not None:
+        parts.append(f'CoP at the edge {d["cop_at_edge"]:.0%}')
+    if d['saturation'] is not None:
+        name, torque, at_range, largest = d['saturation']
+        parts.append(f'{name} torque-saturated {torque:.0%} (max {largest:.2f}), at range '
+                     f'{at_range:.0%}')
+    return ', '.join(parts)
+
+
+def push_outcome(direction: str, phase: str, force: float, planner: dict,
+                 reference_plans=None) -> tuple[bool, dict | None]:
+    """(survived, the fall's diagnosis or None) of one pushed walk."""
+    start, _ = PHASES[phase]
+    with tempfile.TemporaryDirectory() as out:
+        summary = run_walk(push_scenario(direction, phase, force, planner), out,
+                           plant='pybullet', plots=False)
+        diagnosis = None
+        if summary['fell']:
+            run = analysis.read_run(f'{out}/bag')
+            diagnosis = fall_diagnosis(f'{out}/bag', run, summary, start, reference_plans)
+    if summary['fell']:
+        outcome = f'FELL at {summary["fall_time"]:.2f} s: {diagnosis_text(diagnosis)}'
+    else:
+        outcome = 'survived'
+    print(f'    {direction}, {phase}, {force:5.1f} N: {outcome}', flush=True)
+    return not summary['fell'], diagnosis
+
+
+def push_survived(direction: str, phase: str, force: float, feedback: str) -> bool:
+    return push_outcome(direction, phase, force, FEEDBACK[feedback])[0]
+
+
+def unpushed_plans(phase: str, planner: dict, path: str) -> str:
+    """Walk `phase`'s scenario without the push, pickle its plans to `path`."""
+    with tempfile.TemporaryDirectory() as out:
+        run_walk(push_scenario('forward', phase, 0.0, planner), out, plant='pybullet',
+                 plots=False)
+        plans = analysis.read_run(f'{out}/bag').plans
+    with open(path, 'wb') as f:
+        pickle.dump(plans, f)
+    return path
 
 
 def _push_cell(direction: str, phase: str, feedback: str) -> PushCell:
@@ -174,32 +306,69 @@ def _push_cell(direction: str, phase: str, feedback: str) -> PushCell:
     return PushCell(math.degrees(math.atan2(y, x)) % 360.0, PHASES[phase][0], feedback)
 
 
-def _survived(point) -> bool:
-    (direction, phase, feedback), force = point
-    return push_survived(direction, phase, force, feedback)
+def _outcome(job):
+    (direction, phase, _), force, planner, reference = job
+    plans = None
+    if reference is not None:
+        with open(reference, 'rb') as f:
+            plans = pickle.load(f)
+    return push_outcome(direction, phase, force, planner, plans)
+
+
+def _unpushed(job):
+    return unpushed_plans(*job)
 
 
 def largest_pushes(keys, high: float = 36.0, tolerance: float = 3.0,
-                   workers: int | None = None) -> dict:
-    """The largest survived force [N] of each (direction, phase, feedback), by bisection.
+                   workers: int | None = None, variants: dict | None = None) -> dict:
+    """The largest survived force [N] of each (direction, phase, variant), by bisection,
+    and the diagnosis of the smallest force that fell above it.
 
     The bisection is the sweep's (`ismpc_ros.sweep_push_map.bisect_limits`): `high` first
     (surviving it means "at least that"), then halving [largest survived, smallest fallen]
     until it is `tolerance` wide, all keys' walks of a round run in parallel on `workers`
     processes (default: one per core). Each walk is deterministic, so the result is that of
-    a sequential bisection.
+    a sequential bisection. `variants` maps a key's third element to its planner overrides
+    (default FEEDBACK); each (phase, variant) is first walked unpushed, the reference of the
+    diagnosis' footstep change.
+
+    Returns:
+        {key: (largest survived [N], smallest fall [N] or None, its fall_diagnosis or None)}.
     """
     keys = list(keys)
+    variants = FEEDBACK if variants is None else variants
     cells = {_push_cell(*key): key for key in keys}
+    diagnoses = {}
+    context = multiprocessing.get_context('spawn')
+    with tempfile.TemporaryDirectory() as scratch, \
+            ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
+                                mp_context=context) as pool:
+        pairs = sorted({(phase, variant) for _, phase, variant in keys})
+        references = dict(zip(pairs, pool.map(_unpushed, [
+            (phase, variants[variant], f'{scratch}/{phase}_{i}.pickle')
+            for i, (phase, variant) in enumerate(pairs)])))
 
-    def evaluate(points):
-        jobs = [(cells[cell], force) for cell, force in points]
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                                 mp_context=multiprocessing.get_context('spawn')) as pool:
-            return list(pool.map(_survived, jobs))
+        def evaluate(points):
+            jobs = [(cells[cell], force, variants[cells[cell][2]],
+                     references[cells[cell][1], cells[cell][2]]) for cell, force in points]
+            outcomes = list(pool.map(_outcome, jobs))
+            for (cell, force), (_, diagnosis) in zip(points, outcomes):
+                diagnoses[cell, force] = diagnosis
+            return [survived for survived, _ in outcomes]
 
-    limits = bisect_limits(list(cells), evaluate, max_force=high, tolerance=tolerance)
-    return {cells[cell]: lo for cell, (lo, _, _) in limits.items()}
+        limits = bisect_limits(list(cells), evaluate, max_force=high, tolerance=tolerance)
+    return {cells[cell]: (lo, hi, diagnoses.get((cell, hi)))
+            for cell, (lo, hi, _) in limits.items()}
+
+
+def _variant(text: str) -> tuple[str, dict]:
+    """'NAME:key=value,key=value' -> (NAME, planner overrides); values parsed as YAML."""
+    name, _, rest = text.partition(':')
+    overrides = {}
+    for item in filter(None, rest.split(',')):
+        key, _, value = item.partition('=')
+        overrides[key.strip()] = yaml.safe_load(value)
+    return name, overrides
 
 
 def speed_scenario(name: str, command, planner=None) -> Scenario:
@@ -267,7 +436,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--push-only', action='store_true')
     parser.add_argument('--speed-only', action='store_true')
-    parser.add_argument('--feedback', nargs='+', choices=sorted(FEEDBACK), default=['on', 'off'])
+    parser.add_argument('--feedback', nargs='*', choices=sorted(FEEDBACK), default=['on', 'off'])
+    parser.add_argument('--variant', action='append', default=[], metavar='NAME:KEY=VALUE,...',
+                        help='also bisect with these planner overrides (e.g. '
+                             "'dcm:state_feedback_dcm=0.5,feedback_deadband_dcm=0.012')")
     parser.add_argument('--directions', nargs='+', choices=DIRECTIONS, default=list(DIRECTIONS))
     parser.add_argument('--phases', nargs='+', choices=sorted(PHASES), default=list(PHASES))
     parser.add_argument('--speeds', nargs='+', choices=sorted(SPEED_COMMANDS),
@@ -283,22 +455,29 @@ def main() -> int:
         return 0
     result = {'push': {}, 'speed': {}}
     if not args.speed_only:
-        keys = [(direction, phase, feedback) for phase in args.phases
-                for direction in args.directions for feedback in args.feedback]
+        variants = dict(FEEDBACK)
+        variants.update(_variant(text) for text in args.variant)
+        names = list(args.feedback) + [_variant(text)[0] for text in args.variant]
+        keys = [(direction, phase, name) for phase in args.phases
+                for direction in args.directions for name in names]
         print(f'largest pushes ({PUSH_DURATION} s) of {len(keys)} direction/phase/feedback '
               f'cells, each round of the bisection in parallel:', flush=True)
-        for (direction, phase, feedback), force in largest_pushes(keys,
-                                                                  workers=args.workers).items():
-            result['push'][f'{phase}/{direction}/{feedback}'] = force
-            print(f'  {direction}, from {PHASES[phase][0]} s ({phase}), feedback {feedback}: '
-                  f'{force:.1f} N ({force * PUSH_DURATION:.2f} N s)', flush=True)
-        print('\npush margins [N] (0.1 s, walking at 0.08 m/s; bisection in [0, 36] N to 3 N, '
-              '>= : the highest force tried survived):')
-        print('| phase | direction | ' + ' | '.join(f'feedback {f}' for f in args.feedback)
-              + ' |')
+        for name in names:
+            print(f'  feedback {name}: {variants[name] or "config/gait_planner.yaml"}')
+        limits = largest_pushes(keys, workers=args.workers, variants=variants)
+        for (direction, phase, name), (force, fall, diagnosis) in limits.items():
+            result['push'][f'{phase}/{direction}/{name}'] = {
+                'force': force, 'fall_force': fall, 'diagnosis': diagnosis}
+            text = f'; fell at {fall:.1f} N: {diagnosis_text(diagnosis)}' if diagnosis else ''
+            print(f'  {direction}, from {PHASES[phase][0]} s ({phase}), feedback {name}: '
+                  f'{force:.1f} N ({force * PUSH_DURATION:.2f} N s){text}', flush=True)
+        print('\npush margins [N] (0.1 s, walking at 0.08 m/s; bisection in [0, 36] N to '
+              '2.25 N, >= : the highest force tried survived):')
+        print('| phase | direction | ' + ' | '.join(f'feedback {f}' for f in names) + ' |')
+        print('|---|---|' + '---|' * len(names))
         for phase in args.phases:
             for direction in args.directions:
-                forces = [result['push'][f'{phase}/{direction}/{f}'] for f in args.feedback]
+                forces = [result['push'][f'{phase}/{direction}/{f}']['force'] for f in names]
                 cells = ' | '.join(('>= ' if force >= 36.0 else '') + f'{force:.1f}'
                                    for force in forces)
                 print(f'| {phase} | {direction} | {cells} |')
