@@ -60,10 +60,16 @@ error (`velocity_integral_gain`, see `_integrate_velocity`), and how the measure
   sent is the plan minus the disturbance, r_(k+1) = s_(k+1|k) - e_k, so the controller does not
   chase a displacement it did not cause (that chase, fed back again L later, is what integrates
   the lag with K = 1 in 'state' mode), and d_k never counts a correction twice. Below the dead
-  band, e_k = 0 and the walk is planned exactly as with K = 0. This is for a kinematically
-  controlled robot, which puts its CoM where it is told: a plant that integrates the ZMP
-  itself (the LIP plant) never receives the correction and runs away from the plan after a
-  push; it needs 'state'.
+  band, e_k = 0 and the walk is planned exactly as with K = 0. Optionally the divergent
+  component (DCM) xi = x + xdot / omega, the quantity of the stability constraint (14), is fed
+  back alone (`state_feedback_dcm` K_xi, dead band `feedback_deadband_dcm` beta_xi; 0 = off,
+  in the robot's configuration, where it measured no better: see the README's push margins):
+      e_xi = K_xi dz_beta_xi(d_c + d_v / omega),  e_k += (e_xi / 2, omega e_xi / 2)
+  (d_c, d_v: the bias-free position and velocity rows of d_k - b_k), so that the planned DCM
+  moves by e_xi and the convergent component x - xdot / omega not at all. This is for a
+  kinematically controlled robot, which puts its CoM where it is told: a plant that
+  integrates the ZMP itself (the LIP plant) never receives the correction and runs away from
+  the plan after a push; it needs 'state'.
 
 The paper measures the state at t_k and plans at t_k. Through a middleware the state arrives
 late: an observation stamped t_s < t_k (`PlannerObservation.stamp`) is first predicted to t_k
