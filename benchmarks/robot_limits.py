@@ -12,6 +12,11 @@
      (the left foot swings next).
    Directions in the walking frame (the robot walks along +x): `forward` +x, `backward` -x,
    `toward_swing` towards the foot that swings (next), `away_from_swing` the other way.
+   `--variant NAME:key=value,...` adds a column with those planner overrides. Every fallen
+   push is printed with what the walk did between the push and the fall (`fall_diagnosis`):
+   how far the next planned footstep moved against the same walk unpushed, the planner's
+   recovery (nominal QP infeasible) and fallback ticks, the share of the time the true CoP was
+   at the support polygon's edge, and the joint most often at its torque limit or range.
 2. Speeds: each command of `SPEED_COMMANDS` (the planner's limits alone, forward, backward,
    sideways both ways, turning both ways; every sign combination of the three at 80 % of the
    limits) from standing for 10 s, then the stop. Walkable = no fall and the true CoP in the
@@ -22,7 +27,8 @@
    within 0.02 rad of the joint's range.
 
     python benchmarks/robot_limits.py [--push-only | --speed-only] [--feedback on off]
-        [--directions ...] [--phases ...] [--json FILE] [--write-scenarios DIR]
+        [--variant NAME:KEY=VALUE,...] [--directions ...] [--phases ...] [--json FILE]
+        [--write-scenarios DIR]
 
 `--write-scenarios DIR` writes the speed commands as scenario files (config/scenarios/limits/
 holds them): `ismpc walk --scenario config/scenarios/limits/<name>.yaml --out out/<name>`
