@@ -102,12 +102,6 @@ class WholeBodyConfig:
             (benchmarks/pybullet_walk.py). 0 = off (the default; the tilt is only used when
             step() is given it).
         max_tilt_compensation: bound of that correction per axis [rad].
-        tilt_compensation_time_constant: tau > 0 compensates only the tilt's deviation from
-            its own mean, low-passed with this time constant [s] (a high-pass: the push's
-            rocking is compensated, a lasting lean is not); 0 = the whole tilt. With the
-            whole tilt and k = 0.75 a lean that lasts locks itself in: after some lateral
-            pushes (14 and 18 N away from the swing foot, not 10 or 22) the NAO kept walking
-            at 0.05 instead of 0.08 m/s, its soles resting on an edge, for as long as it walked.
     """
 
     control_period: float = 0.012
@@ -129,14 +123,12 @@ class WholeBodyConfig:
     max_contact_mismatch: float = 0.03
     tilt_compensation_gain: float = 0.0
     max_tilt_compensation: float = 0.2
-    tilt_compensation_time_constant: float = 0.0
 
     def __post_init__(self):
         for name in ('control_period', 'max_reference_age', 'damping', 'tracking_tolerance',
                      'min_swing_duration', 'max_contact_mismatch'):
             _positive(name, getattr(self, name))
-        for name in ('swing_apex_height', 'joint_limit_margin', 'max_tilt_compensation',
-                     'tilt_compensation_time_constant'):
+        for name in ('swing_apex_height', 'joint_limit_margin', 'max_tilt_compensation'):
             _non_negative(name, getattr(self, name))
         if not math.isfinite(self.ground_height):
             raise ConfigError('ground_height', 'must be finite')

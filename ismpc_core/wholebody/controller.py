@@ -176,7 +176,6 @@ class WholeBodyController:
         self._last_command: np.ndarray | None = None
         self._last_phase: Phase | None = None
         self._tilt = np.zeros(2)
-        self._tilt_mean = None  # the measured tilt's slow mean (tilt_compensation_time_constant)
 
     # ---------------------------------------------------------------- public API
     @property
@@ -221,7 +220,6 @@ class WholeBodyController:
         self._q = None
         self._last_command = None
         self._last_phase = None
-        self._tilt_mean = None
         self._scheduler = FootScheduler(self.config.swing_apex_height, self.config.ground_height,
                                         self.config.min_swing_duration)
 
@@ -241,26 +239,13 @@ class WholeBodyController:
         """
         start = _time.perf_counter()
         tilt = finite_vector(torso_tilt, 2) if torso_tilt is not None else None
-        self._tilt = np.zeros(2) if tilt is None else self._tilt_deviation(tilt)
+        self._tilt = np.zeros(2) if tilt is None else tilt
         try:
             command = self._step(joint_positions, reference, time)
         except Exception as error:  # noqa: BLE001 - the control step must never raise
             command = self._hold(None, WholeBodyStatus.HOLD_INTERNAL_ERROR,
                                  f'{type(error).__name__}: {error}')
         return _with_time(command, _time.perf_counter() - start)
-
-    def _tilt_deviation(self, tilt: np.ndarray) -> np.ndarray:
-        """The tilt to compensate: all of it, or (tilt_compensation_time_constant tau > 0)
-        its deviation from its mean m, m_k = m_(k-1) + a (tilt_k - m_(k-1)),
-        a = dt / (tau + dt), dt the control period (a first-order high-pass)."""
-        tau = self.config.tilt_compensation_time_constant
-        if tau <= 0.0:
-            return tilt
-        if self._tilt_mean is None:
-            self._tilt_mean = tilt.copy()
-        dt = self.config.control_period
-        self._tilt_mean = self._tilt_mean + dt / (tau + dt) * (tilt - self._tilt_mean)
-        return tilt - self._tilt_mean
 
     # ---------------------------------------------------------------- internals
     def _hold(self, measured: np.ndarray | None, status: WholeBodyStatus, message: str

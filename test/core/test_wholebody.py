@@ -557,39 +557,6 @@ def test_tilt_compensation_leans_the_model_torso_feet_flat(robot, stand):
     np.testing.assert_allclose(data.oMf[robot.torso].rotation, np.eye(3), atol=2e-3)
 
 
-def test_a_high_passed_tilt_compensates_the_rocking_not_a_lasting_lean(robot, stand):
-    """tilt_compensation_time_constant: a tilt that appears is compensated at once, one that
-    lasts fades out of the compensation with the time constant (it locked a slow gait in)."""
-    tau = 0.3  # [s]
-    config = WholeBodyConfig(tilt_compensation_gain=0.5, tilt_compensation_time_constant=tau)
-    controller = WholeBodyController(robot, config)
-    feet = _double_support()
-    com = np.array([0.0, 0.0, 0.25])
-    command = None
-
-    def torso_roll_pitch():
-        data, _ = _fk(robot, controller.configuration)
-        rotation = data.oMf[robot.torso].rotation
-        return math.atan2(rotation[2, 1], rotation[2, 2]), math.asin(-rotation[2, 0])
-
-    leaned = []
-    for k in range(260):
-        t = k * DT
-        joints = stand if command is None else command.joint_positions
-        tilt = (0.0, 0.0) if k < 20 else (0.06, -0.04)  # the robot tips at k = 20, and stays
-        command = controller.step(joints, WholeBodyReference(t, com, np.zeros(3), feet), t,
-                                  torso_tilt=tilt)
-        assert not command.status.holding, command.message
-        if k == 26:  # 72 ms after: most of the 0.5 x tilt is in the torso reference
-            leaned = torso_roll_pitch()
-    assert leaned[0] > 0.02 and leaned[1] < -0.013
-    # 2.9 s later (~10 tau) the lasting lean is no longer compensated: upright again
-    roll, pitch = torso_roll_pitch()
-    assert abs(roll) < 1e-3 and abs(pitch) < 1e-3
-    with pytest.raises(ValueError, match='tilt_compensation_time_constant'):
-        WholeBodyConfig(tilt_compensation_time_constant=-1.0)
-
-
 def test_height_blend_goes_from_the_measured_to_the_reference_height():
     from ismpc_core.wholebody import HeightBlend
     blend = HeightBlend(duration=1.0)
