@@ -9,7 +9,10 @@ average:
 
 - building a 13-pose nav_msgs/Path (what walk/com_prediction carries) with rosidl's class and
   with the runtime's (`ismpc_ros.msgs`' rosbags backend), and publishing it (no subscriber);
-- the CPU per timer callback of an otherwise idle node spun by each executor.
+- the CPU per timer callback of an otherwise idle node spun by each executor;
+- what the per-node CPU accounts (`ros_adapter.CpuAccounts`, always on in node processes)
+  add to a callback: a wrapped empty callable against the bare one, and the EventsExecutor's
+  timer callback with the wrapper.
 """
 
 import argparse
@@ -26,15 +29,17 @@ def per_call(function, count: int) -> float:
     return (time.process_time() - start) / count * 1e6
 
 
-def executor_cost(rclpy, make, seconds: float = 2.0) -> tuple[int, float]:
-    """(callbacks, [us] CPU per callback) of a 0.5 ms timer on an idle node."""
+def executor_cost(rclpy, make, seconds: float = 2.0, wrap=None) -> tuple[int, float]:
+    """(callbacks, [us] CPU per callback) of a 0.5 ms timer on an idle node (its callback
+    given to `wrap` first, if any)."""
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('bench_executor', context=context)
     executor = make(context)
     executor.add_node(node)
     count = [0]
-    node.create_timer(0.0005, lambda: count.__setitem__(0, count[0] + 1))
+    callback = lambda: count.__setitem__(0, count[0] + 1)  # noqa: E731
+    node.create_timer(0.0005, callback if wrap is None else wrap(callback))
     cpu, wall = time.process_time(), time.perf_counter()
     while time.perf_counter() - wall < seconds:
         executor.spin_once(timeout_sec=0.05)
@@ -76,6 +81,13 @@ def main() -> int:
           f'{publish_rosidl:6.1f} us')
     print(f'13-pose Path, CDR transport:  build {build_ours:6.1f} us, serialize + publish '
           f'{publish_ours:6.1f} us')
+    from ismpc_ros.ros_adapter import CpuAccounts
+    accounts = CpuAccounts()
+    bare = per_call(lambda: None, args.count * 100)
+    timed = accounts.wrap('bench', lambda: None)
+    wrapped = per_call(timed, args.count * 100)
+    print(f'an empty callable: {bare:.2f} us bare, {wrapped:.2f} us timed by CpuAccounts '
+          f'(+{wrapped - bare:.2f} us a callback)')
     from rclpy.executors import SingleThreadedExecutor
     single = executor_cost(rclpy, lambda c: SingleThreadedExecutor(context=c))
     print(f'SingleThreadedExecutor: {single[0]} timer callbacks, {single[1]:6.1f} us CPU each')
@@ -87,6 +99,10 @@ def main() -> int:
         events = executor_cost(rclpy, lambda c: EventsExecutor(context=c))
         print(f'EventsExecutor:         {events[0]} timer callbacks, {events[1]:6.1f} us CPU '
               'each')
+        accounted = executor_cost(rclpy, lambda c: EventsExecutor(context=c),
+                                  wrap=lambda f: accounts.wrap('bench', f))
+        print(f'EventsExecutor, CPU accounts: {accounted[0]} timer callbacks, '
+              f'{accounted[1]:6.1f} us CPU each')
     print(f'load average after: {os.getloadavg()}')
     return 0
 

@@ -24,17 +24,33 @@ conversion, which made publishing most of a node's CPU time. `rosidl` uses rclpy
 classes throughout (the rclpy backend). Either way the suite's messages must be importable, for
 the type support: from a sourced workspace or an `ismpc ros-build` prefix
 (`ismpc_ros.ros_env.activate`).
+
+CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
+through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
+rclpy's `/clock` subscriptions (one per node on sim time); the process CPU that no callback
+accounts for is the executor's, DDS's threads' and rclpy's other callbacks' (parameter and
+lifecycle services).
+With `$ISMPC_CPU_REPORT` set to a path, `run_nodes` writes the accounts there as JSON when it
+stops, over the window that SIGUSR1 opens and SIGUSR2 closes (`ismpc walk --middleware rclpy`
+sends them at the start and the end of its closed loop and collects the reports into
+summary.json). The timing costs about 1 us a callback (`benchmarks/ros_transport.py`), so it
+is always on.
 """
 
+import json
+import os
 import signal
 import sys
 import threading
+import time
 
 from ismpc_core.errors import IsmpcError
 
 _SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
 TRANSPORT_ENV = 'ISMPC_ROS_TRANSPORT'  # 'cdr' (default) or 'rosidl', see the module docstring
 EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'events' (default) or 'single'
+CPU_REPORT_ENV = 'ISMPC_CPU_REPORT'  # where run_nodes writes its CPU accounts (JSON), if set
+WINDOW_SIGNALS = (signal.SIGUSR1, signal.SIGUSR2)  # open, close the CpuAccounts window
 
 
 def make_executor(context):
@@ -48,7 +64,6 @@ def make_executor(context):
     README). The events executor cannot hand
     a subscription callback the message info (our nodes take none; the recorder copes).
     """
-    import os
     choice = os.environ.get(EXECUTOR_ENV, 'events')
     if choice == 'events':
         try:
@@ -88,11 +103,172 @@ class _StopRequest:
 
 def transport() -> str:
     """'cdr' or 'rosidl': how a node process's messages reach rclpy (module docstring)."""
-    import os
     choice = os.environ.get(TRANSPORT_ENV, 'cdr')
     if choice not in ('cdr', 'rosidl'):
         raise IsmpcError(f'{TRANSPORT_ENV} must be cdr or rosidl, got {choice!r}')
     return choice
+
+
+class CpuAccounts:
+    """The CPU and wall time of each node's callbacks in a process; the executor's idle share.
+
+    `wrap(node, callback)` returns the callback timed: each call inside the window adds its
+    thread CPU time (`time.thread_time_ns`, the CPU of the thread that runs it, whatever other
+    threads of the process do meanwhile), its wall time (`time.perf_counter_ns`) and 1 to
+    `node`'s account; calls outside it are only counted (`calls_outside_window`).
+
+    The window: `open()` and `close()`, which `listen()` binds to SIGUSR1 and SIGUSR2
+    (`WINDOW_SIGNALS`): `ismpc walk --middleware rclpy` sends them to its node processes when
+    its closed loop starts (the first `/clock`) and ends, so that every process accounts over
+    the loop and not its start-up or shutdown (before the loop the nodes only wait, but a timer
+    on sim time fires once when the clock starts at 0 and the scenario player sends a first
+    command). Without `listen()` the window opens at the first callback and ends with the spin
+    loop (`run_nodes` calls `close()`). Over the window:
+
+    * `run_nodes` also times each node's rclpy time source (`/clock`, `CLOCK_ACCOUNT`);
+    * `other` = process CPU - the callbacks' CPU: the executor's dispatch, the DDS threads,
+      rclpy's parameter and lifecycle services, and the accounting's own clock reads;
+    * the executor thread's busy time = the wall time of its callbacks + its CPU outside them
+      (dispatch: `executor_cpu - callback_cpu`), and `idle_fraction = 1 - busy / wall`: the
+      share of the window in which the thread waited for work. A callback preempted by another
+      process counts as busy (its wall time), so the figure does not flatter a loaded machine.
+
+    Callbacks that run on another thread than the executor's (the one that opened the window)
+    are counted (`foreign_thread_calls`; 0 with our executors, which run every callback on the
+    thread that spins) and left out of the busy time.
+    """
+
+    def __init__(self):
+        # node -> [cpu_ns, wall_ns, calls, first start, last end (perf_counter_ns)]
+        self._nodes: dict[str, list] = {}
+        self._listening = False  # the window is opened and closed by signals
+        self._start = None  # (wall_ns, thread_cpu_ns, process_cpu_ns) at open()
+        self._end = None    # (wall_ns, thread_cpu_ns or None, process_cpu_ns) at close()
+        self._thread = None  # the thread that opened the window: the executor's
+        self._foreign = [0, 0, 0]  # cpu_ns, wall_ns, calls of callbacks on other threads
+        self._outside = 0  # callbacks run outside the window
+        self._previous = {}  # the signal handlers that listen() replaced
+
+    def listen(self) -> None:
+        """Open the window on SIGUSR1 and close it on SIGUSR2 (call it on the main thread,
+        which spins: the handlers run there); `restore()` undoes it."""
+        self._listening = True
+        for number, action in zip(WINDOW_SIGNALS, (self.open, self.close), strict=True):
+            self._previous[number] = signal.signal(number, lambda n, frame, a=action: a())
+
+    def restore(self) -> None:
+        """The signal handlers from before `listen()`."""
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def open(self) -> None:
+        """Open the window (once)."""
+        if self._start is None:
+            self._thread = threading.get_ident()
+            self._start = (time.perf_counter_ns(), time.thread_time_ns(),
+                           time.process_time_ns())
+
+    def close(self) -> None:
+        """End the window (once; on the executor's thread, for its CPU)."""
+        if self._start is not None and self._end is None:
+            same = threading.get_ident() == self._thread
+            self._end = (time.perf_counter_ns(), time.thread_time_ns() if same else None,
+                         time.process_time_ns())
+
+    def wrap(self, node_name: str, callback):
+        """`callback` timed into `node_name`'s account (same arguments, same result)."""
+        account = self._nodes.setdefault(node_name, [0, 0, 0, None, None])
+        thread_ns, wall_ns, ident = time.thread_time_ns, time.perf_counter_ns, threading.get_ident
+
+        def timed(*args, **kwargs):
+            if self._start is None and not self._listening:
+                self.open()
+            if self._start is None or self._end is not None:
+                self._outside += 1
+                return callback(*args, **kwargs)
+            wall, cpu = wall_ns(), thread_ns()
+            try:
+                return callback(*args, **kwargs)
+            finally:
+                cpu_used, end = thread_ns() - cpu, wall_ns()
+                account[0] += cpu_used
+                account[1] += end - wall
+                account[2] += 1
+                if account[3] is None:
+                    account[3] = wall
+                account[4] = end
+                if ident() != self._thread:
+                    self._foreign[0] += cpu_used
+                    self._foreign[1] += end - wall
+                    self._foreign[2] += 1
+        return timed
+
+    def report(self) -> dict:
+        """The accounts: seconds per node, `other`, the executor's idle share (None unless the
+        window was opened and closed)."""
+        origin = self._start[0] if self._start is not None else 0
+
+        def since(ns):  # [s] from the window's opening
+            return None if ns is None else (ns - origin) * 1e-9
+        nodes = {name: {'cpu_seconds': cpu * 1e-9, 'wall_seconds': wall * 1e-9, 'calls': calls,
+                        'first_call': since(first), 'last_return': since(last)}
+                 for name, (cpu, wall, calls, first, last) in self._nodes.items()}
+        out = {'nodes': nodes, 'window': 'signals' if self._listening else 'callbacks',
+               'process_cpu_seconds': None, 'other_cpu_seconds': None,
+               'startup_cpu_seconds': None, 'executor_cpu_seconds': None,
+               'wall_seconds': None, 'idle_fraction': None,
+               'foreign_thread_calls': self._foreign[2], 'calls_outside_window': self._outside}
+        if self._start is None or self._end is None:
+            return out
+        start_wall, start_thread, start_process = self._start
+        end_wall, end_thread, end_process = self._end
+        callback_cpu = sum(a[0] for a in self._nodes.values())
+        process = (end_process - start_process) * 1e-9
+        wall = (end_wall - start_wall) * 1e-9
+        out.update(process_cpu_seconds=process,
+                   other_cpu_seconds=process - callback_cpu * 1e-9,
+                   startup_cpu_seconds=start_process * 1e-9, wall_seconds=wall)
+        if end_thread is not None:
+            executor = (end_thread - start_thread) * 1e-9
+            own_cpu = (callback_cpu - self._foreign[0]) * 1e-9  # on the executor thread
+            own_wall = (sum(a[1] for a in self._nodes.values()) - self._foreign[1]) * 1e-9
+            busy = own_wall + (executor - own_cpu)  # not clipped: a value outside [0, 1]
+            out['executor_cpu_seconds'] = executor  # would show an accounting error
+            if wall > 0:
+                out['idle_fraction'] = 1.0 - busy / wall
+        return out
+
+    def write(self, path) -> None:
+        """The report as JSON (a failure to write is said on stderr, not raised: shutting down)."""
+        try:
+            with open(path, 'w', encoding='utf-8') as out:
+                json.dump(self.report(), out, indent=2)
+        except OSError as exc:
+            print(f'[ismpc] CPU report {path}: {exc}', file=sys.stderr)
+
+
+class AccountedNode:
+    """A node handle whose timer and subscription callbacks are timed (`CpuAccounts`).
+
+    Everything but `create_timer` and `create_subscription` is the wrapped node's own.
+    """
+
+    def __init__(self, node, accounts: CpuAccounts, node_name: str):
+        self._node = node
+        self._accounts = accounts
+        self._name = node_name
+
+    def __getattr__(self, name):
+        return getattr(self._node, name)
+
+    def create_timer(self, period, callback, *args, **kwargs):
+        return self._node.create_timer(period, self._accounts.wrap(self._name, callback),
+                                       *args, **kwargs)
+
+    def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
+        return self._node.create_subscription(
+            msg_type, topic, self._accounts.wrap(self._name, callback), qos, **kwargs)
 
 
 class _RawPublisher:
@@ -144,8 +320,11 @@ class FastTransportNode:
                                               raw=True, **kwargs)
 
 
-def _handle(node):
-    """The node handle given to our node classes."""
+def _handle(node, accounts: CpuAccounts | None = None):
+    """The node handle given to our node classes: callbacks timed into `accounts` (with the
+    `cdr` transport the reading of the bytes included: it is the node's conversion)."""
+    if accounts is not None:
+        node = AccountedNode(node, accounts, node.get_name())
     return FastTransportNode(node) if transport() == 'cdr' else node
 
 
@@ -209,12 +388,25 @@ class NodeSpec:
         self.lifecycle = lifecycle
 
 
+CLOCK_ACCOUNT = '/clock'  # the account of rclpy's time sources (`_account_clock`)
+
+
+def _account_clock(node, accounts: CpuAccounts) -> None:
+    """Time the `/clock` subscription of a node's time source (rclpy's own, one per node on
+    sim time) into the `CLOCK_ACCOUNT` account: the executor calls a subscription's
+    `callback` attribute, so it is replaced by its timed self (rclpy 7.1's `_time_source` and
+    `_clock_sub`; without them the cost stays in `other`)."""
+    subscription = getattr(getattr(node, '_time_source', None), '_clock_sub', None)
+    if subscription is not None and callable(getattr(subscription, 'callback', None)):
+        subscription.callback = accounts.wrap(CLOCK_ACCOUNT, subscription.callback)
+
+
 def _parameter_overrides(values: dict) -> list:
     from rclpy.parameter import Parameter
     return [Parameter(name, value=value) for name, value in values.items()]
 
 
-def _lifecycle_node(spec: NodeSpec):
+def _lifecycle_node(spec: NodeSpec, accounts: CpuAccounts | None = None):
     """A managed node whose `configure` builds `spec.node_class`'s logic (see
     `run_lifecycle_node`)."""
     from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -227,7 +419,7 @@ def _lifecycle_node(spec: NodeSpec):
             if self.shell is not None:  # configured again after a cleanup: same parameters
                 return TransitionCallbackReturn.SUCCESS
             try:
-                self.shell = spec.node_class(_handle(self))
+                self.shell = spec.node_class(_handle(self, accounts))
             except IsmpcError as exc:
                 self.get_logger().fatal(str(exc))
                 return TransitionCallbackReturn.FAILURE
@@ -269,7 +461,8 @@ def run_nodes(specs, args=None) -> int:
         args: command-line arguments (default `sys.argv`), `--ros-args` included.
 
     Returns:
-        The process exit code: 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
+        The process exit code (with `$ISMPC_CPU_REPORT` set, the `CpuAccounts` report is
+        written to that path first): 0 on a normal shutdown (SIGINT, SIGTERM, context shut down),
         1 when a node refused to start (e.g. a parameter out of range; logged as FATAL), 2
         when rclpy or the suite's ROS messages are missing (said on stderr).
     """
@@ -282,6 +475,11 @@ def run_nodes(specs, args=None) -> int:
         return 2
 
     specs = [s if isinstance(s, NodeSpec) else NodeSpec(*s) for s in specs]
+    accounts = CpuAccounts()
+    report = os.environ.get(CPU_REPORT_ENV)
+    if report and threading.current_thread() is threading.main_thread():
+        accounts.listen()  # the walk that asked for the report opens and closes the window
+        accounts.write(report)  # at once: the file says that this process listens
     stop = _StopRequest()
     code = 0
     nodes, shells = [], []
@@ -295,8 +493,9 @@ def run_nodes(specs, args=None) -> int:
         executor = make_executor(context)
         for spec in specs:
             if spec.lifecycle:
-                node = _lifecycle_node(spec)
+                node = _lifecycle_node(spec, accounts)
                 nodes.append(node)
+                _account_clock(node, accounts)
                 # rclpy turns an exception in a transition callback into ERROR: stop on
                 # anything but SUCCESS rather than activating an unconfigured node
                 if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -307,8 +506,9 @@ def run_nodes(specs, args=None) -> int:
                 node = rclpy.create_node(spec.node_name, parameter_overrides=_parameter_overrides(
                     spec.overrides))
                 nodes.append(node)
+                _account_clock(node, accounts)
                 try:
-                    shells.append(spec.node_class(_handle(node)))
+                    shells.append(spec.node_class(_handle(node, accounts)))
                 except IsmpcError as exc:
                     node.get_logger().fatal(str(exc))
                     code = 1
@@ -317,9 +517,13 @@ def run_nodes(specs, args=None) -> int:
         if code == 0:
             spin_until_stopped(executor, context, stop.event)
     finally:
+        accounts.close()  # if still open: before the nodes' closing
+        if report:
+            accounts.write(report)
         _close(shells, nodes)
         rclpy.try_shutdown()
         stop.restore()
+        accounts.restore()
     return code
 
 
