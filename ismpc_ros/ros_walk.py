@@ -44,6 +44,7 @@ import yaml
 
 from ismpc_core.errors import IsmpcError
 from ismpc_ros import analysis, config, ros_env
+from ismpc_ros.ros_adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros_recorder import NODE_NAME as RECORDER_NODE
 from ismpc_ros.walk import planner_overrides, prepare_run_dir
 
@@ -69,7 +70,13 @@ class _Process:
         self.name = name
         self.command = command
         self.log_path = log_dir / f'{name}.log'
+        # a node process (`ros_adapter.run_nodes`, all but the recorder) leaves its CPU
+        # accounts there, over the window that `WINDOW_SIGNALS` open and close
+        self.accounts = name != 'recorder'
+        self.cpu_report_path = log_dir / f'{name}.cpu.json'
         self._log = open(self.log_path, 'w', encoding='utf-8')  # noqa: SIM115 (closed in reap)
+        if self.accounts:
+            env = {**env, CPU_REPORT_ENV: str(self.cpu_report_path)}
         self.popen = subprocess.Popen(command, env=env, stdout=self._log,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         self.returncode = None
@@ -88,6 +95,16 @@ class _Process:
         self.popen.returncode = self.returncode
         self.cpu_seconds = usage.ru_utime + usage.ru_stime
         self._log.close()
+
+    def signal_accounts(self, number: int) -> None:
+        """Send a node process one of `WINDOW_SIGNALS`: only once its report file exists
+        (`run_nodes` writes it when it listens for them: to a process that does not, such as an
+        older install's, SIGUSR1 would be fatal), not to the recorder nor after it exited."""
+        if self.accounts and self.cpu_report_path.is_file() and self.poll() is None:
+            try:
+                self.popen.send_signal(number)
+            except ProcessLookupError:
+                pass
 
     def stop(self) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, each after `_STOP_TIMEOUT`; returns the code."""
@@ -179,6 +196,89 @@ def leftover_processes(run_id: str) -> list[int]:
         if marker in environ.split(b'\0') and state != 'Z':
             found.append(int(entry.name))
     return found
+
+
+def _clock_ticks(stat: str) -> int:
+    """utime + stime + cutime + cstime of a /proc/<pid>/stat line, in clock ticks (a process's
+    own CPU and that of its children it has reaped, as wait4 reports it)."""
+    fields = stat.rsplit(')', 1)[1].split()
+    return sum(int(fields[i]) for i in (11, 12, 13, 14))
+
+
+def _machine_ticks() -> tuple[int, int]:
+    """(idle, total) clock ticks of all cores since boot (/proc/stat; iowait counts as idle)."""
+    with open('/proc/stat', encoding='ascii') as stat:
+        values = [int(v) for v in stat.readline().split()[1:9]]  # user .. steal
+    return values[3] + values[4], sum(values)
+
+
+class _CpuSample:
+    """The CPU so far of each process of the run, by the child of the walk it belongs to (a
+    descendant, such as the bridge's physics process, counts for its ancestor), of the walk's
+    own process, and of the whole machine, at one instant."""
+
+    def __init__(self, run_id: str, children: list[_Process], sim_time: float):
+        self.sim_time = sim_time  # [s]
+        self.wall = time.perf_counter()
+        self.machine = _machine_ticks()
+        self.own = _own_cpu()
+        names = {c.popen.pid: c.name for c in children if c.returncode is None}
+        parent, ticks = {}, {}
+        for pid in leftover_processes(run_id):
+            try:
+                stat = Path(f'/proc/{pid}/stat').read_text()
+            except OSError:
+                continue
+            parent[pid] = int(stat.rsplit(')', 1)[1].split()[1])
+            ticks[pid] = _clock_ticks(stat)
+        self.by_child: dict[str, float] = {}
+        scale = 1.0 / os.sysconf('SC_CLK_TCK')
+        for pid, count in ticks.items():
+            ancestor = pid
+            while ancestor not in names and ancestor in parent:
+                ancestor = parent[ancestor]
+            name = names.get(ancestor)
+            if name is not None:
+                self.by_child[name] = self.by_child.get(name, 0.0) + count * scale
+
+
+def loop_cpu(start: _CpuSample, end: _CpuSample, cores: int) -> dict:
+    """The CPU of the run's processes between two samples, and how much of the machine was free.
+
+    `cpu_seconds`: per child of the walk (and `walk`, this process), CPU seconds between the
+    samples; `sim_seconds`: the simulated time between them.
+
+    `idle_fraction` = 1 - (the run's CPU, the walk's own included) / (cores x wall): the
+    share of the machine that the run left free; `machine_idle_fraction` is /proc/stat's idle
+    share of all cores over the same wall time, other users' processes included.
+    """
+    wall = end.wall - start.wall
+    by_child = {name: cpu - start.by_child.get(name, 0.0) for name, cpu in end.by_child.items()}
+    by_child['walk'] = end.own - start.own
+    idle = (end.machine[0] - start.machine[0], end.machine[1] - start.machine[1])
+    return {'wall_seconds': wall, 'sim_seconds': end.sim_time - start.sim_time,
+            'cpu_seconds': by_child,
+            'idle_fraction': (1.0 - sum(by_child.values()) / (cores * wall)
+                              if wall > 0 else None),
+            'machine_idle_fraction': idle[0] / idle[1] if idle[1] > 0 else None}
+
+
+def node_cpu(children: list[_Process]) -> tuple[dict, dict]:
+    """The node processes' CPU reports (`ros_adapter.CpuAccounts`, DIR/logs/<process>.cpu.json)
+    as {process: {node: CPU s, ..., 'other': CPU s}} and {process: executor idle fraction}."""
+    split, idle = {}, {}
+    for child in children:
+        try:
+            report = json.loads(child.cpu_report_path.read_text(encoding='utf-8'))
+        except (OSError, ValueError):
+            continue
+        if report.get('process_cpu_seconds') is None:
+            continue
+        split[child.name] = {**{name: node['cpu_seconds']
+                                for name, node in report['nodes'].items()},
+                             'other': report['other_cpu_seconds']}
+        idle[child.name] = report['idle_fraction']
+    return split, idle
 
 
 class _Arrivals:
@@ -400,6 +500,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     fall_time, failure, sim_duration, loop_sim, startup = None, None, 0.0, 0.0, 0.0
     wall_start = time.perf_counter()
     loop_seconds = 0.0
+    cpu_start = cpu_end = None
     try:
         for name, command in processes[:-1]:
             command = [str(bag) if part == 'BAG' else part for part in command]
@@ -425,6 +526,10 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
             next_report = 0.0
             while not stop.is_set():
                 monitor.spin(0.05)
+                if cpu_start is None and monitor.clock.first is not None:  # the loop began
+                    for child in children:
+                        child.signal_accounts(WINDOW_SIGNALS[0])
+                    cpu_start = _CpuSample(run_id, children, monitor.sim_time)
                 sim_duration = monitor.sim_time
                 if sim_duration >= scenario.duration - 1e-9:
                     break
@@ -439,6 +544,10 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                     status = _STATUS_NAMES.get(monitor.last_status, 'NO_STATE')
                     progress(f'  t = {sim_duration:5.1f} s   planner {status}')
                     next_report += progress_period
+            if cpu_start is not None:
+                for child in children:
+                    child.signal_accounts(WINDOW_SIGNALS[1])
+                cpu_end = _CpuSample(run_id, children, monitor.sim_time)
             if monitor.clock.first is not None:
                 loop_seconds = monitor.clock.last - monitor.clock.first
                 loop_sim = monitor.sim_time - monitor.first_clock_sim
@@ -476,6 +585,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         # in the bag (first to last message): the planner's ticks per simulated second
         'mpc_status_per_sim_second': status_topic.rate if status_topic is not None else None,
         'cpu_seconds': {c.name: c.cpu_seconds for c in children},
+        **_cpu_keys(children, cpu_start, cpu_end, summary['duration']),
         'exit_codes': exit_codes,
         'leftover_processes': len(leftovers),
         'interrupted': 'signal' in received,
@@ -492,6 +602,27 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')
     return summary
+
+
+def _cpu_keys(children, start, end, duration) -> dict:
+    """summary.json's CPU split over the closed loop, per simulated second (docs/outputs.md)."""
+    per_sim = 1.0 / duration if duration else None
+    split, executor_idle = node_cpu(children)
+
+    def scaled(values: dict) -> dict:
+        return {k: (v * per_sim if v is not None and per_sim else None)
+                for k, v in values.items()}
+    keys = {'node_cpu_per_sim_second': {p: scaled(n) for p, n in split.items()},
+            'executor_idle_fraction': executor_idle, 'cpu_cores': os.cpu_count(),
+            'loop_cpu_per_sim_second': None, 'idle_fraction': None,
+            'machine_idle_fraction': None}
+    if start is not None and end is not None and end.sim_time > start.sim_time:
+        loop = loop_cpu(start, end, os.cpu_count() or 1)
+        keys.update(loop_cpu_per_sim_second={k: v / loop['sim_seconds']
+                                             for k, v in loop['cpu_seconds'].items()},
+                    idle_fraction=loop['idle_fraction'],
+                    machine_idle_fraction=loop['machine_idle_fraction'])
+    return keys
 
 
 def _own_cpu() -> float:

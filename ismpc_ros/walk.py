@@ -37,7 +37,8 @@ CHUNK = 0.1  # [s] simulated time between fall checks (and signal checks)
 SEED_LIMIT = 2**32  # seeds are in [0, 2**32), numpy's and PyBullet's range
 # What a run writes into its directory (`ismpc walk`, both middlewares): what `--overwrite`
 # may replace, each with the entries it may hold (None: a file).
-RUN_OUTPUTS = {'bag': ('metadata.yaml', '*.mcap'), 'logs': ('*.log',), 'params': ('*.yaml',),
+RUN_OUTPUTS = {'bag': ('metadata.yaml', '*.mcap'), 'logs': ('*.log', '*.cpu.json'),
+               'params': ('*.yaml',),
                'summary.json': None, 'top_view.png': None, 'time_series.png': None,
                'error.log': None}
 

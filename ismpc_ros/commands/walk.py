@@ -74,6 +74,8 @@ def run(args) -> int:
                         if v is not None)
         print(f'  per wall second: plant samples {plant:.1f} Hz, /clock {rate:.1f} Hz, '
               f'walk/mpc_status {status:.1f} Hz; CPU: {cpu}')
+        for line in cpu_split_lines(summary):
+            print(line)
         if summary.get('leftover_processes'):
             print(f"  {summary['leftover_processes']} process(es) of the run were left behind "
                   'and killed', flush=True)
@@ -84,6 +86,26 @@ def run(args) -> int:
               'complete up to there, summary.json says interrupted', file=sys.stderr)
         return 128 + number
     return 1 if summary['fell'] else 0
+
+
+def cpu_split_lines(summary: dict) -> list[str]:
+    """The rclpy walk's CPU over the closed loop, per node process and node, and the idle
+    shares, as printed after the walk (summary.json's keys, docs/outputs.md)."""
+    lines = []
+    idle = summary.get('executor_idle_fraction') or {}
+    for process, nodes in (summary.get('node_cpu_per_sim_second') or {}).items():
+        parts = ', '.join(f'{name} {value:.3f}' for name, value in nodes.items()
+                          if value is not None)
+        share = idle.get(process)
+        lines.append(f'  {process}, CPU s per sim s: {parts}; executor idle '
+                     f'{f"{share * 100:.0f} %" if share is not None else "n/a"}')
+    free, machine = summary.get('idle_fraction'), summary.get('machine_idle_fraction')
+    if free is not None:
+        machine = 'n/a' if machine is None else f'{machine * 100:.0f} %'
+        lines.append(f'  the run left {free * 100:.0f} % of the {summary.get("cpu_cores")} '
+                     f'cores free over the loop (machine idle, other users included: '
+                     f'{machine})')
+    return lines
 
 
 def _ms(seconds) -> str:

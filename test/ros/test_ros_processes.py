@@ -202,8 +202,19 @@ def test_the_lip_loop_walks_a_scenario_under_rclpy(tmp_path):
     assert summary['displacement'] > 0.2                          # walked, then stopped
 
 
-def test_the_robot_walks_8_seconds_under_rclpy(tmp_path):
-    result = _walk(tmp_path, _scenario(tmp_path, 8.0, 0.08))
+# the nodes of each node process of the robot's walk, per layout (the recorder keeps no
+# per-node accounts)
+ROBOT_NODES = {'processes': {name: {name} for name in ('state_estimator', 'gait_planner',
+                                                        'whole_body', 'scenario_player',
+                                                        'nao_sim_bridge')},
+               'composed': {'suite': {'state_estimator', 'gait_planner', 'whole_body',
+                                      'scenario_player'},
+                            'nao_sim_bridge': {'nao_sim_bridge'}}}
+
+
+@pytest.mark.parametrize('layout', ['processes', 'composed'])
+def test_the_robot_walks_8_seconds_under_rclpy(tmp_path, layout):
+    result = _walk(tmp_path, _scenario(tmp_path, 8.0, 0.08), '--layout', layout)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = _summary(tmp_path)
     assert not summary['fell'], summary
@@ -212,6 +223,33 @@ def test_the_robot_walks_8_seconds_under_rclpy(tmp_path):
     assert summary['leftover_processes'] == 0
     topics = summary['topics']
     assert topics['/walk/mpc_status']['count'] > 300 and topics['/joint_states']['count'] > 300
+    check_cpu_split(summary, ROBOT_NODES[layout])
+
+
+def check_cpu_split(summary: dict, expected: dict) -> None:
+    """summary.json's CPU split (docs/outputs.md): every node of every node process charged,
+    the nodes' sum within the process's CPU, the idle fractions fractions."""
+    duration = summary['duration']
+    split = summary['node_cpu_per_sim_second']
+    assert set(split) == set(expected)
+    for process, nodes in expected.items():
+        accounts = split[process]
+        on_sim_time = nodes - {'nao_sim_bridge'}  # the bridge is on the wall clock
+        assert set(accounts) == nodes | {'other'} | ({'/clock'} if on_sim_time else set())
+        assert all(accounts[name] > 0.0 for name in nodes), accounts
+        callbacks = sum(v for k, v in accounts.items() if k != 'other')
+        assert accounts['other'] >= 0.0, accounts   # callbacks <= the process's window CPU
+        # ... and within what the process used in its whole life (wait4) and in the loop
+        assert callbacks <= summary['cpu_seconds'][process] / duration
+        assert callbacks <= summary['loop_cpu_per_sim_second'][process] * 1.05, (process,
+                                                                                  summary)
+        assert 0.0 <= summary['executor_idle_fraction'][process] <= 1.0
+    assert 0.0 <= summary['idle_fraction'] <= 1.0
+    assert 0.0 <= summary['machine_idle_fraction'] <= 1.0
+    assert summary['cpu_cores'] == os.cpu_count()
+    text = (REPO / 'docs' / 'outputs.md').read_text(encoding='utf-8')
+    undocumented = [key for key in summary if f'`{key}`' not in text]
+    assert not undocumented
 
 
 def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
