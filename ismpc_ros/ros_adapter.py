@@ -131,7 +131,9 @@ class CpuAccounts:
     * the executor thread's busy time = the wall time of its callbacks + its CPU outside them
       (dispatch: `executor_cpu - callback_cpu`), and `idle_fraction = 1 - busy / wall`: the
       share of the window in which the thread waited for work. A callback preempted by another
-      process counts as busy (its wall time), so the figure does not flatter a loaded machine.
+      process counts as busy (its wall time), so the figure does not flatter a loaded
+      machine; a preemption between callbacks (in the executor's dispatch, microseconds a
+      callback) would count as idle.
 
     Callbacks that run on another thread than the executor's (the one that opened the window)
     are counted (`foreign_thread_calls`; 0 with our executors, which run every callback on the

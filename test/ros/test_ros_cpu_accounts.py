@@ -40,10 +40,8 @@ def test_each_node_is_charged_its_callbacks_cpu_and_the_rest_is_other():
     assert report['other_cpu_seconds'] == pytest.approx(report['process_cpu_seconds'] -
                                                         callbacks)
     assert report['other_cpu_seconds'] >= 0.02 * 0.9
-    # the executor thread ran the callbacks: its CPU covers them
-    assert report['executor_cpu_seconds'] >= callbacks
-    # it never waited: no idle share (but for the clocks' resolution)
-    assert report['idle_fraction'] == pytest.approx(0.0, abs=0.05)
+    # the executor thread ran the callbacks and the rest: its CPU covers them
+    assert report['executor_cpu_seconds'] >= callbacks + 0.02 * 0.9
     assert report['foreign_thread_calls'] == 0 and report['calls_outside_window'] == 0
 
 
@@ -83,7 +81,9 @@ def test_the_signals_open_and_close_the_window(tmp_path):
     assert report['window'] == 'signals'
     assert report['nodes']['node']['calls'] == 2 and report['calls_outside_window'] == 2
     assert 0.009 <= report['nodes']['node']['cpu_seconds'] <= report['process_cpu_seconds']
-    assert report['idle_fraction'] == pytest.approx(0.0, abs=0.05)  # it never waited
+    # the thread never waited, and all but microseconds of the window were in callbacks (so
+    # a preemption by another process, busy inside a callback, cannot make it idle)
+    assert report['idle_fraction'] == pytest.approx(0.0, abs=0.05)
 
 
 def test_callbacks_on_another_thread_are_counted_apart():
