@@ -9,7 +9,8 @@ velocity error, CoP in support, the rates per wall second of the plant's samples
 cycle, 83.3 Hz; the LIP, 100 Hz), of /clock and of walk/mpc_status (100 Hz), the planner's
 ticks per simulated second, the tick p50/p99, the CPU seconds of every process per
 simulated second over the closed loop (from /proc: the bridge's with its physics process), the
-share of the cores the run left free and the machine's idle share (other users included);
+share of the cores the run left free, the machine's idle share (other users included) and the
+load average at the run's end;
 then a second table: per node process, the CPU of each node's callbacks, of rclpy's /clock
 time sources and the rest (`other`: executor, DDS), and its executor thread's idle share
 (docs/outputs.md, "The rclpy route's keys"). With the load average before and after, since
@@ -48,7 +49,7 @@ def _f(value, scale=1.0, digits=1):
 
 def row(scenario: str, layout: str, s: dict) -> str:
     if not s:
-        return f'| {scenario} | {layout} | failed to run |'
+        return f'| {scenario} | {layout} | failed to run | {os.getloadavg()[0]:.1f} |'
     err = s.get('velocity_error') or {}
     worst = max((abs(err[k]) for k in ('vx', 'vy') if err.get(k) is not None), default=None)
     loop = s.get('loop_cpu_per_sim_second') or {}
@@ -60,7 +61,7 @@ def row(scenario: str, layout: str, s: dict) -> str:
             f"{_f(s['mpc_status_per_sim_second'])} | {_f(s['mpc_tick_p50'], 1e3, 2)} / "
             f"{_f(s['mpc_tick_p99'], 1e3, 2)} | {_f(s['real_time_factor'], 1, 2)} | {cpu} | "
             f"{_f(s.get('idle_fraction'), 100, 0)} / "
-            f"{_f(s.get('machine_idle_fraction'), 100, 0)} |")
+            f"{_f(s.get('machine_idle_fraction'), 100, 0)} | {os.getloadavg()[0]:.1f} |")
 
 
 def split_rows(scenario: str, layout: str, s: dict) -> list[str]:
@@ -91,15 +92,15 @@ def main() -> int:
     print('| scenario | layout | fall | max velocity error vx/vy [mm/s] | CoP in support [%] | '
           'plant samples [Hz wall] | /clock [Hz wall] | mpc_status [Hz wall] | '
           'ticks per sim s | tick p50 / p99 [ms] | real-time factor | '
-          'CPU s per sim s over the loop | cores left free / machine idle [%] |')
-    print('|' + '---|' * 13)
+          'CPU s per sim s over the loop | cores left free / machine idle [%] | '
+          'load average (1 min) after |')
+    print('|' + '---|' * 14)
     splits = []
     for scenario in scenarios:
         for layout in args.layouts:
             summary = run(scenario, layout, args.plant, args.out)
             print(row(scenario, layout, summary), flush=True)
             splits += split_rows(scenario, layout, summary)
-            print(f'  load average: {os.getloadavg()}', file=sys.stderr, flush=True)
     print()
     print('| scenario | layout | process | its nodes, CPU s per sim s | /clock | other | '
           'process | executor idle [%] |')
