@@ -605,7 +605,13 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
 
 
 def _cpu_keys(children, start, end, duration) -> dict:
-    """summary.json's CPU split over the closed loop, per simulated second (docs/outputs.md)."""
+    """summary.json's CPU split over the closed loop, per simulated second (docs/outputs.md):
+    the simulated time between the two samples (the node processes' window: the samples
+    and the window's signals are taken together), else the run's duration."""
+    loop = None
+    if start is not None and end is not None and end.sim_time > start.sim_time:
+        loop = loop_cpu(start, end, os.cpu_count() or 1)
+        duration = loop['sim_seconds']
     per_sim = 1.0 / duration if duration else None
     split, executor_idle = node_cpu(children)
 
@@ -616,10 +622,8 @@ def _cpu_keys(children, start, end, duration) -> dict:
             'executor_idle_fraction': executor_idle, 'cpu_cores': os.cpu_count(),
             'loop_cpu_per_sim_second': None, 'idle_fraction': None,
             'machine_idle_fraction': None}
-    if start is not None and end is not None and end.sim_time > start.sim_time:
-        loop = loop_cpu(start, end, os.cpu_count() or 1)
-        keys.update(loop_cpu_per_sim_second={k: v / loop['sim_seconds']
-                                             for k, v in loop['cpu_seconds'].items()},
+    if loop is not None:
+        keys.update(loop_cpu_per_sim_second=scaled(loop['cpu_seconds']),
                     idle_fraction=loop['idle_fraction'],
                     machine_idle_fraction=loop['machine_idle_fraction'])
     return keys
