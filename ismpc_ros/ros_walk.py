@@ -231,7 +231,7 @@ class _CpuSample:
                 continue
             parent[pid] = int(stat.rsplit(')', 1)[1].split()[1])
             ticks[pid] = _clock_ticks(stat)
-        self.by_child: dict[str, float] = {}
+        self.by_child = dict.fromkeys(names.values(), 0.0)  # in the run's order
         scale = 1.0 / os.sysconf('SC_CLK_TCK')
         for pid, count in ticks.items():
             ancestor = pid
@@ -239,7 +239,7 @@ class _CpuSample:
                 ancestor = parent[ancestor]
             name = names.get(ancestor)
             if name is not None:
-                self.by_child[name] = self.by_child.get(name, 0.0) + count * scale
+                self.by_child[name] += count * scale
 
 
 def loop_cpu(start: _CpuSample, end: _CpuSample, cores: int) -> dict:
