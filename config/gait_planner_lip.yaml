@@ -32,3 +32,6 @@
       state_feedback_position: 1.0
       state_feedback_velocity: 1.0
       delay_compensation: true
+      # no heading feedback: the LIP has no sole to slip on, and no odom to measure it (the
+      # robot's file turns a push's yaw back at 1.5/s on the estimator's gyro yaw)
+      heading_feedback_gain: 0.0

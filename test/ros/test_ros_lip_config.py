@@ -17,7 +17,8 @@ LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
             'horizon_duration', 'velocity_average_samples', 'max_forward_velocity',
             'max_lateral_velocity', 'step_length_forward',
             'step_length_backward', 'feedback_mode', 'feedback_delay',
-            'feedback_deadband_position', 'feedback_bias_time_constant'}
+            'feedback_deadband_position', 'feedback_bias_time_constant',
+            'heading_feedback_gain'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:
