@@ -383,15 +383,30 @@ class ZmpHistory:
         return z_j + u_j * min(t - t_j, self.period)
 
     def pieces(self, t_from: float, t_to: float) -> list[tuple[float, np.ndarray]]:
-        """(duration [s], ZMP velocity [m/s]) of the constant-velocity pieces of [t_from, t_to]."""
+        """(duration [s], ZMP velocity [m/s]) of the constant-velocity pieces of [t_from, t_to].
+
+        The timeline, in order: at rest before the first tick, then per tick its ramp (until
+        the next tick at the latest) and its rest until the next tick. Only the ticks from
+        the last one at or before t_from to the first one at or after t_to can overlap the
+        interval (every piece before ends by t_from, every piece after starts at t_to), so
+        only those are walked: the same pieces as the whole timeline's, in the same order.
+        """
         result = []
-        ticks = list(self._ticks)
+        ticks = self._ticks
+        n = len(ticks)
         rest = np.zeros(2)
-        # the pieces of the whole timeline, in order: at rest before the first tick, then per
-        # tick its ramp (until the next tick at the latest) and its rest until the next tick
-        timeline = [(-math.inf, ticks[0][0] if ticks else math.inf, rest)]
-        for j, (t_j, _, u_j) in enumerate(ticks):
-            t_next = ticks[j + 1][0] if j + 1 < len(ticks) else math.inf
+        start = n - 1
+        while start > 0 and ticks[start][0] > t_from:
+            start -= 1
+        if n == 0:
+            timeline = [(-math.inf, math.inf, rest)]
+        else:
+            timeline = [(-math.inf, ticks[0][0], rest)] if start == 0 else []
+        for j in range(max(start, 0), n):
+            t_j, _, u_j = ticks[j]
+            if t_j >= t_to:
+                break
+            t_next = ticks[j + 1][0] if j + 1 < n else math.inf
             ramp_end = min(t_j + self.period, t_next)
             timeline += [(t_j, ramp_end, u_j), (ramp_end, t_next, rest)]
         for a, b, u in timeline:

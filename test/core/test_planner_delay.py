@@ -1,6 +1,7 @@
 """A late observation: predicted from its stamp to the tick (ZmpHistory), future stamps refused."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -207,3 +208,35 @@ def test_reset_forgets_the_commanded_zmp():
     out = planner.step(PlannerObservation(np.array([0.3, 0.1]), np.zeros(2), stamp=4.98), 5.0)
     assert out.message == ''
     assert np.allclose(out.com_position[:2], [0.3, 0.1], atol=1e-4)
+
+
+def _pieces_of_the_whole_timeline(history, t_from, t_to):
+    """Reference: every piece of the history's whole timeline, clipped to [t_from, t_to]."""
+    ticks = list(history._ticks)
+    rest = np.zeros(2)
+    timeline = [(-math.inf, ticks[0][0] if ticks else math.inf, rest)]
+    for j, (t_j, _, u_j) in enumerate(ticks):
+        t_next = ticks[j + 1][0] if j + 1 < len(ticks) else math.inf
+        ramp_end = min(t_j + history.period, t_next)
+        timeline += [(t_j, ramp_end, u_j), (ramp_end, t_next, rest)]
+    return [(min(b, t_to) - max(a, t_from), u) for a, b, u in timeline
+            if min(b, t_to) - max(a, t_from) > 1e-12]
+
+
+def test_the_pieces_are_those_of_the_whole_timeline():
+    """pieces() walks only the ticks that can overlap the interval: the same pieces, bit for
+    bit, as the whole timeline gives, for stamps before, inside and after the history."""
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        history = ZmpHistory(0.01, 10)
+        t = 0.0
+        for _ in range(int(rng.integers(0, 15))):
+            t += float(rng.choice([0.005, 0.01, 0.013, 0.02]))
+            history.record(t, rng.normal(size=2), rng.normal(size=2))
+        t_from = float(rng.uniform(-0.05, t + 0.05))
+        t_to = t_from + float(rng.uniform(0.0, 0.06))
+        got = history.pieces(t_from, t_to)
+        expected = _pieces_of_the_whole_timeline(history, t_from, t_to)
+        assert len(got) == len(expected)
+        for (h, u), (h_ref, u_ref) in zip(got, expected):
+            assert h == h_ref and np.array_equal(u, u_ref)
