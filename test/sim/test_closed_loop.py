@@ -156,8 +156,8 @@ def test_after_a_diagonal_push_the_heading_comes_back_within_3_s(tmp_path, diago
     for t0, vx, vy, wz in windows:
         for measured, commanded in ((vx, command.vx), (vy, command.vy), (wz, command.wz)):
             assert abs(measured - commanded) <= max(0.2 * abs(commanded), 0.02), (t0, vx, vy, wz)
-    assert abs(np.unwrap(run.true_yaw.values['yaw'])[-1]) < 0.05  # [rad] measured 0.004
-    # without the heading feedback the push's turn stays (measured 0.31 rad)
+    assert abs(np.unwrap(run.true_yaw.values['yaw'])[-1]) < 0.05  # [rad] measured -0.003
+    # without the heading feedback the push's turn stays (measured 0.30 rad)
     summary, run = _walk(tmp_path, 'no_heading', [(c.t, (c.reference.vx, c.reference.vy,
                                                          c.reference.wz))
                                                   for c in diagonal_push.commands],
