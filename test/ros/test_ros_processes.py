@@ -13,7 +13,7 @@ import sys
 import time
 
 import pytest
-from ros_processes import process_env, rclpy_or_skip, wait_for
+from ros_processes import Probe, process_env, rclpy_or_skip, wait_for
 
 rclpy = rclpy_or_skip()
 
@@ -30,28 +30,6 @@ def _node_command(name: str, *ros_args: str) -> list[str]:
 
 def _config(name: str) -> str:
     return str(REPO / 'config' / name)
-
-
-class _Probe:
-    """An rclpy node of the test, on the process's domain."""
-
-    def __init__(self, env: dict):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = rclpy.create_node('probe', context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def call(self, client, request, timeout: float = 20.0):
-        assert client.wait_for_service(timeout_sec=timeout), f'no {client.srv_name} service'
-        future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        assert future.done(), f'{client.srv_name} did not answer'
-        return future.result()
-
-    def close(self):
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def _stop(process: subprocess.Popen, sig=signal.SIGINT, timeout: float = 20.0) -> str:
@@ -89,7 +67,7 @@ def test_sigint_and_sigterm_end_a_node_with_exit_0_no_traceback_and_no_child_lef
     env = process_env(run_id)
     process = subprocess.Popen(_node_command(node, *args), env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True)
-    probe = _Probe(env)
+    probe = Probe(env)
     try:
         # up and spinning: its parameter services answer
         assert wait_for(lambda: f'/{node}' in probe.node.get_fully_qualified_node_names(),
@@ -114,7 +92,7 @@ def test_set_parameters_refuses_out_of_range_values_and_read_only_ones():
                                              _config('gait_planner.yaml')),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
-    probe = _Probe(env)
+    probe = Probe(env)
     try:
         client = probe.node.create_client(SetParameters, '/gait_planner/set_parameters')
 
@@ -146,7 +124,7 @@ def test_whole_body_lifecycle_transitions():
                                              'autostart:=false'),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
-    probe = _Probe(env)
+    probe = Probe(env)
     try:
         get_state = probe.node.create_client(GetState, '/whole_body/get_state')
         change = probe.node.create_client(ChangeState, '/whole_body/change_state')
@@ -292,7 +270,7 @@ def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
                                              '-p', 'use_sim_time:=false'),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
-    probe = _Probe(env)
+    probe = Probe(env)
     seen = []
     try:
         probe.node.create_subscription(Twist, '/cmd_vel', lambda m: seen.append(m.linear.x),

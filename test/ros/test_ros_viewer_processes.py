@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from ros_processes import process_env, rclpy_or_skip, wait_for
+from ros_processes import Probe, process_env, rclpy_or_skip, wait_for
 
 rclpy = rclpy_or_skip()
 
@@ -32,25 +32,6 @@ def _command(name: str, *ros_args: str) -> list[str]:
     return [sys.executable, str(executable), '--ros-args', *ros_args]
 
 
-class _Probe:
-    def __init__(self, env: dict):
-        from rclpy.qos import DurabilityPolicy, QoSProfile
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = rclpy.create_node('probe', context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-    def spin_until(self, predicate, timeout: float) -> bool:
-        return wait_for(lambda: self.executor.spin_once(timeout_sec=0.02) or predicate(),
-                        timeout, poll=0.0)
-
-    def close(self):
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 @contextlib.contextmanager
 def _running(name: str):
     """(process, probe) of the node `name` with its config file, up; stopped with SIGINT
@@ -60,7 +41,7 @@ def _running(name: str):
                                                                   f'{name}.yaml')),
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
-    probe = _Probe(env)
+    probe = Probe(env)
     try:
         assert wait_for(lambda: f'/{name}' in probe.node.get_fully_qualified_node_names(),
                         60.0), 'the node never appeared'
