@@ -51,8 +51,7 @@ def _within(measured: float, commanded: float) -> bool:
 
 def recovery(run, push_time: float) -> dict:
     """Settling time and final errors of one walk's bag (see the module docstring)."""
-    com, yaw = run.true_com, run.true_yaw
-    headings = np.unwrap(yaw.values['yaw'])
+    headings = np.unwrap(run.true_yaw.values['yaw'])
     command_times = run.cmd_vel.t
     commands = run.cmd_vel.values['command']
 
@@ -64,22 +63,17 @@ def recovery(run, push_time: float) -> dict:
         return headings[0] + step * sum(command_at(g)[2] for g in np.arange(0.0, t, step))
 
     windows = []
-    for t0 in np.arange(push_time, com.t[-1] - WINDOW + 1e-9, WINDOW / 2):
-        i, j = np.searchsorted(com.t, [t0, t0 + WINDOW])
-        a, b = np.searchsorted(yaw.t, [t0, t0 + WINDOW])
-        v = (com.values['position'][j - 1, :2] - com.values['position'][i, :2]) / (
-            com.t[j - 1] - com.t[i])
-        wz = (headings[b - 1] - headings[a]) / (yaw.t[b - 1] - yaw.t[a])
+    for t0, vx, vy, wz in analysis.world_velocity_windows(run, push_time, WINDOW, WINDOW / 2):
         c = command_at(t0)
         h = commanded_heading(t0 + WINDOW / 2)
         world = (math.cos(h) * c[0] - math.sin(h) * c[1], math.sin(h) * c[0] + math.cos(h) * c[1])
-        ok = _within(v[0], world[0]) and _within(v[1], world[1]) and _within(wz, c[2])
-        windows.append((t0 - push_time, ok, (v[0] - world[0], v[1] - world[1], wz - c[2])))
+        ok = _within(vx, world[0]) and _within(vy, world[1]) and _within(wz, c[2])
+        windows.append((t0 - push_time, ok, (vx - world[0], vy - world[1], wz - c[2])))
     settled = next((w[0] for k, w in enumerate(windows) if all(x[1] for x in windows[k:])), None)
     last = [w for w in windows if w[0] >= windows[-1][0] - 1.5]
     worst = tuple(max((abs(w[2][n]) for w in last), default=math.nan) for n in range(3))
     return {'settled_after': settled, 'final_heading_error': float(
-        headings[-1] - commanded_heading(yaw.t[-1])), 'worst_last_errors': worst}
+        headings[-1] - commanded_heading(run.true_yaw.t[-1])), 'worst_last_errors': worst}
 
 
 def walk(job) -> dict:

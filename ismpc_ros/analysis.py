@@ -280,6 +280,27 @@ def gait_cycle(run: RunData) -> float | None:
     return 2.0 * float(np.median(intervals)) if intervals.size else None
 
 
+def world_velocity_windows(run: RunData, t_from: float, width: float = 0.5,
+                           stride: float | None = None) -> list[tuple[float, float, float, float]]:
+    """(t0 [s], vx, vy [m/s], wz [rad/s]) of the true CoM and torso yaw in the world frame,
+    per window [t0, t0 + width] from t_from every `stride` (default: width) to the end.
+
+    The velocities are the windows' mean (displacement over duration); a window of one gait
+    cycle (two steps) averages the gait's sway out.
+    """
+    com, yaw = run.true_com, run.true_yaw
+    headings = np.unwrap(yaw.values['yaw'])
+    rows = []
+    for t0 in np.arange(t_from, com.t[-1] - width + 1e-9, width if stride is None else stride):
+        i, j = np.searchsorted(com.t, [t0, t0 + width])
+        a, b = np.searchsorted(yaw.t, [t0, t0 + width])
+        v = (com.values['position'][j - 1, :2] - com.values['position'][i, :2]) / (
+            com.t[j - 1] - com.t[i])
+        wz = (headings[b - 1] - headings[a]) / (yaw.t[b - 1] - yaw.t[a])
+        rows.append((float(t0), float(v[0]), float(v[1]), float(wz)))
+    return rows
+
+
 def velocity_errors(run: RunData, transient: float = 2.0, window: float | None = None) -> dict:
     """Mean |commanded - achieved| of vx, vy [m/s] and wz [rad/s] over windows after transients.
 

@@ -118,21 +118,6 @@ def test_without_feedback_the_lip_plant_runs_away_from_the_plan(tmp_path):
     assert summary['fell']
 
 
-def _world_windows(run, t_from, width=0.5):
-    """(t, vx, vy, wz) of the true CoM and torso yaw, world frame, per `width` window from
-    t_from to the end (a window of two steps averages the gait's sway out)."""
-    com, yaw = run.true_com, run.true_yaw
-    headings = np.unwrap(yaw.values['yaw'])
-    rows = []
-    for t0 in np.arange(t_from, com.t[-1] - width + 1e-9, width):
-        i, j = np.searchsorted(com.t, [t0, t0 + width])
-        a, b = np.searchsorted(yaw.t, [t0, t0 + width])
-        v = (com.values['position'][j - 1, :2] - com.values['position'][i, :2]) / (
-            com.t[j - 1] - com.t[i])
-        rows.append((t0, v[0], v[1], (headings[b - 1] - headings[a]) / (yaw.t[b - 1] - yaw.t[a])))
-    return rows
-
-
 @pytest.fixture(scope='module')
 def diagonal_push():
     return load_scenario(Path(__file__).parents[2] / 'config' / 'scenarios'
@@ -151,7 +136,7 @@ def test_after_a_diagonal_push_the_heading_comes_back_within_3_s(tmp_path, diago
                                                for c in diagonal_push.commands],
                          diagonal_push.duration, pushes=diagonal_push.pushes)
     assert not summary['fell']
-    windows = _world_windows(run, push.t + 3.0)
+    windows = analysis.world_velocity_windows(run, push.t + 3.0)
     assert len(windows) >= 3
     for t0, vx, vy, wz in windows:
         for measured, commanded in ((vx, command.vx), (vy, command.vy), (wz, command.wz)):
