@@ -108,12 +108,16 @@ class LipModel:
         """
         s = np.asarray(state, dtype=float)
         u = np.asarray(zmp_velocity, dtype=float)
-        if not (np.isfinite(s).all() and np.isfinite(u).all()):
-            raise StateError(f'LIP state/input not finite: state={s.tolist()}, u={u.tolist()}')
         A, B = self.transition(dt)
         if s.ndim == 1:
-            return A @ s + B * float(u)
-        return A @ s + B[:, None] * u  # the outer product B u'
+            result = A @ s + B * float(u)
+        else:
+            result = A @ s + B[:, None] * u  # the outer product B u'
+        # checked once, on the result: A's diagonal (cosh, cosh, 1) and B[2] = dt are
+        # non-zero, so a non-finite entry of the state or input makes its row non-finite
+        if not np.isfinite(result).all():
+            raise StateError(f'LIP state/input not finite: state={s.tolist()}, u={u.tolist()}')
+        return result
 
     def com_acceleration(self, state) -> np.ndarray:
         """CoM acceleration w^2 (x_c - x_z), eq. (1) [m/s^2]."""

@@ -560,6 +560,9 @@ class GaitPlanner:
         self._windows = {}        # wide -> the region window of _regions
         self._last_chain = None   # the chain of the last _schedule
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
+        # K of the 'state' feedback per row (CoM position, CoM velocity), see _state
+        self._state_gains = np.array([[config.state_feedback_position],
+                                      [config.state_feedback_velocity]])
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
@@ -1053,8 +1056,8 @@ class GaitPlanner:
                     notes.append('observed ZMP not finite: using the planned one')
         except (AttributeError, TypeError, ValueError):
             com = vel = np.full(2, np.nan)
-        if com.size != 2 or vel.size != 2 or not (np.all(np.isfinite(com))
-                                                   and np.all(np.isfinite(vel))):
+        if com.size != 2 or vel.size != 2 or not all(
+                math.isfinite(v) for v in com.tolist() + vel.tolist()):
             predicted = self._predicted_state()
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')
@@ -1072,7 +1075,8 @@ class GaitPlanner:
             com, vel = late[0], late[1]
             if observed_zmp is not None:
                 zmp = late[2]
-        measured = np.stack([com, vel, zmp])
+        measured = np.empty((3, 2))  # (np.stack costs three times as much)
+        measured[0], measured[1], measured[2] = com, vel, zmp
         predicted = self._last_state
         if predicted is None:
             return measured, notes
@@ -1080,10 +1084,10 @@ class GaitPlanner:
         # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
         # controller's tracking error and a noisy estimator feed back into the plan
         c = self.config
-        used = measured.copy()
+        used = measured
         if c.feedback_mode == 'state':
-            used[0] = predicted[0] + c.state_feedback_position * (com - predicted[0])
-            used[1] = predicted[1] + c.state_feedback_velocity * (vel - predicted[1])
+            # both rows at once: row r is predicted[r] + K_r (measured[r] - predicted[r])
+            used[:2] = predicted[:2] + self._state_gains * (measured[:2] - predicted[:2])
             return used, notes
         used[0], used[1] = predicted[0], predicted[1]
         if self.n_feedback_delay == 0:
@@ -1293,15 +1297,17 @@ class GaitPlanner:
         self._zmp_history.record(time, state[2], controls[0])
         com_pred = self._com_phi @ state + self._com_gamma @ controls
         h = self.config.com_height
-        acc = self.omega ** 2 * (nxt[0] - nxt[2])
+        # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
+        (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()
+        w2 = self.omega ** 2
         footsteps = self._footsteps(k, future)
         phase = self._phase(k)
         return PlannerOutput(
             time=float(time),
-            com_position=np.array([nxt[0, 0], nxt[0, 1], h]),
-            com_velocity=np.array([nxt[1, 0], nxt[1, 1], 0.0]),
-            com_acceleration=np.array([acc[0], acc[1], 0.0]),
-            zmp=nxt[2].copy(), phase=phase, footsteps=footsteps,
+            com_position=np.array([cx, cy, h]),
+            com_velocity=np.array([vx, vy, 0.0]),
+            com_acceleration=np.array([w2 * (cx - zx), w2 * (cy - zy), 0.0]),
+            zmp=np.array([zx, zy]), phase=phase, footsteps=footsteps,
             prediction_times=time + self._prediction_offsets,
             com_prediction=com_pred, zmp_prediction=zmp_pred, status=status,
             solve_time=float(result.solve_time), tick_time=_time.perf_counter() - start,
