@@ -656,7 +656,12 @@ class GaitPlanner:
         saturated = [min(max(v, lo), hi) for v, lo, hi in zip(values, lower, upper)]
         if saturated != values:
             notes.append(f'reference {values} saturated to {saturated}')
-        result = VelocityReference(*saturated)
+            result = VelocityReference(*saturated)
+        elif type(ref) is VelocityReference and type(ref.vx) is type(ref.vy) is \
+                type(ref.wz) is float:
+            result = ref  # already a reference of floats within the bounds: kept as it is
+        else:
+            result = VelocityReference(*saturated)
         self._reference = result
         return result, notes
 
@@ -1139,7 +1144,7 @@ class GaitPlanner:
             self._velocity_integral = np.zeros(2)
         command = ref
         ref = self._correct_heading(observation, ref, walk, notes)
-        if walk and np.any(self._velocity_integral):
+        if walk and self._velocity_integral.any():
             # the planner tracks command + I (see _integrate_velocity); walk/stop decisions
             # and the reported reference stay the command's
             ref = VelocityReference(ref.vx + float(self._velocity_integral[0]),

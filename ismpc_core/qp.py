@@ -233,6 +233,7 @@ class QpAssembler:
             y_shift.append(rows.start + con.row_shift(rows.stop - rows.start))
         self._y_shift = np.concatenate(y_shift)
         self._ready = False
+        self._shifts_warm_start = hasattr(self.solver, 'shift_warm_start')  # looked up once
         self._sent_Px = None
         self._sent_Ax = None
         self.last_Px = None
@@ -353,7 +354,7 @@ class QpAssembler:
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), str(exc))
             return QpSolution(result, None, build_time, self.rows)
         self._sent_Px, self._sent_Ax = sPx, sAx
-        if hasattr(self.solver, 'shift_warm_start'):
+        if self._shifts_warm_start:
             x_shift, y_shift = (self._x_shift, self._y_shift) if shift is None else shift
             self.solver.shift_warm_start(x_shift, y_shift)
         build_time = time.perf_counter() - start

@@ -218,9 +218,9 @@ class OsqpSolver:
         solved = status_val == 1 and finite
         # Reaching max_iter counts as a (reduced-accuracy) solution only when the iterate is
         # nearly primal feasible (residual under 1 mm); otherwise it is a failure.
-        inaccurate = (status_val == 2 and finite) or (
-            'max' in detail.lower() and finite
-            and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3)
+        inaccurate = not solved and finite and (status_val == 2 or (
+            'max' in detail.lower()
+            and float(getattr(info, 'prim_res', getattr(info, 'pri_res', np.inf))) <= 1e-3))
         if solved or inaccurate:
             # OSQP 1.x hands out fresh arrays (they own their data); 0.6 views its own
             x = res_x if self._core is not None else np.array(res_x)

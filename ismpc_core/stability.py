@@ -182,7 +182,9 @@ class StabilityConstraint(Constraint):
         weights = self.weights_at(ctx)
         beyond = [self.tail.beyond(ctx, axis) for axis in range(2)]
         for axis in range(2):
-            bound[axis] -= self.gain * beyond[axis][1]
+            constant = beyond[axis][1]
+            if constant != 0.0 or math.copysign(1.0, constant) < 0.0:  # x - (+0.0) is x
+                bound[axis] -= self.gain * constant
         # the values change only with the weights and footstep coefficients (the same arrays
         # from tick to tick, unless a tail that depends on the footsteps changes them): kept
         # while the very same arrays come back
@@ -203,13 +205,14 @@ class StabilityConstraint(Constraint):
     def residual(self, ctx, x: np.ndarray, layout: VariableLayout) -> float:
         """Worst-axis |lhs - rhs| of (14') for the solution x [m]."""
         worst = 0.0
-        bound = self.rhs(ctx.state)
+        # in Python floats past the dot products: the same IEEE operations, fewer calls
+        bound = self.rhs(ctx.state).tolist()
         weights = self.weights_at(ctx)
         for axis, ub in enumerate(self.u_blocks):
             coeffs, constant = self.tail.beyond(ctx, axis)
-            lhs = self.gain * (weights @ x[layout[ub]] + constant)
+            lhs = self.gain * (float(weights @ x[layout[ub]]) + constant)
             if self.f_blocks is not None and coeffs is not None:
-                lhs += self.gain * (coeffs @ x[layout[self.f_blocks[axis]]])
+                lhs += self.gain * float(coeffs @ x[layout[self.f_blocks[axis]]])
             worst = max(worst, abs(lhs - bound[axis]))
         return worst
 
