@@ -94,6 +94,9 @@ class OsqpSolver:
         self._P = None         # the pattern and last accepted values (to set up afresh)
         self._A = None
         self._rejected = None  # why the last setup/update was refused (None: accepted)
+        # wall clock of OSQP's own update calls in the last update() [s] (vectors, and with
+        # matrix values the KKT refactorisation), for benchmarks; nan when none ran
+        self.update_time = float('nan')
         self._infinity = 1e30  # OSQP_INFTY: OSQP clips the bounds to +-this
 
     def _options(self) -> dict:
@@ -158,6 +161,7 @@ class OsqpSolver:
             QpDataError: the data is refused (by the checks of `_bounds` or by OSQP's exit
                 code); the solver then reports REJECTED until an update is accepted.
         """
+        self.update_time = float('nan')
         q = np.asarray(q, float)
         lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float), Px, Ax)
         if Px is not None:
@@ -174,11 +178,14 @@ class OsqpSolver:
                 kwargs['Px'] = Px
             if Ax is not None:
                 kwargs['Ax'] = Ax
+            start = time.perf_counter()
             try:
                 self._solver.update(**kwargs)
             except (ValueError, RuntimeError) as exc:
                 self._reject(0, f'update refused: {exc}')
+            self.update_time = time.perf_counter() - start
             return
+        start = time.perf_counter()
         code = self._core.update_data_vec(q=q, l=lo, u=up)
         if code:
             self._reject(int(code), 'update of q, l, u refused')
@@ -187,6 +194,7 @@ class OsqpSolver:
             if code:
                 self._reject(int(code), 'update of the matrix values refused (KKT matrix '
                                         'not quasi-definite: P not convex?)')
+        self.update_time = time.perf_counter() - start
 
     def solve(self) -> SolverResult:
         """Solve, warm-started from the previous solution when there is one.

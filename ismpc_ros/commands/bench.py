@@ -23,10 +23,13 @@ of it: at the default footstep_weight 0 they are not unique at the optimum).
 
 The solve time is the wall clock around OSQP's compiled solve call alone (not OSQP's own
 info.solve_time, and not the update before it, whose matrix part refactors the KKT system);
-the tick is everything `step()` does, that update included.
+the tick is everything `step()` does, that update included. Beside them, `osqp upd p50` is
+the wall clock of OSQP's own update calls in the tick (`OsqpSolver.update_time`: the vectors,
+and when matrix values changed, as the planner's A does every tick, the KKT refactorisation):
+compiled solver work that tick/solve counts as tick, not solve.
 
 --json writes {"ticks": [{"scheme", "horizon_steps", "p50", "p99", "cpu_p50", "cpu_p99",
-"solve_p50", "tick_over_solve", ...}, ...], "slopes": [...], "backends": [...],
+"solve_p50", "tick_over_solve", "osqp_update_p50", ...}, ...], "slopes": [...], "backends": [...],
 "parts": [...]}.
 """
 
@@ -76,7 +79,7 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
     plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
     mpc = (IsMpc if scheme == 'ismpc' else StandardMpc)(config, plan)
     state = np.zeros((3, 2))
-    tick, solve, iters, cpu = [], [], [], []
+    tick, solve, iters, cpu, update = [], [], [], [], []
     for k in range(ticks + warmup):
         start, cpu_start = time.perf_counter(), time.process_time()
         step = mpc.step(state, k * 0.01)
@@ -93,7 +96,8 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
             cpu.append(cpu_elapsed)
             solve.append(step.solve_time)
             iters.append(step.iterations)
-    return tick, solve, iters, cpu
+            update.append(_update_time(mpc.qp.solver))
+    return tick, solve, iters, cpu, update
 
 
 def _bench_planner(horizon_steps, ticks, warmup):
@@ -103,7 +107,7 @@ def _bench_planner(horizon_steps, ticks, warmup):
     config = GaitPlannerConfig(horizon_duration=horizon_steps * 0.01)
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
-    tick, solve, iters, cpu = [], [], [], []
+    tick, solve, iters, cpu, update = [], [], [], [], []
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
         t = k * 0.01
@@ -118,7 +122,14 @@ def _bench_planner(horizon_steps, ticks, warmup):
             cpu.append(cpu_elapsed)
             solve.append(out.solve_time)
             iters.append(out.iterations)
-    return tick, solve, iters, cpu
+            update.append(_update_time(planner.qp.solver))
+    return tick, solve, iters, cpu, update
+
+
+def _update_time(solver) -> float:
+    """OSQP's own update calls of the last tick [s] (vectors, and the refactorisation when
+    matrix values changed); nan for solvers that do not report it."""
+    return float(getattr(solver, 'update_time', float('nan')))
 
 
 def _planner_qps(horizon_steps, ticks):
@@ -304,7 +315,8 @@ def run(args) -> int:
           f'{_load()}')
     if args.schemes:
         print(f'{"scheme":10s} {"N":>4s} {"tick p50":>9s} {"tick p99":>9s} {"cpu p50":>9s} '
-              f'{"cpu p99":>9s} {"solve p50":>10s} {"tick/solve":>10s} {"iters p50":>9s}')
+              f'{"cpu p99":>9s} {"solve p50":>10s} {"tick/solve":>10s} {"iters p50":>9s} '
+              f'{"osqp upd p50":>12s}')
     for scheme in args.schemes:
         for N in args.horizons:
             best = None
@@ -321,20 +333,21 @@ def run(args) -> int:
                     break  # slow and failing at short horizons: one round is enough
             if best is None:
                 continue
-            tick, solve, iters, cpu = best
+            tick, solve, iters, cpu, update = best
             row = {'scheme': scheme, 'horizon_steps': N,
                    'p50': float(np.percentile(tick, 50)), 'p99': float(np.percentile(tick, 99)),
                    'cpu_p50': float(np.percentile(cpu, 50)),
                    'cpu_p99': float(np.percentile(cpu, 99)),
                    'solve_p50': float(np.percentile(solve, 50)),
                    'solve_p99': float(np.percentile(solve, 99)),
-                   'iterations_p50': float(np.percentile(iters, 50)), 'ticks': len(tick)}
+                   'iterations_p50': float(np.percentile(iters, 50)), 'ticks': len(tick),
+                   'osqp_update_p50': float(np.percentile(update, 50))}
             row['tick_over_solve'] = row['p50'] / row['solve_p50']
             rows.append(row)
             print(f'{scheme:10s} {N:4d} {row["p50"] * 1e3:7.3f}ms {row["p99"] * 1e3:7.3f}ms '
                   f'{row["cpu_p50"] * 1e3:7.3f}ms {row["cpu_p99"] * 1e3:7.3f}ms '
                   f'{row["solve_p50"] * 1e3:8.3f}ms {row["tick_over_solve"]:10.2f} '
-                  f'{row["iterations_p50"]:9.0f}')
+                  f'{row["iterations_p50"]:9.0f} {row["osqp_update_p50"] * 1e3:10.3f}ms')
     slopes = []
     for scheme in args.schemes:
         fit = _print_slope(scheme, [(r['horizon_steps'], r['p50']) for r in rows
