@@ -184,13 +184,13 @@ def support_table(supports: list[Support], n_slots: int, step_half, stand_half) 
         else:
             yaw = float(s.yaw)
             half = step_half
-        dyaw = 0.0 if yaw_before is None else _wrap(yaw - yaw_before)
+        dyaw = 0.0 if yaw_before is None else wrap_float(yaw - yaw_before)
         rows.append(c0 + w + half + [yaw, dyaw])
         previous, yaw_before = foot, yaw
     return np.array(rows, dtype=float).reshape(len(supports), n_slots + 6)
 
 
-def _wrap(angle: float) -> float:
+def wrap_float(angle: float) -> float:
     """wrap_angle for one float (the same floor-mod arithmetic, bit for bit)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 

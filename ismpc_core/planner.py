@@ -107,6 +107,7 @@ from ismpc_core.gait import (
     plan_yaws,
     rotation,
     support_table,
+    wrap_float,
 )
 from ismpc_core.lip import GRAVITY, LipModel, lip_transition
 from ismpc_core.mpc import prediction_matrices, steps_of
@@ -766,7 +767,7 @@ class GaitPlanner:
 
     def _heading(self) -> float:
         yl, yr = self._feet[Side.LEFT][1], self._feet[Side.RIGHT][1]
-        return yl + float(wrap_angle(yr - yl)) / 2.0
+        return yl + wrap_float(yr - yl) / 2.0
 
     def _schedule(self, k: int, ref: VelocityReference, stop_delay: int,
                   step_towards: float | None = None):
