@@ -86,18 +86,18 @@ class SupportSequence:
     def regions(self, times):
         """Region centres (n, 2) and yaws (n,) at the given times."""
         times = np.asarray(times, dtype=float)
-        touchdowns, table, turns = self._table
+        touchdowns, table, turns, touchdown_prev, table_prev = self._table
         # phase_schedule, without its masks: support idx, previous prev = max(idx - 1, 0)
+        # (read through the tables shifted by one, x_prev[idx] = x[prev])
         idx = np.searchsorted(touchdowns, times + 1e-9, side='right')
-        prev = np.maximum(idx - 1, 0)
         if self.double_support_duration > 0.0:
-            since = times - touchdowns[prev]
+            since = times - touchdown_prev[idx]
             # np.clip(since / T_ds, 0, 1) as its two ufuncs
             a = np.where(idx >= 1, np.minimum(np.maximum(since / self.double_support_duration,
                                                          0.0), 1.0), 1.0)
         else:
             a = np.ones(times.shape)
-        at_prev, at_idx = table[prev], table[idx]
+        at_prev, at_idx = table_prev[idx], table[idx]
         c = (1.0 - a)[:, None] * at_prev[:, :2] + a[:, None] * at_idx[:, :2]
         # wrap(yaw_idx - yaw_prev) is turns[idx] (0 on support 0, where prev = idx = 0)
         yaw = at_prev[:, 2] + a * turns[idx]
@@ -106,12 +106,17 @@ class SupportSequence:
     @functools.cached_property
     def _table(self):
         """(touchdowns, rows (centre x, centre y, yaw), turns = wrap(yaw_i - yaw_(i-1)), 0 for
-        i = 0) as float arrays, computed once (the sequence is frozen)."""
+        i = 0, and touchdowns and rows shifted by one: entry i is that of max(i - 1, 0)) as
+        float arrays, computed once (the sequence is frozen)."""
         yaws = np.asarray(self.yaws, dtype=float)
         turns = np.zeros(yaws.shape)
         turns[1:] = wrap_angle(yaws[1:] - yaws[:-1])
         rows = np.column_stack([np.asarray(self.centres, dtype=float), yaws])
-        return np.asarray(self.touchdowns, dtype=float), rows, turns
+        touchdowns = np.asarray(self.touchdowns, dtype=float)
+        # (no touchdown: nothing to shift; idx is then 0 and the entry is never read)
+        touchdown_prev = np.concatenate([touchdowns[:1], touchdowns])
+        rows_prev = np.concatenate([rows[:1], rows[:-1]])
+        return touchdowns, rows, turns, touchdown_prev, rows_prev
 
     def phase(self, t: float) -> tuple[int, float]:
         """(support index, double-support progress) at time t."""

@@ -190,7 +190,8 @@ class StabilityConstraint(Constraint):
         # while the very same arrays come back
         sources = (weights, beyond[0][0], beyond[1][0])
         last = self._last_values
-        if last is None or any(a is not b for a, b in zip(sources, last[0])):
+        if last is None or sources[0] is not last[0][0] or sources[1] is not last[0][1] \
+                or sources[2] is not last[0][2]:
             vals = []
             gw = self.gain * weights
             for axis in range(2):

@@ -34,6 +34,7 @@ class FootstepKinematics(Constraint):
     def __init__(self, n_slots: int, f_blocks=('fx', 'fy')):
         self.S = int(n_slots)
         self.f_blocks = f_blocks
+        self._last = None  # (yaws' bytes, values, cos and sin of slot 0's predecessor)
 
     def structure(self, layout: VariableLayout):
         fx, fy = (layout.index(b) for b in self.f_blocks)
@@ -60,12 +61,18 @@ class FootstepKinematics(Constraint):
     def values(self, ctx):
         kin = ctx.kinematics
         yaws = np.asarray(kin.yaws, dtype=float)
-        cs = np.concatenate([np.cos(yaws), np.sin(yaws)])
-        vals = self._sign * cs[self._pick]
+        # the yaws change at touchdowns only: the values (read-only) are kept while the same
+        # yaws, bit for bit, come back
+        key = yaws.tobytes()
+        if self._last is None or self._last[0] != key:
+            cs = np.concatenate([np.cos(yaws), np.sin(yaws)])
+            vals = self._sign * cs[self._pick]
+            vals.flags.writeable = False
+            self._last = (key, vals, float(cs[0]), float(cs[self.S]))
+        _, vals, c, s = self._last
         lower = np.array(kin.lower, dtype=float).reshape(-1)
         upper = np.array(kin.upper, dtype=float).reshape(-1)
         # slot 0: the predecessor is a constant, moved to the bounds: R(theta_0)' anchor
-        c, s = float(cs[0]), float(cs[self.S])
         ax, ay = (float(v) for v in kin.anchor)
         along, across = c * ax + s * ay, -s * ax + c * ay
         lower[0] += along

@@ -153,6 +153,7 @@ class ZmpRegion(Constraint):
         source[:, 0, 2:2 + S], source[:, 0, 2 + S:] = wc, ws
         source[:, 1, 2:2 + S], source[:, 1, 2 + S:] = wsp, wc
         self._source = source.reshape(-1)[self._keep]
+        self._last = None  # (yaws' and weights' bytes, cos, sin, values) of values()
 
     def structure(self, layout: VariableLayout):
         N, S = self.N, self.S
@@ -183,22 +184,31 @@ class ZmpRegion(Constraint):
             mid = reg.box_mid
             return full.reshape(-1)[self._keep], (mid - reg.half_sizes).reshape(-1), \
                 (mid + reg.half_sizes).reshape(-1)
-        c, s = np.cos(reg.yaws), np.sin(reg.yaws)
-        minus_s = -s
-        # box axes per sample: e1 = (c, s), e2 = (-s, c); the row of e on sample j has e on
-        # z_j and -W_jm e on f_m: gathered (`_source`) from c, s, -s and the products
-        if self.S:
-            W = reg.weights
-            if not self._full_band and W[self._outside].any():
-                raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
-                                'by its sample (outside the sparsity pattern)')
-            minus_w = -W
-            source = np.concatenate([c, s, minus_s, (minus_w * c[:, None]).reshape(-1),
-                                     (minus_w * s[:, None]).reshape(-1),
-                                     (W * s[:, None]).reshape(-1)])
-        else:
-            source = np.concatenate([c, s, minus_s])
-        vals = source[self._source]
+        yaws = np.asarray(reg.yaws, dtype=float)
+        W = reg.weights if self.S else None
+        if W is not None and not self._full_band and W[self._outside].any():
+            raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
+                            'by its sample (outside the sparsity pattern)')
+        # the values depend on the yaws (and weights) alone: kept (read-only) while the same
+        # ones, bit for bit, come back (an assigned straight walk: every tick)
+        key = yaws.tobytes() + (b'' if W is None else np.asarray(W, dtype=float).tobytes())
+        if self._last is None or self._last[0] != key:
+            c, s = np.cos(yaws), np.sin(yaws)
+            minus_s = -s
+            # box axes per sample: e1 = (c, s), e2 = (-s, c); the row of e on sample j has e
+            # on z_j and -W_jm e on f_m: gathered (`_source`) from c, s, -s and the products
+            if W is not None:
+                minus_w = -W
+                source = np.concatenate([c, s, minus_s, (minus_w * c[:, None]).reshape(-1),
+                                         (minus_w * s[:, None]).reshape(-1),
+                                         (W * s[:, None]).reshape(-1)])
+            else:
+                source = np.concatenate([c, s, minus_s])
+            vals = source[self._source]
+            for a in (c, s, vals):
+                a.flags.writeable = False
+            self._last = (key, c, s, vals)
+        _, c, s, vals = self._last
         # e'c0 per sample and row
         cx, cy = reg.centres[:, 0], reg.centres[:, 1]
         mid = np.empty((self.N, 2))
