@@ -234,6 +234,10 @@ class QpAssembler:
         self._y_shift = np.concatenate(y_shift)
         self._ready = False
         self._shifts_warm_start = hasattr(self.solver, 'shift_warm_start')  # looked up once
+        # solve() checks the (scaled) q and matrix values for finiteness itself: a solver
+        # that can be told so does not check them again
+        self._update_options = {'checked_finite': True} if getattr(
+            self.solver, 'accepts_checked_finite', False) else {}
         self._sent_Px = None
         self._sent_Ax = None
         self.last_Px = None
@@ -312,9 +316,14 @@ class QpAssembler:
         start = time.perf_counter()
         Px, q, Ax, lo, up = self.build(ctx)
         cached_P = Px is self._Px_cache and self._sent_Px is not None
-        # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False)
+        # a cached (constant) P was scaled, checked and sent before: the same array goes again
+        sPx = self._sent_Px if cached_P else Px * self._p_scale
+        sq, sAx = q * self.scale, Ax * self._a_scale
+        # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False);
+        # the values are checked as the solver gets them, scaled (finite unscaled values
+        # below ~1e300 stay finite), so that the solver need not check them again
         bounds_ok = bool((lo <= up + 1e-12).all())
-        if not ((cached_P or all_finite(Px)) and all_finite(q) and all_finite(Ax)
+        if not ((cached_P or all_finite(sPx)) and all_finite(sq) and all_finite(sAx)
                 and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
@@ -326,9 +335,6 @@ class QpAssembler:
                                   'lower bound above upper bound')
             return QpSolution(result, None, build_time, self.rows)
         self.last_Px, self.last_q, self.last_Ax, self.last_l, self.last_u = Px, q, Ax, lo, up
-        # a cached (constant) P was scaled and sent before: the same array goes again
-        sPx = self._sent_Px if cached_P else Px * self._p_scale
-        sq, sAx = q * self.scale, Ax * self._a_scale
         try:
             if not self._ready:
                 P = self.P.copy()
@@ -345,7 +351,7 @@ class QpAssembler:
                                       and bool((sPx == self._sent_Px).all()))
                 same_A = self._sent_Ax is not None and bool((sAx == self._sent_Ax).all())
                 self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
-                                   Ax=None if same_A else sAx)
+                                   Ax=None if same_A else sAx, **self._update_options)
         except QpDataError as exc:
             # refused data is never solved, and the previous solution is not returned: the
             # tick reports REJECTED; the next tick re-sends everything

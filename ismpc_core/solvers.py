@@ -117,8 +117,11 @@ class OsqpSolver:
         self._x = self._y = None
         raise QpDataError(self.name, code, detail)
 
-    def _bounds(self, q, lower, upper, Px, Ax):
+    def _bounds(self, q, lower, upper, Px, Ax, checked_finite=False):
         """The bounds clipped to +-OSQP_INFTY as OSQP does, after checking what it would refuse.
+
+        With `checked_finite` the caller has checked q and the matrix values: only the bounds
+        are checked.
 
         Raises:
             QpDataError: non-finite q or matrix values, NaN bounds, or lower > upper after the
@@ -127,7 +130,10 @@ class OsqpSolver:
         lo = np.maximum(lower, -self._infinity)
         up = np.minimum(upper, self._infinity)
         try:
-            check_data(self.name, q, lo, up, Px, Ax)
+            if checked_finite:
+                check_bounds(self.name, lo, up)
+            else:
+                check_data(self.name, q, lo, up, Px, Ax)
         except QpDataError as exc:
             self._reject(0, f'{exc.detail} (OSQP clips the bounds to +-{self._infinity:g})')
         return lo, up
@@ -154,8 +160,17 @@ class OsqpSolver:
             self._core = None
         self._rejected = None
 
-    def update(self, q, lower, upper, Px=None, Ax=None) -> None:
+    # update() takes checked_finite (QpAssembler passes it when the solver says so here)
+    accepts_checked_finite = True
+
+    def update(self, q, lower, upper, Px=None, Ax=None, checked_finite=False) -> None:
         """Update vectors and (optionally) matrix values, keeping the pattern.
+
+        Args:
+            q, lower, upper: the vectors.
+            Px, Ax: new matrix values (None: unchanged).
+            checked_finite: the caller has already checked that q, Px and Ax are finite (the
+                assembler does, every tick): only the bounds are checked again.
 
         Raises:
             QpDataError: the data is refused (by the checks of `_bounds` or by OSQP's exit
@@ -163,7 +178,8 @@ class OsqpSolver:
         """
         self.update_time = float('nan')
         q = np.asarray(q, float)
-        lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float), Px, Ax)
+        lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float), Px, Ax,
+                              checked_finite)
         if Px is not None:
             self._P.data = np.array(Px, dtype=float)
         if Ax is not None:
@@ -358,6 +374,15 @@ def check_data(name: str, q, lower, upper, Px=None, Ax=None) -> None:
     for label, values in (('P', Px), ('A', Ax)):
         if values is not None and not all_finite(values):
             raise QpDataError(name, 0, f'the values of {label} are not finite')
+    check_bounds(name, lower, upper)
+
+
+def check_bounds(name: str, lower, upper) -> None:
+    """Refuse NaN or crossed bounds.
+
+    Raises:
+        QpDataError: names the first bad row.
+    """
     if (lower <= upper).all():  # NaN compares False
         return
     bad = ~(lower <= upper)
