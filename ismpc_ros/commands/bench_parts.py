@@ -9,8 +9,17 @@ feedback), the schedule, the QP data (`_context`, then the assembler's `build` w
 constraint's values), OSQP's vector and matrix updates (the matrix one refactors the KKT
 system) and its solve, the residual and the output. The solve here starts from a warm start
 shifted from the same QP's own solution, so it is not the loop's solve time.
+
+Beside each minimum, `loop p50` is the same piece timed inside the closed loop (the median over
+the bench's ticks, each piece's method wrapped with a clock on the planner: ~0.3 us of the
+wrapper in each), with the tick itself and what of it the pieces do not cover (`rest`: the
+QP assembler's checks, scaling, comparison and warm-start shift, `_commit`, `_slot_shift`,
+the solution's gathers). In the loop each piece runs once per tick, after everything else
+the tick did (the solve included), not many times in a row: that is why it costs more there.
 """
 
+import collections
+import time
 import timeit
 
 import numpy as np
@@ -80,13 +89,80 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     return [(name, _time(fn)) for name, fn in parts]
 
 
+# the pieces timed in the loop: (row of planner_parts, object path, method); top-level ones
+# (called by the tick itself, not inside another piece) are summed for `rest`
+_LOOP_PIECES = [('reference check', '', '_validate_reference', True),
+                ('state (_state)', '', '_state', True),
+                ('schedule (_schedule)', '', '_schedule', True),
+                ('QP data (_context)', '', '_context', True),
+                ('QP values and bounds (build)', 'qp', 'build', True),
+                ('OSQP update of q, l, u and A (refactors)', 'qp.solver', 'update', True),
+                ('OSQP solve (wrapper, shifted own warm start)', 'qp.solver', 'solve', True),
+                ('stability residual', 'stability', 'residual', True),
+                ('output (_output)', '', '_output', True),
+                ('  footsteps (_footsteps)', '', '_footsteps', False)]
+
+
+def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[str, float]:
+    """Median time per tick [s] of each piece inside the bench's closed loop, the tick's, and
+    the rest of the tick (what the top-level pieces do not cover)."""
+    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
+    from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: PLC0415
+
+    planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
+    planner.reset(0.0, np.zeros(2))
+    spent = collections.defaultdict(float)
+    clock = time.perf_counter
+
+    def timed(name, method):
+        def wrapper(*args, **kwargs):
+            start = clock()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                spent[name] += clock() - start
+        return wrapper
+
+    for name, path, attribute, _ in _LOOP_PIECES:
+        owner = planner
+        for part in filter(None, path.split('.')):
+            owner = getattr(owner, part)
+        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
+    samples = collections.defaultdict(list)
+    com, vel = np.zeros(2), np.zeros(2)
+    for k in range(ticks + warmup):
+        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+        spent.clear()
+        start = clock()
+        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        elapsed = clock() - start
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+        if k >= warmup:
+            samples['tick'].append(elapsed)
+            samples['rest of the tick'].append(
+                elapsed - sum(spent[name] for name, _, _, top in _LOOP_PIECES if top))
+            for name, _, _, _ in _LOOP_PIECES:
+                samples[name].append(spent[name])
+    return {name: float(np.median(values)) for name, values in samples.items()}
+
+
 def print_parts(horizons) -> list[dict]:
     rows = []
-    print('\nplanner tick by piece (min over repeats, us; a steady walking tick):')
+    print('\nplanner tick by piece (us; a steady walking tick): min over repeats, and the '
+          'median in the closed loop')
     table = {N: dict(planner_parts(N)) for N in horizons}
+    loop = {N: loop_parts(N) for N in horizons}
     names = list(next(iter(table.values())))
-    print(f'{"piece":46s} ' + ' '.join(f'{"N=" + str(N):>8s}' for N in horizons))
+    names += [n for n in ('rest of the tick', 'tick') if n not in names]
+    print(f'{"piece":46s} ' + ' '.join(f'{"N=" + str(N):>8s}' for N in horizons) + '  ' +
+          ' '.join(f'{"loop " + str(N):>8s}' for N in horizons))
     for name in names:
-        print(f'{name:46s} ' + ' '.join(f'{table[N][name] * 1e6:8.1f}' for N in horizons))
-        rows.append({'piece': name, **{str(N): table[N][name] for N in horizons}})
+        mins = ' '.join(f'{table[N][name] * 1e6:8.1f}' if name in table[N] else f'{"":8s}'
+                        for N in horizons)
+        medians = ' '.join(f'{loop[N][name] * 1e6:8.1f}' if name in loop[N] else f'{"":8s}'
+                           for N in horizons)
+        print(f'{name:46s} {mins}  {medians}')
+        row = {'piece': name, **{str(N): table[N][name] for N in horizons if name in table[N]}}
+        row.update({f'loop_p50_{N}': loop[N][name] for N in horizons if name in loop[N]})
+        rows.append(row)
     return rows
