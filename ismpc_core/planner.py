@@ -1145,11 +1145,11 @@ class GaitPlanner:
             self._velocity_integral = np.zeros(2)
         command = ref
         ref = self._correct_heading(observation, ref, walk, notes)
-        if walk and self._velocity_integral.any():
+        integral_x, integral_y = self._velocity_integral.tolist()
+        if walk and (integral_x or integral_y):
             # the planner tracks command + I (see _integrate_velocity); walk/stop decisions
             # and the reported reference stay the command's
-            ref = VelocityReference(ref.vx + float(self._velocity_integral[0]),
-                                    ref.vy + float(self._velocity_integral[1]), ref.wz)
+            ref = VelocityReference(ref.vx + integral_x, ref.vy + integral_y, ref.wz)
         # the nominal QP; when stopping and that fails, the stop one step later; then the
         # recovery QP, whose ZMP regions are the real soles minus recovery_margin instead of
         # the nominal central squares (same pattern: only values change)
