@@ -115,7 +115,8 @@ class LipModel:
             result = A @ s + B[:, None] * u  # the outer product B u'
         # checked once, on the result: A's diagonal (cosh, cosh, 1) and B[2] = dt are
         # non-zero, so a non-finite entry of the state or input makes its row non-finite
-        if not np.isfinite(result).all():
+        finite = np.isfinite(result)
+        if np.count_nonzero(finite) != finite.size:  # (.all() at half the cost)
             raise StateError(f'LIP state/input not finite: state={s.tolist()}, u={u.tolist()}')
         return result
 

@@ -20,7 +20,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ismpc_core.errors import ConfigError, QpDataError
-from ismpc_core.solvers import OsqpSolver, SolverResult, SolveStatus, all_finite, any_nan
+from ismpc_core.solvers import (
+    OsqpSolver,
+    SolverResult,
+    SolveStatus,
+    all_finite,
+    all_true,
+    any_nan,
+)
 
 
 class VariableLayout:
@@ -322,7 +329,7 @@ class QpAssembler:
         # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False);
         # the values are checked as the solver gets them, scaled (finite unscaled values
         # below ~1e300 stay finite), so that the solver need not check them again
-        bounds_ok = bool((lo <= up + 1e-12).all())
+        bounds_ok = all_true(lo <= up + 1e-12)
         if not ((cached_P or all_finite(sPx)) and all_finite(sq) and all_finite(sAx)
                 and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
@@ -348,8 +355,8 @@ class QpAssembler:
                 # OSQP refactor its KKT system, a vector update does not
                 # (same pattern, so the same shapes: an entrywise comparison)
                 same_P = cached_P or (self._sent_Px is not None
-                                      and bool((sPx == self._sent_Px).all()))
-                same_A = self._sent_Ax is not None and bool((sAx == self._sent_Ax).all())
+                                      and all_true(sPx == self._sent_Px))
+                same_A = self._sent_Ax is not None and all_true(sAx == self._sent_Ax)
                 self.solver.update(q=sq, lower=lo, upper=up, Px=None if same_P else sPx,
                                    Ax=None if same_A else sAx, **self._update_options)
         except QpDataError as exc:

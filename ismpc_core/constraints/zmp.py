@@ -178,7 +178,7 @@ class ZmpRegion(Constraint):
         reg = ctx.regions
         full = getattr(reg, 'box_values', None)
         if full is not None:
-            if self.S and not self._full_band and reg.weights[self._outside].any():
+            if self.S and not self._full_band and np.count_nonzero(reg.weights[self._outside]):
                 raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
                                 'by its sample (outside the sparsity pattern)')
             mid = reg.box_mid
@@ -186,7 +186,7 @@ class ZmpRegion(Constraint):
                 (mid + reg.half_sizes).reshape(-1)
         yaws = np.asarray(reg.yaws, dtype=float)
         W = reg.weights if self.S else None
-        if W is not None and not self._full_band and W[self._outside].any():
+        if W is not None and not self._full_band and np.count_nonzero(W[self._outside]):
             raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
                             'by its sample (outside the sparsity pattern)')
         # the values depend on the yaws (and weights) alone: kept (read-only) while the same
