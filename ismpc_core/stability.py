@@ -171,6 +171,16 @@ class StabilityConstraint(Constraint):
         s = np.asarray(state)
         return s[0] + s[1] / self.omega - s[2]
 
+    def _rhs_list(self, state) -> list:
+        """rhs() as a list: in Python floats for a float (3, 2) state (the same IEEE
+        operations in the same order, a tenth of the calls)."""
+        s = np.asarray(state)
+        if s.shape != (3, 2) or s.dtype != np.float64:
+            return self.rhs(s).tolist()
+        (cx, cy), (vx, vy), (zx, zy) = s.tolist()
+        w = self.omega
+        return [cx + vx / w - zx, cy + vy / w - zy]
+
     def weights_at(self, ctx) -> np.ndarray:
         """Horizon weights w of this tick: ctx.stability_weights when the controller switches
         tails between ticks (a change of values only), else the tail's."""
@@ -178,13 +188,14 @@ class StabilityConstraint(Constraint):
         return self.weights if weights is None else weights
 
     def values(self, ctx):
-        bound = self.rhs(ctx.state)
+        rhs = self._rhs_list(ctx.state)
         weights = self.weights_at(ctx)
         beyond = [self.tail.beyond(ctx, axis) for axis in range(2)]
         for axis in range(2):
             constant = beyond[axis][1]
             if constant != 0.0 or math.copysign(1.0, constant) < 0.0:  # x - (+0.0) is x
-                bound[axis] -= self.gain * constant
+                rhs[axis] -= self.gain * constant
+        bound = np.array(rhs, dtype=float)
         # the values change only with the weights and footstep coefficients (the same arrays
         # from tick to tick, unless a tail that depends on the footsteps changes them): kept
         # while the very same arrays come back
@@ -207,7 +218,7 @@ class StabilityConstraint(Constraint):
         """Worst-axis |lhs - rhs| of (14') for the solution x [m]."""
         worst = 0.0
         # in Python floats past the dot products: the same IEEE operations, fewer calls
-        bound = self.rhs(ctx.state).tolist()
+        bound = self._rhs_list(ctx.state)
         weights = self.weights_at(ctx)
         for axis, ub in enumerate(self.u_blocks):
             coeffs, constant = self.tail.beyond(ctx, axis)
