@@ -937,7 +937,8 @@ class GaitPlanner:
             ctx.stability_weights = self._truncated_weights
         else:
             ctx.stability_weights = self._periodic_weights
-        ctx.tail_beyond = lambda axis: (coeffs, float(constant[axis]))
+        constants = np.asarray(constant, dtype=float).tolist()  # read four times a tick
+        ctx.tail_beyond = lambda axis: (coeffs, constants[axis])
         heading = self._heading()
         if self._walking_requested(ref):
             key = (heading, ref.vx, ref.vy)
