@@ -104,7 +104,7 @@ class LipModel:
             The new state, same shape.
 
         Raises:
-            StateError: non-finite state or input.
+            StateError: non-finite state or input (or a result beyond the float range).
         """
         s = np.asarray(state, dtype=float)
         u = np.asarray(zmp_velocity, dtype=float)
