@@ -12,7 +12,14 @@ commanded heading (the integral of the commanded yaw rate from the start). Print
 the time after the push from which every later window is within the bounds ("never" if the
 walk ends first), the heading error at the end, and the worst window of the last 1.5 s.
 
-    python benchmarks/push_recovery.py [--compare] [--jobs 2] [--duration 10]
+    python benchmarks/push_recovery.py [--compare] [--jobs 2] [--duration 10] [--times 4.0 ...]
+
+`--times` pushes at other instants as well: the push starts then and lasts 0.1 s (4.0 s: the
+second half of the left foot's single support, 3.9-4.1 s; 4.075 s: centred on the double
+support to the right foot, 4.1-4.15 s; 4.2 s: centred on the right foot's single support, as
+robot_limits' phases). The configuration is the
+installed one, or the directory in ISMPC_CONFIG_DIR (e.g. a copy with
+`ankle_roll_damping: 0.0` in whole_body.yaml).
 
 Prints; no asserts. The walks are deterministic: the numbers do not depend on the load.
 """
@@ -77,15 +84,16 @@ def recovery(run, push_time: float) -> dict:
 
 
 def walk(job) -> dict:
-    name, force, duration, heading_gain = job
+    name, force, duration, heading_gain, push_time = job
     planner = {} if heading_gain is None else {'heading_feedback_gain': heading_gain}
     scenario = Scenario(duration=duration, commands=(
         Command(0.0, VelocityReference()), Command(0.5, VelocityReference(*WALK))),
-        pushes=(Push(PUSH_TIME, force, 0.1),), planner=planner, name='push_recovery')
+        pushes=(Push(push_time, force, 0.1),), planner=planner, name='push_recovery')
     with tempfile.TemporaryDirectory() as out:
         summary = run_walk(scenario, out, plant='pybullet', plots=False)
-        result = recovery(analysis.read_run(f'{out}/bag'), PUSH_TIME)
-    result.update(name=name, fell=summary['fell'], heading_gain=heading_gain)
+        result = recovery(analysis.read_run(f'{out}/bag'), push_time)
+    result.update(name=name, fell=summary['fell'], heading_gain=heading_gain,
+                  push_time=push_time)
     return result
 
 
@@ -95,22 +103,31 @@ def main() -> int:
                         help='also every push with the heading feedback off')
     parser.add_argument('--jobs', type=int, default=2, help='walks in parallel')
     parser.add_argument('--duration', type=float, default=10.0, help='walk length [s]')
+    parser.add_argument('--times', type=float, nargs='+', default=[PUSH_TIME],
+                        help='push instants [s] (each push at each)')
     args = parser.parse_args()
     gains = (None, 0.0) if args.compare else (None,)
-    jobs = [(name, force, args.duration, gain) for name, force in PUSHES.items() for gain in gains]
+    jobs = [(name, force, args.duration, gain, t) for t in args.times
+            for name, force in PUSHES.items() for gain in gains]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         results = list(pool.map(walk, jobs))
-    print(f'0.1 s pushes at {PUSH_TIME} s walking {WALK[0]} m/s; windows of {WINDOW} s; bounds '
+    times = ', '.join(f'{t}' for t in args.times)
+    print(f'0.1 s pushes at {times} s walking {WALK[0]} m/s; windows of {WINDOW} s; bounds '
           f'{BOUND[0]:.0%} or {BOUND[1]} (m/s, rad/s)')
-    print('| push | heading feedback | fall | back within the bounds after [s] | heading '
+    print('| push | at [s] | heading feedback | fall | back within the bounds after [s] | heading '
           'error at the end [rad] | worst error of the last 1.5 s: vx, vy [m/s], wz [rad/s] |')
-    print('|---|---|---|---|---|---|')
+    print('|---|---|---|---|---|---|---|')
     for r in results:
         settled = 'never' if r['settled_after'] is None else f'{r["settled_after"]:.2f}'
         worst = ', '.join(f'{e:.3f}' for e in r['worst_last_errors'])
         gain = 'as configured' if r['heading_gain'] is None else 'off'
-        print(f'| {r["name"]} | {gain} | {"yes" if r["fell"] else "no"} | {settled} | '
-              f'{r["final_heading_error"]:+.3f} | {worst} |', flush=True)
+        print(f'| {r["name"]} | {r["push_time"]} | {gain} | {"yes" if r["fell"] else "no"} | '
+              f'{settled} | {r["final_heading_error"]:+.3f} | {worst} |', flush=True)
+    settled = [r['settled_after'] for r in results]
+    back = [x for x in settled if x is not None]
+    print(f'back within the bounds: {len(back)} of {len(results)} walks; within 3 s: '
+          f'{sum(x <= 3.0 for x in back)}; slowest: '
+          f'{max(back) if back else math.nan:.2f} s; falls: {sum(r["fell"] for r in results)}')
     return 0
 
 

@@ -24,3 +24,6 @@
       joint_velocity_scale: 0.8   # fraction of the velocity limits the IK may use
       tracking_tolerance: 0.02    # [m] larger CoM/sole errors are reported
       tilt_compensation_gain: 0.75  # torso reference leans with the IMU roll/pitch (0 = off)
+      ankle_roll_damping: 0.05      # [s] stance ankle roll += this x gyro roll rate: damps the
+                                    # rocking on the sole edges after a push (0 = off; 0.03-0.08
+                                    # all bring 8 of 8 pushes back, benchmarks/push_recovery.py)

@@ -102,6 +102,18 @@ class WholeBodyConfig:
             (benchmarks/pybullet_walk.py). 0 = off (the default; the tilt is only used when
             step() is given it).
         max_tilt_compensation: bound of that correction per axis [rad].
+        ankle_roll_damping: gain D [s] of the roll damper at the ankles: each ankle roll
+            joint of a foot in contact (the scheduler's contact, both in double support) is
+            commanded D times the torso's measured roll rate (the gyro's x) more than the IK
+            gives, outside the IK (the internal configuration does not keep it). On a foot
+            that stands, turning the foot relative to the shank by +D w turns the leg, and
+            the body on it, by -D w: a velocity feedback that opposes the whole robot
+            rolling on a sole edge. Without it the PyBullet NAO can fall, after a push, into
+            a rocking gait: the body rolls +-0.11 rad (0.013 at rest) from the outer edge of
+            one sole to the other, the swing sole touches down mid-swing and the walk slows
+            to 0.045 m/s (benchmarks/push_recovery.py; the README's push recovery). The
+            kinematic model and the LIP cannot see it: the CoM's sway is unchanged. 0 = off
+            (the default); at most 0.2.
     """
 
     control_period: float = 0.012
@@ -123,6 +135,7 @@ class WholeBodyConfig:
     max_contact_mismatch: float = 0.03
     tilt_compensation_gain: float = 0.0
     max_tilt_compensation: float = 0.2
+    ankle_roll_damping: float = 0.0
 
     def __post_init__(self):
         for name in ('control_period', 'max_reference_age', 'damping', 'tracking_tolerance',
@@ -141,6 +154,10 @@ class WholeBodyConfig:
         if not 0.0 <= self.tilt_compensation_gain <= 1.0:
             raise ConfigError('tilt_compensation_gain', f'must be in [0, 1], got '
                               f'{self.tilt_compensation_gain}')
+        if not (math.isfinite(self.ankle_roll_damping)
+                and 0.0 <= self.ankle_roll_damping <= 0.2):
+            raise ConfigError('ankle_roll_damping', f'must be in [0, 0.2] s, got '
+                              f'{self.ankle_roll_damping}')
         if not 0.0 <= self.posture_gain <= 1.0:
             raise ConfigError('posture_gain', f'must be in [0, 1], got {self.posture_gain}')
         if not 0.0 < self.joint_velocity_scale <= 1.0:

@@ -176,6 +176,10 @@ class WholeBodyController:
         self._last_command: np.ndarray | None = None
         self._last_phase: Phase | None = None
         self._tilt = np.zeros(2)
+        self._roll_rate: float | None = None
+        # the roll damper's joints (a model without ankle rolls has none)
+        self._ankle_roll = {side: names.index(name) for side, name in (
+            (Side.LEFT, 'LAnkleRoll'), (Side.RIGHT, 'RAnkleRoll')) if name in names}
 
     # ---------------------------------------------------------------- public API
     @property
@@ -224,7 +228,7 @@ class WholeBodyController:
                                         self.config.min_swing_duration)
 
     def step(self, joint_positions: np.ndarray, reference: WholeBodyReference | None,
-             time: float, torso_tilt=None) -> WholeBodyCommand:
+             time: float, torso_tilt=None, torso_rate=None) -> WholeBodyCommand:
         """One control cycle. Never raises: failures are reported in the returned status.
 
         Args:
@@ -233,6 +237,8 @@ class WholeBodyController:
             time: current time [s] (sim or robot clock, the reference's clock).
             torso_tilt: measured torso (roll, pitch) in odom [rad] (e.g. the IMU's `angle`),
                 for config.tilt_compensation_gain; None (or non-finite) = no compensation.
+            torso_rate: measured torso angular velocity (x, y, z) in the torso frame [rad/s]
+                (the gyro), for config.ankle_roll_damping; None (or non-finite) = no damping.
 
         Returns:
             The joint targets and what happened.
@@ -240,6 +246,8 @@ class WholeBodyController:
         start = _time.perf_counter()
         tilt = finite_vector(torso_tilt, 2) if torso_tilt is not None else None
         self._tilt = np.zeros(2) if tilt is None else tilt
+        rate = finite_vector(torso_rate, 3) if torso_rate is not None else None
+        self._roll_rate = None if rate is None else float(rate[0])
         try:
             command = self._step(joint_positions, reference, time)
         except Exception as error:  # noqa: BLE001 - the control step must never raise
@@ -308,6 +316,7 @@ class WholeBodyController:
         joints = self.model.joint_positions(q_new, default=self._posture)
         joints = self.model.clamp(joints)
         self._q = self.model.configuration(joints, q_new[0:3], _rotation(q_new))
+        joints = self._damp_ankle_roll(joints, targets)
         self._last_command = joints
         self._last_phase = phase
 
@@ -323,6 +332,26 @@ class WholeBodyController:
             status, detail = WholeBodyStatus.OK, ''
         return WholeBodyCommand(joints.copy(), status, detail, phase, com, com_error,
                                 sole_error, names)
+
+    def _damp_ankle_roll(self, joints: np.ndarray, targets: dict[Side, FootTarget]
+                         ) -> np.ndarray:
+        """The roll damper (config.ankle_roll_damping) on the command, not on the model.
+
+        q_ankle_roll += D w_x on each foot in contact, w_x the torso's roll rate (gyro). For a
+        sole that stays on the ground, turning the foot by +D w_x relative to the shank turns
+        the shank (and the body above it) by -D w_x relative to the ground: a rate feedback,
+        u = -D w_x on the body's roll, that takes energy out of a rocking on the sole edges.
+        It is outside the IK: the internal configuration stays the IK's, so the damper never
+        accumulates into the posture and vanishes when the body does not roll.
+        """
+        gain = self.config.ankle_roll_damping
+        if gain == 0.0 or self._roll_rate is None:
+            return joints
+        damped = joints.copy()
+        for side, target in targets.items():
+            if target.in_contact and side in self._ankle_roll:
+                damped[self._ankle_roll[side]] += gain * self._roll_rate
+        return self.model.clamp(damped)
 
     def _reference_problem(self, reference) -> str:
         if not isinstance(reference, WholeBodyReference):

@@ -4,11 +4,13 @@ Subscribes the joint state (`joint_states`, sensor_msgs/JointState by name, or
 `sensors/joint_positions`, nao_lola_sensor_msgs/JointPositions in LoLA order: parameter
 `joint_input`), the planner's `walk/com_ref` (ismpc/CoMState) and `walk/footsteps`
 (ismpc/FootstepPlan), and `sensors/joint_stiffnesses` (only to start the ramp from what the robot
-has) and `sensors/angle`. On each incoming joint state it runs one step of
+has), `sensors/angle` and `sensors/gyroscope`. On each incoming joint state it runs one step of
 :class:`ismpc_core.wholebody.WholeBodyController` and publishes `effectors/joint_positions` and
 `effectors/joint_stiffnesses` (nao_lola_command_msgs, reliable), all 25 LoLA indexes. The
 IMU's `sensors/angle` (torso roll, pitch) feeds the controller's tilt compensation
-(`controller.tilt_compensation_gain`; ignored when older than `max_reference_age`).
+(`controller.tilt_compensation_gain`) and the gyro's `sensors/gyroscope` (torso rates) its
+ankle roll damper (`controller.ankle_roll_damping`); each is ignored when older than
+`max_reference_age`.
 
 Activation (when `autostart` is true: as soon as the robot is measured; or on `activate()`):
 the node never commands before it has measured the robot. The stiffness ramp starts only once a
@@ -200,6 +202,7 @@ class WholeBodyNode:
         self._footsteps = None
         self._measured_stiffness = None
         self._angle = None
+        self._gyro = None
         self._hold_posture = None
         self._ramp_started = False
         self._ramp_finished = False
@@ -228,6 +231,8 @@ class WholeBodyNode:
                                  'sensors/joint_stiffnesses', self._on_stiffnesses, QOS_DEPTH)
         node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
                                  self._on_angle, QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Gyroscope'),
+                                 'sensors/gyroscope', self._on_gyro, QOS_DEPTH)
         com_state = msgs.get('ismpc/msg/CoMState')
         node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
@@ -258,11 +263,21 @@ class WholeBodyNode:
         # no header on sensors/*: the arrival time stamps it
         self._angle = (np.array([msg.x, msg.y], dtype=float), self._now())
 
+    def _on_gyro(self, msg) -> None:
+        self._gyro = (np.array([msg.x, msg.y, msg.z], dtype=float), self._now())
+
     def _tilt(self, now: float):
         """Torso (roll, pitch) for the tilt compensation, None when missing or old."""
-        if self._angle is None or now - self._angle[1] > self.params.max_reference_age:
+        return self._fresh(self._angle, now)
+
+    def _rate(self, now: float):
+        """Torso angular velocity for the ankle roll damper, None when missing or old."""
+        return self._fresh(self._gyro, now)
+
+    def _fresh(self, sample, now: float):
+        if sample is None or now - sample[1] > self.params.max_reference_age:
             return None
-        return self._angle[0]
+        return sample[0]
 
     def _on_joint_state(self, msg) -> None:
         self._control(joint_positions_from_joint_state(msg))
@@ -355,7 +370,8 @@ class WholeBodyNode:
         if valid and not self.height.started:
             left, right, com = self.controller.model.soles_and_com_in_torso(measured)
             self.height.start(now, com[2] - min(left[2, 3], right[2, 3]))
-        command = self.controller.step(measured, reference, now, torso_tilt=self._tilt(now))
+        command = self.controller.step(measured, reference, now, torso_tilt=self._tilt(now),
+                                       torso_rate=self._rate(now))
         joints = command.joint_positions
         self.last_status = command.status
         self.last_command = np.asarray(joints, dtype=float).copy()
