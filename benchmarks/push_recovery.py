@@ -10,7 +10,9 @@ the true CoM's velocity and the true torso's yaw rate over windows of one gait c
 two steps: the gait's sway averages out) every 0.25 s, against the command rotated by the
 commanded heading (the integral of the commanded yaw rate from the start). Printed per push:
 the time after the push from which every later window is within the bounds ("never" if the
-walk ends first), the heading error at the end, and the worst window of the last 1.5 s.
+walk ends first), the heading error at the end, the worst window of the last 1.5 s, and the
+torso's roll over the last 1.5 s, peak to peak (0.013 rad walking unpushed; the rocking gait
+of the README's push recovery is 0.1-0.25).
 
     python benchmarks/push_recovery.py [--compare] [--jobs 2] [--duration 10] [--times 4.0 ...]
 
@@ -79,8 +81,10 @@ def recovery(run, push_time: float) -> dict:
     settled = next((w[0] for k, w in enumerate(windows) if all(x[1] for x in windows[k:])), None)
     last = [w for w in windows if w[0] >= windows[-1][0] - 1.5]
     worst = tuple(max((abs(w[2][n]) for w in last), default=math.nan) for n in range(3))
+    late = run.true_yaw.t >= run.true_yaw.t[-1] - 1.5
     return {'settled_after': settled, 'final_heading_error': float(
-        headings[-1] - commanded_heading(run.true_yaw.t[-1])), 'worst_last_errors': worst}
+        headings[-1] - commanded_heading(run.true_yaw.t[-1])), 'worst_last_errors': worst,
+        'late_roll': float(np.ptp(run.true_yaw.values['roll'][late]))}
 
 
 def walk(job) -> dict:
@@ -115,19 +119,23 @@ def main() -> int:
     print(f'0.1 s pushes at {times} s walking {WALK[0]} m/s; windows of {WINDOW} s; bounds '
           f'{BOUND[0]:.0%} or {BOUND[1]} (m/s, rad/s)')
     print('| push | at [s] | heading feedback | fall | back within the bounds after [s] | heading '
-          'error at the end [rad] | worst error of the last 1.5 s: vx, vy [m/s], wz [rad/s] |')
-    print('|---|---|---|---|---|---|---|')
+          'error at the end [rad] | worst error of the last 1.5 s: vx, vy [m/s], wz [rad/s] | '
+          'torso roll of the last 1.5 s, peak to peak [rad] |')
+    print('|---|---|---|---|---|---|---|---|')
     for r in results:
         settled = 'never' if r['settled_after'] is None else f'{r["settled_after"]:.2f}'
         worst = ', '.join(f'{e:.3f}' for e in r['worst_last_errors'])
         gain = 'as configured' if r['heading_gain'] is None else 'off'
         print(f'| {r["name"]} | {r["push_time"]} | {gain} | {"yes" if r["fell"] else "no"} | '
-              f'{settled} | {r["final_heading_error"]:+.3f} | {worst} |', flush=True)
+              f'{settled} | {r["final_heading_error"]:+.3f} | {worst} | {r["late_roll"]:.3f} |',
+              flush=True)
     settled = [r['settled_after'] for r in results]
     back = [x for x in settled if x is not None]
     print(f'back within the bounds: {len(back)} of {len(results)} walks; within 3 s: '
           f'{sum(x <= 3.0 for x in back)}; slowest: '
-          f'{max(back) if back else math.nan:.2f} s; falls: {sum(r["fell"] for r in results)}')
+          f'{max(back) if back else math.nan:.2f} s; falls: {sum(r["fell"] for r in results)}; '
+          f'rocking at the end (torso roll over 0.05 rad peak to peak): '
+          f'{sum(r["late_roll"] > 0.05 for r in results)}')
     return 0
 
 

@@ -24,6 +24,12 @@
       joint_velocity_scale: 0.8   # fraction of the velocity limits the IK may use
       tracking_tolerance: 0.02    # [m] larger CoM/sole errors are reported
       tilt_compensation_gain: 0.75  # torso reference leans with the IMU roll/pitch (0 = off)
-      ankle_roll_damping: 0.05      # [s] stance ankle roll += this x gyro roll rate: damps the
-                                    # rocking on the sole edges after a push (0 = off; 0.03-0.08
-                                    # all bring 8 of 8 pushes back, benchmarks/push_recovery.py)
+      # a push can leave the robot rocking on its sole edges (torso roll +-0.11 rad, the walk
+      # slowed to 0.045 m/s): the stance ankle rolls += damping x the gyro's roll rate, scaled
+      # in as the rate's rms over the window rises from onset to full, so that a fast walk's
+      # roll on flat soles (rms <= 0.4 rad/s) is left alone (the rocking: 0.96). 24 of 24
+      # pushes back within 3 s, every speed limit walkable (README, push recovery)
+      ankle_roll_damping: 0.08        # [s] 0 = off
+      ankle_roll_damping_onset: 0.45  # [rad/s]
+      ankle_roll_damping_full: 0.65   # [rad/s]
+      ankle_roll_damping_window: 0.5  # [s]

@@ -62,7 +62,7 @@ class RunData:
     cop: Series | None = None
     status: Series | None = None
     cmd_vel: Series | None = None
-    true_yaw: Series | None = None    # sim/ground_truth/odom: torso 'yaw' [rad], 'position'
+    true_yaw: Series | None = None    # sim/ground_truth/odom: torso 'yaw', 'roll', 'position'
     true_feet: Series | None = None   # sim/ground_truth/feet: 'left', 'right' = (x, y, z, yaw)
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
@@ -94,6 +94,11 @@ def _match(connections, relative: str):
     wanted = '/' + relative.strip('/')
     matches = [c for c in connections if c.topic == wanted or c.topic.endswith(wanted)]
     return sorted(matches, key=lambda c: len(c.topic))[:1]
+
+
+def _roll(q) -> float:
+    """Roll [rad] of a geometry_msgs/Quaternion (about x, after yaw and pitch: ZYX angles)."""
+    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
 
 
 def read_run(path: Path | str) -> RunData:
@@ -189,6 +194,7 @@ def _read(reader) -> RunData:
     if samples.get('true_odom'):
         run.true_yaw = _series(samples['true_odom'], lambda m: {
             'yaw': quaternion_to_yaw(m.pose.pose.orientation),
+            'roll': _roll(m.pose.pose.orientation),
             'position': [m.pose.pose.position.x, m.pose.pose.position.y,
                          m.pose.pose.position.z]})
     if samples.get('true_feet'):

@@ -114,6 +114,15 @@ class WholeBodyConfig:
             to 0.045 m/s (benchmarks/push_recovery.py; the README's push recovery). The
             kinematic model and the LIP cannot see it: the CoM's sway is unchanged. 0 = off
             (the default); at most 0.2.
+        ankle_roll_damping_onset, ankle_roll_damping_full: the damper's gain is scaled from 0
+            to 1 as the roll rate's rms over the last `ankle_roll_damping_window` rises from
+            the onset to the full value [rad/s]. A fast walk rolls the torso over flat soles
+            (rms 0.26-0.40 rad/s at 0.16-0.2 m/s), which the damper must leave alone: with it
+            always on, D = 0.02 already takes the CoP in support of (0.16, 0.08, 0.48) from
+            99.3 to 95.5 %, and 0.05 makes it fall; the rocking gait is 0.96 rad/s, a slow
+            walk 0.09. full = 0: no scaling (always on).
+        ankle_roll_damping_window: time constant of that rms (a first-order low-pass of the
+            squared rate) [s].
     """
 
     control_period: float = 0.012
@@ -136,10 +145,13 @@ class WholeBodyConfig:
     tilt_compensation_gain: float = 0.0
     max_tilt_compensation: float = 0.2
     ankle_roll_damping: float = 0.0
+    ankle_roll_damping_onset: float = 0.0
+    ankle_roll_damping_full: float = 0.0
+    ankle_roll_damping_window: float = 0.5
 
     def __post_init__(self):
         for name in ('control_period', 'max_reference_age', 'damping', 'tracking_tolerance',
-                     'min_swing_duration', 'max_contact_mismatch'):
+                     'min_swing_duration', 'max_contact_mismatch', 'ankle_roll_damping_window'):
             _positive(name, getattr(self, name))
         for name in ('swing_apex_height', 'joint_limit_margin', 'max_tilt_compensation'):
             _non_negative(name, getattr(self, name))
@@ -158,6 +170,11 @@ class WholeBodyConfig:
                 and 0.0 <= self.ankle_roll_damping <= 0.2):
             raise ConfigError('ankle_roll_damping', f'must be in [0, 0.2] s, got '
                               f'{self.ankle_roll_damping}')
+        onset, full = self.ankle_roll_damping_onset, self.ankle_roll_damping_full
+        if not (math.isfinite(onset) and math.isfinite(full) and onset >= 0.0
+                and (full == 0.0 or full > onset)):
+            raise ConfigError('ankle_roll_damping_full', f'must be 0 (no scaling) or above '
+                              f'ankle_roll_damping_onset >= 0, got {full} and {onset}')
         if not 0.0 <= self.posture_gain <= 1.0:
             raise ConfigError('posture_gain', f'must be in [0, 1], got {self.posture_gain}')
         if not 0.0 < self.joint_velocity_scale <= 1.0:

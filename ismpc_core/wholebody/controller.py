@@ -177,6 +177,7 @@ class WholeBodyController:
         self._last_phase: Phase | None = None
         self._tilt = np.zeros(2)
         self._roll_rate: float | None = None
+        self._roll_rate_ms = 0.0  # [rad^2/s^2] the low-passed squared roll rate (the damper's)
         # the roll damper's joints (a model without ankle rolls has none)
         self._ankle_roll = {side: names.index(name) for side, name in (
             (Side.LEFT, 'LAnkleRoll'), (Side.RIGHT, 'RAnkleRoll')) if name in names}
@@ -337,16 +338,33 @@ class WholeBodyController:
                          ) -> np.ndarray:
         """The roll damper (config.ankle_roll_damping) on the command, not on the model.
 
-        q_ankle_roll += D w_x on each foot in contact, w_x the torso's roll rate (gyro). For a
+        q_ankle_roll += g D w_x on each foot in contact, w_x the torso's roll rate (gyro). For a
         sole that stays on the ground, turning the foot by +D w_x relative to the shank turns
         the shank (and the body above it) by -D w_x relative to the ground: a rate feedback,
         u = -D w_x on the body's roll, that takes energy out of a rocking on the sole edges.
+
+        g in [0, 1] scales it with how much the body rolls: m_k = m_{k-1} + a (w_x^2 -
+        m_{k-1}), a = dt / (tau + dt) (a first-order low-pass of the squared rate, tau =
+        config.ankle_roll_damping_window), and g = clip((sqrt(m_k) - onset) / (full -
+        onset), 0, 1), or 1 when config.ankle_roll_damping_full is 0. A fast walk rolls the
+        torso over flat soles, which the damper would fight (see the config).
+
         It is outside the IK: the internal configuration stays the IK's, so the damper never
         accumulates into the posture and vanishes when the body does not roll.
         """
-        gain = self.config.ankle_roll_damping
+        cfg = self.config
+        gain = cfg.ankle_roll_damping
         if gain == 0.0 or self._roll_rate is None:
             return joints
+        alpha = cfg.control_period / (cfg.ankle_roll_damping_window + cfg.control_period)
+        self._roll_rate_ms += alpha * (self._roll_rate * self._roll_rate - self._roll_rate_ms)
+        if cfg.ankle_roll_damping_full > 0.0:
+            onset = cfg.ankle_roll_damping_onset
+            scale = (math.sqrt(self._roll_rate_ms) - onset) / (cfg.ankle_roll_damping_full
+                                                               - onset)
+            gain *= min(1.0, max(0.0, scale))
+            if gain == 0.0:
+                return joints
         damped = joints.copy()
         for side, target in targets.items():
             if target.in_contact and side in self._ankle_roll:

@@ -408,6 +408,8 @@ def test_reanchor_to_measured_follows_the_joints(robot, stand):
     ('control_period', 0.0), ('max_reference_age', -1.0), ('convergence_gain', 1.5),
     ('joint_velocity_scale', 0.0), ('swing_apex_height', -0.01), ('ik_joints', ('Nope',)),
     ('posture', (('HeadYaw', math.nan),)), ('torso_pitch', 1.0), ('damping', math.inf),
+    ('ankle_roll_damping', -0.01), ('ankle_roll_damping', 0.5),
+    ('ankle_roll_damping', math.nan),
 ])
 def test_config_validation_names_the_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -555,6 +557,64 @@ def test_tilt_compensation_leans_the_model_torso_feet_flat(robot, stand):
                                   torso_tilt=None if k < 180 else (math.nan, 0.0))
     data, _ = _fk(robot, controller.configuration)
     np.testing.assert_allclose(data.oMf[robot.torso].rotation, np.eye(3), atol=2e-3)
+
+
+def test_ankle_roll_damper_adds_the_roll_rate_on_the_feet_in_contact(robot, stand):
+    gain = 0.05
+    damped = WholeBodyController(robot, WholeBodyConfig(ankle_roll_damping=gain))
+    plain = WholeBodyController(robot)
+    gait = ScriptedGait(steps=2, step_length=0.03, shift_duration=0.5, swing_duration=0.3)
+    ankle = {Side.LEFT: LOLA_JOINT_NAMES.index('LAnkleRoll'),
+             Side.RIGHT: LOLA_JOINT_NAMES.index('RAnkleRoll')}
+    in_contact = {Phase.DOUBLE_STANCE: (Side.LEFT, Side.RIGHT),
+                  Phase.LEFT_STANCE: (Side.LEFT,), Phase.RIGHT_STANCE: (Side.RIGHT,)}
+    phases = set()
+    for k in range(int(gait.end_time / DT)):
+        t = k * DT
+        rate = 0.8 * math.sin(7.0 * t)
+        # a NaN gyro (or none) means no damping, never a held posture
+        gyro = (math.nan, 0.0, 0.0) if 40 <= k < 45 else (rate, 0.3, -0.2)
+        a = damped.step(stand, gait.reference(t), t, torso_rate=gyro)
+        b = plain.step(stand, gait.reference(t), t)
+        assert not a.status.holding and a.phase is b.phase, a.message
+        phases.add(a.phase)
+        expected = b.joint_positions.copy()
+        if not 40 <= k < 45:
+            for side in in_contact[a.phase]:
+                expected[ankle[side]] += gain * rate
+        np.testing.assert_allclose(a.joint_positions, robot.clamp(expected), atol=1e-12)
+        # the damper is on the command only: the internal configuration is the IK's
+        np.testing.assert_array_equal(damped.configuration, plain.configuration)
+    assert phases == {Phase.DOUBLE_STANCE, Phase.LEFT_STANCE, Phase.RIGHT_STANCE}
+
+
+def test_ankle_roll_damper_waits_for_the_roll_rate_rms_to_rise(robot, stand):
+    # scaled in from 0.45 to 0.65 rad/s of rms over 0.5 s: a slow roll is left alone, a
+    # sustained fast one is damped in full
+    config = WholeBodyConfig(ankle_roll_damping=0.05, ankle_roll_damping_onset=0.45,
+                             ankle_roll_damping_full=0.65, ankle_roll_damping_window=0.5)
+    damped, plain = WholeBodyController(robot, config), WholeBodyController(robot)
+    feet = _double_support()
+    com = np.array([0.0, 0.0, 0.25])
+    roll = [LOLA_JOINT_NAMES.index(n) for n in ('LAnkleRoll', 'RAnkleRoll')]
+    offsets = []
+    for k in range(300):
+        t = k * DT
+        rate = 0.3 if k < 150 else 1.0  # rms 0.3, then towards 1.0 rad/s
+        a = damped.step(stand, WholeBodyReference(t, com, np.zeros(3), feet), t,
+                        torso_rate=(rate, 0.0, 0.0))
+        b = plain.step(stand, WholeBodyReference(t, com, np.zeros(3), feet), t)
+        offsets.append(a.joint_positions[roll] - b.joint_positions[roll])
+    offsets = np.array(offsets)
+    np.testing.assert_array_equal(offsets[:150], 0.0)
+    # the rms: a first-order low-pass of the squared rate, a = dt / (0.5 + dt), from 0
+    alpha, mean_square, expected = DT / (0.5 + DT), 0.0, []
+    for k in range(300):
+        mean_square += alpha * ((0.3 if k < 150 else 1.0) ** 2 - mean_square)
+        expected.append(0.05 * min(1.0, max(0.0, (math.sqrt(mean_square) - 0.45) / 0.2)))
+    for side in range(2):
+        np.testing.assert_allclose(offsets[:, side], expected, atol=1e-9)
+    assert 0.0 < offsets[160, 0] < 0.05 and offsets[-1, 0] == pytest.approx(0.05)
 
 
 def test_height_blend_goes_from_the_measured_to_the_reference_height():

@@ -54,7 +54,8 @@ NODES = {
                            'walk/footsteps': 'ismpc/msg/FootstepPlan',
                            'sensors/joint_stiffnesses':
                                'nao_lola_sensor_msgs/msg/JointStiffnesses',
-                           'sensors/angle': 'nao_lola_sensor_msgs/msg/Angle'}),
+                           'sensors/angle': 'nao_lola_sensor_msgs/msg/Angle',
+                           'sensors/gyroscope': 'nao_lola_sensor_msgs/msg/Gyroscope'}),
     'lip_plant': (0.01, {'walk/zmp_ref': 'geometry_msgs/msg/PointStamped',
                          'walk/com_ref': 'ismpc/msg/CoMState',
                          'sim/push': 'ismpc/msg/Push'}),

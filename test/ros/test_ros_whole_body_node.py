@@ -460,6 +460,33 @@ def test_imu_angle_feeds_the_tilt_compensation(runtime, robot, stand):
     assert math.atan2(rotation[2, 1], rotation[2, 2]) == pytest.approx(0.0, abs=3e-3)
 
 
+def test_gyro_feeds_the_ankle_roll_damper(runtime, robot, stand):
+    node = _node(runtime, robot, **{'controller.ankle_roll_damping': 0.05})
+    _start(runtime, robot, stand)
+    imu = runtime.create_node('imu')
+    pub = imu.create_publisher(msgs.get('nao_lola_sensor_msgs/msg/Gyroscope'),
+                               'sensors/gyroscope', 10)
+
+    def tick():
+        msg = msgs.get('nao_lola_sensor_msgs/msg/Gyroscope')()
+        msg.x, msg.y, msg.z = 0.4, -0.3, 0.1
+        pub.publish(msg)
+
+    timer = imu.create_timer(PERIOD, tick)
+    runtime.run(until=1.0)
+    assert node.last_status in (WholeBodyStatus.OK, WholeBodyStatus.SATURATED)
+    ik = robot.joint_positions(node.controller.configuration)
+    offset = node.last_command - ik
+    rolls = [LOLA_JOINT_NAMES.index(n) for n in ('LAnkleRoll', 'RAnkleRoll')]
+    # standing: both feet in contact, each ankle roll 0.05 s x 0.4 rad/s more, nothing else
+    np.testing.assert_allclose(offset[rolls], 0.02, atol=1e-6)
+    np.testing.assert_allclose(np.delete(offset, rolls), 0.0, atol=1e-9)
+    timer.cancel()  # an old rate is ignored: no damping
+    runtime.run(until=2.0)
+    np.testing.assert_allclose(node.last_command,
+                               robot.joint_positions(node.controller.configuration), atol=1e-9)
+
+
 def _torso_rotation(robot, q):
     import pinocchio as pin
     data = robot.model.createData()

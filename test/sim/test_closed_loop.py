@@ -6,6 +6,8 @@ Through `ismpc walk` (run_walk), read from the bag as a user would:
 - the backwards limit and the combined command at 80 % of the limits walk 10 s and stop;
 - after a diagonal push that turns the robot on its sole, the heading feedback brings the
   world-frame velocity back to the command within 3 s;
+- a push that, without the whole-body controller's ankle roll damper, leaves the robot rocking
+  from sole edge to sole edge at a slower speed, is walked off within 3 s with it;
 - on the LIP plant, the paper's full feedback recovers a lateral push; without feedback the
   plant runs away from the plan, push or not (the LIP is unstable). (The robot's disturbance
   feedback is not for a plant that integrates the ZMP itself: its reference correction does
@@ -14,6 +16,7 @@ Through `ismpc walk` (run_walk), read from the bag as a user would:
 
 import math
 from pathlib import Path
+import shutil
 
 import numpy as np
 import pytest
@@ -150,3 +153,44 @@ def test_after_a_diagonal_push_the_heading_comes_back_within_3_s(tmp_path, diago
                          planner={'heading_feedback_gain': 0.0})
     assert not summary['fell']
     assert abs(np.unwrap(run.true_yaw.values['yaw'])[-1]) > 0.2
+
+
+ROCKING_PUSH = (12.73, 12.73, 0.0)  # [N] 18 N along (+x, +y), from 4.0 s for 0.1 s
+
+
+def _rocking_walk(tmp_path, name):
+    summary, run = _walk(tmp_path, name, [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))],
+                         9.0, pushes=[Push(4.0, ROCKING_PUSH, 0.1)])
+    late = run.true_yaw.t >= run.true_yaw.t[0] + 7.5
+    roll = run.true_yaw.values['roll'][late]
+    return summary, run, float(np.ptp(roll))
+
+
+def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, monkeypatch):
+    """Issue 10, item 4: this push (benchmarks/push_recovery.py, diagonal (+x, +y) at 4.0 s)
+    left the robot rocking on the outer edges of its soles, torso roll +-0.11 rad, the swing
+    sole touching down mid-swing, walking 0.045 m/s for as long as it walked. With
+    whole_body.yaml's ankle roll damper (0.08 s, scaled in above 0.45 rad/s of roll rate rms)
+    it walks the command again within 3 s."""
+    summary, run, rocking = _rocking_walk(tmp_path, 'damped')
+    assert not summary['fell']
+    windows = analysis.world_velocity_windows(run, 4.0 + 3.0)
+    assert len(windows) >= 2
+    for t0, vx, vy, wz in windows:
+        assert abs(vx - WALK) <= 0.2 * WALK and abs(vy) <= 0.02 and abs(wz) <= 0.02, \
+            (t0, vx, vy, wz)
+    assert rocking < 0.04  # [rad] torso roll, peak to peak over the last 1.5 s (0.016 measured)
+    # the same walk without the damper: the rocking (0.24 rad measured) and the slow walk
+    # (0.048-0.052 m/s)
+    config = tmp_path / 'config'
+    shutil.copytree(Path(__file__).parents[2] / 'config', config)
+    text = (config / 'whole_body.yaml').read_text()
+    assert 'ankle_roll_damping: 0.08 ' in text
+    (config / 'whole_body.yaml').write_text(
+        text.replace('ankle_roll_damping: 0.08 ', 'ankle_roll_damping: 0.0  '))
+    monkeypatch.setenv('ISMPC_CONFIG_DIR', str(config))
+    summary, run, rocking = _rocking_walk(tmp_path, 'undamped')
+    assert not summary['fell']
+    assert rocking > 0.1
+    speeds = [vx for _, vx, _, _ in analysis.world_velocity_windows(run, 4.0 + 3.0)]
+    assert max(speeds) < 0.8 * WALK
