@@ -350,14 +350,17 @@ class WholeBodyController:
         torso over flat soles, which the damper would fight (see the config).
 
         It is outside the IK: the internal configuration stays the IK's, so the damper never
-        accumulates into the posture and vanishes when the body does not roll.
+        accumulates into the posture and vanishes when the body does not roll. A damped ankle
+        stays within the IK's limits (config.joint_limit_margin inside the joint's), and a rate
+        beyond +-MAX_GYRO_RATE (the NAO gyro's range is +-8.7 rad/s) counts as that bound.
         """
         cfg = self.config
         gain = cfg.ankle_roll_damping
         if gain == 0.0 or self._roll_rate is None:
             return joints
+        rate = min(MAX_GYRO_RATE, max(-MAX_GYRO_RATE, self._roll_rate))
         alpha = cfg.control_period / (cfg.ankle_roll_damping_window + cfg.control_period)
-        self._roll_rate_ms += alpha * (self._roll_rate * self._roll_rate - self._roll_rate_ms)
+        self._roll_rate_ms += alpha * (rate * rate - self._roll_rate_ms)
         if cfg.ankle_roll_damping_full > 0.0:
             onset = cfg.ankle_roll_damping_onset
             scale = (math.sqrt(self._roll_rate_ms) - onset) / (cfg.ankle_roll_damping_full
@@ -368,8 +371,10 @@ class WholeBodyController:
         damped = joints.copy()
         for side, target in targets.items():
             if target.in_contact and side in self._ankle_roll:
-                damped[self._ankle_roll[side]] += gain * self._roll_rate
-        return self.model.clamp(damped)
+                i = self._ankle_roll[side]
+                damped[i] = min(self._upper_inner[i], max(self._lower_inner[i],
+                                                          damped[i] + gain * rate))
+        return damped
 
     def _reference_problem(self, reference) -> str:
         if not isinstance(reference, WholeBodyReference):
@@ -564,6 +569,9 @@ class WholeBodyController:
             placement = pin.updateFramePlacement(model, data, frame)
             worst = max(worst, float(np.linalg.norm(target.position - placement.translation)))
         return com, worst
+
+
+MAX_GYRO_RATE = 10.0  # [rad/s] the ankle roll damper's bound on the roll rate
 
 
 def _rotation(q: np.ndarray) -> np.ndarray:

@@ -586,6 +586,20 @@ def test_ankle_roll_damper_adds_the_roll_rate_on_the_feet_in_contact(robot, stan
         # the damper is on the command only: the internal configuration is the IK's
         np.testing.assert_array_equal(damped.configuration, plain.configuration)
     assert phases == {Phase.DOUBLE_STANCE, Phase.LEFT_STANCE, Phase.RIGHT_STANCE}
+    # an absurd rate (finite: a float32 maximum) leaves the ankles inside the IK's limits, and
+    # the damper works again with the next sane rate
+    margin = damped.config.joint_limit_margin
+    for k, rate in enumerate((3.4e38, -3.4e38, 0.5)):
+        t = gait.end_time + k * DT
+        a = damped.step(stand, gait.reference(t), t, torso_rate=(rate, 0.0, 0.0))
+        b = plain.step(stand, gait.reference(t), t)
+        for side in in_contact[a.phase]:
+            assert robot.lower[ankle[side]] + margin - 1e-12 <= a.joint_positions[ankle[side]] \
+                <= robot.upper[ankle[side]] - margin + 1e-12
+        if rate == 0.5:
+            for side in in_contact[a.phase]:
+                assert a.joint_positions[ankle[side]] == pytest.approx(
+                    b.joint_positions[ankle[side]] + gain * 0.5, abs=1e-12)
 
 
 def test_ankle_roll_damper_waits_for_the_roll_rate_rms_to_rise(robot, stand):
