@@ -21,6 +21,7 @@ scaled down instead. A final clip guarantees feasibility.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -41,18 +42,29 @@ class PrioritySolution:
 
 
 def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, rank_tolerance):
-    """Add one level to a partial solution over the free variables: (u_free, projector)."""
-    jf = jacobian[:, free]
-    residual = target - jacobian @ u_fixed - jf @ u_free
+    """Add one level to a partial solution over the free variables.
+
+    Returns (u_free, kept): the projector of the next level is `projector - kept.T @ kept`,
+    left to the caller, which needs it only if a level follows. `free` None means no variable
+    is fixed (u_fixed is zero): jacobian @ u_fixed is then +0.0 everywhere and subtracting it
+    changes no bit, so it is skipped.
+    """
+    if free is None:
+        # the copy a column selection makes, in its (Fortran) order: the products below round
+        # by the memory order of their operands
+        jf = jacobian.copy(order='F')
+        residual = target - jf @ u_free
+    else:
+        jf = jacobian[:, free]
+        residual = target - jacobian @ u_fixed - jf @ u_free
     projected = jf @ projector
     left, singular, right_t = np.linalg.svd(projected, full_matrices=False)
     # directions at or below the rank tolerance are numerical noise of the projection:
     # they get no gain (else a tiny damping would amplify them into the higher levels)
-    gains = np.where(singular > rank_tolerance,
-                     singular / (singular * singular + damping * damping), 0.0)
+    significant = singular > rank_tolerance
+    gains = np.where(significant, singular / (singular * singular + damping * damping), 0.0)
     u_free = u_free + right_t.T @ (gains * (left.T @ residual))
-    kept = right_t[singular > rank_tolerance]
-    return u_free, projector - kept.T @ kept
+    return u_free, right_t[significant]
 
 
 class _Partial:
@@ -60,29 +72,41 @@ class _Partial:
 
     def __init__(self, saturated, u_fixed):
         self.saturated = saturated
+        self.any_saturated = bool(saturated.any())
         self.free = ~saturated
         self.u_fixed = u_fixed
         n_free = int(np.count_nonzero(self.free))
         self.u_free = np.zeros(n_free)
         self.projector = np.eye(n_free)
+        self._kept = None  # right singular vectors of the last level, not yet projected out
         self.depth = 0
 
     def extend(self, levels, depth, damping, rank_tolerance) -> np.ndarray:
         """Solve up to `depth` levels (one level step per missing level); full-size u."""
+        free = self.free if self.any_saturated else None
         while self.depth < depth:
             jacobian, target = levels[self.depth]
             if self.u_free.size:
-                self.u_free, self.projector = _level_step(
-                    jacobian, target, self.free, self.u_fixed, self.u_free, self.projector,
+                if self._kept is not None:  # N_k = N_(k-1) - V_r V_r^T
+                    self.projector = self.projector - self._kept.T @ self._kept
+                self.u_free, self._kept = _level_step(
+                    jacobian, target, free, self.u_fixed, self.u_free, self.projector,
                     damping, rank_tolerance)
             self.depth += 1
+        if free is None:
+            return self.u_free.copy()
         u = self.u_fixed.copy()
         u[self.free] = self.u_free
         return u
 
 
 def _residuals(levels, u) -> list[float]:
-    return [float(np.linalg.norm(j @ u - e)) for j, e in levels]
+    # = float(np.linalg.norm(r)), which for a real vector is sqrt(r . r)
+    residuals = []
+    for jacobian, target in levels:
+        r = jacobian @ u - target
+        residuals.append(math.sqrt(r.dot(r)))
+    return residuals
 
 
 def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndarray,
@@ -122,8 +146,11 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
         while True:
             candidate = partial.extend(levels, k + 1, damping, rank_tolerance)
             saturated = partial.saturated
-            over = np.where(saturated, 0.0, candidate - upper)
-            under = np.where(saturated, 0.0, lower - candidate)
+            if partial.any_saturated:
+                over = np.where(saturated, 0.0, candidate - upper)
+                under = np.where(saturated, 0.0, lower - candidate)
+            else:  # (np.where with an all-false mask: the same values)
+                over, under = candidate - upper, lower - candidate
             j_over, j_under = int(np.argmax(over)), int(np.argmax(under))
             if max(over[j_over], under[j_under]) <= 1e-12:
                 u = candidate
