@@ -9,6 +9,7 @@ def finite_vector(value, size: int) -> np.ndarray | None:
         array = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         return None
-    if array.shape != (size,) or not np.all(np.isfinite(array)):
+    # (the array's own `all`: np.all's dispatch costs as much as the test, many times a cycle)
+    if array.shape != (size,) or not np.isfinite(array).all():
         return None
     return array

@@ -128,7 +128,7 @@ class WholeBodyCommand:
 def _valid_footstep(step) -> bool:
     if not isinstance(step, PlannedFootstep):
         return False
-    xy = finite_vector(step.position, np.asarray(step.position).size)
+    xy = finite_vector(step.position, np.size(step.position))
     return (xy is not None and xy.size in (2, 3) and math.isfinite(step.yaw)
             and not math.isnan(step.touchdown) and not math.isnan(step.liftoff)
             and step.touchdown <= step.liftoff and int(step.side) in (0, 1))
@@ -170,6 +170,22 @@ class WholeBodyController:
         self._rate_limit = cfg.joint_velocity_scale * model.velocity_limit
         self._lower_inner = model.lower + cfg.joint_limit_margin
         self._upper_inner = model.upper - cfg.joint_limit_margin
+        # the per-cycle constants of `_solve` (they follow the arrays above, set here only)
+        ik = self._ik
+        self._posture_ik = self._posture[ik]
+        self._rate_ik, self._minus_rate_ik = self._rate_limit[ik], -self._rate_limit[ik]
+        self._lower_inner_ik = self._lower_inner[ik]
+        self._upper_inner_ik = self._upper_inner[ik]
+        posture_jacobian = np.zeros((ik.size, self._nu))  # posture level: the IK joints
+        posture_jacobian[:, 6:] = np.eye(ik.size)
+        posture_jacobian.flags.writeable = False
+        self._posture_jacobian = posture_jacobian
+        self._base_unbounded = np.full(6, np.inf)  # the base twist has no bounds
+        other = self._other
+        self._posture_other = self._posture[other]
+        self._rate_other = self._rate_limit[other]
+        self._minus_rate_other = -self._rate_limit[other]
+        self._v_index_other = model.v_index[other]
         self._scheduler = FootScheduler(cfg.swing_apex_height, cfg.ground_height,
                                         cfg.min_swing_duration)
         self._q: np.ndarray | None = None
@@ -441,10 +457,10 @@ class WholeBodyController:
         # joints outside the IK: rate-limited motion toward the posture, compensated in the CoM
         v_other = np.zeros(model.nv)
         if self._other.size:
-            step = np.clip(self._posture[self._other] - joints[self._other],
-                           -self._rate_limit[self._other] * dt,
-                           self._rate_limit[self._other] * dt)
-            v_other[self.model.v_index[self._other]] = step / dt
+            other = self._other
+            step = np.clip(self._posture_other - joints[other], self._minus_rate_other * dt,
+                           self._rate_other * dt)
+            v_other[self._v_index_other] = step / dt
 
         contact_rows, contact_targets, track_rows, track_targets = [], [], [], []
         yaws = []
@@ -475,31 +491,31 @@ class WholeBodyController:
         torso = pin.updateFramePlacement(model, data, self.model.torso)
         mean_yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
         # tilt compensation: the torso reference leans as the real robot does (see config)
-        tilt = np.clip(cfg.tilt_compensation_gain * self._tilt, -cfg.max_tilt_compensation,
-                       cfg.max_tilt_compensation)
-        torso_ref = (rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch + tilt[1])
-                     @ _rotation_x(tilt[0]))
+        # (np.clip of the two products, per element: the same floats)
+        limit = cfg.max_tilt_compensation
+        roll, pitch = (min(max(cfg.tilt_compensation_gain * float(v), -limit), limit)
+                       for v in self._tilt)
+        torso_ref = (rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch + pitch)
+                     @ _rotation_x(roll))
         torso_jacobian = pin.getFrameJacobian(
             model, data, self.model.torso, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:6] @ selection
         torso_delta = gain * pin.log3(torso_ref @ torso.rotation.T)
 
-        posture_jacobian = np.zeros((self._ik.size, self._nu))
-        posture_jacobian[:, 6:] = np.eye(self._ik.size)
-        posture_delta = cfg.posture_gain * (self._posture[self._ik] - joints[self._ik])
+        q_ik = joints[self._ik]
+        posture_delta = cfg.posture_gain * (self._posture_ik - q_ik)
 
         levels = []
         if contact_rows:
             levels.append((np.vstack(contact_rows), np.concatenate(contact_targets)))
         levels.append((np.vstack(track_rows), np.concatenate(track_targets)))
         levels.append((torso_jacobian, torso_delta / dt))
-        levels.append((posture_jacobian, posture_delta / dt))
+        levels.append((self._posture_jacobian, posture_delta / dt))
 
-        q_ik = joints[self._ik]
-        rate = self._rate_limit[self._ik]
-        lower = np.full(self._nu, -np.inf)
-        upper = np.full(self._nu, np.inf)
-        lower[6:] = np.minimum(np.maximum(-rate, (self._lower_inner[self._ik] - q_ik) / dt), 0.0)
-        upper[6:] = np.maximum(np.minimum(rate, (self._upper_inner[self._ik] - q_ik) / dt), 0.0)
+        unbounded = self._base_unbounded
+        lower = np.concatenate((-unbounded, np.minimum(
+            np.maximum(self._minus_rate_ik, (self._lower_inner_ik - q_ik) / dt), 0.0)))
+        upper = np.concatenate((unbounded, np.maximum(
+            np.minimum(self._rate_ik, (self._upper_inner_ik - q_ik) / dt), 0.0)))
         solution = solve_priorities(levels, lower, upper, damping=cfg.damping)
         velocity = selection @ solution.u + v_other
         q_next = pin.integrate(model, q, velocity * dt)

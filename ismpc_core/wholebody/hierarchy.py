@@ -20,7 +20,7 @@ sides) and re-solve, unless that would degrade a higher level, in which case the
 scaled down instead. A final clip guarantees feasibility.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
@@ -33,12 +33,17 @@ class PrioritySolution:
     Attributes:
         u: the solution, within [lower, upper].
         saturated: boolean mask of variables fixed at a bound.
-        residuals: per level, ||J_k u - e_k||.
+        levels: the levels it solves (what `residuals` is computed from).
     """
 
     u: np.ndarray
     saturated: np.ndarray
-    residuals: tuple[float, ...]
+    levels: tuple = field(default=(), repr=False, compare=False)
+
+    @property
+    def residuals(self) -> tuple[float, ...]:
+        """Per level, ||J_k u - e_k||: computed when asked (the controller never asks)."""
+        return tuple(_residuals(self.levels, self.u))
 
 
 def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, rank_tolerance):
@@ -62,7 +67,10 @@ def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, ran
     # directions at or below the rank tolerance are numerical noise of the projection:
     # they get no gain (else a tiny damping would amplify them into the higher levels)
     significant = singular > rank_tolerance
-    gains = np.where(significant, singular / (singular * singular + damping * damping), 0.0)
+    gains = singular / (singular * singular + damping * damping)
+    if significant.all():  # (the usual case: np.where would copy the same values)
+        return u_free + right_t.T @ (gains * (left.T @ residual)), right_t
+    gains = np.where(significant, gains, 0.0)
     u_free = u_free + right_t.T @ (gains * (left.T @ residual))
     return u_free, right_t[significant]
 
@@ -151,7 +159,7 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
                 under = np.where(saturated, 0.0, lower - candidate)
             else:  # (np.where with an all-false mask: the same values)
                 over, under = candidate - upper, lower - candidate
-            j_over, j_under = int(np.argmax(over)), int(np.argmax(under))
+            j_over, j_under = int(over.argmax()), int(under.argmax())
             if max(over[j_over], under[j_under]) <= 1e-12:
                 u = candidate
                 break
@@ -172,7 +180,7 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
             scaled = True
             break
     u = np.clip(u, lower, upper)
-    return PrioritySolution(u, partial.saturated.copy(), tuple(_residuals(levels, u)))
+    return PrioritySolution(u, partial.saturated.copy(), tuple(levels))
 
 
 def _max_step(u: np.ndarray, direction: np.ndarray, lower: np.ndarray, upper: np.ndarray
