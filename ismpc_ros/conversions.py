@@ -59,13 +59,12 @@ def stamp_ns(header) -> int:
 
 def time_msg_ns(t_ns: int):
     """builtin_interfaces/Time of an integer time [ns] (exact: no float seconds)."""
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
-    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+    return msgs.constructor('builtin_interfaces/msg/Time')(*divmod(int(t_ns), 1_000_000_000))
 
 
 def header_ns(t_ns: int, frame_id: str):
     """std_msgs/Header stamped at an integer time [ns] in `frame_id`."""
-    return msgs.get('std_msgs/msg/Header')(stamp=time_msg_ns(t_ns), frame_id=frame_id)
+    return msgs.constructor('std_msgs/msg/Header')(time_msg_ns(t_ns), str(frame_id))
 
 
 def set_xyz(target, values) -> None:
@@ -97,6 +96,22 @@ def _finite(values, what: str) -> np.ndarray:
 def _xyz(values) -> tuple[float, float, float]:
     v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
     return v[0], v[1], v[2] if len(v) > 2 else 0.0
+
+
+def vector3_msg(values):
+    """geometry_msgs/Vector3 of (x, y[, z])."""
+    return msgs.constructor('geometry_msgs/msg/Vector3')(*_xyz(values))
+
+
+def point_msg(values):
+    """geometry_msgs/Point of (x, y[, z])."""
+    return msgs.constructor('geometry_msgs/msg/Point')(*_xyz(values))
+
+
+def quaternion_msg(xyzw):
+    """geometry_msgs/Quaternion of (x, y, z, w)."""
+    x, y, z, w = np.asarray(xyzw, dtype=float).ravel().tolist()
+    return msgs.constructor('geometry_msgs/msg/Quaternion')(x, y, z, w)
 
 
 def yaw_to_quaternion(yaw: float):

@@ -43,7 +43,13 @@ import numpy as np
 
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
 from ismpc_ros import conversions, msgs
-from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, time_msg_ns
+from ismpc_ros.conversions import (
+    header_ns,
+    point_msg,
+    quaternion_msg,
+    time_msg_ns,
+    vector3_msg,
+)
 from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
 from ismpc_ros.parameters import (
     ParameterError,
@@ -108,39 +114,42 @@ def _default_sim_classes():
 
 
 # --- pure conversions: simulator sample -> messages --------------------------------------------
+# Twelve messages a LoLA cycle: built with msgs.constructor (positional, in .msg order, the
+# values converted to the field types here), not field by field through the checked setters.
 def _float32_array(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float32)
 
 
+def _floats(values) -> list[float]:
+    return np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
+
+
 def lola_sensor_msgs(sensors) -> dict:
     """The six nao_lola_sensor_msgs of one cycle of `LolaSensors`, keyed by topic."""
-    joint_positions = msgs.get('nao_lola_sensor_msgs/msg/JointPositions')()
-    joint_positions.positions = _float32_array(sensors.joint_positions)
-    joint_stiffnesses = msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses')()
-    joint_stiffnesses.stiffnesses = _float32_array(sensors.joint_stiffnesses)
-    fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
-    for name, value in sensors.fsr_fields().items():
-        setattr(fsr, name, float(value))
-    accelerometer = msgs.get('nao_lola_sensor_msgs/msg/Accelerometer')()
-    set_xyz(accelerometer, sensors.accelerometer)
-    gyroscope = msgs.get('nao_lola_sensor_msgs/msg/Gyroscope')()
-    set_xyz(gyroscope, sensors.gyroscope)
-    angle = msgs.get('nao_lola_sensor_msgs/msg/Angle')()
-    angle.x, angle.y = float(sensors.angle[0]), float(sensors.angle[1])
-    return {'sensors/joint_positions': joint_positions,
-            'sensors/joint_stiffnesses': joint_stiffnesses, 'sensors/fsr': fsr,
-            'sensors/accelerometer': accelerometer, 'sensors/gyroscope': gyroscope,
-            'sensors/angle': angle}
+    new = msgs.constructor
+    gx, gy, gz = _floats(sensors.gyroscope)
+    return {'sensors/joint_positions': new('nao_lola_sensor_msgs/msg/JointPositions')(
+                _float32_array(sensors.joint_positions)),
+            'sensors/joint_stiffnesses': new('nao_lola_sensor_msgs/msg/JointStiffnesses')(
+                _float32_array(sensors.joint_stiffnesses)),
+            # (model.FSR_FIELD_NAMES is the .msg's field order, tested)
+            'sensors/fsr': new('nao_lola_sensor_msgs/msg/FSR')(*_floats(sensors.fsr)),
+            'sensors/accelerometer': new('nao_lola_sensor_msgs/msg/Accelerometer')(
+                *_floats(sensors.accelerometer)),
+            'sensors/gyroscope': new('nao_lola_sensor_msgs/msg/Gyroscope')(gx, gy, gz),
+            'sensors/angle': new('nao_lola_sensor_msgs/msg/Angle')(
+                float(sensors.angle[0]), float(sensors.angle[1]))}
 
 
 def joint_state_msg(t_ns: int, sensors):
     """sensor_msgs/JointState of the 25 LoLA joints (measured position, velocity, effort)."""
+    # (field by field: the sequence setters take the lists rosidl wants on either backend)
     msg = msgs.get('sensor_msgs/msg/JointState')()
     msg.header = header_ns(t_ns, '')
     msg.name = list(model.LOLA_JOINT_NAMES)
-    msg.position = np.asarray(sensors.joint_positions, dtype=float).tolist()
-    msg.velocity = np.asarray(sensors.joint_velocities, dtype=float).tolist()
-    msg.effort = np.asarray(sensors.joint_efforts, dtype=float).tolist()
+    msg.position = _floats(sensors.joint_positions)
+    msg.velocity = _floats(sensors.joint_velocities)
+    msg.effort = _floats(sensors.joint_efforts)
     return msg
 
 
@@ -163,44 +172,37 @@ def imu_msg(t_ns: int, frame_id: str, sensors, covariances):
         sensors: one cycle's `LolaSensors`.
         covariances: what `imu_covariances` returns.
     """
-    msg = msgs.get('sensor_msgs/msg/Imu')()
-    msg.header = header_ns(t_ns, frame_id)
     roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
-    set_quaternion(msg.orientation, quaternion_of(rotation_rpy(roll, pitch, 0.0)))
-    set_xyz(msg.angular_velocity, sensors.gyroscope)
-    set_xyz(msg.linear_acceleration, sensors.accelerometer)
-    (msg.orientation_covariance, msg.angular_velocity_covariance,
-     msg.linear_acceleration_covariance) = covariances
-    return msg
+    orientation, angular_velocity, linear_acceleration = (
+        np.asarray(c, dtype=float) for c in covariances)
+    return msgs.constructor('sensor_msgs/msg/Imu')(
+        header_ns(t_ns, frame_id), quaternion_msg(quaternion_of(rotation_rpy(roll, pitch, 0.0))),
+        orientation, vector3_msg(sensors.gyroscope), angular_velocity,
+        vector3_msg(sensors.accelerometer), linear_acceleration)
 
 
 def odometry_msg(t_ns: int, frame_id: str, child_frame_id: str, position, orientation,
                  linear_velocity_in_world, angular_velocity_in_world):
     """nav_msgs/Odometry: pose in `frame_id`, twist in `child_frame_id` (nav_msgs convention)."""
-    msg = msgs.get('nav_msgs/msg/Odometry')()
-    msg.header = header_ns(t_ns, frame_id)
-    msg.child_frame_id = child_frame_id
-    set_xyz(msg.pose.pose.position, position)
-    set_quaternion(msg.pose.pose.orientation, orientation)
+    new = msgs.constructor
     rotation = rotation_of_quaternion(orientation)
-    set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(linear_velocity_in_world))
-    set_xyz(msg.twist.twist.angular, rotation.T @ np.asarray(angular_velocity_in_world))
-    return msg
+    pose = new('geometry_msgs/msg/Pose')(point_msg(position), quaternion_msg(orientation))
+    twist = new('geometry_msgs/msg/Twist')(
+        vector3_msg(rotation.T @ np.asarray(linear_velocity_in_world)),
+        vector3_msg(rotation.T @ np.asarray(angular_velocity_in_world)))
+    return new('nav_msgs/msg/Odometry')(
+        header_ns(t_ns, frame_id), str(child_frame_id),
+        new('geometry_msgs/msg/PoseWithCovariance')(pose, np.zeros(36)),
+        new('geometry_msgs/msg/TwistWithCovariance')(twist, np.zeros(36)))
 
 
 def feet_msg(t_ns: int, frame_id: str, truth):
     """geometry_msgs/PoseArray [left sole, right sole] in `frame_id`."""
-    msg = msgs.get('geometry_msgs/msg/PoseArray')()
-    msg.header = header_ns(t_ns, frame_id)
-    poses = []
-    for position, orientation in ((truth.left_sole_position, truth.left_sole_orientation),
-                                  (truth.right_sole_position, truth.right_sole_orientation)):
-        pose = msgs.get('geometry_msgs/msg/Pose')()
-        set_xyz(pose.position, position)
-        set_quaternion(pose.orientation, orientation)
-        poses.append(pose)
-    msg.poses = poses
-    return msg
+    new_pose = msgs.constructor('geometry_msgs/msg/Pose')
+    return msgs.constructor('geometry_msgs/msg/PoseArray')(header_ns(t_ns, frame_id), [
+        new_pose(point_msg(position), quaternion_msg(orientation))
+        for position, orientation in ((truth.left_sole_position, truth.left_sole_orientation),
+                                      (truth.right_sole_position, truth.right_sole_orientation))])
 
 
 class NaoSimBridgeNode:

@@ -36,7 +36,13 @@ from ismpc_core.estimation import (
     rpy_of,
 )
 from ismpc_ros import conversions, msgs
-from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, stamp_ns
+from ismpc_ros.conversions import (
+    header_ns,
+    point_msg,
+    quaternion_msg,
+    stamp_ns,
+    vector3_msg,
+)
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
     declare_config_parameters,
@@ -174,33 +180,33 @@ def fsr_sample(msg) -> np.ndarray:
 
 
 # --- pure conversions: estimate -> messages ----------------------------------------------------
+# (built with msgs.constructor, positional in .msg order, once per joint state)
 def odometry_from_estimate(t_ns: int, frame_id: str, child_frame_id: str, estimate):
     """nav_msgs/Odometry of an EstimatorOutput: pose in odom, twist in the torso frame."""
-    msg = msgs.get('nav_msgs/msg/Odometry')()
-    msg.header = header_ns(t_ns, frame_id)
-    msg.child_frame_id = child_frame_id
-    set_xyz(msg.pose.pose.position, estimate.torso_position)
-    set_quaternion(msg.pose.pose.orientation, estimate.torso_orientation)
+    new = msgs.constructor
     rotation = rotation_of_quaternion(estimate.torso_orientation)
-    set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(estimate.torso_linear_velocity))
-    set_xyz(msg.twist.twist.angular, estimate.torso_angular_velocity)  # gyro: torso axes
-    return msg
+    pose = new('geometry_msgs/msg/Pose')(point_msg(estimate.torso_position),
+                                         quaternion_msg(estimate.torso_orientation))
+    twist = new('geometry_msgs/msg/Twist')(
+        vector3_msg(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
+        vector3_msg(estimate.torso_angular_velocity))  # gyro: torso axes
+    return new('nav_msgs/msg/Odometry')(
+        header_ns(t_ns, frame_id), str(child_frame_id),
+        new('geometry_msgs/msg/PoseWithCovariance')(pose, np.zeros(36)),
+        new('geometry_msgs/msg/TwistWithCovariance')(twist, np.zeros(36)))
 
 
 def transform_from_odometry(odometry):
     """tf2_msgs/TFMessage holding the transform header.frame_id -> child_frame_id of an Odometry.
     """
-    transform = msgs.get('geometry_msgs/msg/TransformStamped')()
-    transform.header = odometry.header
-    transform.child_frame_id = odometry.child_frame_id
+    new = msgs.constructor
     position = odometry.pose.pose.position
-    transform.transform.translation.x = position.x
-    transform.transform.translation.y = position.y
-    transform.transform.translation.z = position.z
-    transform.transform.rotation = odometry.pose.pose.orientation
-    message = msgs.get('tf2_msgs/msg/TFMessage')()
-    message.transforms = [transform]
-    return message
+    translation = new('geometry_msgs/msg/Vector3')(float(position.x), float(position.y),
+                                                   float(position.z))
+    transform = new('geometry_msgs/msg/TransformStamped')(
+        odometry.header, str(odometry.child_frame_id),
+        new('geometry_msgs/msg/Transform')(translation, odometry.pose.pose.orientation))
+    return new('tf2_msgs/msg/TFMessage')([transform])
 
 
 class StateEstimatorNode:

@@ -135,18 +135,14 @@ def joint_positions_from_lola(msg) -> np.ndarray:
 
 def lola_positions_msg(positions) -> object:
     """nao_lola_command_msgs/JointPositions for all 25 indexes [rad]."""
-    msg = msgs.get('nao_lola_command_msgs/msg/JointPositions')()
-    msg.indexes = _INDEXES.copy()
-    msg.positions = np.asarray(positions, dtype=np.float32).reshape(-1)
-    return msg
+    return msgs.constructor('nao_lola_command_msgs/msg/JointPositions')(
+        _INDEXES.copy(), np.asarray(positions, dtype=np.float32).reshape(-1))
 
 
 def lola_stiffnesses_msg(stiffness: float) -> object:
     """nao_lola_command_msgs/JointStiffnesses: the same stiffness on all 25 indexes."""
-    msg = msgs.get('nao_lola_command_msgs/msg/JointStiffnesses')()
-    msg.indexes = _INDEXES.copy()
-    msg.stiffnesses = np.full(NUM_JOINTS, stiffness, dtype=np.float32)
-    return msg
+    return msgs.constructor('nao_lola_command_msgs/msg/JointStiffnesses')(
+        _INDEXES.copy(), np.full(NUM_JOINTS, stiffness, dtype=np.float32))
 
 
 def reference_from_msgs(com_ref, footsteps, reference_lead: float) -> WholeBodyReference:

@@ -130,6 +130,14 @@ def test_publishes_every_contract_topic_once_per_lola_cycle(graph):
     assert (cop.x, cop.y) == pytest.approx((com.position.x, com.position.y), abs=5e-3)
 
 
+def test_fsr_field_names_are_the_message_field_order():
+    # lola_sensor_msgs builds sensors/fsr positionally from the cells in FSR_FIELD_NAMES order
+    cls = msgs.get('nao_lola_sensor_msgs/msg/FSR')
+    fields = (tuple(cls.get_fields_and_field_types()) if msgs.backend() == 'rclpy'
+              else cls._ismpc_fields)
+    assert fields == tuple(model.FSR_FIELD_NAMES)
+
+
 def test_commands_merge_per_index_are_retained_and_clamped(graph):
     runtime, bridge, probe = graph
     send = _command(probe)
