@@ -429,6 +429,20 @@ class _ReaderCode:
                 self.line(depth + 1, f'p = (p + {size - 1}) & -{size}')
             return self.array(node[1], count, depth, fixed=False)
         items = self.fresh('_l')
+        if node[1][0] == 'str':
+            # A sequence of strings (a JointState's names) mostly repeats the last one read
+            # here: the same bytes at the same position parse to the same strings, so they are
+            # compared (one memcmp) instead of decoded one by one. The cache is one tuple,
+            # replaced whole: (position, bytes, strings).
+            cache = self.constant('_C', [None])
+            self.line(depth, f'_c = {cache}[0]')
+            self.line(depth, f'if _c is not None and _c[0] == p and len(_c[2]) == {count} '
+                             'and raw[p:p + len(_c[1])] == _c[1]:')
+            self.line(depth + 1, f'{items} = list(_c[2])')
+            self.line(depth + 1, 'p += len(_c[1])')
+            self.line(depth, 'else:')
+            depth += 1
+            self.line(depth, '_start = p')
         self.line(depth, f'{items} = []')
         self.line(depth, f'for _ in range({count}):')
         saved_pos = self.pos
@@ -436,6 +450,8 @@ class _ReaderCode:
         self.flush(depth + 1)
         self.line(depth + 1, f'{items}.append({value})')
         self.pos = saved_pos
+        if node[1][0] == 'str':
+            self.line(depth, f'{cache}[0] = (_start, bytes(raw[_start:p]), tuple({items}))')
         return items
 
     def array(self, typ: str, count: str, depth: int, fixed: bool) -> str:

@@ -198,6 +198,29 @@ def test_readers_give_independent_messages(codecs):
     assert codecs.reader(name)(data) == msgs.deserialize(data, type(plan))
 
 
+def test_repeated_string_sequences_read_like_rosbags(store, codecs):
+    # the reader reuses the strings of the last sequence read when the same bytes come again:
+    # the same names, different names, different counts, a shifted position, then the first
+    name = 'sensor_msgs/msg/JointState'
+    header = msgs.get('std_msgs/msg/Header')
+    messages = []
+    for frame, names in (('', ['a', 'bb', 'ccc']), ('', ['a', 'bb', 'ccc']),
+                         ('', ['a', 'bb', 'cc']), ('', ['a', 'bb']), ('', []), ('', []),
+                         ('odom', ['a', 'bb', 'ccc']), ('', ['a', 'bb', 'ccc'])):
+        message = msgs.get(name)(header=header(frame_id=frame), name=names,
+                                 position=np.arange(len(names), dtype=float))
+        messages.append(message)
+    read = codecs.reader(name)
+    for message in messages:
+        reference = bytes(store.serialize_cdr(message, name))
+        first, second = read(reference), read(reference)
+        expected = store.deserialize_cdr(reference, name)
+        assert_same(first, expected)
+        assert_same(second, expected)
+        second.name.append('x')  # each read gives its own list
+        assert_same(read(reference), expected)
+
+
 # Shapes the released types lack (fixed arrays of strings and messages, sequences of messages
 # that hold sequences, bounded fields) and awkward alignments.
 EXTRA_TYPES = {
