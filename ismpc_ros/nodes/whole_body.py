@@ -64,6 +64,8 @@ CONTROLLER_PREFIX = 'controller.'
 NUM_JOINTS = len(LOLA_JOINT_NAMES)
 REPORT_PERIOD = 1.0  # [s] repeated hold reasons are logged at most this often
 _INDEXES = np.arange(NUM_JOINTS, dtype=np.uint8)
+_LOLA_NAMES = list(LOLA_JOINT_NAMES)
+_LOLA_INDEX = {name: k for k, name in enumerate(LOLA_JOINT_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -119,9 +121,11 @@ def joint_positions_from_joint_state(msg) -> np.ndarray:
     names, positions = list(msg.name), np.asarray(msg.position, dtype=float).reshape(-1)
     if len(names) != positions.size:
         return out
-    index = {name: k for k, name in enumerate(LOLA_JOINT_NAMES)}
+    if names == _LOLA_NAMES:  # the bridge's order: the names are the indexes
+        out[:] = positions[:NUM_JOINTS]
+        return out
     for name, value in zip(names, positions):
-        k = index.get(name)
+        k = _LOLA_INDEX.get(name)
         if k is not None:
             out[k] = value
     return out
@@ -145,18 +149,21 @@ def lola_stiffnesses_msg(stiffness: float) -> object:
         _INDEXES.copy(), np.full(NUM_JOINTS, stiffness, dtype=np.float32))
 
 
-def reference_from_msgs(com_ref, footsteps, reference_lead: float) -> WholeBodyReference:
+def reference_from_msgs(com_ref, footsteps, reference_lead: float,
+                        com_state=None) -> WholeBodyReference:
     """The controller's reference from the latest walk/com_ref and walk/footsteps.
 
     Its time is the older of the two stamps (that is the age the staleness check sees); the CoM
-    is moved back along its velocity from stamp + reference_lead to that time.
+    is moved back along its velocity from stamp + reference_lead to that time. `com_state`:
+    `conversions.com_state_arrays(com_ref)` when the caller has it already.
 
     Raises:
         StateError: a footstep time is NaN (from the conversions).
     """
     com_time = conversions.time_from_msg(com_ref.header.stamp)
     plan_time = conversions.time_from_msg(footsteps.header.stamp)
-    position, velocity, _ = conversions.com_state_arrays(com_ref)
+    position, velocity = com_state[:2] if com_state is not None else \
+        conversions.com_state_arrays(com_ref)[:2]
     time = min(com_time, plan_time)
     position = position - velocity * (com_time + reference_lead - time)
     steps = tuple(conversions.footstep_from_msg(step) for step in footsteps.steps)
@@ -372,12 +379,13 @@ class WholeBodyNode:
         if self._com_ref is None or self._footsteps is None:
             return None
         try:
-            problem = self._implausible(now)
+            com_state = conversions.com_state_arrays(self._com_ref)
+            problem = self._implausible(now, com_state)
             if problem:
                 self._report('implausible_reference', f'holding the posture: {problem}')
                 return _invalid_reference(now)
             reference = reference_from_msgs(self._com_ref, self._footsteps,
-                                            self.params.reference_lead)
+                                            self.params.reference_lead, com_state)
             position, velocity = self.height.apply(reference.time, reference.com_position,
                                                    reference.com_velocity)
             return WholeBodyReference(reference.time, position, velocity, reference.footsteps)
@@ -385,17 +393,18 @@ class WholeBodyNode:
             self._report('bad_reference', f'cannot read the planner reference: {exc}')
             return _invalid_reference(now)
 
-    def _implausible(self, now: float) -> str:
+    def _implausible(self, now: float, com_state) -> str:
         """Why the latest reference is not one to track ('' = it is): a stamp from the
-        future, a non-finite value anywhere in it, or a finite but physically absurd CoM."""
+        future, a non-finite value anywhere in it, or a finite but physically absurd CoM.
+        `com_state`: `conversions.com_state_arrays` of the latest walk/com_ref."""
         p = self.params
         for name, msg in (('walk/com_ref', self._com_ref), ('walk/footsteps', self._footsteps)):
             ahead = conversions.time_from_msg(msg.header.stamp) - now
             if now > 0.0 and ahead > p.future_stamp_tolerance:  # (0: no /clock yet)
                 return (f'{name} is stamped {ahead:.3f} s after the node clock (> '
                         f'future_stamp_tolerance {p.future_stamp_tolerance} s): clocks disagree')
-        position, velocity, acceleration = conversions.com_state_arrays(self._com_ref)
-        if not all(np.all(np.isfinite(v)) for v in (position, velocity, acceleration)):
+        position, velocity, acceleration = com_state
+        if not all(math.isfinite(x) for v in com_state for x in v.tolist()):
             return 'walk/com_ref has non-finite values'
         for i, step in enumerate(self._footsteps.steps):
             pose = step.pose
