@@ -21,7 +21,9 @@ The LoLA command state is mirrored in this process, so a bad command is rejected
 the same :class:`~ismpc_sim_bridge.errors.LolaCommandError`, and never reaches the child.
 
 The child is ``python -m ismpc_sim_bridge.pipeline FD`` (POSIX: the socket is inherited). It
-talks pickles over a socket pair (FD), not stdout, because PyBullet prints to stdout. It ignores
+talks pickles over a socket pair (FD), not stdout, because PyBullet prints to stdout; a step's
+sample goes as one buffer of its arrays (see `_pack_sample`), which unpickles in a third of the
+time of the sample's 21 arrays pickled one by one. It ignores
 SIGINT and SIGTERM (a terminal or `timeout` signals the whole group; the parent shuts it down)
 and exits when the parent goes away. A failure in the child
 is raised again in the parent, from the call that collects the result.
@@ -147,7 +149,7 @@ class _ProcessStepper:
         status, value = reply
         if status == 'error':
             raise value
-        return value
+        return _unpack_sample(value)
 
     def cpu_seconds(self) -> float:
         return float(self.call('__cpu_seconds__'))
@@ -165,6 +167,72 @@ class _ProcessStepper:
                 self._process.kill()
                 self._process.wait()
         self._conn.close()
+
+
+def _command(indexes, values) -> tuple[list, list[float]]:
+    """A validated command's (indexes, values) as lists (they pickle in a fraction of the time
+    of arrays): LolaCommandState reads the values as float64 and the indexes as integers, so the
+    simulator's command state is the same, bit for bit."""
+    return (np.asarray(indexes).reshape(-1).tolist(),
+            np.asarray(values, dtype=float).reshape(-1).tolist())
+
+
+# --- the sample over the socket -------------------------------------------------------------
+def _pack_sample(sample):
+    """A `SimSample` whose arrays are all 1-D float64 as (marker, time, fall, bytes of the
+    arrays, their lengths, the sensors' and ground truth's other fields); anything else as is.
+
+    `_unpack_sample` gives the same sample back: the same field values, bit for bit (its
+    arrays are views of one writable buffer).
+    """
+    try:
+        parts = (vars(sample.sensors), vars(sample.ground_truth))
+        arrays, lengths, others = [], [], []
+        for part in parts:
+            for value in part.values():
+                if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+                    arrays.append(value)
+                    lengths.append(value.shape[0])
+                else:
+                    lengths.append(None)
+                    others.append(value)
+        packed = (_PACKED_SAMPLE, sample.time, sample.fall,
+                  b''.join(a.tobytes() for a in arrays), tuple(lengths), tuple(others),
+                  type(sample), type(sample.sensors), type(sample.ground_truth),
+                  tuple(parts[0]), tuple(parts[1]))
+    except (AttributeError, TypeError):
+        return sample
+    return packed
+
+
+def _unpack_sample(value):
+    """The sample of `_pack_sample` (a value it did not pack is returned as is)."""
+    if type(value) is not tuple or not value or value[0] != _PACKED_SAMPLE:
+        return value
+    (_, time_, fall, data, lengths, others, sample_cls, sensors_cls, truth_cls, sensor_names,
+     truth_names) = value
+    flat = np.frombuffer(bytearray(data), dtype=np.float64)
+    values, start, other = [], 0, iter(others)
+    for length in lengths:
+        if length is None:
+            values.append(next(other))
+        else:
+            values.append(flat[start:start + length])
+            start += length
+    count = len(sensor_names)
+    sensors = _restore(sensors_cls, sensor_names, values[:count])
+    truth = _restore(truth_cls, truth_names, values[count:])
+    return sample_cls(time=time_, sensors=sensors, ground_truth=truth, fall=fall)
+
+
+def _restore(cls, names, values):
+    """An instance of a (frozen) dataclass with these attributes, as unpickling makes it."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(zip(names, values))
+    return obj
+
+
+_PACKED_SAMPLE = 'ismpc_sim_bridge.pipeline packed sample v1'
 
 
 def _run_call(sim, method: str, args, kwargs):
@@ -230,8 +298,7 @@ class PipelinedSim:
             LolaCommandError: If rejected (nothing applied).
         """
         self.lola.apply_positions(indexes, positions)
-        self._operations.append(('apply_joint_positions', (np.array(indexes),
-                                                            np.array(positions))))
+        self._operations.append(('apply_joint_positions', _command(indexes, positions)))
 
     def apply_joint_stiffnesses(self, indexes, stiffnesses) -> None:
         """Merge an ``effectors/joint_stiffnesses`` command; it acts from the next boundary.
@@ -240,8 +307,7 @@ class PipelinedSim:
             LolaCommandError: If rejected (nothing applied).
         """
         self.lola.apply_stiffnesses(indexes, stiffnesses)
-        self._operations.append(('apply_joint_stiffnesses', (np.array(indexes),
-                                                              np.array(stiffnesses))))
+        self._operations.append(('apply_joint_stiffnesses', _command(indexes, stiffnesses)))
 
     def push(self, force, duration: float, link: str = '') -> None:
         """Push a link from the next cycle boundary on (see :meth:`NaoSim.push`).
@@ -318,7 +384,7 @@ def _serve(fd: int) -> int:
                     sim = sim_cls(**kwargs)
                     value = None
                 elif op == 'step':
-                    value = _run_step(sim, request[1])
+                    value = _pack_sample(_run_step(sim, request[1]))
                 elif op == 'call':
                     method, args, kwargs = request[1], request[2], request[3]
                     value = (time.process_time() if method == '__cpu_seconds__'

@@ -2,6 +2,7 @@
 
 import dataclasses
 import os
+import pickle
 import subprocess
 import sys
 
@@ -163,3 +164,31 @@ def test_a_parent_that_exits_without_closing_leaves_no_child_and_no_traceback():
                             timeout=120, env=env)
     assert result.returncode == 0, result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_a_packed_sample_unpacks_to_the_same_fields_bit_for_bit():
+    # the child sends a step's sample as one buffer of its arrays (pipeline._pack_sample)
+    sim = NaoSim(seed=2, config=CONFIG)
+    try:
+        sample = sim.step_cycle()
+    finally:
+        sim.close()
+    lifted = dataclasses.replace(sample, ground_truth=dataclasses.replace(
+        sample.ground_truth, cop=None, contact_links=()))
+    for original in (sample, lifted):
+        copy = pipeline._unpack_sample(pickle.loads(pickle.dumps(
+            pipeline._pack_sample(original))))
+        assert type(copy) is type(original)
+        assert (copy.time, copy.fall) == (original.time, original.fall)
+        for part in ('sensors', 'ground_truth'):
+            ours, theirs = getattr(copy, part), getattr(original, part)
+            assert type(ours) is type(theirs)
+            for f in dataclasses.fields(theirs):
+                a, b = getattr(ours, f.name), getattr(theirs, f.name)
+                assert type(a) is type(b), f.name
+                if isinstance(b, np.ndarray):
+                    assert (a.dtype, a.shape, a.tobytes()) == (b.dtype, b.shape, b.tobytes())
+                    assert a.flags.writeable
+                else:
+                    assert a == b, f.name
+    assert pipeline._unpack_sample(('ok', 1)) == ('ok', 1)  # not a packed sample: as it is
