@@ -223,11 +223,9 @@ def footstep_from_msg(msg) -> PlannedFootstep:
 
 def footstep_plan_msg(output: PlannerOutput, frame_id: str):
     """walk/footsteps (ismpc/FootstepPlan): phase, then support foot first, then the plan."""
-    msg = msgs.get('ismpc/msg/FootstepPlan')()
-    msg.header = header(output.time, frame_id)
-    msg.phase = int(output.phase)
-    msg.steps = [footstep_msg(step) for step in output.footsteps]
-    return msg
+    return msgs.constructor('ismpc/msg/FootstepPlan')(
+        header(output.time, frame_id), int(output.phase),
+        [footstep_msg(step) for step in output.footsteps])
 
 
 def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int = 1):
@@ -257,16 +255,10 @@ def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int
     stamps = np.maximum(0, np.round(times[indexes] * _NS)).astype(np.int64)
     frame_id = str(frame_id)
     z = float(z)
-    poses = []
-    for stamp, (x, y) in zip(stamps.tolist(), points[indexes].tolist()):
-        sec, nanosec = divmod(stamp, _NS)
-        poses.append(new_pose_stamped(
-            new_header(new_time(sec, nanosec), frame_id),
-            new_pose(new_point(x, y, z), new_quaternion(0.0, 0.0, 0.0, 1.0))))
-    path = msgs.get('nav_msgs/msg/Path')()
-    path.header = header(t, frame_id)
-    path.poses = poses
-    return path
+    poses = [new_pose_stamped(new_header(new_time(*divmod(stamp, _NS)), frame_id),
+                              new_pose(new_point(x, y, z), new_quaternion(0.0, 0.0, 0.0, 1.0)))
+             for stamp, (x, y) in zip(stamps.tolist(), points[indexes].tolist())]
+    return msgs.constructor('nav_msgs/msg/Path')(header(t, frame_id), poses)
 
 
 def com_prediction_msg(output: PlannerOutput, frame_id: str, stride: int = 1):
@@ -296,16 +288,12 @@ def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None
         frame_id: header frame.
         tick_time: the whole tick as the node measured it [s] (None: the planner's own).
     """
-    msg = msgs.get('ismpc/msg/MpcStatus')()
-    msg.header = header(output.time, frame_id)
-    msg.status = int(PlannerStatus(output.status))
-    msg.solve_time = _safe_float(output.solve_time)
-    msg.tick_time = _safe_float(output.tick_time if tick_time is None else tick_time)
-    msg.iterations = int(output.iterations)
-    msg.cost = _safe_float(output.cost)
-    msg.stability_residual = _safe_float(output.stability_residual)
-    msg.message = str(output.message)
-    return msg
+    return msgs.constructor('ismpc/msg/MpcStatus')(
+        header(output.time, frame_id), int(PlannerStatus(output.status)),
+        _safe_float(output.solve_time),
+        _safe_float(output.tick_time if tick_time is None else tick_time),
+        int(output.iterations), _safe_float(output.cost),
+        _safe_float(output.stability_residual), str(output.message))
 
 
 def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0):
