@@ -311,13 +311,17 @@ class FastTransportNode:
         publisher = self._node.create_publisher(msgs.rclpy_class(name), topic, qos, **kwargs)
         return _RawPublisher(publisher, msgs.serializer(name))
 
-    def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, qos, *, raw: bool = False,
+                            **kwargs):
         from ismpc_ros import msgs
         name = msgs.type_name(msg_type)
-        read = msgs.deserializer(msg_type)
+        if raw:  # the caller reads the bytes itself (rclpy's raw subscription)
+            on_data = callback
+        else:
+            read = msgs.deserializer(msg_type)
 
-        def on_data(data):
-            callback(read(data))
+            def on_data(data):
+                callback(read(data))
         return self._node.create_subscription(msgs.rclpy_class(name), topic, on_data, qos,
                                               raw=True, **kwargs)
 

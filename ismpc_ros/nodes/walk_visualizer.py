@@ -4,7 +4,9 @@ Subscribes to what the gait planner publishes (`walk/footsteps`, `walk/com_predi
 `walk/zmp_prediction`, `walk/com_ref`, `walk/zmp_ref`), the state estimate `walk/com_state`
 and `sim/push`, keeps the latest of each, and on its own timer (`publish_rate`, 15 Hz by
 default: never inside the planner's tick) publishes the visualization_msgs/MarkerArray that
-`ismpc_ros.markers.walk_markers` draws. Footsteps are numbered from the first support foot
+`ismpc_ros.markers.walk_markers` draws. The messages only the latest of which is drawn (all but
+the footsteps, which number the steps, and the pushes) arrive raw and are read at the timer:
+one in six or seven, not each of the planner's. Footsteps are numbered from the first support foot
 of the run: the number grows by one each time the plan's first step changes.
 
 No exception leaves a callback: a marker with a non-finite number is dropped (and reported at
@@ -71,6 +73,7 @@ class WalkVisualizerNode:
         self._style = MarkerStyle(sole_length=p.sole_length, sole_width=p.sole_width,
                                   push_scale=p.push_scale)
         self._first_key = None
+        self._unread: dict[str, tuple[type, bytes]] = {}  # view field -> its latest raw message
         self._pub = node.create_publisher(msgs.get('visualization_msgs/msg/MarkerArray'),
                                           'walk/markers', QOS_DEPTH)
         for topic, type_name, field in (
@@ -79,17 +82,25 @@ class WalkVisualizerNode:
                 ('walk/com_ref', 'ismpc/msg/CoMState', 'com_ref'),
                 ('walk/zmp_ref', 'geometry_msgs/msg/PointStamped', 'zmp_ref'),
                 ('walk/com_state', 'ismpc/msg/CoMState', 'com_state')):
-            node.create_subscription(msgs.get(type_name), topic, self._keeper(field), QOS_DEPTH)
+            node.create_subscription(msgs.get(type_name), topic,
+                                     self._keeper(field, msgs.get(type_name)), QOS_DEPTH,
+                                     raw=True)
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
                                  self._on_footsteps, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/Push'), 'sim/push', self._on_push,
                                  QOS_DEPTH)
         node.create_timer(1.0 / p.publish_rate, self._publish)
 
-    def _keeper(self, field: str):
-        def keep(msg) -> None:
-            setattr(self.view, field, msg)
+    def _keeper(self, field: str, msg_type: type):
+        def keep(data) -> None:
+            self._unread[field] = (msg_type, data)
         return keep
+
+    def _read(self) -> None:
+        """Put the raw messages received since the last markers into the view."""
+        unread, self._unread = self._unread, {}
+        for field, (msg_type, data) in unread.items():
+            setattr(self.view, field, msgs.deserialize(data, msg_type))
 
     def _on_footsteps(self, msg) -> None:
         key = _step_key(msg)
@@ -104,6 +115,7 @@ class WalkVisualizerNode:
 
     def _publish(self) -> None:
         try:
+            self._read()
             now = self._clock.now().nanoseconds * 1e-9
             p = self.params
             self.view.pushes = tuple(m for m in self.view.pushes

@@ -118,11 +118,12 @@ class Publisher:
 class Subscription:
     """Returned by `Node.create_subscription`."""
 
-    def __init__(self, topic: _Topic, msg_type: type, callback, depth: int):
+    def __init__(self, topic: _Topic, msg_type: type, callback, depth: int, raw: bool = False):
         self._topic = topic
         self.msg_type = msg_type
         self.callback = callback
-        self.deserialize = msgs.deserializer(msg_type)
+        # raw (rclpy's raw=True): the callback gets the CDR bytes, deserialised when it wants
+        self.deserialize = bytes if raw else msgs.deserializer(msg_type)
         self.queue: collections.deque = collections.deque(maxlen=depth)
         self._destroyed = False
 
@@ -243,15 +244,18 @@ class Node:
         return publisher
 
     def create_subscription(self, msg_type: type, topic: str, callback, qos_profile,
-                            **_kwargs) -> Subscription:
+                            *, raw: bool = False, **_kwargs) -> Subscription:
         """Subscribe to a topic; `callback(msg)` runs after each publishing callback.
+
+        With `raw` (as rclpy's), `callback` gets the message's CDR bytes (`msgs.deserialize`
+        reads them).
 
         Raises:
             GraphError: the topic exists with another type, or the QoS is invalid.
         """
         self._check_alive()
         entity = self._runtime._topic(self.resolve_topic_name(topic), msg_type)
-        subscription = Subscription(entity, msg_type, callback, qos_depth(qos_profile))
+        subscription = Subscription(entity, msg_type, callback, qos_depth(qos_profile), raw)
         entity.subscriptions.append(subscription)
         self._subscriptions.append(subscription)
         return subscription

@@ -87,6 +87,22 @@ def test_messages_are_copies_delivered_after_the_publishing_callback(runtime):
     assert runtime.topic_names_and_types() == [('/robot/cmd_vel', ['geometry_msgs/msg/Twist'])]
 
 
+def test_a_raw_subscription_gets_the_cdr_bytes(runtime):
+    # as rclpy's raw=True: the bytes, which msgs.deserialize reads back
+    node = runtime.create_node('node')
+    publisher = node.create_publisher(Twist, 'cmd_vel', 10)
+    raw, typed = [], []
+    node.create_subscription(Twist, 'cmd_vel', raw.append, 10, raw=True)
+    node.create_subscription(Twist, 'cmd_vel', typed.append, 10)
+    sent = Twist()
+    sent.linear.x = 0.25
+    node.create_timer(0.1, lambda: publisher.publish(sent))
+    runtime.run(until=0.2)
+    assert len(raw) == len(typed) == 2
+    assert all(type(data) is bytes and data == bytes(msgs.serialize(sent)) for data in raw)
+    assert msgs.deserialize(raw[0], Twist) == typed[0]
+
+
 def test_each_subscriber_gets_its_own_copy(runtime):
     plan_type = msgs.get('ismpc/msg/FootstepPlan')
     joints_type = msgs.get('nao_lola_command_msgs/msg/JointPositions')
