@@ -466,13 +466,13 @@ class StateEstimator:
     def _centre_of_pressure(self, fsr, soles, torso, rotation) -> np.ndarray | None:
         """CoP (x, y) in odom: load-weighted mean of the FSR cells' positions [m]."""
         loads = np.maximum(fsr, 0.0)
-        total = float(np.sum(loads))
+        total = float(loads.sum())  # (the methods: np.sum's and np.any's own reductions)
         if total < self.config.min_total_load:
             return None
         cop = np.zeros(2)
         for offset, side in ((0, Side.LEFT), (4, Side.RIGHT)):
             weight = loads[offset:offset + 4]
-            if not np.any(weight > 0.0):
+            if not (weight > 0.0).any():
                 continue
             sole = soles[side]
             world_rotation = rotation @ sole[0:3, 0:3]

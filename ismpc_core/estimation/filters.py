@@ -131,8 +131,8 @@ class SupportDetector:
     def update(self, fsr: np.ndarray) -> SupportState:
         """Update from the 8 FSR values [kg] (left front-left, front-right, back-left,
         back-right, then the right foot's in the same order)."""
-        left = float(np.sum(np.maximum(fsr[0:4], 0.0)))
-        right = float(np.sum(np.maximum(fsr[4:8], 0.0)))
+        left = float(np.maximum(fsr[0:4], 0.0).sum())  # (the method: np.sum's own reduction)
+        right = float(np.maximum(fsr[4:8], 0.0).sum())
         total = left + right
         if total < self._min_total or not math.isfinite(total):
             self._support = None
@@ -177,12 +177,15 @@ class LipComFilter(_PositionVelocityFilter):
             return
         noise = self._q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
         height = max(float(self._state[0, 2]) - ground_height, 0.05)
+        if cop is not None:  # the LIP's F and G, the same for x and y
+            omega = math.sqrt(gravity / height)
+            ch, sh = math.cosh(omega * dt), math.sinh(omega * dt)
+            lip_transition = np.array([[ch, sh / omega], [omega * sh, ch]])
+            lip_forcing = np.array([1.0 - ch, -omega * sh])
         for axis in range(3):
             if axis < 2 and cop is not None:
-                omega = math.sqrt(gravity / height)
-                ch, sh = math.cosh(omega * dt), math.sinh(omega * dt)
-                transition = np.array([[ch, sh / omega], [omega * sh, ch]])
-                forcing = np.array([1.0 - ch, -omega * sh]) * cop[axis]
+                transition = lip_transition
+                forcing = lip_forcing * cop[axis]
             else:
                 transition = np.array([[1.0, dt], [0.0, 1.0]])
                 forcing = np.zeros(2)

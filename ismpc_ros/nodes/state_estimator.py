@@ -105,7 +105,7 @@ def _finite_vector(values, size: int, what: str) -> np.ndarray:
         raise InputError(f'{what}: {exc}') from exc
     if array.shape != (size,):
         raise InputError(f'{what}: expected {size} values, got {array.shape[0]}')
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InputError(f'{what} is not finite: {array.tolist()}')
     return array
 
@@ -159,7 +159,7 @@ def imu_sample(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         return accel, gyro, None
     q = _finite_vector([msg.orientation.x, msg.orientation.y, msg.orientation.z,
                         msg.orientation.w], 4, 'imu orientation')
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(q.dot(q))  # (= np.linalg.norm(q) for a real vector)
     if abs(norm - 1.0) > 1e-3:
         raise InputError(f'imu orientation is not a unit quaternion (norm {norm:.4f})')
     roll, pitch, _ = rpy_of(rotation_of_quaternion(q / norm))
@@ -275,8 +275,9 @@ class StateEstimatorNode:
         try:
             accel, gyro, angle = imu_sample(msg)
             previous = self._imu
-            same = (previous is not None and np.array_equal(previous[1], accel)
-                    and np.array_equal(previous[2], gyro))
+            # (np.array_equal of two 3-vectors: element-wise equality everywhere)
+            same = (previous is not None and bool((previous[1] == accel).all())
+                    and bool((previous[2] == gyro).all()))
             self._imu_repeats = self._imu_repeats + 1 if same else 0
             self._imu = (stamp_ns(msg.header), accel, gyro, angle)
         except (InputError, AttributeError, TypeError, ValueError) as exc:
