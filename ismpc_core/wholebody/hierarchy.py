@@ -159,6 +159,10 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
                 under = np.where(saturated, 0.0, lower - candidate)
             else:  # (np.where with an all-false mask: the same values)
                 over, under = candidate - upper, lower - candidate
+                # within the bounds (and no NaN): what the test below concludes, in two calls
+                if over.max() <= 1e-12 and under.max() <= 1e-12:
+                    u = candidate
+                    break
             j_over, j_under = int(over.argmax()), int(under.argmax())
             if max(over[j_over], under[j_under]) <= 1e-12:
                 u = candidate
