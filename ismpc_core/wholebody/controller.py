@@ -328,8 +328,9 @@ class WholeBodyController:
         self._last_phase = phase
 
         com, sole_error = self._errors(self._q, targets)
-        com_error = float(np.linalg.norm(com_target - com))
-        names = tuple(self.model.spec.joint_names[self._ik[i]] for i in np.flatnonzero(saturated))
+        com_error = _norm(com_target - com)
+        names = tuple(self.model.spec.joint_names[self._ik[i]]
+                      for i in np.flatnonzero(saturated)) if saturated.any() else ()
         if max(com_error, sole_error) > cfg.tracking_tolerance:
             status = WholeBodyStatus.TRACKING_ERROR
             detail = f'CoM error {com_error:.4f} m, sole error {sole_error:.4f} m'
@@ -531,8 +532,14 @@ class WholeBodyController:
         for side, target in targets.items():
             frame = self.model.left_sole if side is Side.LEFT else self.model.right_sole
             placement = pin.updateFramePlacement(model, data, frame)
-            worst = max(worst, float(np.linalg.norm(target.position - placement.translation)))
+            worst = max(worst, _norm(target.position - placement.translation))
         return com, worst
+
+
+def _norm(vector: np.ndarray) -> float:
+    """float(np.linalg.norm(vector)) of a real vector, which is sqrt(v . v), without its
+    wrapper."""
+    return math.sqrt(vector.dot(vector))
 
 
 def _rotation(q: np.ndarray) -> np.ndarray:
