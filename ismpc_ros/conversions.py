@@ -239,40 +239,64 @@ def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int
         z: height of every point [m].
         stride: keep every stride-th sample (the last one is always kept).
     """
+    return _path(t, frame_id, times, points, z, stride)[0]
+
+
+def _path(t: float, frame_id: str, times, points, z: float, stride: int, headers=None):
+    """(`path_msg`, the poses' headers); `headers`: those of a path of the same times and
+    number of points, shared instead of built again."""
     # One PoseStamped per sample, a hundred per tick: built with msgs.constructor (positional,
     # in .msg order), the values converted to the field types here.
-    new_time = msgs.constructor('builtin_interfaces/msg/Time')
-    new_header = msgs.constructor('std_msgs/msg/Header')
     new_point = msgs.constructor('geometry_msgs/msg/Point')
-    new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
     new_pose = msgs.constructor('geometry_msgs/msg/Pose')
     new_pose_stamped = msgs.constructor('geometry_msgs/msg/PoseStamped')
-    times = np.asarray(times, dtype=float)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     indexes = list(range(0, points.shape[0], max(1, int(stride))))
     if points.shape[0] and indexes[-1] != points.shape[0] - 1:
         indexes.append(points.shape[0] - 1)
-    stamps = np.maximum(0, np.round(times[indexes] * _NS)).astype(np.int64)
     frame_id = str(frame_id)
+    if headers is None:
+        new_time = msgs.constructor('builtin_interfaces/msg/Time')
+        new_header = msgs.constructor('std_msgs/msg/Header')
+        stamps = np.maximum(0, np.round(np.asarray(times, dtype=float)[indexes] * _NS)
+                            ).astype(np.int64)
+        headers = [new_header(new_time(*divmod(stamp, _NS)), frame_id)
+                   for stamp in stamps.tolist()]
     z = float(z)
-    poses = [new_pose_stamped(new_header(new_time(*divmod(stamp, _NS)), frame_id),
-                              new_pose(new_point(x, y, z), new_quaternion(0.0, 0.0, 0.0, 1.0)))
-             for stamp, (x, y) in zip(stamps.tolist(), points[indexes].tolist())]
-    return msgs.constructor('nav_msgs/msg/Path')(header(t, frame_id), poses)
+    # every pose's orientation is the identity: one Quaternion for all of them
+    identity = msgs.constructor('geometry_msgs/msg/Quaternion')(0.0, 0.0, 0.0, 1.0)
+    poses = [new_pose_stamped(stamp, new_pose(new_point(x, y, z), identity))
+             for stamp, (x, y) in zip(headers, points[indexes].tolist())]
+    return msgs.constructor('nav_msgs/msg/Path')(header(t, frame_id), poses), headers
+
+
+def _com_height(output: PlannerOutput) -> float:
+    return float(np.asarray(output.com_position).ravel()[2]) if np.size(output.com_position) > 2 \
+        else 0.0
 
 
 def com_prediction_msg(output: PlannerOutput, frame_id: str, stride: int = 1):
     """walk/com_prediction (nav_msgs/Path at the CoM height) of a planner tick."""
-    z = float(np.asarray(output.com_position).ravel()[2]) if np.size(output.com_position) > 2 \
-        else 0.0
-    return path_msg(output.time, frame_id, output.prediction_times, output.com_prediction, z,
-                    stride)
+    return path_msg(output.time, frame_id, output.prediction_times, output.com_prediction,
+                    _com_height(output), stride)
 
 
 def zmp_prediction_msg(output: PlannerOutput, frame_id: str, stride: int = 1):
     """walk/zmp_prediction (nav_msgs/Path on the ground) of a planner tick."""
     return path_msg(output.time, frame_id, output.prediction_times, output.zmp_prediction, 0.0,
                     stride)
+
+
+def prediction_msgs(output: PlannerOutput, frame_id: str, stride: int = 1):
+    """(`com_prediction_msg`, `zmp_prediction_msg`) of a planner tick, built together: the
+    two paths' poses share their stamps' Header objects (and each path one identity
+    orientation), so publish them as they are rather than edit them."""
+    com, headers = _path(output.time, frame_id, output.prediction_times, output.com_prediction,
+                         _com_height(output), stride)
+    same_samples = np.shape(output.zmp_prediction) == np.shape(output.com_prediction)
+    zmp, _ = _path(output.time, frame_id, output.prediction_times, output.zmp_prediction, 0.0,
+                   stride, headers if same_samples else None)
+    return com, zmp
 
 
 def _safe_float(value) -> float:

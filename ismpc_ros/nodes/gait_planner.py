@@ -264,8 +264,9 @@ class GaitPlannerNode:
         self._pub_com_ref.publish(conversions.com_ref_msg(output, frame))
         self._pub_zmp_ref.publish(conversions.zmp_ref_msg(output, frame))
         self._pub_footsteps.publish(conversions.footstep_plan_msg(output, frame))
-        self._pub_com_prediction.publish(conversions.com_prediction_msg(output, frame, stride))
-        self._pub_zmp_prediction.publish(conversions.zmp_prediction_msg(output, frame, stride))
+        com_prediction, zmp_prediction = conversions.prediction_msgs(output, frame, stride)
+        self._pub_com_prediction.publish(com_prediction)
+        self._pub_zmp_prediction.publish(zmp_prediction)
         if output.message and int(output.status) != 0:
             self._warn_throttled(f'planner status {int(output.status)}: {output.message}')
         self._pub_status.publish(conversions.mpc_status_msg(output, frame,

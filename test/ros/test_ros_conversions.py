@@ -1,5 +1,6 @@
 """Pure conversions between messages and ismpc_core.types."""
 
+import dataclasses
 import math
 
 from fake_planner import FakeConfig, FakePlanner
@@ -115,6 +116,20 @@ def test_prediction_paths_and_stride():
     strided = conversions.zmp_prediction_msg(output, 'odom', stride=3)
     assert len(strided.poses) == 3  # samples 0, 3 and the last one, 4
     assert strided.poses[-1].pose.position.x == pytest.approx(output.zmp_prediction[-1, 0])
+
+
+@pytest.mark.parametrize('stride', [1, 2, 3])
+def test_prediction_msgs_are_the_two_paths(stride):
+    output = _output()
+    com, zmp = conversions.prediction_msgs(output, 'odom', stride)
+    assert bytes(msgs.serialize(com)) == bytes(msgs.serialize(
+        conversions.com_prediction_msg(output, 'odom', stride)))
+    assert bytes(msgs.serialize(zmp)) == bytes(msgs.serialize(
+        conversions.zmp_prediction_msg(output, 'odom', stride)))
+    shorter = dataclasses.replace(output, zmp_prediction=output.zmp_prediction[:-1])
+    _, zmp = conversions.prediction_msgs(shorter, 'odom', stride)  # its own stamps then
+    assert bytes(msgs.serialize(zmp)) == bytes(msgs.serialize(
+        conversions.zmp_prediction_msg(shorter, 'odom', stride)))
 
 
 def test_mpc_status_and_hold():
