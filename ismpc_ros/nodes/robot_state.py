@@ -84,12 +84,10 @@ def transforms_msg(solver: PoseSolver, positions: dict, stamp):
     new_header = msgs.constructor('std_msgs/msg/Header')
     new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
     new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
-    message = msgs.get('tf2_msgs/msg/TFMessage')()
-    message.transforms = [
+    return msgs.constructor('tf2_msgs/msg/TFMessage')([
         new_stamped(new_header(stamp, parent), child,
                     new_transform(new_vector(*translation), new_quaternion(*rotation)))
-        for parent, child, translation, rotation in solver.poses(positions)]
-    return message
+        for parent, child, translation, rotation in solver.poses(positions)])
 
 
 class RobotStateNode:
