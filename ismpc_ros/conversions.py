@@ -94,7 +94,10 @@ def _finite(values, what: str) -> np.ndarray:
 
 
 def _xyz(values) -> tuple[float, float, float]:
-    v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+        v = values.tolist()  # (what the conversion below gives, without it: the usual case)
+    else:
+        v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
     return v[0], v[1], v[2] if len(v) > 2 else 0.0
 
 
