@@ -88,7 +88,7 @@ def header(t: float, frame_id: str):
 
 def _finite(values, what: str) -> np.ndarray:
     array = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise StateError(f'{what} is not finite: {array.tolist()}')
     return array
 

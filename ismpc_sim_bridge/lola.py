@@ -65,7 +65,7 @@ class LolaCommandState:
     @staticmethod
     def _full(values, field: str) -> np.ndarray:
         arr = np.asarray(values, dtype=float).reshape(-1)
-        if arr.shape[0] != NUM_LOLA_JOINTS or not np.all(np.isfinite(arr)):
+        if arr.shape[0] != NUM_LOLA_JOINTS or not np.isfinite(arr).all():
             raise LolaCommandError(field, f'need {NUM_LOLA_JOINTS} finite values')
         return arr
 
@@ -82,7 +82,7 @@ class LolaCommandState:
                          or idx.min() < 0 or idx.max() >= NUM_LOLA_JOINTS):
             raise LolaCommandError('indexes', f'must be integers in 0..{NUM_LOLA_JOINTS - 1}, '
                                    f'got {idx.tolist()}: command rejected')
-        if not np.all(np.isfinite(val)):
+        if not np.isfinite(val).all():
             raise LolaCommandError(field, 'non-finite value: command rejected')
         return idx.astype(int), val
 

@@ -76,8 +76,9 @@ class ConstantVelocityFilter(_PositionVelocityFilter):
         self._state = transition @ self._state
         covariance = transition @ self._covariance @ transition.T + noise
         gain = covariance[:, 0] / (covariance[0, 0] + self._r)
-        self._state = self._state + np.outer(gain, measurement - self._state[0])
-        self._covariance = covariance - np.outer(gain, covariance[0])
+        # (np.outer(a, b) is a[:, None] * b[None, :], without its wrapper)
+        self._state = self._state + gain[:, None] * (measurement - self._state[0])[None, :]
+        self._covariance = covariance - gain[:, None] * covariance[0][None, :]
 
 
 @dataclass
@@ -193,4 +194,4 @@ class LipComFilter(_PositionVelocityFilter):
             covariance = transition @ self._covariance[axis] @ transition.T + noise
             gain = covariance[:, 0] / (covariance[0, 0] + self._r)
             self._state[:, axis] = state + gain * (measurement[axis] - state[0])
-            self._covariance[axis] = covariance - np.outer(gain, covariance[0])
+            self._covariance[axis] = covariance - gain[:, None] * covariance[0][None, :]

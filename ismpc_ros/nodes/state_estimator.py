@@ -136,7 +136,7 @@ class JointOrder:
                 raise InputError(f'joint_states lacks {missing}')
             self._cache = (names, np.array([where[n] for n in self.joint_names]))
         joints = position[self._cache[1]]
-        if not np.all(np.isfinite(joints)):
+        if not np.isfinite(joints).all():
             bad = [n for n, v in zip(self.joint_names, joints) if not math.isfinite(v)]
             raise InputError(f'joint_states: {bad} not finite')
         return joints

@@ -254,7 +254,7 @@ class WholeBodyNode:
 
     def _on_stiffnesses(self, msg) -> None:
         values = np.asarray(msg.stiffnesses, dtype=float)
-        if values.size and np.all(np.isfinite(values)):
+        if values.size and np.isfinite(values).all():
             self._measured_stiffness = float(np.clip(values.min(), 0.0, 1.0))
 
     def _on_angle(self, msg) -> None:
@@ -317,7 +317,7 @@ class WholeBodyNode:
     # --- control ---------------------------------------------------------------------------------
     def _control(self, measured: np.ndarray) -> None:
         now = self._now()
-        valid = measured.shape == (NUM_JOINTS,) and bool(np.all(np.isfinite(measured)))
+        valid = measured.shape == (NUM_JOINTS,) and bool(np.isfinite(measured).all())
         if not self._ramp_started:
             # nothing is commanded before the robot is measured: a valid joint state on a
             # running clock (under rclpy, sim time reads 0 until /clock arrives) and its
