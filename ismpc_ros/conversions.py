@@ -160,11 +160,11 @@ def com_state_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def observation_from_com_state(msg, reference: VelocityReference | None = None,
-                               zmp=None) -> PlannerObservation:
+                               zmp=None, heading: float | None = None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
     The observation's stamp is the message's header stamp [s]: the planner predicts a late
-    state forward to its tick time.
+    state forward to its tick time. `heading`: the measured torso yaw [rad], if any.
 
     Raises:
         StateError: the position or velocity is not finite.
@@ -175,7 +175,7 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
         com_velocity=_finite(velocity[:2], 'walk/com_state velocity'),
         reference=VelocityReference() if reference is None else reference,
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
-        stamp=time_from_msg(msg.header.stamp))
+        stamp=time_from_msg(msg.header.stamp), heading=heading)
 
 
 # --- outputs: core -> messages ----------------------------------------------------------------

@@ -24,7 +24,7 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 """
 
 import collections
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import math
 import time
 
@@ -233,10 +233,8 @@ class GaitPlannerNode:
         observation = None
         if not problem:
             try:
-                observation = conversions.observation_from_com_state(self._state,
-                                                                     self._reference)
-                if self._odom is not None:
-                    observation = replace(observation, heading=self._heading(now_ns))
+                observation = conversions.observation_from_com_state(
+                    self._state, self._reference, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
