@@ -235,7 +235,10 @@ def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
 
 def rotation_of_quaternion(xyzw) -> np.ndarray:
     """Rotation matrix of a unit quaternion (x, y, z, w), the inverse of `quaternion_of`."""
-    x, y, z, w = (float(v) for v in xyzw)
+    if type(xyzw) is np.ndarray and xyzw.dtype == np.float64 and xyzw.shape == (4,):
+        x, y, z, w = xyzw.tolist()  # (the same floats as below, without the generator)
+    else:
+        x, y, z, w = (float(v) for v in xyzw)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -244,20 +247,23 @@ def rotation_of_quaternion(xyzw) -> np.ndarray:
 
 def quaternion_of(rotation: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method, w >= 0)."""
-    m = rotation
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    # a float64 matrix as nested lists of its floats: the same arithmetic, without numpy's
+    # scalar indexing (another dtype keeps its own arithmetic)
+    m = rotation.tolist() if type(rotation) is np.ndarray and rotation.dtype == np.float64 \
+        else rotation
+    trace = m[0][0] + m[1][1] + m[2][2]
     if trace > 0.0:
         s = 2.0 * math.sqrt(trace + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+        q = [(m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, s / 4]
+    elif m[0][0] > m[1][1] and m[0][0] > m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[0][0] - m[1][1] - m[2][2])
+        q = [s / 4, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s, (m[2][1] - m[1][2]) / s]
+    elif m[1][1] > m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[1][1] - m[0][0] - m[2][2])
+        q = [(m[0][1] + m[1][0]) / s, s / 4, (m[1][2] + m[2][1]) / s, (m[0][2] - m[2][0]) / s]
     else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+        s = 2.0 * math.sqrt(1.0 + m[2][2] - m[0][0] - m[1][1])
+        q = [(m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, s / 4, (m[1][0] - m[0][1]) / s]
     q = np.array(q)
     if q[3] < 0.0:
         q = -q
