@@ -179,8 +179,9 @@ def _command(indexes, values) -> tuple[list, list[float]]:
 
 # --- the sample over the socket -------------------------------------------------------------
 def _pack_sample(sample):
-    """A `SimSample` whose arrays are all 1-D float64 as (marker, time, fall, bytes of the
-    arrays, their lengths, the sensors' and ground truth's other fields); anything else as is.
+    """A `SimSample` as (marker, time, fall, the bytes of its sensors' and ground truth's 1-D
+    float64 arrays, their lengths (None: a field kept in the next item), their other fields,
+    the classes and the field names); anything that is not a sample as it is.
 
     `_unpack_sample` gives the same sample back: the same field values, bit for bit (its
     arrays are views of one writable buffer).

@@ -403,7 +403,7 @@ class WholeBodyNode:
             if now > 0.0 and ahead > p.future_stamp_tolerance:  # (0: no /clock yet)
                 return (f'{name} is stamped {ahead:.3f} s after the node clock (> '
                         f'future_stamp_tolerance {p.future_stamp_tolerance} s): clocks disagree')
-        position, velocity, acceleration = com_state
+        position, velocity, _ = com_state
         if not all(math.isfinite(x) for v in com_state for x in v.tolist()):
             return 'walk/com_ref has non-finite values'
         for i, step in enumerate(self._footsteps.steps):
