@@ -59,13 +59,12 @@ def stamp_ns(header) -> int:
 
 def time_msg_ns(t_ns: int):
     """builtin_interfaces/Time of an integer time [ns] (exact: no float seconds)."""
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
-    return msgs.get('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
+    return msgs.constructor('builtin_interfaces/msg/Time')(*divmod(int(t_ns), 1_000_000_000))
 
 
 def header_ns(t_ns: int, frame_id: str):
     """std_msgs/Header stamped at an integer time [ns] in `frame_id`."""
-    return msgs.get('std_msgs/msg/Header')(stamp=time_msg_ns(t_ns), frame_id=frame_id)
+    return msgs.constructor('std_msgs/msg/Header')(time_msg_ns(t_ns), str(frame_id))
 
 
 def set_xyz(target, values) -> None:
@@ -89,14 +88,33 @@ def header(t: float, frame_id: str):
 
 def _finite(values, what: str) -> np.ndarray:
     array = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise StateError(f'{what} is not finite: {array.tolist()}')
     return array
 
 
 def _xyz(values) -> tuple[float, float, float]:
-    v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+        v = values.tolist()  # (what the conversion below gives, without it: the usual case)
+    else:
+        v = np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
     return v[0], v[1], v[2] if len(v) > 2 else 0.0
+
+
+def vector3_msg(values):
+    """geometry_msgs/Vector3 of (x, y[, z])."""
+    return msgs.constructor('geometry_msgs/msg/Vector3')(*_xyz(values))
+
+
+def point_msg(values):
+    """geometry_msgs/Point of (x, y[, z])."""
+    return msgs.constructor('geometry_msgs/msg/Point')(*_xyz(values))
+
+
+def quaternion_msg(xyzw):
+    """geometry_msgs/Quaternion of (x, y, z, w)."""
+    x, y, z, w = np.asarray(xyzw, dtype=float).ravel().tolist()
+    return msgs.constructor('geometry_msgs/msg/Quaternion')(x, y, z, w)
 
 
 def yaw_to_quaternion(yaw: float):
@@ -142,11 +160,11 @@ def com_state_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def observation_from_com_state(msg, reference: VelocityReference | None = None,
-                               zmp=None) -> PlannerObservation:
+                               zmp=None, heading: float | None = None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
     The observation's stamp is the message's header stamp [s]: the planner predicts a late
-    state forward to its tick time.
+    state forward to its tick time. `heading`: the measured torso yaw [rad], if any.
 
     Raises:
         StateError: the position or velocity is not finite.
@@ -157,7 +175,7 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
         com_velocity=_finite(velocity[:2], 'walk/com_state velocity'),
         reference=VelocityReference() if reference is None else reference,
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
-        stamp=time_from_msg(msg.header.stamp))
+        stamp=time_from_msg(msg.header.stamp), heading=heading)
 
 
 # --- outputs: core -> messages ----------------------------------------------------------------
@@ -208,11 +226,9 @@ def footstep_from_msg(msg) -> PlannedFootstep:
 
 def footstep_plan_msg(output: PlannerOutput, frame_id: str):
     """walk/footsteps (ismpc/FootstepPlan): phase, then support foot first, then the plan."""
-    msg = msgs.get('ismpc/msg/FootstepPlan')()
-    msg.header = header(output.time, frame_id)
-    msg.phase = int(output.phase)
-    msg.steps = [footstep_msg(step) for step in output.footsteps]
-    return msg
+    return msgs.constructor('ismpc/msg/FootstepPlan')(
+        header(output.time, frame_id), int(output.phase),
+        [footstep_msg(step) for step in output.footsteps])
 
 
 def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int = 1):
@@ -226,46 +242,64 @@ def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int
         z: height of every point [m].
         stride: keep every stride-th sample (the last one is always kept).
     """
+    return _path(t, frame_id, times, points, z, stride)[0]
+
+
+def _path(t: float, frame_id: str, times, points, z: float, stride: int, headers=None):
+    """(`path_msg`, the poses' headers); `headers`: those of a path of the same times and
+    number of points, shared instead of built again."""
     # One PoseStamped per sample, a hundred per tick: built with msgs.constructor (positional,
     # in .msg order), the values converted to the field types here.
-    new_time = msgs.constructor('builtin_interfaces/msg/Time')
-    new_header = msgs.constructor('std_msgs/msg/Header')
     new_point = msgs.constructor('geometry_msgs/msg/Point')
-    new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
     new_pose = msgs.constructor('geometry_msgs/msg/Pose')
     new_pose_stamped = msgs.constructor('geometry_msgs/msg/PoseStamped')
-    times = np.asarray(times, dtype=float)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     indexes = list(range(0, points.shape[0], max(1, int(stride))))
     if points.shape[0] and indexes[-1] != points.shape[0] - 1:
         indexes.append(points.shape[0] - 1)
-    stamps = np.maximum(0, np.round(times[indexes] * _NS)).astype(np.int64)
     frame_id = str(frame_id)
+    if headers is None:
+        new_time = msgs.constructor('builtin_interfaces/msg/Time')
+        new_header = msgs.constructor('std_msgs/msg/Header')
+        stamps = np.maximum(0, np.round(np.asarray(times, dtype=float)[indexes] * _NS)
+                            ).astype(np.int64)
+        headers = [new_header(new_time(*divmod(stamp, _NS)), frame_id)
+                   for stamp in stamps.tolist()]
     z = float(z)
-    poses = []
-    for stamp, (x, y) in zip(stamps.tolist(), points[indexes].tolist()):
-        sec, nanosec = divmod(stamp, _NS)
-        poses.append(new_pose_stamped(
-            new_header(new_time(sec, nanosec), frame_id),
-            new_pose(new_point(x, y, z), new_quaternion(0.0, 0.0, 0.0, 1.0))))
-    path = msgs.get('nav_msgs/msg/Path')()
-    path.header = header(t, frame_id)
-    path.poses = poses
-    return path
+    # every pose's orientation is the identity: one Quaternion for all of them
+    identity = msgs.constructor('geometry_msgs/msg/Quaternion')(0.0, 0.0, 0.0, 1.0)
+    poses = [new_pose_stamped(stamp, new_pose(new_point(x, y, z), identity))
+             for stamp, (x, y) in zip(headers, points[indexes].tolist())]
+    return msgs.constructor('nav_msgs/msg/Path')(header(t, frame_id), poses), headers
+
+
+def _com_height(output: PlannerOutput) -> float:
+    return float(np.asarray(output.com_position).ravel()[2]) if np.size(output.com_position) > 2 \
+        else 0.0
 
 
 def com_prediction_msg(output: PlannerOutput, frame_id: str, stride: int = 1):
     """walk/com_prediction (nav_msgs/Path at the CoM height) of a planner tick."""
-    z = float(np.asarray(output.com_position).ravel()[2]) if np.size(output.com_position) > 2 \
-        else 0.0
-    return path_msg(output.time, frame_id, output.prediction_times, output.com_prediction, z,
-                    stride)
+    return path_msg(output.time, frame_id, output.prediction_times, output.com_prediction,
+                    _com_height(output), stride)
 
 
 def zmp_prediction_msg(output: PlannerOutput, frame_id: str, stride: int = 1):
     """walk/zmp_prediction (nav_msgs/Path on the ground) of a planner tick."""
     return path_msg(output.time, frame_id, output.prediction_times, output.zmp_prediction, 0.0,
                     stride)
+
+
+def prediction_msgs(output: PlannerOutput, frame_id: str, stride: int = 1):
+    """(`com_prediction_msg`, `zmp_prediction_msg`) of a planner tick, built together: the
+    two paths' poses share their stamps' Header objects (and each path one identity
+    orientation), so publish them as they are rather than edit them."""
+    com, headers = _path(output.time, frame_id, output.prediction_times, output.com_prediction,
+                         _com_height(output), stride)
+    same_samples = np.shape(output.zmp_prediction) == np.shape(output.com_prediction)
+    zmp, _ = _path(output.time, frame_id, output.prediction_times, output.zmp_prediction, 0.0,
+                   stride, headers if same_samples else None)
+    return com, zmp
 
 
 def _safe_float(value) -> float:
@@ -281,16 +315,12 @@ def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None
         frame_id: header frame.
         tick_time: the whole tick as the node measured it [s] (None: the planner's own).
     """
-    msg = msgs.get('ismpc/msg/MpcStatus')()
-    msg.header = header(output.time, frame_id)
-    msg.status = int(PlannerStatus(output.status))
-    msg.solve_time = _safe_float(output.solve_time)
-    msg.tick_time = _safe_float(output.tick_time if tick_time is None else tick_time)
-    msg.iterations = int(output.iterations)
-    msg.cost = _safe_float(output.cost)
-    msg.stability_residual = _safe_float(output.stability_residual)
-    msg.message = str(output.message)
-    return msg
+    return msgs.constructor('ismpc/msg/MpcStatus')(
+        header(output.time, frame_id), int(PlannerStatus(output.status)),
+        _safe_float(output.solve_time),
+        _safe_float(output.tick_time if tick_time is None else tick_time),
+        int(output.iterations), _safe_float(output.cost),
+        _safe_float(output.stability_residual), str(output.message))
 
 
 def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0):

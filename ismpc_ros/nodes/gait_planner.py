@@ -24,7 +24,7 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 """
 
 import collections
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 import math
 import time
 
@@ -233,10 +233,8 @@ class GaitPlannerNode:
         observation = None
         if not problem:
             try:
-                observation = conversions.observation_from_com_state(self._state,
-                                                                     self._reference)
-                if self._odom is not None:
-                    observation = replace(observation, heading=self._heading(now_ns))
+                observation = conversions.observation_from_com_state(
+                    self._state, self._reference, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
@@ -264,8 +262,9 @@ class GaitPlannerNode:
         self._pub_com_ref.publish(conversions.com_ref_msg(output, frame))
         self._pub_zmp_ref.publish(conversions.zmp_ref_msg(output, frame))
         self._pub_footsteps.publish(conversions.footstep_plan_msg(output, frame))
-        self._pub_com_prediction.publish(conversions.com_prediction_msg(output, frame, stride))
-        self._pub_zmp_prediction.publish(conversions.zmp_prediction_msg(output, frame, stride))
+        com_prediction, zmp_prediction = conversions.prediction_msgs(output, frame, stride)
+        self._pub_com_prediction.publish(com_prediction)
+        self._pub_zmp_prediction.publish(zmp_prediction)
         if output.message and int(output.status) != 0:
             self._warn_throttled(f'planner status {int(output.status)}: {output.message}')
         self._pub_status.publish(conversions.mpc_status_msg(output, frame,

@@ -36,7 +36,13 @@ from ismpc_core.estimation import (
     rpy_of,
 )
 from ismpc_ros import conversions, msgs
-from ismpc_ros.conversions import header_ns, set_quaternion, set_xyz, stamp_ns
+from ismpc_ros.conversions import (
+    header_ns,
+    point_msg,
+    quaternion_msg,
+    stamp_ns,
+    vector3_msg,
+)
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
     declare_config_parameters,
@@ -99,7 +105,7 @@ def _finite_vector(values, size: int, what: str) -> np.ndarray:
         raise InputError(f'{what}: {exc}') from exc
     if array.shape != (size,):
         raise InputError(f'{what}: expected {size} values, got {array.shape[0]}')
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InputError(f'{what} is not finite: {array.tolist()}')
     return array
 
@@ -130,7 +136,7 @@ class JointOrder:
                 raise InputError(f'joint_states lacks {missing}')
             self._cache = (names, np.array([where[n] for n in self.joint_names]))
         joints = position[self._cache[1]]
-        if not np.all(np.isfinite(joints)):
+        if not np.isfinite(joints).all():
             bad = [n for n, v in zip(self.joint_names, joints) if not math.isfinite(v)]
             raise InputError(f'joint_states: {bad} not finite')
         return joints
@@ -153,7 +159,7 @@ def imu_sample(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         return accel, gyro, None
     q = _finite_vector([msg.orientation.x, msg.orientation.y, msg.orientation.z,
                         msg.orientation.w], 4, 'imu orientation')
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(q.dot(q))  # (= np.linalg.norm(q) for a real vector)
     if abs(norm - 1.0) > 1e-3:
         raise InputError(f'imu orientation is not a unit quaternion (norm {norm:.4f})')
     roll, pitch, _ = rpy_of(rotation_of_quaternion(q / norm))
@@ -174,33 +180,33 @@ def fsr_sample(msg) -> np.ndarray:
 
 
 # --- pure conversions: estimate -> messages ----------------------------------------------------
+# (built with msgs.constructor, positional in .msg order, once per joint state)
 def odometry_from_estimate(t_ns: int, frame_id: str, child_frame_id: str, estimate):
     """nav_msgs/Odometry of an EstimatorOutput: pose in odom, twist in the torso frame."""
-    msg = msgs.get('nav_msgs/msg/Odometry')()
-    msg.header = header_ns(t_ns, frame_id)
-    msg.child_frame_id = child_frame_id
-    set_xyz(msg.pose.pose.position, estimate.torso_position)
-    set_quaternion(msg.pose.pose.orientation, estimate.torso_orientation)
+    new = msgs.constructor
     rotation = rotation_of_quaternion(estimate.torso_orientation)
-    set_xyz(msg.twist.twist.linear, rotation.T @ np.asarray(estimate.torso_linear_velocity))
-    set_xyz(msg.twist.twist.angular, estimate.torso_angular_velocity)  # gyro: torso axes
-    return msg
+    pose = new('geometry_msgs/msg/Pose')(point_msg(estimate.torso_position),
+                                         quaternion_msg(estimate.torso_orientation))
+    twist = new('geometry_msgs/msg/Twist')(
+        vector3_msg(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
+        vector3_msg(estimate.torso_angular_velocity))  # gyro: torso axes
+    return new('nav_msgs/msg/Odometry')(
+        header_ns(t_ns, frame_id), str(child_frame_id),
+        new('geometry_msgs/msg/PoseWithCovariance')(pose, np.zeros(36)),
+        new('geometry_msgs/msg/TwistWithCovariance')(twist, np.zeros(36)))
 
 
 def transform_from_odometry(odometry):
     """tf2_msgs/TFMessage holding the transform header.frame_id -> child_frame_id of an Odometry.
     """
-    transform = msgs.get('geometry_msgs/msg/TransformStamped')()
-    transform.header = odometry.header
-    transform.child_frame_id = odometry.child_frame_id
+    new = msgs.constructor
     position = odometry.pose.pose.position
-    transform.transform.translation.x = position.x
-    transform.transform.translation.y = position.y
-    transform.transform.translation.z = position.z
-    transform.transform.rotation = odometry.pose.pose.orientation
-    message = msgs.get('tf2_msgs/msg/TFMessage')()
-    message.transforms = [transform]
-    return message
+    translation = new('geometry_msgs/msg/Vector3')(float(position.x), float(position.y),
+                                                   float(position.z))
+    transform = new('geometry_msgs/msg/TransformStamped')(
+        odometry.header, str(odometry.child_frame_id),
+        new('geometry_msgs/msg/Transform')(translation, odometry.pose.pose.orientation))
+    return new('tf2_msgs/msg/TFMessage')([transform])
 
 
 class StateEstimatorNode:
@@ -269,8 +275,9 @@ class StateEstimatorNode:
         try:
             accel, gyro, angle = imu_sample(msg)
             previous = self._imu
-            same = (previous is not None and np.array_equal(previous[1], accel)
-                    and np.array_equal(previous[2], gyro))
+            # (np.array_equal of two 3-vectors: element-wise equality everywhere)
+            same = (previous is not None and bool((previous[1] == accel).all())
+                    and bool((previous[2] == gyro).all()))
             self._imu_repeats = self._imu_repeats + 1 if same else 0
             self._imu = (stamp_ns(msg.header), accel, gyro, angle)
         except (InputError, AttributeError, TypeError, ValueError) as exc:
