@@ -109,7 +109,7 @@ class WholeBodyConfig:
             that stands, turning the foot relative to the shank by +D w turns the leg, and
             the body on it, by -D w: a velocity feedback that opposes the whole robot
             rolling on a sole edge. Without it the PyBullet NAO can fall, after a push, into
-            a rocking gait: the body rolls +-0.11 rad (0.013 at rest) from the outer edge of
+            a rocking gait: the body rolls +-0.11 rad (+-0.007 unpushed) from the outer edge of
             one sole to the other, the swing sole touches down mid-swing and the walk slows
             to 0.045 m/s (benchmarks/push_recovery.py; the README's push recovery). The
             kinematic model and the LIP cannot see it: the CoM's sway is unchanged. 0 = off
