@@ -241,6 +241,7 @@ class WholeBodyController:
         self._q = None
         self._last_command = None
         self._last_phase = None
+        self._roll_rate_ms = 0.0
         self._scheduler = FootScheduler(self.config.swing_apex_height, self.config.ground_height,
                                         self.config.min_swing_duration)
 
