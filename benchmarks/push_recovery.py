@@ -81,10 +81,9 @@ def recovery(run, push_time: float) -> dict:
     settled = next((w[0] for k, w in enumerate(windows) if all(x[1] for x in windows[k:])), None)
     last = [w for w in windows if w[0] >= windows[-1][0] - 1.5]
     worst = tuple(max((abs(w[2][n]) for w in last), default=math.nan) for n in range(3))
-    late = run.true_yaw.t >= run.true_yaw.t[-1] - 1.5
     return {'settled_after': settled, 'final_heading_error': float(
         headings[-1] - commanded_heading(run.true_yaw.t[-1])), 'worst_last_errors': worst,
-        'late_roll': float(np.ptp(run.true_yaw.values['roll'][late]))}
+        'late_roll': analysis.late_roll_range(run, 1.5)}
 
 
 def walk(job) -> dict:

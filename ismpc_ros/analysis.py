@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from ismpc_core.errors import IsmpcError
 from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_ros import msgs
-from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
+from ismpc_ros.conversions import quaternion_to_roll, quaternion_to_yaw, time_from_msg
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
@@ -94,11 +94,6 @@ def _match(connections, relative: str):
     wanted = '/' + relative.strip('/')
     matches = [c for c in connections if c.topic == wanted or c.topic.endswith(wanted)]
     return sorted(matches, key=lambda c: len(c.topic))[:1]
-
-
-def _roll(q) -> float:
-    """Roll [rad] of a geometry_msgs/Quaternion (about x, after yaw and pitch: ZYX angles)."""
-    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
 
 
 def read_run(path: Path | str) -> RunData:
@@ -194,7 +189,7 @@ def _read(reader) -> RunData:
     if samples.get('true_odom'):
         run.true_yaw = _series(samples['true_odom'], lambda m: {
             'yaw': quaternion_to_yaw(m.pose.pose.orientation),
-            'roll': _roll(m.pose.pose.orientation),
+            'roll': quaternion_to_roll(m.pose.pose.orientation),
             'position': [m.pose.pose.position.x, m.pose.pose.position.y,
                          m.pose.pose.position.z]})
     if samples.get('true_feet'):
@@ -305,6 +300,13 @@ def world_velocity_windows(run: RunData, t_from: float, width: float = 0.5,
         wz = (headings[b - 1] - headings[a]) / (yaw.t[b - 1] - yaw.t[a])
         rows.append((float(t0), float(v[0]), float(v[1]), float(wz)))
     return rows
+
+
+def late_roll_range(run: RunData, seconds: float = 1.5) -> float:
+    """Peak-to-peak true torso roll [rad] over the last `seconds` of the run (a rocking gait
+    rolls 0.1-0.25 rad; walking unpushed, 0.013)."""
+    late = run.true_yaw.t >= run.true_yaw.t[-1] - seconds
+    return float(np.ptp(run.true_yaw.values['roll'][late]))
 
 
 def velocity_errors(run: RunData, transient: float = 2.0, window: float | None = None) -> dict:

@@ -128,6 +128,11 @@ def quaternion_to_yaw(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def quaternion_to_roll(q) -> float:
+    """Roll [rad] of a geometry_msgs/Quaternion (about x, after yaw and pitch: ZYX angles)."""
+    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+
+
 # --- inputs: messages -> core -----------------------------------------------------------------
 def velocity_reference_from_twist(msg) -> VelocityReference:
     """The walking command of a geometry_msgs/Twist (linear.x, linear.y, angular.z).

@@ -161,9 +161,7 @@ ROCKING_PUSH = (12.73, 12.73, 0.0)  # [N] 18 N along (+x, +y), from 4.0 s for 0.
 def _rocking_walk(tmp_path, name):
     summary, run = _walk(tmp_path, name, [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))],
                          9.0, pushes=[Push(4.0, ROCKING_PUSH, 0.1)])
-    late = run.true_yaw.t >= run.true_yaw.t[0] + 7.5
-    roll = run.true_yaw.values['roll'][late]
-    return summary, run, float(np.ptp(roll))
+    return summary, run, analysis.late_roll_range(run, 1.5)  # [rad] the walk's last 1.5 s
 
 
 def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, monkeypatch):
