@@ -99,17 +99,40 @@ def plan_yaws(previous_yaw: float, count: int, yaw_rate: float, step_duration: f
     Returns:
         shape (count,) [rad].
     """
-    delta = float(np.clip(yaw_rate * step_duration, -max_rotation, max_rotation))
+    # (np.clip of one float, as min/max: the same float, NaN included, at a tenth the cost)
+    delta = float(min(max(yaw_rate * step_duration, -max_rotation), max_rotation))
     return previous_yaw + delta * np.arange(1, count + 1)
 
 
 def candidate_offset(previous_side: Side, previous_yaw: float, side: Side, yaw: float,
                      velocity, step_duration: float, width: float) -> np.ndarray:
     """d_j = f_j - f_(j-1) of the candidate footstep (module docstring) [m]."""
-    psi = previous_yaw + float(wrap_angle(yaw - previous_yaw)) / 2.0
-    return (-rotation(previous_yaw) @ midline_offset(previous_side, width)
-            + rotation(psi) @ (np.asarray(velocity, dtype=float) * step_duration)
-            + rotation(yaw) @ midline_offset(side, width))
+    return candidate_offset_from(rotation(previous_yaw), midline_offset(previous_side, width),
+                                 previous_yaw, rotation(yaw), midline_offset(side, width), yaw,
+                                 np.asarray(velocity, dtype=float) * step_duration)
+
+
+def candidate_offset_from(previous_rotation: np.ndarray, previous_offset: np.ndarray,
+                          previous_yaw: float, rotation_now: np.ndarray, offset: np.ndarray,
+                          yaw: float, advance: np.ndarray) -> np.ndarray:
+    """`candidate_offset` from its parts, for a caller that has them already (a chain of
+    candidates: each foot's rotation is the next one's previous rotation).
+
+    d_j = -R(theta_(j-1)) o_(j-1) + R(psi_j) v T_step + R(theta_j) o_j, psi_j = theta_(j-1) +
+    wrap(theta_j - theta_(j-1)) / 2 (module docstring).
+
+    Args:
+        previous_rotation: R(theta_(j-1)).
+        previous_offset: o_(j-1) [m].
+        previous_yaw: theta_(j-1) [rad].
+        rotation_now: R(theta_j).
+        offset: o_j [m].
+        yaw: theta_j [rad].
+        advance: v T_step, the reference velocity times the step duration [m].
+    """
+    psi = previous_yaw + wrap_float(yaw - previous_yaw) / 2.0
+    return (-previous_rotation @ previous_offset + rotation(psi) @ advance
+            + rotation_now @ offset)
 
 
 @dataclass

@@ -103,7 +103,8 @@ from ismpc_core.gait import (
     Regions,
     Support,
     SupportKind,
-    candidate_offset,
+    candidate_offset_from,
+    midline_offset,
     plan_yaws,
     rotation,
     support_table,
@@ -354,6 +355,7 @@ class ZmpHistory:
     def __init__(self, sampling_period: float, length: int):
         self.period = float(sampling_period)
         self._ticks = collections.deque(maxlen=int(length))  # (t_j [s], z_j (2,), u_j (2,))
+        self._transitions = {}  # (omega, h) -> lip_transition(omega, h), never written
 
     def clear(self) -> None:
         """Forget every tick (a reset)."""
@@ -373,15 +375,13 @@ class ZmpHistory:
         """The commanded ZMP at time t [s] (`default` when nothing is recorded)."""
         if not self._ticks:
             return np.array(default, dtype=float).reshape(2)
-        current = None
-        for tick in self._ticks:
-            if tick[0] > t:
-                break
-            current = tick
-        if current is None:
-            return self._ticks[0][1].copy()
-        t_j, z_j, u_j = current
-        return z_j + u_j * min(t - t_j, self.period)
+        # the last tick at or before t: the times increase (`record`), and t is usually a
+        # tick or two back, so the search runs from the newest tick
+        for tick in reversed(self._ticks):
+            if not tick[0] > t:  # (not <=: a NaN t takes the newest tick, as a forward scan)
+                t_j, z_j, u_j = tick
+                return z_j + u_j * min(t - t_j, self.period)
+        return self._ticks[0][1].copy()
 
     def pieces(self, t_from: float, t_to: float) -> list[tuple[float, np.ndarray]]:
         """(duration [s], ZMP velocity [m/s]) of the constant-velocity pieces of [t_from, t_to].
@@ -431,10 +431,20 @@ class ZmpHistory:
         Returns:
             Rows (CoM position, CoM velocity, ZMP) at t_to, columns (x, y).
         """
-        state = np.stack([np.asarray(com_position, dtype=float),
-                          np.asarray(com_velocity, dtype=float), np.asarray(zmp, dtype=float)])
+        state = np.empty((3, 2))  # (the rows as np.stack would stack them, at a third of
+        state[0], state[1], state[2] = com_position, com_velocity, zmp  # its cost)
+        transitions = self._transitions
         for h, u in self.pieces(t_from, t_to):
-            A, B = lip_transition(omega, h)   # s(t + h) = A(h) s(t) + B(h) u, eq. (4) exact
+            # s(t + h) = A(h) s(t) + B(h) u, eq. (4) exact; a loop at a steady delay has the
+            # same few piece lengths every tick, so their (A, B) are kept
+            found = transitions.get((omega, h))
+            if found is None:
+                if len(transitions) >= 64:
+                    transitions.clear()
+                found = transitions[omega, h] = lip_transition(omega, h)
+                for a in found:
+                    a.flags.writeable = False
+            A, B = found
             state = A @ state + np.outer(B, u)
         return state
 
@@ -564,6 +574,10 @@ class GaitPlanner:
         # K of the 'state' feedback per row (CoM position, CoM velocity), see _state
         self._state_gains = np.array([[config.state_feedback_position],
                                       [config.state_feedback_velocity]])
+        # the 'disturbance' feedback's gains and dead bands per row, the same columns
+        self._feedback_gains = self._state_gains
+        self._feedback_bands = np.array([[config.feedback_deadband_position],
+                                         [config.feedback_deadband_velocity]])
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
@@ -753,13 +767,14 @@ class GaitPlanner:
             self._commanded_heading = heading
             self._heading_errors.clear()
             return ref
-        self._heading_errors.append(float(wrap_angle(self._commanded_heading - heading)))
+        # (wrap_float and min/max: wrap_angle's and np.clip's floats, for one float)
+        self._heading_errors.append(wrap_float(self._commanded_heading - heading))
         error = math.fsum(self._heading_errors) / len(self._heading_errors)
         band = c.heading_feedback_deadband
         error = math.copysign(max(abs(error) - band, 0.0), error)
-        self._commanded_heading = float(wrap_angle(self._commanded_heading + self.dt * ref.wz))
-        wz = float(np.clip(ref.wz + c.heading_feedback_gain * error, -c.max_yaw_rate,
-                           c.max_yaw_rate))
+        self._commanded_heading = wrap_float(self._commanded_heading + self.dt * ref.wz)
+        wz = float(min(max(ref.wz + c.heading_feedback_gain * error, -c.max_yaw_rate),
+                       c.max_yaw_rate))
         return VelocityReference(ref.vx, ref.vy, wz)
 
     def _stand_centre(self) -> np.ndarray:
@@ -840,21 +855,26 @@ class GaitPlanner:
         chain = []
         previous_pos, previous_side, previous_yaw = \
             np.asarray(last.position, dtype=float), last.side, last.yaw
+        # candidate_offset's parts, each computed once for the chain
+        advance = velocity * c.step_duration
+        offsets = {s: midline_offset(s, width) for s in (Side.LEFT, Side.RIGHT)}
+        R = rotation(previous_yaw)
         for j in range(count):
             side = previous_side.other()
             touchdown = last.touchdown + (j + 1) * self.n_step
             closing = (not walk) and j == stop_delay
             kind = SupportKind.STAND if closing else SupportKind.STEP
             yaw = previous_yaw if closing else float(yaws[j])
-            offset = candidate_offset(previous_side, previous_yaw, side, yaw, velocity,
-                                      c.step_duration, width)
+            R_now = rotation(yaw)
+            offset = candidate_offset_from(R, offsets[previous_side], previous_yaw, R_now,
+                                           offsets[side], yaw, advance)
             # candidates are kept kinematically feasible: the offset is clipped to the box
+            # (in the previous foot's frame, R = R(previous_yaw))
             lo, hi = self._boxes[kind, side]
-            R = rotation(previous_yaw)
             cand = previous_pos + R @ np.clip(R.T @ offset, lo, hi)
             cand.flags.writeable = False
             chain.append((kind, side, touchdown, yaw, cand))
-            previous_pos, previous_side, previous_yaw = cand, side, yaw
+            previous_pos, previous_side, previous_yaw, R = cand, side, yaw, R_now
             if closing:
                 break
         if len(self._chains) >= 64:
@@ -1103,7 +1123,9 @@ class GaitPlanner:
             return used, notes
         else:
             lagged = self._planned_states[0]
-        deviation = np.stack([com, vel]) - lagged[:2]
+        deviation = np.empty((2, 2))  # rows (CoM, velocity); np.stack costs three times this
+        deviation[0], deviation[1] = com, vel
+        deviation -= lagged[:2]
         if c.feedback_bias_time_constant > 0.0:
             # slow part of the deviation (estimator drift, a steady tracking offset) is bias,
             # not a disturbance: low-pass it (alpha = delta / (tau + delta)) and remove it
@@ -1112,10 +1134,8 @@ class GaitPlanner:
             alpha = self.dt / (c.feedback_bias_time_constant + self.dt)
             self._deviation_bias += alpha * (deviation - self._deviation_bias)
             deviation = deviation - self._deviation_bias
-        bands = (c.feedback_deadband_position, c.feedback_deadband_velocity)
-        gains = (c.state_feedback_position, c.state_feedback_velocity)
-        for row in range(2):
-            self._offset[row] = gains[row] * _dead_zone(deviation[row], bands[row])
+        # K_r dz(d_r) of both rows at once (per element, the same floats as row by row)
+        self._offset = self._feedback_gains * _dead_zone(deviation, self._feedback_bands)
         if c.state_feedback_dcm > 0.0:
             # divergent component only: e_xi = K_xi dz(d_c + d_v / omega) split so that the
             # planned DCM moves by e_xi and the convergent component x - xdot / omega not:
