@@ -687,7 +687,15 @@ class GaitPlanner:
     # ------------------------------------------------------------ the schedule
 
     def _commit(self, k: int, ref: VelocityReference | None = None) -> None:
-        """Freeze planned supports within n_freeze of touchdown; remember landed feet."""
+        """Freeze planned supports within n_freeze of touchdown; remember landed feet.
+
+        A step is due every n_step samples after the last committed STEP, and the next one is
+        frozen n_freeze before its touchdown, as long as the QP solves. When it has not solved
+        since (the fallback plays the last plan out, and that plan ends), no foot lifts any
+        more: both stay down, so a STAND of the two feet where they are is committed at the
+        tick the next step was due, and the schedule goes on from it (without it, the chain
+        would start from the old step with touchdowns in the past).
+        """
         if self._plan is None:
             return
         count = len(self._committed)
@@ -706,6 +714,14 @@ class GaitPlanner:
         if ref is not None:
             for i in range(count, len(self._committed)):
                 self._integrate_velocity(self._committed[:i + 1], ref)
+        last = self._committed[-1]
+        if last.kind is SupportKind.STEP and last.touchdown + self.n_step <= k:
+            side = last.side.other()
+            position, yaw = self._feet[side]
+            other_position, other_yaw = self._feet[last.side]
+            self._committed.append(Support(
+                SupportKind.STAND, side, k, yaw, position.copy(), committed=True,
+                other_position=other_position.copy(), other_yaw=other_yaw))
         del self._committed[:-4]
 
     def _integrate_velocity(self, chain, ref: VelocityReference) -> None:

@@ -12,7 +12,7 @@ from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.sim.lip_walk import run_lip_walk, velocity_windows, walk_metrics
 from ismpc_core.solvers import SolverResult, SolveStatus
-from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
+from ismpc_core.types import Phase, PlannerObservation, PlannerStatus, Side, VelocityReference
 
 TOL = 2e-4  # [m] constraint tolerance: twice the planner's OSQP eps_abs = eps_rel = 1e-4
 # footstep boxes: OSQP's relative tolerance applies to rows whose values are footstep positions
@@ -249,6 +249,63 @@ def test_failing_qp_mid_walk_uses_the_shifted_previous_plan(monkeypatch):
     assert list(log.status[119:122]) == [int(PlannerStatus.FALLBACK)] * 3
     assert np.all(log.status[122:] == 0)
     assert np.max(log.zmp_violation) < TOL   # the shifted plan keeps the ZMP in the support
+
+
+def test_qp_failing_for_good_mid_walk_stops_on_both_feet_with_the_fallback_law(monkeypatch):
+    """A QP that fails from mid-walk on: after max_fallbacks ticks the planner stops. Its last
+    plan's steps still land as due; when they run out, both feet stay down, and the schedule
+    must go on from a stand where they are. It went on from the last step instead, with a
+    touchdown in the past, and every tick from then on raised inside the planner ('outside
+    the sparsity pattern'), which left the capture-point fallback for the emergency output."""
+    ticks = {'now': 0}
+
+    class FailFrom:
+        """OSQP, but every solve fails from tick 119 on."""
+
+        def __init__(self):
+            from ismpc_core.solvers import OsqpSolver
+            self.inner = OsqpSolver()
+
+        def __deepcopy__(self, memo):
+            return FailFrom()
+
+        def setup(self, *a, **kw):
+            self.inner.setup(*a, **kw)
+
+        def update(self, *a, **kw):
+            self.inner.update(*a, **kw)
+
+        def solve(self):
+            res = self.inner.solve()
+            if ticks['now'] >= 119:
+                return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
+            return res
+
+    outputs = []
+    step = GaitPlanner.step
+
+    def recording_step(self, observation, time):
+        ticks['now'] = int(round(time / 0.01))
+        out = step(self, observation, time)
+        outputs.append(out)
+        return out
+    monkeypatch.setattr(GaitPlanner, 'step', recording_step)
+    config = GaitPlannerConfig(max_fallbacks=5)
+    log = run_lip_walk(scenario(3.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), config=config,
+                       solver=FailFrom())
+    assert np.all(log.status[:119] == int(PlannerStatus.OK))
+    assert list(log.status[119:124]) == [int(PlannerStatus.FALLBACK)] * 5
+    assert np.all(log.status[124:] == int(PlannerStatus.STOPPED))
+    assert not [o.message for o in outputs if 'planner error' in o.message]
+    last = outputs[-1]
+    assert last.phase is Phase.DOUBLE_STANCE
+    # the two feet, down for good, where the last plan put them
+    assert sorted(int(f.side) for f in last.footsteps) == [int(Side.LEFT), int(Side.RIGHT)]
+    assert all(f.liftoff == math.inf for f in last.footsteps)
+    # the capture-point law: the ZMP goes to the divergent component clamped into the stand
+    # (the emergency output would hold it where it was)
+    assert np.max(np.abs(np.diff(log.zmp[150:], axis=0))) > 0.0
+    assert np.all(np.isfinite(log.com)) and np.all(np.isfinite(log.zmp))
 
 
 def test_bad_references_are_held_or_saturated_and_reported():
