@@ -180,8 +180,8 @@ class WholeBodyController:
         posture_jacobian[:, 6:] = np.eye(ik.size)
         posture_jacobian.flags.writeable = False
         self._posture_jacobian = posture_jacobian
-        self._base_unbounded = np.full(6, np.inf)  # the base twist has no bounds
         other = self._other
+        self._q_index_ik, self._q_index_other = model.q_index[ik], model.q_index[other]
         self._posture_other = self._posture[other]
         self._rate_other = self._rate_limit[other]
         self._minus_rate_other = -self._rate_limit[other]
@@ -502,45 +502,42 @@ class WholeBodyController:
         model, data = self.model.model, self.model.data
         gain = cfg.convergence_gain
         selection = self._selection
-        joints = self.model.joint_positions(q, default=self._posture)
+        q_ik, q_other = q[self._q_index_ik], q[self._q_index_other]
 
+        # (it leaves in data the joint placements and Jacobians computeJointJacobians would:
+        # the frame placements and Jacobians below read them)
         com_jacobian_full = pin.jacobianCenterOfMass(model, data, q, False).copy()
-        com = data.com[0].copy()
-        pin.computeJointJacobians(model, data, q)
+        com = data.com[0]
 
         # joints outside the IK: rate-limited motion toward the posture, compensated in the CoM
+        # (np.clip of bounds -r dt <= r dt: the same floats)
         v_other = np.zeros(model.nv)
         if self._other.size:
-            other = self._other
-            step = np.clip(self._posture_other - joints[other], self._minus_rate_other * dt,
-                           self._rate_other * dt)
+            step = np.minimum(np.maximum(self._posture_other - q_other,
+                                         self._minus_rate_other * dt), self._rate_other * dt)
             v_other[self._v_index_other] = step / dt
 
-        contact_rows, contact_targets, track_rows, track_targets = [], [], [], []
-        yaws = []
-        for side, target in targets.items():
-            frame = self.model.left_sole if side is Side.LEFT else self.model.right_sole
+        # the soles' tasks, in the order of `targets`: 6 rows each (linear, then angular)
+        sides = tuple(targets.values())
+        errors = np.empty(6 * len(sides))
+        feedforward = np.zeros(6 * len(sides))
+        sole_jacobians, yaws = [], []
+        for i, target in enumerate(sides):
+            frame = self.model.left_sole if target.side is Side.LEFT else self.model.right_sole
             placement = pin.updateFramePlacement(model, data, frame)
-            jacobian = pin.getFrameJacobian(model, data, frame,
-                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ selection
+            sole_jacobians.append(pin.getFrameJacobian(model, data, frame,
+                                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED))
             rotation_ref = rotation_z(target.yaw)
-            feedforward = np.concatenate([target.linear_velocity * dt,
-                                          np.array([0.0, 0.0, target.yaw_rate * dt])])
-            error = np.concatenate([target.position - placement.translation,
-                                    pin.log3(rotation_ref @ placement.rotation.T)])
-            delta = feedforward + gain * (error - feedforward)
-            if target.in_contact:
-                contact_rows.append(jacobian)
-                contact_targets.append(delta / dt)
-            else:
-                track_rows.append(jacobian)
-                track_targets.append(delta / dt)
+            np.multiply(target.linear_velocity, dt, out=feedforward[6 * i:6 * i + 3])
+            feedforward[6 * i + 5] = target.yaw_rate * dt
+            np.subtract(target.position, placement.translation, out=errors[6 * i:6 * i + 3])
+            errors[6 * i + 3:6 * i + 6] = pin.log3(rotation_ref @ placement.rotation.T)
             yaws.append(target.yaw)
+        sole_tasks = (feedforward + gain * (errors - feedforward)) / dt
 
-        com_jacobian = com_jacobian_full @ selection
-        com_delta = com_velocity * dt + gain * (com_target - com_velocity * dt - com)
-        track_rows.insert(0, com_jacobian)
-        track_targets.insert(0, (com_delta - com_jacobian_full @ v_other * dt) / dt)
+        com_feedforward = com_velocity * dt
+        com_delta = com_feedforward + gain * (com_target - com_feedforward - com)
+        com_task = (com_delta - com_jacobian_full @ v_other * dt) / dt
 
         torso = pin.updateFramePlacement(model, data, self.model.torso)
         mean_yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
@@ -551,25 +548,37 @@ class WholeBodyController:
                        for v in self._tilt)
         torso_ref = (rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch + pitch)
                      @ _rotation_x(roll))
-        torso_jacobian = pin.getFrameJacobian(
-            model, data, self.model.torso, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:6] @ selection
+        torso_jacobian = pin.getFrameJacobian(model, data, self.model.torso,
+                                              pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:6]
         torso_delta = gain * pin.log3(torso_ref @ torso.rotation.T)
 
-        q_ik = joints[self._ik]
-        posture_delta = cfg.posture_gain * (self._posture_ik - q_ik)
-
+        # the task rows, then one product with S for all: contact soles (6 each, in the
+        # order of `targets`), CoM (3), swing sole (6), torso orientation (3). (Each entry
+        # of J S is one entry of J, or the sum of the coupled pair's: exact in any product.)
+        contact = [i for i, target in enumerate(sides) if target.in_contact]
+        swing = [i for i, target in enumerate(sides) if not target.in_contact]
+        rows = np.concatenate([sole_jacobians[i] for i in contact] + [com_jacobian_full]
+                              + [sole_jacobians[i] for i in swing] + [torso_jacobian])
+        rows = rows @ selection
+        tasks = np.concatenate([sole_tasks[6 * i:6 * i + 6] for i in contact] + [com_task]
+                               + [sole_tasks[6 * i:6 * i + 6] for i in swing])
+        n_contact = 6 * len(contact)
         levels = []
-        if contact_rows:
-            levels.append((np.vstack(contact_rows), np.concatenate(contact_targets)))
-        levels.append((np.vstack(track_rows), np.concatenate(track_targets)))
-        levels.append((torso_jacobian, torso_delta / dt))
+        if contact:
+            levels.append((rows[:n_contact], tasks[:n_contact]))
+        levels.append((rows[n_contact:-3], tasks[n_contact:]))
+        levels.append((rows[-3:], torso_delta / dt))
+        posture_delta = cfg.posture_gain * (self._posture_ik - q_ik)
         levels.append((self._posture_jacobian, posture_delta / dt))
 
-        unbounded = self._base_unbounded
-        lower = np.concatenate((-unbounded, np.minimum(
-            np.maximum(self._minus_rate_ik, (self._lower_inner_ik - q_ik) / dt), 0.0)))
-        upper = np.concatenate((unbounded, np.maximum(
-            np.minimum(self._rate_ik, (self._upper_inner_ik - q_ik) / dt), 0.0)))
+        # the base twist has no bounds; the IK joints' rates keep u = 0 feasible
+        nu = self._nu
+        lower, upper = np.empty(nu), np.empty(nu)
+        lower[:6], upper[:6] = -math.inf, math.inf
+        np.minimum(np.maximum(self._minus_rate_ik, (self._lower_inner_ik - q_ik) / dt), 0.0,
+                   out=lower[6:])
+        np.maximum(np.minimum(self._rate_ik, (self._upper_inner_ik - q_ik) / dt), 0.0,
+                   out=upper[6:])
         solution = solve_priorities(levels, lower, upper, damping=cfg.damping)
         velocity = selection @ solution.u + v_other
         q_next = pin.integrate(model, q, velocity * dt)

@@ -63,13 +63,26 @@ def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, ran
         jf = jacobian[:, free]
         residual = target - jacobian @ u_fixed - jf @ u_free
     projected = jf @ projector
+    # A level the ones above leave no freedom (the controller's posture level: the soles, CoM
+    # and torso take all 17 columns) adds nothing, and the SVD below would say so: no
+    # singular value exceeds the Frobenius norm (LAPACK's are backward stable, to a few ulps),
+    # so below half the tolerance none is significant, every gain is 0 and u_free gains
+    # exact zeros. Unless the residual is not finite (0 * inf is NaN) or u_free has an exact
+    # zero (-0.0 added to 0.0 flips its sign), both left to the full step.
+    flat = projected.reshape(-1)
+    if (flat.dot(flat) <= 0.25 * rank_tolerance * rank_tolerance
+            and math.isfinite(residual.dot(residual)) and u_free.all()):
+        return u_free, projected[:0]
     left, singular, right_t = np.linalg.svd(projected, full_matrices=False)
     # directions at or below the rank tolerance are numerical noise of the projection:
     # they get no gain (else a tiny damping would amplify them into the higher levels)
-    significant = singular > rank_tolerance
     gains = singular / (singular * singular + damping * damping)
-    if significant.all():  # (the usual case: np.where would copy the same values)
+    # the usual case, all significant (np.where would copy the same values): the smallest
+    # decides for all (a NaN one too: min returns it, and it compares false); none, for a
+    # level without rows, is all significant too
+    if not singular.size or singular.min() > rank_tolerance:
         return u_free + right_t.T @ (gains * (left.T @ residual)), right_t
+    significant = singular > rank_tolerance
     gains = np.where(significant, gains, 0.0)
     u_free = u_free + right_t.T @ (gains * (left.T @ residual))
     return u_free, right_t[significant]
@@ -78,12 +91,13 @@ def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, ran
 class _Partial:
     """Solution of the first `depth` levels for one saturation set (reused across levels)."""
 
-    def __init__(self, saturated, u_fixed):
+    def __init__(self, saturated, u_fixed, any_saturated: bool | None = None):
         self.saturated = saturated
-        self.any_saturated = bool(saturated.any())
+        # (`any_saturated`: what saturated.any() is, when the caller knows it)
+        self.any_saturated = bool(saturated.any()) if any_saturated is None else any_saturated
         self.free = ~saturated
         self.u_fixed = u_fixed
-        n_free = int(np.count_nonzero(self.free))
+        n_free = int(np.count_nonzero(self.free)) if self.any_saturated else saturated.size
         self.u_free = np.zeros(n_free)
         self.projector = np.eye(n_free)
         self._kept = None  # right singular vectors of the last level, not yet projected out
@@ -102,7 +116,7 @@ class _Partial:
                     damping, rank_tolerance)
             self.depth += 1
         if free is None:
-            return self.u_free.copy()
+            return self.u_free  # (never changed in place: each level step makes a new one)
         u = self.u_fixed.copy()
         u[self.free] = self.u_free
         return u
@@ -144,7 +158,7 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
         The solution with the saturation mask and per-level residual norms.
     """
     n = lower.shape[0]
-    partial = _Partial(np.zeros(n, dtype=bool), np.zeros(n))
+    partial = _Partial(np.zeros(n, dtype=bool), np.zeros(n), any_saturated=False)
     u = np.zeros(n)  # feasible solution of the levels accepted so far
     scaled = False
     for k in range(len(levels)):
