@@ -128,8 +128,15 @@ class WholeBodyCommand:
 def _valid_footstep(step) -> bool:
     if not isinstance(step, PlannedFootstep):
         return False
-    xy = finite_vector(step.position, np.size(step.position))
-    return (xy is not None and xy.size in (2, 3) and math.isfinite(step.yaw)
+    position = step.position
+    if type(position) is np.ndarray and position.dtype.char == 'd' and position.ndim == 1:
+        # (a float vector, as the conversions make it: what finite_vector would conclude)
+        values = position.tolist()
+        valid_position = len(values) in (2, 3) and all(map(math.isfinite, values))
+    else:
+        xy = finite_vector(position, np.size(position))
+        valid_position = xy is not None and xy.size in (2, 3)
+    return (valid_position and math.isfinite(step.yaw)
             and not math.isnan(step.touchdown) and not math.isnan(step.liftoff)
             and step.touchdown <= step.liftoff and int(step.side) in (0, 1))
 
@@ -490,7 +497,7 @@ class WholeBodyController:
                 continue
             position, _ = self._scheduler.contact_pose(side)
             xy = np.asarray(step.position, dtype=float).reshape(-1)[:2]
-            if float(np.linalg.norm(xy - position[:2])) > self.config.max_contact_mismatch:
+            if _norm(xy - position[:2]) > self.config.max_contact_mismatch:
                 return (f'the plan has the {side.name.lower()} foot on the ground at '
                         f'({xy[0]:.3f}, {xy[1]:.3f}) but it stands at ({position[0]:.3f}, '
                         f'{position[1]:.3f}): a step that was not taken')
@@ -540,12 +547,12 @@ class WholeBodyController:
         com_task = (com_delta - com_jacobian_full @ v_other * dt) / dt
 
         torso = pin.updateFramePlacement(model, data, self.model.torso)
-        mean_yaw = math.atan2(sum(math.sin(y) for y in yaws), sum(math.cos(y) for y in yaws))
+        mean_yaw = math.atan2(sum(map(math.sin, yaws)), sum(map(math.cos, yaws)))
         # tilt compensation: the torso reference leans as the real robot does (see config)
         # (np.clip of the two products, per element: the same floats)
         limit = cfg.max_tilt_compensation
-        roll, pitch = (min(max(cfg.tilt_compensation_gain * float(v), -limit), limit)
-                       for v in self._tilt)
+        roll, pitch = (min(max(cfg.tilt_compensation_gain * v, -limit), limit)
+                       for v in self._tilt.tolist())
         torso_ref = (rotation_z(mean_yaw) @ _rotation_y(cfg.torso_pitch + pitch)
                      @ _rotation_x(roll))
         torso_jacobian = pin.getFrameJacobian(model, data, self.model.torso,
@@ -622,6 +629,7 @@ def _rotation_y(angle: float) -> np.ndarray:
 
 
 def _with_time(command: WholeBodyCommand, seconds: float) -> WholeBodyCommand:
-    return WholeBodyCommand(command.joint_positions, command.status, command.message,
-                            command.phase, command.com_position, command.com_error,
-                            command.sole_error, command.saturated_joints, seconds)
+    # (the command is a new one, made by `_step` for this call and seen by no one yet: its
+    # time is set in place rather than by copying the other eight fields into another)
+    object.__setattr__(command, 'compute_time', seconds)
+    return command

@@ -21,6 +21,7 @@ scaled down instead. A final clip guarantees feasibility.
 """
 
 from dataclasses import dataclass, field
+import functools
 import math
 
 import numpy as np
@@ -99,7 +100,7 @@ class _Partial:
         self.u_fixed = u_fixed
         n_free = int(np.count_nonzero(self.free)) if self.any_saturated else saturated.size
         self.u_free = np.zeros(n_free)
-        self.projector = np.eye(n_free)
+        self.projector = _identity(n_free)
         self._kept = None  # right singular vectors of the last level, not yet projected out
         self.depth = 0
 
@@ -120,6 +121,15 @@ class _Partial:
         u = self.u_fixed.copy()
         u[self.free] = self.u_free
         return u
+
+
+@functools.cache
+def _identity(n: int) -> np.ndarray:
+    """np.eye(n), made once per size and read-only: a projector is replaced, never changed
+    in place."""
+    identity = np.eye(n)
+    identity.flags.writeable = False
+    return identity
 
 
 def _residuals(levels, u) -> list[float]:

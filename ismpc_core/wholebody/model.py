@@ -84,6 +84,12 @@ class RobotModel:
     total_mass: float
     _index_of: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        # the command joints the URDF has and their q indexes (what `configuration` and
+        # `joint_positions` copy, every cycle)
+        self._present = self.q_index >= 0
+        self._q_index_present = self.q_index[self._present]
+
     @classmethod
     def from_urdf(cls, urdf_path: str, spec: ModelSpec | None = None) -> 'RobotModel':
         """Load a URDF with a free-flyer root and map it to the command joints.
@@ -167,8 +173,7 @@ class RobotModel:
             q, shape (model.nq,).
         """
         q = pin.neutral(self.model)
-        present = self.q_index >= 0
-        q[self.q_index[present]] = joint_positions[present]
+        q[self._q_index_present] = joint_positions[self._present]
         q[self.follower_q_index] = joint_positions[self.leader_of_follower]
         if base_position is not None:
             q[0:3] = base_position
@@ -179,8 +184,7 @@ class RobotModel:
     def joint_positions(self, q: np.ndarray, default: np.ndarray | None = None) -> np.ndarray:
         """Command-joint positions from q (joints absent from the URDF take `default`, or 0)."""
         out = np.zeros(self.num_joints) if default is None else np.array(default, dtype=float)
-        present = self.q_index >= 0
-        out[present] = q[self.q_index[present]]
+        out[self._present] = q[self._q_index_present]
         return out
 
     def clamp(self, joint_positions: np.ndarray) -> np.ndarray:

@@ -188,8 +188,9 @@ class FootScheduler:
         end = self._ground_point(step)
         touchdown = step.touchdown if step.touchdown > time else swing.touchdown
         touchdown = max(touchdown, swing.liftoff + self._min_swing_duration)
-        # (np.array_equal of two 3-vectors: element-wise equality everywhere)
-        if (bool((end == swing.end).all()) and float(step.yaw) == swing.end_yaw
+        # (np.array_equal of two 3-vectors: element-wise equality everywhere, here of their
+        # floats: new ones, so a NaN is unequal to itself as in numpy)
+        if (end.tolist() == swing.end.tolist() and float(step.yaw) == swing.end_yaw
                 and touchdown == swing.touchdown):
             return
         memory.swing = SwingTrajectory(
