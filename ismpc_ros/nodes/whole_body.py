@@ -204,6 +204,7 @@ class WholeBodyNode:
         self._com_ref = None
         self._footsteps = None
         self._measured_stiffness = None
+        self._stiffness_msg = None      # (stiffness, its message) of `_walking_stiffnesses`
         self._angle = None
         self._gyro = None
         self._hold_posture = None
@@ -260,7 +261,8 @@ class WholeBodyNode:
     def _on_stiffnesses(self, msg) -> None:
         values = np.asarray(msg.stiffnesses, dtype=float)
         if values.size and np.isfinite(values).all():
-            self._measured_stiffness = float(np.clip(values.min(), 0.0, 1.0))
+            # (np.clip's float, without its wrapper: on every message of a LoLA cycle)
+            self._measured_stiffness = min(1.0, max(0.0, float(values.min())))
 
     def _on_angle(self, msg) -> None:
         # no header on sensors/*: the arrival time stamps it
@@ -378,7 +380,7 @@ class WholeBodyNode:
         joints = command.joint_positions
         self.last_status = command.status
         self.last_command = np.asarray(joints, dtype=float).copy()
-        self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.params.stiffness))
+        self._pub_stiffnesses.publish(self._walking_stiffnesses())
         self._pub_positions.publish(lola_positions_msg(joints))
         if command.status.holding:
             self._report(command.status.name, f'holding the posture '
@@ -390,6 +392,14 @@ class WholeBodyNode:
             if command.status is WholeBodyStatus.TRACKING_ERROR:
                 self._log.warning(command.message, throttle_duration_sec=1.0,
                                   throttle_time_source_type=self._clock)
+
+    def _walking_stiffnesses(self):
+        """The effectors/joint_stiffnesses message of `stiffness`, built once: publishing
+        serialises it (under rclpy and the runtime alike), so the same one serves each cycle."""
+        stiffness = self.params.stiffness
+        if self._stiffness_msg is None or self._stiffness_msg[0] != stiffness:
+            self._stiffness_msg = (stiffness, lola_stiffnesses_msg(stiffness))
+        return self._stiffness_msg[1]
 
     def _reference(self, now: float) -> WholeBodyReference | None:
         if self._com_ref is None or self._footsteps is None:
@@ -422,11 +432,12 @@ class WholeBodyNode:
         position, velocity, _ = com_state
         if not all(math.isfinite(x) for v in com_state for x in v.tolist()):
             return 'walk/com_ref has non-finite values'
+        isfinite = math.isfinite
         for i, step in enumerate(self._footsteps.steps):
             pose = step.pose
             values = (pose.position.x, pose.position.y, pose.position.z, pose.orientation.x,
                       pose.orientation.y, pose.orientation.z, pose.orientation.w)
-            if not all(math.isfinite(v) for v in values):
+            if not all(map(isfinite, values)):
                 return f'walk/footsteps step {i} has non-finite values'
         speed = math.hypot(*velocity)  # (no overflow warning at 1e300)
         if speed > p.max_com_speed:  # NaN compares false: the controller rejects it
