@@ -459,7 +459,9 @@ class WholeBodyController:
             return ''
         bounds = self.config.step_bounds
         # a swinging foot counts where it lands (the next step is placed relative to that)
-        latest = {side: self._scheduler.landing_pose(side) for side in Side}
+        scheduler = self._scheduler
+        latest = {Side.LEFT: scheduler.landing_pose(Side.LEFT),
+                  Side.RIGHT: scheduler.landing_pose(Side.RIGHT)}
         upcoming = sorted((s for s in footsteps if s.touchdown > time), key=lambda s: s.touchdown)
         seen = set()
         for step in upcoming:
@@ -470,17 +472,17 @@ class WholeBodyController:
             other_position, other_yaw = latest[side.other()]
             xy = np.asarray(step.position, dtype=float).reshape(-1)
             z = xy[2] if xy.size > 2 else self.config.ground_height
-            delta = np.array([xy[0], xy[1], z]) - other_position
-            local = rotation_z(other_yaw).T @ delta
-            lateral = local[1] if side is Side.LEFT else -local[1]
+            point = np.array([xy[0], xy[1], z])
+            forward, left, up = (rotation_z(other_yaw).T @ (point - other_position)).tolist()
+            lateral = left if side is Side.LEFT else -left
             yaw = wrap_angle(float(step.yaw) - other_yaw)
-            if not (-bounds.max_backward <= local[0] <= bounds.max_forward
+            if not (-bounds.max_backward <= forward <= bounds.max_forward
                     and bounds.min_width <= lateral <= bounds.max_width
-                    and abs(yaw) <= bounds.max_yaw and abs(local[2]) <= bounds.max_height):
+                    and abs(yaw) <= bounds.max_yaw and abs(up) <= bounds.max_height):
                 return (f'{side.name.lower()} step at ({xy[0]:.3f}, {xy[1]:.3f}) is '
-                        f'({local[0]:.3f}, {lateral:.3f}) m, {yaw:.2f} rad from the other sole: '
+                        f'({forward:.3f}, {lateral:.3f}) m, {yaw:.2f} rad from the other sole: '
                         'outside the reachable region')
-            latest[side] = (np.array([xy[0], xy[1], z]), float(step.yaw))
+            latest[side] = (point, float(step.yaw))
             if len(seen) == 2:
                 break
         return ''

@@ -20,7 +20,7 @@ from ismpc_core.wholebody import (  # noqa: E402
     WholeBodyReference,
     WholeBodyStatus,
 )
-from ismpc_core.wholebody.hierarchy import solve_priorities  # noqa: E402
+from ismpc_core.wholebody.hierarchy import _svd, solve_priorities  # noqa: E402
 from ismpc_core.wholebody.scripted import ScriptedGait  # noqa: E402
 from ismpc_core.wholebody.swing import bell, quintic_blend  # noqa: E402
 from ismpc_sim_bridge import model as nao  # noqa: E402
@@ -137,6 +137,33 @@ def test_priorities_saturate_within_bounds():
                                 np.array([-0.2, -10.0]), np.array([0.2, 10.0]), damping=1e-9)
     assert solution.u[0] <= 0.2 + 1e-12
     assert solution.u.sum() == pytest.approx(1.5, abs=1e-9)
+
+
+def test_a_level_left_no_freedom_changes_nothing():
+    # the levels above take every direction: the lower one adds nothing (its SVD is skipped,
+    # and the result is the one the SVD's all-insignificant directions would give)
+    rng = np.random.default_rng(1)
+    high = (rng.standard_normal((6, 6)), rng.standard_normal(6))
+    low = (rng.standard_normal((4, 6)), rng.standard_normal(4))
+    bound = np.full(6, np.inf)
+    alone = solve_priorities([high], -bound, bound)
+    both = solve_priorities([high, low], -bound, bound)
+    assert both.u.tobytes() == alone.u.tobytes()
+    # the same lower level with freedom left does move the solution
+    partly = solve_priorities([(high[0][:3], high[1][:3]), low], -bound, bound)
+    assert np.abs(partly.u - solve_priorities([(high[0][:3], high[1][:3])], -bound,
+                                              bound).u).max() > 1e-3
+
+
+def test_the_level_svd_is_numpys():
+    rng = np.random.default_rng(2)
+    for shape in ((12, 17), (6, 17), (3, 17), (9, 16), (17, 17)):
+        matrix = rng.standard_normal(shape)
+        left, singular, right_t = _svd(matrix)
+        expected = np.linalg.svd(matrix, full_matrices=False)
+        np.testing.assert_allclose(singular, expected[1], rtol=1e-12)
+        np.testing.assert_allclose((left * singular) @ right_t, matrix, atol=1e-12)
+        assert left.flags.c_contiguous and right_t.flags.c_contiguous  # numpy's order
 
 
 # ------------------------------------------------------------------ model
