@@ -85,10 +85,12 @@ class RobotModel:
     _index_of: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        # the command joints the URDF has and their q indexes (what `configuration` and
-        # `joint_positions` copy, every cycle)
+        # the command joints the URDF has and their q indexes, and the neutral q (what
+        # `configuration` and `joint_positions` use, every cycle)
         self._present = self.q_index >= 0
         self._q_index_present = self.q_index[self._present]
+        self._neutral = pin.neutral(self.model)
+        self._neutral.flags.writeable = False
 
     @classmethod
     def from_urdf(cls, urdf_path: str, spec: ModelSpec | None = None) -> 'RobotModel':
@@ -172,7 +174,7 @@ class RobotModel:
         Returns:
             q, shape (model.nq,).
         """
-        q = pin.neutral(self.model)
+        q = self._neutral.copy()  # (pin.neutral's q, made once)
         q[self._q_index_present] = joint_positions[self._present]
         q[self.follower_q_index] = joint_positions[self.leader_of_follower]
         if base_position is not None:
