@@ -108,7 +108,8 @@ class SwingTrajectory:
             raise ConfigError('apex_height', f'must be finite and >= 0, got {self.apex_height}')
         for name in ('start', 'end'):
             value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (3,) or not np.isfinite(value).all():
+            # (the floats' own finite test: a swing is re-made on most cycles of a step)
+            if value.shape != (3,) or not all(map(math.isfinite, value.tolist())):
                 raise ConfigError(name, f'must be a finite 3-vector, got {value!r}')
             object.__setattr__(self, name, value)
 
