@@ -119,12 +119,11 @@ def joint_positions_from_joint_state(msg) -> np.ndarray:
     Missing joints, a name/position length mismatch or non-finite values give NaN entries (the
     controller then holds); extra names (e.g. RHipYawPitch) are ignored.
     """
-    out = np.full(NUM_JOINTS, np.nan)
     names, positions = list(msg.name), np.asarray(msg.position, dtype=float).reshape(-1)
+    if len(names) == positions.size and names == _LOLA_NAMES:
+        return positions.copy()  # the bridge's order: the names are the indexes
+    out = np.full(NUM_JOINTS, np.nan)
     if len(names) != positions.size:
-        return out
-    if names == _LOLA_NAMES:  # the bridge's order: the names are the indexes
-        out[:] = positions[:NUM_JOINTS]
         return out
     for name, value in zip(names, positions):
         k = _LOLA_INDEX.get(name)
