@@ -622,12 +622,12 @@ def _rotation(q: np.ndarray) -> np.ndarray:
 
 def _rotation_x(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    return np.array((1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)).reshape(3, 3)  # (as rotation_z's)
 
 
 def _rotation_y(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array((c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)).reshape(3, 3)  # (as rotation_z's)
 
 
 def _with_time(command: WholeBodyCommand, seconds: float) -> WholeBodyCommand:
