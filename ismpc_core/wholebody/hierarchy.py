@@ -1,4 +1,4 @@
-"""Task-priority damped least squares with saturation of bounded variables (pure numpy).
+"""Task-priority damped least squares with saturation of bounded variables (numpy, LAPACK).
 
 Each priority level k asks J_k u = e_k. Level k is solved in the null space of the levels above
 (Siciliano-Slotine recursion):
@@ -21,9 +21,11 @@ scaled down instead. A final clip guarantees feasibility.
 """
 
 from dataclasses import dataclass, field
+import functools
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 
 @dataclass(frozen=True)
@@ -63,13 +65,26 @@ def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, ran
         jf = jacobian[:, free]
         residual = target - jacobian @ u_fixed - jf @ u_free
     projected = jf @ projector
-    left, singular, right_t = np.linalg.svd(projected, full_matrices=False)
+    # A level the ones above leave no freedom (the controller's posture level: the soles, CoM
+    # and torso take all 17 columns) adds nothing, and the SVD below would say so: no
+    # singular value exceeds the Frobenius norm (LAPACK's are backward stable, to a few ulps),
+    # so below half the tolerance none is significant, every gain is 0 and u_free gains
+    # exact zeros. Unless the residual is not finite (0 * inf is NaN) or u_free has an exact
+    # zero (-0.0 added to 0.0 flips its sign), both left to the full step.
+    flat = projected.reshape(-1)
+    if (flat.dot(flat) <= 0.25 * rank_tolerance * rank_tolerance
+            and math.isfinite(residual.dot(residual)) and u_free.all()):
+        return u_free, projected[:0]
+    left, singular, right_t = _svd(projected)
     # directions at or below the rank tolerance are numerical noise of the projection:
     # they get no gain (else a tiny damping would amplify them into the higher levels)
-    significant = singular > rank_tolerance
     gains = singular / (singular * singular + damping * damping)
-    if significant.all():  # (the usual case: np.where would copy the same values)
+    # the usual case, all significant (np.where would copy the same values): the smallest
+    # decides for all (a NaN one too: min returns it, and it compares false); none, for a
+    # level without rows, is all significant too
+    if not singular.size or singular.min() > rank_tolerance:
         return u_free + right_t.T @ (gains * (left.T @ residual)), right_t
+    significant = singular > rank_tolerance
     gains = np.where(significant, gains, 0.0)
     u_free = u_free + right_t.T @ (gains * (left.T @ residual))
     return u_free, right_t[significant]
@@ -78,14 +93,15 @@ def _level_step(jacobian, target, free, u_fixed, u_free, projector, damping, ran
 class _Partial:
     """Solution of the first `depth` levels for one saturation set (reused across levels)."""
 
-    def __init__(self, saturated, u_fixed):
+    def __init__(self, saturated, u_fixed, any_saturated: bool | None = None):
         self.saturated = saturated
-        self.any_saturated = bool(saturated.any())
+        # (`any_saturated`: what saturated.any() is, when the caller knows it)
+        self.any_saturated = bool(saturated.any()) if any_saturated is None else any_saturated
         self.free = ~saturated
         self.u_fixed = u_fixed
-        n_free = int(np.count_nonzero(self.free))
+        n_free = int(np.count_nonzero(self.free)) if self.any_saturated else saturated.size
         self.u_free = np.zeros(n_free)
-        self.projector = np.eye(n_free)
+        self.projector = _identity(n_free)
         self._kept = None  # right singular vectors of the last level, not yet projected out
         self.depth = 0
 
@@ -102,10 +118,47 @@ class _Partial:
                     damping, rank_tolerance)
             self.depth += 1
         if free is None:
-            return self.u_free.copy()
+            return self.u_free  # (never changed in place: each level step makes a new one)
         u = self.u_fixed.copy()
         u[self.free] = self.u_free
         return u
+
+
+def _svd(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """np.linalg.svd(matrix, full_matrices=False): LAPACK's dgesdd, as numpy calls it, but
+    called directly, with its workspace sized once per shape (numpy's wrapper and workspace
+    query cost a quarter of a level's SVD). It is scipy's OpenBLAS, not numpy's: the factors
+    were numpy's to the bit on each of the straight walk's 6069 level SVDs (and the walks
+    bit-identical).
+
+    Raises:
+        np.linalg.LinAlgError: dgesdd did not converge (as np.linalg.svd raises).
+    """
+    rows, columns = matrix.shape
+    if not rows or not columns:
+        return np.linalg.svd(matrix, full_matrices=False)
+    left, singular, right_t, info = lapack.dgesdd(
+        matrix, compute_uv=1, full_matrices=0, lwork=_svd_workspace(rows, columns))
+    if info:
+        raise np.linalg.LinAlgError('SVD did not converge')
+    # numpy's factors are C arrays; LAPACK's are Fortran ones, and the products that use them
+    # round by the memory order of their operands
+    return np.ascontiguousarray(left), singular, np.ascontiguousarray(right_t)
+
+
+@functools.cache
+def _svd_workspace(rows: int, columns: int) -> int:
+    """dgesdd's optimal workspace size for a (rows, columns) matrix (its own query)."""
+    return int(lapack.dgesdd_lwork(rows, columns, compute_uv=1, full_matrices=0)[0])
+
+
+@functools.cache
+def _identity(n: int) -> np.ndarray:
+    """np.eye(n), made once per size and read-only: a projector is replaced, never changed
+    in place."""
+    identity = np.eye(n)
+    identity.flags.writeable = False
+    return identity
 
 
 def _residuals(levels, u) -> list[float]:
@@ -144,15 +197,30 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
         The solution with the saturation mask and per-level residual norms.
     """
     n = lower.shape[0]
-    partial = _Partial(np.zeros(n, dtype=bool), np.zeros(n))
-    u = np.zeros(n)  # feasible solution of the levels accepted so far
+    partial = _Partial(np.zeros(n, dtype=bool), np.zeros(n), any_saturated=False)
+    # The usual case first, no level saturating: the unsaturated solutions of levels 1..k for
+    # every k (what the loop below computes level by level until one violates a bound), checked
+    # against the bounds at once, as the loop checks each; the loop starts at the first level
+    # that violates them, with the solutions above it accepted.
+    candidates = [partial.extend(levels, k + 1, damping, rank_tolerance)
+                  for k in range(len(levels))]
+    first = len(levels)
+    if candidates:
+        stacked = np.array(candidates)
+        # per level max(over.max(), under.max()) (NaN included) of the loop's test
+        within = np.maximum(stacked - upper, lower - stacked).max(axis=1) <= 1e-12
+        if not within.all():
+            first = int(within.argmin())
+    u = candidates[first - 1] if first else np.zeros(n)  # feasible solution of those accepted
     scaled = False
-    for k in range(len(levels)):
+    for k in range(first, len(levels)):
         if scaled:
             break  # a scaled level used the last freedom the bounds leave: lower levels wait
         before = None  # the higher levels' residuals at u, needed only to judge a saturation
+        candidate = candidates[k] if k == first else None  # (the partial is deeper already)
         while True:
-            candidate = partial.extend(levels, k + 1, damping, rank_tolerance)
+            if candidate is None:
+                candidate = partial.extend(levels, k + 1, damping, rank_tolerance)
             saturated = partial.saturated
             if partial.any_saturated:
                 over = np.where(saturated, 0.0, candidate - upper)
@@ -178,7 +246,7 @@ def solve_priorities(levels: list[tuple[np.ndarray, np.ndarray]], lower: np.ndar
             if before is None:
                 before = _residuals(levels[:k], u)
             if all(a <= b + residual_tolerance for a, b in zip(after, before)):
-                partial = trial
+                partial, candidate = trial, None
                 continue
             u = u + _max_step(u, candidate - u, lower, upper) * (candidate - u)
             scaled = True
