@@ -68,8 +68,8 @@ class WalkView:
 
 
 def _colour(rgb, alpha: float):
-    r, g, b = (float(v) for v in rgb)
-    return msgs.constructor('std_msgs/msg/ColorRGBA')(r, g, b, float(alpha))
+    r, g, b = rgb
+    return msgs.constructor('std_msgs/msg/ColorRGBA')(float(r), float(g), float(b), float(alpha))
 
 
 def _point(x: float, y: float, z: float):
@@ -77,43 +77,62 @@ def _point(x: float, y: float, z: float):
     return msgs.constructor('geometry_msgs/msg/Point')(float(x), float(y), float(z))
 
 
-def _marker(header, ns: str, marker_id: int, kind: int, colour, scale=(1.0, 1.0, 1.0)):
-    marker = msgs.get('visualization_msgs/msg/Marker')()
-    marker.header = header
-    marker.ns = ns
-    marker.id = int(marker_id)
-    marker.type = kind
-    marker.action = ADD
-    marker.pose.orientation.w = 1.0
-    marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in scale)
-    marker.color = colour
-    return marker
+class _MarkerFactory:
+    """Builds the markers of one array with `msgs.constructor` (positional, in .msg order).
+
+    A default-constructed Marker builds its dozen nested messages (an image and a mesh among
+    them) and every field set after it goes through the checked setters. Here the fields
+    nobody draws from (lifetime, texture, mesh file) are one default object shared by the
+    array's markers (the same bytes), so edit a marker's own fields, never those.
+    """
+
+    def __init__(self, header):
+        self.header = header
+        self._new = msgs.constructor('visualization_msgs/msg/Marker')
+        self._new_pose = msgs.constructor('geometry_msgs/msg/Pose')
+        self._new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
+        self._new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
+        self._lifetime = msgs.get('builtin_interfaces/msg/Duration')()
+        self._texture = msgs.get('sensor_msgs/msg/CompressedImage')()
+        self._mesh_file = msgs.get('visualization_msgs/msg/MeshFile')()
+
+    def marker(self, ns: str, marker_id: int, kind: int, colour, scale=(1.0, 1.0, 1.0),
+               position=None, orientation=None, points=(), text: str = ''):
+        """A marker in `header` (position default the origin, orientation the identity)."""
+        sx, sy, sz = scale
+        pose = self._new_pose(_point(0.0, 0.0, 0.0) if position is None else position,
+                              self._new_quaternion(0.0, 0.0, 0.0, 1.0) if orientation is None
+                              else orientation)
+        scale = self._new_vector(float(sx), float(sy), float(sz))
+        return self._new(self.header, str(ns), int(marker_id), int(kind), ADD, pose, scale,
+                         colour, self._lifetime, False, list(points), [], '', self._texture,
+                         [], str(text), '', self._mesh_file, False)
 
 
 def is_finite_marker(marker) -> bool:
     """Whether every number of a marker's pose, scale and points is finite."""
     p, q, s = marker.pose.position, marker.pose.orientation, marker.scale
     values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w, s.x, s.y, s.z]
-    values += [v for point in marker.points for v in (point.x, point.y, point.z)]
-    return all(math.isfinite(v) for v in values)
+    for point in marker.points:
+        values += (point.x, point.y, point.z)
+    return all(map(math.isfinite, values))
 
 
-def _footstep_markers(header, plan, style: MarkerStyle, first_number: int) -> list:
+def _footstep_markers(new: _MarkerFactory, plan, style: MarkerStyle, first_number: int) -> list:
     result = []
     support = 2 if plan.phase == DOUBLE_STANCE else 1
     for i, step in enumerate(plan.steps):
         rgb = SIDE_COLOURS.get(int(step.side), (0.5, 0.5, 0.5))
-        box = _marker(header, 'footsteps', i, CUBE, _colour(rgb, 0.9 if i < support else 0.35),
-                      (style.sole_length, style.sole_width, SOLE_THICKNESS))
-        box.pose.position = _point(step.pose.position.x, step.pose.position.y,
-                                   SOLE_THICKNESS / 2)
-        box.pose.orientation = step.pose.orientation
-        result.append(box)
-        label = _marker(header, 'footstep_numbers', i, TEXT_VIEW_FACING,
-                        _colour((1.0, 1.0, 1.0), 1.0), (0.0, 0.0, 0.04))
-        label.pose.position = _point(step.pose.position.x, step.pose.position.y, 0.03)
-        label.text = str(first_number + i)
-        result.append(label)
+        position = step.pose.position
+        result.append(new.marker(
+            'footsteps', i, CUBE, _colour(rgb, 0.9 if i < support else 0.35),
+            (style.sole_length, style.sole_width, SOLE_THICKNESS),
+            position=_point(position.x, position.y, SOLE_THICKNESS / 2),
+            orientation=step.pose.orientation))
+        result.append(new.marker(
+            'footstep_numbers', i, TEXT_VIEW_FACING, _colour((1.0, 1.0, 1.0), 1.0),
+            (0.0, 0.0, 0.04), position=_point(position.x, position.y, 0.03),
+            text=str(first_number + i)))
     feet = [step for step in plan.steps[:support]
             if math.isfinite(step.pose.position.x) and math.isfinite(step.pose.position.y)]
     if feet:
@@ -121,25 +140,23 @@ def _footstep_markers(header, plan, style: MarkerStyle, first_number: int) -> li
             (s.pose.position.x, s.pose.position.y), quaternion_to_yaw(s.pose.orientation),
             (style.sole_length / 2, style.sole_width / 2)) for s in feet])
         hull = convex_hull(corners)
-        polygon = _marker(header, 'support_polygon', 0, LINE_STRIP,
-                          _colour((0.2, 0.8, 0.2), 1.0), (style.line_width, 0.0, 0.0))
-        polygon.points = [_point(x, y, 0.002) for x, y in np.vstack([hull, hull[:1]])]
-        result.append(polygon)
+        result.append(new.marker(
+            'support_polygon', 0, LINE_STRIP, _colour((0.2, 0.8, 0.2), 1.0),
+            (style.line_width, 0.0, 0.0),
+            points=[_point(x, y, 0.002) for x, y in np.vstack([hull, hull[:1]])]))
     return result
 
 
-def _path_marker(header, ns: str, path, rgb, style: MarkerStyle):
-    line = _marker(header, ns, 0, LINE_STRIP, _colour(rgb, 1.0), (style.line_width, 0.0, 0.0))
-    line.points = [_point(p.pose.position.x, p.pose.position.y, p.pose.position.z)
-                   for p in path.poses]
-    return line
+def _path_marker(new: _MarkerFactory, ns: str, path, rgb, style: MarkerStyle):
+    return new.marker(ns, 0, LINE_STRIP, _colour(rgb, 1.0), (style.line_width, 0.0, 0.0),
+                      points=[_point(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                              for p in path.poses])
 
 
-def _sphere(header, ns: str, position, rgb, style: MarkerStyle):
+def _sphere(new: _MarkerFactory, ns: str, position, rgb, style: MarkerStyle):
     d = style.sphere_diameter
-    sphere = _marker(header, ns, 0, SPHERE, _colour(rgb, 1.0), (d, d, d))
-    sphere.pose.position = _point(position.x, position.y, position.z)
-    return sphere
+    return new.marker(ns, 0, SPHERE, _colour(rgb, 1.0), (d, d, d),
+                      position=_point(position.x, position.y, position.z))
 
 
 def push_active(push, now: float, minimum_display: float = 0.0) -> bool:
@@ -161,36 +178,34 @@ def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle =
         minimum_push_display: [s] see `push_active`.
     """
     from ismpc_ros.conversions import header
-    stamp = header(now, frame_id)
+    new = _MarkerFactory(header(now, frame_id))
     clear = msgs.get('visualization_msgs/msg/Marker')()
-    clear.header = stamp
+    clear.header = new.header
     clear.action = DELETEALL
     candidates = []
     if view.footsteps is not None:
-        candidates += _footstep_markers(stamp, view.footsteps, style, view.first_step_number)
+        candidates += _footstep_markers(new, view.footsteps, style, view.first_step_number)
     if view.zmp_prediction is not None:
-        candidates.append(_path_marker(stamp, 'zmp_prediction', view.zmp_prediction,
+        candidates.append(_path_marker(new, 'zmp_prediction', view.zmp_prediction,
                                        (0.17, 0.63, 0.17), style))
     if view.com_prediction is not None:
-        candidates.append(_path_marker(stamp, 'com_prediction', view.com_prediction,
+        candidates.append(_path_marker(new, 'com_prediction', view.com_prediction,
                                        (0.1, 0.1, 0.1), style))
     if view.zmp_ref is not None:
-        candidates.append(_sphere(stamp, 'zmp_ref', view.zmp_ref.point, (0.17, 0.63, 0.17),
+        candidates.append(_sphere(new, 'zmp_ref', view.zmp_ref.point, (0.17, 0.63, 0.17),
                                   style))
     if view.com_ref is not None:
-        candidates.append(_sphere(stamp, 'com_ref', view.com_ref.position, (0.1, 0.1, 0.1),
+        candidates.append(_sphere(new, 'com_ref', view.com_ref.position, (0.1, 0.1, 0.1),
                                   style))
     if view.com_state is not None:
         target = view.com_state.position
         for i, push in enumerate(p for p in view.pushes
                                  if push_active(p, now, minimum_push_display)):
-            arrow = _marker(stamp, 'push', i, ARROW, _colour((0.8, 0.0, 0.8), 1.0),
-                            (0.012, 0.025, 0.03))
             force = np.array([push.force.x, push.force.y, push.force.z]) * style.push_scale
-            arrow.points = [_point(target.x - force[0], target.y - force[1],
-                                   target.z - force[2]), _point(target.x, target.y, target.z)]
-            candidates.append(arrow)
+            candidates.append(new.marker(
+                'push', i, ARROW, _colour((0.8, 0.0, 0.8), 1.0), (0.012, 0.025, 0.03),
+                points=[_point(target.x - force[0], target.y - force[1], target.z - force[2]),
+                        _point(target.x, target.y, target.z)]))
     kept = [m for m in candidates if is_finite_marker(m)]
-    array = msgs.get('visualization_msgs/msg/MarkerArray')()
-    array.markers = [clear] + kept
+    array = msgs.constructor('visualization_msgs/msg/MarkerArray')([clear] + kept)
     return array, len(candidates) - len(kept)
