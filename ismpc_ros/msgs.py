@@ -416,6 +416,15 @@ def constructor(name: str):
     return build
 
 
+def float64_sequence(values):
+    """`values` (flattened) as a `float64[]` field takes them from `constructor` on the active
+    backend: a new float64 array on the rosbags backend (what its checked setter makes and its
+    writer reads), a list of floats on the rclpy backend (what rosidl's setters take). The
+    same floats either way."""
+    array = np.array(values, dtype=np.float64).reshape(-1)
+    return array.tolist() if backend() == 'rclpy' else array
+
+
 def _make_builder(cls: type, order):
     """`build(*fields)`: a new `cls` with its attributes stored directly (no __init__)."""
     arguments = ', '.join(f'_v{i}' for i in range(len(order)))

@@ -143,14 +143,10 @@ def lola_sensor_msgs(sensors) -> dict:
 
 def joint_state_msg(t_ns: int, sensors):
     """sensor_msgs/JointState of the 25 LoLA joints (measured position, velocity, effort)."""
-    # (field by field: the sequence setters take the lists rosidl wants on either backend)
-    msg = msgs.get('sensor_msgs/msg/JointState')()
-    msg.header = header_ns(t_ns, '')
-    msg.name = list(model.LOLA_JOINT_NAMES)
-    msg.position = _floats(sensors.joint_positions)
-    msg.velocity = _floats(sensors.joint_velocities)
-    msg.effort = _floats(sensors.joint_efforts)
-    return msg
+    sequence = msgs.float64_sequence  # (each backend's type for the float64[] fields)
+    return msgs.constructor('sensor_msgs/msg/JointState')(
+        header_ns(t_ns, ''), list(model.LOLA_JOINT_NAMES), sequence(sensors.joint_positions),
+        sequence(sensors.joint_velocities), sequence(sensors.joint_efforts))
 
 
 def imu_covariances(angle_std: float, gyro_std: float, accel_std: float):
