@@ -174,10 +174,10 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
     Raises:
         StateError: the position or velocity is not finite.
     """
-    position, velocity, _ = com_state_arrays(msg)
+    position, velocity = msg.position, msg.velocity  # (the horizontal components only)
     return PlannerObservation(
-        com_position=_finite(position[:2], 'walk/com_state position'),
-        com_velocity=_finite(velocity[:2], 'walk/com_state velocity'),
+        com_position=_finite(np.array([position.x, position.y]), 'walk/com_state position'),
+        com_velocity=_finite(np.array([velocity.x, velocity.y]), 'walk/com_state velocity'),
         reference=VelocityReference() if reference is None else reference,
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
         stamp=time_from_msg(msg.header.stamp), heading=heading)
@@ -250,6 +250,24 @@ def path_msg(t: float, frame_id: str, times, points, z: float = 0.0, stride: int
     return _path(t, frame_id, times, points, z, stride)[0]
 
 
+_KEPT_SAMPLES: dict[tuple[int, int], np.ndarray] = {}  # (samples, stride) -> their indexes
+
+
+def _kept_samples(count: int, stride: int) -> np.ndarray:
+    """Indexes of the samples a path of `count` samples keeps: every stride-th and the last
+    (kept per (count, stride): a planner's paths have one length)."""
+    indexes = _KEPT_SAMPLES.get((count, stride))
+    if indexes is None:
+        kept = list(range(0, count, stride))
+        if count and kept[-1] != count - 1:
+            kept.append(count - 1)
+        if len(_KEPT_SAMPLES) >= 64:
+            _KEPT_SAMPLES.clear()
+        indexes = _KEPT_SAMPLES[(count, stride)] = np.array(kept, dtype=np.intp)
+        indexes.flags.writeable = False
+    return indexes
+
+
 def _path(t: float, frame_id: str, times, points, z: float, stride: int, headers=None):
     """(`path_msg`, the poses' headers); `headers`: those of a path of the same times and
     number of points, shared instead of built again."""
@@ -259,9 +277,7 @@ def _path(t: float, frame_id: str, times, points, z: float, stride: int, headers
     new_pose = msgs.constructor('geometry_msgs/msg/Pose')
     new_pose_stamped = msgs.constructor('geometry_msgs/msg/PoseStamped')
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    indexes = list(range(0, points.shape[0], max(1, int(stride))))
-    if points.shape[0] and indexes[-1] != points.shape[0] - 1:
-        indexes.append(points.shape[0] - 1)
+    indexes = _kept_samples(points.shape[0], max(1, int(stride)))
     frame_id = str(frame_id)
     if headers is None:
         new_time = msgs.constructor('builtin_interfaces/msg/Time')
