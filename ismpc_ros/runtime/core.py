@@ -472,7 +472,7 @@ class Runtime:
     @property
     def now(self) -> Time:
         """Current simulated time."""
-        return Time(nanoseconds=self.now_ns)
+        return Time.from_nanoseconds(self.now_ns)
 
     def create_node(self, node_name: str, *, namespace: str = '',
                     parameter_overrides: dict | None = None) -> Node:

@@ -8,6 +8,7 @@ from functools import total_ordering
 from ismpc_ros import msgs
 
 _NS = 1_000_000_000
+_new = object.__new__
 
 
 @total_ordering
@@ -49,6 +50,20 @@ class Time:
         self.nanoseconds = int(round(seconds * _NS)) + int(nanoseconds)
         if self.nanoseconds < 0:
             raise ValueError('time must not be negative')
+
+    @classmethod
+    def from_nanoseconds(cls, nanoseconds: int) -> 'Time':
+        """`Time(nanoseconds=nanoseconds)` of an int, without the seconds' arithmetic (every
+        clock read of every node makes one).
+
+        Raises:
+            ValueError: negative.
+        """
+        if nanoseconds < 0:
+            raise ValueError('time must not be negative')
+        time = _new(cls)
+        time.nanoseconds = int(nanoseconds)
+        return time
 
     def seconds_nanoseconds(self) -> tuple[int, int]:
         """(seconds, nanoseconds) as in builtin_interfaces/msg/Time."""
@@ -106,4 +121,4 @@ class Clock:
 
     def now(self) -> Time:
         """The current simulated time."""
-        return Time(nanoseconds=self._now_ns())
+        return Time.from_nanoseconds(self._now_ns())
