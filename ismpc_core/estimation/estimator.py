@@ -267,7 +267,7 @@ def quaternion_of(rotation: np.ndarray) -> np.ndarray:
     q = np.array(q)
     if q[3] < 0.0:
         q = -q
-    return q / np.linalg.norm(q)
+    return q / math.sqrt(q.dot(q))  # (np.linalg.norm's own sum for a real vector)
 
 
 @dataclass

@@ -178,20 +178,23 @@ class LipComFilter(_PositionVelocityFilter):
             return
         noise = self._q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
         height = max(float(self._state[0, 2]) - ground_height, 0.05)
+        # the three axes at once, stacked along the first index (a stacked matmul computes each
+        # axis's product as the 2-D one did; the elementwise operations are the same)
+        constant_velocity = ((1.0, dt), (0.0, 1.0))
         if cop is not None:  # the LIP's F and G, the same for x and y
             omega = math.sqrt(gravity / height)
             ch, sh = math.cosh(omega * dt), math.sinh(omega * dt)
-            lip_transition = np.array([[ch, sh / omega], [omega * sh, ch]])
-            lip_forcing = np.array([1.0 - ch, -omega * sh])
-        for axis in range(3):
-            if axis < 2 and cop is not None:
-                transition = lip_transition
-                forcing = lip_forcing * cop[axis]
-            else:
-                transition = np.array([[1.0, dt], [0.0, 1.0]])
-                forcing = np.zeros(2)
-            state = transition @ self._state[:, axis] + forcing
-            covariance = transition @ self._covariance[axis] @ transition.T + noise
-            gain = covariance[:, 0] / (covariance[0, 0] + self._r)
-            self._state[:, axis] = state + gain * (measurement[axis] - state[0])
-            self._covariance[axis] = covariance - gain[:, None] * covariance[0][None, :]
+            lip = ((ch, sh / omega), (omega * sh, ch))
+            transitions = np.array((lip, lip, constant_velocity))
+            g0, g1 = 1.0 - ch, -omega * sh
+            forcing = np.array(((g0 * cop[0], g1 * cop[0]), (g0 * cop[1], g1 * cop[1]),
+                                (0.0, 0.0)))
+        else:
+            transitions = np.array((constant_velocity,) * 3)
+            forcing = np.zeros((3, 2))
+        # rows: axes; columns: position, velocity
+        state = (transitions @ self._state.T[:, :, None])[:, :, 0] + forcing
+        covariance = transitions @ self._covariance @ transitions.transpose(0, 2, 1) + noise
+        gain = covariance[:, :, 0] / (covariance[:, 0, 0] + self._r)[:, None]
+        self._state = (state + gain * (measurement - state[:, 0])[:, None]).T.copy()
+        self._covariance = covariance - gain[:, :, None] * covariance[:, 0, None, :]
