@@ -7,18 +7,23 @@ rosbags' `Writer` writes the bag. Its `write` costs several microseconds a messa
 per record, min/max and counter updates in two objects, a connection lookup in a list), a
 large share of the runtime's cost per message, so `BagRecorder` appends each MCAP message
 record to rosbags' open chunk itself, with one `struct` pack, exactly as rosbags'
-`McapWriter.write` would (same bytes, same chunking; tested against `Writer.write`), and hands
-the per-connection counts and time bounds to the writer when the bag is closed. That path
-relies on rosbags' MCAP writer internals (0.11): when they are not as expected (another
-version, compression), every message goes through `Writer.write` instead.
+`McapWriter.write` would (same bytes, same chunking; tested against `Writer.write`), closes a
+full chunk itself as `McapWriter.close_chunk` would (its message indexes packed a channel at a
+time, not two integers per message), and hands the per-connection counts and time bounds to
+the writer when the bag is closed. That path relies on rosbags' MCAP writer internals (0.11):
+when they are not as expected (another version, compression), every message goes through
+`Writer.write` instead.
 
-Closing a full chunk (about 1 MB: its message index and a write) takes a few milliseconds.
+Closing a full chunk (about 1 MB: its message indexes and a write) takes about a millisecond.
 With `defer_chunk_close` (the runtime sets it) `append` only marks the chunk full, and the
 runtime calls `flush` between callbacks: the node whose publication filled the chunk does not
 pay for the bag's I/O, as with `ros2 bag record`, which records in a process of its own.
 """
 
+from collections import defaultdict
 from collections.abc import Sequence
+from io import BytesIO
+import itertools
 from pathlib import Path
 import struct
 
@@ -41,6 +46,11 @@ BAG_VERSION = 9
 _MESSAGE_RECORD = struct.Struct('<BQHIQQ')
 _MESSAGE_RECORD_FIELDS = 2 + 4 + 8 + 8  # the record length counts these and the data
 _CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk once it exceeds this [bytes]
+# A Chunk record up to its compression's name: message start and end time, uncompressed size,
+# CRC (0: none); a Message Index record up to its entries: opcode, record length, channel id,
+# entries' length (https://mcap.dev/spec#chunk-op0x06, #message-index-op0x07).
+_CHUNK_HEAD = struct.Struct('<QQQI')
+_INDEX_HEAD = struct.Struct('<BQHI')
 
 
 class RecorderError(IsmpcError):
@@ -165,13 +175,13 @@ class BagRecorder:
             if self.defer_chunk_close:
                 self.chunk_full = True
             else:
-                storage.close_chunk()
+                _close_chunk(storage)
 
     def flush(self) -> None:
         """Close the chunk that `append` found full (with `defer_chunk_close`)."""
         if self.chunk_full:
             self.chunk_full = False
-            self._storage.close_chunk()
+            _close_chunk(self._storage)
 
     def close(self) -> None:
         """Finish the MCAP file and write metadata.yaml."""
@@ -215,6 +225,41 @@ class _Channel:
         self.last_ns = 0
 
 
+def _close_chunk(storage) -> None:
+    """What rosbags' `McapWriter.close_chunk` writes, byte for byte (its chunk, the chunk's
+    message indexes, its chunk index entry kept for the summary), with each channel's index
+    packed at once: rosbags writes two integers per message, one call each."""
+    chunk = storage.chunk
+    size = chunk.bio.tell()
+    compression = storage.compression.encode()
+    name = struct.pack('<I', len(compression)) + compression
+    out = storage.bio
+    chunk_start = out.tell()
+    with chunk.bio.getbuffer() as records:  # (rosbags copies them twice)
+        data = storage.compressor(records)
+        data_size = len(data)
+        head = (_CHUNK_HEAD.pack(chunk.message_start_time, chunk.message_end_time, size, 0)
+                + name + struct.pack('<Q', data_size))
+        out.write(struct.pack('<BQ', 0x06, len(head) + data_size) + head)
+        out.write(data)
+        del data
+    chunk_end = out.tell()
+    offsets = []
+    for channel_id, entries in chunk.msgs.items():  # entries: (log time, offset in the chunk)
+        offsets.append((channel_id, out.tell()))
+        length = 16 * len(entries)
+        out.write(_INDEX_HEAD.pack(0x07, 6 + length, channel_id, length))
+        out.write(struct.pack(f'<{2 * len(entries)}Q', *itertools.chain.from_iterable(entries)))
+    index = BytesIO()  # (rosbags writes these at close from the stream's position)
+    index.write(struct.pack('<QQQQI', chunk.message_start_time, chunk.message_end_time,
+                            chunk_start, chunk_end - chunk_start, 10 * len(offsets)))
+    index.write(b''.join(struct.pack('<HQ', *entry) for entry in offsets))
+    index.write(struct.pack('<Q', out.tell() - chunk_end) + name
+                + struct.pack('<QQ', data_size, size))
+    storage.chunks.append(index)
+    storage.chunk = type(chunk)(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
 def _appendable(writer: Writer) -> bool:
     """Whether `BagRecorder.write` can append to the writer's MCAP chunk itself."""
     storage = getattr(writer, 'storage', None)
@@ -224,6 +269,7 @@ def _appendable(writer: Writer) -> bool:
             and all(hasattr(writer, name) for name in ('counts', 'min_timestamp',
                                                         'max_timestamp'))
             and all(hasattr(storage, name) for name in (
-                'channel_stats', 'message_start_time', 'message_end_time', 'close_chunk'))
+                'channel_stats', 'message_start_time', 'message_end_time', 'close_chunk', 'bio',
+                'chunks', 'compressor', 'compression'))
             and all(hasattr(chunk, name) for name in (
                 'bio', 'msgs', 'message_start_time', 'message_end_time')))
