@@ -215,9 +215,11 @@ class GaitPlannerNode:
             return (f'walk/com_state velocity {speed:.3g} m/s is above max_com_speed '
                     f'{self.params.max_com_speed} m/s')
         if self.last_output is not None:
-            planned = np.asarray(self.last_output.com_position, dtype=float)[:2]
-            with np.errstate(over='ignore', invalid='ignore'):
-                distance = math.hypot(*(observation.com_position - planned))
+            # in Python floats: the same differences, and an overflow is inf without numpy's
+            # warning (or its errstate's cost)
+            planned = np.asarray(self.last_output.com_position, dtype=float)[:2].tolist()
+            x, y = np.asarray(observation.com_position, dtype=float)[:2].tolist()
+            distance = math.hypot(x - planned[0], y - planned[1])
             if not distance <= self.params.max_com_distance:
                 return (f'walk/com_state is {distance:.3g} m from the planned CoM (> '
                         f'max_com_distance {self.params.max_com_distance} m)')
