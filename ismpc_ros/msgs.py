@@ -119,6 +119,15 @@ def select_backend(name: str) -> str:
     return previous or name
 
 
+def inherit_backend(name: str) -> str:
+    """`select_backend(name)` unless this process has decided its backend already: for code
+    that a parent process hands to a helper process (the bridge's physics process makes the
+    parent's messages with the parent's backend)."""
+    if _selected is None:
+        select_backend(name)
+    return backend()
+
+
 def prefer_backend(name: str) -> str:
     """`select_backend(name)` unless `$ISMPC_MSG_BACKEND` names a backend explicitly."""
     if os.environ.get(BACKEND_ENV, 'auto') != 'auto':

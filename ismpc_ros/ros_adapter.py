@@ -281,7 +281,8 @@ class _RawPublisher:
         self._write = write
 
     def publish(self, msg) -> None:
-        self._publisher.publish(bytes(self._write(msg)))  # bytes: rclpy publishes them as-is
+        # bytes (given, or written here): rclpy publishes them as-is
+        self._publisher.publish(msg if type(msg) is bytes else bytes(self._write(msg)))
 
     def __getattr__(self, name):
         return getattr(self._publisher, name)

@@ -23,7 +23,8 @@ the same :class:`~ismpc_sim_bridge.errors.LolaCommandError`, and never reaches t
 The child is ``python -m ismpc_sim_bridge.pipeline FD`` (POSIX: the socket is inherited). It
 talks pickles over a socket pair (FD), not stdout, because PyBullet prints to stdout; a step's
 sample goes as one buffer of its arrays (see `_pack_sample`), which unpickles in a third of the
-time of the sample's 21 arrays pickled one by one. It ignores
+time of the sample's 21 arrays pickled one by one; with an `encoder` (`PipelinedSim`), what it
+makes of the sample (the bridge: its messages' bytes) goes along, made in the child. It ignores
 SIGINT and SIGTERM (a terminal or `timeout` signals the whole group; the parent shuts it down)
 and exits when the parent goes away. A failure in the child
 is raised again in the parent, from the call that collects the result.
@@ -52,15 +53,16 @@ _START_TIMEOUT = 60.0  # [s] for the child to import PyBullet and build the worl
 class _LocalStepper:
     """The simulator in this process (requests run when made)."""
 
-    def __init__(self, sim_cls: Callable, kwargs: dict):
+    def __init__(self, sim_cls: Callable, kwargs: dict, encoder=None):
         self.sim = sim_cls(**kwargs)
+        self._encoder = encoder
         self._result = None
 
     def call(self, method: str, *args, **kwargs):
         return _run_call(self.sim, method, args, kwargs)
 
-    def start(self, operations: list) -> None:
-        self._result = _run_step(self.sim, operations)
+    def start(self, operations: list, context=None) -> None:
+        self._result = _step_and_encode(self.sim, operations, self._encoder, context)
 
     def collect(self):
         result, self._result = self._result, None
@@ -76,7 +78,7 @@ class _LocalStepper:
 class _ProcessStepper:
     """The simulator in a child process (a step runs while this process goes on)."""
 
-    def __init__(self, sim_cls: Callable, kwargs: dict):
+    def __init__(self, sim_cls: Callable, kwargs: dict, encoder=None):
         parent, child = socket.socketpair()
         env = dict(os.environ)
         # the child imports what this process can import (pytest's rootdir, an unsourced
@@ -92,7 +94,7 @@ class _ProcessStepper:
         self._in_flight = False  # a 'step' was sent and its reply not yet read
         self._step_reply = None
         try:
-            self._send(('init', sim_cls, kwargs))
+            self._send(('init', sim_cls, kwargs, encoder))
             if not self._conn.poll(_START_TIMEOUT):
                 raise SimulationProcessError(f'the physics process did not start within '
                                              f'{_START_TIMEOUT:g} s')
@@ -135,10 +137,10 @@ class _ProcessStepper:
         self._send(('call', method, args, kwargs))
         return self._reply()
 
-    def start(self, operations: list) -> None:
+    def start(self, operations: list, context=None) -> None:
         self._settle()
         self._step_reply = None
-        self._send(('step', operations))
+        self._send(('step', operations, context))
         self._in_flight = True
 
     def collect(self):
@@ -149,7 +151,8 @@ class _ProcessStepper:
         status, value = reply
         if status == 'error':
             raise value
-        return _unpack_sample(value)
+        packed, encoded = value
+        return _unpack_sample(packed), encoded
 
     def cpu_seconds(self) -> float:
         return float(self.call('__cpu_seconds__'))
@@ -248,6 +251,12 @@ def _run_step(sim, operations: list):
     return sim.step_cycle()
 
 
+def _step_and_encode(sim, operations: list, encoder, context):
+    """(the cycle's sample, what `encoder` makes of it with `context`; None without one)."""
+    sample = _run_step(sim, operations)
+    return sample, None if encoder is None else encoder(sample, context)
+
+
 class PipelinedSim:
     """A :class:`~ismpc_sim_bridge.physics.NaoSim` with nao_lola's timing (see the module doc).
 
@@ -258,16 +267,24 @@ class PipelinedSim:
         gui: Open PyBullet's window.
         config: The simulator's configuration.
         process: Step the physics in a child process, in parallel with the caller.
+        encoder: ``encoder(sample, context) -> value``, run where the physics runs, on each
+            cycle's sample right after its step, with the `encoder_context` of when the step
+            was started; `step_cycle` leaves the value in `encoded`. The bridge makes its
+            messages' bytes so, in the child process (picklable, like `sim_cls`; its
+            ``prepare()``, if any, is called there at start).
 
     Raises:
         SimulationProcessError: The child process could not be started or died.
     """
 
     def __init__(self, sim_cls: Callable, *, seed: int = 0, gui: bool = False, config=None,
-                 process: bool = True):
+                 process: bool = True, encoder=None):
         kwargs = {'seed': seed, 'gui': gui, 'config': config}
-        self._stepper = (_ProcessStepper if process else _LocalStepper)(sim_cls, kwargs)
+        self._stepper = (_ProcessStepper if process else _LocalStepper)(sim_cls, kwargs,
+                                                                      encoder)
         self.process = process
+        self.encoder_context = None  # given to the encoder with the steps started from now
+        self.encoded = None  # the encoder's value for the sample step_cycle returned last
         try:
             self.config = self._stepper.call('config')
             self.total_mass = float(self._stepper.call('total_mass'))
@@ -336,7 +353,7 @@ class PipelinedSim:
 
     def _start(self) -> None:
         operations, self._operations = self._operations, []
-        self._stepper.start(operations)
+        self._stepper.start(operations, self.encoder_context)
         self._in_flight = True
 
     def step_cycle(self) -> Any:
@@ -348,7 +365,7 @@ class PipelinedSim:
         if not self._in_flight:  # after a reset: nothing to lag behind yet
             self._start()
         self._in_flight = False  # even if the step failed: its reply has been read
-        sample = self._stepper.collect()
+        sample, self.encoded = self._stepper.collect()
         self._start()
         self.last_sample = sample
         return sample
@@ -371,7 +388,7 @@ def _serve(fd: int) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     conn = multiprocessing.connection.Connection(fd)
-    sim = None
+    sim = encoder = None
     try:
         while True:
             try:
@@ -381,11 +398,14 @@ def _serve(fd: int) -> int:
             op = request[0]
             try:
                 if op == 'init':
-                    sim_cls, kwargs = request[1], request[2]
+                    sim_cls, kwargs, encoder = request[1], request[2], request[3]
                     sim = sim_cls(**kwargs)
+                    if hasattr(encoder, 'prepare'):
+                        encoder.prepare()  # its start-up cost, at the child's
                     value = None
                 elif op == 'step':
-                    value = _pack_sample(_run_step(sim, request[1]))
+                    sample, encoded = _step_and_encode(sim, request[1], encoder, request[2])
+                    value = (_pack_sample(sample), encoded)
                 elif op == 'call':
                     method, args, kwargs = request[1], request[2], request[3]
                     value = (time.process_time() if method == '__cpu_seconds__'

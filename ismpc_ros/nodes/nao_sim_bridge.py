@@ -34,6 +34,11 @@ physics by exactly the time that passed. Under ROS, as a Gazebo or MuJoCo bridge
 `publish_clock` true and use_sim_time false: it paces itself on a wall-clock timer
 (`real_time_factor`), keeps simulated time itself and publishes `/clock` once per cycle, before
 the cycle's sensor messages; every other node runs with use_sim_time.
+
+The messages of a cycle are made where the physics runs (`CycleMessages`, the PipelinedSim's
+encoder): with `physics_process`, in the child process, which sends their CDR bytes with the
+sample; this process publishes those bytes (rclpy publishes serialized data as it is, the
+standalone runtime records and hands them on), so its share of a cycle is small.
 """
 
 from dataclasses import dataclass
@@ -201,6 +206,66 @@ def feet_msg(t_ns: int, frame_id: str, truth):
                                       (truth.right_sole_position, truth.right_sole_orientation))])
 
 
+GROUND_TRUTH = 'sim/ground_truth/'  # the topics `publish_ground_truth` switches
+_CYCLE_TYPES = ('nao_lola_sensor_msgs/msg/JointPositions',
+                'nao_lola_sensor_msgs/msg/JointStiffnesses', 'nao_lola_sensor_msgs/msg/FSR',
+                'nao_lola_sensor_msgs/msg/Accelerometer', 'nao_lola_sensor_msgs/msg/Gyroscope',
+                'nao_lola_sensor_msgs/msg/Angle', 'sensor_msgs/msg/Imu', 'nav_msgs/msg/Odometry',
+                'ismpc/msg/CoMState', 'geometry_msgs/msg/PointStamped',
+                'geometry_msgs/msg/PoseArray', 'sensor_msgs/msg/JointState')
+
+
+@dataclass(frozen=True)
+class CycleMessages:
+    """The CDR bytes of a cycle's messages, (relative topic, bytes) in publication order:
+    the six sensors, imu, the ground truth (odom, com, cop while in contact, feet) and
+    joint_states last. The bridge's `PipelinedSim` runs it as its encoder, where the physics
+    runs: in the physics process, so that the node's own process only records the bytes and
+    hands them on (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode` keeps it).
+    The messages are those of the pure functions above, serialised as the runtime would.
+    """
+
+    frame_id: str
+    base_frame_id: str
+    imu_frame_id: str
+    imu_covariances: tuple
+    backend: str  # the node process's message backend (`msgs.inherit_backend`)
+
+    def prepare(self) -> None:
+        """Take the backend and compile the writers (the physics process does it at start)."""
+        msgs.inherit_backend(self.backend)
+        for name in _CYCLE_TYPES:
+            msgs.serializer(name)
+            msgs.get(name)
+
+    def __call__(self, sample, time_offset_ns: int) -> list[tuple[str, bytes]]:
+        """The messages of `sample`, stamped `time_offset_ns` + its time."""
+        msgs.inherit_backend(self.backend)
+        cdr = msgs.serializer
+        t_ns = time_offset_ns + int(round(sample.time * _NS))
+        sensors, truth = sample.sensors, sample.ground_truth
+        out = [(topic, bytes(cdr(msgs.type_name(msg))(msg)))
+               for topic, msg in lola_sensor_msgs(sensors).items()]
+        out.append(('imu', bytes(cdr('sensor_msgs/msg/Imu')(
+            imu_msg(t_ns, self.imu_frame_id, sensors, self.imu_covariances)))))
+        t = t_ns * 1e-9
+        out.append((GROUND_TRUTH + 'odom', bytes(cdr('nav_msgs/msg/Odometry')(odometry_msg(
+            t_ns, self.frame_id, self.base_frame_id, truth.torso_position,
+            truth.torso_orientation, truth.torso_linear_velocity,
+            truth.torso_angular_velocity)))))
+        out.append((GROUND_TRUTH + 'com', bytes(cdr('ismpc/msg/CoMState')(
+            conversions.com_state_msg(t, self.frame_id, truth.com_position, truth.com_velocity,
+                                      truth.com_acceleration)))))
+        if truth.cop is not None and all(math.isfinite(v) for v in truth.cop):
+            out.append((GROUND_TRUTH + 'cop', bytes(cdr('geometry_msgs/msg/PointStamped')(
+                conversions.point_stamped_msg(t, self.frame_id, truth.cop)))))
+        out.append((GROUND_TRUTH + 'feet', bytes(cdr('geometry_msgs/msg/PoseArray')(
+            feet_msg(t_ns, self.frame_id, truth)))))
+        out.append(('joint_states', bytes(cdr('sensor_msgs/msg/JointState')(
+            joint_state_msg(t_ns, sensors)))))
+        return out
+
+
 class NaoSimBridgeNode:
     """The bridge's logic on a node handle (rclpy's Node or the runtime's)."""
 
@@ -232,11 +297,13 @@ class NaoSimBridgeNode:
         self._log = node.get_logger()
         self._clock = node.get_clock()
         self._cycle_ns = int(round(self.config.lola_cycle * _NS))
-        self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
-                                process=p.physics_process)
         self._imu_covariances = imu_covariances(self.config.angle_noise,
                                                 self.config.gyroscope_noise,
                                                 self.config.accelerometer_noise)
+        encoder = CycleMessages(p.frame_id, p.base_frame_id, p.imu_frame_id,
+                                self._imu_covariances, msgs.backend())
+        self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
+                                process=p.physics_process, encoder=encoder)
         self._reset_requested = False
         self.fallen = False
         self.fall_time = None  # [s] node-clock time of the fall
@@ -271,6 +338,12 @@ class NaoSimBridgeNode:
                                                    'sim/ground_truth/cop', QOS_DEPTH)
         self._pub_true_feet = node.create_publisher(msgs.get('geometry_msgs/msg/PoseArray'),
                                                     'sim/ground_truth/feet', QOS_DEPTH)
+        self._publishers = {**self._pub_sensors, 'imu': self._pub_imu,
+                            'joint_states': self._pub_joint_states,
+                            GROUND_TRUTH + 'odom': self._pub_true_odom,
+                            GROUND_TRUTH + 'com': self._pub_true_com,
+                            GROUND_TRUTH + 'cop': self._pub_true_cop,
+                            GROUND_TRUTH + 'feet': self._pub_true_feet}
         node.create_subscription(msgs.get('nao_lola_command_msgs/msg/JointPositions'),
                                  'effectors/joint_positions', self._on_joint_positions,
                                  COMMAND_QOS_DEPTH)
@@ -353,6 +426,7 @@ class NaoSimBridgeNode:
                                           yaw=p.initial_yaw,
                                           stiffness=self.config.initial_stiffness, seed=p.seed)
         self._time_offset_ns = sample_time_ns
+        self.sim.encoder_context = sample_time_ns  # the stamps of the cycles started from now
         self.fallen = False
         self.fall_time = None
         self.fall_reason = ''
@@ -394,27 +468,15 @@ class NaoSimBridgeNode:
                               ) * 1e-9
             self.fall_reason = sample.fall.reason
             self._log.error(f'the robot fell at t = {self.fall_time:.3f} s ({self.fall_reason})')
-        self._publish(stamp_ns, sample)
+        self._publish()
 
-    def _publish(self, t_ns: int, sample) -> None:
-        p = self.params
-        sensors = sample.sensors
-        for topic, msg in lola_sensor_msgs(sensors).items():
-            self._pub_sensors[topic].publish(msg)
-        self._pub_imu.publish(imu_msg(t_ns, p.imu_frame_id, sensors, self._imu_covariances))
-        if p.publish_ground_truth:
-            truth = sample.ground_truth
-            t = t_ns * 1e-9
-            self._pub_true_odom.publish(odometry_msg(
-                t_ns, p.frame_id, p.base_frame_id, truth.torso_position, truth.torso_orientation,
-                truth.torso_linear_velocity, truth.torso_angular_velocity))
-            self._pub_true_com.publish(conversions.com_state_msg(
-                t, p.frame_id, truth.com_position, truth.com_velocity, truth.com_acceleration))
-            if truth.cop is not None and all(math.isfinite(v) for v in truth.cop):
-                self._pub_true_cop.publish(conversions.point_stamped_msg(t, p.frame_id,
-                                                                         truth.cop))
-            self._pub_true_feet.publish(feet_msg(t_ns, p.frame_id, truth))
-        self._pub_joint_states.publish(joint_state_msg(t_ns, sensors))
+    def _publish(self) -> None:
+        """Publish the cycle's messages, the bytes `CycleMessages` made of its sample."""
+        ground_truth = self.params.publish_ground_truth
+        publishers = self._publishers
+        for topic, data in self.sim.encoded:
+            if ground_truth or not topic.startswith(GROUND_TRUTH):
+                publishers[topic].publish(data)
 
 
 def main(args=None) -> int:

@@ -8,8 +8,9 @@ Scheduling is deterministic: time jumps to the earliest timer deadline (ties: cr
 each due timer fires, and after every callback the messages it published are delivered in
 publication order (a subscription keeps at most its QoS depth, like keep-last) before anything
 else runs. Subscribers receive deserialised copies, as between ROS processes: a message is
-serialised once (`msgs.serializer`), the same immutable bytes go to the bag and to every
-subscriber's queue, and each delivery deserialises its own message from them. Nothing waits on
+serialised once (`msgs.serializer`; a publisher may also give its CDR bytes, as rclpy's publish
+takes them), the same immutable bytes go to the bag and to every subscriber's queue, and each
+delivery deserialises its own message from them. Nothing waits on
 the wall clock: a run goes as fast as its callbacks compute.
 """
 
@@ -98,7 +99,8 @@ class Publisher:
         return len(self._topic.subscriptions)
 
     def publish(self, msg) -> None:
-        """Publish a message (delivered after the current callback returns).
+        """Publish a message, or its CDR bytes as rclpy's `publish` takes them (delivered after
+        the current callback returns; the bag gets the bytes as they are).
 
         Raises:
             GraphError: the publisher was destroyed.
@@ -591,14 +593,17 @@ class Runtime:
         # Everything between the two clock reads is the runtime's cost of a publication:
         # type check, serialising once, recording those bytes, queueing them per subscriber.
         start = self._stats_clock()
-        if type(msg) is not topic.msg_class and msgs.type_name(msg) != topic.msgtype:
+        serialized = type(msg) is bytes  # (already CDR: rclpy's publish of serialized data)
+        if not serialized and type(msg) is not topic.msg_class and \
+                msgs.type_name(msg) != topic.msgtype:
             raise msgs.MessageTypeError(
                 f'{topic.name} carries {topic.msgtype}, got {msgs.type_name(msg)}')
         topic.message_count += 1
         bag = topic.bag
         subscriptions = topic.subscriptions
         if subscriptions or bag is not None:
-            data = topic.serialize(msg)  # immutable bytes: shared by the bag and every queue
+            # immutable bytes: shared by the bag and every queue
+            data = msg if serialized else topic.serialize(msg)
             if bag is not None:
                 self.recorder.append(bag, self.now_ns, data)
             ready = self._ready

@@ -318,6 +318,39 @@ def _reply_run(physics_process: bool) -> list:
     return states
 
 
+def test_the_cycle_bytes_are_the_pure_conversions_serialised():
+    from ismpc_ros import conversions
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    from ismpc_sim_bridge.physics import NaoSim
+    sim = NaoSim(seed=4)
+    try:
+        samples = [sim.step_cycle() for _ in range(3)]
+    finally:
+        sim.close()
+    covariances = bridge.imu_covariances(0.01, 0.02, 0.03)
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu_frame', covariances, msgs.backend())
+    offset = 7 * CYCLE_NS
+    for sample in samples:
+        t_ns = offset + int(round(sample.time * 1e9))
+        truth, sensors = sample.ground_truth, sample.sensors
+        expected = [*bridge.lola_sensor_msgs(sensors).items(),
+                    ('imu', bridge.imu_msg(t_ns, 'imu_frame', sensors, covariances)),
+                    ('sim/ground_truth/odom', bridge.odometry_msg(
+                        t_ns, 'odom', 'base_link', truth.torso_position,
+                        truth.torso_orientation, truth.torso_linear_velocity,
+                        truth.torso_angular_velocity)),
+                    ('sim/ground_truth/com', conversions.com_state_msg(
+                        t_ns * 1e-9, 'odom', truth.com_position, truth.com_velocity,
+                        truth.com_acceleration))]
+        if truth.cop is not None and np.isfinite(truth.cop).all():
+            expected.append(('sim/ground_truth/cop', conversions.point_stamped_msg(
+                t_ns * 1e-9, 'odom', truth.cop)))
+        expected += [('sim/ground_truth/feet', bridge.feet_msg(t_ns, 'odom', truth)),
+                     ('joint_states', bridge.joint_state_msg(t_ns, sensors))]
+        assert encode(sample, offset) == [
+            (topic, bytes(msgs.serialize(msg))) for topic, msg in expected]
+
+
 def test_the_physics_process_changes_nothing_but_the_speed():
     # replies to each sample go through the child process and back: the same joint states
     in_process, child = _reply_run(False), _reply_run(True)

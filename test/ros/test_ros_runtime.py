@@ -4,6 +4,7 @@ import logging
 
 import numpy as np
 import pytest
+from rosbags.highlevel import AnyReader
 
 from ismpc_ros import msgs
 from ismpc_ros.runtime import (
@@ -101,6 +102,24 @@ def test_a_raw_subscription_gets_the_cdr_bytes(runtime):
     assert len(raw) == len(typed) == 2
     assert all(type(data) is bytes and data == bytes(msgs.serialize(sent)) for data in raw)
     assert msgs.deserialize(raw[0], Twist) == typed[0]
+
+
+def test_published_cdr_bytes_are_recorded_as_they_are_and_delivered_as_messages(tmp_path):
+    # as rclpy's publish of serialized data: no type check on bytes, no serialisation
+    rt = Runtime(record=tmp_path / 'bag')
+    node = rt.create_node('node')
+    publisher = node.create_publisher(Twist, 'cmd_vel', 10)
+    typed = []
+    node.create_subscription(Twist, 'cmd_vel', typed.append, 10)
+    sent = Twist()
+    sent.linear.x = 0.5
+    data = bytes(msgs.serialize(sent))
+    node.create_timer(0.1, lambda: publisher.publish(data))
+    rt.run(until=0.2)
+    rt.close()
+    assert typed == [sent, sent] and typed[0] is not typed[1]
+    with AnyReader([tmp_path / 'bag'], default_typestore=msgs.typestore()) as reader:
+        assert [bytes(raw) for _, _, raw in reader.messages()] == [data, data]
 
 
 def test_each_subscriber_gets_its_own_copy(runtime):

@@ -24,7 +24,7 @@ import pytest
 
 from ismpc_core.scenario import Command, Scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import analysis
+from ismpc_ros import analysis, msgs
 from ismpc_ros.walk import WalkFailedError, run_walk
 
 FAULT_TIME = 2.0  # [s]
@@ -36,10 +36,13 @@ SCENARIO = Scenario(duration=3.5, commands=(Command(0.0, VelocityReference()),
 
 
 def _wrap(publisher, change) -> None:
-    """Publish `change(msg, now)` instead of msg (None: publish nothing)."""
+    """Publish `change(msg, now)` instead of msg (None: publish nothing); CDR bytes (what the
+    bridge publishes) are given to `change` as their message."""
     publish = publisher.publish
 
     def wrapped(msg):
+        if type(msg) is bytes:
+            msg = msgs.deserialize(msg, publisher.msg_type)
         msg = change(msg)
         if msg is not None:
             publish(msg)
