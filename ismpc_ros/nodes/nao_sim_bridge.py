@@ -35,10 +35,11 @@ physics by exactly the time that passed. Under ROS, as a Gazebo or MuJoCo bridge
 (`real_time_factor`), keeps simulated time itself and publishes `/clock` once per cycle, before
 the cycle's sensor messages; every other node runs with use_sim_time.
 
-The messages of a cycle are made where the physics runs (`CycleMessages`, the PipelinedSim's
-encoder): with `physics_process`, in the child process, which sends their CDR bytes with the
-sample; this process publishes those bytes (rclpy publishes serialized data as it is, the
-standalone runtime records and hands them on), so its share of a cycle is small.
+The messages of a cycle are made as CDR bytes (`CycleMessages`): with `physics_process` and
+`messages_in_physics_process` (the defaults) in the child process, as the PipelinedSim's
+encoder, which sends them with the sample; this process publishes those bytes (rclpy
+publishes serialized data as it is, the standalone runtime records and hands them on), so its
+share of a cycle is small. Otherwise they are made here, the same bytes.
 """
 
 from dataclasses import dataclass
@@ -111,6 +112,10 @@ class NaoSimBridgeParameters:
     physics_process: bool = parameter(
         True, 'step the physics in a child process, in parallel with the other nodes (the same '
         'samples as in this process, bit for bit)', read_only=True)
+    messages_in_physics_process: bool = parameter(
+        True, "with physics_process: make each cycle's messages (their CDR bytes) in the "
+        'physics process, so that this one only publishes them; false: here (the same '
+        'bytes; the CPU moves from one process to the other)', read_only=True)
 
 
 def _default_sim_classes():
@@ -219,10 +224,11 @@ _CYCLE_TYPES = ('nao_lola_sensor_msgs/msg/JointPositions',
 class CycleMessages:
     """The CDR bytes of a cycle's messages, (relative topic, bytes) in publication order:
     the six sensors, imu, the ground truth (odom, com, cop while in contact, feet) and
-    joint_states last. The bridge's `PipelinedSim` runs it as its encoder, where the physics
-    runs: in the physics process, so that the node's own process only records the bytes and
-    hands them on (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode` keeps it).
-    The messages are those of the pure functions above, serialised as the runtime would.
+    joint_states last. The bridge's `PipelinedSim` runs it as its encoder in the physics
+    process (`messages_in_physics_process`), so that the node's own process only publishes the
+    bytes (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode` keeps it), or the
+    node runs it itself. The messages are those of the pure functions above, serialised as the
+    runtime would.
     """
 
     frame_id: str
@@ -302,8 +308,10 @@ class NaoSimBridgeNode:
                                                 self.config.accelerometer_noise)
         encoder = CycleMessages(p.frame_id, p.base_frame_id, p.imu_frame_id,
                                 self._imu_covariances, msgs.backend())
+        in_child = p.physics_process and p.messages_in_physics_process
+        self._encoder = None if in_child else encoder  # None: the physics process encodes
         self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
-                                process=p.physics_process, encoder=encoder)
+                                process=p.physics_process, encoder=encoder if in_child else None)
         self._reset_requested = False
         self.fallen = False
         self.fall_time = None  # [s] node-clock time of the fall
@@ -468,13 +476,15 @@ class NaoSimBridgeNode:
                               ) * 1e-9
             self.fall_reason = sample.fall.reason
             self._log.error(f'the robot fell at t = {self.fall_time:.3f} s ({self.fall_reason})')
-        self._publish()
+        self._publish(sample)
 
-    def _publish(self) -> None:
+    def _publish(self, sample) -> None:
         """Publish the cycle's messages, the bytes `CycleMessages` made of its sample."""
+        encoded = (self.sim.encoded if self._encoder is None
+                   else self._encoder(sample, self._time_offset_ns))
         ground_truth = self.params.publish_ground_truth
         publishers = self._publishers
-        for topic, data in self.sim.encoded:
+        for topic, data in encoded:
             if ground_truth or not topic.startswith(GROUND_TRUTH):
                 publishers[topic].publish(data)
 

@@ -295,11 +295,13 @@ def test_simulator_parameters_are_validated_with_their_name():
     runtime.close()
 
 
-def _reply_run(physics_process: bool) -> list:
-    """The bridge with a probe answering each joint_states with a head command, 0.3 s."""
+def _reply_run(physics_process: bool, messages_here: bool = False, raw: list | None = None
+               ) -> list:
+    """The bridge with a probe answering each joint_states with a head command, 0.3 s
+    (`raw`: gets the bytes of every contract topic, in publication order)."""
     runtime = Runtime()
     bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
-        'physics_process': physics_process}))
+        'physics_process': physics_process, 'messages_in_physics_process': not messages_here}))
     probe = runtime.create_node('probe')
     send = _command(probe)
     states = []
@@ -309,6 +311,11 @@ def _reply_run(physics_process: bool) -> list:
         send([HEAD_YAW], [0.02 * len(states)])  # a reply that depends on the sample
     probe.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states', answer,
                               10)
+    if raw is not None:
+        for topic, type_name in CONTRACT.items():
+            probe.create_subscription(msgs.get(type_name), topic,
+                                      lambda data, topic=topic: raw.append((topic, data)), 10,
+                                      raw=True)
     try:
         runtime.run(until=0.3)
         assert bridge.sim.process is physics_process
@@ -316,6 +323,14 @@ def _reply_run(physics_process: bool) -> list:
         runtime.close()
         bridge.close()
     return states
+
+
+def test_the_messages_are_the_same_bytes_made_in_either_process():
+    child, here = [], []
+    _reply_run(True, raw=child)
+    _reply_run(True, messages_here=True, raw=here)
+    assert len(child) > 12 * 20
+    assert child == here
 
 
 def test_the_cycle_bytes_are_the_pure_conversions_serialised():
