@@ -119,6 +119,15 @@ def select_backend(name: str) -> str:
     return previous or name
 
 
+def inherit_backend(name: str) -> str:
+    """`select_backend(name)` unless this process has decided its backend already: for code
+    that a parent process hands to a helper process (the bridge's physics process makes the
+    parent's messages with the parent's backend)."""
+    if _selected is None:
+        select_backend(name)
+    return backend()
+
+
 def prefer_backend(name: str) -> str:
     """`select_backend(name)` unless `$ISMPC_MSG_BACKEND` names a backend explicitly."""
     if os.environ.get(BACKEND_ENV, 'auto') != 'auto':
@@ -414,6 +423,15 @@ def constructor(name: str):
                                    f'{len(values)} values')
         return cls(**dict(zip(fields, values)))
     return build
+
+
+def float64_sequence(values):
+    """`values` (flattened) as a `float64[]` field takes them from `constructor` on the active
+    backend: a new float64 array on the rosbags backend (what its checked setter makes and its
+    writer reads), a list of floats on the rclpy backend (what rosidl's setters take). The
+    same floats either way."""
+    array = np.array(values, dtype=np.float64).reshape(-1)
+    return array.tolist() if backend() == 'rclpy' else array
 
 
 def _make_builder(cls: type, order):

@@ -295,11 +295,13 @@ def test_simulator_parameters_are_validated_with_their_name():
     runtime.close()
 
 
-def _reply_run(physics_process: bool) -> list:
-    """The bridge with a probe answering each joint_states with a head command, 0.3 s."""
+def _reply_run(physics_process: bool, messages_here: bool = False, raw: list | None = None
+               ) -> list:
+    """The bridge with a probe answering each joint_states with a head command, 0.3 s
+    (`raw`: gets the bytes of every contract topic, in publication order)."""
     runtime = Runtime()
     bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
-        'physics_process': physics_process}))
+        'physics_process': physics_process, 'messages_in_physics_process': not messages_here}))
     probe = runtime.create_node('probe')
     send = _command(probe)
     states = []
@@ -309,6 +311,11 @@ def _reply_run(physics_process: bool) -> list:
         send([HEAD_YAW], [0.02 * len(states)])  # a reply that depends on the sample
     probe.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states', answer,
                               10)
+    if raw is not None:
+        for topic, type_name in CONTRACT.items():
+            probe.create_subscription(msgs.get(type_name), topic,
+                                      lambda data, topic=topic: raw.append((topic, data)), 10,
+                                      raw=True)
     try:
         runtime.run(until=0.3)
         assert bridge.sim.process is physics_process
@@ -316,6 +323,47 @@ def _reply_run(physics_process: bool) -> list:
         runtime.close()
         bridge.close()
     return states
+
+
+def test_the_messages_are_the_same_bytes_made_in_either_process():
+    child, here = [], []
+    _reply_run(True, raw=child)
+    _reply_run(True, messages_here=True, raw=here)
+    assert len(child) > 12 * 20
+    assert child == here
+
+
+def test_the_cycle_bytes_are_the_pure_conversions_serialised():
+    from ismpc_ros import conversions
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    from ismpc_sim_bridge.physics import NaoSim
+    sim = NaoSim(seed=4)
+    try:
+        samples = [sim.step_cycle() for _ in range(3)]
+    finally:
+        sim.close()
+    covariances = bridge.imu_covariances(0.01, 0.02, 0.03)
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu_frame', covariances, msgs.backend())
+    offset = 7 * CYCLE_NS
+    for sample in samples:
+        t_ns = offset + int(round(sample.time * 1e9))
+        truth, sensors = sample.ground_truth, sample.sensors
+        expected = [*bridge.lola_sensor_msgs(sensors).items(),
+                    ('imu', bridge.imu_msg(t_ns, 'imu_frame', sensors, covariances)),
+                    ('sim/ground_truth/odom', bridge.odometry_msg(
+                        t_ns, 'odom', 'base_link', truth.torso_position,
+                        truth.torso_orientation, truth.torso_linear_velocity,
+                        truth.torso_angular_velocity)),
+                    ('sim/ground_truth/com', conversions.com_state_msg(
+                        t_ns * 1e-9, 'odom', truth.com_position, truth.com_velocity,
+                        truth.com_acceleration))]
+        if truth.cop is not None and np.isfinite(truth.cop).all():
+            expected.append(('sim/ground_truth/cop', conversions.point_stamped_msg(
+                t_ns * 1e-9, 'odom', truth.cop)))
+        expected += [('sim/ground_truth/feet', bridge.feet_msg(t_ns, 'odom', truth)),
+                     ('joint_states', bridge.joint_state_msg(t_ns, sensors))]
+        assert encode(sample, offset) == [
+            (topic, bytes(msgs.serialize(msg))) for topic, msg in expected]
 
 
 def test_the_physics_process_changes_nothing_but_the_speed():
