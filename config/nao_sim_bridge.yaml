@@ -16,6 +16,8 @@
     imu_frame_id: ImuTorsoAccelerometer_frame
     publish_ground_truth: true # sim/ground_truth/{odom,com,cop,feet}
     physics_process: true      # physics in a child process, in parallel (same samples)
+    messages_in_physics_process: false  # true: the cycle's message bytes made in that
+                               # child (more CPU in all; see docs/parameters.md)
     sim:
       physics_dt: 0.002        # [s] fixed physics step (<= 2 ms)
       lola_cycle: 0.012        # [s] LoLA cycle: the node's timer period (83.3 Hz)

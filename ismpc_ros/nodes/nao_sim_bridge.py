@@ -35,11 +35,17 @@ physics by exactly the time that passed. Under ROS, as a Gazebo or MuJoCo bridge
 (`real_time_factor`), keeps simulated time itself and publishes `/clock` once per cycle, before
 the cycle's sensor messages; every other node runs with use_sim_time.
 
-The messages of a cycle are made as CDR bytes (`CycleMessages`): with `physics_process` and
-`messages_in_physics_process` (the defaults) in the child process, as the PipelinedSim's
-encoder, which sends them with the sample; this process publishes those bytes (rclpy
-publishes serialized data as it is, the standalone runtime records and hands them on), so its
-share of a cycle is small. Otherwise they are made here, the same bytes.
+The messages of a cycle are made as CDR bytes (`CycleMessages`), by default in this process;
+with `physics_process` and `messages_in_physics_process` in the child process instead, as the
+PipelinedSim's encoder, which sends them with the sample, so that this process only publishes
+those bytes (rclpy publishes serialized data as it is, the standalone runtime records and
+hands them on). The same bytes either way. The child's way costs more CPU in all (about 25 ms
+per simulated second there against 13-15 saved here), so it pays only while this process is
+clearly the slower of the two; since session 8 the two are about as fast (0.24-0.26 CPU s per
+simulated second each on the straight walk), and 9 alternating runs of
+`benchmarks/closed_loop_split.py` gave the loop 3.40x real time on average by default against
+3.30x with the child's messages, with 15-40 ms per simulated second less in the physics
+process.
 """
 
 from dataclasses import dataclass
@@ -113,9 +119,10 @@ class NaoSimBridgeParameters:
         True, 'step the physics in a child process, in parallel with the other nodes (the same '
         'samples as in this process, bit for bit)', read_only=True)
     messages_in_physics_process: bool = parameter(
-        True, "with physics_process: make each cycle's messages (their CDR bytes) in the "
-        'physics process, so that this one only publishes them; false: here (the same '
-        'bytes; the CPU moves from one process to the other)', read_only=True)
+        False, "with physics_process: make each cycle's messages (their CDR bytes) in the "
+        'physics process, so that this one only publishes them (the same bytes; more CPU in '
+        'all: worth it only while this process is the slower one); false: here',
+        read_only=True)
 
 
 def _default_sim_classes():
