@@ -21,7 +21,8 @@ machine's other work slows the wall clock (not the CPU figures).
 
 --json FILE writes the same numbers: {"scenario", "simulated_seconds", "wall_seconds",
 "real_time_factor", "loop_real_time_factor", "cpu_seconds": {"this_process",
-"physics_process", "total_per_sim_second"}, "nodes": {name: {"cpu_seconds", "wall_seconds",
+"physics_process", "total_per_sim_second", "this_process_in_loop"},
+"this_process_loop_wait_fraction", "nodes": {name: {"cpu_seconds", "wall_seconds",
 "cpu_ms_per_sim_second"}}, "runtime": {...}, "machine_speed", "load_average", "fell"}.
 """
 
@@ -104,6 +105,18 @@ def main() -> int:
 
     runtimes = []
     original_init = Runtime.__init__
+    # the main process's CPU inside the loop alone (Runtime.run), without start-up and analysis
+    loop_cpu = [0.0, 0.0]
+    original_run = Runtime.run
+
+    def timed_run(self, *a, **kw):
+        c0, w0 = time.process_time(), time.perf_counter()
+        try:
+            return original_run(self, *a, **kw)
+        finally:
+            loop_cpu[0] += time.process_time() - c0
+            loop_cpu[1] += time.perf_counter() - w0
+    Runtime.run = timed_run
     from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
     worker_cpu = []
     original_close = NaoSimBridgeNode.close
@@ -142,6 +155,9 @@ def main() -> int:
           f'process {physics:.1f} s ({1e3 * physics / sim:.0f} ms per sim s'
           + (', in parallel with this one)' if physics else ': in this process)')
           + f'; together {(cpu + physics) / sim:.2f} s per sim s')
+    idle = 1.0 - loop_cpu[0] / loop_cpu[1] if loop_cpu[1] > 0.0 else float('nan')
+    print(f'this process inside the loop: {1e3 * loop_cpu[0] / sim:.0f} ms CPU per sim s '
+          f'({100 * idle:.0f} % of its loop time waiting: for the physics process, or for a core)')
     print(f'{"node":18s} {"CPU s":>7s} {"% of this process":>18s} {"ms per sim s":>13s}')
     accounted = 0.0
     nodes = {}
@@ -165,7 +181,9 @@ def main() -> int:
             'loop_real_time_factor': summary['real_time_factor'],
             'startup_seconds': summary['startup_seconds'], 'fell': summary['fell'],
             'cpu_seconds': {'this_process': cpu, 'physics_process': physics,
-                            'total_per_sim_second': (cpu + physics) / sim},
+                            'total_per_sim_second': (cpu + physics) / sim,
+                            'this_process_in_loop': loop_cpu[0]},
+            'this_process_loop_wait_fraction': idle,
             'nodes': nodes,
             'runtime': {'publish_seconds': pub, 'deliver_seconds': dlv, 'other_seconds': rest},
             'machine_speed': {'before_seconds': speed_before, 'after_seconds': speed_after},
