@@ -211,41 +211,54 @@ def test_failing_qp_gives_fallback_then_stopped_without_exception():
     assert planner.stopped
 
 
-def test_failing_qp_mid_walk_uses_the_shifted_previous_plan(monkeypatch):
-    log_ok = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)))
-    assert np.all(log_ok.status == 0)
+class OsqpFailingOn:
+    """OSQP, but every solve fails on the ticks `failing(tick)` picks; the tick is the one the
+    planner's step is at (`_count_ticks`), shared by the nominal and recovery copies."""
 
-    ticks = {'failing': set(range(119, 122))}   # shared by the nominal and recovery copies
+    def __init__(self, ticks, failing):
+        from ismpc_core.solvers import OsqpSolver
+        self.inner = OsqpSolver()
+        self.ticks, self.failing = ticks, failing
 
-    class FailAfter:
-        """OSQP, but every solve fails while the shared tick counter is in 'failing'."""
+    def __deepcopy__(self, memo):
+        return OsqpFailingOn(self.ticks, self.failing)
 
-        def __init__(self):
-            from ismpc_core.solvers import OsqpSolver
-            self.inner = OsqpSolver()
+    def setup(self, *a, **kw):
+        self.inner.setup(*a, **kw)
 
-        def __deepcopy__(self, memo):
-            return FailAfter()
+    def update(self, *a, **kw):
+        self.inner.update(*a, **kw)
 
-        def setup(self, *a, **kw):
-            self.inner.setup(*a, **kw)
+    def solve(self):
+        res = self.inner.solve()
+        if self.failing(self.ticks['now']):
+            return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
+        return res
 
-        def update(self, *a, **kw):
-            self.inner.update(*a, **kw)
 
-        def solve(self):
-            res = self.inner.solve()
-            if ticks['now'] in ticks['failing']:
-                return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
-            return res
-
+def _count_ticks(monkeypatch, outputs=None) -> dict:
+    """{'now': the tick GaitPlanner.step is at} (0.01 s ticks), kept by wrapping step; with
+    `outputs`, each step's output is appended to it."""
+    ticks = {'now': 0}
     step = GaitPlanner.step
 
     def counting_step(self, observation, time):
         ticks['now'] = int(round(time / 0.01))
-        return step(self, observation, time)
+        out = step(self, observation, time)
+        if outputs is not None:
+            outputs.append(out)
+        return out
     monkeypatch.setattr(GaitPlanner, 'step', counting_step)
-    log = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), solver=FailAfter())
+    return ticks
+
+
+def test_failing_qp_mid_walk_uses_the_shifted_previous_plan(monkeypatch):
+    log_ok = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)))
+    assert np.all(log_ok.status == 0)
+
+    ticks = _count_ticks(monkeypatch)
+    log = run_lip_walk(scenario(2.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)),
+                       solver=OsqpFailingOn(ticks, lambda tick: 119 <= tick < 122))
     assert list(log.status[119:122]) == [int(PlannerStatus.FALLBACK)] * 3
     assert np.all(log.status[122:] == 0)
     assert np.max(log.zmp_violation) < TOL   # the shifted plan keeps the ZMP in the support
@@ -257,42 +270,11 @@ def test_qp_failing_for_good_mid_walk_stops_on_both_feet_with_the_fallback_law(m
     must go on from a stand where they are. It went on from the last step instead, with a
     touchdown in the past, and every tick from then on raised inside the planner ('outside
     the sparsity pattern'), which left the capture-point fallback for the emergency output."""
-    ticks = {'now': 0}
-
-    class FailFrom:
-        """OSQP, but every solve fails from tick 119 on."""
-
-        def __init__(self):
-            from ismpc_core.solvers import OsqpSolver
-            self.inner = OsqpSolver()
-
-        def __deepcopy__(self, memo):
-            return FailFrom()
-
-        def setup(self, *a, **kw):
-            self.inner.setup(*a, **kw)
-
-        def update(self, *a, **kw):
-            self.inner.update(*a, **kw)
-
-        def solve(self):
-            res = self.inner.solve()
-            if ticks['now'] >= 119:
-                return SolverResult(None, SolveStatus.FAILED, 0, 0.0, float('nan'), 'forced')
-            return res
-
     outputs = []
-    step = GaitPlanner.step
-
-    def recording_step(self, observation, time):
-        ticks['now'] = int(round(time / 0.01))
-        out = step(self, observation, time)
-        outputs.append(out)
-        return out
-    monkeypatch.setattr(GaitPlanner, 'step', recording_step)
+    ticks = _count_ticks(monkeypatch, outputs)
     config = GaitPlannerConfig(max_fallbacks=5)
     log = run_lip_walk(scenario(3.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, 0)), config=config,
-                       solver=FailFrom())
+                       solver=OsqpFailingOn(ticks, lambda tick: tick >= 119))
     assert np.all(log.status[:119] == int(PlannerStatus.OK))
     assert list(log.status[119:124]) == [int(PlannerStatus.FALLBACK)] * 5
     assert np.all(log.status[124:] == int(PlannerStatus.STOPPED))
