@@ -230,12 +230,12 @@ _CYCLE_TYPES = ('nao_lola_sensor_msgs/msg/JointPositions',
 @dataclass(frozen=True)
 class CycleMessages:
     """The CDR bytes of a cycle's messages, (relative topic, bytes) in publication order:
-    the six sensors, imu, the ground truth (odom, com, cop while in contact, feet) and
-    joint_states last. The bridge's `PipelinedSim` runs it as its encoder in the physics
-    process (`messages_in_physics_process`), so that the node's own process only publishes the
-    bytes (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode` keeps it), or the
-    node runs it itself. The messages are those of the pure functions above, serialised as the
-    runtime would.
+    the six sensors, imu, the ground truth (odom, com, cop while in contact, feet; only with
+    `ground_truth`) and joint_states last. The bridge's `PipelinedSim` runs it as its encoder
+    in the physics process (`messages_in_physics_process`), so that the node's own process only
+    publishes the bytes (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode`
+    keeps it), or the node runs it itself. The messages are those of the pure functions above,
+    serialised as the runtime would.
     """
 
     frame_id: str
@@ -243,6 +243,7 @@ class CycleMessages:
     imu_frame_id: str
     imu_covariances: tuple
     backend: str  # the node process's message backend (`msgs.inherit_backend`)
+    ground_truth: bool = True  # make sim/ground_truth/* too (`publish_ground_truth`)
 
     def prepare(self) -> None:
         """Take the backend and compile the writers (the physics process does it at start)."""
@@ -261,6 +262,16 @@ class CycleMessages:
                for topic, msg in lola_sensor_msgs(sensors).items()]
         out.append(('imu', bytes(cdr('sensor_msgs/msg/Imu')(
             imu_msg(t_ns, self.imu_frame_id, sensors, self.imu_covariances)))))
+        if self.ground_truth:
+            out += self._ground_truth(truth, t_ns)
+        out.append(('joint_states', bytes(cdr('sensor_msgs/msg/JointState')(
+            joint_state_msg(t_ns, sensors)))))
+        return out
+
+    def _ground_truth(self, truth, t_ns: int) -> list[tuple[str, bytes]]:
+        """sim/ground_truth/* of the cycle: odom, com, cop (while in contact), feet."""
+        cdr = msgs.serializer
+        out = []
         t = t_ns * 1e-9
         out.append((GROUND_TRUTH + 'odom', bytes(cdr('nav_msgs/msg/Odometry')(odometry_msg(
             t_ns, self.frame_id, self.base_frame_id, truth.torso_position,
@@ -274,8 +285,6 @@ class CycleMessages:
                 conversions.point_stamped_msg(t, self.frame_id, truth.cop)))))
         out.append((GROUND_TRUTH + 'feet', bytes(cdr('geometry_msgs/msg/PoseArray')(
             feet_msg(t_ns, self.frame_id, truth)))))
-        out.append(('joint_states', bytes(cdr('sensor_msgs/msg/JointState')(
-            joint_state_msg(t_ns, sensors)))))
         return out
 
 
@@ -314,7 +323,8 @@ class NaoSimBridgeNode:
                                                 self.config.gyroscope_noise,
                                                 self.config.accelerometer_noise)
         encoder = CycleMessages(p.frame_id, p.base_frame_id, p.imu_frame_id,
-                                self._imu_covariances, msgs.backend())
+                                self._imu_covariances, msgs.backend(),
+                                p.publish_ground_truth)
         in_child = p.physics_process and p.messages_in_physics_process
         self._encoder = None if in_child else encoder  # None: the physics process encodes
         self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
@@ -489,11 +499,9 @@ class NaoSimBridgeNode:
         """Publish the cycle's messages, the bytes `CycleMessages` made of its sample."""
         encoded = (self.sim.encoded if self._encoder is None
                    else self._encoder(sample, self._time_offset_ns))
-        ground_truth = self.params.publish_ground_truth
         publishers = self._publishers
         for topic, data in encoded:
-            if ground_truth or not topic.startswith(GROUND_TRUTH):
-                publishers[topic].publish(data)
+            publishers[topic].publish(data)
 
 
 def main(args=None) -> int:

@@ -130,6 +130,23 @@ def test_publishes_every_contract_topic_once_per_lola_cycle(graph):
     assert (cop.x, cop.y) == pytest.approx((com.position.x, com.position.y), abs=5e-3)
 
 
+@pytest.mark.parametrize('in_child', [False, True])
+def test_publish_ground_truth_false_publishes_everything_else(in_child):
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'publish_ground_truth': False, 'messages_in_physics_process': in_child}))
+    probe = runtime.create_node('probe')
+    try:
+        received = {topic: _collect(probe, topic, type_name) for topic, type_name in
+                    CONTRACT.items()}
+        runtime.run(until=0.12)
+    finally:
+        runtime.close()
+        bridge.close()
+    for topic, messages in received.items():
+        assert len(messages) == (0 if topic.startswith('/sim/ground_truth/') else 10), topic
+
+
 def test_fsr_field_names_are_the_message_field_order():
     # lola_sensor_msgs builds sensors/fsr positionally from the cells in FSR_FIELD_NAMES order
     cls = msgs.get('nao_lola_sensor_msgs/msg/FSR')
@@ -364,6 +381,12 @@ def test_the_cycle_bytes_are_the_pure_conversions_serialised():
                      ('joint_states', bridge.joint_state_msg(t_ns, sensors))]
         assert encode(sample, offset) == [
             (topic, bytes(msgs.serialize(msg))) for topic, msg in expected]
+        # without the ground truth: the same messages less sim/ground_truth/*
+        without = bridge.CycleMessages('odom', 'base_link', 'imu_frame', covariances,
+                                       msgs.backend(), ground_truth=False)
+        assert without(sample, offset) == [
+            (topic, bytes(msgs.serialize(msg))) for topic, msg in expected
+            if not topic.startswith('sim/ground_truth/')]
 
 
 def test_the_physics_process_changes_nothing_but_the_speed():
