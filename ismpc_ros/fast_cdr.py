@@ -506,6 +506,7 @@ class Codecs:
         self._store = store
         self._writers: dict[str, object] = {}
         self._readers: dict[str, object] = {}
+        self._packers: dict[tuple, struct.Struct] = {}
         self._max_sequence = int(getattr(store, 'max_sequence_length', 2**32 - 1))
 
     def writer(self, name: str):
@@ -528,6 +529,34 @@ class Codecs:
         if read is None:
             read = self._readers[name] = self._compile(self._make_reader, name)
         return read or None
+
+    def packer(self, name: str, lengths: tuple = ()) -> struct.Struct:
+        """The `struct.Struct` that packs a `name` message's CDR from its flat field values,
+        for code that has the values at hand and no message object (a node's hot publisher).
+
+        `lengths` are those the writer keys its layout by, in field order, depth first: a
+        string's length in bytes (UTF-8, without the NUL), a sequence's element count, each
+        element's own lengths after that count. The pack's arguments are `CDR_LE_HEADER`,
+        then every leaf in field order: a primitive's value; a string as its length + 1 and
+        its encoded bytes; a primitive array or sequence as (the count, for a sequence) its
+        bytes; a sequence of messages as its count, then the elements' leaves. This is the
+        layout `writer` packs with (the same `_writer_format`), so the bytes are rosbags'.
+
+        Raises:
+            FastPathError: the host is big-endian, or `name` is not a type of the store.
+            StopIteration: `lengths` is shorter than the layout needs.
+        """
+        key = (name, lengths)
+        layout = self._packers.get(key)
+        if layout is None:
+            if not _SUPPORTED or name not in self._store.fielddefs:
+                raise FastPathError(f'no packer for {name} on this host / typestore')
+            out = _Format(0)
+            _writer_format(_tree(self._store, name), iter(lengths), out)
+            if len(self._packers) >= _CACHE_LIMIT:
+                self._packers.clear()
+            layout = self._packers[key] = struct.Struct('<4s' + out.text())
+        return layout
 
     def _make_reader(self, tree: tuple):
         builders = {}

@@ -122,6 +122,51 @@ def test_default_and_converted_messages(store, codecs):
         _check(store, codecs, message.__msgtype__, message)
 
 
+def _flat(store, name, message, values, lengths):
+    """The leaves of `message` as `Codecs.packer` takes them, and its layout's lengths."""
+    for field, (kind, detail) in store.fielddefs[name][1]:
+        value = getattr(message, field)
+        if kind == BASE and detail[0] == 'string':
+            encoded = value.encode()
+            lengths.append(len(encoded))
+            values += [len(encoded) + 1, encoded]
+        elif kind == BASE:
+            values.append(value)
+        elif kind == NAME:
+            _flat(store, detail, value, values, lengths)
+        else:
+            sub, _ = detail
+            if kind == SEQUENCE:
+                lengths.append(len(value))
+                values.append(len(value))
+            if sub[0] == BASE and sub[1][0] != 'string':
+                values.append(value.view(np.uint8).tobytes())
+                continue
+            for element in value:
+                if sub[0] == NAME:
+                    _flat(store, sub[1], element, values, lengths)
+                else:  # strings
+                    encoded = element.encode()
+                    lengths.append(len(encoded))
+                    values += [len(encoded) + 1, encoded]
+
+
+def test_packer_packs_flat_values_like_the_writer(store, codecs):
+    rng = np.random.default_rng(5)
+    for name in sorted(store.fielddefs):
+        for index in range(4):
+            message = random_message(rng, store, name, max_length=index)
+            values, lengths = [fast_cdr.CDR_LE_HEADER], []
+            _flat(store, name, message, values, lengths)
+            packed = codecs.packer(name, tuple(lengths)).pack(*values)
+            assert packed == bytes(store.serialize_cdr(message, name)), name
+    assert codecs.packer('ismpc/msg/CoMState', (4,)) is codecs.packer('ismpc/msg/CoMState', (4,))
+    with pytest.raises(fast_cdr.FastPathError):
+        codecs.packer('ismpc/msg/NoSuchType')
+    with pytest.raises(StopIteration):
+        codecs.packer('ismpc/msg/CoMState')  # the frame id's length is missing
+
+
 def test_many_lengths_overflow_the_struct_cache(store, codecs):
     status = msgs.get('ismpc/msg/MpcStatus')
     for length in range(fast_cdr._CACHE_LIMIT + 20):
