@@ -18,7 +18,7 @@ from ismpc_core.types import (
     Side,
     VelocityReference,
 )
-from ismpc_ros import msgs
+from ismpc_ros import fast_cdr, msgs
 
 _NS = 1_000_000_000
 TIME_NEVER = (2 ** 31 - 1, _NS - 1)  # (sec, nanosec) standing for +inf
@@ -365,3 +365,132 @@ def push_msg(t: float, force, duration: float, link: str = '', frame_id: str = '
     msg.force.x, msg.force.y, msg.force.z = _xyz(force)
     msg.duration = float(duration)
     return msg
+
+
+# --- outputs as CDR bytes, without message objects --------------------------------------------
+# A planner tick publishes six messages, two of them paths of a pose per kept sample: building
+# them as message objects and serialising those cost about a third of the gait planner node's
+# CPU in the robot's loop. The functions below give the same bytes as
+# `msgs.serialize(<the object function above>(...))` (tested for each), packed in one
+# `struct` call from the values (`fast_cdr.Codecs.packer`: the writer's own layout, so the
+# bytes are rosbags'). They take the same arguments and raise what those functions raise (a
+# NaN time: StateError); publishers publish the bytes as rclpy's `publish` takes them.
+
+def _packer(name: str, lengths: tuple):
+    return msgs.codecs().packer(name, lengths)
+
+
+def _frame(frame_id: str) -> tuple[int, bytes]:
+    encoded = str(frame_id).encode()
+    return len(encoded), encoded
+
+
+def com_state_cdr(t: float, frame_id: str, position, velocity,
+                  acceleration=(0.0, 0.0, 0.0)) -> bytes:
+    """The CDR of `com_state_msg(t, frame_id, position, velocity, acceleration)`."""
+    sec, nanosec = _sec_nanosec(float(t))
+    length, frame = _frame(frame_id)
+    return _packer('ismpc/msg/CoMState', (length,)).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *_xyz(position),
+        *_xyz(velocity), *_xyz(acceleration))
+
+
+def com_ref_cdr(output: PlannerOutput, frame_id: str) -> bytes:
+    """The CDR of `com_ref_msg(output, frame_id)`."""
+    return com_state_cdr(output.time, frame_id, output.com_position, output.com_velocity,
+                         output.com_acceleration)
+
+
+def point_stamped_cdr(t: float, frame_id: str, point) -> bytes:
+    """The CDR of `point_stamped_msg(t, frame_id, point)`."""
+    sec, nanosec = _sec_nanosec(float(t))
+    length, frame = _frame(frame_id)
+    return _packer('geometry_msgs/msg/PointStamped', (length,)).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *_xyz(point))
+
+
+def zmp_ref_cdr(output: PlannerOutput, frame_id: str) -> bytes:
+    """The CDR of `zmp_ref_msg(output, frame_id)`."""
+    return point_stamped_cdr(output.time, frame_id, output.zmp)
+
+
+def footstep_plan_cdr(output: PlannerOutput, frame_id: str) -> bytes:
+    """The CDR of `footstep_plan_msg(output, frame_id)`: per step its side, the pose (z = 0
+    unless given, the yaw's quaternion as `yaw_to_quaternion`), touchdown and liftoff as
+    `time_to_msg`."""
+    sec, nanosec = _sec_nanosec(float(output.time))
+    length, frame = _frame(frame_id)
+    steps = output.footsteps
+    values = [fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, int(output.phase),
+              len(steps)]
+    for step in steps:
+        yaw = float(step.yaw)
+        values += (int(step.side), *_xyz(step.position), 0.0, 0.0, math.sin(yaw / 2.0),
+                   math.cos(yaw / 2.0), *_sec_nanosec(float(step.touchdown)),
+                   *_sec_nanosec(float(step.liftoff)))
+    return _packer('ismpc/msg/FootstepPlan', (length, len(steps))).pack(*values)
+
+
+_PATH_LENGTHS: dict[tuple[int, int], tuple] = {}  # (frame length, poses) -> packer lengths
+
+
+def _path_cdr(t: float, frame: tuple[int, bytes], stamps: list, points, z: float) -> bytes:
+    """The CDR of a nav_msgs/Path: each pose's stamp (sec, nanosec) of `stamps`, (x, y) of
+    `points` (a list of pairs) at height z, the identity orientation."""
+    sec, nanosec = _sec_nanosec(float(t))
+    length, encoded = frame
+    count = len(stamps)
+    lengths = _PATH_LENGTHS.get((length, count))
+    if lengths is None:
+        if len(_PATH_LENGTHS) >= 64:
+            _PATH_LENGTHS.clear()
+        lengths = _PATH_LENGTHS[(length, count)] = (length, count) + (length,) * count
+    values = [fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, encoded, count]
+    for (pose_sec, pose_nanosec), (x, y) in zip(stamps, points):
+        values += (pose_sec, pose_nanosec, length + 1, encoded, x, y, z, 0.0, 0.0, 0.0, 1.0)
+    return _packer('nav_msgs/msg/Path', lengths).pack(*values)
+
+
+def _path_stamps(times, indexes) -> list[tuple[int, int]]:
+    """(sec, nanosec) of the kept samples' times, as `_path` stamps them (clipped at 0)."""
+    stamps = np.maximum(0, np.round(np.asarray(times, dtype=float)[indexes] * _NS)
+                        ).astype(np.int64)
+    return [divmod(stamp, _NS) for stamp in stamps.tolist()]
+
+
+def path_cdr(t: float, frame_id: str, times, points, z: float = 0.0, stride: int = 1) -> bytes:
+    """The CDR of `path_msg(t, frame_id, times, points, z, stride)`."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    indexes = _kept_samples(points.shape[0], max(1, int(stride)))
+    return _path_cdr(t, _frame(frame_id), _path_stamps(times, indexes),
+                     points[indexes].tolist(), float(z))
+
+
+def prediction_cdr(output: PlannerOutput, frame_id: str, stride: int = 1) -> tuple[bytes, bytes]:
+    """The CDR of (`com_prediction_msg`, `zmp_prediction_msg`) of a planner tick (as
+    `prediction_msgs`: the poses' stamps computed once when the two have the same shape)."""
+    frame = _frame(frame_id)
+    stride = max(1, int(stride))
+    com = np.asarray(output.com_prediction, dtype=float).reshape(-1, 2)
+    zmp = np.asarray(output.zmp_prediction, dtype=float).reshape(-1, 2)
+    indexes = _kept_samples(com.shape[0], stride)
+    stamps = _path_stamps(output.prediction_times, indexes)
+    com_cdr = _path_cdr(output.time, frame, stamps, com[indexes].tolist(),
+                        _com_height(output))
+    if np.shape(output.zmp_prediction) != np.shape(output.com_prediction):
+        indexes = _kept_samples(zmp.shape[0], stride)
+        stamps = _path_stamps(output.prediction_times, indexes)
+    return com_cdr, _path_cdr(output.time, frame, stamps, zmp[indexes].tolist(), 0.0)
+
+
+def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None = None) -> bytes:
+    """The CDR of `mpc_status_msg(output, frame_id, tick_time)`."""
+    sec, nanosec = _sec_nanosec(float(output.time))
+    length, frame = _frame(frame_id)
+    message = str(output.message).encode()
+    return _packer('ismpc/msg/MpcStatus', (length, len(message))).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
+        int(PlannerStatus(output.status)), _safe_float(output.solve_time),
+        _safe_float(output.tick_time if tick_time is None else tick_time),
+        int(output.iterations), _safe_float(output.cost),
+        _safe_float(output.stability_residual), len(message) + 1, message)

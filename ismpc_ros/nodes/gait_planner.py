@@ -130,6 +130,10 @@ class GaitPlannerNode:
         if getattr(self.config, 'heading_feedback_gain', 0.0) > 0.0:
             node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
                                      QOS_DEPTH)
+        # publish the plan's CDR bytes, built without message objects (`conversions.*_cdr`),
+        # where the messages are the runtime's (the standalone runtime, rclpy's 'cdr'
+        # transport); on rclpy's own classes (the 'rosidl' transport), message objects
+        self._cdr = msgs.backend() == 'rosbags'
         self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
 
     def _apply(self, params: GaitPlannerNodeParameters) -> None:
@@ -261,16 +265,24 @@ class GaitPlannerNode:
         output = self.planner.step(observation, now)
         self.last_output = output
         stride = self.params.prediction_stride
-        self._pub_com_ref.publish(conversions.com_ref_msg(output, frame))
-        self._pub_zmp_ref.publish(conversions.zmp_ref_msg(output, frame))
-        self._pub_footsteps.publish(conversions.footstep_plan_msg(output, frame))
-        com_prediction, zmp_prediction = conversions.prediction_msgs(output, frame, stride)
+        # the CDR bytes straight from the output where the messages are the runtime's (rclpy's
+        # publish takes bytes too); message objects on rclpy's own classes
+        cdr = self._cdr
+        self._pub_com_ref.publish(conversions.com_ref_cdr(output, frame) if cdr else
+                                  conversions.com_ref_msg(output, frame))
+        self._pub_zmp_ref.publish(conversions.zmp_ref_cdr(output, frame) if cdr else
+                                  conversions.zmp_ref_msg(output, frame))
+        self._pub_footsteps.publish(conversions.footstep_plan_cdr(output, frame) if cdr else
+                                    conversions.footstep_plan_msg(output, frame))
+        com_prediction, zmp_prediction = (conversions.prediction_cdr if cdr else
+                                          conversions.prediction_msgs)(output, frame, stride)
         self._pub_com_prediction.publish(com_prediction)
         self._pub_zmp_prediction.publish(zmp_prediction)
         if output.message and int(output.status) != 0:
             self._warn_throttled(f'planner status {int(output.status)}: {output.message}')
-        self._pub_status.publish(conversions.mpc_status_msg(output, frame,
-                                                            time.perf_counter() - start))
+        self._pub_status.publish((conversions.mpc_status_cdr if cdr else
+                                  conversions.mpc_status_msg)(output, frame,
+                                                              time.perf_counter() - start))
 
 
 def main(args=None) -> int:

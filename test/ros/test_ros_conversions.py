@@ -9,6 +9,7 @@ import pytest
 
 from ismpc_core.errors import StateError
 from ismpc_core.types import (
+    Phase,
     PlannedFootstep,
     PlannerObservation,
     PlannerStatus,
@@ -138,3 +139,85 @@ def test_mpc_status_and_hold():
     assert status.tick_time == 0.003 and status.iterations == 5 and status.cost == 1.5
     hold = conversions.hold_status_msg(3.0, 'odom', 'no state')
     assert hold.status == hold.NO_STATE and hold.message == 'no state'
+
+
+CDR_FRAMES = ['', 'a', 'od', 'odo', 'odom', 'base_', 'sole_l', 'odom_ff', 'x' * 13, 'é', '左足']
+
+
+def _random_output(rng, base):
+    """A planner output with random values, lengths and edge cases (NaN, inf, negative times,
+    no footsteps, no predicted samples, a ZMP prediction shorter than the CoM's)."""
+    def value():
+        return float(rng.choice([rng.normal(), 0.0, -0.0, math.nan, math.inf, -math.inf,
+                                 1e300, 5e-324], p=[0.6] + [0.4 / 7] * 7))
+
+    def when():
+        return float(rng.choice([rng.uniform(0.0, 5.0), 0.0, -1.0, -math.inf, math.inf,
+                                 2.0 ** 31 + 0.5, 1.0000000005]))
+    steps = [PlannedFootstep(Side(int(rng.integers(2))), np.array([value(), value()]),
+                             float(rng.uniform(-4, 4)), when(), when())
+             for _ in range(int(rng.integers(0, 7)))]
+    samples = int(rng.integers(0, 31))
+    times = np.sort(rng.uniform(-0.1, 3.0, samples))
+    com = rng.normal(size=(samples, 2))
+    zmp = rng.normal(size=(samples - int(rng.integers(2)) if samples else 0, 2))
+    return dataclasses.replace(
+        base, time=float(rng.choice([rng.uniform(0, 100), 0.0, 1e-10, 12.345678901])),
+        com_position=np.array([value(), value(), float(rng.uniform(0.2, 0.3))]),
+        com_velocity=np.array([value(), value(), 0.0]),
+        com_acceleration=np.array([value(), value(), value()]),
+        zmp=np.array([value(), value()]), phase=Phase(int(rng.integers(3))), footsteps=steps,
+        prediction_times=times, com_prediction=com, zmp_prediction=zmp,
+        status=PlannerStatus(int(rng.integers(4))), solve_time=value(), tick_time=value(),
+        iterations=int(rng.integers(0, 4000)), cost=value(), stability_residual=value(),
+        message=str(rng.choice(['', 'ok', 'QP failed: é', 'x' * int(rng.integers(20))])))
+
+
+def test_cdr_functions_give_the_bytes_of_the_serialised_messages():
+    rng = np.random.default_rng(3)
+    base = _output()
+
+    def serialized(message):
+        return bytes(msgs.serialize(message))
+    for index in range(300):
+        output = _random_output(rng, base)
+        frame = CDR_FRAMES[index % len(CDR_FRAMES)]
+        stride = int(rng.integers(1, 8))
+        tick = float(rng.uniform(0, 0.01))
+        assert conversions.com_ref_cdr(output, frame) == serialized(
+            conversions.com_ref_msg(output, frame))
+        assert conversions.zmp_ref_cdr(output, frame) == serialized(
+            conversions.zmp_ref_msg(output, frame))
+        assert conversions.footstep_plan_cdr(output, frame) == serialized(
+            conversions.footstep_plan_msg(output, frame))
+        assert conversions.prediction_cdr(output, frame, stride) == tuple(
+            serialized(m) for m in conversions.prediction_msgs(output, frame, stride))
+        assert conversions.path_cdr(output.time, frame, output.prediction_times,
+                                    output.zmp_prediction[:len(output.prediction_times)],
+                                    z=0.1, stride=stride) == serialized(
+            conversions.path_msg(output.time, frame, output.prediction_times,
+                                 output.zmp_prediction[:len(output.prediction_times)], z=0.1,
+                                 stride=stride))
+        assert conversions.mpc_status_cdr(output, frame, tick) == serialized(
+            conversions.mpc_status_msg(output, frame, tick))
+        assert conversions.mpc_status_cdr(output, frame) == serialized(
+            conversions.mpc_status_msg(output, frame))
+        assert conversions.com_state_cdr(output.time, frame, output.com_position[:2],
+                                         output.com_velocity) == serialized(
+            conversions.com_state_msg(output.time, frame, output.com_position[:2],
+                                      output.com_velocity))
+        assert conversions.point_stamped_cdr(output.time, frame, output.com_position) == \
+            serialized(conversions.point_stamped_msg(output.time, frame, output.com_position))
+
+
+def test_cdr_functions_refuse_a_nan_time_like_the_messages():
+    output = dataclasses.replace(_output(), time=math.nan)
+    for function in (conversions.com_ref_cdr, conversions.zmp_ref_cdr,
+                     conversions.footstep_plan_cdr, conversions.prediction_cdr,
+                     conversions.mpc_status_cdr, conversions.com_ref_msg,
+                     conversions.footstep_plan_msg, conversions.prediction_msgs):
+        with pytest.raises(StateError, match='NaN'):
+            function(output, 'odom')
+    step = PlannedFootstep(Side.LEFT, np.zeros(2), 0.0, math.nan, 1.0)
+    with pytest.raises(StateError, match='NaN'):
+        conversions.footstep_plan_cdr(dataclasses.replace(_output(), footsteps=[step]), 'odom')

@@ -226,11 +226,12 @@ def _usable_state(msg, now_ns: int, node) -> bool:
 
 
 def _tap(publisher, check) -> None:
-    """Run `check(msg)` on every message the publisher publishes, as it is published."""
+    """Run `check(msg)` on every message the publisher publishes, as it is published (CDR
+    bytes, as the planner publishes, are checked as the message they carry)."""
     publish = publisher.publish
 
     def checked(msg):
-        check(msg)
+        check(msgs.deserialize(msg, publisher.msg_type) if type(msg) is bytes else msg)
         publish(msg)
     publisher.publish = checked
 
