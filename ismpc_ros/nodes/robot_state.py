@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 
-from ismpc_ros import msgs
+from ismpc_ros import fast_cdr, msgs
 from ismpc_ros.conversions import time_from_msg
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import ParameterError, declare_parameters, parameter
@@ -90,6 +90,34 @@ def transforms_msg(solver: PoseSolver, positions: dict, stamp):
         for parent, child, translation, rotation in solver.poses(positions)])
 
 
+_ENCODED: dict[str, tuple[int, bytes]] = {}  # frame name -> (UTF-8 length, bytes)
+
+
+def transforms_cdr(solver: PoseSolver, positions: dict, stamp) -> bytes:
+    """The CDR of `transforms_msg(solver, positions, stamp)`, packed from the poses without
+    message objects (`fast_cdr.Codecs.packer`): a TFMessage of thirty transforms is about a
+    hundred objects to build, then to serialise, thirty times a second."""
+    sec, nanosec = int(stamp.sec), int(stamp.nanosec)
+    poses = solver.poses(positions)
+    lengths = [len(poses)]
+    values = [fast_cdr.CDR_LE_HEADER, len(poses)]
+    for parent, child, translation, rotation in poses:
+        parent_length, parent_bytes = _ENCODED.get(parent) or _encode(parent)
+        child_length, child_bytes = _ENCODED.get(child) or _encode(child)
+        lengths += (parent_length, child_length)
+        values += (sec, nanosec, parent_length + 1, parent_bytes, child_length + 1, child_bytes,
+                   *translation, *rotation)
+    return msgs.codecs().packer('tf2_msgs/msg/TFMessage', tuple(lengths)).pack(*values)
+
+
+def _encode(name: str) -> tuple[int, bytes]:
+    encoded = str(name).encode()
+    if len(_ENCODED) >= 1024:
+        _ENCODED.clear()
+    _ENCODED[name] = (len(encoded), encoded)
+    return _ENCODED[name]
+
+
 class RobotStateNode:
     """Publishes /robot_description once and the link transforms of the latest joint state."""
 
@@ -114,6 +142,7 @@ class RobotStateNode:
         self._solver = PoseSolver(self.tree)
         self._joint_state = None
         self._sent_stamp = None
+        self._cdr = msgs.backend() == 'rosbags'
         self.published = 0
         self.skipped = 0
         self._pub_tf = node.create_publisher(msgs.get('tf2_msgs/msg/TFMessage'), TF_TOPIC,
@@ -145,7 +174,9 @@ class RobotStateNode:
             return
         try:
             positions = dict(zip(msg.name, (float(v) for v in msg.position)))
-            self._pub_tf.publish(transforms_msg(self._solver, positions, msg.header.stamp))
+            # CDR bytes where the messages are the runtime's, objects on rclpy's own classes
+            self._pub_tf.publish((transforms_cdr if self._cdr else transforms_msg)(
+                self._solver, positions, msg.header.stamp))
         except Exception as exc:  # a malformed message must not stop the node
             self._log.error(f'cannot publish the link transforms: {exc}',
                             throttle_duration_sec=1.0)

@@ -8,7 +8,7 @@ import pytest
 from ismpc_core.types import PlannedFootstep, Side
 from ismpc_ros import conversions, msgs
 from ismpc_ros.markers import DELETEALL, MarkerStyle, WalkView, is_finite_marker, walk_markers
-from ismpc_ros.nodes.robot_state import RobotStateNode
+from ismpc_ros.nodes.robot_state import RobotStateNode, transforms_cdr, transforms_msg
 from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
 from ismpc_ros.parameters import ParameterError
 from ismpc_ros.urdf_tree import (
@@ -98,6 +98,25 @@ def test_the_pose_solver_gives_the_matrices_transforms():
             assert np.allclose(t, matrix[:3, 3], atol=1e-12)
             expected = np.array(matrix_to_quaternion(matrix[:3, :3]))
             assert min(np.linalg.norm(expected - q), np.linalg.norm(expected + q)) < 1e-12
+
+
+def test_the_transforms_cdr_is_the_serialised_message():
+    solver = PoseSolver(UrdfTree.from_text(_urdf_text()).rooted_at('base_link'))
+    rng = np.random.default_rng(4)
+    names = list(LOLA_JOINT_NAMES) + ['RHipYawPitch', 'not_a_joint']
+    for _ in range(40):
+        positions = {name: float(rng.choice([rng.normal(), math.nan, math.inf, 0.0]))
+                     for name in names if rng.random() < 0.9}
+        stamp = conversions.time_msg_ns(int(rng.integers(0, 2**40)))
+        assert transforms_cdr(solver, positions, stamp) == bytes(msgs.serialize(
+            transforms_msg(solver, positions, stamp)))
+    # another tree, other frame names (non-ASCII too): the same
+    text = _urdf_text().replace('"l_sole"', '"l_sole_左"')
+    assert '"l_sole_左"' in text
+    solver = PoseSolver(UrdfTree.from_text(text).rooted_at('torso'))
+    stamp = conversions.time_msg_ns(7)
+    assert transforms_cdr(solver, {}, stamp) == bytes(msgs.serialize(
+        transforms_msg(solver, {}, stamp)))
 
 
 def test_quaternion_of_a_rotation_matrix_round_trips():
