@@ -19,6 +19,7 @@ RViz rejects such a marker with an error and Foxglove draws garbage.
 
 from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -67,14 +68,37 @@ class WalkView:
     first_step_number: int = 0      # number of the plan's first step
 
 
-def _colour(rgb, alpha: float):
+class _Spec(NamedTuple):
+    """One marker's own values as plain floats (every other field is the Marker default):
+    what both the message objects and the CDR bytes are made from."""
+
+    ns: str
+    id: int
+    kind: int
+    rgba: tuple                        # (r, g, b, a)
+    scale: tuple                       # (x, y, z)
+    position: tuple = (0.0, 0.0, 0.0)
+    orientation: tuple = (0.0, 0.0, 0.0, 1.0)
+    points: tuple = ()                 # ((x, y, z), ...)
+    text: str = ''
+
+
+def _spec(ns: str, marker_id: int, kind: int, rgb, alpha: float, scale, position=None,
+          orientation=None, points=(), text: str = '') -> _Spec:
     r, g, b = rgb
-    return msgs.constructor('std_msgs/msg/ColorRGBA')(float(r), float(g), float(b), float(alpha))
+    sx, sy, sz = scale
+    return _Spec(str(ns), int(marker_id), int(kind), (float(r), float(g), float(b), float(alpha)),
+                 (float(sx), float(sy), float(sz)),
+                 (0.0, 0.0, 0.0) if position is None else tuple(map(float, position)),
+                 (0.0, 0.0, 0.0, 1.0) if orientation is None else tuple(map(float, orientation)),
+                 tuple(points), str(text))
 
 
-def _point(x: float, y: float, z: float):
-    # many per array (paths, polygons): positional, in .msg order, unchecked
-    return msgs.constructor('geometry_msgs/msg/Point')(float(x), float(y), float(z))
+def _finite_spec(spec: _Spec) -> bool:
+    """Whether every number of the pose, scale and points is finite (`is_finite_marker`)."""
+    isfinite = math.isfinite
+    return all(map(isfinite, spec.position + spec.orientation + spec.scale)) and \
+        all(isfinite(v) for point in spec.points for v in point)
 
 
 class _MarkerFactory:
@@ -90,23 +114,22 @@ class _MarkerFactory:
         self.header = header
         self._new = msgs.constructor('visualization_msgs/msg/Marker')
         self._new_pose = msgs.constructor('geometry_msgs/msg/Pose')
+        self._new_point = msgs.constructor('geometry_msgs/msg/Point')
         self._new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
         self._new_quaternion = msgs.constructor('geometry_msgs/msg/Quaternion')
+        self._new_colour = msgs.constructor('std_msgs/msg/ColorRGBA')
         self._lifetime = msgs.get('builtin_interfaces/msg/Duration')()
         self._texture = msgs.get('sensor_msgs/msg/CompressedImage')()
         self._mesh_file = msgs.get('visualization_msgs/msg/MeshFile')()
 
-    def marker(self, ns: str, marker_id: int, kind: int, colour, scale=(1.0, 1.0, 1.0),
-               position=None, orientation=None, points=(), text: str = ''):
-        """A marker in `header` (position default the origin, orientation the identity)."""
-        sx, sy, sz = scale
-        pose = self._new_pose(_point(0.0, 0.0, 0.0) if position is None else position,
-                              self._new_quaternion(0.0, 0.0, 0.0, 1.0) if orientation is None
-                              else orientation)
-        scale = self._new_vector(float(sx), float(sy), float(sz))
-        return self._new(self.header, str(ns), int(marker_id), int(kind), ADD, pose, scale,
-                         colour, self._lifetime, False, list(points), [], '', self._texture,
-                         [], str(text), '', self._mesh_file, False)
+    def marker(self, spec: _Spec):
+        """The Marker of `spec`, in `header`."""
+        new_point = self._new_point
+        pose = self._new_pose(new_point(*spec.position), self._new_quaternion(*spec.orientation))
+        return self._new(self.header, spec.ns, spec.id, spec.kind, ADD, pose,
+                         self._new_vector(*spec.scale), self._new_colour(*spec.rgba),
+                         self._lifetime, False, [new_point(*p) for p in spec.points], [], '',
+                         self._texture, [], spec.text, '', self._mesh_file, False)
 
 
 def is_finite_marker(marker) -> bool:
@@ -118,21 +141,20 @@ def is_finite_marker(marker) -> bool:
     return all(map(math.isfinite, values))
 
 
-def _footstep_markers(new: _MarkerFactory, plan, style: MarkerStyle, first_number: int) -> list:
+def _footstep_markers(plan, style: MarkerStyle, first_number: int) -> list[_Spec]:
     result = []
     support = 2 if plan.phase == DOUBLE_STANCE else 1
     for i, step in enumerate(plan.steps):
         rgb = SIDE_COLOURS.get(int(step.side), (0.5, 0.5, 0.5))
-        position = step.pose.position
-        result.append(new.marker(
-            'footsteps', i, CUBE, _colour(rgb, 0.9 if i < support else 0.35),
+        position, q = step.pose.position, step.pose.orientation
+        result.append(_spec(
+            'footsteps', i, CUBE, rgb, 0.9 if i < support else 0.35,
             (style.sole_length, style.sole_width, SOLE_THICKNESS),
-            position=_point(position.x, position.y, SOLE_THICKNESS / 2),
-            orientation=step.pose.orientation))
-        result.append(new.marker(
-            'footstep_numbers', i, TEXT_VIEW_FACING, _colour((1.0, 1.0, 1.0), 1.0),
-            (0.0, 0.0, 0.04), position=_point(position.x, position.y, 0.03),
-            text=str(first_number + i)))
+            position=(position.x, position.y, SOLE_THICKNESS / 2),
+            orientation=(q.x, q.y, q.z, q.w)))
+        result.append(_spec(
+            'footstep_numbers', i, TEXT_VIEW_FACING, (1.0, 1.0, 1.0), 1.0, (0.0, 0.0, 0.04),
+            position=(position.x, position.y, 0.03), text=str(first_number + i)))
     feet = [step for step in plan.steps[:support]
             if math.isfinite(step.pose.position.x) and math.isfinite(step.pose.position.y)]
     if feet:
@@ -140,23 +162,22 @@ def _footstep_markers(new: _MarkerFactory, plan, style: MarkerStyle, first_numbe
             (s.pose.position.x, s.pose.position.y), quaternion_to_yaw(s.pose.orientation),
             (style.sole_length / 2, style.sole_width / 2)) for s in feet])
         hull = convex_hull(corners)
-        result.append(new.marker(
-            'support_polygon', 0, LINE_STRIP, _colour((0.2, 0.8, 0.2), 1.0),
-            (style.line_width, 0.0, 0.0),
-            points=[_point(x, y, 0.002) for x, y in np.vstack([hull, hull[:1]])]))
+        result.append(_spec(
+            'support_polygon', 0, LINE_STRIP, (0.2, 0.8, 0.2), 1.0, (style.line_width, 0.0, 0.0),
+            points=[(x, y, 0.002) for x, y in np.vstack([hull, hull[:1]]).tolist()]))
     return result
 
 
-def _path_marker(new: _MarkerFactory, ns: str, path, rgb, style: MarkerStyle):
-    return new.marker(ns, 0, LINE_STRIP, _colour(rgb, 1.0), (style.line_width, 0.0, 0.0),
-                      points=[_point(p.pose.position.x, p.pose.position.y, p.pose.position.z)
-                              for p in path.poses])
+def _path_marker(ns: str, path, rgb, style: MarkerStyle) -> _Spec:
+    return _spec(ns, 0, LINE_STRIP, rgb, 1.0, (style.line_width, 0.0, 0.0),
+                 points=[(float(p.pose.position.x), float(p.pose.position.y),
+                          float(p.pose.position.z)) for p in path.poses])
 
 
-def _sphere(new: _MarkerFactory, ns: str, position, rgb, style: MarkerStyle):
+def _sphere(ns: str, position, rgb, style: MarkerStyle) -> _Spec:
     d = style.sphere_diameter
-    return new.marker(ns, 0, SPHERE, _colour(rgb, 1.0), (d, d, d),
-                      position=_point(position.x, position.y, position.z))
+    return _spec(ns, 0, SPHERE, rgb, 1.0, (d, d, d),
+                 position=(position.x, position.y, position.z))
 
 
 def push_active(push, now: float, minimum_display: float = 0.0) -> bool:
@@ -164,6 +185,35 @@ def push_active(push, now: float, minimum_display: float = 0.0) -> bool:
     least `minimum_display` [s], so that a short push is seen at 10-20 Hz)."""
     start = time_from_msg(push.header.stamp)
     return start - 1e-9 <= now < start + max(float(push.duration), minimum_display)
+
+
+def _specs(view: WalkView, now: float, style: MarkerStyle, minimum_push_display: float
+           ) -> list[_Spec]:
+    """Every marker of the walk at `now`, finite or not, in the array's order."""
+    specs = []
+    if view.footsteps is not None:
+        specs += _footstep_markers(view.footsteps, style, view.first_step_number)
+    if view.zmp_prediction is not None:
+        specs.append(_path_marker('zmp_prediction', view.zmp_prediction, (0.17, 0.63, 0.17),
+                                  style))
+    if view.com_prediction is not None:
+        specs.append(_path_marker('com_prediction', view.com_prediction, (0.1, 0.1, 0.1),
+                                  style))
+    if view.zmp_ref is not None:
+        specs.append(_sphere('zmp_ref', view.zmp_ref.point, (0.17, 0.63, 0.17), style))
+    if view.com_ref is not None:
+        specs.append(_sphere('com_ref', view.com_ref.position, (0.1, 0.1, 0.1), style))
+    if view.com_state is not None:
+        target = view.com_state.position
+        for i, push in enumerate(p for p in view.pushes
+                                 if push_active(p, now, minimum_push_display)):
+            force = np.array([push.force.x, push.force.y, push.force.z]) * style.push_scale
+            specs.append(_spec(
+                'push', i, ARROW, (0.8, 0.0, 0.8), 1.0, (0.012, 0.025, 0.03),
+                points=[(float(target.x - force[0]), float(target.y - force[1]),
+                         float(target.z - force[2])),
+                        (float(target.x), float(target.y), float(target.z))]))
+    return specs
 
 
 def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle = MarkerStyle(),
@@ -182,30 +232,57 @@ def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle =
     clear = msgs.get('visualization_msgs/msg/Marker')()
     clear.header = new.header
     clear.action = DELETEALL
-    candidates = []
-    if view.footsteps is not None:
-        candidates += _footstep_markers(new, view.footsteps, style, view.first_step_number)
-    if view.zmp_prediction is not None:
-        candidates.append(_path_marker(new, 'zmp_prediction', view.zmp_prediction,
-                                       (0.17, 0.63, 0.17), style))
-    if view.com_prediction is not None:
-        candidates.append(_path_marker(new, 'com_prediction', view.com_prediction,
-                                       (0.1, 0.1, 0.1), style))
-    if view.zmp_ref is not None:
-        candidates.append(_sphere(new, 'zmp_ref', view.zmp_ref.point, (0.17, 0.63, 0.17),
-                                  style))
-    if view.com_ref is not None:
-        candidates.append(_sphere(new, 'com_ref', view.com_ref.position, (0.1, 0.1, 0.1),
-                                  style))
-    if view.com_state is not None:
-        target = view.com_state.position
-        for i, push in enumerate(p for p in view.pushes
-                                 if push_active(p, now, minimum_push_display)):
-            force = np.array([push.force.x, push.force.y, push.force.z]) * style.push_scale
-            candidates.append(new.marker(
-                'push', i, ARROW, _colour((0.8, 0.0, 0.8), 1.0), (0.012, 0.025, 0.03),
-                points=[_point(target.x - force[0], target.y - force[1], target.z - force[2]),
-                        _point(target.x, target.y, target.z)]))
-    kept = [m for m in candidates if is_finite_marker(m)]
+    specs = _specs(view, now, style, minimum_push_display)
+    kept = [new.marker(spec) for spec in specs if _finite_spec(spec)]
     array = msgs.constructor('visualization_msgs/msg/MarkerArray')([clear] + kept)
-    return array, len(candidates) - len(kept)
+    return array, len(specs) - len(kept)
+
+
+# The CDR of a MarkerArray, packed from the specs (`fast_cdr.Codecs.packer`): building the
+# markers as message objects and serialising them cost about 0.3 ms a publication. A marker's
+# leaves in .msg order: header, ns, id, type, action, pose, scale, colour, lifetime,
+# frame_locked, points, colors, texture_resource, texture (header, format, data),
+# uv_coordinates, text, mesh_resource, mesh_file (filename, data), mesh_use_embedded_materials.
+def _clear_pose() -> tuple:
+    """The pose and scale leaves of a default Marker (the DELETEALL one)."""
+    m = msgs.get('visualization_msgs/msg/Marker')()
+    p, q, s = m.pose.position, m.pose.orientation, m.scale
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, s.x, s.y, s.z,
+            m.color.r, m.color.g, m.color.b, m.color.a)
+
+
+def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
+                     style: MarkerStyle = MarkerStyle(), minimum_push_display: float = 0.0
+                     ) -> tuple[bytes, int]:
+    """The CDR of `walk_markers(...)`'s array, and the dropped markers' count (the same)."""
+    from ismpc_ros import fast_cdr
+    from ismpc_ros.conversions import _sec_nanosec
+    sec, nanosec = _sec_nanosec(float(now))
+    frame = str(frame_id).encode()
+    length = len(frame)
+    specs = _specs(view, now, style, minimum_push_display)
+    kept = [spec for spec in specs if _finite_spec(spec)]
+    header = (sec, nanosec, length + 1, frame)
+    # lengths: per marker its frame, ns, points, colors, texture_resource, texture's frame,
+    # format and data, uv_coordinates, text, mesh_resource, mesh_file's filename and data
+    lengths = [len(kept) + 1, length, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    values = [fast_cdr.CDR_LE_HEADER, len(kept) + 1, *header, 1, b'', 0, 0, DELETEALL,
+              *_CLEAR[:10], *_CLEAR[10:], 0, 0, False, 0, 0, 1, b'', *_DEFAULT_TEXTURE, 0, 1,
+              b'', 1, b'', *_DEFAULT_MESH, False]
+    for spec in kept:
+        ns, text = spec.ns.encode(), spec.text.encode()
+        lengths += (length, len(ns), len(spec.points), 0, 0, 0, 0, 0, 0, len(text), 0, 0, 0)
+        values += (*header, len(ns) + 1, ns, spec.id, spec.kind, ADD, *spec.position,
+                   *spec.orientation, *spec.scale, *spec.rgba, 0, 0, False, len(spec.points))
+        for point in spec.points:
+            values += point
+        values += (0, 1, b'', *_DEFAULT_TEXTURE, 0, len(text) + 1, text, 1, b'',
+                   *_DEFAULT_MESH, False)
+    packer = msgs.codecs().packer('visualization_msgs/msg/MarkerArray', tuple(lengths))
+    return packer.pack(*values), len(specs) - len(kept)
+
+
+_CLEAR = _clear_pose()
+# a default CompressedImage (header at 0 in frame '', format '', no data) and MeshFile
+_DEFAULT_TEXTURE = (0, 0, 1, b'', 1, b'', 0, b'')
+_DEFAULT_MESH = (1, b'', 0, b'')

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from ismpc_ros import msgs
 from ismpc_ros.analysis import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
-from ismpc_ros.markers import MarkerStyle, WalkView, push_active, walk_markers
+from ismpc_ros.markers import MarkerStyle, WalkView, push_active, walk_markers, walk_markers_cdr
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import declare_parameters, parameter
 
@@ -73,6 +73,7 @@ class WalkVisualizerNode:
         self._style = MarkerStyle(sole_length=p.sole_length, sole_width=p.sole_width,
                                   push_scale=p.push_scale)
         self._first_key = None
+        self._cdr = msgs.backend() == 'rosbags'
         self._unread: dict[str, tuple[type, bytes]] = {}  # view field -> its latest raw message
         self._pub = node.create_publisher(msgs.get('visualization_msgs/msg/MarkerArray'),
                                           'walk/markers', QOS_DEPTH)
@@ -121,8 +122,9 @@ class WalkVisualizerNode:
             self.view.pushes = tuple(m for m in self.view.pushes
                                      if push_active(m, now, p.push_min_display) or
                                      now < _stamp(m))
-            array, dropped = walk_markers(self.view, now, p.frame_id, self._style,
-                                          p.push_min_display)
+            # CDR bytes where the messages are the runtime's, objects on rclpy's own classes
+            array, dropped = (walk_markers_cdr if self._cdr else walk_markers)(
+                self.view, now, p.frame_id, self._style, p.push_min_display)
         except Exception as exc:  # a malformed message must not stop the node
             self._log.error(f'cannot draw the markers: {exc}', throttle_duration_sec=1.0)
             return

@@ -7,7 +7,14 @@ import pytest
 
 from ismpc_core.types import PlannedFootstep, Side
 from ismpc_ros import conversions, msgs
-from ismpc_ros.markers import DELETEALL, MarkerStyle, WalkView, is_finite_marker, walk_markers
+from ismpc_ros.markers import (
+    DELETEALL,
+    MarkerStyle,
+    WalkView,
+    is_finite_marker,
+    walk_markers,
+    walk_markers_cdr,
+)
 from ismpc_ros.nodes.robot_state import RobotStateNode, transforms_cdr, transforms_msg
 from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
 from ismpc_ros.parameters import ParameterError
@@ -256,3 +263,42 @@ def test_the_marker_node_never_publishes_a_non_finite_pose(runtime):
     assert {'footsteps', 'footstep_numbers', 'support_polygon', 'push'} <= drawn
     for array in arrays:
         assert all(is_finite_marker(m) for m in array.markers)
+
+
+def test_the_markers_cdr_is_the_serialised_marker_array():
+    """walk_markers_cdr gives the bytes of walk_markers' array and drops the same markers,
+    for views with NaN and inf anywhere, any phase, pushes acting or not, missing messages,
+    and frames of several lengths."""
+    rng = np.random.default_rng(8)
+    style = MarkerStyle(push_scale=0.02)
+    seen = set()
+    for index in range(120):
+        t = float(rng.uniform(0.0, 5.0))
+        plan, path, com, zmp, push = _nan_inputs(t, rng)
+        clean = rng.random() < 0.5
+        steps = [(int(rng.integers(2)), float(rng.normal()), float(rng.normal()),
+                  float(rng.uniform(-3, 3)), t + 0.3 * j) for j in range(int(rng.integers(0, 6)))]
+        view = WalkView(
+            footsteps=_plan(t, steps, phase=int(rng.integers(3))) if clean else plan,
+            com_prediction=None if rng.random() < 0.2 else conversions.path_msg(
+                t, 'odom', [t, t + 0.1], [[0.0, 0.1], [0.2, 0.3]], 0.26) if clean else path,
+            zmp_prediction=conversions.path_msg(t, 'odom', [], np.zeros((0, 2))) if clean
+            else path,
+            com_ref=(conversions.com_state_msg(t, 'odom', [0.0, 0.1, 0.26], [0, 0, 0]) if clean
+                     else com) if rng.random() < 0.8 else None,
+            zmp_ref=(None if rng.random() < 0.5 else conversions.point_stamped_msg(
+                t, 'odom', [0.1, 0.0, 0.0])) if clean else zmp,
+            com_state=conversions.com_state_msg(t, 'odom', [0.1, 0.0, 0.26], [0, 0, 0]) if clean
+            else com,
+            pushes=(push, conversions.push_msg(t - 1.0, [5.0, 0.0, 0.0], 0.5),
+                    conversions.push_msg(t, [0.0, -8.0, 1.0], 0.2)),
+            first_step_number=int(rng.integers(0, 100)))
+        frame = ['odom', 'map', '', 'world_左'][index % 4]
+        array, dropped = walk_markers(view, t, frame, style, 0.05)
+        data, cdr_dropped = walk_markers_cdr(view, t, frame, style, 0.05)
+        assert data == bytes(msgs.serialize(array)) and cdr_dropped == dropped
+        seen |= {m.ns for m in array.markers} | ({'dropped'} if dropped else set())
+    assert {'footsteps', 'footstep_numbers', 'support_polygon', 'push', 'com_prediction',
+            'zmp_prediction', 'com_ref', 'zmp_ref', 'dropped'} <= seen
+    assert walk_markers_cdr(WalkView(), 1.0, 'odom')[0] == bytes(msgs.serialize(
+        walk_markers(WalkView(), 1.0, 'odom')[0]))  # only the DELETEALL marker
