@@ -36,6 +36,15 @@ def _sec_nanosec(t: float) -> tuple[int, int]:
     return TIME_NEVER if sec > TIME_NEVER[0] else (sec, nanosec)
 
 
+def time_parts(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of `time_to_msg(t)`, for code that packs CDR itself.
+
+    Raises:
+        StateError: NaN.
+    """
+    return _sec_nanosec(float(t))
+
+
 def time_to_msg(t: float):
     """builtin_interfaces/Time of `t` [s]; +inf -> TIME_NEVER, negative (-inf too) -> 0.
 

@@ -24,9 +24,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ismpc_core.geometry import convex_hull, rectangle_corners
-from ismpc_ros import msgs
+from ismpc_ros import fast_cdr, msgs
 from ismpc_ros.analysis import FOOT_LENGTH, FOOT_WIDTH
-from ismpc_ros.conversions import quaternion_to_yaw, time_from_msg
+from ismpc_ros.conversions import header, quaternion_to_yaw, time_from_msg, time_parts
 
 ARROW, CUBE, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 1, 2, 4, 9  # visualization_msgs/Marker
 ADD, DELETEALL = 0, 3
@@ -227,7 +227,6 @@ def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle =
         style: sizes.
         minimum_push_display: [s] see `push_active`.
     """
-    from ismpc_ros.conversions import header
     new = _MarkerFactory(header(now, frame_id))
     clear = msgs.get('visualization_msgs/msg/Marker')()
     clear.header = new.header
@@ -255,24 +254,22 @@ def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
                      style: MarkerStyle = MarkerStyle(), minimum_push_display: float = 0.0
                      ) -> tuple[bytes, int]:
     """The CDR of `walk_markers(...)`'s array, and the dropped markers' count (the same)."""
-    from ismpc_ros import fast_cdr
-    from ismpc_ros.conversions import _sec_nanosec
-    sec, nanosec = _sec_nanosec(float(now))
+    sec, nanosec = time_parts(now)
     frame = str(frame_id).encode()
     length = len(frame)
     specs = _specs(view, now, style, minimum_push_display)
     kept = [spec for spec in specs if _finite_spec(spec)]
-    header = (sec, nanosec, length + 1, frame)
+    leaves = (sec, nanosec, length + 1, frame)  # each marker's header
     # lengths: per marker its frame, ns, points, colors, texture_resource, texture's frame,
     # format and data, uv_coordinates, text, mesh_resource, mesh_file's filename and data
     lengths = [len(kept) + 1, length, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
-    values = [fast_cdr.CDR_LE_HEADER, len(kept) + 1, *header, 1, b'', 0, 0, DELETEALL,
+    values = [fast_cdr.CDR_LE_HEADER, len(kept) + 1, *leaves, 1, b'', 0, 0, DELETEALL,
               *_CLEAR[:10], *_CLEAR[10:], 0, 0, False, 0, 0, 1, b'', *_DEFAULT_TEXTURE, 0, 1,
               b'', 1, b'', *_DEFAULT_MESH, False]
     for spec in kept:
         ns, text = spec.ns.encode(), spec.text.encode()
         lengths += (length, len(ns), len(spec.points), 0, 0, 0, 0, 0, 0, len(text), 0, 0, 0)
-        values += (*header, len(ns) + 1, ns, spec.id, spec.kind, ADD, *spec.position,
+        values += (*leaves, len(ns) + 1, ns, spec.id, spec.kind, ADD, *spec.position,
                    *spec.orientation, *spec.scale, *spec.rgba, 0, 0, False, len(spec.points))
         for point in spec.points:
             values += point
