@@ -242,12 +242,21 @@ def walk_markers(view: WalkView, now: float, frame_id: str, style: MarkerStyle =
 # leaves in .msg order: header, ns, id, type, action, pose, scale, colour, lifetime,
 # frame_locked, points, colors, texture_resource, texture (header, format, data),
 # uv_coordinates, text, mesh_resource, mesh_file (filename, data), mesh_use_embedded_materials.
-def _clear_pose() -> tuple:
-    """The pose and scale leaves of a default Marker (the DELETEALL one)."""
-    m = msgs.get('visualization_msgs/msg/Marker')()
-    p, q, s = m.pose.position, m.pose.orientation, m.scale
-    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, s.x, s.y, s.z,
-            m.color.r, m.color.g, m.color.b, m.color.a)
+_CLEAR: dict[str, tuple] = {}  # message backend -> `_clear_leaves`
+
+
+def _clear_leaves() -> tuple:
+    """The pose, scale and colour leaves of a default Marker (the DELETEALL one) of the
+    message backend in use (rosbags' classes default every number to 0, rosidl's the
+    quaternion's w to 1), kept per backend."""
+    backend = msgs.backend()
+    leaves = _CLEAR.get(backend)
+    if leaves is None:
+        m = msgs.get('visualization_msgs/msg/Marker')()
+        p, q, s = m.pose.position, m.pose.orientation, m.scale
+        leaves = _CLEAR[backend] = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, s.x, s.y, s.z,
+                                    m.color.r, m.color.g, m.color.b, m.color.a)
+    return leaves
 
 
 def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
@@ -264,7 +273,7 @@ def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
     # format and data, uv_coordinates, text, mesh_resource, mesh_file's filename and data
     lengths = [len(kept) + 1, length, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     values = [fast_cdr.CDR_LE_HEADER, len(kept) + 1, *leaves, 1, b'', 0, 0, DELETEALL,
-              *_CLEAR[:10], *_CLEAR[10:], 0, 0, False, 0, 0, 1, b'', *_DEFAULT_TEXTURE, 0, 1,
+              *_clear_leaves(), 0, 0, False, 0, 0, 1, b'', *_DEFAULT_TEXTURE, 0, 1,
               b'', 1, b'', *_DEFAULT_MESH, False]
     for spec in kept:
         ns, text = spec.ns.encode(), spec.text.encode()
@@ -279,7 +288,6 @@ def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
     return packer.pack(*values), len(specs) - len(kept)
 
 
-_CLEAR = _clear_pose()
 # a default CompressedImage (header at 0 in frame '', format '', no data) and MeshFile
 _DEFAULT_TEXTURE = (0, 0, 1, b'', 1, b'', 0, b'')
 _DEFAULT_MESH = (1, b'', 0, b'')
