@@ -49,13 +49,15 @@ process.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
 
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
-from ismpc_ros import conversions, msgs
+from ismpc_ros import conversions, fast_cdr, msgs
 from ismpc_ros.conversions import (
+    _xyz,
     header_ns,
     point_msg,
     quaternion_msg,
@@ -138,7 +140,10 @@ def _float32_array(values) -> np.ndarray:
 
 
 def _floats(values) -> list[float]:
-    return np.asarray(values, dtype=float).ravel().tolist()  # Python floats, as rosidl wants
+    """`values` flattened as Python floats (what rosidl wants)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+        return values.tolist()  # (what the conversion below gives, without it: the usual case)
+    return np.asarray(values, dtype=float).ravel().tolist()
 
 
 def lola_sensor_msgs(sensors) -> dict:
@@ -218,6 +223,142 @@ def feet_msg(t_ns: int, frame_id: str, truth):
                                       (truth.right_sole_position, truth.right_sole_orientation))])
 
 
+# --- the same messages as CDR bytes, packed from the values ------------------------------------
+# Building a cycle's twelve messages (about sixty objects with their nested vectors and headers)
+# and then serialising them was about half of the bridge's CPU in its process (200 us of 400 a
+# cycle in the closed loop; packed: 120 us). The functions below give the bytes of
+# `msgs.serialize(<the function above>(...))` (tested against it), each message in one `struct`
+# pack from the values: the Struct is `fast_cdr.Codecs.packer`'s, the layout that the writer would
+# pack the message object with, so the bytes are rosbags'. The values are converted as the
+# functions above convert them and the primitive arrays checked as the writer checks them, so that
+# what those functions cannot serialise raises here too (`FastPathError` or the same conversion
+# error). They are for the rosbags backend (`CycleMessages` uses them there); under rclpy's classes
+# the messages are rclpy's to serialise.
+_U8 = np.uint8
+_ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
+
+
+@functools.lru_cache(maxsize=64)
+def _packer(name: str, lengths: tuple = ()):
+    """`msgs.codecs().packer(name, lengths)`, kept here: a cycle looks up ten of them."""
+    return msgs.codecs().packer(name, lengths)
+
+
+def _array_cdr(array: np.ndarray, count: int, size: int) -> bytes:
+    """The bytes of a fixed-size primitive array field, with the writer's checks."""
+    data = array.view(_U8).tobytes()
+    if len(array) != count or len(data) != count * size:
+        raise fast_cdr.FastPathError('array length')
+    return data
+
+
+def _stamp_frame(t_ns: int, frame_id: str) -> tuple[int, int, int, bytes]:
+    """(sec, nanosec, length of the frame id, the frame id's bytes) of `header_ns`."""
+    sec, nanosec = divmod(int(t_ns), _NS)
+    frame = str(frame_id).encode()
+    return sec, nanosec, len(frame), frame
+
+
+def _xyzw(values) -> list[float]:
+    """The (x, y, z, w) floats of `quaternion_msg(values)` (exactly four or ValueError)."""
+    x, y, z, w = _floats(values)
+    return [x, y, z, w]
+
+
+def lola_sensor_cdr(sensors) -> list[tuple[str, bytes]]:
+    """The CDR of `lola_sensor_msgs(sensors)`, (topic, bytes) in its order."""
+    header = fast_cdr.CDR_LE_HEADER
+    gx, gy, gz = _floats(sensors.gyroscope)
+    return [('sensors/joint_positions', _packer(
+                'nao_lola_sensor_msgs/msg/JointPositions').pack(header, _array_cdr(
+                    _float32_array(sensors.joint_positions), model.NUM_LOLA_JOINTS, 4))),
+            ('sensors/joint_stiffnesses', _packer(
+                'nao_lola_sensor_msgs/msg/JointStiffnesses').pack(header, _array_cdr(
+                    _float32_array(sensors.joint_stiffnesses), model.NUM_LOLA_JOINTS, 4))),
+            ('sensors/fsr', _packer('nao_lola_sensor_msgs/msg/FSR').pack(
+                header, *_floats(sensors.fsr))),
+            ('sensors/accelerometer', _packer('nao_lola_sensor_msgs/msg/Accelerometer').pack(
+                header, *_floats(sensors.accelerometer))),
+            ('sensors/gyroscope', _packer('nao_lola_sensor_msgs/msg/Gyroscope').pack(
+                header, gx, gy, gz)),
+            ('sensors/angle', _packer('nao_lola_sensor_msgs/msg/Angle').pack(
+                header, float(sensors.angle[0]), float(sensors.angle[1])))]
+
+
+def imu_covariance_cdr(covariances) -> tuple[bytes, bytes, bytes]:
+    """The bytes of the three float64[9] covariance fields of `imu_msg` (`imu_covariances`'
+    value), what `imu_cdr` takes: they are the same every cycle."""
+    return tuple(_array_cdr(np.asarray(c, dtype=float), 9, 8) for c in covariances)
+
+
+def imu_cdr(t_ns: int, frame_id: str, sensors, covariance_cdr) -> bytes:
+    """The CDR of `imu_msg(t_ns, frame_id, sensors, covariances)`, given
+    `imu_covariance_cdr(covariances)`."""
+    sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
+    orientation, angular_velocity, linear_acceleration = covariance_cdr
+    roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
+    return _packer('sensor_msgs/msg/Imu', (length,)).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
+        *_xyzw(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
+        *_xyz(sensors.gyroscope), angular_velocity, *_xyz(sensors.accelerometer),
+        linear_acceleration)
+
+
+def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orientation,
+                 linear_velocity_in_world, angular_velocity_in_world) -> bytes:
+    """The CDR of `odometry_msg(...)` of the same arguments."""
+    sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
+    child = str(child_frame_id).encode()
+    rotation = rotation_of_quaternion(orientation)
+    return _packer('nav_msgs/msg/Odometry', (length, len(child))).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, len(child) + 1, child,
+        *_xyz(position), *_xyzw(orientation), _ZERO_COVARIANCE_CDR,
+        *_xyz(rotation.T @ np.asarray(linear_velocity_in_world)),
+        *_xyz(rotation.T @ np.asarray(angular_velocity_in_world)), _ZERO_COVARIANCE_CDR)
+
+
+def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
+    """The CDR of `feet_msg(t_ns, frame_id, truth)`."""
+    sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
+    return _packer('geometry_msgs/msg/PoseArray', (length, 2)).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, 2,
+        *_xyz(truth.left_sole_position), *_xyzw(truth.left_sole_orientation),
+        *_xyz(truth.right_sole_position), *_xyzw(truth.right_sole_orientation))
+
+
+_JOINT_NAMES: tuple | None = None  # (packer lengths of the header and names, their leaves)
+
+
+def _joint_names_cdr() -> tuple[tuple, tuple]:
+    """The JointState's constant part: the lengths of its empty frame id and of the 25 names,
+    and the names' leaves (count, then length + 1 and bytes of each)."""
+    global _JOINT_NAMES
+    if _JOINT_NAMES is None:
+        names = [name.encode() for name in model.LOLA_JOINT_NAMES]
+        _JOINT_NAMES = ((0, len(names), *(len(name) for name in names)),
+                        (len(names), *(v for name in names for v in (len(name) + 1, name))))
+    return _JOINT_NAMES
+
+
+def _sequence(values) -> np.ndarray:
+    """`values` as `msgs.float64_sequence` makes them on the rosbags backend (the same
+    float64s; no copy when they are a float64 array already)."""
+    return np.asarray(values, dtype=np.float64).reshape(-1)
+
+
+def joint_state_cdr(t_ns: int, sensors) -> bytes:
+    """The CDR of `joint_state_msg(t_ns, sensors)` (the rosbags backend's)."""
+    sec, nanosec = divmod(int(t_ns), _NS)
+    name_lengths, names = _joint_names_cdr()
+    position, velocity, effort = (_sequence(sensors.joint_positions),
+                                  _sequence(sensors.joint_velocities),
+                                  _sequence(sensors.joint_efforts))
+    return _packer('sensor_msgs/msg/JointState',
+                   (*name_lengths, len(position), len(velocity), len(effort))).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, 1, b'', *names, len(position), position.tobytes(),
+        len(velocity), velocity.tobytes(), len(effort), effort.tobytes())
+
+
 GROUND_TRUTH = 'sim/ground_truth/'  # the topics `publish_ground_truth` switches
 _CYCLE_TYPES = ('nao_lola_sensor_msgs/msg/JointPositions',
                 'nao_lola_sensor_msgs/msg/JointStiffnesses', 'nao_lola_sensor_msgs/msg/FSR',
@@ -234,8 +375,10 @@ class CycleMessages:
     `ground_truth`) and joint_states last. The bridge's `PipelinedSim` runs it as its encoder
     in the physics process (`messages_in_physics_process`), so that the node's own process only
     publishes the bytes (`encoder_context`: the stamps' offset [ns], as `NaoSimBridgeNode`
-    keeps it), or the node runs it itself. The messages are those of the pure functions above,
-    serialised as the runtime would.
+    keeps it), or the node runs it itself. The bytes are those of the pure functions' messages
+    serialised as the runtime would: on the rosbags backend packed from the sample's values by
+    the `*_cdr` functions above (`packed`), under rclpy's classes the messages serialised by
+    rclpy (`serialized`).
     """
 
     frame_id: str
@@ -244,6 +387,15 @@ class CycleMessages:
     imu_covariances: tuple
     backend: str  # the node process's message backend (`msgs.inherit_backend`)
     ground_truth: bool = True  # make sim/ground_truth/* too (`publish_ground_truth`)
+
+    def __post_init__(self):
+        # the covariances' bytes, the same every cycle (None: not float64[9] arrays, which
+        # `serialized` then reports as rosbags does)
+        try:
+            covariance_cdr = imu_covariance_cdr(self.imu_covariances)
+        except (fast_cdr.FastPathError, TypeError, ValueError):
+            covariance_cdr = None
+        object.__setattr__(self, '_imu_covariance_cdr', covariance_cdr)
 
     def prepare(self) -> None:
         """Take the backend and compile the writers (the physics process does it at start)."""
@@ -254,9 +406,46 @@ class CycleMessages:
 
     def __call__(self, sample, time_offset_ns: int) -> list[tuple[str, bytes]]:
         """The messages of `sample`, stamped `time_offset_ns` + its time."""
-        msgs.inherit_backend(self.backend)
-        cdr = msgs.serializer
         t_ns = time_offset_ns + int(round(sample.time * _NS))
+        if msgs.inherit_backend(self.backend) == 'rosbags':
+            try:
+                return self.packed(sample, t_ns)
+            except fast_cdr.FastPathError:
+                pass  # (a big-endian host, or arrays the writer does not take either)
+        return self.serialized(sample, t_ns)
+
+    def packed(self, sample, t_ns: int) -> list[tuple[str, bytes]]:
+        """The bytes of `sample` stamped `t_ns`, packed from its values (rosbags backend).
+
+        Raises:
+            FastPathError: the host is big-endian or an array is not of its field's size.
+        """
+        sensors, truth = sample.sensors, sample.ground_truth
+        covariance_cdr = self._imu_covariance_cdr
+        if covariance_cdr is None:
+            raise fast_cdr.FastPathError('the imu covariances are not float64[9] arrays')
+        out = lola_sensor_cdr(sensors)
+        out.append(('imu', imu_cdr(t_ns, self.imu_frame_id, sensors, covariance_cdr)))
+        if self.ground_truth:
+            frame_id = self.frame_id
+            t = t_ns * 1e-9
+            out.append((GROUND_TRUTH + 'odom', odometry_cdr(
+                t_ns, frame_id, self.base_frame_id, truth.torso_position,
+                truth.torso_orientation, truth.torso_linear_velocity,
+                truth.torso_angular_velocity)))
+            out.append((GROUND_TRUTH + 'com', conversions.com_state_cdr(
+                t, frame_id, truth.com_position, truth.com_velocity, truth.com_acceleration)))
+            if _has_cop(truth):
+                out.append((GROUND_TRUTH + 'cop', conversions.point_stamped_cdr(
+                    t, frame_id, truth.cop)))
+            out.append((GROUND_TRUTH + 'feet', feet_cdr(t_ns, frame_id, truth)))
+        out.append(('joint_states', joint_state_cdr(t_ns, sensors)))
+        return out
+
+    def serialized(self, sample, t_ns: int) -> list[tuple[str, bytes]]:
+        """The bytes of `sample` stamped `t_ns`: the pure functions' messages, serialised by
+        `msgs.serializer` (either backend)."""
+        cdr = msgs.serializer
         sensors, truth = sample.sensors, sample.ground_truth
         out = [(topic, bytes(cdr(msgs.type_name(msg))(msg)))
                for topic, msg in lola_sensor_msgs(sensors).items()]
@@ -280,12 +469,17 @@ class CycleMessages:
         out.append((GROUND_TRUTH + 'com', bytes(cdr('ismpc/msg/CoMState')(
             conversions.com_state_msg(t, self.frame_id, truth.com_position, truth.com_velocity,
                                       truth.com_acceleration)))))
-        if truth.cop is not None and all(math.isfinite(v) for v in truth.cop):
+        if _has_cop(truth):
             out.append((GROUND_TRUTH + 'cop', bytes(cdr('geometry_msgs/msg/PointStamped')(
                 conversions.point_stamped_msg(t, self.frame_id, truth.cop)))))
         out.append((GROUND_TRUTH + 'feet', bytes(cdr('geometry_msgs/msg/PoseArray')(
             feet_msg(t_ns, self.frame_id, truth)))))
         return out
+
+
+def _has_cop(truth) -> bool:
+    """Whether the cycle has a centre of pressure to publish (in contact, finite)."""
+    return truth.cop is not None and all(math.isfinite(v) for v in truth.cop)
 
 
 class NaoSimBridgeNode:

@@ -4,7 +4,9 @@ Contract topics, types and rate (docs/interface.md sections 1-2), the LoLA comma
 through the effectors/* topics, sim/push, sim/reset and the clock modes.
 """
 
+from dataclasses import replace
 import logging
+import math
 
 import numpy as np
 import pytest
@@ -398,3 +400,150 @@ def test_the_physics_process_changes_nothing_but_the_speed():
     head = [position[HEAD_YAW] for _, position in in_process]
     assert abs(head[1] - head[0]) < 2e-3  # only encoder noise: no command has acted yet
     assert head[-1] - head[0] > 0.05
+
+
+# --- the cycle's messages packed from the values (CycleMessages.packed) --------------------------
+# frame ids of every UTF-8 length modulo 8 (0 to 7, then 13, 2 and 6 bytes)
+CDR_FRAMES = ['', 'a', 'od', 'odo', 'odom', 'base_', 'sole_l', 'odom_ff', 'x' * 13, 'é', '左足']
+
+
+def _random_sample(rng, time: float | None = None):
+    """A SimSample of random values, now and then NaN, +-inf, -0.0, subnormal or huge (float32
+    fields within float32's range, the rest anywhere), random lengths of joint_states' velocity
+    and effort (0 included), the cop absent, not finite or a 3-vector."""
+    from ismpc_sim_bridge.physics import FallStatus, GroundTruth, LolaSensors, SimSample
+    special64 = [0.0, -0.0, math.nan, math.inf, -math.inf, 5e-324, 1e300, -2.5e-308]
+    special32 = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e-45, 3.4e38, -1.2e-38]
+
+    def values(n, special=special64, p=0.1):
+        out = rng.normal(size=n) * float(rng.choice([1.0, 1e-3, 1e3]))
+        mask = rng.random(n) < p
+        out[mask] = rng.choice(special, size=int(mask.sum()))
+        return out
+
+    def quaternion():
+        q = values(4, p=0.03)
+        return q / np.linalg.norm(q) if rng.random() < 0.8 else q
+
+    cop = [None, np.array([math.nan, 0.1, 0.0]), values(3)][int(rng.integers(3))]
+    sensors = LolaSensors(
+        joint_positions=values(25, special32), joint_stiffnesses=rng.random(25),
+        joint_velocities=values(int(rng.choice([25, 0, 1, 3, 30]))),
+        joint_efforts=values(int(rng.choice([25, 0, 2, 7]))), fsr=values(8, special32),
+        accelerometer=values(3, special32), gyroscope=values(3, special32),
+        # the angle makes the IMU orientation too: finite but for a NaN now and then
+        angle=values(2, [math.nan, -0.0, 1e-45, 3.0], p=0.05), imu_orientation=quaternion())
+    truth = GroundTruth(
+        torso_position=values(3), torso_orientation=quaternion(),
+        torso_linear_velocity=values(3), torso_angular_velocity=values(3),
+        com_position=values(3), com_velocity=values(3), com_acceleration=values(3), cop=cop,
+        left_sole_position=values(3), left_sole_orientation=quaternion(),
+        right_sole_position=values(3), right_sole_orientation=quaternion(),
+        left_normal_force=1.0, right_normal_force=2.0, contact_links=())
+    if time is None:
+        time = float(rng.choice([0.0, 1e-10, 0.012, 12.345678901, rng.uniform(0.0, 1e4)]))
+    return SimSample(time, sensors, truth, FallStatus())
+
+
+def _with_finite_angle(sample):
+    """`sample` with a finite angle (an IMU orientation to make: no ValueError)."""
+    return replace(sample, sensors=replace(sample.sensors, angle=np.array([0.01, -0.02])))
+
+
+def _outcome(function, *args):
+    """What `function(*args)` gives: its value, or the class of the exception it raises."""
+    try:
+        return function(*args)
+    except Exception as exc:  # noqa: BLE001 (comparing which exception, if any)
+        return type(exc)
+
+
+def test_packed_cycle_bytes_are_the_serialised_messages_for_random_samples():
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    rng = np.random.default_rng(11)
+    outcomes = []
+    for index in range(600):
+        sample = _random_sample(rng)
+        frame = CDR_FRAMES[index % len(CDR_FRAMES)]
+        encode = bridge.CycleMessages(
+            frame, CDR_FRAMES[(index * 5 + 3) % len(CDR_FRAMES)],
+            CDR_FRAMES[(index * 7 + 1) % len(CDR_FRAMES)],
+            bridge.imu_covariances(*rng.uniform(0.0, 0.1, 3)), msgs.backend(),
+            ground_truth=bool(index % 3))
+        offset = int(rng.choice([0, CYCLE_NS, 10 ** 12 + 7, -CYCLE_NS]))
+        t_ns = offset + int(round(sample.time * 1e9))
+        expected = _outcome(encode.serialized, sample, t_ns)
+        assert _outcome(encode.packed, sample, t_ns) == expected
+        assert _outcome(encode, sample, offset) == expected
+        outcomes.append(expected)
+        if isinstance(expected, list):  # cop: only with the ground truth, in contact, finite
+            cop = sample.ground_truth.cop
+            assert ('sim/ground_truth/cop' in dict(expected)) == (
+                encode.ground_truth and cop is not None and bool(np.isfinite(cop).all()))
+        # and each function on its own
+        if isinstance(expected, list):
+            topics = dict(expected)
+            for name, value in bridge.lola_sensor_cdr(sample.sensors):
+                assert value == topics[name]
+            assert bridge.joint_state_cdr(t_ns, sample.sensors) == topics['joint_states']
+    encoded = [o for o in outcomes if isinstance(o, list)]
+    assert len(encoded) > 400  # most samples can be encoded (a NaN angle cannot: ValueError)
+    topics = {topic for o in encoded for topic, _ in o}
+    assert 'sim/ground_truth/cop' in topics and 'sim/ground_truth/odom' in topics
+    assert any('sim/ground_truth/cop' not in dict(o) for o in encoded if len(o) > 8)
+
+
+def test_out_of_range_values_fail_as_the_messages_fail():
+    # a float32 field beyond float32's range, a stamp beyond int32 seconds: the messages
+    # cannot be serialised, nor packed (OverflowError both ways; the stamp: struct.error, or
+    # MessageTypeError from the messages' strict checks of the tests)
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    rng = np.random.default_rng(2)
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu', bridge.imu_covariances(
+        0.1, 0.1, 0.1), msgs.backend())
+    sample = _with_finite_angle(_random_sample(rng, time=1.0))
+    bad = [replace(sample, sensors=replace(sample.sensors, fsr=np.full(8, 1e39))),
+           replace(sample, sensors=replace(sample.sensors, gyroscope=np.full(3, -1e300))),
+           replace(sample, time=2.0 ** 31)]
+    assert isinstance(encode.serialized(sample, 10 ** 9), list)
+    for odd in bad:
+        t_ns = int(round(odd.time * 1e9))
+        for outcome in (_outcome(encode.serialized, odd, t_ns), _outcome(encode.packed, odd, t_ns),
+                        _outcome(encode, odd, 0)):
+            assert isinstance(outcome, type) and issubclass(outcome, Exception)
+
+
+def test_arrays_of_another_size_go_the_messages_way():
+    # the writer refuses a float32[25] field of another length (FastPathError): so do the
+    # packed functions, and CycleMessages then gives what the messages give (rosbags' verdict)
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    sample = _with_finite_angle(_random_sample(np.random.default_rng(4), time=0.5))
+    sample = replace(sample, sensors=replace(sample.sensors, joint_positions=np.zeros(24)))
+    with pytest.raises(bridge.fast_cdr.FastPathError):
+        bridge.lola_sensor_cdr(sample.sensors)
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu', bridge.imu_covariances(
+        0.1, 0.1, 0.1), msgs.backend())
+    assert _outcome(encode, sample, 0) == _outcome(encode.serialized, sample, 0)
+    odd_covariances = bridge.CycleMessages('odom', 'base_link', 'imu',
+                                           (np.zeros(9), np.zeros(8), np.zeros(9)),
+                                           msgs.backend())
+    with pytest.raises(bridge.fast_cdr.FastPathError):
+        odd_covariances.packed(sample, 0)
+    assert _outcome(odd_covariances, sample, 0) == _outcome(odd_covariances.serialized,
+                                                            sample, 0)
+
+
+def test_cycle_messages_builds_no_message_objects_on_the_rosbags_backend(monkeypatch):
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    sample = _with_finite_angle(_random_sample(np.random.default_rng(8), time=0.1))
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu', bridge.imu_covariances(
+        0.1, 0.1, 0.1), msgs.backend())
+    expected = encode.serialized(sample, 100_000_000)
+
+    def no_objects(*args, **kwargs):
+        raise AssertionError('a message object was built')
+    for name in ('lola_sensor_msgs', 'imu_msg', 'odometry_msg', 'feet_msg', 'joint_state_msg'):
+        monkeypatch.setattr(bridge, name, no_objects)
+    monkeypatch.setattr(bridge.conversions, 'com_state_msg', no_objects)
+    monkeypatch.setattr(bridge.conversions, 'point_stamped_msg', no_objects)
+    assert encode(sample, 0) == expected
