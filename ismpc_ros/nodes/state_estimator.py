@@ -35,8 +35,9 @@ from ismpc_core.estimation import (
     rotation_of_quaternion,
     rpy_of,
 )
-from ismpc_ros import conversions, msgs
+from ismpc_ros import conversions, fast_cdr, msgs
 from ismpc_ros.conversions import (
+    _xyz,
     header_ns,
     point_msg,
     quaternion_msg,
@@ -209,6 +210,38 @@ def transform_from_odometry(odometry):
     return new('tf2_msgs/msg/TFMessage')([transform])
 
 
+# --- the same estimate messages as CDR bytes, packed from the values ---------------------------
+# Three messages per joint state (83 Hz), built as message objects and then serialised: 62 us CPU a
+# joint state in the closed loop, 37 us packed as below. These give the bytes of `msgs.serialize`
+# of `conversions.com_state_msg`, `odometry_from_estimate` and `transform_from_odometry` of it
+# (tested against them), each packed in one `struct` call from the values with the Struct the
+# fast_cdr writer would use (`fast_cdr.Codecs.packer`), so the bytes are rosbags'. For the rosbags
+# backend; under rclpy's classes the node publishes the message objects.
+_ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
+
+
+def estimate_cdr(t_ns: int, frame_id: str, child_frame_id: str, estimate
+                 ) -> tuple[bytes, bytes]:
+    """The CDR of (`odometry_from_estimate(t_ns, frame_id, child_frame_id, estimate)`, the
+    `transform_from_odometry` of that odometry): the TF's translation and rotation are the
+    odometry's pose, its header and child frame the odometry's."""
+    sec, nanosec = divmod(int(t_ns), _NS)
+    frame, child = str(frame_id).encode(), str(child_frame_id).encode()
+    rotation = rotation_of_quaternion(estimate.torso_orientation)
+    x, y, z = _xyz(estimate.torso_position)
+    qx, qy, qz, qw = np.asarray(estimate.torso_orientation, dtype=float).ravel().tolist()
+    stamped = (fast_cdr.CDR_LE_HEADER, sec, nanosec, len(frame) + 1, frame, len(child) + 1,
+               child)
+    codecs = msgs.codecs()
+    odometry = codecs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
+        *stamped, x, y, z, qx, qy, qz, qw, _ZERO_COVARIANCE_CDR,
+        *_xyz(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
+        *_xyz(estimate.torso_angular_velocity), _ZERO_COVARIANCE_CDR)
+    transform = codecs.packer('tf2_msgs/msg/TFMessage', (1, len(frame), len(child))).pack(
+        fast_cdr.CDR_LE_HEADER, 1, *stamped[1:], x, y, z, qx, qy, qz, qw)
+    return odometry, transform
+
+
 class StateEstimatorNode:
     """The estimator's logic on a node handle (rclpy's Node or the runtime's)."""
 
@@ -234,6 +267,7 @@ class StateEstimatorNode:
         self._imu = None  # (stamp [ns], accel, gyro, angle)
         self._imu_repeats = 0  # consecutive imu samples identical to the one before
         self._fsr = None  # (received [ns, node clock], loads)
+        self._packed = msgs.backend() == 'rosbags'  # publish the estimate's CDR bytes
 
         p = self.params
         self._pub_state = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
@@ -339,7 +373,23 @@ class StateEstimatorNode:
 
     # --- outputs -----------------------------------------------------------------------------
     def _publish(self, t_ns: int, estimate) -> None:
+        """Publish walk/com_state, odom and (`publish_tf`) /tf of an estimate: their CDR bytes
+        on the rosbags backend (publishers take them as rclpy's `publish` does), the message
+        objects under rclpy's classes."""
         p = self.params
+        if self._packed:
+            try:
+                com_state = conversions.com_state_cdr(
+                    t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity)
+                odometry, transform = estimate_cdr(t_ns, p.frame_id, p.base_frame_id, estimate)
+            except fast_cdr.FastPathError:  # a big-endian host: no packers
+                self._packed = False
+            else:
+                self._pub_state.publish(com_state)
+                self._pub_odom.publish(odometry)
+                if p.publish_tf:
+                    self._pub_tf.publish(transform)
+                return
         self._pub_state.publish(conversions.com_state_msg(
             t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity))
         odometry = odometry_from_estimate(t_ns, p.frame_id, p.base_frame_id, estimate)

@@ -285,3 +285,96 @@ def test_yawed_start_odometry_pose_and_body_twist_match_the_ground_truth():
             (true.position.x, true.position.y), abs=1e-3)
         yaw_estimate = 2 * math.atan2(estimate.orientation.z, estimate.orientation.w)
         assert yaw_estimate == pytest.approx(yaw, abs=0.01)
+
+
+# --- the estimate's messages packed from the values ---------------------------------------------
+# frame ids of every UTF-8 length modulo 8 (0 to 7, then 13, 2 and 6 bytes)
+CDR_FRAMES = ['', 'a', 'od', 'odo', 'odom', 'base_', 'sole_l', 'odom_ff', 'x' * 13, 'é', '左足']
+
+
+def _random_estimate(rng):
+    """An EstimatorOutput of random values, now and then NaN, +-inf, -0.0, subnormal or huge;
+    the orientation a unit quaternion mostly."""
+    from ismpc_core.estimation import EstimatorOutput
+    special = [0.0, -0.0, math.nan, math.inf, -math.inf, 5e-324, 1e300, -2.5e-308]
+
+    def values(n, p=0.1):
+        out = rng.normal(size=n) * float(rng.choice([1.0, 1e-3, 1e3]))
+        mask = rng.random(n) < p
+        out[mask] = rng.choice(special, size=int(mask.sum()))
+        return out
+    orientation = values(4, p=0.03)
+    if rng.random() < 0.8:
+        orientation = orientation / np.linalg.norm(orientation)
+    return EstimatorOutput(float(rng.uniform(0, 100)), values(3), values(3), values(3),
+                           orientation, values(3), values(3), None, None)
+
+
+def test_estimate_cdr_is_the_serialised_odometry_and_transform():
+    from ismpc_ros.nodes.state_estimator import (
+        estimate_cdr,
+        odometry_from_estimate,
+        transform_from_odometry,
+    )
+    rng = np.random.default_rng(6)
+    for index in range(500):
+        estimate = _random_estimate(rng)
+        frame = CDR_FRAMES[index % len(CDR_FRAMES)]
+        child = CDR_FRAMES[(index * 7 + 2) % len(CDR_FRAMES)]
+        t_ns = int(rng.choice([0, 12_000_000, 10 ** 12 + 7, int(rng.integers(0, 2 ** 62))
+                               // 10 ** 9 * 1000 + 1]))
+        odometry = odometry_from_estimate(t_ns, frame, child, estimate)
+        assert estimate_cdr(t_ns, frame, child, estimate) == (
+            bytes(msgs.serialize(odometry)),
+            bytes(msgs.serialize(transform_from_odometry(odometry))))
+
+
+@pytest.mark.parametrize('publish_tf', [True, False])
+def test_the_node_publishes_the_bytes_of_the_estimate_messages(publish_tf):
+    from ismpc_ros import conversions
+    from ismpc_ros.nodes.state_estimator import odometry_from_estimate, transform_from_odometry
+    runtime = Runtime()
+    SyntheticRobot(runtime, {})
+    node = StateEstimatorNode(runtime.create_node('state_estimator', parameter_overrides={
+        'publish_tf': publish_tf, 'frame_id': 'world_é', 'base_frame_id': 'torso'}))
+    estimates = []
+    update = node.estimator.update
+
+    def recorded(sample, t):
+        estimates.append(update(sample, t))
+        return estimates[-1]
+    node.estimator.update = recorded
+    published = []
+    for publisher in (node._pub_state, node._pub_odom, node._pub_tf):
+        publish = publisher.publish
+
+        def kept(data, publish=publish, topic=publisher.topic_name):
+            published.append((topic, data))
+            publish(data)
+        publisher.publish = kept
+    probe = runtime.create_node('probe')
+    received = []
+    for topic, type_name in (('/walk/com_state', 'ismpc/msg/CoMState'),
+                             ('/odom', 'nav_msgs/msg/Odometry'),
+                             ('/tf', 'tf2_msgs/msg/TFMessage')):
+        probe.create_subscription(msgs.get(type_name), topic,
+                                  lambda data, topic=topic: received.append((topic, data)),
+                                  100, raw=True)
+    try:
+        runtime.run(until=30 * CYCLE)
+    finally:
+        runtime.close()
+    assert len(estimates) == 30 and all(e.valid for e in estimates)
+    expected = []
+    for estimate in estimates:
+        t_ns = int(round(estimate.time * 1e9))
+        odometry = odometry_from_estimate(t_ns, 'world_é', 'torso', estimate)
+        expected += [('/walk/com_state', conversions.com_state_msg(
+            t_ns * 1e-9, 'world_é', estimate.com_position, estimate.com_velocity)),
+            ('/odom', odometry)]
+        if publish_tf:
+            expected.append(('/tf', transform_from_odometry(odometry)))
+    expected = [(topic, bytes(msgs.serialize(msg))) for topic, msg in expected]
+    assert all(type(data) is bytes for _, data in published)  # no message objects
+    assert published == expected
+    assert sorted(received) == sorted(expected)
