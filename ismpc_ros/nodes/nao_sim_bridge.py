@@ -39,13 +39,14 @@ The messages of a cycle are made as CDR bytes (`CycleMessages`), by default in t
 with `physics_process` and `messages_in_physics_process` in the child process instead, as the
 PipelinedSim's encoder, which sends them with the sample, so that this process only publishes
 those bytes (rclpy publishes serialized data as it is, the standalone runtime records and
-hands them on). The same bytes either way. The child's way costs more CPU in all (about 25 ms
-per simulated second there against 13-15 saved here), so it pays only while this process is
-clearly the slower of the two; since session 8 the two are about as fast (0.24-0.26 CPU s per
-simulated second each on the straight walk), and 9 alternating runs of
+hands them on). The same bytes either way. The child's way costs more CPU in all, so it pays
+only while this process is clearly the slower of the two; since session 8 the two are about as
+fast (0.24-0.26 CPU s per simulated second each on the straight walk), and 9 alternating runs of
 `benchmarks/closed_loop_split.py` gave the loop 3.40x real time on average by default against
-3.30x with the child's messages, with 15-40 ms per simulated second less in the physics
-process.
+3.30x with the child's messages. Since session 9 the messages are packed from the sample's
+values (about 120 us a cycle here in the loop, 200 before): 5 alternating runs each gave 7 ms per
+simulated second less for the bridge here with the child's messages and 25 ms more in the
+physics process (a loaded machine: the real-time factors are not comparable).
 """
 
 from dataclasses import dataclass
