@@ -7,8 +7,15 @@ import pytest
 
 from ismpc_core.types import PlannedFootstep, Side
 from ismpc_ros import conversions, msgs
-from ismpc_ros.markers import DELETEALL, MarkerStyle, WalkView, is_finite_marker, walk_markers
-from ismpc_ros.nodes.robot_state import RobotStateNode
+from ismpc_ros.markers import (
+    DELETEALL,
+    MarkerStyle,
+    WalkView,
+    is_finite_marker,
+    walk_markers,
+    walk_markers_cdr,
+)
+from ismpc_ros.nodes.robot_state import RobotStateNode, transforms_cdr, transforms_msg
 from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
 from ismpc_ros.parameters import ParameterError
 from ismpc_ros.urdf_tree import (
@@ -98,6 +105,25 @@ def test_the_pose_solver_gives_the_matrices_transforms():
             assert np.allclose(t, matrix[:3, 3], atol=1e-12)
             expected = np.array(matrix_to_quaternion(matrix[:3, :3]))
             assert min(np.linalg.norm(expected - q), np.linalg.norm(expected + q)) < 1e-12
+
+
+def test_the_transforms_cdr_is_the_serialised_message():
+    solver = PoseSolver(UrdfTree.from_text(_urdf_text()).rooted_at('base_link'))
+    rng = np.random.default_rng(4)
+    names = list(LOLA_JOINT_NAMES) + ['RHipYawPitch', 'not_a_joint']
+    for _ in range(40):
+        positions = {name: float(rng.choice([rng.normal(), math.nan, math.inf, 0.0]))
+                     for name in names if rng.random() < 0.9}
+        stamp = conversions.time_msg_ns(int(rng.integers(0, 2**40)))
+        assert transforms_cdr(solver, positions, stamp) == bytes(msgs.serialize(
+            transforms_msg(solver, positions, stamp)))
+    # another tree, other frame names (non-ASCII too): the same
+    text = _urdf_text().replace('"l_sole"', '"l_sole_左"')
+    assert '"l_sole_左"' in text
+    solver = PoseSolver(UrdfTree.from_text(text).rooted_at('torso'))
+    stamp = conversions.time_msg_ns(7)
+    assert transforms_cdr(solver, {}, stamp) == bytes(msgs.serialize(
+        transforms_msg(solver, {}, stamp)))
 
 
 def test_quaternion_of_a_rotation_matrix_round_trips():
@@ -237,3 +263,42 @@ def test_the_marker_node_never_publishes_a_non_finite_pose(runtime):
     assert {'footsteps', 'footstep_numbers', 'support_polygon', 'push'} <= drawn
     for array in arrays:
         assert all(is_finite_marker(m) for m in array.markers)
+
+
+def test_the_markers_cdr_is_the_serialised_marker_array():
+    """walk_markers_cdr gives the bytes of walk_markers' array and drops the same markers,
+    for views with NaN and inf anywhere, any phase, pushes acting or not, missing messages,
+    and frames of several lengths."""
+    rng = np.random.default_rng(8)
+    style = MarkerStyle(push_scale=0.02)
+    seen = set()
+    for index in range(120):
+        t = float(rng.uniform(0.0, 5.0))
+        plan, path, com, zmp, push = _nan_inputs(t, rng)
+        clean = rng.random() < 0.5
+        steps = [(int(rng.integers(2)), float(rng.normal()), float(rng.normal()),
+                  float(rng.uniform(-3, 3)), t + 0.3 * j) for j in range(int(rng.integers(0, 6)))]
+        view = WalkView(
+            footsteps=_plan(t, steps, phase=int(rng.integers(3))) if clean else plan,
+            com_prediction=None if rng.random() < 0.2 else conversions.path_msg(
+                t, 'odom', [t, t + 0.1], [[0.0, 0.1], [0.2, 0.3]], 0.26) if clean else path,
+            zmp_prediction=conversions.path_msg(t, 'odom', [], np.zeros((0, 2))) if clean
+            else path,
+            com_ref=(conversions.com_state_msg(t, 'odom', [0.0, 0.1, 0.26], [0, 0, 0]) if clean
+                     else com) if rng.random() < 0.8 else None,
+            zmp_ref=(None if rng.random() < 0.5 else conversions.point_stamped_msg(
+                t, 'odom', [0.1, 0.0, 0.0])) if clean else zmp,
+            com_state=conversions.com_state_msg(t, 'odom', [0.1, 0.0, 0.26], [0, 0, 0]) if clean
+            else com,
+            pushes=(push, conversions.push_msg(t - 1.0, [5.0, 0.0, 0.0], 0.5),
+                    conversions.push_msg(t, [0.0, -8.0, 1.0], 0.2)),
+            first_step_number=int(rng.integers(0, 100)))
+        frame = ['odom', 'map', '', 'world_左'][index % 4]
+        array, dropped = walk_markers(view, t, frame, style, 0.05)
+        data, cdr_dropped = walk_markers_cdr(view, t, frame, style, 0.05)
+        assert data == bytes(msgs.serialize(array)) and cdr_dropped == dropped
+        seen |= {m.ns for m in array.markers} | ({'dropped'} if dropped else set())
+    assert {'footsteps', 'footstep_numbers', 'support_polygon', 'push', 'com_prediction',
+            'zmp_prediction', 'com_ref', 'zmp_ref', 'dropped'} <= seen
+    assert walk_markers_cdr(WalkView(), 1.0, 'odom')[0] == bytes(msgs.serialize(
+        walk_markers(WalkView(), 1.0, 'odom')[0]))  # only the DELETEALL marker
