@@ -43,8 +43,8 @@ setup(
         'solvers': ['piqp>=0.6', 'clarabel>=0.9'],
         # `ismpc sweep --executor ray`: the same sweep as Ray tasks, locally or on a cluster
         'cluster': ['ray>=2.9'],
-        'test': ['pytest>=7', 'ruff>=0.5', 'clarabel>=0.9', 'catkin-pkg>=1.0', 'colcon-core>=0.15',
-                 'colcon-ros>=0.4', 'colcon-package-information>=0.4'],
+        'test': ['pytest>=7', 'ruff>=0.5', 'hypothesis>=6', 'clarabel>=0.9', 'catkin-pkg>=1.0',
+                 'colcon-core>=0.15', 'colcon-ros>=0.4', 'colcon-package-information>=0.4'],
     },
     entry_points={
         'console_scripts': [

@@ -102,7 +102,9 @@ def _finite(values, what: str) -> np.ndarray:
     return array
 
 
-def _xyz(values) -> tuple[float, float, float]:
+def xyz_floats(values) -> tuple[float, float, float]:
+    """(x, y, z) of 2 or 3 values as Python floats (z = 0 for two), as the Vector3 and Point
+    builders here take them; for code that packs CDR itself."""
     if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
         v = values.tolist()  # (what the conversion below gives, without it: the usual case)
     else:
@@ -112,12 +114,12 @@ def _xyz(values) -> tuple[float, float, float]:
 
 def vector3_msg(values):
     """geometry_msgs/Vector3 of (x, y[, z])."""
-    return msgs.constructor('geometry_msgs/msg/Vector3')(*_xyz(values))
+    return msgs.constructor('geometry_msgs/msg/Vector3')(*xyz_floats(values))
 
 
 def point_msg(values):
     """geometry_msgs/Point of (x, y[, z])."""
-    return msgs.constructor('geometry_msgs/msg/Point')(*_xyz(values))
+    return msgs.constructor('geometry_msgs/msg/Point')(*xyz_floats(values))
 
 
 def quaternion_msg(xyzw):
@@ -197,8 +199,8 @@ def com_state_msg(t: float, frame_id: str, position, velocity, acceleration=(0.0
     """ismpc/CoMState from (x, y[, z]) arrays [m, m/s, m/s^2]."""
     new_vector = msgs.constructor('geometry_msgs/msg/Vector3')
     return msgs.constructor('ismpc/msg/CoMState')(
-        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*_xyz(position)),
-        new_vector(*_xyz(velocity)), new_vector(*_xyz(acceleration)))
+        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*xyz_floats(position)),
+        new_vector(*xyz_floats(velocity)), new_vector(*xyz_floats(acceleration)))
 
 
 def com_ref_msg(output: PlannerOutput, frame_id: str):
@@ -210,7 +212,7 @@ def com_ref_msg(output: PlannerOutput, frame_id: str):
 def point_stamped_msg(t: float, frame_id: str, point):
     """geometry_msgs/PointStamped of (x, y[, z])."""
     return msgs.constructor('geometry_msgs/msg/PointStamped')(
-        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*_xyz(point)))
+        header(t, frame_id), msgs.constructor('geometry_msgs/msg/Point')(*xyz_floats(point)))
 
 
 def zmp_ref_msg(output: PlannerOutput, frame_id: str):
@@ -221,7 +223,7 @@ def zmp_ref_msg(output: PlannerOutput, frame_id: str):
 def footstep_msg(step: PlannedFootstep):
     """ismpc/Footstep of a planned footstep (sole on the ground, z = 0)."""
     pose = msgs.constructor('geometry_msgs/msg/Pose')(
-        msgs.constructor('geometry_msgs/msg/Point')(*_xyz(step.position)),
+        msgs.constructor('geometry_msgs/msg/Point')(*xyz_floats(step.position)),
         yaw_to_quaternion(float(step.yaw)))
     return msgs.constructor('ismpc/msg/Footstep')(
         int(step.side), pose, time_to_msg(float(step.touchdown)),
@@ -371,7 +373,7 @@ def push_msg(t: float, force, duration: float, link: str = '', frame_id: str = '
     msg = msgs.get('ismpc/msg/Push')()
     msg.header = header(t, frame_id)
     msg.link = str(link)
-    msg.force.x, msg.force.y, msg.force.z = _xyz(force)
+    msg.force.x, msg.force.y, msg.force.z = xyz_floats(force)
     msg.duration = float(duration)
     return msg
 
@@ -400,8 +402,8 @@ def com_state_cdr(t: float, frame_id: str, position, velocity,
     sec, nanosec = _sec_nanosec(float(t))
     length, frame = _frame(frame_id)
     return _packer('ismpc/msg/CoMState', (length,)).pack(
-        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *_xyz(position),
-        *_xyz(velocity), *_xyz(acceleration))
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *xyz_floats(position),
+        *xyz_floats(velocity), *xyz_floats(acceleration))
 
 
 def com_ref_cdr(output: PlannerOutput, frame_id: str) -> bytes:
@@ -415,7 +417,7 @@ def point_stamped_cdr(t: float, frame_id: str, point) -> bytes:
     sec, nanosec = _sec_nanosec(float(t))
     length, frame = _frame(frame_id)
     return _packer('geometry_msgs/msg/PointStamped', (length,)).pack(
-        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *_xyz(point))
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *xyz_floats(point))
 
 
 def zmp_ref_cdr(output: PlannerOutput, frame_id: str) -> bytes:
@@ -434,7 +436,7 @@ def footstep_plan_cdr(output: PlannerOutput, frame_id: str) -> bytes:
               len(steps)]
     for step in steps:
         yaw = float(step.yaw)
-        values += (int(step.side), *_xyz(step.position), 0.0, 0.0, math.sin(yaw / 2.0),
+        values += (int(step.side), *xyz_floats(step.position), 0.0, 0.0, math.sin(yaw / 2.0),
                    math.cos(yaw / 2.0), *_sec_nanosec(float(step.touchdown)),
                    *_sec_nanosec(float(step.liftoff)))
     return _packer('ismpc/msg/FootstepPlan', (length, len(steps))).pack(*values)

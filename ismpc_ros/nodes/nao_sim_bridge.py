@@ -58,12 +58,12 @@ import numpy as np
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
 from ismpc_ros import conversions, fast_cdr, msgs
 from ismpc_ros.conversions import (
-    _xyz,
     header_ns,
     point_msg,
     quaternion_msg,
     time_msg_ns,
     vector3_msg,
+    xyz_floats,
 )
 from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
 from ismpc_ros.parameters import (
@@ -301,7 +301,7 @@ def imu_cdr(t_ns: int, frame_id: str, sensors, covariance_cdr) -> bytes:
     return _packer('sensor_msgs/msg/Imu', (length,)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
         *_xyzw(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
-        *_xyz(sensors.gyroscope), angular_velocity, *_xyz(sensors.accelerometer),
+        *xyz_floats(sensors.gyroscope), angular_velocity, *xyz_floats(sensors.accelerometer),
         linear_acceleration)
 
 
@@ -313,9 +313,9 @@ def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orient
     rotation = rotation_of_quaternion(orientation)
     return _packer('nav_msgs/msg/Odometry', (length, len(child))).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, len(child) + 1, child,
-        *_xyz(position), *_xyzw(orientation), _ZERO_COVARIANCE_CDR,
-        *_xyz(rotation.T @ np.asarray(linear_velocity_in_world)),
-        *_xyz(rotation.T @ np.asarray(angular_velocity_in_world)), _ZERO_COVARIANCE_CDR)
+        *xyz_floats(position), *_xyzw(orientation), _ZERO_COVARIANCE_CDR,
+        *xyz_floats(rotation.T @ np.asarray(linear_velocity_in_world)),
+        *xyz_floats(rotation.T @ np.asarray(angular_velocity_in_world)), _ZERO_COVARIANCE_CDR)
 
 
 def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
@@ -323,8 +323,8 @@ def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
     return _packer('geometry_msgs/msg/PoseArray', (length, 2)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, 2,
-        *_xyz(truth.left_sole_position), *_xyzw(truth.left_sole_orientation),
-        *_xyz(truth.right_sole_position), *_xyzw(truth.right_sole_orientation))
+        *xyz_floats(truth.left_sole_position), *_xyzw(truth.left_sole_orientation),
+        *xyz_floats(truth.right_sole_position), *_xyzw(truth.right_sole_orientation))
 
 
 _JOINT_NAMES: tuple | None = None  # (packer lengths of the header and names, their leaves)

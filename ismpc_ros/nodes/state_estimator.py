@@ -37,12 +37,12 @@ from ismpc_core.estimation import (
 )
 from ismpc_ros import conversions, fast_cdr, msgs
 from ismpc_ros.conversions import (
-    _xyz,
     header_ns,
     point_msg,
     quaternion_msg,
     stamp_ns,
     vector3_msg,
+    xyz_floats,
 )
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
@@ -228,15 +228,15 @@ def estimate_cdr(t_ns: int, frame_id: str, child_frame_id: str, estimate
     sec, nanosec = divmod(int(t_ns), _NS)
     frame, child = str(frame_id).encode(), str(child_frame_id).encode()
     rotation = rotation_of_quaternion(estimate.torso_orientation)
-    x, y, z = _xyz(estimate.torso_position)
+    x, y, z = xyz_floats(estimate.torso_position)
     qx, qy, qz, qw = np.asarray(estimate.torso_orientation, dtype=float).ravel().tolist()
     stamped = (fast_cdr.CDR_LE_HEADER, sec, nanosec, len(frame) + 1, frame, len(child) + 1,
                child)
     codecs = msgs.codecs()
     odometry = codecs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
         *stamped, x, y, z, qx, qy, qz, qw, _ZERO_COVARIANCE_CDR,
-        *_xyz(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
-        *_xyz(estimate.torso_angular_velocity), _ZERO_COVARIANCE_CDR)
+        *xyz_floats(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
+        *xyz_floats(estimate.torso_angular_velocity), _ZERO_COVARIANCE_CDR)
     transform = codecs.packer('tf2_msgs/msg/TFMessage', (1, len(frame), len(child))).pack(
         fast_cdr.CDR_LE_HEADER, 1, *stamped[1:], x, y, z, qx, qy, qz, qw)
     return odometry, transform

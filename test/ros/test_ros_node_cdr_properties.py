@@ -13,6 +13,10 @@ pytest.importorskip('pybullet')  # (the bridge's module imports the physics)
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+# any float: huge ones overflow the bridge's twist rotation to inf or NaN (numpy warns), as
+# they would in the messages the object functions make; both are compared as they are
+pytestmark = pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning',
+                                        'ignore:invalid value encountered:RuntimeWarning')
 SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, database=None)
 FLOAT64 = st.floats(allow_nan=True, allow_infinity=True)
 FLOAT32 = st.floats(width=32, allow_nan=True, allow_infinity=True)  # float32 fields
