@@ -42,6 +42,7 @@ _CODES = {'bool': '?', 'byte': 'b', 'char': 'B', 'int8': 'b', 'uint8': 'B', 'int
 _NDTYPES = {'bool': np.bool_, 'char': np.uint8, 'byte': np.byte}
 _CACHE_LIMIT = 256  # Structs kept per message type (lengths seen); cleared when exceeded
 _SUPPORTED = sys.byteorder == 'little'
+SUPPORTED = _SUPPORTED  # the writers, readers and packers work on this host (little endian)
 
 
 class FastPathError(IsmpcError, ValueError):

@@ -77,6 +77,13 @@ def _auto_backend() -> str:
     return 'rclpy' if ros_env.activate() else 'rosbags'
 
 
+def packs_cdr() -> bool:
+    """Whether a node should publish CDR bytes it packs itself (`fast_cdr.Codecs.packer`):
+    on the rosbags backend (the standalone runtime, rclpy's 'cdr' transport) of a host the
+    packers work on; under rclpy's own classes nodes publish message objects."""
+    return fast_cdr.SUPPORTED and backend() == 'rosbags'
+
+
 def backend() -> str:
     """'rclpy' (rosidl classes) or 'rosbags' (typestore classes), decided once per process
     (`$ISMPC_MSG_BACKEND`: auto, the default, rclpy or rosbags) unless `select_backend`

@@ -133,7 +133,7 @@ class GaitPlannerNode:
         # publish the plan's CDR bytes, built without message objects (`conversions.*_cdr`),
         # where the messages are the runtime's (the standalone runtime, rclpy's 'cdr'
         # transport); on rclpy's own classes (the 'rosidl' transport), message objects
-        self._cdr = msgs.backend() == 'rosbags'
+        self._cdr = msgs.packs_cdr()
         self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
 
     def _apply(self, params: GaitPlannerNodeParameters) -> None:

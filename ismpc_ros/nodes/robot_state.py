@@ -142,7 +142,7 @@ class RobotStateNode:
         self._solver = PoseSolver(self.tree)
         self._joint_state = None
         self._sent_stamp = None
-        self._cdr = msgs.backend() == 'rosbags'
+        self._cdr = msgs.packs_cdr()
         self.published = 0
         self.skipped = 0
         self._pub_tf = node.create_publisher(msgs.get('tf2_msgs/msg/TFMessage'), TF_TOPIC,

@@ -73,7 +73,7 @@ class WalkVisualizerNode:
         self._style = MarkerStyle(sole_length=p.sole_length, sole_width=p.sole_width,
                                   push_scale=p.push_scale)
         self._first_key = None
-        self._cdr = msgs.backend() == 'rosbags'
+        self._cdr = msgs.packs_cdr()
         self._unread: dict[str, tuple[type, bytes]] = {}  # view field -> its latest raw message
         self._pub = node.create_publisher(msgs.get('visualization_msgs/msg/MarkerArray'),
                                           'walk/markers', QOS_DEPTH)

@@ -329,3 +329,29 @@ def test_wall_clock_pacer_waits_for_subscribers_catches_up_and_gives_up_beyond_t
     assert pacer.steps() == 1
     wall[0] += 0.002
     assert pacer.steps() == 1
+
+
+@pytest.mark.parametrize('packs', [True, False])
+def test_the_planner_publishes_packed_bytes_or_messages_with_the_same_content(
+        runtime, monkeypatch, packs):
+    """On the runtime's messages the planner publishes the CDR bytes it packs; where it cannot
+    pack them (`msgs.packs_cdr` false: rclpy's classes, a big-endian host) message objects.
+    Subscribers get the same messages either way."""
+    monkeypatch.setattr(msgs, 'packs_cdr', lambda: packs)
+    _state_publisher(runtime)
+    planner = _planner(runtime)
+    published = []
+    for attribute in ('_pub_com_ref', '_pub_footsteps', '_pub_com_prediction', '_pub_status'):
+        publisher = getattr(planner, attribute)
+        original = publisher.publish
+        monkeypatch.setattr(publisher, 'publish',
+                            lambda msg, _original=original: (published.append(type(msg)),
+                                                             _original(msg))[1])
+    refs = _collect(runtime, '/walk/com_ref', 'ismpc/msg/CoMState')
+    paths = _collect(runtime, '/walk/com_prediction', 'nav_msgs/msg/Path')
+    runtime.run(until=0.3)
+    assert published and all((kind is bytes) == packs for kind in published)
+    output = planner.last_output
+    assert refs[-1].position.x == output.com_position[0]
+    assert bytes(msgs.serialize(paths[-1])) == bytes(msgs.serialize(
+        conversions.prediction_msgs(output, 'odom', planner.params.prediction_stride)[0]))
