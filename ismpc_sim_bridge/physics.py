@@ -405,10 +405,11 @@ def rotation_vector(rotation: np.ndarray) -> np.ndarray:
     series, 1 + theta^2 / 6, below 1e-4 rad). Meant for the small rotation of one cycle
     (theta < pi: near pi the axis is ill-conditioned and not needed here).
     """
-    r = np.asarray(rotation, dtype=float)
-    cos_theta = min(max(0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0), -1.0), 1.0)
+    # on Python floats (numpy's scalars give the same bits, ten times slower)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(rotation, dtype=float).tolist()
+    cos_theta = min(max(0.5 * (r00 + r11 + r22 - 1.0), -1.0), 1.0)
     theta = math.acos(cos_theta)
-    vee = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    vee = np.array([r21 - r12, r02 - r20, r10 - r01])
     scale = 0.5 * (1.0 + theta * theta / 6.0) if theta < 1e-4 else \
         0.5 * theta / math.sin(theta)
     return scale * vee
@@ -477,6 +478,8 @@ class NaoSim:
         # measured LoLA joints: the URDF joint of the same name (LHipYawPitch for index 7)
         urdf_pos = {n: k for k, n in enumerate(model.URDF_JOINT_NAMES)}
         self._lola_from_urdf = np.array([urdf_pos[n] for n in model.LOLA_JOINT_NAMES])
+        # the 25 measured joints' bodies in LoLA order: one read gives the sensors' order
+        self._lola_bodies = [self._joint_indices[k] for k in self._lola_from_urdf]
         self._effort = np.array([model.JOINT_SPECS[n].effort for n in model.URDF_JOINT_NAMES])
         for k, name in zip(self._joint_indices, model.URDF_JOINT_NAMES):
             c.changeDynamics(self.robot, k, maxJointVelocity=model.JOINT_SPECS[name].velocity,
@@ -498,9 +501,19 @@ class NaoSim:
                                  contactDamping=cfg.contact_damping)
         self._masses = np.array([c.getDynamicsInfo(self.robot, i)[0] for i in range(-1, num)])
         self.total_mass = float(self._masses.sum())  # [kg]
+        self._base_mass, *self._link_masses = self._masses.tolist()  # for _com's floats
+        self._links = list(range(num))
         info = c.getDynamicsInfo(self.robot, -1)
         self._base_inertial_inverse = c.invertTransform(info[3], info[4])
         self._fsr_geometry = self._fsr_rectangles()
+        self._gravity = np.array([0.0, 0.0, -cfg.gravity])
+        self._gyroscope_bias = np.asarray(cfg.gyroscope_bias)
+        # the sensors' noise: joint positions, FSR cells, accelerometer, gyroscope, angles
+        sizes = (model.NUM_LOLA_JOINTS, 8, 3, 3, 2)
+        self._noise_scale = np.repeat([cfg.joint_position_noise, cfg.fsr_noise,
+                                       cfg.accelerometer_noise, cfg.gyroscope_noise,
+                                       cfg.angle_noise], sizes)
+        self._noise_split = np.cumsum(sizes[:-1]).tolist()
 
     def _setup_actuators(self, joint_index: dict[str, int]) -> None:
         """One hip yaw-pitch motor, and the leg motors' tables (see :meth:`_servo_legs`).
@@ -731,16 +744,18 @@ class NaoSim:
         friction = self.config.joint_friction
         positions = []
         limits = []
+        add_position, add_limit = positions.append, limits.append
         for (q, omega, _, _), (target, current_cap, line_torque, no_load) in zip(
                 c.getJointStates(self.robot, self._leg_bodies), self._leg_servo):
             error = target - q
             if band > 0.0:
                 excess = abs(error) - band
                 error = 0.0 if excess <= 0.0 else (excess if error > 0.0 else -excess)
-            positions.append(q + error)
-            line = line_torque * max(1.0 - abs(omega) / no_load, 0.0)
+            add_position(q + error)
+            speed = 1.0 - abs(omega) / no_load
+            line = line_torque * (0.0 if speed < 0.0 else speed)  # max(speed, 0.0)
             cap = line if line < current_cap else current_cap
-            limits.append(cap if cap > friction else friction)
+            add_limit(cap if cap > friction else friction)
         c.setJointMotorControlArray(
             self.robot, self._leg_bodies, pybullet.POSITION_CONTROL,
             targetPositions=positions, targetVelocities=self._leg_zero,
@@ -798,34 +813,48 @@ class NaoSim:
         return self._last_sample
 
     # --- readings --------------------------------------------------------------------------------
-    def _torso_pose(self):
+    def _torso_pose(self, base_pose=None):
         c = self._client
-        pos, orn = c.getBasePositionAndOrientation(self.robot)
+        pos, orn = c.getBasePositionAndOrientation(self.robot) if base_pose is None else base_pose
         return c.multiplyTransforms(pos, orn, *self._base_inertial_inverse)
 
     def _sole_poses(self):
         c = self._client
-        out = []
-        for index, offset in zip(self._foot_indices, self._sole_offset):
-            state = c.getLinkState(self.robot, index, computeForwardKinematics=1)
-            out.append(c.multiplyTransforms(state[4], state[5], offset, (0.0, 0.0, 0.0, 1.0)))
-        return out
+        # one read for both feet: the same poses as one getLinkState each (Bullet's forward
+        # kinematics of the same state)
+        states = c.getLinkStates(self.robot, self._foot_indices, computeForwardKinematics=1)
+        return [c.multiplyTransforms(state[4], state[5], offset, (0.0, 0.0, 0.0, 1.0))
+                for state, offset in zip(states, self._sole_offset)]
 
-    def _com(self):
+    def _com(self, base_position=None, base_velocity=None):
+        """The whole-body CoM and its velocity [m, m/s], world frame, from the base's position
+        and velocity (read here if not given) and the links' (Bullet's cached link frames: the
+        state of the last forward kinematics).
+
+        On Python floats, numpy's ``(m[:, None] * X).sum(0) / total`` written out: the same
+        products, summed row after row from the base's (a reduction over the outer axis), so
+        the same bits at a quarter of its cost.
+        """
         c = self._client
-        base_pos, _ = c.getBasePositionAndOrientation(self.robot)
-        base_vel, _ = c.getBaseVelocity(self.robot)
-        positions = [base_pos]
-        velocities = [base_vel]
-        states = c.getLinkStates(self.robot, list(range(len(self._masses) - 1)),
-                                 computeLinkVelocity=1)
-        for s in states:
-            positions.append(s[0])
-            velocities.append(s[6])
-        m = self._masses[:, None]
+        if base_position is None:
+            base_position = c.getBasePositionAndOrientation(self.robot)[0]
+        if base_velocity is None:
+            base_velocity = c.getBaseVelocity(self.robot)[0]
+        m = self._base_mass
+        (px, py, pz), (vx, vy, vz) = base_position, base_velocity
+        px, py, pz, vx, vy, vz = m * px, m * py, m * pz, m * vx, m * vy, m * vz
+        for m, state in zip(self._link_masses,
+                            c.getLinkStates(self.robot, self._links, computeLinkVelocity=1)):
+            (x, y, z), (dx, dy, dz) = state[0], state[6]
+            px += m * x
+            py += m * y
+            pz += m * z
+            vx += m * dx
+            vy += m * dy
+            vz += m * dz
         total = self.total_mass
-        return ((m * np.array(positions)).sum(0) / total,
-                (m * np.array(velocities)).sum(0) / total)
+        return (np.array([px / total, py / total, pz / total]),
+                np.array([vx / total, vy / total, vz / total]))
 
     def _accumulate_contacts(self, acc: _CycleAccumulator) -> None:
         # plain Python floats: for the ~8 contact points numpy's per-call overhead dominates
@@ -834,10 +863,10 @@ class NaoSim:
         contacts = c.getContactPoints(bodyA=self.robot, bodyB=self.ground)
         if not contacts:
             return
-        soles = {}
+        soles = [None, None]  # per foot: its sole's origin and the columns x, y of its R
         foot_load = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # per foot: force, moments in sole frame
         foot_slot = self._foot_slot
-        links = acc.contact_links
+        add_link = acc.contact_links.add
         mx = my = mz = total = 0.0
         for contact in contacts:
             force = contact[9]
@@ -845,7 +874,7 @@ class NaoSim:
                 continue
             link = contact[3]
             px, py, pz = contact[6]
-            links.add(link)
+            add_link(link)
             mx += force * px
             my += force * py
             mz += force * pz
@@ -853,21 +882,21 @@ class NaoSim:
             foot = foot_slot.get(link)
             if foot is None:
                 continue
-            sole = soles.get(foot)
+            sole = soles[foot]
             if sole is None:
                 state = c.getLinkState(self.robot, link, computeForwardKinematics=1)
                 r = c.getMatrixFromQuaternion(state[5])
                 ox, oy, oz = self._sole_offset[foot]
-                origin = (state[4][0] + r[0] * ox + r[1] * oy + r[2] * oz,
-                          state[4][1] + r[3] * ox + r[4] * oy + r[5] * oz,
-                          state[4][2] + r[6] * ox + r[7] * oy + r[8] * oz)
-                sole = soles[foot] = (origin, r)
-            (sx, sy, sz), r = sole
+                sole = soles[foot] = (state[4][0] + r[0] * ox + r[1] * oy + r[2] * oz,
+                                      state[4][1] + r[3] * ox + r[4] * oy + r[5] * oz,
+                                      state[4][2] + r[6] * ox + r[7] * oy + r[8] * oz,
+                                      r[0], r[3], r[6], r[1], r[4], r[7])
+            sx, sy, sz, r0, r3, r6, r1, r4, r7 = sole
             dx, dy, dz = px - sx, py - sy, pz - sz
             load = foot_load[foot]
             load[0] += force
-            load[1] += force * (r[0] * dx + r[3] * dy + r[6] * dz)  # R^T d: the point in the
-            load[2] += force * (r[1] * dx + r[4] * dy + r[7] * dz)  # sole frame, x and y
+            load[1] += force * (r0 * dx + r3 * dy + r6 * dz)  # R^T d: the point in the
+            load[2] += force * (r1 * dx + r4 * dy + r7 * dz)  # sole frame, x and y
         fsr = acc.fsr_newton
         for foot, (force, moment_x, moment_y) in enumerate(foot_load):
             if force <= 0.0:
@@ -876,8 +905,10 @@ class NaoSim:
             # CoP, bilinearly over the cell rectangle (clamped to it), so the cells' CoP is the
             # true one whenever it lies between the cells
             x_back, x_front, y_right, y_left = self._fsr_geometry[foot]
-            u = min(max((moment_x / force - x_back) / (x_front - x_back), 0.0), 1.0)
-            v = min(max((moment_y / force - y_right) / (y_left - y_right), 0.0), 1.0)
+            u = (moment_x / force - x_back) / (x_front - x_back)
+            v = (moment_y / force - y_right) / (y_left - y_right)
+            u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)  # min(max(u, 0.0), 1.0)
+            v = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
             k = 4 * foot
             fsr[k] += force * u * v
             fsr[k + 1] += force * u * (1.0 - v)
@@ -896,23 +927,22 @@ class NaoSim:
         cfg = self.config
         rng = self._rng
         steps = max(acc.steps, 1)
-        # joints
-        states = c.getJointStates(self.robot, self._joint_indices)
-        q = np.array([s[0] for s in states])[self._lola_from_urdf]
-        qd = np.array([s[1] for s in states])[self._lola_from_urdf]
-        tau = np.array([s[3] for s in states])[self._lola_from_urdf]
-        # torso / IMU
-        torso_pos, torso_orn = self._torso_pose()
+        # joints, read in LoLA order
+        q, qd, _, tau = (np.array(v) for v in
+                         zip(*c.getJointStates(self.robot, self._lola_bodies)))
+        # torso / IMU (the base's pose and velocity read once, for the torso and the CoM)
+        base_pose = c.getBasePositionAndOrientation(self.robot)
+        base_velocities = c.getBaseVelocity(self.robot)
+        torso_pos, torso_orn = self._torso_pose(base_pose)
         rot = _rotation(torso_orn)
-        base_pos = np.array(c.getBasePositionAndOrientation(self.robot)[0])
-        base_vel, omega = (np.array(v) for v in c.getBaseVelocity(self.robot))
+        base_pos = np.array(base_pose[0])
+        base_vel, omega = (np.array(v) for v in base_velocities)
         torso_pos = np.array(torso_pos)
         imu_pos = torso_pos + rot @ model.IMU_IN_TORSO
         imu_velocity = base_vel + _cross(omega, imu_pos - base_pos)
         torso_velocity = base_vel + _cross(omega, torso_pos - base_pos)
-        gravity = np.array([0.0, 0.0, -cfg.gravity])
         imu_acc = (imu_velocity - imu_velocity_before) / dt
-        accelerometer = rot.T @ (imu_acc - gravity)
+        accelerometer = rot.T @ (imu_acc - self._gravity)
         # The gyro reports the cycle's mean body rate, omega_b = log(R_(k-1)^T R_k) / dt
         # (R_k = R_(k-1) exp([omega_b dt]x)), as the accelerometer reports the cycle's mean
         # acceleration. A point sample of the rate at the end of the cycle would alias: the
@@ -926,20 +956,23 @@ class NaoSim:
         self._torso_rotation = rot
         roll = math.atan2(rot[2, 1], rot[2, 2])
         pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
-        com, com_velocity = self._com()
+        com, com_velocity = self._com(base_pose[0], base_velocities[0])
         com_acc = (com_velocity - com_velocity_before) / dt
         self._imu_velocity, self._com_velocity = imu_velocity, com_velocity
         fsr = np.array(acc.fsr_newton) / steps / STANDARD_GRAVITY
+        # one draw for all the noise: rng.normal(0, s, n) is 0 + s z of the next n standard
+        # normals, so the same bits as a call per sensor, in the sensors' order
+        noise = rng.standard_normal(self._noise_scale.shape[0]) * self._noise_scale + 0.0
+        j, f, a, g = self._noise_split
         sensors = LolaSensors(
-            joint_positions=q + rng.normal(0.0, cfg.joint_position_noise, q.shape),
+            joint_positions=q + noise[:j],
             joint_stiffnesses=self.lola.stiffnesses,
             joint_velocities=qd,
             joint_efforts=tau,
-            fsr=np.maximum(fsr + rng.normal(0.0, cfg.fsr_noise, 8) * (fsr > 0.0), 0.0),
-            accelerometer=accelerometer + rng.normal(0.0, cfg.accelerometer_noise, 3),
-            gyroscope=gyroscope + np.asarray(cfg.gyroscope_bias)
-            + rng.normal(0.0, cfg.gyroscope_noise, 3),
-            angle=np.array([roll, pitch]) + rng.normal(0.0, cfg.angle_noise, 2),
+            fsr=np.maximum(fsr + noise[j:f] * (fsr > 0.0), 0.0),
+            accelerometer=accelerometer + noise[f:a],
+            gyroscope=gyroscope + self._gyroscope_bias + noise[a:g],
+            angle=np.array([roll, pitch]) + noise[g:],
             imu_orientation=np.array(torso_orn),
         )
         soles = self._sole_poses()
