@@ -28,6 +28,8 @@ from ismpc_sim_bridge.model import (
 URDF_TO_LOLA_INDEX = np.array(
     [LOLA_INDEX[COUPLED_JOINTS.get(name, name)] for name in URDF_JOINT_NAMES], dtype=int)
 
+_ALL_INDEXES = list(range(NUM_LOLA_JOINTS))  # a command for every joint, in order
+
 
 class LolaCommandState:
     """The merged, retained LoLA joint commands (25 position targets and 25 stiffnesses).
@@ -70,9 +72,24 @@ class LolaCommandState:
         return arr
 
     @staticmethod
-    def _validate(indexes, values, field: str) -> tuple[np.ndarray, np.ndarray]:
-        idx = np.asarray(indexes).reshape(-1)
+    def _validate(indexes, values, field: str) -> tuple[np.ndarray | None, np.ndarray]:
+        """The command's (integer indexes, or None for every joint in order; float values)."""
+        # every joint in order (the whole-body node's and the bridge's command every cycle):
+        # none of the index checks below can fail, and the merge needs no indexing
+        if type(indexes) is list and indexes == _ALL_INDEXES:
+            idx = None
+        else:
+            idx = np.asarray(indexes).reshape(-1)
+            if idx.shape[0] == NUM_LOLA_JOINTS and idx.tolist() == _ALL_INDEXES:
+                idx = None
         val = np.asarray(values, dtype=float).reshape(-1)
+        if idx is None:
+            if val.shape[0] != NUM_LOLA_JOINTS:
+                raise LolaCommandError(field, f'{NUM_LOLA_JOINTS} indexes but {val.shape[0]} '
+                                       f'{field}: command rejected')
+            if not np.isfinite(val).all():
+                raise LolaCommandError(field, 'non-finite value: command rejected')
+            return None, val
         if idx.shape[0] != val.shape[0]:
             raise LolaCommandError(
                 field, f'{idx.shape[0]} indexes but {val.shape[0]} {field}: command rejected')
@@ -98,7 +115,10 @@ class LolaCommandState:
                 applied.
         """
         idx, val = self._validate(indexes, positions, 'positions')
-        self._positions[idx] = np.clip(val, LOLA_LOWER_LIMITS[idx], LOLA_UPPER_LIMITS[idx])
+        if idx is None:
+            self._positions[:] = np.clip(val, LOLA_LOWER_LIMITS, LOLA_UPPER_LIMITS)
+        else:
+            self._positions[idx] = np.clip(val, LOLA_LOWER_LIMITS[idx], LOLA_UPPER_LIMITS[idx])
 
     def apply_stiffnesses(self, indexes: Sequence[int], stiffnesses: Sequence[float]) -> None:
         """Merge an ``effectors/joint_stiffnesses`` command.
@@ -112,7 +132,7 @@ class LolaCommandState:
                 applied.
         """
         idx, val = self._validate(indexes, stiffnesses, 'stiffnesses')
-        self._stiffnesses[idx] = np.clip(val, 0.0, 1.0)
+        self._stiffnesses[slice(None) if idx is None else idx] = np.clip(val, 0.0, 1.0)
 
     @property
     def positions(self) -> np.ndarray:

@@ -551,6 +551,13 @@ class NaoSim:
         self._leg_gain = cfg.physics_dt / cfg.servo_time_constant
         self._leg_zero = [0.0] * len(self._legs)
         self._leg_one = [1.0] * len(self._legs)
+        # (URDF index, torque at full stiffness) of the leg joints and of the others
+        self._leg_effort_of = list(zip(self._legs.tolist(), self._leg_effort.tolist()))
+        self._other_effort_of = list(zip(self._others.tolist(),
+                                         self._effort[self._others].tolist()))
+        self._other_zero = [0.0] * len(self._others)
+        self._leg_motor_lines = (self._leg_line.tolist(), self._leg_no_load.tolist())
+        self._other_one = [1.0] * len(self._others)
 
     @staticmethod
     def _fsr_rectangles() -> list[tuple[float, float, float, float]]:
@@ -700,23 +707,27 @@ class NaoSim:
         Stiffness s scales a joint's torque limit (NAOqi: the stiffness is a fraction of the
         motor's maximum current), not its servo gain; s = 0 leaves the gearbox friction.
         """
-        cfg = self.config
-        stiffness = self.lola.urdf_stiffnesses()
-        targets = self.lola.urdf_positions()
-        current_cap = stiffness[self._legs] * self._leg_effort
-        # held for the cycle, as Python floats: _servo_legs works on them every physics step
-        self._leg_servo = list(zip(targets[self._legs].tolist(), current_cap.tolist(),
-                                   self._leg_line.tolist(), self._leg_no_load.tolist()))
-        self._leg_gains = np.where(current_cap > 0.0, self._leg_gain, 0.0).tolist()
-        k = self._others
-        gains = np.where(stiffness[k] > 0.0, cfg.physics_dt / cfg.servo_time_constant, 0.0)
+        friction = self.config.joint_friction
+        gain = self._leg_gain
+        # on Python floats (the same products and comparisons as numpy's, for 26 joints a
+        # fraction of its per-call cost)
+        stiffness = self.lola.urdf_stiffnesses().tolist()
+        targets = self.lola.urdf_positions().tolist()
+        current_cap = [stiffness[k] * effort for k, effort in self._leg_effort_of]
+        # held for the cycle: _servo_legs works on them every physics step
+        self._leg_servo = list(zip([targets[k] for k, _ in self._leg_effort_of], current_cap,
+                                   *self._leg_motor_lines))
+        self._leg_gains = [gain if cap > 0.0 else 0.0 for cap in current_cap]
+        forces = [stiffness[k] * effort for k, effort in self._other_effort_of]
         self._client.setJointMotorControlArray(
             self.robot, self._other_bodies, pybullet.POSITION_CONTROL,
-            targetPositions=targets[k].tolist(), targetVelocities=[0.0] * len(k),
-            positionGains=gains.tolist(), velocityGains=[1.0] * len(k),
+            targetPositions=[targets[k] for k, _ in self._other_effort_of],
+            targetVelocities=self._other_zero,
+            positionGains=[gain if stiffness[k] > 0.0 else 0.0 for k, _ in self._other_effort_of],
+            velocityGains=self._other_one,
             # velocityGain 1 with positionGain 0 (limp) is a zero-velocity motor limited to the
-            # friction torque: Coulomb joint friction
-            forces=np.maximum(stiffness[k] * self._effort[k], cfg.joint_friction).tolist())
+            # friction torque: Coulomb joint friction (np.maximum(force, friction))
+            forces=[force if force >= friction else friction for force in forces])
         self._client.setJointMotorControlArray(
             self.robot, self._passive, pybullet.VELOCITY_CONTROL,
             targetVelocities=[0.0] * len(self._passive), forces=[0.0] * len(self._passive))

@@ -48,6 +48,32 @@ def test_bad_position_command_is_rejected_whole(indexes, values, field):
     assert np.array_equal(lola.positions, before)  # nothing applied
 
 
+@pytest.mark.parametrize('as_array', [False, True])
+def test_a_command_for_every_joint_merges_as_one_per_index(as_array):
+    # every joint in order takes a path of its own (no indexing): the same state, bit for bit,
+    # as the same command in two halves, and rejected whole as any other
+    rng = np.random.default_rng(4)
+    positions = rng.uniform(-3.0, 3.0, 25)  # beyond some limits: clamped
+    stiffnesses = rng.uniform(-0.5, 1.5, 25)
+    indexes = np.arange(25) if as_array else list(range(25))
+    whole, halves = LolaCommandState(), LolaCommandState()
+    whole.apply_positions(indexes, positions)
+    whole.apply_stiffnesses(indexes, stiffnesses)
+    for part in (slice(0, 12), slice(12, 25)):
+        halves.apply_positions(list(range(25))[part][::-1], positions[part][::-1])
+        halves.apply_stiffnesses(list(range(25))[part], stiffnesses[part])
+    assert whole.positions.tobytes() == halves.positions.tobytes()
+    assert whole.stiffnesses.tobytes() == halves.stiffnesses.tobytes()
+    before = whole.positions
+    with pytest.raises(LolaCommandError, match='25 indexes but 24 positions') as info:
+        whole.apply_positions(indexes, positions[:24])
+    assert info.value.field == 'positions'
+    with pytest.raises(LolaCommandError, match='non-finite') as info:
+        whole.apply_stiffnesses(indexes, np.full(25, np.inf))
+    assert info.value.field == 'stiffnesses'
+    assert np.array_equal(whole.positions, before)
+
+
 def test_bad_stiffness_command_is_rejected_whole():
     lola = LolaCommandState(stiffnesses=np.full(25, 0.5))
     with pytest.raises(LolaCommandError, match='stiffnesses'):
