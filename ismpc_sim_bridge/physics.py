@@ -939,8 +939,8 @@ class NaoSim:
         rng = self._rng
         steps = max(acc.steps, 1)
         # joints, read in LoLA order
-        q, qd, _, tau = (np.array(v) for v in
-                         zip(*c.getJointStates(self.robot, self._lola_bodies)))
+        q, qd, _, tau = zip(*c.getJointStates(self.robot, self._lola_bodies))
+        q, qd, tau = np.array(q), np.array(qd), np.array(tau)
         # torso / IMU (the base's pose and velocity read once, for the torso and the CoM)
         base_pose = c.getBasePositionAndOrientation(self.robot)
         base_velocities = c.getBaseVelocity(self.robot)
