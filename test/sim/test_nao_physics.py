@@ -191,3 +191,32 @@ def test_seeded_noise_is_reproducible():
             nao.run(0.12)
             readings.append(nao.step_cycle().sensors.accelerometer)
     assert np.array_equal(readings[0], readings[1])
+
+
+def test_the_com_and_the_noise_are_numpys_bit_for_bit(sim):
+    # the CoM is summed on floats and the noise drawn at once (for speed): the same bits as
+    # numpy's mass-weighted sum over the links and one rng.normal call per sensor
+    sim.reset(seed=5)
+    sim.apply_joint_positions([model.LOLA_INDEX['LKneePitch']], [0.6])  # something moving
+    sample = sim.run(0.06)
+    client = sim.client
+    links = list(range(client.getNumJoints(sim.robot)))
+    states = client.getLinkStates(sim.robot, links, computeLinkVelocity=1)
+    positions = [client.getBasePositionAndOrientation(sim.robot)[0]] + [s[0] for s in states]
+    velocities = [client.getBaseVelocity(sim.robot)[0]] + [s[6] for s in states]
+    masses = np.array([client.getDynamicsInfo(sim.robot, i)[0] for i in [-1] + links])[:, None]
+    truth = sample.ground_truth
+    assert truth.com_position.tobytes() == (
+        (masses * np.array(positions)).sum(0) / sim.total_mass).tobytes()
+    assert truth.com_velocity.tobytes() == (
+        (masses * np.array(velocities)).sum(0) / sim.total_mass).tobytes()
+    cfg = sim.config
+    rng = np.random.default_rng(5)
+    for _ in range(6):  # the reset's sample and 5 cycles, each sensor's noise in turn
+        joint_noise = rng.normal(0.0, cfg.joint_position_noise, 25)
+        for scale, size in ((cfg.fsr_noise, 8), (cfg.accelerometer_noise, 3),
+                            (cfg.gyroscope_noise, 3), (cfg.angle_noise, 2)):
+            rng.normal(0.0, scale, size)
+    joints = sim.urdf_joint_positions()
+    measured = np.array([joints[n] for n in model.LOLA_JOINT_NAMES])
+    assert sample.sensors.joint_positions.tobytes() == (measured + joint_noise).tobytes()
