@@ -839,8 +839,11 @@ class NaoSim:
 
     def _com(self, base_position=None, base_velocity=None):
         """The whole-body CoM and its velocity [m, m/s], world frame, from the base's position
-        and velocity (read here if not given) and the links' (Bullet's cached link frames: the
-        state of the last forward kinematics).
+        and velocity (read here if not given) and the links' frames and velocities of the
+        current state: Bullet's forward kinematics is run for them (its cached frames are
+        those of the last forward kinematics, which only the contact sum's reads keep
+        current: with no link on the ground they lag the state by a step; 1.1 mm for a
+        robot lifted at 0.3 m/s). Less than a microsecond a cycle.
 
         On Python floats, numpy's ``(m[:, None] * X).sum(0) / total`` written out: the same
         products, summed row after row from the base's (a reduction over the outer axis), so
@@ -855,7 +858,8 @@ class NaoSim:
         (px, py, pz), (vx, vy, vz) = base_position, base_velocity
         px, py, pz, vx, vy, vz = m * px, m * py, m * pz, m * vx, m * vy, m * vz
         for m, state in zip(self._link_masses,
-                            c.getLinkStates(self.robot, self._links, computeLinkVelocity=1)):
+                            c.getLinkStates(self.robot, self._links, computeLinkVelocity=1,
+                                            computeForwardKinematics=1)):
             (x, y, z), (dx, dy, dz) = state[0], state[6]
             px += m * x
             py += m * y

@@ -112,6 +112,27 @@ def test_free_fall_reads_zero_specific_force(sim):
     assert np.all(sample.sensors.fsr == 0.0)
 
 
+def test_the_ground_truth_com_is_of_the_current_state_in_the_air(sim):
+    # no link on the ground, so no contact read refreshes Bullet's cached link frames: the
+    # CoM must still be that of the state the sample reports, not the step before's
+    sim.reset()
+    client = sim.client
+    position, orientation = client.getBasePositionAndOrientation(sim.robot)
+    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], 2.0),
+                                           orientation)
+    client.resetBaseVelocity(sim.robot, (0.3, 0.0, 0.0), (0.0, 2.0, 0.0))
+    sim.step_cycle()
+    sample = sim.step_cycle()
+    assert not client.getContactPoints(bodyA=sim.robot)
+    links = list(range(client.getNumJoints(sim.robot)))
+    states = client.getLinkStates(sim.robot, links, computeForwardKinematics=1)
+    positions = [client.getBasePositionAndOrientation(sim.robot)[0]] + [s[0] for s in states]
+    masses = np.array([client.getDynamicsInfo(sim.robot, i)[0] for i in [-1] + links])[:, None]
+    np.testing.assert_allclose(sample.ground_truth.com_position,
+                               (masses * np.array(positions)).sum(0) / sim.total_mass,
+                               rtol=0.0, atol=1e-12)
+
+
 def test_gyroscope_and_ground_truth_follow_a_rotation(sim):
     sim.reset()
     client = sim.client
