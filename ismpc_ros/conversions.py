@@ -387,10 +387,6 @@ def push_msg(t: float, force, duration: float, link: str = '', frame_id: str = '
 # bytes are rosbags'). They take the same arguments and raise what those functions raise (a
 # NaN time: StateError); publishers publish the bytes as rclpy's `publish` takes them.
 
-def _packer(name: str, lengths: tuple):
-    return msgs.codecs().packer(name, lengths)
-
-
 def _frame(frame_id: str) -> tuple[int, bytes]:
     encoded = str(frame_id).encode()
     return len(encoded), encoded
@@ -401,7 +397,7 @@ def com_state_cdr(t: float, frame_id: str, position, velocity,
     """The CDR of `com_state_msg(t, frame_id, position, velocity, acceleration)`."""
     sec, nanosec = _sec_nanosec(float(t))
     length, frame = _frame(frame_id)
-    return _packer('ismpc/msg/CoMState', (length,)).pack(
+    return msgs.packer('ismpc/msg/CoMState', (length,)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *xyz_floats(position),
         *xyz_floats(velocity), *xyz_floats(acceleration))
 
@@ -416,7 +412,7 @@ def point_stamped_cdr(t: float, frame_id: str, point) -> bytes:
     """The CDR of `point_stamped_msg(t, frame_id, point)`."""
     sec, nanosec = _sec_nanosec(float(t))
     length, frame = _frame(frame_id)
-    return _packer('geometry_msgs/msg/PointStamped', (length,)).pack(
+    return msgs.packer('geometry_msgs/msg/PointStamped', (length,)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *xyz_floats(point))
 
 
@@ -439,7 +435,7 @@ def footstep_plan_cdr(output: PlannerOutput, frame_id: str) -> bytes:
         values += (int(step.side), *xyz_floats(step.position), 0.0, 0.0, math.sin(yaw / 2.0),
                    math.cos(yaw / 2.0), *_sec_nanosec(float(step.touchdown)),
                    *_sec_nanosec(float(step.liftoff)))
-    return _packer('ismpc/msg/FootstepPlan', (length, len(steps))).pack(*values)
+    return msgs.packer('ismpc/msg/FootstepPlan', (length, len(steps))).pack(*values)
 
 
 _PATH_LENGTHS: dict[tuple[int, int], tuple] = {}  # (frame length, poses) -> packer lengths
@@ -459,7 +455,7 @@ def _path_cdr(t: float, frame: tuple[int, bytes], stamps: list, points, z: float
     values = [fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, encoded, count]
     for (pose_sec, pose_nanosec), (x, y) in zip(stamps, points):
         values += (pose_sec, pose_nanosec, length + 1, encoded, x, y, z, 0.0, 0.0, 0.0, 1.0)
-    return _packer('nav_msgs/msg/Path', lengths).pack(*values)
+    return msgs.packer('nav_msgs/msg/Path', lengths).pack(*values)
 
 
 def _path_stamps(times, indexes) -> list[tuple[int, int]]:
@@ -499,7 +495,7 @@ def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None
     sec, nanosec = _sec_nanosec(float(output.time))
     length, frame = _frame(frame_id)
     message = str(output.message).encode()
-    return _packer('ismpc/msg/MpcStatus', (length, len(message))).pack(
+    return msgs.packer('ismpc/msg/MpcStatus', (length, len(message))).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
         int(PlannerStatus(output.status)), _safe_float(output.solve_time),
         _safe_float(output.tick_time if tick_time is None else tick_time),

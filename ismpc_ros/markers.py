@@ -284,7 +284,7 @@ def walk_markers_cdr(view: WalkView, now: float, frame_id: str,
             values += point
         values += (0, 1, b'', *_DEFAULT_TEXTURE, 0, len(text) + 1, text, 1, b'',
                    *_DEFAULT_MESH, False)
-    packer = msgs.codecs().packer('visualization_msgs/msg/MarkerArray', tuple(lengths))
+    packer = msgs.packer('visualization_msgs/msg/MarkerArray', tuple(lengths))
     return packer.pack(*values), len(specs) - len(kept)
 
 

@@ -488,6 +488,17 @@ def serialize(msg) -> bytes | memoryview:
     return typestore().serialize_cdr(msg, name)
 
 
+def packer(name: str, lengths: tuple = ()):
+    """`fast_cdr.Codecs.packer` of the rosbags typestore: the `struct.Struct` that packs a
+    `name` message's CDR from its flat field values (`lengths`: its strings' and sequences'),
+    for nodes that publish bytes they pack themselves (`packs_cdr`).
+
+    Raises:
+        FastPathError: the host is big-endian, or the type is unknown.
+    """
+    return codecs().packer(name, lengths)
+
+
 @functools.cache
 def serializer(name: str):
     """`serialize` for messages of one type: `write(msg) -> bytes` (the runtime keeps one per

@@ -265,9 +265,7 @@ class GaitPlannerNode:
         output = self.planner.step(observation, now)
         self.last_output = output
         stride = self.params.prediction_stride
-        # the CDR bytes straight from the output where the messages are the runtime's (rclpy's
-        # publish takes bytes too); message objects on rclpy's own classes
-        cdr = self._cdr
+        cdr = self._cdr  # packed bytes or message objects (see __init__)
         self._pub_com_ref.publish(conversions.com_ref_cdr(output, frame) if cdr else
                                   conversions.com_ref_msg(output, frame))
         self._pub_zmp_ref.publish(conversions.zmp_ref_cdr(output, frame) if cdr else

@@ -50,7 +50,6 @@ physics process (a loaded machine: the real-time factors are not comparable).
 """
 
 from dataclasses import dataclass
-import functools
 import math
 
 import numpy as np
@@ -239,12 +238,6 @@ _U8 = np.uint8
 _ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
 
 
-@functools.lru_cache(maxsize=64)
-def _packer(name: str, lengths: tuple = ()):
-    """`msgs.codecs().packer(name, lengths)`, kept here: a cycle looks up ten of them."""
-    return msgs.codecs().packer(name, lengths)
-
-
 def _array_cdr(array: np.ndarray, count: int, size: int) -> bytes:
     """The bytes of a fixed-size primitive array field, with the writer's checks."""
     data = array.view(_U8).tobytes()
@@ -270,19 +263,19 @@ def lola_sensor_cdr(sensors) -> list[tuple[str, bytes]]:
     """The CDR of `lola_sensor_msgs(sensors)`, (topic, bytes) in its order."""
     header = fast_cdr.CDR_LE_HEADER
     gx, gy, gz = _floats(sensors.gyroscope)
-    return [('sensors/joint_positions', _packer(
+    return [('sensors/joint_positions', msgs.packer(
                 'nao_lola_sensor_msgs/msg/JointPositions').pack(header, _array_cdr(
                     _float32_array(sensors.joint_positions), model.NUM_LOLA_JOINTS, 4))),
-            ('sensors/joint_stiffnesses', _packer(
+            ('sensors/joint_stiffnesses', msgs.packer(
                 'nao_lola_sensor_msgs/msg/JointStiffnesses').pack(header, _array_cdr(
                     _float32_array(sensors.joint_stiffnesses), model.NUM_LOLA_JOINTS, 4))),
-            ('sensors/fsr', _packer('nao_lola_sensor_msgs/msg/FSR').pack(
+            ('sensors/fsr', msgs.packer('nao_lola_sensor_msgs/msg/FSR').pack(
                 header, *_floats(sensors.fsr))),
-            ('sensors/accelerometer', _packer('nao_lola_sensor_msgs/msg/Accelerometer').pack(
+            ('sensors/accelerometer', msgs.packer('nao_lola_sensor_msgs/msg/Accelerometer').pack(
                 header, *_floats(sensors.accelerometer))),
-            ('sensors/gyroscope', _packer('nao_lola_sensor_msgs/msg/Gyroscope').pack(
+            ('sensors/gyroscope', msgs.packer('nao_lola_sensor_msgs/msg/Gyroscope').pack(
                 header, gx, gy, gz)),
-            ('sensors/angle', _packer('nao_lola_sensor_msgs/msg/Angle').pack(
+            ('sensors/angle', msgs.packer('nao_lola_sensor_msgs/msg/Angle').pack(
                 header, float(sensors.angle[0]), float(sensors.angle[1])))]
 
 
@@ -298,7 +291,7 @@ def imu_cdr(t_ns: int, frame_id: str, sensors, covariance_cdr) -> bytes:
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
     orientation, angular_velocity, linear_acceleration = covariance_cdr
     roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
-    return _packer('sensor_msgs/msg/Imu', (length,)).pack(
+    return msgs.packer('sensor_msgs/msg/Imu', (length,)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
         *_xyzw(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
         *xyz_floats(sensors.gyroscope), angular_velocity, *xyz_floats(sensors.accelerometer),
@@ -311,7 +304,7 @@ def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orient
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
     child = str(child_frame_id).encode()
     rotation = rotation_of_quaternion(orientation)
-    return _packer('nav_msgs/msg/Odometry', (length, len(child))).pack(
+    return msgs.packer('nav_msgs/msg/Odometry', (length, len(child))).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, len(child) + 1, child,
         *xyz_floats(position), *_xyzw(orientation), _ZERO_COVARIANCE_CDR,
         *xyz_floats(rotation.T @ np.asarray(linear_velocity_in_world)),
@@ -321,7 +314,7 @@ def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orient
 def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
     """The CDR of `feet_msg(t_ns, frame_id, truth)`."""
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
-    return _packer('geometry_msgs/msg/PoseArray', (length, 2)).pack(
+    return msgs.packer('geometry_msgs/msg/PoseArray', (length, 2)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, 2,
         *xyz_floats(truth.left_sole_position), *_xyzw(truth.left_sole_orientation),
         *xyz_floats(truth.right_sole_position), *_xyzw(truth.right_sole_orientation))
@@ -354,7 +347,7 @@ def joint_state_cdr(t_ns: int, sensors) -> bytes:
     position, velocity, effort = (_sequence(sensors.joint_positions),
                                   _sequence(sensors.joint_velocities),
                                   _sequence(sensors.joint_efforts))
-    return _packer('sensor_msgs/msg/JointState',
+    return msgs.packer('sensor_msgs/msg/JointState',
                    (*name_lengths, len(position), len(velocity), len(effort))).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, 1, b'', *names, len(position), position.tobytes(),
         len(velocity), velocity.tobytes(), len(effort), effort.tobytes())

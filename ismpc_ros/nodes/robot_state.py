@@ -107,7 +107,7 @@ def transforms_cdr(solver: PoseSolver, positions: dict, stamp) -> bytes:
         lengths += (parent_length, child_length)
         values += (sec, nanosec, parent_length + 1, parent_bytes, child_length + 1, child_bytes,
                    *translation, *rotation)
-    return msgs.codecs().packer('tf2_msgs/msg/TFMessage', tuple(lengths)).pack(*values)
+    return msgs.packer('tf2_msgs/msg/TFMessage', tuple(lengths)).pack(*values)
 
 
 def _encode(name: str) -> tuple[int, bytes]:

@@ -232,12 +232,11 @@ def estimate_cdr(t_ns: int, frame_id: str, child_frame_id: str, estimate
     qx, qy, qz, qw = np.asarray(estimate.torso_orientation, dtype=float).ravel().tolist()
     stamped = (fast_cdr.CDR_LE_HEADER, sec, nanosec, len(frame) + 1, frame, len(child) + 1,
                child)
-    codecs = msgs.codecs()
-    odometry = codecs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
+    odometry = msgs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
         *stamped, x, y, z, qx, qy, qz, qw, _ZERO_COVARIANCE_CDR,
         *xyz_floats(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
         *xyz_floats(estimate.torso_angular_velocity), _ZERO_COVARIANCE_CDR)
-    transform = codecs.packer('tf2_msgs/msg/TFMessage', (1, len(frame), len(child))).pack(
+    transform = msgs.packer('tf2_msgs/msg/TFMessage', (1, len(frame), len(child))).pack(
         fast_cdr.CDR_LE_HEADER, 1, *stamped[1:], x, y, z, qx, qy, qz, qw)
     return odometry, transform
 
