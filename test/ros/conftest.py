@@ -40,6 +40,30 @@ def rosbags_backend():
 
 
 @pytest.fixture
+def rclpy_classes():
+    """rosidl's message classes instead, for the tests of rclpy's own classes (after
+    `rosbags_backend`); skipped where the suite's messages are not built."""
+    from ismpc_ros import msgs
+    try:
+        previous = msgs.select_backend('rclpy')
+    except msgs.MessageTypeError as exc:
+        pytest.skip(str(exc))
+    yield
+    msgs.select_backend(previous)
+
+
+@pytest.fixture
+def nao_cycle_samples() -> list:
+    """Three LoLA cycles' samples of a standing NaoSim (seed 4)."""
+    from ismpc_sim_bridge.physics import NaoSim
+    sim = NaoSim(seed=4)
+    try:
+        return [sim.step_cycle() for _ in range(3)]
+    finally:
+        sim.close()
+
+
+@pytest.fixture
 def repo() -> Path:
     """The repository root."""
     return REPO

@@ -352,15 +352,10 @@ def test_the_messages_are_the_same_bytes_made_in_either_process():
     assert child == here
 
 
-def test_the_cycle_bytes_are_the_pure_conversions_serialised():
+def test_the_cycle_bytes_are_the_pure_conversions_serialised(nao_cycle_samples):
     from ismpc_ros import conversions
     from ismpc_ros.nodes import nao_sim_bridge as bridge
-    from ismpc_sim_bridge.physics import NaoSim
-    sim = NaoSim(seed=4)
-    try:
-        samples = [sim.step_cycle() for _ in range(3)]
-    finally:
-        sim.close()
+    samples = nao_cycle_samples
     covariances = bridge.imu_covariances(0.01, 0.02, 0.03)
     encode = bridge.CycleMessages('odom', 'base_link', 'imu_frame', covariances, msgs.backend())
     offset = 7 * CYCLE_NS

@@ -11,19 +11,8 @@ pytest.importorskip('pybullet')
 
 from ismpc_ros import msgs  # noqa: E402
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('rclpy_classes')]
 CYCLE_NS = 12_000_000
-
-
-@pytest.fixture(autouse=True)
-def rclpy_backend():
-    """rosidl classes for these tests; skipped where the suite's messages are not built."""
-    try:
-        previous = msgs.select_backend('rclpy')
-    except msgs.MessageTypeError as exc:
-        pytest.skip(str(exc))
-    yield
-    msgs.select_backend(previous)
 
 
 def _on_rosbags(function, *args):
@@ -40,14 +29,9 @@ def _message(data: bytes, cls):
     return deserialize_message(data, cls)
 
 
-def test_the_bridge_cycle_under_rclpy_is_the_packed_cycle():
+def test_the_bridge_cycle_under_rclpy_is_the_packed_cycle(nao_cycle_samples):
     from ismpc_ros.nodes import nao_sim_bridge as bridge
-    from ismpc_sim_bridge.physics import NaoSim
-    sim = NaoSim(seed=4)
-    try:
-        samples = [sim.step_cycle() for _ in range(3)]
-    finally:
-        sim.close()
+    samples = nao_cycle_samples
     covariances = bridge.imu_covariances(0.01, 0.02, 0.03)
     types = dict(zip(('sensors/joint_positions', 'sensors/joint_stiffnesses', 'sensors/fsr',
                       'sensors/accelerometer', 'sensors/gyroscope', 'sensors/angle', 'imu',

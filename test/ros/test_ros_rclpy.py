@@ -14,19 +14,8 @@ from ismpc_ros import msgs  # noqa: E402
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode  # noqa: E402
 from ismpc_ros.parameters import ParameterError  # noqa: E402
 
-pytestmark = pytest.mark.ros
-
-
-@pytest.fixture(autouse=True)
-def rclpy_backend():
-    """rosidl classes for these tests (the standalone runtime's tests use rosbags' in the
-    same process); skipped where the suite's messages are not built."""
-    try:
-        previous = msgs.select_backend('rclpy')
-    except msgs.MessageTypeError as exc:
-        pytest.skip(str(exc))
-    yield
-    msgs.select_backend(previous)
+# rosidl's classes (the standalone runtime's tests use rosbags' in the same process)
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('rclpy_classes')]
 
 
 @pytest.fixture

@@ -98,12 +98,19 @@ def test_fsr_follow_the_centre_of_pressure(sim):
     assert fsr @ cells[:, 0] / fsr.sum() == pytest.approx(truth.cop[0], abs=5e-3)
 
 
-def test_free_fall_reads_zero_specific_force(sim):
+def _lift(sim, height: float, velocity=None, angular_velocity=None) -> None:
+    """Reset, then put the robot's base `height` [m] up, with a base velocity if given."""
     sim.reset()
     client = sim.client
     position, orientation = client.getBasePositionAndOrientation(sim.robot)
-    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], 2.0),
+    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], height),
                                            orientation)
+    if velocity is not None:
+        client.resetBaseVelocity(sim.robot, velocity, angular_velocity)
+
+
+def test_free_fall_reads_zero_specific_force(sim):
+    _lift(sim, 2.0)
     sim.step_cycle()
     sample = sim.step_cycle()
     assert np.linalg.norm(sample.sensors.accelerometer) < 0.3
@@ -115,14 +122,10 @@ def test_free_fall_reads_zero_specific_force(sim):
 def test_the_ground_truth_com_is_of_the_current_state_in_the_air(sim):
     # no link on the ground, so no contact read refreshes Bullet's cached link frames: the
     # CoM must still be that of the state the sample reports, not the step before's
-    sim.reset()
-    client = sim.client
-    position, orientation = client.getBasePositionAndOrientation(sim.robot)
-    client.resetBasePositionAndOrientation(sim.robot, (position[0], position[1], 2.0),
-                                           orientation)
-    client.resetBaseVelocity(sim.robot, (0.3, 0.0, 0.0), (0.0, 2.0, 0.0))
+    _lift(sim, 2.0, (0.3, 0.0, 0.0), (0.0, 2.0, 0.0))
     sim.step_cycle()
     sample = sim.step_cycle()
+    client = sim.client
     assert not client.getContactPoints(bodyA=sim.robot)
     links = list(range(client.getNumJoints(sim.robot)))
     states = client.getLinkStates(sim.robot, links, computeForwardKinematics=1)
