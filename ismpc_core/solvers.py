@@ -4,9 +4,11 @@ A solver solves  min 1/2 x'Px + q'x  s.t.  l <= Ax <= u  with P upper-triangular
 once with the sparsity pattern and then updated in place (values only) every tick.
 """
 
+import copy
 from dataclasses import dataclass
 import enum
 import time
+import types
 
 import numpy as np
 import scipy.sparse as sp
@@ -45,6 +47,31 @@ class SolverResult:
     detail: str = ''
 
 
+class _CopiedBeforeSetup:
+    """deepcopy for the solvers that keep their solver's module (and, once set up, its
+    compiled solver): the copy shares the module and deep-copies the rest.
+
+    `GaitPlanner(solver=...)` copies the solver it is given for its recovery QP before either
+    is set up; without this, copying the module raised TypeError ("cannot pickle 'module'
+    object"), so none of these solvers could be given to the planner. A solver that is set up
+    holds compiled state that cannot be copied: that is refused with a TypeError that says so.
+    """
+
+    _compiled = ('_solver',)   # attributes that hold compiled state once set up
+
+    def __deepcopy__(self, memo):
+        held = [name for name in self._compiled if getattr(self, name, None) is not None]
+        if held:
+            raise TypeError(f'{type(self).__name__} is set up (its compiled solver cannot be '
+                            f'copied): copy it before its setup')
+        clone = object.__new__(type(self))
+        memo[id(self)] = clone
+        for key, value in self.__dict__.items():
+            clone.__dict__[key] = value if isinstance(value, types.ModuleType) else \
+                copy.deepcopy(value, memo)
+        return clone
+
+
 @dataclass(frozen=True)
 class OsqpSettings:
     """OSQP settings used by ismpc (see the OSQP docs for their meaning)."""
@@ -68,7 +95,7 @@ class OsqpSettings:
             raise ConfigError('osqp.max_iter', f'must be >= 1, got {self.max_iter}')
 
 
-class OsqpSolver:
+class OsqpSolver(_CopiedBeforeSetup):
     """OSQP with a fixed sparsity pattern, in-place updates and warm starts.
 
     Data OSQP would refuse is refused here first, with `QpDataError`, and OSQP's own exit code
@@ -80,6 +107,7 @@ class OsqpSolver:
     """
 
     name = 'osqp'
+    _compiled = ('_solver', '_core')
 
     def __init__(self, settings: OsqpSettings | None = None):
         import osqp  # noqa: PLC0415 (kept local so the module imports without osqp)
@@ -274,7 +302,7 @@ class OsqpSolver:
         self._y = None
 
 
-class ClarabelSolver:
+class ClarabelSolver(_CopiedBeforeSetup):
     """Clarabel (interior point), optional: a cross-check for OSQP, like the paper's quadprog.
 
     Clarabel solves min 1/2 x'Px + q'x s.t. Ax + s = b, s in K. Rows with l == u become the
@@ -398,7 +426,7 @@ def check_bounds(name: str, lower, upper) -> None:
         raise QpDataError(name, 0, f'bounds of row {i} are [{lower[i]:.4g}, {upper[i]:.4g}]')
 
 
-class PiqpSolver:
+class PiqpSolver(_CopiedBeforeSetup):
     """PIQP (proximal interior point), optional: the solver of the paper's lab's IS-MPC code.
 
     PIQP solves  min 1/2 x'Px + c'x  s.t.  Ax = b,  h_l <= Gx <= h_u.  The rows of our

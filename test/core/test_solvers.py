@@ -7,8 +7,16 @@ import pytest
 import scipy.sparse as sp
 
 from ismpc_core.errors import IsmpcError, QpDataError
-from ismpc_core.planner import GaitPlanner
-from ismpc_core.solvers import OsqpSolver, SolveStatus, available_solvers, make_solver
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+from ismpc_core.solvers import (
+    ClarabelSolver,
+    OsqpSettings,
+    OsqpSolver,
+    PiqpSolver,
+    SolveStatus,
+    available_solvers,
+    make_solver,
+)
 from ismpc_core.types import PlannerObservation, PlannerStatus, VelocityReference
 
 
@@ -145,3 +153,42 @@ def test_condensed_planner_qp_has_the_sparse_optimum():
     x_dense = condensed.T @ y + t
     z = np.concatenate([planner.layout.index(b) for b in ('zx', 'zy', 'ux', 'uy')])
     np.testing.assert_allclose(x_dense[z], x[z], atol=1e-6)
+
+
+def _optional(cls):
+    pytest.importorskip(cls.name)  # the optional solvers: pip install -e '.[solvers]'
+    return cls()
+
+
+@pytest.mark.parametrize('make', [lambda: OsqpSolver(OsqpSettings(eps_abs=1e-5, eps_rel=1e-5)),
+                                  lambda: _optional(ClarabelSolver),
+                                  lambda: _optional(PiqpSolver)],
+                         ids=['osqp', 'clarabel', 'piqp'])
+def test_planner_takes_each_solver_and_walks(make):
+    # GaitPlanner(solver=...) deep-copies the solver for its recovery QP; the solvers keep
+    # their module, which deepcopy refused ("cannot pickle 'module' object"), so the
+    # documented argument failed with every solver of this module
+    solver = make()
+    planner = GaitPlanner(GaitPlannerConfig(), solver=solver)
+    assert planner.qp.solver is solver
+    assert planner.recovery_qp.solver is not solver
+    assert type(planner.recovery_qp.solver) is type(solver)
+    planner.reset(0.0, np.zeros(2))
+    com, vel = np.zeros(2), np.zeros(2)
+    for k in range(60):
+        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.1)), k * 0.01)
+        assert out.status is PlannerStatus.OK, out.message
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+    assert com[0] > 0.0
+
+
+def test_a_set_up_solver_is_not_copied():
+    import copy
+    solver = OsqpSolver()
+    twin = copy.deepcopy(solver)           # before setup: a copy with its own settings
+    assert twin.settings == solver.settings and twin._osqp is solver._osqp
+    P = sp.csc_matrix(np.eye(2))
+    A = sp.csc_matrix(np.eye(2))
+    solver.setup(P, np.zeros(2), A, -np.ones(2), np.ones(2))
+    with pytest.raises(TypeError, match='before its setup'):
+        copy.deepcopy(solver)
