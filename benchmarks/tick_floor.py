@@ -39,10 +39,11 @@ Per scheme and horizon it prints, best of --rounds (lowest p50), all in microsec
   least the solve's p99: a tick of target x solve p50 has p99/p50 >= solve p99 / (target x
   solve p50). Above 3, the two targets exclude each other with the solver's present path.
 
-`--solver-paths` adds, for IS-MPC (whose optimum is unique), the iterations of the same loop
-on other solver paths: without the one-sample shift of the warm start, cold-started, and with
-OSQP's rho adapted every 10 or 25 iterations (tolerance 5, OSQP's default, or 2); per path the
-iterations' p50 and p99 and the largest difference of the LIP state from the default path's.
+`--solver-paths` adds the same loops on other solver paths: without the one-sample shift of the
+warm start, cold-started, and with OSQP's rho adapted every 10 or 25 iterations (tolerance 5,
+OSQP's default, or 2). Per path it prints the iterations' p50 and p99 and the largest
+differences from the default path's results over the loop: the CoM after every tick, and
+(planner) the landed footsteps.
 
     python benchmarks/tick_floor.py [--horizons 60 100] [--ticks 600] [--warmup 100]
         [--rounds 3] [--solver-paths] [--json FILE]
@@ -63,7 +64,7 @@ sys.path.insert(0, str(REPO))
 from ismpc_core.footsteps import evenly_spaced_plan  # noqa: E402
 from ismpc_core.mpc import IsMpc, IsMpcConfig, MpcStep  # noqa: E402
 from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: E402
-from ismpc_core.solvers import OsqpSolver, SolveStatus  # noqa: E402
+from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus  # noqa: E402
 from ismpc_core.types import (  # noqa: E402
     Phase,
     PlannedFootstep,
@@ -311,32 +312,60 @@ SOLVER_PATHS = (('default', None, {}), ('no warm-start shift', 'noshift', {}),
                                                  'adaptive_rho_tolerance': 2}))
 
 
-def solver_paths(N, ticks, warmup) -> list[dict]:
-    """IS-MPC's iterations on each of SOLVER_PATHS in `ismpc bench`'s loop."""
-    config = IsMpcConfig(horizon_duration=N * 0.01)
-    plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
-    states = {}
-    rows = []
-    for name, warm, extra in SOLVER_PATHS:
-        mpc = IsMpc(config, plan, solver=_OsqpWith(config.osqp, extra))
-        if warm == 'noshift':
-            mpc.qp._shifts_warm_start = False
+def _path_loop(scheme, N, ticks, warmup, warm, extra):
+    """`ismpc bench`'s loop of `scheme` on one solver path: (iterations from `warmup` on,
+    the CoM (x, y) after every tick, the landed footsteps (planner) as an (n, 2) array)."""
+    iterations, com = [], []
+    if scheme == 'planner':
+        config = GaitPlannerConfig(horizon_duration=N * 0.01)
+        settings = OsqpSettings(max_iter=config.osqp_max_iter, eps_abs=config.osqp_tolerance,
+                                eps_rel=config.osqp_tolerance)
+        owner = GaitPlanner(config, solver=_OsqpWith(settings, extra))
+        owner.reset(0.0, np.zeros(2))
+    else:
+        config = IsMpcConfig(horizon_duration=N * 0.01)
+        plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
+        owner = IsMpc(config, plan, solver=_OsqpWith(config.osqp, extra))
         state = np.zeros((3, 2))
-        iterations, trajectory = [], []
-        for k in range(ticks + warmup):
-            if warm == 'cold':
-                mpc.qp.solver.forget_warm_start()
-            step = mpc.step(state, k * 0.01)
-            state = mpc.advance(state, step.control)
-            trajectory.append(state)
-            if k >= warmup:
-                iterations.append(step.iterations)
-        states[name] = np.array(trajectory)
-        rows.append({'path': name, 'horizon_steps': N,
+    if warm == 'noshift':
+        owner.qp._shifts_warm_start = False
+    landed, c, v = {}, np.zeros(2), np.zeros(2)
+    for k in range(ticks + warmup):
+        if warm == 'cold':
+            owner.qp.solver.forget_warm_start()
+        if scheme == 'planner':
+            ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+            out = owner.step(PlannerObservation(c, v, ref), k * 0.01)
+            c, v = out.com_position[:2], out.com_velocity[:2]
+            count = out.iterations
+            for s in owner._committed:
+                landed[s.touchdown] = np.array(s.position, dtype=float)
+        else:
+            step = owner.step(state, k * 0.01)
+            state = owner.advance(state, step.control)
+            c, count = state[0], step.iterations
+        com.append(np.array(c, dtype=float))
+        if k >= warmup:
+            iterations.append(count)
+    steps = np.array([landed[t] for t in sorted(landed)]) if landed else np.zeros((0, 2))
+    return iterations, np.array(com), steps
+
+
+def solver_paths(scheme, N, ticks, warmup) -> list[dict]:
+    """Iterations and results of `scheme` on each of SOLVER_PATHS in `ismpc bench`'s loop."""
+    rows = []
+    reference = None
+    for name, warm, extra in SOLVER_PATHS:
+        iterations, com, steps = _path_loop(scheme, N, ticks, warmup, warm, extra)
+        if reference is None:
+            reference = (com, steps)
+        n = min(len(steps), len(reference[1]))
+        rows.append({'scheme': scheme, 'path': name, 'horizon_steps': N,
                      'iterations_p50': float(np.median(iterations)),
                      'iterations_p99': float(np.percentile(iterations, 99)),
-                     'largest_state_difference': float(np.abs(
-                         states[name] - states['default']).max())})
+                     'largest_com_difference': float(np.abs(com - reference[0]).max()),
+                     'largest_footstep_difference': float(np.abs(
+                         steps[:n] - reference[1][:n]).max()) if n else 0.0})
     return rows
 
 
@@ -371,15 +400,18 @@ def main(argv=None) -> int:
                   f'{r["iteration_mismatches"]:13d}')
     paths = []
     if args.solver_paths:
-        print(f'\nIS-MPC on other solver paths: {"path":22s} {"N":>4s} {"iters p50":>9s} '
-              f'{"iters p99":>9s} {"p99/p50":>7s} {"largest state difference [m]":>28s}')
-        for N in args.horizons:
-            for r in solver_paths(N, args.ticks, args.warmup):
-                paths.append(r)
-                print(f'{"":29s} {r["path"]:22s} {N:4d} {r["iterations_p50"]:9.0f} '
-                      f'{r["iterations_p99"]:9.0f} '
-                      f'{r["iterations_p99"] / r["iterations_p50"]:7.2f} '
-                      f'{r["largest_state_difference"]:28.1e}')
+        print(f'\nother solver paths (largest differences from the default path over the '
+              f'loop [m])\n{"scheme":8s} {"path":22s} {"N":>4s} {"iters p50":>9s} '
+              f'{"iters p99":>9s} {"p99/p50":>7s} {"CoM":>8s} {"footsteps":>9s}')
+        for scheme in ('ismpc', 'planner'):
+            for N in args.horizons:
+                for r in solver_paths(scheme, N, args.ticks, args.warmup):
+                    paths.append(r)
+                    print(f'{scheme:8s} {r["path"]:22s} {N:4d} {r["iterations_p50"]:9.0f} '
+                          f'{r["iterations_p99"]:9.0f} '
+                          f'{r["iterations_p99"] / r["iterations_p50"]:7.2f} '
+                          f'{r["largest_com_difference"]:8.1e} '
+                          f'{r["largest_footstep_difference"]:9.1e}')
     print(f'load average after the run {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
     if args.json:
         with open(args.json, 'w') as f:
