@@ -11,12 +11,16 @@ code before the QP assembly was made faster. It holds, tick by tick, the closed 
   with 25 N, which ends in FALLBACK and STOPPED): CoM, ZMP, planner status per tick and the
   landed footsteps.
 
-The comparison allows the solver's tolerance: OSQP stops at eps_abs = eps_rel = 1e-4 in both
-schemes, which bounds the ZMP error of one solve to about 1e-4 m, so positions are compared to
-1e-4 m and statuses exactly. (That is tight enough to catch a tolerance of 1e-3 instead of
-1e-4, or a ZMP square 1 % smaller: both move the straight walk by more than 1e-4 m.) A
-refactor that keeps the QP data bit-identical reproduces the trace exactly; one that changes
-the sparsity pattern (OSQP then orders its factorisation differently) moves the last digits.
+Positions are compared to 1e-4 m and statuses exactly. That holds changes that keep the
+solver's path: a refactor that keeps the QP data bit-identical reproduces the trace exactly;
+one that changes the sparsity pattern (OSQP then orders its factorisation differently) moves
+the last digits. It is tighter than one solve's distance from the exact optimum (OSQP at the
+schemes' eps_abs = eps_rel = 1e-4: 2.6-3.3e-4 m in the ZMP against Clarabel at 1e-9, `ismpc
+bench --backends`), and a change of the solver's path fails it on the planner: its footsteps
+are not unique at the optimum, and another warm start or rho schedule moves its CoM and
+footsteps by 0.1-1.1 mm (`benchmarks/tick_floor.py --solver-paths`; IS-MPC's CoM by at most
+5e-5 m). It catches a tolerance of 1e-3 instead of 1e-4, or a ZMP square 1 % smaller: both
+move the straight walk by more than 1e-4 m.
 After the 25 N push the LIP, no longer controlled, diverges exponentially and so does any such
 difference: there positions are compared while the stored CoM is within 0.5 m of the ZMP.
 
