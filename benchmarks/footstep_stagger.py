@@ -1,0 +1,122 @@
+"""Staggered footsteps in a turning walk: which settings show them, and the QP's cost there.
+
+With any non-zero yaw-rate reference the gait planner's steps alternate long and short
+("Known limitations" in the README). This script prints the facts that narrow it down, on the
+LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward, 10 s):
+
+1. the last six landed steps, each in the previous foot's frame (side, along, across [mm]),
+   for a set of cases: straight, turning at +-0.002 and 0.02 rad/s, a straight walk along a
+   rotated heading (the whole problem rotated: no turn between consecutive feet), other
+   lateral_distance_min, and the optional footstep_weight;
+2. for the straight and the turning walk at a few ticks, the exact QP's (Clarabel at 1e-10)
+   optimal cost when the first footstep slot's x is held at its optimum plus -3 .. +3 mm, less
+   the optimum: a flat row (|increase| about 1e-11) says the step length is not unique there.
+
+    python benchmarks/footstep_stagger.py [--ticks 1000]
+
+Clarabel is optional (pip install -e '.[solvers]'); without it part 2 is skipped.
+"""
+
+import argparse
+from pathlib import Path
+import sys
+
+import numpy as np
+import scipy.sparse as sp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ismpc_core.gait import rotation  # noqa: E402
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: E402
+from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: E402
+
+CASES = (
+    ('straight', 0.0, 0.0, {}),
+    ('turning left at 0.002 rad/s', 0.002, 0.0, {}),
+    ('turning right at 0.002 rad/s', -0.002, 0.0, {}),
+    ('turning left at 0.02 rad/s', 0.02, 0.0, {}),
+    ('straight, heading 0.3 rad', 0.0, 0.3, {}),
+    ('straight, heading 1.0 rad', 0.0, 1.0, {}),
+    ('0.002 rad/s, lateral_distance_min 0.07', 0.002, 0.0, {'lateral_distance_min': 0.07}),
+    ('0.002 rad/s, lateral_distance_min 0.05', 0.002, 0.0, {'lateral_distance_min': 0.05}),
+    ('0.002 rad/s, footstep_weight 10', 0.002, 0.0, {'footstep_weight': 10.0}),
+    ('0.002 rad/s, footstep_weight 100', 0.002, 0.0, {'footstep_weight': 100.0}),
+)
+
+
+def walk(wz, yaw, ticks, overrides):
+    """The planner after `ticks` ticks of 0.08 m/s and yaw rate wz from heading `yaw`, and its
+    landed steps [(side, along, across)] in the previous foot's frame [m]."""
+    planner = GaitPlanner(GaitPlannerConfig(**overrides))
+    planner.reset(0.0, np.zeros(2), yaw=yaw)
+    com, vel = np.zeros(2), np.zeros(2)
+    landed = {}
+    for k in range(ticks):
+        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, wz)),
+                           k * 0.01)
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+        for s in planner._committed:
+            landed[s.touchdown] = (np.array(s.position, dtype=float), s.yaw, s.side)
+    feet = [landed[t] for t in sorted(landed)]
+    steps = []
+    for (p0, yaw0, _), (p1, _, side) in zip(feet, feet[1:]):
+        along, across = rotation(yaw0).T @ (p1 - p0)
+        steps.append((side.name[0], float(along), float(across)))
+    return planner, steps
+
+
+def cost_profile(planner, offsets):
+    """Optimal cost of the planner's last QP with slot 0's x held at the optimum + offset,
+    less the free optimum, per offset (None: infeasible); and the free optimum's slot 0."""
+    from ismpc_core.solvers import ClarabelSolver  # noqa: PLC0415 (optional)
+
+    P, q, A, lo, up = planner.qp.matrices()
+    column = planner.layout.index('fx')[0]
+
+    def solve(A_, lo_, up_):
+        solver = ClarabelSolver(1e-10)
+        solver.setup(P, q, A_, lo_, up_)
+        return solver.solve()
+
+    free = solve(A, lo, up)
+    row = sp.csc_matrix((np.ones(1), ([0], [column])), shape=(1, A.shape[1]))
+    A_held = sp.vstack([A, row]).tocsc()
+    increases = []
+    for d in offsets:
+        value = free.x[column] + d
+        held = solve(A_held, np.append(lo, value), np.append(up, value))
+        increases.append(None if held.x is None else held.objective - free.objective)
+    fy = planner.layout.index('fy')[0]
+    return increases, (free.x[column], free.x[fy])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--ticks', type=int, default=1000)
+    args = parser.parse_args(argv)
+    print("last six landed steps: side along/across [mm] in the previous foot's frame")
+    for name, wz, yaw, overrides in CASES:
+        _, steps = walk(wz, yaw, args.ticks, overrides)
+        text = ' '.join(f'{s}{a * 1e3:5.1f}/{c * 1e3:6.1f}' for s, a, c in steps[-6:])
+        print(f'  {name:42s} {text}')
+    try:
+        import clarabel  # noqa: F401, PLC0415
+    except ImportError:
+        print('clarabel not installed: no cost profile')
+        return 0
+    offsets = (-3e-3, -1.5e-3, 1.5e-3, 3e-3)
+    print("\nthe exact QP (Clarabel 1e-10): cost increase with slot 0's x held at the optimum "
+          '+ (-3, -1.5, +1.5, +3) mm')
+    for wz in (0.0, 0.002):
+        for ticks in (600, 610, 620):
+            planner, _ = walk(wz, 0.0, ticks, {})
+            increases, (fx, fy) = cost_profile(planner, offsets)
+            text = ' '.join(f'{v:9.1e}' if v is not None else f'{"infeas.":>9s}'
+                            for v in increases)
+            print(f'  wz {wz:5.3f} tick {ticks}: slot 0 at ({fx * 1e3:6.2f}, {fy * 1e3:6.2f}) '
+                  f'mm, increases {text}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
