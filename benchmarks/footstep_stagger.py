@@ -10,7 +10,12 @@ LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward,
    lateral_distance_min, and the optional footstep_weight;
 2. for the straight and the turning walk at a few ticks, the exact QP's (Clarabel at 1e-10)
    optimal cost when the first footstep slot's x is held at its optimum plus -3 .. +3 mm, less
-   the optimum: a flat row (|increase| about 1e-11) says the step length is not unique there.
+   the optimum: a flat row (|increase| about 1e-11) says the step length is not unique there;
+3. at one tick of each, the active inequality rows of the QP solved by OSQP at 1e-10 with
+   polishing, and their multipliers: the ZMP rows across and along each box (samples counted
+   from k+1), and the footstep kinematics. Walking straight nothing bounds the ZMP along the
+   walk; turning, rows along the walk are active, with multipliers near the lateral ones'
+   times sin(wz T_step).
 
     python benchmarks/footstep_stagger.py [--ticks 1000]
 
@@ -115,7 +120,50 @@ def main(argv=None) -> int:
                             for v in increases)
             print(f'  wz {wz:5.3f} tick {ticks}: slot 0 at ({fx * 1e3:6.2f}, {fy * 1e3:6.2f}) '
                   f'mm, increases {text}')
+    print('\nactive rows of the QP (OSQP 1e-10, polished): (constraint, sample or row, side, '
+          'multiplier)')
+    for wz in (0.0, 0.002):
+        planner, _ = walk(wz, 0.0, 610, {})
+        groups = []  # runs of consecutive rows of one kind and side: [name, first, last, side, ys]
+        for name, index, side, y in active_rows(planner):
+            if groups and groups[-1][0] == name and groups[-1][3] == side and \
+                    groups[-1][2] == index - 1:
+                groups[-1][2] = index
+                groups[-1][4].append(y)
+            else:
+                groups.append([name, index, index, side, [y]])
+        text = '; '.join(
+            f'{n} {a} {side} {ys[0]:.3g}' if a == b else
+            f'{n} {a}-{b} {side} {min(ys, key=abs):.3g} .. {max(ys, key=abs):.3g}'
+            for n, a, b, side, ys in sorted(groups, key=lambda g: (g[0], g[1])))
+        print(f'  wz {wz:5.3f} tick 610: {text}')
     return 0
+
+
+def active_rows(planner, threshold=1e-6):
+    """(constraint, index, side, multiplier) of the inequality rows active at the optimum of
+    the planner's last QP; ZMP rows as 'zmp across'/'zmp along' with their sample (0 = k+1)."""
+    import osqp  # noqa: PLC0415
+
+    P, q, A, lo, up = planner.qp.matrices()
+    solver = osqp.OSQP()
+    solver.setup(P=sp.triu(P).tocsc(), q=q, A=A, l=lo, u=up, eps_abs=1e-10, eps_rel=1e-10,
+                 max_iter=200000, polishing=True, scaling=10, verbose=False)
+    result = solver.solve()
+    Ax = A @ result.x
+    rows = []
+    for name, block in planner.qp.rows.items():
+        for i in range(block.start, block.stop):
+            if lo[i] == up[i] or abs(result.y[i]) <= threshold:
+                continue
+            local = i - block.start
+            side = 'lower' if abs(Ax[i] - lo[i]) < abs(Ax[i] - up[i]) else 'upper'
+            if name == 'zmp_region':
+                label, index = ('zmp along' if local % 2 == 0 else 'zmp across'), local // 2
+            else:
+                label, index = name, local
+            rows.append((label, index, side, float(result.y[i])))
+    return rows
 
 
 if __name__ == '__main__':
