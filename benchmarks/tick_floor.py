@@ -135,26 +135,28 @@ def _record(solver: OsqpSolver, ticks: list) -> dict:
 def _planner_loop(N, ticks, warmup, solver_hook=None):
     """`ismpc bench`'s planner loop (its references), optionally hooking the nominal solver."""
     planner = GaitPlanner(GaitPlannerConfig(horizon_duration=N * 0.01))
-    hooked = solver_hook(planner.qp.solver) if solver_hook else None
+    if solver_hook:
+        solver_hook(planner.qp.solver)
     planner.reset(0.0, np.zeros(2))
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
         ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
         out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
-    return planner, hooked
+    return planner
 
 
 def _ismpc_loop(N, ticks, warmup, solver_hook=None):
     """`ismpc bench`'s IS-MPC loop (its footsteps), optionally hooking the solver."""
     plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
     mpc = IsMpc(IsMpcConfig(horizon_duration=N * 0.01), plan)
-    hooked = solver_hook(mpc.qp.solver) if solver_hook else None
+    if solver_hook:
+        solver_hook(mpc.qp.solver)
     state = np.zeros((3, 2))
     for k in range(ticks + warmup):
         step = mpc.step(state, k * 0.01)
         state = mpc.advance(state, step.control)
-    return mpc, hooked
+    return mpc
 
 
 def _replay(scheme, owner, problem, recorded, warmup):
@@ -250,7 +252,7 @@ def recorded_loop(scheme, N, ticks, warmup):
         box['problem'] = _record(solver, recorded)  # filled in at the solver's setup
 
     loop = _planner_loop if scheme == 'planner' else _ismpc_loop
-    owner, _ = loop(N, ticks, warmup, hook)
+    owner = loop(N, ticks, warmup, hook)
     if len(recorded) != ticks + warmup:
         raise RuntimeError(f'{scheme} N={N}: {len(recorded)} nominal solves in '
                            f'{ticks + warmup} ticks (a recovery or failed tick): no replay')

@@ -1,5 +1,6 @@
 """The QP solver interface: refused data is an error status, never a stale solution (D8)."""
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -183,7 +184,6 @@ def test_planner_takes_each_solver_and_walks(make):
 
 
 def test_a_set_up_solver_is_not_copied():
-    import copy
     solver = OsqpSolver()
     twin = copy.deepcopy(solver)           # before setup: a copy with its own settings
     assert twin.settings == solver.settings and twin._osqp is solver._osqp
