@@ -11,11 +11,16 @@ LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward,
 2. for the straight and the turning walk at a few ticks, the exact QP's (Clarabel at 1e-10)
    optimal cost when the first footstep slot's x is held at its optimum plus -3 .. +3 mm, less
    the optimum: a flat row (|increase| about 1e-11) says the step length is not unique there;
-3. at one tick of each, the active inequality rows of the QP solved by OSQP at 1e-10 with
-   polishing, and their multipliers: the ZMP rows across and along each box (samples counted
-   from k+1), and the footstep kinematics. Walking straight nothing bounds the ZMP along the
-   walk; turning, rows along the walk are active, with multipliers near the lateral ones'
-   times sin(wz T_step).
+3. at one tick of each (and of the turn at lateral_distance_min 0.07), the active
+   inequality rows of the QP solved by OSQP at 1e-10 with polishing, and their multipliers:
+   the ZMP rows across and along each box (samples counted from k+1), and the footstep
+   kinematics. Walking straight nothing bounds the ZMP along the walk; turning, rows along
+   the walk are active, one with the lateral kinematic bound's multiplier times
+   sin(wz T_step);
+4. turning, how the plan of a step (its length in the frame of the foot before it) moves
+   from the tick that foot is frozen to the tick before the step itself is frozen
+   (freeze_time before its touchdown), for two consecutive steps, at lateral_distance_min
+   0.095 (staggers) and 0.07 (does not).
 
     python benchmarks/footstep_stagger.py [--ticks 1000]
 
@@ -122,8 +127,8 @@ def main(argv=None) -> int:
                   f'mm, increases {text}')
     print('\nactive rows of the QP (OSQP 1e-10, polished): (constraint, sample or row, side, '
           'multiplier)')
-    for wz in (0.0, 0.002):
-        planner, _ = walk(wz, 0.0, 610, {})
+    for wz, lateral in ((0.0, 0.095), (0.002, 0.095), (0.002, 0.07)):
+        planner, _ = walk(wz, 0.0, 610, {'lateral_distance_min': lateral})
         groups = []  # runs of consecutive rows of one kind and side: [name, first, last, side, ys]
         for name, index, side, y in active_rows(planner):
             if groups and groups[-1][0] == name and groups[-1][3] == side and \
@@ -136,8 +141,40 @@ def main(argv=None) -> int:
             f'{n} {a} {side} {ys[0]:.3g}' if a == b else
             f'{n} {a}-{b} {side} {min(ys, key=abs):.3g} .. {max(ys, key=abs):.3g}'
             for n, a, b, side, ys in sorted(groups, key=lambda g: (g[0], g[1])))
-        print(f'  wz {wz:5.3f} tick 610: {text}')
+        print(f'  wz {wz:5.3f} lateral_distance_min {lateral} tick 610: {text}')
+    print("\nturning at 0.002 rad/s: a step's planned length [mm], from its predecessor's "
+          'freeze to its own')
+    for lateral in (0.095, 0.07):
+        text = '; '.join(f'{side} {first * 1e3:.1f} -> {last * 1e3:.1f}'
+                         for side, first, last in plan_drift(0.002, lateral, 640, 2))
+        print(f'  lateral_distance_min {lateral}: {text}')
     return 0
+
+
+def plan_drift(wz, lateral, start, steps):
+    """(side, first, last) planned length of `steps` consecutive steps after tick `start`:
+    a step's length in the frame of the committed foot before it, at the first tick after
+    that foot was committed (frozen) and at the last tick before the step itself is [m]."""
+    planner = GaitPlanner(GaitPlannerConfig(lateral_distance_min=lateral))
+    planner.reset(0.0, np.zeros(2))
+    com, vel = np.zeros(2), np.zeros(2)
+    spans = {}   # touchdown of the last committed foot -> (side of the next, first, last)
+    k = 0
+    while len(spans) < steps + 2:   # the first span starts mid-way, the last is unfinished
+        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, wz)),
+                           k * 0.01)
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+        if k >= start and planner._plan is not None:
+            last = planner._committed[-1]
+            planned = [s for s in planner._plan.supports if not s.committed]
+            if planned:
+                along = float((rotation(last.yaw).T @ (np.array(planned[0].position) -
+                                                        np.array(last.position)))[0])
+                side, first, _ = spans.get(last.touchdown, (planned[0].side.name[0], along,
+                                                            along))
+                spans[last.touchdown] = (side, first, along)
+        k += 1
+    return [spans[t] for t in sorted(spans)][1:steps + 1]
 
 
 def active_rows(planner, threshold=1e-6):
