@@ -22,7 +22,18 @@ LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward,
    (freeze_time before its touchdown), for two consecutive steps, at lateral_distance_min
    0.095 (staggers) and 0.07 (does not).
 
-    python benchmarks/footstep_stagger.py [--ticks 1000]
+Each case also prints the chain's candidates for the same steps (the geometry of the
+reference: on a turn the outer foot's step is longer by about the foot distance times
+sin(wz T_step)).
+
+`--robot [SCENARIO ...]` walks the simulated NAO (the standalone runtime, as `ismpc walk`)
+through scenarios with `kinematic_frame` previous and midline, and prints per run whether it
+fell, the CoP in support, the distance walked, the last six landed steps' lengths in the
+previous foot's frame and their alternation (the mean |length_i - length_(i-1)| / 2 after
+the first four steps). The slow turn (0.08 m/s, 0.002 rad/s, 12 s) is built in as `slow_turn`;
+the default list is it and config/scenarios/*.yaml.
+
+    python benchmarks/footstep_stagger.py [--ticks 1000] [--robot [SCENARIO ...]]
 
 Clarabel is optional (pip install -e '.[solvers]'); without it part 2 is skipped.
 """
@@ -51,6 +62,11 @@ CASES = (
     ('0.002 rad/s, lateral_distance_min 0.05', 0.002, 0.0, {'lateral_distance_min': 0.05}),
     ('0.002 rad/s, footstep_weight 10', 0.002, 0.0, {'footstep_weight': 10.0}),
     ('0.002 rad/s, footstep_weight 100', 0.002, 0.0, {'footstep_weight': 100.0}),
+    ('0.002 rad/s, kinematic_frame midline', 0.002, 0.0, {'kinematic_frame': 'midline'}),
+    ('0.05 rad/s', 0.05, 0.0, {}),
+    ('0.05 rad/s, kinematic_frame midline', 0.05, 0.0, {'kinematic_frame': 'midline'}),
+    ('0.2 rad/s', 0.2, 0.0, {}),
+    ('0.2 rad/s, kinematic_frame midline', 0.2, 0.0, {'kinematic_frame': 'midline'}),
 )
 
 
@@ -73,6 +89,57 @@ def walk(wz, yaw, ticks, overrides):
         along, across = rotation(yaw0).T @ (p1 - p0)
         steps.append((side.name[0], float(along), float(across)))
     return planner, steps
+
+
+def candidates(planner):
+    """(side, along) of the planner's candidate chain, each in the previous one's frame [m]."""
+    last = planner._committed[-1]
+    previous, previous_yaw = np.array(last.position, dtype=float), last.yaw
+    result = []
+    for _, side, _, yaw, cand in planner._last_chain or ():
+        result.append((side.name[0], float((rotation(previous_yaw).T @ (cand - previous))[0])))
+        previous, previous_yaw = cand, yaw
+    return result
+
+
+def slow_turn():
+    """The built-in robot scenario: 0.08 m/s and 0.002 rad/s from 0.5 s, 12 s."""
+    from ismpc_core.scenario import Command, Scenario  # noqa: PLC0415
+
+    return Scenario(duration=12.0, commands=(
+        Command(0.0, VelocityReference()), Command(0.5, VelocityReference(0.08, 0.0, 0.002))),
+        description='slow turn (vx 0.08 m/s, wz 0.002 rad/s)', name='slow_turn')
+
+
+def robot_runs(names) -> list[dict]:
+    """The robot walks of --robot: per scenario and kinematic_frame, the run's figures."""
+    import dataclasses  # noqa: PLC0415
+    import math  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    from ismpc_core.scenario import load_scenario  # noqa: PLC0415
+    from ismpc_ros import walk as robot_walk  # noqa: PLC0415
+    from ismpc_ros.analysis import landed_footsteps, read_run  # noqa: PLC0415
+
+    rows = []
+    for name in names:
+        scenario = slow_turn() if name == 'slow_turn' else load_scenario(name)
+        for frame in ('previous', 'midline'):
+            run_scenario = dataclasses.replace(
+                scenario, planner={**scenario.planner, 'kinematic_frame': frame})
+            with tempfile.TemporaryDirectory() as out:
+                summary = robot_walk.run_walk(run_scenario, out, plant='pybullet', plots=False)
+                feet = landed_footsteps(read_run(out))
+            lengths = [math.cos(a[3]) * (b[1] - a[1]) + math.sin(a[3]) * (b[2] - a[2])
+                       for a, b in zip(feet, feet[1:])][4:]
+            sides = ''.join('LR'[f[0]] for f in feet[5:])
+            rows.append({'scenario': Path(name).stem, 'frame': frame, 'fell': summary['fell'],
+                         'cop_in_support': summary['cop_in_support'],
+                         'distance': summary['distance'], 'sides': sides[-6:],
+                         'lengths': lengths[-6:],
+                         'alternation': float(np.mean(np.abs(np.diff(lengths))) / 2.0)
+                         if len(lengths) > 2 else float('nan')})
+    return rows
 
 
 def cost_profile(planner, offsets):
@@ -103,12 +170,28 @@ def cost_profile(planner, offsets):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--ticks', type=int, default=1000)
+    parser.add_argument('--robot', nargs='*', metavar='SCENARIO',
+                        help='robot walks with both kinematic frames (default: slow_turn and '
+                             'config/scenarios/*.yaml)')
     args = parser.parse_args(argv)
+    if args.robot is not None:
+        names = args.robot or ['slow_turn'] + sorted(
+            str(p) for p in (Path(__file__).resolve().parents[1] / 'config' /
+                             'scenarios').glob('*.yaml'))
+        print('robot walks: scenario, kinematic_frame, fell, CoP in support, distance [m], '
+              'alternation [mm], the last six steps [mm]')
+        for r in robot_runs(names):
+            text = ' '.join(f'{s}{a * 1e3:.1f}' for s, a in zip(r['sides'], r['lengths']))
+            print(f'  {r["scenario"]:20s} {r["frame"]:9s} {str(r["fell"]):5s} '
+                  f'{r["cop_in_support"]:6.3f} {r["distance"]:6.3f} {r["alternation"] * 1e3:6.2f} '
+                  f' {text}')
+        return 0
     print("last six landed steps: side along/across [mm] in the previous foot's frame")
     for name, wz, yaw, overrides in CASES:
-        _, steps = walk(wz, yaw, args.ticks, overrides)
+        planner, steps = walk(wz, yaw, args.ticks, overrides)
         text = ' '.join(f'{s}{a * 1e3:5.1f}/{c * 1e3:6.1f}' for s, a, c in steps[-6:])
-        print(f'  {name:42s} {text}')
+        cands = ' '.join(f'{s}{a * 1e3:5.1f}' for s, a in candidates(planner)[:2])
+        print(f'  {name:42s} {text}  (candidates {cands})')
     try:
         import clarabel  # noqa: F401, PLC0415
     except ImportError:

@@ -213,6 +213,21 @@ def support_table(supports: list[Support], n_slots: int, step_half, stand_half) 
     return np.array(rows, dtype=float).reshape(len(supports), n_slots + 6)
 
 
+def kinematic_yaw(frame: str, previous_yaw: float, yaw: float) -> float:
+    """Yaw of the frame a landing foot's kinematic box is measured in [rad].
+
+    Args:
+        frame: 'previous' (the previous foot's yaw, theta_(j-1)) or 'midline' (midway
+            between the two feet, theta_(j-1) + wrap(theta_j - theta_(j-1)) / 2); see
+            GaitPlanner._kinematic_yaw for why it matters.
+        previous_yaw: theta_(j-1) [rad].
+        yaw: theta_j, the landing foot's [rad].
+    """
+    if frame == 'midline':
+        return previous_yaw + wrap_float(yaw - previous_yaw) / 2.0
+    return previous_yaw
+
+
 def wrap_float(angle: float) -> float:
     """wrap_angle for one float (the same floor-mod arithmetic, bit for bit)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi

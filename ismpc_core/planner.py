@@ -19,6 +19,7 @@ with S = ceil(T_h / T_step) footstep slots (the paper's S = T_h / T_step when it
          stability constraint, unchanged by the footsteps (or, with the anticipative tail,
          affine in the last footstep)                                                 (14)
          each footstep in a box relative to the previous one, in its frame          Sect. V-A
+         (or, kinematic_frame 'midline', in the frame midway between the two feet)
 
 Orientations are planned before the QP (ismpc_core.gait.plan_yaws) from the yaw-rate
 reference, so they change values, never the sparsity pattern.
@@ -104,6 +105,7 @@ from ismpc_core.gait import (
     Support,
     SupportKind,
     candidate_offset_from,
+    kinematic_yaw,
     midline_offset,
     plan_yaws,
     rotation,
@@ -133,6 +135,7 @@ from ismpc_core.types import (
 
 TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
+KINEMATIC_FRAMES = ('previous', 'midline')
 
 
 def _dead_zone(x, band: float) -> np.ndarray:
@@ -192,6 +195,10 @@ class GaitPlannerConfig:
     velocity_deadband: float = _param(1e-3, 'a reference below this (all components) means '
                                       'stop [m/s, rad/s]', 0.0, 1.0)
     solver: str = _param('osqp', 'QP solver: osqp (default), clarabel or piqp')
+    kinematic_frame: str = _param('previous', "frame of a landing foot's kinematic box: "
+                                  "previous (the previous foot's yaw) or midline (midway "
+                                  "between the two feet's yaws: no staggered steps when "
+                                  'turning, see _kinematic_yaw)')
     zmp_centre_weight: float = _param(0.0, 'weight of the ZMP-to-region-centre term (0 = '
                                       "the paper's cost)", 0.0, 1e9)
     recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
@@ -283,6 +290,9 @@ class GaitPlannerConfig:
         if self.feedback_mode not in FEEDBACK_MODES:
             raise ConfigError('feedback_mode', f'unknown feedback mode {self.feedback_mode!r}; '
                                                f'use one of {FEEDBACK_MODES}')
+        if self.kinematic_frame not in KINEMATIC_FRAMES:
+            raise ConfigError('kinematic_frame', f'unknown frame {self.kinematic_frame!r}; use '
+                                                 f'one of {KINEMATIC_FRAMES}')
         if self.solver not in SOLVER_NAMES:
             raise ConfigError('solver', f'unknown solver {self.solver!r}; use one of '
                                         f'{SOLVER_NAMES}')
@@ -483,6 +493,7 @@ class GaitPlanner:
 
     def __init__(self, config: GaitPlannerConfig | None = None, solver=None):
         self.config = config = config or GaitPlannerConfig()
+        self._midline = config.kinematic_frame == 'midline'
         self.dt = dt = config.sampling_period
         self.model = LipModel(config.com_height, config.gravity)
         self.omega = self.model.omega
@@ -884,10 +895,11 @@ class GaitPlanner:
             R_now = rotation(yaw)
             offset = candidate_offset_from(R, offsets[previous_side], previous_yaw, R_now,
                                            offsets[side], yaw, advance)
-            # candidates are kept kinematically feasible: the offset is clipped to the box
-            # (in the previous foot's frame, R = R(previous_yaw))
+            # candidates are kept kinematically feasible: the offset is clipped to the box,
+            # in the frame the QP's kinematic rows use (_kinematic_yaw)
             lo, hi = self._boxes[kind, side]
-            cand = previous_pos + R @ np.clip(R.T @ offset, lo, hi)
+            Rk = rotation(self._kinematic_yaw(previous_yaw, yaw)) if self._midline else R
+            cand = previous_pos + Rk @ np.clip(Rk.T @ offset, lo, hi)
             cand.flags.writeable = False
             chain.append((kind, side, touchdown, yaw, cand))
             previous_pos, previous_side, previous_yaw, R = cand, side, yaw, R_now
@@ -914,7 +926,7 @@ class GaitPlanner:
                 s.foot_c0, s.foot_slot = self._origin2, last_slot
                 last_cand = cand
                 targets[last_slot] = cand
-                kin.yaws[last_slot] = previous.yaw
+                kin.yaws[last_slot] = self._kinematic_yaw(previous.yaw, s.yaw)
                 kin.lower[last_slot], kin.upper[last_slot] = self._boxes[s.kind, s.side]
             elif last_slot >= 0:
                 s.slot = -1
@@ -928,8 +940,37 @@ class GaitPlanner:
             targets[m] = targets[m - 1] if m > 0 else kin.anchor
         return kin, targets, last_slot + 1
 
+    def _kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
+        """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].
+
+        'previous': the previous foot's yaw theta_(j-1), the paper's "bounding box whose
+        location depends on the previous footstep". 'midline': theta_(j-1) + wrap(theta_j -
+        theta_(j-1)) / 2, the frame midway between the two feet.
+
+        Why the frame matters: cost (15) prefers the narrowest gait, so the lateral bound of
+        every step is active (multiplier lambda, ~144 on the LIP), while a footstep is free
+        along its own yaw theta_j within its ZMP box's slack (walking straight the exact QP's
+        cost is flat there). Moving footstep j forward by d along theta_j changes its lateral
+        distance in the frame F_j of its own bound by sin(theta_j - F_j) d, and that of the
+        next footstep, in F_(j+1), by sin(F_(j+1) - theta_j) d. The two bounds lie on
+        opposite sides (for a left foot j: its lateral >= min, and the next, right foot's <=
+        -min), so the first change relaxes its bound and the second tightens the other: the
+        cost's gradient along the step is -lambda_j sin(theta_j - F_j) + lambda_(j+1)
+        sin(F_(j+1) - theta_j). With F_j = theta_(j-1) (previous) the second term vanishes and
+        the first is lambda sin(dtheta), dtheta = wz T_step: it tilts the flat direction, and the
+        optimum goes to one end of it, alternating with the side. Any turn thus staggers the
+        steps by about the slack (on the LIP at 0.002 rad/s 20.2 / 27.8 mm for 24; the left
+        steps of a left turn long: benchmarks/footstep_stagger.py). With the midline frame
+        both sines are sin(dtheta / 2), and the terms cancel for equal multipliers (a steady
+        gait).
+        """
+        if not self._midline:
+            return previous_yaw
+        return kinematic_yaw('midline', previous_yaw, yaw)
+
     def _box(self, s: Support):
-        """(lower, upper) of a landing foot relative to the previous foot, its frame [m]."""
+        """(lower, upper) of a landing foot relative to the previous foot, in the frame of
+        _kinematic_yaw (the previous foot's, or the midline) [m]."""
         c = self.config
         if s.kind is SupportKind.STAND:
             along = (-c.stop_tolerance, c.stop_tolerance)

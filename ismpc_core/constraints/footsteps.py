@@ -20,9 +20,10 @@ from ismpc_core.qp import Constraint, VariableLayout
 class FootstepKinematics(Constraint):
     """Relative box on consecutive footsteps, rows 2m (along) and 2m+1 (across) per slot m.
 
-    Reads ctx.kinematics: an object with `yaws` (S,) the predecessor yaws [rad], `lower` and
-    `upper` (S, 2) in the predecessor's frame [m], and `anchor` (2,) the position of slot 0's
-    constant predecessor [m].
+    Reads ctx.kinematics: an object with `yaws` (S,) the yaws of the box frames [rad] (the
+    predecessor's, or midway between the predecessor and the slot: GaitPlanner's
+    `kinematic_frame`), `lower` and `upper` (S, 2) in that frame [m], and `anchor` (2,) the
+    position of slot 0's constant predecessor [m].
 
     Args:
         n_slots: S.

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from ismpc_core.footsteps import wrap_angle
+from ismpc_core.gait import kinematic_yaw
 from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_core.lip import LipModel
 from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
@@ -82,14 +83,16 @@ def support_extent(phase: Phase, footsteps, half: float) -> tuple[float, float, 
 def footstep_violations(footsteps, config: GaitPlannerConfig) -> tuple[float, float]:
     """(kinematic [m], rotation [rad]) violation of consecutive footsteps of a plan.
 
-    Consecutive entries of different sides are checked in the frame of the first one (step
-    length, lateral minimum and maximum); a final side-by-side pair uses the stop tolerance.
+    Consecutive entries of different sides are checked in the frame the planner's kinematic
+    box uses (`kinematic_frame`: the first one's, or midway between the two; step length,
+    lateral minimum and maximum); a final side-by-side pair uses the stop tolerance.
     """
     kin, rot = 0.0, 0.0
     for a, b in zip(footsteps, footsteps[1:]):
         if a.side is b.side:
             continue
-        local = _rot_t(a.yaw) @ (np.asarray(b.position) - np.asarray(a.position))
+        frame = kinematic_yaw(config.kinematic_frame, a.yaw, b.yaw)
+        local = _rot_t(frame) @ (np.asarray(b.position) - np.asarray(a.position))
         lat = local[1] if b.side is Side.LEFT else -local[1]
         along_lo, along_hi = -config.step_length_backward, config.step_length_forward
         kin = max(kin, along_lo - local[0], local[0] - along_hi,

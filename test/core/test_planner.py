@@ -37,7 +37,8 @@ def assert_feasible(m):
 @pytest.mark.parametrize('field,value', [
     ('com_height', -0.1), ('sampling_period', 0.0), ('double_support_duration', 0.3),
     ('horizon_duration', 0.005), ('tail', 'bogus'), ('lateral_distance_min', 0.5),
-    ('step_duration', 0.305), ('velocity_weight', float('nan'))])
+    ('step_duration', 0.305), ('velocity_weight', float('nan')),
+    ('kinematic_frame', 'heading')])
 def test_config_rejects_bad_values(field, value):
     with pytest.raises(ConfigError, match=field):
         GaitPlannerConfig(**{field: value})
@@ -87,6 +88,37 @@ def test_turning_in_place_rotates_the_feet_within_the_bound():
     assert np.all(np.abs(steps) <= 0.05 + 1e-9)
     assert np.sum(np.isclose(steps, 0.05)) >= 5          # the bound is active, turning left
     assert np.linalg.norm(log.com[-1]) < 0.05             # in place
+
+
+def _step_lengths(log):
+    """(side, along) of each landed step in the previous foot's frame, after the first two."""
+    steps = []
+    for a, b in zip(log.landed, log.landed[1:]):
+        c, s = math.cos(a[3]), math.sin(a[3])
+        steps.append((Side(b[0]), c * (b[1] - a[1]) + s * (b[2] - a[2])))
+    return steps[2:]
+
+
+@pytest.mark.parametrize('wz', [0.002, 0.05])
+def test_midline_kinematic_frame_walks_a_turn_without_staggered_steps(wz):
+    # GaitPlanner._kinematic_yaw: with the lateral bound in the previous foot's frame, any
+    # turn tilts the step length, which cost (15) leaves free, so the steps alternate long
+    # and short by the ZMP box's slack; the midline frame cancels the tilt. Left turn at
+    # 0.08 m/s, 24 mm steps: the right (outer) foot's steps are then the longer ones, as
+    # the geometry has it (0.095 m sin(wz T_step): 0.06 mm at 0.002 rad/s, 1.4 mm at 0.05;
+    # the planner's: 0.2 and 2.4 mm)
+    walk = scenario(8.0, (0.0, 0, 0, 0), (0.5, 0.08, 0, wz))
+    lengths = {}
+    for frame in ('previous', 'midline'):
+        log = run_lip_walk(walk, config=GaitPlannerConfig(kinematic_frame=frame))
+        assert_feasible(walk_metrics(log))   # the box is checked in the frame it is set in
+        steps = _step_lengths(log)[-8:]
+        lengths[frame] = {side: np.mean([a for s, a in steps if s is side]) for side in Side}
+    staggered, even = lengths['previous'], lengths['midline']
+    assert staggered[Side.LEFT] - staggered[Side.RIGHT] > 0.005   # inner foot 5+ mm longer
+    outer_longer = even[Side.RIGHT] - even[Side.LEFT]
+    assert 0.0 < outer_longer < 0.003
+    assert abs(0.5 * (even[Side.RIGHT] + even[Side.LEFT]) - 0.024) < 0.001
 
 
 def test_lateral_push_in_single_support_is_recovered_by_replanning_footsteps():
