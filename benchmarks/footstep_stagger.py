@@ -7,7 +7,8 @@ LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward,
 1. the last six landed steps, each in the previous foot's frame (side, along, across [mm]),
    for a set of cases: straight, turning at +-0.002 and 0.02 rad/s, a straight walk along a
    rotated heading (the whole problem rotated: no turn between consecutive feet), other
-   lateral_distance_min, and the optional footstep_weight;
+   lateral_distance_min, the optional footstep_weight and zmp_centre_weight, and
+   kinematic_frame midline;
 2. for the straight and the turning walk at a few ticks, the exact QP's (Clarabel at 1e-10)
    optimal cost when the first footstep slot's x is held at its optimum plus -3 .. +3 mm, less
    the optimum: a flat row (|increase| about 1e-11) says the step length is not unique there;
@@ -62,6 +63,8 @@ CASES = (
     ('0.002 rad/s, lateral_distance_min 0.05', 0.002, 0.0, {'lateral_distance_min': 0.05}),
     ('0.002 rad/s, footstep_weight 10', 0.002, 0.0, {'footstep_weight': 10.0}),
     ('0.002 rad/s, footstep_weight 100', 0.002, 0.0, {'footstep_weight': 100.0}),
+    ('0.002 rad/s, zmp_centre_weight 10', 0.002, 0.0, {'zmp_centre_weight': 10.0}),
+    ('0.002 rad/s, zmp_centre_weight 100', 0.002, 0.0, {'zmp_centre_weight': 100.0}),
     ('0.002 rad/s, kinematic_frame midline', 0.002, 0.0, {'kinematic_frame': 'midline'}),
     ('0.05 rad/s', 0.05, 0.0, {}),
     ('0.05 rad/s, kinematic_frame midline', 0.05, 0.0, {'kinematic_frame': 'midline'}),
