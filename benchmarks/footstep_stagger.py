@@ -29,7 +29,8 @@ sin(wz T_step)).
 
 `--robot [SCENARIO ...]` walks the simulated NAO (the standalone runtime, as `ismpc walk`)
 through scenarios with `kinematic_frame` previous and midline, and prints per run whether it
-fell, the CoP in support, the distance walked, the last six landed steps' lengths in the
+fell, the CoP in support, the torso's xy path length with its sway (summary.json's
+`distance`) and its displacement, the last six landed steps' lengths in the
 previous foot's frame and their alternation (the mean |length_i - length_(i-1)| / 2 after
 the first four steps). The slow turn (0.08 m/s, 0.002 rad/s, 12 s) is built in as `slow_turn`;
 the default list is it and config/scenarios/*.yaml.
@@ -138,7 +139,8 @@ def robot_runs(names) -> list[dict]:
             sides = ''.join('LR'[f[0]] for f in feet[5:])
             rows.append({'scenario': Path(name).stem, 'frame': frame, 'fell': summary['fell'],
                          'cop_in_support': summary['cop_in_support'],
-                         'distance': summary['distance'], 'sides': sides[-6:],
+                         'distance': summary['distance'],
+                         'displacement': summary['displacement'], 'sides': sides[-6:],
                          'lengths': lengths[-6:],
                          'alternation': float(np.mean(np.abs(np.diff(lengths))) / 2.0)
                          if len(lengths) > 2 else float('nan')})
@@ -181,13 +183,13 @@ def main(argv=None) -> int:
         names = args.robot or ['slow_turn'] + sorted(
             str(p) for p in (Path(__file__).resolve().parents[1] / 'config' /
                              'scenarios').glob('*.yaml'))
-        print('robot walks: scenario, kinematic_frame, fell, CoP in support, distance [m], '
-              'alternation [mm], the last six steps [mm]')
+        print('robot walks: scenario, kinematic_frame, fell, CoP in support, path and '
+              'displacement [m], alternation [mm], the last six steps [mm]')
         for r in robot_runs(names):
             text = ' '.join(f'{s}{a * 1e3:.1f}' for s, a in zip(r['sides'], r['lengths']))
             print(f'  {r["scenario"]:20s} {r["frame"]:9s} {str(r["fell"]):5s} '
-                  f'{r["cop_in_support"]:6.3f} {r["distance"]:6.3f} {r["alternation"] * 1e3:6.2f} '
-                  f' {text}')
+                  f'{r["cop_in_support"]:6.3f} {r["distance"]:6.3f} {r["displacement"]:6.3f} '
+                  f'{r["alternation"] * 1e3:6.2f}  {text}')
         return 0
     print("last six landed steps: side along/across [mm] in the previous foot's frame")
     for name, wz, yaw, overrides in CASES:
