@@ -112,6 +112,16 @@ def xyz_floats(values) -> tuple[float, float, float]:
     return v[0], v[1], v[2] if len(v) > 2 else 0.0
 
 
+def xyzw_floats(values) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of `quaternion_msg(values)` as Python floats (exactly four values, else
+    ValueError); for code that packs CDR itself."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+        x, y, z, w = values.tolist()  # (what the conversion below gives: the usual case)
+    else:
+        x, y, z, w = np.asarray(values, dtype=float).ravel().tolist()
+    return x, y, z, w
+
+
 def vector3_msg(values):
     """geometry_msgs/Vector3 of (x, y[, z])."""
     return msgs.constructor('geometry_msgs/msg/Vector3')(*xyz_floats(values))
@@ -488,6 +498,24 @@ def prediction_cdr(output: PlannerOutput, frame_id: str, stride: int = 1) -> tup
         indexes = _kept_samples(zmp.shape[0], stride)
         stamps = _path_stamps(output.prediction_times, indexes)
     return com_cdr, _path_cdr(output.time, frame, stamps, zmp[indexes].tolist(), 0.0)
+
+
+ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
+
+
+def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orientation, linear,
+                 angular) -> bytes:
+    """The CDR of a nav_msgs/Odometry stamped `t_ns` [ns] (`header_ns`) in `frame_id`: the
+    pose (position, orientation (x, y, z, w)), the twist (linear, angular: already in
+    `child_frame_id`, the nav_msgs convention) and zero covariances. The bridge's ground truth
+    and the estimator's odometry are this message (their `*_cdr` functions rotate the twist
+    as their object functions do)."""
+    sec, nanosec = divmod(int(t_ns), _NS)
+    frame, child = str(frame_id).encode(), str(child_frame_id).encode()
+    return msgs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, len(frame) + 1, frame, len(child) + 1, child,
+        *xyz_floats(position), *xyzw_floats(orientation), ZERO_COVARIANCE_CDR,
+        *xyz_floats(linear), *xyz_floats(angular), ZERO_COVARIANCE_CDR)
 
 
 def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None = None) -> bytes:

@@ -63,6 +63,7 @@ from ismpc_ros.conversions import (
     time_msg_ns,
     vector3_msg,
     xyz_floats,
+    xyzw_floats,
 )
 from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
 from ismpc_ros.parameters import (
@@ -235,7 +236,6 @@ def feet_msg(t_ns: int, frame_id: str, truth):
 # error). They are for the rosbags backend (`CycleMessages` uses them there); under rclpy's classes
 # the messages are rclpy's to serialise.
 _U8 = np.uint8
-_ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
 
 
 def _array_cdr(array: np.ndarray, count: int, size: int) -> bytes:
@@ -251,12 +251,6 @@ def _stamp_frame(t_ns: int, frame_id: str) -> tuple[int, int, int, bytes]:
     sec, nanosec = divmod(int(t_ns), _NS)
     frame = str(frame_id).encode()
     return sec, nanosec, len(frame), frame
-
-
-def _xyzw(values) -> list[float]:
-    """The (x, y, z, w) floats of `quaternion_msg(values)` (exactly four or ValueError)."""
-    x, y, z, w = _floats(values)
-    return [x, y, z, w]
 
 
 def lola_sensor_cdr(sensors) -> list[tuple[str, bytes]]:
@@ -293,22 +287,20 @@ def imu_cdr(t_ns: int, frame_id: str, sensors, covariance_cdr) -> bytes:
     roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
     return msgs.packer('sensor_msgs/msg/Imu', (length,)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
-        *_xyzw(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
+        *xyzw_floats(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
         *xyz_floats(sensors.gyroscope), angular_velocity, *xyz_floats(sensors.accelerometer),
         linear_acceleration)
 
 
 def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orientation,
                  linear_velocity_in_world, angular_velocity_in_world) -> bytes:
-    """The CDR of `odometry_msg(...)` of the same arguments."""
-    sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
-    child = str(child_frame_id).encode()
+    """The CDR of `odometry_msg(...)` of the same arguments (`conversions.odometry_cdr` with
+    the twist rotated into the torso frame)."""
     rotation = rotation_of_quaternion(orientation)
-    return msgs.packer('nav_msgs/msg/Odometry', (length, len(child))).pack(
-        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, len(child) + 1, child,
-        *xyz_floats(position), *_xyzw(orientation), _ZERO_COVARIANCE_CDR,
-        *xyz_floats(rotation.T @ np.asarray(linear_velocity_in_world)),
-        *xyz_floats(rotation.T @ np.asarray(angular_velocity_in_world)), _ZERO_COVARIANCE_CDR)
+    return conversions.odometry_cdr(
+        t_ns, frame_id, child_frame_id, position, orientation,
+        rotation.T @ np.asarray(linear_velocity_in_world),
+        rotation.T @ np.asarray(angular_velocity_in_world))
 
 
 def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
@@ -316,8 +308,8 @@ def feet_cdr(t_ns: int, frame_id: str, truth) -> bytes:
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
     return msgs.packer('geometry_msgs/msg/PoseArray', (length, 2)).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, 2,
-        *xyz_floats(truth.left_sole_position), *_xyzw(truth.left_sole_orientation),
-        *xyz_floats(truth.right_sole_position), *_xyzw(truth.right_sole_orientation))
+        *xyz_floats(truth.left_sole_position), *xyzw_floats(truth.left_sole_orientation),
+        *xyz_floats(truth.right_sole_position), *xyzw_floats(truth.right_sole_orientation))
 
 
 _JOINT_NAMES: tuple | None = None  # (packer lengths of the header and names, their leaves)

@@ -43,6 +43,7 @@ from ismpc_ros.conversions import (
     stamp_ns,
     vector3_msg,
     xyz_floats,
+    xyzw_floats,
 )
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.parameters import (
@@ -217,27 +218,21 @@ def transform_from_odometry(odometry):
 # (tested against them), each packed in one `struct` call from the values with the Struct the
 # fast_cdr writer would use (`fast_cdr.Codecs.packer`), so the bytes are rosbags'. For the rosbags
 # backend; under rclpy's classes the node publishes the message objects.
-_ZERO_COVARIANCE_CDR = bytes(36 * 8)  # a float64[36] of zeros (0.0 is all zero bits)
-
-
 def estimate_cdr(t_ns: int, frame_id: str, child_frame_id: str, estimate
                  ) -> tuple[bytes, bytes]:
     """The CDR of (`odometry_from_estimate(t_ns, frame_id, child_frame_id, estimate)`, the
     `transform_from_odometry` of that odometry): the TF's translation and rotation are the
     odometry's pose, its header and child frame the odometry's."""
+    rotation = rotation_of_quaternion(estimate.torso_orientation)
+    odometry = conversions.odometry_cdr(
+        t_ns, frame_id, child_frame_id, estimate.torso_position, estimate.torso_orientation,
+        rotation.T @ np.asarray(estimate.torso_linear_velocity),
+        estimate.torso_angular_velocity)  # gyro: torso axes
     sec, nanosec = divmod(int(t_ns), _NS)
     frame, child = str(frame_id).encode(), str(child_frame_id).encode()
-    rotation = rotation_of_quaternion(estimate.torso_orientation)
-    x, y, z = xyz_floats(estimate.torso_position)
-    qx, qy, qz, qw = np.asarray(estimate.torso_orientation, dtype=float).ravel().tolist()
-    stamped = (fast_cdr.CDR_LE_HEADER, sec, nanosec, len(frame) + 1, frame, len(child) + 1,
-               child)
-    odometry = msgs.packer('nav_msgs/msg/Odometry', (len(frame), len(child))).pack(
-        *stamped, x, y, z, qx, qy, qz, qw, _ZERO_COVARIANCE_CDR,
-        *xyz_floats(rotation.T @ np.asarray(estimate.torso_linear_velocity)),
-        *xyz_floats(estimate.torso_angular_velocity), _ZERO_COVARIANCE_CDR)
     transform = msgs.packer('tf2_msgs/msg/TFMessage', (1, len(frame), len(child))).pack(
-        fast_cdr.CDR_LE_HEADER, 1, *stamped[1:], x, y, z, qx, qy, qz, qw)
+        fast_cdr.CDR_LE_HEADER, 1, sec, nanosec, len(frame) + 1, frame, len(child) + 1, child,
+        *xyz_floats(estimate.torso_position), *xyzw_floats(estimate.torso_orientation))
     return odometry, transform
 
 
@@ -266,7 +261,7 @@ class StateEstimatorNode:
         self._imu = None  # (stamp [ns], accel, gyro, angle)
         self._imu_repeats = 0  # consecutive imu samples identical to the one before
         self._fsr = None  # (received [ns, node clock], loads)
-        self._packed = msgs.backend() == 'rosbags'  # publish the estimate's CDR bytes
+        self._packed = msgs.packs_cdr()  # publish the estimate's CDR bytes (see _publish)
 
         p = self.params
         self._pub_state = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
@@ -373,22 +368,18 @@ class StateEstimatorNode:
     # --- outputs -----------------------------------------------------------------------------
     def _publish(self, t_ns: int, estimate) -> None:
         """Publish walk/com_state, odom and (`publish_tf`) /tf of an estimate: their CDR bytes
-        on the rosbags backend (publishers take them as rclpy's `publish` does), the message
-        objects under rclpy's classes."""
+        where the messages are the runtime's (`msgs.packs_cdr`: publishers take them as
+        rclpy's `publish` does), the message objects on rclpy's own classes."""
         p = self.params
         if self._packed:
-            try:
-                com_state = conversions.com_state_cdr(
-                    t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity)
-                odometry, transform = estimate_cdr(t_ns, p.frame_id, p.base_frame_id, estimate)
-            except fast_cdr.FastPathError:  # a big-endian host: no packers
-                self._packed = False
-            else:
-                self._pub_state.publish(com_state)
-                self._pub_odom.publish(odometry)
-                if p.publish_tf:
-                    self._pub_tf.publish(transform)
-                return
+            com_state = conversions.com_state_cdr(
+                t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity)
+            odometry, transform = estimate_cdr(t_ns, p.frame_id, p.base_frame_id, estimate)
+            self._pub_state.publish(com_state)
+            self._pub_odom.publish(odometry)
+            if p.publish_tf:
+                self._pub_tf.publish(transform)
+            return
         self._pub_state.publish(conversions.com_state_msg(
             t_ns * 1e-9, p.frame_id, estimate.com_position, estimate.com_velocity))
         odometry = odometry_from_estimate(t_ns, p.frame_id, p.base_frame_id, estimate)
