@@ -61,7 +61,6 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from ismpc_core.footsteps import evenly_spaced_plan  # noqa: E402
 from ismpc_core.mpc import IsMpc, IsMpcConfig, MpcStep  # noqa: E402
 from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: E402
 from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus  # noqa: E402
@@ -132,31 +131,49 @@ def _record(solver: OsqpSolver, ticks: list) -> dict:
     return problem
 
 
-def _planner_loop(N, ticks, warmup, solver_hook=None):
-    """`ismpc bench`'s planner loop (its references), optionally hooking the nominal solver."""
-    planner = GaitPlanner(GaitPlannerConfig(horizon_duration=N * 0.01))
-    if solver_hook:
-        solver_hook(planner.qp.solver)
-    planner.reset(0.0, np.zeros(2))
-    com, vel = np.zeros(2), np.zeros(2)
-    for k in range(ticks + warmup):
-        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
-        com, vel = out.com_position[:2], out.com_velocity[:2]
-    return planner
+def _loop(scheme, N, ticks, warmup, solver=None, on_solver=None, warm=None):
+    """`ismpc bench`'s loop of `scheme` (its references or footsteps, its horizon).
 
+    Args:
+        solver: the QP solver to give the scheme (None: its own).
+        on_solver: called with the (nominal) solver before the loop starts.
+        warm: None, 'noshift' (the warm start not shifted a sample) or 'cold' (none).
 
-def _ismpc_loop(N, ticks, warmup, solver_hook=None):
-    """`ismpc bench`'s IS-MPC loop (its footsteps), optionally hooking the solver."""
-    plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
-    mpc = IsMpc(IsMpcConfig(horizon_duration=N * 0.01), plan)
-    if solver_hook:
-        solver_hook(mpc.qp.solver)
-    state = np.zeros((3, 2))
+    Returns:
+        (the planner or IsMpc, the iterations from `warmup` on, the CoM (x, y) after every
+        tick, the landed footsteps (planner; (0, 2) for IS-MPC) in touchdown order).
+    """
+    if scheme == 'planner':
+        owner = GaitPlanner(GaitPlannerConfig(horizon_duration=N * 0.01), solver=solver)
+        owner.reset(0.0, np.zeros(2))
+    else:
+        config = IsMpcConfig(horizon_duration=N * 0.01)
+        owner = IsMpc(config, bench.assigned_plan(ticks, warmup), solver=solver)
+        state = np.zeros((3, 2))
+    if on_solver:
+        on_solver(owner.qp.solver)
+    if warm == 'noshift':
+        owner.qp._shifts_warm_start = False
+    iterations, com, landed = [], [], {}
+    c, v = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
-        step = mpc.step(state, k * 0.01)
-        state = mpc.advance(state, step.control)
-    return mpc
+        if warm == 'cold':
+            owner.qp.solver.forget_warm_start()
+        if scheme == 'planner':
+            out = owner.step(PlannerObservation(c, v, bench.planner_reference(k)), k * 0.01)
+            c, v = out.com_position[:2], out.com_velocity[:2]
+            count = out.iterations
+            for s in owner._committed:
+                landed[s.touchdown] = np.array(s.position, dtype=float)
+        else:
+            step = owner.step(state, k * 0.01)
+            state = owner.advance(state, step.control)
+            c, count = state[0], step.iterations
+        com.append(np.array(c, dtype=float))
+        if k >= warmup:
+            iterations.append(count)
+    steps = np.array([landed[t] for t in sorted(landed)]) if landed else np.zeros((0, 2))
+    return owner, iterations, np.array(com), steps
 
 
 def _replay(scheme, owner, problem, recorded, warmup):
@@ -251,8 +268,7 @@ def recorded_loop(scheme, N, ticks, warmup):
     def hook(solver):
         box['problem'] = _record(solver, recorded)  # filled in at the solver's setup
 
-    loop = _planner_loop if scheme == 'planner' else _ismpc_loop
-    owner = loop(N, ticks, warmup, hook)
+    owner = _loop(scheme, N, ticks, warmup, on_solver=hook)[0]
     if len(recorded) != ticks + warmup:
         raise RuntimeError(f'{scheme} N={N}: {len(recorded)} nominal solves in '
                            f'{ticks + warmup} ticks (a recovery or failed tick): no replay')
@@ -315,42 +331,15 @@ SOLVER_PATHS = (('default', None, {}), ('no warm-start shift', 'noshift', {}),
 
 
 def _path_loop(scheme, N, ticks, warmup, warm, extra):
-    """`ismpc bench`'s loop of `scheme` on one solver path: (iterations from `warmup` on,
-    the CoM (x, y) after every tick, the landed footsteps (planner) as an (n, 2) array)."""
-    iterations, com = [], []
+    """`_loop` on one solver path (OSQP with the scheme's settings and `extra`): (iterations,
+    CoM, landed footsteps)."""
     if scheme == 'planner':
         config = GaitPlannerConfig(horizon_duration=N * 0.01)
         settings = OsqpSettings(max_iter=config.osqp_max_iter, eps_abs=config.osqp_tolerance,
                                 eps_rel=config.osqp_tolerance)
-        owner = GaitPlanner(config, solver=_OsqpWith(settings, extra))
-        owner.reset(0.0, np.zeros(2))
     else:
-        config = IsMpcConfig(horizon_duration=N * 0.01)
-        plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
-        owner = IsMpc(config, plan, solver=_OsqpWith(config.osqp, extra))
-        state = np.zeros((3, 2))
-    if warm == 'noshift':
-        owner.qp._shifts_warm_start = False
-    landed, c, v = {}, np.zeros(2), np.zeros(2)
-    for k in range(ticks + warmup):
-        if warm == 'cold':
-            owner.qp.solver.forget_warm_start()
-        if scheme == 'planner':
-            ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
-            out = owner.step(PlannerObservation(c, v, ref), k * 0.01)
-            c, v = out.com_position[:2], out.com_velocity[:2]
-            count = out.iterations
-            for s in owner._committed:
-                landed[s.touchdown] = np.array(s.position, dtype=float)
-        else:
-            step = owner.step(state, k * 0.01)
-            state = owner.advance(state, step.control)
-            c, count = state[0], step.iterations
-        com.append(np.array(c, dtype=float))
-        if k >= warmup:
-            iterations.append(count)
-    steps = np.array([landed[t] for t in sorted(landed)]) if landed else np.zeros((0, 2))
-    return iterations, np.array(com), steps
+        settings = IsMpcConfig(horizon_duration=N * 0.01).osqp
+    return _loop(scheme, N, ticks, warmup, solver=_OsqpWith(settings, extra), warm=warm)[1:]
 
 
 def solver_paths(scheme, N, ticks, warmup) -> list[dict]:

@@ -44,7 +44,8 @@ import scipy.sparse as sp
 from ismpc_core.baselines.standard import StandardMpc
 from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
-from ismpc_ros.commands.bench_parts import print_parts
+from ismpc_core.types import PlannerObservation
+from ismpc_ros.commands.bench_parts import planner_reference, print_parts
 
 NAME = 'bench'
 HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
@@ -74,9 +75,14 @@ def add_arguments(parser):
                              'where the non-solve time goes)')
 
 
+def assigned_plan(ticks: int, warmup: int):
+    """The footsteps the IS-MPC loop walks: evenly spaced (Sect. IV), enough for every tick."""
+    return evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
+
+
 def _bench_assigned(scheme, horizon_steps, ticks, warmup):
     config = IsMpcConfig(horizon_duration=horizon_steps * 0.01)
-    plan = evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
+    plan = assigned_plan(ticks, warmup)
     mpc = (IsMpc if scheme == 'ismpc' else StandardMpc)(config, plan)
     state = np.zeros((3, 2))
     tick, solve, iters, cpu, update = [], [], [], [], []
@@ -102,7 +108,6 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
 
 def _bench_planner(horizon_steps, ticks, warmup):
     from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
-    from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: PLC0415
 
     config = GaitPlannerConfig(horizon_duration=horizon_steps * 0.01)
     planner = GaitPlanner(config)
@@ -111,7 +116,7 @@ def _bench_planner(horizon_steps, ticks, warmup):
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
         t = k * 0.01
-        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+        ref = planner_reference(k)
         start, cpu_start = time.perf_counter(), time.process_time()
         out = planner.step(PlannerObservation(com, vel, ref), t)
         elapsed = time.perf_counter() - start
@@ -135,15 +140,13 @@ def _update_time(solver) -> float:
 def _planner_qps(horizon_steps, ticks):
     """The nominal QPs of a planner closed loop, as given to the solver, and the planner."""
     from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
-    from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: PLC0415
 
     planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
     planner.reset(0.0, np.zeros(2))
     com, vel = np.zeros(2), np.zeros(2)
     qps = []
     for k in range(ticks + 60):
-        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel, planner_reference(k)), k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k >= 60 and out.status.name == 'OK':
             qps.append(planner.qp.matrices(scaled=True))

@@ -25,6 +25,14 @@ import timeit
 import numpy as np
 
 
+def planner_reference(k: int):
+    """The reference of `ismpc bench`'s planner loops at tick k: standing, then walking at
+    0.1 m/s and turning at 0.2 rad/s from tick 51 (the bench, its parts, tick_floor)."""
+    from ismpc_core.types import VelocityReference  # noqa: PLC0415
+
+    return VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+
+
 def _time(fn, calls: int = 10, repeats: int = 200) -> float:
     """Minimum over `repeats` of the mean time of `calls` calls [s]."""
     return min(timeit.repeat(fn, number=calls, repeat=repeats)) / calls
@@ -49,7 +57,7 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     com, vel = np.zeros(2), np.zeros(2)
     ref = VelocityReference()
     for k in range(ticks):
-        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+        ref = planner_reference(k)
         out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
     planner.qp.solve = solve
@@ -107,7 +115,7 @@ def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[
     """Median time per tick [s] of each piece inside the bench's closed loop, the tick's, and
     the rest of the tick (what the top-level pieces do not cover)."""
     from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
-    from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: PLC0415
+    from ismpc_core.types import PlannerObservation  # noqa: PLC0415
 
     planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
     planner.reset(0.0, np.zeros(2))
@@ -131,7 +139,7 @@ def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[
     samples = collections.defaultdict(list)
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(ticks + warmup):
-        ref = VelocityReference(0.1, 0.0, 0.2) if k > 50 else VelocityReference()
+        ref = planner_reference(k)
         spent.clear()
         start = clock()
         out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
