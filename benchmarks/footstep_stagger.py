@@ -74,24 +74,40 @@ CASES = (
 )
 
 
-def walk(wz, yaw, ticks, overrides):
-    """The planner after `ticks` ticks of 0.08 m/s and yaw rate wz from heading `yaw`, and its
-    landed steps [(side, along, across)] in the previous foot's frame [m]."""
+def _walking(wz, overrides, yaw=0.0):
+    """The planner on the LIP at 0.08 m/s and yaw rate wz from heading `yaw` (its own output
+    fed back), yielded after each tick: (tick, planner), without end."""
     planner = GaitPlanner(GaitPlannerConfig(**overrides))
     planner.reset(0.0, np.zeros(2), yaw=yaw)
     com, vel = np.zeros(2), np.zeros(2)
-    landed = {}
-    for k in range(ticks):
+    k = 0
+    while True:
         out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, wz)),
                            k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
+        yield k, planner
+        k += 1
+
+
+def _in_frame(origin, yaw: float, point) -> tuple[float, float]:
+    """(along, across) of `point` relative to `origin`, in the frame of heading `yaw` [m]."""
+    along, across = rotation(yaw).T @ (np.asarray(point, dtype=float) -
+                                       np.asarray(origin, dtype=float))
+    return float(along), float(across)
+
+
+def walk(wz, yaw, ticks, overrides):
+    """The planner after `ticks` ticks of 0.08 m/s and yaw rate wz from heading `yaw`, and its
+    landed steps [(side, along, across)] in the previous foot's frame [m]."""
+    landed = {}
+    for k, planner in _walking(wz, overrides, yaw):
         for s in planner._committed:
             landed[s.touchdown] = (np.array(s.position, dtype=float), s.yaw, s.side)
+        if k >= ticks - 1:
+            break
     feet = [landed[t] for t in sorted(landed)]
-    steps = []
-    for (p0, yaw0, _), (p1, _, side) in zip(feet, feet[1:]):
-        along, across = rotation(yaw0).T @ (p1 - p0)
-        steps.append((side.name[0], float(along), float(across)))
+    steps = [(side.name[0], *_in_frame(p0, yaw0, p1))
+             for (p0, yaw0, _), (p1, _, side) in zip(feet, feet[1:])]
     return planner, steps
 
 
@@ -101,7 +117,7 @@ def candidates(planner):
     previous, previous_yaw = np.array(last.position, dtype=float), last.yaw
     result = []
     for _, side, _, yaw, cand in planner._last_chain or ():
-        result.append((side.name[0], float((rotation(previous_yaw).T @ (cand - previous))[0])))
+        result.append((side.name[0], _in_frame(previous, previous_yaw, cand)[0]))
         previous, previous_yaw = cand, yaw
     return result
 
@@ -118,7 +134,6 @@ def slow_turn():
 def robot_runs(names) -> list[dict]:
     """The robot walks of --robot: per scenario and kinematic_frame, the run's figures."""
     import dataclasses  # noqa: PLC0415
-    import math  # noqa: PLC0415
     import tempfile  # noqa: PLC0415
 
     from ismpc_core.scenario import load_scenario  # noqa: PLC0415
@@ -134,8 +149,7 @@ def robot_runs(names) -> list[dict]:
             with tempfile.TemporaryDirectory() as out:
                 summary = robot_walk.run_walk(run_scenario, out, plant='pybullet', plots=False)
                 feet = landed_footsteps(read_run(out))
-            lengths = [math.cos(a[3]) * (b[1] - a[1]) + math.sin(a[3]) * (b[2] - a[2])
-                       for a, b in zip(feet, feet[1:])][4:]
+            lengths = [_in_frame(a[1:3], a[3], b[1:3])[0] for a, b in zip(feet, feet[1:])][4:]
             sides = ''.join('LR'[f[0]] for f in feet[5:])
             rows.append({'scenario': Path(name).stem, 'frame': frame, 'fell': summary['fell'],
                          'cop_in_support': summary['cop_in_support'],
@@ -243,25 +257,18 @@ def plan_drift(wz, lateral, start, steps):
     """(side, first, last) planned length of `steps` consecutive steps after tick `start`:
     a step's length in the frame of the committed foot before it, at the first tick after
     that foot was committed (frozen) and at the last tick before the step itself is [m]."""
-    planner = GaitPlanner(GaitPlannerConfig(lateral_distance_min=lateral))
-    planner.reset(0.0, np.zeros(2))
-    com, vel = np.zeros(2), np.zeros(2)
     spans = {}   # touchdown of the last committed foot -> (side of the next, first, last)
-    k = 0
-    while len(spans) < steps + 2:   # the first span starts mid-way, the last is unfinished
-        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, wz)),
-                           k * 0.01)
-        com, vel = out.com_position[:2], out.com_velocity[:2]
+    for k, planner in _walking(wz, {'lateral_distance_min': lateral}):
+        if len(spans) >= steps + 2:   # the first span starts mid-way, the last is unfinished
+            break
         if k >= start and planner._plan is not None:
             last = planner._committed[-1]
             planned = [s for s in planner._plan.supports if not s.committed]
             if planned:
-                along = float((rotation(last.yaw).T @ (np.array(planned[0].position) -
-                                                        np.array(last.position)))[0])
+                along = _in_frame(last.position, last.yaw, planned[0].position)[0]
                 side, first, _ = spans.get(last.touchdown, (planned[0].side.name[0], along,
                                                             along))
                 spans[last.touchdown] = (side, first, along)
-        k += 1
     return [spans[t] for t in sorted(spans)][1:steps + 1]
 
 
