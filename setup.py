@@ -13,7 +13,7 @@ setup(
     packages=find_packages(include=['ismpc_core*', 'ismpc_ros*', 'ismpc_sim_bridge*']),
     include_package_data=True,
     package_data={'': ['*.yaml', '*.urdf', '*.msg', '*.launch.py']},
-    # the suite's .msg files (ismpc_ros.typestore finds them here after a non-editable install)
+    # the suite's .msg files (wire/typestore.py finds them here after a non-editable install)
     data_files=[('share/ismpc/msg', sorted(glob('msg_defs/*.msg')))],
     install_requires=[
         'numpy>=1.26',

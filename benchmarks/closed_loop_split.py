@@ -100,7 +100,7 @@ def main() -> int:
     args = parser.parse_args()
     totals = collections.defaultdict(lambda: [0.0, 0.0])
     _instrument(totals)
-    from ismpc_ros import walk
+    from ismpc_ros.runs import standalone
     from ismpc_ros.runtime import Runtime
 
     runtimes = []
@@ -135,7 +135,7 @@ def main() -> int:
     speed_before = machine_speed()
     with tempfile.TemporaryDirectory() as out:
         c0, w0 = time.process_time(), time.perf_counter()
-        summary = walk.run_walk(scenario, out, plant='pybullet', plots=False,
+        summary = standalone.run_walk(scenario, out, plant='pybullet', plots=False,
                                 physics_process=not args.in_process)
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     sim = summary['duration']

@@ -137,8 +137,8 @@ def robot_runs(names) -> list[dict]:
     import tempfile  # noqa: PLC0415
 
     from ismpc_core.scenario import load_scenario  # noqa: PLC0415
-    from ismpc_ros import walk as robot_walk  # noqa: PLC0415
-    from ismpc_ros.analysis import landed_footsteps, read_run  # noqa: PLC0415
+    from ismpc_ros.bags.reading import landed_footsteps, read_run  # noqa: PLC0415
+    from ismpc_ros.runs import standalone as robot_walk  # noqa: PLC0415
 
     rows = []
     for name in names:

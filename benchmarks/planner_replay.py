@@ -47,7 +47,7 @@ def record(scenario_file: str, out: str) -> int:
     """Walk the scenario on the PyBullet robot, keeping every call made to its planner."""
     from ismpc_core import planner as planner_module  # noqa: PLC0415
     from ismpc_core.scenario import load_scenario  # noqa: PLC0415
-    from ismpc_ros import walk  # noqa: PLC0415
+    from ismpc_ros.runs import standalone  # noqa: PLC0415
 
     calls = []
     cls = planner_module.GaitPlanner
@@ -66,7 +66,7 @@ def record(scenario_file: str, out: str) -> int:
         setattr(cls, name, recorded(name))
     try:
         with tempfile.TemporaryDirectory() as run_dir:
-            summary = walk.run_walk(load_scenario(scenario_file), run_dir, plant='pybullet',
+            summary = standalone.run_walk(load_scenario(scenario_file), run_dir, plant='pybullet',
                                     plots=False)
     finally:
         for name, method in originals.items():

@@ -35,8 +35,8 @@ import numpy as np
 
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import analysis
-from ismpc_ros.walk import run_walk
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
 
 WALK = (0.08, 0.0, 0.0)  # [m/s, m/s, rad/s]
 PUSH_TIME = 4.0  # [s] the left foot's single support (touchdown 3.85 s, 0.05 s DS)
@@ -72,7 +72,7 @@ def recovery(run, push_time: float) -> dict:
         return headings[0] + step * sum(command_at(g)[2] for g in np.arange(0.0, t, step))
 
     windows = []
-    for t0, vx, vy, wz in analysis.world_velocity_windows(run, push_time, WINDOW, WINDOW / 2):
+    for t0, vx, vy, wz in reading.world_velocity_windows(run, push_time, WINDOW, WINDOW / 2):
         c = command_at(t0)
         h = commanded_heading(t0 + WINDOW / 2)
         world = (math.cos(h) * c[0] - math.sin(h) * c[1], math.sin(h) * c[0] + math.cos(h) * c[1])
@@ -83,7 +83,7 @@ def recovery(run, push_time: float) -> dict:
     worst = tuple(max((abs(w[2][n]) for w in last), default=math.nan) for n in range(3))
     return {'settled_after': settled, 'final_heading_error': float(
         headings[-1] - commanded_heading(run.true_yaw.t[-1])), 'worst_last_errors': worst,
-        'late_roll': analysis.late_roll_range(run, 1.5)}
+        'late_roll': reading.late_roll_range(run, 1.5)}
 
 
 def walk(job) -> dict:
@@ -94,7 +94,7 @@ def walk(job) -> dict:
         pushes=(Push(push_time, force, 0.1),), planner=planner, name='push_recovery')
     with tempfile.TemporaryDirectory() as out:
         summary = run_walk(scenario, out, plant='pybullet', plots=False)
-        result = recovery(analysis.read_run(f'{out}/bag'), push_time)
+        result = recovery(reading.read_run(f'{out}/bag'), push_time)
     result.update(name=name, fell=summary['fell'], heading_gain=heading_gain,
                   push_time=push_time)
     return result

@@ -22,8 +22,8 @@ import tempfile
 import time
 
 from ismpc_core.scenario import load_scenario
-from ismpc_ros import config
-from ismpc_ros.walk import run_walk
+from ismpc_ros.runs.standalone import run_walk
+from ismpc_ros.suite import config
 
 SCENARIOS = Path(__file__).resolve().parent.parent / 'config' / 'scenarios'
 

@@ -51,9 +51,10 @@ import yaml
 from ismpc_core.geometry import convex_hull
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.types import PlannerStatus, VelocityReference
-from ismpc_ros import analysis, msgs
-from ismpc_ros.sweep_push_map import PushCell, bisect_limits
-from ismpc_ros.walk import run_walk
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
+from ismpc_ros.sweeps.push_map import PushCell, bisect_limits
+from ismpc_ros.wire import msgs
 from ismpc_sim_bridge import model
 from ismpc_sim_bridge.physics import NaoSimConfig, dc_motor_torque_limit
 
@@ -94,7 +95,7 @@ SPEED_COMMANDS = _speed_commands()
 def _run(scenario, joints: bool = False):
     with tempfile.TemporaryDirectory() as out:
         summary = run_walk(scenario, out, plant='pybullet', plots=False)
-        run = analysis.read_run(f'{out}/bag')
+        run = reading.read_run(f'{out}/bag')
         saturation = None
         if joints:
             # the walk, up to 0.3 s before a fall
@@ -203,7 +204,7 @@ def footstep_change(plans, reference, t_from: float, t_to: float) -> float:
 def _edge_distance(point, feet) -> float:
     """Signed distance [m] of a point from the support polygon's nearest edge line
     (negative inside; the largest signed distance to the edges' lines)."""
-    hull = convex_hull(np.vstack([analysis.foot_corners(f[1], f[2], f[3]) for f in feet]))
+    hull = convex_hull(np.vstack([reading.foot_corners(f[1], f[2], f[3]) for f in feet]))
     p = np.asarray(point, dtype=float)[:2]
     worst = -math.inf
     for a, b in zip(hull, np.roll(hull, -1, axis=0)):
@@ -242,7 +243,7 @@ def fall_diagnosis(bag, run, summary, push_start: float, reference_plans) -> dic
         for t, point in zip(run.cop.t, run.cop.values['point']):
             if not push_start <= t <= fall - 0.05:
                 continue
-            feet = analysis.true_support_feet(run, float(t))
+            feet = reading.true_support_feet(run, float(t))
             if not feet:
                 continue
             total += 1
@@ -280,7 +281,7 @@ def push_outcome(direction: str, phase: str, force: float, planner: dict,
                            plant='pybullet', plots=False)
         diagnosis = None
         if summary['fell']:
-            run = analysis.read_run(f'{out}/bag')
+            run = reading.read_run(f'{out}/bag')
             diagnosis = fall_diagnosis(f'{out}/bag', run, summary, start, reference_plans)
     if summary['fell']:
         outcome = f'FELL at {summary["fall_time"]:.2f} s: {diagnosis_text(diagnosis)}'
@@ -299,7 +300,7 @@ def unpushed_plans(phase: str, planner: dict, path: str) -> str:
     with tempfile.TemporaryDirectory() as out:
         run_walk(push_scenario('forward', phase, 0.0, planner), out, plant='pybullet',
                  plots=False)
-        plans = analysis.read_run(f'{out}/bag').plans
+        plans = reading.read_run(f'{out}/bag').plans
     with open(path, 'wb') as f:
         pickle.dump(plans, f)
     return path
@@ -330,7 +331,7 @@ def largest_pushes(keys, high: float = 36.0, tolerance: float = 3.0,
     """The largest survived force [N] of each (direction, phase, variant), by bisection,
     and the diagnosis of the smallest force that fell above it.
 
-    The bisection is the sweep's (`ismpc_ros.sweep_push_map.bisect_limits`): `high` first
+    The bisection is the sweep's (`ismpc_ros.sweeps.push_map.bisect_limits`): `high` first
     (surviving it means "at least that"), then halving [largest survived, smallest fallen]
     until it is `tolerance` wide, all keys' walks of a round run in parallel on `workers`
     processes (default: one per core). Each walk is deterministic, so the result is that of

@@ -8,7 +8,7 @@ microseconds per operation (process time, one run; quote them as ratios), with t
 average:
 
 - building a 13-pose nav_msgs/Path (what walk/com_prediction carries) with rosidl's class and
-  with the runtime's (`ismpc_ros.msgs`' rosbags backend), and publishing it (no subscriber);
+  with the runtime's (`ismpc_ros.wire.msgs`' rosbags backend), and publishing it (no subscriber);
 - the CPU per timer callback of an otherwise idle node spun by each executor;
 - what the per-node CPU accounts (`ros_adapter.CpuAccounts`, always on in node processes)
   add to a callback: a wrapped empty callable against the bare one, and the EventsExecutor's
@@ -53,14 +53,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--count', type=int, default=3000)
     args = parser.parse_args()
-    from ismpc_ros import ros_env
+    from ismpc_ros.ros import env as ros_env
     if not ros_env.activate():
         print("the suite's ROS messages are not built: run `ismpc ros-build`", file=sys.stderr)
         return 2
     import numpy as np
     import rclpy
 
-    from ismpc_ros import conversions, msgs
+    from ismpc_ros.wire import conversions, msgs
     print(f'load average before: {os.getloadavg()}')
     times, xy = np.arange(13) * 0.01, np.zeros((13, 2))
     rclpy.init()
@@ -81,7 +81,7 @@ def main() -> int:
           f'{publish_rosidl:6.1f} us')
     print(f'13-pose Path, CDR transport:  build {build_ours:6.1f} us, serialize + publish '
           f'{publish_ours:6.1f} us')
-    from ismpc_ros.ros_adapter import CpuAccounts
+    from ismpc_ros.ros.adapter import CpuAccounts
     accounts = CpuAccounts()
     bare = per_call(lambda: None, args.count * 100)
     timed = accounts.wrap('bench', lambda: None)

@@ -35,11 +35,11 @@ import numpy as np
 from ismpc_core.lip import LipModel
 from ismpc_core.scenario import parse_scenario
 from ismpc_core.types import PlannerObservation
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.wire import conversions, msgs
 
 REPO = Path(__file__).resolve().parents[1]
 CLOCK = time.perf_counter  # --cpu: time.thread_time (immune to other processes' load)

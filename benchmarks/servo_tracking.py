@@ -20,7 +20,7 @@ import tempfile
 import numpy as np
 
 from ismpc_core.scenario import load_scenario
-from ismpc_ros import walk
+from ismpc_ros.runs import standalone
 from ismpc_sim_bridge import model, physics
 
 REPO = Path(__file__).resolve().parents[1]
@@ -46,7 +46,7 @@ def main() -> int:
 
     physics.NaoSim.step_cycle = recording_step_cycle
     with tempfile.TemporaryDirectory() as out:
-        summary = walk.run_walk(load_scenario(args.scenario), out, plant='pybullet',
+        summary = standalone.run_walk(load_scenario(args.scenario), out, plant='pybullet',
                                 plots=False, physics_process=False)
     physics.NaoSim.step_cycle = step_cycle
     start = int(round(SETTLE / 0.012))

@@ -19,9 +19,9 @@ import statistics
 import tempfile
 import time
 
-from ismpc_ros.sweep import run_sweep
-from ismpc_ros.sweep_executors import LocalExecutor, RayExecutor, default_workers
-from ismpc_ros.sweep_spec import parse_spec
+from ismpc_ros.sweeps.executors import LocalExecutor, RayExecutor, default_workers
+from ismpc_ros.sweeps.run import run_sweep
+from ismpc_ros.sweeps.spec import parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 

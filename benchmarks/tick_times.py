@@ -33,8 +33,8 @@ def main() -> int:
     parser.add_argument('--physics-in-process', action='store_true',
                         help="nao_sim_bridge's physics_process false")
     args = parser.parse_args()
-    from ismpc_ros import walk
     from ismpc_ros.nodes.gait_planner import GaitPlannerNode
+    from ismpc_ros.runs import standalone
 
     original = GaitPlannerNode._tick
     record = []
@@ -49,7 +49,7 @@ def main() -> int:
     for k in range(args.runs):
         record.clear()
         with tempfile.TemporaryDirectory() as out:
-            walk.run_walk(scenario, out, plant='pybullet', plots=False,
+            standalone.run_walk(scenario, out, plant='pybullet', plots=False,
                           physics_process=not args.physics_in_process)
         ticks = np.array(record)
         runs.append(ticks)

@@ -1,5 +1,5 @@
 # ros__parameters of the gait_planner node closed on the LIP plant (plant:=lip, ismpc walk
-# --plant lip, launch/lip_sim.graph.yaml; ismpc_ros.config.planner_file('lip')). Same format
+# --plant lip, launch/lip_sim.graph.yaml; ismpc_ros.suite.config.planner_file('lip')). Same format
 # and keys as gait_planner.yaml (the robot's); it differs in two places, both the paper's loop
 # (and in the sole: the robot's file has the measured NAO sole, 88.8 mm wide, its centres
 # 111 mm apart standing; here the planner's defaults, 88 mm and 100 mm):
@@ -12,7 +12,7 @@
 # - com_height 0.26 m (the paper's NAO). The robot's 0.25 m keeps the PyBullet NAO's knees and
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file
-#   (ismpc_ros.config.lip_plant_overrides), so the two pendulums cannot differ.
+#   (ismpc_ros.suite.config.lip_plant_overrides), so the two pendulums cannot differ.
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit.
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:

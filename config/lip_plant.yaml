@@ -1,7 +1,7 @@
 # ros__parameters of the lip_plant node (the LIP simulation behind the robot's topics).
 # com_height, reference_period and integration_period are not set here: the LIP is the
 # planner's model, so every launcher takes them from the planner's parameter file
-# (planner.com_height, planner.sampling_period; ismpc_ros.config.lip_plant_overrides).
+# (planner.com_height, planner.sampling_period; ismpc_ros.suite.config.lip_plant_overrides).
 # A walk/com_ref whose z differs from com_height by more than 1 mm is logged as an error.
 /**/lip_plant:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:

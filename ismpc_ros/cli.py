@@ -20,7 +20,7 @@ import traceback
 
 from ismpc_core.errors import IsmpcError
 import ismpc_ros.commands
-from ismpc_ros.interrupt import exit_code, raising_on_sigterm
+from ismpc_ros.runtime.interrupt import exit_code, raising_on_sigterm
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 ERROR_LOG = 'error.log'  # the traceback of an internal error, in the run directory

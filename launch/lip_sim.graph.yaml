@@ -2,8 +2,8 @@
 # (the runtime's clock replaces the plant's /clock; add a scenario_player to drive cmd_vel).
 # The planner runs with the LIP plant's own parameters (gait_planner_lip.yaml: state feedback
 # 1, com_height 0.26, the paper's loop), not the robot's. The lip_plant's com_height,
-# reference_period and integration_period are taken from that file (ismpc_ros.graph applies
-# ismpc_ros.config.lip_plant_overrides to a lip_plant beside a gait_planner): 0.26 m, 0.01 s.
+# reference_period and integration_period are taken from that file (ismpc_ros.suite.graph applies
+# ismpc_ros.suite.config.lip_plant_overrides to a lip_plant beside a gait_planner): 0.26 m, 0.01 s.
 duration: 5.0
 namespace: ''
 nodes:

@@ -14,9 +14,9 @@ error before any node starts.
 from launch.actions import OpaqueFunction
 from launch.launch_description import LaunchDescription
 
-from ismpc_ros import launch_description
+from ismpc_ros.suite import launch as suite_launch
 
 
 def generate_launch_description():
-    return LaunchDescription([*launch_description.robot_arguments(),
-                              OpaqueFunction(function=launch_description.robot_actions)])
+    return LaunchDescription([*suite_launch.robot_arguments(),
+                              OpaqueFunction(function=suite_launch.robot_actions)])

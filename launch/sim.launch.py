@@ -10,15 +10,15 @@ whole_body). plant:=lip: lip_plant and gait_planner (gait_planner_lip.yaml) only
 periods are read from the planner's file. With scenario:=FILE the scenario_player plays its
 cmd_vel and pushes (and its `planner:` section overrides the planner's parameters); otherwise
 send Twist on cmd_vel. An unknown plant, a scenario that does not load or record:=true without
-`ros2` stops the launch with an error before any node starts (ismpc_ros.launch_description).
+`ros2` stops the launch with an error before any node starts (ismpc_ros.suite.launch).
 """
 
 from launch.actions import OpaqueFunction
 from launch.launch_description import LaunchDescription
 
-from ismpc_ros import launch_description
+from ismpc_ros.suite import launch as suite_launch
 
 
 def generate_launch_description():
-    return LaunchDescription([*launch_description.sim_arguments(),
-                              OpaqueFunction(function=launch_description.sim_actions)])
+    return LaunchDescription([*suite_launch.sim_arguments(),
+                              OpaqueFunction(function=suite_launch.sim_actions)])

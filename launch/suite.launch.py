@@ -12,9 +12,9 @@ use_sim_time:=true when the driver publishes /clock (e.g. `ros2 run ismpc nao_si
 from launch.actions import OpaqueFunction
 from launch.launch_description import LaunchDescription
 
-from ismpc_ros import launch_description
+from ismpc_ros.suite import launch as suite_launch
 
 
 def generate_launch_description():
-    return LaunchDescription([*launch_description.suite_arguments(),
-                              OpaqueFunction(function=launch_description.suite_actions)])
+    return LaunchDescription([*suite_launch.suite_arguments(),
+                              OpaqueFunction(function=suite_launch.suite_actions)])

@@ -17,7 +17,7 @@ def run(args) -> int:
     """Print one line per topic, then the walk/mpc_status statistics when present."""
     import numpy as np
 
-    from ismpc_ros.analysis import NO_STATE, read_run
+    from ismpc_ros.bags.reading import NO_STATE, read_run
 
     run_data = read_run(args.bag)
     if run_data.recovered:

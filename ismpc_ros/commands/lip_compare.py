@@ -86,7 +86,7 @@ def run(args) -> int:
                 print(f'T_h={horizon:.2f} s ismpc/{tail}: bounded={metrics["bounded"]} '
                       f'asymmetry={metrics["asymmetry"]:.3f} failures={metrics["qp_failures"]}')
         if not args.no_plots:
-            from ismpc_ros.lip_plots import plot_lip_pair  # noqa: PLC0415 (matplotlib is slow)
+            from ismpc_ros.plots.lip import plot_lip_pair  # noqa: PLC0415 (matplotlib is slow)
 
             name = f'lip_compare_Th{int(round(horizon * 100)):03d}.png'
             plot_lip_pair(out / name, pair, f'T_h = {horizon} s: IS-MPC (top) vs standard '

@@ -92,7 +92,7 @@ def run(args) -> int:
         d.mkdir(parents=True, exist_ok=True)
         (d / 'metrics.json').write_text(json.dumps(metrics, indent=2))
         if not args.no_plots:
-            from ismpc_ros.lip_walk_plots import plot_walk
+            from ismpc_ros.plots.lip_walk import plot_walk
             plot_walk(d, log, scenario.description or name)
         stopped = metrics['status_counts'][PlannerStatus.STOPPED.name]
         failed += stopped > 0

@@ -15,8 +15,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """Write the plots and print their paths."""
-    from ismpc_ros.analysis import read_run
-    from ismpc_ros.plots import plot_run
+    from ismpc_ros.bags.reading import read_run
+    from ismpc_ros.plots.walk import plot_run
 
     run_data = read_run(args.bag)
     if run_data.recovered:

@@ -11,7 +11,7 @@ HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the st
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc run-graph`."""
-    parser.add_argument('graph', type=Path, help='graph file (see ismpc_ros.graph)')
+    parser.add_argument('graph', type=Path, help='graph file (see ismpc_ros.suite.graph)')
     parser.add_argument('--duration', type=positive_float(' [s]'), default=None,
                         help="simulated seconds to run (default: the file's duration)")
     parser.add_argument('--record', type=Path, default=None,
@@ -23,8 +23,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """Build the graph, run it, print the topics and their message counts."""
     from ismpc_core.errors import IsmpcError
-    from ismpc_ros.graph import build_graph, load_graph
     from ismpc_ros.runtime import Runtime
+    from ismpc_ros.suite.graph import build_graph, load_graph
 
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format='%(message)s')

@@ -23,10 +23,10 @@ def add_arguments(parser) -> None:
 
 def specs(plant: str, scenario: str | None, use_sim_time: bool) -> tuple[list, list[str]]:
     """The node specs of a suite and the parameter files (in order) it reads."""
-    from ismpc_ros import config
     from ismpc_ros.nodes.gait_planner import GaitPlannerNode
     from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
-    from ismpc_ros.ros_adapter import NodeSpec
+    from ismpc_ros.ros.adapter import NodeSpec
+    from ismpc_ros.suite import config
     common = {'use_sim_time': bool(use_sim_time)}
     nodes, files = [], []
     if plant == 'pybullet':
@@ -48,7 +48,7 @@ def specs(plant: str, scenario: str | None, use_sim_time: bool) -> tuple[list, l
 
 def run(args) -> int:
     """Spin the composed suite until SIGINT/SIGTERM."""
-    from ismpc_ros.ros_adapter import run_nodes
+    from ismpc_ros.ros.adapter import run_nodes
     nodes, files = specs(args.plant, args.scenario, args.use_sim_time)
     ros_args = [item for f in files for item in ('--params-file', f)] + list(args.ros_args)
     return run_nodes(nodes, ['ismpc-suite', '--ros-args', *ros_args])

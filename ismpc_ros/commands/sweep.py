@@ -43,10 +43,10 @@ def _print(line: str) -> None:
 
 def run(args) -> int:
     """Run the sweep; exit 0 when every point ran (falls included), 1 if any errored."""
-    from ismpc_ros.sweep import run_sweep
-    from ismpc_ros.sweep_executors import make_executor
-    from ismpc_ros.sweep_push_map import plot_push_map, run_push_map
-    from ismpc_ros.sweep_spec import SweepError, load_spec
+    from ismpc_ros.sweeps.executors import make_executor
+    from ismpc_ros.sweeps.push_map import plot_push_map, run_push_map
+    from ismpc_ros.sweeps.run import run_sweep
+    from ismpc_ros.sweeps.spec import SweepError, load_spec
 
     spec = load_spec(args.spec)  # a malformed spec fails before anything runs
     if args.push_map and spec.push_map is None:
@@ -74,7 +74,7 @@ def run(args) -> int:
                              keep_bags=args.keep_bags, overwrite=args.overwrite,
                              progress=_print)
     except KeyboardInterrupt as exc:
-        from ismpc_ros.interrupt import exit_code
+        from ismpc_ros.runtime.interrupt import exit_code
         print(f'\nismpc sweep: interrupted; finished points are in {args.out}/results.csv: '
               'run the same command again to resume', flush=True)
         return exit_code(exc)  # 130 (SIGINT) or 143 (SIGTERM)

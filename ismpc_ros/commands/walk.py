@@ -44,7 +44,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """Run the walk and print the summary's headline numbers."""
     from ismpc_core.scenario import load_scenario
-    from ismpc_ros.walk import run_walk
+    from ismpc_ros.runs.standalone import run_walk
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format='%(message)s')
@@ -52,7 +52,7 @@ def run(args) -> int:
     print(f'walking {args.scenario} ({scenario.duration:.1f} s simulated) on the '
           f'{args.plant} plant', flush=True)
     if args.middleware == 'rclpy':
-        from ismpc_ros.ros_walk import run_walk_rclpy
+        from ismpc_ros.runs.processes import run_walk_rclpy
         print(f'  middleware rclpy, layout {args.layout}: node logs in {args.out}/logs/',
               flush=True)
         summary = run_walk_rclpy(args.scenario, args.out, plant=args.plant,

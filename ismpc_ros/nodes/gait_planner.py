@@ -31,14 +31,14 @@ import time
 import numpy as np
 
 from ismpc_core.errors import StateError
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import (
+from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
     parameter,
     watch_parameters,
 )
+from ismpc_ros.wire import conversions, msgs
 
 NODE_NAME = 'gait_planner'
 STATE_BUFFER = 4  # walk/com_state messages kept (see _select_state)
@@ -285,5 +285,5 @@ class GaitPlannerNode:
 
 def main(args=None) -> int:
     """`ros2 run ismpc gait_planner`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(GaitPlannerNode, NODE_NAME, args)

@@ -13,7 +13,7 @@ So the standalone runtime, which delivers every message at once, reproduces dete
 the loop delay of one to two samples that rclpy's delivery adds.
 
 The LIP is the planner's model: its `com_height`, `reference_period` and `integration_period`
-come from the planner's parameter file (`ismpc_ros.config.lip_plant_overrides`, applied by
+come from the planner's parameter file (`ismpc_ros.suite.config.lip_plant_overrides`, applied by
 every launcher). As a guard, a `walk/com_ref` whose z (the planner's LIP height) differs from
 `com_height` by more than 1 mm is logged as an error (at most every 10 s).
 
@@ -29,9 +29,9 @@ import numpy as np
 
 from ismpc_core.errors import StateError
 from ismpc_core.lip import LipModel
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
-from ismpc_ros.parameters import declare_parameters, parameter, watch_parameters
+from ismpc_ros.params.declaration import declare_parameters, parameter, watch_parameters
+from ismpc_ros.wire import conversions, msgs
 
 NODE_NAME = 'lip_plant'
 COM_HEIGHT_TOLERANCE = 1e-3  # [m] walk/com_ref z against com_height
@@ -270,5 +270,5 @@ class LipPlantNode:
 
 def main(args=None) -> int:
     """`ros2 run ismpc lip_plant`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(LipPlantNode, NODE_NAME, args)

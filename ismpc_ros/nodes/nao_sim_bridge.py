@@ -55,8 +55,16 @@ import math
 import numpy as np
 
 from ismpc_core.estimation import quaternion_of, rotation_of_quaternion, rotation_rpy
-from ismpc_ros import conversions, fast_cdr, msgs
-from ismpc_ros.conversions import (
+from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
+from ismpc_ros.params.declaration import (
+    ParameterError,
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+from ismpc_ros.wire import conversions, fast_cdr, msgs
+from ismpc_ros.wire.conversions import (
     header_ns,
     point_msg,
     quaternion_msg,
@@ -64,14 +72,6 @@ from ismpc_ros.conversions import (
     vector3_msg,
     xyz_floats,
     xyzw_floats,
-)
-from ismpc_ros.nodes import QOS_DEPTH, WallClockPacer
-from ismpc_ros.parameters import (
-    ParameterError,
-    declare_config_parameters,
-    declare_parameters,
-    parameter,
-    watch_parameters,
 )
 from ismpc_sim_bridge import model
 from ismpc_sim_bridge.errors import LolaCommandError
@@ -686,5 +686,5 @@ class NaoSimBridgeNode:
 
 def main(args=None) -> int:
     """`ros2 run ismpc nao_sim_bridge --ros-args -p publish_clock:=true -p use_sim_time:=false`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(NaoSimBridgeNode, NODE_NAME, args)

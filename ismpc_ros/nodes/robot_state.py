@@ -7,7 +7,7 @@ standalone runtime and `ismpc walk`'s bag holds it):
   the URDF text, read at start-up from the `urdf` parameter's file (empty: the PyBullet NAO
   model of `ismpc_sim_bridge.model`, so the bridge and the viewers show one robot);
 - `/tf` (tf2_msgs/TFMessage) at `publish_rate`: the transform of every joint of the URDF, fixed
-  ones included (parent link -> child link, `ismpc_ros.urdf_tree`), from the latest
+  ones included (parent link -> child link, `ismpc_ros.nodes.urdf_tree`), from the latest
   `joint_states` and stamped with its stamp. The tree is re-rooted at `root_frame`
   (`base_link`), the frame the state estimator's `odom -> base_link` ends in, so that every
   link hangs from `odom` (TF allows one parent per frame; the NAO URDF's root is `torso`).
@@ -21,11 +21,11 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 
-from ismpc_ros import fast_cdr, msgs
-from ismpc_ros.conversions import time_from_msg
 from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import ParameterError, declare_parameters, parameter
-from ismpc_ros.urdf_tree import PoseSolver, UrdfError, UrdfTree
+from ismpc_ros.nodes.urdf_tree import PoseSolver, UrdfError, UrdfTree
+from ismpc_ros.params.declaration import ParameterError, declare_parameters, parameter
+from ismpc_ros.wire import fast_cdr, msgs
+from ismpc_ros.wire.conversions import time_from_msg
 
 NODE_NAME = 'robot_state'
 TF_TOPIC = '/tf'
@@ -187,5 +187,5 @@ class RobotStateNode:
 
 def main(args=None) -> int:
     """`ros2 run ismpc robot_state`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(RobotStateNode, NODE_NAME, args)

@@ -11,9 +11,9 @@ count from the player's start instead of the epoch.
 
 from dataclasses import dataclass
 
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import declare_parameters, parameter
+from ismpc_ros.params.declaration import declare_parameters, parameter
+from ismpc_ros.wire import conversions, msgs
 
 NODE_NAME = 'scenario_player'
 
@@ -49,7 +49,7 @@ class ScenarioPlayerNode:
         self.params = declare_parameters(node, ScenarioPlayerParameters)
         if scenario is None:
             from ismpc_core.scenario import load_scenario
-            from ismpc_ros.parameters import ParameterError
+            from ismpc_ros.params.declaration import ParameterError
             if not self.params.scenario:
                 raise ParameterError(f'{node.get_fully_qualified_name()}: set the scenario '
                                      'parameter to a scenario file')
@@ -91,5 +91,5 @@ class ScenarioPlayerNode:
 
 def main(args=None) -> int:
     """`ros2 run ismpc scenario_player --ros-args -p scenario:=FILE`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(ScenarioPlayerNode, NODE_NAME, args)

@@ -35,8 +35,15 @@ from ismpc_core.estimation import (
     rotation_of_quaternion,
     rpy_of,
 )
-from ismpc_ros import conversions, fast_cdr, msgs
-from ismpc_ros.conversions import (
+from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.params.declaration import (
+    declare_config_parameters,
+    declare_parameters,
+    parameter,
+    watch_parameters,
+)
+from ismpc_ros.wire import conversions, fast_cdr, msgs
+from ismpc_ros.wire.conversions import (
     header_ns,
     point_msg,
     quaternion_msg,
@@ -44,13 +51,6 @@ from ismpc_ros.conversions import (
     vector3_msg,
     xyz_floats,
     xyzw_floats,
-)
-from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import (
-    declare_config_parameters,
-    declare_parameters,
-    parameter,
-    watch_parameters,
 )
 
 NODE_NAME = 'state_estimator'
@@ -406,5 +406,5 @@ def _lola_joint_names() -> tuple[str, ...]:
 
 def main(args=None) -> int:
     """`ros2 run ismpc state_estimator`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(StateEstimatorNode, NODE_NAME, args)

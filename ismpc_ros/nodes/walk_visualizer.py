@@ -4,7 +4,7 @@ Subscribes to what the gait planner publishes (`walk/footsteps`, `walk/com_predi
 `walk/zmp_prediction`, `walk/com_ref`, `walk/zmp_ref`), the state estimate `walk/com_state`
 and `sim/push`, keeps the latest of each, and on its own timer (`publish_rate`, 15 Hz by
 default: never inside the planner's tick) publishes the visualization_msgs/MarkerArray that
-`ismpc_ros.markers.walk_markers` draws. The messages only the latest of which is drawn (all but
+`nodes.markers.walk_markers` draws. The messages only the latest of which is drawn (all but
 the footsteps, which number the steps, and the pushes) arrive raw and are read at the timer:
 one in six or seven, not each of the planner's. Footsteps are numbered from the first support foot
 of the run: the number grows by one each time the plan's first step changes.
@@ -15,11 +15,17 @@ most once a second), and a failure to draw is logged, never raised.
 
 from dataclasses import dataclass
 
-from ismpc_ros import msgs
-from ismpc_ros.analysis import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
-from ismpc_ros.markers import MarkerStyle, WalkView, push_active, walk_markers, walk_markers_cdr
+from ismpc_ros.bags.reading import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
 from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import declare_parameters, parameter
+from ismpc_ros.nodes.markers import (
+    MarkerStyle,
+    WalkView,
+    push_active,
+    walk_markers,
+    walk_markers_cdr,
+)
+from ismpc_ros.params.declaration import declare_parameters, parameter
+from ismpc_ros.wire import msgs
 
 NODE_NAME = 'walk_visualizer'
 
@@ -137,11 +143,11 @@ class WalkVisualizerNode:
 
 
 def _stamp(push) -> float:
-    from ismpc_ros.conversions import time_from_msg
+    from ismpc_ros.wire.conversions import time_from_msg
     return time_from_msg(push.header.stamp)
 
 
 def main(args=None) -> int:
     """`ros2 run ismpc walk_visualizer`."""
-    from ismpc_ros.ros_adapter import run_node
+    from ismpc_ros.ros.adapter import run_node
     return run_node(WalkVisualizerNode, NODE_NAME, args)

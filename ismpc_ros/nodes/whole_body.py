@@ -20,7 +20,7 @@ joint state for it, then from `initial_stiffness`, with a warning): a robot stan
 never dropped to a limp start value. The measured posture is held during the ramp; only then
 does the controller command motion, the CoM height going from the measured one to the
 planner's over `height_settle_duration`. Under ROS (`ros2 run ismpc whole_body`) it is a
-managed (lifecycle) node, see `ismpc_ros.ros_adapter.run_lifecycle_node`: configure builds it,
+managed (lifecycle) node, see `ismpc_ros.ros.adapter.run_lifecycle_node`: configure builds it,
 activate arms the ramp (started as above), deactivate stops commanding; with `autostart` true
 it configures itself and takes the activate transition when the robot is measured.
 
@@ -52,14 +52,14 @@ from ismpc_core.wholebody import (
     WholeBodyReference,
     WholeBodyStatus,
 )
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes import QOS_DEPTH
-from ismpc_ros.parameters import (
+from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
     parameter,
     watch_parameters,
 )
+from ismpc_ros.wire import conversions, msgs
 
 NODE_NAME = 'whole_body'
 CONTROLLER_PREFIX = 'controller.'
@@ -472,5 +472,5 @@ def _invalid_reference(now: float) -> WholeBodyReference:
 
 def main(args=None) -> int:
     """`ros2 run ismpc whole_body`."""
-    from ismpc_ros.ros_adapter import run_lifecycle_node
+    from ismpc_ros.ros.adapter import run_lifecycle_node
     return run_lifecycle_node(WholeBodyNode, NODE_NAME, args)

@@ -22,7 +22,6 @@ import time as _walltime
 import numpy as np
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros import msgs
 from ismpc_ros.runtime.log import RuntimeLogger
 from ismpc_ros.runtime.names import normalize_namespace, resolve_topic_name, validate_node_name
 from ismpc_ros.runtime.parameters import (
@@ -36,6 +35,7 @@ from ismpc_ros.runtime.parameters import (
 )
 from ismpc_ros.runtime.recorder import BagRecorder, offered_qos
 from ismpc_ros.runtime.time import Clock, Time
+from ismpc_ros.wire import msgs
 
 CLOCK_TOPIC = '/clock'
 _NS = 1_000_000_000

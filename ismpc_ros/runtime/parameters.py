@@ -10,7 +10,7 @@ import enum
 import math
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros import msgs
+from ismpc_ros.wire import msgs
 
 
 class ParameterException(IsmpcError):  # noqa: N818 (rclpy's names)

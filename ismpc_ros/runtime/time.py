@@ -5,7 +5,7 @@ All times are integer nanoseconds of simulated time, as with rclpy under `use_si
 
 from functools import total_ordering
 
-from ismpc_ros import msgs
+from ismpc_ros.wire import msgs
 
 _NS = 1_000_000_000
 _new = object.__new__

@@ -3,7 +3,7 @@
 import os
 from pathlib import Path
 
-# Message builders check every field here as rosidl would under rclpy (ismpc_ros.msgs).
+# Message builders check every field here as rosidl would under rclpy (ismpc_ros.wire.msgs).
 os.environ.setdefault('ISMPC_MSG_CHECKS', 'strict')
 
 from fake_planner import FakeConfig, FakePlanner
@@ -22,7 +22,7 @@ def pytest_sessionstart(session):
         import rclpy  # noqa: F401
     except ImportError as exc:
         pytest.exit(f'{REQUIRE_ROS_ENV} is set but rclpy does not import: {exc}', returncode=3)
-    from ismpc_ros import ros_env
+    from ismpc_ros.ros import env as ros_env
     if not ros_env.activate():
         pytest.exit(f"{REQUIRE_ROS_ENV} is set but the suite's ROS messages do not import: "
                     'run `ismpc ros-build`', returncode=3)
@@ -33,7 +33,7 @@ def rosbags_backend():
     """The typestore message classes, as the standalone runtime uses them, in every test
     here, also where rclpy and the suite's ROS messages are installed (test_ros_rclpy.py
     selects rclpy's for its own tests)."""
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
     previous = msgs.select_backend('rosbags')
     yield
     msgs.select_backend(previous)
@@ -43,7 +43,7 @@ def rosbags_backend():
 def rclpy_classes():
     """rosidl's message classes instead, for the tests of rclpy's own classes (after
     `rosbags_backend`); skipped where the suite's messages are not built."""
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
     try:
         previous = msgs.select_backend('rclpy')
     except msgs.MessageTypeError as exc:

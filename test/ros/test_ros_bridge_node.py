@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from ismpc_ros import msgs
 from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
-from ismpc_ros.parameters import ParameterError
+from ismpc_ros.params.declaration import ParameterError
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.wire import msgs
 from ismpc_sim_bridge import model
 
 pytest.importorskip('pybullet')
@@ -353,8 +353,8 @@ def test_the_messages_are_the_same_bytes_made_in_either_process():
 
 
 def test_the_cycle_bytes_are_the_pure_conversions_serialised(nao_cycle_samples):
-    from ismpc_ros import conversions
     from ismpc_ros.nodes import nao_sim_bridge as bridge
+    from ismpc_ros.wire import conversions
     samples = nao_cycle_samples
     covariances = bridge.imu_covariances(0.01, 0.02, 0.03)
     encode = bridge.CycleMessages('odom', 'base_link', 'imu_frame', covariances, msgs.backend())

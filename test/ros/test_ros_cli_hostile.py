@@ -11,8 +11,9 @@ import time
 
 import pytest
 
-from ismpc_ros import analysis, cli
-from ismpc_ros.walk import _close_all
+from ismpc_ros import cli
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import _close_all
 
 REPO = Path(__file__).resolve().parents[2]
 WALK_AND_STOP = REPO / 'config' / 'scenarios' / 'walk_and_stop.yaml'
@@ -153,19 +154,19 @@ def test_an_absurd_push_gives_a_summary_with_nulls_and_never_ok_after_it(tmp_pat
     assert _lip_walk(tmp_path / 'run', scenario=scenario) == 1  # the LIP fell
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['fell'] and 'distance' in summary['non_finite']
-    run = analysis.read_run(tmp_path / 'run')
+    run = reading.read_run(tmp_path / 'run')
     after = run.status.values['status'][run.status.t > 1.0]
     assert after.size and (after != 0).all()  # NO_STATE: the state is beyond any bound
 
 
 def test_an_unexpected_exception_is_exit_3_with_the_traceback_in_the_run_directory(
         tmp_path, capsys, monkeypatch):
-    import ismpc_ros.walk
+    import ismpc_ros.runs.standalone
 
     def broken(*args, **kwargs):
         Path(args[1]).mkdir(parents=True)
         raise RuntimeError('something nobody foresaw')
-    monkeypatch.setattr(ismpc_ros.walk, 'run_walk', broken)
+    monkeypatch.setattr(ismpc_ros.runs.standalone, 'run_walk', broken)
     assert _lip_walk(tmp_path / 'run') == 3
     err = _one_line_error(capsys, 'internal error', 'something nobody foresaw')
     log = tmp_path / 'run' / cli.ERROR_LOG
@@ -247,7 +248,7 @@ def test_a_bag_killed_hard_is_recovered_by_bag_info_and_plot(tmp_path, capsys):
     rows = [line for line in lines if line.startswith('/') and '/msg/' in line]
     column = header.index('count') + len('count')
     assert all(row[column - 1].isdigit() and row[column] == ' ' for row in rows)  # aligned
-    run = analysis.read_run(out)
+    run = reading.read_run(out)
     assert run.recovered and run.status is not None and len(run.status) > 50
     assert cli.main(['plot', str(out), '--out', str(tmp_path / 'png')]) == 0
     assert (tmp_path / 'png' / 'top_view.png').is_file()
@@ -258,11 +259,11 @@ def test_a_truncated_mcap_keeps_every_complete_chunk(tmp_path):
     short.write_text('duration: 8\ncommands: [{t: 0, vx: 0.05}]\n')  # 2.7 MB: 2 chunks
     assert _lip_walk(tmp_path / 'run', scenario=short) == 0
     bag = tmp_path / 'run' / 'bag'
-    complete = analysis.read_run(bag)
+    complete = reading.read_run(bag)
     data = (bag / 'bag.mcap').read_bytes()
     (bag / 'metadata.yaml').unlink()
     (bag / 'bag.mcap').write_bytes(data[:len(data) * 2 // 3])  # cut in a record
-    cut = analysis.read_run(bag)
+    cut = reading.read_run(bag)
     assert cut.recovered and 'incomplete record' in cut.recovered
     assert 0 < len(cut.status) < len(complete.status)
     assert (cut.status.values['status'] == complete.status.values['status'][:len(cut.status)]

@@ -16,7 +16,7 @@ from ismpc_core.types import (
     Side,
     VelocityReference,
 )
-from ismpc_ros import conversions, msgs
+from ismpc_ros.wire import conversions, msgs
 
 
 def _output(status=PlannerStatus.OK, time=1.25):

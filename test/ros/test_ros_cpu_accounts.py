@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from ismpc_ros.ros_adapter import WINDOW_SIGNALS, CpuAccounts
+from ismpc_ros.ros.adapter import WINDOW_SIGNALS, CpuAccounts
 
 
 def burn(seconds: float) -> None:

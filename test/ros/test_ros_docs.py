@@ -7,7 +7,7 @@ import re
 import pytest
 import yaml
 
-from ismpc_ros import docs
+from ismpc_ros.params import docs
 
 REPO = Path(__file__).resolve().parents[2]
 MARKDOWN_LINK = re.compile(r'\[[^\]\n]*\]\(([^)\s]+)\)')
@@ -16,7 +16,7 @@ DOCS_REFERENCE = re.compile(r'\bdocs/[\w./-]*\.md(?:#[\w-]+)?')
 
 def test_the_generated_pages_are_current():
     stale = docs.stale_pages()
-    assert not stale, f'{stale} out of date: run python -m ismpc_ros.docs'
+    assert not stale, f'{stale} out of date: run python -m ismpc_ros.params.docs'
 
 
 def _slug(heading: str) -> str:
@@ -112,7 +112,7 @@ def test_every_summary_key_is_documented(tmp_path):
     import dataclasses
 
     from ismpc_core.scenario import load_scenario
-    from ismpc_ros.walk import run_walk
+    from ismpc_ros.runs.standalone import run_walk
     scenario = dataclasses.replace(load_scenario(REPO / 'config' / 'scenarios' /
                                                  'walk_and_stop.yaml'), duration=1.0)
     summary = run_walk(scenario, tmp_path, plant='lip', plots=False)

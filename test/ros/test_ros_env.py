@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from ismpc_ros import config, ros_env
+from ismpc_ros.ros import env as ros_env
+from ismpc_ros.suite import config
 
 
 def _cmake(root: Path, package: str, text: str) -> Path:
@@ -33,7 +34,7 @@ def test_fix_wheel_paths_rewrites_only_missing_build_machine_paths(tmp_path):
 
 
 def test_stand_ins_carry_the_runtime_definitions(tmp_path):
-    from ismpc_ros.typestore import NAO_LOLA_MESSAGES
+    from ismpc_ros.wire.typestore import NAO_LOLA_MESSAGES
     for package in ros_env.STAND_INS:
         root = ros_env.write_stand_in(package, tmp_path)
         assert (root / 'package.xml').read_text().count(f'<name>{package}</name>') == 1

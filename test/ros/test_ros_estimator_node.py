@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from ismpc_ros import msgs
 from ismpc_ros.nodes.state_estimator import (
     InputError,
     JointOrder,
@@ -17,6 +16,7 @@ from ismpc_ros.nodes.state_estimator import (
     imu_sample,
 )
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.wire import msgs
 from ismpc_sim_bridge import model
 
 pytest.importorskip('pinocchio')
@@ -331,8 +331,8 @@ def test_estimate_cdr_is_the_serialised_odometry_and_transform():
 
 @pytest.mark.parametrize('publish_tf', [True, False])
 def test_the_node_publishes_the_bytes_of_the_estimate_messages(publish_tf):
-    from ismpc_ros import conversions
     from ismpc_ros.nodes.state_estimator import odometry_from_estimate, transform_from_odometry
+    from ismpc_ros.wire import conversions
     runtime = Runtime()
     SyntheticRobot(runtime, {})
     node = StateEstimatorNode(runtime.create_node('state_estimator', parameter_overrides={

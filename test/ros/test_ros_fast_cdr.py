@@ -1,10 +1,10 @@
-"""The struct-based CDR writers and readers (ismpc_ros.fast_cdr) against rosbags' serde."""
+"""The struct-based CDR writers and readers (ismpc_ros.wire.fast_cdr) against rosbags' serde."""
 
 import numpy as np
 import pytest
 from rosbags.serde import SerdeError
 
-from ismpc_ros import conversions, fast_cdr, msgs
+from ismpc_ros.wire import conversions, fast_cdr, msgs
 
 BASE, NAME, ARRAY, SEQUENCE = 1, 2, 3, 4
 # Empty, ASCII, multi-byte UTF-8 and every length modulo 8 (the alignment after a string).
@@ -284,7 +284,7 @@ EXTRA_TYPES = {
 
 @pytest.fixture(scope='module')
 def extra_store():
-    from ismpc_ros.typestore import build_typestore, register_definitions
+    from ismpc_ros.wire.typestore import build_typestore, register_definitions
     store = build_typestore()
     register_definitions(store, EXTRA_TYPES)
     builder = msgs._FacadeBuilder(store)

@@ -26,15 +26,15 @@ import os
 import numpy as np
 import pytest
 
-from ismpc_ros import msgs
-from ismpc_ros.conversions import stamp_ns
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
 from ismpc_ros.nodes.state_estimator import StateEstimatorNode
 from ismpc_ros.nodes.whole_body import WholeBodyNode
+from ismpc_ros.runs.standalone import _node_parameters, _planner_classes, _robot_graph
 from ismpc_ros.runtime import Runtime
-from ismpc_ros.walk import _node_parameters, _planner_classes, _robot_graph
+from ismpc_ros.wire import msgs
+from ismpc_ros.wire.conversions import stamp_ns
 from ismpc_sim_bridge import model as nao
 
 MESSAGES = int(os.environ.get('ISMPC_FUZZ_MESSAGES', '10000'))  # per subscribed topic
@@ -240,7 +240,7 @@ def _node(runtime, name: str):
     params = _node_parameters(name)
     if name == 'gait_planner':
         config_cls, planner_cls = _planner_classes(None, None)
-        from ismpc_ros import config
+        from ismpc_ros.suite import config
         params = _node_parameters(name, file=config.planner_file('pybullet'))
         return GaitPlannerNode(runtime.create_node(name, parameter_overrides=params),
                                config_cls=config_cls, planner_cls=planner_cls)

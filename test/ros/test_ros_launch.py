@@ -27,7 +27,7 @@ rclpy = rclpy_or_skip()
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-from ismpc_ros.ros_walk import leftover_processes  # noqa: E402
+from ismpc_ros.runs.processes import leftover_processes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 

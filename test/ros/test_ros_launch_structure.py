@@ -2,7 +2,7 @@
 
 `launch` and `launch_ros` are not installable in CI, so they are replaced by stand-ins that
 only record what they are constructed with. The launch files (launch/*.launch.py) declare
-their arguments and hand the rest to one OpaqueFunction of `ismpc_ros.launch_description`;
+their arguments and hand the rest to one OpaqueFunction of `ismpc_ros.suite.launch`;
 the tests call that function with a stand-in launch context (the arguments' values), as
 launch does at launch time, and check what it starts: the nodes, their parameter files and
 overrides, the recorder and its exit handler, and what it refuses (it raises before returning
@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
-MODULE = 'ismpc_ros.launch_description'
+MODULE = 'ismpc_ros.suite.launch'
 LAUNCH_MODULES = {
     'launch': [],
     'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess', 'LogInfo', 'OpaqueFunction',
@@ -71,7 +71,7 @@ class Context:
 
 @pytest.fixture
 def raw_stubs(monkeypatch):
-    """Install the stand-ins; yields the freshly imported ismpc_ros.launch_description."""
+    """Install the stand-ins; yields the freshly imported ismpc_ros.suite.launch."""
     for name, classes in LAUNCH_MODULES.items():
         module = types.ModuleType(name)
         for cls in classes:
@@ -81,9 +81,9 @@ def raw_stubs(monkeypatch):
     module = importlib.import_module(MODULE)
     yield module
     sys.modules.pop(MODULE, None)  # built on the stand-ins: never leave it to other tests
-    import ismpc_ros
-    if getattr(ismpc_ros, 'launch_description', None) is module:
-        del ismpc_ros.launch_description
+    import ismpc_ros.suite
+    if getattr(ismpc_ros.suite, 'launch', None) is module:
+        del ismpc_ros.suite.launch
 
 
 @pytest.fixture
@@ -188,7 +188,7 @@ def test_each_file_hands_its_arguments_to_its_own_action_function(stubs):
 
 
 def test_plant_has_choices_one_per_planner_file(stubs):
-    from ismpc_ros.config import PLANNER_FILES
+    from ismpc_ros.suite.config import PLANNER_FILES
     plant = declared(load('sim.launch.py'))['plant']
     assert plant['choices'] == ['pybullet', 'lip'] == list(PLANNER_FILES)
     assert plant['default_value'] == 'pybullet'
@@ -257,7 +257,7 @@ def test_the_plant_waits_for_every_node_on_sim_time_the_launch_starts(stubs, fak
 
 
 def test_the_lip_plant_follows_whatever_the_planner_file_says(stubs, monkeypatch, tmp_path):
-    from ismpc_ros import config
+    from ismpc_ros.suite import config
     folder = tmp_path / 'config'
     folder.mkdir()
     for path in (REPO / 'config').glob('*.yaml'):
@@ -438,7 +438,7 @@ def test_an_unknown_plant_is_refused_even_past_launchs_choices(stubs):
 
 
 def test_a_missing_parameter_file_is_refused(stubs, monkeypatch, tmp_path):
-    from ismpc_ros import config
+    from ismpc_ros.suite import config
     monkeypatch.setenv(config.CONFIG_DIR_ENV, str(tmp_path))  # an empty folder
     for file_name in EXPECTED_ARGUMENTS:
         with pytest.raises(stubs.LaunchArgumentError, match='does not exist'):

@@ -4,10 +4,10 @@ import dataclasses
 import logging
 
 from ismpc_core.planner import GaitPlannerConfig
-from ismpc_ros import config as suite_config
-from ismpc_ros.graph import NodeSpec, build_graph, load_graph, load_ros_parameters
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNodeParameters
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.suite import config as suite_config
+from ismpc_ros.suite.graph import NodeSpec, build_graph, load_graph, load_ros_parameters
 
 # the paper's loop and pendulum; the robot's file also has the measured NAO sole (its width and
 # the stance of its centres), its timing, command limits and step box, and its disturbance

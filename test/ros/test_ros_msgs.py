@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ismpc_ros import msgs
+from ismpc_ros.wire import msgs
 
 
 def test_classes_are_default_constructible_and_nested():
@@ -94,7 +94,7 @@ def test_auto_backend_is_rclpy_only_with_the_suites_messages():
     except ImportError:
         assert msgs._auto_backend() == 'rosbags'
         return
-    from ismpc_ros import ros_env
+    from ismpc_ros.ros import env as ros_env
     assert msgs._auto_backend() == ('rclpy' if ros_env.activate() else 'rosbags')
 
 
@@ -106,7 +106,7 @@ def test_select_backend_refuses_unknown_names():
 def test_serialize_matches_rosbags_byte_for_byte_as_sizes_grow():
     # msgs.serialize writes into a buffer sized from earlier messages of the type; a larger
     # message must fall back and still give rosbags' exact bytes.
-    from ismpc_ros import conversions
+    from ismpc_ros.wire import conversions
     store = msgs.typestore()
     rng = np.random.default_rng(3)
     messages = []
@@ -148,7 +148,7 @@ def builders(monkeypatch):
 
 def test_fast_and_strict_builders_make_the_same_messages(builders):
     from ismpc_core.types import PlannedFootstep, Side
-    from ismpc_ros import conversions
+    from ismpc_ros.wire import conversions
 
     def build():
         times = np.arange(7) * 0.01

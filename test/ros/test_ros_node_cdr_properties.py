@@ -6,7 +6,7 @@ or the same exception. Derandomised (a fixed sequence of examples) and without a
 import numpy as np
 import pytest
 
-from ismpc_ros import msgs
+from ismpc_ros.wire import msgs
 
 pytest.importorskip('hypothesis')
 pytest.importorskip('pybullet')  # (the bridge's module imports the physics)

@@ -9,7 +9,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 pytest.importorskip('pybullet')
 
-from ismpc_ros import msgs  # noqa: E402
+from ismpc_ros.wire import msgs  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('rclpy_classes')]
 CYCLE_NS = 12_000_000
@@ -52,8 +52,8 @@ def test_the_bridge_cycle_under_rclpy_is_the_packed_cycle(nao_cycle_samples):
 def test_the_estimator_publishes_objects_under_rclpy_with_the_packed_bytes():
     pytest.importorskip('pinocchio')
     from ismpc_core.estimation import EstimatorOutput
-    from ismpc_ros import conversions
     from ismpc_ros.nodes.state_estimator import StateEstimatorNode, estimate_cdr
+    from ismpc_ros.wire import conversions
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('state_estimator', context=context)

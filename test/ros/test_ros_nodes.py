@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from ismpc_core.lip import LipModel
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
-from ismpc_ros.parameters import ParameterError
+from ismpc_ros.params.declaration import ParameterError
 from ismpc_ros.runtime import Parameter
+from ismpc_ros.wire import conversions, msgs
 
 PLANNER_TOPICS = ['/walk/com_ref', '/walk/zmp_ref', '/walk/footsteps', '/walk/com_prediction',
                   '/walk/zmp_prediction', '/walk/mpc_status']

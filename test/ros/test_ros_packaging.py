@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from ismpc_ros.typestore import MESSAGES, NAO_LOLA_MESSAGES
+from ismpc_ros.wire.typestore import MESSAGES, NAO_LOLA_MESSAGES
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -178,7 +178,7 @@ def _launch_files() -> list[Path]:
     return sorted((REPO / 'launch').glob('*.launch.py'))
 
 
-LAUNCH_MODULE = REPO / 'ismpc_ros' / 'launch_description.py'
+LAUNCH_MODULE = REPO / 'ismpc_ros' / 'suite' / 'launch.py'
 
 
 def _installed_dirs() -> list[str]:
@@ -194,11 +194,11 @@ def test_launch_files_build_on_the_installed_launch_module(launch_file):
     imported = {(n.module, a.name) for n in tree.body if isinstance(n, ast.ImportFrom)
                 for a in n.names}
     # the launch files run from share/ismpc/launch: the module must be an installed package's
-    assert ('ismpc_ros', 'launch_description') in imported
+    assert ('ismpc_ros.suite', 'launch') in imported
     assert 'ament_python_install_package(ismpc_ros)' in _cmake()
     assert 'launch' in _installed_dirs()
     attributes = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
-                  and isinstance(n.value, ast.Name) and n.value.id == 'launch_description'}
+                  and isinstance(n.value, ast.Name) and n.value.id == 'suite_launch'}
     module = ast.parse(LAUNCH_MODULE.read_text())
     defined = {n.name for n in module.body if isinstance(n, ast.FunctionDef)}
     assert attributes and attributes <= defined
@@ -210,9 +210,9 @@ def test_the_launch_module_references_existing_files_and_executables():
                and isinstance(n.value, str)]
     yamls = [name for name in strings if name.endswith('.yaml')]
     assert yamls and 'config' in _installed_dirs()
-    for name in yamls:  # found through ismpc_ros.config: config/ or share/ismpc/config
+    for name in yamls:  # found through ismpc_ros.suite.config: config/ or share/ismpc/config
         assert (REPO / 'config' / name).is_file(), name
-    from ismpc_ros.config import PLANNER_FILES
+    from ismpc_ros.suite.config import PLANNER_FILES
     for name in PLANNER_FILES.values():
         assert (REPO / 'config' / name).is_file(), name
     installed = {p.name for p in _programs()}
@@ -254,20 +254,20 @@ def test_launch_actions_build_on_the_real_launch_api():
     from launch.actions import ExecuteProcess, RegisterEventHandler
     from launch_ros.actions import Node
 
-    from ismpc_ros import launch_description
+    from ismpc_ros.suite import launch as suite_launch
     base = {'namespace': 'robot', 'record': 'false', 'bag': 'b', 'scenario': ''}
     for plant, count in (('pybullet', 4), ('lip', 2)):
-        actions = launch_description.sim_actions(_real_launch_context(**base, plant=plant))
+        actions = suite_launch.sim_actions(_real_launch_context(**base, plant=plant))
         assert len(actions) == count and all(isinstance(a, Node) for a in actions)
-    actions = launch_description.suite_actions(_real_launch_context(**base,
+    actions = suite_launch.suite_actions(_real_launch_context(**base,
                                                                     use_sim_time='true'))
     assert len(actions) == 3
-    actions = launch_description.recorder_actions('new_bag', use_sim_time=True)
+    actions = suite_launch.recorder_actions('new_bag', use_sim_time=True)
     assert [type(a) for a in actions] == [ExecuteProcess, RegisterEventHandler]
 
 
 def test_graph_file_references_existing_parameter_files():
-    from ismpc_ros.graph import load_graph
+    from ismpc_ros.suite.graph import load_graph
     spec = load_graph(REPO / 'launch' / 'lip_sim.graph.yaml')
     assert [n.executable for n in spec.nodes] == ['lip_plant', 'gait_planner', 'walk_visualizer']
 
@@ -275,7 +275,7 @@ def test_graph_file_references_existing_parameter_files():
 def test_parameter_files_use_ros_parameters_format_for_any_namespace():
     import yaml
 
-    from ismpc_ros.graph import EXECUTABLES, load_ros_parameters, node_key_matches
+    from ismpc_ros.suite.graph import EXECUTABLES, load_ros_parameters, node_key_matches
     for path in sorted((REPO / 'config').glob('*.yaml')):
         content = yaml.safe_load(path.read_text())
         assert len(content) == 1 and 'ros__parameters' in list(content.values())[0], path
@@ -293,7 +293,7 @@ def test_parameter_files_use_ros_parameters_format_for_any_namespace():
 
 
 def test_ros_parameter_file_keys_follow_rcl_wildcards(tmp_path):
-    from ismpc_ros.graph import load_ros_parameters
+    from ismpc_ros.suite.graph import load_ros_parameters
     path = tmp_path / 'params.yaml'
     path.write_text(
         '/**:\n  ros__parameters: {a: 1, b: 1, c: 1}\n'
@@ -402,7 +402,7 @@ def test_msg_files_convert_to_idl_and_parse_like_rosidl_generate_interfaces(tmp_
 
 
 def test_nao_lola_layouts_match_interface():
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
     store = msgs.typestore()
     assert set(NAO_LOLA_MESSAGES) <= set(store.fielddefs)
     joint_positions = msgs.get('nao_lola_sensor_msgs/msg/JointPositions')()
@@ -426,7 +426,7 @@ def test_python_is_310_compatible_syntax():
 def test_message_files_are_found_in_every_install_layout(tmp_path, monkeypatch):
     import sysconfig
 
-    from ismpc_ros import typestore
+    from ismpc_ros.wire import typestore
     # A non-editable pip install has no msg_defs/ beside the packages: setup.py must install
     # the files to <data prefix>/share/ismpc/msg, the same place as the ROS install.
     candidates = typestore.message_dir_candidates()

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 from fake_planner import FakeConfig
 import pytest
 
-from ismpc_ros.parameters import (
+from ismpc_ros.params.declaration import (
     ParameterError,
     declare_config_parameters,
     declare_parameters,

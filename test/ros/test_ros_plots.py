@@ -9,8 +9,8 @@ import pytest
 
 from ismpc_core.scenario import load_scenario
 from ismpc_core.sim.lip_walk import run_lip_walk
-from ismpc_ros import plots
-from ismpc_ros.lip_walk_plots import lip_trace, plot_walk
+from ismpc_ros.plots import walk as walk_plots
+from ismpc_ros.plots.lip_walk import lip_trace, plot_walk
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[2] / 'config' / 'scenarios').glob('*.yaml'))
 
@@ -44,7 +44,7 @@ def test_the_top_view_is_tight_around_a_straight_walk():
     scenario = dataclasses.replace(load_scenario(SCENARIOS[0].parent / 'straight.yaml'),
                                    duration=6.0)
     trace = lip_trace(run_lip_walk(scenario), 'straight')
-    low, high = plots._limits(trace)
+    low, high = walk_plots._limits(trace)
     # soles of 0.16 x 0.088 m about 0.1 m apart: the strip is about 0.25 m wide
     assert high[1] - low[1] < 0.3
     assert low[0] < trace.com[0, 0] and high[0] > trace.com[-1, 0]
@@ -56,8 +56,8 @@ def test_per_step_velocity_is_the_gait_cycle_mean():
     com = np.column_stack([0.1 * t, sway])
     velocity = np.column_stack([np.full_like(t, 0.1), np.gradient(sway, t)])
     steps = [(k % 2, 0.0, 0.0, 0.0, 0.3 * k) for k in range(10)]
-    trace = plots.WalkTrace(title='', t=t, com=com, com_velocity=velocity, footsteps=steps)
-    mids, values = plots.step_velocities(trace)
+    trace = walk_plots.WalkTrace(title='', t=t, com=com, com_velocity=velocity, footsteps=steps)
+    mids, values = walk_plots.step_velocities(trace)
     assert len(mids) == 8
     assert np.allclose(values[:, 0], 0.1, atol=1e-3)   # vx
     assert np.allclose(values[:, 1], 0.0, atol=1e-3)   # the sway cancels over a cycle

@@ -19,7 +19,7 @@ rclpy = rclpy_or_skip()
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-from ismpc_ros.ros_walk import _executable_dir, leftover_processes  # noqa: E402
+from ismpc_ros.runs.processes import _executable_dir, leftover_processes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -231,7 +231,7 @@ def check_cpu_split(summary: dict, expected: dict) -> None:
 
 
 def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
-    from ismpc_ros import analysis
+    from ismpc_ros.bags import reading
     command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
                '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
                '--out', str(tmp_path / 'run'), '--no-plots']
@@ -254,7 +254,7 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     summary = _summary(tmp_path)
     assert summary['interrupted'] and summary['leftover_processes'] == 0
     assert set(summary['exit_codes'].values()) <= {0}, summary['exit_codes']
-    run = analysis.read_run(tmp_path / 'run' / 'bag')
+    run = reading.read_run(tmp_path / 'run' / 'bag')
     assert run.status is not None and len(run.status.t) > 100
 
 

@@ -10,9 +10,9 @@ rclpy = pytest.importorskip('rclpy')
 
 from fake_planner import FakeConfig, FakePlanner  # noqa: E402
 
-from ismpc_ros import msgs  # noqa: E402
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode  # noqa: E402
-from ismpc_ros.parameters import ParameterError  # noqa: E402
+from ismpc_ros.params.declaration import ParameterError  # noqa: E402
+from ismpc_ros.wire import msgs  # noqa: E402
 
 # rosidl's classes (the standalone runtime's tests use rosbags' in the same process)
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures('rclpy_classes')]
@@ -87,7 +87,7 @@ def test_holds_without_state_in_rclpy(context):
 
 def test_real_planner_closes_the_loop_on_the_lip_plant_in_rclpy(context):
     # The classes of `ismpc walk`, on rclpy: every planner topic flows, with rosidl messages
-    # built by ismpc_ros.conversions (msgs.constructor's rclpy branch included).
+    # built by ismpc_ros.wire.conversions (msgs.constructor's rclpy branch included).
     pytest.importorskip('ismpc_core.planner')
     from ismpc_ros.nodes.lip_plant import LipPlantNode
     plant_node = _node(context, 'lip_plant')
@@ -121,8 +121,8 @@ def test_cdr_transport_carries_the_same_messages_as_rosidl(context):
     # rosidl publisher on the other side see and send the very same messages.
     import numpy as np
 
-    from ismpc_ros import conversions
-    from ismpc_ros.ros_adapter import FastTransportNode
+    from ismpc_ros.ros.adapter import FastTransportNode
+    from ismpc_ros.wire import conversions
     ours, theirs = _node(context, 'ours'), _node(context, 'theirs')
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(ours)

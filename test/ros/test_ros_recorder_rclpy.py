@@ -1,6 +1,6 @@
-"""The rclpy route's recorder (ismpc_ros.ros_recorder): its pure parts, then the real process.
+"""The rclpy route's recorder (ismpc_ros.ros.recorder): its pure parts, then the real process.
 
-The process tests (skipped without rclpy) start `python -m ismpc_ros.ros_recorder` as a
+The process tests (skipped without rclpy) start `python -m ismpc_ros.ros.recorder` as a
 subprocess on a ROS domain of their own (from the pid, localhost discovery only), publish from an
 in-process rclpy node, stop it with a signal and read the bag back with rosbags and with the
 project's reader. Every wait is on a condition with an upper bound; no assertion is on time.
@@ -19,7 +19,7 @@ import pytest
 from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
 import yaml
 
-from ismpc_ros import ros_recorder
+from ismpc_ros.ros import recorder as ros_recorder
 
 _DOMAINS = itertools.count()
 INFINITE_NS = 2**63 - 1
@@ -91,7 +91,7 @@ def test_arguments_before_ros_args_are_the_recorders():
 
 def test_an_existing_output_directory_is_refused_with_exit_code_2(tmp_path):
     (tmp_path / 'bag').mkdir()
-    done = subprocess.run([sys.executable, '-m', 'ismpc_ros.ros_recorder', '-o', 'bag'],
+    done = subprocess.run([sys.executable, '-m', 'ismpc_ros.ros.recorder', '-o', 'bag'],
                           cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert "output folder 'bag' already exists" in done.stderr
@@ -120,7 +120,7 @@ class _Recorder:
     def __init__(self, directory: Path, env: dict, args=(), ros_args=()):
         self.bag = directory / 'bag'
         self.log = directory / 'recorder.log'
-        command = [sys.executable, '-m', 'ismpc_ros.ros_recorder', '-o', str(self.bag), *args]
+        command = [sys.executable, '-m', 'ismpc_ros.ros.recorder', '-o', str(self.bag), *args]
         if ros_args:
             command += ['--ros-args', *ros_args]
         with open(self.log, 'w') as log:
@@ -183,7 +183,7 @@ def _read_bag(bag: Path):
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
 
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
     store = msgs.typestore()
     with Reader(bag) as reader:
         connections = {c.topic: c for c in reader.connections}
@@ -267,7 +267,7 @@ def test_sim_time_recording_stopped_by_sigint(tmp_path, ros, recorder_process):
                                                                        'transient_local')]
     assert topics['/cmd_vel']['topic_metadata']['type_description_hash'].startswith('RIHS01_')
 
-    from ismpc_ros.analysis import read_run
+    from ismpc_ros.bags.reading import read_run
     run = read_run(recorder.bag)
     counts = {t.name: (t.msgtype, t.count) for t in run.topics}
     assert counts['/cmd_vel'] == ('geometry_msgs/msg/Twist', 100)

@@ -7,9 +7,9 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 import yaml
 
-from ismpc_ros import conversions, msgs
 from ismpc_ros.runtime import Runtime
 from ismpc_ros.runtime.recorder import BagRecorder, offered_qos
+from ismpc_ros.wire import conversions, msgs
 
 
 def _record(bag: Path) -> None:

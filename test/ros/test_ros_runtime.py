@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from ismpc_ros import msgs
 from ismpc_ros.runtime import (
     GraphError,
     InvalidParameterTypeException,
@@ -16,6 +15,7 @@ from ismpc_ros.runtime import (
     Runtime,
 )
 from ismpc_ros.runtime.names import InvalidNameError, resolve_topic_name
+from ismpc_ros.wire import msgs
 
 Twist = msgs.get('geometry_msgs/msg/Twist')
 

@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _command(name: str, *ros_args: str) -> list[str]:
-    from ismpc_ros.ros_walk import RosWalkError, _executable_dir
+    from ismpc_ros.runs.processes import RosWalkError, _executable_dir
     try:
         executable = _executable_dir() / name
     except RosWalkError:
@@ -60,7 +60,7 @@ def test_robot_state_latches_the_description_and_publishes_every_link():
     from std_msgs.msg import String
     from tf2_msgs.msg import TFMessage
 
-    from ismpc_ros.urdf_tree import UrdfTree
+    from ismpc_ros.nodes.urdf_tree import UrdfTree
     from ismpc_sim_bridge.model import LOLA_JOINT_NAMES, urdf_path
     with _running('robot_state') as (_, probe):
         # subscribed after the node published it: transient local brings it anyway

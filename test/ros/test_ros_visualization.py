@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from ismpc_core.types import PlannedFootstep, Side
-from ismpc_ros import conversions, msgs
-from ismpc_ros.markers import (
+from ismpc_ros.nodes.markers import (
     DELETEALL,
     MarkerStyle,
     WalkView,
@@ -16,15 +15,16 @@ from ismpc_ros.markers import (
     walk_markers_cdr,
 )
 from ismpc_ros.nodes.robot_state import RobotStateNode, transforms_cdr, transforms_msg
-from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
-from ismpc_ros.parameters import ParameterError
-from ismpc_ros.urdf_tree import (
+from ismpc_ros.nodes.urdf_tree import (
     PoseSolver,
     UrdfError,
     UrdfTree,
     matrix_to_quaternion,
     rpy_matrix,
 )
+from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
+from ismpc_ros.params.declaration import ParameterError
+from ismpc_ros.wire import conversions, msgs
 from ismpc_sim_bridge.model import LOLA_JOINT_NAMES, urdf_path
 
 

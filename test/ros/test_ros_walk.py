@@ -12,9 +12,9 @@ import yaml
 from ismpc_core.errors import ScenarioError
 from ismpc_core.scenario import load_scenario
 from ismpc_ros import cli
-from ismpc_ros.analysis import read_run
-from ismpc_ros.walk import OutputDirError
-from ismpc_ros.walk import run_walk as _run_walk
+from ismpc_ros.bags.reading import read_run
+from ismpc_ros.runs.standalone import OutputDirError
+from ismpc_ros.runs.standalone import run_walk as _run_walk
 
 
 def run_walk(*args, **kwargs):
@@ -201,8 +201,8 @@ def test_bag_info_and_plot_read_a_ros2_bag_record_style_bag(tmp_path, capsys):
     # metadata version 8, resolved /robot/... names, no plant ground truth.
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from ismpc_ros import conversions, msgs
     from ismpc_ros.runtime.recorder import offered_qos
+    from ismpc_ros.wire import conversions, msgs
     store = msgs.typestore()
     bag = tmp_path / 'ros2_bag'
     status_cls = msgs.get('ismpc/msg/MpcStatus')
@@ -233,7 +233,7 @@ def test_every_shipped_scenario_loads_and_its_planner_keys_are_node_parameters(r
     # `ismpc walk --scenario config/scenarios/X.yaml` and `sim.launch.py scenario:=...` read
     # these (installed with config/); a planner key must be a gait_planner parameter.
     planner = pytest.importorskip('ismpc_core.planner')
-    from ismpc_ros.walk import planner_overrides
+    from ismpc_ros.runs.standalone import planner_overrides
     paths = sorted((repo / 'config' / 'scenarios').glob('*.yaml'))
     assert paths
     for path in paths:

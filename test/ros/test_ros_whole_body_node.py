@@ -8,13 +8,13 @@ import pytest
 
 from ismpc_core.types import PlannedFootstep, Side
 from ismpc_core.wholebody import LOLA_JOINT_NAMES, RobotModel, WholeBodyStatus
-from ismpc_ros import conversions, msgs
 from ismpc_ros.nodes.whole_body import (
     WholeBodyNode,
     joint_positions_from_joint_state,
     reference_from_msgs,
 )
-from ismpc_ros.parameters import ParameterError
+from ismpc_ros.params.declaration import ParameterError
+from ismpc_ros.wire import conversions, msgs
 from ismpc_sim_bridge import model as nao
 from ismpc_sim_bridge.model.posture import standing_posture
 

@@ -6,17 +6,17 @@ from conftest import REPO
 import pytest
 
 from ismpc_core.errors import ConfigError, ScenarioError
-from ismpc_ros.graph import load_ros_parameters
-from ismpc_ros.sweep import ResultsTable, run_sweep
-from ismpc_ros.sweep_executors import ExecutorError, LocalExecutor, make_executor
-from ismpc_ros.sweep_point import prepare_point, swept_push, write_config_dir
-from ismpc_ros.sweep_push_map import (
+from ismpc_ros.suite.graph import load_ros_parameters
+from ismpc_ros.sweeps.executors import ExecutorError, LocalExecutor, make_executor
+from ismpc_ros.sweeps.point import prepare_point, swept_push, write_config_dir
+from ismpc_ros.sweeps.push_map import (
     PushCell,
     bisect_limits,
     largest_survivable_pushes,
     plot_push_map,
 )
-from ismpc_ros.sweep_spec import SweepError, load_spec, parse_spec
+from ismpc_ros.sweeps.run import ResultsTable, run_sweep
+from ismpc_ros.sweeps.spec import SweepError, load_spec, parse_spec
 
 SCENARIO = str(REPO / 'config' / 'scenarios' / 'lateral_push.yaml')
 # what must not differ between two runs of the same point (timings do)

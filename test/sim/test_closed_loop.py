@@ -23,8 +23,8 @@ import pytest
 
 from ismpc_core.scenario import Command, Push, Scenario, load_scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import analysis
-from ismpc_ros.walk import run_walk
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
 
 WALK = 0.08  # [m/s]
 # the middle of the left foot's single support: touchdown at 3.85 s (0.6 s + 13 steps of
@@ -41,7 +41,7 @@ def _walk(tmp_path, name, commands, duration, pushes=(), planner=None, plant='py
                         pushes=tuple(pushes), planner=dict(planner or {}), name=name)
     out = tmp_path / name
     summary = run_walk(scenario, out, plant=plant, plots=False)
-    return summary, analysis.read_run(out / 'bag')
+    return summary, reading.read_run(out / 'bag')
 
 
 def _next_step(run, t):
@@ -139,7 +139,7 @@ def test_after_a_diagonal_push_the_heading_comes_back_within_3_s(tmp_path, diago
                                                for c in diagonal_push.commands],
                          diagonal_push.duration, pushes=diagonal_push.pushes)
     assert not summary['fell']
-    windows = analysis.world_velocity_windows(run, push.t + 3.0)
+    windows = reading.world_velocity_windows(run, push.t + 3.0)
     assert len(windows) >= 3
     for t0, vx, vy, wz in windows:
         for measured, commanded in ((vx, command.vx), (vy, command.vy), (wz, command.wz)):
@@ -161,7 +161,7 @@ ROCKING_PUSH = (12.73, 12.73, 0.0)  # [N] 18 N along (+x, +y), from 4.0 s for 0.
 def _rocking_walk(tmp_path, name):
     summary, run = _walk(tmp_path, name, [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0))],
                          9.0, pushes=[Push(4.0, ROCKING_PUSH, 0.1)])
-    return summary, run, analysis.late_roll_range(run, 1.5)  # [rad] the walk's last 1.5 s
+    return summary, run, reading.late_roll_range(run, 1.5)  # [rad] the walk's last 1.5 s
 
 
 def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, monkeypatch):
@@ -172,7 +172,7 @@ def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, mon
     it walks the command again within 3 s."""
     summary, run, rocking = _rocking_walk(tmp_path, 'damped')
     assert not summary['fell']
-    windows = analysis.world_velocity_windows(run, 4.0 + 3.0)
+    windows = reading.world_velocity_windows(run, 4.0 + 3.0)
     assert len(windows) >= 2
     for t0, vx, vy, wz in windows:
         assert abs(vx - WALK) <= 0.2 * WALK and abs(vy) <= 0.02 and abs(wz) <= 0.02, \
@@ -190,5 +190,5 @@ def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, mon
     summary, run, rocking = _rocking_walk(tmp_path, 'undamped')
     assert not summary['fell']
     assert rocking > 0.1
-    speeds = [vx for _, vx, _, _ in analysis.world_velocity_windows(run, 4.0 + 3.0)]
+    speeds = [vx for _, vx, _, _ in reading.world_velocity_windows(run, 4.0 + 3.0)]
     assert max(speeds) < 0.8 * WALK

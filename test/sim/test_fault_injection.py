@@ -24,8 +24,9 @@ import pytest
 
 from ismpc_core.scenario import Command, Scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import analysis, msgs
-from ismpc_ros.walk import WalkFailedError, run_walk
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import WalkFailedError, run_walk
+from ismpc_ros.wire import msgs
 
 FAULT_TIME = 2.0  # [s]
 NO_STATE, OK = 4, 0
@@ -53,7 +54,7 @@ def _walk(tmp_path, inject, physics_process=False):
     out = tmp_path / 'run'
     summary = run_walk(SCENARIO, out, plots=False, physics_process=physics_process,
                        on_start=inject)
-    run = analysis.read_run(out)
+    run = reading.read_run(out)
     assert json.loads((out / 'summary.json').read_text())['duration'] == summary['duration']
     return summary, run
 
@@ -140,7 +141,7 @@ def test_physics_process_killed_mid_walk_is_a_clear_error_and_keeps_the_outputs(
     with pytest.raises(WalkFailedError, match='physics process') as caught:
         run_walk(SCENARIO, out, plots=False, physics_process=True, on_start=inject)
     summary = json.loads((out / 'summary.json').read_text())
-    run = analysis.read_run(out)
+    run = reading.read_run(out)
     COUNT_LINES.append(f'fault injected: physics process killed; WalkFailedError; outputs '
                        f'kept (bag {sum(t.count for t in run.topics)} messages, summary.json)')
     print(f'\nfault physics process killed: {caught.value}; summary failure '

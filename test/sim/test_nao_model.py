@@ -154,9 +154,10 @@ def test_standing_posture_reaches_the_com_height():
 
 
 def test_the_planner_and_the_analysis_use_the_model_sole():
-    from ismpc_ros import analysis, config
-    from ismpc_ros.graph import load_ros_parameters
-    assert (analysis.FOOT_LENGTH, analysis.FOOT_WIDTH) == pytest.approx(model.SOLE_SIZE)
+    from ismpc_ros.bags import reading
+    from ismpc_ros.suite import config
+    from ismpc_ros.suite.graph import load_ros_parameters
+    assert (reading.FOOT_LENGTH, reading.FOOT_WIDTH) == pytest.approx(model.SOLE_SIZE)
     values = load_ros_parameters(config.planner_file('pybullet'), 'gait_planner')
     assert (values['planner.sole_length'], values['planner.sole_width']) == \
         pytest.approx(model.SOLE_SIZE)

@@ -15,8 +15,8 @@ import pytest
 
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import analysis
-from ismpc_ros.walk import run_walk
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
 
 CONTRACT_TOPICS = {
     '/sensors/joint_positions', '/sensors/joint_stiffnesses', '/sensors/fsr',
@@ -60,7 +60,7 @@ def walk_and_stop_dir(tmp_path_factory):
 @pytest.fixture(scope='module')
 def walk_and_stop(walk_and_stop_dir):
     summary, out = walk_and_stop_dir
-    return summary, analysis.read_run(out / 'bag')
+    return summary, reading.read_run(out / 'bag')
 
 
 def test_the_gyro_integrates_to_the_true_yaw(walk_and_stop_dir):
@@ -69,7 +69,7 @@ def test_the_gyro_integrates_to_the_true_yaw(walk_and_stop_dir):
     per-cycle joint commands into a -0.018 rad/s bias: 0.16 rad over this walk.)"""
     from rosbags.highlevel import AnyReader
 
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
 
     _, out = walk_and_stop_dir
     rates, truth, odom = [], [], []
@@ -82,7 +82,7 @@ def test_the_gyro_integrates_to_the_true_yaw(walk_and_stop_dir):
                 rates.append((stamp * 1e-9, message.angular_velocity.z))
             else:
                 wanted[connection.topic].append(
-                    (stamp * 1e-9, analysis.quaternion_to_yaw(message.pose.pose.orientation)))
+                    (stamp * 1e-9, reading.quaternion_to_yaw(message.pose.pose.orientation)))
     rates, truth, odom = (np.array(x) for x in (rates, truth, odom))
     integrated = np.sum(np.diff(rates[:, 0]) * rates[1:, 1])
     true_turn = np.unwrap(truth[:, 1])[-1] - truth[0, 1]
@@ -103,7 +103,7 @@ def test_walks_without_falling_at_the_commanded_speed(walk_and_stop):
 def test_the_stop_ends_standing(walk_and_stop):
     _, run = walk_and_stop
     end = run.true_com.t[-1]
-    feet = analysis.true_support_feet(run, end)
+    feet = reading.true_support_feet(run, end)
     assert len(feet) == 2                               # both soles down
     i = np.searchsorted(run.true_com.t, end - 1.0)
     speed = np.linalg.norm(run.true_com.values['velocity'][i:, :2], axis=1)
@@ -127,7 +127,7 @@ def test_the_bag_holds_the_contract_topics_at_their_rates(walk_and_stop):
 def test_turning_in_place_follows_the_yaw_rate(tmp_path):
     scenario = _scenario(7.0, [(0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.3)])
     summary = run_walk(scenario, tmp_path, plant='pybullet', plots=False)
-    run = analysis.read_run(tmp_path / 'bag')
+    run = reading.read_run(tmp_path / 'bag')
     assert not summary['fell']
     _, _, wz = _window_velocity(run, 3.0, 6.0)
     assert abs(wz - 0.3) < 0.2 * 0.3
@@ -149,7 +149,7 @@ def test_the_physics_process_leaves_the_whole_walk_unchanged(tmp_path):
     for physics_process in (True, False):
         out = tmp_path / str(physics_process)
         run_walk(scenario, out, plant='pybullet', plots=False, physics_process=physics_process)
-        runs[physics_process] = analysis.read_run(out / 'bag')
+        runs[physics_process] = reading.read_run(out / 'bag')
     child, local = runs[True], runs[False]
     for series in ('true_com', 'com_state', 'com_ref'):
         np.testing.assert_array_equal(getattr(child, series).t, getattr(local, series).t)

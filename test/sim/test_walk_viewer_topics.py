@@ -10,11 +10,11 @@ import yaml
 
 from ismpc_core.scenario import Command, Push, Scenario
 from ismpc_core.types import VelocityReference
-from ismpc_ros import msgs
-from ismpc_ros.conversions import time_from_msg
-from ismpc_ros.markers import is_finite_marker
-from ismpc_ros.urdf_tree import UrdfTree
-from ismpc_ros.walk import run_walk
+from ismpc_ros.nodes.markers import is_finite_marker
+from ismpc_ros.nodes.urdf_tree import UrdfTree
+from ismpc_ros.runs.standalone import run_walk
+from ismpc_ros.wire import msgs
+from ismpc_ros.wire.conversions import time_from_msg
 from ismpc_sim_bridge.model import urdf_path
 
 PUSH_T, PUSH_DURATION = 2.0, 0.1  # [s]
@@ -123,8 +123,8 @@ def test_the_markers_come_at_15_hz_finite_with_the_push_while_it_acts(bag):
 
 
 def test_the_run_plots_show_the_push_and_the_actual_soles(bag):
-    from ismpc_ros.analysis import read_run
-    from ismpc_ros.plots import plot_run, run_trace
+    from ismpc_ros.bags.reading import read_run
+    from ismpc_ros.plots.walk import plot_run, run_trace
     _, _, out = bag
     run = read_run(out / 'bag')
     trace = run_trace(run, 'viewer (pybullet plant)')

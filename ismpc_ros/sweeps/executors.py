@@ -18,7 +18,7 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 import os
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros.sweep_point import kill_running, run_point
+from ismpc_ros.sweeps.point import kill_running, run_point
 
 EXECUTORS = ('local', 'ray')
 NICENESS_ENV = 'RAY_worker_niceness'  # read by the raylet that ray.init starts
@@ -37,7 +37,7 @@ def default_workers() -> int:
 
 
 def _error_row(task: dict, exc: BaseException) -> dict:
-    from ismpc_ros.sweep_point import metrics_of
+    from ismpc_ros.sweeps.point import metrics_of
     return {'point': task['id'], 'status': 'error', **task['params'],
             **metrics_of({}, task['metrics']), 'seconds': None, 'cpu_seconds': None,
             'peak_rss_mb': None, 'run_dir': str(task['run_dir']),

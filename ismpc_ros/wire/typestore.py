@@ -56,7 +56,7 @@ def message_dir_candidates() -> list[Path]:
     candidates = []
     if os.environ.get(MSG_DIR_ENV):
         candidates.append(Path(os.environ[MSG_DIR_ENV]))
-    candidates.append(Path(__file__).resolve().parents[1] / 'msg_defs')
+    candidates.append(Path(__file__).resolve().parents[2] / 'msg_defs')
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         if prefix:
             candidates.append(Path(prefix) / 'share' / PACKAGE / 'msg')
@@ -103,7 +103,7 @@ def register_definitions(typestore: Typestore, definitions: dict[str, str]) -> N
 
 
 def build_typestore() -> Typestore:
-    """A new typestore: Jazzy + nao_lola + ismpc messages (see `ismpc_ros.msgs.typestore`)."""
+    """A new typestore: Jazzy + nao_lola + ismpc messages (see `ismpc_ros.wire.msgs.typestore`)."""
     store = get_typestore(Stores.ROS2_JAZZY)
     register_definitions(store, NAO_LOLA_MESSAGES)
     register_definitions(store, suite_message_texts())

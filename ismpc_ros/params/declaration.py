@@ -20,7 +20,7 @@ import dataclasses
 import math
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros import msgs
+from ismpc_ros.wire import msgs
 
 _METADATA_KEY = 'ismpc_parameter'
 
@@ -91,7 +91,7 @@ def check_value(name: str, value, default, spec: ParameterSpec) -> str:
 
 def _interface_class(node, name: str) -> type:
     """A class for the node's own parameter API: the rosidl one behind the `cdr` transport
-    (`ismpc_ros.ros_adapter.FastTransportNode.interface_class`), else the backend's."""
+    (`ismpc_ros.ros.adapter.FastTransportNode.interface_class`), else the backend's."""
     return getattr(node, 'interface_class', msgs.get)(name)
 
 

@@ -1,7 +1,7 @@
 """PNG plots of a walk, in the style of the paper's Figs. 5-7: a top view and time series.
 
 `ismpc walk` and `ismpc plot DIR` draw a bag (`plot_run`), `ismpc lip-walk` a LIP log
-(`ismpc_ros.lip_walk_plots`); both go through one `WalkTrace`, so the two look alike:
+(`ismpc_ros.plots.lip_walk`); both go through one `WalkTrace`, so the two look alike:
 
 - `top_view.png`: the odom xy plane at equal aspect, limits tight around the path; planned
   footsteps as soles coloured by touchdown time (every n-th numbered), actual soles (the
@@ -33,7 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ismpc_core.geometry import convex_hull, rectangle_corners  # noqa: E402
-from ismpc_ros.analysis import (  # noqa: E402
+from ismpc_ros.bags.reading import (  # noqa: E402
     CONTACT_HEIGHT,
     FOOT_LENGTH,
     FOOT_WIDTH,
@@ -436,7 +436,7 @@ def plot_run(run: RunData, out_dir: Path | str, title: str | None = None) -> lis
     """Write top_view.png and time_series.png of a recorded run into out_dir.
 
     Args:
-        run: the bag's contents (`ismpc_ros.analysis.read_run`).
+        run: the bag's contents (`ismpc_ros.bags.reading.read_run`).
         out_dir: where the PNGs go (created).
         title: what ran (e.g. the scenario and plant), put before the run's own numbers.
 

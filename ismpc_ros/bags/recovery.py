@@ -11,7 +11,7 @@ record that runs past the end of the file, or that is not well formed, ends the 
 left is counted and reported. Messages of the chunk that was still being filled in memory when
 the process died were never written and cannot be recovered.
 
-The reader has what `ismpc_ros.analysis` uses of rosbags' `AnyReader`: `connections` (topic,
+The reader has what `ismpc_ros.bags.reading` uses of rosbags' `AnyReader`: `connections` (topic,
 msgtype, msgcount), `messages()` and `deserialize(raw, msgtype)`.
 """
 

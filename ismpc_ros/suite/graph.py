@@ -13,7 +13,7 @@ A graph file (`ismpc run-graph FILE`)::
 
 A `lip_plant` beside a `gait_planner` in the same namespace is the planner's pendulum: its
 `com_height`, `reference_period` and `integration_period` are always the planner's
-(`ismpc_ros.config.lip_plant_overrides` of the planner's parameters), as in every launcher.
+(`ismpc_ros.suite.config.lip_plant_overrides` of the planner's parameters), as in every launcher.
 
 Parameter files use the ROS 2 format (`<node name pattern>: {ros__parameters: {...}}`, rcl's `*`
 and `/**` wildcards included, nested keys joined with '.'), so the files in config/ serve
@@ -188,7 +188,7 @@ def load_graph(path: Path | str) -> GraphSpec:
 
 def _lip_plants_follow_planners(nodes: list) -> tuple:
     """Each lip_plant with the pendulum of the gait_planner of its namespace (if one)."""
-    from ismpc_ros.config import lip_plant_overrides
+    from ismpc_ros.suite.config import lip_plant_overrides
     planners = {n.namespace: n.parameters for n in nodes if n.executable == 'gait_planner'}
     result = []
     for n in nodes:

@@ -26,8 +26,8 @@ from pathlib import Path
 import shutil
 import time
 
-from ismpc_ros.sweep_point import STATUSES, prepare_point
-from ismpc_ros.sweep_spec import SweepError, metric_columns, point_id
+from ismpc_ros.sweeps.point import STATUSES, prepare_point
+from ismpc_ros.sweeps.spec import SweepError, metric_columns, point_id
 
 TABLE = 'results.csv'
 STATE = 'sweep.json'

@@ -10,7 +10,7 @@ arguments' values, and returns the nodes:
   a scenario file that does not load, a boolean that is neither true nor false, record:=true
   without `ros2` on PATH or with an existing bag directory, the robot's driver package
   missing. `plant` is checked by launch itself (its `choices`).
-- it picks the parameter files through `ismpc_ros.config` (the same files as `ismpc walk`;
+- it picks the parameter files through `ismpc_ros.suite.config` (the same files as `ismpc walk`;
   a missing file is an error, never a node on its defaults). The planner's file is the
   plant's (`config.PLANNER_FILES`), and the LIP plant's pendulum (com_height,
   reference_period, integration_period) is read from that very file
@@ -44,7 +44,7 @@ from launch.event_handlers import OnProcessExit
 from launch_ros.actions import Node
 
 from ismpc_core.errors import IsmpcError, ScenarioError
-from ismpc_ros import config
+from ismpc_ros.suite import config
 
 PACKAGE = 'ismpc'
 PLANTS = tuple(config.PLANNER_FILES)  # ('pybullet', 'lip'): the choices of plant:=
@@ -165,7 +165,7 @@ def scenario_file(value: str) -> tuple[str, dict]:
         overrides = {}
         if scenario.planner:
             from ismpc_core.planner import GaitPlannerConfig
-            from ismpc_ros.walk import planner_overrides
+            from ismpc_ros.runs.standalone import planner_overrides
             overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig, str(path))
     except ScenarioError as exc:
         raise LaunchArgumentError(f'scenario:={value}: {exc}') from exc
@@ -206,7 +206,7 @@ def check_driver_package(package: str = DRIVER_PACKAGE) -> None:
 
 
 def parameter_file(name: str) -> str:
-    """A parameter file of the suite (`ismpc_ros.config.config_file`), as a string.
+    """A parameter file of the suite (`ismpc_ros.suite.config.config_file`), as a string.
 
     Raises:
         LaunchArgumentError: the file is not found.
@@ -236,7 +236,7 @@ def lip_plant_parameters(planner_file: str, planner_overrides: dict, namespace: 
         planner_overrides: `planner.<field>` overrides the planner node gets on top of it.
         namespace: the nodes' namespace (selects the file's entries as rcl does).
     """
-    from ismpc_ros.graph import load_ros_parameters
+    from ismpc_ros.suite.graph import load_ros_parameters
     try:
         parameters = load_ros_parameters(planner_file, 'gait_planner', namespace_key(namespace))
     except IsmpcError as exc:

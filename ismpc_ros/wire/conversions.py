@@ -1,6 +1,6 @@
 """Pure conversions between the suite's messages and `ismpc_core.types` (no I/O, no node).
 
-Messages come from `ismpc_ros.msgs`, so these work with rclpy's classes and the runtime's alike.
+Messages come from `wire.msgs`, so these work with rclpy's classes and the runtime's alike.
 Times are float seconds in the core and builtin_interfaces/Time in messages; a time that never
 comes (a footstep that does not lift off within the plan, `inf` in the core) is `TIME_NEVER`.
 """
@@ -18,7 +18,7 @@ from ismpc_core.types import (
     Side,
     VelocityReference,
 )
-from ismpc_ros import fast_cdr, msgs
+from ismpc_ros.wire import fast_cdr, msgs
 
 _NS = 1_000_000_000
 TIME_NEVER = (2 ** 31 - 1, _NS - 1)  # (sec, nanosec) standing for +inf

@@ -14,8 +14,8 @@ from rosbags.highlevel import AnyReader
 
 from ismpc_core.errors import IsmpcError
 from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
-from ismpc_ros import msgs
-from ismpc_ros.conversions import quaternion_to_roll, quaternion_to_yaw, time_from_msg
+from ismpc_ros.wire import msgs
+from ismpc_ros.wire.conversions import quaternion_to_roll, quaternion_to_yaw, time_from_msg
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
@@ -101,7 +101,7 @@ def read_run(path: Path | str) -> RunData:
 
     A bag that was cut short (no metadata.yaml, or an MCAP file without its footer: the
     recorder was killed) is recovered by streaming what was written
-    (`ismpc_ros.bag_recovery`); `RunData.recovered` then says so.
+    (`ismpc_ros.bags.recovery`); `RunData.recovered` then says so.
 
     Raises:
         BagError: not a bag, or unreadable.
@@ -127,7 +127,7 @@ def read_run(path: Path | str) -> RunData:
 
 def _recover(bag: Path, files: list[Path]) -> RunData:
     """Stream the bag's MCAP file(s) without metadata or footer (see `read_run`)."""
-    from ismpc_ros.bag_recovery import RecoveredReader, RecoveryError
+    from ismpc_ros.bags.recovery import RecoveredReader, RecoveryError
     if len(files) > 1:
         raise BagError(f'cannot recover the bag {bag}: {len(files)} .mcap files without '
                        'metadata.yaml (one is expected)')
@@ -423,7 +423,7 @@ def summarize(run: RunData, *, duration: float, fall_time: float | None = None,
     """summary.json of docs/outputs.md (plus a few diagnostics).
 
     A blown-up run (a CoM at 1e295 m) gives inf or NaN values, without overflow warnings;
-    `ismpc_ros.walk.json_safe` writes them as null.
+    `ismpc_ros.runs.standalone.json_safe` writes them as null.
     """
     with np.errstate(over='ignore', invalid='ignore'):
         return _summarize(run, duration=duration, fall_time=fall_time,

@@ -25,7 +25,7 @@ import time
 import yaml
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros.sweep_spec import METRICS, SweepError
+from ismpc_ros.sweeps.spec import METRICS, SweepError
 
 STATUSES = ('ok', 'fell', 'error', 'timeout')
 _INDEXED = re.compile(r'^(commands|pushes)\[(\d+)\]\.(\w+)(?:\[([0-2])\])?$')
@@ -44,8 +44,8 @@ def _step_duration(data: dict, plant: str, node_overrides: dict) -> float:
     key = 'planner.step_duration'
     if key in node_overrides.get('gait_planner', {}):
         return float(node_overrides['gait_planner'][key])
-    from ismpc_ros import config
-    from ismpc_ros.graph import load_ros_parameters
+    from ismpc_ros.suite import config
+    from ismpc_ros.suite.graph import load_ros_parameters
     return float(load_ros_parameters(config.planner_file(plant), 'gait_planner')[key])
 
 
@@ -124,7 +124,7 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
     parse_scenario(data, where)
     if data.get('planner'):  # as run_walk checks them, before the walk starts
         from ismpc_core.planner import GaitPlannerConfig
-        from ismpc_ros.walk import planner_overrides
+        from ismpc_ros.runs.standalone import planner_overrides
         planner_overrides(data['planner'], GaitPlannerConfig, where)
         GaitPlannerConfig.from_dict(data['planner'])
     return {'scenario': data, 'seed': seed, 'nodes': nodes}
@@ -151,8 +151,8 @@ def write_config_dir(nodes: dict, directory: Path) -> Path:
     Raises:
         SweepError: a parameter that its node's file does not set.
     """
-    from ismpc_ros import config
-    from ismpc_ros.graph import node_key_matches
+    from ismpc_ros.suite import config
+    from ismpc_ros.suite.graph import node_key_matches
     source = config.config_dir()
     directory.mkdir(parents=True, exist_ok=True)
     for path in source.glob('*.yaml'):
@@ -291,7 +291,7 @@ def run_point(task: dict) -> dict:
         scenario.write_text(yaml.safe_dump(walk['scenario'], sort_keys=False), encoding='utf-8')
         env = dict(os.environ)
         if walk['nodes']:
-            from ismpc_ros.config import CONFIG_DIR_ENV
+            from ismpc_ros.suite.config import CONFIG_DIR_ENV
             env[CONFIG_DIR_ENV] = str(write_config_dir(walk['nodes'], run_dir / 'config'))
         command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--plant', task['plant'],
                    '--scenario', str(scenario), '--out', str(run_dir), '--seed',

@@ -15,15 +15,15 @@ down, and the process exits 0. An error raised by rclpy once the context is no l
 A bad parameter or any `IsmpcError` while building a node is logged as FATAL: exit 1.
 
 Messages (`$ISMPC_ROS_TRANSPORT`): by default (`cdr`) the nodes keep the message classes
-of the standalone runtime (`ismpc_ros.msgs`' rosbags backend) and rclpy carries their CDR
-bytes: publishers publish the bytes `ismpc_ros.fast_cdr` writes (rclpy's publish of serialized
+of the standalone runtime (`ismpc_ros.wire.msgs`' rosbags backend) and rclpy carries their CDR
+bytes: publishers publish the bytes `ismpc_ros.wire.fast_cdr` writes (rclpy's publish of serialized
 data), subscriptions are raw and read them back with its readers (`FastTransportNode`). On the
 wire and in a bag this is the same CDR that rosidl's classes give (tested against rclpy's own
 serialization), but a publish costs a few microseconds of Python instead of rosidl's per-field
 conversion, which made publishing most of a node's CPU time. `rosidl` uses rclpy's generated
 classes throughout (the rclpy backend). Either way the suite's messages must be importable, for
 the type support: from a sourced workspace or an `ismpc ros-build` prefix
-(`ismpc_ros.ros_env.activate`).
+(`ismpc_ros.ros.env.activate`).
 
 CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
 through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
@@ -303,18 +303,18 @@ class FastTransportNode:
     @staticmethod
     def interface_class(name: str) -> type:
         """The rosidl class of a type, for rclpy's own APIs (parameter descriptors)."""
-        from ismpc_ros import msgs
+        from ismpc_ros.wire import msgs
         return msgs.rclpy_class(name)
 
     def create_publisher(self, msg_type, topic, qos, **kwargs):
-        from ismpc_ros import msgs
+        from ismpc_ros.wire import msgs
         name = msgs.type_name(msg_type)
         publisher = self._node.create_publisher(msgs.rclpy_class(name), topic, qos, **kwargs)
         return _RawPublisher(publisher, msgs.serializer(name))
 
     def create_subscription(self, msg_type, topic, callback, qos, *, raw: bool = False,
                             **kwargs):
-        from ismpc_ros import msgs
+        from ismpc_ros.wire import msgs
         name = msgs.type_name(msg_type)
         if raw:  # the caller reads the bytes itself (rclpy's raw subscription)
             on_data = callback
@@ -340,7 +340,8 @@ def _init(args):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ismpc_ros import msgs, ros_env
+    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import msgs
     if not ros_env.activate():
         raise msgs.MessageTypeError(
             "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace where "

@@ -26,7 +26,7 @@ from ismpc_core.errors import IsmpcError
 
 PACKAGE = 'ismpc'
 CONFIG_DIR_ENV = 'ISMPC_CONFIG_DIR'
-SOURCE_CONFIG_DIR = Path(__file__).resolve().parents[1] / 'config'
+SOURCE_CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
 PLANNER_FILES = {'pybullet': 'gait_planner.yaml', 'lip': 'gait_planner_lip.yaml'}
 
 
@@ -101,7 +101,7 @@ def lip_plant_overrides(planner_parameters: dict) -> dict:
 
     Args:
         planner_parameters: the gait planner's flat parameters (`planner.com_height`, ...), as
-            `ismpc_ros.graph.load_ros_parameters` reads them from its file; missing ones take
+            `ismpc_ros.suite.graph.load_ros_parameters` reads them from its file; missing ones take
             `GaitPlannerConfig`'s defaults.
 
     Returns:

@@ -1,13 +1,13 @@
 """The bag recorder of the rclpy route: what `ros2 bag record` would leave, without rosbag2.
 
-    python -m ismpc_ros.ros_recorder --output DIR [--exclude-regex REGEX] [--use-sim-time] \\
+    python -m ismpc_ros.ros.recorder --output DIR [--exclude-regex REGEX] [--use-sim-time] \\
         [--ros-args -p use_sim_time:=true]
 
 stands for ``ros2 bag record --all-topics --exclude-regex '^/clock$' --storage mcap
 --use-sim-time -o DIR`` (rosbag2 is not installable here). One rclpy node, `ismpc_recorder`,
 subscribes to every topic with raw (serialised) subscriptions and hands the bytes to the
 standalone runtime's `BagRecorder`, which writes metadata.yaml version 9 and one MCAP file
-(ros2msg schemas with the concatenated definitions from `ismpc_ros.typestore`, CDR, one
+(ros2msg schemas with the concatenated definitions from `ismpc_ros.wire.typestore`, CDR, one
 channel per topic).
 
 What it does as rosbag2 Jazzy's recorder does (rosbag2_transport recorder.cpp, topic_filter.cpp,
@@ -32,7 +32,7 @@ rosbag2_storage qos.cpp, rosbag2_storage_mcap):
   message is stamped 0. Then the log time of a message is the node clock (sim time) when its
   callback runs. Without sim time it is the rmw's reception timestamp (system time). The MCAP
   publish time is the sender's DDS source timestamp (system time), the sequence 0. Under
-  rclpy's EventsExecutor (`$ISMPC_EXECUTOR`, the default, see `ismpc_ros.ros_adapter`), which
+  rclpy's EventsExecutor (`$ISMPC_EXECUTOR`, the default, see `ismpc_ros.ros.adapter`), which
   cannot pass the message info, the log time is the node clock in both cases and the publish
   time equals it.
 - Stopping: SIGINT, SIGTERM and SIGHUP end the recording; messages already received are
@@ -369,7 +369,7 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
         elif not ros_section:
             own.append(arg)
     parser = argparse.ArgumentParser(
-        prog='python -m ismpc_ros.ros_recorder',
+        prog='python -m ismpc_ros.ros.recorder',
         description="record every topic to a rosbag2 directory (MCAP, metadata version 9), as "
                     "'ros2 bag record --all-topics --storage mcap' would")
     parser.add_argument('-o', '--output', type=Path, required=True,
@@ -416,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_OUTPUT_EXISTS
 
-    from ismpc_ros import ros_env
+    from ismpc_ros.ros import env as ros_env
     ros_env.activate()  # the suite's messages of `ismpc ros-build`, if built and not sourced
 
     import rclpy
@@ -424,7 +424,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from ismpc_ros.runtime.recorder import BagRecorder, RecorderError
-    from ismpc_ros.typestore import build_typestore
+    from ismpc_ros.wire.typestore import build_typestore
 
     typestore = build_typestore()
     try:
@@ -440,7 +440,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    signal_handler_options=SignalHandlerOptions.NO)
         overrides = [Parameter('use_sim_time', value=True)] if args.use_sim_time else []
         node = rclpy.create_node(NODE_NAME, context=context, parameter_overrides=overrides)
-        from ismpc_ros.ros_adapter import make_executor
+        from ismpc_ros.ros.adapter import make_executor
         executor = make_executor(context)  # $ISMPC_EXECUTOR, as the nodes'
         executor.add_node(node)
         recorder = TopicRecorder(node, bag, typestore, args.exclude_regex, args.depth,

@@ -11,7 +11,7 @@ are on no registry. `ismpc ros-build` (`build`) makes them:
    (`fix_wheel_paths`);
 2. it writes stand-in packages for the message packages that no prefix on `AMENT_PREFIX_PATH`
    (nor the venv) provides, from their published field layouts (`STAND_INS`; the nao_lola ones
-   are `ismpc_ros.typestore.NAO_LOLA_MESSAGES`, the definitions the standalone runtime uses).
+   are `ismpc_ros.wire.typestore.NAO_LOLA_MESSAGES`, the definitions the standalone runtime uses).
    A workspace where the real packages are installed keeps using them;
 3. it runs `colcon build --merge-install --symlink-install` of this repository (its
    CMakeLists.txt with `ISMPC_INSTALL_PYTHON=OFF`: the messages, the node executables in
@@ -41,7 +41,7 @@ import sysconfig
 from ismpc_core.errors import IsmpcError
 
 PREFIX_ENV = 'ISMPC_ROS_PREFIX'
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PACKAGE = 'ismpc'
 
 # Stand-ins: package -> (dependencies, {message name: definition}). Field layouts as released
@@ -50,7 +50,7 @@ _TF_MESSAGE = 'geometry_msgs/TransformStamped[] transforms\n'
 
 
 def _stand_ins() -> dict:
-    from ismpc_ros.typestore import NAO_LOLA_MESSAGES
+    from ismpc_ros.wire.typestore import NAO_LOLA_MESSAGES
     packages = {'tf2_msgs': (('geometry_msgs',), {'TFMessage': _TF_MESSAGE})}
     for full, text in NAO_LOLA_MESSAGES.items():
         package, _, name = full.split('/')

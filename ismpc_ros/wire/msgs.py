@@ -9,8 +9,8 @@ Node code gets its classes here and uses them as with rclpy::
 Two backends, one per process at a time (`backend()`):
 
 - `rclpy`: `get` returns the rosidl-generated class. A node process under ROS selects it
-  (`ismpc_ros.ros_adapter`); `auto` picks it only when rclpy *and* the suite's own messages
-  (`ismpc.msg`, from a sourced workspace or `ismpc ros-build`, see `ismpc_ros.ros_env`) import.
+  (`ismpc_ros.ros.adapter`); `auto` picks it only when rclpy *and* the suite's own messages
+  (`ismpc.msg`, from a sourced workspace or `ismpc ros-build`, see `ismpc_ros.ros.env`) import.
 - `rosbags`: otherwise, and always for the standalone runtime unless `ISMPC_MSG_BACKEND` says
   otherwise (`prefer_backend`), so that `ismpc walk` is the same with or without rclpy
   installed.
@@ -31,8 +31,8 @@ import numpy as np
 from rosbags.typesys.store import Typestore
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros import fast_cdr
-from ismpc_ros.typestore import build_typestore
+from ismpc_ros.wire import fast_cdr
+from ismpc_ros.wire.typestore import build_typestore
 
 BACKEND_ENV = 'ISMPC_MSG_BACKEND'  # 'auto' (default), 'rclpy' or 'rosbags'
 
@@ -73,7 +73,7 @@ def _auto_backend() -> str:
         importlib.import_module('rclpy')
     except ImportError:
         return 'rosbags'
-    from ismpc_ros import ros_env
+    from ismpc_ros.ros import env as ros_env
     return 'rclpy' if ros_env.activate() else 'rosbags'
 
 
@@ -112,7 +112,7 @@ def select_backend(name: str) -> str:
         raise MessageTypeError(f'unknown message backend {name!r}; use rclpy or rosbags')
     previous = _selected
     if name == 'rclpy' and previous != 'rclpy':
-        from ismpc_ros import ros_env
+        from ismpc_ros.ros import env as ros_env
         if not ros_env.activate():
             raise MessageTypeError(
                 "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace "
@@ -463,7 +463,7 @@ def _make_setattr(msgtype: str, checkers):
 
 @functools.cache
 def codecs() -> fast_cdr.Codecs:
-    """The struct-based CDR writers and readers of the rosbags backend (`ismpc_ros.fast_cdr`)."""
+    """The struct-based CDR writers and readers of the rosbags backend (`wire.fast_cdr`)."""
     return fast_cdr.Codecs(typestore())
 
 

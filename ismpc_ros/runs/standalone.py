@@ -23,13 +23,14 @@ import time
 import numpy as np
 
 from ismpc_core.errors import ConfigError, IsmpcError, ScenarioError
-from ismpc_ros import analysis, config
-from ismpc_ros.interrupt import StopRequest
+from ismpc_ros.bags import reading
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
-from ismpc_ros.parameters import config_parameter_fields
+from ismpc_ros.params.declaration import config_parameter_fields
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.runtime.interrupt import StopRequest
+from ismpc_ros.suite import config
 from ismpc_sim_bridge.errors import SimulationProcessError
 
 PLANTS = ('pybullet', 'lip')
@@ -216,7 +217,7 @@ def _node_parameters(node_name: str, overrides: dict | None = None,
     Raises:
         ConfigFileError: the file (default config/<node>.yaml) does not exist.
     """
-    from ismpc_ros.graph import load_ros_parameters
+    from ismpc_ros.suite.graph import load_ros_parameters
     path = config.config_file(f'{node_name}.yaml') if file is None else file
     values = load_ros_parameters(path, node_name)
     values.update(overrides or {})
@@ -415,10 +416,10 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         _close_all(runtime, plant_node)
     else:
         _close_all(runtime, plant_node, raise_first=False)  # the plant's close fails too
-    run = analysis.read_run(bag)
+    run = reading.read_run(bag)
     # the closed loop's rate, as a simulator reports it while running: start-up (building
     # the nodes, loading the model, starting the physics process) is reported apart
-    summary = analysis.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,
+    summary = reading.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,
                                  real_time_factor=sim_duration / loop if loop > 0 else None)
     summary['startup_seconds'] = float(startup)
     summary['loop_seconds'] = float(loop)
@@ -430,7 +431,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     summary['failure'] = failure
     plot_error = None
     if plots:
-        from ismpc_ros.plots import plot_run
+        from ismpc_ros.plots.walk import plot_run
         try:
             plot_run(run, out_dir, title=f'{where} ({plant} plant)')
         except (ValueError, OverflowError, FloatingPointError) as exc:

@@ -1,6 +1,6 @@
 """`ismpc walk --middleware rclpy`: the walk's graph as real ROS 2 processes over Fast DDS.
 
-The same nodes as the standalone walk (`ismpc_ros.walk`), each one the node executable that
+The same nodes as the standalone walk (`runs.standalone`), each one the node executable that
 `ros2 run ismpc <node>` starts (`<prefix>/lib/ismpc/<node>`, built by `ismpc ros-build` or a
 colcon workspace), with the shipped parameter files as `--params-file`:
 
@@ -10,7 +10,7 @@ colcon workspace), with the shipped parameter files as `--params-file`:
 
 The clock is the wall clock: the plant (nao_sim_bridge or lip_plant, `use_sim_time` false,
 `publish_clock` true) paces itself to real time and publishes `/clock`; every other node runs
-on sim time. The bag is recorded by `ismpc_ros.ros_recorder`, a process that subscribes to
+on sim time. The bag is recorded by `ismpc_ros.ros.recorder`, a process that subscribes to
 every topic but /clock and writes the serialized bytes (rosbag2 is not pip-installable).
 
 Order: the recorder and the suite start first; once the monitor (an rclpy node in this process)
@@ -43,10 +43,12 @@ import uuid
 import yaml
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros import analysis, config, ros_env
-from ismpc_ros.ros_adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
-from ismpc_ros.ros_recorder import NODE_NAME as RECORDER_NODE
-from ismpc_ros.walk import planner_overrides, prepare_run_dir
+from ismpc_ros.bags import reading
+from ismpc_ros.ros import env as ros_env
+from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
+from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
+from ismpc_ros.runs.standalone import planner_overrides, prepare_run_dir
+from ismpc_ros.suite import config
 
 LAYOUTS = ('processes', 'composed')
 # the plant's sample topic (its rate per wall second is the plant's real-time rate)
@@ -311,8 +313,8 @@ class _Monitor:
         from rclpy.qos import QoSProfile
         from rosgraph_msgs.msg import Clock
 
-        from ismpc_ros import msgs
-        from ismpc_ros.ros_adapter import make_executor
+        from ismpc_ros.ros.adapter import make_executor
+        from ismpc_ros.wire import msgs
         self.node = rclpy.create_node('ismpc_walk_monitor', context=context)
         self.executor = make_executor(context)
         self.executor.add_node(self.node)
@@ -370,7 +372,7 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
           executables: Path, real_time_factor: float):
     """The processes of a run: [(name, command)], the plant's last; and what to wait for."""
     from ismpc_core.planner import GaitPlannerConfig
-    from ismpc_ros.graph import load_ros_parameters
+    from ismpc_ros.suite.graph import load_ros_parameters
     python = sys.executable
     overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig,
                                   getattr(scenario, 'name', '') or str(scenario_path))
@@ -384,7 +386,7 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
         args = [item for f in files for item in ('--params-file', str(f))]
         return [python, str(executables / name), '--ros-args', *args, *sim, *extra]
 
-    processes = [('recorder', [python, '-m', 'ismpc_ros.ros_recorder', '--output', 'BAG',
+    processes = [('recorder', [python, '-m', 'ismpc_ros.ros.recorder', '--output', 'BAG',
                                '--ros-args', *sim])]
     scenario_args = ['-p', f'scenario:={scenario_path.resolve()}']
     if layout == 'composed':
@@ -472,7 +474,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     except ImportError as exc:
         raise RosWalkError("rclpy is not installed: pip install -e '.[ros]' && ismpc ros-build"
                            ) from exc
-    from ismpc_ros import msgs
+    from ismpc_ros.wire import msgs
     msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
     executables = _executable_dir()
     out_dir = Path(out_dir)
@@ -571,8 +573,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
         raise RosWalkError(failure)
-    run = analysis.read_run(bag)
-    summary = analysis.summarize(run, duration=sim_duration, fall_time=fall_time,
+    run = reading.read_run(bag)
+    summary = reading.summarize(run, duration=sim_duration, fall_time=fall_time,
                                  real_time_factor=(loop_sim / loop_seconds
                                                    if loop_seconds > 0 else None))
     status_topic = next((t for t in run.topics if t.name.endswith('walk/mpc_status')), None)
@@ -597,7 +599,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
                                           encoding='utf-8')
     if plots:
-        from ismpc_ros.plots import plot_run
+        from ismpc_ros.plots.walk import plot_run
         plot_run(run, out_dir, title=f"{summary['scenario']} ({plant} plant, rclpy)")
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')

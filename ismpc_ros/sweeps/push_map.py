@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 
-from ismpc_ros.sweep_spec import SweepError
+from ismpc_ros.sweeps.spec import SweepError
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,7 @@ def run_push_map(spec, out_dir, *, executor, keep_bags: bool = False,
     Raises:
         SweepError: the spec has no push_map, or out_dir holds a different sweep.
     """
-    from ismpc_ros.sweep import open_run, table_columns
+    from ismpc_ros.sweeps.run import open_run, table_columns
     push_map = spec.push_map
     if push_map is None:
         raise SweepError(f'{spec.source}: no push_map section')
@@ -206,8 +206,8 @@ def largest_survivable_pushes(scenario, cells, *, step_start: float, out_dir,
     Raises:
         SweepError: bad parameters or cells.
     """
-    from ismpc_ros.sweep_executors import LocalExecutor
-    from ismpc_ros.sweep_spec import parse_spec
+    from ismpc_ros.sweeps.executors import LocalExecutor
+    from ismpc_ros.sweeps.spec import parse_spec
     cells = list(cells)
     spec = parse_spec({
         'scenario': str(Path(scenario).resolve()), 'plant': plant,

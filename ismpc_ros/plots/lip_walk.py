@@ -1,6 +1,6 @@
 """Plots of a LIP walk (`ismpc lip-walk`): the same top view and time series as a robot run.
 
-The LIP log becomes an `ismpc_ros.plots.WalkTrace`: the CoM and ZMP of the pendulum, the
+The LIP log becomes an `ismpc_ros.plots.walk.WalkTrace`: the CoM and ZMP of the pendulum, the
 footsteps as they became the contact, the command, the planner's status and tick time. The
 shaded support region is the planner's ZMP constraint (the contact's square, the hull of both
 squares in double support, `ismpc_core.sim.lip_walk.support_extent`). A push on the LIP is a
@@ -9,7 +9,7 @@ jump of the CoM velocity: its arrow is the velocity change (m/s), not a force.
 
 import numpy as np
 
-from ismpc_ros.plots import WalkTrace, write_plots
+from ismpc_ros.plots.walk import WalkTrace, write_plots
 
 SOLE = (0.08, 0.044)  # NAO sole half sizes [m]
 
