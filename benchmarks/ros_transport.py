@@ -53,7 +53,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--count', type=int, default=3000)
     args = parser.parse_args()
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     if not ros_env.activate():
         print("the suite's ROS messages are not built: run `ismpc ros-build`", file=sys.stderr)
         return 2

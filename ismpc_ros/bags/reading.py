@@ -16,11 +16,10 @@ from ismpc_core.errors import IsmpcError
 from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_ros.wire import msgs
 from ismpc_ros.wire.conversions import quaternion_to_roll, quaternion_to_yaw, time_from_msg
+from ismpc_ros.wire.sole import FOOT_LENGTH, FOOT_WIDTH
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
-FOOT_LENGTH = 0.16  # [m] NAO sole, x extent (= ismpc_sim_bridge.model.SOLE_SIZE, tested)
-FOOT_WIDTH = 0.0888  # [m] NAO sole, y extent
 
 
 class BagError(IsmpcError):

@@ -8,7 +8,7 @@ HELP = ("build the suite's messages (and stand-ins for nao_lola_* / tf2_msgs whe
 
 def add_arguments(parser) -> None:
     """Arguments of `ismpc ros-build`."""
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     parser.add_argument('--prefix', default=None,
                         help=f'build folder (default: ${ros_env.PREFIX_ENV}, else '
                              f'{ros_env.prefix()})')
@@ -20,10 +20,10 @@ def run(args) -> int:
     import subprocess
     import sys
 
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     install = ros_env.build(args.prefix, clean=args.clean)
     check = subprocess.run(
-        [sys.executable, '-c', 'from ismpc_ros.ros import env as ros_env; import sys; '
+        [sys.executable, '-c', 'from ismpc_ros.wire import ros_env; import sys; '
          'sys.exit(0 if ros_env.activate() else 1)'],
         env={**ros_env.os.environ, ros_env.PREFIX_ENV: str(install.parent)}, check=False)
     if check.returncode != 0:

@@ -22,28 +22,24 @@ def add_arguments(parser) -> None:
 
 
 def specs(plant: str, scenario: str | None, use_sim_time: bool) -> tuple[list, list[str]]:
-    """The node specs of a suite and the parameter files (in order) it reads."""
-    from ismpc_ros.nodes.gait_planner import GaitPlannerNode
-    from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
+    """The node specs of a suite (`ismpc_ros.suite.description.suite`, without its plant and
+    viewers) and the parameter files (in order) it reads."""
     from ismpc_ros.ros.adapter import NodeSpec
-    from ismpc_ros.suite import config
+    from ismpc_ros.suite import description
+    from ismpc_ros.suite.graph import node_class
     common = {'use_sim_time': bool(use_sim_time)}
     nodes, files = [], []
-    if plant == 'pybullet':
-        from ismpc_ros.nodes.state_estimator import StateEstimatorNode
-        from ismpc_ros.nodes.whole_body import WholeBodyNode
-        nodes.append(NodeSpec(StateEstimatorNode, 'state_estimator', common))
-        files.append(config.config_file('state_estimator.yaml'))
-    nodes.append(NodeSpec(GaitPlannerNode, 'gait_planner', common))
-    files.append(config.planner_file(plant))
-    if plant == 'pybullet':
-        nodes.append(NodeSpec(WholeBodyNode, 'whole_body', common, lifecycle=True))
-        files.append(config.config_file('whole_body.yaml'))
-    if scenario:
-        nodes.append(NodeSpec(ScenarioPlayerNode, 'scenario_player',
-                              {**common, 'scenario': str(scenario)}))
-        files.append(config.config_file('scenario_player.yaml'))
-    return nodes, [str(f) for f in files]
+    suite = description.suite(plant, scenario=bool(scenario), viewers=False)
+    # the player last, as it starts publishing once created
+    for n in sorted(suite, key=lambda n: n.role == description.PLAYER):
+        if n.role == description.PLANT:
+            continue
+        parameters = {**common, 'scenario': str(scenario)} \
+            if n.role == description.PLAYER else common
+        nodes.append(NodeSpec(node_class(n.executable), n.name, {**n.parameters, **parameters},
+                              lifecycle=n.lifecycle))
+        files += [str(f) for f in n.files]
+    return nodes, files
 
 
 def run(args) -> int:

@@ -13,7 +13,7 @@ So the standalone runtime, which delivers every message at once, reproduces dete
 the loop delay of one to two samples that rclpy's delivery adds.
 
 The LIP is the planner's model: its `com_height`, `reference_period` and `integration_period`
-come from the planner's parameter file (`ismpc_ros.suite.config.lip_plant_overrides`, applied by
+come from the planner's parameter file (`suite.description.lip_plant_overrides`, applied by
 every launcher). As a guard, a `walk/com_ref` whose z (the planner's LIP height) differs from
 `com_height` by more than 1 mm is logged as an error (at most every 10 s).
 

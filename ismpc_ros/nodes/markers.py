@@ -24,9 +24,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ismpc_core.geometry import convex_hull, rectangle_corners
-from ismpc_ros.bags.reading import FOOT_LENGTH, FOOT_WIDTH
 from ismpc_ros.wire import fast_cdr, msgs
 from ismpc_ros.wire.conversions import header, quaternion_to_yaw, time_from_msg, time_parts
+from ismpc_ros.wire.sole import FOOT_LENGTH, FOOT_WIDTH
 
 ARROW, CUBE, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 1, 2, 4, 9  # visualization_msgs/Marker
 ADD, DELETEALL = 0, 3

@@ -15,7 +15,6 @@ most once a second), and a failure to draw is logged, never raised.
 
 from dataclasses import dataclass
 
-from ismpc_ros.bags.reading import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.nodes.markers import (
     MarkerStyle,
@@ -26,6 +25,7 @@ from ismpc_ros.nodes.markers import (
 )
 from ismpc_ros.params.declaration import declare_parameters, parameter
 from ismpc_ros.wire import msgs
+from ismpc_ros.wire.sole import FOOT_LENGTH, FOOT_WIDTH  # the sole the analysis uses
 
 NODE_NAME = 'walk_visualizer'
 

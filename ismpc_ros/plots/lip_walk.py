@@ -10,8 +10,9 @@ jump of the CoM velocity: its arrow is the velocity change (m/s), not a force.
 import numpy as np
 
 from ismpc_ros.plots.walk import WalkTrace, write_plots
+from ismpc_ros.wire.sole import FOOT_LENGTH, FOOT_WIDTH
 
-SOLE = (0.08, 0.044)  # NAO sole half sizes [m]
+SOLE = (FOOT_LENGTH / 2, FOOT_WIDTH / 2)  # NAO sole half sizes [m]
 
 
 def lip_trace(log, title: str) -> WalkTrace:

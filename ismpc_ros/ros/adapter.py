@@ -23,7 +23,7 @@ serialization), but a publish costs a few microseconds of Python instead of rosi
 conversion, which made publishing most of a node's CPU time. `rosidl` uses rclpy's generated
 classes throughout (the rclpy backend). Either way the suite's messages must be importable, for
 the type support: from a sourced workspace or an `ismpc ros-build` prefix
-(`ismpc_ros.ros.env.activate`).
+(`ismpc_ros.wire.ros_env.activate`).
 
 CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
 through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
@@ -340,8 +340,7 @@ def _init(args):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ismpc_ros.ros import env as ros_env
-    from ismpc_ros.wire import msgs
+    from ismpc_ros.wire import msgs, ros_env
     if not ros_env.activate():
         raise msgs.MessageTypeError(
             "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace where "

@@ -416,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_OUTPUT_EXISTS
 
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     ros_env.activate()  # the suite's messages of `ismpc ros-build`, if built and not sourced
 
     import rclpy

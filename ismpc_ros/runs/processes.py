@@ -44,11 +44,11 @@ import yaml
 
 from ismpc_core.errors import IsmpcError
 from ismpc_ros.bags import reading
-from ismpc_ros.ros import env as ros_env
 from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
-from ismpc_ros.runs.standalone import planner_overrides, prepare_run_dir
-from ismpc_ros.suite import config
+from ismpc_ros.runs.standalone import prepare_run_dir
+from ismpc_ros.suite import description
+from ismpc_ros.wire import ros_env
 
 LAYOUTS = ('processes', 'composed')
 # the plant's sample topic (its rate per wall second is the plant's real-time rate)
@@ -370,60 +370,50 @@ class _Monitor:
 
 def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, params_dir: Path,
           executables: Path, real_time_factor: float):
-    """The processes of a run: [(name, command)], the plant's last; and what to wait for."""
-    from ismpc_core.planner import GaitPlannerConfig
-    from ismpc_ros.suite.graph import load_ros_parameters
+    """The processes of a run: [(name, command)], the plant's last; and what to wait for.
+
+    The nodes are the suite's (`ismpc_ros.suite.description.suite`, without the viewers), each
+    started as `ros2 run` would with its parameter files; what a node gets beyond its files
+    (the planner's scenario overrides, the LIP plant's pendulum) is written to params/ and
+    passed as a further file, so the run directory says what every node was given.
+    """
     python = sys.executable
-    overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig,
-                                  getattr(scenario, 'name', '') or str(scenario_path))
-    planner_file = config.planner_file(plant)
-    planner_values = load_ros_parameters(planner_file, 'gait_planner')
-    planner_values.update(overrides)
-    run_planner = _write_params(params_dir / 'gait_planner.yaml', 'gait_planner', overrides)
+    overrides = description.planner_overrides(
+        dict(scenario.planner), where=getattr(scenario, 'name', '') or str(scenario_path))
+    nodes = description.suite(plant, planner=overrides, scenario=True, viewers=False)
+    plant_node, = (n for n in nodes if n.role == description.PLANT)
+    suite = [n for n in nodes if n.role == description.SUITE]
+    player, = (n for n in nodes if n.role == description.PLAYER)
+
+    def given(n) -> list[Path]:
+        """The node's overrides as a file of params/ (the planner's always: it is the run's)."""
+        if n.parameters or n.executable == 'gait_planner':
+            return [_write_params(params_dir / f'{n.name}.yaml', n.name, n.parameters)]
+        return []
+
+    def command(n, extra):
+        args = [item for f in (*n.files, *given(n)) for item in ('--params-file', str(f))]
+        return [python, str(executables / n.executable), '--ros-args', *args, *extra]
     sim = ['-p', 'use_sim_time:=true']
-
-    def node(name, files, extra=()):
-        args = [item for f in files for item in ('--params-file', str(f))]
-        return [python, str(executables / name), '--ros-args', *args, *sim, *extra]
-
     processes = [('recorder', [python, '-m', 'ismpc_ros.ros.recorder', '--output', 'BAG',
                                '--ros-args', *sim])]
-    scenario_args = ['-p', f'scenario:={scenario_path.resolve()}']
     if layout == 'composed':
+        planner, = (n for n in suite if n.executable == 'gait_planner')
         processes.append(('suite', [python, '-m', 'ismpc_ros.cli', 'suite', '--plant', plant,
                                     '--scenario', str(scenario_path.resolve()),
                                     '--use-sim-time', '--ros-args', '--params-file',
-                                    str(run_planner)]))
+                                    str(given(planner)[0])]))
     else:
-        if plant == 'pybullet':
-            processes.append(('state_estimator',
-                              node('state_estimator', [config.config_file(
-                                  'state_estimator.yaml')])))
-        processes.append(('gait_planner', node('gait_planner', [planner_file, run_planner])))
-        if plant == 'pybullet':
-            processes.append(('whole_body',
-                              node('whole_body', [config.config_file('whole_body.yaml')])))
-        processes.append(('scenario_player',
-                          node('scenario_player', [config.config_file('scenario_player.yaml')],
-                               scenario_args)))
-    names = [RECORDER_NODE, 'gait_planner', 'scenario_player']
-    if plant == 'pybullet':
-        names += ['state_estimator', 'whole_body']
+        processes += [(n.name, command(n, sim)) for n in suite]
+        processes.append((player.name, command(
+            player, [*sim, '-p', f'scenario:={scenario_path.resolve()}'])))
+    names = [RECORDER_NODE, *(n.name for n in suite), player.name]
     # every node on sim time subscribes /clock, and so does the monitor
     clock = ['-p', 'use_sim_time:=false', '-p', 'publish_clock:=true', '-p', f'seed:={seed}',
              '-p', f'wait_for_clock_subscribers:={len(names) + 1}']
     if plant == 'pybullet':
-        plant_name = 'nao_sim_bridge'
-        files = [config.config_file('nao_sim_bridge.yaml')]
         clock += ['-p', f'real_time_factor:={float(real_time_factor)}']
-    else:
-        plant_name = 'lip_plant'
-        model = _write_params(params_dir / 'lip_plant.yaml', 'lip_plant',
-                              config.lip_plant_overrides(planner_values))
-        files = [config.config_file('lip_plant.yaml'), model]
-    plant_args = [item for f in files for item in ('--params-file', str(f))]
-    processes.append((plant_name, [python, str(executables / plant_name), '--ros-args',
-                                   *plant_args, *clock]))
+    processes.append((plant_node.name, command(plant_node, clock)))
     subscribed = {'/walk/com_state': 1, '/cmd_vel': 1}
     if plant == 'pybullet':
         subscribed.update({'/joint_states': 2, '/walk/com_ref': 1})
@@ -463,8 +453,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         ScenarioError: a malformed scenario.
     """
     from ismpc_core.scenario import load_scenario
-    if plant not in config.PLANNER_FILES:
-        raise RosWalkError(f'unknown plant {plant!r}; available: {sorted(config.PLANNER_FILES)}')
+    if plant not in description.PLANTS:
+        raise RosWalkError(f'unknown plant {plant!r}; available: {list(description.PLANTS)}')
     if layout not in LAYOUTS:
         raise RosWalkError(f'unknown layout {layout!r}; available: {list(LAYOUTS)}')
     scenario_path = Path(scenario_path)

@@ -12,7 +12,6 @@ Leaves in the output directory what docs/outputs.md asks (bag/, summary.json,
 top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 """
 
-import dataclasses
 import json
 import math
 import os
@@ -22,18 +21,14 @@ import time
 
 import numpy as np
 
-from ismpc_core.errors import ConfigError, IsmpcError, ScenarioError
+from ismpc_core.errors import IsmpcError, ScenarioError
 from ismpc_ros.bags import reading
-from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNode
-from ismpc_ros.nodes.lip_plant import LipPlantNode
-from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
-from ismpc_ros.params.declaration import config_parameter_fields
 from ismpc_ros.runtime import Runtime
 from ismpc_ros.runtime.interrupt import StopRequest
-from ismpc_ros.suite import config
+from ismpc_ros.suite import description
 from ismpc_sim_bridge.errors import SimulationProcessError
 
-PLANTS = ('pybullet', 'lip')
+PLANTS = description.PLANTS
 CHUNK = 0.1  # [s] simulated time between fall checks (and signal checks)
 SEED_LIMIT = 2**32  # seeds are in [0, 2**32), numpy's and PyBullet's range
 # What a run writes into its directory (`ismpc walk`, both middlewares): what `--overwrite`
@@ -157,38 +152,6 @@ def json_safe(value, path: str = '', replaced: list | None = None):
     return value
 
 
-def planner_overrides(planner: dict, config_cls: type, where: str) -> dict:
-    """`planner.<field>` parameter overrides of a scenario's planner section.
-
-    Integers given for float fields become floats (ROS would refuse them).
-
-    Raises:
-        ScenarioError: a key is not a field of the planner configuration.
-    """
-    fields = {name: default for name, default, _ in config_parameter_fields(config_cls)}
-    known = {f.name for f in dataclasses.fields(config_cls)}
-    overrides = {}
-    for key, value in planner.items():
-        key = str(key)
-        if key not in known:
-            raise ScenarioError(f'{where}: planner key {key!r} is not a parameter of the gait '
-                                f'planner; known: {sorted(fields)}')
-        if key not in fields:
-            raise ScenarioError(f'{where}: planner key {key!r} cannot be set from a scenario')
-        default = fields[key]
-        if isinstance(default, float) and isinstance(value, int) and \
-                not isinstance(value, bool):
-            value = float(value)
-        if isinstance(default, tuple) and isinstance(value, (list, tuple)):
-            try:
-                value = [float(v) for v in value]
-            except (TypeError, ValueError):
-                raise ScenarioError(f'{where}: planner key {key!r} must be a list of numbers, '
-                                    f'got {value!r}') from None
-        overrides[PLANNER_PREFIX + key] = value
-    return overrides
-
-
 def check_push_links(scenario, link_names, where: str) -> None:
     """Every push of the scenario names '' (the torso) or a link of the plant.
 
@@ -210,62 +173,48 @@ def _planner_classes(config_cls, planner_cls):
     return config_cls, planner_cls
 
 
-def _node_parameters(node_name: str, overrides: dict | None = None,
-                     file: Path | None = None) -> dict:
-    """The node's parameter file values (as a launch file passes them) plus overrides.
+def build_suite(runtime, plant: str, scenario, *, overrides: dict | None = None, seed: int = 0,
+                physics_process: bool = True, config_cls=None, planner_cls=None) -> dict:
+    """The plant's suite (`ismpc_ros.suite.description.suite`, with the scenario_player and
+    the viewers) as node objects of a runtime, in the description's order.
 
-    Raises:
-        ConfigFileError: the file (default config/<node>.yaml) does not exist.
-    """
-    from ismpc_ros.suite.graph import load_ros_parameters
-    path = config.config_file(f'{node_name}.yaml') if file is None else file
-    values = load_ros_parameters(path, node_name)
-    values.update(overrides or {})
-    return values
+    What the standalone runtime adds to the description: the scenario object itself (not its
+    file), the plant's noise seed, no /clock from the plant (the runtime is the clock), the
+    bridge's `physics_process`, and the planner classes.
 
-
-def _robot_graph(runtime, scenario, overrides, seed, config_cls, planner_cls,
-                 physics_process=True):
-    """scenario_player, nao_sim_bridge, state_estimator, gait_planner, whole_body.
+    Args:
+        runtime: an `ismpc_ros.runtime.Runtime`.
+        plant: 'pybullet' or 'lip'.
+        scenario: the loaded scenario the scenario_player plays.
+        overrides: `planner.<field>` overrides (`description.planner_overrides`).
+        seed: the plant's noise seed.
+        physics_process: the bridge steps its physics in a child process.
+        config_cls, planner_cls: the planner's configuration and class (default the core's).
 
     Returns:
-        (bridge, planner, {node name: node logic}).
+        {node name: node object}; on an error every node created so far is closed (the
+        bridge's physics process with it) before it propagates.
     """
-    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
-    from ismpc_ros.nodes.state_estimator import StateEstimatorNode
-    from ismpc_ros.nodes.whole_body import WholeBodyNode
-    nodes = {'scenario_player': ScenarioPlayerNode(runtime.create_node('scenario_player'),
-                                                   scenario=scenario)}
-    bridge = nodes['nao_sim_bridge'] = NaoSimBridgeNode(runtime.create_node(
-        'nao_sim_bridge', parameter_overrides=_node_parameters(
-            'nao_sim_bridge', {'seed': int(seed), 'publish_clock': False,
-                               'physics_process': bool(physics_process)})))
+    from ismpc_ros.suite.graph import node_class
+    config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
+    added = {'nao_sim_bridge': {'seed': int(seed), 'publish_clock': False,
+                                'physics_process': bool(physics_process)},
+             'lip_plant': {'seed': int(seed)}}
+    kwargs = {'scenario_player': {'scenario': scenario},
+              'gait_planner': {'config_cls': config_cls, 'planner_cls': planner_cls}}
+    nodes = {}
     try:
-        nodes['state_estimator'] = StateEstimatorNode(runtime.create_node(
-            'state_estimator', parameter_overrides=_node_parameters('state_estimator')))
-        planner = nodes['gait_planner'] = GaitPlannerNode(runtime.create_node(
-            'gait_planner', parameter_overrides=_node_parameters(
-                'gait_planner', overrides, config.planner_file('pybullet'))),
-            config_cls=config_cls, planner_cls=planner_cls)
-        nodes['whole_body'] = WholeBodyNode(runtime.create_node(
-            'whole_body', parameter_overrides=_node_parameters('whole_body')))
-        _viewer_nodes(runtime, robot=True)
+        for n in description.suite(plant, planner=overrides, scenario=True):
+            handle = runtime.create_node(n.name, parameter_overrides={
+                **n.values(), **added.get(n.executable, {})})
+            nodes[n.name] = node_class(n.executable)(handle, **kwargs.get(n.executable, {}))
     except BaseException:
-        bridge.close()  # and its physics process
+        for node in nodes.values():
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
         raise
-    return bridge, planner, nodes
-
-
-def _viewer_nodes(runtime, robot: bool) -> None:
-    """walk_visualizer (walk/markers) and, on the robot, robot_state (/tf of every link,
-    /robot_description), so that the bag opens in Foxglove or RViz as it is."""
-    from ismpc_ros.nodes.walk_visualizer import WalkVisualizerNode
-    WalkVisualizerNode(runtime.create_node(
-        'walk_visualizer', parameter_overrides=_node_parameters('walk_visualizer')))
-    if robot:
-        from ismpc_ros.nodes.robot_state import RobotStateNode
-        RobotStateNode(runtime.create_node(
-            'robot_state', parameter_overrides=_node_parameters('robot_state')))
+    return nodes
 
 
 def _position(plant_node) -> np.ndarray | None:
@@ -353,11 +302,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         raise IsmpcError(f'seed must be an integer in [0, 2**32), got {seed!r}')
     config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
     where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
-    overrides = planner_overrides(dict(scenario.planner), config_cls, where)
-    try:
-        config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})
-    except (ConfigError, TypeError, ValueError) as exc:
-        raise ScenarioError(f'{where}: planner: {exc}') from exc
+    overrides = description.checked_planner_overrides(dict(scenario.planner), config_cls, where)
     created = not Path(out_dir).exists()
     out_dir = prepare_run_dir(out_dir, overwrite)
     bag = out_dir / 'bag'
@@ -369,25 +314,13 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     failure = None  # why the loop could not go on
     try:
         with stop:
+            nodes = build_suite(runtime, plant, scenario, overrides=overrides, seed=seed,
+                                physics_process=physics_process, config_cls=config_cls,
+                                planner_cls=planner_cls)
+            plant_node = nodes['nao_sim_bridge' if plant == 'pybullet' else 'lip_plant']
+            planner_node = nodes['gait_planner']
             if plant == 'pybullet':
-                plant_node, planner_node, nodes = _robot_graph(
-                    runtime, scenario, overrides, seed, config_cls, planner_cls,
-                    physics_process)
                 check_push_links(scenario, plant_node.sim.link_names, where)
-            else:
-                # the LIP's own planner file; the plant's pendulum is the planner's model
-                planner_values = _node_parameters('gait_planner', overrides,
-                                                  config.planner_file('lip'))
-                nodes = {'scenario_player': ScenarioPlayerNode(
-                    runtime.create_node('scenario_player'), scenario=scenario)}
-                plant_node = nodes['lip_plant'] = LipPlantNode(runtime.create_node(
-                    'lip_plant', parameter_overrides=_node_parameters(
-                        'lip_plant', {**config.lip_plant_overrides(planner_values),
-                                      'seed': int(seed)})))
-                planner_node = nodes['gait_planner'] = GaitPlannerNode(
-                    runtime.create_node('gait_planner', parameter_overrides=planner_values),
-                    config_cls=config_cls, planner_cls=planner_cls)
-                _viewer_nodes(runtime, robot=False)
             if on_start is not None:
                 on_start(runtime, nodes)
             end = float(scenario.duration)

@@ -12,11 +12,7 @@ Lookup order of `config_dir()`:
 A parameter file that is not found is an error (`ConfigFileError`), never a silent run with a
 node's defaults.
 
-Plants: the robot (`pybullet`) and the LIP plant (`lip`) need different planner parameters (on
-the LIP the planner closes its loop on the measured state; on the robot it runs on its own
-LIP, see config/gait_planner.yaml), so each plant has its planner file (`planner_file`). The
-LIP plant's pendulum is the planner's model: its `com_height` and `reference_period` are
-always taken from the planner's file (`lip_plant_overrides`), so the two cannot disagree.
+Which node gets which of these files is `ismpc_ros.suite.description`'s to say.
 """
 
 import os
@@ -27,7 +23,7 @@ from ismpc_core.errors import IsmpcError
 PACKAGE = 'ismpc'
 CONFIG_DIR_ENV = 'ISMPC_CONFIG_DIR'
 SOURCE_CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
-PLANNER_FILES = {'pybullet': 'gait_planner.yaml', 'lip': 'gait_planner_lip.yaml'}
+MARKER = 'whole_body.yaml'  # a folder holding this file is a folder of the suite's files
 
 
 class ConfigFileError(IsmpcError, FileNotFoundError):
@@ -47,7 +43,7 @@ def _ament_config_dir() -> Path | None:
     except (PackageNotFoundError, ValueError, LookupError):
         return None
     directory = share / 'config'
-    return directory if (directory / 'gait_planner.yaml').is_file() else None
+    return directory if (directory / MARKER).is_file() else None
 
 
 def config_dir() -> Path:
@@ -62,7 +58,7 @@ def config_dir() -> Path:
         if not directory.is_dir():
             raise ConfigFileError(f'{CONFIG_DIR_ENV}={override} is not a folder')
         return directory
-    if (SOURCE_CONFIG_DIR / 'gait_planner.yaml').is_file():
+    if (SOURCE_CONFIG_DIR / MARKER).is_file():
         return SOURCE_CONFIG_DIR
     directory = _ament_config_dir()
     if directory is not None:
@@ -83,33 +79,3 @@ def config_file(name: str) -> Path:
     if not path.is_file():
         raise ConfigFileError(f'parameter file {path} does not exist')
     return path
-
-
-def planner_file(plant: str) -> Path:
-    """The gait planner's parameter file for a plant ('pybullet' or 'lip').
-
-    Raises:
-        ConfigFileError: unknown plant, or the file does not exist.
-    """
-    if plant not in PLANNER_FILES:
-        raise ConfigFileError(f'unknown plant {plant!r}; available: {sorted(PLANNER_FILES)}')
-    return config_file(PLANNER_FILES[plant])
-
-
-def lip_plant_overrides(planner_parameters: dict) -> dict:
-    """The LIP plant's parameters that must equal the planner's model.
-
-    Args:
-        planner_parameters: the gait planner's flat parameters (`planner.com_height`, ...), as
-            `ismpc_ros.suite.graph.load_ros_parameters` reads them from its file; missing ones take
-            `GaitPlannerConfig`'s defaults.
-
-    Returns:
-        `{'com_height', 'reference_period', 'integration_period'}` for the lip_plant node.
-    """
-    from ismpc_core.planner import GaitPlannerConfig
-    defaults = GaitPlannerConfig()
-    height = planner_parameters.get('planner.com_height', defaults.com_height)
-    period = planner_parameters.get('planner.sampling_period', defaults.sampling_period)
-    return {'com_height': float(height), 'reference_period': float(period),
-            'integration_period': float(period)}

@@ -13,21 +13,23 @@ A graph file (`ismpc run-graph FILE`)::
 
 A `lip_plant` beside a `gait_planner` in the same namespace is the planner's pendulum: its
 `com_height`, `reference_period` and `integration_period` are always the planner's
-(`ismpc_ros.suite.config.lip_plant_overrides` of the planner's parameters), as in every launcher.
+(`ismpc_ros.suite.description.follow_planners`), as in every launcher. The suite's own graph
+files (launch/*.graph.yaml) are generated from `ismpc_ros.suite.description`.
 
-Parameter files use the ROS 2 format (`<node name pattern>: {ros__parameters: {...}}`, rcl's `*`
-and `/**` wildcards included, nested keys joined with '.'), so the files in config/ serve
+Parameter files use the ROS 2 format (`ismpc_ros.params.files`), so the files in config/ serve
 `ros2 launch` and the runtime alike.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
-import re
 
 import yaml
 
 from ismpc_core.errors import IsmpcError
+from ismpc_ros.params.files import flatten
+from ismpc_ros.suite.description import SuiteNode, follow_planners
 
 # executable -> 'module:class' of the node logic (the same names `ros2 run ismpc` knows).
 EXECUTABLES = {
@@ -58,61 +60,6 @@ def node_class(executable: str):
         raise GraphFileError(f'unknown executable {executable!r}; known: {sorted(EXECUTABLES)}')
     module, _, name = EXECUTABLES[executable].partition(':')
     return getattr(importlib.import_module(module), name)
-
-
-def _flatten(values: dict, prefix: str = '') -> dict:
-    flat = {}
-    for key, value in values.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
-
-
-def node_key_matches(key: str, fully_qualified_name: str) -> bool:
-    """Whether a ros__parameters file key applies to a node, with rcl's wildcard rules.
-
-    A key is a node's fully qualified name, a leading '/' implied (`gait_planner` is
-    `/gait_planner`); `*` stands for any part of one name token and `/**` for any number of
-    namespace tokens, none included (`/**/gait_planner` matches `/gait_planner` and
-    `/robot/gait_planner`; `/**` matches every node).
-    """
-    key = '/' + key.lstrip('/')
-    pattern = []
-    for token in key.split('/')[1:]:
-        if token == '**':
-            pattern.append('(?:/[^/]+)*')
-        else:
-            pattern.append('/' + '[^/]*'.join(re.escape(part) for part in token.split('*')))
-    return re.fullmatch(''.join(pattern), fully_qualified_name) is not None
-
-
-def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') -> dict:
-    """The flat `{name: value}` a ros__parameters file gives a node.
-
-    Every entry whose key matches the node's fully qualified name (`node_key_matches`)
-    applies, in file order, later ones winning, as rclpy applies a `--params-file`.
-
-    Raises:
-        GraphFileError: the file is missing or not in the ros__parameters format.
-    """
-    path = Path(path)
-    try:
-        content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise GraphFileError(f'{path}: cannot read parameters: {exc}') from exc
-    if not isinstance(content, dict):
-        raise GraphFileError(f'{path}: expected a mapping of node names to ros__parameters')
-    fqn = namespace.rstrip('/') + '/' + node_name
-    result = {}
-    for key, entry in content.items():
-        if not isinstance(key, str) or not node_key_matches(key, fqn):
-            continue
-        if not isinstance(entry, dict) or 'ros__parameters' not in entry:
-            raise GraphFileError(f'{path}: key {key!r} must hold a ros__parameters mapping')
-        result.update(_flatten(entry['ros__parameters'] or {}))
-    return result
 
 
 @dataclass(frozen=True)
@@ -171,33 +118,18 @@ def load_graph(path: Path | str) -> GraphSpec:
                                  f'{sorted(EXECUTABLES)}, got {executable!r}')
         name = entry.get('name') or executable
         node_ns = '/'.join(t for t in (namespace, entry.get('namespace') or '') if t)
-        parameters = {}
         files = entry.get('parameter_files') or []
         if not isinstance(files, list):
             raise GraphFileError(f'{where}: key parameter_files must be a list')
-        for file in files:
-            parameters.update(load_ros_parameters(path.parent / file, name,
-                                                  '/' + node_ns.strip('/')))
         overrides = entry.get('parameters') or {}
         if not isinstance(overrides, dict):
             raise GraphFileError(f'{where}: key parameters must be a mapping')
-        parameters.update(_flatten(overrides))
+        parameters = SuiteNode(executable, 'graph', tuple(path.parent / f for f in files),
+                               flatten(overrides), node_ns, name=name).values()
         nodes.append(NodeSpec(executable, name, node_ns, parameters))
-    return GraphSpec(_lip_plants_follow_planners(nodes), float(duration), namespace)
-
-
-def _lip_plants_follow_planners(nodes: list) -> tuple:
-    """Each lip_plant with the pendulum of the gait_planner of its namespace (if one)."""
-    from ismpc_ros.suite.config import lip_plant_overrides
-    planners = {n.namespace: n.parameters for n in nodes if n.executable == 'gait_planner'}
-    result = []
-    for n in nodes:
-        if n.executable == 'lip_plant' and n.namespace in planners:
-            parameters = dict(n.parameters)
-            parameters.update(lip_plant_overrides(planners[n.namespace]))
-            n = NodeSpec(n.executable, n.name, n.namespace, parameters)
-        result.append(n)
-    return tuple(result)
+    followed = follow_planners([(n.executable, n.namespace, n.parameters) for n in nodes])
+    nodes = tuple(dataclasses.replace(n, parameters=values) for n, values in zip(nodes, followed))
+    return GraphSpec(nodes, float(duration), namespace)
 
 
 def build_graph(runtime, spec: GraphSpec, extra_kwargs: dict | None = None) -> dict:

@@ -10,11 +10,10 @@ arguments' values, and returns the nodes:
   a scenario file that does not load, a boolean that is neither true nor false, record:=true
   without `ros2` on PATH or with an existing bag directory, the robot's driver package
   missing. `plant` is checked by launch itself (its `choices`).
-- it picks the parameter files through `ismpc_ros.suite.config` (the same files as `ismpc walk`;
-  a missing file is an error, never a node on its defaults). The planner's file is the
-  plant's (`config.PLANNER_FILES`), and the LIP plant's pendulum (com_height,
-  reference_period, integration_period) is read from that very file
-  (`config.lip_plant_overrides`), with a scenario's `planner:` overrides applied to both.
+- the nodes and their parameter files are the suite's (`ismpc_ros.suite.description`, which
+  `ismpc walk` runs too; a missing file is an error, never a node on its defaults): the
+  planner's file is the plant's, the LIP plant's pendulum is read from it, and a scenario's
+  `planner:` overrides reach both.
 - the suite nodes (state_estimator, gait_planner, whole_body, and for RViz and Foxglove
   walk_visualizer and robot_state) are the same in simulation and on the robot; only the
   driver and use_sim_time differ. With the LIP plant: gait_planner and walk_visualizer.
@@ -44,11 +43,10 @@ from launch.event_handlers import OnProcessExit
 from launch_ros.actions import Node
 
 from ismpc_core.errors import IsmpcError, ScenarioError
-from ismpc_ros.suite import config
+from ismpc_ros.suite import description
 
 PACKAGE = 'ismpc'
-PLANTS = tuple(config.PLANNER_FILES)  # ('pybullet', 'lip'): the choices of plant:=
-ROBOT_PLANNER_PLANT = 'pybullet'  # the NAO's planner file (gait_planner.yaml), sim or real
+PLANTS = description.PLANTS  # ('pybullet', 'lip'): the choices of plant:=
 DRIVER_PACKAGE = 'nao_lola_client'
 # Every topic but /clock (topics only: Jazzy's --all adds service events), MCAP storage.
 RECORD_COMMAND = ['ros2', 'bag', 'record', '--all-topics', '--exclude-regex', '^/clock$',
@@ -162,11 +160,7 @@ def scenario_file(value: str) -> tuple[str, dict]:
     path = Path(value).expanduser().resolve()
     try:
         scenario = load_scenario(path)
-        overrides = {}
-        if scenario.planner:
-            from ismpc_core.planner import GaitPlannerConfig
-            from ismpc_ros.runs.standalone import planner_overrides
-            overrides = planner_overrides(dict(scenario.planner), GaitPlannerConfig, str(path))
+        overrides = description.planner_overrides(dict(scenario.planner), where=str(path))
     except ScenarioError as exc:
         raise LaunchArgumentError(f'scenario:={value}: {exc}') from exc
     return str(path), overrides
@@ -205,116 +199,46 @@ def check_driver_package(package: str = DRIVER_PACKAGE) -> None:
             f'robot, or use sim.launch.py') from exc
 
 
-def parameter_file(name: str) -> str:
-    """A parameter file of the suite (`ismpc_ros.suite.config.config_file`), as a string.
+def _suite(plant: str | None, namespace: str, planner: dict | None = None,
+           scenario: bool = False) -> tuple:
+    """`description.suite(...)`, its errors (a missing parameter file) as launch's.
 
     Raises:
-        LaunchArgumentError: the file is not found.
+        LaunchArgumentError: unknown plant, or a parameter file is missing or malformed.
     """
     try:
-        return str(config.config_file(name))
-    except config.ConfigFileError as exc:
-        raise LaunchArgumentError(str(exc)) from exc
-
-
-def planner_parameter_file(plant: str) -> str:
-    """The gait planner's parameter file for a plant (`config.PLANNER_FILES`).
-
-    Raises:
-        LaunchArgumentError: unknown plant or the file is not found.
-    """
-    if plant not in config.PLANNER_FILES:
-        raise LaunchArgumentError(f'plant:={plant} is not one of {list(PLANTS)}')
-    return parameter_file(config.PLANNER_FILES[plant])
-
-
-def lip_plant_parameters(planner_file: str, planner_overrides: dict, namespace: str) -> dict:
-    """The LIP plant's com_height, reference_period and integration_period: the planner's.
-
-    Args:
-        planner_file: the gait planner's parameter file (the one its node gets).
-        planner_overrides: `planner.<field>` overrides the planner node gets on top of it.
-        namespace: the nodes' namespace (selects the file's entries as rcl does).
-    """
-    from ismpc_ros.suite.graph import load_ros_parameters
-    try:
-        parameters = load_ros_parameters(planner_file, 'gait_planner', namespace_key(namespace))
+        return description.suite(plant, planner=planner, scenario=scenario, namespace=namespace)
     except IsmpcError as exc:
         raise LaunchArgumentError(str(exc)) from exc
-    return config.lip_plant_overrides({**parameters, **planner_overrides})
 
 
-# --- nodes ----------------------------------------------------------------------------------
+def launch_node(node: description.SuiteNode, parameters: dict) -> Node:
+    """A suite node as launch_ros starts it: its files, then its overrides and `parameters`
+    (what the launch file adds: the clock, the scenario) in one dict."""
+    return Node(package=PACKAGE, executable=node.executable, name=node.name,
+                namespace=node.namespace, output='screen', emulate_tty=True,
+                parameters=[*(str(f) for f in node.files), {**node.parameters, **parameters}])
 
-def _node(executable: str, namespace: str, parameters: list, package: str = PACKAGE) -> Node:
-    return Node(package=package, executable=executable, name=executable, namespace=namespace,
-                output='screen', emulate_tty=True, parameters=parameters)
+
+def started_nodes(nodes: tuple, use_sim_time: bool, scenario: str = '') -> list:
+    """The launch_ros Nodes of a suite's nodes but its plant, the scenario_player last."""
+    suite = [launch_node(n, {'use_sim_time': use_sim_time}) for n in nodes
+             if n.role in (description.SUITE, description.VIEWER)]
+    return suite + [launch_node(n, {'use_sim_time': use_sim_time, 'scenario': scenario})
+                    for n in nodes if n.role == description.PLAYER]
 
 
-def bridge_node(namespace: str, clock_subscribers: int = 0) -> Node:
-    """nao_sim_bridge: the PyBullet NAO behind nao_lola_client's topics; it is the clock.
+def plant_nodes(nodes: tuple, clock_subscribers: int) -> list:
+    """The plant of a suite (the PyBullet NAO behind nao_lola_client's topics, or the LIP
+    behind walk/com_state): on wall time, it is the clock.
 
     Args:
         clock_subscribers: sim time starts once /clock has this many subscribers (the nodes
             the launch starts on sim time), so none misses the first samples.
     """
-    return _node('nao_sim_bridge', namespace, [
-        parameter_file('nao_sim_bridge.yaml'),
-        {'use_sim_time': False, 'publish_clock': True,
-         'wait_for_clock_subscribers': int(clock_subscribers)}])
-
-
-def lip_plant_node(namespace: str, pendulum: dict, clock_subscribers: int = 0) -> Node:
-    """lip_plant: the LIP behind walk/com_state; it is the clock.
-
-    Args:
-        pendulum: `lip_plant_parameters(...)` (they override lip_plant.yaml).
-        clock_subscribers: as for `bridge_node`.
-    """
-    return _node('lip_plant', namespace, [
-        parameter_file('lip_plant.yaml'),
-        {**pendulum, 'use_sim_time': False, 'publish_clock': True,
-         'wait_for_clock_subscribers': int(clock_subscribers)}])
-
-
-def scenario_player_node(namespace: str, scenario: str, use_sim_time: bool) -> Node:
-    return _node('scenario_player', namespace, [
-        parameter_file('scenario_player.yaml'),
-        {'use_sim_time': use_sim_time, 'scenario': scenario}])
-
-
-def planner_node(namespace: str, use_sim_time: bool, planner_file: str,
-                 planner_overrides: dict) -> Node:
-    return _node('gait_planner', namespace, [
-        planner_file, {**planner_overrides, 'use_sim_time': use_sim_time}])
-
-
-def suite_nodes(namespace: str, use_sim_time: bool, planner_file: str,
-                planner_overrides: dict | None = None) -> list:
-    """state_estimator, gait_planner, whole_body (between the nao_lola topics and cmd_vel),
-    walk_visualizer and robot_state."""
-    return [
-        # joint_states + imu + sensors/fsr -> walk/com_state, odom, /tf
-        _node('state_estimator', namespace, [parameter_file('state_estimator.yaml'),
-                                             {'use_sim_time': use_sim_time}]),
-        planner_node(namespace, use_sim_time, planner_file, planner_overrides or {}),
-        # walk/com_ref + walk/footsteps + joint_states -> effectors/joint_{positions,
-        # stiffnesses}, after it has measured the robot (see the module docstring)
-        _node('whole_body', namespace, [parameter_file('whole_body.yaml'),
-                                        {'use_sim_time': use_sim_time}]),
-        *viewer_nodes(namespace, use_sim_time, robot=True),
-    ]
-
-
-def viewer_nodes(namespace: str, use_sim_time: bool, robot: bool) -> list:
-    """walk_visualizer (walk/markers) and, with a robot, robot_state (/tf of the links from
-    joint_states, /robot_description), for RViz and Foxglove."""
-    nodes = [_node('walk_visualizer', namespace, [parameter_file('walk_visualizer.yaml'),
-                                                  {'use_sim_time': use_sim_time}])]
-    if robot:
-        nodes.append(_node('robot_state', namespace, [parameter_file('robot_state.yaml'),
-                                                      {'use_sim_time': use_sim_time}]))
-    return nodes
+    return [launch_node(n, {'use_sim_time': False, 'publish_clock': True,
+                            'wait_for_clock_subscribers': int(clock_subscribers)})
+            for n in nodes if n.role == description.PLANT]
 
 
 def recorder_actions(bag: str, use_sim_time: bool) -> list:
@@ -375,27 +299,15 @@ def sim_actions(context) -> list:
     scenario, overrides = ('', {})
     if argument(context, 'scenario'):
         scenario, overrides = scenario_file(argument(context, 'scenario'))
+    if plant not in PLANTS:  # launch checks its choices, but not for every caller
+        raise LaunchArgumentError(f'plant:={plant} is not one of {list(PLANTS)}')
     if record:
         check_recording(bag)
-    planner_file = planner_parameter_file(plant)
-    if plant == 'lip':
-        # as `ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, so an
-        # estimator and a whole-body node would only idle
-        actions = [planner_node(namespace, True, planner_file, overrides),
-                   *viewer_nodes(namespace, True, robot=False)]
-    else:
-        actions = suite_nodes(namespace, True, planner_file, overrides)
-    if scenario:
-        actions.append(scenario_player_node(namespace, scenario, use_sim_time=True))
+    nodes = _suite(plant, namespace, overrides, scenario=bool(scenario))
+    actions = started_nodes(nodes, True, scenario)
     # every node started here on sim time subscribes /clock (the recorder too): the plant
     # holds sim time at 0 until they are all there
-    subscribers = len(actions) + (1 if record else 0)
-    if plant == 'lip':
-        plant_node = lip_plant_node(namespace, lip_plant_parameters(planner_file, overrides,
-                                                                    namespace), subscribers)
-    else:
-        plant_node = bridge_node(namespace, subscribers)
-    actions.insert(0, plant_node)
+    actions = plant_nodes(nodes, len(actions) + (1 if record else 0)) + actions
     if record:
         actions += recorder_actions(bag, use_sim_time=True)
     return actions
@@ -415,7 +327,7 @@ def robot_actions(context) -> list:
         check_recording(bag)
     actions = [Node(package=DRIVER_PACKAGE, executable=DRIVER_PACKAGE, name=DRIVER_PACKAGE,
                     namespace=namespace, output='screen'),
-               *suite_nodes(namespace, False, planner_parameter_file(ROBOT_PLANNER_PLANT))]
+               *started_nodes(_suite(None, namespace), False)]
     if record:
         actions += recorder_actions(bag, use_sim_time=False)
     return actions
@@ -433,7 +345,7 @@ def suite_actions(context) -> list:
     bag = argument(context, 'bag')
     if record:
         check_recording(bag)
-    actions = suite_nodes(namespace, use_sim_time, planner_parameter_file(ROBOT_PLANNER_PLANT))
+    actions = started_nodes(_suite(None, namespace), use_sim_time)
     if record:
         actions += recorder_actions(bag, use_sim_time=use_sim_time)
     return actions

@@ -44,9 +44,8 @@ def _step_duration(data: dict, plant: str, node_overrides: dict) -> float:
     key = 'planner.step_duration'
     if key in node_overrides.get('gait_planner', {}):
         return float(node_overrides['gait_planner'][key])
-    from ismpc_ros.suite import config
-    from ismpc_ros.suite.graph import load_ros_parameters
-    return float(load_ros_parameters(config.planner_file(plant), 'gait_planner')[key])
+    from ismpc_ros.suite import description
+    return float(description.node('gait_planner', plant).values()[key])
 
 
 def swept_push(push: dict, step_duration: float) -> dict:
@@ -124,8 +123,8 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
     parse_scenario(data, where)
     if data.get('planner'):  # as run_walk checks them, before the walk starts
         from ismpc_core.planner import GaitPlannerConfig
-        from ismpc_ros.runs.standalone import planner_overrides
-        planner_overrides(data['planner'], GaitPlannerConfig, where)
+        from ismpc_ros.suite import description
+        description.planner_overrides(data['planner'], GaitPlannerConfig, where)
         GaitPlannerConfig.from_dict(data['planner'])
     return {'scenario': data, 'seed': seed, 'nodes': nodes}
 
@@ -151,16 +150,17 @@ def write_config_dir(nodes: dict, directory: Path) -> Path:
     Raises:
         SweepError: a parameter that its node's file does not set.
     """
-    from ismpc_ros.suite import config
-    from ismpc_ros.suite.graph import node_key_matches
+    from ismpc_ros.params.files import node_key_matches
+    from ismpc_ros.suite import config, description
     source = config.config_dir()
     directory.mkdir(parents=True, exist_ok=True)
     for path in source.glob('*.yaml'):
         shutil.copy2(path, directory / path.name)
     for node, values in nodes.items():
-        files = [config.PLANNER_FILES[p] for p in config.PLANNER_FILES] \
-            if node == 'gait_planner' else [f'{node}.yaml']
-        for name in files:
+        names = [path.name for path in description.shipped_files(node)]
+        if not names:
+            raise SweepError(f'{source}: no parameter file of the node {node!r}')
+        for name in names:
             path = directory / name
             content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
             entries = [v for k, v in content.items() if node_key_matches(k, f'/{node}')]

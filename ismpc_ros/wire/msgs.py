@@ -10,7 +10,7 @@ Two backends, one per process at a time (`backend()`):
 
 - `rclpy`: `get` returns the rosidl-generated class. A node process under ROS selects it
   (`ismpc_ros.ros.adapter`); `auto` picks it only when rclpy *and* the suite's own messages
-  (`ismpc.msg`, from a sourced workspace or `ismpc ros-build`, see `ismpc_ros.ros.env`) import.
+  (`ismpc.msg`, from a sourced workspace or `ismpc ros-build`, see `wire.ros_env`) import.
 - `rosbags`: otherwise, and always for the standalone runtime unless `ISMPC_MSG_BACKEND` says
   otherwise (`prefer_backend`), so that `ismpc walk` is the same with or without rclpy
   installed.
@@ -73,7 +73,7 @@ def _auto_backend() -> str:
         importlib.import_module('rclpy')
     except ImportError:
         return 'rosbags'
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     return 'rclpy' if ros_env.activate() else 'rosbags'
 
 
@@ -112,7 +112,7 @@ def select_backend(name: str) -> str:
         raise MessageTypeError(f'unknown message backend {name!r}; use rclpy or rosbags')
     previous = _selected
     if name == 'rclpy' and previous != 'rclpy':
-        from ismpc_ros.ros import env as ros_env
+        from ismpc_ros.wire import ros_env
         if not ros_env.activate():
             raise MessageTypeError(
                 "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace "

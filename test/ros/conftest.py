@@ -22,7 +22,7 @@ def pytest_sessionstart(session):
         import rclpy  # noqa: F401
     except ImportError as exc:
         pytest.exit(f'{REQUIRE_ROS_ENV} is set but rclpy does not import: {exc}', returncode=3)
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     if not ros_env.activate():
         pytest.exit(f"{REQUIRE_ROS_ENV} is set but the suite's ROS messages do not import: "
                     'run `ismpc ros-build`', returncode=3)

@@ -17,7 +17,7 @@ def rclpy_or_skip():
     """rclpy, with the suite's built messages found (`ros_env.activate()`); otherwise the
     calling test module is skipped (call it at module level, before importing ROS code)."""
     rclpy = pytest.importorskip('rclpy')
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     if not ros_env.activate():
         pytest.skip("the suite's ROS messages are not built (run `ismpc ros-build`)",
                     allow_module_level=True)

@@ -7,7 +7,7 @@ import re
 import pytest
 import yaml
 
-from ismpc_ros.params import docs
+from ismpc_ros.suite import docs
 
 REPO = Path(__file__).resolve().parents[2]
 MARKDOWN_LINK = re.compile(r'\[[^\]\n]*\]\(([^)\s]+)\)')
@@ -16,7 +16,7 @@ DOCS_REFERENCE = re.compile(r'\bdocs/[\w./-]*\.md(?:#[\w-]+)?')
 
 def test_the_generated_pages_are_current():
     stale = docs.stale_pages()
-    assert not stale, f'{stale} out of date: run python -m ismpc_ros.params.docs'
+    assert not stale, f'{stale} out of date: run python -m ismpc_ros.suite.docs'
 
 
 def _slug(heading: str) -> str:

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from ismpc_ros.ros import env as ros_env
-from ismpc_ros.suite import config
+from ismpc_ros.suite import config, description
+from ismpc_ros.wire import ros_env
 
 
 def _cmake(root: Path, package: str, text: str) -> Path:
@@ -89,10 +89,10 @@ def test_prefix_follows_the_environment(monkeypatch, tmp_path):
 def test_config_lookup_order_and_missing_files(monkeypatch, tmp_path):
     monkeypatch.delenv(config.CONFIG_DIR_ENV, raising=False)
     assert config.config_dir() == config.SOURCE_CONFIG_DIR      # the checkout's config/
-    assert config.planner_file('lip').name == 'gait_planner_lip.yaml'
-    assert config.planner_file('pybullet').name == 'gait_planner.yaml'
+    assert description.planner_file('lip').name == 'gait_planner_lip.yaml'
+    assert description.planner_file('pybullet').name == 'gait_planner.yaml'
     with pytest.raises(config.ConfigFileError, match='unknown plant'):
-        config.planner_file('gazebo')
+        description.planner_file('gazebo')
     monkeypatch.setenv(config.CONFIG_DIR_ENV, str(tmp_path))
     assert config.config_dir() == tmp_path
     with pytest.raises(config.ConfigFileError, match='does not exist'):
@@ -103,12 +103,12 @@ def test_config_lookup_order_and_missing_files(monkeypatch, tmp_path):
 
 
 def test_lip_plant_takes_its_pendulum_from_the_planner_parameters():
-    overrides = config.lip_plant_overrides({'planner.com_height': 0.3,
+    overrides = description.lip_plant_overrides({'planner.com_height': 0.3,
                                             'planner.sampling_period': 0.005})
     assert overrides == {'com_height': 0.3, 'reference_period': 0.005,
                          'integration_period': 0.005}
     from ismpc_core.planner import GaitPlannerConfig
-    assert config.lip_plant_overrides({})['com_height'] == GaitPlannerConfig().com_height
+    assert description.lip_plant_overrides({})['com_height'] == GaitPlannerConfig().com_height
 
 
 def test_a_node_executable_without_rclpy_says_so_and_exits_2(repo):

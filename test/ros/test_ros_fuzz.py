@@ -31,8 +31,9 @@ from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
 from ismpc_ros.nodes.state_estimator import StateEstimatorNode
 from ismpc_ros.nodes.whole_body import WholeBodyNode
-from ismpc_ros.runs.standalone import _node_parameters, _planner_classes, _robot_graph
+from ismpc_ros.runs.standalone import _planner_classes, build_suite
 from ismpc_ros.runtime import Runtime
+from ismpc_ros.suite import description
 from ismpc_ros.wire import msgs
 from ismpc_ros.wire.conversions import stamp_ns
 from ismpc_sim_bridge import model as nao
@@ -82,9 +83,7 @@ def recorded():
     topics = {topic: name for _, types in NODES.values() for topic, name in types.items()}
     samples = {topic: [] for topic in topics}
     runtime = Runtime(seed=0)
-    config_cls, planner_cls = _planner_classes(None, None)
-    bridge, _, _ = _robot_graph(runtime, scenario, {}, 0, config_cls, planner_cls,
-                             physics_process=False)
+    bridge = build_suite(runtime, 'pybullet', scenario, physics_process=False)['nao_sim_bridge']
     tap = runtime.create_node('tap')
     for topic, name in topics.items():
         tap.create_subscription(msgs.get(name), topic,
@@ -237,11 +236,9 @@ def _tap(publisher, check) -> None:
 
 
 def _node(runtime, name: str):
-    params = _node_parameters(name)
+    params = description.node(name, 'lip' if name == 'lip_plant' else 'pybullet').values()
     if name == 'gait_planner':
         config_cls, planner_cls = _planner_classes(None, None)
-        from ismpc_ros.suite import config
-        params = _node_parameters(name, file=config.planner_file('pybullet'))
         return GaitPlannerNode(runtime.create_node(name, parameter_overrides=params),
                                config_cls=config_cls, planner_cls=planner_cls)
     if name == 'nao_sim_bridge':

@@ -188,7 +188,7 @@ def test_each_file_hands_its_arguments_to_its_own_action_function(stubs):
 
 
 def test_plant_has_choices_one_per_planner_file(stubs):
-    from ismpc_ros.suite.config import PLANNER_FILES
+    from ismpc_ros.suite.description import PLANNER_FILES
     plant = declared(load('sim.launch.py'))['plant']
     assert plant['choices'] == ['pybullet', 'lip'] == list(PLANNER_FILES)
     assert plant['default_value'] == 'pybullet'
@@ -458,3 +458,24 @@ def test_the_driver_check_names_the_missing_package(raw_stubs, monkeypatch, tmp_
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path))  # no package at all
     with pytest.raises(raw_stubs.LaunchArgumentError, match='nao_lola_client package'):
         actions_of(load('robot.launch.py'))
+
+
+@pytest.mark.parametrize('plant', ['pybullet', 'lip'])
+def test_sim_starts_the_suite_description(stubs, plant):
+    from ismpc_ros.suite import description
+    scenario = str(REPO / 'config' / 'scenarios' / 'straight.yaml')
+    nodes = nodes_of(actions_of(load('sim.launch.py'), plant=plant, scenario=scenario))
+    wanted = description.suite(plant, scenario=True)
+    assert list(nodes) == [n.executable for n in wanted if n.role == description.PLANT] + \
+        [n.executable for n in wanted if n.role in (description.SUITE, description.VIEWER)] + \
+        ['scenario_player']
+    for n in wanted:
+        assert parameters(nodes[n.executable])[0] == n.files[0]
+
+
+@pytest.mark.parametrize('file_name', ['robot.launch.py', 'suite.launch.py'])
+def test_the_robot_runs_the_suite_description_without_a_plant(stubs, file_name):
+    from ismpc_ros.suite import description
+    nodes = nodes_of(actions_of(load(file_name)))
+    nodes.pop('nao_lola_client', None)
+    assert list(nodes) == [n.executable for n in description.suite(None)]

@@ -5,9 +5,10 @@ import logging
 
 from ismpc_core.planner import GaitPlannerConfig
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX, GaitPlannerNodeParameters
+from ismpc_ros.params.files import load_ros_parameters
 from ismpc_ros.runtime import Runtime
-from ismpc_ros.suite import config as suite_config
-from ismpc_ros.suite.graph import NodeSpec, build_graph, load_graph, load_ros_parameters
+from ismpc_ros.suite import description
+from ismpc_ros.suite.graph import NodeSpec, build_graph, load_graph
 
 # the paper's loop and pendulum; the robot's file also has the measured NAO sole (its width and
 # the stance of its centres), its timing, command limits and step box, and its disturbance
@@ -31,9 +32,9 @@ def _node_values(parameters: dict) -> dict:
 
 
 def test_the_lip_planner_file_is_the_papers_loop_and_otherwise_the_robots(repo):
-    lip = load_ros_parameters(suite_config.planner_file('lip'), 'gait_planner')
-    robot = load_ros_parameters(suite_config.planner_file('pybullet'), 'gait_planner')
-    assert suite_config.planner_file('lip') == repo / 'config' / 'gait_planner_lip.yaml'
+    lip = load_ros_parameters(description.planner_file('lip'), 'gait_planner')
+    robot = load_ros_parameters(description.planner_file('pybullet'), 'gait_planner')
+    assert description.planner_file('lip') == repo / 'config' / 'gait_planner_lip.yaml'
     lip_config, robot_config = _planner_config(lip), _planner_config(robot)
     assert lip_config.state_feedback_position == lip_config.state_feedback_velocity == 1.0
     assert lip_config.com_height == 0.26 and lip_config.delay_compensation
@@ -47,12 +48,12 @@ def test_the_lip_planner_file_is_the_papers_loop_and_otherwise_the_robots(repo):
 def test_the_lip_planner_file_is_what_ismpc_walk_plant_lip_ran_with_before_it(repo):
     # `ismpc walk --plant lip` used the planner's and the nodes' defaults; with this file it
     # plans the same (every scenario of config/scenarios walks the same to the last digit)
-    lip = load_ros_parameters(suite_config.planner_file('lip'), 'gait_planner')
+    lip = load_ros_parameters(description.planner_file('lip'), 'gait_planner')
     assert _planner_config(lip) == GaitPlannerConfig()
     defaults = GaitPlannerNodeParameters()
     assert all(getattr(defaults, k) == v for k, v in _node_values(lip).items())
     plant = load_ros_parameters(repo / 'config' / 'lip_plant.yaml', 'lip_plant')
-    overrides = suite_config.lip_plant_overrides(lip)
+    overrides = description.lip_plant_overrides(lip)
     assert overrides == {'com_height': 0.26, 'reference_period': 0.01,
                          'integration_period': 0.01}
     # the pendulum is not in the plant's own file: it can only come from the planner's

@@ -15,9 +15,9 @@ from ismpc_core.scenario import load_scenario
 from ismpc_ros.nodes.gait_planner import GaitPlannerNode
 from ismpc_ros.nodes.lip_plant import LipPlantNode
 from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
+from ismpc_ros.params.files import load_ros_parameters
 from ismpc_ros.runtime import Runtime
-from ismpc_ros.suite.config import lip_plant_overrides
-from ismpc_ros.suite.graph import load_ros_parameters
+from ismpc_ros.suite.description import lip_plant_overrides
 from ismpc_ros.wire import msgs
 
 _NS = 1_000_000_000

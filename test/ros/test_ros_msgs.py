@@ -94,7 +94,7 @@ def test_auto_backend_is_rclpy_only_with_the_suites_messages():
     except ImportError:
         assert msgs._auto_backend() == 'rosbags'
         return
-    from ismpc_ros.ros import env as ros_env
+    from ismpc_ros.wire import ros_env
     assert msgs._auto_backend() == ('rclpy' if ros_env.activate() else 'rosbags')
 
 

@@ -204,20 +204,23 @@ def test_launch_files_build_on_the_installed_launch_module(launch_file):
     assert attributes and attributes <= defined
 
 
-def test_the_launch_module_references_existing_files_and_executables():
-    tree = ast.parse(LAUNCH_MODULE.read_text())
+def test_the_suite_description_references_existing_files_and_executables():
+    tree = ast.parse((REPO / 'ismpc_ros' / 'suite' / 'description.py').read_text())
     strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
                and isinstance(n.value, str)]
-    yamls = [name for name in strings if name.endswith('.yaml')]
+    yamls = [name for name in strings if name.endswith('.yaml') and name != '.yaml']
     assert yamls and 'config' in _installed_dirs()
     for name in yamls:  # found through ismpc_ros.suite.config: config/ or share/ismpc/config
+        if name.endswith('.graph.yaml'):
+            assert (REPO / 'launch' / name).is_file(), name
+            continue
         assert (REPO / 'config' / name).is_file(), name
-    from ismpc_ros.suite.config import PLANNER_FILES
+    from ismpc_ros.suite.description import PLANNER_FILES
     for name in PLANNER_FILES.values():
         assert (REPO / 'config' / name).is_file(), name
     installed = {p.name for p in _programs()}
     executables = [call.args[0].value for call in ast.walk(tree)
-                   if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == '_node'
+                   if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == 'node'
                    and call.args and isinstance(call.args[0], ast.Constant)]
     assert set(executables) == {'nao_sim_bridge', 'lip_plant', 'scenario_player',
                                 'state_estimator', 'gait_planner', 'whole_body',
@@ -275,7 +278,8 @@ def test_graph_file_references_existing_parameter_files():
 def test_parameter_files_use_ros_parameters_format_for_any_namespace():
     import yaml
 
-    from ismpc_ros.suite.graph import EXECUTABLES, load_ros_parameters, node_key_matches
+    from ismpc_ros.params.files import load_ros_parameters, node_key_matches
+    from ismpc_ros.suite.graph import EXECUTABLES
     for path in sorted((REPO / 'config').glob('*.yaml')):
         content = yaml.safe_load(path.read_text())
         assert len(content) == 1 and 'ros__parameters' in list(content.values())[0], path
@@ -293,7 +297,7 @@ def test_parameter_files_use_ros_parameters_format_for_any_namespace():
 
 
 def test_ros_parameter_file_keys_follow_rcl_wildcards(tmp_path):
-    from ismpc_ros.suite.graph import load_ros_parameters
+    from ismpc_ros.params.files import load_ros_parameters
     path = tmp_path / 'params.yaml'
     path.write_text(
         '/**:\n  ros__parameters: {a: 1, b: 1, c: 1}\n'

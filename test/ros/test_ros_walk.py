@@ -233,7 +233,7 @@ def test_every_shipped_scenario_loads_and_its_planner_keys_are_node_parameters(r
     # `ismpc walk --scenario config/scenarios/X.yaml` and `sim.launch.py scenario:=...` read
     # these (installed with config/); a planner key must be a gait_planner parameter.
     planner = pytest.importorskip('ismpc_core.planner')
-    from ismpc_ros.runs.standalone import planner_overrides
+    from ismpc_ros.suite.description import planner_overrides
     paths = sorted((repo / 'config' / 'scenarios').glob('*.yaml'))
     assert paths
     for path in paths:

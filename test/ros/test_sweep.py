@@ -6,7 +6,7 @@ from conftest import REPO
 import pytest
 
 from ismpc_core.errors import ConfigError, ScenarioError
-from ismpc_ros.suite.graph import load_ros_parameters
+from ismpc_ros.params.files import load_ros_parameters
 from ismpc_ros.sweeps.executors import ExecutorError, LocalExecutor, make_executor
 from ismpc_ros.sweeps.point import prepare_point, swept_push, write_config_dir
 from ismpc_ros.sweeps.push_map import (

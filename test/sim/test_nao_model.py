@@ -155,10 +155,10 @@ def test_standing_posture_reaches_the_com_height():
 
 def test_the_planner_and_the_analysis_use_the_model_sole():
     from ismpc_ros.bags import reading
-    from ismpc_ros.suite import config
-    from ismpc_ros.suite.graph import load_ros_parameters
+    from ismpc_ros.params.files import load_ros_parameters
+    from ismpc_ros.suite import description
     assert (reading.FOOT_LENGTH, reading.FOOT_WIDTH) == pytest.approx(model.SOLE_SIZE)
-    values = load_ros_parameters(config.planner_file('pybullet'), 'gait_planner')
+    values = load_ros_parameters(description.planner_file('pybullet'), 'gait_planner')
     assert (values['planner.sole_length'], values['planner.sole_width']) == \
         pytest.approx(model.SOLE_SIZE)
     # the nominal stance: the ankles under the hips, the sole centres 2 x 5.62 mm further out

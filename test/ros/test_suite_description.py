@@ -1,0 +1,90 @@
+"""One description of the suite (`ismpc_ros.suite.description`): every way of running it runs
+the nodes it names with the files it names."""
+
+from pathlib import Path
+
+import pytest
+
+from ismpc_core.scenario import load_scenario
+from ismpc_ros.suite import config, description
+
+REPO = Path(__file__).resolve().parents[2]
+STRAIGHT = REPO / 'config' / 'scenarios' / 'straight.yaml'
+
+
+def _names(nodes, roles) -> list[str]:
+    return [n.name for n in nodes if n.role in roles]
+
+
+@pytest.mark.parametrize('plant', description.PLANTS)
+def test_the_graph_files_are_the_description(plant):
+    path = REPO / 'launch' / description.GRAPH_FILES[plant]
+    assert path.read_text(encoding='utf-8') == description.graph_text(plant, REPO), \
+        'run `python -m ismpc_ros.suite.description`'
+    from ismpc_ros.suite.graph import load_graph
+    spec = load_graph(path)
+    nodes = description.suite(plant)
+    assert [n.executable for n in spec.nodes] == [n.executable for n in nodes]
+    for graph_node, node in zip(spec.nodes, nodes):
+        assert graph_node.parameters == node.values()  # the lip_plant's pendulum included
+
+
+def test_the_lip_plant_takes_its_pendulum_from_the_planners_file_and_overrides():
+    nodes = {n.name: n for n in description.suite('lip', planner={'planner.com_height': 0.3})}
+    planner = nodes['gait_planner'].values()
+    assert planner['planner.com_height'] == 0.3
+    assert nodes['lip_plant'].values()['com_height'] == 0.3
+    assert nodes['lip_plant'].values()['reference_period'] == \
+        planner['planner.sampling_period']
+    assert nodes['gait_planner'].files == (config.config_dir() / 'gait_planner_lip.yaml',)
+    assert description.node('gait_planner', None).files == \
+        (config.config_dir() / 'gait_planner.yaml',)
+
+
+def test_an_unknown_plant_is_refused():
+    with pytest.raises(config.ConfigFileError, match='gazebo'):
+        description.suite('gazebo')
+
+
+@pytest.mark.parametrize('plant', description.PLANTS)
+def test_the_standalone_walk_builds_the_description(plant):
+    from ismpc_ros.runs.standalone import build_suite
+    from ismpc_ros.runtime import Runtime
+    runtime = Runtime(seed=0)
+    nodes = build_suite(runtime, plant, load_scenario(STRAIGHT), physics_process=False)
+    try:
+        assert list(nodes) == [n.name for n in description.suite(plant, scenario=True)]
+    finally:
+        runtime.close()
+        for node in nodes.values():
+            getattr(node, 'close', lambda: None)()
+
+
+@pytest.mark.parametrize('plant', description.PLANTS)
+@pytest.mark.parametrize('layout', ['processes', 'composed'])
+def test_the_process_walk_starts_the_description(plant, layout, tmp_path):
+    from ismpc_ros.runs.processes import _plan
+    processes, names, _ = _plan(load_scenario(STRAIGHT), STRAIGHT, plant, layout, 0, tmp_path,
+                                Path('/bin'), 1.0)
+    nodes = description.suite(plant, scenario=True, viewers=False)
+    assert sorted(names[1:]) == sorted(_names(nodes, (description.SUITE, description.PLAYER)))
+    assert processes[-1][0] == _names(nodes, (description.PLANT,))[0]
+    if layout == 'processes':
+        started = {name for name, _ in processes[1:]}
+        assert started == {n.name for n in nodes}
+        for node in nodes:
+            (command,) = [c for name, c in processes if name == node.name]
+            given = [command[i + 1] for i, a in enumerate(command) if a == '--params-file']
+            assert given[:len(node.files)] == [str(f) for f in node.files]
+
+
+@pytest.mark.parametrize('plant', description.PLANTS)
+def test_the_composed_suite_is_the_description(plant):
+    from ismpc_ros.commands.suite import specs
+    nodes, files = specs(plant, str(STRAIGHT), use_sim_time=True)
+    suite = description.suite(plant, scenario=True, viewers=False)
+    wanted = [n for n in suite if n.role == description.SUITE] + \
+        [n for n in suite if n.role == description.PLAYER]
+    assert [s.node_name for s in nodes] == [n.name for n in wanted]
+    assert [s.lifecycle for s in nodes] == [n.lifecycle for n in wanted]
+    assert files == [str(f) for n in wanted for f in n.files]
