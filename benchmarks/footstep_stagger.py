@@ -1,7 +1,7 @@
 """Staggered footsteps in a turning walk: which settings show them, and the QP's cost there.
 
 With any non-zero yaw-rate reference the gait planner's steps alternate long and short
-("Known limitations" in the README). This script prints the facts that narrow it down, on the
+(docs/limitations.md). This script prints the facts that narrow it down, on the
 LIP (the planner's own output fed back, as `ismpc bench` does; 0.08 m/s forward, 10 s):
 
 1. the last six landed steps, each in the previous foot's frame (side, along, across [mm]),

@@ -12,7 +12,7 @@ commanded heading (the integral of the commanded yaw rate from the start). Print
 the time after the push from which every later window is within the bounds ("never" if the
 walk ends first), the heading error at the end, the worst window of the last 1.5 s, and the
 torso's roll over the last 1.5 s, peak to peak (0.013 rad walking unpushed; the rocking gait
-of the README's push recovery is 0.1-0.25).
+of docs/push-recovery.md is 0.1-0.25).
 
     python benchmarks/push_recovery.py [--compare] [--jobs 2] [--duration 10] [--times 4.0 ...]
 

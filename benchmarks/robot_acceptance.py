@@ -1,12 +1,12 @@
 """The robot's acceptance on every shipped scenario, and its limits: one table per model change.
 
 Each scenario of `config/scenarios/` is walked by the whole suite in the standalone runtime
-(`ismpc walk`, the PyBullet NAO, deterministic), and the acceptance of the README is printed:
-fall, the mean velocity error over whole gait cycles after the transients (vx, vy [mm/s], wz
-[mrad/s], `summary.json`'s `velocity_error`), the true CoP in the true support polygon, the
-planner tick p99. With `--limits`, `benchmarks/robot_limits.py` follows: the largest lateral
-push either way (mid left single support, the robot's feedback) and the fastest forward
-command walkable for 10 s (its full tables: `python benchmarks/robot_limits.py`).
+(`ismpc walk`, the PyBullet NAO, deterministic), and the acceptance of docs/robot-results.md
+is printed: fall, the mean velocity error over whole gait cycles after the transients (vx, vy
+[mm/s], wz [mrad/s], `summary.json`'s `velocity_error`), the true CoP in the true support
+polygon, the planner tick p99. With `--limits`, `benchmarks/robot_limits.py` follows: the
+largest lateral push either way (mid left single support, the robot's feedback) and the fastest
+forward command walkable for 10 s (its full tables: `python benchmarks/robot_limits.py`).
 
     python benchmarks/robot_acceptance.py [--limits] [--scenarios NAME ...] [--json FILE]
 

@@ -9,7 +9,7 @@ in a child process (`physics_in_process: false`). Prints the load average before
 
     python benchmarks/sweep_scale.py [--points 32] [--duration 3.0] [--workers 2] [--no-ray]
 
-No asserts: the numbers go in the README.
+No asserts: the numbers go in docs/sweeps.md.
 """
 
 import argparse

@@ -28,7 +28,7 @@
       # slowed to 0.045 m/s): the stance ankle rolls += damping x the gyro's roll rate, scaled
       # in as the rate's rms over the window rises from onset to full, so that a fast walk's
       # roll on flat soles (rms <= 0.4 rad/s) is left alone (the rocking: 0.96). 24 of 24
-      # pushes back within 3 s, every speed limit walkable (README, push recovery)
+      # pushes back within 3 s, every speed limit walkable (docs/push-recovery.md)
       ankle_roll_damping: 0.08        # [s] 0 = off
       ankle_roll_damping_onset: 0.45  # [rad/s]
       ankle_roll_damping_full: 0.65   # [rad/s]

@@ -64,7 +64,7 @@ error (`velocity_integral_gain`, see `_integrate_velocity`), and how the measure
   band, e_k = 0 and the walk is planned exactly as with K = 0. Optionally the divergent
   component (DCM) xi = x + xdot / omega, the quantity of the stability constraint (14), is fed
   back alone (`state_feedback_dcm` K_xi, dead band `feedback_deadband_dcm` beta_xi; 0 = off,
-  in the robot's configuration, where it measured no better: see the README's push margins):
+  in the robot's configuration, where it measured no better: see docs/push-recovery.md):
       e_xi = K_xi dz_beta_xi(d_c + d_v / omega),  e_k += (e_xi / 2, omega e_xi / 2)
   (d_c, d_v: the bias-free position and velocity rows of d_k - b_k), so that the planned DCM
   moves by e_xi and the convergent component x - xdot / omega not at all. This is for a

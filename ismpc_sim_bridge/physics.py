@@ -41,7 +41,7 @@ class NaoSimConfig:
             at 15 iterations a 2 ms step leaves 3.45 mrad and the hip yaw-pitch pair 0.34 mrad
             apart, hence the iterations. The soft contacts are the same spring and damper at
             any step (Bullet turns stiffness and damping into the step's ERP and CFM). The
-            walks, pushes and servo tests before and after are in the README.
+            walks, pushes and servo tests before and after are in docs/simulation-fidelity.md.
         lola_cycle: LoLA cycle [s] (12 ms on the real robot).
         gravity: Gravity magnitude [m/s^2].
         solver_iterations: Bullet constraint solver iterations per step. At the 2 ms step,
@@ -64,13 +64,13 @@ class NaoSimConfig:
         servo_dead_band: Dead band of the leg joints' position servos [rad]: an error within it
             gets no torque, so a loaded joint rests this far from its target (backlash of the
             gear train and the quantisation of its 12-bit encoder: 2 pi / 4096 = 1.5 mrad).
-            An assumption; its effect is measured in the README.
+            An assumption; its effect is measured in docs/history.md (the model's changes).
         gear_efficiency: eta of the leg gearboxes: a leg joint's torque is at most
             ``stiffness x effort`` (the firmware's current limit, scaled by the LoLA stiffness
             as NAOqi documents it: a fraction of the maximum current) and at most
             ``eta tau_stall (1 - |omega| / omega_0)``, its DC motor's speed-torque line
             (:data:`ismpc_sim_bridge.model.LEG_MOTORS`). An assumption: 0.7, a multi-stage
-            spur gear train's typical efficiency; its effect is measured in the README.
+            spur gear train's typical efficiency; its effect is measured in docs/history.md.
         continuous_torque_factor: 0 (default) or a cap of every leg joint's torque at this
             multiple of its motor's nominal continuous torque (2.47 or 1.61 N m at the joint):
             a stand-in for the thermal protection of a robot that has been walking a while.

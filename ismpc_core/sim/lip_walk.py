@@ -237,7 +237,7 @@ def at_rest(log: LipWalkLog, velocity_tolerance: float = 2e-3) -> bool:
 
 
 def walk_metrics(log: LipWalkLog) -> dict:
-    """The metrics.json of `ismpc lip-walk` (see the README)."""
+    """The metrics.json of `ismpc lip-walk` (see docs/paper.md)."""
     windows = velocity_windows(log)
     if windows:
         err = np.mean([np.abs(r - a) for _, _, r, a in windows], axis=0)

@@ -111,7 +111,7 @@ class WholeBodyConfig:
             rolling on a sole edge. Without it the PyBullet NAO can fall, after a push, into
             a rocking gait: the body rolls +-0.11 rad (+-0.007 unpushed) from the outer edge of
             one sole to the other, the swing sole touches down mid-swing and the walk slows
-            to 0.045 m/s (benchmarks/push_recovery.py; the README's push recovery). The
+            to 0.045 m/s (benchmarks/push_recovery.py; docs/push-recovery.md). The
             kinematic model and the LIP cannot see it: the CoM's sway is unchanged. 0 = off
             (the default); at most 0.2.
         ankle_roll_damping_onset, ankle_roll_damping_full: the damper's gain is scaled from 0

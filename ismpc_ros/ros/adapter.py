@@ -60,8 +60,8 @@ def make_executor(context):
     event queue. 'single' is rclpy's SingleThreadedExecutor, which rebuilds a wait set of every
     entity in Python on each spin: 183 us of CPU per timer callback here, against 71 us
     (`benchmarks/ros_transport.py`), which on the robot loop's thousands of callbacks a second
-    was most of a core (the loop reached 73 % of real time with it, 100 % with events; see the
-    README). The events executor cannot hand
+    was most of a core (the loop reached 73 % of real time with it, 100 % with events; see
+    docs/ros.md). The events executor cannot hand
     a subscription callback the message info (our nodes take none; the recorder copes).
     """
     choice = os.environ.get(EXECUTOR_ENV, 'events')

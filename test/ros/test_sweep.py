@@ -258,7 +258,7 @@ def test_push_map_api_on_the_lip(tmp_path):
         tolerance=4.0, parameters={'pushes[0].force[1]': 0.0, 'duration': 5.0})
     assert [lim.cell for lim in limits] == cells
     for lim in limits:
-        # the LIP's own limits (README, `ismpc lip-walk --max-push`): 1.22 and 1.59 N s
+        # the LIP's own limits (docs/paper.md, `ismpc lip-walk --max-push`): 1.22 and 1.59 N s
         assert 8.0 <= lim.force < 20.0 and lim.fall_force - lim.force <= 4.0
         assert lim.impulse == pytest.approx(lim.force * 0.1)
     assert limits[1].force > limits[0].force  # towards the swing foot (-y) takes more

@@ -114,8 +114,9 @@ def test_the_lip_plant_recovers_a_push_with_the_papers_feedback(tmp_path):
 
 
 def test_without_feedback_the_lip_plant_runs_away_from_the_plan(tmp_path):
-    # the README's claim: the LIP is unstable, so a planner on its own LIP (feedback 0) loses
-    # the plant even without a push; the LIP configuration keeps the paper's feedback
+    # docs/robot-results.md's claim: the LIP is unstable, so a planner on its own LIP
+    # (feedback 0) loses the plant even without a push; the LIP configuration keeps the paper's
+    # feedback
     summary, _ = _walk(tmp_path, 'off', [(0.0, (0.0, 0.0, 0.0)), (0.5, (WALK, 0.0, 0.0)),
                                          (6.0, (0.0, 0.0, 0.0))], 8.0, planner=OFF, plant='lip')
     assert summary['fell']

@@ -9,7 +9,7 @@ publisher or its planner through `run_walk(on_start=...)`:
 - the physics child process killed;
 - a planner tick stalled by 50 ms (wall clock).
 
-Each test checks the reaction the README's "Bad input" table documents, and that the run's
+Each test checks the reaction the table of docs/bad-input.md documents, and that the run's
 outputs survive (the bag reads back, summary.json is written). The counts are printed.
 """
 
