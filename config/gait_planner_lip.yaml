@@ -12,7 +12,7 @@
 # - com_height 0.26 m (the paper's NAO). The robot's 0.25 m keeps the PyBullet NAO's knees and
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file
-#   (ismpc_ros.suite.config.lip_plant_overrides), so the two pendulums cannot differ.
+#   (ismpc_ros.suite.description.lip_plant_overrides), so the two pendulums cannot differ.
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit.
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:
