@@ -12,6 +12,14 @@ serialised once (`msgs.serializer`; a publisher may also give its CDR bytes, as 
 takes them), the same immutable bytes go to the bag and to every subscriber's queue, and each
 delivery deserialises its own message from them. Nothing waits on
 the wall clock: a run goes as fast as its callbacks compute.
+
+A node can be stalled (`Runtime.stall`), as a process stopped by the scheduler, a page fault
+storm or SIGSTOP stalls it, deterministically: for the stall's length its timers do not fire
+and its subscriptions deliver nothing, while every other node (the physics too) goes on.
+Messages queue meanwhile as the subscription's QoS depth allows (keep-last: the oldest are
+dropped). When the stall ends each of its timers fires once (the periods it missed are not
+made up: as an rcl timer that is late, it fires once and then keeps its phase), before the queued
+messages are delivered, as rclpy's executor takes ready timers before subscriptions.
 """
 
 import collections
@@ -128,6 +136,7 @@ class Subscription:
         self.deserialize = bytes if raw else msgs.deserializer(msg_type)
         self.queue: collections.deque = collections.deque(maxlen=depth)
         self._destroyed = False
+        self.node = None  # the node that created it
 
     @property
     def topic_name(self) -> str:
@@ -154,6 +163,8 @@ class Timer:
         self._canceled = False
         self._destroyed = False
         self._generation = 0  # heap entries of older generations are stale
+        self.node = None  # the node that created it (None: the runtime's own)
+        self.grid_ns = None  # a call held by a stall: the deadline it had
 
     def cancel(self) -> None:
         """Stop firing until `reset`."""
@@ -258,6 +269,7 @@ class Node:
         self._check_alive()
         entity = self._runtime._topic(self.resolve_topic_name(topic), msg_type)
         subscription = Subscription(entity, msg_type, callback, qos_depth(qos_profile), raw)
+        subscription.node = self
         entity.subscriptions.append(subscription)
         self._subscriptions.append(subscription)
         return subscription
@@ -275,6 +287,7 @@ class Node:
         if period_ns <= 0:
             raise GraphError(f'timer period must be positive, got {timer_period_sec} s')
         timer = Timer(self._runtime, period_ns, callback, next(self._runtime._seq))
+        timer.node = self
         self._timers.append(timer)
         if autostart:
             self._runtime._schedule(timer)
@@ -460,6 +473,8 @@ class Runtime:
         self._timer_heap: list[tuple[int, int, int, Timer]] = []
         self._ready: collections.deque = collections.deque()
         self._stop = False
+        self._stalls: dict = {}  # node -> [(start_ns, end_ns)] (`stall`)
+        self._held: dict = {}  # node -> subscriptions with messages held during its stall
         self._clock_cls = msgs.get('rosgraph_msgs/msg/Clock')
         self.recorder = (BagRecorder(record, msgs.typestore(), exclude=record_exclude)
                          if record is not None else None)
@@ -499,6 +514,40 @@ class Runtime:
         """Messages published so far per resolved topic."""
         return {t.name: t.message_count for t in self._topics.values()}
 
+    def stall(self, node_name: str, start: float, duration: float) -> None:
+        """Stall a node from `start` [s] for `duration` [s] of simulated time (see the module
+        docstring): no timer fires and nothing is delivered to it meanwhile; then its timers
+        fire once each and the messages its queues kept are delivered.
+
+        Args:
+            node_name: the node's name or fully qualified name.
+
+        Raises:
+            GraphError: no such node, or a stall that is not in the future or not positive.
+        """
+        nodes = [n for n in self._nodes
+                 if node_name in (n.get_name(), n.get_fully_qualified_name())]
+        if len(nodes) != 1:
+            raise GraphError(f'stall: no single node named {node_name!r}')
+        start_ns, length_ns = int(round(start * _NS)), int(round(duration * _NS))
+        if length_ns <= 0 or start_ns < self.now_ns:
+            raise GraphError(f'stall: {duration} s from {start} s is not a future interval')
+        node = nodes[0]
+        self._stalls.setdefault(node, []).append((start_ns, start_ns + length_ns))
+        wake = Timer(self, length_ns, None, next(self._seq))  # after the node's own timers
+
+        def release():
+            wake.cancel()  # once, at the stall's end
+            for subscription in self._held.pop(node, ()):
+                self._ready.extend([subscription] * len(subscription.queue))  # oldest first
+        wake.callback = release
+        wake.next_call_ns = start_ns + length_ns
+        self._schedule(wake)
+
+    def _stalled(self, node) -> bool:
+        stalls = self._stalls.get(node)
+        return bool(stalls) and any(a <= self.now_ns < b for a, b in stalls)
+
     def request_shutdown(self) -> None:
         """Stop `run` after the current callback (e.g. a node detected a fall)."""
         self._stop = True
@@ -520,6 +569,20 @@ class Runtime:
             timer = self._next_timer(end_ns)
             if timer is None:
                 break
+            node = timer.node
+            if node is not None and self._stalls and self._stalled(node):
+                # a stalled node's timer fires once when the stall ends, then on its grid
+                if timer.grid_ns is None:
+                    timer.grid_ns = timer.next_call_ns
+                timer.next_call_ns = max(b for a, b in self._stalls[node]
+                                         if a <= self.now_ns < b)
+                self._schedule(timer)
+                continue
+            if timer.grid_ns is not None:  # late: the next call is the grid's next after now
+                period = timer.timer_period_ns
+                timer.next_call_ns = timer.grid_ns + period * (
+                    (self.now_ns - timer.grid_ns) // period)
+                timer.grid_ns = None
             timer.next_call_ns += timer.timer_period_ns
             self._schedule(timer)
             self.stats['timer_calls'] += 1
@@ -623,6 +686,11 @@ class Runtime:
             queue = subscription.queue
             if not queue:
                 continue  # dropped by keep-last, or the subscription was destroyed
+            if self._stalls and self._stalled(subscription.node):
+                held = self._held.setdefault(subscription.node, [])
+                if subscription not in held:
+                    held.append(subscription)
+                continue  # kept in its queue (as deep as its QoS) until the stall ends
             start = clock()
             # a new message per subscriber: callbacks may change theirs
             message = subscription.deserialize(queue.popleft())
