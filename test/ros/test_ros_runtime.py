@@ -350,3 +350,53 @@ def test_logger_throttles_on_sim_time(runtime, caplog):
                          '[WARN] [2.100] [robot.n]: throttled']
     assert sum('once' in line for line in lines) == 1
     assert sum('skipped' in line for line in lines) == 24
+
+
+def _stalled_pair(runtime, depth: int):
+    """Node a publishes 1, 2, ... every 0.1 s; node b keeps what it receives and its ticks."""
+    a, b = runtime.create_node('a'), runtime.create_node('b')
+    publisher = a.create_publisher(Twist, 'x', 10)
+    sent, got, ticks = [0], [], []
+
+    def tick():
+        sent[0] += 1
+        msg = Twist()
+        msg.linear.x = float(sent[0])
+        publisher.publish(msg)
+    a.create_timer(0.1, tick)
+    b.create_subscription(Twist, 'x', lambda m: got.append((runtime.now_ns, m.linear.x)), depth)
+    b.create_timer(0.25, lambda: ticks.append(runtime.now_ns))
+    return got, ticks
+
+
+def test_a_stalled_node_gets_nothing_then_its_queue_and_one_tick_per_timer(runtime):
+    got, ticks = _stalled_pair(runtime, depth=3)
+    runtime.stall('b', 0.35, 0.6)  # 0.35 s to 0.95 s
+    runtime.run(until=1.5)
+    ms = 1_000_000
+    # before: every message; during: nothing; at 0.95 s the three its depth kept (7, 8, 9 of
+    # the six sent meanwhile), then every one again
+    assert got[:3] == [(100 * ms, 1.0), (200 * ms, 2.0), (300 * ms, 3.0)]
+    assert got[3:6] == [(950 * ms, 7.0), (950 * ms, 8.0), (950 * ms, 9.0)]
+    assert [v for _, v in got[6:]] == [10.0, 11.0, 12.0, 13.0, 14.0, 15.0]
+    # its timer: due at 0.5 and 0.75 s, fires once at 0.95 s, then keeps its phase (1.0 s)
+    assert ticks == [250 * ms, 950 * ms, 1000 * ms, 1250 * ms, 1500 * ms]
+
+
+def test_the_other_nodes_go_on_during_a_stall(runtime):
+    got, _ = _stalled_pair(runtime, depth=10)
+    runtime.stall('a', 0.15, 0.3)  # the publisher: its 0.2, 0.3, 0.4 s ticks become one
+    runtime.run(until=0.6)
+    ms = 1_000_000
+    assert got == [(100 * ms, 1.0), (450 * ms, 2.0), (500 * ms, 3.0), (600 * ms, 4.0)]
+
+
+def test_a_stall_must_name_one_node_and_lie_ahead(runtime):
+    runtime.create_node('a')
+    with pytest.raises(GraphError, match='no single node'):
+        runtime.stall('nobody', 1.0, 0.1)
+    runtime.run(until=0.5)
+    with pytest.raises(GraphError, match='future'):
+        runtime.stall('a', 0.2, 0.1)
+    with pytest.raises(GraphError, match='future'):
+        runtime.stall('a', 1.0, 0.0)
