@@ -1,8 +1,11 @@
-"""Cost terms (see ismpc_core.qp.CostTerm). OSQP minimises 1/2 x'Px + q'x, hence the 2s."""
+"""Cost terms (see ismpc_core.qp.CostTerm). OSQP minimises 1/2 x'Px + q'x, hence the 2s.
+
+Each term reads its tick's data from the typed fields of `ismpc_core.qp.QpContext`.
+"""
 
 import numpy as np
 
-from ismpc_core.qp import CostTerm, VariableLayout
+from ismpc_core.qp import CostTerm, QpContext, VariableLayout
 
 
 class SquaredNorm(CostTerm):
@@ -56,7 +59,7 @@ class ZmpCentreCost(CostTerm):
         self._idx = idx
         return idx, idx
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         q = np.zeros(self._layout.size)
         centres = ctx.regions.centres
         for axis, b in enumerate(self.z_blocks):
@@ -86,29 +89,29 @@ class FootstepRegularization(CostTerm):
         self._n = idx.size
         return idx, idx
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         q = np.zeros(self._layout.size)
         for axis, b in enumerate(self.f_blocks):
             q[self._layout[b]] = -2.0 * self.weight * ctx.footstep_targets[:, axis]
         return np.full(self._n, 2.0 * self.weight), q
 
 
-class TargetCost(CostTerm):
-    """weight * ||x_block - target||^2 for a small block; target read from ctx.<attribute>.
+class VelocityTargetCost(CostTerm):
+    """w ||v - v_ref||^2 of cost (15) on the mean CoM velocity block v (the auxiliary
+    variables of ismpc_core.constraints.velocity); v_ref read from ctx.velocity_reference
+    (2,) [m/s].
 
     Args:
-        block: layout block.
-        weight: scalar weight.
-        attribute: name of the ctx attribute holding the target (block-sized array).
+        weight: w.
+        block: layout block of v.
         name: term name.
     """
 
     constant_values = True
 
-    def __init__(self, block: str, weight: float, attribute: str, name: str = 'target'):
+    def __init__(self, weight: float, block: str = 'v', name: str = 'velocity'):
         self.block = block
         self.weight = float(weight)
-        self.attribute = attribute
         self.name = name
 
     def structure(self, layout: VariableLayout):
@@ -117,13 +120,13 @@ class TargetCost(CostTerm):
         self._n = idx.size
         return idx, idx
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         return np.full(self._n, 2.0 * self.weight), self.linear(ctx)
 
-    def linear(self, ctx):
+    def linear(self, ctx: QpContext):
         q = np.zeros(self._layout.size)
-        q[self._layout[self.block]] = -2.0 * self.weight * np.asarray(
-            getattr(ctx, self.attribute), dtype=float)
+        q[self._layout[self.block]] = -2.0 * self.weight * np.asarray(ctx.velocity_reference,
+                                                                       dtype=float)
         return q
 
 
@@ -160,8 +163,8 @@ class ZmpCentreCostWithFootsteps(CostTerm):
             cols += [z, np.tile(f, self.N), f[ju]]
         return np.concatenate(rows), np.concatenate(cols)
 
-    def values(self, ctx):
-        beta = float(getattr(ctx, 'zmp_centre_weight', 0.0))
+    def values(self, ctx: QpContext):
+        beta = float(ctx.zmp_centre_weight)
         W = ctx.regions.weights.reshape(self.N, self.S)
         c0 = ctx.regions.centres
         WtW = W.T @ W

@@ -24,7 +24,7 @@ from ismpc_core.costs import SquaredNorm, ZmpCentreCost
 from ismpc_core.errors import ConfigError, StateError
 from ismpc_core.footsteps import SupportSequence, anticipative_tail_constant
 from ismpc_core.lip import GRAVITY, LipModel, lip_omega
-from ismpc_core.qp import QpAssembler, VariableLayout
+from ismpc_core.qp import QpAssembler, QpContext, VariableLayout
 from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus, all_finite
 from ismpc_core.stability import StabilityConstraint, make_tail
 
@@ -96,12 +96,14 @@ class IsMpcConfig:
 
 @dataclass
 class Regions:
-    """ZMP boxes over the horizon (see ZmpRegion)."""
+    """ZMP boxes over the horizon of an assigned plan (ismpc_core.qp.ZmpRegions, ZmpRegion)."""
 
-    centres: np.ndarray
-    yaws: np.ndarray
-    half_sizes: np.ndarray
-    weights: np.ndarray | None = None
+    centres: np.ndarray                    # (N, 2) [m]
+    yaws: np.ndarray                       # (N,) [rad]
+    half_sizes: np.ndarray                 # (N, 2) [m]
+    weights: np.ndarray | None = None      # no footstep slots
+    box_values: np.ndarray | None = None   # not computed beforehand
+    box_mid: np.ndarray | None = None
 
 
 @dataclass
@@ -152,10 +154,6 @@ def prediction_matrices(A: np.ndarray, B: np.ndarray, horizon_steps: int):
         for i in range(j):
             gamma[j - 1, :, i] = powers[j - 1 - i] @ B
     return phi, gamma
-
-
-class _Context:
-    __slots__ = ('state', 'regions', 'tail_beyond', 'time')
 
 
 def check_state(state) -> np.ndarray:
@@ -229,14 +227,14 @@ class IsMpc:
         start = time.perf_counter()
         s = check_state(state)
         self.plan.check_covers(t + self.N * self.dt)
-        ctx = _Context()
-        ctx.state = s
-        ctx.time = t
-        ctx.regions = self.regions_at(t)
+        tail_beyond = None
         if self.config.tail == 'anticipative':
             beyond = anticipative_tail_constant(self.plan, t + self.N * self.dt, self.dt,
                                                 self.omega, self.N)
-            ctx.tail_beyond = lambda axis: (None, float(beyond[axis]))
+
+            def tail_beyond(axis):
+                return None, float(beyond[axis])
+        ctx = QpContext(state=s, regions=self.regions_at(t), tail_beyond=tail_beyond)
         sol = self.qp.solve(ctx)
         res = sol.result
         if sol.x is None:

@@ -94,7 +94,7 @@ from ismpc_core.constraints.zmp import box_rows
 from ismpc_core.costs import (
     FootstepRegularization,
     SquaredNorm,
-    TargetCost,
+    VelocityTargetCost,
     ZmpCentreCostWithFootsteps,
 )
 from ismpc_core.errors import ConfigError
@@ -114,7 +114,7 @@ from ismpc_core.gait import (
 )
 from ismpc_core.lip import GRAVITY, LipModel, lip_transition
 from ismpc_core.mpc import prediction_matrices, steps_of
-from ismpc_core.qp import QpAssembler, VariableLayout
+from ismpc_core.qp import FootstepBoxes, QpAssembler, QpContext, VariableLayout
 from ismpc_core.solvers import (
     SOLVER_NAMES,
     OsqpSettings,
@@ -460,20 +460,6 @@ class ZmpHistory:
 
 
 @dataclass
-class _Kinematics:
-    yaws: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    anchor: np.ndarray
-
-
-class _Context:
-    __slots__ = ('state', 'regions', 'tail_beyond', 'stability_weights', 'kinematics',
-                 'velocity_state_term', 'velocity_reference', 'footstep_targets', 'time',
-                 'origin', 'zmp_centre_weight')
-
-
-@dataclass
 class _Plan:
     """What one tick decided (kept for freezing, fallback and output)."""
 
@@ -530,7 +516,7 @@ class GaitPlanner:
         self._f_columns = np.stack([L.index('fx'), L.index('fy')], axis=1)
         self.kinematics = FootstepKinematics(S)
         costs = [SquaredNorm(('ux', 'uy'), 1.0, 'zmp_velocity'),
-                 TargetCost('v', config.velocity_weight, 'velocity_reference', 'velocity')]
+                 VelocityTargetCost(config.velocity_weight)]
         if config.footstep_weight > 0.0:
             costs.append(FootstepRegularization(config.footstep_weight))
         # ZMP towards the region centres: zmp_centre_weight in nominal ticks (0 = the paper's
@@ -911,11 +897,17 @@ class GaitPlanner:
         return chain
 
     def _assign(self, k: int, future, candidates):
-        """Slots for the footsteps inside the horizon; the rest relative to the last slot."""
+        """Slots for the footsteps inside the horizon; the rest relative to the last slot.
+
+        Returns:
+            ((yaws (S,), lower (S, 2), upper (S, 2), anchor (2,)) of the slots' kinematic
+            boxes (ismpc_core.qp.FootstepBoxes, in world positions), the candidate per slot
+            (S, 2), the number of slots used).
+        """
         S = self.S
         last_slot, last_cand = -1, None
-        kin = _Kinematics(np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2)),
-                          np.asarray(self._committed[-1].position, dtype=float))
+        yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+        anchor = np.asarray(self._committed[-1].position, dtype=float)
         targets = np.zeros((S, 2))
         previous = self._committed[-1]
         horizon_end = k + self.N
@@ -926,8 +918,8 @@ class GaitPlanner:
                 s.foot_c0, s.foot_slot = self._origin2, last_slot
                 last_cand = cand
                 targets[last_slot] = cand
-                kin.yaws[last_slot] = self._kinematic_yaw(previous.yaw, s.yaw)
-                kin.lower[last_slot], kin.upper[last_slot] = self._boxes[s.kind, s.side]
+                yaws[last_slot] = self._kinematic_yaw(previous.yaw, s.yaw)
+                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side]
             elif last_slot >= 0:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand - last_cand, last_slot
@@ -937,8 +929,8 @@ class GaitPlanner:
             previous = s
         # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
         for m in range(last_slot + 1, S):
-            targets[m] = targets[m - 1] if m > 0 else kin.anchor
-        return kin, targets, last_slot + 1
+            targets[m] = targets[m - 1] if m > 0 else anchor
+        return (yaws, lower, upper, anchor), targets, last_slot + 1
 
     def _kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
         """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].
@@ -985,37 +977,33 @@ class GaitPlanner:
     # ------------------------------------------------------------------ a tick
 
     def _context(self, k, state, ref, supports, future, candidates, wide=False):
-        ctx = _Context()
-        kin, targets, used = self._assign(k, future, candidates)
+        """The QP's data at tick k (ismpc_core.qp.QpContext), and the number of slots used.
+
+        Positions relative to the origin o, the last committed footstep (see _regions). The
+        anticipative tail's s_beyond = sum_(i>=N) lambda^i u^(k+i) (ismpc_core.stability)
+        takes the ZMP velocities u^(k+i) = (c_(k+i+1) - c_(k+i)) / delta of the region
+        centres c = c0 + W f beyond the horizon (n_tail terms, until lambda^i < 1e-6): linear
+        in f, coefficients and a constant.
+        """
+        (yaws, lower, upper, anchor), targets, used = self._assign(k, future, candidates)
         o = np.array(self._committed[-1].position, dtype=float)
         regions, horizon = self._regions(k, supports, future, o, wide)
-        kin.anchor = kin.anchor - o
-        targets = targets - o
         state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
-        ctx.origin = o
-        ctx.zmp_centre_weight = self.config.recovery_centre_weight if wide else \
-            self.config.zmp_centre_weight
         N = self.N
-        ctx.state = state
-        ctx.time = k * self.dt
-        ctx.regions = horizon
-        ctx.kinematics = kin
-        ctx.footstep_targets = targets
         stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
         coeffs, constant = self._no_tail
         if self.config.tail == 'anticipative':
-            ctx.stability_weights = self._truncated_weights
+            weights = self._truncated_weights
             w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
             dW = np.diff(regions.weights[N - 1:], axis=0)      # u^(k+i), i >= N
             dC = np.diff(regions.centres[N - 1:], axis=0)
             coeffs = w @ dW
             constant = w @ dC
         elif self.config.tail == 'truncated' or stands:
-            ctx.stability_weights = self._truncated_weights
+            weights = self._truncated_weights
         else:
-            ctx.stability_weights = self._periodic_weights
+            weights = self._periodic_weights
         constants = np.asarray(constant, dtype=float).tolist()  # read four times a tick
-        ctx.tail_beyond = lambda axis: (coeffs, constants[axis])
         heading = self._heading()
         if self._walking_requested(ref):
             key = (heading, ref.vx, ref.vy)
@@ -1026,8 +1014,13 @@ class GaitPlanner:
             v_ref = self._v_ref[1]
         else:
             v_ref = np.zeros(2)
-        ctx.velocity_state_term = self._vel_a @ state
-        ctx.velocity_reference = v_ref
+        ctx = QpContext(
+            state=state, regions=horizon, tail_beyond=lambda axis: (coeffs, constants[axis]),
+            stability_weights=weights, kinematics=FootstepBoxes(yaws, lower, upper, anchor - o),
+            footstep_targets=targets - o, velocity_state_term=self._vel_a @ state,
+            velocity_reference=v_ref,
+            zmp_centre_weight=self.config.recovery_centre_weight if wide else
+            self.config.zmp_centre_weight, origin=o)
         return ctx, used
 
     def _regions(self, k, supports, future, origin, wide):

@@ -11,10 +11,14 @@ The pieces:
 * `QpAssembler`: stacks whatever constraints and costs it is given (adding one never edits the
   assembler), builds the CSC matrices once, maps every tick's values into OSQP's data arrays
   with a precomputed permutation (duplicates summed), and solves warm-started.
+* `QpContext`: the one tick's data the constraints and costs read (`values(ctx)`), built by
+  each controller (IsMpc, StandardMpc, GaitPlanner) with the fields its terms need.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 import time
+from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,6 +32,67 @@ from ismpc_core.solvers import (
     all_true,
     any_nan,
 )
+
+
+class ZmpRegions(Protocol):
+    """The ZMP regions of the N horizon samples as the terms read them (ZmpRegion, the centre
+    costs): `ismpc_core.gait.Regions` (footsteps as variables) or `ismpc_core.mpc.Regions`
+    (assigned footsteps). Sample j's box has centre c0_j + sum_m W_jm f_m, f_m the footstep
+    slots."""
+
+    centres: np.ndarray            # c0_j, (N, 2) [m]
+    weights: np.ndarray | None     # W_jm on the footstep slots, (N, S); None: no slots
+    yaws: np.ndarray               # box yaw theta_j, (N,) [rad]
+    half_sizes: np.ndarray         # half sides along the box's own axes, (N, 2) [m]
+    box_values: np.ndarray | None  # ismpc_core.constraints.zmp.box_rows of these samples,
+    box_mid: np.ndarray | None     # computed beforehand, and their box centres (N, 2) [m]
+
+
+@dataclass(frozen=True, slots=True)
+class FootstepBoxes:
+    """The relative box of each footstep slot m on its predecessor (FootstepKinematics):
+    lower <= R(yaws[m])' (f_m - f_(m-1)) <= upper, with f_(-1) = anchor."""
+
+    yaws: np.ndarray    # yaw of each slot's box frame, (S,) [rad]
+    lower: np.ndarray   # (S, 2) (along, across) in that frame [m]
+    upper: np.ndarray   # (S, 2) [m]
+    anchor: np.ndarray  # slot 0's constant predecessor, the last committed foot, (2,) [m]
+
+
+@dataclass(frozen=True, slots=True)
+class QpContext:
+    """One tick's data for the constraints and cost terms: what `values(ctx)` reads.
+
+    `state` and `regions` every controller gives; the other fields only the controllers whose
+    terms read them, the rest keeping their defaults (None: not given; a term that needs a
+    field its controller leaves at None is a wiring error, not a tick's data). Positions are
+    in the frame the QP is written in: relative to `origin` when there is one.
+
+    The stability constraint (14') per axis, with S = sum_i lambda^i u^(k+i) (see
+    ismpc_core.stability): ((1 - lambda) / w) (w_tail' Xdot_z + s_beyond) = x_c + xdot_c / w
+    - x_z. `stability_weights` is w_tail when the controller switches tails between ticks
+    (else the constraint's own tail's), `tail_beyond(axis)` the beyond-horizon sum s_beyond =
+    coeffs' f + constant of an anticipative tail.
+
+    The velocity rows (ismpc_core.constraints.velocity) make the mean CoM velocity of cost (15)
+    a variable, v = a' s_k + g' Xdot_z: `velocity_state_term` is a' s_k, and the cost
+    w ||v - v_ref||^2 reads v_ref from `velocity_reference`.
+    """
+
+    # s_k, (3, 2): rows (CoM [m], CoM velocity [m/s], ZMP [m]); the cart-table MPC's third
+    # row is the CoM acceleration [m/s^2]; columns (x, y)
+    state: np.ndarray
+    regions: ZmpRegions  # the ZMP regions at samples k+1 .. k+N
+    # axis (0 x, 1 y) -> (coefficients on the axis's footstep slots (S,) [1/s] or None,
+    # constant [m/s]) of s_beyond; None: no anticipative tail
+    tail_beyond: Callable[[int], tuple[np.ndarray | None, float]] | None = None
+    stability_weights: np.ndarray | None = None  # w_tail, (N,); None: the constraint's tail's
+    kinematics: FootstepBoxes | None = None  # footsteps as variables only
+    footstep_targets: np.ndarray | None = None  # candidate per footstep slot, (S, 2) [m]
+    velocity_state_term: np.ndarray | None = None  # a' s_k per axis, (2,) [m/s]
+    velocity_reference: np.ndarray | None = None  # v_c,ref in the world frame, (2,) [m/s]
+    zmp_centre_weight: float = 0.0  # beta_t of the ZMP-to-centre term with footsteps (0: off)
+    origin: np.ndarray | None = None  # o, (2,) [m]: the QP's positions are relative to it
 
 
 class VariableLayout:
@@ -83,11 +148,11 @@ class Constraint:
         """Local row indices, absolute column indices of the non-zeros, and the row count."""
         raise NotImplementedError
 
-    def values(self, ctx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def values(self, ctx: QpContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Non-zero values (same order as structure), lower and upper bounds."""
         raise NotImplementedError
 
-    def bounds(self, ctx) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, ctx: QpContext) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds alone: all the assembler reads of a family with
         `constant_values` after its first tick (override to skip computing the values)."""
         _, lower, upper = self.values(ctx)
@@ -122,11 +187,11 @@ class CostTerm:
         """Row and column indices (row <= col) of the P entries this term touches."""
         raise NotImplementedError
 
-    def values(self, ctx) -> tuple[np.ndarray, np.ndarray | None]:
+    def values(self, ctx: QpContext) -> tuple[np.ndarray, np.ndarray | None]:
         """P values at those entries, and the dense q contribution (None = zero)."""
         raise NotImplementedError
 
-    def linear(self, ctx) -> np.ndarray | None:
+    def linear(self, ctx: QpContext) -> np.ndarray | None:
         """The dense q contribution alone (None = zero): all the assembler reads once P is
         cached (override to skip computing the P values)."""
         return self.values(ctx)[1]
@@ -253,7 +318,7 @@ class QpAssembler:
         self.last_l = None
         self.last_u = None
 
-    def build(self, ctx):
+    def build(self, ctx: QpContext):
         """Evaluate every term at ctx: (Px, q, Ax, l, u) in the fixed pattern.
 
         Px is the sum over the terms' triplets mapped to P's data slots (duplicates summed);
@@ -312,7 +377,7 @@ class QpAssembler:
         """Copies of the default (primal, dual) warm-start permutations (see shift_blocks)."""
         return self._x_shift.copy(), self._y_shift.copy()
 
-    def solve(self, ctx, shift=None) -> QpSolution:
+    def solve(self, ctx: QpContext, shift=None) -> QpSolution:
         """Build at ctx, update the solver in place, solve warm-started.
 
         Args:

@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from ismpc_core.errors import ConfigError
-from ismpc_core.qp import Constraint, VariableLayout
+from ismpc_core.qp import Constraint, QpContext, VariableLayout
 
 
 def lambda_of(omega: float, dt: float) -> float:
@@ -61,7 +61,7 @@ class Tail:
         """w such that S = w' Xdot_z + s_beyond (see the module docstring)."""
         return lam ** np.arange(horizon_steps)
 
-    def beyond(self, ctx, axis: int) -> tuple[np.ndarray | None, float]:
+    def beyond(self, ctx: QpContext, axis: int) -> tuple[np.ndarray | None, float]:
         """(coefficients on the axis's footstep variables or None, constant) of s_beyond."""
         return None, 0.0
 
@@ -100,13 +100,13 @@ class PeriodicTail(Tail):
 class AnticipativeTail(Tail):
     """Tail velocities conjectured from the plan beyond the horizon.
 
-    The controller puts on ctx a `tail_beyond` callable (axis -> (coeffs, constant)) computed
-    from its footstep plan; see `ismpc_core.footsteps.anticipative_tail_terms`.
+    The controller gives ctx.tail_beyond (axis -> (coeffs, constant)) computed from its
+    footstep plan; see `ismpc_core.footsteps.anticipative_tail_terms`.
     """
 
     name = 'anticipative'
 
-    def beyond(self, ctx, axis: int):
+    def beyond(self, ctx: QpContext, axis: int):
         return ctx.tail_beyond(axis)
 
 
@@ -181,13 +181,13 @@ class StabilityConstraint(Constraint):
         w = self.omega
         return [cx + vx / w - zx, cy + vy / w - zy]
 
-    def weights_at(self, ctx) -> np.ndarray:
+    def weights_at(self, ctx: QpContext) -> np.ndarray:
         """Horizon weights w of this tick: ctx.stability_weights when the controller switches
         tails between ticks (a change of values only), else the tail's."""
-        weights = getattr(ctx, 'stability_weights', None)
+        weights = ctx.stability_weights
         return self.weights if weights is None else weights
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         rhs = self._rhs_list(ctx.state)
         weights = self.weights_at(ctx)
         beyond = [self.tail.beyond(ctx, axis) for axis in range(2)]
@@ -214,7 +214,7 @@ class StabilityConstraint(Constraint):
             last = self._last_values = (sources, np.concatenate(vals))
         return last[1].copy(), bound, bound.copy()
 
-    def residual(self, ctx, x: np.ndarray, layout: VariableLayout) -> float:
+    def residual(self, ctx: QpContext, x: np.ndarray, layout: VariableLayout) -> float:
         """Worst-axis |lhs - rhs| of (14') for the solution x [m]."""
         worst = 0.0
         # in Python floats past the dot products: the same IEEE operations, fewer calls

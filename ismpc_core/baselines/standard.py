@@ -28,7 +28,7 @@ from ismpc_core.costs import SquaredNorm
 from ismpc_core.footsteps import SupportSequence
 from ismpc_core.lip import lip_omega
 from ismpc_core.mpc import IsMpcConfig, MpcStep, Regions, check_state
-from ismpc_core.qp import Constraint, QpAssembler, VariableLayout, shifted
+from ismpc_core.qp import Constraint, QpAssembler, QpContext, VariableLayout, shifted
 from ismpc_core.solvers import OsqpSolver
 
 
@@ -83,7 +83,7 @@ class CartTableDynamics(Constraint):
         self._vals = np.array(vals)
         return np.array(rows), np.array(cols), len(self.axes) * per_axis
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         N = self.N
         bound = np.zeros(len(self.axes) * 4 * N)
         for a in range(len(self.axes)):
@@ -137,14 +137,7 @@ class StandardMpc:
         start = time.perf_counter()
         s = check_state(state)
         self.plan.check_covers(t + self.N * self.dt)
-
-        class _Ctx:
-            pass
-
-        ctx = _Ctx()
-        ctx.state = s
-        ctx.regions = self.regions_at(t)
-        sol = self.qp.solve(ctx)
+        sol = self.qp.solve(QpContext(state=s, regions=self.regions_at(t)))
         res = sol.result
         if sol.x is None:
             return MpcStep(None, res.status, res.solve_time, sol.build_time, res.iterations,

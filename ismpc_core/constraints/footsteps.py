@@ -14,16 +14,16 @@ predecessor), so the pattern of the QP is the same in every tick.
 
 import numpy as np
 
-from ismpc_core.qp import Constraint, VariableLayout
+from ismpc_core.qp import Constraint, QpContext, VariableLayout
 
 
 class FootstepKinematics(Constraint):
     """Relative box on consecutive footsteps, rows 2m (along) and 2m+1 (across) per slot m.
 
-    Reads ctx.kinematics: an object with `yaws` (S,) the yaws of the box frames [rad] (the
-    predecessor's, or midway between the predecessor and the slot: GaitPlanner's
-    `kinematic_frame`), `lower` and `upper` (S, 2) in that frame [m], and `anchor` (2,) the
-    position of slot 0's constant predecessor [m].
+    Reads ctx.kinematics (ismpc_core.qp.FootstepBoxes): `yaws` (S,) the yaws of the box
+    frames [rad] (the predecessor's, or midway between the predecessor and the slot:
+    GaitPlanner's `kinematic_frame`), `lower` and `upper` (S, 2) in that frame [m], and
+    `anchor` (2,) the position of slot 0's constant predecessor [m].
 
     Args:
         n_slots: S.
@@ -59,7 +59,7 @@ class FootstepKinematics(Constraint):
         self._sign = np.array(sign, dtype=float)
         return np.array(rows), np.array(cols), 2 * self.S
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         kin = ctx.kinematics
         yaws = np.asarray(kin.yaws, dtype=float)
         # the yaws change at touchdowns only: the values (read-only) are kept while the same
@@ -82,7 +82,7 @@ class FootstepKinematics(Constraint):
         upper[1] += across
         return vals, lower, upper
 
-    def violation(self, ctx, footsteps: np.ndarray) -> float:
+    def violation(self, ctx: QpContext, footsteps: np.ndarray) -> float:
         """Largest violation of the boxes by footstep values (S, 2) [m]."""
         kin = ctx.kinematics
         worst = 0.0

@@ -11,13 +11,13 @@ equalities
 
     v_axis - g' Xdot_z,axis = a' s_k,axis                                      (two rows)
 
-and the diagonal cost w ||v - v_ref||^2 (ismpc_core.costs.TargetCost): the same optimum, a
+and the diagonal cost w ||v - v_ref||^2 (ismpc_core.costs.VelocityTargetCost): the same optimum, a
 diagonal P and two dense rows in A, which a fill-reducing ordering handles at O(N).
 """
 
 import numpy as np
 
-from ismpc_core.qp import Constraint, VariableLayout
+from ismpc_core.qp import Constraint, QpContext, VariableLayout
 
 
 class VelocityAverage(Constraint):
@@ -49,11 +49,11 @@ class VelocityAverage(Constraint):
             cols += [v[axis:axis + 1], layout.index(b)[:self.nu]]
         return np.concatenate(rows), np.concatenate(cols), 2
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         one_axis = np.concatenate([[1.0], -self.g])
         lower, upper = self.bounds(ctx)
         return np.concatenate([one_axis, one_axis]), lower.copy(), upper.copy()
 
-    def bounds(self, ctx):
+    def bounds(self, ctx: QpContext):
         bound = np.asarray(ctx.velocity_state_term, dtype=float)
         return bound, bound

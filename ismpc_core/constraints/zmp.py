@@ -9,7 +9,7 @@ so the QP grows linearly with the horizon.
 import numpy as np
 
 from ismpc_core.errors import PlanError
-from ismpc_core.qp import Constraint, VariableLayout, shifted
+from ismpc_core.qp import Constraint, QpContext, VariableLayout, shifted
 
 
 class ZmpIntegration(Constraint):
@@ -43,14 +43,14 @@ class ZmpIntegration(Constraint):
             cols += [z, u, z[:-1]]
         return np.concatenate(rows), np.concatenate(cols), 2 * N
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         N = self.N
         one_axis = np.concatenate([np.ones(N), np.full(N, -self.dt), -np.ones(N - 1)])
         vals = np.concatenate([one_axis, one_axis])
         lower, upper = self.bounds(ctx)
         return vals, lower, upper.copy()
 
-    def bounds(self, ctx):
+    def bounds(self, ctx: QpContext):
         bound = np.zeros(2 * self.N)
         bound[0] = ctx.state[2, 0]
         bound[self.N] = ctx.state[2, 1]
@@ -99,10 +99,10 @@ class ZmpRegion(Constraint):
     rows per sample are  -h <= R_j' (z_j - c_j) <= h, i.e. for the box axis e = (cos, sin) and
     e = (-sin, cos):  e'z_j - sum_m W_jm e'f_m in [e'c0_j - h_e, e'c0_j + h_e].
 
-    Reads ctx.regions: an object with `centres` (N, 2), `yaws` (N,), `weights` (N, S) or None,
-    `half_sizes` (N, 2) (box half sides along its own x and y) [m], and optionally
+    Reads ctx.regions (ismpc_core.qp.ZmpRegions): `centres` (N, 2), `yaws` (N,), `weights`
+    (N, S) or None, `half_sizes` (N, 2) (box half sides along its own x and y) [m], and
     `box_values`/`box_mid`, the `box_rows` of those samples computed beforehand (a caller
-    that evaluates them once for a run of ticks, see GaitPlanner).
+    that evaluates them once for a run of ticks, see GaitPlanner), or None.
 
     Sparsity: row j couples z_j with every slot m that can carry sample j's region. Slot m
     lands at the earliest at sample 1 + m P (P = `slot_period`, the samples per step: slot 0 is
@@ -169,14 +169,14 @@ class ZmpRegion(Constraint):
             cols[:, :, 2 + S:] = fy[None, None, :]
         return rows[self._keep], cols.reshape(-1)[self._keep], 2 * N
 
-    def values(self, ctx):
+    def values(self, ctx: QpContext):
         """Non-zeros in the order of structure(), and the bounds.
 
         Raises:
             PlanError: a region weight outside the band of the pattern (see the class).
         """
         reg = ctx.regions
-        full = getattr(reg, 'box_values', None)
+        full = reg.box_values
         if full is not None:
             if self.S and not self._full_band and np.count_nonzero(reg.weights[self._outside]):
                 raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
@@ -221,7 +221,7 @@ class ZmpRegion(Constraint):
     def row_shift(self, n_rows):
         return shifted(n_rows, per_sample=2)
 
-    def violation(self, ctx, x: np.ndarray, layout: VariableLayout) -> float:
+    def violation(self, ctx: QpContext, x: np.ndarray, layout: VariableLayout) -> float:
         """Largest distance outside the boxes over the horizon for solution x [m]."""
         vals, lo, up = self.values(ctx)
         r, cidx, m = self.structure(layout)
