@@ -101,7 +101,7 @@ def walk(wz, yaw, ticks, overrides):
     landed steps [(side, along, across)] in the previous foot's frame [m]."""
     landed = {}
     for k, planner in _walking(wz, overrides, yaw):
-        for s in planner._committed:
+        for s in planner.gait.committed:
             landed[s.touchdown] = (np.array(s.position, dtype=float), s.yaw, s.side)
         if k >= ticks - 1:
             break
@@ -113,10 +113,10 @@ def walk(wz, yaw, ticks, overrides):
 
 def candidates(planner):
     """(side, along) of the planner's candidate chain, each in the previous one's frame [m]."""
-    last = planner._committed[-1]
+    last = planner.gait.committed[-1]
     previous, previous_yaw = np.array(last.position, dtype=float), last.yaw
     result = []
-    for _, side, _, yaw, cand in planner._last_chain or ():
+    for _, side, _, yaw, cand in planner.gait.last_chain or ():
         result.append((side.name[0], _in_frame(previous, previous_yaw, cand)[0]))
         previous, previous_yaw = cand, yaw
     return result
@@ -262,7 +262,7 @@ def plan_drift(wz, lateral, start, steps):
         if len(spans) >= steps + 2:   # the first span starts mid-way, the last is unfinished
             break
         if k >= start and planner._plan is not None:
-            last = planner._committed[-1]
+            last = planner.gait.committed[-1]
             planned = [s for s in planner._plan.supports if not s.committed]
             if planned:
                 along = _in_frame(last.position, last.yaw, planned[0].position)[0]

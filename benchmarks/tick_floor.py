@@ -163,7 +163,7 @@ def _loop(scheme, N, ticks, warmup, solver=None, on_solver=None, warm=None):
             out = owner.step(PlannerObservation(c, v, bench.planner_reference(k)), k * 0.01)
             c, v = out.com_position[:2], out.com_velocity[:2]
             count = out.iterations
-            for s in owner._committed:
+            for s in owner.gait.committed:
                 landed[s.touchdown] = np.array(s.position, dtype=float)
         else:
             step = owner.step(state, k * 0.01)

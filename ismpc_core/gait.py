@@ -26,6 +26,10 @@ left foot) and v the reference in the heading frame,
 
 i.e. the midline point advances by v T_step per step (rotated by the mean heading of the step)
 and each foot sits half the nominal width to its side. f_j is f_(j-1) plus a known offset.
+
+`GaitSchedule` keeps the gait planner's schedule: the committed supports and the feet, the
+supports to come from the reference, their slots in the QP, and the footsteps and phase the
+planner reports.
 """
 
 from dataclasses import dataclass
@@ -35,7 +39,7 @@ import math
 import numpy as np
 
 from ismpc_core.footsteps import wrap_angle
-from ismpc_core.types import Side
+from ismpc_core.types import Phase, PlannedFootstep, Side, VelocityReference
 
 
 class SupportKind(enum.IntEnum):
@@ -219,7 +223,7 @@ def kinematic_yaw(frame: str, previous_yaw: float, yaw: float) -> float:
     Args:
         frame: 'previous' (the previous foot's yaw, theta_(j-1)) or 'midline' (midway
             between the two feet, theta_(j-1) + wrap(theta_j - theta_(j-1)) / 2); see
-            GaitPlanner._kinematic_yaw for why it matters.
+            GaitSchedule.kinematic_yaw for why it matters.
         previous_yaw: theta_(j-1) [rad].
         yaw: theta_j, the landing foot's [rad].
     """
@@ -291,6 +295,366 @@ class RegionBlend:
         blend = b2 * at_prev + a2 * at_idx
         yaws = at_prev[:, S + 4] + a * at_idx[:, S + 5]
         return Regions(blend[:, :2], blend[:, 2:2 + S], yaws, blend[:, 2 + S:4 + S])
+
+
+def walking_requested(ref: VelocityReference, deadband: float) -> bool:
+    """A reference above the dead band in any component means walk [m/s, rad/s]."""
+    return max(abs(ref.vx), abs(ref.vy), abs(ref.wz)) > deadband
+
+
+class GaitSchedule:
+    """The planner's gait: the committed supports, the feet, and the supports to come.
+
+    Time is in samples k of delta since `reset` (`t0`). The committed supports (landed or
+    frozen: their positions are final) end the past; every tick `schedule` continues them
+    from the velocity reference (timing, sides, yaws and candidate positions, `chain`) and
+    `assign` gives the footsteps inside the horizon their QP slots. `commit` freezes what is
+    about to land. Starting and stopping are STANDs (module docstring).
+
+    Args:
+        config: the planner's parameters (ismpc_core.planner.GaitPlannerConfig: the timing,
+            the step bounds, `kinematic_frame`, `velocity_deadband`, `freeze_time`,
+            `start_delay`).
+        tail_samples: samples past the horizon the schedule must reach (the anticipative
+            tail's), 0 for the others.
+    """
+
+    def __init__(self, config, tail_samples: int = 0):
+        self.config = config
+        self.dt = dt = config.sampling_period
+        self.N = config.horizon_steps
+        self.S = config.footstep_slots
+        self.n_step = config.step_samples
+        self.n_ds = config.double_support_samples
+        self.n_freeze = max(1, int(round(config.freeze_time / dt)))
+        self.n_start = max(1, int(round(config.start_delay / dt)))
+        self.n_tail = int(tail_samples)
+        self._midline = config.kinematic_frame == 'midline'
+        # the kinematic box of a landing foot per (kind, side), see box; read-only
+        self._boxes = {}
+        for kind in SupportKind:
+            for side in Side:
+                lo, hi = self.box(Support(kind, side, 0, 0.0, np.zeros(2)))
+                lo.flags.writeable = hi.flags.writeable = False
+                self._boxes[kind, side] = (lo, hi)
+        self._origin2 = np.zeros(2)
+        self._origin2.flags.writeable = False
+        self._chains = {}
+        self.reset(0.0, np.zeros(2), np.zeros(2), 0.0)
+
+    def reset(self, time: float, left, right, yaw: float) -> None:
+        """Standing at `time` [s] (sample 0) on the soles `left` and `right` (x, y) [m]."""
+        self.t0 = float(time)
+        self.feet = {Side.LEFT: (left, float(yaw)), Side.RIGHT: (right, float(yaw))}
+        stand = Support(SupportKind.STAND, Side.RIGHT, -self.n_step, float(yaw), right.copy(),
+                        committed=True, other_position=left.copy(), other_yaw=float(yaw))
+        self.committed = [stand]
+        self.last_chain = None   # the chain of the last schedule()
+
+    def walking(self, ref: VelocityReference) -> bool:
+        """The reference asks for walking (`velocity_deadband`)."""
+        return walking_requested(ref, self.config.velocity_deadband)
+
+    def stand_centre(self) -> np.ndarray:
+        """Midpoint of the two feet [m]."""
+        return 0.5 * (self.feet[Side.LEFT][0] + self.feet[Side.RIGHT][0])
+
+    def heading(self) -> float:
+        """Mean yaw of the two feet [rad]."""
+        yl, yr = self.feet[Side.LEFT][1], self.feet[Side.RIGHT][1]
+        return yl + wrap_float(yr - yl) / 2.0
+
+    def commit(self, k: int, planned) -> list[list[Support]]:
+        """Freeze planned supports within n_freeze of touchdown; remember landed feet.
+
+        A step is due every n_step samples after the last committed STEP, and the next one is
+        frozen n_freeze before its touchdown, as long as the QP solves. When it has not solved
+        since (the fallback plays the last plan out, and that plan ends), no foot lifts any
+        more: both stay down, so a STAND of the two feet where they are is committed at the
+        tick the next step was due, and the schedule goes on from it (without it, the chain
+        would start from the old step with touchdowns in the past).
+
+        Args:
+            k: the tick [samples].
+            planned: the future supports of the last solved plan (None: none yet).
+
+        Returns:
+            Per support committed now, the supports ending with it (up to three: the steps
+            of ismpc_core.feedback.VelocityIntegral).
+        """
+        if planned is None:
+            return []
+        committed = self.committed
+        count = len(committed)
+        for s in planned:
+            if s.committed or s.touchdown - k > self.n_freeze:
+                continue
+            if s.touchdown <= committed[-1].touchdown:
+                continue
+            s.committed = True
+            s.slot = -1
+            s.foot_c0, s.foot_slot = None, -1
+            committed.append(s)
+            self.feet[s.side] = (np.array(s.position, dtype=float), float(s.yaw))
+            if s.kind is SupportKind.STAND:
+                break
+        landed = [committed[max(0, i - 2):i + 1] for i in range(count, len(committed))]
+        last = committed[-1]
+        if last.kind is SupportKind.STEP and last.touchdown + self.n_step <= k:
+            side = last.side.other()
+            position, yaw = self.feet[side]
+            other_position, other_yaw = self.feet[last.side]
+            committed.append(Support(
+                SupportKind.STAND, side, k, yaw, position.copy(), committed=True,
+                other_position=other_position.copy(), other_yaw=other_yaw))
+        del committed[:-4]
+        return landed
+
+    def schedule(self, k: int, ref: VelocityReference, planned, stop_delay: int,
+                 step_towards: float | None = None):
+        """Future supports from the committed ones, with slots and candidates.
+
+        Args:
+            k: the tick [samples].
+            ref: the velocity reference.
+            planned: the future supports of the last solved plan, whose positions the new
+                ones start from (None: none).
+            stop_delay: with a zero reference, the number of steps before the closing one.
+            step_towards: when standing, take a step anyway (a recovery step) with the foot on
+                this side of the heading (lateral offset sign) even with a zero reference.
+
+        Returns:
+            (supports for the regions, future supports, candidate positions of the future).
+        """
+        walk = self.walking(ref)
+        last = self.committed[-1]
+        if last.kind is SupportKind.STAND:
+            if not ((walk or step_towards is not None) and last.touchdown <= k):
+                self.last_chain = None
+                return list(self.committed), [], []
+            # start: the support foot is chosen so that the first swing goes the way of the
+            # lateral / turning reference (left foot first unless going right); a recovery
+            # step swings the foot on the side the CoM is pushed to
+            if step_towards is not None:
+                first_swing = Side.LEFT if step_towards >= 0.0 else Side.RIGHT
+            else:
+                first_swing = Side.RIGHT if (ref.vy < 0.0 or (ref.vy == 0.0 and ref.wz < 0.0)) \
+                    else Side.LEFT
+            support_side = first_swing.other()
+            pos, yaw = self.feet[support_side]
+            start = Support(SupportKind.STEP, support_side, k + self.n_start, yaw, pos.copy(),
+                            committed=True)
+            self.committed.append(start)
+            last = start
+        end = k + self.N + self.n_tail
+        count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
+        chain = self.last_chain = self.chain(last, count, ref, walk, stop_delay)
+        future, candidates = [], []
+        old = {s.touchdown: s for s in (planned or [])}
+        for kind, side, touchdown, yaw, cand in chain:
+            previous = old.get(touchdown)
+            position = previous.position if (previous is not None and previous.side is side) \
+                else cand
+            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float)))
+            candidates.append(cand)
+        return list(self.committed[-3:]) + future, future, candidates
+
+    def chain(self, last: Support, count: int, ref: VelocityReference, walk: bool,
+              stop_delay: int) -> list:
+        """(kind, side, touchdown, yaw, candidate) of the next `count` supports after `last`.
+
+        A function of its arguments alone (`last`'s side, yaw, position and touchdown), so
+        it is kept per argument set: with a steady reference it is the same for every tick
+        of a step. The candidates are read-only.
+        """
+        key = (last.touchdown, last.side, last.yaw, float(last.position[0]),
+               float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay)
+        found = self._chains.get(key)
+        if found is not None:
+            return found
+        c = self.config
+        yaws = plan_yaws(last.yaw, count, ref.wz, c.step_duration, c.max_rotation)
+        velocity = np.array([ref.vx, ref.vy]) if walk else np.zeros(2)
+        # sideways, the inner foot steps |vy| T_step less than the nominal width: the gait
+        # widens so that it stays above the lateral minimum (else the candidates clip and
+        # the achieved lateral speed falls short of the reference)
+        width = min(max(c.foot_separation, c.lateral_distance_min + abs(velocity[1]) *
+                        c.step_duration), c.lateral_distance_max)
+        chain = []
+        previous_pos, previous_side, previous_yaw = \
+            np.asarray(last.position, dtype=float), last.side, last.yaw
+        # candidate_offset's parts, each computed once for the chain
+        advance = velocity * c.step_duration
+        offsets = {s: midline_offset(s, width) for s in (Side.LEFT, Side.RIGHT)}
+        R = rotation(previous_yaw)
+        for j in range(count):
+            side = previous_side.other()
+            touchdown = last.touchdown + (j + 1) * self.n_step
+            closing = (not walk) and j == stop_delay
+            kind = SupportKind.STAND if closing else SupportKind.STEP
+            yaw = previous_yaw if closing else float(yaws[j])
+            R_now = rotation(yaw)
+            offset = candidate_offset_from(R, offsets[previous_side], previous_yaw, R_now,
+                                           offsets[side], yaw, advance)
+            # candidates are kept kinematically feasible: the offset is clipped to the box,
+            # in the frame the QP's kinematic rows use (kinematic_yaw)
+            lo, hi = self._boxes[kind, side]
+            Rk = rotation(self.kinematic_yaw(previous_yaw, yaw)) if self._midline else R
+            cand = previous_pos + Rk @ np.clip(Rk.T @ offset, lo, hi)
+            cand.flags.writeable = False
+            chain.append((kind, side, touchdown, yaw, cand))
+            previous_pos, previous_side, previous_yaw, R = cand, side, yaw, R_now
+            if closing:
+                break
+        if len(self._chains) >= 64:
+            self._chains.clear()
+        self._chains[key] = chain
+        return chain
+
+    def assign(self, k: int, future, candidates):
+        """Slots for the footsteps inside the horizon; the rest relative to the last slot.
+
+        Returns:
+            ((yaws (S,), lower (S, 2), upper (S, 2), anchor (2,)) of the slots' kinematic
+            boxes (ismpc_core.qp.FootstepBoxes, in world positions), the candidate per slot
+            (S, 2), the number of slots used).
+        """
+        S = self.S
+        last_slot, last_cand = -1, None
+        yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+        anchor = np.asarray(self.committed[-1].position, dtype=float)
+        targets = np.zeros((S, 2))
+        previous = self.committed[-1]
+        horizon_end = k + self.N
+        for s, cand in zip(future, candidates):
+            if s.touchdown <= horizon_end and last_slot + 1 < S:
+                last_slot += 1
+                s.slot = last_slot
+                s.foot_c0, s.foot_slot = self._origin2, last_slot
+                last_cand = cand
+                targets[last_slot] = cand
+                yaws[last_slot] = self.kinematic_yaw(previous.yaw, s.yaw)
+                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side]
+            elif last_slot >= 0:
+                s.slot = -1
+                s.foot_c0, s.foot_slot = cand - last_cand, last_slot
+            else:
+                s.slot = -1
+                s.foot_c0, s.foot_slot = cand, -1
+            previous = s
+        # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
+        for m in range(last_slot + 1, S):
+            targets[m] = targets[m - 1] if m > 0 else anchor
+        return (yaws, lower, upper, anchor), targets, last_slot + 1
+
+    def kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
+        """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].
+
+        'previous': the previous foot's yaw theta_(j-1), the paper's "bounding box whose
+        location depends on the previous footstep". 'midline': theta_(j-1) + wrap(theta_j -
+        theta_(j-1)) / 2, the frame midway between the two feet.
+
+        Why the frame matters: cost (15) prefers the narrowest gait, so the lateral bound of
+        every step is active (multiplier lambda, ~144 on the LIP), while a footstep is free
+        along its own yaw theta_j within its ZMP box's slack (walking straight the exact QP's
+        cost is flat there). Moving footstep j forward by d along theta_j changes its lateral
+        distance in the frame F_j of its own bound by sin(theta_j - F_j) d, and that of the
+        next footstep, in F_(j+1), by sin(F_(j+1) - theta_j) d. The two bounds lie on
+        opposite sides (for a left foot j: its lateral >= min, and the next, right foot's <=
+        -min), so the first change relaxes its bound and the second tightens the other: the
+        cost's gradient along the step is -lambda_j sin(theta_j - F_j) + lambda_(j+1)
+        sin(F_(j+1) - theta_j). With F_j = theta_(j-1) (previous) the second term vanishes and
+        the first is lambda sin(dtheta), dtheta = wz T_step: it tilts the flat direction, and the
+        optimum goes to one end of it, alternating with the side. Any turn thus staggers the
+        steps by about the slack (on the LIP at 0.002 rad/s 20.2 / 27.8 mm for 24; the left
+        steps of a left turn long: benchmarks/footstep_stagger.py). With the midline frame
+        both sines are sin(dtheta / 2), and the terms cancel for equal multipliers (a steady
+        gait).
+        """
+        if not self._midline:
+            return previous_yaw
+        return kinematic_yaw('midline', previous_yaw, yaw)
+
+    def box(self, s: Support):
+        """(lower, upper) of a landing foot relative to the previous foot, in the frame of
+        kinematic_yaw (the previous foot's, or the midline) [m]."""
+        c = self.config
+        if s.kind is SupportKind.STAND:
+            along = (-c.stop_tolerance, c.stop_tolerance)
+        else:
+            along = (-c.step_length_backward, c.step_length_forward)
+        if s.side is Side.LEFT:
+            across = (c.lateral_distance_min, c.lateral_distance_max)
+        else:
+            across = (-c.lateral_distance_max, -c.lateral_distance_min)
+        return np.array([along[0], across[0]]), np.array([along[1], across[1]])
+
+    # ------------------------------------------------------------ the output
+
+    def time(self, n: int) -> float:
+        """The time of sample n [s]."""
+        return self.t0 + n * self.dt
+
+    def phase(self, k: int) -> Phase:
+        """The support phase at tick k."""
+        landed = [s for s in self.committed if s.touchdown <= k]
+        cur = landed[-1] if landed else self.committed[0]
+        if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
+            return Phase.DOUBLE_STANCE
+        return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE
+
+    def _liftoff(self, s: Support, nxt: Support | None) -> float:
+        if s.kind is SupportKind.STAND or nxt is None or nxt.kind is SupportKind.STAND:
+            return math.inf
+        return self.t0 + (nxt.touchdown + self.n_ds) * self.dt
+
+    def footsteps(self, k: int, future) -> list[PlannedFootstep]:
+        """Current contact(s) first (the one lifting first), then the planned steps."""
+        t = self.time
+        chain = list(self.committed) + [s for s in future if not s.committed]
+        landed = [i for i, s in enumerate(chain) if s.touchdown <= k]
+        i = landed[-1] if landed else 0
+        cur = chain[i]
+        nxt = chain[i + 1] if i + 1 < len(chain) else None
+        steps = []
+
+        def foot(side, touchdown, liftoff):
+            pos, yaw = self.feet[side]
+            return PlannedFootstep(side, np.array(pos, dtype=float), float(yaw), touchdown,
+                                   liftoff)
+
+        before = t(chain[i - 1].touchdown) if i > 0 else t(cur.touchdown)
+        if cur.kind is SupportKind.STAND:
+            # both feet down; when walking resumes, nxt is the support foot and the other
+            # one lifts first, at the end of nxt's double support
+            if nxt is None:
+                steps += [foot(cur.side.other(), before, math.inf),
+                          foot(cur.side, t(cur.touchdown), math.inf)]
+            else:
+                lifting = nxt.side.other()
+                touch = {cur.side: t(cur.touchdown), cur.side.other(): before}
+                steps += [foot(lifting, touch[lifting], t(nxt.touchdown + self.n_ds)),
+                          foot(nxt.side, touch[nxt.side],
+                               self._liftoff(nxt, chain[i + 2] if i + 2 < len(chain) else None))]
+                i += 1  # nxt is already listed as a contact
+        else:
+            if k < cur.touchdown + self.n_ds and i > 0:
+                prev = chain[i - 1]
+                lift = t(cur.touchdown + self.n_ds)
+                if prev.kind is SupportKind.STEP:
+                    steps.append(PlannedFootstep(prev.side, np.array(prev.position, float),
+                                                 float(prev.yaw), t(prev.touchdown), lift))
+                else:
+                    steps.append(foot(cur.side.other(), t(prev.touchdown), lift))
+            steps.append(PlannedFootstep(cur.side, np.array(cur.position, dtype=float),
+                                         float(cur.yaw), t(cur.touchdown),
+                                         self._liftoff(cur, nxt)))
+        for j in range(i + 1, min(len(chain), i + 2 + self.S)):
+            s = chain[j]
+            after = chain[j + 1] if j + 1 < len(chain) else None
+            steps.append(PlannedFootstep(s.side, np.array(s.position, dtype=float),
+                                         float(s.yaw), t(s.touchdown), self._liftoff(s, after)))
+        return steps
 
 
 def _stand_yaw(support: Support) -> float:

@@ -100,14 +100,10 @@ from ismpc_core.costs import (
 from ismpc_core.errors import ConfigError
 from ismpc_core.footsteps import wrap_angle
 from ismpc_core.gait import (
+    GaitSchedule,
     RegionBlend,
     Regions,
-    Support,
     SupportKind,
-    candidate_offset_from,
-    kinematic_yaw,
-    midline_offset,
-    plan_yaws,
     rotation,
     support_table,
     wrap_float,
@@ -129,7 +125,6 @@ from ismpc_core.types import (
     PlannerObservation,
     PlannerOutput,
     PlannerStatus,
-    Side,
     VelocityReference,
 )
 
@@ -198,7 +193,7 @@ class GaitPlannerConfig:
     kinematic_frame: str = _param('previous', "frame of a landing foot's kinematic box: "
                                   "previous (the previous foot's yaw) or midline (midway "
                                   "between the two feet's yaws: no staggered steps when "
-                                  'turning, see _kinematic_yaw)')
+                                  'turning, see GaitSchedule.kinematic_yaw)')
     zmp_centre_weight: float = _param(0.0, 'weight of the ZMP-to-region-centre term (0 = '
                                       "the paper's cost)", 0.0, 1e9)
     recovery_centre_weight: float = _param(1e2, 'ZMP-to-centre weight in recovery plans',
@@ -479,7 +474,6 @@ class GaitPlanner:
 
     def __init__(self, config: GaitPlannerConfig | None = None, solver=None):
         self.config = config = config or GaitPlannerConfig()
-        self._midline = config.kinematic_frame == 'midline'
         self.dt = dt = config.sampling_period
         self.model = LipModel(config.com_height, config.gravity)
         self.omega = self.model.omega
@@ -487,11 +481,10 @@ class GaitPlanner:
         self.S = S = config.footstep_slots
         self.n_step = config.step_samples
         self.n_ds = config.double_support_samples
-        self.n_freeze = max(1, int(round(config.freeze_time / dt)))
-        self.n_start = max(1, int(round(config.start_delay / dt)))
         self.lam = lambda_of(self.omega, dt)
         self.n_tail = int(math.ceil(math.log(1e-6) / math.log(self.lam))) \
             if config.tail == 'anticipative' else 0
+        self.gait = GaitSchedule(config, self.n_tail)
         self.layout = VariableLayout([('ux', N), ('zx', N), ('uy', N), ('zy', N),
                                       ('fx', S), ('fy', S), ('v', 2)])
         self.stability = StabilityConstraint(self.omega, dt, N, AnticipativeTail(),
@@ -552,21 +545,11 @@ class GaitPlanner:
         self._wide_step_half = np.maximum(wide, self._step_half)
         self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
                                           config.lateral_distance_min / 2.0])
-        # the kinematic box of a landing foot per (kind, side), see _box; read-only
-        self._boxes = {}
-        for kind in SupportKind:
-            for side in Side:
-                lo, hi = self._box(Support(kind, side, 0, 0.0, np.zeros(2)))
-                lo.flags.writeable = hi.flags.writeable = False
-                self._boxes[kind, side] = (lo, hi)
-        self._origin2 = np.zeros(2)
-        self._origin2.flags.writeable = False
         self._no_tail = (np.zeros(S), np.zeros(2))  # s_beyond = 0: (coefficients, constant)
         for a in self._no_tail:
             a.flags.writeable = False
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
-        self._last_chain = None   # the chain of the last _schedule
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
         # K of the 'state' feedback per row (CoM position, CoM velocity), see _state
         self._state_gains = np.array([[config.state_feedback_position],
@@ -576,7 +559,6 @@ class GaitPlanner:
         self._feedback_bands = np.array([[config.feedback_deadband_position],
                                          [config.feedback_deadband_velocity]])
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
-        self._chains = {}
         # an observation may be at most one horizon old: 2 N ticks cover that with room for
         # ticks closer than delta (a timer catching up)
         self.max_observation_age = N * dt  # [s]
@@ -608,16 +590,12 @@ class GaitPlanner:
         if not (np.all(np.isfinite(com)) and math.isfinite(yaw)):
             from ismpc_core.errors import StateError
             raise StateError(f'reset: non-finite CoM {com.tolist()} or yaw {yaw}')
-        self._t0 = float(time)
         if feet is None:
             offset = rotation(yaw) @ np.array([0.0, self.config.foot_separation / 2.0])
             left, right = com + offset, com - offset
         else:
             left, right = (np.asarray(f, dtype=float).reshape(2) for f in feet)
-        self._feet = {Side.LEFT: (left, float(yaw)), Side.RIGHT: (right, float(yaw))}
-        stand = Support(SupportKind.STAND, Side.RIGHT, -self.n_step, float(yaw), right.copy(),
-                        committed=True, other_position=left.copy(), other_yaw=float(yaw))
-        self._committed = [stand]
+        self.gait.reset(time, left, right, yaw)
         self._zmp = com.copy()
         self._plan: _Plan | None = None
         self._reference = VelocityReference()
@@ -641,15 +619,15 @@ class GaitPlanner:
     @property
     def heading(self) -> float:
         """Heading of the robot: the mean yaw of the two feet [rad]."""
-        return self._heading()
+        return self.gait.heading()
 
     @property
     def standing(self) -> bool:
         """True when the last support is a stand (at rest or coming to rest)."""
-        return self._committed[-1].kind is SupportKind.STAND
+        return self.gait.committed[-1].kind is SupportKind.STAND
 
     def _k(self, time: float) -> int:
-        return int(round((time - self._t0) / self.dt))
+        return int(round((time - self.gait.t0) / self.dt))
 
     # -------------------------------------------------------------- references
 
@@ -677,49 +655,7 @@ class GaitPlanner:
         self._reference = result
         return result, notes
 
-    def _walking_requested(self, ref: VelocityReference) -> bool:
-        d = self.config.velocity_deadband
-        return max(abs(ref.vx), abs(ref.vy), abs(ref.wz)) > d
-
     # ------------------------------------------------------------ the schedule
-
-    def _commit(self, k: int, ref: VelocityReference | None = None) -> None:
-        """Freeze planned supports within n_freeze of touchdown; remember landed feet.
-
-        A step is due every n_step samples after the last committed STEP, and the next one is
-        frozen n_freeze before its touchdown, as long as the QP solves. When it has not solved
-        since (the fallback plays the last plan out, and that plan ends), no foot lifts any
-        more: both stay down, so a STAND of the two feet where they are is committed at the
-        tick the next step was due, and the schedule goes on from it (without it, the chain
-        would start from the old step with touchdowns in the past).
-        """
-        if self._plan is None:
-            return
-        count = len(self._committed)
-        for s in self._plan.supports:
-            if s.committed or s.touchdown - k > self.n_freeze:
-                continue
-            if s.touchdown <= self._committed[-1].touchdown:
-                continue
-            s.committed = True
-            s.slot = -1
-            s.foot_c0, s.foot_slot = None, -1
-            self._committed.append(s)
-            self._feet[s.side] = (np.array(s.position, dtype=float), float(s.yaw))
-            if s.kind is SupportKind.STAND:
-                break
-        if ref is not None:
-            for i in range(count, len(self._committed)):
-                self._integrate_velocity(self._committed[:i + 1], ref)
-        last = self._committed[-1]
-        if last.kind is SupportKind.STEP and last.touchdown + self.n_step <= k:
-            side = last.side.other()
-            position, yaw = self._feet[side]
-            other_position, other_yaw = self._feet[last.side]
-            self._committed.append(Support(
-                SupportKind.STAND, side, k, yaw, position.copy(), committed=True,
-                other_position=other_position.copy(), other_yaw=other_yaw))
-        del self._committed[:-4]
 
     def _integrate_velocity(self, chain, ref: VelocityReference) -> None:
         """Integral action on the step velocity (velocity_integral_gain; 0 = off).
@@ -732,7 +668,7 @@ class GaitPlanner:
         bounded by half the reference plus 1 cm/s, and cleared when stopping.
         """
         gain = self.config.velocity_integral_gain
-        if gain <= 0.0 or len(chain) < 3 or not self._walking_requested(ref):
+        if gain <= 0.0 or len(chain) < 3 or not self.gait.walking(ref):
             return
         a, _, c = chain[-3:]
         if any(s.kind is not SupportKind.STEP for s in chain[-3:]):
@@ -790,190 +726,6 @@ class GaitPlanner:
                        c.max_yaw_rate))
         return VelocityReference(ref.vx, ref.vy, wz)
 
-    def _stand_centre(self) -> np.ndarray:
-        return 0.5 * (self._feet[Side.LEFT][0] + self._feet[Side.RIGHT][0])
-
-    def _heading(self) -> float:
-        yl, yr = self._feet[Side.LEFT][1], self._feet[Side.RIGHT][1]
-        return yl + wrap_float(yr - yl) / 2.0
-
-    def _schedule(self, k: int, ref: VelocityReference, stop_delay: int,
-                  step_towards: float | None = None):
-        """Future supports from the committed ones, with slots and candidates.
-
-        Args:
-            k: the tick [samples].
-            ref: the velocity reference.
-            stop_delay: with a zero reference, the number of steps before the closing one.
-            step_towards: when standing, take a step anyway (a recovery step) with the foot on
-                this side of the heading (lateral offset sign) even with a zero reference.
-
-        Returns:
-            (supports for the regions, future supports, candidate positions of the future).
-        """
-        walk = self._walking_requested(ref)
-        last = self._committed[-1]
-        if last.kind is SupportKind.STAND:
-            if not ((walk or step_towards is not None) and last.touchdown <= k):
-                self._last_chain = None
-                return list(self._committed), [], []
-            # start: the support foot is chosen so that the first swing goes the way of the
-            # lateral / turning reference (left foot first unless going right); a recovery
-            # step swings the foot on the side the CoM is pushed to
-            if step_towards is not None:
-                first_swing = Side.LEFT if step_towards >= 0.0 else Side.RIGHT
-            else:
-                first_swing = Side.RIGHT if (ref.vy < 0.0 or (ref.vy == 0.0 and ref.wz < 0.0)) \
-                    else Side.LEFT
-            support_side = first_swing.other()
-            pos, yaw = self._feet[support_side]
-            start = Support(SupportKind.STEP, support_side, k + self.n_start, yaw, pos.copy(),
-                            committed=True)
-            self._committed.append(start)
-            last = start
-        end = k + self.N + self.n_tail
-        count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
-        chain = self._last_chain = self._chain(last, count, ref, walk, stop_delay)
-        future, candidates = [], []
-        old = {s.touchdown: s for s in (self._plan.supports if self._plan else [])}
-        for kind, side, touchdown, yaw, cand in chain:
-            planned = old.get(touchdown)
-            position = planned.position if (planned is not None and planned.side is side) \
-                else cand
-            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float)))
-            candidates.append(cand)
-        return list(self._committed[-3:]) + future, future, candidates
-
-    def _chain(self, last: Support, count: int, ref: VelocityReference, walk: bool,
-               stop_delay: int) -> list:
-        """(kind, side, touchdown, yaw, candidate) of the next `count` supports after `last`.
-
-        A function of its arguments alone (`last`'s side, yaw, position and touchdown), so
-        it is kept per argument set: with a steady reference it is the same for every tick
-        of a step. The candidates are read-only.
-        """
-        key = (last.touchdown, last.side, last.yaw, float(last.position[0]),
-               float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay)
-        found = self._chains.get(key)
-        if found is not None:
-            return found
-        c = self.config
-        yaws = plan_yaws(last.yaw, count, ref.wz, c.step_duration, c.max_rotation)
-        velocity = np.array([ref.vx, ref.vy]) if walk else np.zeros(2)
-        # sideways, the inner foot steps |vy| T_step less than the nominal width: the gait
-        # widens so that it stays above the lateral minimum (else the candidates clip and
-        # the achieved lateral speed falls short of the reference)
-        width = min(max(c.foot_separation, c.lateral_distance_min + abs(velocity[1]) *
-                        c.step_duration), c.lateral_distance_max)
-        chain = []
-        previous_pos, previous_side, previous_yaw = \
-            np.asarray(last.position, dtype=float), last.side, last.yaw
-        # candidate_offset's parts, each computed once for the chain
-        advance = velocity * c.step_duration
-        offsets = {s: midline_offset(s, width) for s in (Side.LEFT, Side.RIGHT)}
-        R = rotation(previous_yaw)
-        for j in range(count):
-            side = previous_side.other()
-            touchdown = last.touchdown + (j + 1) * self.n_step
-            closing = (not walk) and j == stop_delay
-            kind = SupportKind.STAND if closing else SupportKind.STEP
-            yaw = previous_yaw if closing else float(yaws[j])
-            R_now = rotation(yaw)
-            offset = candidate_offset_from(R, offsets[previous_side], previous_yaw, R_now,
-                                           offsets[side], yaw, advance)
-            # candidates are kept kinematically feasible: the offset is clipped to the box,
-            # in the frame the QP's kinematic rows use (_kinematic_yaw)
-            lo, hi = self._boxes[kind, side]
-            Rk = rotation(self._kinematic_yaw(previous_yaw, yaw)) if self._midline else R
-            cand = previous_pos + Rk @ np.clip(Rk.T @ offset, lo, hi)
-            cand.flags.writeable = False
-            chain.append((kind, side, touchdown, yaw, cand))
-            previous_pos, previous_side, previous_yaw, R = cand, side, yaw, R_now
-            if closing:
-                break
-        if len(self._chains) >= 64:
-            self._chains.clear()
-        self._chains[key] = chain
-        return chain
-
-    def _assign(self, k: int, future, candidates):
-        """Slots for the footsteps inside the horizon; the rest relative to the last slot.
-
-        Returns:
-            ((yaws (S,), lower (S, 2), upper (S, 2), anchor (2,)) of the slots' kinematic
-            boxes (ismpc_core.qp.FootstepBoxes, in world positions), the candidate per slot
-            (S, 2), the number of slots used).
-        """
-        S = self.S
-        last_slot, last_cand = -1, None
-        yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
-        anchor = np.asarray(self._committed[-1].position, dtype=float)
-        targets = np.zeros((S, 2))
-        previous = self._committed[-1]
-        horizon_end = k + self.N
-        for s, cand in zip(future, candidates):
-            if s.touchdown <= horizon_end and last_slot + 1 < S:
-                last_slot += 1
-                s.slot = last_slot
-                s.foot_c0, s.foot_slot = self._origin2, last_slot
-                last_cand = cand
-                targets[last_slot] = cand
-                yaws[last_slot] = self._kinematic_yaw(previous.yaw, s.yaw)
-                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side]
-            elif last_slot >= 0:
-                s.slot = -1
-                s.foot_c0, s.foot_slot = cand - last_cand, last_slot
-            else:
-                s.slot = -1
-                s.foot_c0, s.foot_slot = cand, -1
-            previous = s
-        # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
-        for m in range(last_slot + 1, S):
-            targets[m] = targets[m - 1] if m > 0 else anchor
-        return (yaws, lower, upper, anchor), targets, last_slot + 1
-
-    def _kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
-        """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].
-
-        'previous': the previous foot's yaw theta_(j-1), the paper's "bounding box whose
-        location depends on the previous footstep". 'midline': theta_(j-1) + wrap(theta_j -
-        theta_(j-1)) / 2, the frame midway between the two feet.
-
-        Why the frame matters: cost (15) prefers the narrowest gait, so the lateral bound of
-        every step is active (multiplier lambda, ~144 on the LIP), while a footstep is free
-        along its own yaw theta_j within its ZMP box's slack (walking straight the exact QP's
-        cost is flat there). Moving footstep j forward by d along theta_j changes its lateral
-        distance in the frame F_j of its own bound by sin(theta_j - F_j) d, and that of the
-        next footstep, in F_(j+1), by sin(F_(j+1) - theta_j) d. The two bounds lie on
-        opposite sides (for a left foot j: its lateral >= min, and the next, right foot's <=
-        -min), so the first change relaxes its bound and the second tightens the other: the
-        cost's gradient along the step is -lambda_j sin(theta_j - F_j) + lambda_(j+1)
-        sin(F_(j+1) - theta_j). With F_j = theta_(j-1) (previous) the second term vanishes and
-        the first is lambda sin(dtheta), dtheta = wz T_step: it tilts the flat direction, and the
-        optimum goes to one end of it, alternating with the side. Any turn thus staggers the
-        steps by about the slack (on the LIP at 0.002 rad/s 20.2 / 27.8 mm for 24; the left
-        steps of a left turn long: benchmarks/footstep_stagger.py). With the midline frame
-        both sines are sin(dtheta / 2), and the terms cancel for equal multipliers (a steady
-        gait).
-        """
-        if not self._midline:
-            return previous_yaw
-        return kinematic_yaw('midline', previous_yaw, yaw)
-
-    def _box(self, s: Support):
-        """(lower, upper) of a landing foot relative to the previous foot, in the frame of
-        _kinematic_yaw (the previous foot's, or the midline) [m]."""
-        c = self.config
-        if s.kind is SupportKind.STAND:
-            along = (-c.stop_tolerance, c.stop_tolerance)
-        else:
-            along = (-c.step_length_backward, c.step_length_forward)
-        if s.side is Side.LEFT:
-            across = (c.lateral_distance_min, c.lateral_distance_max)
-        else:
-            across = (-c.lateral_distance_max, -c.lateral_distance_min)
-        return np.array([along[0], across[0]]), np.array([along[1], across[1]])
-
     # ------------------------------------------------------------------ a tick
 
     def _context(self, k, state, ref, supports, future, candidates, wide=False):
@@ -985,8 +737,8 @@ class GaitPlanner:
         centres c = c0 + W f beyond the horizon (n_tail terms, until lambda^i < 1e-6): linear
         in f, coefficients and a constant.
         """
-        (yaws, lower, upper, anchor), targets, used = self._assign(k, future, candidates)
-        o = np.array(self._committed[-1].position, dtype=float)
+        (yaws, lower, upper, anchor), targets, used = self.gait.assign(k, future, candidates)
+        o = np.array(self.gait.committed[-1].position, dtype=float)
         regions, horizon = self._regions(k, supports, future, o, wide)
         state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
         N = self.N
@@ -1004,8 +756,8 @@ class GaitPlanner:
         else:
             weights = self._periodic_weights
         constants = np.asarray(constant, dtype=float).tolist()  # read four times a tick
-        heading = self._heading()
-        if self._walking_requested(ref):
+        heading = self.gait.heading()
+        if self.gait.walking(ref):
             key = (heading, ref.vx, ref.vy)
             if self._v_ref[0] != key:   # the heading changes at touchdowns only
                 v_ref = rotation(heading) @ np.array([ref.vx, ref.vy])
@@ -1042,7 +794,7 @@ class GaitPlanner:
             (regions of the N + n_tail samples, regions of the N horizon samples).
         """
         n = self.N + self.n_tail
-        key = (wide, tuple(id(s) for s in supports if s.committed), id(self._last_chain),
+        key = (wide, tuple(id(s) for s in supports if s.committed), id(self.gait.last_chain),
                tuple(s.slot for s in future))
         window = self._windows.get(wide)
         if window is None or window[0] != key or not \
@@ -1056,7 +808,7 @@ class GaitPlanner:
             for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid):
                 a.flags.writeable = False   # slices go out every tick: never written
             # (the supports and chain are kept so that the ids in the key stay theirs)
-            window = (key, k + 1, reg, list(supports), self._last_chain)
+            window = (key, k + 1, reg, list(supports), self.gait.last_chain)
             self._windows[wide] = window
         reg = window[2]
         start = k + 1 - window[1]
@@ -1210,8 +962,9 @@ class GaitPlanner:
             ref = VelocityReference()
         state, state_notes = self._state(observation, time)
         notes += state_notes
-        self._commit(k, ref)
-        walk = self._walking_requested(ref)
+        for steps in self.gait.commit(k, None if self._plan is None else self._plan.supports):
+            self._integrate_velocity(steps, ref)
+        walk = self.gait.walking(ref)
         if not walk:
             self._velocity_integral = np.zeros(2)
         command = ref
@@ -1225,12 +978,13 @@ class GaitPlanner:
         # recovery QP, whose ZMP regions are the real soles minus recovery_margin instead of
         # the nominal central squares (same pattern: only values change)
         # (stop_delay, wide regions, recovery step side); the first that solves is used
-        last = self._committed[-1]
+        gait = self.gait
+        last = gait.committed[-1]
         if not walk and last.kind is SupportKind.STAND and last.touchdown <= k:
             # standing: if the stance cannot hold the CoM, one step then stand again (a
             # recovery step, on the side the CoM goes), before allowing the wide regions
             dcm = state[0] + state[1] / self.omega
-            lateral = float((rotation(self._heading()).T @ (dcm - self._stand_centre()))[1])
+            lateral = float((rotation(gait.heading()).T @ (dcm - gait.stand_centre()))[1])
             attempts = [(0, False, None), (1, False, lateral)]
             if self.config.recovery:
                 attempts += [(0, True, None), (1, True, lateral)]
@@ -1239,18 +993,19 @@ class GaitPlanner:
                 ([(1, True, None)] if self.config.recovery else [])
         else:
             attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
-        committed = list(self._committed)
+        committed = list(gait.committed)
+        planned = None if self._plan is None else self._plan.supports
         for i, (stop_delay, wide, towards) in enumerate(attempts):
-            self._committed = list(committed)  # a start is committed only by its own attempt
-            supports, future, candidates = self._schedule(k, ref, stop_delay=stop_delay,
-                                                          step_towards=towards)
+            gait.committed = list(committed)  # a start is committed only by its own attempt
+            supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
+                                                         step_towards=towards)
             ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
             qp = self.recovery_qp if wide else self.qp
             sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
             if sol.x is not None:
                 break
         else:
-            self._committed = committed
+            gait.committed = committed
         recovery = sol.x is not None and wide
         if sol.x is not None and towards is not None:
             notes.append('pushed beyond what standing holds: recovery step')
@@ -1377,8 +1132,8 @@ class GaitPlanner:
         # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
         (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()
         w2 = self.omega ** 2
-        footsteps = self._footsteps(k, future)
-        phase = self._phase(k)
+        footsteps = self.gait.footsteps(k, future)
+        phase = self.gait.phase(k)
         return PlannerOutput(
             time=float(time),
             com_position=np.array([cx, cy, h]),
@@ -1391,68 +1146,6 @@ class GaitPlanner:
             iterations=int(result.iterations),
             cost=float(result.objective) if result.objective is not None else float('nan'),
             stability_residual=float(residual), message='; '.join(notes), reference=ref)
-
-    def _phase(self, k: int) -> Phase:
-        landed = [s for s in self._committed if s.touchdown <= k]
-        cur = landed[-1] if landed else self._committed[0]
-        if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
-            return Phase.DOUBLE_STANCE
-        return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE
-
-    def _liftoff(self, s: Support, nxt: Support | None) -> float:
-        if s.kind is SupportKind.STAND or nxt is None or nxt.kind is SupportKind.STAND:
-            return math.inf
-        return self._t0 + (nxt.touchdown + self.n_ds) * self.dt
-
-    def _footsteps(self, k: int, future) -> list[PlannedFootstep]:
-        """Current contact(s) first (the one lifting first), then the planned steps."""
-        def t(n):
-            return self._t0 + n * self.dt
-
-        chain = list(self._committed) + [s for s in future if not s.committed]
-        landed = [i for i, s in enumerate(chain) if s.touchdown <= k]
-        i = landed[-1] if landed else 0
-        cur = chain[i]
-        nxt = chain[i + 1] if i + 1 < len(chain) else None
-        steps = []
-
-        def foot(side, touchdown, liftoff):
-            pos, yaw = self._feet[side]
-            return PlannedFootstep(side, np.array(pos, dtype=float), float(yaw), touchdown,
-                                   liftoff)
-
-        before = t(chain[i - 1].touchdown) if i > 0 else t(cur.touchdown)
-        if cur.kind is SupportKind.STAND:
-            # both feet down; when walking resumes, nxt is the support foot and the other
-            # one lifts first, at the end of nxt's double support
-            if nxt is None:
-                steps += [foot(cur.side.other(), before, math.inf),
-                          foot(cur.side, t(cur.touchdown), math.inf)]
-            else:
-                lifting = nxt.side.other()
-                touch = {cur.side: t(cur.touchdown), cur.side.other(): before}
-                steps += [foot(lifting, touch[lifting], t(nxt.touchdown + self.n_ds)),
-                          foot(nxt.side, touch[nxt.side],
-                               self._liftoff(nxt, chain[i + 2] if i + 2 < len(chain) else None))]
-                i += 1  # nxt is already listed as a contact
-        else:
-            if k < cur.touchdown + self.n_ds and i > 0:
-                prev = chain[i - 1]
-                lift = t(cur.touchdown + self.n_ds)
-                if prev.kind is SupportKind.STEP:
-                    steps.append(PlannedFootstep(prev.side, np.array(prev.position, float),
-                                                 float(prev.yaw), t(prev.touchdown), lift))
-                else:
-                    steps.append(foot(cur.side.other(), t(prev.touchdown), lift))
-            steps.append(PlannedFootstep(cur.side, np.array(cur.position, dtype=float),
-                                         float(cur.yaw), t(cur.touchdown),
-                                         self._liftoff(cur, nxt)))
-        for j in range(i + 1, min(len(chain), i + 2 + self.S)):
-            s = chain[j]
-            after = chain[j + 1] if j + 1 < len(chain) else None
-            steps.append(PlannedFootstep(s.side, np.array(s.position, dtype=float),
-                                         float(s.yaw), t(s.touchdown), self._liftoff(s, after)))
-        return steps
 
     def _emergency(self, time, start, message) -> PlannerOutput:
         """Output after an unexpected internal error: hold the ZMP, report STOPPED."""
@@ -1468,7 +1161,7 @@ class GaitPlanner:
             com_velocity=np.array([state[1, 0], state[1, 1], 0.0]),
             com_acceleration=np.zeros(3), zmp=zmp.copy(), phase=Phase.DOUBLE_STANCE,
             footsteps=[PlannedFootstep(side, np.array(p), float(y), -math.inf, math.inf)
-                       for side, (p, y) in self._feet.items()],
+                       for side, (p, y) in self.gait.feet.items()],
             prediction_times=time + self.dt * np.arange(1, N + 1),
             com_prediction=np.tile(state[0], (N, 1)), zmp_prediction=np.tile(zmp, (N, 1)),
             status=PlannerStatus.STOPPED, solve_time=0.0,

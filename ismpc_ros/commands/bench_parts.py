@@ -65,11 +65,12 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     k, t = ticks, ticks * 0.01
     obs = PlannerObservation(com, vel, ref)
     state, _ = planner._state(obs, t)
-    supports, future, candidates = planner._schedule(k, ref, 0)
+    planned = planner._plan.supports
+    supports, future, candidates = planner.gait.schedule(k, ref, planned, 0)
     qp = planner.qp
     parts = [('reference check', lambda: planner._validate_reference(ref)),
              ('state (_state)', lambda: planner._state(obs, t)),
-             ('schedule (_schedule)', lambda: planner._schedule(k, ref, 0)),
+             ('schedule (gait.schedule)', lambda: planner.gait.schedule(k, ref, planned, 0)),
              ('QP data (_context)', lambda: planner._context(k, state, ref, supports, future,
                                                             candidates)),
              ('QP values and bounds (build)', lambda: qp.build(ctx))]
@@ -93,7 +94,7 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
               ('output (_output)', lambda: planner._output(k, t, state, controls, zmp, future,
                                                            out.status, result, 0.0, [], ref,
                                                            0.0)),
-              ('  footsteps (_footsteps)', lambda: planner._footsteps(k, future))]
+              ('  footsteps (gait.footsteps)', lambda: planner.gait.footsteps(k, future))]
     return [(name, _time(fn)) for name, fn in parts]
 
 
@@ -101,14 +102,14 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
 # (called by the tick itself, not inside another piece) are summed for `rest`
 _LOOP_PIECES = [('reference check', '', '_validate_reference', True),
                 ('state (_state)', '', '_state', True),
-                ('schedule (_schedule)', '', '_schedule', True),
+                ('schedule (gait.schedule)', 'gait', 'schedule', True),
                 ('QP data (_context)', '', '_context', True),
                 ('QP values and bounds (build)', 'qp', 'build', True),
                 ('OSQP update of q, l, u and A (refactors)', 'qp.solver', 'update', True),
                 ('OSQP solve (wrapper, shifted own warm start)', 'qp.solver', 'solve', True),
                 ('stability residual', 'stability', 'residual', True),
                 ('output (_output)', '', '_output', True),
-                ('  footsteps (_footsteps)', '', '_footsteps', False)]
+                ('  footsteps (gait.footsteps)', 'gait', 'footsteps', False)]
 
 
 def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[str, float]:

@@ -101,7 +101,7 @@ def _step_lengths(log):
 
 @pytest.mark.parametrize('wz', [0.002, 0.05])
 def test_midline_kinematic_frame_walks_a_turn_without_staggered_steps(wz):
-    # GaitPlanner._kinematic_yaw: with the lateral bound in the previous foot's frame, any
+    # GaitSchedule.kinematic_yaw: with the lateral bound in the previous foot's frame, any
     # turn tilts the step length, which cost (15) leaves free, so the steps alternate long
     # and short by the ZMP box's slack; the midline frame cancels the tilt. Left turn at
     # 0.08 m/s, 24 mm steps: the right (outer) foot's steps are then the longer ones, as
