@@ -40,47 +40,13 @@ plan (FALLBACK); after `max_fallbacks` consecutive failures the planner comes to
 and reported in `PlannerOutput.message`.
 
 Two additions to the paper's loop, both parameters: integral action per step on the velocity
-error (`velocity_integral_gain`, see `_integrate_velocity`), and how the measured state enters
-(`feedback_mode`, gains `state_feedback_position/velocity`, see `_state`):
-
-- 'state' (the paper, and the LIP plant's configuration with gains 1): the QP starts from
-      s_k = s_pred,k + K (s_meas,k - s_pred,k),
-  s_pred,k the planner's own prediction of tick k (eq. (4) with the ZMP it commanded), K = 1
-  the measured state every tick, K = 0 the planner's own LIP;
-- 'disturbance' (the robot's configuration, config/gait_planner.yaml): a kinematic whole-body
-  controller puts its CoM where it is told, a few cycles late (the lag L = feedback_delay),
-  and the robot's measured CoM is that plus what the controller cannot see (a tilt over a
-  sole edge after a push, compliance, slip). The disturbance is the measurement against the
-  reference sent L earlier, r_(k-L), minus its slow mean b (time constant
-  `feedback_bias_time_constant`: estimator drift, a steady tracking offset), beyond a dead band
-  beta (`feedback_deadband_*`: the tracking noise), times the gain K:
-      d_k = m_k - r_(k-L),  b_k = b_(k-1) + a (d_k - b_(k-1)),  a = delta / (tau + delta)
-      e_k = K dz_beta(d_k - b_k),  dz_beta(x) = sign(x) max(|x| - beta, 0)
-  The QP plans from s_k = r_k + e_k (r_k: the planner's own state, which the controller is
-  tracking), so the footsteps and the ZMP answer the push; the reference the controller is
-  sent is the plan minus the disturbance, r_(k+1) = s_(k+1|k) - e_k, so the controller does not
-  chase a displacement it did not cause (that chase, fed back again L later, is what integrates
-  the lag with K = 1 in 'state' mode), and d_k never counts a correction twice. Below the dead
-  band, e_k = 0 and the walk is planned exactly as with K = 0. Optionally the divergent
-  component (DCM) xi = x + xdot / omega, the quantity of the stability constraint (14), is fed
-  back alone (`state_feedback_dcm` K_xi, dead band `feedback_deadband_dcm` beta_xi; 0 = off,
-  in the robot's configuration, where it measured no better: see the README's push margins):
-      e_xi = K_xi dz_beta_xi(d_c + d_v / omega),  e_k += (e_xi / 2, omega e_xi / 2)
-  (d_c, d_v: the bias-free position and velocity rows of d_k - b_k), so that the planned DCM
-  moves by e_xi and the convergent component x - xdot / omega not at all. This is for a
-  kinematically controlled robot, which puts its CoM where it is told: a plant that
-  integrates the ZMP itself (the LIP plant) never receives the correction and runs away from
-  the plan after a push; it needs 'state'.
-
-The paper measures the state at t_k and plans at t_k. Through a middleware the state arrives
-late: an observation stamped t_s < t_k (`PlannerObservation.stamp`) is first predicted to t_k
-with the ZMP the planner itself commanded over [t_s, t_k] (`ZmpHistory`, exact LIP
-propagation), and only then compared with the planner's own prediction by the feedback gains
-(`delay_compensation`; see `_state`). A stamp more than half a sample after t_k, or older than
-the horizon, is not used (the planner plans from its own prediction and says so).
+error (`velocity_integral_gain`), and how the measured state enters (`feedback_mode` 'state',
+the paper's, or 'disturbance', the robot's, with its gains, dead bands and delay); and a late
+observation is first predicted to the tick (`delay_compensation`). All three, with their
+derivations, are in ismpc_core.feedback (`VelocityIntegral`, `StateFeedback`), with the
+yaw-rate correction towards the commanded heading (`HeadingFeedback`).
 """
 
-import collections
 import copy
 from dataclasses import dataclass, field, fields
 import math
@@ -98,7 +64,7 @@ from ismpc_core.costs import (
     ZmpCentreCostWithFootsteps,
 )
 from ismpc_core.errors import ConfigError
-from ismpc_core.footsteps import wrap_angle
+from ismpc_core.feedback import HeadingFeedback, StateFeedback, VelocityIntegral
 from ismpc_core.gait import (
     GaitSchedule,
     RegionBlend,
@@ -106,9 +72,8 @@ from ismpc_core.gait import (
     SupportKind,
     rotation,
     support_table,
-    wrap_float,
 )
-from ismpc_core.lip import GRAVITY, LipModel, lip_transition
+from ismpc_core.lip import GRAVITY, LipModel
 from ismpc_core.mpc import prediction_matrices, steps_of
 from ismpc_core.qp import FootstepBoxes, QpAssembler, QpContext, VariableLayout
 from ismpc_core.solvers import (
@@ -131,11 +96,6 @@ from ismpc_core.types import (
 TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 KINEMATIC_FRAMES = ('previous', 'midline')
-
-
-def _dead_zone(x, band: float) -> np.ndarray:
-    """dz_beta(x) = sign(x) max(|x| - beta, 0), per component."""
-    return np.sign(x) * np.maximum(np.abs(x) - band, 0.0)
 
 
 def _param(default, description, minimum=None, maximum=None):
@@ -206,7 +166,8 @@ class GaitPlannerConfig:
     state_feedback_velocity: float = _param(1.0, 'gain on the measured CoM velocity', 0.0, 1.0)
     feedback_mode: str = _param('state', 'what the gains act on: state (the measured state '
                                 'against the prediction, the paper) or disturbance (against '
-                                'the state planned feedback_delay earlier, see _state)')
+                                'the state planned feedback_delay earlier, see '
+                                'StateFeedback.state)')
     feedback_delay: float = _param(0.02, 'disturbance mode: how far the measured CoM lags '
                                    "the planned one (the whole-body controller's tracking "
                                    'lag) [s]', 0.0, 0.5)
@@ -334,126 +295,6 @@ class GaitPlannerConfig:
         return int(math.ceil(self.horizon_steps / self.step_samples))
 
 
-class ZmpHistory:
-    """The ZMP trajectory the planner commanded, to predict a late measurement to the tick time.
-
-    Each tick j at time t_j starts the ZMP at z_j with the first control sample u_j of its plan
-    (xdot_z^j of Xdot_z^j, step 2 of the paper's Sect. III-C), held for one sampling period
-    delta: z(t) = z_j + (t - t_j) u_j, eq. (5) (the planner's model, and what the LIP plant
-    does with walk/zmp_ref); then the ZMP rests until the next tick (a held or late tick). So
-    z(t) is piecewise linear, and on every piece between the breakpoints {t_j, t_j + delta}
-    the ZMP velocity is constant. Before the first recorded tick the ZMP is taken at rest at
-    the first recorded z (the planner starts standing).
-
-    On a piece of length h with constant u the LIP + ZMP-velocity system (eq. (1)-(4)),
-    d/dt (x_c, xdot_c, x_z) = [[0, 1, 0], [w^2, 0, -w^2], [0, 0, 0]] s + (0, 0, 1) u, has the
-    exact solution s(t + h) = A(h) s(t) + B(h) u (`ismpc_core.lip.lip_transition`: the matrix
-    exponential in closed form, for any h > 0, not only the grid's delta). A measurement
-    taken at t_s is carried to t_k by composing these transitions over the pieces of
-    [t_s, t_k]: exact for the LIP, for stamps anywhere (timer jitter), with no external force.
-
-    Args:
-        sampling_period: delta [s].
-        length: ticks kept (the oldest are dropped).
-    """
-
-    def __init__(self, sampling_period: float, length: int):
-        self.period = float(sampling_period)
-        self._ticks = collections.deque(maxlen=int(length))  # (t_j [s], z_j (2,), u_j (2,))
-        self._transitions = {}  # (omega, h) -> lip_transition(omega, h), never written
-
-    def clear(self) -> None:
-        """Forget every tick (a reset)."""
-        self._ticks.clear()
-
-    def record(self, time: float, zmp, zmp_velocity) -> None:
-        """A tick at `time` [s] commanded the ZMP from `zmp` [m] at `zmp_velocity` [m/s].
-
-        A tick at or before a recorded one replaces it and everything after it.
-        """
-        while self._ticks and self._ticks[-1][0] >= time:
-            self._ticks.pop()
-        self._ticks.append((float(time), np.array(zmp, dtype=float).reshape(2),
-                            np.array(zmp_velocity, dtype=float).reshape(2)))
-
-    def zmp_at(self, t: float, default) -> np.ndarray:
-        """The commanded ZMP at time t [s] (`default` when nothing is recorded)."""
-        if not self._ticks:
-            return np.array(default, dtype=float).reshape(2)
-        # the last tick at or before t: the times increase (`record`), and t is usually a
-        # tick or two back, so the search runs from the newest tick
-        for tick in reversed(self._ticks):
-            if not tick[0] > t:  # (not <=: a NaN t takes the newest tick, as a forward scan)
-                t_j, z_j, u_j = tick
-                return z_j + u_j * min(t - t_j, self.period)
-        return self._ticks[0][1].copy()
-
-    def pieces(self, t_from: float, t_to: float) -> list[tuple[float, np.ndarray]]:
-        """(duration [s], ZMP velocity [m/s]) of the constant-velocity pieces of [t_from, t_to].
-
-        The timeline, in order: at rest before the first tick, then per tick its ramp (until
-        the next tick at the latest) and its rest until the next tick. Only the ticks from
-        the last one at or before t_from to the first one at or after t_to can overlap the
-        interval (every piece before ends by t_from, every piece after starts at t_to), so
-        only those are walked: the same pieces as the whole timeline's, in the same order.
-        """
-        result = []
-        ticks = self._ticks
-        n = len(ticks)
-        rest = np.zeros(2)
-        start = n - 1
-        while start > 0 and ticks[start][0] > t_from:
-            start -= 1
-        if n == 0:
-            timeline = [(-math.inf, math.inf, rest)]
-        else:
-            timeline = [(-math.inf, ticks[0][0], rest)] if start == 0 else []
-        for j in range(max(start, 0), n):
-            t_j, _, u_j = ticks[j]
-            if t_j >= t_to:
-                break
-            t_next = ticks[j + 1][0] if j + 1 < n else math.inf
-            ramp_end = min(t_j + self.period, t_next)
-            timeline += [(t_j, ramp_end, u_j), (ramp_end, t_next, rest)]
-        for a, b, u in timeline:
-            h = min(b, t_to) - max(a, t_from)
-            if h > 1e-12:  # [s] below this a piece is rounding, not time
-                result.append((h, u))
-        return result
-
-    def propagate(self, omega: float, com_position, com_velocity, zmp, t_from: float,
-                  t_to: float) -> np.ndarray:
-        """The LIP state at t_to of a CoM measured at t_from, under the commanded ZMP motion.
-
-        Args:
-            omega: w of eq. (1) [1/s].
-            com_position: CoM (x, y) at t_from [m].
-            com_velocity: CoM (vx, vy) at t_from [m/s].
-            zmp: the ZMP (x, y) at t_from [m] (usually `zmp_at(t_from, ...)`).
-            t_from: the measurement's time [s].
-            t_to: the prediction's time [s], >= t_from.
-
-        Returns:
-            Rows (CoM position, CoM velocity, ZMP) at t_to, columns (x, y).
-        """
-        state = np.empty((3, 2))  # (the rows as np.stack would stack them, at a third of
-        state[0], state[1], state[2] = com_position, com_velocity, zmp  # its cost)
-        transitions = self._transitions
-        for h, u in self.pieces(t_from, t_to):
-            # s(t + h) = A(h) s(t) + B(h) u, eq. (4) exact; a loop at a steady delay has the
-            # same few piece lengths every tick, so their (A, B) are kept
-            found = transitions.get((omega, h))
-            if found is None:
-                if len(transitions) >= 64:
-                    transitions.clear()
-                found = transitions[omega, h] = lip_transition(omega, h)
-                for a in found:
-                    a.flags.writeable = False
-            A, B = found
-            state = A @ state + np.outer(B, u)
-        return state
-
-
 @dataclass
 class _Plan:
     """What one tick decided (kept for freezing, fallback and output)."""
@@ -551,25 +392,10 @@ class GaitPlanner:
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
-        # K of the 'state' feedback per row (CoM position, CoM velocity), see _state
-        self._state_gains = np.array([[config.state_feedback_position],
-                                      [config.state_feedback_velocity]])
-        # the 'disturbance' feedback's gains and dead bands per row, the same columns
-        self._feedback_gains = self._state_gains
-        self._feedback_bands = np.array([[config.feedback_deadband_position],
-                                         [config.feedback_deadband_velocity]])
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
-        # an observation may be at most one horizon old: 2 N ticks cover that with room for
-        # ticks closer than delta (a timer catching up)
-        self.max_observation_age = N * dt  # [s]
-        self._zmp_history = ZmpHistory(dt, 2 * N + 2)
-        self.n_feedback_delay = int(round(config.feedback_delay / dt))
-        # disturbance feedback: the state planned from at each of the last ticks, and the
-        # correction applied at each (see _state)
-        self._planned_states = collections.deque(maxlen=max(self.n_feedback_delay, 1))
-        # heading feedback: the errors of the last gait cycle (see _correct_heading)
-        self._heading_errors = collections.deque(
-            maxlen=max(int(round(2.0 * config.step_duration / dt)), 1))
+        self.feedback = StateFeedback(config, self.model)
+        self.heading_feedback = HeadingFeedback(config)
+        self.velocity_integral = VelocityIntegral(config)
         self.reset(0.0, np.zeros(2))
 
     # ------------------------------------------------------------------ state
@@ -596,20 +422,14 @@ class GaitPlanner:
         else:
             left, right = (np.asarray(f, dtype=float).reshape(2) for f in feet)
         self.gait.reset(time, left, right, yaw)
-        self._zmp = com.copy()
+        self.feedback.reset(com)
+        self.heading_feedback.reset(yaw)
+        self.velocity_integral.clear()
         self._plan: _Plan | None = None
         self._reference = VelocityReference()
         self._failures = 0
         self._stopped = False
         self._previous_slots = {}
-        self._last_state = None
-        self._velocity_integral = np.zeros(2)
-        self._commanded_heading = float(yaw)  # [rad] yaw plus the integral of the command
-        self._heading_errors.clear()  # the last gait cycle's heading errors [rad]
-        self._zmp_history.clear()
-        self._planned_states.clear()
-        self._offset = np.zeros((2, 2))
-        self._deviation_bias = None
 
     @property
     def stopped(self) -> bool:
@@ -654,77 +474,6 @@ class GaitPlanner:
             result = VelocityReference(*saturated)
         self._reference = result
         return result, notes
-
-    # ------------------------------------------------------------ the schedule
-
-    def _integrate_velocity(self, chain, ref: VelocityReference) -> None:
-        """Integral action on the step velocity (velocity_integral_gain; 0 = off).
-
-        With the footsteps a, b, c of three consecutive STEPs, the gait's midline moved by
-        (c - a) / 2 in one step: v_step = R(psi)' (c - a) / (2 T_step) in the heading frame.
-        I += gain (v_ref - v_step), and the planner tracks v_ref + I. Cost (15) alone leaves a
-        steady-state error (the plan keeps promising the velocity later in the horizon, most
-        visibly sideways: 0.0137 of 0.02 m/s on the LIP); the integral removes it. I is
-        bounded by half the reference plus 1 cm/s, and cleared when stopping.
-        """
-        gain = self.config.velocity_integral_gain
-        if gain <= 0.0 or len(chain) < 3 or not self.gait.walking(ref):
-            return
-        a, _, c = chain[-3:]
-        if any(s.kind is not SupportKind.STEP for s in chain[-3:]):
-            return
-        psi = c.yaw + float(wrap_angle(a.yaw - c.yaw)) / 2.0
-        v_step = rotation(psi).T @ (np.asarray(c.position) - np.asarray(a.position)) / (
-            2.0 * self.config.step_duration)
-        command = np.array([ref.vx, ref.vy])
-        bound = 0.5 * np.abs(command) + 0.01
-        self._velocity_integral = np.clip(self._velocity_integral + gain * (command - v_step),
-                                          -bound, bound)
-
-    def _correct_heading(self, observation, ref: VelocityReference, walk: bool,
-                         notes: list) -> VelocityReference:
-        """Yaw-rate correction towards the commanded heading (heading_feedback_gain; 0 = off).
-
-        The commanded heading integrates the yaw-rate command, psi_c,k+1 = psi_c,k + delta
-        wz_ref (from the reset's yaw). A push that turns the robot on its support sole (slip,
-        which the plan cannot see) leaves the measured heading psi behind psi_c; the plan then
-        turns at wz_ref + k_psi dz(e_k), saturated at max_yaw_rate (dz: the dead band
-        `heading_feedback_deadband`), until the robot faces where it was told to, so that the
-        commanded velocity holds in the world frame. Only while walking; standing, psi_c
-        follows psi (nothing to correct).
-
-        e_k is the mean of wrap(psi_c,i - psi_i) over the last gait cycle (two steps,
-        2 T_step / delta ticks; fewer just after the walk starts): the torso's yaw sways
-        back and forth with every step, and fed back tick by tick, that sway (+-0.02 rad on
-        the NAO) alternated the footsteps' yaws, which shifted every other footstep by
-        +-4 mm along the walk (a limp: 0.024 / 0.016 m steps for 0.02). Over a whole cycle
-        the sway averages out; a turn's lag does not enter, since psi_c and psi are taken at
-        the same ticks. The mean lags a step change by half a cycle (0.25 s on the NAO).
-        """
-        c = self.config
-        heading = getattr(observation, 'heading', None)
-        if c.heading_feedback_gain <= 0.0 or heading is None:
-            return ref
-        try:
-            heading = float(heading)
-        except (TypeError, ValueError):
-            heading = math.nan
-        if not math.isfinite(heading):
-            notes.append('observed heading not finite: no heading correction')
-            return ref
-        if not walk:
-            self._commanded_heading = heading
-            self._heading_errors.clear()
-            return ref
-        # (wrap_float and min/max: wrap_angle's and np.clip's floats, for one float)
-        self._heading_errors.append(wrap_float(self._commanded_heading - heading))
-        error = math.fsum(self._heading_errors) / len(self._heading_errors)
-        band = c.heading_feedback_deadband
-        error = math.copysign(max(abs(error) - band, 0.0), error)
-        self._commanded_heading = wrap_float(self._commanded_heading + self.dt * ref.wz)
-        wz = float(min(max(ref.wz + c.heading_feedback_gain * error, -c.max_yaw_rate),
-                       c.max_yaw_rate))
-        return VelocityReference(ref.vx, ref.vy, wz)
 
     # ------------------------------------------------------------------ a tick
 
@@ -829,149 +578,24 @@ class GaitPlanner:
         except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
             return self._emergency(time, start, f'planner error: {type(exc).__name__}: {exc}')
 
-    def observation_age(self, observation, time: float) -> tuple[float, str]:
-        """How old an observation is at the tick `time` [s], and why it is unusable ('' = ok).
-
-        The age is time - stamp (0 without a stamp). Ages within 1 us of 0 are 0 (float
-        rounding of equal clock readings), so an undelayed loop is planned bit for bit as
-        without stamps. A stamp up to half a sample after `time` is the same sample (0);
-        later, it is from the future: a clock mismatch, not a measurement of this tick. Older
-        than the horizon, the planner has nothing to predict it with.
-        """
-        stamp = getattr(observation, 'stamp', None)
-        if stamp is None:
-            return 0.0, ''
-        try:
-            age = float(time) - float(stamp)
-        except (TypeError, ValueError):
-            return 0.0, f'observation stamp {stamp!r} is not a time'
-        if not math.isfinite(age):
-            return 0.0, f'observation stamp {stamp!r} is not finite'
-        if age < -0.5 * self.dt:
-            return age, (f'observation stamped {-age:.4f} s after the tick time {time:.4f} s '
-                         f'(a clock mismatch)')
-        if age > self.max_observation_age:
-            return age, (f'observation {age:.4f} s old, older than the horizon '
-                         f'{self.max_observation_age:.2f} s')
-        return (age if age > 1e-6 else 0.0), ''
-
-    def _state(self, observation, time: float) -> tuple[np.ndarray, list[str]]:
-        """The state the QP starts from at the tick `time`: measured, delayed, fed back.
-
-        A measurement stamped t_s = time - age (age > 0: the loop's delay) is first carried
-        to t_k = time with the ZMP the planner commanded over [t_s, t_k] (`ZmpHistory`: the
-        exact LIP transition per piece, eq. (4)), so that the feedback compares like with
-        like: s = s_pred(t_k) + K (s_meas(t_k | t_s) - s_pred(t_k)). Without that, K = 1
-        plans from where the CoM was `age` ago as if it were there now (at 20 ms and 0.1 m/s,
-        2 mm behind), every tick.
-
-        In 'disturbance' mode (module docstring) the comparison is with the state planned
-        `feedback_delay` earlier instead, and the fed-back part e_k is kept in `_offset`:
-        `_output` subtracts it from the reference it sends and from its own next state.
-        Until a full delay of planned states exists (after a reset), nothing is fed back.
-        """
-        notes = []
-        self._offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
-        zmp = self._zmp
-        observed_zmp = None
-        try:
-            com = np.asarray(observation.com_position, dtype=float).reshape(-1)[:2]
-            vel = np.asarray(observation.com_velocity, dtype=float).reshape(-1)[:2]
-            if observation.zmp is not None:
-                measured = np.asarray(observation.zmp, dtype=float).reshape(-1)[:2]
-                if np.all(np.isfinite(measured)):
-                    zmp = observed_zmp = measured
-                else:
-                    notes.append('observed ZMP not finite: using the planned one')
-        except (AttributeError, TypeError, ValueError):
-            com = vel = np.full(2, np.nan)
-        if com.size != 2 or vel.size != 2 or not all(
-                math.isfinite(v) for v in com.tolist() + vel.tolist()):
-            predicted = self._predicted_state()
-            notes.append('observation not usable (non-finite or misshaped): planning from the '
-                         'predicted state')
-            return predicted, notes
-        age, problem = self.observation_age(observation, time)
-        if problem:
-            notes.append(f'{problem}: planning from the predicted state')
-            return self._predicted_state(), notes
-        if age > 0.0 and self.config.delay_compensation:
-            t_s = time - age
-            # the ZMP at t_s: measured, else commanded (before any command: the reset's)
-            z_s = observed_zmp if observed_zmp is not None else \
-                self._zmp_history.zmp_at(t_s, self._zmp)
-            late = self._zmp_history.propagate(self.omega, com, vel, z_s, t_s, time)
-            com, vel = late[0], late[1]
-            if observed_zmp is not None:
-                zmp = late[2]
-        measured = np.empty((3, 2))  # (np.stack costs three times as much)
-        measured[0], measured[1], measured[2] = com, vel, zmp
-        predicted = self._last_state
-        if predicted is None:
-            return measured, notes
-        # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
-        # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
-        # controller's tracking error and a noisy estimator feed back into the plan
-        c = self.config
-        used = measured
-        if c.feedback_mode == 'state':
-            # both rows at once: row r is predicted[r] + K_r (measured[r] - predicted[r])
-            used[:2] = predicted[:2] + self._state_gains * (measured[:2] - predicted[:2])
-            return used, notes
-        used[0], used[1] = predicted[0], predicted[1]
-        if self.n_feedback_delay == 0:
-            lagged = predicted
-        elif len(self._planned_states) < self.n_feedback_delay:
-            return used, notes
-        else:
-            lagged = self._planned_states[0]
-        deviation = np.empty((2, 2))  # rows (CoM, velocity); np.stack costs three times this
-        deviation[0], deviation[1] = com, vel
-        deviation -= lagged[:2]
-        if c.feedback_bias_time_constant > 0.0:
-            # slow part of the deviation (estimator drift, a steady tracking offset) is bias,
-            # not a disturbance: low-pass it (alpha = delta / (tau + delta)) and remove it
-            if self._deviation_bias is None:
-                self._deviation_bias = deviation.copy()
-            alpha = self.dt / (c.feedback_bias_time_constant + self.dt)
-            self._deviation_bias += alpha * (deviation - self._deviation_bias)
-            deviation = deviation - self._deviation_bias
-        # K_r dz(d_r) of both rows at once (per element, the same floats as row by row)
-        self._offset = self._feedback_gains * _dead_zone(deviation, self._feedback_bands)
-        if c.state_feedback_dcm > 0.0:
-            # divergent component only: e_xi = K_xi dz(d_c + d_v / omega) split so that the
-            # planned DCM moves by e_xi and the convergent component x - xdot / omega not:
-            # (e_c, e_v) = (e_xi / 2, omega e_xi / 2)
-            dcm = _dead_zone(deviation[0] + deviation[1] / self.omega, c.feedback_deadband_dcm)
-            e_dcm = c.state_feedback_dcm * dcm
-            self._offset[0] += 0.5 * e_dcm
-            self._offset[1] += 0.5 * self.omega * e_dcm
-        used[:2] = predicted[:2] + self._offset
-        return used, notes
-
-    def _predicted_state(self) -> np.ndarray:
-        last = self._last_state
-        if last is None:
-            return np.stack([self._zmp, np.zeros(2), self._zmp])
-        return last
-
     def _step(self, observation, time, start) -> PlannerOutput:
         k = self._k(time)
         ref, notes = self._validate_reference(observation.reference)
         if self._stopped:
             ref = VelocityReference()
-        state, state_notes = self._state(observation, time)
+        state, state_notes = self.feedback.state(observation, time)
         notes += state_notes
-        for steps in self.gait.commit(k, None if self._plan is None else self._plan.supports):
-            self._integrate_velocity(steps, ref)
         walk = self.gait.walking(ref)
+        planned = None if self._plan is None else self._plan.supports
+        for steps in self.gait.commit(k, planned):
+            self.velocity_integral.update(steps, ref, walk)
         if not walk:
-            self._velocity_integral = np.zeros(2)
+            self.velocity_integral.clear()
         command = ref
-        ref = self._correct_heading(observation, ref, walk, notes)
-        integral_x, integral_y = self._velocity_integral.tolist()
+        ref = self.heading_feedback.correct(observation, ref, walk, notes)
+        integral_x, integral_y = self.velocity_integral.value.tolist()
         if walk and (integral_x or integral_y):
-            # the planner tracks command + I (see _integrate_velocity); walk/stop decisions
+            # the planner tracks command + I (see VelocityIntegral); walk/stop decisions
             # and the reported reference stay the command's
             ref = VelocityReference(ref.vx + integral_x, ref.vy + integral_y, ref.wz)
         # the nominal QP; when stopping and that fails, the stop one step later; then the
@@ -994,7 +618,6 @@ class GaitPlanner:
         else:
             attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
         committed = list(gait.committed)
-        planned = None if self._plan is None else self._plan.supports
         for i, (stop_delay, wide, towards) in enumerate(attempts):
             gait.committed = list(committed)  # a start is committed only by its own attempt
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
@@ -1116,17 +739,7 @@ class GaitPlanner:
 
     def _output(self, k, time, state, controls, zmp_pred, future, status, result, residual,
                 notes, ref, start) -> PlannerOutput:
-        dt = self.dt
-        nxt = self.model.integrate(state, controls[0], dt)
-        self._zmp = nxt[2].copy()
-        if self.config.feedback_mode == 'disturbance':
-            virtual = state.copy()
-            virtual[:2] -= self._offset
-            self._planned_states.append(virtual)
-            nxt = nxt.copy()
-            nxt[:2] -= self._offset
-        self._last_state = nxt
-        self._zmp_history.record(time, state[2], controls[0])
+        nxt = self.feedback.advance(time, state, controls[0])
         com_pred = self._com_phi @ state + self._com_gamma @ controls
         h = self.config.com_height
         # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
@@ -1150,10 +763,9 @@ class GaitPlanner:
     def _emergency(self, time, start, message) -> PlannerOutput:
         """Output after an unexpected internal error: hold the ZMP, report STOPPED."""
         self._stopped = True
-        zmp = np.asarray(self._zmp, dtype=float)
-        state = self._predicted_state()
-        if isinstance(time, (int, float)) and math.isfinite(time):
-            self._zmp_history.record(time, zmp, np.zeros(2))  # the ZMP is held
+        zmp = np.asarray(self.feedback.zmp, dtype=float)
+        state = self.feedback.predicted_state()
+        self.feedback.hold(time)
         N = self.N
         return PlannerOutput(
             time=float(time), com_position=np.array([state[0, 0], state[0, 1],

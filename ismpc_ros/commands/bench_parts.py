@@ -64,12 +64,12 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     ctx = captured['ctx']
     k, t = ticks, ticks * 0.01
     obs = PlannerObservation(com, vel, ref)
-    state, _ = planner._state(obs, t)
+    state, _ = planner.feedback.state(obs, t)
     planned = planner._plan.supports
     supports, future, candidates = planner.gait.schedule(k, ref, planned, 0)
     qp = planner.qp
     parts = [('reference check', lambda: planner._validate_reference(ref)),
-             ('state (_state)', lambda: planner._state(obs, t)),
+             ('state (feedback.state)', lambda: planner.feedback.state(obs, t)),
              ('schedule (gait.schedule)', lambda: planner.gait.schedule(k, ref, planned, 0)),
              ('QP data (_context)', lambda: planner._context(k, state, ref, supports, future,
                                                             candidates)),
@@ -101,7 +101,7 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
 # the pieces timed in the loop: (row of planner_parts, object path, method); top-level ones
 # (called by the tick itself, not inside another piece) are summed for `rest`
 _LOOP_PIECES = [('reference check', '', '_validate_reference', True),
-                ('state (_state)', '', '_state', True),
+                ('state (feedback.state)', 'feedback', 'state', True),
                 ('schedule (gait.schedule)', 'gait', 'schedule', True),
                 ('QP data (_context)', '', '_context', True),
                 ('QP values and bounds (build)', 'qp', 'build', True),

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from ismpc_core.feedback import ZmpHistory
 from ismpc_core.lip import lip_omega, lip_transition
-from ismpc_core.planner import GaitPlanner, GaitPlannerConfig, ZmpHistory
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
 from ismpc_core.types import PlannerObservation, VelocityReference
 
 OMEGA = lip_omega(0.26)

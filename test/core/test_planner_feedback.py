@@ -84,7 +84,7 @@ def _states_with_and_without(config, extra_velocity, ticks=60):
             com, vel = _follow()(k, lagged)
             outputs.append(planner.step(PlannerObservation(com, vel, WALK), k * DT))
         com, vel = _follow()(ticks, outputs[-4])
-        state, _ = planner._state(PlannerObservation(com, vel + extra, WALK), ticks * DT)
+        state, _ = planner.feedback.state(PlannerObservation(com, vel + extra, WALK), ticks * DT)
         states.append(state)
     return states[0], states[1], planner.omega
 
