@@ -16,8 +16,8 @@ physics or the other nodes:
 hash of every output (references, predictions, footsteps, status, iterations, cost, message;
 not the timings): a change that leaves the planner bit-identical prints the same hash, so a
 recording made with one tree checks another (the planner's inputs do not depend on its own
-speed). `--pieces` adds the CPU time per tick of the tick's parts (inclusive: `_schedule`
-contains `_chain`, `_context` contains `_regions`, `solve` contains `build` and OSQP).
+speed). `--pieces` adds the CPU time per tick of the tick's parts (inclusive: `gait.schedule`
+contains `gait.chain`, `_context` contains `_regions`, `solve` contains `build` and OSQP).
 The planner's outputs only feed the replay's hash here: the recorded observations are those
 of the original walk, so a planner that plans differently is replayed open loop.
 """
@@ -39,8 +39,9 @@ REPO = Path(__file__).resolve().parents[1]
 OUTPUT_FIELDS = ('time', 'com_position', 'com_velocity', 'com_acceleration', 'zmp', 'phase',
                  'prediction_times', 'com_prediction', 'zmp_prediction', 'status', 'iterations',
                  'cost', 'stability_residual', 'message')
-PIECES = ('_state', '_correct_heading', '_schedule', '_chain', '_context', '_regions',
-          '_output', '_footsteps')
+# the planner's own methods, and those of its parts (planner.feedback, planner.gait, ...)
+PIECES = ('feedback.state', 'heading_feedback.correct', 'gait.schedule', 'gait.chain',
+          '_context', '_regions', '_output', 'gait.footsteps')
 
 
 def record(scenario_file: str, out: str) -> int:
@@ -125,7 +126,9 @@ def _time_pieces(planner, pieces: dict) -> None:
         return wrapper
 
     for name in PIECES:
-        setattr(planner, name, timed(name, getattr(planner, name)))
+        *path, attribute = name.split('.')
+        owner = functools.reduce(getattr, path, planner)
+        setattr(owner, attribute, timed(name, getattr(owner, attribute)))
     for label, qp in (('solve', planner.qp), ('recovery solve', planner.recovery_qp)):
         qp.solve = timed(label, qp.solve)
         qp.build = timed(f'{label}: build', qp.build)
