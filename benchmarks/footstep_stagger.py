@@ -82,7 +82,7 @@ def _walking(wz, overrides, yaw=0.0):
     com, vel = np.zeros(2), np.zeros(2)
     k = 0
     while True:
-        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, wz)),
+        out = planner.step(PlannerObservation(com, vel), VelocityReference(0.08, 0.0, wz),
                            k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
         yield k, planner

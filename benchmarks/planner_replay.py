@@ -106,6 +106,10 @@ def _replay_once(calls, pieces: dict | None):
         elif name == 'reset':
             planner.reset(*args, **kwargs)
         else:
+            if len(args) == 2 and hasattr(args[0], 'reference'):
+                # recorded by a tree whose step(observation, time) read the reference from
+                # the observation: the same call in step(observation, reference, time)
+                args = (args[0], args[0].reference, args[1])
             start = time.process_time()
             out = planner.step(*args, **kwargs)
             times.append(time.process_time() - start)

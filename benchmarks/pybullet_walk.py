@@ -290,8 +290,8 @@ class VelocityGait:
             for old in self._history:
                 old[row] += error
         vx = self.args.speed if self.walk_start <= t < self.walk_end else 0.0
-        out = self.planner.step(PlannerObservation(
-            self.state[0].copy(), self.state[1].copy(), VelocityReference(vx, 0.0, 0.0)), t)
+        out = self.planner.step(PlannerObservation(self.state[0].copy(), self.state[1].copy()),
+                                VelocityReference(vx, 0.0, 0.0), t)
         self.state = np.array([out.com_position[:2], out.com_velocity[:2]])
         self._history.append(self.state.copy())
         self.footsteps = list(out.footsteps)

@@ -116,9 +116,9 @@ def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride
     step_times, tick_times, statuses = [], [], []
     original_tick, original_step = node._tick, node.planner.step
 
-    def timed_step(observation, t):
+    def timed_step(observation, reference, t):
         start = CLOCK()
-        output = original_step(observation, t)
+        output = original_step(observation, reference, t)
         step_times.append(CLOCK() - start)
         statuses.append(int(output.status))
         return output
@@ -170,10 +170,10 @@ def _bare(planner_cls, config, scenario):
     for i in range(1, ticks + 1):
         t = i * dt
         observation = PlannerObservation(com_position=state[0].copy(),
-                                         com_velocity=state[1].copy(),
-                                         reference=scenario.reference_at(t))
+                                         com_velocity=state[1].copy())
+        reference = scenario.reference_at(t)
         start = CLOCK()
-        output = planner.step(observation, t)
+        output = planner.step(observation, reference, t)
         times.append(CLOCK() - start)
         zmp_velocity = (np.asarray(output.zmp)[:2] - state[2]) / dt
         state = model.integrate(state, zmp_velocity, dt)

@@ -160,7 +160,7 @@ def _loop(scheme, N, ticks, warmup, solver=None, on_solver=None, warm=None):
         if warm == 'cold':
             owner.qp.solver.forget_warm_start()
         if scheme == 'planner':
-            out = owner.step(PlannerObservation(c, v, bench.planner_reference(k)), k * 0.01)
+            out = owner.step(PlannerObservation(c, v), bench.planner_reference(k), k * 0.01)
             c, v = out.com_position[:2], out.com_velocity[:2]
             count = out.iterations
             for s in owner.gait.committed:

@@ -570,17 +570,24 @@ class GaitPlanner:
         regions = cut(start + n)
         return regions, (regions if self.n_tail == 0 else cut(start + self.N))
 
-    def step(self, observation: PlannerObservation, time: float) -> PlannerOutput:
-        """One control step at `time` [s]: plan and return the references. Never raises."""
+    def step(self, observation: PlannerObservation, reference: VelocityReference,
+             time: float) -> PlannerOutput:
+        """One control step at `time` [s]: plan and return the references. Never raises.
+
+        Args:
+            observation: the measured CoM (and optionally ZMP, stamp and heading).
+            reference: the velocity command (held when malformed, saturated to the limits).
+            time: the tick's time t_k [s].
+        """
         start = _time.perf_counter()
         try:
-            return self._step(observation, time, start)
+            return self._step(observation, reference, time, start)
         except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
             return self._emergency(time, start, f'planner error: {type(exc).__name__}: {exc}')
 
-    def _step(self, observation, time, start) -> PlannerOutput:
+    def _step(self, observation, reference, time, start) -> PlannerOutput:
         k = self._k(time)
-        ref, notes = self._validate_reference(observation.reference)
+        ref, notes = self._validate_reference(reference)
         if self._stopped:
             ref = VelocityReference()
         state, state_notes = self.feedback.state(observation, time)

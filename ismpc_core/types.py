@@ -4,7 +4,7 @@ These are the only core types the ROS layer converts to and from messages. Array
 float arrays; positions are in the fixed `odom` frame, x forward, y left, z up.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 import enum
 
 import numpy as np
@@ -54,14 +54,15 @@ class VelocityReference:
 
 @dataclass(frozen=True)
 class PlannerObservation:
-    """What the planner is told each tick.
+    """What the planner measures each tick (the velocity command is step()'s own argument).
+
+    zmp, stamp and heading are given by keyword.
 
     Attributes:
         com_position: CoM (x, y) in odom [m].
         com_velocity: CoM (vx, vy) in odom [m/s].
         zmp: measured or previously commanded ZMP (x, y) in odom [m]; None = use the planner's
             own ZMP (the usual choice: the ZMP is a state of the planner's model).
-        reference: the velocity command.
         stamp: when the CoM position and velocity were measured [s], on the clock of the
             step's `time`; None = at the step's time. An older stamp (a loop delay) is
             predicted forward to the step's time (GaitPlanner, `delay_compensation`).
@@ -71,7 +72,7 @@ class PlannerObservation:
 
     com_position: np.ndarray
     com_velocity: np.ndarray
-    reference: VelocityReference = VelocityReference()
+    _: KW_ONLY
     zmp: np.ndarray | None = None
     stamp: float | None = None
     heading: float | None = None

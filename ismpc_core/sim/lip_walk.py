@@ -155,7 +155,7 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
             state[1] += dv
             log_push.append((t, dv))
         ref = scenario.reference_at(t)
-        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy(), ref), t)
+        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy()), ref, t)
         rec['t'].append(t)
         rec['com'].append(state[0].copy())
         rec['vel'].append(state[1].copy())

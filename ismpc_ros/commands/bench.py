@@ -118,7 +118,7 @@ def _bench_planner(horizon_steps, ticks, warmup):
         t = k * 0.01
         ref = planner_reference(k)
         start, cpu_start = time.perf_counter(), time.process_time()
-        out = planner.step(PlannerObservation(com, vel, ref), t)
+        out = planner.step(PlannerObservation(com, vel), ref, t)
         elapsed = time.perf_counter() - start
         cpu_elapsed = time.process_time() - cpu_start
         com, vel = out.com_position[:2], out.com_velocity[:2]
@@ -146,7 +146,7 @@ def _planner_qps(horizon_steps, ticks):
     com, vel = np.zeros(2), np.zeros(2)
     qps = []
     for k in range(ticks + 60):
-        out = planner.step(PlannerObservation(com, vel, planner_reference(k)), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), planner_reference(k), k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k >= 60 and out.status.name == 'OK':
             qps.append(planner.qp.matrices(scaled=True))

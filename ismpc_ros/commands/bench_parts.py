@@ -58,12 +58,12 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     ref = VelocityReference()
     for k in range(ticks):
         ref = planner_reference(k)
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
     planner.qp.solve = solve
     ctx = captured['ctx']
     k, t = ticks, ticks * 0.01
-    obs = PlannerObservation(com, vel, ref)
+    obs = PlannerObservation(com, vel)
     state, _ = planner.feedback.state(obs, t)
     planned = planner._plan.supports
     supports, future, candidates = planner.gait.schedule(k, ref, planned, 0)
@@ -143,7 +143,7 @@ def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[
         ref = planner_reference(k)
         spent.clear()
         start = clock()
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
         elapsed = clock() - start
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k >= warmup:

@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from ismpc_core.errors import StateError
+from ismpc_core.types import VelocityReference
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
@@ -240,7 +241,7 @@ class GaitPlannerNode:
         if not problem:
             try:
                 observation = conversions.observation_from_com_state(
-                    self._state, self._reference, heading=self._heading(now_ns))
+                    self._state, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
@@ -262,7 +263,8 @@ class GaitPlannerNode:
         if not self._started:
             self.planner.reset(now, observation.com_position, yaw=self.params.initial_yaw)
             self._started = True
-        output = self.planner.step(observation, now)
+        reference = VelocityReference() if self._reference is None else self._reference
+        output = self.planner.step(observation, reference, now)
         self.last_output = output
         stride = self.params.prediction_stride
         cdr = self._cdr  # packed bytes or message objects (see __init__)

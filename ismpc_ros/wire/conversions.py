@@ -185,8 +185,8 @@ def com_state_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([msg.acceleration.x, msg.acceleration.y, msg.acceleration.z]))
 
 
-def observation_from_com_state(msg, reference: VelocityReference | None = None,
-                               zmp=None, heading: float | None = None) -> PlannerObservation:
+def observation_from_com_state(msg, *, zmp=None,
+                               heading: float | None = None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
     The observation's stamp is the message's header stamp [s]: the planner predicts a late
@@ -199,7 +199,6 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
     return PlannerObservation(
         com_position=_finite(np.array([position.x, position.y]), 'walk/com_state position'),
         com_velocity=_finite(np.array([velocity.x, velocity.y]), 'walk/com_state velocity'),
-        reference=VelocityReference() if reference is None else reference,
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
         stamp=time_from_msg(msg.header.stamp), heading=heading)
 

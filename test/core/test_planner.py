@@ -146,7 +146,7 @@ def test_frozen_footstep_does_not_move_before_touchdown():
     for k in range(300):
         t = k * 0.01
         ref = VelocityReference(0.08 if t < 1.5 else 0.12, 0.03 if t > 2.0 else 0.0)
-        out = planner.step(PlannerObservation(state[0], state[1], ref), t)
+        out = planner.step(PlannerObservation(state[0], state[1]), ref, t)
         for f in out.footsteps:
             if 0 < f.touchdown - t <= config.freeze_time - 1e-9:
                 seen.setdefault(round(f.touchdown, 6), []).append(f.position.copy())
@@ -175,8 +175,8 @@ def test_qp_cost_matches_finite_differences_of_cost_15():
     planner = GaitPlanner(GaitPlannerConfig())
     state = np.array([[0.01, -0.02], [0.05, 0.1], [0.0, 0.01]])
     ref = VelocityReference(0.08, 0.01, 0.0)
-    planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.0)
-    planner.step(PlannerObservation(state[0], state[1], ref, zmp=state[2]), 0.01)  # walking
+    planner.step(PlannerObservation(state[0], state[1], zmp=state[2]), ref, 0.0)
+    planner.step(PlannerObservation(state[0], state[1], zmp=state[2]), ref, 0.01)  # walking
     P, q, A, lower, _ = planner.qp.matrices()
     P = P.toarray()
     P = P + np.triu(P, 1).T
@@ -234,8 +234,8 @@ def test_failing_qp_gives_fallback_then_stopped_without_exception():
     planner = GaitPlanner(config, solver=FailingSolver())
     statuses = []
     for k in range(20):
-        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2),
-                                              VelocityReference(0.08)), k * 0.01)
+        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2)),
+                           VelocityReference(0.08), k * 0.01)
         statuses.append(out.status)
         assert np.all(np.isfinite(out.com_position)) and np.all(np.isfinite(out.zmp))
     assert statuses[:5] == [PlannerStatus.FALLBACK] * 5
@@ -274,9 +274,9 @@ def _count_ticks(monkeypatch, outputs=None) -> dict:
     ticks = {'now': 0}
     step = GaitPlanner.step
 
-    def counting_step(self, observation, time):
+    def counting_step(self, observation, reference, time):
         ticks['now'] = int(round(time / 0.01))
-        out = step(self, observation, time)
+        out = step(self, observation, reference, time)
         if outputs is not None:
             outputs.append(out)
         return out
@@ -325,15 +325,15 @@ def test_qp_failing_for_good_mid_walk_stops_on_both_feet_with_the_fallback_law(m
 def test_bad_references_are_held_or_saturated_and_reported():
     config = GaitPlannerConfig()
     planner = GaitPlanner(config)
-    obs = lambda ref: PlannerObservation(np.zeros(2), np.zeros(2), ref)  # noqa: E731
-    out = planner.step(obs(VelocityReference(0.05, 0.0, 0.1)), 0.0)
+    obs = PlannerObservation(np.zeros(2), np.zeros(2))
+    out = planner.step(obs, VelocityReference(0.05, 0.0, 0.1), 0.0)
     assert out.message == ''
-    out = planner.step(obs(VelocityReference(float('nan'), 0.0, 0.0)), 0.01)
+    out = planner.step(obs, VelocityReference(float('nan'), 0.0, 0.0), 0.01)
     assert 'not finite' in out.message
     assert out.reference == VelocityReference(0.05, 0.0, 0.1)
-    out = planner.step(obs(VelocityReference(math.inf, 0.0, 0.0)), 0.02)
+    out = planner.step(obs, VelocityReference(math.inf, 0.0, 0.0), 0.02)
     assert out.reference == VelocityReference(0.05, 0.0, 0.1)
-    out = planner.step(obs(VelocityReference(1.0, -1.0, 5.0)), 0.03)
+    out = planner.step(obs, VelocityReference(1.0, -1.0, 5.0), 0.03)
     assert 'saturated' in out.message
     assert out.reference == VelocityReference(config.max_forward_velocity,
                                               -config.max_lateral_velocity,
@@ -343,10 +343,11 @@ def test_bad_references_are_held_or_saturated_and_reported():
 
 def test_non_finite_observation_does_not_raise():
     planner = GaitPlanner()
-    out = planner.step(PlannerObservation(np.array([np.nan, 0.0]), np.zeros(2)), 0.0)
+    out = planner.step(PlannerObservation(np.array([np.nan, 0.0]), np.zeros(2)),
+                       VelocityReference(), 0.0)
     assert 'observation' in out.message
     assert np.all(np.isfinite(out.com_position))
-    out = planner.step(PlannerObservation(np.zeros(3), np.zeros(1)), 0.01)
+    out = planner.step(PlannerObservation(np.zeros(3), np.zeros(1)), VelocityReference(), 0.01)
     assert 'observation' in out.message
 
 
@@ -360,7 +361,7 @@ def test_push_while_standing_is_caught_by_a_recovery_step():
         if k == 50:
             state = state.copy()
             state[1] += (0.1, 0.0)    # DCM 16 mm ahead: outside the 10 mm stance box
-        out = planner.step(PlannerObservation(state[0], state[1], VelocityReference()), k * 0.01)
+        out = planner.step(PlannerObservation(state[0], state[1]), VelocityReference(), k * 0.01)
         messages.append(out.message)
         statuses.append(out.status)
         state = model.integrate(state, (out.zmp - state[2]) / 0.01, 0.01)
@@ -394,7 +395,7 @@ def test_random_references_and_pushes_never_stop_the_planner(seed):
         if rng.random() < 0.003:
             state = state.copy()
             state[1] += rng.normal(scale=0.05, size=2)
-        out = planner.step(PlannerObservation(state[0], state[1], ref), k * 0.01)
+        out = planner.step(PlannerObservation(state[0], state[1]), ref, k * 0.01)
         statuses.append(out.status)
         assert np.all(np.isfinite(out.zmp)) and np.all(np.isfinite(out.com_position))
         # z^k was planned by the previous tick: check it when that tick was OK too (after a
@@ -421,7 +422,7 @@ def test_state_feedback_gain_zero_plans_on_the_planners_own_lip():
                 (out.com_position[:2], out.com_velocity[:2])
             if disturb and k >= 80:
                 vel = vel + np.array([0.0, 0.1])
-            out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08)), k * 0.01)
+            out = planner.step(PlannerObservation(com, vel), VelocityReference(0.08), k * 0.01)
         return out.footsteps[-1].position
 
     assert np.allclose(run(0.0, True), run(0.0, False))

@@ -101,7 +101,7 @@ def _walk(planner, ticks, start=0.0, ref=WALK):
     outputs = []
     for k in range(ticks):
         t = start + k * DT
-        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy(), ref), t)
+        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy()), ref, t)
         outputs.append(out)
         state = np.stack([out.com_position[:2], out.com_velocity[:2], out.zmp])
     return outputs
@@ -121,10 +121,10 @@ def test_a_stamp_at_the_tick_plans_bit_for_bit_as_without_a_stamp():
     for k in range(150):
         t = 0.7 + k * DT
         ref = VelocityReference(0.08 if k > 10 else 0.0)
-        a = plain.step(PlannerObservation(state[0], state[1], ref), t)
+        a = plain.step(PlannerObservation(state[0], state[1]), ref, t)
         # the stamp as a message carries it: sec + nanosec 1e-9, not always equal to t
         stamp = int(round(t * 1e9)) // 10 ** 9 + (int(round(t * 1e9)) % 10 ** 9) * 1e-9
-        b = stamped.step(PlannerObservation(state[0], state[1], ref, stamp=stamp), t)
+        b = stamped.step(PlannerObservation(state[0], state[1], stamp=stamp), ref, t)
         _same_output(a, b)
         state = np.stack([a.com_position[:2] + 1e-4 * np.sin(k), a.com_velocity[:2], a.zmp])
 
@@ -146,14 +146,14 @@ def test_a_late_observation_is_planned_as_the_state_at_the_tick():
     for k in range(120):
         t = k * DT
         ref = VelocityReference(0.08 if k > 5 else 0.0, 0.02 if k > 60 else 0.0)
-        a = now.step(PlannerObservation(state[0], state[1], ref), t)
+        a = now.step(PlannerObservation(state[0], state[1]), ref, t)
         t_s = t - age
         if t_s < 0.0:
             observed, t_s = state, t
         else:
             t_prev, s_prev = max((ts, s) for ts, s in states if ts <= t_s)
             observed = _lip_at(truth, s_prev, t_prev, t_s)
-        b = late.step(PlannerObservation(observed[0], observed[1], ref, stamp=t_s), t)
+        b = late.step(PlannerObservation(observed[0], observed[1], stamp=t_s), ref, t)
         np.testing.assert_allclose(b.com_position, a.com_position, atol=1e-9)
         np.testing.assert_allclose(b.zmp, a.zmp, atol=1e-7)  # OSQP's warm start, 1e-4 eps
         truth.record(t, state[2], (a.zmp - state[2]) / DT)
@@ -165,7 +165,9 @@ def test_without_compensation_a_late_observation_is_used_as_if_taken_now():
     config = GaitPlannerConfig(delay_compensation=False)
     plain, stamped = GaitPlanner(config), GaitPlanner(config)
     obs = PlannerObservation(np.array([0.001, 0.0]), np.array([0.05, 0.0]))
-    _same_output(plain.step(obs, 1.0), stamped.step(dataclasses.replace(obs, stamp=0.98), 1.0))
+    ref = VelocityReference()
+    _same_output(plain.step(obs, ref, 1.0),
+                 stamped.step(dataclasses.replace(obs, stamp=0.98), ref, 1.0))
 
 
 @pytest.mark.parametrize('stamp_offset,words', [(0.006, 'after the tick time'),
@@ -180,10 +182,10 @@ def test_a_future_or_too_old_stamp_is_not_used(stamp_offset, words):
     out_b = _walk(refused, 40)[-1]
     t = 40 * DT
     ref = VelocityReference(0.08)
-    predicted = PlannerObservation(out_a.com_position[:2], out_a.com_velocity[:2], ref)
-    wrong = PlannerObservation(np.array([1.0, 1.0]), np.array([0.0, 0.0]), ref,
+    predicted = PlannerObservation(out_a.com_position[:2], out_a.com_velocity[:2])
+    wrong = PlannerObservation(np.array([1.0, 1.0]), np.array([0.0, 0.0]),
                                stamp=t + stamp_offset)
-    a, b = told.step(predicted, t), refused.step(wrong, t)
+    a, b = told.step(predicted, ref, t), refused.step(wrong, ref, t)
     assert words in b.message and 'planning from the predicted state' in b.message
     assert a.message == ''
     _same_output(a, b)
@@ -194,8 +196,8 @@ def test_a_stamp_less_than_half_a_sample_ahead_is_this_sample():
     config = GaitPlannerConfig()
     plain, ahead = GaitPlanner(config), GaitPlanner(config)
     obs = PlannerObservation(np.array([0.002, 0.001]), np.array([0.01, 0.0]))
-    a = plain.step(obs, 0.5)
-    b = ahead.step(dataclasses.replace(obs, stamp=0.5 + 0.004), 0.5)
+    a = plain.step(obs, VelocityReference(), 0.5)
+    b = ahead.step(dataclasses.replace(obs, stamp=0.5 + 0.004), VelocityReference(), 0.5)
     assert b.message == ''
     _same_output(a, b)
 
@@ -206,7 +208,8 @@ def test_reset_forgets_the_commanded_zmp():
     planner.reset(5.0, [0.3, 0.1])
     # nothing recorded since the reset: a late state is predicted with the ZMP at rest where
     # the reset put it (under the CoM), i.e. a LIP at rest stays at rest
-    out = planner.step(PlannerObservation(np.array([0.3, 0.1]), np.zeros(2), stamp=4.98), 5.0)
+    out = planner.step(PlannerObservation(np.array([0.3, 0.1]), np.zeros(2), stamp=4.98),
+                       VelocityReference(), 5.0)
     assert out.message == ''
     assert np.allclose(out.com_position[:2], [0.3, 0.1], atol=1e-4)
 

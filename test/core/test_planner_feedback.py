@@ -26,7 +26,7 @@ def _walk(config, ticks, measure, start=0):
         # the output of tick k - 4 holds the planned CoM of tick k - 3
         lagged = outputs[-4] if len(outputs) >= 4 else None
         com, vel = measure(k, lagged)
-        outputs.append(planner.step(PlannerObservation(com, vel, WALK), k * DT))
+        outputs.append(planner.step(PlannerObservation(com, vel), WALK, k * DT))
     return outputs
 
 
@@ -82,9 +82,9 @@ def _states_with_and_without(config, extra_velocity, ticks=60):
         for k in range(ticks):
             lagged = outputs[-4] if len(outputs) >= 4 else None
             com, vel = _follow()(k, lagged)
-            outputs.append(planner.step(PlannerObservation(com, vel, WALK), k * DT))
+            outputs.append(planner.step(PlannerObservation(com, vel), WALK, k * DT))
         com, vel = _follow()(ticks, outputs[-4])
-        state, _ = planner.feedback.state(PlannerObservation(com, vel + extra, WALK), ticks * DT)
+        state, _ = planner.feedback.state(PlannerObservation(com, vel + extra), ticks * DT)
         states.append(state)
     return states[0], states[1], planner.omega
 
@@ -112,8 +112,8 @@ def test_the_paper_loop_is_unchanged_in_state_mode():
     assert config.feedback_mode == 'state'
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
-    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2), WALK), 0.0)
-    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2), WALK), DT)
+    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2)), WALK, 0.0)
+    out = planner.step(PlannerObservation(np.array([0.0, 0.004]), np.zeros(2)), WALK, DT)
     # gain 1: the QP starts from the measurement
     assert out.com_prediction[0, 1] == pytest.approx(0.004, abs=1e-3)
 
@@ -133,9 +133,9 @@ def test_backward_and_forward_velocities_saturate_separately():
     config = GaitPlannerConfig(max_forward_velocity=0.2, max_backward_velocity=0.15)
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
-    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), VelocityReference(-1.0)), 0.0)
+    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2)), VelocityReference(-1.0), 0.0)
     assert out.reference.vx == pytest.approx(-0.15)
-    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), VelocityReference(1.0)), DT)
+    out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2)), VelocityReference(1.0), DT)
     assert out.reference.vx == pytest.approx(0.2)
 
 
@@ -144,7 +144,7 @@ def _turn_rate(config, heading, ticks=40):
     planner.reset(0.0, np.zeros(2))
     out = None
     for k in range(ticks):
-        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), WALK, heading=heading),
+        out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), heading=heading), WALK,
                            k * DT)
     return out, planner
 
@@ -186,8 +186,8 @@ def test_the_heading_error_is_averaged_over_a_gait_cycle():
         spread = []
         for k in range(300):
             t = k * DT
-            out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2), WALK,
-                                                  heading=heading_at(t)), t)
+            out = planner.step(PlannerObservation(np.zeros(2), np.zeros(2),
+                                                  heading=heading_at(t)), WALK, t)
             spread.append(np.ptp([s.yaw for s in out.footsteps]))
         return max(spread[150:])
 

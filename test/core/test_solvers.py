@@ -88,7 +88,7 @@ def test_planner_never_reports_ok_after_a_1e300_newton_push():
     for k in range(130):
         if k == 100:
             vel = vel + np.array([0.0, -1e300 * 0.1 / 5.3])
-        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.08, 0.0, 0.0)),
+        out = planner.step(PlannerObservation(com, vel), VelocityReference(0.08, 0.0, 0.0),
                            k * 0.01)
         statuses.append(out.status)
         messages.append(out.message)
@@ -177,7 +177,7 @@ def test_planner_takes_each_solver_and_walks(make):
     planner.reset(0.0, np.zeros(2))
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(60):
-        out = planner.step(PlannerObservation(com, vel, VelocityReference(0.1)), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), VelocityReference(0.1), k * 0.01)
         assert out.status is PlannerStatus.OK, out.message
         com, vel = out.com_position[:2], out.com_velocity[:2]
     assert com[0] > 0.0

@@ -59,7 +59,7 @@ def test_region_window_gives_the_regions_of_each_tick(tail):
         ref = (VelocityReference() if k < 20 else VelocityReference(0.1, 0.0, 0.3) if k < 150
                else VelocityReference(-0.05, 0.03, -0.2) if k < 250
                else VelocityReference() if k < 330 else VelocityReference(0.0, -0.05, 0.0))
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
         assert 'planner error' not in out.message
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k in (120, 290):

@@ -49,15 +49,17 @@ class FakePlanner:
         self.config = config
         self.resets = []
         self.steps = []
+        self.references = []
         self.status = PlannerStatus.OK
 
     def reset(self, time, com_position_xy, yaw=0.0):
         self.resets.append((time, np.array(com_position_xy, dtype=float), yaw))
 
-    def step(self, observation, time):
+    def step(self, observation, reference, time):
         self.steps.append((time, observation))
+        self.references.append(reference)
         dt = self.config.sampling_period
-        ref = observation.reference
+        ref = reference
         velocity = np.array([ref.vx, ref.vy])
         com = observation.com_position + velocity * dt
         n = self.config.horizon_steps

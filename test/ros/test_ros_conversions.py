@@ -22,10 +22,9 @@ from ismpc_ros.wire import conversions, msgs
 def _output(status=PlannerStatus.OK, time=1.25):
     planner = FakePlanner(FakeConfig(horizon_steps=5))
     observation = PlannerObservation(com_position=np.array([0.1, -0.2]),
-                                     com_velocity=np.zeros(2),
-                                     reference=VelocityReference(vx=0.1))
+                                     com_velocity=np.zeros(2))
     planner.status = status
-    return planner.step(observation, time)
+    return planner.step(observation, VelocityReference(vx=0.1), time)
 
 
 def test_time_round_trip_and_never():
@@ -64,10 +63,10 @@ def test_twist_to_velocity_reference_rejects_non_finite():
 def test_com_state_to_observation():
     msg = conversions.com_state_msg(2.0, 'odom', [0.1, 0.2, 0.26], [0.3, -0.1, 0.0])
     assert msg.header.stamp.sec == 2 and msg.header.frame_id == 'odom'
-    observation = conversions.observation_from_com_state(msg, VelocityReference(vx=0.1))
+    observation = conversions.observation_from_com_state(msg)
     np.testing.assert_allclose(observation.com_position, [0.1, 0.2])
     np.testing.assert_allclose(observation.com_velocity, [0.3, -0.1])
-    assert observation.reference.vx == 0.1 and observation.zmp is None
+    assert observation.zmp is None
     msg.velocity.y = math.nan
     with pytest.raises(StateError, match='velocity'):
         conversions.observation_from_com_state(msg)

@@ -101,7 +101,7 @@ def test_cmd_vel_reaches_the_planner_and_non_finite_is_ignored(runtime):
     bad.linear.x = math.nan
     publisher.publish(bad)
     runtime.run(until=0.2)
-    assert all(obs.reference.vx == 0.1 for _, obs in planner.planner.steps)
+    assert all(ref.vx == 0.1 for ref in planner.planner.references)
 
 
 def test_planner_parameters_reject_out_of_range_at_startup_and_live(runtime):
