@@ -42,7 +42,7 @@
       # from its own state plus that deviation; the reference it sends is the plan minus the
       # deviation, so the controller does not chase a tilt it cannot undo. The velocity is not
       # fed back: the estimate's velocity error after a push (0.3 m/s) made the gait
-      # oscillate (see ismpc_core/planner.py, GaitPlanner._state, and the README). The divergent
+      # oscillate (see ismpc_core/feedback.py, StateFeedback.state, and the README). The divergent
       # component fed back instead (state_feedback_dcm, feedback_deadband_dcm; 0 here) and a
       # position gain of 0.6, freeze_time 0.02 or feedback_delay 0.02 gave no clearly larger
       # push margin (README, push margins; the feedback off is as large or larger everywhere).
