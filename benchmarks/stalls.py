@@ -17,7 +17,7 @@ last 2 s), else `walks`. Printed per node, stall length and phase, with the dist
 in the last 2 s; no asserts.
 
     python benchmarks/stalls.py [--nodes ...] [--lengths 0.1 0.3 0.5 1.0] [--phases ...]
-        [--workers 2] [--json FILE]
+        [--planner KEY=VALUE ...] [--workers 2] [--json FILE]
 """
 
 import argparse
@@ -40,16 +40,17 @@ AFTER = 3.0  # [s] walked after the stall
 WINDOW = 2.0  # [s] the last seconds the deadlock test looks at
 
 
-def _scenario(duration: float):
+def _scenario(duration: float, planner: dict | None = None):
     from ismpc_core.scenario import Command, Scenario
     from ismpc_core.types import VelocityReference
     return Scenario(duration=duration, commands=(Command(0.0, VelocityReference()),
                                                  Command(START, VelocityReference(SPEED))),
-                    name='stall')
+                    name='stall', planner=dict(planner or {}))
 
 
-def run_one(node: str | None, length: float, phase: str) -> dict:
-    """One walk with one stall (node None: no stall, the reference)."""
+def run_one(node: str | None, length: float, phase: str, planner: dict | None = None) -> dict:
+    """One walk with one stall (node None: no stall, the reference); `planner`: overrides of
+    the planner's parameters (a scenario's planner section)."""
     from ismpc_ros.bags import reading
     from ismpc_ros.runs.standalone import run_walk
     start = PHASES[phase]
@@ -60,7 +61,8 @@ def run_one(node: str | None, length: float, phase: str) -> dict:
             runtime.stall(node, start, length)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
-        summary = run_walk(_scenario(duration), out, plots=False, on_start=inject)
+        summary = run_walk(_scenario(duration, planner), out, plots=False,
+                           on_start=inject)
         run = reading.read_run(out)
     series = run.true_yaw or run.true_com or run.com_state
     t = np.asarray(series.t)
@@ -85,12 +87,15 @@ def main() -> None:
     parser.add_argument('--lengths', nargs='+', type=float, default=list(LENGTHS))
     parser.add_argument('--phases', nargs='+', default=list(PHASES), choices=list(PHASES))
     parser.add_argument('--workers', type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument('--planner', nargs='*', default=[], metavar='KEY=VALUE',
+                        help='planner overrides, e.g. replan_divergence=0')
     parser.add_argument('--json', default=None)
     args = parser.parse_args()
+    planner = {k: float(v) for k, v in (item.split('=', 1) for item in args.planner)}
     cases = [(None, 0.1, 'double')] + [(n, d, p) for n in args.nodes for d in args.lengths
                                        for p in args.phases]
     with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(run_one, *zip(*cases)))
+        results = list(pool.map(run_one, *zip(*cases), [planner] * len(cases)))
     print(f'{"node":16s} {"stall":>6s} {"phase":13s} {"outcome":9s} {"last 2 s":>8s}')
     for r in results:
         print(f'{r["node"] or "(none)":16s} {r["length"]:6.2f} {r["phase"]:13s} '

@@ -52,6 +52,13 @@
       feedback_delay: 0.04               # [s]
       feedback_deadband_position: 0.003  # [m]
       feedback_bias_time_constant: 1.0   # [s]
+      # Re-planning from the measured state beyond a divergence (replan_divergence) and
+      # re-anchoring the support on the estimator's measured feet (anchor_distance) are both
+      # off here: with them on, benchmarks/stalls.py measured more falls and deadlocks, not
+      # fewer (docs/stalls.md): the estimator's feet are in its own drifting odom, and after
+      # a stall of whole_body the plan re-anchored 47 mm away and the swing foot jumped.
+      replan_divergence: 0.0             # [m] 0 = never
+      anchor_distance: 0.0               # [m] 0 = never
       # the heading of the estimator's odom (its gyro-integrated yaw) against the commanded
       # one, averaged over a gait cycle (the torso's yaw sways with every step): a push that
       # turns the robot on its sole is turned back at wz_ref + gain x error (saturated at

@@ -226,6 +226,8 @@ class StateFeedback:
         self._planned_states.clear()
         self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
         self._deviation_bias = None
+        self.divergence = 0.0  # [m] |measured - planned CoM| of the last tick (see state)
+        self.replanned = False  # the last tick planned from the measured state
 
     def observation_age(self, observation, time: float) -> tuple[float, str]:
         """How old an observation is at the tick `time` [s], and why it is unusable ('' = ok).
@@ -270,6 +272,9 @@ class StateFeedback:
         """
         notes = []
         self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
+        self.replanned = False
+        if observation is None:  # nothing measured (a stalled estimator): the plan goes on
+            return self.predicted_state(), ['no observation: planning from the predicted state']
         zmp = self.zmp
         observed_zmp = None
         try:
@@ -313,6 +318,9 @@ class StateFeedback:
         c = self.config
         used = measured
         if c.feedback_mode == 'state':
+            self.divergence = math.hypot(*(measured[0] - predicted[0]).tolist())
+            if self._diverged(notes):
+                return measured, notes
             # both rows at once: row r is predicted[r] + K_r (measured[r] - predicted[r])
             used[:2] = predicted[:2] + self._state_gains * (measured[:2] - predicted[:2])
             return used, notes
@@ -334,6 +342,13 @@ class StateFeedback:
             alpha = self.dt / (c.feedback_bias_time_constant + self.dt)
             self._deviation_bias += alpha * (deviation - self._deviation_bias)
             deviation = deviation - self._deviation_bias
+        self.divergence = math.hypot(*deviation[0].tolist())
+        if self._diverged(notes):
+            # the plan restarts from the robot: what was planned before no longer compares
+            self._planned_states.clear()
+            self._deviation_bias = None
+            used[:2] = com, vel
+            return used, notes
         # K_r dz(d_r) of both rows at once (per element, the same floats as row by row)
         self.offset = self._feedback_gains * dead_zone(deviation, self._feedback_bands)
         if c.state_feedback_dcm > 0.0:
@@ -346,6 +361,22 @@ class StateFeedback:
             self.offset[1] += 0.5 * self.omega * e_dcm
         used[:2] = predicted[:2] + self.offset
         return used, notes
+
+    def _diverged(self, notes: list) -> bool:
+        """Whether the measured CoM is beyond `replan_divergence` from the planned one: the
+        plan then starts from the measured state this tick (the paper's loop, Fig. 7: a
+        push moves the state and the QP re-plans from it; here also a step not taken, or a
+        controller that held while the plan went on). Until then the feedback's gain and
+        dead band filter what a kinematic controller's tracking and the estimator's noise
+        feed back. The next states are the planner's own again, from the measured one."""
+        bound = self.config.replan_divergence
+        if bound <= 0.0 or not self.divergence > bound:
+            return False
+        self.replanned = True
+        notes.append(f'measured CoM {self.divergence * 1e3:.0f} mm from the plan (> '
+                     f'replan_divergence {bound * 1e3:.0f} mm): planned from the measured '
+                     'state')
+        return True
 
     def predicted_state(self) -> np.ndarray:
         """The planner's own state at this tick (before any: at rest over the ZMP)."""

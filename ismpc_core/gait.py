@@ -80,6 +80,8 @@ class Support:
             foot_c0 + f[foot_slot] (foot_slot -1: foot_c0 alone); None = the constant
             `position` (set by the planner each tick).
         foot_slot: see foot_c0.
+        anchored: the landed foot (both, for a STAND) has been replaced by the measured one
+            (`GaitSchedule.anchor`).
     """
 
     kind: SupportKind
@@ -93,6 +95,7 @@ class Support:
     other_yaw: float = 0.0
     foot_c0: np.ndarray | None = None
     foot_slot: int = -1
+    anchored: bool = False
 
 
 def plan_yaws(previous_yaw: float, count: int, yaw_rate: float, step_duration: float,
@@ -409,6 +412,61 @@ class GaitSchedule:
                 other_position=other_position.copy(), other_yaw=other_yaw))
         del committed[:-4]
         return landed
+
+    def anchor(self, k: int, feet, max_distance: float):
+        """Take the measured foot as the support: the plan follows the robot, not its own past.
+
+        The planner's footsteps are where it told the feet to go; the robot's are where they
+        went (a step cut short by a push, landed late, or not taken at all while a node
+        stalled). Once the support that has landed last (touchdown <= k) is measured on the
+        ground, its foot (for a STAND both feet) is replaced by the measured sole, position
+        and yaw, once per support; the chain of the next steps, the kinematic boxes and the
+        ZMP regions then start from it. A step not taken is thereby re-planned from where
+        the feet are: the foot that should have landed is measured where it stayed, and the
+        next step leaves from there. A measured foot farther than `max_distance` from the
+        planned one (an estimator glitch) is not taken; the support stays as planned.
+
+        Args:
+            k: the tick [samples].
+            feet: `ismpc_core.types.MeasuredFeet` (None: not measured, nothing done).
+            max_distance: [m], see above (0: never anchor).
+
+        Returns:
+            (side, distance [m] from the planned foot) of what was re-anchored now, or None.
+        """
+        if feet is None or max_distance <= 0.0:
+            return None
+        support = next((s for s in reversed(self.committed) if s.touchdown <= k), None)
+        if support is None or support.anchored:
+            return None
+        sides = [support.side] if support.kind is SupportKind.STEP else \
+            [support.side, support.side.other()]
+        if not all(feet.contact(side) for side in sides):
+            return None  # not down yet (a late touchdown): the next ticks look again
+        measured = {}
+        for side in sides:
+            x, y, yaw = (float(v) for v in feet.sole(side))
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(yaw)):
+                return None
+            measured[side] = (np.array([x, y]), yaw)
+        planned = {support.side: (support.position, support.yaw)}
+        if support.kind is SupportKind.STAND and support.other_position is not None:
+            planned[support.side.other()] = (support.other_position, support.other_yaw)
+        distance = max(float(np.hypot(*(measured[side][0] - planned[side][0])))
+                       for side in measured if side in planned)
+        support.anchored = True
+        if distance > max_distance:
+            return None
+        for side, (position, yaw) in measured.items():
+            # the plan's yaw is unwrapped (a walk in circles): keep it continuous
+            yaw = planned[side][1] + wrap_float(yaw - planned[side][1]) if side in planned \
+                else yaw
+            if side is support.side:
+                support.position, support.yaw = position, yaw
+            else:
+                support.other_position, support.other_yaw = position, yaw
+            self.feet[side] = (position.copy(), yaw)
+        return support.side, distance
 
     def schedule(self, k: int, ref: VelocityReference, planned, stop_delay: int,
                  step_towards: float | None = None):

@@ -96,6 +96,7 @@ from ismpc_core.types import (
 TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 KINEMATIC_FRAMES = ('previous', 'midline')
+ANCHOR_NOTE = 0.01  # [m] a re-anchoring this large is reported (and the tick not OK)
 
 
 def _param(default, description, minimum=None, maximum=None):
@@ -195,6 +196,16 @@ class GaitPlannerConfig:
                                                 '(estimator drift, tracking bias) with this '
                                                 'time constant (0 = no bias removal) [s]',
                                                 0.0, 100.0)
+    replan_divergence: float = _param(0.0, 'the measured CoM this far from the planned one '
+                                      '(the deviation the feedback compares, bias removed) '
+                                      'means the plan no longer describes the robot: plan '
+                                      'from the measured state this tick (0 = never) [m]',
+                                      0.0, 1.0)
+    anchor_distance: float = _param(0.0, 'with measured feet in the observation, the support '
+                                    'is re-anchored on the measured foot when it is nearer '
+                                    'than this to the planned one (farther: an estimator '
+                                    'glitch, the plan keeps its own; 0 = never) [m]',
+                                    0.0, 1.0)
     delay_compensation: bool = _param(True, 'predict an observation stamped before the tick '
                                       'to the tick time with the ZMP commanded since (False: '
                                       'use it as if measured at the tick)')
@@ -430,6 +441,7 @@ class GaitPlanner:
         self._failures = 0
         self._stopped = False
         self._previous_slots = {}
+        self._support_divergence = 0.0  # [m] at the last re-anchoring (GaitSchedule.anchor)
 
     @property
     def stopped(self) -> bool:
@@ -575,7 +587,8 @@ class GaitPlanner:
         """One control step at `time` [s]: plan and return the references. Never raises.
 
         Args:
-            observation: the measured CoM (and optionally ZMP, stamp and heading).
+            observation: the measured CoM (and optionally ZMP, stamp, heading and feet);
+                None: nothing measured this tick, the plan goes on from its own prediction.
             reference: the velocity command (held when malformed, saturated to the limits).
             time: the tick's time t_k [s].
         """
@@ -596,6 +609,13 @@ class GaitPlanner:
         planned = None if self._plan is None else self._plan.supports
         for steps in self.gait.commit(k, planned):
             self.velocity_integral.update(steps, ref, walk)
+        anchored = self.gait.anchor(k, getattr(observation, 'feet', None),
+                                    self.config.anchor_distance)
+        if anchored is not None:
+            self._support_divergence = anchored[1]
+            if anchored[1] > ANCHOR_NOTE:
+                notes.append(f're-anchored the {anchored[0].name.lower()} support foot on the '
+                             f'measured one, {anchored[1] * 1e3:.0f} mm from the plan')
         if not walk:
             self.velocity_integral.clear()
         command = ref
@@ -674,6 +694,10 @@ class GaitPlanner:
                 future = self._plan.supports
             residual = float('nan')
             status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
+        if status is PlannerStatus.OK and (self.feedback.replanned or (
+                anchored is not None and anchored[1] > ANCHOR_NOTE)):
+            # the plan departed from the robot this tick: never reported as all well
+            status = PlannerStatus.INACCURATE
         return self._output(k, time, state, controls, zmp_pred, future, status, result,
                             residual, notes, command, start)
 
@@ -765,7 +789,9 @@ class GaitPlanner:
             solve_time=float(result.solve_time), tick_time=_time.perf_counter() - start,
             iterations=int(result.iterations),
             cost=float(result.objective) if result.objective is not None else float('nan'),
-            stability_residual=float(residual), message='; '.join(notes), reference=ref)
+            stability_residual=float(residual), message='; '.join(notes), reference=ref,
+            com_divergence=float(self.feedback.divergence),
+            support_divergence=float(self._support_divergence))
 
     def _emergency(self, time, start, message) -> PlannerOutput:
         """Output after an unexpected internal error: hold the ZMP, report STOPPED."""

@@ -53,6 +53,31 @@ class VelocityReference:
 
 
 @dataclass(frozen=True)
+class MeasuredFeet:
+    """Where the feet are and which are on the ground, as the state estimator measures them.
+
+    Attributes:
+        left: left sole centre and heading (x, y, yaw) in odom [m, m, rad].
+        right: right sole centre and heading (x, y, yaw) in odom.
+        left_contact: the left foot carries load (the estimator's FSR contact).
+        right_contact: the right foot carries load.
+        stamp: when they were measured [s], on the planner's clock.
+    """
+
+    left: tuple[float, float, float]
+    right: tuple[float, float, float]
+    left_contact: bool
+    right_contact: bool
+    stamp: float | None = None
+
+    def sole(self, side: Side) -> tuple[float, float, float]:
+        return self.left if side is Side.LEFT else self.right
+
+    def contact(self, side: Side) -> bool:
+        return self.left_contact if side is Side.LEFT else self.right_contact
+
+
+@dataclass(frozen=True)
 class PlannerObservation:
     """What the planner measures each tick (the velocity command is step()'s own argument).
 
@@ -68,6 +93,9 @@ class PlannerObservation:
             predicted forward to the step's time (GaitPlanner, `delay_compensation`).
         heading: measured torso yaw in odom [rad] (e.g. the estimator's gyro-integrated yaw);
             None = not measured (GaitPlanner's `heading_feedback_gain` then does nothing).
+        feet: the measured feet (None = not measured: the planner's own footsteps stand for
+            where the feet are). With them the planner re-anchors its support foot at each
+            touchdown (`ismpc_core.gait.GaitSchedule.anchor`).
     """
 
     com_position: np.ndarray
@@ -76,6 +104,7 @@ class PlannerObservation:
     zmp: np.ndarray | None = None
     stamp: float | None = None
     heading: float | None = None
+    feet: MeasuredFeet | None = None
 
 
 @dataclass(frozen=True)
@@ -121,6 +150,11 @@ class PlannerOutput:
         stability_residual: |lhs - rhs| of the stability constraint, worst axis [m].
         message: human-readable detail (empty when all is well).
         reference: the reference actually used (after validation and saturation).
+        com_divergence: [m] how far the measured CoM was from the planner's own (the
+            deviation the feedback compares, before its dead band); beyond
+            `replan_divergence` the plan restarts from the measured state.
+        support_divergence: [m] how far the measured support foot was from the planned one
+            when the planner last re-anchored it (0 without measured feet).
     """
 
     time: float
@@ -141,3 +175,5 @@ class PlannerOutput:
     stability_residual: float
     message: str = ''
     reference: VelocityReference = field(default_factory=VelocityReference)
+    com_divergence: float = 0.0
+    support_divergence: float = 0.0

@@ -96,6 +96,10 @@ class EstimatorConfig:
             walk's double support, 0.05 s, never is).
         gyro_still_rate: an axis whose bias-corrected rate exceeds this is moving, not biased
             (a standing robot swaying or pushed), and is not calibrated then [rad/s].
+        unseen_switch_gap: a support switch to a foot never seen on the ground, on the first
+            sample after a gap longer than this (samples missed: a stall), is anchored at the
+            planner's footstep (`StateEstimator.set_support_prior`), not at the kinematics
+            through the lifted foot [s].
     """
 
     yaw_source: str = 'kinematics'
@@ -119,6 +123,7 @@ class EstimatorConfig:
     gyro_bias_time_constant: float = 1.0
     gyro_still_time: float = 0.3
     gyro_still_rate: float = 0.03
+    unseen_switch_gap: float = 0.05
 
     def __post_init__(self):
         if self.velocity_model not in ('lip', 'constant_velocity'):
@@ -197,6 +202,11 @@ class EstimatorOutput:
         right_load: right foot load [kg].
         valid: False when the input was unusable and the previous estimate is repeated.
         message: why not valid (empty otherwise).
+        left_sole: the left sole's centre and heading (x, y, yaw) in odom, flat on the ground
+            (the support sole's is the anchor itself) [m, m, rad]; None before any.
+        right_sole: the right sole's.
+        left_contact: the left foot carries load (FSR `contact_load`).
+        right_contact: the right foot carries load.
     """
 
     time: float
@@ -212,6 +222,10 @@ class EstimatorOutput:
     right_load: float = 0.0
     valid: bool = True
     message: str = ''
+    left_sole: np.ndarray | None = None
+    right_sole: np.ndarray | None = None
+    left_contact: bool = False
+    right_contact: bool = False
 
 
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -312,6 +326,7 @@ class StateEstimator:
         # has stood still
         self._gyro_bias = np.zeros(3)  # [rad/s]
         self._still_time = 0.0  # [s]
+        self._priors: dict = {}  # side -> (x, y, yaw) of `set_support_prior`
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -337,6 +352,20 @@ class StateEstimator:
         self._tilt_offset = None
         self._support.reset()
         self._make_filters()
+
+    def set_support_prior(self, side: Side, x: float, y: float, yaw: float) -> None:
+        """Where the foot `side` should stand now (the planner's latest footstep of it
+        whose touchdown has passed), for a support switch the estimator did not see.
+
+        The odometry carries the torso from one support sole to the next through the double
+        support, where both are down (the new one's pose is the mean of its kinematic poses
+        then). A switch to a foot that was never seen on the ground before (the samples of
+        its landing were missed: the node stalled, the queues dropped them) cannot be carried
+        so: the old support has lifted since. The new support sole is then anchored at this
+        prior, when one is set, instead of at the kinematics through the lifted foot (which
+        put the estimate a step behind the robot after a 0.3 s stall)."""
+        if all(math.isfinite(float(v)) for v in (x, y, yaw)):
+            self._priors[Side(side)] = (float(x), float(y), float(yaw))
 
     def _make_filters(self) -> None:
         cfg = self.config
@@ -426,6 +455,11 @@ class StateEstimator:
                                        np.array([position[0], position[1], cfg.ground_height]),
                                        self._other_yaw_ref + self._other_yaw_sum
                                        / self._other_count)
+            elif support.support in self._priors and dt > cfg.unseen_switch_gap:
+                # its landing unseen, samples missed: see set_support_prior
+                x, y, yaw = self._priors[support.support]
+                self._anchor = _Anchor(support.support, np.array([x, y, cfg.ground_height]),
+                                       yaw)
             else:
                 rotation = self._rotation(tilt, soles[self._anchor.side], gyro, dt)
                 torso = self._anchor.position - rotation @ soles[self._anchor.side][0:3, 3]
@@ -460,13 +494,17 @@ class StateEstimator:
             phase = Phase.DOUBLE_STANCE
         else:
             phase = Phase.LEFT_STANCE if support.support is Side.LEFT else Phase.RIGHT_STANCE
+        feet = {side: self._flat_anchor(side, torso, rotation, soles[side]) for side in Side}
         self._last = EstimatorOutput(
             time=time, com_position=self._com_filter.position,
             com_velocity=self._com_filter.velocity, torso_position=self._torso_filter.position,
             torso_orientation=quaternion_of(rotation),
             torso_linear_velocity=self._torso_filter.velocity, torso_angular_velocity=gyro,
             support=support.support, phase=phase, left_load=support.left_load,
-            right_load=support.right_load)
+            right_load=support.right_load,
+            left_sole=np.array([*feet[Side.LEFT].position[:2], feet[Side.LEFT].yaw]),
+            right_sole=np.array([*feet[Side.RIGHT].position[:2], feet[Side.RIGHT].yaw]),
+            left_contact=bool(support.left_contact), right_contact=bool(support.right_contact))
         return self._last
 
     def _centre_of_pressure(self, fsr, soles, torso, rotation) -> np.ndarray | None:

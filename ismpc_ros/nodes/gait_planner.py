@@ -1,6 +1,8 @@
 """`gait_planner` node: the IS-MPC gait planner behind the suite's topics.
 
-Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState); a timer of
+Subscribes `cmd_vel` (geometry_msgs/Twist), `walk/com_state` (ismpc/CoMState) and `walk/feet`
+(ismpc/FootstepPlan: the estimator's measured feet, on which the planner re-anchors its support
+foot at each touchdown, `ismpc_core.gait.GaitSchedule.anchor`); a timer of
 `planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,
 `walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
 `walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
@@ -24,6 +26,7 @@ Parameters: the node's own (`GaitPlannerNodeParameters`, changeable live) and th
 """
 
 import collections
+import dataclasses
 from dataclasses import dataclass
 import math
 import time
@@ -31,7 +34,7 @@ import time
 import numpy as np
 
 from ismpc_core.errors import StateError
-from ismpc_core.types import VelocityReference
+from ismpc_core.types import PlannerStatus, VelocityReference
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
@@ -45,6 +48,7 @@ NODE_NAME = 'gait_planner'
 STATE_BUFFER = 4  # walk/com_state messages kept (see _select_state)
 EARLY_ARRIVAL = 1.5  # [samples] a newer state up to this far ahead arrived before its /clock
 PLANNER_PREFIX = 'planner.'
+INACCURATE, STOPPED = 1, 3  # ismpc/MpcStatus
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,10 @@ class GaitPlannerNodeParameters:
         minimum=1, maximum=1000)
     initial_yaw: float = parameter(0.0, 'heading of the feet at the first plan [rad]',
                                    minimum=-3.1416, maximum=3.1416, read_only=True)
+    prediction_timeout: float = parameter(
+        0.5, 'a walk/com_state older than state_timeout but not this: plan on from the own '
+        'prediction (a stalled estimator); older: stop in place until estimates return [s]',
+        minimum=0.0, maximum=10.0)
 
 
 def _default_planner_classes():
@@ -127,6 +135,9 @@ class GaitPlannerNode:
         node.create_subscription(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel',
                                  self._on_cmd_vel, QOS_DEPTH)
         node.create_subscription(com_state, 'walk/com_state', self._on_com_state, QOS_DEPTH)
+        self._feet = None  # the latest walk/feet (the estimator's measured feet)
+        node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/feet',
+                                 self._on_feet, QOS_DEPTH)
         self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
         if getattr(self.config, 'heading_feedback_gain', 0.0) > 0.0:
             node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
@@ -153,6 +164,20 @@ class GaitPlannerNode:
     def _on_com_state(self, msg) -> None:
         self._states.append(msg)
         self._state = msg
+
+    def _on_feet(self, msg) -> None:
+        try:
+            self._feet = conversions.measured_feet_from_msg(msg)
+        except (StateError, AttributeError, TypeError, ValueError) as exc:
+            self._feet = None
+            self._warn_throttled(f'ignoring walk/feet: {exc}')
+
+    def _measured_feet(self, now_ns: int):
+        """The latest walk/feet if it is fresh (state_timeout), else None."""
+        feet = self._feet
+        if feet is None or abs(now_ns * 1e-9 - feet.stamp) > self.params.state_timeout:
+            return None
+        return feet
 
     def _on_odom(self, msg) -> None:
         try:
@@ -211,6 +236,25 @@ class GaitPlannerNode:
                     f'disagree')
         return ''
 
+    def _predicting(self, now_ns: int) -> str:
+        """Why the planner plans on from its own prediction although the estimate is not
+        fresh ('' = it does not: it holds). A started planner whose latest walk/com_state is
+        older than `state_timeout` (a stalled or late estimator) plans without it (the QP
+        from its own state, no feedback) for up to `prediction_timeout`, so the controller
+        keeps a plan to follow; beyond that it stops in place (a zero command: the normal
+        stop) until estimates come again. Never before the first estimate, and never for an
+        estimate that is unusable for another reason (a future stamp, a non-finite value)."""
+        if not self._started or self._state is None:
+            return ''
+        age = (now_ns - conversions.stamp_ns(self._state.header)) * 1e-9
+        if not age > self.params.state_timeout:
+            return ''
+        if age <= self.params.prediction_timeout:
+            return (f'predicting: walk/com_state is {age:.3f} s old (> state_timeout '
+                    f'{self.params.state_timeout} s): planning from the own prediction')
+        return (f'stopping in place: walk/com_state is {age:.3f} s old (> prediction_timeout '
+                f'{self.params.prediction_timeout} s)')
+
     def _implausible(self, observation) -> str:
         """Why a finite state is still not one to plan from ('' = it is): faster than
         `max_com_speed`, or farther than `max_com_distance` from the CoM the planner planned
@@ -241,12 +285,16 @@ class GaitPlannerNode:
         if not problem:
             try:
                 observation = conversions.observation_from_com_state(
-                    self._state, heading=self._heading(now_ns))
+                    self._state, heading=self._heading(now_ns),
+                    feet=self._measured_feet(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
                 problem = self._implausible(observation)
         frame = self.params.frame_id
+        predicting = self._predicting(now_ns) if problem else ''
+        if predicting:
+            problem = ''  # planned from the planner's own prediction below
         if problem:
             self._holding = True
             if self._state is None and not self._started and now - self._first_tick < 1.0:
@@ -264,7 +312,16 @@ class GaitPlannerNode:
             self.planner.reset(now, observation.com_position, yaw=self.params.initial_yaw)
             self._started = True
         reference = VelocityReference() if self._reference is None else self._reference
+        if predicting.startswith('stopping'):
+            reference = VelocityReference()  # no estimate for long: a normal stop, in place
         output = self.planner.step(observation, reference, now)
+        if predicting:
+            self._warn_throttled(predicting)
+            output = dataclasses.replace(
+                output, status=PlannerStatus(max(int(output.status), STOPPED if
+                                                 predicting.startswith('stopping') else
+                                                 INACCURATE)),
+                message='; '.join(m for m in (predicting, output.message) if m))
         self.last_output = output
         stride = self.params.prediction_stride
         cdr = self._cdr  # packed bytes or message objects (see __init__)

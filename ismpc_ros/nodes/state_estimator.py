@@ -35,6 +35,7 @@ from ismpc_core.estimation import (
     rotation_of_quaternion,
     rpy_of,
 )
+from ismpc_core.types import Side
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
@@ -270,6 +271,9 @@ class StateEstimatorNode:
                                                QOS_DEPTH)
         self._pub_tf = node.create_publisher(msgs.get('tf2_msgs/msg/TFMessage'), TF_TOPIC,
                                              QOS_DEPTH)
+        self._pub_feet = node.create_publisher(msgs.get('ismpc/msg/FootstepPlan'), 'walk/feet',
+                                               QOS_DEPTH)
+        self._since = {side: (0.0, math.inf) for side in Side}  # (touchdown, liftoff) [s]
         if p.use_ground_truth:
             self.estimator = None
             self._log.warning('use_ground_truth: republishing the simulator ground truth '
@@ -290,6 +294,23 @@ class StateEstimatorNode:
                                  self._on_fsr, QOS_DEPTH)
         node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
                                  self._on_joint_states, QOS_DEPTH)
+        node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
+                                 self._on_footsteps, QOS_DEPTH)
+
+    def _on_footsteps(self, msg) -> None:
+        """The plan's current support feet: the prior of a support switch the estimator does
+        not see (`StateEstimator.set_support_prior`)."""
+        try:
+            now = conversions.time_from_msg(msg.header.stamp)
+            seen = set()
+            for step in msg.steps:
+                foot = conversions.footstep_from_msg(step)
+                if foot.side in seen or not foot.touchdown <= now:
+                    continue
+                seen.add(foot.side)
+                self.estimator.set_support_prior(foot.side, *foot.position[:2], foot.yaw)
+        except (AttributeError, TypeError, ValueError) as exc:
+            self._report(f'bad walk/footsteps: {exc}')
 
     def _apply(self, params: StateEstimatorParameters) -> None:
         self.params = params
@@ -364,6 +385,24 @@ class StateEstimatorNode:
             return
         self.last_output = estimate
         self._publish(t_ns, estimate)
+        self._publish_feet(t_ns * 1e-9, estimate)
+
+    def _publish_feet(self, t: float, estimate) -> None:
+        """walk/feet: where the feet are and which carry load, with the time of each foot's
+        last touchdown (load came) or liftoff (load went), detected here from the FSR, not
+        from any schedule."""
+        if estimate.phase is None or estimate.left_sole is None:
+            return  # lifted: no foot on the ground, nothing to anchor on
+        for side, contact in ((Side.LEFT, estimate.left_contact),
+                              (Side.RIGHT, estimate.right_contact)):
+            touchdown, liftoff = self._since[side]
+            if contact and liftoff <= t:
+                self._since[side] = (t, math.inf)  # a touchdown
+            elif not contact and not liftoff <= t:
+                self._since[side] = (0.0, t)  # a liftoff
+        soles = {Side.LEFT: estimate.left_sole, Side.RIGHT: estimate.right_sole}
+        self._pub_feet.publish(conversions.feet_msg(t, self.params.frame_id, int(estimate.phase),
+                                                    soles, self._since))
 
     # --- outputs -----------------------------------------------------------------------------
     def _publish(self, t_ns: int, estimate) -> None:

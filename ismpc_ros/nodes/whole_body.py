@@ -34,6 +34,15 @@ reason kind).
 
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
+
+Through a stall of the planner (or of the estimator it plans from) the node follows the last
+plan: when `walk/com_ref` is older than `max_reference_age` but the planner's
+`walk/com_prediction` (nav_msgs/Path, the CoM over its horizon, 0.5 s) published with it
+reaches the control instant, the CoM reference is that prediction there (linear between its
+samples, the velocity their slope) and the footsteps are the last plan's, whose swing timing is
+absolute. The walk goes on as planned for up to the horizon; a fresh plan takes over without a
+jump (it starts from the same prediction when the robot followed it). Beyond the horizon it
+holds the posture (HOLD_STALE_REFERENCE), as before. `follow_prediction` false: hold at once.
 """
 
 from dataclasses import dataclass
@@ -109,6 +118,9 @@ class WholeBodyNodeParameters:
         'before ramping from initial_stiffness [s]', minimum=0.0, maximum=10.0, read_only=True)
     autostart: bool = parameter(True, 'activate as soon as the robot is measured',
                                 read_only=True)
+    follow_prediction: bool = parameter(
+        True, 'a stale walk/com_ref: follow the last walk/com_prediction while it reaches '
+        '(a planner or estimator stall), instead of holding the posture at once')
     urdf: str = parameter('', "robot URDF (empty: the suite's NAO model)", read_only=True)
 
 
@@ -202,6 +214,8 @@ class WholeBodyNode:
         self._clock = node.get_clock()
         self._com_ref = None
         self._footsteps = None
+        self._prediction = None  # (stamp [s], times (n,), xy (n, 2)) of walk/com_prediction
+        self._last_control = -math.inf  # [s] node time of the last tracking step
         self._measured_stiffness = None
         self._stiffness_msg = None      # (stiffness, its message) of `_walking_stiffnesses`
         self._angle = None
@@ -240,6 +254,8 @@ class WholeBodyNode:
         node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
                                  self._on_footsteps, QOS_DEPTH)
+        node.create_subscription(msgs.get('nav_msgs/msg/Path'), 'walk/com_prediction',
+                                 self._on_com_prediction, QOS_DEPTH)
 
     def _controller_config(self) -> WholeBodyConfig:
         # the node checks the age itself (reference time = the older stamp), same limit
@@ -256,6 +272,12 @@ class WholeBodyNode:
 
     def _on_footsteps(self, msg) -> None:
         self._footsteps = msg
+
+    def _on_com_prediction(self, msg) -> None:
+        try:
+            self._prediction = conversions.path_samples(msg)
+        except (AttributeError, TypeError, ValueError):
+            self._prediction = None  # a malformed path is no plan to follow
 
     def _on_stiffnesses(self, msg) -> None:
         values = np.asarray(msg.stiffnesses, dtype=float)
@@ -366,6 +388,7 @@ class WholeBodyNode:
             self.last_command = self._hold_posture.copy()
             return
         reference = self._reference(now)
+        self._last_control = now
         if not self._ramp_finished:
             # a hold before the first tracking step keeps the ramp's posture
             self._ramp_finished = True
@@ -411,12 +434,41 @@ class WholeBodyNode:
                 return _invalid_reference(now)
             reference = reference_from_msgs(self._com_ref, self._footsteps,
                                             self.params.reference_lead, com_state)
+            if now - reference.time > self.params.max_reference_age and \
+                    self.params.follow_prediction and \
+                    now - self._last_control <= self.params.max_reference_age:
+                # (only when this node ran on while the plan stopped coming: after a stall of
+                # its own, the plan's messages are queued behind the joint states, not late)
+                reference = self._predicted(now, reference)
             position, velocity = self.height.apply(reference.time, reference.com_position,
                                                    reference.com_velocity)
             return WholeBodyReference(reference.time, position, velocity, reference.footsteps)
         except Exception as exc:  # noqa: BLE001 - a bad message must not stop the controller
             self._report('bad_reference', f'cannot read the planner reference: {exc}')
             return _invalid_reference(now)
+
+    def _predicted(self, now: float, reference: WholeBodyReference) -> WholeBodyReference:
+        """The stale `reference` replaced by the last plan's CoM prediction at `now`, when
+        that prediction was published with the latest walk/com_ref and reaches `now` (see
+        the module docstring); else `reference` as it is (the controller then holds)."""
+        prediction = self._prediction
+        if prediction is None:
+            return reference
+        stamp, times, xy = prediction
+        if abs(stamp - conversions.time_from_msg(self._com_ref.header.stamp)) > 1e-6 or \
+                not times[0] - 1e-9 <= now <= times[-1]:
+            return reference
+        i = int(np.clip(np.searchsorted(times, now), 1, times.size - 1))
+        span = times[i] - times[i - 1]
+        slope = (xy[i] - xy[i - 1]) / span
+        position = xy[i - 1] + slope * (now - times[i - 1])
+        z = float(reference.com_position[2])
+        self._log.warning(f'following the last plan: walk/com_ref is {now - reference.time:.3f}'
+                          f' s old (its prediction reaches {times[-1] - now:.2f} s further)',
+                          throttle_duration_sec=REPORT_PERIOD,
+                          throttle_time_source_type=self._clock)
+        return WholeBodyReference(now, np.array([position[0], position[1], z]),
+                                  np.array([slope[0], slope[1], 0.0]), reference.footsteps)
 
     def _implausible(self, now: float, com_state) -> str:
         """Why the latest reference is not one to track ('' = it is): a stamp from the

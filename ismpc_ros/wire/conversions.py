@@ -11,6 +11,7 @@ import numpy as np
 
 from ismpc_core.errors import StateError
 from ismpc_core.types import (
+    MeasuredFeet,
     PlannedFootstep,
     PlannerObservation,
     PlannerOutput,
@@ -185,7 +186,36 @@ def com_state_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([msg.acceleration.x, msg.acceleration.y, msg.acceleration.z]))
 
 
-def observation_from_com_state(msg, *, zmp=None,
+def measured_feet_from_msg(msg) -> MeasuredFeet:
+    """The planner's measured feet from the estimator's walk/feet (ismpc/FootstepPlan: one
+    step per foot, on the ground when its touchdown has passed and its liftoff has not).
+
+    Raises:
+        StateError: not one finite step per foot.
+    """
+    stamp = time_from_msg(msg.header.stamp)
+    soles, contacts = {}, {}
+    for step in msg.steps:
+        foot = footstep_from_msg(step)
+        soles[foot.side] = _finite(np.array([*foot.position[:2], foot.yaw]), 'walk/feet sole')
+        contacts[foot.side] = bool(foot.touchdown <= stamp < foot.liftoff)
+    if len(soles) != 2:
+        raise StateError(f'walk/feet has {len(msg.steps)} steps, not one per foot')
+    return MeasuredFeet(tuple(soles[Side.LEFT].tolist()), tuple(soles[Side.RIGHT].tolist()),
+                        contacts[Side.LEFT], contacts[Side.RIGHT], stamp=stamp)
+
+
+def feet_msg(t: float, frame_id: str, phase: int, soles: dict, since: dict):
+    """walk/feet (ismpc/FootstepPlan) of measured feet: `phase` the measured contact phase,
+    one step per foot, left first: its sole (x, y, yaw) of `soles`, and `since[side]` =
+    (touchdown, liftoff) [s]: on the ground (its last touchdown, +inf); in the air (0, the
+    time it lifted)."""
+    steps = [footstep_msg(PlannedFootstep(side, np.array(soles[side][:2]), float(soles[side][2]),
+                                          *since[side])) for side in (Side.LEFT, Side.RIGHT)]
+    return msgs.constructor('ismpc/msg/FootstepPlan')(header(t, frame_id), int(phase), steps)
+
+
+def observation_from_com_state(msg, *, zmp=None, feet: MeasuredFeet | None = None,
                                heading: float | None = None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
@@ -200,7 +230,7 @@ def observation_from_com_state(msg, *, zmp=None,
         com_position=_finite(np.array([position.x, position.y]), 'walk/com_state position'),
         com_velocity=_finite(np.array([velocity.x, velocity.y]), 'walk/com_state velocity'),
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
-        stamp=time_from_msg(msg.header.stamp), heading=heading)
+        stamp=time_from_msg(msg.header.stamp), heading=heading, feet=feet)
 
 
 # --- outputs: core -> messages ----------------------------------------------------------------
@@ -341,6 +371,24 @@ def prediction_msgs(output: PlannerOutput, frame_id: str, stride: int = 1):
     zmp, _ = _path(output.time, frame_id, output.prediction_times, output.zmp_prediction, 0.0,
                    stride, headers if same_samples else None)
     return com, zmp
+
+
+def path_samples(msg) -> tuple[float, np.ndarray, np.ndarray]:
+    """(header stamp [s], pose stamps (n,) [s], xy (n, 2) [m]) of a nav_msgs/Path such as
+    walk/com_prediction.
+
+    Raises:
+        ValueError: fewer than two poses, a non-finite value, or stamps that do not increase.
+    """
+    poses = msg.poses
+    if len(poses) < 2:
+        raise ValueError('a path of fewer than two poses')
+    times = np.array([time_from_msg(p.header.stamp) for p in poses])
+    xy = np.array([(p.pose.position.x, p.pose.position.y) for p in poses], dtype=float)
+    if not (np.all(np.isfinite(times)) and np.all(np.isfinite(xy))) or \
+            not np.all(np.diff(times) > 0.0):
+        raise ValueError('a path with non-finite values or stamps that do not increase')
+    return time_from_msg(msg.header.stamp), times, xy
 
 
 def _safe_float(value) -> float:

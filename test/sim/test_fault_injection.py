@@ -29,7 +29,7 @@ from ismpc_ros.runs.standalone import WalkFailedError, run_walk
 from ismpc_ros.wire import msgs
 
 FAULT_TIME = 2.0  # [s]
-NO_STATE, OK = 4, 0
+NO_STATE, OK, INACCURATE, STOPPED = 4, 0, 1, 3
 COUNT_LINES = []  # printed at the end of the run (test/conftest.py)
 SCENARIO = Scenario(duration=3.5, commands=(Command(0.0, VelocityReference()),
                                             Command(0.3, VelocityReference(0.08))),
@@ -75,7 +75,7 @@ def _report(fault, summary, run):
           'messages, summary.json written')
 
 
-def test_state_estimate_dropout_holds_then_plans_again(tmp_path):
+def test_state_estimate_dropout_is_planned_through_then_planned_from_again(tmp_path):
     def inject(runtime, nodes):
         def drop(msg):
             return None if FAULT_TIME <= runtime.now_ns * 1e-9 < FAULT_TIME + 0.2 else msg
@@ -83,9 +83,12 @@ def test_state_estimate_dropout_holds_then_plans_again(tmp_path):
     summary, run = _walk(tmp_path, inject)
     _report('dropout 0.2 s', summary, run)
     during = _statuses(run, FAULT_TIME + 0.06, FAULT_TIME + 0.2)
-    assert set(during) == {NO_STATE}  # after state_timeout (50 ms): hold, never OK
+    # after state_timeout (50 ms), within prediction_timeout (0.5 s): the planner plans on
+    # from its own prediction, so the controller keeps a plan; never OK meanwhile
+    assert set(during) == {INACCURATE}
     after = _statuses(run, FAULT_TIME + 0.25, 99.0)
-    assert after.get(OK, 0) > 0  # plans again once estimates return
+    assert after.get(OK, 0) > 0  # plans from the estimate again once it returns
+    assert not summary['fell']
 
 
 def test_frozen_imu_stops_the_estimate_and_the_planner_holds(tmp_path):
@@ -102,7 +105,11 @@ def test_frozen_imu_stops_the_estimate_and_the_planner_holds(tmp_path):
         _wrap(nodes['nao_sim_bridge']._pub_imu, freeze)
     summary, run = _walk(tmp_path, inject)
     _report('frozen IMU', summary, run)
-    assert set(_statuses(run, FAULT_TIME + 0.25, 99.0)) == {NO_STATE}
+    # no estimate from the frozen IMU on: the plan goes on from its own prediction for
+    # prediction_timeout, then stops in place; never OK
+    after = _statuses(run, FAULT_TIME + 0.25, 99.0)
+    assert OK not in after and set(after) <= {INACCURATE, STOPPED}
+    assert after.get(STOPPED, 0) > 0
 
 
 def test_stuck_joint_sensor_is_survived_or_reported(tmp_path):
