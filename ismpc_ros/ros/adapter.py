@@ -291,7 +291,8 @@ class _RawPublisher:
 class FastTransportNode:
     """An rclpy node as the node classes see it, with `cdr` transport (module docstring).
 
-    Everything but `create_publisher` and `create_subscription` is the rclpy node's own.
+    Everything but `create_publisher`, `create_subscription`, `create_service` and
+    `create_client` is the rclpy node's own.
     """
 
     def __init__(self, node):
@@ -311,6 +312,21 @@ class FastTransportNode:
         name = msgs.type_name(msg_type)
         publisher = self._node.create_publisher(msgs.rclpy_class(name), topic, qos, **kwargs)
         return _RawPublisher(publisher, msgs.serializer(name))
+
+    def create_service(self, srv_type, srv_name, callback, **kwargs):
+        """rclpy's service of the rosidl class of `srv_type` (the callback gets rosidl's
+        request and response: the nodes only read and set their fields)."""
+        from ismpc_ros.wire import msgs
+        return self._node.create_service(
+            msgs.rclpy_service_class(msgs.service_type_name(srv_type)), srv_name, callback,
+            **kwargs)
+
+    def create_client(self, srv_type, srv_name, **kwargs):
+        """rclpy's client of the rosidl class of `srv_type` (requests are rosidl's:
+        `client.srv_type.Request()`)."""
+        from ismpc_ros.wire import msgs
+        return self._node.create_client(
+            msgs.rclpy_service_class(msgs.service_type_name(srv_type)), srv_name, **kwargs)
 
     def create_subscription(self, msg_type, topic, callback, qos, *, raw: bool = False,
                             **kwargs):

@@ -12,6 +12,13 @@ serialised once (`msgs.serializer`; a publisher may also give its CDR bytes, as 
 takes them), the same immutable bytes go to the bag and to every subscriber's queue, and each
 delivery deserialises its own message from them. Nothing waits on
 the wall clock: a run goes as fast as its callbacks compute.
+
+Services (`Node.create_service`, `Node.create_client`) too: a request sent with
+`Client.call_async` is served after the current callback, in turn with the messages published
+before it (the server's callback gets a deserialised copy of the request and a new response to
+fill, as rclpy's; the client's future gets a deserialised copy of that response);
+`Client.call` serves it at once and returns the response (no simulated time passes; unlike
+rclpy's, it may be called inside a callback). Service types come from `msgs.service`.
 """
 
 import collections
@@ -179,6 +186,142 @@ class Timer:
         self._canceled = True
 
 
+class Future:
+    """The result of `Client.call_async` (rclpy's `Future`, the part the suite uses)."""
+
+    def __init__(self):
+        self._result = None
+        self._done = False
+        self._callbacks = []
+
+    def done(self) -> bool:
+        """Whether the response has arrived."""
+        return self._done
+
+    def result(self):
+        """The response (None before it arrived)."""
+        return self._result
+
+    def add_done_callback(self, callback) -> None:
+        """`callback(future)` once the response has arrived (at once if it has)."""
+        if self._done:
+            callback(self)
+        else:
+            self._callbacks.append(callback)
+
+    def set_result(self, result) -> None:
+        self._result = result
+        self._done = True
+        for callback in self._callbacks:
+            callback(self)
+        self._callbacks.clear()
+
+
+class Service:
+    """Returned by `Node.create_service`."""
+
+    def __init__(self, runtime: 'Runtime', name: str, srv_type: type, callback):
+        self._runtime = runtime
+        self.service_name = name
+        self.srv_type = srv_type
+        self.srv_name = msgs.service_type_name(srv_type)
+        self.callback = callback
+        self._request_reader = msgs.deserializer(srv_type.Request)
+        self._destroyed = False
+
+    def _serve(self, request_bytes, response_type: type):
+        """The server's callback on a copy of the request; the response as the client's copy."""
+        request = self._request_reader(request_bytes)
+        response = self.callback(request, self.srv_type.Response())
+        if response is None or msgs.type_name(response) != msgs.type_name(response_type):
+            raise GraphError(f'service {self.service_name}: the callback must return the '
+                             f'response ({self.srv_name} Response), got {response!r}')
+        return msgs.deserialize(msgs.serialize(response), response_type)
+
+    def destroy(self) -> None:
+        """Remove the service from the graph."""
+        if not self._destroyed:
+            self._destroyed = True
+            if self._runtime._services.get(self.service_name) is self:
+                del self._runtime._services[self.service_name]
+
+
+class _PendingCall:
+    """A request on its way (in the runtime's ready queue, as a subscription is)."""
+
+    def __init__(self, client: 'Client', data, future: Future):
+        self.queue = collections.deque([data])
+        self._client = client
+        self._future = future
+        self.deserialize = bytes  # the server reads the bytes itself
+
+    def callback(self, data) -> None:
+        service = self._client._runtime._services.get(self._client.srv_name)
+        if service is None:  # destroyed meanwhile: never answered, as under rclpy
+            return
+        self._future.set_result(self._client._answer(service, data))
+
+
+class Client:
+    """Returned by `Node.create_client`."""
+
+    def __init__(self, runtime: 'Runtime', name: str, srv_type: type):
+        self._runtime = runtime
+        self.srv_name = name
+        self.srv_type = srv_type
+        self._type_name = msgs.service_type_name(srv_type)
+        self._destroyed = False
+
+    def service_is_ready(self) -> bool:
+        """Whether a service of that name exists."""
+        return self.srv_name in self._runtime._services
+
+    def wait_for_service(self, timeout_sec: float | None = None) -> bool:
+        """`service_is_ready()` (nothing can appear while the runtime waits)."""
+        del timeout_sec
+        return self.service_is_ready()
+
+    def _service(self) -> Service:
+        if self._destroyed:
+            raise GraphError(f'client of {self.srv_name} was destroyed')
+        service = self._runtime._services.get(self.srv_name)
+        if service is None:
+            raise GraphError(f'no service {self.srv_name}')
+        return service
+
+    def _answer(self, service: Service, data):
+        if service.srv_name != self._type_name:
+            raise GraphError(f'service {self.srv_name} is a {service.srv_name}, the client a '
+                             f'{self._type_name}')
+        return service._serve(data, self.srv_type.Response)
+
+    def call(self, request, timeout_sec: float | None = None):
+        """Serve the request now and return the response (module docstring).
+
+        Raises:
+            GraphError: no such service, another service type, or a callback that returns
+                no response.
+        """
+        del timeout_sec
+        service = self._service()
+        return self._answer(service, msgs.serialize(request))
+
+    def call_async(self, request) -> Future:
+        """Send the request; it is served after the current callback (module docstring).
+
+        Raises:
+            GraphError: no such service (a request to nobody would never be answered).
+        """
+        self._service()
+        future = Future()
+        self._runtime._ready.append(_PendingCall(self, msgs.serialize(request), future))
+        return future
+
+    def destroy(self) -> None:
+        """Remove the client."""
+        self._destroyed = True
+
+
 class Node:
     """A node of the runtime: the subset of `rclpy.node.Node` the suite uses.
 
@@ -198,6 +341,8 @@ class Node:
         self._publishers: list[Publisher] = []
         self._subscriptions: list[Subscription] = []
         self._timers: list[Timer] = []
+        self._services: list[Service] = []
+        self._clients: list[Client] = []
         self._clock = Clock(lambda: runtime.now_ns)
         logger_name = '.'.join([t for t in self._namespace.split('/') if t] + [self._name])
         self._logger = RuntimeLogger(logger_name, lambda: runtime.now_ns)
@@ -282,6 +427,43 @@ class Node:
             timer.cancel()
         return timer
 
+    def create_service(self, srv_type: type, srv_name: str, callback, **_kwargs) -> Service:
+        """Offer a service (`callback(request, response) -> response`, as rclpy's); `~/name`
+        is private to the node.
+
+        Raises:
+            GraphError: a service of that name exists already.
+        """
+        self._check_alive()
+        name = self.resolve_topic_name(srv_name)
+        if name in self._runtime._services:
+            raise GraphError(f'a service named {name} exists already')
+        service = Service(self._runtime, name, srv_type, callback)
+        self._runtime._services[name] = service
+        self._services.append(service)
+        return service
+
+    def create_client(self, srv_type: type, srv_name: str, **_kwargs) -> Client:
+        """A client of a service (which may not exist yet)."""
+        self._check_alive()
+        client = Client(self._runtime, self.resolve_topic_name(srv_name), srv_type)
+        self._clients.append(client)
+        return client
+
+    def destroy_service(self, service: Service) -> bool:
+        """Destroy one of this node's services."""
+        service.destroy()
+        return True
+
+    def destroy_client(self, client: Client) -> bool:
+        """Destroy one of this node's clients."""
+        client.destroy()
+        return True
+
+    def get_service_names_and_types(self) -> list[tuple[str, list[str]]]:
+        """[(service, [type])] of the whole graph, sorted by name."""
+        return self._runtime.service_names_and_types()
+
     def destroy_publisher(self, publisher: Publisher) -> bool:
         """Destroy one of this node's publishers."""
         publisher.destroy()
@@ -305,7 +487,8 @@ class Node:
         """Destroy every entity of the node; the node is unusable afterwards."""
         if self._destroyed:
             return
-        for entity in self._publishers + self._subscriptions + self._timers:
+        for entity in (self._publishers + self._subscriptions + self._timers + self._services
+                       + self._clients):
             entity.destroy()
         self._destroyed = True
         self._runtime._forget(self)
@@ -456,6 +639,7 @@ class Runtime:
         self.rng = np.random.default_rng(self.seed)
         self._seq = itertools.count()
         self._topics: dict[str, _Topic] = {}
+        self._services: dict[str, Service] = {}
         self._nodes: list[Node] = []
         self._timer_heap: list[tuple[int, int, int, Timer]] = []
         self._ready: collections.deque = collections.deque()
@@ -494,6 +678,10 @@ class Runtime:
     def topic_names_and_types(self) -> list[tuple[str, list[str]]]:
         """[(topic, [type])], sorted by name."""
         return sorted((t.name, [t.msgtype]) for t in self._topics.values())
+
+    def service_names_and_types(self) -> list[tuple[str, list[str]]]:
+        """[(service, [type])], sorted by name."""
+        return sorted((name, [s.srv_name]) for name, s in self._services.items())
 
     def topic_message_counts(self) -> dict[str, int]:
         """Messages published so far per resolved topic."""

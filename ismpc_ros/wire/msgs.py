@@ -120,6 +120,7 @@ def select_backend(name: str) -> str:
                 "'.[ros]' first)")
     if name != previous:
         _CLASSES.clear()
+        _SERVICES.clear()
         for cached in (_rclpy_class, constructor, serializer, deserializer):
             cached.cache_clear()
     _selected = name
@@ -165,6 +166,74 @@ def get(name: str) -> type:
 
 
 _CLASSES: dict[str, type] = {}  # cache of get(): it runs in every message conversion
+
+
+_SERVICES: dict[str, type] = {}  # cache of service()
+
+
+def _service_name(name: str) -> str:
+    parts = name.strip('/').split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'srv', parts[1]]
+    if len(parts) != 3 or parts[1] != 'srv' or not all(parts):
+        raise MessageTypeError(f'not a service type name: {name!r} (use package/srv/Name)')
+    return '/'.join(parts)
+
+
+def service(name: str) -> type:
+    """The service type of 'pkg/srv/Name' (e.g. 'std_srvs/srv/Trigger') for `create_service`
+    and `create_client`: on the rclpy backend rosidl's class, on the rosbags backend a class
+    with the same `Request` and `Response` attributes (typestore messages
+    'pkg/srv/Name_Request' and '_Response', `ismpc_ros.wire.typestore.SERVICES`).
+
+    Raises:
+        MessageTypeError: unknown to the active backend.
+    """
+    cls = _SERVICES.get(name)
+    if cls is not None:
+        return cls
+    full = _service_name(name)
+    if backend() == 'rclpy':
+        cls = rclpy_service_class(full)
+    else:
+        store = typestore()
+        if f'{full}_Request' not in store.types:
+            raise MessageTypeError(f'unknown service type {full!r}')
+        package, _, short = full.split('/')
+        cls = type(short, (), {'Request': get(f'{full}_Request'),
+                               'Response': get(f'{full}_Response'), '__srvtype__': full,
+                               '__module__': __name__,
+                               '__qualname__': f'{package}.srv.{short}',
+                               '__doc__': f'The service type {full} (rosbags backend).'})
+    _SERVICES[name] = cls
+    return cls
+
+
+def service_type_name(srv_type: type) -> str:
+    """'pkg/srv/Name' of a service type of either backend."""
+    name = getattr(srv_type, '__srvtype__', None)
+    if name:
+        return name
+    module = srv_type.__module__.split('.')  # rosidl: pkg.srv._name
+    if len(module) >= 2 and module[1] == 'srv':
+        return f'{module[0]}/srv/{srv_type.__name__}'
+    raise MessageTypeError(f'{srv_type!r} is not a service type')
+
+
+@functools.cache
+def rclpy_service_class(name: str) -> type:
+    """rosidl's class of a service type, whichever backend is selected (rclpy's services and
+    clients under the `cdr` transport).
+
+    Raises:
+        MessageTypeError: the type's package is not built (or not importable).
+    """
+    package, _, short = _service_name(name).split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.srv'), short)
+    except (ImportError, AttributeError) as exc:
+        raise MessageTypeError(f'unknown service type {name!r} (is its package built and '
+                               f'sourced?): {exc}') from exc
 
 
 def type_name(msg_or_class) -> str:

@@ -4,7 +4,10 @@ Registers, on top of rosbags' `Stores.ROS2_JAZZY` (std_msgs, geometry_msgs, nav_
 
 - the suite's messages, read from the `.msg` files of `msg_defs/` (ROS type `ismpc/msg/<Name>`),
 - the released `nao_lola_sensor_msgs` / `nao_lola_command_msgs` types that the hardware contract
-  uses (docs/interface.md section 1), whose field layouts are written out below.
+  uses (docs/interface.md section 1), whose field layouts are written out below,
+- the request and response of the services the nodes offer (`SERVICES`: std_srvs/srv/Trigger),
+  as messages 'pkg/srv/Name_Request' and 'pkg/srv/Name_Response' (rosbags' Jazzy store has
+  no services); `ismpc_ros.wire.msgs.service` gives them as one service type.
 
 Under ROS the same `.msg` files are compiled by rosidl (CMakeLists.txt); here rosbags parses them,
 so the two backends share one definition of every field.
@@ -38,6 +41,14 @@ NAO_LOLA_MESSAGES = {
     'nao_lola_sensor_msgs/msg/Angle': 'float32 x\nfloat32 y\n',
     'nao_lola_command_msgs/msg/JointPositions': 'uint8[] indexes\nfloat32[] positions\n',
     'nao_lola_command_msgs/msg/JointStiffnesses': 'uint8[] indexes\nfloat32[] stiffnesses\n',
+}
+
+
+# Request and response layouts of std_srvs (Jazzy): an empty request is CDR's one dummy byte,
+# as rosidl generates it (std_msgs/Empty's layout).
+SERVICES = {
+    'std_srvs/srv/Trigger': ('uint8 structure_needs_at_least_one_member\n',
+                             'bool success\nstring message\n'),
 }
 
 
@@ -102,9 +113,23 @@ def register_definitions(typestore: Typestore, definitions: dict[str, str]) -> N
     typestore.register(types)
 
 
+def register_services(typestore: Typestore, services: dict[str, tuple[str, str]]) -> None:
+    """Add services' requests and responses (`SERVICES`' layout) as messages
+    '<name>_Request' and '<name>_Response' (rosbags names a parsed type pkg/msg/...)."""
+    types = {}
+    for name, texts in services.items():
+        package, _, short = name.split('/')
+        for suffix, text in zip(('_Request', '_Response'), texts, strict=True):
+            parsed = get_types_from_msg(text, f'{package}/msg/{short}{suffix}')
+            types.update({f'{name}{suffix}': value for value in parsed.values()})
+    typestore.register(types)
+
+
 def build_typestore() -> Typestore:
-    """A new typestore: Jazzy + nao_lola + ismpc messages (see `ismpc_ros.wire.msgs.typestore`)."""
+    """A new typestore: Jazzy + nao_lola + ismpc messages + the services' requests and responses
+    (see `ismpc_ros.wire.msgs.typestore`)."""
     store = get_typestore(Stores.ROS2_JAZZY)
     register_definitions(store, NAO_LOLA_MESSAGES)
     register_definitions(store, suite_message_texts())
+    register_services(store, SERVICES)
     return store
