@@ -7,14 +7,19 @@ planner: {}                    # optional overrides of the gait planner's parame
 commands:                      # piecewise-constant cmd_vel; each entry holds until the next
   - {t: 0.0, vx: 0.0}
   - {t: 1.0, vx: 0.08, vy: 0.0, wz: 0.0}
+  - {t: 5.0, silent: true}     # no cmd_vel at all from here (a silent teleop)
 pushes:                        # published on sim/push at time t
   - {t: 8.0, force: [0.0, 10.0, 0.0], duration: 0.1, link: ''}
 ```
 
-Missing keys default to 0 / empty. Unknown keys, wrong types, negative durations and
-non-monotonic times are rejected with a `ScenarioError` naming the file and the key, before
-anything runs. Numbers follow YAML 1.2 (`1e6` and `1.0e6` are floats; PyYAML alone reads them
-as strings, YAML 1.1). A file must be UTF-8 text of at most `MAX_FILE_BYTES`.
+Missing keys default to 0 / empty. A `silent` entry (no vx, vy, wz beside it) stands for a teleop
+that stops publishing without sending zero: the scenario player publishes nothing until the next
+entry, and the gait planner's `cmd_vel_timeout` stops the robot; code that reads the commands
+without a middleware (`Scenario.reference_at`) takes it as zero, what the timeout leads to. Unknown
+keys, wrong types, negative durations and non-monotonic times are rejected with a `ScenarioError`
+naming the file and the key, before anything runs. Numbers follow YAML 1.2 (`1e6` and `1.0e6` are
+floats; PyYAML alone reads them as strings, YAML 1.1). A file must be UTF-8 text of at most
+`MAX_FILE_BYTES`.
 """
 
 from dataclasses import dataclass, field
@@ -28,7 +33,7 @@ from ismpc_core.errors import ScenarioError
 from ismpc_core.types import VelocityReference
 
 _TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes'}
-_COMMAND_KEYS = {'t', 'vx', 'vy', 'wz'}
+_COMMAND_KEYS = {'t', 'vx', 'vy', 'wz', 'silent'}
 _PUSH_KEYS = {'t', 'force', 'duration', 'link'}
 MAX_FILE_BYTES = 1 << 20  # [bytes] a scenario is a few hundred; this refuses /dev/zero & co.
 
@@ -50,10 +55,12 @@ _Yaml12Loader.add_implicit_resolver(
 
 @dataclass(frozen=True)
 class Command:
-    """A velocity command that holds from time t [s] until the next one."""
+    """A velocity command that holds from time t [s] until the next one (`silent`: no
+    command is sent at all, the reference is zero)."""
 
     t: float
     reference: VelocityReference
+    silent: bool = False
 
 
 @dataclass(frozen=True)
@@ -83,15 +90,25 @@ class Scenario:
     name: str = ''
     source: str = ''  # the file it came from (error messages name it)
 
-    def reference_at(self, t: float) -> VelocityReference:
-        """The command in force at time t (zero before the first)."""
-        current = VelocityReference()
+    def command_at(self, t: float) -> Command | None:
+        """The command entry in force at time t (None before the first)."""
+        current = None
         for command in self.commands:
             if command.t <= t + 1e-12:
-                current = command.reference
+                current = command
             else:
                 break
         return current
+
+    def reference_at(self, t: float) -> VelocityReference:
+        """The command in force at time t (zero before the first, and while silent)."""
+        command = self.command_at(t)
+        return VelocityReference() if command is None else command.reference
+
+    def silent_at(self, t: float) -> bool:
+        """Whether no command is sent at time t (a `silent` entry is in force)."""
+        command = self.command_at(t)
+        return command is not None and command.silent
 
 
 def _number(value, where: str, key: str, *, minimum: float | None = None) -> float:
@@ -149,9 +166,15 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
         if t <= last_t:
             raise ScenarioError(f"{where}: key 't' must increase, got {t} after {last_t}")
         last_t = t
+        silent = entry.get('silent', False)
+        if not isinstance(silent, bool):
+            raise ScenarioError(f"{where}: key 'silent' must be true or false, got {silent!r}")
+        if silent and set(entry) & {'vx', 'vy', 'wz'}:
+            raise ScenarioError(f"{where}: a silent entry sends nothing: no 'vx', 'vy' or "
+                                "'wz' beside 'silent: true'")
         ref = VelocityReference(*(
             _number(entry.get(k, 0.0), where, k) for k in ('vx', 'vy', 'wz')))
-        commands.append(Command(t, ref))
+        commands.append(Command(t, ref, silent))
 
     pushes = []
     raw_pushes = data.get('pushes') or []

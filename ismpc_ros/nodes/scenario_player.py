@@ -2,7 +2,8 @@
 
 The scenario (docs/scenarios.md) is loaded by `ismpc_core.scenario.load_scenario` from the
 `scenario` parameter. `cmd_vel` is published at `command_rate` (as a teleop would) with the
-command in force; each push is published once, at the first tick at or after its time.
+command in force, except while a `silent` entry is (nothing then: a teleop that went quiet
+without sending zero); each push is published once, at the first tick at or after its time.
 
 Scenario times are simulated time (`use_sim_time`, and the standalone runtime): 0 is when the
 simulator started. On the wall clock (`use_sim_time` false, e.g. beside a real robot) they
@@ -75,8 +76,11 @@ class ScenarioPlayerNode:
         return (self._clock.now().nanoseconds - self._origin_ns) * 1e-9
 
     def _publish_command(self) -> None:
-        reference = self.scenario.reference_at(self._now())
-        self._pub_cmd.publish(conversions.twist_from_velocity_reference(reference))
+        now = self._now()
+        if self.scenario.silent_at(now):
+            return
+        self._pub_cmd.publish(conversions.twist_from_velocity_reference(
+            self.scenario.reference_at(now)))
 
     def _publish_pushes(self) -> None:
         now = self._now()
