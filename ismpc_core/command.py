@@ -198,9 +198,9 @@ def approach(current: float, target: float, acceleration: float, deceleration: f
     """One component after `dt` [s] of moving from `current` towards `target`: |value|
     grows at most at `acceleration`, shrinks at most at `deceleration` (step 3 of the module
     docstring; a reversal decelerates to 0 first)."""
-    if dt <= 0.0 or current == target:
-        return current if dt <= 0.0 else target
-    remaining = dt
+    if current == target:
+        return target
+    remaining = max(dt, 0.0)  # (an infinite rate gets there in no time: a step)
     if current != 0.0 and (current * target < 0.0 or abs(target) < abs(current)):
         # |u| shrinks: to the target on the same side, else to 0
         stop = target if current * target > 0.0 else 0.0

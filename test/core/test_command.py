@@ -103,6 +103,8 @@ def test_approach_accelerates_decelerates_and_reverses_at_its_rates():
     assert approach(0.1, -0.15, 0.5, 1.0, 0.05) == pytest.approx(0.05)
     assert approach(0.1, 0.3, math.inf, math.inf, 1e-9) == 0.3
     assert approach(0.1, 0.3, 0.5, 0.5, 0.0) == 0.1
+    assert approach(0.1, -0.3, math.inf, math.inf, 0.0) == -0.3  # a step needs no time
+    assert approach(0.1, -0.3, 0.5, math.inf, 0.0) == 0.0
 
 
 @settings(max_examples=400, deadline=None)
