@@ -1,6 +1,6 @@
 # ros__parameters of the gait_planner node closed on the LIP plant (plant:=lip, ismpc walk
 # --plant lip, launch/lip_sim.graph.yaml; ismpc_ros.suite.config.planner_file('lip')). Same format
-# and keys as gait_planner.yaml (the robot's); it differs in two places, both the paper's loop
+# and keys as gait_planner.yaml (the robot's); it differs in three places, all the paper's loop
 # (and in the sole: the robot's file has the measured NAO sole, 88.8 mm wide, its centres
 # 111 mm apart standing; here the planner's defaults, 88 mm and 100 mm):
 # - state feedback 1: the LIP plant is the planner's own model, exactly, so the measured state
@@ -13,6 +13,11 @@
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file
 #   (ismpc_ros.suite.config.lip_plant_overrides), so the two pendulums cannot differ.
+# - the paper's commands: a cmd_vel step reaches the planner as a step (rate limits 0: none) and
+#   each axis is saturated alone (velocity_limit_exponent 0), as before the node had either: the
+#   LIP walks the box's corners, and the paper's experiments (and the README's LIP figures)
+#   are steps. The robot's file keeps the node defaults, which the PyBullet NAO needs
+#   (docs/commands-and-recovery.md); cmd_vel_timeout is the same.
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit.
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:
@@ -20,6 +25,11 @@
     state_timeout: 0.05        # [s] an older walk/com_state is stale: hold, do not plan
     prediction_stride: 5       # publish every n-th predicted sample (and the last) on
                                # walk/*_prediction: 1 = all, 5 = every 50 ms
+    max_linear_acceleration: 0.0     # no rate limit: the paper's steps (see above)
+    max_linear_deceleration: 0.0
+    max_angular_acceleration: 0.0
+    max_angular_deceleration: 0.0
+    velocity_limit_exponent: 0.0     # each axis saturated alone
     planner:
       sampling_period: 0.01    # [s] the node's timer period (and the LIP plant's steps)
       com_height: 0.26         # [m] the paper's NAO (the LIP plant's height too)

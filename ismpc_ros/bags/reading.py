@@ -19,6 +19,8 @@ from ismpc_ros.wire.conversions import quaternion_to_roll, quaternion_to_yaw, ti
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
+FALLEN = 5  # ismpc/MpcStatus.FALLEN
+HOLDS = (NO_STATE, FALLEN)  # statuses of ticks that planned nothing (their tick times are not)
 FOOT_LENGTH = 0.16  # [m] NAO sole, x extent (= ismpc_sim_bridge.model.SOLE_SIZE, tested)
 FOOT_WIDTH = 0.0888  # [m] NAO sole, y extent
 
@@ -435,7 +437,7 @@ def _summarize(run: RunData, *, duration: float, fall_time: float | None,
     ticks, fallbacks, counts = np.array([]), 0, {}
     if run.status is not None:
         status = run.status.values['status'].astype(int)
-        ticks = run.status.values['tick_time'][status != NO_STATE]
+        ticks = run.status.values['tick_time'][~np.isin(status, HOLDS)]
         fallbacks = int(np.sum(status == FALLBACK))
         counts = {str(int(k)): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
     return {

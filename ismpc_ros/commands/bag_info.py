@@ -17,7 +17,7 @@ def run(args) -> int:
     """Print one line per topic, then the walk/mpc_status statistics when present."""
     import numpy as np
 
-    from ismpc_ros.bags.reading import NO_STATE, read_run
+    from ismpc_ros.bags.reading import HOLDS, read_run
 
     run_data = read_run(args.bag)
     if run_data.recovered:
@@ -35,8 +35,9 @@ def run(args) -> int:
               f'{last}')
     if run_data.status is not None:
         status = run_data.status.values['status'].astype(int)
-        ticks = run_data.status.values['tick_time'][status != NO_STATE]
-        names = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE'}
+        ticks = run_data.status.values['tick_time'][~np.isin(status, HOLDS)]
+        names = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE',
+                 5: 'FALLEN'}
         counts = ', '.join(f'{names.get(int(k), k)} {int(n)}'
                            for k, n in zip(*np.unique(status, return_counts=True)))
         print(f'mpc_status: {counts}')

@@ -1,6 +1,8 @@
 """`gait_planner` node: the IS-MPC gait planner behind the suite's topics.
 
-Subscribes `cmd_vel` (geometry_msgs/Twist) and `walk/com_state` (ismpc/CoMState); a timer of
+Subscribes `cmd_vel` (geometry_msgs/Twist), `walk/com_state` (ismpc/CoMState), `odom`
+(nav_msgs/Odometry, the estimator's torso pose) and `sensors/angle` (nao_lola_sensor_msgs/Angle,
+the IMU's torso roll and pitch); a timer of
 `planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,
 `walk/zmp_ref`, `walk/footsteps`, `walk/com_prediction`, `walk/zmp_prediction` and
 `walk/mpc_status`, every tick. Without a fresh state estimate (none yet, older than
@@ -11,9 +13,35 @@ finite, or beyond any physical bound: faster than `max_com_speed` or farther tha
 second, before any estimate has arrived, it only logs once at INFO that it is waiting: the
 estimator starts after it).
 
+The command (docs/commands-and-recovery.md): `cmd_vel` is saturated by the planner's limits
+(`planner.max_*_velocity`, `planner.max_yaw_rate`) jointly (`velocity_limit_exponent`: the
+corners of the per-axis box are not walkable), and the reference of each tick moves towards
+it within `max_linear_acceleration`, `max_angular_acceleration` (speeding up) and
+`max_linear_deceleration`, `max_angular_deceleration` (slowing down; 0 = no limit). After
+`cmd_vel_timeout` without a valid cmd_vel (a silent or crashed teleop) the command is zero:
+the planner's normal stop. A cmd_vel with a NaN or infinite component is ignored (it does not
+count as a command). `ismpc_core.command.CommandShaper` does all this.
+
 The heading the planner corrects towards the command (`planner.heading_feedback_gain`) is the
 torso yaw of the estimator's `odom` (nav_msgs/Odometry), when one no older than `state_timeout`
 has arrived; without it the planner plans without the correction.
+
+After a fall: when the torso tilt of the IMU's `sensors/angle` (the angle of the torso z axis
+from vertical, acos(cos(roll) cos(pitch)); no older than `state_timeout`) exceeds `fall_tilt`,
+the planner stops planning: it publishes only `walk/mpc_status` with status FALLEN, every
+tick, until `~/reset`; the fall is logged once. (The estimator's `odom` tilt is not used: it
+glitches by 0.25 rad for a few samples at a support switch when the robot rocks, where the
+IMU's angle follows the true torso within 0.01 rad; the simulator's own fall detection is the
+true tilt beyond 0.5 rad.) A tick whose output is
+not finite is never published either (status STOPPED, warned at most once per second): no
+reference built from a fallen robot's state reaches the controller.
+
+`~/reset` (std_srvs/Trigger): re-synchronise with the measured robot without a restart. At
+the next tick with a fresh estimate the plan restarts standing, the feet side by side around
+the measured CoM at the measured heading (the fresh `odom` yaw; without one, the last plan's
+heading), as at the first start; the command reference restarts from rest (it ramps to the
+teleop's command again if that is still being sent) and a FALLEN latch is cleared (if the
+robot still lies, the next tick detects the fall again).
 
 A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
 the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
@@ -30,6 +58,7 @@ import time
 
 import numpy as np
 
+from ismpc_core.command import CommandLimits, CommandShaper
 from ismpc_core.errors import StateError
 from ismpc_ros.nodes import QOS_DEPTH
 from ismpc_ros.params.declaration import (
@@ -44,6 +73,8 @@ NODE_NAME = 'gait_planner'
 STATE_BUFFER = 4  # walk/com_state messages kept (see _select_state)
 EARLY_ARRIVAL = 1.5  # [samples] a newer state up to this far ahead arrived before its /clock
 PLANNER_PREFIX = 'planner.'
+FALLEN = 5  # ismpc/MpcStatus.FALLEN (a literal: an older build of the messages lacks it)
+STOPPED = 3  # ismpc/MpcStatus.STOPPED
 
 
 @dataclass(frozen=True)
@@ -69,6 +100,36 @@ class GaitPlannerNodeParameters:
         minimum=1, maximum=1000)
     initial_yaw: float = parameter(0.0, 'heading of the feet at the first plan [rad]',
                                    minimum=-3.1416, maximum=3.1416, read_only=True)
+    cmd_vel_timeout: float = parameter(
+        0.5, 'no valid cmd_vel for this long: the command is zero and the planner stops, as '
+        "for a silent teleop (diff_drive_controller's cmd_vel_timeout; 0: never) [s]",
+        minimum=0.0, maximum=60.0)
+    max_linear_acceleration: float = parameter(
+        0.5, 'how fast the vx and vy references may grow towards cmd_vel (0: no limit, a step) '
+        '[m/s^2]', minimum=0.0, maximum=100.0)
+    max_linear_deceleration: float = parameter(
+        1.0, 'how fast the vx and vy references may shrink, a stop or a reversal (0: no limit) '
+        '[m/s^2]', minimum=0.0, maximum=100.0)
+    max_angular_acceleration: float = parameter(
+        1.5, 'how fast the wz reference may grow towards cmd_vel (0: no limit) [rad/s^2]',
+        minimum=0.0, maximum=100.0)
+    max_angular_deceleration: float = parameter(
+        3.0, 'how fast the wz reference may shrink (0: no limit) [rad/s^2]', minimum=0.0,
+        maximum=100.0)
+    velocity_limit_exponent: float = parameter(
+        6.0, 'p of the joint saturation of cmd_vel: normalised by the planner limits '
+        '(max_*_velocity, max_yaw_rate), a command whose p-norm exceeds 1 is scaled onto it '
+        '(the corners of the per-axis box are not walkable); 0: each component clipped alone',
+        minimum=0.0, maximum=100.0)
+    fall_tilt: float = parameter(
+        0.5, 'torso tilt of the IMU (sensors/angle: the torso z axis from vertical) beyond '
+        'which the robot has fallen: status FALLEN, no plan, until ~/reset [rad]',
+        minimum=0.05, maximum=3.1416)
+
+    def __post_init__(self):
+        if 0.0 < self.velocity_limit_exponent < 1.0:
+            raise ValueError('velocity_limit_exponent must be 0 (off) or at least 1 (a norm), '
+                             f'got {self.velocity_limit_exponent}')
 
 
 def _default_planner_classes():
@@ -102,12 +163,18 @@ class GaitPlannerNode:
 
         self._log = node.get_logger()
         self._clock = node.get_clock()
-        self._reference = None
+        self.shaper = CommandShaper(self._command_limits(self.params),
+                                    self.params.cmd_vel_timeout)
+        self._silent = True       # the command has timed out (or none came): see _shape
+        self._commanded = False   # a cmd_vel was accepted once
+        self._fallen = ''         # why the robot is taken as fallen ('' = it is not)
+        self._reset_requested = False
         self._state = None
         self._states = collections.deque(maxlen=STATE_BUFFER)  # the latest walk/com_state
         self._started = False
         self._holding = False
         self._first_tick = None
+        self._start_yaw = None  # the heading of a re-synchronised start (None: initial_yaw)
         self.last_output = None
 
         com_state = msgs.get('ismpc/msg/CoMState')
@@ -127,17 +194,32 @@ class GaitPlannerNode:
                                  self._on_cmd_vel, QOS_DEPTH)
         node.create_subscription(com_state, 'walk/com_state', self._on_com_state, QOS_DEPTH)
         self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
-        if getattr(self.config, 'heading_feedback_gain', 0.0) > 0.0:
-            node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
-                                     QOS_DEPTH)
+        node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
+                                 QOS_DEPTH)
+        self._tilt = None  # (arrival [ns], torso tilt [rad]) of the latest sensors/angle
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
+                                 self._on_angle, QOS_DEPTH)
+        self._reset_service = node.create_service(msgs.service('std_srvs/srv/Trigger'),
+                                                  '~/reset', self._on_reset)
         # publish the plan's CDR bytes, built without message objects (`conversions.*_cdr`),
         # where the messages are the runtime's (the standalone runtime, rclpy's 'cdr'
         # transport); on rclpy's own classes (the 'rosidl' transport), message objects
         self._cdr = msgs.packs_cdr()
         self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
 
+    def _command_limits(self, params: GaitPlannerNodeParameters) -> CommandLimits:
+        def rate(value):  # 0: no limit
+            return value if value > 0.0 else math.inf
+        return CommandLimits.from_planner(
+            self.config, exponent=params.velocity_limit_exponent,
+            linear_acceleration=rate(params.max_linear_acceleration),
+            linear_deceleration=rate(params.max_linear_deceleration),
+            angular_acceleration=rate(params.max_angular_acceleration),
+            angular_deceleration=rate(params.max_angular_deceleration))
+
     def _apply(self, params: GaitPlannerNodeParameters) -> None:
         self.params = params
+        self.shaper.configure(self._command_limits(params), params.cmd_vel_timeout)
 
     def _warn_throttled(self, text: str) -> None:
         self._log.warning(text, throttle_duration_sec=1.0,
@@ -145,9 +227,43 @@ class GaitPlannerNode:
 
     def _on_cmd_vel(self, msg) -> None:
         try:
-            self._reference = conversions.velocity_reference_from_twist(msg)
+            command = conversions.velocity_reference_from_twist(msg)
         except StateError as exc:
             self._warn_throttled(f'ignoring cmd_vel: {exc}')
+            return
+        problem = self.shaper.receive(command, self._clock.now().nanoseconds * 1e-9)
+        if problem:
+            self._warn_throttled(f'ignoring cmd_vel: {problem}')
+        else:
+            self._commanded = True
+
+    def _shape(self, now: float):
+        """The command reference of this tick (`CommandShaper`); a timeout is said once (and
+        once again when the commands return), never more than once a second."""
+        silent = self.shaper.timed_out(now)
+        if silent != self._silent and self._commanded:
+            if silent:
+                self._log.warning(
+                    f'no cmd_vel for {self.params.cmd_vel_timeout:.2f} s (cmd_vel_timeout): '
+                    'the command is zero, stopping', throttle_duration_sec=1.0,
+                    throttle_time_source_type=self._clock)
+            else:
+                self._log.info('cmd_vel again', throttle_duration_sec=1.0,
+                               throttle_time_source_type=self._clock)
+        self._silent = silent
+        return self.shaper.update(now)
+
+    def _on_reset(self, request, response):
+        """`~/reset`: re-synchronise with the measured robot at the next tick (module
+        docstring)."""
+        del request
+        self._reset_requested = True
+        self._log.info('reset requested: the plan restarts standing on the next fresh '
+                       'walk/com_state')
+        response.success = True
+        response.message = ('the plan restarts standing from the next fresh walk/com_state '
+                            '(the measured CoM and heading)')
+        return response
 
     def _on_com_state(self, msg) -> None:
         self._states.append(msg)
@@ -163,6 +279,12 @@ class GaitPlannerNode:
         if math.isfinite(yaw):
             self._odom = (stamp_ns, yaw)
 
+    def _on_angle(self, msg) -> None:
+        # no header on sensors/*: the arrival time stamps it (as in whole_body)
+        tilt = conversions.tilt_of_roll_pitch(msg.x, msg.y)
+        if math.isfinite(tilt):
+            self._tilt = (self._clock.now().nanoseconds, tilt)
+
     def _heading(self, now_ns: int) -> float | None:
         """The latest odom yaw if it is fresh (state_timeout), else None."""
         if self._odom is None:
@@ -171,6 +293,12 @@ class GaitPlannerNode:
         if abs(now_ns - stamp_ns) > round(self.params.state_timeout * 1e9):
             return None
         return yaw
+
+    def _fresh_tilt(self, now_ns: int) -> float | None:
+        """The latest IMU tilt if it is fresh (state_timeout), else None."""
+        if self._tilt is None or now_ns - self._tilt[0] > round(self.params.state_timeout * 1e9):
+            return None
+        return self._tilt[1]
 
     def _select_state(self, now_ns: int) -> None:
         """Plan from the newest walk/com_state that is not ahead of the node clock.
@@ -235,17 +363,30 @@ class GaitPlannerNode:
         now = now_ns * 1e-9
         if self._first_tick is None:
             self._first_tick = now
+        if self._reset_requested:
+            self._resync()
+        reference = self._shape(now)
+        frame = self.params.frame_id
+        tilt = self._fresh_tilt(now_ns)
+        if not self._fallen and tilt is not None and tilt > self.params.fall_tilt:
+            self._fallen = f'torso tilt {tilt:.2f} rad > fall_tilt {self.params.fall_tilt:.2f} rad'
+            self._log.error(f'the robot has fallen ({self._fallen}): not planning until '
+                            '~/reset')
+        if self._fallen:
+            self._pub_status.publish(conversions.hold_status_msg(
+                now, frame, f'fallen: {self._fallen}; call ~/reset once it stands',
+                time.perf_counter() - start, status=FALLEN))
+            return
         problem = self._state_problem(now_ns)
         observation = None
         if not problem:
             try:
                 observation = conversions.observation_from_com_state(
-                    self._state, self._reference, heading=self._heading(now_ns))
+                    self._state, reference, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
                 problem = self._implausible(observation)
-        frame = self.params.frame_id
         if problem:
             self._holding = True
             if self._state is None and not self._started and now - self._first_tick < 1.0:
@@ -260,9 +401,19 @@ class GaitPlannerNode:
             self._log.info('fresh walk/com_state: planning again')
             self._holding = False
         if not self._started:
-            self.planner.reset(now, observation.com_position, yaw=self.params.initial_yaw)
+            yaw = self.params.initial_yaw if self._start_yaw is None else self._start_yaw
+            self.planner.reset(now, observation.com_position, yaw=yaw)
             self._started = True
         output = self.planner.step(observation, now)
+        bad = conversions.non_finite_output(output)
+        if bad:
+            # nothing built from a diverged plan reaches the controller (it holds on a stale
+            # reference); the next tick plans again
+            self._warn_throttled(f'planner output not finite ({bad}): not published')
+            self._pub_status.publish(conversions.hold_status_msg(
+                now, frame, f'planner output not finite ({bad}): references withheld',
+                time.perf_counter() - start, status=STOPPED))
+            return
         self.last_output = output
         stride = self.params.prediction_stride
         cdr = self._cdr  # packed bytes or message objects (see __init__)
@@ -281,6 +432,21 @@ class GaitPlannerNode:
         self._pub_status.publish((conversions.mpc_status_cdr if cdr else
                                   conversions.mpc_status_msg)(output, frame,
                                                               time.perf_counter() - start))
+
+
+    def _resync(self) -> None:
+        """`~/reset` at a tick: plan anew from the next fresh estimate (module docstring)."""
+        self._reset_requested = False
+        heading = self._heading(self._clock.now().nanoseconds)
+        self._start_yaw = heading if heading is not None else float(
+            getattr(self.planner, 'heading', self.params.initial_yaw))
+        self._started = False
+        self.last_output = None  # (no distance check against the old plan)
+        if self._fallen:
+            self._log.info(f'reset: clearing the fall ({self._fallen})')
+        self._fallen = ''
+        self.shaper.reset()
+        self._log.info(f'reset: planning anew, standing at heading {self._start_yaw:.3f} rad')
 
 
 def main(args=None) -> int:

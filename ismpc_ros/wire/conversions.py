@@ -155,6 +155,19 @@ def quaternion_to_roll(q) -> float:
 
 
 # --- inputs: messages -> core -----------------------------------------------------------------
+def tilt_of_roll_pitch(roll: float, pitch: float) -> float:
+    """The angle of the torso z axis from vertical [rad] for a torso rolled and pitched
+    (R = Ry(pitch) Rx(roll) of any yaw: R_zz = cos(pitch) cos(roll)); NaN for a non-finite
+    input."""
+    try:
+        roll, pitch = float(roll), float(pitch)
+    except (TypeError, ValueError):
+        return math.nan
+    if not (math.isfinite(roll) and math.isfinite(pitch)):
+        return math.nan
+    return math.acos(min(1.0, max(-1.0, math.cos(roll) * math.cos(pitch))))
+
+
 def velocity_reference_from_twist(msg) -> VelocityReference:
     """The walking command of a geometry_msgs/Twist (linear.x, linear.y, angular.z).
 
@@ -365,17 +378,45 @@ def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None
         _safe_float(output.stability_residual), str(output.message))
 
 
-def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0):
-    """walk/mpc_status while the planner holds for want of a state estimate (NO_STATE)."""
+def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0,
+                    status: int | None = None):
+    """walk/mpc_status of a tick that published no plan: NO_STATE (no fresh state estimate,
+    the default), FALLEN or STOPPED (an output that was not finite). Cost and stability
+    residual are NaN: not computed."""
     msg = msgs.get('ismpc/msg/MpcStatus')()
     msg.header = header(t, frame_id)
-    msg.status = int(msg.NO_STATE)
+    msg.status = int(msg.NO_STATE) if status is None else int(status)
     msg.tick_time = float(tick_time)
     msg.solve_time = 0.0
     msg.cost = math.nan
     msg.stability_residual = math.nan
     msg.message = message
     return msg
+
+
+def non_finite_output(output: PlannerOutput) -> str:
+    """The fields of a planner output that hold a NaN or an infinity, comma-separated ('' =
+    none): what the node must not publish. Footstep touchdown and liftoff may be infinite
+    (a foot that does not leave within the plan) and are not checked."""
+    bad = []
+    for name in ('com_position', 'com_velocity', 'com_acceleration', 'zmp', 'com_prediction',
+                 'zmp_prediction', 'prediction_times'):
+        try:
+            finite = bool(np.isfinite(np.asarray(getattr(output, name), dtype=float)).all())
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            bad.append(name)
+    try:
+        steps = all(np.isfinite(np.asarray(s.position, dtype=float)).all()
+                    and math.isfinite(float(s.yaw)) for s in output.footsteps)
+    except (TypeError, ValueError, AttributeError):
+        steps = False
+    if not steps:
+        bad.append('footsteps')
+    if not math.isfinite(float(output.time)):
+        bad.append('time')
+    return ', '.join(bad)
 
 
 def push_msg(t: float, force, duration: float, link: str = '', frame_id: str = 'odom'):

@@ -27,6 +27,11 @@ class FakeConfig:
     step_duration: float = 0.3
     horizon_steps: int = 20
     solver: str = 'osqp'
+    # the command limits the node saturates cmd_vel with (GaitPlannerConfig's defaults)
+    max_forward_velocity: float = 0.15
+    max_backward_velocity: float = 0.15
+    max_lateral_velocity: float = 0.08
+    max_yaw_rate: float = 0.6
 
     def __post_init__(self):
         if not self.sampling_period > 0:

@@ -105,7 +105,8 @@ def test_the_scenario_example_of_the_docs_loads(tmp_path):
     path = tmp_path / 'example.yaml'
     path.write_text(example, encoding='utf-8')
     scenario = load_scenario(path)
-    assert scenario.duration == 8.0 and len(scenario.commands) == 3 and len(scenario.pushes) == 1
+    assert scenario.duration == 8.0 and len(scenario.commands) == 4 and len(scenario.pushes) == 1
+    assert scenario.silent_at(7.5) and not scenario.silent_at(6.5)
 
 
 def test_every_summary_key_is_documented(tmp_path):

@@ -26,6 +26,13 @@ def _planner_config(parameters: dict) -> GaitPlannerConfig:
                                         parameters.items() if k.startswith(PLANNER_PREFIX)})
 
 
+# the command shaping the LIP file switches off (the paper's steps; the robot's file has the
+# node defaults): with these the node hands cmd_vel to the planner as it did before it had any
+SHAPING_OFF = {'max_linear_acceleration': 0.0, 'max_linear_deceleration': 0.0,
+               'max_angular_acceleration': 0.0, 'max_angular_deceleration': 0.0,
+               'velocity_limit_exponent': 0.0}
+
+
 def _node_values(parameters: dict) -> dict:
     return {k: v for k, v in parameters.items() if not k.startswith(PLANNER_PREFIX)}
 
@@ -41,7 +48,7 @@ def test_the_lip_planner_file_is_the_papers_loop_and_otherwise_the_robots(repo):
     differ = {f.name for f in dataclasses.fields(GaitPlannerConfig)
               if getattr(lip_config, f.name) != getattr(robot_config, f.name)}
     assert differ == LIP_KEYS
-    assert _node_values(lip) == _node_values(robot)
+    assert _node_values(lip) == {**_node_values(robot), **SHAPING_OFF}
 
 
 def test_the_lip_planner_file_is_what_ismpc_walk_plant_lip_ran_with_before_it(repo):
@@ -49,7 +56,7 @@ def test_the_lip_planner_file_is_what_ismpc_walk_plant_lip_ran_with_before_it(re
     # plans the same (every scenario of config/scenarios walks the same to the last digit)
     lip = load_ros_parameters(suite_config.planner_file('lip'), 'gait_planner')
     assert _planner_config(lip) == GaitPlannerConfig()
-    defaults = GaitPlannerNodeParameters()
+    defaults = dataclasses.replace(GaitPlannerNodeParameters(), **SHAPING_OFF)
     assert all(getattr(defaults, k) == v for k, v in _node_values(lip).items())
     plant = load_ros_parameters(repo / 'config' / 'lip_plant.yaml', 'lip_plant')
     overrides = suite_config.lip_plant_overrides(lip)

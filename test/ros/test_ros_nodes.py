@@ -92,7 +92,9 @@ def test_cmd_vel_reaches_the_planner_and_non_finite_is_ignored(runtime):
     _state_publisher(runtime)
     node = runtime.create_node('teleop')
     publisher = node.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel', 10)
-    planner = _planner(runtime)
+    # no rate limit (0): the command as it comes, from the first tick (test_ros_command has
+    # the rate limit)
+    planner = _planner(runtime, max_linear_acceleration=0.0)
     good = msgs.get('geometry_msgs/msg/Twist')()
     good.linear.x = 0.1
     publisher.publish(good)

@@ -1,0 +1,254 @@
+"""The gait_planner node's command: cmd_vel saturation, rate limit and timeout, its `~/reset`
+service, the fall latch and the finiteness guard (fake planner, standalone runtime)."""
+
+import logging
+import math
+
+from fake_planner import FakeConfig, FakePlanner
+import numpy as np
+import pytest
+
+from ismpc_core.types import PlannerStatus
+from ismpc_ros.nodes.gait_planner import GaitPlannerNode
+from ismpc_ros.params.declaration import ParameterError
+from ismpc_ros.runtime import Parameter
+from ismpc_ros.wire import conversions, msgs
+
+FALLEN, STOPPED = 5, 3
+
+
+class _Teleop:
+    """A cmd_vel publisher at 20 Hz while `command` is not None (None: silent)."""
+
+    def __init__(self, runtime, command=(0.0, 0.0, 0.0)):
+        self.node = runtime.create_node('teleop')
+        self.command = command
+        self.publisher = self.node.create_publisher(msgs.get('geometry_msgs/msg/Twist'),
+                                                    'cmd_vel', 10)
+        self.node.create_timer(0.05, self.publish)
+
+    def publish(self):
+        if self.command is None:
+            return
+        twist = msgs.get('geometry_msgs/msg/Twist')()
+        twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in self.command)
+        self.publisher.publish(twist)
+
+
+def _estimator(runtime, tilt=lambda t: 0.0, yaw=0.0):
+    """walk/com_state, odom (heading yaw) and the IMU's sensors/angle (torso pitched by
+    tilt(t)) every 10 ms."""
+    node = runtime.create_node('estimator')
+    state = node.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_state', 10)
+    odom = node.create_publisher(msgs.get('nav_msgs/msg/Odometry'), 'odom', 10)
+    angle = node.create_publisher(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
+                                  10)
+
+    def tick():
+        t = runtime.now_ns * 1e-9
+        state.publish(conversions.com_state_msg(t, 'odom', [0.05, 0.0, 0.26], [0, 0, 0]))
+        msg = msgs.get('nav_msgs/msg/Odometry')()
+        msg.header = conversions.header(t, 'odom')
+        msg.pose.pose.orientation = conversions.yaw_to_quaternion(yaw)
+        odom.publish(msg)
+        imu = msgs.get('nao_lola_sensor_msgs/msg/Angle')()
+        imu.x, imu.y = 0.0, float(tilt(t))
+        angle.publish(imu)
+    node.create_timer(0.01, tick)
+
+
+def _planner(runtime, **overrides):
+    node = runtime.create_node('gait_planner', parameter_overrides=overrides)
+    return GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
+
+
+def _references(planner, start=0.0, end=math.inf):
+    return np.array([(t, o.reference.vx, o.reference.vy, o.reference.wz)
+                     for t, o in planner.planner.steps if start <= t <= end])
+
+
+def test_a_step_to_linear_x_100_ramps_to_the_forward_limit(runtime):
+    _estimator(runtime)
+    _Teleop(runtime, (100.0, 0.0, 0.0))
+    planner = _planner(runtime)
+    runtime.run(until=1.0)
+    refs = _references(planner)
+    # FakeConfig's max_forward_velocity 0.15 at the default 0.5 m/s^2: 0.3 s of ramp
+    assert refs[:, 1].max() == 0.15 and np.all(refs[:, 2:] == 0.0)
+    steps = np.diff(refs[:, 1])
+    assert steps.max() == pytest.approx(0.5 * 0.01) and steps.min() >= 0.0
+    # the first cmd_vel at 0.05 s (the teleop's first timer call): 0.15 at 0.05 + 0.3
+    reached = refs[np.argmax(refs[:, 1] == 0.15), 0]
+    assert reached == pytest.approx(0.35, abs=1e-6)
+
+
+def test_three_saturated_axes_are_scaled_jointly(runtime):
+    _estimator(runtime)
+    _Teleop(runtime, (100.0, 100.0, 100.0))
+    planner = _planner(runtime, max_linear_acceleration=100.0, max_angular_acceleration=100.0)
+    runtime.run(until=0.5)
+    vx, vy, wz = _references(planner)[-1, 1:]
+    # each axis at its limit (FakeConfig's 0.15, 0.08, 0.6), then onto the p = 6 sphere
+    np.testing.assert_allclose([vx / 0.15, vy / 0.08, wz / 0.6], 3 ** (-1 / 6))
+    # off: the per-axis box
+    planner.node.set_parameters([Parameter('velocity_limit_exponent', value=0.0)])
+    runtime.run(until=0.6)
+    np.testing.assert_allclose(_references(planner)[-1, 1:], [0.15, 0.08, 0.6])
+
+
+def test_a_silent_teleop_stops_the_robot_after_the_timeout(runtime, caplog):
+    _estimator(runtime)
+    teleop = _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime)
+    runtime.run(until=1.0)
+    assert _references(planner)[-1, 1] == 0.1
+    teleop.command = None  # the last cmd_vel was at 1.0 s
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=3.0)
+    refs = _references(planner, 1.0)
+    moving = refs[refs[:, 1] > 0.0, 0]
+    assert moving.max() == pytest.approx(1.5, abs=1e-6)  # exactly the timeout: still 0.1
+    assert np.all(refs[refs[:, 0] > 1.5 + 1e-6, 1] == 0.0)
+    warnings = [r.getMessage() for r in caplog.records if 'no cmd_vel' in r.getMessage()]
+    assert warnings == ['[WARN] [1.510] [gait_planner]: no cmd_vel for 0.50 s (cmd_vel_timeout): '
+                        'the command is zero, stopping']
+    teleop.command = (0.1, 0.0, 0.0)
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=4.0)
+    assert _references(planner)[-1, 1] == pytest.approx(0.1)
+    assert any('cmd_vel again' in r.getMessage() for r in caplog.records)
+
+
+def test_a_zero_command_decelerates_at_its_limit_the_timeout_at_once(runtime):
+    _estimator(runtime)
+    teleop = _Teleop(runtime, (0.15, 0.0, 0.0))
+    planner = _planner(runtime, max_linear_deceleration=0.5)
+    runtime.run(until=1.0)
+    teleop.command = (0.0, 0.0, 0.0)  # from 1.05 s
+    runtime.run(until=2.0)
+    refs = _references(planner, 1.0)
+    # 0.15 m/s at 0.5 m/s^2: zero 0.3 s after the zero command
+    assert refs[refs[:, 0] < 1.35 - 0.011, 1].min() > 0.0
+    assert np.all(refs[refs[:, 0] > 1.35 + 0.011, 1] == 0.0)
+    assert np.diff(refs[:, 1]).min() == pytest.approx(-0.5 * 0.01)
+    teleop.command = (0.15, 0.0, 0.0)
+    runtime.run(until=3.0)
+    teleop.command = None  # the last cmd_vel at 3.0 s
+    runtime.run(until=4.0)
+    refs = _references(planner, 3.0)
+    assert refs[refs[:, 0] <= 3.5 + 1e-6, 1].min() == 0.15
+    assert np.all(refs[refs[:, 0] > 3.5 + 1e-6, 1] == 0.0)
+
+
+def test_a_stream_of_nan_is_a_silent_teleop(runtime, caplog):
+    _estimator(runtime)
+    teleop = _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime)
+    runtime.run(until=1.0)
+    teleop.command = (math.nan, 0.0, 0.0)
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=3.0)
+    refs = _references(planner, 1.6)
+    assert np.all(refs[:, 1] == 0.0)
+    ignored = [r for r in caplog.records if 'ignoring cmd_vel' in r.getMessage()]
+    assert 1 <= len(ignored) <= 3  # throttled: once a second
+
+
+def test_command_parameters_are_checked(runtime):
+    with pytest.raises(ParameterError, match='velocity_limit_exponent must be 0'):
+        _planner(runtime, velocity_limit_exponent=0.5)
+    other = runtime.__class__()
+    planner = _planner(other)
+    for name, value in (('cmd_vel_timeout', -1.0), ('max_linear_acceleration', -1.0),
+                        ('velocity_limit_exponent', 0.9), ('fall_tilt', 0.0)):
+        assert not planner.node.set_parameters([Parameter(name, value=value)])[0].successful
+    assert planner.node.set_parameters([Parameter('cmd_vel_timeout', value=0.0)])[0].successful
+    assert planner.shaper.timeout == 0.0
+    other.close()
+
+
+def _trigger(runtime, name='/gait_planner/reset'):
+    caller = f'caller_{len(runtime.nodes)}'
+    client = runtime.create_node(caller).create_client(msgs.service('std_srvs/srv/Trigger'),
+                                                       name)
+    return client.call(msgs.service('std_srvs/srv/Trigger').Request())
+
+
+def test_reset_restarts_the_plan_from_the_latest_estimate_and_the_command_from_rest(runtime):
+    _estimator(runtime, yaw=0.3)
+    _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime)
+    runtime.run(until=1.0)
+    assert len(planner.planner.resets) == 1 and _references(planner)[-1, 1] == 0.1
+    response = _trigger(runtime)
+    assert response.success and 'restarts standing' in response.message
+    runtime.run(until=2.0)
+    assert len(planner.planner.resets) == 2
+    assert planner.planner.resets[0][2] == 0.0  # the first start: initial_yaw
+    time, com, yaw = planner.planner.resets[1]
+    assert time == pytest.approx(1.01) and yaw == pytest.approx(0.3)  # the measured heading
+    np.testing.assert_allclose(com, [0.05, 0.0])
+    refs = _references(planner, 1.005, 1.5)
+    assert refs[0, 1] == 0.0 and refs[-1, 1] == 0.1  # ramped up again
+
+
+def test_a_fall_latches_fallen_until_reset_and_nothing_else_is_published(runtime, caplog):
+    fallen = {'until': 2.0}
+    _estimator(runtime, tilt=lambda t: 1.2 if 1.0 <= t < fallen['until'] else 0.0)
+    planner = _planner(runtime)
+    status = []
+    probe = runtime.create_node('probe')
+    probe.create_subscription(msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status',
+                              status.append, 100)
+    refs = []
+    probe.create_subscription(msgs.get('ismpc/msg/CoMState'), 'walk/com_ref', refs.append, 100)
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=3.0)
+    codes = np.array([s.status for s in status])
+    times = np.array([conversions.time_from_msg(s.header.stamp) for s in status])
+    first = times[codes == FALLEN].min()
+    assert 1.0 <= first <= 1.02
+    assert np.all(codes[times >= first] == FALLEN)  # latched: the robot stood up at 2 s
+    assert 'fallen: torso tilt 1.20 rad > fall_tilt 0.50 rad' in status[-1].message
+    last_ref = max(conversions.time_from_msg(m.header.stamp) for m in refs)
+    assert last_ref < first
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and 'has fallen' in errors[0].getMessage()
+    assert _trigger(runtime).success
+    runtime.run(until=4.0)
+    assert status[-1].status == 0 and len(planner.planner.resets) == 2
+    # a reset while it still lies: FALLEN again at the next tick
+    fallen['until'] = 99.0
+    runtime.run(until=4.5)
+    planner.node.set_parameters([Parameter('fall_tilt', value=1.5)])  # (the tilt is 0 now)
+    assert _trigger(runtime).success
+    runtime.run(until=5.0)
+    assert status[-1].status == 0
+
+
+def test_a_non_finite_output_is_withheld(runtime, caplog):
+    _estimator(runtime)
+    planner = _planner(runtime)
+    refs = []
+    probe = runtime.create_node('probe')
+    probe.create_subscription(msgs.get('ismpc/msg/CoMState'), 'walk/com_ref', refs.append, 100)
+    status = []
+    probe.create_subscription(msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status',
+                              status.append, 100)
+    runtime.run(until=0.5)
+    step = planner.planner.step
+
+    def diverged(observation, time):
+        output = step(observation, time)
+        output.com_velocity = np.array([math.inf, 0.0, 0.0])
+        return output
+    planner.planner.step = diverged
+    count = len(refs)
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=2.5)
+    assert len(refs) == count
+    assert status[-1].status == STOPPED and 'com_velocity' in status[-1].message
+    warned = [r for r in caplog.records if 'not finite' in r.getMessage()]
+    assert len(warned) == 2  # once a second
+    assert all(math.isfinite(m.velocity.x) for m in refs)
+    planner.planner.status = PlannerStatus.OK
