@@ -165,7 +165,7 @@ class GaitPlannerNode:
         self._clock = node.get_clock()
         self.shaper = CommandShaper(self._command_limits(self.params),
                                     self.params.cmd_vel_timeout)
-        self._silent = True       # the command has timed out (or none came): see _shape
+        self._silent = False      # a timeout was said (see _shape)
         self._commanded = False   # a cmd_vel was accepted once
         self._fallen = ''         # why the robot is taken as fallen ('' = it is not)
         self._reset_requested = False
@@ -239,9 +239,9 @@ class GaitPlannerNode:
 
     def _shape(self, now: float):
         """The command reference of this tick (`CommandShaper`); a timeout is said once (and
-        once again when the commands return), never more than once a second."""
+        once when the commands return), never more than once a second."""
         silent = self.shaper.timed_out(now)
-        if silent != self._silent and self._commanded:
+        if self._commanded and silent != self._silent:
             if silent:
                 self._log.warning(
                     f'no cmd_vel for {self.params.cmd_vel_timeout:.2f} s (cmd_vel_timeout): '
@@ -250,7 +250,7 @@ class GaitPlannerNode:
             else:
                 self._log.info('cmd_vel again', throttle_duration_sec=1.0,
                                throttle_time_source_type=self._clock)
-        self._silent = silent
+            self._silent = silent
         return self.shaper.update(now)
 
     def _on_reset(self, request, response):

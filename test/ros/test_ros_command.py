@@ -100,8 +100,10 @@ def test_a_silent_teleop_stops_the_robot_after_the_timeout(runtime, caplog):
     _estimator(runtime)
     teleop = _Teleop(runtime, (0.1, 0.0, 0.0))
     planner = _planner(runtime)
-    runtime.run(until=1.0)
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=1.0)
     assert _references(planner)[-1, 1] == 0.1
+    assert not [r for r in caplog.records if 'cmd_vel' in r.getMessage()]  # nothing to say
     teleop.command = None  # the last cmd_vel was at 1.0 s
     with caplog.at_level(logging.INFO, logger='ismpc'):
         runtime.run(until=3.0)
@@ -116,7 +118,7 @@ def test_a_silent_teleop_stops_the_robot_after_the_timeout(runtime, caplog):
     with caplog.at_level(logging.INFO, logger='ismpc'):
         runtime.run(until=4.0)
     assert _references(planner)[-1, 1] == pytest.approx(0.1)
-    assert any('cmd_vel again' in r.getMessage() for r in caplog.records)
+    assert len([r for r in caplog.records if 'cmd_vel again' in r.getMessage()]) == 1
 
 
 def test_a_zero_command_decelerates_at_its_limit_the_timeout_at_once(runtime):
