@@ -24,13 +24,27 @@ managed (lifecycle) node, see `ismpc_ros.ros.adapter.run_lifecycle_node`: config
 activate arms the ramp (started as above), deactivate stops commanding; with `autostart` true
 it configures itself and takes the activate transition when the robot is measured.
 
+`~/reset` (std_srvs/Trigger) re-synchronises the node with the measured robot without a
+restart: any hold and the fall latch are dropped, the controller forgets its internal
+configuration and foot schedule (the next tracking step re-anchors to the measured joints and
+the plan's support), and an active node ramps again as on activation: from the stiffness the
+robot reports, holding the posture measured then, then the CoM height from the measured one.
+The lifecycle transitions do the same: activate re-synchronises, deactivate stops commanding
+and forgets (a later activate starts from the measured robot).
+
+After a fall: when the IMU's `sensors/angle` tilts the torso z axis from vertical by more than
+`fall_tilt` (acos(cos(roll) cos(pitch))), the node commands `fall_stiffness` on every joint
+(and the measured joints as positions, so that nothing jumps when the stiffness returns) instead
+of tracking, until `~/reset` (or a re-activation); the fall is logged once.
+
 Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
 `max_reference_age` or stamped more than `future_stamp_tolerance` after the node clock
 (walk/com_ref or walk/footsteps stamp), a finite but absurd reference (a CoM velocity above
 `max_com_speed`, a CoM farther than `max_com_distance` from the support footstep), a malformed
 plan or a footstep outside the reachable region -> the safe posture (the last command; before
-any, the measured joints) is published and the reason logged (throttled to once per second per
-reason kind).
+any, the measured joints) is published and the reason logged, each reason kind at most once per
+second (sim time; a cause the node finds in the reference is not reported again as the
+controller's hold).
 
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
@@ -109,6 +123,13 @@ class WholeBodyNodeParameters:
         'before ramping from initial_stiffness [s]', minimum=0.0, maximum=10.0, read_only=True)
     autostart: bool = parameter(True, 'activate as soon as the robot is measured',
                                 read_only=True)
+    fall_tilt: float = parameter(
+        0.5, 'torso tilt of the IMU (sensors/angle: the torso z axis from vertical) beyond '
+        'which the robot has fallen: command fall_stiffness until ~/reset [rad]',
+        minimum=0.05, maximum=3.1416)
+    fall_stiffness: float = parameter(
+        0.0, 'joint stiffness commanded after a fall (until ~/reset)', minimum=0.0,
+        maximum=1.0)
     urdf: str = parameter('', "robot URDF (empty: the suite's NAO model)", read_only=True)
 
 
@@ -212,7 +233,9 @@ class WholeBodyNode:
         self._first_measured = None     # [s] node time of the first valid joint state
         self.activation_request = None  # lifecycle: called instead of activate() (autostart)
         self._holding_kind = None
-        self._reported_at = -math.inf
+        self._reported = {}             # reason kind -> [s] node time it was last logged
+        self._reference_reported = False  # this cycle's reference problem was reported
+        self.fallen = ''                # why the robot is taken as fallen ('' = it is not)
         self.active = False
         self.last_command = None
         self.last_status = None
@@ -240,6 +263,8 @@ class WholeBodyNode:
         node.create_subscription(com_state, 'walk/com_ref', self._on_com_ref, QOS_DEPTH)
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/footsteps',
                                  self._on_footsteps, QOS_DEPTH)
+        self._reset_service = node.create_service(msgs.service('std_srvs/srv/Trigger'),
+                                                  '~/reset', self._on_reset)
 
     def _controller_config(self) -> WholeBodyConfig:
         # the node checks the age itself (reference time = the older stamp), same limit
@@ -296,18 +321,48 @@ class WholeBodyNode:
         self.params = dataclasses.replace(self.params, autostart=False)
 
     def deactivate(self) -> None:
-        """Stop commanding (LoLA keeps the last posture); activate() ramps again."""
+        """Stop commanding (LoLA keeps the last posture) and forget (`reset`); activate()
+        ramps again from the measured robot."""
         self.active = False
+        self._resynchronise()
         self._log.info('deactivated: no more commands, the robot keeps the last posture')
 
     def activate(self) -> None:
-        """Arm the stiffness ramp: it starts on the next joint state that measures the robot
-        (see the module docstring), holding the posture measured then."""
-        self._hold_posture = None      # hold the posture measured at this (re)activation
-        self._ramp_started = False
-        self._ramp_finished = False
+        """Re-synchronise (`reset`) and arm the stiffness ramp: it starts on the next joint
+        state that measures the robot (see the module docstring), holding the posture
+        measured then."""
+        self._resynchronise()
         self.active = True
         self._log.info('activated: the stiffness ramp starts once the robot is measured')
+
+    def reset(self) -> None:
+        """`~/reset`: re-synchronise with the measured robot (module docstring); an active
+        node ramps again from the measured stiffness and posture, an inactive one stays so."""
+        was_fallen = self.fallen
+        self._resynchronise()
+        if was_fallen:
+            self._log.info(f'reset: clearing the fall ({was_fallen})')
+        self._log.info('reset: re-reading the measured robot' + (
+            ', ramping again once it is measured' if self.active else ' (inactive)'))
+
+    def _resynchronise(self) -> None:
+        self.controller.reset()
+        self.height = HeightBlend(self.params.height_settle_duration)
+        self._hold_posture = None      # hold the posture measured at the next ramp
+        self._ramp_started = False
+        self._ramp_finished = False
+        self._holding_kind = None
+        self._reported.clear()
+        self.fallen = ''
+
+    def _on_reset(self, request, response):
+        del request
+        self.reset()
+        response.success = True
+        response.message = ('re-synchronised: ramping from the measured stiffness and posture '
+                            'once the robot is measured' if self.active else
+                            're-synchronised; inactive: nothing is commanded until activate')
+        return response
 
     def _measured_enough(self, now: float) -> float | None:
         """The ramp's start stiffness once the robot is measured well enough, else None."""
@@ -360,11 +415,15 @@ class WholeBodyNode:
             self._start_ramp(now, initial, measured)
         if not self.active:
             return
+        if self.fallen or self._falling(now):
+            self._command_fallen(measured if valid else None)
+            return
         if not self.ramp.done(now):
             self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.ramp.value(now)))
             self._pub_positions.publish(lola_positions_msg(self._hold_posture))
             self.last_command = self._hold_posture.copy()
             return
+        self._reference_reported = False
         reference = self._reference(now)
         if not self._ramp_finished:
             # a hold before the first tracking step keeps the ramp's posture
@@ -382,8 +441,9 @@ class WholeBodyNode:
         self._pub_stiffnesses.publish(self._walking_stiffnesses())
         self._pub_positions.publish(lola_positions_msg(joints))
         if command.status.holding:
-            self._report(command.status.name, f'holding the posture '
-                         f'({command.status.name}): {command.message}')
+            if not self._reference_reported:  # (a reference problem is said once, above)
+                self._report(command.status.name, f'holding the posture '
+                             f'({command.status.name}): {command.message}')
         else:
             if self._holding_kind is not None:
                 self._log.info('tracking the planner again')
@@ -391,6 +451,32 @@ class WholeBodyNode:
             if command.status is WholeBodyStatus.TRACKING_ERROR:
                 self._log.warning(command.message, throttle_duration_sec=1.0,
                                   throttle_time_source_type=self._clock)
+
+    def _falling(self, now: float) -> bool:
+        """Whether the IMU says the robot has fallen now (and latch it)."""
+        angle = self._tilt(now)
+        if angle is None:
+            return False
+        tilt = conversions.tilt_of_roll_pitch(angle[0], angle[1])
+        if not tilt > self.params.fall_tilt:  # (NaN: no)
+            return False
+        self.fallen = f'torso tilt {tilt:.2f} rad > fall_tilt {self.params.fall_tilt:.2f} rad'
+        self._log.error(f'the robot has fallen ({self.fallen}): stiffness '
+                        f'{self.params.fall_stiffness:.2f} until ~/reset')
+        return True
+
+    def _command_fallen(self, measured) -> None:
+        """After a fall: the fall stiffness, and the measured joints as positions (the last
+        command when the joint state is not valid)."""
+        if measured is not None:
+            joints = self.controller.model.clamp(measured)
+        elif self.last_command is not None:
+            joints = self.last_command
+        else:
+            return  # nothing measured, nothing commanded: nothing to hold
+        self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.params.fall_stiffness))
+        self._pub_positions.publish(lola_positions_msg(joints))
+        self.last_command = np.asarray(joints, dtype=float).copy()
 
     def _walking_stiffnesses(self):
         """The effectors/joint_stiffnesses message of `stiffness`, built once: publishing
@@ -408,6 +494,7 @@ class WholeBodyNode:
             problem = self._implausible(now, com_state)
             if problem:
                 self._report('implausible_reference', f'holding the posture: {problem}')
+                self._reference_reported = True
                 return _invalid_reference(now)
             reference = reference_from_msgs(self._com_ref, self._footsteps,
                                             self.params.reference_lead, com_state)
@@ -416,6 +503,7 @@ class WholeBodyNode:
             return WholeBodyReference(reference.time, position, velocity, reference.footsteps)
         except Exception as exc:  # noqa: BLE001 - a bad message must not stop the controller
             self._report('bad_reference', f'cannot read the planner reference: {exc}')
+            self._reference_reported = True
             return _invalid_reference(now)
 
     def _implausible(self, now: float, com_state) -> str:
@@ -451,12 +539,14 @@ class WholeBodyNode:
         return ''
 
     def _report(self, kind: str, text: str) -> None:
-        """Warn now when the reason changes, then at most once per second (sim time)."""
+        """Warn at most once per `REPORT_PERIOD` per reason kind (sim time): two causes that
+        alternate cycle by cycle are each said once a second, not every cycle."""
         now = self._now()
-        if kind == self._holding_kind and now - self._reported_at < REPORT_PERIOD:
-            return
         self._holding_kind = kind
-        self._reported_at = now
+        last = self._reported.get(kind)
+        if last is not None and 0.0 <= now - last < REPORT_PERIOD:
+            return
+        self._reported[kind] = now
         self._log.warning(text)
 
     @property
