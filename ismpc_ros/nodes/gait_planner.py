@@ -37,11 +37,14 @@ not finite is never published either (status STOPPED, warned at most once per se
 reference built from a fallen robot's state reaches the controller.
 
 `~/reset` (std_srvs/Trigger): re-synchronise with the measured robot without a restart. At
-the next tick with a fresh estimate the plan restarts standing, the feet side by side around
-the measured CoM at the measured heading (the fresh `odom` yaw; without one, the last plan's
-heading), as at the first start; the command reference restarts from rest (it ramps to the
-teleop's command again if that is still being sent) and a FALLEN latch is cleared (if the
-robot still lies, the next tick detects the fall again).
+the first tick with a fresh estimate of a robot standing still (CoM speed at most
+`reset_max_speed`: the estimate of a robot put back on its feet jumps and its velocity takes
+0.15 s to settle; until then the status is NO_STATE, saying so) the plan restarts standing,
+the feet side by side around the measured CoM at the measured heading (the fresh `odom` yaw;
+without one, the last plan's heading), as at the first start; the command reference restarts
+from rest (it ramps to the teleop's command again if that is still being sent) and a FALLEN
+latch is cleared (if the robot still lies, the next tick detects the fall again). Nothing is
+published until then but the status.
 
 A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
 the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
@@ -125,6 +128,10 @@ class GaitPlannerNodeParameters:
         0.5, 'torso tilt of the IMU (sensors/angle: the torso z axis from vertical) beyond '
         'which the robot has fallen: status FALLEN, no plan, until ~/reset [rad]',
         minimum=0.05, maximum=3.1416)
+    reset_max_speed: float = parameter(
+        0.1, 'after ~/reset, plan anew from the first fresh walk/com_state this slow (an '
+        'estimate settles within 0.15 s of the robot being put back) [m/s]', minimum=0.001,
+        maximum=10.0)
 
     def __post_init__(self):
         if 0.0 < self.velocity_limit_exponent < 1.0:
@@ -400,10 +407,24 @@ class GaitPlannerNode:
         if self._holding:
             self._log.info('fresh walk/com_state: planning again')
             self._holding = False
+        if not self._started and self._start_yaw is not None:
+            # a re-synchronised start (~/reset): only from a robot that stands still
+            speed = math.hypot(*observation.com_velocity)
+            if not speed <= self.params.reset_max_speed:
+                self._log.info(f'reset: waiting for the robot to stand still (CoM speed '
+                               f'{speed:.2f} m/s > reset_max_speed '
+                               f'{self.params.reset_max_speed} m/s)', throttle_duration_sec=1.0,
+                               throttle_time_source_type=self._clock)
+                self._pub_status.publish(conversions.hold_status_msg(
+                    now, frame, f'reset: waiting for the robot to stand still (CoM speed '
+                    f'{speed:.3f} m/s)', time.perf_counter() - start))
+                return
         if not self._started:
             yaw = self.params.initial_yaw if self._start_yaw is None else self._start_yaw
             self.planner.reset(now, observation.com_position, yaw=yaw)
             self._started = True
+            if self._start_yaw is not None:
+                self._log.info(f'reset: planning anew, standing at heading {yaw:.3f} rad')
         output = self.planner.step(observation, now)
         bad = conversions.non_finite_output(output)
         if bad:
@@ -446,7 +467,6 @@ class GaitPlannerNode:
             self._log.info(f'reset: clearing the fall ({self._fallen})')
         self._fallen = ''
         self.shaper.reset()
-        self._log.info(f'reset: planning anew, standing at heading {self._start_yaw:.3f} rad')
 
 
 def main(args=None) -> int:

@@ -35,9 +35,9 @@ class _Teleop:
         self.publisher.publish(twist)
 
 
-def _estimator(runtime, tilt=lambda t: 0.0, yaw=0.0):
-    """walk/com_state, odom (heading yaw) and the IMU's sensors/angle (torso pitched by
-    tilt(t)) every 10 ms."""
+def _estimator(runtime, tilt=lambda t: 0.0, yaw=0.0, speed=lambda t: 0.0):
+    """walk/com_state (CoM velocity speed(t) along x), odom (heading yaw) and the IMU's
+    sensors/angle (torso pitched by tilt(t)) every 10 ms."""
     node = runtime.create_node('estimator')
     state = node.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_state', 10)
     odom = node.create_publisher(msgs.get('nav_msgs/msg/Odometry'), 'odom', 10)
@@ -46,7 +46,8 @@ def _estimator(runtime, tilt=lambda t: 0.0, yaw=0.0):
 
     def tick():
         t = runtime.now_ns * 1e-9
-        state.publish(conversions.com_state_msg(t, 'odom', [0.05, 0.0, 0.26], [0, 0, 0]))
+        state.publish(conversions.com_state_msg(t, 'odom', [0.05, 0.0, 0.26],
+                                                [speed(t), 0.0, 0.0]))
         msg = msgs.get('nav_msgs/msg/Odometry')()
         msg.header = conversions.header(t, 'odom')
         msg.pose.pose.orientation = conversions.yaw_to_quaternion(yaw)
@@ -192,6 +193,25 @@ def test_reset_restarts_the_plan_from_the_latest_estimate_and_the_command_from_r
     np.testing.assert_allclose(com, [0.05, 0.0])
     refs = _references(planner, 1.005, 1.5)
     assert refs[0, 1] == 0.0 and refs[-1, 1] == 0.1  # ramped up again
+
+
+def test_after_reset_the_plan_restarts_only_once_the_robot_stands_still(runtime, caplog):
+    # the estimate of a robot put back on its feet jumps: its velocity takes ~0.15 s to settle
+    _estimator(runtime, speed=lambda t: 3.0 if 1.0 <= t < 1.3 else 0.0)
+    planner = _planner(runtime)
+    status = []
+    runtime.create_node('probe').create_subscription(
+        msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status', status.append, 100)
+    runtime.run(until=1.0)
+    assert _trigger(runtime).success
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=2.0)
+    assert len(planner.planner.resets) == 2
+    assert planner.planner.resets[1][0] == pytest.approx(1.3)  # the first still estimate
+    waiting = [s for s in status if 'stand still' in s.message]
+    assert len(waiting) == 29 and all(s.status == s.NO_STATE for s in waiting)  # 1.01-1.29 s
+    said = [r for r in caplog.records if 'waiting for the robot to stand still' in r.getMessage()]
+    assert len(said) == 1
 
 
 def test_a_fall_latches_fallen_until_reset_and_nothing_else_is_published(runtime, caplog):
