@@ -56,6 +56,7 @@ class WholeBodyStatus(enum.IntEnum):
     HOLD_INVALID_JOINT_STATE = 13
     HOLD_UNREACHABLE_FOOTSTEP = 14
     HOLD_INTERNAL_ERROR = 15
+    HOLD_FALLEN = 16             # the node's: the robot has fallen, low stiffness until reset
 
     @property
     def holding(self) -> bool:

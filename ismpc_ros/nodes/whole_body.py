@@ -35,7 +35,8 @@ and forgets (a later activate starts from the measured robot).
 After a fall: when the IMU's `sensors/angle` tilts the torso z axis from vertical by more than
 `fall_tilt` (acos(cos(roll) cos(pitch))), the node commands `fall_stiffness` on every joint
 (and the measured joints as positions, so that nothing jumps when the stiffness returns) instead
-of tracking, until `~/reset` (or a re-activation); the fall is logged once.
+of tracking, until `~/reset` (or a re-activation); the fall is logged once and `last_status`
+is `WholeBodyStatus.HOLD_FALLEN`.
 
 Bad input never raises: a NaN or malformed joint state, no reference yet, a reference older than
 `max_reference_age` or stamped more than `future_stamp_tolerance` after the node clock
@@ -474,6 +475,7 @@ class WholeBodyNode:
             joints = self.last_command
         else:
             return  # nothing measured, nothing commanded: nothing to hold
+        self.last_status = WholeBodyStatus.HOLD_FALLEN
         self._pub_stiffnesses.publish(lola_stiffnesses_msg(self.params.fall_stiffness))
         self._pub_positions.publish(lola_positions_msg(joints))
         self.last_command = np.asarray(joints, dtype=float).copy()

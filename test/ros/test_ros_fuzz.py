@@ -48,7 +48,9 @@ NODES = {
                                 'sensors/fsr': 'nao_lola_sensor_msgs/msg/FSR',
                                 'joint_states': 'sensor_msgs/msg/JointState'}),
     'gait_planner': (0.01, {'cmd_vel': 'geometry_msgs/msg/Twist',
-                            'walk/com_state': 'ismpc/msg/CoMState'}),
+                            'walk/com_state': 'ismpc/msg/CoMState',
+                            'odom': 'nav_msgs/msg/Odometry',
+                            'sensors/angle': 'nao_lola_sensor_msgs/msg/Angle'}),
     'whole_body': (0.012, {'joint_states': 'sensor_msgs/msg/JointState',
                            'walk/com_ref': 'ismpc/msg/CoMState',
                            'walk/footsteps': 'ismpc/msg/FootstepPlan',
@@ -242,11 +244,16 @@ def _node(runtime, name: str):
         config_cls, planner_cls = _planner_classes(None, None)
         from ismpc_ros.suite import config
         params = _node_parameters(name, file=config.planner_file('pybullet'))
+        # the IMU's angle is fuzzed for what escapes its callback, but a fuzzed tilt would
+        # latch FALLEN and stop the planning the rest of the test checks: no tilt exceeds pi
+        params['fall_tilt'] = 3.1416
         return GaitPlannerNode(runtime.create_node(name, parameter_overrides=params),
                                config_cls=config_cls, planner_cls=planner_cls)
     if name == 'nao_sim_bridge':
         params.update({'physics_process': False, 'publish_clock': False})
         return NaoSimBridgeNode(runtime.create_node(name, parameter_overrides=params))
+    if name == 'whole_body':
+        params['fall_tilt'] = 3.1416  # (as the planner's: a fuzzed tilt would latch the fall)
     cls = {'state_estimator': StateEstimatorNode, 'whole_body': WholeBodyNode,
            'lip_plant': LipPlantNode}[name]
     return cls(runtime.create_node(name, parameter_overrides=params))

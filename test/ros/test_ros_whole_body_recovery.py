@@ -101,6 +101,7 @@ def test_a_fall_lowers_the_stiffness_until_reset_then_it_ramps_again(runtime, ro
     with caplog.at_level(logging.INFO, logger='ismpc'):
         runtime.run(until=1.5)
     assert node.fallen.startswith('torso tilt 1.20 rad')
+    assert node.last_status is WholeBodyStatus.HOLD_FALLEN and node.last_status.holding
     after = [_stiffness(m) for m in stiffnesses[count:]]
     # fall_stiffness from the first joint state that has the new angle (the IMU's timer
     # fires after the robot's, so within one cycle)
