@@ -218,11 +218,15 @@ def test_the_reference_never_changes_faster_than_the_limits(events):
     previous = shaper.update(t)
     for gap, command in events:
         t += gap
+        # timed out at some instant of (t - gap, t]: the reference may have stopped at once
+        stopped = shaper.timed_out(t)
         if command is not None:
             shaper.receive(command, t)
         ref = shaper.update(t)
         if shaper.timed_out(t):
             assert ref == V()  # a timeout stops at once
+        elif stopped:  # stopped, then a new command: from zero, within the rates
+            assert abs(ref.vx) <= 1.0 * gap + 1e-12 and abs(ref.wz) <= 3.0 * gap + 1e-12
         else:
             assert abs(ref.vx - previous.vx) <= 1.0 * gap + 1e-12
             assert abs(ref.vy - previous.vy) <= 1.0 * gap + 1e-12
