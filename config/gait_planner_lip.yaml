@@ -12,11 +12,11 @@
 # - com_height 0.26 m (the paper's NAO). The robot's 0.25 m keeps the PyBullet NAO's knees and
 #   hip rolls off their torque limits, which the LIP does not have. The LIP plant takes its
 #   com_height, reference_period and integration_period from this file
-#   (ismpc_ros.suite.config.lip_plant_overrides), so the two pendulums cannot differ.
+#   (ismpc_ros.suite.description.lip_plant_overrides), so the two pendulums cannot differ.
 # - the paper's commands: a cmd_vel step reaches the planner as a step (rate limits 0: none) and
 #   each axis is saturated alone (velocity_limit_exponent 0), as before the node had either: the
-#   LIP walks the box's corners, and the paper's experiments (and the README's LIP figures)
-#   are steps. The robot's file keeps the node defaults, which the PyBullet NAO needs
+#   LIP walks the box's corners, and the paper's experiments (docs/paper.md) are steps. The
+#   robot's file keeps the node defaults, which the PyBullet NAO needs
 #   (docs/commands-and-recovery.md); cmd_vel_timeout is the same.
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit.
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values

@@ -155,7 +155,7 @@ def run_lip_walk(scenario: Scenario, config: GaitPlannerConfig | None = None,
             state[1] += dv
             log_push.append((t, dv))
         ref = scenario.reference_at(t)
-        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy(), ref), t)
+        out = planner.step(PlannerObservation(state[0].copy(), state[1].copy()), ref, t)
         rec['t'].append(t)
         rec['com'].append(state[0].copy())
         rec['vel'].append(state[1].copy())
@@ -237,7 +237,7 @@ def at_rest(log: LipWalkLog, velocity_tolerance: float = 2e-3) -> bool:
 
 
 def walk_metrics(log: LipWalkLog) -> dict:
-    """The metrics.json of `ismpc lip-walk` (see the README)."""
+    """The metrics.json of `ismpc lip-walk` (see docs/paper.md)."""
     windows = velocity_windows(log)
     if windows:
         err = np.mean([np.abs(r - a) for _, _, r, a in windows], axis=0)

@@ -389,7 +389,7 @@ class GaitPlannerNode:
         if not problem:
             try:
                 observation = conversions.observation_from_com_state(
-                    self._state, reference, heading=self._heading(now_ns))
+                    self._state, heading=self._heading(now_ns))
             except StateError as exc:
                 problem = str(exc)
             else:
@@ -425,7 +425,7 @@ class GaitPlannerNode:
             self._started = True
             if self._start_yaw is not None:
                 self._log.info(f'reset: planning anew, standing at heading {yaw:.3f} rad')
-        output = self.planner.step(observation, now)
+        output = self.planner.step(observation, reference, now)
         bad = conversions.non_finite_output(output)
         if bad:
             # nothing built from a diverged plan reaches the controller (it holds on a stale

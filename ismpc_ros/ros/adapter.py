@@ -23,7 +23,7 @@ serialization), but a publish costs a few microseconds of Python instead of rosi
 conversion, which made publishing most of a node's CPU time. `rosidl` uses rclpy's generated
 classes throughout (the rclpy backend). Either way the suite's messages must be importable, for
 the type support: from a sourced workspace or an `ismpc ros-build` prefix
-(`ismpc_ros.ros.env.activate`).
+(`ismpc_ros.wire.ros_env.activate`).
 
 CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
 through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
@@ -60,8 +60,8 @@ def make_executor(context):
     event queue. 'single' is rclpy's SingleThreadedExecutor, which rebuilds a wait set of every
     entity in Python on each spin: 183 us of CPU per timer callback here, against 71 us
     (`benchmarks/ros_transport.py`), which on the robot loop's thousands of callbacks a second
-    was most of a core (the loop reached 73 % of real time with it, 100 % with events; see the
-    README). The events executor cannot hand
+    was most of a core (the loop reached 73 % of real time with it, 100 % with events; see
+    docs/ros.md). The events executor cannot hand
     a subscription callback the message info (our nodes take none; the recorder copes).
     """
     choice = os.environ.get(EXECUTOR_ENV, 'events')
@@ -356,8 +356,7 @@ def _init(args):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ismpc_ros.ros import env as ros_env
-    from ismpc_ros.wire import msgs
+    from ismpc_ros.wire import msgs, ros_env
     if not ros_env.activate():
         raise msgs.MessageTypeError(
             "the suite's ROS messages (ismpc.msg) cannot be imported: source a workspace where "

@@ -64,8 +64,9 @@ def _planner(runtime, **overrides):
 
 
 def _references(planner, start=0.0, end=math.inf):
-    return np.array([(t, o.reference.vx, o.reference.vy, o.reference.wz)
-                     for t, o in planner.planner.steps if start <= t <= end])
+    fake = planner.planner
+    return np.array([(t, r.vx, r.vy, r.wz) for (t, _), r in zip(fake.steps, fake.references)
+                     if start <= t <= end])
 
 
 def test_a_step_to_linear_x_100_ramps_to_the_forward_limit(runtime):
@@ -260,8 +261,8 @@ def test_a_non_finite_output_is_withheld(runtime, caplog):
     runtime.run(until=0.5)
     step = planner.planner.step
 
-    def diverged(observation, time):
-        output = step(observation, time)
+    def diverged(observation, reference, time):
+        output = step(observation, reference, time)
         output.com_velocity = np.array([math.inf, 0.0, 0.0])
         return output
     planner.planner.step = diverged

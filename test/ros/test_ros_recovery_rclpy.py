@@ -84,22 +84,21 @@ def test_a_cmd_vel_publisher_that_goes_silent_stops_the_command(context, transpo
     handle = FastTransportNode if transport == 'cdr' else (lambda node: node)
     shell, planner_node, other, teleop, executor = _planner_and_teleop(context, handle)
     try:
-        steps = shell.planner.steps
-        assert _spin(executor, lambda: sum(o.reference.vx == 0.1 for _, o in steps) >= 20)
+        steps, refs = shell.planner.steps, shell.planner.references
+        assert _spin(executor, lambda: sum(r.vx == 0.1 for r in refs) >= 20)
         teleop['on'] = False
         silent_from = len(steps)
         received = shell.shaper._received  # the node clock's reading of the last cmd_vel
         # an upper bound on the wait (the data decide): zero references after the timeout
-        assert _spin(executor, lambda: sum(o.reference.vx == 0.0 for _, o in
-                                           steps[silent_from:]) >= 20)
-        for t, observation in steps[silent_from:]:
+        assert _spin(executor, lambda: sum(r.vx == 0.0 for r in refs[silent_from:]) >= 20)
+        for (t, _), reference in zip(steps[silent_from:], refs[silent_from:]):
             if t > received + TIMEOUT + 1e-6:
-                assert observation.reference.vx == 0.0, t - received
+                assert reference.vx == 0.0, t - received
             else:
-                assert observation.reference.vx == 0.1, t - received  # not before the timeout
+                assert reference.vx == 0.1, t - received  # not before the timeout
         assert received == pytest.approx(teleop['sent'][-1], abs=0.5)  # (the same clock)
         teleop['on'] = True  # back: the command again
-        assert _spin(executor, lambda: steps[-1][1].reference.vx == 0.1)
+        assert _spin(executor, lambda: refs[-1].vx == 0.1)
     finally:
         if transport == 'cdr':
             msgs.select_backend('rclpy')

@@ -111,3 +111,23 @@ def test_a_destroyed_node_takes_its_services_along(runtime):
     runtime.run(duration=0.1)
     assert not future.done()  # never answered, as under rclpy
     assert runtime.service_names_and_types() == []
+
+
+def test_a_stalled_server_holds_an_asynchronous_request_until_its_stall_ends(runtime):
+    served = []
+    server = runtime.create_node('server')
+
+    def serve(request, response):
+        served.append(runtime.now_ns)
+        response.success = True
+        return response
+    server.create_service(_trigger(), 'reset', serve)
+    server.create_timer(0.1, lambda: None)
+    client = runtime.create_node('client').create_client(_trigger(), 'reset')
+    runtime.stall('server', 0.2, 0.3)
+    runtime.run(until=0.25)
+    future = client.call_async(_trigger().Request())
+    runtime.run(until=0.45)
+    assert not future.done() and served == []
+    runtime.run(until=0.6)
+    assert future.done() and served == [500_000_000]

@@ -26,7 +26,7 @@ from rosbags.highlevel import AnyReader
 
 from ismpc_core.scenario import parse_scenario
 from ismpc_ros.bags import reading
-from ismpc_ros.runs.standalone import _planner_classes, _robot_graph
+from ismpc_ros.runs.standalone import build_suite
 from ismpc_ros.runtime import Runtime
 from ismpc_ros.wire import msgs
 
@@ -80,9 +80,7 @@ def fall_and_back(tmp_path_factory):
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
     runtime = Runtime(seed=0, record=out)
-    config_cls, planner_cls = _planner_classes(None, None)
-    bridge, _, _ = _robot_graph(runtime, scenario, {}, 0, config_cls, planner_cls,
-                                physics_process=False)
+    bridge = build_suite(runtime, 'pybullet', scenario, physics_process=False)['nao_sim_bridge']
     try:
         operator = runtime.create_node('operator')
         sim_reset = operator.create_publisher(msgs.get('std_msgs/msg/Empty'), 'sim/reset', 1)
