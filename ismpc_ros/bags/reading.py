@@ -20,6 +20,8 @@ from ismpc_ros.wire.sole import FOOT_LENGTH, FOOT_WIDTH
 
 FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
+FALLEN = 5  # ismpc/MpcStatus.FALLEN
+HOLDS = (NO_STATE, FALLEN)  # statuses of ticks that planned nothing (their tick times are not)
 
 
 class BagError(IsmpcError):
@@ -434,7 +436,7 @@ def _summarize(run: RunData, *, duration: float, fall_time: float | None,
     ticks, fallbacks, counts = np.array([]), 0, {}
     if run.status is not None:
         status = run.status.values['status'].astype(int)
-        ticks = run.status.values['tick_time'][status != NO_STATE]
+        ticks = run.status.values['tick_time'][~np.isin(status, HOLDS)]
         fallbacks = int(np.sum(status == FALLBACK))
         counts = {str(int(k)): int(v) for k, v in zip(*np.unique(status, return_counts=True))}
     return {
