@@ -21,7 +21,11 @@ class PlanError(IsmpcError, ValueError):
     """A footstep plan does not cover what is asked of it (e.g. it ends inside the horizon)."""
 
 
-class ScenarioError(IsmpcError, ValueError):
+class InputFileError(IsmpcError, ValueError):
+    """A file given to ismpc cannot be read as what it should be (names the file and why)."""
+
+
+class ScenarioError(InputFileError):
     """A scenario file is malformed; the message names the file and the key."""
 
 

@@ -13,39 +13,28 @@ pushes:                        # published on sim/push at time t
 
 Missing keys default to 0 / empty. Unknown keys, wrong types, negative durations and
 non-monotonic times are rejected with a `ScenarioError` naming the file and the key, before
-anything runs. Numbers follow YAML 1.2 (`1e6` and `1.0e6` are floats; PyYAML alone reads them
-as strings, YAML 1.1). A file must be UTF-8 text of at most `MAX_FILE_BYTES`.
+anything runs; so is a key given twice, and a value of the wrong type where a key may be left
+out (`planner: 0` is not an empty planner section). Numbers follow YAML 1.2 (`1e6` and `1.0e6`
+are floats; PyYAML alone reads them as strings, YAML 1.1); durations and times are at most
+`MAX_DURATION`. A file is read by `ismpc_core.files` (a regular UTF-8 file of at most
+`MAX_FILE_BYTES`).
 """
 
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-import re
-
-import yaml
 
 from ismpc_core.errors import ScenarioError
+from ismpc_core.files import MAX_YAML_BYTES, excerpt, finite_float, load_yaml
 from ismpc_core.types import VelocityReference
 
 _TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes'}
 _COMMAND_KEYS = {'t', 'vx', 'vy', 'wz'}
 _PUSH_KEYS = {'t', 'force', 'duration', 'link'}
-MAX_FILE_BYTES = 1 << 20  # [bytes] a scenario is a few hundred; this refuses /dev/zero & co.
-
-
-class _Yaml12Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2's float syntax (core schema).
-
-    YAML 1.1 (PyYAML) needs a dot and a signed exponent, so `1e6` and `1.0e6` load as strings;
-    YAML 1.2 reads both as floats, as every YAML 1.2 parser and JSON do.
-    """
-
-
-_Yaml12Loader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?'
-               r'|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$'),
-    list('-+0123456789.'))
+MAX_FILE_BYTES = MAX_YAML_BYTES  # [bytes] a scenario is a few hundred
+# [s] the longest scenario and the latest time in one (11.6 days simulated): more is a typo
+# (and the runtime's nanosecond clock, an int64, ends at 9.2e9 s)
+MAX_DURATION = 1e6
 
 
 @dataclass(frozen=True)
@@ -94,24 +83,42 @@ class Scenario:
         return current
 
 
-def _number(value, where: str, key: str, *, minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f'{where}: key {key!r} must be a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise ScenarioError(f'{where}: key {key!r} must be finite, got {value!r}')
-    if minimum is not None and value < minimum:
-        raise ScenarioError(f'{where}: key {key!r} must be >= {minimum}, got {value!r}')
-    return value
+def _number(value, where: str, key: str, *, minimum: float | None = None,
+            maximum: float | None = None) -> float:
+    number = finite_float(value)
+    if number is None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f'{where}: key {key!r} must be a number, got {excerpt(value)}')
+        raise ScenarioError(f'{where}: key {key!r} must be a finite number, got '
+                            f'{excerpt(value)}')
+    if minimum is not None and number < minimum:
+        raise ScenarioError(f'{where}: key {key!r} must be >= {minimum}, got {excerpt(value)}')
+    if maximum is not None and number > maximum:
+        raise ScenarioError(f'{where}: key {key!r} must be <= {maximum:g}, got '
+                            f'{excerpt(value)}')
+    return number
 
 
 def _check_keys(entry, allowed: set[str], where: str) -> None:
     if not isinstance(entry, dict):
         raise ScenarioError(f'{where}: expected a mapping, got {type(entry).__name__}')
-    unknown = sorted(set(map(str, entry)) - allowed)
+    unknown = sorted(excerpt(k, 40) for k in entry if not isinstance(k, str) or k not in allowed)
     if unknown:
+        more = f' and {len(unknown) - 5} more' if len(unknown) > 5 else ''
         raise ScenarioError(
-            f'{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}')
+            f'{where}: unknown key(s) {", ".join(unknown[:5])}{more}; allowed: '
+            f'{sorted(allowed)}')
+
+
+def _entry(data: dict, key: str, kind: type, default, where: str, what: str):
+    """`data[key]` when it is a `kind`; `default` when missing or null (YAML `~` or nothing);
+    anything else (`planner: 0`, `link: 0`) is refused, never read as empty."""
+    value = data.get(key)
+    if value is None:
+        return default
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        raise ScenarioError(f'{where}: key {key!r} must be {what}, got {excerpt(value)}')
+    return value
 
 
 def parse_scenario(data, source: str = '<scenario>') -> Scenario:
@@ -127,25 +134,21 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
     _check_keys(data, _TOP_KEYS, source)
     if 'duration' not in data:
         raise ScenarioError(f"{source}: key 'duration' is required")
-    duration = _number(data['duration'], source, 'duration', minimum=0.0)
+    duration = _number(data['duration'], source, 'duration', minimum=0.0,
+                       maximum=MAX_DURATION)
     if duration <= 0.0:
         raise ScenarioError(f"{source}: key 'duration' must be positive, got {duration}")
-    description = data.get('description', '') or ''
-    if not isinstance(description, str):
-        raise ScenarioError(f"{source}: key 'description' must be a string")
-    planner = data.get('planner') or {}
-    if not isinstance(planner, dict):
-        raise ScenarioError(f"{source}: key 'planner' must be a mapping")
+    description = _entry(data, 'description', str, '', source, 'a string')
+    planner = _entry(data, 'planner', dict, {}, source, 'a mapping')
+    raw_commands = _entry(data, 'commands', list, [], source, 'a list')
+    raw_pushes = _entry(data, 'pushes', list, [], source, 'a list')
 
     commands = []
-    raw_commands = data.get('commands') or []
-    if not isinstance(raw_commands, list):
-        raise ScenarioError(f"{source}: key 'commands' must be a list")
     last_t = -math.inf
     for i, entry in enumerate(raw_commands):
         where = f'{source}: commands[{i}]'
         _check_keys(entry, _COMMAND_KEYS, where)
-        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0)
+        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0, maximum=MAX_DURATION)
         if t <= last_t:
             raise ScenarioError(f"{where}: key 't' must increase, got {t} after {last_t}")
         last_t = t
@@ -154,25 +157,22 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
         commands.append(Command(t, ref))
 
     pushes = []
-    raw_pushes = data.get('pushes') or []
-    if not isinstance(raw_pushes, list):
-        raise ScenarioError(f"{source}: key 'pushes' must be a list")
     last_t = -math.inf
     for i, entry in enumerate(raw_pushes):
         where = f'{source}: pushes[{i}]'
         _check_keys(entry, _PUSH_KEYS, where)
-        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0)
+        t = _number(entry.get('t', 0.0), where, 't', minimum=0.0, maximum=MAX_DURATION)
         if t < last_t:
             raise ScenarioError(f"{where}: key 't' must not decrease, got {t} after {last_t}")
         last_t = t
-        force = entry.get('force', [0.0, 0.0, 0.0])
-        if not isinstance(force, list) or len(force) != 3:
-            raise ScenarioError(f"{where}: key 'force' must be a list of 3 numbers [N]")
+        force = _entry(entry, 'force', list, [0.0, 0.0, 0.0], where, 'a list of 3 numbers [N]')
+        if len(force) != 3:
+            raise ScenarioError(f"{where}: key 'force' must be a list of 3 numbers [N], got "
+                                f'{excerpt(force)}')
         force = tuple(_number(f, where, 'force') for f in force)
-        push_duration = _number(entry.get('duration', 0.0), where, 'duration', minimum=0.0)
-        link = entry.get('link', '') or ''
-        if not isinstance(link, str):
-            raise ScenarioError(f"{where}: key 'link' must be a string")
+        push_duration = _number(entry.get('duration', 0.0), where, 'duration', minimum=0.0,
+                                maximum=MAX_DURATION)
+        link = _entry(entry, 'link', str, '', where, "a string (a link name, '' the torso)")
         pushes.append(Push(t, force, push_duration, link))
 
     return Scenario(duration=duration, commands=tuple(commands), pushes=tuple(pushes),
@@ -180,32 +180,28 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
                     name=Path(source).stem if source else '', source=source)
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file.
+def load_scenario_data(path) -> dict:
+    """A scenario file's mapping, read and checked as `load_scenario` reads it (what a sweep
+    varies).
 
     Raises:
-        ScenarioError: unreadable, larger than `MAX_FILE_BYTES`, not UTF-8, bad YAML, or
-            invalid content (the message names the file and the key).
+        ScenarioError: as `load_scenario`.
     """
     path = Path(path)
-    try:
-        if path.is_dir():
-            raise ScenarioError(f'{path}: is a directory, not a scenario file')
-        with path.open('rb') as stream:
-            raw = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ScenarioError(f'{path}: cannot read scenario file: {exc.strerror}') from exc
-    if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(f'{path}: larger than {MAX_FILE_BYTES} bytes: not a scenario file')
-    try:
-        text = raw.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f'{path}: not UTF-8 text (byte {exc.start}): not a scenario '
-                            'file') from exc
-    try:
-        data = yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 (a SafeLoader subclass)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f'{path}: not valid YAML: {exc}') from exc
-    except RecursionError as exc:
-        raise ScenarioError(f'{path}: YAML nested too deeply') from exc
+    data = load_yaml(path, limit=MAX_FILE_BYTES, what='scenario file', error=ScenarioError)
+    data = data if data is not None else {}
+    parse_scenario(data, str(path))
+    return data
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file (`ismpc_core.files.load_yaml`: a regular file of at
+    most `MAX_FILE_BYTES`, UTF-8, one YAML document, no key twice, no alias bomb).
+
+    Raises:
+        ScenarioError: unreadable, not a regular file (a FIFO, /dev/zero), too large, not
+            UTF-8, bad YAML, or invalid content (the message names the file and the key).
+    """
+    path = Path(path)
+    data = load_yaml(path, limit=MAX_FILE_BYTES, what='scenario file', error=ScenarioError)
     return parse_scenario(data if data is not None else {}, str(path))

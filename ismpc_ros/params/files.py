@@ -9,12 +9,11 @@ gets which files is `ismpc_ros.suite.description`'s business, not this module's.
 from pathlib import Path
 import re
 
-import yaml
+from ismpc_core.errors import InputFileError
+from ismpc_core.files import excerpt, load_yaml
 
-from ismpc_core.errors import IsmpcError
 
-
-class ParameterFileError(IsmpcError, ValueError):
+class ParameterFileError(InputFileError):
     """A parameter file is missing or not in the ros__parameters format (names the file)."""
 
 
@@ -46,6 +45,21 @@ def node_key_matches(key: str, fully_qualified_name: str) -> bool:
     return re.fullmatch(''.join(pattern), fully_qualified_name) is not None
 
 
+def read_parameter_file(path: Path | str) -> dict:
+    """A ros__parameters file's mapping, read by `ismpc_core.files.load_yaml` (a regular file,
+    capped, no key twice, no alias bomb).
+
+    Raises:
+        ParameterFileError: unreadable, not YAML, or not a mapping.
+    """
+    content = load_yaml(path, what='parameter file', error=ParameterFileError)
+    if content is None:
+        return {}
+    if not isinstance(content, dict):
+        raise ParameterFileError(f'{path}: expected a mapping of node names to ros__parameters')
+    return content
+
+
 def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') -> dict:
     """The flat `{name: value}` a ros__parameters file gives a node.
 
@@ -53,21 +67,24 @@ def load_ros_parameters(path: Path | str, node_name: str, namespace: str = '/') 
     applies, in file order, later ones winning, as rclpy applies a `--params-file`.
 
     Raises:
-        GraphFileError: the file is missing or not in the ros__parameters format.
+        ParameterFileError: the file is missing, not a regular file, too large, or not in the
+            ros__parameters format.
     """
     path = Path(path)
-    try:
-        content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterFileError(f'{path}: cannot read parameters: {exc}') from exc
-    if not isinstance(content, dict):
-        raise ParameterFileError(f'{path}: expected a mapping of node names to ros__parameters')
+    content = read_parameter_file(path)
     fqn = namespace.rstrip('/') + '/' + node_name
     result = {}
     for key, entry in content.items():
         if not isinstance(key, str) or not node_key_matches(key, fqn):
             continue
         if not isinstance(entry, dict) or 'ros__parameters' not in entry:
-            raise ParameterFileError(f'{path}: key {key!r} must hold a ros__parameters mapping')
-        result.update(flatten(entry['ros__parameters'] or {}))
+            raise ParameterFileError(f'{path}: key {excerpt(key)} must hold a ros__parameters '
+                                     'mapping')
+        values = entry['ros__parameters']
+        if values is None:
+            continue
+        if not isinstance(values, dict):
+            raise ParameterFileError(f'{path}: {key}.ros__parameters must be a mapping, got '
+                                     f'{excerpt(values)}')
+        result.update(flatten(values))
     return result

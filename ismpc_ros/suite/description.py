@@ -34,6 +34,7 @@ from pathlib import Path
 import sys
 
 from ismpc_core.errors import ConfigError, ScenarioError
+from ismpc_core.files import excerpt, finite_float, shorten
 from ismpc_ros.nodes.gait_planner import PLANNER_PREFIX
 from ismpc_ros.params.files import load_ros_parameters
 from ismpc_ros.suite import config
@@ -152,15 +153,21 @@ def planner_overrides(planner: dict, config_cls: type | None = None,
         if key not in fields:
             raise ScenarioError(f'{where}: planner key {key!r} cannot be set from a scenario')
         default = fields[key]
-        if isinstance(default, float) and isinstance(value, int) and \
-                not isinstance(value, bool):
-            value = float(value)
+        if isinstance(value, int) and not isinstance(value, bool):
+            if isinstance(default, float):
+                if finite_float(value) is None:
+                    raise ScenarioError(f'{where}: planner key {key!r} must be a finite '
+                                        f'number, got {excerpt(value)}')
+                value = float(value)
+            elif not -2**63 <= value < 2**63:  # a ROS integer parameter is an int64
+                raise ScenarioError(f'{where}: planner key {key!r} is out of range, got '
+                                    f'{excerpt(value)}')
         if isinstance(default, tuple) and isinstance(value, (list, tuple)):
-            try:
-                value = [float(v) for v in value]
-            except (TypeError, ValueError):
-                raise ScenarioError(f'{where}: planner key {key!r} must be a list of numbers, '
-                                    f'got {value!r}') from None
+            numbers = [finite_float(v) for v in value]
+            if None in numbers:
+                raise ScenarioError(f'{where}: planner key {key!r} must be a list of finite '
+                                    f'numbers, got {excerpt(value)}')
+            value = numbers
         overrides[PLANNER_PREFIX + key] = value
     return overrides
 
@@ -178,8 +185,8 @@ def checked_planner_overrides(planner: dict, config_cls: type | None = None,
     overrides = planner_overrides(planner, config_cls, where)
     try:
         config_cls.from_dict({k[len(PLANNER_PREFIX):]: v for k, v in overrides.items()})
-    except (ConfigError, TypeError, ValueError) as exc:
-        raise ScenarioError(f'{where}: planner: {exc}') from exc
+    except (ConfigError, TypeError, ValueError, OverflowError) as exc:
+        raise ScenarioError(f'{where}: planner: {shorten(exc)}') from exc
     return overrides
 
 

@@ -25,9 +25,8 @@ from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
 
-import yaml
-
-from ismpc_core.errors import IsmpcError
+from ismpc_core.errors import InputFileError
+from ismpc_core.files import excerpt, finite_float, load_yaml
 from ismpc_ros.params.files import flatten
 from ismpc_ros.suite.description import SuiteNode, follow_planners
 
@@ -46,7 +45,10 @@ _GRAPH_KEYS = {'duration', 'namespace', 'nodes'}
 _NODE_KEYS = {'executable', 'name', 'namespace', 'parameter_files', 'parameters'}
 
 
-class GraphFileError(IsmpcError, ValueError):
+MAX_DURATION = 1e6  # [s] as a scenario's (ismpc_core.scenario.MAX_DURATION)
+
+
+class GraphFileError(InputFileError):
     """A graph or parameter file is malformed (names the file and the key)."""
 
 
@@ -88,48 +90,63 @@ def load_graph(path: Path | str) -> GraphSpec:
         GraphFileError: unknown keys, wrong types, unknown executables, missing files.
     """
     path = Path(path)
-    try:
-        content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise GraphFileError(f'{path}: cannot read graph: {exc}') from exc
+    content = load_yaml(path, what='graph file', error=GraphFileError)
+    if content is None:
+        content = {}
     if not isinstance(content, dict):
         raise GraphFileError(f'{path}: expected a mapping with a nodes list')
-    unknown = set(content) - _GRAPH_KEYS
+    unknown = sorted(excerpt(k, 40) for k in content if k not in _GRAPH_KEYS)
     if unknown:
-        raise GraphFileError(f'{path}: unknown key(s) {sorted(unknown)}')
+        raise GraphFileError(f'{path}: unknown key(s) {", ".join(unknown[:5])}; allowed: '
+                             f'{sorted(_GRAPH_KEYS)}')
     duration = content.get('duration', 10.0)
-    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
-        raise GraphFileError(f'{path}: key duration must be a positive number of seconds')
-    namespace = content.get('namespace', '') or ''
+    number = finite_float(duration)
+    if number is None or not 0 < number <= MAX_DURATION:
+        raise GraphFileError(f'{path}: key duration must be a number of seconds in (0, '
+                             f'{MAX_DURATION:g}], got {excerpt(duration)}')
+    namespace = _optional(content, 'namespace', str, '', path, 'a string')
     entries = content.get('nodes')
     if not isinstance(entries, list) or not entries:
-        raise GraphFileError(f'{path}: key nodes must be a non-empty list')
+        raise GraphFileError(f'{path}: key nodes must be a non-empty list, got '
+                             f'{excerpt(entries)}')
     nodes = []
     for i, entry in enumerate(entries):
         where = f'{path}: nodes[{i}]'
         if not isinstance(entry, dict):
-            raise GraphFileError(f'{where} must be a mapping')
-        unknown = set(entry) - _NODE_KEYS
+            raise GraphFileError(f'{where} must be a mapping, got {excerpt(entry)}')
+        unknown = sorted(excerpt(k, 40) for k in entry if k not in _NODE_KEYS)
         if unknown:
-            raise GraphFileError(f'{where}: unknown key(s) {sorted(unknown)}')
+            raise GraphFileError(f'{where}: unknown key(s) {", ".join(unknown[:5])}; allowed: '
+                                 f'{sorted(_NODE_KEYS)}')
         executable = entry.get('executable')
-        if executable not in EXECUTABLES:
+        if not isinstance(executable, str) or executable not in EXECUTABLES:
             raise GraphFileError(f'{where}: key executable must be one of '
-                                 f'{sorted(EXECUTABLES)}, got {executable!r}')
-        name = entry.get('name') or executable
-        node_ns = '/'.join(t for t in (namespace, entry.get('namespace') or '') if t)
-        files = entry.get('parameter_files') or []
-        if not isinstance(files, list):
-            raise GraphFileError(f'{where}: key parameter_files must be a list')
-        overrides = entry.get('parameters') or {}
-        if not isinstance(overrides, dict):
-            raise GraphFileError(f'{where}: key parameters must be a mapping')
+                                 f'{sorted(EXECUTABLES)}, got {excerpt(executable)}')
+        name = _optional(entry, 'name', str, executable, where, 'a string')
+        node_ns = '/'.join(t for t in (namespace, _optional(entry, 'namespace', str, '', where,
+                                                            'a string')) if t)
+        files = _optional(entry, 'parameter_files', list, [], where, 'a list of files')
+        if not all(isinstance(f, str) and f for f in files):
+            raise GraphFileError(f'{where}: key parameter_files must be a list of file names, '
+                                 f'got {excerpt(files)}')
+        overrides = _optional(entry, 'parameters', dict, {}, where, 'a mapping')
         parameters = SuiteNode(executable, 'graph', tuple(path.parent / f for f in files),
                                flatten(overrides), node_ns, name=name).values()
         nodes.append(NodeSpec(executable, name, node_ns, parameters))
     followed = follow_planners([(n.executable, n.namespace, n.parameters) for n in nodes])
     nodes = tuple(dataclasses.replace(n, parameters=values) for n, values in zip(nodes, followed))
-    return GraphSpec(nodes, float(duration), namespace)
+    return GraphSpec(nodes, number, namespace)
+
+
+def _optional(data: dict, key: str, kind: type, default, where, what: str):
+    """`data[key]`, `default` when missing or null; a value of another type is refused (a
+    `name: 0` is not the default name)."""
+    value = data.get(key)
+    if value is None:
+        return default
+    if not isinstance(value, kind) or isinstance(value, bool):
+        raise GraphFileError(f'{where}: key {key} must be {what}, got {excerpt(value)}')
+    return value
 
 
 def build_graph(runtime, spec: GraphSpec, extra_kwargs: dict | None = None) -> dict:

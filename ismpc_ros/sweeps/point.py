@@ -25,6 +25,7 @@ import time
 import yaml
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.files import excerpt, finite_float
 from ismpc_ros.sweeps.spec import METRICS, SweepError
 
 STATUSES = ('ok', 'fell', 'error', 'timeout')
@@ -85,8 +86,10 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
         SweepError: a path that the base scenario does not have, a bad push.
         ScenarioError: the resulting scenario is invalid (names the point's key), or a
             planner key is not a planner parameter.
-        ConfigError: a planner value out of range (node parameters are checked by the
-            node when the walk starts: such a point is an error row).
+        ConfigError: a planner value out of range.
+        SweepError: a node parameter that its file does not set, or of another type (a
+            value out of the node's range is found by the node when the walk starts: such
+            a point is an error row).
     """
     from ismpc_core.scenario import parse_scenario
     data = copy.deepcopy(scenario_data)
@@ -126,7 +129,19 @@ def prepare_point(params: dict, scenario_data: dict, plant: str, push: dict) -> 
         from ismpc_ros.suite import description
         description.planner_overrides(data['planner'], GaitPlannerConfig, where)
         GaitPlannerConfig.from_dict(data['planner'])
+    if nodes:
+        node_files(nodes)
     return {'scenario': data, 'seed': seed, 'nodes': nodes}
+
+
+def _same_kind(old, value) -> bool:
+    """Whether a swept value can replace a file's value (ROS refuses a changed type)."""
+    if isinstance(old, bool) or isinstance(value, bool):
+        return isinstance(old, bool) and isinstance(value, bool)
+    if isinstance(old, (int, float)):
+        return isinstance(value, (int, float)) and finite_float(value) is not None and \
+            (isinstance(old, float) or isinstance(value, int))
+    return isinstance(value, type(old))
 
 
 def _set_nested(mapping: dict, dotted: str, value, where: str) -> None:
@@ -139,9 +154,44 @@ def _set_nested(mapping: dict, dotted: str, value, where: str) -> None:
         raise SweepError(f'{where}: no parameter {dotted!r} in the file (only parameters '
                          'the file sets can be swept)')
     old = mapping[keys[-1]]
+    if not _same_kind(old, value):
+        raise SweepError(f'{where}: the file sets {excerpt(old)} ({type(old).__name__}); '
+                         f'{excerpt(value)} is not a value of that type')
     if isinstance(old, float) and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     mapping[keys[-1]] = value
+
+
+def node_files(nodes: dict) -> dict:
+    """{file name: content} of the parameter files that the nodes' overrides change, with the
+    overrides written in: what `write_config_dir` writes (`prepare_point` calls it to check a
+    point before any runs).
+
+    Raises:
+        SweepError: a node without a file, or a parameter its file does not set (or of
+            another type).
+        ParameterFileError: a file of the parameter folder cannot be read.
+    """
+    from ismpc_ros.params.files import node_key_matches, read_parameter_file
+    from ismpc_ros.suite import config, description
+    source = config.config_dir()
+    contents = {}
+    for node, values in nodes.items():
+        names = [path.name for path in description.shipped_files(node)]
+        if not names:
+            raise SweepError(f'{source}: no parameter file of the node {node!r}')
+        for name in names:
+            if name not in contents:
+                contents[name] = copy.deepcopy(read_parameter_file(source / name))
+            entries = [v for k, v in contents[name].items()
+                       if isinstance(k, str) and node_key_matches(k, f'/{node}')
+                       and isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)]
+            if not entries:
+                raise SweepError(f'{name}: has no entry for the node {node}')
+            for parameter, value in values.items():
+                _set_nested(entries[-1]['ros__parameters'], parameter, value,
+                            f'{node}.{parameter} ({name})')
+    return contents
 
 
 def write_config_dir(nodes: dict, directory: Path) -> Path:
@@ -150,26 +200,16 @@ def write_config_dir(nodes: dict, directory: Path) -> Path:
     Raises:
         SweepError: a parameter that its node's file does not set.
     """
-    from ismpc_ros.params.files import node_key_matches
-    from ismpc_ros.suite import config, description
+    from ismpc_ros.suite import config
     source = config.config_dir()
+    contents = node_files(nodes)
     directory.mkdir(parents=True, exist_ok=True)
     for path in source.glob('*.yaml'):
-        shutil.copy2(path, directory / path.name)
-    for node, values in nodes.items():
-        names = [path.name for path in description.shipped_files(node)]
-        if not names:
-            raise SweepError(f'{source}: no parameter file of the node {node!r}')
-        for name in names:
-            path = directory / name
-            content = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-            entries = [v for k, v in content.items() if node_key_matches(k, f'/{node}')]
-            if not entries:
-                raise SweepError(f'{name}: has no entry for the node {node}')
-            for parameter, value in values.items():
-                _set_nested(entries[-1]['ros__parameters'], parameter, value,
-                            f'{node}.{parameter} ({name})')
-            path.write_text(yaml.safe_dump(content, sort_keys=False), encoding='utf-8')
+        if path.name not in contents and path.is_file():
+            shutil.copy2(path, directory / path.name)
+    for name, content in contents.items():
+        (directory / name).write_text(yaml.safe_dump(content, sort_keys=False),
+                                      encoding='utf-8')
     return directory
 
 

@@ -134,10 +134,12 @@ class SweepRun:
     keep_bags: bool = False
     progress: object = None  # callable(str) or None
 
-    def task(self, params: dict, labels: dict | None = None) -> dict:
-        """The executor's task of a point (its walk prepared and checked here)."""
+    def task(self, params: dict, labels: dict | None = None, walk: dict | None = None) -> dict:
+        """The executor's task of a point (its walk prepared and checked here unless given:
+        `prepare_point`)."""
         spec = self.spec
-        walk = prepare_point(params, spec.scenario_data, spec.plant, spec.push)
+        if walk is None:
+            walk = prepare_point(params, spec.scenario_data, spec.plant, spec.push)
         labels = dict(labels or {})
         ident = point_id({**params, **labels})
         return {'id': ident, 'params': {**labels, **params}, 'walk': walk, 'plant': spec.plant,
@@ -195,8 +197,9 @@ def run_sweep(spec, out_dir, *, executor, limit: int | None = None, keep_bags: b
               overwrite: bool = False, progress=None) -> list[dict]:
     """Run (or resume) a grid or random sweep; the rows of its points, in point order.
 
-    Every point's walk is prepared and checked before the first one runs, so a bad axis
-    value fails the sweep at once instead of as many error rows.
+    Every point's walk is prepared and checked before the output directory is touched, so a
+    bad axis value (or a node parameter that its file does not set) fails the sweep at once
+    instead of as many error rows.
 
     Raises:
         SweepError: bad spec values, or out_dir holds a different sweep.
@@ -208,9 +211,10 @@ def run_sweep(spec, out_dir, *, executor, limit: int | None = None, keep_bags: b
             raise SweepError(f'--limit must be >= 1, got {limit}')
         points = points[:limit]
     names = list(dict.fromkeys(name for p in points for name in p))
+    walks = [prepare_point(p, spec.scenario_data, spec.plant, spec.push) for p in points]
     run = open_run(spec, out_dir, table_columns(spec, names), executor=executor,
                    overwrite=overwrite, keep_bags=keep_bags, progress=progress)
-    tasks = [run.task(p) for p in points]
+    tasks = [run.task(p, walk=w) for p, w in zip(points, walks)]
     if progress is not None:
         done = sum(t['id'] in run.table.rows for t in tasks)
         progress(f'{len(tasks)} points ({done} already in {run.table.path}), '

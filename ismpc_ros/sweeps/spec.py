@@ -46,9 +46,9 @@ from pathlib import Path
 import re
 
 import numpy as np
-import yaml
 
-from ismpc_core.errors import IsmpcError
+from ismpc_core.errors import InputFileError
+from ismpc_core.files import excerpt, finite_float, load_yaml
 
 PLANTS = ('pybullet', 'lip')
 SAMPLINGS = ('grid', 'random')
@@ -74,7 +74,11 @@ _SCENARIO_PATH = re.compile(
 _NODE_PATH = re.compile(r'^(' + '|'.join(NODES) + r')\.([A-Za-z_][\w.]*)$')
 
 
-class SweepError(IsmpcError):
+MAX_POINTS = 1_000_000  # points of one sweep (preparing them takes about a minute)
+MAX_TIMEOUT = 1e6  # [s] of one point
+
+
+class SweepError(InputFileError):
     """A sweep spec is invalid, or its output directory holds a different sweep."""
 
 
@@ -118,8 +122,11 @@ class Axis:
                     self.high < self.low:
                 raise SweepError(f'{where}: range must be finite with low <= high, got '
                                  f'[{self.low}, {self.high}]')
-        if self.count is not None and self.count < 1:
-            raise SweepError(f'{where}: count must be >= 1, got {self.count}')
+        if self.count is not None and not 1 <= self.count <= MAX_POINTS:
+            raise SweepError(f'{where}: count must be in [1, {MAX_POINTS}], got '
+                             f'{excerpt(self.count)}')
+        if len(self.values) > MAX_POINTS:
+            raise SweepError(f'{where}: more than {MAX_POINTS} values')
         if self.name == 'seed' and any(not isinstance(v, int) for v in self.values):
             raise SweepError(f'{where}: seeds must be integers')
 
@@ -204,15 +211,23 @@ class SweepSpec:
     source: str = ''
 
     def __post_init__(self):
-        if self.plant not in PLANTS:
+        if not isinstance(self.plant, str) or self.plant not in PLANTS:
             raise SweepError(f'{self.source}: plant must be one of {list(PLANTS)}, got '
-                             f'{self.plant!r}')
-        if self.sampling not in SAMPLINGS:
-            raise SweepError(f'{self.source}: sampling must be one of {list(SAMPLINGS)}')
-        if self.sampling == 'random' and (self.count is None or self.count < 1):
-            raise SweepError(f'{self.source}: random sampling needs count >= 1')
-        if not self.timeout > 0.0:
-            raise SweepError(f'{self.source}: timeout must be positive, got {self.timeout}')
+                             f'{excerpt(self.plant)}')
+        if not isinstance(self.sampling, str) or self.sampling not in SAMPLINGS:
+            raise SweepError(f'{self.source}: sampling must be one of {list(SAMPLINGS)}, got '
+                             f'{excerpt(self.sampling)}')
+        if self.sampling == 'random' and (self.count is None or
+                                          not 1 <= self.count <= MAX_POINTS):
+            raise SweepError(f'{self.source}: random sampling needs a count in [1, '
+                             f'{MAX_POINTS}], got {excerpt(self.count)}')
+        if not 0.0 < self.timeout <= MAX_TIMEOUT:
+            raise SweepError(f'{self.source}: timeout must be in (0, {MAX_TIMEOUT:g}] s, got '
+                             f'{self.timeout}')
+        size = math.prod(len(a.values) or a.count or 1 for a in self.axes)
+        if self.sampling == 'grid' and size > MAX_POINTS:
+            raise SweepError(f'{self.source}: the grid has {size} points, more than the '
+                             f'{MAX_POINTS} a sweep may have')
         unknown = [m for m in self.metrics if m not in METRICS]
         if unknown:
             raise SweepError(f'{self.source}: unknown metric(s) {unknown}; known: '
@@ -269,19 +284,35 @@ def point_id(params: dict) -> str:
 
 
 def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
-        raise SweepError(f'{where}: must be a finite number, got {value!r}')
+    if finite_float(value) is None:
+        raise SweepError(f'{where}: must be a finite number, got {excerpt(value)}')
+    return value
+
+
+def _seed(value, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+        raise SweepError(f'{where}: must be an integer in [0, 2**63), got {excerpt(value)}')
+    return value
+
+
+def _optional(data: dict, key: str, kind: type, default, where: str, what: str):
+    """`data[key]`, `default` when missing or null; another type is refused (`axes: 0` is not
+    an empty mapping)."""
+    value = data.get(key)
+    if value is None:
+        return default
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        raise SweepError(f'{where}: key {key!r} must be {what}, got {excerpt(value)}')
     return value
 
 
 def _axis(name: str, entry, where: str) -> Axis:
     if not isinstance(entry, dict) or not set(entry) <= {'values', 'range', 'count'}:
         raise SweepError(f'{where}: expected {{values: [...]}} or {{range: [low, high], '
-                         f'count: N}}, got {entry!r}')
+                         f'count: N}}, got {excerpt(entry)}')
     count = entry.get('count')
     if count is not None and (isinstance(count, bool) or not isinstance(count, int)):
-        raise SweepError(f'{where}: count must be an integer, got {count!r}')
+        raise SweepError(f'{where}: count must be an integer, got {excerpt(count)}')
     if 'values' in entry:
         values = entry['values']
         if not isinstance(values, list) or not values:
@@ -303,30 +334,24 @@ def parse_spec(data, source: str = '<spec>') -> SweepSpec:
     Raises:
         SweepError: naming the file and the key; ScenarioError for a bad base scenario.
     """
-    from ismpc_core.scenario import load_scenario
+    from ismpc_core.scenario import load_scenario_data
     if not isinstance(data, dict):
         raise SweepError(f'{source}: expected a mapping')
-    unknown = sorted(set(map(str, data)) - _TOP_KEYS)
+    unknown = sorted(excerpt(k, 40) for k in data if k not in _TOP_KEYS)
     if unknown:
-        raise SweepError(f'{source}: unknown key(s) {unknown}; allowed: {sorted(_TOP_KEYS)}')
+        raise SweepError(f'{source}: unknown key(s) {", ".join(unknown[:5])}; allowed: '
+                         f'{sorted(_TOP_KEYS)}')
     if 'scenario' not in data or not isinstance(data['scenario'], str):
         raise SweepError(f"{source}: key 'scenario' (a scenario file) is required")
     scenario = Path(data['scenario'])
     if not scenario.is_absolute():
         scenario = (Path(source).parent / scenario).resolve()
-    load_scenario(scenario)  # a malformed base scenario fails here, naming its file
-    scenario_data = yaml.safe_load(scenario.read_text(encoding='utf-8')) or {}
+    scenario_data = load_scenario_data(scenario)  # a malformed one fails here, naming its file
     if 'duration' in data:
         scenario_data['duration'] = _number(data['duration'], f'{source}: duration')
-    axes = data.get('axes') or {}
-    if not isinstance(axes, dict):
-        raise SweepError(f"{source}: key 'axes' must be a mapping of names to axes")
-    parameters = data.get('parameters') or {}
-    if not isinstance(parameters, dict):
-        raise SweepError(f"{source}: key 'parameters' must be a mapping")
-    push = data.get('push') or {}
-    if not isinstance(push, dict):
-        raise SweepError(f"{source}: key 'push' must be a mapping")
+    axes = _optional(data, 'axes', dict, {}, source, 'a mapping of names to axes')
+    parameters = _optional(data, 'parameters', dict, {}, source, 'a mapping')
+    push = _optional(data, 'push', dict, {}, source, 'a mapping')
     for key, value in push.items():
         _number(value, f'{source}: push.{key}')
     metrics = data.get('metrics', list(DEFAULT_METRICS))
@@ -344,12 +369,13 @@ def parse_spec(data, source: str = '<spec>') -> SweepSpec:
     return SweepSpec(
         scenario=scenario, scenario_data=scenario_data, plant=data.get('plant', 'pybullet'),
         sampling=data.get('sampling', 'grid'), count=count,
-        sampling_seed=int(_number(data.get('sampling_seed', 0), f'{source}: sampling_seed')),
+        sampling_seed=_seed(data.get('sampling_seed', 0), f'{source}: sampling_seed'),
         axes=tuple(_axis(str(k), v, f'{source}: axes.{k}') for k, v in axes.items()),
         parameters=dict(parameters), push=dict(push), metrics=tuple(metrics),
         timeout=float(_number(data.get('timeout', 600.0), f'{source}: timeout')),
         physics_in_process=physics_in_process, push_map=push_map,
-        description=str(data.get('description', '') or ''), source=source)
+        description=_optional(data, 'description', str, '', source, 'a string'),
+        source=source)
 
 
 def _push_map(data, source: str) -> PushMapSpec:
@@ -368,9 +394,11 @@ def _push_map(data, source: str) -> PushMapSpec:
     phases = data.get('phases', [0.5])
     if not isinstance(phases, list):
         raise SweepError(f'{where}.phases: a list of step fractions')
-    variants = data.get('variants') or {'': {}}
-    if not isinstance(variants, dict) or not all(isinstance(v, dict) or v is None
-                                                 for v in variants.values()):
+    variants = data.get('variants')
+    if variants is None:
+        variants = {'': {}}
+    if not isinstance(variants, dict) or not variants or \
+            not all(isinstance(v, dict) or v is None for v in variants.values()):
         raise SweepError(f'{where}.variants: a mapping of names to parameter mappings')
     return PushMapSpec(
         directions=tuple(float(_number(d, f'{where}.directions')) for d in directions),
@@ -390,10 +418,5 @@ def load_spec(path) -> SweepSpec:
         SweepError: unreadable file, bad YAML or invalid content (names file and key).
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except OSError as exc:
-        raise SweepError(f'{path}: cannot read sweep spec: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise SweepError(f'{path}: not valid YAML: {exc}') from exc
+    data = load_yaml(path, what='sweep spec', error=SweepError)
     return parse_spec(data, str(path))

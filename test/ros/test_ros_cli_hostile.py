@@ -120,7 +120,7 @@ def test_bad_arguments_and_scenarios_name_the_value_and_exit_2(tmp_path, capsys)
     assert _lip_walk(tmp_path / 'x', scenario=binary) == 2
     _one_line_error(capsys, 'binary.yaml', 'UTF-8')
     assert _lip_walk(tmp_path / 'x', scenario=Path('/dev/zero')) == 2
-    _one_line_error(capsys, '/dev/zero', 'larger than')
+    _one_line_error(capsys, '/dev/zero', 'not a regular file')
     planner = tmp_path / 'planner.yaml'
     planner.write_text('duration: 1\nplanner: {velocity_average_samples: -3}\n')
     assert _lip_walk(tmp_path / 'x', scenario=planner) == 2
