@@ -11,7 +11,6 @@ import errno
 import importlib
 import importlib.metadata
 import os
-from pathlib import Path
 import pkgutil
 import signal
 import sys
@@ -20,10 +19,10 @@ import traceback
 
 from ismpc_core.errors import IsmpcError
 import ismpc_ros.commands
+from ismpc_ros.runs.directory import ERROR_LOG  # the traceback of an internal error
 from ismpc_ros.runtime.interrupt import exit_code, raising_on_sigterm
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
-ERROR_LOG = 'error.log'  # the traceback of an internal error, in the run directory
 
 
 def version() -> str:
@@ -86,26 +85,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run_directory(args) -> Path | None:
-    """The command's output directory when it exists (where the error log goes)."""
-    for name in ('out', 'record'):
-        value = getattr(args, name, None)
-        if value and Path(value).is_dir():
-            return Path(value)
-    return None
-
-
 def _write_traceback(args, exc: BaseException) -> str:
-    """Write the traceback to the run directory's error log (or a temporary file); its path."""
+    """Where the traceback of an internal error is: the run directory's error log when the run
+    wrote one there (`runs.directory.RunDirectory.write_error_log`: never over a file it did
+    not write), else a new temporary file."""
+    log = getattr(exc, 'ismpc_error_log', None)
+    if log is not None:
+        return str(log)
     text = ''.join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    directory = _run_directory(args)
-    if directory is not None:
-        try:
-            path = directory / ERROR_LOG
-            path.write_text(text, encoding='utf-8')
-            return str(path)
-        except OSError:
-            pass
     try:
         fd, path = tempfile.mkstemp(prefix=f'ismpc-{args.command}-', suffix='.log')
         with os.fdopen(fd, 'w', encoding='utf-8') as stream:

@@ -6,6 +6,8 @@ A module here defines `NAME` (the subcommand), `HELP` (one line), `add_arguments
 
 import argparse
 import math
+import os
+from pathlib import Path
 
 
 def _number(text: str, kind: type, minimum: float, strict: bool, unit: str):
@@ -33,3 +35,15 @@ def seed(text: str) -> int:
     if value >= 2**32:
         raise argparse.ArgumentTypeError(f'must be < 2**32, got {text}')
     return value
+
+
+def output_directory(text: str) -> Path:
+    """An argparse `type`: a directory to write, neither '' (argparse would make it '.', the
+    current directory) nor the root directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("'' names no directory (use . for the current one)")
+    path = Path(text)
+    if path.resolve() == Path(os.path.abspath(os.sep)):
+        raise argparse.ArgumentTypeError(f'{text} is the root directory: choose a directory '
+                                         'of its own')
+    return path

@@ -16,14 +16,14 @@ from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.sim.closed_loop import run_closed_loop, run_metrics
 from ismpc_core.solvers import make_solver
-from ismpc_ros.commands import positive_float
+from ismpc_ros.commands import output_directory, positive_float
 
 NAME = 'lip-compare'
 HELP = 'IS-MPC vs standard (jerk) MPC on the LIP with assigned footsteps (paper Sect. IV)'
 
 
 def add_arguments(parser):
-    parser.add_argument('--out', required=True, help='output directory')
+    parser.add_argument('--out', required=True, type=output_directory, help='output directory')
     parser.add_argument('--duration', type=positive_float(' [s]'), default=8.0,
                         help='simulated time [s]')
     parser.add_argument('--horizons', type=positive_float(' [s]'), nargs='+',

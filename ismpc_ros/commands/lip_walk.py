@@ -14,7 +14,7 @@ from ismpc_core.errors import IsmpcError
 from ismpc_core.scenario import Command, Push, Scenario, load_scenario
 from ismpc_core.sim.lip_walk import DEFAULT_MASS, run_lip_walk, walk_metrics
 from ismpc_core.types import PlannerStatus, VelocityReference
-from ismpc_ros.commands import positive_float
+from ismpc_ros.commands import output_directory, positive_float
 
 NAME = 'lip-walk'
 HELP = 'gait planner (automatic footsteps, turning, stopping, pushes) on the LIP (Sect. V)'
@@ -23,7 +23,7 @@ EXIT_FELL = 'a scenario ended STOPPED (the planner gave up)'
 
 def add_arguments(parser):
     parser.add_argument('--scenario', nargs='+', help='scenario file(s) (config/scenarios/)')
-    parser.add_argument('--out', help='output directory')
+    parser.add_argument('--out', type=output_directory, help='output directory')
     parser.add_argument('--mass', type=positive_float(' [kg]'), default=DEFAULT_MASS,
                         help='robot mass [kg]')
     parser.add_argument('--max-push', action='store_true',

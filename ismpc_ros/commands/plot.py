@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+from ismpc_ros.commands import output_directory
+
 NAME = 'plot'
 HELP = 'plot a bag the suite recorded (top view, time series) as PNG files'
 
@@ -9,7 +11,7 @@ HELP = 'plot a bag the suite recorded (top view, time series) as PNG files'
 def add_arguments(parser) -> None:
     """Arguments of `ismpc plot`."""
     parser.add_argument('bag', type=Path, help='bag directory, or a run directory with bag/')
-    parser.add_argument('--out', type=Path, default=None,
+    parser.add_argument('--out', type=output_directory, default=None,
                         help='where to write the PNGs (default: the run directory)')
 
 

@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+from ismpc_ros.commands import output_directory
+
 NAME = 'sweep'
 HELP = ('run a sweep spec (config/sweeps/*.yaml): one `ismpc walk` per point on a local pool '
         'or Ray, results in DIR/results.csv; a push_map spec bisects the largest survivable '
@@ -15,7 +17,7 @@ EXIT_FELL = 'a point errored or timed out (falls are results: 0)'
 def add_arguments(parser) -> None:
     """Arguments of `ismpc sweep`."""
     parser.add_argument('spec', type=Path, help='sweep spec file (config/sweeps/*.yaml)')
-    parser.add_argument('--out', required=True, type=Path,
+    parser.add_argument('--out', required=True, type=output_directory,
                         help='output directory; rerun into it to resume an interrupted sweep')
     parser.add_argument('--executor', choices=['local', 'ray'], default='local',
                         help='local = a process per point, one per core (default); ray = Ray '
@@ -44,7 +46,7 @@ def _print(line: str) -> None:
 def run(args) -> int:
     """Run the sweep; exit 0 when every point ran (falls included), 1 if any errored."""
     from ismpc_ros.sweeps.executors import make_executor
-    from ismpc_ros.sweeps.push_map import plot_push_map, run_push_map
+    from ismpc_ros.sweeps.push_map import run_push_map
     from ismpc_ros.sweeps.run import run_sweep
     from ismpc_ros.sweeps.spec import SweepError, load_spec
 
@@ -57,7 +59,8 @@ def run(args) -> int:
     try:
         if spec.push_map is not None:
             limits = run_push_map(spec, args.out, executor=executor, keep_bags=args.keep_bags,
-                                  overwrite=args.overwrite, progress=_print)
+                                  overwrite=args.overwrite, progress=_print,
+                                  plot=not args.no_plot)
             for lim in limits:
                 c = lim.cell
                 bound = '>=' if lim.censored else ''
@@ -65,9 +68,7 @@ def run(args) -> int:
                        f'deg, phase {c.phase:.3f}: {bound}{lim.force:.1f} N '
                        f'({bound}{lim.impulse:.2f} N s), {lim.walks} walks')
             if not args.no_plot:
-                path = plot_push_map(limits, args.out / 'push_map.png',
-                                     title=spec.description)
-                _print(f'{path}, {args.out / "push_map.csv"}')
+                _print(f'{args.out / "push_map.png"}, {args.out / "push_map.csv"}')
             rows = list(_rows(args.out))
         else:
             rows = run_sweep(spec, args.out, executor=executor, limit=args.limit,

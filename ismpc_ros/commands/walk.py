@@ -5,7 +5,7 @@ from pathlib import Path
 import signal
 import sys
 
-from ismpc_ros.commands import seed
+from ismpc_ros.commands import output_directory, seed
 
 NAME = 'walk'
 HELP = ('walk a scenario: the gait planner node closed on a plant node in the standalone '
@@ -20,7 +20,8 @@ def add_arguments(parser) -> None:
                              'estimator, whole-body nodes), lip = the LIP plant node')
     parser.add_argument('--scenario', required=True, type=Path,
                         help='scenario file (config/scenarios/*.yaml)')
-    parser.add_argument('--out', required=True, type=Path, help='run directory to write')
+    parser.add_argument('--out', required=True, type=output_directory,
+                        help='run directory to write')
     parser.add_argument('--seed', type=seed, default=0, help='seed of the plant noise')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace a previous run in --out')

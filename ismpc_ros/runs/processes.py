@@ -46,7 +46,15 @@ from ismpc_core.errors import IsmpcError
 from ismpc_ros.bags import reading
 from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
-from ismpc_ros.runs.standalone import prepare_run_dir
+from ismpc_ros.runs.standalone import (
+    BAG,
+    LOGS,
+    PARAMS,
+    PLOTS,
+    SUMMARY,
+    WALK_OUTPUTS,
+    open_run_dir,
+)
 from ismpc_ros.suite import description
 from ismpc_ros.wire import ros_env
 
@@ -179,8 +187,17 @@ def _domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
-def _prepare_out_dir(out_dir: Path, overwrite: bool) -> None:
-    prepare_run_dir(out_dir, overwrite, subdirs=('logs', 'params'))  # what --overwrite may do
+def _open_run_dir(out_dir: Path, overwrite: bool):
+    """The locked run directory with its logs/ and params/ (`runs.directory`)."""
+    run_dir = open_run_dir(out_dir, overwrite, (*WALK_OUTPUTS, LOGS, PARAMS))
+    try:
+        for output in (LOGS, PARAMS):
+            run_dir.will_write(output).mkdir()
+    except OSError as exc:
+        run_dir.discard()
+        raise RosWalkError(f'{out_dir}: cannot create its logs/ and params/: '
+                           f'{exc.strerror}') from exc
+    return run_dir
 
 
 def leftover_processes(run_id: str) -> list[int]:
@@ -467,9 +484,22 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     from ismpc_ros.wire import msgs
     msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
     executables = _executable_dir()
-    out_dir = Path(out_dir)
-    _prepare_out_dir(out_dir, overwrite)
-    bag = out_dir / 'bag'
+    run_dir = _open_run_dir(Path(out_dir), overwrite)
+    try:
+        return _walk_rclpy(run_dir, rclpy, scenario, scenario_path, executables, plant=plant,
+                           layout=layout, seed=seed, plots=plots, domain_id=domain_id,
+                           progress=progress, progress_period=progress_period,
+                           real_time_factor=real_time_factor, startup_timeout=startup_timeout)
+    finally:
+        run_dir.close()
+
+
+def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path, *, plant,
+                layout, seed, plots, domain_id, progress, progress_period, real_time_factor,
+                startup_timeout) -> dict:
+    """`run_walk_rclpy` in a locked run directory."""
+    out_dir = run_dir.path
+    bag = run_dir.will_write(BAG)
     run_id = uuid.uuid4().hex
     domain = _domain_id() if domain_id is None else int(domain_id)
     env = run_environment(domain, run_id)
@@ -483,7 +513,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     def on_signal(number, frame):
         received.setdefault('signal', number)
         stop.set()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, on_signal)
+                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -586,10 +617,12 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         'ros_domain_id': domain,
         'parent_cpu_seconds': _own_cpu(),
     })
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+    run_dir.will_write(SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
                                           encoding='utf-8')
     if plots:
         from ismpc_ros.plots.walk import plot_run
+        for output in PLOTS:
+            run_dir.will_write(output)
         plot_run(run, out_dir, title=f"{summary['scenario']} ({plant} plant, rclpy)")
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')

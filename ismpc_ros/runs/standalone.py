@@ -14,15 +14,19 @@ top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 
 import json
 import math
-import os
 from pathlib import Path
-import shutil
 import time
 
 import numpy as np
 
 from ismpc_core.errors import IsmpcError, ScenarioError
 from ismpc_ros.bags import reading
+from ismpc_ros.runs.directory import (  # noqa: F401 (OutputDirError: run_walk raises it)
+    ERROR_LOG,
+    Output,
+    OutputDirError,
+    RunDirectory,
+)
 from ismpc_ros.runtime import Runtime
 from ismpc_ros.runtime.interrupt import StopRequest
 from ismpc_ros.suite import description
@@ -31,17 +35,14 @@ from ismpc_sim_bridge.errors import SimulationProcessError
 PLANTS = description.PLANTS
 CHUNK = 0.1  # [s] simulated time between fall checks (and signal checks)
 SEED_LIMIT = 2**32  # seeds are in [0, 2**32), numpy's and PyBullet's range
-# What a run writes into its directory (`ismpc walk`, both middlewares): what `--overwrite`
-# may replace, each with the entries it may hold (None: a file).
-RUN_OUTPUTS = {'bag': ('metadata.yaml', '*.mcap'), 'logs': ('*.log', '*.cpu.json'),
-               'params': ('*.yaml',),
-               'summary.json': None, 'top_view.png': None, 'time_series.png': None,
-               'error.log': None}
-
-
-class OutputDirError(IsmpcError):
-    """The output directory cannot take the run (it holds a previous run or other files, it is
-    a file, or it cannot be written)."""
+# What a walk writes into its run directory (`runs.directory`): the files, and the directories
+# with the files they hold; `ismpc walk --middleware rclpy` adds LOGS and PARAMS.
+BAG = Output('bag', ('*.mcap', 'metadata.yaml', 'metadata.yaml.tmp'))
+SUMMARY = Output('summary.json')
+PLOTS = (Output('top_view.png'), Output('time_series.png'))
+LOGS = Output('logs', ('*.log', '*.cpu.json'))
+PARAMS = Output('params', ('*.yaml',))
+WALK_OUTPUTS = (BAG, SUMMARY, *PLOTS, Output(ERROR_LOG))
 
 
 class WalkFailedError(IsmpcError):
@@ -51,88 +52,16 @@ class WalkFailedError(IsmpcError):
     exit_code = 3
 
 
-def _previous_outputs(out_dir: Path) -> tuple[list[Path], list[str]]:
-    """A run directory's entries that a run wrote, and the others (as 'name' strings)."""
-    ours, others = [], []
-    for entry in sorted(out_dir.iterdir()):
-        patterns = RUN_OUTPUTS.get(entry.name, ())
-        if patterns is None and entry.is_file() and not entry.is_symlink():
-            ours.append(entry)
-        elif patterns and entry.is_dir() and not entry.is_symlink():
-            inside = sorted(entry.iterdir())
-            strange = [p.name for p in inside
-                       if p.is_symlink() or not p.is_file()
-                       or not any(p.match(pattern) for pattern in patterns)]
-            if strange:
-                others.extend(f'{entry.name}/{name}' for name in strange)
-            else:
-                ours.append(entry)
-        else:
-            others.append(entry.name + ('/' if entry.is_dir() else ''))
-    return ours, others
-
-
-def prepare_run_dir(out_dir: Path | str, overwrite: bool, subdirs: tuple[str, ...] = ()) -> Path:
-    """Check the run directory and make it ready; nothing is touched unless every check passes.
-
-    A directory that holds a previous run's outputs (`RUN_OUTPUTS`) is refused unless
-    `overwrite`; with `overwrite` those outputs are removed, and the directory is refused,
-    untouched, when it holds anything else too (a run never deletes what it did not write).
-
-    Args:
-        out_dir: the run directory (created with its parents when missing).
-        overwrite: replace a previous run's outputs.
-        subdirs: subdirectories to create (e.g. 'logs').
-
-    Returns:
-        The directory.
+def open_run_dir(out_dir: Path | str, overwrite: bool,
+                 outputs: tuple[Output, ...] = WALK_OUTPUTS) -> RunDirectory:
+    """Lock the walk's run directory and make it ready (`runs.directory.RunDirectory.open`):
+    nothing is touched unless every check passes; with `overwrite`, exactly what the previous
+    run's manifest lists is removed.
 
     Raises:
         OutputDirError: naming the path and why.
     """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputDirError(f'{out_dir} exists and is not a directory: choose another --out')
-    ancestor = out_dir
-    while not ancestor.exists():
-        if ancestor.parent == ancestor:
-            break
-        ancestor = ancestor.parent
-    if ancestor.exists() and not ancestor.is_dir():
-        raise OutputDirError(f'{out_dir}: {ancestor} is a file, not a directory')
-    if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
-        raise OutputDirError(f'{out_dir}: {ancestor} is not writable (permission denied)')
-    if out_dir.is_dir():
-        try:
-            ours, others = _previous_outputs(out_dir)
-        except OSError as exc:
-            raise OutputDirError(f'{out_dir}: cannot list it: {exc.strerror}') from exc
-        blocked = [name for name in others if name.split('/')[0].rstrip('/') in RUN_OUTPUTS]
-        if blocked:  # where this run would write, something a run did not write
-            raise OutputDirError(
-                f'{out_dir} holds files no run wrote where a run writes '
-                f'({", ".join(blocked[:5])}{", ..." if len(blocked) > 5 else ""}): nothing was '
-                'touched; choose another --out')
-        if ours and not overwrite:
-            raise OutputDirError(f'{out_dir} holds a previous run ({ours[0].name}): choose '
-                                 'another --out or pass --overwrite')
-        if ours and others:
-            raise OutputDirError(
-                f'{out_dir} holds files no run wrote ({", ".join(others[:5])}'
-                f'{", ..." if len(others) > 5 else ""}): --overwrite replaces only a previous '
-                'run, so nothing was touched; choose another --out')
-        for entry in ours:
-            try:
-                shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
-            except OSError as exc:
-                raise OutputDirError(f'{entry}: cannot remove it: {exc.strerror}') from exc
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name in subdirs:
-            (out_dir / name).mkdir(exist_ok=True)
-    except OSError as exc:
-        raise OutputDirError(f'{out_dir}: cannot create it: {exc.strerror}') from exc
-    return out_dir
+    return RunDirectory.open(out_dir, outputs, overwrite=overwrite, command='ismpc walk')
 
 
 def json_safe(value, path: str = '', replaced: list | None = None):
@@ -270,7 +199,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
 
     Args:
         scenario: an `ismpc_core.scenario.Scenario` (see `load_scenario`).
-        out_dir: the run directory (see `prepare_run_dir`).
+        out_dir: the run directory (see `open_run_dir`).
         plant: 'pybullet' (the simulated NAO, default) or 'lip'.
         seed: seed of the plant's noise, in [0, 2**32).
         plots: write the PNG plots.
@@ -303,9 +232,26 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
     where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
     overrides = description.checked_planner_overrides(dict(scenario.planner), config_cls, where)
-    created = not Path(out_dir).exists()
-    out_dir = prepare_run_dir(out_dir, overwrite)
-    bag = out_dir / 'bag'
+    run_dir = open_run_dir(out_dir, overwrite)
+    try:
+        return _walk(run_dir, scenario, where, overrides, plant=plant, seed=seed, plots=plots,
+                     config_cls=config_cls, planner_cls=planner_cls, progress=progress,
+                     progress_period=progress_period, physics_process=physics_process,
+                     on_start=on_start)
+    except Exception as exc:
+        if not isinstance(exc, IsmpcError):  # a defect of ours: its traceback beside the bag
+            exc.ismpc_error_log = run_dir.write_error_log(exc)
+        raise
+    finally:
+        run_dir.close()
+
+
+def _walk(run_dir: RunDirectory, scenario, where: str, overrides: dict, *, plant, seed, plots,
+          config_cls, planner_cls, progress, progress_period, physics_process,
+          on_start) -> dict:
+    """`run_walk` in a locked run directory."""
+    out_dir = run_dir.path
+    bag = run_dir.will_write(BAG)
 
     runtime = Runtime(seed=seed, record=bag)
     wall_start = time.perf_counter()
@@ -343,7 +289,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     except BaseException:
         _close_all(runtime, plant_node, raise_first=False)  # the exception that came first wins
         if not started:
-            _remove_unstarted(out_dir, created)
+            run_dir.discard()  # a refused input leaves nothing behind
         raise
     if failure is None:
         _close_all(runtime, plant_node)
@@ -365,6 +311,8 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     plot_error = None
     if plots:
         from ismpc_ros.plots.walk import plot_run
+        for output in PLOTS:
+            run_dir.will_write(output)
         try:
             plot_run(run, out_dir, title=f'{where} ({plant} plant)')
         except (ValueError, OverflowError, FloatingPointError) as exc:
@@ -373,23 +321,12 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     replaced = []
     summary = json_safe(summary, replaced=replaced)
     summary['non_finite'] = replaced  # values that were inf or NaN (null in the file)
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
-                                          encoding='utf-8')
+    run_dir.will_write(SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False)
+                                           + '\n', encoding='utf-8')
     if failure is not None:
         raise WalkFailedError(f'the walk stopped {failure}; the bag and summary.json are kept in '
-                         f'{out_dir}')
+                              f'{out_dir}')
     return summary
-
-
-def _remove_unstarted(out_dir: Path, created: bool) -> None:
-    """Remove what a run refused during its start-up wrote: its empty bag (and the directory
-    when this run created it and it is empty)."""
-    shutil.rmtree(out_dir / 'bag', ignore_errors=True)
-    if created:
-        try:
-            out_dir.rmdir()
-        except OSError:
-            pass
 
 
 def _close_all(runtime, plant_node, raise_first: bool = True) -> None:

@@ -130,13 +130,14 @@ def map_cells(push_map) -> list[PushCell]:
 
 
 def run_push_map(spec, out_dir, *, executor, keep_bags: bool = False,
-                 overwrite: bool = False, progress=None, cells=None) -> list[PushLimit]:
+                 overwrite: bool = False, progress=None, cells=None,
+                 plot: bool = False) -> list[PushLimit]:
     """Run (or resume) the push map of a spec with a `push_map` section.
 
     `cells` (default: every variant x direction x phase of the spec) picks the cells.
 
     Every walk is a row of `out_dir/results.csv` (resuming replays the bisection from it);
-    the limits go to `out_dir/push_map.csv`.
+    the limits go to `out_dir/push_map.csv` (and, with `plot`, `out_dir/push_map.png`).
 
     Raises:
         SweepError: the spec has no push_map, or out_dir holds a different sweep.
@@ -150,6 +151,16 @@ def run_push_map(spec, out_dir, *, executor, keep_bags: bool = False,
     names = ['variant', *fixed, 'push.direction', 'push.phase', 'push.duration', 'push.force']
     run = open_run(spec, out_dir, table_columns(spec, names), executor=executor,
                    overwrite=overwrite, keep_bags=keep_bags, progress=progress)
+    try:
+        return _bisect(run, spec, cells, progress, plot)
+    finally:
+        run.close()
+
+
+def _bisect(run, spec, cells, progress, plot) -> list[PushLimit]:
+    """`run_push_map` in its locked output directory."""
+    push_map = spec.push_map
+    executor = run.executor
     cells = map_cells(push_map) if cells is None else list(cells)
     k = push_map.points_per_round or auto_points_per_round(len(cells), executor.workers)
     rounds = 1 + math.ceil(math.log(push_map.max_force / push_map.tolerance) / math.log(k + 1))
@@ -172,7 +183,9 @@ def run_push_map(spec, out_dir, *, executor, keep_bags: bool = False,
     found = bisect_limits(cells, evaluate, max_force=push_map.max_force,
                           tolerance=push_map.tolerance, points_per_round=k, on_round=on_round)
     limits = [PushLimit(c, *found[c][:2], push_map.duration, found[c][2]) for c in cells]
-    write_limits(limits, Path(out_dir) / 'push_map.csv')
+    write_limits(limits, run.will_write('push_map.csv'))
+    if plot:
+        plot_push_map(limits, run.will_write('push_map.png'), title=spec.description)
     return limits
 
 

@@ -23,14 +23,19 @@ from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
-import shutil
 import time
 
+from ismpc_core.files import read_capped
+from ismpc_ros.runs.directory import ANY, Output, RunDirectory
 from ismpc_ros.sweeps.point import STATUSES, prepare_point
 from ismpc_ros.sweeps.spec import SweepError, metric_columns, point_id
 
 TABLE = 'results.csv'
 STATE = 'sweep.json'
+POINTS = Output('points', (ANY,))  # every point's run directory, the sweep's entirely
+# what a sweep writes into its directory (runs.directory); push maps add the last two
+SWEEP_OUTPUTS = (Output(TABLE), Output(STATE), POINTS, Output('push_map.csv'),
+                 Output('push_map.png'))
 TAIL_COLUMNS = ('seconds', 'cpu_seconds', 'peak_rss_mb', 'run_dir', 'message')
 # read back as written: a point's hash can look like a number ('10464214e808' is 1e808)
 TEXT_COLUMNS = frozenset({'point', 'status', 'variant', 'run_dir', 'message'})
@@ -133,6 +138,17 @@ class SweepRun:
     executor: object
     keep_bags: bool = False
     progress: object = None  # callable(str) or None
+    directory: object = None  # the locked RunDirectory
+
+    def close(self) -> None:
+        """Release the output directory (its lock)."""
+        if self.directory is not None:
+            self.directory.close()
+
+    def will_write(self, name: str) -> Path:
+        """Record a file of the sweep's (push_map.csv) in its manifest; its path."""
+        return self.directory.will_write(Output(name)) if self.directory is not None \
+            else self.out_dir / name
 
     def task(self, params: dict, labels: dict | None = None, walk: dict | None = None) -> dict:
         """The executor's task of a point (its walk prepared and checked here unless given:
@@ -161,31 +177,42 @@ class SweepRun:
 
 def open_run(spec, out_dir, columns: list[str], *, executor, overwrite: bool = False,
              keep_bags: bool = False, progress=None) -> SweepRun:
-    """Create or resume the output directory of a sweep.
+    """Lock, then create or resume, the output directory of a sweep (`runs.directory`: a
+    second sweep into it is refused while this one runs; `overwrite` removes only what the
+    previous sweep's manifest lists). Close the returned run (`SweepRun.close`) when done.
 
     Raises:
+        OutputDirError: out_dir is in use, or holds files no sweep wrote where one writes.
         SweepError: out_dir holds a different sweep and overwrite is false.
     """
-    out_dir = Path(out_dir)
-    state = out_dir / STATE
-    fingerprint = spec.fingerprint()
-    if overwrite and out_dir.exists():
-        for name in (TABLE, STATE, 'points'):
-            path = out_dir / name
-            shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
-    if state.is_file():
-        previous = json.loads(state.read_text(encoding='utf-8')).get('fingerprint')
-        if previous != fingerprint:
-            raise SweepError(f'{out_dir} holds a different sweep (spec or base scenario '
-                             'changed): choose another --out or pass --overwrite')
-    elif (out_dir / TABLE).exists():
-        raise SweepError(f'{out_dir / TABLE} exists without {STATE}: choose another --out '
-                         'or pass --overwrite')
-    out_dir.mkdir(parents=True, exist_ok=True)
-    state.write_text(json.dumps({'fingerprint': fingerprint, 'spec': spec.source}, indent=2)
-                     + '\n', encoding='utf-8')
-    return SweepRun(spec, out_dir, ResultsTable(out_dir / TABLE, columns), executor,
-                    keep_bags, progress)
+    directory = RunDirectory.open(out_dir, SWEEP_OUTPUTS, overwrite=overwrite, resume=True,
+                                  command='ismpc sweep')
+    try:
+        out_dir = directory.path
+        fingerprint = spec.fingerprint()
+        if STATE in directory.previous:
+            try:
+                previous = json.loads(read_capped(out_dir / STATE, 1 << 20, 'sweep state',
+                                                  error=SweepError)).get('fingerprint')
+            except (ValueError, AttributeError) as exc:
+                raise SweepError(f'{out_dir / STATE}: not a sweep state: choose another --out '
+                                 'or pass --overwrite') from exc
+            if previous != fingerprint:
+                raise SweepError(f'{out_dir} holds a different sweep (spec or base scenario '
+                                 'changed): choose another --out or pass --overwrite')
+        elif TABLE in directory.previous:
+            raise SweepError(f'{out_dir / TABLE} exists without {STATE}: choose another --out '
+                             'or pass --overwrite')
+        directory.will_write(POINTS)
+        directory.will_write(Output(TABLE))
+        directory.will_write(Output(STATE)).write_text(
+            json.dumps({'fingerprint': fingerprint, 'spec': spec.source}, indent=2) + '\n',
+            encoding='utf-8')
+        table = ResultsTable(out_dir / TABLE, columns)
+    except BaseException:
+        directory.close()
+        raise
+    return SweepRun(spec, out_dir, table, executor, keep_bags, progress, directory)
 
 
 def table_columns(spec, parameter_names: list[str]) -> list[str]:
@@ -214,9 +241,12 @@ def run_sweep(spec, out_dir, *, executor, limit: int | None = None, keep_bags: b
     walks = [prepare_point(p, spec.scenario_data, spec.plant, spec.push) for p in points]
     run = open_run(spec, out_dir, table_columns(spec, names), executor=executor,
                    overwrite=overwrite, keep_bags=keep_bags, progress=progress)
-    tasks = [run.task(p, walk=w) for p, w in zip(points, walks)]
-    if progress is not None:
-        done = sum(t['id'] in run.table.rows for t in tasks)
-        progress(f'{len(tasks)} points ({done} already in {run.table.path}), '
-                 f'{executor.name} executor, {executor.workers} workers')
-    return run.run(tasks)
+    try:
+        tasks = [run.task(p, walk=w) for p, w in zip(points, walks)]
+        if progress is not None:
+            done = sum(t['id'] in run.table.rows for t in tasks)
+            progress(f'{len(tasks)} points ({done} already in {run.table.path}), '
+                     f'{executor.name} executor, {executor.workers} workers')
+        return run.run(tasks)
+    finally:
+        run.close()

@@ -61,8 +61,8 @@ def test_overwrite_refuses_a_directory_with_user_files_and_touches_nothing(tmp_p
     (tmp_path / 'e').mkdir()
     (tmp_path / 'e' / 'notes.txt').write_text('y')
     (tmp_path / 'e' / 'summary.json').write_text('{}')
-    assert _lip_walk(tmp_path / 'e', '--overwrite') == 2
-    _one_line_error(capsys, 'notes.txt')
+    assert _lip_walk(tmp_path / 'e', '--overwrite') == 2  # no manifest: the user's files
+    _one_line_error(capsys, 'summary.json', 'no run recorded writing it')
     assert (tmp_path / 'e' / 'summary.json').read_text() == '{}'
 
 
@@ -77,7 +77,7 @@ def test_overwrite_replaces_a_previous_run_entirely(tmp_path, capsys):
     assert _lip_walk(out, scenario=short) == 2  # no --overwrite: refused
     _one_line_error(capsys, 'previous run', '--overwrite')
     assert _lip_walk(out, '--overwrite', scenario=short) == 0
-    assert sorted(p.name for p in out.iterdir()) == ['bag', 'summary.json']
+    assert sorted(p.name for p in out.iterdir()) == ['.ismpc-run.json', 'bag', 'summary.json']
 
 
 @pytest.mark.parametrize('where', ['file', 'below_file', 'unwritable'])
@@ -164,13 +164,14 @@ def test_an_unexpected_exception_is_exit_3_with_the_traceback_in_the_run_directo
     import ismpc_ros.runs.standalone
 
     def broken(*args, **kwargs):
-        Path(args[1]).mkdir(parents=True)
         raise RuntimeError('something nobody foresaw')
-    monkeypatch.setattr(ismpc_ros.runs.standalone, 'run_walk', broken)
+    monkeypatch.setattr(ismpc_ros.runs.standalone.reading, 'summarize', broken)
     assert _lip_walk(tmp_path / 'run') == 3
     err = _one_line_error(capsys, 'internal error', 'something nobody foresaw')
     log = tmp_path / 'run' / cli.ERROR_LOG
     assert str(log) in err and 'Traceback' in log.read_text()
+    assert cli.ERROR_LOG in json.loads((tmp_path / 'run' / '.ismpc-run.json').read_text())[
+        'entries']  # the run's: --overwrite removes it
 
 
 def test_a_full_disk_is_one_line_and_both_closes_run():

@@ -11,6 +11,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 SHORT = 'duration: 0.5\ncommands: [{t: 0.0, vx: 0.05}]\n'
 MEMORY_LIMIT = 3 << 30  # [bytes] of address space for a process under test (a runaway read
@@ -126,3 +128,145 @@ def test_yaml_that_would_be_misread_is_refused(tmp_path):
     for result, name in zip(results, files, strict=True):
         assert_one_line(result, 2, f'{name}.yaml', *words[name])
     assert not (tmp_path / 'run').exists()
+
+
+def _walk(out, scenario, *extra):
+    from ismpc_ros import cli
+    return cli.main(['walk', '--plant', 'lip', '--scenario', str(scenario), '--out', str(out),
+                     '--no-plots', *extra])
+
+
+def _error_line(capsys):
+    err = capsys.readouterr().err.strip()
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
+    return err
+
+
+def _start_walk(tmp_path, out, scenario, *extra):
+    return subprocess.Popen(
+        [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--plant', 'lip', '--scenario',
+         str(scenario), '--out', str(out), '--no-plots', *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=tmp_path)
+
+
+def _wait_for(process, word='walked'):
+    for line in process.stdout:
+        if word in line:
+            return line
+    raise AssertionError(f'the walk ended early: {process.stderr.read()}')
+
+
+def test_a_live_run_directory_is_locked_and_a_stale_lock_is_not(tmp_path, capsys):
+    """Finding 3: walk B --overwrite into walk A's directory deleted A's live bag."""
+    import signal
+    long = tmp_path / 'long.yaml'
+    long.write_text('duration: 600\ncommands: [{t: 0, vx: 0.05}]\n')
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    out = tmp_path / 'run'
+    walk_a = _start_walk(tmp_path, out, long)
+    try:
+        _wait_for(walk_a)
+        assert _walk(out, short, '--overwrite') == 2
+        err = _error_line(capsys)
+        assert 'in use by another run' in err and f'pid {walk_a.pid}' in err, err
+        assert (out / 'bag' / 'bag.mcap').is_file() and (out / '.ismpc.lock').is_file()
+    finally:
+        walk_a.send_signal(signal.SIGTERM)
+        _, stderr = walk_a.communicate(timeout=120)
+    assert walk_a.returncode == 143, stderr
+    assert json.loads((out / 'summary.json').read_text())['interrupted']
+    assert (out / 'bag' / 'metadata.yaml').is_file() and not (out / '.ismpc.lock').exists()
+    # a lock left by a run that died (the kernel dropped its flock; its pid is gone)
+    (out / '.ismpc.lock').write_text('pid 999999999 on elsewhere: ismpc walk\n')
+    assert _walk(out, short, '--overwrite') == 0
+    assert json.loads((out / 'summary.json').read_text())['duration'] == 0.5
+    assert not (out / '.ismpc.lock').exists()
+
+
+def test_overwrite_removes_only_what_the_manifest_lists_all_or_nothing(tmp_path, capsys,
+                                                                        monkeypatch):
+    """Finding 5: a user's logs/, params/ and summary.json wiped by --overwrite; a removal
+    that fails half-way had already deleted bag/. Finding 10: a metadata.yaml.tmp left in
+    bag/ blocked --overwrite."""
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    users = tmp_path / 'users'
+    for name, text in (('logs/my.log', 'a'), ('params/mine.yaml', 'x: 1'),
+                       ('summary.json', '{"mine": 1}')):
+        (users / name).parent.mkdir(parents=True, exist_ok=True)
+        (users / name).write_text(text)
+    assert _walk(users, short, '--overwrite') == 2
+    assert 'summary.json' in _error_line(capsys)
+    assert sorted(str(p.relative_to(users)) for p in users.rglob('*')) == [
+        'logs', 'logs/my.log', 'params', 'params/mine.yaml', 'summary.json']
+
+    out = tmp_path / 'run'
+    assert _walk(out, short) == 0
+    (out / 'notes.txt').write_text('mine')  # beside a run: left alone
+    (out / 'bag' / 'metadata.yaml.tmp').write_text('left by a full disk')
+    assert _walk(out, short, '--overwrite') == 0
+    assert (out / 'notes.txt').read_text() == 'mine'
+    assert not (out / 'bag' / 'metadata.yaml.tmp').exists()
+    (out / 'bag' / 'thesis.tex').write_text('x')  # in the run's bag/: not the run's
+    assert _walk(out, short, '--overwrite') == 2
+    assert 'bag/thesis.tex' in _error_line(capsys)
+    (out / 'bag' / 'thesis.tex').unlink()
+
+    import shutil
+    real_rename, real_rmtree, real_unlink = os.rename, shutil.rmtree, os.unlink
+
+    def refuse(path):
+        if 'summary.json' in str(path):
+            raise PermissionError(13, 'Permission denied', str(path))
+    monkeypatch.setattr(os, 'rename', lambda a, b: (refuse(a), real_rename(a, b)))
+    monkeypatch.setattr(os, 'unlink', lambda p, **k: (refuse(p), real_unlink(p, **k)))
+    monkeypatch.setattr(shutil, 'rmtree', lambda p, *a, **k: (refuse(p), real_rmtree(p, *a, **k)))
+    before = sorted(str(p.relative_to(out)) for p in out.rglob('*'))
+    assert _walk(out, short, '--overwrite') == 2  # summary.json cannot go: nothing goes
+    assert 'nothing was touched' in _error_line(capsys)
+    assert sorted(str(p.relative_to(out)) for p in out.rglob('*')) == before
+
+
+def test_an_internal_error_never_replaces_a_users_file(tmp_path, capsys, monkeypatch):
+    """Finding 4: an internal error wrote error.log over the user's file of that name."""
+    from ismpc_ros import cli
+    import ismpc_ros.runs.standalone
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    out = tmp_path / 'run'
+    out.mkdir()
+    (out / 'error.log').write_text('my notes')
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('something nobody foresaw')
+    monkeypatch.setattr(ismpc_ros.runs.standalone.reading, 'summarize', broken)
+    assert cli.main(['walk', '--plant', 'lip', '--scenario', str(short), '--out', str(out),
+                     '--no-plots']) == 3
+    err = _error_line(capsys)
+    assert 'internal error' in err and str(out / 'error.log') not in err
+    assert (out / 'error.log').read_text() == 'my notes'
+
+
+@pytest.mark.parametrize('out', ['', '/'])
+def test_out_must_name_a_directory_of_its_own(tmp_path, capsys, monkeypatch, out):
+    """Finding 10: --out '' wrote into the current directory, --out / was not refused."""
+    from ismpc_ros import cli
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    cwd = tmp_path / 'cwd'
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    import ismpc_ros.runs.standalone
+    import ismpc_ros.sweeps.run
+
+    def never(*args, **kwargs):  # (without the check, a walk into / would write /bag)
+        raise AssertionError(f'a run was started with --out {out!r}')
+    monkeypatch.setattr(ismpc_ros.runs.standalone, 'run_walk', never)
+    monkeypatch.setattr(ismpc_ros.sweeps.run, 'run_sweep', never)
+    for command in (['walk', '--plant', 'lip', '--scenario', str(short)],
+                    ['sweep', str(short)]):
+        with pytest.raises(SystemExit) as done:
+            cli.main([*command, '--out', out])
+        assert done.value.code == 2 and '--out' in capsys.readouterr().err
+    assert list(cwd.iterdir()) == []
