@@ -3,7 +3,7 @@
 Exit codes mean one thing each (`EXIT_CODES`, printed by every `--help`): 0 ok, 1 the robot fell
 (or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming the
 file, the key or the value), 3 an internal error (one line on stderr, the traceback in a log
-file), 130 / 143 interrupted by SIGINT / SIGTERM.
+file), 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP.
 """
 
 import argparse
@@ -18,9 +18,10 @@ import tempfile
 import traceback
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.files import shorten
 import ismpc_ros.commands
 from ismpc_ros.runs.directory import ERROR_LOG  # the traceback of an internal error
-from ismpc_ros.runtime.interrupt import exit_code, raising_on_sigterm
+from ismpc_ros.runtime.interrupt import exit_code, raising_on_signals
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
 
@@ -41,7 +42,8 @@ def exit_codes_text(fell: str = 'the robot fell') -> str:
             '  2    bad input or usage (one line naming the file, the key or the value)\n'
             f'  3    internal error (one line on stderr; the traceback in {ERROR_LOG} of the run\n'
             '       directory, or in a file under the temporary directory)\n'
-            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM')
+            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM; 129: by SIGHUP (the\n'
+            '       terminal closed)')
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -105,33 +107,41 @@ def _write_traceback(args, exc: BaseException) -> str:
 def _os_error_line(exc: OSError) -> str:
     where = exc.filename if exc.filename is not None else ''
     what = exc.strerror or str(exc)
-    if exc.errno == errno.ENOSPC:
-        what += ' (the disk is full)'
+    what += {errno.ENOSPC: ' (the disk is full)', errno.EDQUOT: ' (the disk quota is used up)',
+             errno.EFBIG: ' (the file-size limit, ulimit -f)'}.get(exc.errno, '')
     return f'{where}: {what}' if where else what
+
+
+def _tell(line: str) -> None:
+    """One line on stderr, cut short; nothing when stderr is gone (a closed terminal)."""
+    try:
+        print(shorten(line, 2000), file=sys.stderr)
+    except (OSError, ValueError):
+        pass
 
 
 def main(argv=None) -> int:
     """Run `ismpc`; returns the exit code (see `exit_codes_text`)."""
     args = build_parser().parse_args(argv)
     prefix = f'ismpc {args.command}'
-    with raising_on_sigterm():
+    with raising_on_signals():
         try:
             return int(args._run(args) or 0)
         except IsmpcError as exc:
-            print(f'{prefix}: error: {exc}', file=sys.stderr)
+            _tell(f'{prefix}: error: {exc}')
             return int(getattr(exc, 'exit_code', EXIT_USAGE))
         except KeyboardInterrupt as exc:
             code = exit_code(exc)
-            print(f'{prefix}: interrupted by {signal.Signals(code - 128).name}', file=sys.stderr)
+            _tell(f'{prefix}: interrupted by {signal.Signals(code - 128).name}')
             return code
         except OSError as exc:
             # the machine refused (disk full, permissions) where no check could say so first
-            print(f'{prefix}: error: {_os_error_line(exc)}', file=sys.stderr)
+            _tell(f'{prefix}: error: {_os_error_line(exc)}')
             return EXIT_USAGE
         except Exception as exc:  # noqa: BLE001 (the last resort: one line, the rest in a log)
             log = _write_traceback(args, exc)
-            print(f'{prefix}: internal error: {type(exc).__name__}: {exc} (traceback in {log})',
-                  file=sys.stderr)
+            _tell(f'{prefix}: internal error: {type(exc).__name__}: {shorten(exc, 300)} '
+                  f'(traceback in {log})')
             return EXIT_INTERNAL
 
 

@@ -50,43 +50,52 @@ def run(args) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format='%(message)s')
     scenario = load_scenario(args.scenario)  # a malformed file fails before anything runs
-    print(f'walking {args.scenario} ({scenario.duration:.1f} s simulated) on the '
-          f'{args.plant} plant', flush=True)
+    say(f'walking {args.scenario} ({scenario.duration:.1f} s simulated) on the '
+        f'{args.plant} plant')
     if args.middleware == 'rclpy':
         from ismpc_ros.runs.processes import run_walk_rclpy
-        print(f'  middleware rclpy, layout {args.layout}: node logs in {args.out}/logs/',
-              flush=True)
+        say(f'  middleware rclpy, layout {args.layout}: node logs in {args.out}/logs/')
         summary = run_walk_rclpy(args.scenario, args.out, plant=args.plant,
                                  layout=args.layout, seed=args.seed, plots=not args.no_plots,
                                  overwrite=args.overwrite, domain_id=args.domain_id,
-                                 progress=lambda line: print(line, flush=True))
+                                 progress=say)
     else:
         summary = run_walk(scenario, args.out, plant=args.plant, seed=args.seed,
                            plots=not args.no_plots, overwrite=args.overwrite,
-                           physics_process=not args.physics_in_process,
-                           progress=lambda line: print(line, flush=True))
+                           physics_process=not args.physics_in_process, progress=say)
+    # the run is on disk: what follows only tells (a closed terminal does not change the code)
     for line in headline(summary, args.out):
-        print(line)
+        say(line)
     if summary.get('middleware') == 'rclpy':
         rate = summary.get('clock_rate') or float('nan')
         plant = summary.get('plant_rate') or float('nan')
         status = summary.get('mpc_status_rate') or float('nan')
         cpu = ', '.join(f'{k} {v:.1f} s' for k, v in (summary.get('cpu_seconds') or {}).items()
                         if v is not None)
-        print(f'  per wall second: plant samples {plant:.1f} Hz, /clock {rate:.1f} Hz, '
-              f'walk/mpc_status {status:.1f} Hz; CPU: {cpu}')
+        say(f'  per wall second: plant samples {plant:.1f} Hz, /clock {rate:.1f} Hz, '
+            f'walk/mpc_status {status:.1f} Hz; CPU: {cpu}')
         for line in cpu_split_lines(summary):
-            print(line)
+            say(line)
         if summary.get('leftover_processes'):
-            print(f"  {summary['leftover_processes']} process(es) of the run were left behind "
-                  'and killed', flush=True)
+            say(f"  {summary['leftover_processes']} process(es) of the run were left behind "
+                'and killed')
     if summary.get('interrupted'):
         number = int(summary.get('signal') or signal.SIGINT)
-        print(f'{args.out}: interrupted by {signal.Signals(number).name} at '
-              f'{summary["duration"]:.1f} s: the bag {Path(args.out) / "bag"} is closed and '
-              'complete up to there, summary.json says interrupted', file=sys.stderr)
+        skipped = ' (a second signal: no metrics, no plots)' if summary.get('metrics') else ''
+        say(f'{args.out}: interrupted by {signal.Signals(number).name} at '
+            f'{summary["duration"]:.1f} s: the bag {Path(args.out) / "bag"} is closed and '
+            f'complete up to there, summary.json says interrupted{skipped}', sys.stderr)
         return 128 + number
     return 1 if summary['fell'] else 0
+
+
+def say(line: str, stream=None) -> None:
+    """Print a line at once; nothing when the terminal is gone (SIGHUP: the walk goes on to
+    close its bag and summary, which do not need it)."""
+    try:
+        print(line, file=stream or sys.stdout, flush=True)
+    except (OSError, ValueError):
+        pass
 
 
 def cpu_split_lines(summary: dict) -> list[str]:
@@ -114,18 +123,24 @@ def _ms(seconds) -> str:
 
 
 def headline(summary: dict, out) -> list[str]:
-    """The summary's numbers as printed after a walk: rounded, each with its unit."""
-    fall = f'FELL at {summary["fall_time"]:.2f} s' if summary['fell'] else 'no fall'
+    """The summary's numbers as printed after a walk: rounded, each with its unit ('n/a'
+    where the summary has none: a walk stopped by a second signal)."""
+    fall_time = summary.get('fall_time')
+    fall = (f'FELL at {fall_time:.2f} s' if fall_time is not None else 'FELL') \
+        if summary.get('fell') else 'no fall'
+
     def metres(key):
         value = summary.get(key)
         return f'{value:.2f} m' if value is not None else 'n/a'
     rtf = summary.get('real_time_factor')
+    fallbacks = summary.get('mpc_fallbacks')
+    startup = summary.get('startup_seconds') or 0.0
     lines = [f'{out}: {summary["duration"]:.2f} s simulated, {fall}, walked '
              f'{metres("displacement")} start to end (torso path {metres("distance")} with the '
-             f'sway), planner tick p50 {_ms(summary["mpc_tick_p50"])}, fallbacks '
-             f'{summary["mpc_fallbacks"]}, real-time factor '
+             f'sway), planner tick p50 {_ms(summary.get("mpc_tick_p50"))}, fallbacks '
+             f'{fallbacks if fallbacks is not None else "n/a"}, real-time factor '
              f'{f"{rtf:.1f}x" if rtf is not None else "n/a"} (after '
-             f'{summary["startup_seconds"]:.1f} s of start-up)']
+             f'{startup:.1f} s of start-up)']
     err = summary.get('velocity_error') or {}
     if err.get('vx') is not None:
         cop = summary.get('cop_in_support')

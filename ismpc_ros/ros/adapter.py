@@ -80,13 +80,13 @@ def make_executor(context):
 
 
 class _StopRequest:
-    """SIGINT/SIGTERM handlers that ask the spin loop to stop (restored on `restore`)."""
+    """SIGINT/SIGTERM/SIGHUP handlers that ask the spin loop to stop (restored on `restore`)."""
 
     def __init__(self):
         self.event = threading.Event()
         self.signal = None
         self._previous = {}
-        for number in (signal.SIGINT, signal.SIGTERM):
+        for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             try:
                 self._previous[number] = signal.signal(number, self._handle)
             except ValueError:  # not the main thread (tests): no handlers

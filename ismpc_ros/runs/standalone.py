@@ -12,9 +12,11 @@ Leaves in the output directory what docs/outputs.md asks (bag/, summary.json,
 top_view.png, time_series.png); the LIP plant has no ground-truth topics.
 """
 
+import errno
 import json
 import math
 from pathlib import Path
+import signal
 import time
 
 import numpy as np
@@ -28,7 +30,7 @@ from ismpc_ros.runs.directory import (  # noqa: F401 (OutputDirError: run_walk r
     RunDirectory,
 )
 from ismpc_ros.runtime import Runtime
-from ismpc_ros.runtime.interrupt import StopRequest
+from ismpc_ros.runtime.interrupt import Aborted, StopRequest
 from ismpc_ros.suite import description
 from ismpc_sim_bridge.errors import SimulationProcessError
 
@@ -192,10 +194,14 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
     """Walk a scenario in the standalone runtime and leave the run directory.
 
     Everything that can be checked is checked before the directory is touched (plant, seed,
-    the scenario's planner section, the directory). SIGINT or SIGTERM during the walk ends it
-    between two 0.1 s steps: the bag is closed with its metadata and the summary says
-    `interrupted` (with the signal); a second signal raises at once. An exception or a full
-    disk closes the bag and the physics process all the same.
+    the scenario's planner section, the directory, which is locked for the run). SIGINT,
+    SIGTERM or SIGHUP at any moment, from the start-up to the summary, ends the walk at the
+    next 0.1 s step (or skips what is left: the plots): the bag is closed with its metadata
+    and the summary says `interrupted` (with the first signal). A second signal stops the
+    walk or the start-up at once, then the bag is closed all the same and a short summary
+    (without the metrics, `metrics` says why) is written; no signal cuts the closing of the
+    bag or the writing of the summary in half. An exception or a full disk closes the bag and
+    the physics process all the same.
 
     Args:
         scenario: an `ismpc_core.scenario.Scenario` (see `load_scenario`).
@@ -220,113 +226,180 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         ScenarioError: the scenario's planner section is invalid, or a push names an unknown
             link (the message names the file).
         WalkFailedError: the physics process died mid-walk (bag and summary kept).
+        BagWriteError: the bag could not be written (a full disk, the file-size limit): the
+            message names the file and says what the bag keeps.
         OutputDirError: out_dir holds a previous run and overwrite is false, or it holds other
             files, or it cannot be written.
         ParameterError: a parameter is out of range.
     """
-    if plant not in PLANTS:
-        raise IsmpcError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or \
-            not 0 <= seed < SEED_LIMIT:
-        raise IsmpcError(f'seed must be an integer in [0, 2**32), got {seed!r}')
-    config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
-    where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
-    overrides = description.checked_planner_overrides(dict(scenario.planner), config_cls, where)
-    run_dir = open_run_dir(out_dir, overwrite)
+    stop = StopRequest()
+    with stop:  # from here to the end: SIGINT, SIGTERM and SIGHUP only ask the walk to stop
+        if plant not in PLANTS:
+            raise IsmpcError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or \
+                not 0 <= seed < SEED_LIMIT:
+            raise IsmpcError(f'seed must be an integer in [0, 2**32), got {seed!r}')
+        config_cls, planner_cls = _planner_classes(config_cls, planner_cls)
+        where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
+        overrides = description.checked_planner_overrides(dict(scenario.planner), config_cls,
+                                                          where)
+        run_dir = open_run_dir(out_dir, overwrite)  # (a removal is not cut in half)
+        try:
+            return _walk(run_dir, stop, scenario, where, overrides, plant=plant, seed=seed,
+                         plots=plots, config_cls=config_cls, planner_cls=planner_cls,
+                         progress=progress, progress_period=progress_period,
+                         physics_process=physics_process, on_start=on_start)
+        except Exception as exc:
+            if not isinstance(exc, IsmpcError):  # a defect of ours: its traceback beside the bag
+                exc.ismpc_error_log = run_dir.write_error_log(exc)
+            raise
+        finally:
+            run_dir.close()
+
+
+class BagWriteError(IsmpcError):
+    """The bag (or summary.json) could not be written: the disk is full, the file-size limit
+    (`ulimit -f`) is reached; the message names the file and says what the bag keeps."""
+
+
+def _write_error(exc: OSError, default: Path, bag: Path, t: float) -> BagWriteError:
+    path = exc.filename if exc.filename is not None else default
+    reason = exc.strerror or str(exc)
+    reason += {errno.ENOSPC: ' (the disk is full)', errno.EDQUOT: ' (the disk quota is used up)',
+               errno.EFBIG: ' (the file-size limit, ulimit -f)'}.get(exc.errno, '')
+    return BagWriteError(f'{path}: cannot write it: {reason}; the walk stopped at t = {t:.2f} '
+                         f's and the bag {bag} keeps what was written before (`ismpc bag-info '
+                         f'{bag}` reads it)')
+
+
+def _say(progress, line: str):
+    """Give a progress line; a closed terminal (SIGHUP) ends the lines, not the walk."""
+    if progress is None:
+        return None
     try:
-        return _walk(run_dir, scenario, where, overrides, plant=plant, seed=seed, plots=plots,
-                     config_cls=config_cls, planner_cls=planner_cls, progress=progress,
-                     progress_period=progress_period, physics_process=physics_process,
-                     on_start=on_start)
-    except Exception as exc:
-        if not isinstance(exc, IsmpcError):  # a defect of ours: its traceback beside the bag
-            exc.ismpc_error_log = run_dir.write_error_log(exc)
-        raise
-    finally:
-        run_dir.close()
+        progress(line)
+    except OSError:
+        return None
+    return progress
 
 
-def _walk(run_dir: RunDirectory, scenario, where: str, overrides: dict, *, plant, seed, plots,
-          config_cls, planner_cls, progress, progress_period, physics_process,
-          on_start) -> dict:
-    """`run_walk` in a locked run directory."""
+def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overrides: dict, *,
+          plant, seed, plots, config_cls, planner_cls, progress, progress_period,
+          physics_process, on_start) -> dict:
+    """`run_walk` in a locked run directory, its signals in `stop`."""
     out_dir = run_dir.path
     bag = run_dir.will_write(BAG)
+    mcap = bag / f'{bag.name}.mcap'
 
     runtime = Runtime(seed=seed, record=bag)
     wall_start = time.perf_counter()
-    plant_node, stop, sim_duration, loop, startup = None, StopRequest(), 0.0, 0.0, 0.0
+    plant_node, sim_duration, loop, startup = None, 0.0, 0.0, 0.0
     started = False  # the closed loop ran (before: a refused input leaves nothing behind)
     failure = None  # why the loop could not go on
     try:
-        with stop:
-            nodes = build_suite(runtime, plant, scenario, overrides=overrides, seed=seed,
-                                physics_process=physics_process, config_cls=config_cls,
-                                planner_cls=planner_cls)
-            plant_node = nodes['nao_sim_bridge' if plant == 'pybullet' else 'lip_plant']
-            planner_node = nodes['gait_planner']
-            if plant == 'pybullet':
-                check_push_links(scenario, plant_node.sim.link_names, where)
-            if on_start is not None:
-                on_start(runtime, nodes)
-            end = float(scenario.duration)
-            reporter, next_report = Progress(plant_node, planner_node), 0.0
-            startup = time.perf_counter() - wall_start  # building the nodes (and the physics)
+        try:
+            with stop.abortable():
+                if stop.signal is None:  # the start-up: the nodes, the model, the physics
+                    nodes = build_suite(runtime, plant, scenario, overrides=overrides,
+                                        seed=seed, physics_process=physics_process,
+                                        config_cls=config_cls, planner_cls=planner_cls)
+                    plant_node = nodes['nao_sim_bridge' if plant == 'pybullet' else 'lip_plant']
+                    planner_node = nodes['gait_planner']
+                    if plant == 'pybullet':
+                        check_push_links(scenario, plant_node.sim.link_names, where)
+                    if on_start is not None:
+                        on_start(runtime, nodes)
+                    reporter = Progress(plant_node, planner_node)
+                end = float(scenario.duration)
+                next_report = 0.0
+                startup = time.perf_counter() - wall_start  # the nodes (and the physics)
+                started = True
+                while stop.signal is None and runtime.now_ns * 1e-9 < end - 1e-9 \
+                        and not plant_node.fallen and failure is None:
+                    loop_start = time.perf_counter()
+                    try:
+                        runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
+                    except SimulationProcessError as exc:  # the plant is gone: keep its data
+                        failure = f'at t = {runtime.now_ns * 1e-9:.2f} s: {exc}'
+                    loop += time.perf_counter() - loop_start  # [s] wall time in the loop
+                    now = runtime.now_ns * 1e-9
+                    if progress is not None and (now >= next_report - 1e-9
+                                                 or now >= end - 1e-9):
+                        progress = _say(progress, reporter.line(now))
+                        next_report += progress_period
+        except Aborted:  # a second signal: stop now, keep the record
             started = True
-            while runtime.now_ns * 1e-9 < end - 1e-9 and not plant_node.fallen \
-                    and stop.signal is None and failure is None:
-                loop_start = time.perf_counter()
-                try:
-                    runtime.run(until=min(end, runtime.now_ns * 1e-9 + CHUNK))
-                except SimulationProcessError as exc:  # the plant is gone: keep what it made
-                    failure = f'at t = {runtime.now_ns * 1e-9:.2f} s: {exc}'
-                loop += time.perf_counter() - loop_start  # [s] wall time inside the loop
-                now = runtime.now_ns * 1e-9
-                if progress is not None and (now >= next_report - 1e-9 or now >= end - 1e-9):
-                    progress(reporter.line(now))
-                    next_report += progress_period
-            sim_duration = runtime.now_ns * 1e-9
-    except BaseException:
-        _close_all(runtime, plant_node, raise_first=False)  # the exception that came first wins
+        sim_duration = runtime.now_ns * 1e-9
+    except BaseException as exc:
+        _close_all(runtime, plant_node, raise_first=False)  # the first exception wins
         if not started:
             run_dir.discard()  # a refused input leaves nothing behind
+        if isinstance(exc, OSError):
+            raise _write_error(exc, mcap, bag, runtime.now_ns * 1e-9) from exc
         raise
-    if failure is None:
-        _close_all(runtime, plant_node)
-    else:
-        _close_all(runtime, plant_node, raise_first=False)  # the plant's close fails too
-    run = reading.read_run(bag)
-    # the closed loop's rate, as a simulator reports it while running: start-up (building
-    # the nodes, loading the model, starting the physics process) is reported apart
-    summary = reading.summarize(run, duration=sim_duration, fall_time=plant_node.fall_time,
-                                 real_time_factor=sim_duration / loop if loop > 0 else None)
+    try:  # closing the bag (signals only counted): its footer and metadata.yaml written whole
+        _close_all(runtime, plant_node, raise_first=failure is None)
+    except OSError as exc:
+        raise _write_error(exc, mcap, bag, sim_duration) from exc
+    fall_time = getattr(plant_node, 'fall_time', None)
+    rtf = sim_duration / loop if loop > 0 else None
+    plot_error = 'skipped: interrupted' if plots else None
+    summary = _short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
+    try:
+        with stop.abortable():  # a second signal skips the metrics (reading the bag) and plots
+            run = reading.read_run(bag)
+            # the closed loop's rate, as a simulator reports it while running: start-up
+            # (building the nodes, loading the model, the physics process) is reported apart
+            summary = reading.summarize(run, duration=sim_duration, fall_time=fall_time,
+                                        real_time_factor=rtf)
+            if plots and stop.signal is None:
+                from ismpc_ros.plots.walk import plot_run
+                for output in PLOTS:
+                    run_dir.will_write(output)
+                try:
+                    plot_run(run, out_dir, title=f'{where} ({plant} plant)')
+                    plot_error = None
+                except (ValueError, OverflowError, FloatingPointError) as exc:
+                    plot_error = f'{type(exc).__name__}: {exc}'  # non-finite (a blown-up plant)
+            elif not plots:
+                plot_error = None
+    except Aborted:
+        pass
+    if stop.signal is not None and plot_error is not None and plot_error.startswith('skipped'):
+        plot_error = f'skipped: interrupted by {signal.Signals(stop.signal).name}'
     summary['startup_seconds'] = float(startup)
     summary['loop_seconds'] = float(loop)
     summary['plant'] = plant
     summary['seed'] = int(seed)
     summary['scenario'] = where
-    summary['interrupted'] = stop.signal is not None
-    summary['signal'] = stop.signal
-    summary['failure'] = failure
-    plot_error = None
-    if plots:
-        from ismpc_ros.plots.walk import plot_run
-        for output in PLOTS:
-            run_dir.will_write(output)
-        try:
-            plot_run(run, out_dir, title=f'{where} ({plant} plant)')
-        except (ValueError, OverflowError, FloatingPointError) as exc:
-            plot_error = f'{type(exc).__name__}: {exc}'  # non-finite data (a blown-up plant)
     summary['plot_error'] = plot_error
+    summary['failure'] = failure
     replaced = []
     summary = json_safe(summary, replaced=replaced)
     summary['non_finite'] = replaced  # values that were inf or NaN (null in the file)
-    run_dir.will_write(SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False)
-                                           + '\n', encoding='utf-8')
+    seen = -1
+    while seen != stop.signal:  # a signal while it is written: written again, saying so
+        seen = stop.signal
+        summary['interrupted'] = seen is not None  # (a signal during the plots counts)
+        summary['signal'] = seen
+        try:
+            run_dir.will_write(SUMMARY).write_text(
+                json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
+        except OSError as exc:
+            raise _write_error(exc, out_dir / SUMMARY.name, bag, sim_duration) from exc
     if failure is not None:
         raise WalkFailedError(f'the walk stopped {failure}; the bag and summary.json are kept in '
                               f'{out_dir}')
     return summary
+
+
+def _short_summary(duration: float, fall_time, real_time_factor) -> dict:
+    """summary.json after a second signal: what is known without reading the bag."""
+    keys = ('distance', 'displacement', 'velocity_error', 'cop_in_support', 'mpc_tick_p50',
+            'mpc_tick_p99', 'mpc_tick_max', 'mpc_fallbacks', 'mpc_status_counts', 'topics')
+    return {'fell': fall_time is not None, 'fall_time': fall_time, 'duration': float(duration),
+            **dict.fromkeys(keys), 'real_time_factor': real_time_factor,
+            'metrics': 'skipped after a second signal: `ismpc bag-info` reads the bag'}
 
 
 def _close_all(runtime, plant_node, raise_first: bool = True) -> None:

@@ -209,8 +209,8 @@ def _wait_for_progress(process, lines=2):
     return seen
 
 
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_sigint_and_sigterm_close_the_bag_and_say_where_it_is(tmp_path, signum):
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_sigint_sigterm_and_sighup_close_the_bag_and_say_where_it_is(tmp_path, signum):
     """D6: the bag keeps its metadata, the summary says interrupted, one line, 130/143."""
     out = tmp_path / 'run'
     process = _start_walk(tmp_path, out)

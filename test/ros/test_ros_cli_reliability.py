@@ -270,3 +270,70 @@ def test_out_must_name_a_directory_of_its_own(tmp_path, capsys, monkeypatch, out
             cli.main([*command, '--out', out])
         assert done.value.code == 2 and '--out' in capsys.readouterr().err
     assert list(cwd.iterdir()) == []
+
+
+PHASES = ('startup', 'loop', 'close', 'summary', 'plots', 'write')
+
+
+def test_sigterm_and_sighup_in_every_phase_keep_the_bag_and_the_summary(tmp_path):
+    """Finding 2: signals were deferred only inside the loop (after it, the bag lost its
+    footer and metadata.yaml and there was no summary.json); SIGHUP was not handled at all;
+    finding 10: after a second signal no summary and no line saying where the bag is."""
+    import signal
+    scenario = tmp_path / 'walk.yaml'
+    scenario.write_text('duration: 1.0\ncommands: [{t: 0.0, vx: 0.05}]\n')
+    cases = [[phase, name, 1] for phase in PHASES for name in ('SIGTERM', 'SIGHUP')]
+    cases += [['startup', 'SIGTERM', 2], ['loop', 'SIGINT', 2], ['close', 'SIGTERM', 2],
+              ['summary', 'SIGHUP', 2], ['plots', 'SIGINT', 2]]
+    done = subprocess.run([sys.executable, str(Path(__file__).parent / 'signal_phases.py'),
+                           str(tmp_path), str(scenario), json.dumps(cases)],
+                          capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    for result in json.loads(done.stdout.splitlines()[-1]):
+        (phase, name, count), number = result['case'], int(getattr(signal, result['case'][1]))
+        case = f'{name} x{count} in {phase}: {result}'
+        assert result['code'] == 128 + number, case
+        assert result['bag'] == ['bag.mcap', 'metadata.yaml'], case  # closed, with metadata
+        summary = result['summary']
+        assert summary is not None and summary['interrupted'] and summary['signal'] == number, \
+            case
+        err = result['stderr'].strip()
+        assert len(err.splitlines()) == 1 and f'interrupted by {name}' in err, case
+        assert '/bag is closed' in err and 'Traceback' not in err, case
+        assert not result['lock'], case
+        if count == 1 and phase in ('startup', 'loop', 'close', 'summary', 'write'):
+            assert 'metrics' not in summary and summary['duration'] == pytest.approx(
+                {'startup': 0.0, 'loop': 0.3}.get(phase, 1.0), abs=0.11), case
+        if count == 2 and phase != 'plots':  # a second signal: the bag closed, no metrics
+            assert summary.get('metrics', '').startswith('skipped after a second signal'), case
+        if count == 2 and phase == 'plots':  # the metrics were there: the plots are cut
+            assert 'metrics' not in summary and summary['plot_error'].startswith('skipped'), \
+                case
+        if phase == 'plots':
+            assert (result['plots'] == ['time_series.png', 'top_view.png']) == (count == 1), case
+
+
+def test_a_full_disk_names_the_file_and_says_where_the_bag_is(tmp_path, capsys):
+    """Finding 10: 'ismpc walk: error: File too large', no file named, no word of the bag."""
+    scenario = tmp_path / 'walk.yaml'
+    scenario.write_text('duration: 10\ncommands: [{t: 0, vx: 0.05}]\n')  # 4 MB of bag
+    out = tmp_path / 'run'
+
+    def limit_file_size():  # the first 1 MB chunk fits, the second does not
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1_500_000, 1_500_000))
+    done = subprocess.run([sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--plant', 'lip',
+                           '--scenario', str(scenario), '--out', str(out), '--no-plots'],
+                          capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                          timeout=300, preexec_fn=limit_file_size)
+    err = done.stderr.strip()
+    assert done.returncode == 2 and len(err.splitlines()) == 1, err
+    assert str(out / 'bag' / 'bag.mcap') in err and 'ulimit -f' in err, err
+    assert f'the bag {out / "bag"} keeps what was written' in err, err
+    from ismpc_ros import cli
+    capsys.readouterr()
+    assert cli.main(['bag-info', str(out)]) == 0  # its first chunk, recovered
+    assert 'recovered by streaming' in capsys.readouterr().out
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    assert _walk(out, short, '--overwrite') == 0  # the manifest covers what it left
