@@ -46,6 +46,7 @@ from ismpc_core.errors import IsmpcError
 from ismpc_ros.bags import reading
 from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
+from ismpc_ros.runs.limits import check_memory
 from ismpc_ros.runs.standalone import (
     BAG,
     LOGS,
@@ -484,6 +485,7 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     from ismpc_ros.wire import msgs
     msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
     executables = _executable_dir()
+    check_memory(plant)  # the node processes inherit the limits
     run_dir = _open_run_dir(Path(out_dir), overwrite)
     try:
         return _walk_rclpy(run_dir, rclpy, scenario, scenario_path, executables, plant=plant,

@@ -29,6 +29,7 @@ from ismpc_ros.runs.directory import (  # noqa: F401 (OutputDirError: run_walk r
     OutputDirError,
     RunDirectory,
 )
+from ismpc_ros.runs.limits import check_memory
 from ismpc_ros.runtime import Runtime
 from ismpc_ros.runtime.interrupt import Aborted, StopRequest
 from ismpc_ros.suite import description
@@ -228,6 +229,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         WalkFailedError: the physics process died mid-walk (bag and summary kept).
         BagWriteError: the bag could not be written (a full disk, the file-size limit): the
             message names the file and says what the bag keeps.
+        MemoryLimitError: `ulimit -v` or `ulimit -d` leaves the walk too little memory.
         OutputDirError: out_dir holds a previous run and overwrite is false, or it holds other
             files, or it cannot be written.
         ParameterError: a parameter is out of range.
@@ -243,6 +245,7 @@ def run_walk(scenario, out_dir: Path | str, *, plant: str = 'pybullet', seed: in
         where = getattr(scenario, 'source', '') or getattr(scenario, 'name', '') or 'scenario'
         overrides = description.checked_planner_overrides(dict(scenario.planner), config_cls,
                                                           where)
+        check_memory(plant)  # (native code under a limit it cannot meet hangs for good)
         run_dir = open_run_dir(out_dir, overwrite)  # (a removal is not cut in half)
         try:
             return _walk(run_dir, stop, scenario, where, overrides, plant=plant, seed=seed,

@@ -337,3 +337,27 @@ def test_a_full_disk_names_the_file_and_says_where_the_bag_is(tmp_path, capsys):
     short = tmp_path / 'short.yaml'
     short.write_text(SHORT)
     assert _walk(out, short, '--overwrite') == 0  # the manifest covers what it left
+
+
+def test_a_walk_under_a_memory_limit_it_cannot_meet_is_refused_before_it_starts(tmp_path):
+    """Finding 8: under `ulimit -v 450000` the walk spun in OpenBLAS's allocator (from the
+    whole-body SVD, the GIL held) and two SIGTERMs did nothing; only SIGKILL ended it."""
+    out = tmp_path / 'run'
+
+    def limit(resource_id, kib):
+        def apply():
+            resource.setrlimit(resource_id, (kib * 1024, kib * 1024))
+        return apply
+    for plant, resource_id, kib, words in (
+            ('pybullet', resource.RLIMIT_AS, 450_000, ['ulimit -v 450000', 'pybullet']),
+            ('lip', resource.RLIMIT_DATA, 150_000, ['ulimit -d 150000', 'lip'])):
+        done = subprocess.run(
+            [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--plant', plant, '--scenario',
+             str(REPO / 'config' / 'scenarios' / 'straight.yaml'), '--out', str(out),
+             '--no-plots'], capture_output=True, text=True, env=_env(), cwd=tmp_path,
+            timeout=120, preexec_fn=limit(resource_id, kib))
+        err = done.stderr.strip()
+        assert done.returncode == 2 and len(err.splitlines()) == 1, err
+        for word in words:
+            assert word in err, err
+        assert not out.exists()
