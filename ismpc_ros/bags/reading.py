@@ -252,7 +252,10 @@ def in_support_polygon(point, feet, tolerance: float = 1e-3) -> bool:
 
 
 def _plan_at(run: RunData, t: float):
-    times = [p[0] for p in run.plans]
+    times = getattr(run, '_plan_times', None)
+    if times is None or len(times) != len(run.plans):  # once per run, not per sample
+        times = np.array([p[0] for p in run.plans], dtype=float)
+        run._plan_times = times
     i = int(np.searchsorted(times, t + 1e-9, side='right')) - 1
     return run.plans[i] if i >= 0 else None
 
