@@ -40,7 +40,10 @@ def add_arguments(parser) -> None:
 
 
 def _print(line: str) -> None:
-    print(line, flush=True)
+    try:
+        print(line, flush=True)
+    except (OSError, ValueError):  # a closed terminal: the sweep goes on without its lines
+        pass
 
 
 def run(args) -> int:
@@ -76,9 +79,12 @@ def run(args) -> int:
                              progress=_print)
     except KeyboardInterrupt as exc:
         from ismpc_ros.runtime.interrupt import exit_code
-        print(f'\nismpc sweep: interrupted; finished points are in {args.out}/results.csv: '
-              'run the same command again to resume', flush=True)
-        return exit_code(exc)  # 130 (SIGINT) or 143 (SIGTERM)
+        from ismpc_ros.sweeps.run import SweepInterrupted
+        why = f' ({exc})' if isinstance(exc, SweepInterrupted) else ''
+        executor.close()  # no new walk; the running ones close their bags (SIGTERM) and stop
+        _print(f'\nismpc sweep: interrupted{why}; finished points are in '
+               f'{args.out}/results.csv: run the same command again to resume')
+        return exit_code(exc)  # 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
     finally:
         executor.close()
     counts = {s: sum(r['status'] == s for r in rows) for s in ('ok', 'fell', 'error', 'timeout')}

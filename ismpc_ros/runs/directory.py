@@ -29,7 +29,7 @@ import os
 from pathlib import Path
 import shutil
 import socket
-import sys
+import time
 import traceback
 
 from ismpc_core.errors import IsmpcError
@@ -462,12 +462,34 @@ def _not_as_recorded(path: Path, patterns) -> list[str]:
     return strange
 
 
-def held() -> list[RunDirectory]:
-    """The run directories this process holds (innermost last)."""
-    return list(_OPEN)
+def lock_holder(directory: Path | str) -> str | None:
+    """Who holds a run directory's lock ('pid N on HOST: ismpc walk, since ...'), None when
+    no live run does."""
+    path = Path(directory) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        holder = RunDirectory._holder(fd)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return holder or 'a run'
+        except OSError:  # no flock here: the pid decides
+            pid = _holder_pid(holder)
+            return holder if pid is not None and _pid_alive(pid) else None
+        return None
+    finally:
+        os.close(fd)
 
 
-def command_line() -> str:
-    """What this process is, for the lock file ('ismpc walk')."""
-    args = [Path(sys.argv[0]).name, *sys.argv[1:2]] if sys.argv and sys.argv[0] else []
-    return ' '.join(args)
+def wait_unlocked(directory: Path | str, timeout: float, period: float = 0.2) -> str | None:
+    """Wait up to `timeout` seconds for no run to hold the directory; who still holds it
+    then (None: no one)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        holder = lock_holder(directory)
+        if holder is None or time.monotonic() >= deadline:
+            return holder
+        time.sleep(period)

@@ -18,7 +18,7 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 import os
 
 from ismpc_core.errors import IsmpcError
-from ismpc_ros.sweeps.point import kill_running, run_point
+from ismpc_ros.sweeps.point import allow_running, run_point, stop_running
 
 EXECUTORS = ('local', 'ray')
 NICENESS_ENV = 'RAY_worker_niceness'  # read by the raylet that ray.init starts
@@ -56,25 +56,45 @@ class LocalExecutor:
         self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix='sweep')
 
     def imap_unordered(self, tasks):
-        """Yield each task's row as it finishes (a task that raises gives an error row)."""
-        futures = {self._pool.submit(run_point, task): task for task in tasks}
-        pending = set(futures)
+        """Yield each task's row as it finishes (a task that raises gives an error row).
+
+        At most `workers` tasks are handed to the pool at a time (a million-point sweep is
+        not a million futures), and when the caller stops (an interrupt, or it closes the
+        generator) no new walk starts and the running ones are stopped (`stop_running`)."""
+        allow_running()
+        tasks = iter(tasks)
+        futures = {}
+
+        def submit() -> bool:
+            task = next(tasks, None)
+            if task is None:
+                return False
+            futures[self._pool.submit(run_point, task)] = task
+            return True
+        for _ in range(self.workers):
+            if not submit():
+                break
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            while futures:
+                done, _ = wait(list(futures), return_when=FIRST_COMPLETED)
                 for future in done:
+                    task = futures.pop(future)
                     try:
-                        yield future.result()
+                        row = future.result()
                     except Exception as exc:  # recorded, the sweep goes on
-                        yield _error_row(futures[future], exc)
+                        row = _error_row(task, exc)
+                    submit()
+                    yield row
         finally:
-            for future in pending:
-                future.cancel()
-            kill_running()
+            if futures:  # stopped before the end (an interrupt): stop what runs
+                stop_running()
+                for future in futures:
+                    future.cancel()
 
     def close(self) -> None:
-        kill_running()
+        stop_running()
         self._pool.shutdown(wait=True, cancel_futures=True)
+        allow_running()  # none of this pool's threads is left to start a walk
 
 
 class RayExecutor:

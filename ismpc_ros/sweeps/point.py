@@ -3,11 +3,19 @@
 `prepare_point` turns a point's parameters (`sweep_spec`) into a scenario mapping, a seed and
 per-node parameter overrides, and checks them before anything runs. `run_point` (what an
 executor calls, in a thread of the local pool or in a Ray worker) writes them into the
-point's run directory, runs `python -m ismpc_ros.cli walk` there as a process of its own
-(killed, with its process group, after the timeout), and returns the point's table row:
-status (`ok`, `fell`, `error`, `timeout`), the chosen metrics of its summary.json, its wall
-time, and the CPU time and peak resident memory of its process tree. It never raises: a
-point that cannot run is an `error` row with the reason in `message`.
+point's run directory, runs `python -m ismpc_ros.cli walk` there as a process of its own,
+and returns the point's table row: status (`ok`, `fell`, `error`, `timeout`), the chosen
+metrics of its summary.json, its wall time, and the CPU time and peak resident memory of its
+process tree. It never raises: a point that cannot run is an `error` row with the reason in
+`message`.
+
+No walk outlives its sweep. A walk runs in the sweep's process group (a terminal's ^C, or a
+`kill` of the group, reaches every walk, and each closes its bag) with a parent-death signal
+(Linux `prctl(PR_SET_PDEATHSIG, SIGTERM)`): when the sweep dies, even by SIGKILL, the kernel
+sends its walks SIGTERM. `stop_running` (an interrupted sweep) first stops any new walk from
+starting, then sends every running walk SIGTERM at once and SIGKILL to those still there
+`STOP_GRACE` seconds later. A point whose walk was interrupted is not a result: its row's
+status is `interrupted`, which the table never records, so a resume runs it again.
 """
 
 import copy
@@ -26,15 +34,23 @@ import yaml
 
 from ismpc_core.errors import IsmpcError
 from ismpc_core.files import excerpt, finite_float
+from ismpc_ros.runs.directory import wait_unlocked
 from ismpc_ros.sweeps.spec import METRICS, SweepError
 
-STATUSES = ('ok', 'fell', 'error', 'timeout')
+STATUSES = ('ok', 'fell', 'error', 'timeout')  # what a finished point's row says
+INTERRUPTED = 'interrupted'  # a point that did not finish (never recorded)
 _INDEXED = re.compile(r'^(commands|pushes)\[(\d+)\]\.(\w+)(?:\[([0-2])\])?$')
 RSS_SAMPLE_PERIOD = 0.2  # [s]
-# the walk processes running in this process's threads, killed by `kill_running` when the
-# sweep is interrupted (they run in sessions of their own, out of reach of the terminal's ^C)
+STOP_GRACE = 10.0  # [s] for a walk to close its bag after SIGTERM before SIGKILL
+LOCK_WAIT = 30.0  # [s] for a walk of a killed sweep to leave a point's directory
+# exit codes of a walk stopped by a signal (128 + SIGINT / SIGTERM / SIGHUP; -N: killed by N)
+_SIGNALLED = {128 + signal.SIGINT, 128 + signal.SIGTERM, 128 + signal.SIGHUP,
+              -signal.SIGINT, -signal.SIGTERM, -signal.SIGHUP, -signal.SIGKILL}
+# the walk processes running in this process's threads (`stop_running`); once `_STOPPING` is
+# set, no walk starts
 _RUNNING: set = set()
 _RUNNING_LOCK = threading.Lock()
+_STOPPING = threading.Event()
 
 
 def _step_duration(data: dict, plant: str, node_overrides: dict) -> float:
@@ -261,26 +277,57 @@ class _Usage:
         return (self.peak / 2**20 if self.peak else None), (self.cpu if self.peak else None)
 
 
-def _kill_group(process: subprocess.Popen) -> None:
-    """SIGTERM the point's process group, SIGKILL it 5 s later if still there."""
-    for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+def _parent_death_signal(parent: int):
+    """A `preexec_fn`: SIGTERM to this child when the thread that started it (the sweep's)
+    ends, however it ends (Linux prctl; elsewhere nothing)."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        prctl = libc.prctl
+    except (OSError, AttributeError):
+        return None
+
+    def setup():
+        prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # the sweep died before the prctl: it is an orphan already
+            os.kill(os.getpid(), signal.SIGTERM)
+    return setup if sys.platform.startswith('linux') else None
+
+
+def _stop_walks(processes) -> None:
+    """SIGTERM to every walk at once (each closes its bag), SIGKILL `STOP_GRACE` s later."""
+    processes = [p for p in processes if p.poll() is None]
+    for process in processes:
         try:
-            os.killpg(process.pid, sig)
+            process.send_signal(signal.SIGTERM)
         except ProcessLookupError:
-            return
+            pass
+    deadline = time.monotonic() + STOP_GRACE
+    for process in processes:
         try:
-            process.wait(wait)
-            return
+            process.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            continue
+            try:
+                process.kill()
+            except ProcessLookupError:
+                pass
+            process.wait()
 
 
-def kill_running() -> None:
-    """Kill the walk processes of the points running in this process (an interrupt)."""
+def stop_running() -> None:
+    """Start no more walks, and stop the ones running in this process (an interrupted sweep)."""
+    _STOPPING.set()
     with _RUNNING_LOCK:
         processes = list(_RUNNING)
-    for process in processes:
-        _kill_group(process)
+    _stop_walks(processes)
+
+
+kill_running = stop_running  # the first version's name
+
+
+def allow_running() -> None:
+    """Walks may start again (a new sweep in this process)."""
+    _STOPPING.clear()
 
 
 def metrics_of(summary: dict, metrics) -> dict:
@@ -323,8 +370,14 @@ def run_point(task: dict) -> dict:
     start = time.perf_counter()
     try:
         run_dir = Path(task['run_dir'])
-        if run_dir.exists():
-            shutil.rmtree(run_dir)  # a point that was cut short by an interruption
+        if _STOPPING.is_set():
+            return {**row, 'status': INTERRUPTED, 'message': 'the sweep was stopping'}
+        if run_dir.exists():  # a point cut short: its walk may still be closing its bag
+            holder = wait_unlocked(run_dir, LOCK_WAIT)
+            if holder:
+                return {**row, 'status': INTERRUPTED, 'message': f'{run_dir} is still in use '
+                        f'({holder})'}
+            shutil.rmtree(run_dir)
         run_dir.mkdir(parents=True)
         walk = task['walk']
         scenario = run_dir / 'scenario.yaml'
@@ -340,10 +393,12 @@ def run_point(task: dict) -> dict:
             command.append('--physics-in-process')
         log = run_dir / 'walk.log'
         with open(log, 'wb') as out:
-            process = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, env=env,
-                                       start_new_session=True)
-            with _RUNNING_LOCK:
+            with _RUNNING_LOCK:  # no walk starts once the sweep is stopping
+                if _STOPPING.is_set():
+                    return {**row, 'status': INTERRUPTED, 'message': 'the sweep was stopping'}
+                process = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
+                                           stdin=subprocess.DEVNULL, env=env,
+                                           preexec_fn=_parent_death_signal(os.getpid()))
                 _RUNNING.add(process)
             usage = _Usage(process.pid)
             try:
@@ -352,7 +407,7 @@ def run_point(task: dict) -> dict:
                 code = None
             finally:
                 if process.poll() is None:
-                    _kill_group(process)
+                    _stop_walks([process])
                 with _RUNNING_LOCK:
                     _RUNNING.discard(process)
                 row['peak_rss_mb'], row['cpu_seconds'] = usage.stop()
@@ -360,6 +415,9 @@ def run_point(task: dict) -> dict:
         if code is None:
             row['status'] = 'timeout'
             row['message'] = f'killed after {task["timeout"]:g} s'
+        elif code in _SIGNALLED or _STOPPING.is_set() and code not in (0, 1):
+            row['status'] = INTERRUPTED  # not a result: a resume runs it again
+            row['message'] = f'the walk was interrupted (exit code {code})'
         elif summary_path.is_file() and code in (0, 1):
             summary = json.loads(summary_path.read_text(encoding='utf-8'))
             row.update(metrics_of(summary, task['metrics']))

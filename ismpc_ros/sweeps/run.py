@@ -41,6 +41,13 @@ TAIL_COLUMNS = ('seconds', 'cpu_seconds', 'peak_rss_mb', 'run_dir', 'message')
 TEXT_COLUMNS = frozenset({'point', 'status', 'variant', 'run_dir', 'message'})
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """A walk of the sweep was interrupted by a signal the sweep did not send (exit 143:
+    finished points are kept, and rerunning the sweep resumes it)."""
+
+    signal = 15
+
+
 def _cell(value) -> str:
     if value is None:
         return ''
@@ -164,14 +171,25 @@ class SweepRun:
                 'run_dir': str(self.out_dir / 'points' / ident), 'keep_bags': self.keep_bags}
 
     def run(self, tasks: list[dict], label: str = '') -> list[dict]:
-        """Run the tasks not yet in the table; return every task's row, in task order."""
+        """Run the tasks not yet in the table; return every task's row, in task order.
+
+        Raises:
+            SweepInterrupted: a walk was interrupted (not by this sweep, which would have
+                raised its own KeyboardInterrupt): the sweep stops, its finished points kept.
+        """
         todo = [t for t in tasks if t['id'] not in self.table.rows]
         todo = list({t['id']: t for t in todo}.values())  # a point asked twice runs once
         progress = Progress(len(tasks), len(tasks) - len(todo), self.progress, label)
         if todo:
-            for row in self.executor.imap_unordered(todo):
-                self.table.append(row)
-                progress.update(row)
+            rows = self.executor.imap_unordered(todo)
+            try:
+                for row in rows:
+                    if row['status'] not in STATUSES:  # not a result: never recorded
+                        raise SweepInterrupted(f'point {row["point"]}: {row["message"]}')
+                    self.table.append(row)
+                    progress.update(row)
+            finally:
+                rows.close()  # no new walk starts, the running ones stop
         return [self.table.rows[t['id']] for t in tasks]
 
 

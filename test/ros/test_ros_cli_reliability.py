@@ -361,3 +361,176 @@ def test_a_walk_under_a_memory_limit_it_cannot_meet_is_refused_before_it_starts(
         for word in words:
             assert word in err, err
         assert not out.exists()
+
+
+def _sweep_spec(tmp_path, durations, timeout=900):
+    base = tmp_path / 'base.yaml'
+    base.write_text('duration: 1\ncommands: [{t: 0, vx: 0.05}]\n')
+    spec = tmp_path / 'spec.yaml'
+    spec.write_text(f'scenario: {base}\nplant: lip\ntimeout: {timeout}\n'
+                    f'axes:\n  duration: {{values: {list(durations)}}}\n')
+    return spec
+
+
+def _start_sweep(tmp_path, spec, out, *extra):
+    return subprocess.Popen([sys.executable, '-m', 'ismpc_ros.cli', 'sweep', str(spec), '--out',
+                             str(out), '--workers', '2', *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=_env(), cwd=tmp_path)
+
+
+def _walk_pids(out) -> dict:
+    """{point directory: pid} of the walks whose lock is in the sweep's points/."""
+    from ismpc_ros.runs.directory import lock_holder
+    pids = {}
+    for point in sorted((out / 'points').glob('*')):
+        holder = lock_holder(point)
+        if holder and holder.startswith('pid '):
+            pids[point] = int(holder.split()[1])
+    return pids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ('Z', 'X')
+
+
+def _wait(condition, timeout: float, what: str):
+    import time
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.2)
+
+
+def test_no_walk_outlives_a_killed_sweep(tmp_path):
+    """Finding 7: SIGKILL of `ismpc sweep` left its walks running as orphans."""
+    import signal
+    out = tmp_path / 'sweep'
+    sweep = _start_sweep(tmp_path, _sweep_spec(tmp_path, [600.0, 601.0]), out)
+    pids = {}
+    try:
+        _wait(lambda: len(pids.update(_walk_pids(out)) or pids) == 2, 120,
+              'the two walks did not start')
+        sweep.send_signal(signal.SIGKILL)
+        sweep.communicate(timeout=60)
+        _wait(lambda: not any(_alive(pid) for pid in pids.values()), 60,
+              f'walks outlived their sweep: {pids}')
+    finally:
+        for pid in pids.values():  # (the walks of this test, should they be left)
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    for point in pids:  # each closed its bag (the parent-death signal is SIGTERM)
+        assert (point / 'bag' / 'metadata.yaml').is_file(), point
+    assert (out / 'results.csv').read_text().count('\n') == 1  # the header: nothing finished
+
+
+def _walks_of(out) -> list[int]:
+    """Pids of the live walks whose command line names a directory below `out`."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                command = (entry / 'cmdline').read_bytes().split(b'\0')
+            except OSError:
+                continue
+            if b'walk' in command and any(str(out).encode() in part for part in command) \
+                    and _alive(int(entry.name)):
+                pids.append(int(entry.name))
+    return pids
+
+
+def test_sigterm_stops_scheduling_at_once(tmp_path):
+    """Finding 7: a sweep of many points printed 'interrupted' on SIGTERM and went on for
+    minutes (the points were all handed to the pool first, and the walks killed at the signal
+    made room for queued ones before the pool was shut down)."""
+    import signal
+    spec = tmp_path / 'spec.yaml'
+    (tmp_path / 'base.yaml').write_text('duration: 1\ncommands: [{t: 0, vx: 0.05}]\n')
+    spec.write_text(f'scenario: {tmp_path / "base.yaml"}\nplant: lip\ntimeout: 900\naxes:\n'
+                    '  duration: {range: [600.0, 700.0], count: 50000}\n')
+    out = tmp_path / 'sweep'
+    sweep = _start_sweep(tmp_path, spec, out)
+    try:
+        _wait_for(sweep, '50000 points')  # the points are ready: scheduling begins
+        _wait(lambda: _walks_of(out), 60, 'no walk started')  # scheduling is under way
+        sweep.send_signal(signal.SIGTERM)
+        stdout, _ = sweep.communicate(timeout=60)
+        _wait(lambda: not _walks_of(out), 30, f'walks left: {_walks_of(out)}')
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+        for pid in _walks_of(out):
+            os.kill(pid, signal.SIGKILL)
+    assert sweep.returncode == 143 and 'interrupted' in stdout, stdout
+    started = list((out / 'points').iterdir()) if (out / 'points').is_dir() else []
+    assert len(started) <= 2, started  # none started after the signal
+
+
+def test_a_ctrl_c_reaches_every_walk_and_a_resume_runs_only_what_did_not_finish(tmp_path):
+    """Finding 7: the walks ran in sessions of their own, out of the terminal's reach; in
+    the sweep's process group, each takes the ^C itself, closes its bag, and is not a
+    result (a resume runs it again; finished points are skipped)."""
+    import csv
+    import signal
+    out = tmp_path / 'sweep'
+    spec = _sweep_spec(tmp_path, [0.3, 0.4] + [600.0 + i for i in range(20)])
+    sweep = subprocess.Popen([sys.executable, '-m', 'ismpc_ros.cli', 'sweep', str(spec),
+                              '--out', str(out), '--workers', '2'], stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True, env=_env(), cwd=tmp_path,
+                             start_new_session=True)  # a terminal of its own, as it were
+    pids = {}
+    try:
+        _wait_for(sweep, '[2/22]')  # the two short points are done, two long ones run
+        _wait(lambda: len(pids.update(_walk_pids(out)) or pids) == 2, 120,
+              'the two long walks did not start')
+        os.killpg(sweep.pid, signal.SIGINT)  # ^C: the terminal signals the foreground group
+        stdout, _ = sweep.communicate(timeout=60)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+        for pid in pids.values():
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert sweep.returncode == 130 and 'interrupted' in stdout, stdout
+    for point in pids:  # each walk took the ^C itself and closed its bag
+        summary = json.loads((point / 'summary.json').read_text())
+        assert summary['interrupted'] and summary['signal'] == signal.SIGINT, point
+        assert (point / 'bag' / 'metadata.yaml').is_file(), point
+    with open(out / 'results.csv', newline='') as table:
+        rows = list(csv.DictReader(table))
+    assert sorted(float(r['duration']) for r in rows) == [0.3, 0.4]  # finished ones only
+    assert {r['status'] for r in rows} == {'ok'}
+    resumed = subprocess.run([sys.executable, '-m', 'ismpc_ros.cli', 'sweep', str(spec),
+                              '--out', str(out), '--limit', '2'], capture_output=True,
+                             text=True, env=_env(), cwd=tmp_path, timeout=120)
+    assert resumed.returncode == 0 and '2 points (2 already in' in resumed.stdout, resumed
+
+
+def test_a_point_still_held_by_a_walk_is_not_run_again_into_its_directory(tmp_path,
+                                                                          monkeypatch):
+    """Finding 7: a resume ran points again into the directories their orphaned walks still
+    wrote into (it deleted them first)."""
+    from ismpc_ros.runs.directory import RunDirectory
+    from ismpc_ros.runs.standalone import WALK_OUTPUTS
+    from ismpc_ros.sweeps import point
+    from ismpc_ros.sweeps.spec import load_spec
+    monkeypatch.setattr(point, 'LOCK_WAIT', 0.5)
+    spec = load_spec(_sweep_spec(tmp_path, [0.3]))
+    run_dir = tmp_path / 'points' / 'p'
+    walk = point.prepare_point({'duration': 0.3}, spec.scenario_data, 'lip', {})
+    task = {'id': 'p', 'params': {'duration': 0.3}, 'walk': walk, 'plant': 'lip',
+            'metrics': ['fell'], 'timeout': 60, 'physics_in_process': True,
+            'run_dir': str(run_dir), 'keep_bags': False}
+    held = RunDirectory.open(run_dir, WALK_OUTPUTS, command='ismpc walk')  # a live walk's
+    try:
+        (run_dir / 'walk.log').write_text('still running')
+        row = point.run_point(task)
+        assert row['status'] == point.INTERRUPTED and 'still in use' in row['message'], row
+        assert (run_dir / 'walk.log').read_text() == 'still running'
+    finally:
+        held.close()
+    point.allow_running()
+    assert point.run_point(task)['status'] == 'ok'  # once it is free
