@@ -13,6 +13,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.files import check_regular_file, excerpt, load_yaml, shorten
 from ismpc_core.geometry import convex_hull, polygon_violation, rectangle_corners
 from ismpc_ros.wire import msgs
 from ismpc_ros.wire.conversions import quaternion_to_roll, quaternion_to_yaw, time_from_msg
@@ -22,8 +23,20 @@ FALLBACK = 2  # ismpc/MpcStatus.FALLBACK
 NO_STATE = 4  # ismpc/MpcStatus.NO_STATE
 
 
+MAX_METADATA_BYTES = 16 << 20  # [bytes] a metadata.yaml (a 27-topic bag's is 20 KB)
+# the types of the topics a walk's summary and plots read (a topic of such a name but of
+# another type, from another suite, is listed and not read)
+EXPECTED_TYPES = {
+    'com_state': 'ismpc/msg/CoMState', 'true_com': 'ismpc/msg/CoMState',
+    'com_ref': 'ismpc/msg/CoMState', 'zmp_ref': 'geometry_msgs/msg/PointStamped',
+    'cop': 'geometry_msgs/msg/PointStamped', 'status': 'ismpc/msg/MpcStatus',
+    'cmd_vel': 'geometry_msgs/msg/Twist', 'plans': 'ismpc/msg/FootstepPlan',
+    'true_odom': 'nav_msgs/msg/Odometry', 'true_feet': 'geometry_msgs/msg/PoseArray',
+    'pushes': 'ismpc/msg/Push'}
+
+
 class BagError(IsmpcError):
-    """The bag cannot be read."""
+    """The bag cannot be read (names the file and why)."""
 
 
 @dataclass
@@ -66,6 +79,8 @@ class RunData:
     plans: list[tuple[float, int, list[tuple[int, float, float, float, float, float]]]] = \
         field(default_factory=list)  # (t, phase, [(side, x, y, yaw, touchdown, liftoff)])
     recovered: str | None = None  # how a bag cut short was read (None: a complete bag)
+    # topics of the walk's names but of other types, and messages that did not deserialise
+    notes: list[str] = field(default_factory=list)
     # sim/push: (t [s], force (x, y, z) [N], duration [s], link)
     pushes: list[tuple[float, tuple, float, str]] = field(default_factory=list)
 
@@ -83,6 +98,7 @@ def _bag_path(path: Path | str) -> Path:
 
 
 def _mcap_files(directory: Path) -> list[Path]:
+    """The regular .mcap files of a directory (a FIFO or a link to a device is none)."""
     try:
         return sorted(p for p in directory.glob('*.mcap') if p.is_file())
     except OSError:
@@ -95,55 +111,91 @@ def _match(connections, relative: str):
     return sorted(matches, key=lambda c: len(c.topic))[:1]
 
 
+def _check_metadata(bag: Path) -> None:
+    """metadata.yaml is a capped regular file of safe YAML (`ismpc_core.files`), and the
+    files it lists are regular files inside the bag of at most `MAX_BAG_BYTES`, before
+    rosbags reads them.
+
+    Raises:
+        BagError: naming the file and what is wrong.
+    """
+    from ismpc_ros.bags.recovery import MAX_BAG_BYTES
+    data = load_yaml(bag / 'metadata.yaml', limit=MAX_METADATA_BYTES, what='bag metadata file',
+                     error=BagError)
+    info = data.get('rosbag2_bagfile_information') if isinstance(data, dict) else None
+    files = info.get('relative_file_paths') if isinstance(info, dict) else None
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise BagError(f'{bag / "metadata.yaml"}: not rosbag2 metadata (no list of '
+                       'relative_file_paths)')
+    for name in files:
+        if Path(name).is_absolute() or '..' in Path(name).parts:
+            raise BagError(f'{bag / "metadata.yaml"}: lists {excerpt(name)}, outside the bag')
+        check_regular_file(bag / name, 'bag file', MAX_BAG_BYTES, error=BagError)
+
+
 def read_run(path: Path | str) -> RunData:
     """Read a bag (or a run directory holding bag/) into a RunData.
 
     A bag that was cut short (no metadata.yaml, or an MCAP file without its footer: the
-    recorder was killed) is recovered by streaming what was written
-    (`ismpc_ros.bags.recovery`); `RunData.recovered` then says so.
+    recorder was killed) or that rosbags cannot read (a bit flip, a foreign or damaged
+    metadata.yaml) is recovered by streaming what is readable (`ismpc_ros.bags.recovery`:
+    every well-formed chunk); `RunData.recovered` then says so. A topic of the walk's name
+    but of another type (`EXPECTED_TYPES`) is listed but not read, and a message that does
+    not deserialise is left out; `RunData.notes` says so.
 
     Raises:
-        BagError: not a bag, or unreadable.
+        BagError: not a bag, or nothing in it is readable (the message names the file).
     """
     bag = _bag_path(path)
     failure = None
     if (bag / 'metadata.yaml').is_file():
         try:
+            _check_metadata(bag)
             reader = AnyReader([bag], default_typestore=msgs.typestore())
             reader.open()
-        except Exception as exc:  # rosbags raises several reader error types
-            failure = exc
-        else:
             try:
-                return _read(reader)
+                collected = _collect(reader, tolerant=False)
             finally:
                 reader.close()
+        except Exception as exc:  # noqa: BLE001 (rosbags' many errors, a damaged file's too)
+            failure = exc
+        else:
+            return _extract(*collected)
     files = _mcap_files(bag)
     if not files:
-        raise BagError(f'cannot read the bag {bag}: {failure}')
-    return _recover(bag, files)
+        raise BagError(f'cannot read the bag {bag}: {shorten(failure)}')
+    return _recover(bag, files, failure)
 
 
-def _recover(bag: Path, files: list[Path]) -> RunData:
-    """Stream the bag's MCAP file(s) without metadata or footer (see `read_run`)."""
+def _recover(bag: Path, files: list[Path], failure: Exception | None = None) -> RunData:
+    """Stream the bag's MCAP file(s) (see `read_run`); `failure`: why rosbags could not."""
     from ismpc_ros.bags.recovery import RecoveredReader, RecoveryError
     if len(files) > 1:
         raise BagError(f'cannot recover the bag {bag}: {len(files)} .mcap files without '
-                       'metadata.yaml (one is expected)')
+                       'usable metadata.yaml (one is expected)')
     try:
         reader = RecoveredReader(files[0], msgs.typestore())
     except (RecoveryError, OSError) as exc:
-        raise BagError(f'cannot read the bag {bag}: {exc}') from exc
-    run = _read(reader)
-    run.recovered = reader.note()
+        raise BagError(f'cannot read the bag {bag}: {shorten(exc)}') from exc
+    if not reader.connections and not reader.messages_read:
+        raise BagError(f'{files[0]}: nothing in it is readable (no channel, no message): not '
+                       'a bag the suite recorded, or damaged beyond recovery')
+    collected = _collect(reader, tolerant=True)
+    run = _extract(*collected)
+    why = (f'rosbags cannot read it: {shorten(f"{type(failure).__name__}: {failure}", 120)}'
+           if failure is not None else '')
+    run.recovered = reader.note(why)
     return run
 
 
-def _read(reader) -> RunData:
-    infos = []
+def _collect(reader, tolerant: bool):
+    """The bag's topics, their receive times and the walk's messages, deserialised.
+
+    `tolerant`: a message that does not deserialise is counted and left out (else it
+    raises, and `read_run` streams the file instead)."""
+    infos, notes = [], []
     for c in sorted(reader.connections, key=lambda c: c.topic):
         infos.append(TopicInfo(c.topic, c.msgtype, c.msgcount, None, None, None))
-    by_topic = {info.name: info for info in infos}
     wanted = {}
     for key, relative in (('com_state', 'walk/com_state'), ('true_com', 'sim/ground_truth/com'),
                           ('com_ref', 'walk/com_ref'), ('zmp_ref', 'walk/zmp_ref'),
@@ -152,15 +204,32 @@ def _read(reader) -> RunData:
                           ('true_odom', 'sim/ground_truth/odom'),
                           ('true_feet', 'sim/ground_truth/feet'), ('pushes', 'sim/push')):
         for c in _match(reader.connections, relative):
+            if c.msgtype != EXPECTED_TYPES[key]:
+                notes.append(f'{c.topic} is {c.msgtype}, not {EXPECTED_TYPES[key]}: not read')
+                continue
             wanted[c.topic] = key
     samples: dict[str, list] = {key: [] for key in wanted.values()}
     times: dict[str, list] = {info.name: [] for info in infos}
+    corrupt = 0
     for connection, timestamp, raw in reader.messages():
-        times[connection.topic].append(timestamp * 1e-9)
         key = wanted.get(connection.topic)
-        if key is None:
-            continue
-        samples[key].append((timestamp * 1e-9, reader.deserialize(raw, connection.msgtype)))
+        if key is not None:
+            try:
+                message = reader.deserialize(raw, connection.msgtype)
+            except Exception:  # noqa: BLE001 (a damaged message: rosbags' and struct's errors)
+                if not tolerant:
+                    raise
+                corrupt += 1
+                continue
+            samples[key].append((timestamp * 1e-9, message))
+        times.setdefault(connection.topic, []).append(timestamp * 1e-9)
+    if corrupt:
+        notes.append(f'{corrupt} messages did not deserialise (damaged): left out')
+    return infos, times, samples, notes
+
+
+def _extract(infos, times, samples, notes) -> RunData:
+    by_topic = {info.name: info for info in infos}
     for name, stamps in times.items():
         info = by_topic[name]
         info.count = len(stamps)
@@ -168,7 +237,7 @@ def _read(reader) -> RunData:
             info.first, info.last = stamps[0], stamps[-1]
             if len(stamps) > 1 and stamps[-1] > stamps[0]:
                 info.rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    run = RunData(topics=infos)
+    run = RunData(topics=infos, notes=list(notes))
     for key in ('com_state', 'true_com', 'com_ref'):
         if samples.get(key):
             setattr(run, key, _series(samples[key], lambda m: {

@@ -6,10 +6,15 @@ metadata.yaml (written on close) and the MCAP summary and footer are missing. `r
 reindex` rebuilds the metadata by streaming the file; `RecoveredReader` does the same in memory,
 without writing into the bag: it walks the records from the start
 (https://mcap.dev/spec: opcode u8, length u64, body), takes the schemas and channels, and yields
-the messages of every complete chunk (and of loose message records) in time order. The first
-record that runs past the end of the file, or that is not well formed, ends the scan; what is
-left is counted and reported. Messages of the chunk that was still being filled in memory when
-the process died were never written and cannot be recovered.
+the messages of every complete chunk (and of loose message records) in time order. A record
+that is not well formed (a bit flip, a block of the disk overwritten) is skipped: the scan
+goes on at the next chunk that is well formed, and a chunk whose records stop making sense
+keeps the messages before the damage; a message whose bytes do not deserialise is left out by
+the caller. A record that runs past the end of the file ends the scan (the tail of a file cut
+short); what is left is counted and reported. Messages of the chunk that was still being
+filled in memory when the process died were never written and cannot be recovered.
+
+The file must be a regular file of at most `MAX_BAG_BYTES` (`ismpc_core.files`).
 
 The reader has what `ismpc_ros.bags.reading` uses of rosbags' `AnyReader`: `connections` (topic,
 msgtype, msgcount), `messages()` and `deserialize(raw, msgtype)`.
@@ -20,7 +25,10 @@ from pathlib import Path
 import struct
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.files import check_regular_file
 
+MAX_BAG_BYTES = 8 << 30  # [bytes] a bag read into memory (a 600 s robot walk is 0.5 GB)
+_COMPRESSIONS = ('', 'zstd', 'lz4')
 MAGIC = b'\x89MCAP0\r\n'
 _U16 = struct.Struct('<H')
 _U32 = struct.Struct('<I')
@@ -76,10 +84,13 @@ class RecoveredReader:
         self._typestore = typestore
         self.messages_read = 0
         self.dropped_bytes = 0  # the tail that was not a complete record
+        self.skipped_bytes = 0  # damaged records inside the file, skipped
         self.chunks_read = 0
+        self.damaged_chunks = 0  # chunks whose records stopped making sense part-way
         self._schemas: dict[int, str] = {}
         self._topics: dict[int, tuple[str, str]] = {}
         self._messages: list[tuple[int, int, bytes]] = []
+        check_regular_file(self.path, 'MCAP file', MAX_BAG_BYTES, error=RecoveryError)
         self._scan(self.path.read_bytes())
         self._messages.sort(key=lambda m: m[1])  # receive time, as rosbags yields them
         counts: dict[int, int] = {}
@@ -102,13 +113,21 @@ class RecoveredReader:
                 break
             op, length = _RECORD.unpack_from(data, offset)
             body_start = offset + _RECORD.size
-            if body_start + length > end:
-                break  # cut in the middle of this record
+            if body_start + length > end or not 0x01 <= op <= 0x0F:
+                resume = _next_chunk(data, offset + 1)  # a damaged record, or the cut tail
+                if resume is None:
+                    break
+                self.skipped_bytes += resume - offset
+                offset = resume
+                continue
             body = data[body_start:body_start + length]
             try:
                 self._record(op, body)
-            except (ValueError, struct.error, UnicodeDecodeError):
-                break  # not well formed: what follows cannot be trusted
+            except (ValueError, struct.error, UnicodeDecodeError, LookupError):
+                if op == OP_CHUNK:
+                    self.damaged_chunks += 1  # what it held before the damage is kept
+                else:
+                    self.skipped_bytes += _RECORD.size + length
             offset = body_start + length
         self.dropped_bytes = end - offset
 
@@ -132,6 +151,8 @@ class RecoveredReader:
             offset += 8
             if offset + compressed_size > len(body):
                 raise ValueError('chunk data runs past its record')
+            if compression not in _COMPRESSIONS:
+                raise ValueError(f'unknown compression {compression!r}')
             records = _decompress(body[offset:offset + compressed_size], compression, size)
             self.chunks_read += 1
             inner = 0
@@ -144,13 +165,19 @@ class RecoveredReader:
                 inner = start + length
         # other records (indexes, statistics, attachments, metadata) carry nothing we need
 
-    def note(self) -> str:
-        """One line saying what was recovered."""
+    def note(self, why: str = '') -> str:
+        """One line saying what was recovered (`why`: why the bag's own index was not used)."""
         tail = (f'; the last {self.dropped_bytes} bytes, an incomplete record, dropped'
                 if self.dropped_bytes else '')
-        return (f'recovered by streaming {self.path.name} (no metadata.yaml or no MCAP '
-                f'footer: the recording was cut short): {self.messages_read} messages in '
-                f'{self.chunks_read} chunks{tail}')
+        damage = ''
+        if self.damaged_chunks:
+            damage += (f'; {self.damaged_chunks} damaged chunk(s) kept only their messages '
+                       'before the damage')
+        if self.skipped_bytes:
+            damage += f'; {self.skipped_bytes} bytes of damaged records skipped'
+        why = why or 'no metadata.yaml or no MCAP footer: the recording was cut short'
+        return (f'recovered by streaming {self.path.name} ({why}): {self.messages_read} '
+                f'messages in {self.chunks_read} chunks{damage}{tail}')
 
     def messages(self):
         """(connection, timestamp [ns], raw CDR) in time order."""
@@ -165,3 +192,33 @@ class RecoveredReader:
 
     def close(self) -> None:
         """Nothing to close (the file was read at once)."""
+
+
+def _next_chunk(data: bytes, start: int) -> int | None:
+    """The offset of the next well-formed Chunk record at or after `start` (None: none).
+
+    Well formed: its length fits in the file, its header is consistent (start time <= end
+    time, a known compression, the compressed size filling the record, an uncompressed chunk
+    as long as it says), so a stray 0x06 byte is not taken for one.
+    """
+    end = len(data)
+    head = _RECORD.size + _CHUNK.size + 4
+    position = data.find(b'\x06', start)
+    while position != -1:
+        if position + head > end:
+            return None
+        _, length = _RECORD.unpack_from(data, position)
+        body = position + _RECORD.size
+        if body + length <= end:
+            first, last, size, _ = _CHUNK.unpack_from(data, body)
+            (name_size,) = _U32.unpack_from(data, body + _CHUNK.size)
+            name_end = body + _CHUNK.size + 4 + name_size
+            if name_size <= 8 and first <= last and name_end + 8 <= body + length:
+                name = data[body + _CHUNK.size + 4:name_end]
+                (compressed,) = _U64.unpack_from(data, name_end)
+                if name.decode('ascii', 'replace') in _COMPRESSIONS and \
+                        name_end + 8 + compressed == body + length and \
+                        (name or compressed == size):
+                    return position
+        position = data.find(b'\x06', position + 1)
+    return None

@@ -22,6 +22,8 @@ def run(args) -> int:
     run_data = read_run(args.bag)
     if run_data.recovered:
         print(f'{args.bag}: {run_data.recovered}')
+    for note in run_data.notes:
+        print(f'{args.bag}: {note}')
     # columns as wide as the longest name (namespaced topics, long type names)
     topic_width = max([len('topic')] + [len(t.name) for t in run_data.topics])
     type_width = max([len('type')] + [len(t.msgtype) for t in run_data.topics])

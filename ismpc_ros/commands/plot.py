@@ -23,6 +23,8 @@ def run(args) -> int:
     run_data = read_run(args.bag)
     if run_data.recovered:
         print(f'{args.bag}: {run_data.recovered}')
+    for note in run_data.notes:
+        print(f'{args.bag}: {note}')
     out = args.out
     if out is None:
         out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent

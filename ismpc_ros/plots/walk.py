@@ -37,6 +37,7 @@ from ismpc_ros.bags.reading import (  # noqa: E402
     CONTACT_HEIGHT,
     FOOT_LENGTH,
     FOOT_WIDTH,
+    BagError,
     RunData,
     support_feet,
 )
@@ -91,6 +92,10 @@ class WalkTrace:
     tick_ms: np.ndarray | None = None
     solve_ms: np.ndarray | None = None
     sole_half: tuple = (FOOT_LENGTH / 2, FOOT_WIDTH / 2)
+
+
+class NothingToPlotError(BagError, ValueError):
+    """The bag holds nothing a walk's plots draw (exit 2: the bag is the input at fault)."""
 
 
 def heading_at(trace: WalkTrace, times) -> np.ndarray:
@@ -385,11 +390,12 @@ def run_trace(run: RunData, title: str | None = None) -> WalkTrace:
     """The WalkTrace of a recorded run (the true CoM when the bag has it, else the estimate).
 
     Raises:
-        ValueError: the bag has no CoM topic (nothing to draw).
+        NothingToPlotError: the bag has no CoM topic (nothing to draw).
     """
     com = run.true_com or run.com_state
     if com is None or len(com) < 2:
-        raise ValueError('the bag has no walk/com_state or sim/ground_truth/com to plot')
+        raise NothingToPlotError('the bag has no walk/com_state or sim/ground_truth/com '
+                            '(ismpc/msg/CoMState) with two messages: nothing to plot')
     status_t = run.status.t if run.status is not None else None
     support_t, support = (None, None)
     if run.plans:

@@ -534,3 +534,68 @@ def test_a_point_still_held_by_a_walk_is_not_run_again_into_its_directory(tmp_pa
         held.close()
     point.allow_running()
     assert point.run_point(task)['status'] == 'ok'  # once it is free
+
+
+def _bag_of(path, topics):
+    """A bag of (topic, type, [raw CDR, ...]) written by the suite's recorder."""
+    from ismpc_ros.runtime.recorder import BagRecorder, offered_qos
+    from ismpc_ros.wire import msgs
+    with BagRecorder(path, msgs.typestore()) as recorder:
+        for topic, msgtype, payloads in topics:
+            recorder.add_topic(topic, msgtype, offered_qos(10))
+            for i, data in enumerate(payloads):
+                recorder.write(topic, i * 10**8, data)
+    return path
+
+
+def test_damaged_and_foreign_bags_are_read_as_far_as_they_can_be(tmp_path):
+    """Finding 9: a 4 KB bit flip (OverflowError), a foreign bag (AttributeError: no
+    'position'), a message that does not deserialise (SerdeError) and `plot` of a bag
+    without walk topics were internal errors (exit 3); a bit-flipped bag is now recovered as
+    a truncated one is. Finding 10: `bag-info` exited 0 for a file with nothing readable;
+    finding 1: a bag's files are read as regular files (a FIFO listed in metadata.yaml)."""
+    import shutil
+
+    from ismpc_ros.wire import msgs
+    walk = tmp_path / 'walk.yaml'
+    walk.write_text('duration: 10\ncommands: [{t: 0, vx: 0.05}]\n')  # 4 MB: 4 chunks
+    assert _walk(tmp_path / 'run', walk) == 0
+    complete = tmp_path / 'run' / 'bag'
+    flipped = tmp_path / 'flipped'
+    shutil.copytree(complete, flipped)
+    data = bytearray((flipped / 'bag.mcap').read_bytes())
+    for start in (409_600, 2_000_000):  # 4 KB each, in two chunks
+        data[start:start + 4096] = bytes(b ^ 0xFF for b in data[start:start + 4096])
+    (flipped / 'bag.mcap').write_bytes(bytes(data))
+    string = msgs.typestore().types['std_msgs/msg/String']
+    text = msgs.typestore().serialize_cdr(string(data='hello'), 'std_msgs/msg/String')
+    foreign = _bag_of(tmp_path / 'foreign', [('/walk/com_state', 'std_msgs/msg/String',
+                                              [text] * 5)])
+    chatter = _bag_of(tmp_path / 'chatter', [('/chatter', 'std_msgs/msg/String', [text] * 5)])
+    garbled = _bag_of(tmp_path / 'garbled', [('/walk/mpc_status', 'ismpc/msg/MpcStatus',
+                                              [b'\x00\x01\x00\x00\x05'] * 5)])
+    junk = tmp_path / 'junk'
+    junk.mkdir()
+    (junk / 'junk.mcap').write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 400)
+    listed_fifo = tmp_path / 'listed_fifo'
+    shutil.copytree(complete, listed_fifo)
+    (listed_fifo / 'bag.mcap').unlink()
+    os.mkfifo(listed_fifo / 'bag.mcap')
+    cases = [['bag-info', str(flipped)], ['plot', str(flipped), '--out', str(tmp_path / 'p')],
+             ['bag-info', str(foreign)], ['plot', str(foreign), '--out', str(tmp_path / 'p')],
+             ['plot', str(chatter), '--out', str(tmp_path / 'p')], ['bag-info', str(garbled)],
+             ['bag-info', str(junk)], ['bag-info', str(listed_fifo)]]
+    results = run_cases(tmp_path, cases)
+    assert [code for code, _ in results] == [0, 0, 0, 2, 2, 0, 2, 2], results
+    assert_one_line(results[3], 2, 'nothing to plot')
+    assert_one_line(results[4], 2, 'nothing to plot')
+    assert_one_line(results[6], 2, 'junk.mcap', 'nothing in it is readable')
+    assert_one_line(results[7], 2, 'bag.mcap', 'FIFO')
+    from ismpc_ros.bags import reading
+    whole, damaged = reading.read_run(complete), reading.read_run(flipped)
+    assert 'recovered by streaming' in damaged.recovered and 'damaged' in damaged.recovered
+    assert len(whole.status) * 0.5 < len(damaged.status) < len(whole.status)
+    assert (tmp_path / 'p' / 'top_view.png').is_file()
+    notes = reading.read_run(foreign).notes + reading.read_run(garbled).notes
+    assert any('std_msgs/msg/String, not ismpc/msg/CoMState' in n for n in notes), notes
+    assert any('5 messages did not deserialise' in n for n in notes), notes
