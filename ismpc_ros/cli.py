@@ -1,9 +1,10 @@
 """The `ismpc` console script: `ismpc <subcommand> ...` (see `ismpc --help`).
 
-Exit codes mean one thing each (`EXIT_CODES`, printed by every `--help`): 0 ok, 1 the robot fell
-(or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming the
-file, the key or the value), 3 an internal error (one line on stderr, the traceback in a log
-file), 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP.
+Exit codes mean one thing each (`exit_codes_text`, printed by every `--help`): 0 ok, 1 the robot
+fell (or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming
+the file, the key or the value; also what the machine refused: a full disk, a permission, memory),
+3 a defect of ours only (one line on stderr, the traceback in a log file), 130 / 143 / 129
+interrupted by SIGINT / SIGTERM / SIGHUP.
 """
 
 import argparse
@@ -39,9 +40,11 @@ def exit_codes_text(fell: str = 'the robot fell') -> str:
     return ('exit codes:\n'
             '  0    ok\n'
             f'  1    {fell}\n'
-            '  2    bad input or usage (one line naming the file, the key or the value)\n'
-            f'  3    internal error (one line on stderr; the traceback in {ERROR_LOG} of the run\n'
-            '       directory, or in a file under the temporary directory)\n'
+            '  2    bad input or usage (one line naming the file, the key or the value), or\n'
+            '       what the machine refused (a full disk, a permission, memory)\n'
+            f'  3    a defect of ours, an internal error (one line on stderr; the traceback\n'
+            f'       in {ERROR_LOG} of the run directory, or in a file under the temporary\n'
+            '       directory)\n'
             '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM; 129: by SIGHUP (the\n'
             '       terminal closed)')
 
@@ -137,6 +140,11 @@ def main(argv=None) -> int:
         except OSError as exc:
             # the machine refused (disk full, permissions) where no check could say so first
             _tell(f'{prefix}: error: {_os_error_line(exc)}')
+            return EXIT_USAGE
+        except MemoryError as exc:  # the machine refused too: what was asked is too large
+            _tell(f'{prefix}: error: out of memory{f" ({shorten(exc, 200)})" if str(exc) else ""}'
+                  ': what was asked needs more memory than this process may have (ulimit -v, '
+                  'the machine); ask for less')
             return EXIT_USAGE
         except Exception as exc:  # noqa: BLE001 (the last resort: one line, the rest in a log)
             log = _write_traceback(args, exc)

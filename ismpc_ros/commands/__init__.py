@@ -10,23 +10,47 @@ import os
 from pathlib import Path
 
 
-def _number(text: str, kind: type, minimum: float, strict: bool, unit: str):
+def _number(text: str, kind: type, minimum: float, strict: bool, unit: str,
+            maximum: float | None = None):
     try:
         value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a {kind.__name__}') from None
-    if not math.isfinite(value) or value < minimum or (strict and value == minimum):
-        bound = f'> {minimum:g}' if strict else f'>= {minimum:g}'
-        raise argparse.ArgumentTypeError(f'must be finite and {bound}{unit}, got {text}')
+        raise argparse.ArgumentTypeError(f'{text[:40]!r} is not a {kind.__name__}') from None
+    if kind is int:
+        bound = f'an integer in [{minimum:g}, {maximum:g}]' if maximum is not None else \
+            f'an integer >= {minimum:g}'
+    else:
+        bound = f'finite and {"> " if strict else ">= "}{minimum:g}' + (
+            f' and <= {maximum:g}' if maximum is not None else '')
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer beyond the float range
+        finite = False
+    if not finite or value < minimum or (strict and value == minimum) or \
+            (maximum is not None and value > maximum):
+        raise argparse.ArgumentTypeError(f'must be {bound}{unit}, got {text[:40]}')
     return value
 
 
-def positive_float(unit: str = ''):
-    """An argparse `type`: a finite float > 0 (`unit` such as ' [s]' goes in the error)."""
+def positive_float(unit: str = '', maximum: float | None = None):
+    """An argparse `type`: a finite float > 0 (and <= `maximum`; `unit` such as ' [s]' goes
+    in the error)."""
     def parse(text: str) -> float:
-        return _number(text, float, 0.0, True, unit)
+        return _number(text, float, 0.0, True, unit, maximum)
     parse.__name__ = 'positive number'
     return parse
+
+
+def integer(minimum: int, maximum: int, unit: str = ''):
+    """An argparse `type`: an integer in [minimum, maximum]."""
+    def parse(text: str) -> int:
+        return _number(text, int, minimum, False, unit, maximum)
+    parse.__name__ = 'integer'
+    return parse
+
+
+# [s] the longest simulated time a command takes (a scenario's, ismpc_core.scenario)
+MAX_DURATION = 1e6
 
 
 def seed(text: str) -> int:

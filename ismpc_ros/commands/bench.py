@@ -45,7 +45,10 @@ from ismpc_core.baselines.standard import StandardMpc
 from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.types import PlannerObservation
+from ismpc_ros.commands import integer
 from ismpc_ros.commands.bench_parts import planner_reference, print_parts
+
+MAX_HORIZON = 2000  # [samples] 20 s of horizon: the QP grows with it (100 is 1 s)
 
 NAME = 'bench'
 HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
@@ -53,11 +56,14 @@ HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
 
 def add_arguments(parser):
     parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
-    parser.add_argument('--horizons', type=int, nargs='+', default=[60, 100, 150, 200],
+    parser.add_argument('--horizons', type=integer(1, MAX_HORIZON, ' samples'), nargs='+',
+                        default=[60, 100, 150, 200],
                         help='horizon lengths in samples')
-    parser.add_argument('--ticks', type=int, default=600, help='measured ticks per case')
-    parser.add_argument('--warmup', type=int, default=100, help='ticks before measuring')
-    parser.add_argument('--rounds', type=int, default=3,
+    parser.add_argument('--ticks', type=integer(1, 10**6), default=600,
+                        help='measured ticks per case')
+    parser.add_argument('--warmup', type=integer(0, 10**6), default=100,
+                        help='ticks before measuring')
+    parser.add_argument('--rounds', type=integer(1, 1000), default=3,
                         help='repeat each case and keep the round with the lowest p50 (this '
                              'shared VM runs up to ~1.7x slower for minutes at a time)')
     parser.add_argument('--schemes', nargs='*', default=['ismpc', 'planner'],
@@ -68,7 +74,7 @@ def add_arguments(parser):
     parser.add_argument('--backends', action='store_true',
                         help="also replay the planner's QPs on sparse OSQP, sparse PIQP and "
                              'condensed (dense) OSQP, against Clarabel at 1e-9')
-    parser.add_argument('--replay-ticks', type=int, default=150,
+    parser.add_argument('--replay-ticks', type=integer(1, 10**5), default=150,
                         help='QPs replayed per horizon and backend (with --backends)')
     parser.add_argument('--parts', action='store_true',
                         help='also time each piece of a planner tick (min over repeats: '

@@ -24,9 +24,9 @@ HELP = 'IS-MPC vs standard (jerk) MPC on the LIP with assigned footsteps (paper 
 
 def add_arguments(parser):
     parser.add_argument('--out', required=True, type=output_directory, help='output directory')
-    parser.add_argument('--duration', type=positive_float(' [s]'), default=8.0,
+    parser.add_argument('--duration', type=positive_float(' [s]', 3600.0), default=8.0,
                         help='simulated time [s]')
-    parser.add_argument('--horizons', type=positive_float(' [s]'), nargs='+',
+    parser.add_argument('--horizons', type=positive_float(' [s]', 20.0), nargs='+',
                         default=[0.9, 0.65, 0.6],
                         help='prediction horizons T_h [s]')
     parser.add_argument('--stride', type=positive_float(' [m]'), default=0.1,

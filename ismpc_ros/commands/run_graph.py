@@ -3,7 +3,7 @@
 import logging
 from pathlib import Path
 
-from ismpc_ros.commands import output_directory, positive_float, seed
+from ismpc_ros.commands import MAX_DURATION, output_directory, positive_float, seed
 
 NAME = 'run-graph'
 HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the standalone runtime'
@@ -12,7 +12,7 @@ HELP = 'run a node set described in a graph YAML (launch/*.graph.yaml) in the st
 def add_arguments(parser) -> None:
     """Arguments of `ismpc run-graph`."""
     parser.add_argument('graph', type=Path, help='graph file (see ismpc_ros.suite.graph)')
-    parser.add_argument('--duration', type=positive_float(' [s]'), default=None,
+    parser.add_argument('--duration', type=positive_float(' [s]', MAX_DURATION), default=None,
                         help="simulated seconds to run (default: the file's duration)")
     parser.add_argument('--record', type=output_directory, default=None,
                         help='record every topic but /clock to this new bag directory')

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from ismpc_ros.commands import output_directory
+from ismpc_ros.commands import integer, output_directory
 
 NAME = 'sweep'
 HELP = ('run a sweep spec (config/sweeps/*.yaml): one `ismpc walk` per point on a local pool '
@@ -25,10 +25,10 @@ def add_arguments(parser) -> None:
     parser.add_argument('--address', default=None,
                         help="with --executor ray: a cluster's address, or 'auto' (default: "
                              'a local Ray instance)')
-    parser.add_argument('--workers', type=int, default=None,
+    parser.add_argument('--workers', type=integer(1, 4096), default=None,
                         help='points at once (default: one per core; with a Ray cluster, its '
                              'CPUs)')
-    parser.add_argument('--limit', type=int, default=None,
+    parser.add_argument('--limit', type=integer(1, 10**6), default=None,
                         help='run only the first N points of a grid or random sweep')
     parser.add_argument('--keep-bags', action='store_true',
                         help="keep every point's bag (default: only failed points')")

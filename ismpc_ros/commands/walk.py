@@ -5,7 +5,7 @@ from pathlib import Path
 import signal
 import sys
 
-from ismpc_ros.commands import output_directory, seed
+from ismpc_ros.commands import integer, output_directory, seed
 
 NAME = 'walk'
 HELP = ('walk a scenario: the gait planner node closed on a plant node in the standalone '
@@ -36,7 +36,7 @@ def add_arguments(parser) -> None:
     parser.add_argument('--layout', choices=['processes', 'composed'], default='processes',
                         help='with --middleware rclpy: a process per node, or the '
                              "suite's nodes composed in one process (`ismpc suite`)")
-    parser.add_argument('--domain-id', type=int, default=None,
+    parser.add_argument('--domain-id', type=integer(0, 232), default=None,
                         help='with --middleware rclpy: ROS_DOMAIN_ID of the run (default: one '
                              'of its own, from the process id)')
     parser.add_argument('--verbose', action='store_true', help='print every node log line')

@@ -599,3 +599,36 @@ def test_damaged_and_foreign_bags_are_read_as_far_as_they_can_be(tmp_path):
     notes = reading.read_run(foreign).notes + reading.read_run(garbled).notes
     assert any('std_msgs/msg/String, not ismpc/msg/CoMState' in n for n in notes), notes
     assert any('5 messages did not deserialise' in n for n in notes), notes
+
+
+def test_absurd_numbers_are_bad_input_naming_the_option(tmp_path, capsys, monkeypatch):
+    """Finding 9: absurd bench horizons (MemoryError, 'Maximum allowed size exceeded'),
+    `run-graph --duration 1e308` (OverflowError) were internal errors, exit 3; finding 10:
+    bench's errors named internal fields (horizon_duration), not --horizons."""
+    from ismpc_ros import cli
+    graph = REPO / 'launch' / 'lip_sim.graph.yaml'
+    for argv, option in ((['bench', '--horizons', '100000000'], '--horizons'),
+                         (['bench', '--horizons', '1' + '0' * 21], '--horizons'),
+                         (['bench', '--horizons', '0'], '--horizons'),
+                         (['run-graph', str(graph), '--duration', '1e308'], '--duration'),
+                         (['lip-compare', '--out', str(tmp_path / 'c'), '--duration', '1e7'],
+                          '--duration'),
+                         (['lip-compare', '--out', str(tmp_path / 'c'), '--horizons', '1e6'],
+                          '--horizons'),
+                         (['sweep', 'spec.yaml', '--out', str(tmp_path / 's'), '--workers',
+                           '0'], '--workers')):
+        with pytest.raises(SystemExit) as done:
+            cli.main(argv)
+        err = capsys.readouterr().err
+        assert done.value.code == 2 and f'argument {option}:' in err, (argv, err)
+        assert 'horizon_duration' not in err
+    import ismpc_ros.commands.bench as bench
+
+    def greedy(args):
+        raise MemoryError('Unable to allocate 2.98 GiB')
+    monkeypatch.setattr(bench, 'run', greedy)  # the machine refuses what was asked: 2, not 3
+    monkeypatch.setattr(cli, '_commands', lambda: [bench])
+    assert cli.main(['bench']) == 2
+    err = _error_line(capsys)
+    assert 'out of memory' in err and 'internal error' not in err
+    assert not (tmp_path / 'c').exists() and not (tmp_path / 's').exists()
