@@ -590,8 +590,24 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
                 pass
         monitor.close()
         rclpy.try_shutdown(context=context)
+    try:  # a signal while the bag is read and the summary written only sets the flag
+        return _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children,
+                                monitor, received, exit_codes, leftovers, fall_time, failure,
+                                plots=plots, layout=layout, plant=plant, seed=seed,
+                                domain=domain, startup=startup, loop_seconds=loop_seconds,
+                                loop_sim=loop_sim, sim_duration=sim_duration,
+                                cpu_start=cpu_start, cpu_end=cpu_end)
+    finally:
         for number, handler in previous.items():
             signal.signal(number, handler)
+
+
+def _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children, monitor,
+                     received, exit_codes, leftovers, fall_time, failure, *, plots, layout,
+                     plant, seed, domain, startup, loop_seconds, loop_sim, sim_duration,
+                     cpu_start, cpu_end) -> dict:
+    """summary.json and the plots of an rclpy walk whose processes have all stopped."""
+    out_dir = run_dir.path
     if fall_time is None:
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
