@@ -1,9 +1,10 @@
 """The `ismpc` console script: `ismpc <subcommand> ...` (see `ismpc --help`).
 
-Exit codes mean one thing each (`EXIT_CODES`, printed by every `--help`): 0 ok, 1 the robot fell
-(or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming the
-file, the key or the value), 3 an internal error (one line on stderr, the traceback in a log
-file), 130 / 143 interrupted by SIGINT / SIGTERM.
+Exit codes mean one thing each (`exit_codes_text`, printed by every `--help`): 0 ok, 1 the robot
+fell (or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming
+the file, the key or the value; also what the machine refused: a full disk, a permission, memory),
+3 a defect of ours only (one line on stderr, the traceback in a log file), 130 / 143 / 129
+interrupted by SIGINT / SIGTERM / SIGHUP.
 """
 
 import argparse
@@ -11,7 +12,6 @@ import errno
 import importlib
 import importlib.metadata
 import os
-from pathlib import Path
 import pkgutil
 import signal
 import sys
@@ -19,11 +19,12 @@ import tempfile
 import traceback
 
 from ismpc_core.errors import IsmpcError
+from ismpc_core.files import shorten
 import ismpc_ros.commands
-from ismpc_ros.runtime.interrupt import exit_code, raising_on_sigterm
+from ismpc_ros.runs.directory import ERROR_LOG  # the traceback of an internal error
+from ismpc_ros.runtime.interrupt import exit_code, raising_on_signals
 
 EXIT_OK, EXIT_FELL, EXIT_USAGE, EXIT_INTERNAL = 0, 1, 2, 3
-ERROR_LOG = 'error.log'  # the traceback of an internal error, in the run directory
 
 
 def version() -> str:
@@ -39,10 +40,13 @@ def exit_codes_text(fell: str = 'the robot fell') -> str:
     return ('exit codes:\n'
             '  0    ok\n'
             f'  1    {fell}\n'
-            '  2    bad input or usage (one line naming the file, the key or the value)\n'
-            f'  3    internal error (one line on stderr; the traceback in {ERROR_LOG} of the run\n'
-            '       directory, or in a file under the temporary directory)\n'
-            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM')
+            '  2    bad input or usage (one line naming the file, the key or the value), or\n'
+            '       what the machine refused (a full disk, a permission, memory)\n'
+            f'  3    a defect of ours, an internal error (one line on stderr; the traceback\n'
+            f'       in {ERROR_LOG} of the run directory, or in a file under the temporary\n'
+            '       directory)\n'
+            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM; 129: by SIGHUP (the\n'
+            '       terminal closed)')
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -86,26 +90,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run_directory(args) -> Path | None:
-    """The command's output directory when it exists (where the error log goes)."""
-    for name in ('out', 'record'):
-        value = getattr(args, name, None)
-        if value and Path(value).is_dir():
-            return Path(value)
-    return None
-
-
 def _write_traceback(args, exc: BaseException) -> str:
-    """Write the traceback to the run directory's error log (or a temporary file); its path."""
+    """Where the traceback of an internal error is: the run directory's error log when the run
+    wrote one there (`runs.directory.RunDirectory.write_error_log`: never over a file it did
+    not write), else a new temporary file."""
+    log = getattr(exc, 'ismpc_error_log', None)
+    if log is not None:
+        return str(log)
     text = ''.join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    directory = _run_directory(args)
-    if directory is not None:
-        try:
-            path = directory / ERROR_LOG
-            path.write_text(text, encoding='utf-8')
-            return str(path)
-        except OSError:
-            pass
     try:
         fd, path = tempfile.mkstemp(prefix=f'ismpc-{args.command}-', suffix='.log')
         with os.fdopen(fd, 'w', encoding='utf-8') as stream:
@@ -118,33 +110,46 @@ def _write_traceback(args, exc: BaseException) -> str:
 def _os_error_line(exc: OSError) -> str:
     where = exc.filename if exc.filename is not None else ''
     what = exc.strerror or str(exc)
-    if exc.errno == errno.ENOSPC:
-        what += ' (the disk is full)'
+    what += {errno.ENOSPC: ' (the disk is full)', errno.EDQUOT: ' (the disk quota is used up)',
+             errno.EFBIG: ' (the file-size limit, ulimit -f)'}.get(exc.errno, '')
     return f'{where}: {what}' if where else what
+
+
+def _tell(line: str) -> None:
+    """One line on stderr, cut short; nothing when stderr is gone (a closed terminal)."""
+    try:
+        print(shorten(line, 2000), file=sys.stderr)
+    except (OSError, ValueError):
+        pass
 
 
 def main(argv=None) -> int:
     """Run `ismpc`; returns the exit code (see `exit_codes_text`)."""
     args = build_parser().parse_args(argv)
     prefix = f'ismpc {args.command}'
-    with raising_on_sigterm():
+    with raising_on_signals():
         try:
             return int(args._run(args) or 0)
         except IsmpcError as exc:
-            print(f'{prefix}: error: {exc}', file=sys.stderr)
+            _tell(f'{prefix}: error: {exc}')
             return int(getattr(exc, 'exit_code', EXIT_USAGE))
         except KeyboardInterrupt as exc:
             code = exit_code(exc)
-            print(f'{prefix}: interrupted by {signal.Signals(code - 128).name}', file=sys.stderr)
+            _tell(f'{prefix}: interrupted by {signal.Signals(code - 128).name}')
             return code
         except OSError as exc:
             # the machine refused (disk full, permissions) where no check could say so first
-            print(f'{prefix}: error: {_os_error_line(exc)}', file=sys.stderr)
+            _tell(f'{prefix}: error: {_os_error_line(exc)}')
+            return EXIT_USAGE
+        except MemoryError as exc:  # the machine refused too: what was asked is too large
+            _tell(f'{prefix}: error: out of memory{f" ({shorten(exc, 200)})" if str(exc) else ""}'
+                  ': what was asked needs more memory than this process may have (ulimit -v, '
+                  'the machine); ask for less')
             return EXIT_USAGE
         except Exception as exc:  # noqa: BLE001 (the last resort: one line, the rest in a log)
             log = _write_traceback(args, exc)
-            print(f'{prefix}: internal error: {type(exc).__name__}: {exc} (traceback in {log})',
-                  file=sys.stderr)
+            _tell(f'{prefix}: internal error: {type(exc).__name__}: {shorten(exc, 300)} '
+                  f'(traceback in {log})')
             return EXIT_INTERNAL
 
 

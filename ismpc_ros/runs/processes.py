@@ -46,7 +46,16 @@ from ismpc_core.errors import IsmpcError
 from ismpc_ros.bags import reading
 from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
-from ismpc_ros.runs.standalone import prepare_run_dir
+from ismpc_ros.runs.limits import check_memory
+from ismpc_ros.runs.standalone import (
+    BAG,
+    LOGS,
+    PARAMS,
+    PLOTS,
+    SUMMARY,
+    WALK_OUTPUTS,
+    open_run_dir,
+)
 from ismpc_ros.suite import description
 from ismpc_ros.wire import ros_env
 
@@ -179,8 +188,17 @@ def _domain_id() -> int:
     return 1 + os.getpid() % 100
 
 
-def _prepare_out_dir(out_dir: Path, overwrite: bool) -> None:
-    prepare_run_dir(out_dir, overwrite, subdirs=('logs', 'params'))  # what --overwrite may do
+def _open_run_dir(out_dir: Path, overwrite: bool):
+    """The locked run directory with its logs/ and params/ (`runs.directory`)."""
+    run_dir = open_run_dir(out_dir, overwrite, (*WALK_OUTPUTS, LOGS, PARAMS))
+    try:
+        for output in (LOGS, PARAMS):
+            run_dir.will_write(output).mkdir()
+    except OSError as exc:
+        run_dir.discard()
+        raise RosWalkError(f'{out_dir}: cannot create its logs/ and params/: '
+                           f'{exc.strerror}') from exc
+    return run_dir
 
 
 def leftover_processes(run_id: str) -> list[int]:
@@ -467,9 +485,23 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     from ismpc_ros.wire import msgs
     msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
     executables = _executable_dir()
-    out_dir = Path(out_dir)
-    _prepare_out_dir(out_dir, overwrite)
-    bag = out_dir / 'bag'
+    check_memory(plant)  # the node processes inherit the limits
+    run_dir = _open_run_dir(Path(out_dir), overwrite)
+    try:
+        return _walk_rclpy(run_dir, rclpy, scenario, scenario_path, executables, plant=plant,
+                           layout=layout, seed=seed, plots=plots, domain_id=domain_id,
+                           progress=progress, progress_period=progress_period,
+                           real_time_factor=real_time_factor, startup_timeout=startup_timeout)
+    finally:
+        run_dir.close()
+
+
+def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path, *, plant,
+                layout, seed, plots, domain_id, progress, progress_period, real_time_factor,
+                startup_timeout) -> dict:
+    """`run_walk_rclpy` in a locked run directory."""
+    out_dir = run_dir.path
+    bag = run_dir.will_write(BAG)
     run_id = uuid.uuid4().hex
     domain = _domain_id() if domain_id is None else int(domain_id)
     env = run_environment(domain, run_id)
@@ -483,7 +515,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     def on_signal(number, frame):
         received.setdefault('signal', number)
         stop.set()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, on_signal)
+                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -557,8 +590,24 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                 pass
         monitor.close()
         rclpy.try_shutdown(context=context)
+    try:  # a signal while the bag is read and the summary written only sets the flag
+        return _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children,
+                                monitor, received, exit_codes, leftovers, fall_time, failure,
+                                plots=plots, layout=layout, plant=plant, seed=seed,
+                                domain=domain, startup=startup, loop_seconds=loop_seconds,
+                                loop_sim=loop_sim, sim_duration=sim_duration,
+                                cpu_start=cpu_start, cpu_end=cpu_end)
+    finally:
         for number, handler in previous.items():
             signal.signal(number, handler)
+
+
+def _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children, monitor,
+                     received, exit_codes, leftovers, fall_time, failure, *, plots, layout,
+                     plant, seed, domain, startup, loop_seconds, loop_sim, sim_duration,
+                     cpu_start, cpu_end) -> dict:
+    """summary.json and the plots of an rclpy walk whose processes have all stopped."""
+    out_dir = run_dir.path
     if fall_time is None:
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
@@ -586,10 +635,12 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         'ros_domain_id': domain,
         'parent_cpu_seconds': _own_cpu(),
     })
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
+    run_dir.will_write(SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
                                           encoding='utf-8')
     if plots:
         from ismpc_ros.plots.walk import plot_run
+        for output in PLOTS:
+            run_dir.will_write(output)
         plot_run(run, out_dir, title=f"{summary['scenario']} ({plant} plant, rclpy)")
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')

@@ -23,17 +23,29 @@ from dataclasses import dataclass
 import json
 import math
 from pathlib import Path
-import shutil
 import time
 
+from ismpc_core.files import read_capped
+from ismpc_ros.runs.directory import ANY, Output, RunDirectory
 from ismpc_ros.sweeps.point import STATUSES, prepare_point
 from ismpc_ros.sweeps.spec import SweepError, metric_columns, point_id
 
 TABLE = 'results.csv'
 STATE = 'sweep.json'
+POINTS = Output('points', (ANY,))  # every point's run directory, the sweep's entirely
+# what a sweep writes into its directory (runs.directory); push maps add the last two
+SWEEP_OUTPUTS = (Output(TABLE), Output(STATE), POINTS, Output('push_map.csv'),
+                 Output('push_map.png'))
 TAIL_COLUMNS = ('seconds', 'cpu_seconds', 'peak_rss_mb', 'run_dir', 'message')
 # read back as written: a point's hash can look like a number ('10464214e808' is 1e808)
 TEXT_COLUMNS = frozenset({'point', 'status', 'variant', 'run_dir', 'message'})
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A walk of the sweep was interrupted by a signal the sweep did not send (exit 143:
+    finished points are kept, and rerunning the sweep resumes it)."""
+
+    signal = 15
 
 
 def _cell(value) -> str:
@@ -133,11 +145,24 @@ class SweepRun:
     executor: object
     keep_bags: bool = False
     progress: object = None  # callable(str) or None
+    directory: object = None  # the locked RunDirectory
 
-    def task(self, params: dict, labels: dict | None = None) -> dict:
-        """The executor's task of a point (its walk prepared and checked here)."""
+    def close(self) -> None:
+        """Release the output directory (its lock)."""
+        if self.directory is not None:
+            self.directory.close()
+
+    def will_write(self, name: str) -> Path:
+        """Record a file of the sweep's (push_map.csv) in its manifest; its path."""
+        return self.directory.will_write(Output(name)) if self.directory is not None \
+            else self.out_dir / name
+
+    def task(self, params: dict, labels: dict | None = None, walk: dict | None = None) -> dict:
+        """The executor's task of a point (its walk prepared and checked here unless given:
+        `prepare_point`)."""
         spec = self.spec
-        walk = prepare_point(params, spec.scenario_data, spec.plant, spec.push)
+        if walk is None:
+            walk = prepare_point(params, spec.scenario_data, spec.plant, spec.push)
         labels = dict(labels or {})
         ident = point_id({**params, **labels})
         return {'id': ident, 'params': {**labels, **params}, 'walk': walk, 'plant': spec.plant,
@@ -146,44 +171,66 @@ class SweepRun:
                 'run_dir': str(self.out_dir / 'points' / ident), 'keep_bags': self.keep_bags}
 
     def run(self, tasks: list[dict], label: str = '') -> list[dict]:
-        """Run the tasks not yet in the table; return every task's row, in task order."""
+        """Run the tasks not yet in the table; return every task's row, in task order.
+
+        Raises:
+            SweepInterrupted: a walk was interrupted (not by this sweep, which would have
+                raised its own KeyboardInterrupt): the sweep stops, its finished points kept.
+        """
         todo = [t for t in tasks if t['id'] not in self.table.rows]
         todo = list({t['id']: t for t in todo}.values())  # a point asked twice runs once
         progress = Progress(len(tasks), len(tasks) - len(todo), self.progress, label)
         if todo:
-            for row in self.executor.imap_unordered(todo):
-                self.table.append(row)
-                progress.update(row)
+            rows = self.executor.imap_unordered(todo)
+            try:
+                for row in rows:
+                    if row['status'] not in STATUSES:  # not a result: never recorded
+                        raise SweepInterrupted(f'point {row["point"]}: {row["message"]}')
+                    self.table.append(row)
+                    progress.update(row)
+            finally:
+                rows.close()  # no new walk starts, the running ones stop
         return [self.table.rows[t['id']] for t in tasks]
 
 
 def open_run(spec, out_dir, columns: list[str], *, executor, overwrite: bool = False,
              keep_bags: bool = False, progress=None) -> SweepRun:
-    """Create or resume the output directory of a sweep.
+    """Lock, then create or resume, the output directory of a sweep (`runs.directory`: a
+    second sweep into it is refused while this one runs; `overwrite` removes only what the
+    previous sweep's manifest lists). Close the returned run (`SweepRun.close`) when done.
 
     Raises:
+        OutputDirError: out_dir is in use, or holds files no sweep wrote where one writes.
         SweepError: out_dir holds a different sweep and overwrite is false.
     """
-    out_dir = Path(out_dir)
-    state = out_dir / STATE
-    fingerprint = spec.fingerprint()
-    if overwrite and out_dir.exists():
-        for name in (TABLE, STATE, 'points'):
-            path = out_dir / name
-            shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
-    if state.is_file():
-        previous = json.loads(state.read_text(encoding='utf-8')).get('fingerprint')
-        if previous != fingerprint:
-            raise SweepError(f'{out_dir} holds a different sweep (spec or base scenario '
-                             'changed): choose another --out or pass --overwrite')
-    elif (out_dir / TABLE).exists():
-        raise SweepError(f'{out_dir / TABLE} exists without {STATE}: choose another --out '
-                         'or pass --overwrite')
-    out_dir.mkdir(parents=True, exist_ok=True)
-    state.write_text(json.dumps({'fingerprint': fingerprint, 'spec': spec.source}, indent=2)
-                     + '\n', encoding='utf-8')
-    return SweepRun(spec, out_dir, ResultsTable(out_dir / TABLE, columns), executor,
-                    keep_bags, progress)
+    directory = RunDirectory.open(out_dir, SWEEP_OUTPUTS, overwrite=overwrite, resume=True,
+                                  command='ismpc sweep')
+    try:
+        out_dir = directory.path
+        fingerprint = spec.fingerprint()
+        if STATE in directory.previous:
+            try:
+                previous = json.loads(read_capped(out_dir / STATE, 1 << 20, 'sweep state',
+                                                  error=SweepError)).get('fingerprint')
+            except (ValueError, AttributeError) as exc:
+                raise SweepError(f'{out_dir / STATE}: not a sweep state: choose another --out '
+                                 'or pass --overwrite') from exc
+            if previous != fingerprint:
+                raise SweepError(f'{out_dir} holds a different sweep (spec or base scenario '
+                                 'changed): choose another --out or pass --overwrite')
+        elif TABLE in directory.previous:
+            raise SweepError(f'{out_dir / TABLE} exists without {STATE}: choose another --out '
+                             'or pass --overwrite')
+        directory.will_write(POINTS)
+        directory.will_write(Output(TABLE))
+        directory.will_write(Output(STATE)).write_text(
+            json.dumps({'fingerprint': fingerprint, 'spec': spec.source}, indent=2) + '\n',
+            encoding='utf-8')
+        table = ResultsTable(out_dir / TABLE, columns)
+    except BaseException:
+        directory.close()
+        raise
+    return SweepRun(spec, out_dir, table, executor, keep_bags, progress, directory)
 
 
 def table_columns(spec, parameter_names: list[str]) -> list[str]:
@@ -195,8 +242,9 @@ def run_sweep(spec, out_dir, *, executor, limit: int | None = None, keep_bags: b
               overwrite: bool = False, progress=None) -> list[dict]:
     """Run (or resume) a grid or random sweep; the rows of its points, in point order.
 
-    Every point's walk is prepared and checked before the first one runs, so a bad axis
-    value fails the sweep at once instead of as many error rows.
+    Every point's walk is prepared and checked before the output directory is touched, so a
+    bad axis value (or a node parameter that its file does not set) fails the sweep at once
+    instead of as many error rows.
 
     Raises:
         SweepError: bad spec values, or out_dir holds a different sweep.
@@ -208,11 +256,15 @@ def run_sweep(spec, out_dir, *, executor, limit: int | None = None, keep_bags: b
             raise SweepError(f'--limit must be >= 1, got {limit}')
         points = points[:limit]
     names = list(dict.fromkeys(name for p in points for name in p))
+    walks = [prepare_point(p, spec.scenario_data, spec.plant, spec.push) for p in points]
     run = open_run(spec, out_dir, table_columns(spec, names), executor=executor,
                    overwrite=overwrite, keep_bags=keep_bags, progress=progress)
-    tasks = [run.task(p) for p in points]
-    if progress is not None:
-        done = sum(t['id'] in run.table.rows for t in tasks)
-        progress(f'{len(tasks)} points ({done} already in {run.table.path}), '
-                 f'{executor.name} executor, {executor.workers} workers')
-    return run.run(tasks)
+    try:
+        tasks = [run.task(p, walk=w) for p, w in zip(points, walks)]
+        if progress is not None:
+            done = sum(t['id'] in run.table.rows for t in tasks)
+            progress(f'{len(tasks)} points ({done} already in {run.table.path}), '
+                     f'{executor.name} executor, {executor.workers} workers')
+        return run.run(tasks)
+    finally:
+        run.close()
