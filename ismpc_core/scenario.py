@@ -9,6 +9,11 @@ commands:                      # piecewise-constant cmd_vel; each entry holds un
   - {t: 1.0, vx: 0.08, vy: 0.0, wz: 0.0}
 pushes:                        # published on sim/push at time t
   - {t: 8.0, force: [0.0, 10.0, 0.0], duration: 0.1, link: ''}
+bridge:                        # optional: the simulated NAO's driver behaviour (pybullet plant)
+  startup: standing            # standing (default) | limp: stiffness 0 until a command, as
+                               #   nao_lola_client starts the real robot (held upright meanwhile)
+  accelerometer: sim           # sim (default, +9.81 on z upright) | lola: LoLA's raw sign
+                               #   (-9.81 upright) and no imu orientation, as on the robot
 ```
 
 Missing keys default to 0 / empty. Unknown keys, wrong types, negative durations and
@@ -27,7 +32,10 @@ import yaml
 from ismpc_core.errors import ScenarioError
 from ismpc_core.types import VelocityReference
 
-_TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes'}
+_TOP_KEYS = {'duration', 'description', 'planner', 'commands', 'pushes', 'bridge'}
+# the bridge: section, key -> allowed values (the first is the default); the nao_sim_bridge
+# parameters of the same names
+BRIDGE_OPTIONS = {'startup': ('standing', 'limp'), 'accelerometer': ('sim', 'lola')}
 _COMMAND_KEYS = {'t', 'vx', 'vy', 'wz'}
 _PUSH_KEYS = {'t', 'force', 'duration', 'link'}
 MAX_FILE_BYTES = 1 << 20  # [bytes] a scenario is a few hundred; this refuses /dev/zero & co.
@@ -79,6 +87,7 @@ class Scenario:
     commands: tuple[Command, ...] = ()
     pushes: tuple[Push, ...] = ()
     planner: dict = field(default_factory=dict)
+    bridge: dict = field(default_factory=dict)  # the bridge: keys given (`BRIDGE_OPTIONS`)
     description: str = ''
     name: str = ''
     source: str = ''  # the file it came from (error messages name it)
@@ -114,6 +123,26 @@ def _check_keys(entry, allowed: set[str], where: str) -> None:
             f'{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}')
 
 
+def parse_bridge(bridge, source: str = '<scenario>') -> dict:
+    """A scenario's `bridge:` section, checked: {key: value} of the keys given.
+
+    Raises:
+        ScenarioError: not a mapping, an unknown key, or a value not in `BRIDGE_OPTIONS`.
+    """
+    if bridge is None:
+        return {}
+    where = f'{source}: bridge'
+    _check_keys(bridge, set(BRIDGE_OPTIONS), where)
+    checked = {}
+    for key, value in bridge.items():
+        allowed = BRIDGE_OPTIONS[str(key)]
+        if value not in allowed:
+            raise ScenarioError(f'{where}: key {str(key)!r} must be one of {list(allowed)}, '
+                                f'got {value!r}')
+        checked[str(key)] = value
+    return checked
+
+
 def parse_scenario(data, source: str = '<scenario>') -> Scenario:
     """Validate a scenario mapping (as loaded from YAML).
 
@@ -136,6 +165,8 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
     planner = data.get('planner') or {}
     if not isinstance(planner, dict):
         raise ScenarioError(f"{source}: key 'planner' must be a mapping")
+
+    bridge = parse_bridge(data.get('bridge'), source)
 
     commands = []
     raw_commands = data.get('commands') or []
@@ -176,7 +207,7 @@ def parse_scenario(data, source: str = '<scenario>') -> Scenario:
         pushes.append(Push(t, force, push_duration, link))
 
     return Scenario(duration=duration, commands=tuple(commands), pushes=tuple(pushes),
-                    planner=dict(planner), description=description,
+                    planner=dict(planner), bridge=bridge, description=description,
                     name=Path(source).stem if source else '', source=source)
 
 

@@ -92,6 +92,16 @@ class NaoSimConfig:
             nominal height.
         nominal_torso_height: Nominal (walking) torso height above the ground [m]; None = the
             torso height of the standing posture.
+        hold_force: The hand of a limp start (`NaoSim.reset` with ``hold``): the largest force
+            (and torque, in N m) it holds the torso with [N]. A limp NAO that nobody holds
+            falls flat within half a second (its joints only have their gearbox friction), so
+            on the robot a person holds it by the torso while the driver starts
+            (docs/real-nao-v6.md); 200 N is four times the robot's weight.
+        hold_sag: How far the hand lets the limp robot sink (torso lowered from the standing
+            posture, upright, x, y and yaw kept) [m]: the knees and hips give way under it.
+        hold_sag_time: Over how long it sinks, from the reset [s].
+        hold_release_stiffness: The hand lets go at the first cycle boundary at which every
+            leg joint's commanded stiffness is at least this (the robot carries itself).
     """
 
     physics_dt: float = 0.002
@@ -118,6 +128,10 @@ class NaoSimConfig:
     fall_tilt: float = 0.5
     fall_height_fraction: float = 0.6
     nominal_torso_height: float | None = None
+    hold_force: float = 200.0
+    hold_sag: float = 0.03
+    hold_sag_time: float = 0.5
+    hold_release_stiffness: float = 0.8
 
     def __post_init__(self):
         if not 0.0 < self.physics_dt <= 0.002:
@@ -158,6 +172,13 @@ class NaoSimConfig:
         if not 0.0 < self.fall_height_fraction < 1.0:
             raise ValueError(f'fall_height_fraction: must be in (0, 1), got '
                              f'{self.fall_height_fraction}')
+        for name in ('hold_force', 'hold_sag', 'hold_sag_time'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name}: must be finite and >= 0, got {value}')
+        if not 0.0 < self.hold_release_stiffness <= 1.0:
+            raise ValueError(f'hold_release_stiffness: must be in (0, 1], got '
+                             f'{self.hold_release_stiffness}')
         if self.nominal_torso_height is not None and not self.nominal_torso_height > 0.0:
             raise ValueError(f'nominal_torso_height: must be > 0 m, got '
                              f'{self.nominal_torso_height}')
@@ -293,6 +314,11 @@ class _CycleAccumulator:
     foot_force: list = field(default_factory=lambda: [0.0] * 2)
     contact_links: set = field(default_factory=set)
     steps: int = 0
+
+
+# the LoLA indexes of the leg joints (the hand of a limp start lets go once they are all stiff)
+_LEG_LOLA_INDEXES = np.array([i for i, name in enumerate(model.LOLA_JOINT_NAMES)
+                              if any(part in name for part in ('Hip', 'Knee', 'Ankle'))])
 
 
 def fall_reason(torso_rotation: np.ndarray, torso_height: float, nominal_torso_height: float,
@@ -439,6 +465,7 @@ class NaoSim:
             self._bullet = bullet_client.BulletClient(
                 connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self._client = _BoundClient(self._bullet)
+        self._hold = None  # the hand of a limp start (`reset` with hold)
         self._setup_world()
         self.lola = LolaCommandState()
         self._standing = standing_posture(config.standing_com_height)
@@ -603,11 +630,20 @@ class NaoSim:
 
     # --- reset -----------------------------------------------------------------------------------
     def reset(self, posture=None, position_xy=(0.0, 0.0), yaw: float = 0.0,
-              stiffness: float | None = None, seed: int | None = None) -> SimSample:
+              stiffness: float | None = None, seed: int | None = None,
+              hold: bool = False) -> SimSample:
         """Put the robot at rest on the ground in a posture, feet flat, and restart the clock.
 
         The retained LoLA commands become the posture with the given stiffness; pushes are
         cleared and the fall status too.
+
+        With `hold` (the bridge's limp start, with stiffness 0) a hand holds the torso upright
+        at its x, y and yaw and lets it sink by ``config.hold_sag`` over
+        ``config.hold_sag_time`` (a constraint of at most ``config.hold_force``), so that the
+        limp joints go where gravity leaves them without the robot falling over, as a person
+        holds a NAO while its driver starts; it lets go at the first cycle boundary at which
+        every leg joint's retained stiffness is at least ``config.hold_release_stiffness``
+        (`held` says whether it still holds).
 
         Args:
             posture: 25 joint positions, LoLA order [rad] (default: the standing posture at
@@ -617,6 +653,7 @@ class NaoSim:
             yaw: Torso yaw [rad].
             stiffness: Stiffness of every joint (default ``config.initial_stiffness``).
             seed: Re-seed the sensor noise (default: keep the generator running).
+            hold: Hold the torso until the legs are stiff (see above).
 
         Returns:
             The sample of the initial state (time 0).
@@ -654,10 +691,40 @@ class NaoSim:
         self._imu_velocity = np.zeros(3)
         self._torso_rotation = None  # the gyro's previous orientation (none: at rest)
         self._com_velocity = self._com()[1]
+        self._release_hold()
+        if hold:
+            self._hold_start = c.getBasePositionAndOrientation(self.robot)
+            self._hold = c.createConstraint(
+                self.robot, -1, -1, -1, pybullet.JOINT_FIXED, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                self._hold_start[0], childFrameOrientation=self._hold_start[1])
+            c.changeConstraint(self._hold, maxForce=self.config.hold_force)
         sample = self._read(_CycleAccumulator(), self._imu_velocity, self._com_velocity,
                             dt=self.config.lola_cycle)
         self._last_sample = sample
         return sample
+
+    @property
+    def held(self) -> bool:
+        """Whether the hand of a limp start (`reset` with ``hold``) still holds the torso."""
+        return self._hold is not None
+
+    def _release_hold(self) -> None:
+        if self._hold is not None:
+            self._client.removeConstraint(self._hold)
+            self._hold = None
+
+    def _update_hold(self) -> None:
+        """At a cycle boundary: let go once the legs are stiff, else sink the hand."""
+        stiffness = self.lola.stiffnesses[_LEG_LOLA_INDEXES]
+        if float(stiffness.min()) >= self.config.hold_release_stiffness:
+            self._release_hold()
+            return
+        cfg = self.config
+        fraction = 1.0 if cfg.hold_sag_time <= 0.0 else min(1.0, self.time / cfg.hold_sag_time)
+        (x, y, z), orientation = self._hold_start
+        self._client.changeConstraint(self._hold, (x, y, z - cfg.hold_sag * fraction),
+                                      jointChildFrameOrientation=orientation,
+                                      maxForce=cfg.hold_force)
 
     def _set_torso_pose(self, position, orientation) -> None:
         """Place the torso *link frame* (PyBullet's base pose is its inertial frame)."""
@@ -782,6 +849,8 @@ class NaoSim:
         c = self._client
         if self._commands_dirty:
             self._apply_motors()
+        if self._hold is not None:
+            self._update_hold()
         acc = _CycleAccumulator()
         for _ in range(self.config.substeps):
             if self._pushes:

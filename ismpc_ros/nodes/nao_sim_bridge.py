@@ -11,6 +11,12 @@ stamped with it), after handing the commands retained by then to the physics of 
 - `imu` (sensor_msgs/Imu in `ImuTorsoAccelerometer_frame`; orientation from the LoLA angle with
   yaw 0, which the IMU cannot observe) and `joint_states` (the 25 LoLA joints, with velocity and
   effort), published last so that a node triggered by `joint_states` has this cycle's IMU and FSR,
+- with `accelerometer` lola, the accelerometer as the real driver forwards it: LoLA's raw sign
+  (the specific force negated, z about -9.81 standing upright; what HULKs' and B-Human's
+  readers imply by negating it) on `sensors/accelerometer` and `imu`, and `imu` without an
+  orientation (`orientation_covariance[0]` = -1, the identity quaternion), as nao_lola_client
+  1.2.0's `toImu` makes it; `sim` (default) gives the specific force (+9.81 upright) and the
+  orientation,
 - `sim/ground_truth/odom` (torso pose in `odom`, twist in `base_link` as nav_msgs says),
   `sim/ground_truth/com`, `sim/ground_truth/cop` (only while in contact) and
   `sim/ground_truth/feet` ([left sole, right sole]).
@@ -20,6 +26,14 @@ commands it retained before that publish. So a command that answers the sample s
 over the cycle starting at t + 12 ms, one LoLA cycle later, on the robot as here. That leaves
 the next cycle's physics independent of the nodes' replies: with `physics_process` (default)
 it runs in a child process while the other nodes work.
+
+Start-up (`startup`): `standing` (default) resets the robot standing at `sim.initial_stiffness`;
+`limp` as nao_lola_client starts it, whose command arrays are sent every cycle from the first
+one, before any command: stiffness 0 on every joint until a command sets one, the joints where
+gravity leaves them. A limp NAO that nobody holds falls flat, so a hand holds the torso upright
+(as a person holds the real robot while its driver starts, docs/real-nao-v6.md) and lets it sink
+a little (`sim.hold_sag`), and lets go once every leg joint is commanded stiff
+(`sim.hold_release_stiffness`; `NaoSim.reset` with ``hold``). A `sim/reset` starts the same way.
 
 Subscribes `effectors/joint_positions` and `effectors/joint_stiffnesses` (reliable, depth 1) with
 the LoLA semantics of :mod:`ismpc_sim_bridge.lola` (merge per index, retain, clamp, LHipYawPitch
@@ -49,6 +63,7 @@ simulated second less for the bridge here with the child's messages and 25 ms mo
 physics process (a loaded machine: the real-time factors are not comparable).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 
@@ -82,6 +97,9 @@ SIM_PREFIX = 'sim.'
 COMMAND_QOS_DEPTH = 1  # docs/interface.md section 1: the bridge subscribes reliable, depth 1
 _NS = 1_000_000_000
 LARGE_VARIANCE = 1e6  # [rad^2] covariance of an unobservable orientation component (yaw)
+STARTUPS = ('standing', 'limp')  # the `startup` parameter's (and a scenario's bridge: section)
+ACCELEROMETER_CONVENTIONS = ('sim', 'lola')  # the `accelerometer` parameter's
+NO_ORIENTATION = -1.0  # orientation_covariance[0] of an Imu without orientation (REP-145)
 
 
 @dataclass(frozen=True)
@@ -121,6 +139,15 @@ class NaoSimBridgeParameters:
     physics_process: bool = parameter(
         True, 'step the physics in a child process, in parallel with the other nodes (the same '
         'samples as in this process, bit for bit)', read_only=True)
+    startup: str = parameter(
+        'standing', 'how a reset leaves the robot: standing (at sim.initial_stiffness) or limp '
+        '(stiffness 0 until a command, held upright by a hand until its legs are stiff, as '
+        'nao_lola_client starts the real NAO)', read_only=True, choices=STARTUPS)
+    accelerometer: str = parameter(
+        'sim', 'accelerometer convention on sensors/accelerometer and imu: sim (specific force, '
+        '+9.81 on z upright; imu with orientation) or lola (LoLA raw sign, -9.81 on z upright; '
+        'imu without orientation, as nao_lola_client)', read_only=True,
+        choices=ACCELEROMETER_CONVENTIONS)
     messages_in_physics_process: bool = parameter(
         False, "with physics_process: make each cycle's messages (their CDR bytes) in the "
         'physics process, so that this one only publishes them (the same bytes; more CPU in '
@@ -172,14 +199,28 @@ def joint_state_msg(t_ns: int, sensors):
         sequence(sensors.joint_velocities), sequence(sensors.joint_efforts))
 
 
-def imu_covariances(angle_std: float, gyro_std: float, accel_std: float):
+def imu_covariances(angle_std: float, gyro_std: float, accel_std: float,
+                    orientation: bool = True):
     """(orientation, angular velocity, linear acceleration) row-major 3x3 covariances of `imu`.
 
     The orientation's yaw gets a huge variance: it is not observed (REP-145 has no "unknown" for
-    one component).
+    one component). Without `orientation` (the real driver's imu) its covariance is -1 and
+    zeros, as nao_lola_client sets it.
     """
-    return (np.diag([angle_std ** 2, angle_std ** 2, LARGE_VARIANCE]).ravel(),
-            (np.eye(3) * gyro_std ** 2).ravel(), (np.eye(3) * accel_std ** 2).ravel())
+    if orientation:
+        rotation = np.diag([angle_std ** 2, angle_std ** 2, LARGE_VARIANCE]).ravel()
+    else:
+        rotation = np.zeros(9)
+        rotation[0] = NO_ORIENTATION
+    return (rotation, (np.eye(3) * gyro_std ** 2).ravel(), (np.eye(3) * accel_std ** 2).ravel())
+
+
+def _imu_quaternion(sensors, covariances) -> np.ndarray:
+    """The imu's orientation: from the LoLA angle (yaw 0), or the identity when the
+    covariances say it is absent (as nao_lola_client leaves it)."""
+    if float(covariances[0][0]) == NO_ORIENTATION:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    return quaternion_of(rotation_rpy(float(sensors.angle[0]), float(sensors.angle[1]), 0.0))
 
 
 def imu_msg(t_ns: int, frame_id: str, sensors, covariances):
@@ -189,13 +230,13 @@ def imu_msg(t_ns: int, frame_id: str, sensors, covariances):
         t_ns: stamp [ns].
         frame_id: the IMU frame.
         sensors: one cycle's `LolaSensors`.
-        covariances: what `imu_covariances` returns.
+        covariances: what `imu_covariances` returns (an orientation covariance of -1: no
+            orientation, the identity quaternion).
     """
-    roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
     orientation, angular_velocity, linear_acceleration = (
         np.asarray(c, dtype=float) for c in covariances)
     return msgs.constructor('sensor_msgs/msg/Imu')(
-        header_ns(t_ns, frame_id), quaternion_msg(quaternion_of(rotation_rpy(roll, pitch, 0.0))),
+        header_ns(t_ns, frame_id), quaternion_msg(_imu_quaternion(sensors, covariances)),
         orientation, vector3_msg(sensors.gyroscope), angular_velocity,
         vector3_msg(sensors.accelerometer), linear_acceleration)
 
@@ -273,21 +314,26 @@ def lola_sensor_cdr(sensors) -> list[tuple[str, bytes]]:
                 header, float(sensors.angle[0]), float(sensors.angle[1])))]
 
 
-def imu_covariance_cdr(covariances) -> tuple[bytes, bytes, bytes]:
+def imu_covariance_cdr(covariances) -> tuple[bytes, bytes, bytes, bool]:
     """The bytes of the three float64[9] covariance fields of `imu_msg` (`imu_covariances`'
-    value), what `imu_cdr` takes: they are the same every cycle."""
-    return tuple(_array_cdr(np.asarray(c, dtype=float), 9, 8) for c in covariances)
+    value), what `imu_cdr` takes: they are the same every cycle; and whether they give an
+    orientation (not `NO_ORIENTATION`)."""
+    return (*(_array_cdr(np.asarray(c, dtype=float), 9, 8) for c in covariances),
+            float(np.asarray(covariances[0], dtype=float)[0]) != NO_ORIENTATION)
 
 
 def imu_cdr(t_ns: int, frame_id: str, sensors, covariance_cdr) -> bytes:
     """The CDR of `imu_msg(t_ns, frame_id, sensors, covariances)`, given
     `imu_covariance_cdr(covariances)`."""
     sec, nanosec, length, frame = _stamp_frame(t_ns, frame_id)
-    orientation, angular_velocity, linear_acceleration = covariance_cdr
-    roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
+    orientation, angular_velocity, linear_acceleration, oriented = covariance_cdr
+    if oriented:
+        roll, pitch = float(sensors.angle[0]), float(sensors.angle[1])
+        quaternion = xyzw_floats(quaternion_of(rotation_rpy(roll, pitch, 0.0)))
+    else:
+        quaternion = (0.0, 0.0, 0.0, 1.0)
     return msgs.packer('sensor_msgs/msg/Imu', (length,)).pack(
-        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
-        *xyzw_floats(quaternion_of(rotation_rpy(roll, pitch, 0.0))), orientation,
+        fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame, *quaternion, orientation,
         *xyz_floats(sensors.gyroscope), angular_velocity, *xyz_floats(sensors.accelerometer),
         linear_acceleration)
 
@@ -373,6 +419,7 @@ class CycleMessages:
     imu_covariances: tuple
     backend: str  # the node process's message backend (`msgs.inherit_backend`)
     ground_truth: bool = True  # make sim/ground_truth/* too (`publish_ground_truth`)
+    accelerometer: str = 'sim'  # 'lola': the accelerometer negated (the bridge's parameter)
 
     def __post_init__(self):
         # the covariances' bytes, the same every cycle (None: not float64[9] arrays, which
@@ -406,6 +453,8 @@ class CycleMessages:
         Raises:
             FastPathError: the host is big-endian or an array is not of its field's size.
         """
+        if self.accelerometer == 'lola':
+            sample = lola_accelerometer(sample)
         sensors, truth = sample.sensors, sample.ground_truth
         covariance_cdr = self._imu_covariance_cdr
         if covariance_cdr is None:
@@ -432,6 +481,8 @@ class CycleMessages:
         """The bytes of `sample` stamped `t_ns`: the pure functions' messages, serialised by
         `msgs.serializer` (either backend)."""
         cdr = msgs.serializer
+        if self.accelerometer == 'lola':
+            sample = lola_accelerometer(sample)
         sensors, truth = sample.sensors, sample.ground_truth
         out = [(topic, bytes(cdr(msgs.type_name(msg))(msg)))
                for topic, msg in lola_sensor_msgs(sensors).items()]
@@ -461,6 +512,14 @@ class CycleMessages:
         out.append((GROUND_TRUTH + 'feet', bytes(cdr('geometry_msgs/msg/PoseArray')(
             feet_msg(t_ns, self.frame_id, truth)))))
         return out
+
+
+def lola_accelerometer(sample):
+    """The sample with its accelerometer in LoLA's raw sign: the specific force negated (z
+    about -9.81 standing upright), as nao_lola_client forwards it."""
+    sensors = dataclasses.replace(sample.sensors, accelerometer=-np.asarray(
+        sample.sensors.accelerometer, dtype=float))
+    return dataclasses.replace(sample, sensors=sensors)
 
 
 def _has_cop(truth) -> bool:
@@ -499,12 +558,14 @@ class NaoSimBridgeNode:
         self._log = node.get_logger()
         self._clock = node.get_clock()
         self._cycle_ns = int(round(self.config.lola_cycle * _NS))
+        lola = p.accelerometer == 'lola'
         self._imu_covariances = imu_covariances(self.config.angle_noise,
                                                 self.config.gyroscope_noise,
-                                                self.config.accelerometer_noise)
+                                                self.config.accelerometer_noise,
+                                                orientation=not lola)
         encoder = CycleMessages(p.frame_id, p.base_frame_id, p.imu_frame_id,
                                 self._imu_covariances, msgs.backend(),
-                                p.publish_ground_truth)
+                                p.publish_ground_truth, p.accelerometer)
         in_child = p.physics_process and p.messages_in_physics_process
         self._encoder = None if in_child else encoder  # None: the physics process encodes
         self.sim = PipelinedSim(sim_cls, seed=p.seed, gui=p.gui, config=self.config,
@@ -574,7 +635,8 @@ class NaoSimBridgeNode:
         self._timer = node.create_timer(period, self._tick)
         self._log.info(f'NAO simulation ready: physics step {self.config.physics_dt * 1e3:g} ms, '
                        f'LoLA cycle {self.config.lola_cycle * 1e3:g} ms, '
-                       f'{"GUI" if p.gui else "headless"}')
+                       f'{"GUI" if p.gui else "headless"}, startup {p.startup}, accelerometer '
+                       f'{p.accelerometer}')
 
     def _apply(self, params: NaoSimBridgeParameters) -> None:
         self.params = params
@@ -627,9 +689,10 @@ class NaoSimBridgeNode:
     def _reset_sim(self, sample_time_ns: int) -> None:
         """Reset the world so that its time 0 is `sample_time_ns` on the node clock."""
         p = self.params
-        self.last_sample = self.sim.reset(position_xy=(p.initial_x, p.initial_y),
-                                          yaw=p.initial_yaw,
-                                          stiffness=self.config.initial_stiffness, seed=p.seed)
+        limp = p.startup == 'limp'
+        self.last_sample = self.sim.reset(
+            position_xy=(p.initial_x, p.initial_y), yaw=p.initial_yaw,
+            stiffness=0.0 if limp else self.config.initial_stiffness, seed=p.seed, hold=limp)
         self._time_offset_ns = sample_time_ns
         self.sim.encoder_context = sample_time_ns  # the stamps of the cycles started from now
         self.fallen = False

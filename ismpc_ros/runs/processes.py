@@ -380,7 +380,8 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
     python = sys.executable
     overrides = description.planner_overrides(
         dict(scenario.planner), where=getattr(scenario, 'name', '') or str(scenario_path))
-    nodes = description.suite(plant, planner=overrides, scenario=True, viewers=False)
+    nodes = description.suite(plant, planner=overrides, scenario=True, viewers=False,
+                              bridge=getattr(scenario, 'bridge', None))
     plant_node, = (n for n in nodes if n.role == description.PLANT)
     suite = [n for n in nodes if n.role == description.SUITE]
     player, = (n for n in nodes if n.role == description.PLAYER)

@@ -204,7 +204,8 @@ def build_suite(runtime, plant: str, scenario, *, overrides: dict | None = None,
               'gait_planner': {'config_cls': config_cls, 'planner_cls': planner_cls}}
     nodes = {}
     try:
-        for n in description.suite(plant, planner=overrides, scenario=True):
+        for n in description.suite(plant, planner=overrides, scenario=True,
+                                   bridge=getattr(scenario, 'bridge', None)):
             handle = runtime.create_node(n.name, parameter_overrides={
                 **n.values(), **added.get(n.executable, {})})
             nodes[n.name] = node_class(n.executable)(handle, **kwargs.get(n.executable, {}))

@@ -183,8 +183,20 @@ def checked_planner_overrides(planner: dict, config_cls: type | None = None,
     return overrides
 
 
+def bridge_parameters(bridge: dict | None, where: str = 'scenario') -> dict:
+    """The nao_sim_bridge parameters of a scenario's `bridge:` section (`startup`,
+    `accelerometer`: the keys are the parameters' names).
+
+    Raises:
+        ScenarioError: an unknown key or value (`ismpc_core.scenario.parse_bridge`).
+    """
+    from ismpc_core.scenario import parse_bridge
+    return dict(parse_bridge(dict(bridge or {}), where))
+
+
 def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = False,
-          viewers: bool = True, namespace: str = '') -> tuple[SuiteNode, ...]:
+          viewers: bool = True, namespace: str = '',
+          bridge: dict | None = None) -> tuple[SuiteNode, ...]:
     """The nodes of a suite, in start order (see the module docstring).
 
     Args:
@@ -195,13 +207,18 @@ def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = Fa
         scenario: include the scenario_player (its `scenario` is the caller's to set).
         viewers: include walk_visualizer (and robot_state with a robot) for RViz/Foxglove.
         namespace: of every node.
+        bridge: a scenario's `bridge:` section (`bridge_parameters`): the simulated NAO's
+            start-up and accelerometer convention, overrides of the nao_sim_bridge node (the
+            LIP plant and the real robot have no such node: ignored there).
 
     Raises:
         ConfigFileError: unknown plant, or a parameter file is missing.
+        ScenarioError: the bridge section has an unknown key or value.
     """
     if plant is not None and plant not in PLANTS:
         raise config.ConfigFileError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
     planner = dict(planner or {})
+    bridge = bridge_parameters(bridge)
     robot = plant != 'lip'
 
     def node(executable, role, files=None, parameters=None, lifecycle=False):
@@ -214,7 +231,7 @@ def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = Fa
     gait_planner = node('gait_planner', SUITE, (planner_file(plant or ROBOT_PLANNER_PLANT),),
                         planner)
     if plant == 'pybullet':
-        nodes.append(node('nao_sim_bridge', PLANT))
+        nodes.append(node('nao_sim_bridge', PLANT, parameters=bridge))
     elif plant == 'lip':
         nodes.append(node('lip_plant', PLANT,
                           parameters=lip_plant_overrides(gait_planner.values())))

@@ -143,15 +143,16 @@ def namespace_key(namespace: str) -> str:
     return '/' + namespace.strip('/')
 
 
-def scenario_file(value: str) -> tuple[str, dict]:
-    """Load and check a scenario for scenario_player and its planner overrides.
+def scenario_file(value: str) -> tuple[str, dict, dict]:
+    """Load and check a scenario for scenario_player, its planner overrides and its bridge.
 
     Args:
         value: the scenario:= argument (a path; relative to the launch's working directory).
 
     Returns:
         (absolute path for the scenario_player node, the scenario's `planner.<field>`
-        parameter overrides of the gait planner, as `ismpc walk` applies them).
+        parameter overrides of the gait planner, as `ismpc walk` applies them, and its
+        `bridge:` section: the nao_sim_bridge's `startup` and `accelerometer`).
 
     Raises:
         LaunchArgumentError: the file does not load (the message is the loader's: file, key).
@@ -163,7 +164,7 @@ def scenario_file(value: str) -> tuple[str, dict]:
         overrides = description.planner_overrides(dict(scenario.planner), where=str(path))
     except ScenarioError as exc:
         raise LaunchArgumentError(f'scenario:={value}: {exc}') from exc
-    return str(path), overrides
+    return str(path), overrides, dict(scenario.bridge)
 
 
 def check_recording(bag: str, which=shutil.which) -> None:
@@ -200,14 +201,15 @@ def check_driver_package(package: str = DRIVER_PACKAGE) -> None:
 
 
 def _suite(plant: str | None, namespace: str, planner: dict | None = None,
-           scenario: bool = False) -> tuple:
+           scenario: bool = False, bridge: dict | None = None) -> tuple:
     """`description.suite(...)`, its errors (a missing parameter file) as launch's.
 
     Raises:
         LaunchArgumentError: unknown plant, or a parameter file is missing or malformed.
     """
     try:
-        return description.suite(plant, planner=planner, scenario=scenario, namespace=namespace)
+        return description.suite(plant, planner=planner, scenario=scenario, namespace=namespace,
+                                 bridge=bridge)
     except IsmpcError as exc:
         raise LaunchArgumentError(str(exc)) from exc
 
@@ -296,14 +298,14 @@ def sim_actions(context) -> list:
     namespace = argument(context, 'namespace')
     record = boolean_argument(context, 'record')
     bag = argument(context, 'bag')
-    scenario, overrides = ('', {})
+    scenario, overrides, bridge = ('', {}, {})
     if argument(context, 'scenario'):
-        scenario, overrides = scenario_file(argument(context, 'scenario'))
+        scenario, overrides, bridge = scenario_file(argument(context, 'scenario'))
     if plant not in PLANTS:  # launch checks its choices, but not for every caller
         raise LaunchArgumentError(f'plant:={plant} is not one of {list(PLANTS)}')
     if record:
         check_recording(bag)
-    nodes = _suite(plant, namespace, overrides, scenario=bool(scenario))
+    nodes = _suite(plant, namespace, overrides, scenario=bool(scenario), bridge=bridge)
     actions = started_nodes(nodes, True, scenario)
     # every node started here on sim time subscribes /clock (the recorder too): the plant
     # holds sim time at 0 until they are all there

@@ -542,3 +542,106 @@ def test_cycle_messages_builds_no_message_objects_on_the_rosbags_backend(monkeyp
     monkeypatch.setattr(bridge.conversions, 'com_state_msg', no_objects)
     monkeypatch.setattr(bridge.conversions, 'point_stamped_msg', no_objects)
     assert encode(sample, 0) == expected
+
+
+# --- the real driver's start-up and sensor conventions (bridge: startup, accelerometer) -------
+def _bridge(**parameters):
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge',
+                                                  parameter_overrides=parameters))
+    return runtime, bridge, runtime.create_node('probe')
+
+
+@pytest.mark.parametrize('in_child', [False, True])
+def test_limp_start_has_stiffness_zero_until_a_command_and_the_joints_give_way(in_child):
+    runtime, bridge, probe = _bridge(startup='limp', messages_in_physics_process=in_child)
+    try:
+        stiffnesses = _collect(probe, '/sensors/joint_stiffnesses',
+                               'nao_lola_sensor_msgs/msg/JointStiffnesses')
+        positions = _collect(probe, '/sensors/joint_positions',
+                             'nao_lola_sensor_msgs/msg/JointPositions')
+        send = _command(probe, 'stiffnesses')
+        _at(runtime, probe, 0.7005, lambda: send(list(range(25)), [0.4] * 25))
+        runtime.run(until=1.0)
+    finally:
+        runtime.close()
+        bridge.close()
+    stamps = [CYCLE_NS * (k + 1) for k in range(len(stiffnesses))]
+    before = [m for m, t in zip(stiffnesses, stamps) if t <= 700_000_000]
+    after = [m for m, t in zip(stiffnesses, stamps) if t >= 724_000_000]
+    assert len(before) == 58 and after
+    for msg in before:  # limp, as nao_lola_client sends its unset arrays from the first cycle
+        np.testing.assert_array_equal(msg.stiffnesses, 0.0)
+    for msg in after:  # then what was commanded (a LoLA cycle later)
+        np.testing.assert_allclose(msg.stiffnesses, 0.4, atol=1e-6)
+    # the joints went where gravity left them: far from the standing posture they started in
+    moved = np.abs(np.asarray(positions[57].positions) - bridge.sim.standing_posture)
+    assert moved.max() > 0.2
+    knees = [model.LOLA_INDEX['LKneePitch'], model.LOLA_INDEX['RKneePitch']]
+    assert moved[knees].min() > 0.02
+    assert not bridge.fallen  # held upright meanwhile (the hand of a limp start)
+
+
+def test_standing_start_is_stiff_from_the_first_cycle(graph):
+    runtime, bridge, probe = graph
+    stiffnesses = _collect(probe, '/sensors/joint_stiffnesses',
+                           'nao_lola_sensor_msgs/msg/JointStiffnesses')
+    runtime.run(until=0.05)
+    np.testing.assert_allclose(stiffnesses[0].stiffnesses, 1.0)
+
+
+@pytest.mark.parametrize('convention, sign', [('sim', 1.0), ('lola', -1.0)])
+@pytest.mark.parametrize('in_child', [False, True])
+def test_accelerometer_convention_on_both_topics(convention, sign, in_child):
+    runtime, bridge, probe = _bridge(accelerometer=convention,
+                                     messages_in_physics_process=in_child)
+    try:
+        accelerometer = _collect(probe, '/sensors/accelerometer',
+                                 'nao_lola_sensor_msgs/msg/Accelerometer')
+        imu = _collect(probe, '/imu', 'sensor_msgs/msg/Imu')
+        runtime.run(until=0.3)
+        truth = bridge.last_sample.sensors.accelerometer  # the specific force
+    finally:
+        runtime.close()
+        bridge.close()
+    last, message = accelerometer[-1], imu[-1]
+    assert last.z == pytest.approx(sign * 9.81, abs=0.3)
+    np.testing.assert_allclose([last.x, last.y, last.z], sign * truth, atol=1e-5)
+    np.testing.assert_allclose([message.linear_acceleration.x, message.linear_acceleration.y,
+                                message.linear_acceleration.z], sign * truth, atol=1e-5)
+    if convention == 'lola':  # no orientation, as nao_lola_client's toImu
+        assert message.orientation_covariance[0] == -1.0
+        assert list(message.orientation_covariance[1:]) == [0.0] * 8
+        assert (message.orientation.x, message.orientation.y, message.orientation.z,
+                message.orientation.w) == (0.0, 0.0, 0.0, 1.0)
+    else:
+        assert message.orientation_covariance[0] > 0.0
+
+
+def test_bridge_options_are_checked():
+    for bad in ({'startup': 'crouching'}, {'accelerometer': 'naoqi'}):
+        runtime = Runtime()
+        try:
+            with pytest.raises(ParameterError, match=next(iter(bad))):
+                NaoSimBridgeNode(runtime.create_node('nao_sim_bridge',
+                                                     parameter_overrides=bad))
+        finally:
+            runtime.close()
+
+
+def test_lola_convention_packed_bytes_are_the_serialised_messages():
+    from ismpc_ros.nodes import nao_sim_bridge as bridge
+    rng = np.random.default_rng(5)
+    encode = bridge.CycleMessages('odom', 'base_link', 'imu', bridge.imu_covariances(
+        0.1, 0.1, 0.1, orientation=False), msgs.backend(), accelerometer='lola')
+    plain = bridge.CycleMessages('odom', 'base_link', 'imu', bridge.imu_covariances(
+        0.1, 0.1, 0.1, orientation=False), msgs.backend())
+    for _ in range(50):
+        sample = _with_finite_angle(_random_sample(rng, time=0.5))
+        expected = _outcome(encode.serialized, sample, 500_000_000)
+        assert _outcome(encode.packed, sample, 500_000_000) == expected
+        assert _outcome(encode, sample, 0) == expected
+        if isinstance(expected, list):  # the accelerometer's bytes differ, the rest do not
+            mine, other = dict(expected), dict(plain(sample, 0))
+            assert mine['sensors/accelerometer'] != other['sensors/accelerometer']
+            assert mine['joint_states'] == other['joint_states']

@@ -479,3 +479,14 @@ def test_the_robot_runs_the_suite_description_without_a_plant(stubs, file_name):
     nodes = nodes_of(actions_of(load(file_name)))
     nodes.pop('nao_lola_client', None)
     assert list(nodes) == [n.executable for n in description.suite(None)]
+
+
+def test_a_scenarios_bridge_section_reaches_the_bridge(stubs, tmp_path):
+    scenario = tmp_path / 'limp.yaml'
+    scenario.write_text('duration: 2.0\nbridge: {startup: limp, accelerometer: lola}\n')
+    nodes = nodes_of(actions_of(load('sim.launch.py'), scenario=str(scenario)))
+    overrides = parameters(nodes['nao_sim_bridge'])[1]
+    assert (overrides['startup'], overrides['accelerometer']) == ('limp', 'lola')
+    assert overrides['publish_clock'] is True
+    nodes = nodes_of(actions_of(load('sim.launch.py'), scenario=str(scenario), plant='lip'))
+    assert 'startup' not in parameters(nodes['lip_plant'])[1]

@@ -88,3 +88,55 @@ def test_the_composed_suite_is_the_description(plant):
     assert [s.node_name for s in nodes] == [n.name for n in wanted]
     assert [s.lifecycle for s in nodes] == [n.lifecycle for n in wanted]
     assert files == [str(f) for n in wanted for f in n.files]
+
+
+LIMP = {'startup': 'limp', 'accelerometer': 'lola'}
+
+
+def _limp_scenario(tmp_path) -> Path:
+    path = tmp_path / 'limp.yaml'
+    path.write_text('duration: 1.0\nbridge: {startup: limp, accelerometer: lola}\n'
+                    'commands:\n  - {t: 0.0, vx: 0.0}\n', encoding='utf-8')
+    return path
+
+
+def test_a_scenarios_bridge_section_is_the_bridges_parameters():
+    (bridge,) = [n for n in description.suite('pybullet', bridge=LIMP)
+                 if n.executable == 'nao_sim_bridge']
+    assert {k: bridge.values()[k] for k in LIMP} == LIMP
+    # no bridge on the LIP plant nor on the robot: nothing of it anywhere
+    for plant in ('lip', None):
+        assert all(set(LIMP).isdisjoint(n.parameters) for n in description.suite(
+            plant, bridge=LIMP))
+    from ismpc_core.errors import ScenarioError
+    with pytest.raises(ScenarioError, match='startup'):
+        description.suite('pybullet', bridge={'startup': 'sitting'})
+
+
+def test_the_bridge_section_reaches_the_bridge_in_every_launcher(tmp_path):
+    path = _limp_scenario(tmp_path)
+    scenario = load_scenario(path)
+    assert scenario.bridge == LIMP
+    # the standalone walk
+    from ismpc_ros.runs.standalone import build_suite
+    from ismpc_ros.runtime import Runtime
+    runtime = Runtime(seed=0)
+    nodes = build_suite(runtime, 'pybullet', scenario, physics_process=False)
+    try:
+        bridge = nodes['nao_sim_bridge']
+        assert (bridge.params.startup, bridge.params.accelerometer) == ('limp', 'lola')
+        assert bridge.sim.lola.stiffnesses.max() == 0.0
+    finally:
+        runtime.close()
+        for node in nodes.values():
+            getattr(node, 'close', lambda: None)()
+    # the process walk (both layouts start the plant the same way): a parameter file of its own
+    import yaml
+
+    from ismpc_ros.runs.processes import _plan
+    processes, _, _ = _plan(scenario, path, 'pybullet', 'processes', 0, tmp_path, Path('/bin'),
+                            1.0)
+    command = dict(processes)['nao_sim_bridge']
+    given = [command[i + 1] for i, a in enumerate(command) if a == '--params-file']
+    values = yaml.safe_load(Path(given[-1]).read_text())['/**/nao_sim_bridge']['ros__parameters']
+    assert values == LIMP

@@ -244,3 +244,39 @@ def test_the_com_and_the_noise_are_numpys_bit_for_bit(sim):
     joints = sim.urdf_joint_positions()
     measured = np.array([joints[n] for n in model.LOLA_JOINT_NAMES])
     assert sample.sensors.joint_positions.tobytes() == (measured + joint_noise).tobytes()
+
+
+def test_limp_start_is_held_upright_while_its_joints_give_way_then_let_go():
+    with NaoSim(seed=3) as nao:
+        start = nao.reset(stiffness=0.0, hold=True)
+        assert nao.held
+        standing = nao.standing_posture
+        for _ in range(80):  # ~1 s: limp, nobody commands
+            sample = nao.step_cycle()
+        assert nao.held and not sample.fall.fell
+        np.testing.assert_array_equal(sample.sensors.joint_stiffnesses, 0.0)
+        moved = np.abs(sample.sensors.joint_positions - standing)
+        assert moved.max() > 0.2  # the arms hang, the knees give way
+        knees = [model.LOLA_INDEX['LKneePitch'], model.LOLA_INDEX['RKneePitch']]
+        assert moved[knees].min() > 0.02
+        sunk = start.ground_truth.torso_position[2] - sample.ground_truth.torso_position[2]
+        assert sunk == pytest.approx(nao.config.hold_sag, abs=0.005)
+        # stiff legs at the measured posture: the hand lets go, the robot stands by itself
+        nao.apply_joint_positions(list(range(25)), sample.sensors.joint_positions)
+        nao.apply_joint_stiffnesses(list(range(25)), [0.5] * 25)
+        nao.step_cycle()
+        assert nao.held  # below hold_release_stiffness
+        nao.apply_joint_stiffnesses(list(range(25)), [1.0] * 25)
+        nao.step_cycle()
+        assert not nao.held
+        sample = nao.run(1.0)
+        assert not sample.fall.fell
+        assert sample.ground_truth.left_normal_force + sample.ground_truth.right_normal_force \
+            == pytest.approx(nao.total_mass * 9.81, rel=0.05)
+        assert not nao.reset().fall.fell and not nao.held  # a plain reset lets go too
+
+
+def test_a_limp_robot_nobody_holds_falls():
+    with NaoSim(seed=3) as nao:
+        nao.reset(stiffness=0.0)
+        assert nao.run(1.0).fall.fell  # why the real robot is held during its start-up
