@@ -9,7 +9,15 @@
     publish_tf: true           # TF odom -> base_link on /tf
     input_timeout: 0.05        # [s] older imu / sensors/fsr samples: hold the estimate
     urdf: ''                   # empty: the NAO model of ismpc_sim_bridge.model
+    driver_timeout: 3.0        # [s] no joint_states / imu by then: an error naming nao_lola >= 1.2.0
     estimator:
+      accelerometer: auto      # auto (found standing still: +g or -g on the torso's z), sim
+                               # (specific force, the simulated bridge's default) or lola
+                               # (LoLA's raw sign, what nao_lola_client forwards)
+      max_tilt: 0.6            # [rad] |roll| or |pitch| beyond: the estimate is not valid
+      min_com_height: 0.15     # [m] CoM above the ground below this: not valid
+      max_com_height: 0.0      # [m] above this: not valid (0: the model's straight legs + 2 cm)
+      max_gravity_deviation: 2.0  # [m/s^2] low-passed |a| this far from g: not valid
       yaw_source: gyro         # gyro (integrated: sees a sole turning under a push, which
                                # gait_planner.yaml's heading_feedback_gain turns back) or
                                # kinematics (the support sole keeps its yaw: blind to slip)

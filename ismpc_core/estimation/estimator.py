@@ -25,6 +25,27 @@ Kinematic odometry anchored at the support foot:
   pressure as input (:class:`~ismpc_core.estimation.filters.LipComFilter`), the torso's with
   constant velocity (:class:`~ismpc_core.estimation.filters.ConstantVelocityFilter`).
 
+Before any of it, two checks that make an estimate never valid when the sensors disagree with
+the robot (`EstimatorOutput.valid` False, its `message` says why; `config_error` when a
+parameter is to blame):
+
+- the accelerometer's convention (`accelerometer`): `sim` is the specific force (+g on the
+  torso's z standing upright, what the simulated bridge gives by default), `lola` LoLA's raw
+  sign (the specific force negated: -g upright, what nao_lola_client forwards); `auto`
+  (default) finds it on the first sample at which the robot stands still on both feet (FSR),
+  from the side of the legs' kinematic vertical (the support sole's z axis in the torso frame)
+  that gravity is on, and no estimate is valid before. On every such sample the measured
+  gravity must lie within `gravity_angle_tolerance` of that vertical, else no estimate is
+  valid from then on (the error is latched until a restart: a parameter is wrong) and the
+  message names `estimator.accelerometer` (a convention set wrong, or an accelerometer
+  mounted otherwise);
+- plausibility: an estimate whose torso roll or pitch exceeds `max_tilt`, whose CoM height
+  above the ground is outside [`min_com_height`, `max_com_height`] (the model's: its CoM
+  with the legs straight, plus 2 cm, unless set), or whose low-passed accelerometer
+  (`gravity_time_constant`) is further than `max_gravity_deviation` from g is not valid (an
+  upside-down reading made roll 180 deg and CoM z -0.26 m: a planner must never walk on it).
+  The filters go on (the estimate is valid again once plausible).
+
 The kinematics come from any object with `soles_and_com_in_torso(joints) -> (T_left, T_right,
 com)` (4x4 sole-to-torso transforms, CoM in the torso frame), e.g.
 :class:`ismpc_core.wholebody.RobotModel`; this module itself needs numpy only.
@@ -46,6 +67,11 @@ from ismpc_core.types import Phase, Side
 from ismpc_core.validation import finite_vector
 
 GRAVITY = 9.80665  # [m/s^2], standard
+# EstimatorConfig.accelerometer: the sign of the specific force each convention reports
+ACCELEROMETER_SIGNS = {'sim': 1.0, 'lola': -1.0}
+ACCELEROMETER_CONVENTIONS = ('auto', *ACCELEROMETER_SIGNS)
+STILL_RATE = 0.2  # [rad/s] a robot turning slower than this stands still (the convention check)
+COM_HEIGHT_MARGIN = 0.02  # [m] above the model's straight-leg CoM height: max_com_height 0
 # NAO FSR cell positions in the sole frames (x, y) [m]: the published positions in the ankle
 # frames minus the sole centre's 0.02 m offset; FSR field order.
 NAO_FSR_CELLS_IN_SOLE: tuple[tuple[float, float], ...] = (
@@ -96,6 +122,19 @@ class EstimatorConfig:
             walk's double support, 0.05 s, never is).
         gyro_still_rate: an axis whose bias-corrected rate exceeds this is moving, not biased
             (a standing robot swaying or pushed), and is not calibrated then [rad/s].
+        accelerometer: the accelerometer's sign convention: 'sim' (+g on z upright), 'lola'
+            (LoLA's raw sign, -g upright) or 'auto' (found while the robot stands still on both
+            feet; no estimate is valid before); see the module docstring.
+        gravity_angle_tolerance: standing still on both feet, the measured gravity (with the
+            convention's sign) must be within this of the legs' kinematic vertical [rad].
+        max_tilt: an estimate with |roll| or |pitch| above this is not valid [rad] (the
+            simulated robot has fallen at a torso tilt of 0.5).
+        min_com_height: an estimate with the CoM lower above the ground is not valid [m].
+        max_com_height: ... higher [m]; 0: the model's CoM height with straight legs + 0.02.
+        max_gravity_deviation: an estimate whose low-passed accelerometer magnitude is further
+            than this from `gravity` is not valid [m/s^2].
+        gravity_time_constant: time constant of that low-pass [s] (steps' impacts filtered:
+            a one-cycle impact of 2 g adds 1.1 m/s^2).
     """
 
     yaw_source: str = 'kinematics'
@@ -119,6 +158,13 @@ class EstimatorConfig:
     gyro_bias_time_constant: float = 1.0
     gyro_still_time: float = 0.3
     gyro_still_rate: float = 0.03
+    accelerometer: str = 'auto'
+    gravity_angle_tolerance: float = 0.5
+    max_tilt: float = 0.6
+    min_com_height: float = 0.15
+    max_com_height: float = 0.0
+    max_gravity_deviation: float = 2.0
+    gravity_time_constant: float = 0.2
 
     def __post_init__(self):
         if self.velocity_model not in ('lip', 'constant_velocity'):
@@ -154,6 +200,20 @@ class EstimatorConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f'must be a finite number >= 0, got {value!r}')
+        if self.accelerometer not in ACCELEROMETER_CONVENTIONS:
+            raise ConfigError('accelerometer', f'must be one of {list(ACCELEROMETER_CONVENTIONS)}'
+                              f', got {self.accelerometer!r}')
+        for name in ('gravity_angle_tolerance', 'max_tilt', 'max_gravity_deviation'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ConfigError(name, f'must be a finite number > 0, got {value!r}')
+        for name in ('min_com_height', 'max_com_height', 'gravity_time_constant'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ConfigError(name, f'must be a finite number >= 0, got {value!r}')
+        if self.max_com_height and self.max_com_height <= self.min_com_height:
+            raise ConfigError('max_com_height', f'must be above min_com_height '
+                              f'{self.min_com_height}, got {self.max_com_height}')
         if not (isinstance(self.gyro_still_rate, (int, float))
                 and math.isfinite(self.gyro_still_rate) and self.gyro_still_rate > 0.0):
             raise ConfigError('gyro_still_rate', f'must be a finite number > 0, got '
@@ -195,8 +255,11 @@ class EstimatorOutput:
         phase: LEFT_STANCE / RIGHT_STANCE / DOUBLE_STANCE from the FSR contacts (None if lifted).
         left_load: left foot load [kg].
         right_load: right foot load [kg].
-        valid: False when the input was unusable and the previous estimate is repeated.
+        valid: False when the input was unusable or the estimate implausible, and the
+            previous valid estimate is repeated.
         message: why not valid (empty otherwise).
+        config_error: not valid because a parameter disagrees with the sensors (the message
+            names it): an error to fix, not bad data to wait out.
     """
 
     time: float
@@ -212,6 +275,7 @@ class EstimatorOutput:
     right_load: float = 0.0
     valid: bool = True
     message: str = ''
+    config_error: bool = False
 
 
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -312,6 +376,30 @@ class StateEstimator:
         # has stood still
         self._gyro_bias = np.zeros(3)  # [rad/s]
         self._still_time = 0.0  # [s]
+        # the accelerometer's sign (a sensor property: kept across reset()); None: not found yet
+        self._accel_sign = ACCELEROMETER_SIGNS.get(self.config.accelerometer)
+        self._convention_error = ''  # a mismatch seen standing: latched (a parameter is wrong)
+        self._gravity_filter: np.ndarray | None = None  # low-passed specific force [m/s^2]
+        self._com_range = (cfg.min_com_height, cfg.max_com_height or self._model_com_height())
+
+    def _model_com_height(self) -> float:
+        """The model's CoM height above its soles with straight legs, + COM_HEIGHT_MARGIN."""
+        try:
+            left, _, com = self.kinematics.soles_and_com_in_torso(np.zeros(self._num_joints))
+            height = float(com[2] - left[2, 3])
+        except Exception:  # noqa: BLE001 - a kinematics without that pose: no upper bound
+            return math.inf
+        return height + COM_HEIGHT_MARGIN if math.isfinite(height) and height > 0 else math.inf
+
+    @property
+    def accelerometer_sign(self) -> float | None:
+        """+1 ('sim'), -1 ('lola'), or None while `auto` has not found it."""
+        return self._accel_sign
+
+    @property
+    def com_height_range(self) -> tuple[float, float]:
+        """(lowest, highest) plausible CoM height above the ground [m]."""
+        return self._com_range
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -360,17 +448,82 @@ class StateEstimator:
             return self._invalid(time, f'{type(error).__name__}: {error}')
 
     # ---------------------------------------------------------------- internals
-    def _invalid(self, time, message: str) -> EstimatorOutput:
+    def _invalid(self, time, message: str, config_error: bool = False) -> EstimatorOutput:
         last = self._last
         if last is None:
             nan = np.full(3, np.nan)
             return EstimatorOutput(time, nan, nan.copy(), nan.copy(), np.array([0, 0, 0, 1.0]),
                                    nan.copy(), nan.copy(), None, None, valid=False,
-                                   message=message)
+                                   message=message, config_error=config_error)
         return EstimatorOutput(time, last.com_position, last.com_velocity, last.torso_position,
                                last.torso_orientation, last.torso_linear_velocity,
                                last.torso_angular_velocity, last.support, last.phase,
-                               last.left_load, last.right_load, False, message)
+                               last.left_load, last.right_load, False, message, config_error)
+
+    def _check_convention(self, accel, gyro, support, sole_in_torso) -> tuple[str, bool]:
+        """Find (`auto`) or check the accelerometer's sign while the robot stands still on both
+        feet: gravity must lie along the legs' kinematic vertical. `accel`: as measured (before
+        the sign). ('', False) when fine, else (why, whether a parameter is to blame)."""
+        cfg = self.config
+        norm = float(np.linalg.norm(accel))
+        still = (support.left_contact and support.right_contact
+                 and abs(norm - cfg.gravity) <= cfg.max_gravity_deviation
+                 and float(np.abs(gyro).max()) < STILL_RATE)
+        if self._convention_error:
+            return self._convention_error, True
+        if not still:
+            if self._accel_sign is None:
+                return ('accelerometer convention not known yet (estimator.accelerometer auto): '
+                        'waiting for the robot to stand still and upright on both feet'), False
+            return '', False
+        vertical = sole_in_torso[0:3, 2]  # the support sole's z axis in the torso frame
+        cosine = float(accel @ vertical) / norm
+        tolerance = math.cos(cfg.gravity_angle_tolerance)
+        if self._accel_sign is None:
+            if abs(cosine) < tolerance:
+                angle = math.degrees(math.acos(min(1.0, abs(cosine))))
+                return (f'accelerometer convention not found (estimator.accelerometer auto): '
+                        f"gravity is {angle:.0f} deg off the legs' vertical either way (is the "
+                        'robot standing flat on both feet?)'), False
+            self._accel_sign = 1.0 if cosine > 0.0 else -1.0
+            return '', False
+        if self._accel_sign * cosine < tolerance:
+            angle = math.degrees(math.acos(max(-1.0, min(1.0, self._accel_sign * cosine))))
+            name = 'sim' if self._accel_sign > 0 else 'lola'
+            other = 'lola' if self._accel_sign > 0 else 'sim'
+            flipped = angle > 180.0 - math.degrees(cfg.gravity_angle_tolerance)
+            hint = (f'set estimator.accelerometer to {other} (or auto)' if flipped
+                    else 'is the accelerometer read in another frame?')
+            self._convention_error = (
+                f'accelerometer convention mismatch: estimator.accelerometer is {name!r} '
+                f'({"+" if self._accel_sign > 0 else "-"}g on z upright), but the measured '
+                f"gravity was {angle:.0f} deg off the legs' kinematic vertical while the robot "
+                f'stood still on both feet: {hint}; no estimate is valid until a restart')
+            return self._convention_error, True
+        return '', False
+
+    def _implausible(self, roll: float, pitch: float, com: np.ndarray, accel, dt: float) -> str:
+        """Why an estimate cannot be the robot's ('' when it is plausible)."""
+        cfg = self.config
+        alpha = 1.0 if self._gravity_filter is None or cfg.gravity_time_constant <= 0.0 else \
+            dt / (cfg.gravity_time_constant + dt)
+        self._gravity_filter = accel.copy() if self._gravity_filter is None else \
+            self._gravity_filter + alpha * (accel - self._gravity_filter)
+        if abs(roll) > cfg.max_tilt or abs(pitch) > cfg.max_tilt:
+            return (f'implausible estimate: torso roll {math.degrees(roll):.0f} deg, pitch '
+                    f'{math.degrees(pitch):.0f} deg (max_tilt {math.degrees(cfg.max_tilt):.0f} '
+                    'deg)')
+        height = float(com[2]) - cfg.ground_height
+        low, high = self._com_range
+        if not low <= height <= high:
+            return (f'implausible estimate: CoM {height:.3f} m above the ground, outside the '
+                    f"model's range [{low:.3f}, {high:.3f}] m")
+        magnitude = float(np.linalg.norm(self._gravity_filter))
+        if abs(magnitude - cfg.gravity) > cfg.max_gravity_deviation:
+            return (f'implausible accelerometer: |a| = {magnitude:.2f} m/s^2 (low-passed), '
+                    f'{cfg.gravity:.2f} expected within {cfg.max_gravity_deviation} (units? a '
+                    'dead sensor?)')
+        return ''
 
     def _update(self, sample: EstimatorInput, time: float) -> EstimatorOutput:
         cfg = self.config
@@ -398,12 +551,18 @@ class StateEstimator:
 
         raw_gyro = gyro
         gyro = raw_gyro - self._gyro_bias
-        self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)
         support = self._support.update(fsr)
-        self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
         left_in_torso, right_in_torso, com_in_torso = self.kinematics.soles_and_com_in_torso(
             joints)
         soles = {Side.LEFT: left_in_torso, Side.RIGHT: right_in_torso}
+        side = self._anchor.side if self._anchor is not None else (support.support or Side.LEFT)
+        problem, config_error = self._check_convention(accel, gyro, support, soles[side])
+        if self._accel_sign is None:
+            self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
+            return self._invalid(time, problem)
+        accel = self._accel_sign * accel  # the specific force from here on
+        self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)
+        self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
         roll, pitch = self._fuse_tilt(None if self._anchor is None else soles[self._anchor.side],
                                       dt, restart)
         tilt = rotation_rpy(roll, pitch, 0.0)
@@ -460,6 +619,7 @@ class StateEstimator:
             phase = Phase.DOUBLE_STANCE
         else:
             phase = Phase.LEFT_STANCE if support.support is Side.LEFT else Phase.RIGHT_STANCE
+        last = self._last
         self._last = EstimatorOutput(
             time=time, com_position=self._com_filter.position,
             com_velocity=self._com_filter.velocity, torso_position=self._torso_filter.position,
@@ -467,6 +627,10 @@ class StateEstimator:
             torso_linear_velocity=self._torso_filter.velocity, torso_angular_velocity=gyro,
             support=support.support, phase=phase, left_load=support.left_load,
             right_load=support.right_load)
+        implausible = self._implausible(roll, pitch, com, accel, dt)
+        if problem or implausible:
+            self._last = last  # the estimate goes on, but is not the robot's: never valid
+            return self._invalid(time, problem or implausible, config_error and bool(problem))
         return self._last
 
     def _centre_of_pressure(self, fsr, soles, torso, rotation) -> np.ndarray | None:

@@ -4,7 +4,11 @@ Wraps :class:`ismpc_core.estimation.StateEstimator` (kinematic odometry anchored
 support foot, Kalman-filtered velocities). Inputs, and only these (docs/interface.md section 3):
 `joint_states` (sensor_msgs/JointState, joints matched by name), `imu` (sensor_msgs/Imu: specific
 force, angular rate, and roll and pitch of the orientation unless its covariance says it is
-absent) and `sensors/fsr` (nao_lola_sensor_msgs/FSR, which has no header). Each `joint_states`
+absent), `sensors/fsr` (nao_lola_sensor_msgs/FSR, which has no header) and, for an `imu` without
+orientation (the real driver's: nao_lola_client sets `orientation_covariance[0]` = -1),
+`sensors/angle` (nao_lola_sensor_msgs/Angle: LoLA's own torso roll and pitch; no header: used
+while no older than `input_timeout`; without either, the estimator's complementary filter of
+gyro and accelerometer, about 10 mm less exact on the CoM standing). Each `joint_states`
 sample runs one update with the latest IMU and FSR samples, stamped with the joint state's time,
 and publishes `walk/com_state` (ismpc/CoMState; acceleration 0: not estimated), `odom`
 (nav_msgs/Odometry: torso pose in `odom`, twist in `base_link`) and the TF `odom -> base_link` on
@@ -15,6 +19,20 @@ older than `input_timeout`, a time that does not advance, a joint state stamped 
 `future_stamp_tolerance` after the node clock, an IMU frozen for `frozen_imu_samples`) is
 reported (throttled warning) and the estimate is held: nothing is published for that sample,
 so consumers see the estimate go stale rather than a wrong one. No exception leaves a callback.
+
+Errors a user must act on are logged as errors (throttled), not warnings, and say what to do:
+
+- the driver: no `joint_states` or no `imu` within `driver_timeout` of the start (on the node's
+  clock): nao_lola_client publishes both only from release 1.2.0 (older ones only
+  `sensors/*`, and Humble's and Iron's packages have other type names), so the error names
+  nao_lola >= 1.2.0 and the missing topics, again every `driver_timeout` until they come
+  (`missing_driver_topics`);
+- a clock offset: a joint state stamped more than `future_stamp_tolerance` after the node
+  clock comes from a clock that is ahead of this computer's (the robot's, off-board without
+  time synchronisation): the error says to synchronise the clocks;
+- the accelerometer convention (`estimator.accelerometer`) disagreeing with the legs'
+  kinematics while the robot stands still (`ismpc_core.estimation`'s module docstring).
+Implausible estimates (roll, pitch, CoM height, gravity) are held like bad input.
 
 `use_ground_truth` (debugging only, never by default) republishes the simulator's
 `sim/ground_truth/com` and `sim/ground_truth/odom` instead: controllers must not need them.
@@ -66,6 +84,14 @@ class InputError(ValueError):
     """A sensor message cannot be used (says which and why)."""
 
 
+class ClockOffsetError(InputError):
+    """A message stamped ahead of the node clock: the clocks disagree (logged as an error)."""
+
+
+# the first nao_lola_client release that publishes joint_states and imu
+DRIVER_RELEASE = 'nao_lola >= 1.2.0'
+
+
 @dataclass(frozen=True)
 class StateEstimatorParameters:
     """The node's own parameters (the estimator's are `estimator.*`)."""
@@ -89,6 +115,10 @@ class StateEstimatorParameters:
         minimum=0, maximum=100000)
     urdf: str = parameter('', 'robot URDF for the kinematics (empty: the NAO model of '
                           'ismpc_sim_bridge.model)', read_only=True)
+    driver_timeout: float = parameter(
+        3.0, 'no joint_states or imu this long after the start (node clock) is an error naming '
+        'the driver release that publishes them (nao_lola >= 1.2.0), repeated every as long; '
+        '0: no check [s]', minimum=0.0, maximum=600.0, read_only=True)
 
 
 def _default_kinematics(urdf: str):
@@ -261,7 +291,11 @@ class StateEstimatorNode:
         self._imu = None  # (stamp [ns], accel, gyro, angle)
         self._imu_repeats = 0  # consecutive imu samples identical to the one before
         self._fsr = None  # (received [ns, node clock], loads)
+        self._angle = None  # (received [ns, node clock], (roll, pitch)) of sensors/angle
         self._packed = msgs.packs_cdr()  # publish the estimate's CDR bytes (see _publish)
+        self._heard = set()  # the driver topics that have delivered a message
+        self.missing_driver_topics: list[str] = []  # as the last driver check found them
+        self._driver_timer = None
 
         p = self.params
         self._pub_state = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
@@ -288,8 +322,32 @@ class StateEstimatorNode:
                                  QOS_DEPTH)
         node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/FSR'), 'sensors/fsr',
                                  self._on_fsr, QOS_DEPTH)
+        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
+                                 self._on_angle, QOS_DEPTH)
         node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
                                  self._on_joint_states, QOS_DEPTH)
+        if p.driver_timeout > 0.0:
+            self._driver_timer = node.create_timer(p.driver_timeout, self._check_driver)
+
+    def _topic(self, name: str) -> str:
+        """A relative topic as the node resolves it (its namespace)."""
+        namespace = self.node.get_namespace().rstrip('/')
+        return f'{namespace}/{name}'
+
+    def _check_driver(self) -> None:
+        """The driver check (module docstring): once both topics have delivered, it stops."""
+        missing = [self._topic(t) for t in ('joint_states', 'imu') if t not in self._heard]
+        self.missing_driver_topics = missing
+        if not missing:
+            self._driver_timer.cancel()
+            return
+        self._log.error(
+            f'no {" and no ".join(missing)} from the robot driver within '
+            f'{self.params.driver_timeout:g} s: nao_lola_client publishes joint_states and imu '
+            f'only from {DRIVER_RELEASE} (older releases publish sensors/* alone; Humble and '
+            "Iron packages have other type names): build it from source (docs/real-nao-v6.md), "
+            'check that it runs (ros2 topic hz joint_states) and that its namespace is the '
+            "suite's")
 
     def _apply(self, params: StateEstimatorParameters) -> None:
         self.params = params
@@ -300,6 +358,7 @@ class StateEstimatorNode:
 
     # --- inputs ------------------------------------------------------------------------------
     def _on_imu(self, msg) -> None:
+        self._heard.add('imu')
         try:
             accel, gyro, angle = imu_sample(msg)
             previous = self._imu
@@ -321,6 +380,16 @@ class StateEstimatorNode:
             self.bad_inputs += 1
             self._report(f'bad sensors/fsr: {exc}')
 
+    def _on_angle(self, msg) -> None:
+        try:
+            angle = _finite_vector([msg.x, msg.y], 2, 'sensors/angle')
+        except (InputError, AttributeError, TypeError, ValueError) as exc:
+            self._angle = None
+            self.bad_inputs += 1
+            self._report(f'bad sensors/angle: {exc}')
+            return
+        self._angle = (self._clock.now().nanoseconds, angle)
+
     def _inputs(self, msg) -> tuple[int, EstimatorInput]:
         t_ns = stamp_ns(msg.header)
         now_ns = self._clock.now().nanoseconds
@@ -329,9 +398,12 @@ class StateEstimatorNode:
         if now_ns > 0 and ahead_ns > round(self.params.future_stamp_tolerance * _NS):
             # estimating from it would move the estimator's time ahead and hold every later
             # sample until the clock caught up
-            raise InputError(f'joint_states stamped {ahead_ns * 1e-9:.3f} s after the node '
-                             f'clock (> future_stamp_tolerance '
-                             f'{self.params.future_stamp_tolerance} s): clocks disagree')
+            raise ClockOffsetError(
+                f"joint_states stamped {ahead_ns * 1e-9:.3f} s after this node's clock (> "
+                f"future_stamp_tolerance {self.params.future_stamp_tolerance} s): the driver's "
+                "clock is ahead of this computer's. Synchronise them (time sync: chrony or NTP "
+                'between the robot and this computer) or run the suite on the robot; every '
+                'sample is dropped until then')
         joints = self._joints.positions(msg)
         timeout_ns = int(round(self.params.input_timeout * _NS))
         if self._imu is None:
@@ -348,11 +420,23 @@ class StateEstimatorNode:
         if fsr_age > timeout_ns:
             raise InputError(f'sensors/fsr is stale ({fsr_age * 1e-9:.3f} s old)')
         _, accel, gyro, angle = self._imu
+        if angle is None and self._angle is not None and \
+                self._clock.now().nanoseconds - self._angle[0] <= timeout_ns:
+            angle = self._angle[1]  # the imu has none (the real driver's): LoLA's angle
         return t_ns, EstimatorInput(joints, accel, gyro, self._fsr[1], angle)
 
+    def _error(self, text: str) -> None:
+        self._log.error(f'holding the estimate: {text}', throttle_duration_sec=2.0,
+                        throttle_time_source_type=self._clock)
+
     def _on_joint_states(self, msg) -> None:
+        self._heard.add('joint_states')
         try:
             t_ns, sample = self._inputs(msg)
+        except ClockOffsetError as exc:
+            self.held += 1
+            self._error(str(exc))
+            return
         except (InputError, AttributeError, TypeError, ValueError) as exc:
             self.held += 1
             self._report(str(exc))
@@ -360,7 +444,7 @@ class StateEstimatorNode:
         estimate = self.estimator.update(sample, t_ns * 1e-9)  # never raises
         if not estimate.valid:
             self.held += 1
-            self._report(estimate.message)
+            (self._error if estimate.config_error else self._report)(estimate.message)
             return
         self.last_output = estimate
         self._publish(t_ns, estimate)

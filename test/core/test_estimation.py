@@ -13,6 +13,7 @@ import pytest
 
 pin = pytest.importorskip('pinocchio')
 
+from ismpc_core.errors import ConfigError  # noqa: E402
 from ismpc_core.estimation import (  # noqa: E402
     NAO_FSR_CELLS_IN_SOLE,
     ConstantVelocityFilter,
@@ -359,3 +360,91 @@ def test_rotation_of_quaternion_inverts_quaternion_of():
         rotation = rotation_rpy(*rng.uniform(-3.0, 3.0, 3))
         np.testing.assert_allclose(rotation_of_quaternion(quaternion_of(rotation)), rotation,
                                    atol=1e-12)
+
+
+# --- the accelerometer's convention and plausibility ------------------------------------------
+def _negated(samples):
+    """The samples as LoLA gives them: the specific force negated."""
+    return [dataclasses.replace(s, accelerometer=-s.accelerometer) for s in samples]
+
+
+def test_lolas_sign_is_found_standing_and_gives_the_same_estimate(robot, walk):
+    samples, _, _, torso_truth, _ = walk
+    for use_angle in (False, True):  # without the angle the accelerometer makes the tilt
+        reference = _estimate(robot, samples, torso_truth,
+                              EstimatorConfig(accelerometer='sim', use_angle=use_angle))
+        for convention in ('auto', 'lola'):
+            outputs = _estimate(robot, _negated(samples), torso_truth, EstimatorConfig(
+                accelerometer=convention, use_angle=use_angle))
+            assert all(o.valid for o in outputs), convention
+            for mine, theirs in zip(outputs, reference):
+                np.testing.assert_array_equal(mine.com_position, theirs.com_position)
+    estimator = StateEstimator(robot)
+    assert estimator.accelerometer_sign is None
+    estimator.update(_negated(samples)[0], 0.0)
+    assert estimator.accelerometer_sign == -1.0
+    estimator.reset()
+    assert estimator.accelerometer_sign == -1.0  # a sensor property: kept
+
+
+def test_an_upside_down_reading_is_never_valid(robot, walk):
+    # LoLA's sign taken for the specific force: it used to give roll 180 deg, CoM z -0.26 m,
+    # valid; now an error naming the parameter, whether the tilt comes from it or the angle
+    samples, _, _, torso_truth, _ = walk
+    for use_angle in (False, True):
+        outputs = _estimate(robot, _negated(samples), torso_truth,
+                            EstimatorConfig(accelerometer='sim', use_angle=use_angle))
+        assert not any(o.valid for o in outputs)
+        still = [o for o in outputs if 'mismatch' in o.message]
+        assert still and all(o.config_error for o in still)
+        assert 'estimator.accelerometer' in still[0].message and 'lola' in still[0].message
+        assert all(o.config_error or 'implausible' in o.message for o in outputs)
+
+
+def test_auto_waits_for_the_robot_to_stand_still(robot, walk):
+    samples, _, _, _, _ = walk
+    estimator = StateEstimator(robot)
+    lifted = dataclasses.replace(samples[0], fsr=np.zeros(8))  # nobody on the feet
+    swinging = dataclasses.replace(samples[0], gyroscope=np.array([0.0, 1.0, 0.0]))
+    sideways = dataclasses.replace(samples[0], accelerometer=np.array([GRAVITY, 0.0, 0.0]))
+    for k, sample in enumerate((lifted, swinging, sideways)):
+        out = estimator.update(sample, k * DT)
+        assert not out.valid and 'convention not' in out.message and not out.config_error
+        assert estimator.accelerometer_sign is None
+    assert estimator.update(samples[0], 3 * DT).valid
+
+
+@pytest.mark.parametrize('change, config, message', [
+    ({'angle': np.array([0.9, 0.0])}, {}, 'torso roll 52 deg'),
+    ({'angle': np.array([0.0, -0.7])}, {}, 'pitch -40 deg'),
+    ({}, {'min_com_height': 0.27}, "outside the model's range [0.270, 0.318]"),
+    ({}, {'max_com_height': 0.2}, "outside the model's range [0.150, 0.200]"),
+])
+def test_an_implausible_estimate_is_never_valid(robot, walk, change, config, message):
+    samples, _, _, torso_truth, _ = walk
+    samples = [dataclasses.replace(s, **change) for s in samples[:30]]
+    outputs = _estimate(robot, samples, torso_truth, EstimatorConfig(**config))
+    assert not any(o.valid for o in outputs)
+    assert message in outputs[-1].message and not outputs[-1].config_error
+
+
+def test_a_gravity_far_from_g_is_never_valid(robot, walk):
+    samples, _, _, torso_truth, _ = walk
+    in_g = [dataclasses.replace(s, accelerometer=s.accelerometer / GRAVITY) for s in samples[:30]]
+    outputs = _estimate(robot, in_g, torso_truth, EstimatorConfig(accelerometer='sim'))
+    assert not any(o.valid for o in outputs)
+    assert 'implausible accelerometer: |a| = 1.00' in outputs[-1].message
+    # the check is low-passed: a step's impact does not make the estimate invalid
+    spiky = list(samples[:40])
+    spiky[20] = dataclasses.replace(spiky[20], accelerometer=spiky[20].accelerometer * 3.0)
+    assert all(o.valid for o in _estimate(robot, spiky, torso_truth))
+
+
+def test_the_models_com_range():
+    robot = RobotModel.from_urdf(nao.urdf_path())
+    low, high = StateEstimator(robot).com_height_range
+    assert low == 0.15 and high == pytest.approx(0.2975 + 0.02, abs=1e-3)
+    with pytest.raises(ConfigError, match='accelerometer'):
+        EstimatorConfig(accelerometer='naoqi')
+    with pytest.raises(ConfigError, match='max_com_height'):
+        EstimatorConfig(min_com_height=0.2, max_com_height=0.1)

@@ -133,11 +133,14 @@ def test_use_ground_truth_republishes_the_simulator_truth(simulated):
 # --- synthetic sensors: bad input ----------------------------------------------------------------
 class SyntheticRobot:
     """Publishes a standing robot's imu, sensors/fsr and joint_states every 12 ms; `faults`
-    maps a cycle number to what goes wrong in it."""
+    maps a cycle number to what goes wrong in it. `gravity`: the accelerometer's reading
+    standing upright (-9.81: LoLA's sign); `orientation`: the imu's (roll, pitch), None: none
+    (as nao_lola_client); `ahead`: [s] the stamps are ahead of the clock (a clock offset)."""
 
-    def __init__(self, runtime, faults):
+    def __init__(self, runtime, faults, gravity=9.81, orientation=(0.0, 0.0), ahead=0.0):
         from ismpc_sim_bridge.model.posture import standing_posture
         self.node = runtime.create_node('synthetic_robot')
+        self.gravity, self.orientation, self.ahead = gravity, orientation, ahead
         self.faults = faults
         self.cycle = 0
         self.posture = standing_posture()
@@ -151,14 +154,22 @@ class SyntheticRobot:
     def tick(self):
         self.cycle += 1
         fault = self.faults.get(self.cycle, '')
-        stamp = self.node.get_clock().now().to_msg()
+        from ismpc_core.estimation import quaternion_of, rotation_rpy
+        now = self.node.get_clock().now().nanoseconds + round(self.ahead * 1e9)
+        stamp = msgs.get('builtin_interfaces/msg/Time')()
+        stamp.sec, stamp.nanosec = divmod(now, 1_000_000_000)
         imu = msgs.get('sensor_msgs/msg/Imu')()
         imu.header.stamp = stamp
-        imu.orientation.w = 1.0
+        if self.orientation is None:
+            imu.orientation.w = 1.0
+            imu.orientation_covariance[0] = -1.0
+        else:
+            q = quaternion_of(rotation_rpy(*self.orientation, 0.0))
+            imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = q
         # a real IMU is never bit-identical from one sample to the next (a frozen one is: the
         # node holds then, see frozen_imu_samples): a 1e-6 m/s^2 wobble, far below its noise
         imu.linear_acceleration.z = math.nan if fault == 'nan imu' else \
-            9.81 + 1e-6 * (self.cycle % 3)
+            self.gravity + 1e-6 * (self.cycle % 3)
         fsr = msgs.get('nao_lola_sensor_msgs/msg/FSR')()
         for name in model.FSR_FIELD_NAMES:
             setattr(fsr, name, 5.3 / 8)
@@ -378,3 +389,133 @@ def test_the_node_publishes_the_bytes_of_the_estimate_messages(publish_tf):
     assert all(type(data) is bytes for _, data in published)  # no message objects
     assert published == expected
     assert sorted(received) == sorted(expected)
+
+
+# --- the accelerometer's convention, plausibility, the driver and the clock --------------------
+def _synthetic(caplog, robot=None, until=1.0, **parameters):
+    """(node, estimate stamps published, error lines) of a run on a SyntheticRobot (None: no
+    driver at all); the log records of this run only."""
+    caplog.clear()
+    runtime = Runtime()
+    if robot is not None:
+        SyntheticRobot(runtime, {}, **robot)
+    node = StateEstimatorNode(runtime.create_node('state_estimator',
+                                                  parameter_overrides=parameters))
+    probe = runtime.create_node('probe')
+    estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=until)
+    runtime.close()
+    errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    return node, estimate, errors
+
+
+@pytest.mark.parametrize('convention', ['auto', 'lola'])
+def test_lolas_accelerometer_sign_without_orientation_gives_the_upright_estimate(
+        caplog, convention):
+    node, estimate, errors = _synthetic(
+        caplog, {'gravity': -9.81, 'orientation': None},
+        **{'estimator.accelerometer': convention})
+    assert len(estimate) == 83 and not errors  # valid from the first sample
+    assert node.estimator.accelerometer_sign == -1.0
+    com = list(estimate.values())[-1].position
+    assert com.z == pytest.approx(0.26, abs=0.005)  # not -0.26: roll 0, not 180 deg
+
+
+def test_the_wrong_accelerometer_convention_is_an_error_naming_the_parameter(caplog):
+    # LoLA's sign read as the specific force: upside down, never valid (it was: roll 180 deg,
+    # CoM z -0.26 m, valid)
+    node, estimate, errors = _synthetic(caplog, {'gravity': -9.81, 'orientation': None},
+                                        **{'estimator.accelerometer': 'sim'})
+    assert estimate == {} and node.held == 83
+    assert errors and all('estimator.accelerometer' in e for e in errors)
+    assert 'set estimator.accelerometer to lola' in errors[0]
+    # and the other way round
+    _, estimate, errors = _synthetic(caplog, {'gravity': 9.81, 'orientation': None},
+                                     **{'estimator.accelerometer': 'lola'})
+    assert estimate == {} and 'set estimator.accelerometer to sim' in errors[-1]
+
+
+def test_the_simulators_sign_is_found_too(caplog):
+    node, estimate, errors = _synthetic(caplog, {'gravity': 9.81, 'orientation': None})
+    assert len(estimate) == 83 and not errors and node.estimator.accelerometer_sign == 1.0
+
+
+@pytest.mark.parametrize('robot, message', [
+    ({'gravity': 1.0, 'orientation': None}, 'not known yet'),  # in g, not m/s^2: never still
+    ({'gravity': 9.81, 'orientation': (0.9, 0.0)}, 'implausible estimate: torso roll 52 deg'),
+])
+def test_an_implausible_estimate_is_never_published(caplog, robot, message):
+    node, estimate, _ = _synthetic(caplog, robot, **{'estimator.accelerometer': 'auto'})
+    assert estimate == {} and node.held == 83
+    warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
+    assert warnings and message in warnings[0]
+
+
+def test_an_implausible_gravity_is_never_valid_with_the_convention_set(caplog):
+    node, estimate, _ = _synthetic(caplog, {'gravity': 1.0, 'orientation': None},
+                                   **{'estimator.accelerometer': 'sim'})
+    assert estimate == {}
+    warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
+    assert 'implausible accelerometer' in warnings[0]
+
+
+def test_missing_driver_topics_are_an_error_naming_the_release_and_the_topics(caplog):
+    node, _, errors = _synthetic(caplog, None, until=3.5)
+    assert node.missing_driver_topics == ['/joint_states', '/imu']
+    assert len(errors) == 1
+    assert 'nao_lola >= 1.2.0' in errors[0] and '/joint_states and no /imu' in errors[0]
+    node, _, errors = _synthetic(caplog, None, until=6.5, driver_timeout=2.0)
+    assert len([e for e in errors if 'nao_lola >= 1.2.0' in e]) >= 3  # every driver_timeout
+
+
+def test_a_driver_that_publishes_is_not_reported(caplog):
+    node, estimate, errors = _synthetic(caplog, {}, until=3.5)
+    assert node.missing_driver_topics == [] and not errors and len(estimate) > 200
+
+
+def test_only_the_missing_topic_is_named(caplog):
+    runtime = Runtime()
+    robot = SyntheticRobot(runtime, {c: 'no imu' for c in range(1, 400)})
+    node = StateEstimatorNode(runtime.create_node('state_estimator'))
+    with caplog.at_level(logging.WARNING, logger='ismpc'):
+        runtime.run(until=3.5)
+    runtime.close()
+    assert robot.cycle > 250 and node.missing_driver_topics == ['/imu']
+    errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    assert errors and 'no /imu from the robot driver' in errors[0] and 'joint_states' in errors[0]
+
+
+def test_a_clock_offset_is_an_error_naming_time_sync(caplog):
+    node, estimate, errors = _synthetic(caplog, {'ahead': 0.5}, until=1.0)
+    assert estimate == {} and node.held > 70
+    assert errors and 'time sync' in errors[0] and 'ahead' in errors[0]
+    # within future_stamp_tolerance: no error
+    _, estimate, errors = _synthetic(caplog, {'ahead': 0.05}, until=1.0)
+    assert estimate and not [e for e in errors if 'time sync' in e]
+
+
+@pytest.mark.parametrize('convention', ['sim', 'lola'])
+def test_the_estimate_of_the_simulated_robot_in_either_convention(convention):
+    pytest.importorskip('pybullet')
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeNode
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'accelerometer': convention}))
+    try:
+        node = StateEstimatorNode(runtime.create_node('state_estimator'))
+        probe = runtime.create_node('probe')
+        estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+        truth = _by_stamp(probe, '/sim/ground_truth/com', 'ismpc/msg/CoMState')
+        runtime.run(until=1.0)
+    finally:
+        runtime.close()
+        bridge.close()
+    assert node.estimator.accelerometer_sign == (1.0 if convention == 'sim' else -1.0)
+    assert len(estimate) >= 80
+    # as exact either way: without the imu's orientation (the real driver's) the estimator
+    # takes LoLA's sensors/angle (with the complementary filter instead: ~10 mm off in 3 s)
+    for stamp, msg in estimate.items():
+        assert msg.position.z == pytest.approx(truth[stamp].position.z, abs=0.002)
+        assert _xy(msg.position) == pytest.approx(_xy(truth[stamp].position),
+                                                  abs=COM_POSITION_BOUND)
