@@ -11,12 +11,21 @@ are on no registry. `ismpc ros-build` (`build`) makes them:
    (`fix_wheel_paths`);
 2. it writes stand-in packages for the message packages that no prefix on `AMENT_PREFIX_PATH`
    (nor the venv) provides, from their published field layouts (`STAND_INS`; the nao_lola ones
-   are `ismpc_ros.wire.typestore.NAO_LOLA_MESSAGES`, the definitions the standalone runtime uses).
-   A workspace where the real packages are installed keeps using them;
+   are `ismpc_ros.wire.typestore.NAO_LOLA_MESSAGES`, the definitions the standalone runtime uses),
+   and copies the vendored packages (`VENDORED`: `composition_interfaces`, which launch_ros
+   needs, from third_party/) that none provides either. A workspace where the real packages are
+   installed keeps using them; one of ours that an earlier build installed and that another
+   prefix now provides (the real nao_lola packages built since) is removed from our install
+   first (`remove_package`), so that nothing loads the old stand-in before the real one;
 3. it runs `colcon build --merge-install --symlink-install` of this repository (its
    CMakeLists.txt with `ISMPC_INSTALL_PYTHON=OFF`: the messages, the node executables in
    `lib/ismpc/`, `share/ismpc/{config,launch}` as links to the source) and of the stand-ins
    into `prefix()/install`.
+
+4. it writes `prefix()/setup.sh` (`write_setup_script`), a script to source for the `ros2` CLI
+   (ros2cli and launch from their jazzy sources, installed into the venv): the ament prefixes
+   (the build's and the venv's own: colcon's `install/setup.sh` lacks the venv, so a `ros2` verb
+   then finds no `geometry_msgs`), Python, library and executable paths.
 
 `prefix()` is `$ISMPC_ROS_PREFIX`, else `<venv>/opt/ismpc_ros` (one build per venv: it is built
 against that venv's wheels), else `~/.local/share/ismpc/ros` outside a venv. The project finds
@@ -59,6 +68,10 @@ def _stand_ins() -> dict:
 
 
 STAND_INS = ('nao_lola_sensor_msgs', 'nao_lola_command_msgs', 'tf2_msgs')
+# packages built from a copy in this repository when no prefix provides them
+VENDORED = {'composition_interfaces': REPO / 'third_party' / 'composition_interfaces'}
+BUILT_WHEN_ABSENT = (*STAND_INS, *VENDORED)
+SETUP_SCRIPT = 'setup.sh'  # in prefix(): what `ismpc ros-build` tells a user to source
 _WHEEL_PYTHON_INCLUDE = re.compile(r'/opt/python/cp3\d+-cp3\d+/include/python3\.\d+')
 _WHEEL_NUMPY_INCLUDE = re.compile(
     r'/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/(?:_)?core/include')
@@ -119,10 +132,48 @@ def provided_by(package: str, prefixes: list[Path]) -> Path | None:
 
 
 def missing_message_packages(env: dict | None = None, own: Path | None = None) -> list[str]:
-    """The stand-in packages that no prefix but our own build provides."""
+    """The stand-in and vendored packages (`BUILT_WHEN_ABSENT`) that no prefix but our own
+    build provides."""
     own = install_dir() if own is None else own
     prefixes = [p for p in ament_prefixes(env) if p.resolve() != own.resolve()]
-    return [name for name in STAND_INS if provided_by(name, prefixes) is None]
+    return [name for name in BUILT_WHEN_ABSENT if provided_by(name, prefixes) is None]
+
+
+def stale_packages(base: Path, building: list[str]) -> list[str]:
+    """The packages of `BUILT_WHEN_ABSENT` that an earlier build installed into `base/install`
+    and that this one does not build (another prefix provides them now)."""
+    install = [Path(base) / 'install']
+    return [name for name in BUILT_WHEN_ABSENT
+            if name not in building and provided_by(name, install) is not None]
+
+
+def remove_package(package: str, base: Path) -> list[Path]:
+    """Remove what colcon installed of one package into the merged `base/install` (its
+    libraries, Python module, share/ and include/ folders, its ament index and colcon marks)
+    and its `base/build` folder. Returns what was removed."""
+    base = Path(base)
+    install = base / 'install'
+    patterns = [f'lib/lib{package}__*.so', f'lib/python3*/site-packages/{package}',
+                f'lib/python3*/site-packages/{package}-*.egg-info', f'share/{package}',
+                f'include/{package}', f'share/ament_index/resource_index/*/{package}',
+                f'share/colcon-core/packages/{package}']
+    manifest = base / 'build' / package / 'install_manifest.txt'
+    paths = [Path(line) for line in manifest.read_text(encoding='utf-8').splitlines()
+             if line.strip()] if manifest.is_file() else []
+    for pattern in patterns:
+        paths.extend(sorted(install.glob(pattern)))
+    removed = []
+    for path in [*paths, base / 'build' / package]:
+        if not path.is_symlink() and not path.exists():
+            continue
+        if install not in path.parents and base / 'build' not in path.parents:
+            continue  # (a manifest line outside the build: never touched)
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+        removed.append(path)
+    return removed
 
 
 # --- the wheel defect ----------------------------------------------------------------------------
@@ -167,11 +218,15 @@ def fix_wheel_paths(root: Path | None = None, dry_run: bool = False) -> list[Pat
 
 # --- stand-in packages ---------------------------------------------------------------------------
 def write_stand_in(package: str, directory: Path) -> Path:
-    """Write one stand-in message package (package.xml, CMakeLists.txt, msg/) into directory."""
-    dependencies, messages = _stand_ins()[package]
+    """Write one stand-in message package (package.xml, CMakeLists.txt, msg/) into directory;
+    a `VENDORED` one is copied from this repository."""
     root = Path(directory) / package
     if root.exists():
         shutil.rmtree(root)
+    if package in VENDORED:
+        shutil.copytree(VENDORED[package], root)
+        return root
+    dependencies, messages = _stand_ins()[package]
     (root / 'msg').mkdir(parents=True)
     for name, text in messages.items():
         (root / 'msg' / f'{name}.msg').write_text(text, encoding='utf-8')
@@ -256,14 +311,18 @@ def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
     log(f'wheel paths: {len(fixed)} CMake file(s) fixed' if fixed else
         'wheel paths: nothing to fix')
     stand_ins = missing_message_packages(own=base / 'install')
+    for package in stale_packages(base, stand_ins):
+        remove_package(package, base)
+        log(f'{package}: removed our earlier build of it from {base / "install"} (another '
+            'prefix provides it now)')
     src = base / 'src'
     if src.exists():
         shutil.rmtree(src)
     src.mkdir(parents=True)
     for package in stand_ins:
         write_stand_in(package, src)
-    real = [p for p in STAND_INS if p not in stand_ins]
-    log(f'stand-ins built: {", ".join(stand_ins) or "none"}'
+    real = [p for p in BUILT_WHEN_ABSENT if p not in stand_ins]
+    log(f'built here: {", ".join(stand_ins) or "none"}'
         + (f'; installed and used as they are: {", ".join(real)}' if real else ''))
     command = colcon_command(base, stand_ins)
     log_file = base / 'build.log'
@@ -278,7 +337,57 @@ def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
     install = base / 'install'
     if not is_built(install):
         raise RosEnvError(f'colcon build finished but {install} has no ismpc.msg module')
+    write_setup_script(base)
     return install
+
+
+def _venv_library_dirs() -> list[str]:
+    """The venv's own library folders: lib/ (the ROS wheels' message libraries) and the
+    wheels' bundled `ros_*.libs` folders (rcl, rmw, Fast DDS), which the build's libraries and
+    the `ros2` CLI's plugins link against."""
+    venv = Path(sys.prefix)
+    folders = [venv / 'lib', *sorted(venv.glob('lib/python3*/site-packages/ros_*.libs'))]
+    return [str(f) for f in folders if f.is_dir()]
+
+
+def setup_environment(base: Path | None = None, env: dict | None = None) -> dict:
+    """The variables `setup.sh` exports: AMENT_PREFIX_PATH (the build's install, the venv),
+    PYTHONPATH (the build's modules), LD_LIBRARY_PATH (the build's and the venv's libraries),
+    PATH (the venv's bin/: `ros2`, `ismpc`), ROS_DISTRO (jazzy unless set)."""
+    env = os.environ if env is None else env
+    install = install_dir(base)
+    packages = site_packages(install)
+    return {'AMENT_PREFIX_PATH': _join(str(install), str(Path(sys.prefix)),
+                                       env.get('AMENT_PREFIX_PATH')),
+            'PYTHONPATH': _join(str(packages) if packages else '', env.get('PYTHONPATH')),
+            'LD_LIBRARY_PATH': _join(str(install / 'lib'), *_venv_library_dirs(),
+                                     env.get('LD_LIBRARY_PATH')),
+            'PATH': _join(str(Path(sys.executable).parent), env.get('PATH')),
+            'ROS_DISTRO': env.get('ROS_DISTRO') or 'jazzy'}
+
+
+def write_setup_script(base: Path | None = None) -> Path:
+    """Write `<prefix>/setup.sh`: source it (POSIX sh, bash, zsh) for the `ros2` CLI and
+    `ros2 launch ismpc ...` on the pip route. Each variable keeps what it held before,
+    after the build's own entries."""
+    import shlex
+    base = prefix() if base is None else Path(base)
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'LD_LIBRARY_PATH', 'PATH')}
+    values = setup_environment(base, {**clean, 'PATH': ''})
+    lines = ['# Generated by `ismpc ros-build`: the environment of the `ros2` CLI for this build.',
+             f'#   . {base / SETUP_SCRIPT}',
+             '# then e.g. `ros2 pkg executables ismpc`, `ros2 launch ismpc sim.launch.py`,',
+             '# `ros2 topic list`, `ros2 param get /gait_planner planner.step_duration`.',
+             '# (not install/setup.sh: it lacks the venv, where geometry_msgs & co. are)']
+    for key, value in values.items():
+        if key == 'ROS_DISTRO':
+            lines.append(f'export ROS_DISTRO="${{ROS_DISTRO:-{value}}}"')
+            continue
+        lines.append(f'export {key}={shlex.quote(value)}"${{{key}:+:${key}}}"')
+    path = base / SETUP_SCRIPT
+    path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    return path
 
 
 # --- finding the build ---------------------------------------------------------------------------

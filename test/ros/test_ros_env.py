@@ -121,3 +121,108 @@ def test_a_node_executable_without_rclpy_says_so_and_exits_2(repo):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert 'rclpy is not installed' in result.stderr and 'Traceback' not in result.stderr
+
+
+def _installed(base: Path, package: str) -> list[Path]:
+    """What a merged colcon install of a message package leaves (the files that matter)."""
+    install = base / 'install'
+    files = [install / 'lib' / f'lib{package}__rosidl_typesupport_c.so',
+             install / 'lib' / 'python3.11' / 'site-packages' / package / 'msg' / '__init__.py',
+             install / 'share' / package / 'package.xml',
+             install / 'share' / 'ament_index' / 'resource_index' / 'packages' / package,
+             install / 'share' / 'colcon-core' / 'packages' / package,
+             base / 'build' / package / 'CMakeCache.txt']
+    for path in files:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text('')
+    return files
+
+
+def test_a_stand_in_that_the_real_package_replaced_is_removed_from_our_install(tmp_path):
+    base = tmp_path / 'build'
+    stand_in = _installed(base, 'nao_lola_sensor_msgs')
+    ours = _installed(base, 'ismpc')
+    kept = _installed(base, 'nao_lola_command_msgs')
+    # this build makes nao_lola_command_msgs again, the real nao_lola_sensor_msgs appeared
+    building = ['nao_lola_command_msgs', 'tf2_msgs', 'composition_interfaces']
+    assert ros_env.stale_packages(base, building) == ['nao_lola_sensor_msgs']
+    removed = ros_env.remove_package('nao_lola_sensor_msgs', base)
+    assert removed and not any(p.exists() for p in stand_in)
+    assert all(p.exists() for p in ours + kept)
+    assert ros_env.provided_by('nao_lola_sensor_msgs', [base / 'install']) is None
+    assert ros_env.stale_packages(base, building) == []
+
+
+def test_build_removes_the_stale_stand_in_before_it_builds(tmp_path, monkeypatch):
+    base = tmp_path / 'build'
+    stand_in = _installed(base, 'nao_lola_sensor_msgs')
+    real = tmp_path / 'nao_lola_ws'
+    (real / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    (real / 'share' / 'ament_index' / 'resource_index' / 'packages' /
+     'nao_lola_sensor_msgs').write_text('')
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(real))
+    ran = []
+
+    def colcon(command, **kwargs):  # the build itself: what it was given
+        ran.append(sorted(p.name for p in (base / 'src').iterdir()))
+        (base / 'install' / 'lib' / 'python3.11' / 'site-packages' / 'ismpc' / 'msg').mkdir(
+            parents=True, exist_ok=True)
+        (base / 'install' / 'lib' / 'python3.11' / 'site-packages' / 'ismpc' / 'msg' /
+         '__init__.py').write_text('')
+
+        class Done:
+            returncode = 0
+        return Done()
+    monkeypatch.setattr(ros_env.subprocess, 'run', colcon)
+    monkeypatch.setattr(ros_env, 'fix_wheel_paths', lambda: [])
+    lines = []
+    real_import = ros_env.importlib.import_module
+    with monkeypatch.context() as patch:  # (rclpy and colcon need not be here for this)
+        patch.setattr(ros_env.importlib, 'import_module',
+                      lambda name: None if name in ('rclpy', 'colcon_core') else
+                      real_import(name))
+        ros_env.build(base, log=lines.append)
+    assert not any(p.exists() for p in stand_in)
+    assert 'nao_lola_sensor_msgs' not in ran[0]
+    assert any('nao_lola_sensor_msgs: removed our earlier build' in line for line in lines)
+    assert any('used as they are: nao_lola_sensor_msgs' in line for line in lines)
+    assert (base / ros_env.SETUP_SCRIPT).is_file()
+
+
+def test_composition_interfaces_is_vendored_and_built_when_absent(tmp_path):
+    assert 'composition_interfaces' in ros_env.missing_message_packages(
+        {'AMENT_PREFIX_PATH': ''}, own=tmp_path / 'own')
+    root = ros_env.write_stand_in('composition_interfaces', tmp_path)
+    assert sorted(p.name for p in (root / 'srv').iterdir()) == [
+        'ListNodes.srv', 'LoadNode.srv', 'UnloadNode.srv']
+    assert '<name>composition_interfaces</name>' in (root / 'package.xml').read_text()
+    assert 'Apache License' in (root / 'LICENSE').read_text()
+    assert 'DEPENDENCIES rcl_interfaces' in (root / 'CMakeLists.txt').read_text()
+    # colcon never finds the vendored copy in the repository itself
+    assert (ros_env.REPO / 'third_party' / 'COLCON_IGNORE').is_file()
+    command = ros_env.colcon_command(tmp_path, ['composition_interfaces'])
+    assert '-DBUILD_TESTING=OFF' in command and str(tmp_path / 'src') in command
+
+
+def test_the_setup_script_sets_the_ros2_environment(tmp_path):
+    import subprocess
+    import sys
+    install = tmp_path / 'install'
+    module = install / 'lib' / 'python3.11' / 'site-packages' / 'ismpc' / 'msg'
+    module.mkdir(parents=True)
+    script = ros_env.write_setup_script(tmp_path)
+    assert script == tmp_path / 'setup.sh'
+    printed = subprocess.run(
+        ['sh', '-c', f'AMENT_PREFIX_PATH=/elsewhere PATH=/usr/bin:/bin; . {script}; '
+         'echo "$AMENT_PREFIX_PATH"; echo "$PYTHONPATH"; echo "$LD_LIBRARY_PATH"; '
+         'echo "$PATH"; echo "$ROS_DISTRO"'],
+        capture_output=True, text=True, check=True).stdout.splitlines()
+    ament, python, libraries, path, distro = printed
+    assert ament.split(':') == [str(install), sys.prefix, '/elsewhere']
+    assert python.split(':')[0] == str(module.parents[1])
+    assert libraries.split(':')[0] == str(install / 'lib')
+    assert str(Path(sys.prefix) / 'lib') in libraries.split(':') or \
+        not (Path(sys.prefix) / 'lib').is_dir()
+    assert path.split(':')[0] == str(Path(sys.executable).parent)
+    assert path.split(':')[-2:] == ['/usr/bin', '/bin']
+    assert distro == 'jazzy'
