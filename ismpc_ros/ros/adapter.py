@@ -14,6 +14,19 @@ down, and the process exits 0. An error raised by rclpy once the context is no l
 (a publish, a take or the wait set racing an external shutdown) ends the loop the same way.
 A bad parameter or any `IsmpcError` while building a node is logged as FATAL: exit 1.
 
+From the first instant to the last: a node executable (`scripts/<node>`) calls `run_main`, which
+installs those handlers before it imports the node's module (numpy, pinocchio, PyBullet: seconds
+in which a Ctrl-C used to print a KeyboardInterrupt traceback and exit -2); a stop requested
+meanwhile ends the process with 0 before any node is made. Once a signal has asked for the stop,
+later ones are ignored to the end of the process (`ros2 launch` passes on the terminal's SIGINT,
+which the terminal has sent the node's process group too, then SIGTERM): the default handler
+used to be back by then and raised KeyboardInterrupt inside rclpy's C++ teardown, which aborted
+the process ("terminate called after throwing an instance of 'pybind11::error_already_set'",
+exit -6). The executor is shut down before the nodes are destroyed.
+
+`--help` (or `-h`) before `--ros-args`: the node's usage, its description (its module's
+docstring) and its own parameters with their defaults (`help_text`), exit 0 without starting.
+
 Messages (`$ISMPC_ROS_TRANSPORT`): by default (`cdr`) the nodes keep the message classes
 of the standalone runtime (`ismpc_ros.wire.msgs`' rosbags backend) and rclpy carries their CDR
 bytes: publishers publish the bytes `ismpc_ros.wire.fast_cdr` writes (rclpy's publish of serialized
@@ -97,8 +110,85 @@ class _StopRequest:
         self.event.set()
 
     def restore(self) -> None:
+        """The handlers from before; after a signal asked for the stop, ignore SIGINT and
+        SIGTERM instead: the process is ending, and a default handler back now would raise
+        KeyboardInterrupt wherever the teardown is (module docstring)."""
         for number, handler in self._previous.items():
-            signal.signal(number, handler)
+            signal.signal(number, signal.SIG_IGN if self.signal is not None else handler)
+
+
+_EARLY_STOP: _StopRequest | None = None  # installed by run_main before the node's import
+
+
+def run_main(module: str, argv: list[str] | None = None) -> int:
+    """What a node executable runs: the stop handlers first, then `module`'s import and its
+    `main()` (module docstring). A stop requested during the import: exit 0 at once."""
+    import importlib
+    global _EARLY_STOP
+    _EARLY_STOP = _StopRequest()
+    main = importlib.import_module(module).main
+    if _EARLY_STOP.signal is not None:
+        _EARLY_STOP.restore()
+        return 0
+    return main(argv)
+
+
+def _node_arguments(args) -> list[str]:
+    """The command line's arguments before `--ros-args` (without the program)."""
+    argv = list(sys.argv if args is None else args)[1:]
+    return argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+
+
+def _schemas(node_class) -> list[type]:
+    """The parameter schemas (dataclasses of `parameter(...)` fields) of a node's module."""
+    import dataclasses
+
+    from ismpc_ros.params.declaration import spec_of
+    module = sys.modules.get(node_class.__module__)
+    found = []
+    for value in vars(module).values() if module is not None else ():
+        if isinstance(value, type) and dataclasses.is_dataclass(value) and \
+                value.__module__ == module.__name__ and any(
+                    spec_of(f).description for f in dataclasses.fields(value)):
+            found.append(value)
+    return found
+
+
+def help_text(specs, program: str = '') -> str:
+    """The `--help` of a node executable (or of several nodes in one process)."""
+    import dataclasses
+    import textwrap
+
+    from ismpc_ros.params.declaration import spec_of
+    lines = []
+    for spec in specs:
+        executable = program or spec.node_name
+        lines += [f'usage: ros2 run ismpc {executable} [--ros-args [-p NAME:=VALUE]... '
+                  '[--params-file FILE] [-r __node:=NAME] [-r __ns:=NS]]', '']
+        module = sys.modules.get(spec.node_class.__module__)
+        doc = (module.__doc__ or '').strip() if module is not None else ''
+        if doc:
+            lines += [doc.split('\n\n')[0], '']
+        lines.append(f'Node `{spec.node_name}`' + (' (a lifecycle node)' if spec.lifecycle
+                                                   else '') + '. Its own parameters:')
+        for schema in _schemas(spec.node_class):
+            for field in dataclasses.fields(schema):
+                described = spec_of(field)
+                if not described.description:
+                    continue
+                default = field.default
+                lines.append(f'  {field.name} (default {default!r}'
+                             + (', read-only' if described.read_only else '') + ')')
+                lines.append(textwrap.fill(described.description, 99, initial_indent=' ' * 6,
+                                           subsequent_indent=' ' * 6))
+        closing = ('The shipped values are in share/ismpc/config/<node>.yaml; every parameter '
+                   "(the core configuration's too, as prefix.field) is in docs/parameters.md, "
+                   f'and `ros2 param list /{spec.node_name}` lists them while it runs. The ROS '
+                   'package is ismpc; its Python packages are ismpc_ros, ismpc_core and '
+                   'ismpc_sim_bridge.')
+        lines += ['', textwrap.fill(closing, 99)]
+    return '\n'.join(lines) + '\n'
+
 
 
 def transport() -> str:
@@ -481,15 +571,25 @@ def run_nodes(specs, args=None) -> int:
               'ismpc ros-build, or source a ROS 2 Jazzy install', file=sys.stderr)
         return 2
 
+    global _EARLY_STOP
     specs = [s if isinstance(s, NodeSpec) else NodeSpec(*s) for s in specs]
+    if {'-h', '--help'} & set(_node_arguments(args)):
+        argv = sys.argv if args is None else args
+        program = os.path.basename(argv[0]) if argv and len(specs) == 1 else ''
+        sys.stdout.write(help_text(specs, program))
+        if _EARLY_STOP is not None:
+            _EARLY_STOP.restore()
+            _EARLY_STOP = None
+        return 0
     accounts = CpuAccounts()
     report = os.environ.get(CPU_REPORT_ENV)
     if report and threading.current_thread() is threading.main_thread():
         accounts.listen()  # the walk that asked for the report opens and closes the window
         accounts.write(report)  # at once: the file says that this process listens
-    stop = _StopRequest()
+    stop, _EARLY_STOP = (_EARLY_STOP or _StopRequest()), None
     code = 0
     nodes, shells = [], []
+    executor = None
     try:
         try:
             _init(args)
@@ -499,6 +599,8 @@ def run_nodes(specs, args=None) -> int:
         context = rclpy.get_default_context()
         executor = make_executor(context)
         for spec in specs:
+            if stop.event.is_set():  # stopped while the nodes were being made
+                break
             if spec.lifecycle:
                 node = _lifecycle_node(spec, accounts)
                 nodes.append(node)
@@ -527,6 +629,11 @@ def run_nodes(specs, args=None) -> int:
         accounts.close()  # if still open: before the nodes' closing
         if report:
             accounts.write(report)
+        if executor is not None:
+            try:
+                executor.shutdown(timeout_sec=1.0)
+            except Exception:  # noqa: BLE001,S110 (shutting down: the context may be gone)
+                pass
         _close(shells, nodes)
         rclpy.try_shutdown()
         stop.restore()
