@@ -8,8 +8,9 @@ arguments' values, and returns the nodes:
 - it checks every argument first and raises `LaunchArgumentError` (launch prints it as
   "Caught exception in launch ...: <message>", stops, exit code 1) before any node starts:
   a scenario file that does not load, a boolean that is neither true nor false, record:=true
-  without `ros2` on PATH or with an existing bag directory, the robot's driver package
-  missing. `plant` is checked by launch itself (its `choices`).
+  without rosbag2 (`ros2 bag record --help` must answer and offer MCAP) or with an existing bag
+  directory, the robot's driver package missing. `plant` is checked by launch itself (its
+  `choices`).
 - the nodes and their parameter files are the suite's (`ismpc_ros.suite.description`, which
   `ismpc walk` runs too; a missing file is an error, never a node on its defaults): the
   planner's file is the plant's, the LIP plant's pendulum is read from it, and a scenario's
@@ -31,6 +32,7 @@ stand-ins for them) imports it.
 
 from pathlib import Path
 import shutil
+import subprocess
 
 from launch.actions import (
     DeclareLaunchArgument,
@@ -76,7 +78,7 @@ def declare_record() -> DeclareLaunchArgument:
     return DeclareLaunchArgument(
         'record', default_value='false',
         description='true: record every topic but /clock with `ros2 bag record` (MCAP); '
-                    'refused when `ros2` is not on PATH')
+                    'refused without rosbag2 (`ros2 bag record` with its MCAP storage)')
 
 
 def declare_bag() -> DeclareLaunchArgument:
@@ -167,16 +169,42 @@ def scenario_file(value: str) -> tuple[str, dict, dict]:
     return str(path), overrides, dict(scenario.bridge)
 
 
-def check_recording(bag: str, which=shutil.which) -> None:
-    """Refuse record:=true up front when it cannot produce the bag.
+ROSBAG_CHECK = ['ros2', 'bag', 'record', '--help']  # what check_recording runs
+ROSBAG_CHECK_TIMEOUT = 60.0  # [s] (the ros2 CLI loads its verbs: a few seconds)
+
+
+def check_recording(bag: str, which=shutil.which, run=subprocess.run) -> None:
+    """Refuse record:=true up front when it cannot produce the bag: rosbag2 itself must be
+    there (`ros2 bag record --help` answers and offers the MCAP storage), not only `ros2`
+    (ros2cli installed from its sources, the pip route, has no `bag` verb).
 
     Raises:
-        LaunchArgumentError: `ros2` is not on PATH, bag:= is empty, or the bag exists.
+        LaunchArgumentError: `ros2` is not on PATH, its `bag record` does not run or has no
+            mcap storage, bag:= is empty, or the bag exists.
     """
     if which('ros2') is None:
         raise LaunchArgumentError(
             'record:=true needs `ros2 bag record` (rosbag2), but there is no `ros2` on PATH: '
             'source a ROS 2 install with rosbag2, or run without record:=true')
+    try:
+        result = run(ROSBAG_CHECK, capture_output=True, text=True, timeout=ROSBAG_CHECK_TIMEOUT,
+                     stdin=subprocess.DEVNULL, check=False)
+        answer, failed = (result.stdout or '') + (result.stderr or ''), result.returncode != 0
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        answer, failed = str(exc), True
+    if failed:
+        last = answer.strip().splitlines()[-1:] or ['(no output)']
+        raise LaunchArgumentError(
+            'record:=true needs rosbag2, but `ros2 bag record --help` failed ('
+            f"{last[0][:200]}): install ROS 2 Jazzy's rosbag2 (ros-jazzy-rosbag2 with "
+            'ros-jazzy-rosbag2-storage-mcap) or, on the pip route, which has no rosbag2, record '
+            'with `ismpc walk --middleware rclpy` (its recorder writes MCAP), or run without '
+            'record:=true')
+    if 'mcap' not in answer:
+        raise LaunchArgumentError(
+            'record:=true records MCAP, but `ros2 bag record` offers no mcap storage: install '
+            "rosbag2's MCAP plugin (ros-jazzy-rosbag2-storage-mcap), or run without "
+            'record:=true')
     if not bag.strip():
         raise LaunchArgumentError('record:=true needs a bag:= directory')
     if Path(bag).expanduser().exists():

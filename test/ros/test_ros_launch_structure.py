@@ -11,6 +11,7 @@ any node). test_ros_launch.py runs the files with the real launch where it is in
 
 import importlib.util
 from pathlib import Path
+import re
 import stat
 import sys
 import types
@@ -96,11 +97,13 @@ def stubs(raw_stubs, monkeypatch):
 
 @pytest.fixture
 def fake_ros2(tmp_path, monkeypatch):
-    """A `ros2` on PATH (the only thing record:=true checks up front)."""
+    """A `ros2` on PATH whose `bag record --help` offers MCAP (what record:=true checks up
+    front)."""
     bin_dir = tmp_path / 'bin'
     bin_dir.mkdir()
     ros2 = bin_dir / 'ros2'
-    ros2.write_text('#!/bin/sh\nexit 0\n')
+    ros2.write_text('#!/bin/sh\n[ "$1 $2 $3" = "bag record --help" ] && '
+                    'echo "  -s {mcap,sqlite3}, --storage {mcap,sqlite3}"\nexit 0\n')
     ros2.chmod(ros2.stat().st_mode | stat.S_IXUSR)
     monkeypatch.setenv('PATH', str(bin_dir))
     return ros2
@@ -397,6 +400,19 @@ def test_record_without_ros2_on_path_is_refused(stubs, no_ros2, file_name):
     with pytest.raises(stubs.LaunchArgumentError, match='no `ros2` on PATH'):
         actions_of(load(file_name), record='true')
     assert actions_of(load(file_name))  # not recording: runs
+
+
+@pytest.mark.parametrize('script, message', [
+    # ros2cli from its sources (the pip route): no `bag` verb
+    ('echo "ros2: error: argument Call `ros2 <command> -h`: invalid choice: \'bag\'" >&2\n'
+     'exit 2\n', 'needs rosbag2, but `ros2 bag record --help` failed (ros2: error: argument'),
+    # rosbag2 without its MCAP plugin
+    ('echo "  -s {sqlite3}, --storage {sqlite3}"\nexit 0\n', 'offers no mcap storage'),
+])
+def test_record_without_rosbag2_is_refused(stubs, fake_ros2, script, message):
+    fake_ros2.write_text('#!/bin/sh\n' + script)
+    with pytest.raises(stubs.LaunchArgumentError, match=re.escape(message)):
+        actions_of(load('sim.launch.py'), record='true')
 
 
 def test_record_into_an_existing_bag_is_refused(stubs, fake_ros2, tmp_path):
