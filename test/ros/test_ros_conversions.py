@@ -221,3 +221,18 @@ def test_cdr_functions_refuse_a_nan_time_like_the_messages():
     step = PlannedFootstep(Side.LEFT, np.zeros(2), 0.0, math.nan, 1.0)
     with pytest.raises(StateError, match='NaN'):
         conversions.footstep_plan_cdr(dataclasses.replace(_output(), footsteps=[step]), 'odom')
+
+
+def test_never_is_documented_as_it_is_sent():
+    # the contract (docs/interface.md) and the message's comment say what TIME_NEVER is on the
+    # wire, in the numbers a user sees with `ros2 topic echo walk/footsteps`
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[2]
+    sec, nanosec = conversions.TIME_NEVER
+    assert (sec, nanosec) == (2147483647, 999999999)  # the largest builtin_interfaces/Time
+    shown = f'{{sec: {sec}, nanosec: {nanosec}}}'
+    assert shown in (repo / 'docs' / 'interface.md').read_text(encoding='utf-8')
+    assert shown in (repo / 'msg_defs' / 'Footstep.msg').read_text(encoding='utf-8')
+    # and a time beyond it is sent as never too (it cannot be told apart)
+    assert (conversions.time_to_msg(3e9).sec, conversions.time_to_msg(3e9).nanosec) == \
+        conversions.TIME_NEVER
