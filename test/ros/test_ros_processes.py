@@ -284,3 +284,70 @@ def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
     assert 0.0 in seen and 0.05 in seen, seen
     assert seen.index(0.0) < seen.index(0.05)                # in the scenario's order
     assert process.returncode == 0, out
+
+
+EXECUTABLES = ['gait_planner', 'lip_plant', 'nao_sim_bridge', 'robot_state', 'scenario_player',
+               'state_estimator', 'walk_visualizer', 'whole_body']
+
+
+@pytest.mark.parametrize('node', EXECUTABLES)
+def test_every_node_executable_says_what_it_is_with_help_and_does_not_start(node):
+    result = subprocess.run([sys.executable, str(_executable_dir() / node), '--help'],
+                            env=process_env(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = result.stdout
+    assert out.startswith(f'usage: ros2 run ismpc {node} [--ros-args')
+    assert f'`{node}` node' in out and 'Its own parameters:' in out
+    assert '(default ' in out  # its parameters with their defaults
+    assert '[INFO]' not in out + result.stderr  # nothing started
+    if node == 'whole_body':
+        assert 'a lifecycle node' in out
+
+
+def _output_is_clean(out: str) -> None:
+    for bad in ('Traceback', 'KeyboardInterrupt', 'terminate called', 'context is invalid'):
+        assert bad not in out, out
+
+
+def test_a_second_sigint_during_the_shutdown_is_ignored():
+    # a terminal's Ctrl-C reaches every process of `ros2 launch`'s group, and launch passes
+    # one on too: two SIGINTs in a row (the second used to raise KeyboardInterrupt in rclpy's
+    # C++ teardown: "terminate called ... pybind11::error_already_set", exit -6)
+    run_id = f'test-double-sigint-{os.getpid()}'
+    env = process_env(run_id)
+    process = subprocess.Popen(_node_command('gait_planner', '--params-file',
+                                             _config('gait_planner.yaml')),
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    probe = Probe(env)
+    try:
+        assert wait_for(lambda: '/gait_planner' in probe.node.get_fully_qualified_node_names(),
+                        60.0), 'the node never appeared'
+        for _ in range(3):
+            process.send_signal(signal.SIGINT)
+            time.sleep(0.02)
+        out, _ = process.communicate(timeout=20.0)
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, out
+    _output_is_clean(out)
+
+
+@pytest.mark.parametrize('delay', [0.3, 1.5])
+def test_a_sigint_while_the_node_starts_ends_it_with_exit_0(delay):
+    # during the imports (pinocchio, PyBullet: seconds) or while the nodes are made
+    process = subprocess.Popen(_node_command('state_estimator', '--params-file',
+                                             _config('state_estimator.yaml')),
+                               env=process_env(), stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=30.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, out
+    _output_is_clean(out)
