@@ -15,6 +15,11 @@
     base_frame_id: base_link
     imu_frame_id: ImuTorsoAccelerometer_frame
     publish_ground_truth: true # sim/ground_truth/{odom,com,cop,feet}
+    startup: standing          # standing, or limp as nao_lola_client starts the robot (stiffness
+                               # 0 until a command; held upright until the legs are stiff)
+    accelerometer: sim         # sim (+9.81 on z upright, imu with orientation) or lola (LoLA's
+                               # raw sign, -9.81 upright, imu without orientation: the driver's)
+                               # (a scenario's bridge: section sets both)
     physics_process: true      # physics in a child process, in parallel (same samples)
     messages_in_physics_process: false  # true: the cycle's message bytes made in that
                                # child (more CPU in all; see docs/parameters.md)

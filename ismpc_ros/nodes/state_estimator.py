@@ -7,8 +7,9 @@ force, angular rate, and roll and pitch of the orientation unless its covariance
 absent), `sensors/fsr` (nao_lola_sensor_msgs/FSR, which has no header) and, for an `imu` without
 orientation (the real driver's: nao_lola_client sets `orientation_covariance[0]` = -1),
 `sensors/angle` (nao_lola_sensor_msgs/Angle: LoLA's own torso roll and pitch; no header: used
-while no older than `input_timeout`; without either, the estimator's complementary filter of
-gyro and accelerometer, about 10 mm less exact on the CoM standing). Each `joint_states`
+while no older than `input_timeout`; subscribed at the first `imu` without orientation, so a
+simulated `imu` with one costs nothing more; without either, the estimator's complementary
+filter of gyro and accelerometer, about 10 mm less exact on the CoM standing). Each `joint_states`
 sample runs one update with the latest IMU and FSR samples, stamped with the joint state's time,
 and publishes `walk/com_state` (ismpc/CoMState; acceleration 0: not estimated), `odom`
 (nav_msgs/Odometry: torso pose in `odom`, twist in `base_link`) and the TF `odom -> base_link` on
@@ -292,6 +293,8 @@ class StateEstimatorNode:
         self._imu_repeats = 0  # consecutive imu samples identical to the one before
         self._fsr = None  # (received [ns, node clock], loads)
         self._angle = None  # (received [ns, node clock], (roll, pitch)) of sensors/angle
+        self._angle_subscription = None  # made at the first imu without orientation
+        self._angle_wait_ns = 0  # [ns, node clock] until when to wait for its first message
         self._packed = msgs.packs_cdr()  # publish the estimate's CDR bytes (see _publish)
         self._heard = set()  # the driver topics that have delivered a message
         self.missing_driver_topics: list[str] = []  # as the last driver check found them
@@ -322,8 +325,6 @@ class StateEstimatorNode:
                                  QOS_DEPTH)
         node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/FSR'), 'sensors/fsr',
                                  self._on_fsr, QOS_DEPTH)
-        node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
-                                 self._on_angle, QOS_DEPTH)
         node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
                                  self._on_joint_states, QOS_DEPTH)
         if p.driver_timeout > 0.0:
@@ -367,6 +368,13 @@ class StateEstimatorNode:
                     and bool((previous[2] == gyro).all()))
             self._imu_repeats = self._imu_repeats + 1 if same else 0
             self._imu = (stamp_ns(msg.header), accel, gyro, angle)
+            if angle is None and self._angle_subscription is None:
+                # the real driver's imu: LoLA's angle instead (no cost where imu has one)
+                self._angle_subscription = self.node.create_subscription(
+                    msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
+                    self._on_angle, QOS_DEPTH)
+                self._angle_wait_ns = self._clock.now().nanoseconds + 2 * int(round(
+                    self.params.input_timeout * _NS))
         except (InputError, AttributeError, TypeError, ValueError) as exc:
             self._imu = None
             self.bad_inputs += 1
@@ -420,9 +428,14 @@ class StateEstimatorNode:
         if fsr_age > timeout_ns:
             raise InputError(f'sensors/fsr is stale ({fsr_age * 1e-9:.3f} s old)')
         _, accel, gyro, angle = self._imu
-        if angle is None and self._angle is not None and \
-                self._clock.now().nanoseconds - self._angle[0] <= timeout_ns:
-            angle = self._angle[1]  # the imu has none (the real driver's): LoLA's angle
+        if angle is None:  # the imu has none (the real driver's): LoLA's angle
+            now_ns = self._clock.now().nanoseconds
+            if self._angle is not None and now_ns - self._angle[0] <= timeout_ns:
+                angle = self._angle[1]
+            elif self._angle is None and now_ns < self._angle_wait_ns:
+                # its first message is on its way: an estimate anchored on the filter's
+                # tilt meanwhile would keep that tilt's error in the odometry
+                raise InputError('the imu has no orientation: waiting for sensors/angle')
         return t_ns, EstimatorInput(joints, accel, gyro, self._fsr[1], angle)
 
     def _error(self, text: str) -> None:

@@ -24,7 +24,9 @@ node would only idle. The planner's file is the plant's (the robot's planner run
 LIP, the LIP's closes its loop on the measured state; see config/gait_planner.yaml), and the
 LIP plant's pendulum (com_height, reference_period, integration_period) is always read from
 that very file with the scenario's `planner:` overrides applied (`lip_plant_overrides`), so
-the plant and the planner's model cannot disagree.
+the plant and the planner's model cannot disagree. A scenario's `bridge:` section (`startup`,
+`accelerometer`: how the simulated NAO's driver behaves) is the nao_sim_bridge's parameters of
+those names (`bridge_parameters`), so every launcher gives the bridge the same.
 """
 
 import argparse

@@ -135,12 +135,16 @@ class SyntheticRobot:
     """Publishes a standing robot's imu, sensors/fsr and joint_states every 12 ms; `faults`
     maps a cycle number to what goes wrong in it. `gravity`: the accelerometer's reading
     standing upright (-9.81: LoLA's sign); `orientation`: the imu's (roll, pitch), None: none
-    (as nao_lola_client); `ahead`: [s] the stamps are ahead of the clock (a clock offset)."""
+    (as nao_lola_client); `ahead`: [s] the stamps are ahead of the clock (a clock offset);
+    `angle`: publish sensors/angle (LoLA's roll and pitch, upright), as the driver does."""
 
-    def __init__(self, runtime, faults, gravity=9.81, orientation=(0.0, 0.0), ahead=0.0):
+    def __init__(self, runtime, faults, gravity=9.81, orientation=(0.0, 0.0), ahead=0.0,
+                 angle=True):
         from ismpc_sim_bridge.model.posture import standing_posture
         self.node = runtime.create_node('synthetic_robot')
         self.gravity, self.orientation, self.ahead = gravity, orientation, ahead
+        self._angle = self.node.create_publisher(
+            msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle', 10) if angle else None
         self.faults = faults
         self.cycle = 0
         self.posture = standing_posture()
@@ -186,6 +190,8 @@ class SyntheticRobot:
             imu = None
         if imu is not None:
             self._imu.publish(imu)
+        if self._angle is not None:
+            self._angle.publish(msgs.get('nao_lola_sensor_msgs/msg/Angle')())
         self._fsr.publish(fsr)
         self._joints.publish(joints)
 
@@ -416,7 +422,9 @@ def test_lolas_accelerometer_sign_without_orientation_gives_the_upright_estimate
     node, estimate, errors = _synthetic(
         caplog, {'gravity': -9.81, 'orientation': None},
         **{'estimator.accelerometer': convention})
-    assert len(estimate) == 83 and not errors  # valid from the first sample
+    # valid from the second sample: the first imu without orientation makes the estimator
+    # subscribe sensors/angle, whose first message is the next cycle's
+    assert len(estimate) == 82 and not errors
     assert node.estimator.accelerometer_sign == -1.0
     com = list(estimate.values())[-1].position
     assert com.z == pytest.approx(0.26, abs=0.005)  # not -0.26: roll 0, not 180 deg
@@ -436,9 +444,20 @@ def test_the_wrong_accelerometer_convention_is_an_error_naming_the_parameter(cap
     assert estimate == {} and 'set estimator.accelerometer to sim' in errors[-1]
 
 
+def test_without_sensors_angle_the_filter_takes_over_after_a_wait(caplog):
+    node, estimate, errors = _synthetic(caplog, {'gravity': -9.81, 'orientation': None,
+                                                 'angle': False})
+    # 2 x input_timeout for sensors/angle's first message, then the complementary filter
+    assert len(estimate) == 83 - 9 and not errors
+    assert min(estimate) == 10 * round(CYCLE * 1e9)
+    warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
+    assert 'waiting for sensors/angle' in warnings[0]
+    assert list(estimate.values())[-1].position.z == pytest.approx(0.26, abs=0.005)
+
+
 def test_the_simulators_sign_is_found_too(caplog):
     node, estimate, errors = _synthetic(caplog, {'gravity': 9.81, 'orientation': None})
-    assert len(estimate) == 83 and not errors and node.estimator.accelerometer_sign == 1.0
+    assert len(estimate) == 82 and not errors and node.estimator.accelerometer_sign == 1.0
 
 
 @pytest.mark.parametrize('robot, message', [
@@ -446,18 +465,20 @@ def test_the_simulators_sign_is_found_too(caplog):
     ({'gravity': 9.81, 'orientation': (0.9, 0.0)}, 'implausible estimate: torso roll 52 deg'),
 ])
 def test_an_implausible_estimate_is_never_published(caplog, robot, message):
-    node, estimate, _ = _synthetic(caplog, robot, **{'estimator.accelerometer': 'auto'})
-    assert estimate == {} and node.held == 83
+    # (2.5 s: the warnings are throttled to one a second, the first may be about sensors/angle)
+    node, estimate, _ = _synthetic(caplog, robot, until=2.5,
+                                   **{'estimator.accelerometer': 'auto'})
+    assert estimate == {} and node.held == 208
     warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
-    assert warnings and message in warnings[0]
+    assert any(message in w for w in warnings), warnings
 
 
 def test_an_implausible_gravity_is_never_valid_with_the_convention_set(caplog):
-    node, estimate, _ = _synthetic(caplog, {'gravity': 1.0, 'orientation': None},
+    node, estimate, _ = _synthetic(caplog, {'gravity': 1.0, 'orientation': None}, until=2.5,
                                    **{'estimator.accelerometer': 'sim'})
-    assert estimate == {}
+    assert estimate == {} and node.held == 208
     warnings = [r.getMessage() for r in caplog.records if 'holding the estimate' in r.getMessage()]
-    assert 'implausible accelerometer' in warnings[0]
+    assert any('implausible accelerometer' in w for w in warnings), warnings
 
 
 def test_missing_driver_topics_are_an_error_naming_the_release_and_the_topics(caplog):

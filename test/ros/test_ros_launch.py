@@ -176,8 +176,10 @@ def test_sigint_to_the_launch_alone_ends_the_robot_sim_with_exit_0_and_no_child(
 
 
 def test_a_recorder_that_dies_stops_the_launch_with_exit_1(tmp_path):
-    _script(tmp_path / 'bin' / 'ros2', '#!/bin/sh\necho "recorder: cannot open storage" >&2\n'
-            'sleep 2\nexit 3\n')
+    # a rosbag2 that passes the launch's check (its `bag record --help` offers mcap), then dies
+    _script(tmp_path / 'bin' / 'ros2', '#!/bin/sh\n[ "$3" = "--help" ] && '
+            'echo "--storage {mcap,sqlite3}" && exit 0\n'
+            'echo "recorder: cannot open storage" >&2\nsleep 2\nexit 3\n')
     env = process_env(f'launch-recorder-{os.getpid()}',
                PATH=f'{tmp_path / "bin"}{os.pathsep}{os.environ.get("PATH", "")}')
     process = _launch('sim.launch.py', 'plant:=lip', 'record:=true', 'bag:=bag', env=env,

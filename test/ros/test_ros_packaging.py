@@ -107,9 +107,14 @@ def test_the_root_package_generates_the_messages():
     # colcon does not descend into a package, so a package.xml below the root (say in
     # msg_defs/) would never be built: the root package must be the interface package.
     from catkin_pkg.package import parse_package
+    # (a folder with a COLCON_IGNORE is never crawled: third_party/'s vendored package is built
+    # only where `ismpc ros-build` copies it)
+    ignored = [p.parent for p in REPO.rglob('COLCON_IGNORE')]
     nested = [p for p in REPO.rglob('package.xml') if p.parent != REPO and
-              not {'build', 'install', 'log', '.git'} & set(p.relative_to(REPO).parts)]
+              not {'build', 'install', 'log', '.git'} & set(p.relative_to(REPO).parts) and
+              not any(folder in p.parents for folder in ignored)]
     assert nested == []
+    assert (REPO / 'third_party' / 'COLCON_IGNORE').is_file()
     package = parse_package(str(REPO / 'package.xml'))
     assert 'rosidl_interface_packages' in [g.name for g in package.member_of_groups]
     assert 'rosidl_default_generators' in {d.name for d in package.buildtool_depends}
@@ -257,14 +262,16 @@ def test_launch_actions_build_on_the_real_launch_api():
     from launch.actions import ExecuteProcess, RegisterEventHandler
     from launch_ros.actions import Node
 
+    from ismpc_ros.suite import description
     from ismpc_ros.suite import launch as suite_launch
     base = {'namespace': 'robot', 'record': 'false', 'bag': 'b', 'scenario': ''}
-    for plant, count in (('pybullet', 4), ('lip', 2)):
+    for plant in ('pybullet', 'lip'):  # every node of the suite (its viewers too), no player
         actions = suite_launch.sim_actions(_real_launch_context(**base, plant=plant))
-        assert len(actions) == count and all(isinstance(a, Node) for a in actions)
+        assert len(actions) == len(description.suite(plant))
+        assert all(isinstance(a, Node) for a in actions)
     actions = suite_launch.suite_actions(_real_launch_context(**base,
                                                                     use_sim_time='true'))
-    assert len(actions) == 3
+    assert len(actions) == len(description.suite(None))
     actions = suite_launch.recorder_actions('new_bag', use_sim_time=True)
     assert [type(a) for a in actions] == [ExecuteProcess, RegisterEventHandler]
 

@@ -193,3 +193,31 @@ def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, mon
     assert rocking > 0.1
     speeds = [vx for _, vx, _, _ in reading.world_velocity_windows(run, 4.0 + 3.0)]
     assert max(speeds) < 0.8 * WALK
+
+
+@pytest.mark.parametrize('bridge', [{'accelerometer': 'lola'},
+                                    {'startup': 'limp', 'accelerometer': 'lola'}])
+def test_the_real_drivers_conventions_walk_in_the_closed_loop(tmp_path, bridge):
+    # the accelerometer with LoLA's sign and no imu orientation (the estimator finds the sign
+    # standing, takes sensors/angle); the limp start held upright until the legs are stiff
+    scenario = Scenario(duration=8.0, commands=(Command(0.0, VelocityReference()),
+                                                Command(3.0, VelocityReference(vx=WALK))),
+                        bridge=dict(bridge), name='lola')
+    summary = run_walk(scenario, tmp_path / 'lola', plots=False)
+    assert not summary['fell']
+    from rosbags.highlevel import AnyReader
+
+    from ismpc_ros.wire import msgs
+    first = {}
+    with AnyReader([tmp_path / 'lola' / 'bag'], default_typestore=msgs.typestore()) as reader:
+        wanted = ('/sensors/accelerometer', '/sensors/joint_stiffnesses')
+        connections = [c for c in reader.connections if c.topic in wanted]
+        for connection, _, raw in reader.messages(connections=connections):
+            if connection.topic not in first:
+                first[connection.topic] = reader.deserialize(raw, connection.msgtype)
+    assert first['/sensors/accelerometer'].z < -9.0  # what the estimator got: LoLA's sign
+    if 'startup' in bridge:  # limp until commanded
+        assert max(first['/sensors/joint_stiffnesses'].stiffnesses) == 0.0
+    # it walked on the estimate (walk/com_state: the estimator's, from joints, imu and FSR)
+    com = reading.read_run(tmp_path / 'lola' / 'bag').com_state.values['position']
+    assert com[-1, 0] - com[0, 0] > 0.25
