@@ -42,7 +42,7 @@
       # from its own state plus that deviation; the reference it sends is the plan minus the
       # deviation, so the controller does not chase a tilt it cannot undo. The velocity is not
       # fed back: the estimate's velocity error after a push (0.3 m/s) made the gait
-      # oscillate (see ismpc_core/planner.py, GaitPlanner._state, and docs/robot-results.md). The divergent
+      # oscillate (see ismpc_core/feedback.py, StateFeedback.state, and docs/robot-results.md). The divergent
       # component fed back instead (state_feedback_dcm, feedback_deadband_dcm; 0 here) and a
       # position gain of 0.6, freeze_time 0.02 or feedback_delay 0.02 gave no clearly larger
       # push margin (docs/push-recovery.md; the feedback off is as large or larger everywhere).
@@ -52,6 +52,13 @@
       feedback_delay: 0.04               # [s]
       feedback_deadband_position: 0.003  # [m]
       feedback_bias_time_constant: 1.0   # [s]
+      # Re-planning from the measured state beyond a divergence (replan_divergence) and
+      # re-anchoring the support on the estimator's measured feet (anchor_distance) are both
+      # off here: with them on, benchmarks/stalls.py measured more falls and deadlocks, not
+      # fewer (docs/stalls.md): the estimator's feet are in its own drifting odom, and after
+      # a stall of whole_body the plan re-anchored 47 mm away and the swing foot jumped.
+      replan_divergence: 0.0             # [m] 0 = never
+      anchor_distance: 0.0               # [m] 0 = never
       # the heading of the estimator's odom (its gyro-integrated yaw) against the commanded
       # one, averaged over a gait cycle (the torso's yaw sways with every step): a push that
       # turns the robot on its sole is turned back at wz_ref + gain x error (saturated at

@@ -58,18 +58,19 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     ref = VelocityReference()
     for k in range(ticks):
         ref = planner_reference(k)
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
         com, vel = out.com_position[:2], out.com_velocity[:2]
     planner.qp.solve = solve
     ctx = captured['ctx']
     k, t = ticks, ticks * 0.01
-    obs = PlannerObservation(com, vel, ref)
-    state, _ = planner._state(obs, t)
-    supports, future, candidates = planner._schedule(k, ref, 0)
+    obs = PlannerObservation(com, vel)
+    state, _ = planner.feedback.state(obs, t)
+    planned = planner._plan.supports
+    supports, future, candidates = planner.gait.schedule(k, ref, planned, 0)
     qp = planner.qp
     parts = [('reference check', lambda: planner._validate_reference(ref)),
-             ('state (_state)', lambda: planner._state(obs, t)),
-             ('schedule (_schedule)', lambda: planner._schedule(k, ref, 0)),
+             ('state (feedback.state)', lambda: planner.feedback.state(obs, t)),
+             ('schedule (gait.schedule)', lambda: planner.gait.schedule(k, ref, planned, 0)),
              ('QP data (_context)', lambda: planner._context(k, state, ref, supports, future,
                                                             candidates)),
              ('QP values and bounds (build)', lambda: qp.build(ctx))]
@@ -93,22 +94,22 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
               ('output (_output)', lambda: planner._output(k, t, state, controls, zmp, future,
                                                            out.status, result, 0.0, [], ref,
                                                            0.0)),
-              ('  footsteps (_footsteps)', lambda: planner._footsteps(k, future))]
+              ('  footsteps (gait.footsteps)', lambda: planner.gait.footsteps(k, future))]
     return [(name, _time(fn)) for name, fn in parts]
 
 
 # the pieces timed in the loop: (row of planner_parts, object path, method); top-level ones
 # (called by the tick itself, not inside another piece) are summed for `rest`
 _LOOP_PIECES = [('reference check', '', '_validate_reference', True),
-                ('state (_state)', '', '_state', True),
-                ('schedule (_schedule)', '', '_schedule', True),
+                ('state (feedback.state)', 'feedback', 'state', True),
+                ('schedule (gait.schedule)', 'gait', 'schedule', True),
                 ('QP data (_context)', '', '_context', True),
                 ('QP values and bounds (build)', 'qp', 'build', True),
                 ('OSQP update of q, l, u and A (refactors)', 'qp.solver', 'update', True),
                 ('OSQP solve (wrapper, shifted own warm start)', 'qp.solver', 'solve', True),
                 ('stability residual', 'stability', 'residual', True),
                 ('output (_output)', '', '_output', True),
-                ('  footsteps (_footsteps)', '', '_footsteps', False)]
+                ('  footsteps (gait.footsteps)', 'gait', 'footsteps', False)]
 
 
 def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[str, float]:
@@ -142,7 +143,7 @@ def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[
         ref = planner_reference(k)
         spent.clear()
         start = clock()
-        out = planner.step(PlannerObservation(com, vel, ref), k * 0.01)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
         elapsed = clock() - start
         com, vel = out.com_position[:2], out.com_velocity[:2]
         if k >= warmup:

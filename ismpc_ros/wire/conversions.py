@@ -11,6 +11,7 @@ import numpy as np
 
 from ismpc_core.errors import StateError
 from ismpc_core.types import (
+    MeasuredFeet,
     PlannedFootstep,
     PlannerObservation,
     PlannerOutput,
@@ -155,6 +156,19 @@ def quaternion_to_roll(q) -> float:
 
 
 # --- inputs: messages -> core -----------------------------------------------------------------
+def tilt_of_roll_pitch(roll: float, pitch: float) -> float:
+    """The angle of the torso z axis from vertical [rad] for a torso rolled and pitched
+    (R = Ry(pitch) Rx(roll) of any yaw: R_zz = cos(pitch) cos(roll)); NaN for a non-finite
+    input."""
+    try:
+        roll, pitch = float(roll), float(pitch)
+    except (TypeError, ValueError):
+        return math.nan
+    if not (math.isfinite(roll) and math.isfinite(pitch)):
+        return math.nan
+    return math.acos(min(1.0, max(-1.0, math.cos(roll) * math.cos(pitch))))
+
+
 def velocity_reference_from_twist(msg) -> VelocityReference:
     """The walking command of a geometry_msgs/Twist (linear.x, linear.y, angular.z).
 
@@ -185,8 +199,37 @@ def com_state_arrays(msg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([msg.acceleration.x, msg.acceleration.y, msg.acceleration.z]))
 
 
-def observation_from_com_state(msg, reference: VelocityReference | None = None,
-                               zmp=None, heading: float | None = None) -> PlannerObservation:
+def measured_feet_from_msg(msg) -> MeasuredFeet:
+    """The planner's measured feet from the estimator's walk/feet (ismpc/FootstepPlan: one
+    step per foot, on the ground when its touchdown has passed and its liftoff has not).
+
+    Raises:
+        StateError: not one finite step per foot.
+    """
+    stamp = time_from_msg(msg.header.stamp)
+    soles, contacts = {}, {}
+    for step in msg.steps:
+        foot = footstep_from_msg(step)
+        soles[foot.side] = _finite(np.array([*foot.position[:2], foot.yaw]), 'walk/feet sole')
+        contacts[foot.side] = bool(foot.touchdown <= stamp < foot.liftoff)
+    if len(soles) != 2:
+        raise StateError(f'walk/feet has {len(msg.steps)} steps, not one per foot')
+    return MeasuredFeet(tuple(soles[Side.LEFT].tolist()), tuple(soles[Side.RIGHT].tolist()),
+                        contacts[Side.LEFT], contacts[Side.RIGHT], stamp=stamp)
+
+
+def feet_msg(t: float, frame_id: str, phase: int, soles: dict, since: dict):
+    """walk/feet (ismpc/FootstepPlan) of measured feet: `phase` the measured contact phase,
+    one step per foot, left first: its sole (x, y, yaw) of `soles`, and `since[side]` =
+    (touchdown, liftoff) [s]: on the ground (its last touchdown, +inf); in the air (0, the
+    time it lifted)."""
+    steps = [footstep_msg(PlannedFootstep(side, np.array(soles[side][:2]), float(soles[side][2]),
+                                          *since[side])) for side in (Side.LEFT, Side.RIGHT)]
+    return msgs.constructor('ismpc/msg/FootstepPlan')(header(t, frame_id), int(phase), steps)
+
+
+def observation_from_com_state(msg, *, zmp=None, feet: MeasuredFeet | None = None,
+                               heading: float | None = None) -> PlannerObservation:
     """The planner's observation from a state estimate (horizontal components).
 
     The observation's stamp is the message's header stamp [s]: the planner predicts a late
@@ -199,9 +242,8 @@ def observation_from_com_state(msg, reference: VelocityReference | None = None,
     return PlannerObservation(
         com_position=_finite(np.array([position.x, position.y]), 'walk/com_state position'),
         com_velocity=_finite(np.array([velocity.x, velocity.y]), 'walk/com_state velocity'),
-        reference=VelocityReference() if reference is None else reference,
         zmp=None if zmp is None else _finite(zmp, 'ZMP')[:2],
-        stamp=time_from_msg(msg.header.stamp), heading=heading)
+        stamp=time_from_msg(msg.header.stamp), heading=heading, feet=feet)
 
 
 # --- outputs: core -> messages ----------------------------------------------------------------
@@ -344,6 +386,24 @@ def prediction_msgs(output: PlannerOutput, frame_id: str, stride: int = 1):
     return com, zmp
 
 
+def path_samples(msg) -> tuple[float, np.ndarray, np.ndarray]:
+    """(header stamp [s], pose stamps (n,) [s], xy (n, 2) [m]) of a nav_msgs/Path such as
+    walk/com_prediction.
+
+    Raises:
+        ValueError: fewer than two poses, a non-finite value, or stamps that do not increase.
+    """
+    poses = msg.poses
+    if len(poses) < 2:
+        raise ValueError('a path of fewer than two poses')
+    times = np.array([time_from_msg(p.header.stamp) for p in poses])
+    xy = np.array([(p.pose.position.x, p.pose.position.y) for p in poses], dtype=float)
+    if not (np.all(np.isfinite(times)) and np.all(np.isfinite(xy))) or \
+            not np.all(np.diff(times) > 0.0):
+        raise ValueError('a path with non-finite values or stamps that do not increase')
+    return time_from_msg(msg.header.stamp), times, xy
+
+
 def _safe_float(value) -> float:
     value = float(value)
     return value if math.isfinite(value) else math.nan
@@ -365,17 +425,45 @@ def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None
         _safe_float(output.stability_residual), str(output.message))
 
 
-def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0):
-    """walk/mpc_status while the planner holds for want of a state estimate (NO_STATE)."""
+def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0,
+                    status: int | None = None):
+    """walk/mpc_status of a tick that published no plan: NO_STATE (no fresh state estimate,
+    the default), FALLEN or STOPPED (an output that was not finite). Cost and stability
+    residual are NaN: not computed."""
     msg = msgs.get('ismpc/msg/MpcStatus')()
     msg.header = header(t, frame_id)
-    msg.status = int(msg.NO_STATE)
+    msg.status = int(msg.NO_STATE) if status is None else int(status)
     msg.tick_time = float(tick_time)
     msg.solve_time = 0.0
     msg.cost = math.nan
     msg.stability_residual = math.nan
     msg.message = message
     return msg
+
+
+def non_finite_output(output: PlannerOutput) -> str:
+    """The fields of a planner output that hold a NaN or an infinity, comma-separated ('' =
+    none): what the node must not publish. Footstep touchdown and liftoff may be infinite
+    (a foot that does not leave within the plan) and are not checked."""
+    bad = []
+    for name in ('com_position', 'com_velocity', 'com_acceleration', 'zmp', 'com_prediction',
+                 'zmp_prediction', 'prediction_times'):
+        try:
+            finite = bool(np.isfinite(np.asarray(getattr(output, name), dtype=float)).all())
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            bad.append(name)
+    try:
+        steps = all(np.isfinite(np.asarray(s.position, dtype=float)).all()
+                    and math.isfinite(float(s.yaw)) for s in output.footsteps)
+    except (TypeError, ValueError, AttributeError):
+        steps = False
+    if not steps:
+        bad.append('footsteps')
+    if not math.isfinite(float(output.time)):
+        bad.append('time')
+    return ', '.join(bad)
 
 
 def push_msg(t: float, force, duration: float, link: str = '', frame_id: str = 'odom'):

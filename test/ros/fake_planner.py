@@ -27,6 +27,11 @@ class FakeConfig:
     step_duration: float = 0.3
     horizon_steps: int = 20
     solver: str = 'osqp'
+    # the command limits the node saturates cmd_vel with (GaitPlannerConfig's defaults)
+    max_forward_velocity: float = 0.15
+    max_backward_velocity: float = 0.15
+    max_lateral_velocity: float = 0.08
+    max_yaw_rate: float = 0.6
 
     def __post_init__(self):
         if not self.sampling_period > 0:
@@ -49,17 +54,26 @@ class FakePlanner:
         self.config = config
         self.resets = []
         self.steps = []
+        self.references = []
         self.status = PlannerStatus.OK
 
     def reset(self, time, com_position_xy, yaw=0.0):
         self.resets.append((time, np.array(com_position_xy, dtype=float), yaw))
 
-    def step(self, observation, time):
+    def step(self, observation, reference, time):
         self.steps.append((time, observation))
+        self.references.append(reference)
         dt = self.config.sampling_period
-        ref = observation.reference
+        ref = reference
         velocity = np.array([ref.vx, ref.vy])
-        com = observation.com_position + velocity * dt
+        if observation is None:  # planning on from its own prediction (a stale estimate)
+            last = self.steps[-2][1] if len(self.steps) > 1 else None
+            self._own = getattr(self, '_own', np.zeros(2) if last is None else
+                                np.asarray(last.com_position, dtype=float))
+            com = self._own + velocity * dt
+        else:
+            com = observation.com_position + velocity * dt
+        self._own = com
         n = self.config.horizon_steps
         times = time + dt * np.arange(1, n + 1)
         prediction = com + np.outer(np.arange(n), velocity * dt)

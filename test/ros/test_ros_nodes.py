@@ -72,9 +72,28 @@ def test_fresh_state_plans_every_tick_and_resets_once(runtime):
     assert planner.planner.steps[-1][0] == pytest.approx(1.0)
 
 
+def test_a_late_state_is_planned_through_then_a_stop_in_place(runtime):
+    _, timer = _state_publisher(runtime)
+    planner = _planner(runtime, state_timeout=0.05, prediction_timeout=0.2)
+    status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
+    runtime.run(until=0.5)
+    timer.cancel()  # the estimator stalls: its last estimate is stamped 0.5 s
+    runtime.run(until=1.0)
+    timer.reset()
+    runtime.run(until=1.5)
+    codes = [(round(conversions.time_from_msg(s.header.stamp), 2), s.status) for s in status]
+    # older than state_timeout: planned from the own prediction (INACCURATE, never OK);
+    # older than prediction_timeout: stopping in place (STOPPED); fresh again: OK
+    assert {code for t, code in codes if 0.56 <= t <= 0.7} == {1}
+    assert {code for t, code in codes if 0.71 <= t <= 1.0} == {3}
+    assert all(code == 0 for t, code in codes if t <= 0.55 or t > 1.0)
+    assert any(obs is None for _, obs in planner.planner.steps)
+    assert len(planner.planner.resets) == 1  # went on, not restarted
+
+
 def test_stale_state_holds_then_resumes(runtime):
     _, timer = _state_publisher(runtime)
-    planner = _planner(runtime, state_timeout=0.05)
+    planner = _planner(runtime, state_timeout=0.05, prediction_timeout=0.0)
     status = _collect(runtime, '/walk/mpc_status', 'ismpc/msg/MpcStatus')
     runtime.run(until=0.5)
     timer.cancel()
@@ -92,7 +111,9 @@ def test_cmd_vel_reaches_the_planner_and_non_finite_is_ignored(runtime):
     _state_publisher(runtime)
     node = runtime.create_node('teleop')
     publisher = node.create_publisher(msgs.get('geometry_msgs/msg/Twist'), 'cmd_vel', 10)
-    planner = _planner(runtime)
+    # no rate limit (0): the command as it comes, from the first tick (test_ros_command has
+    # the rate limit)
+    planner = _planner(runtime, max_linear_acceleration=0.0)
     good = msgs.get('geometry_msgs/msg/Twist')()
     good.linear.x = 0.1
     publisher.publish(good)
@@ -101,7 +122,7 @@ def test_cmd_vel_reaches_the_planner_and_non_finite_is_ignored(runtime):
     bad.linear.x = math.nan
     publisher.publish(bad)
     runtime.run(until=0.2)
-    assert all(obs.reference.vx == 0.1 for _, obs in planner.planner.steps)
+    assert all(ref.vx == 0.1 for ref in planner.planner.references)
 
 
 def test_planner_parameters_reject_out_of_range_at_startup_and_live(runtime):
