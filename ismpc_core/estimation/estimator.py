@@ -395,6 +395,7 @@ class StateEstimator:
         self._convention_error = ''  # a mismatch seen standing: latched (a parameter is wrong)
         self._gravity_filter: np.ndarray | None = None  # low-passed specific force [m/s^2]
         self._com_range = (cfg.min_com_height, cfg.max_com_height or self._model_com_height())
+        self._priors: dict = {}  # side -> (x, y, yaw) of `set_support_prior`
 
     def _model_com_height(self) -> float:
         """The model's CoM height above its soles with straight legs, + COM_HEIGHT_MARGIN."""
@@ -414,7 +415,6 @@ class StateEstimator:
     def com_height_range(self) -> tuple[float, float]:
         """(lowest, highest) plausible CoM height above the ground [m]."""
         return self._com_range
-        self._priors: dict = {}  # side -> (x, y, yaw) of `set_support_prior`
 
     @property
     def gyro_bias(self) -> np.ndarray:
