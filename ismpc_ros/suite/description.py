@@ -24,7 +24,9 @@ node would only idle. The planner's file is the plant's (the robot's planner run
 LIP, the LIP's closes its loop on the measured state; see config/gait_planner.yaml), and the
 LIP plant's pendulum (com_height, reference_period, integration_period) is always read from
 that very file with the scenario's `planner:` overrides applied (`lip_plant_overrides`), so
-the plant and the planner's model cannot disagree.
+the plant and the planner's model cannot disagree. A scenario's `bridge:` section (`startup`,
+`accelerometer`: how the simulated NAO's driver behaves) is the nao_sim_bridge's parameters of
+those names (`bridge_parameters`), so every launcher gives the bridge the same.
 """
 
 import argparse
@@ -190,8 +192,20 @@ def checked_planner_overrides(planner: dict, config_cls: type | None = None,
     return overrides
 
 
+def bridge_parameters(bridge: dict | None, where: str = 'scenario') -> dict:
+    """The nao_sim_bridge parameters of a scenario's `bridge:` section (`startup`,
+    `accelerometer`: the keys are the parameters' names).
+
+    Raises:
+        ScenarioError: an unknown key or value (`ismpc_core.scenario.parse_bridge`).
+    """
+    from ismpc_core.scenario import parse_bridge
+    return dict(parse_bridge(dict(bridge or {}), where))
+
+
 def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = False,
-          viewers: bool = True, namespace: str = '') -> tuple[SuiteNode, ...]:
+          viewers: bool = True, namespace: str = '',
+          bridge: dict | None = None) -> tuple[SuiteNode, ...]:
     """The nodes of a suite, in start order (see the module docstring).
 
     Args:
@@ -202,13 +216,18 @@ def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = Fa
         scenario: include the scenario_player (its `scenario` is the caller's to set).
         viewers: include walk_visualizer (and robot_state with a robot) for RViz/Foxglove.
         namespace: of every node.
+        bridge: a scenario's `bridge:` section (`bridge_parameters`): the simulated NAO's
+            start-up and accelerometer convention, overrides of the nao_sim_bridge node (the
+            LIP plant and the real robot have no such node: ignored there).
 
     Raises:
         ConfigFileError: unknown plant, or a parameter file is missing.
+        ScenarioError: the bridge section has an unknown key or value.
     """
     if plant is not None and plant not in PLANTS:
         raise config.ConfigFileError(f'unknown plant {plant!r}; available: {list(PLANTS)}')
     planner = dict(planner or {})
+    bridge = bridge_parameters(bridge)
     robot = plant != 'lip'
 
     def node(executable, role, files=None, parameters=None, lifecycle=False):
@@ -221,7 +240,7 @@ def suite(plant: str | None, *, planner: dict | None = None, scenario: bool = Fa
     gait_planner = node('gait_planner', SUITE, (planner_file(plant or ROBOT_PLANNER_PLANT),),
                         planner)
     if plant == 'pybullet':
-        nodes.append(node('nao_sim_bridge', PLANT))
+        nodes.append(node('nao_sim_bridge', PLANT, parameters=bridge))
     elif plant == 'lip':
         nodes.append(node('lip_plant', PLANT,
                           parameters=lip_plant_overrides(gait_planner.values())))
