@@ -215,8 +215,9 @@ class GaitPlannerNode:
                                  self._on_cmd_vel, QOS_DEPTH)
         node.create_subscription(com_state, 'walk/com_state', self._on_com_state, QOS_DEPTH)
         self._feet = None  # the latest walk/feet (the estimator's measured feet)
-        node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/feet',
-                                 self._on_feet, QOS_DEPTH)
+        if getattr(self.config, 'anchor_distance', 0.0) > 0.0:  # (read only then: no cost)
+            node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/feet',
+                                     self._on_feet, QOS_DEPTH)
         self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
         node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
                                  QOS_DEPTH)
