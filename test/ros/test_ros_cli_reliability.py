@@ -495,9 +495,11 @@ def test_a_ctrl_c_reaches_every_walk_and_a_resume_runs_only_what_did_not_finish(
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
     assert sweep.returncode == 130 and 'interrupted' in stdout, stdout
-    for point in pids:  # each walk took the ^C itself and closed its bag
+    for point in pids:  # each walk was stopped (the ^C, or the sweep's SIGTERM on it when
+        # that comes first: the two race) and closed its bag
         summary = json.loads((point / 'summary.json').read_text())
-        assert summary['interrupted'] and summary['signal'] == signal.SIGINT, point
+        assert summary['interrupted'] and summary['signal'] in (signal.SIGINT, signal.SIGTERM), \
+            point
         assert (point / 'bag' / 'metadata.yaml').is_file(), point
     with open(out / 'results.csv', newline='') as table:
         rows = list(csv.DictReader(table))
