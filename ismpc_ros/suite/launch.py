@@ -140,11 +140,6 @@ def boolean_argument(context, name: str) -> bool:
     raise LaunchArgumentError(f'{name}:={value} is not a boolean: use true or false')
 
 
-def namespace_key(namespace: str) -> str:
-    """The namespace as a node's fully qualified prefix ('' -> '/', 'robot' -> '/robot')."""
-    return '/' + namespace.strip('/')
-
-
 def scenario_file(value: str) -> tuple[str, dict, dict]:
     """Load and check a scenario for scenario_player, its planner overrides and its bridge.
 
