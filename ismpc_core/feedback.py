@@ -228,6 +228,12 @@ class StateFeedback:
         self._deviation_bias = None
         self.divergence = 0.0  # [m] |measured - planned CoM| of the last tick (see state)
         self.replanned = False  # the last tick planned from the measured state
+        # the last plan's remaining ZMP velocities, its state s_(k+1|k) at _plan_time, and the
+        # e_k taken off it (catch_up)
+        self._plan_controls = np.zeros((0, 2))
+        self._plan_time = None
+        self._plan_state = None
+        self._plan_offset = np.zeros((2, 2))
 
     def observation_age(self, observation, time: float) -> tuple[float, str]:
         """How old an observation is at the tick `time` [s], and why it is unusable ('' = ok).
@@ -273,6 +279,9 @@ class StateFeedback:
         notes = []
         self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
         self.replanned = False
+        gap = self.catch_up(time)
+        if gap:
+            notes.append(f'{gap} ticks missed: the plan followed through them')
         if observation is None:  # nothing measured (a stalled estimator): the plan goes on
             return self.predicted_state(), ['no observation: planning from the predicted state']
         zmp = self.zmp
@@ -344,10 +353,14 @@ class StateFeedback:
             deviation = deviation - self._deviation_bias
         self.divergence = math.hypot(*deviation[0].tolist())
         if self._diverged(notes):
-            # the plan restarts from the robot: what was planned before no longer compares
+            # the plan restarts from the robot: what was planned before no longer compares.
+            # The robot's state in the plan's frame is the measurement minus the bias b (the
+            # estimator's odometry drifts against the plan's frame; b is that offset, plus
+            # a steady tracking offset): s_k = m_k - b_k. Planned from m_k itself, the
+            # reference would jump by b (5 cm after a long walk) and the controller with it.
             self._planned_states.clear()
-            self._deviation_bias = None
-            used[:2] = com, vel
+            used[0], used[1] = com, vel
+            used[:2] -= self.frame_offset()
             return used, notes
         # K_r dz(d_r) of both rows at once (per element, the same floats as row by row)
         self.offset = self._feedback_gains * dead_zone(deviation, self._feedback_bands)
@@ -361,6 +374,15 @@ class StateFeedback:
             self.offset[1] += 0.5 * self.omega * e_dcm
         used[:2] = predicted[:2] + self.offset
         return used, notes
+
+    def frame_offset(self) -> np.ndarray:
+        """The measurement's offset from the plan's frame, rows (CoM position, velocity) [m,
+        m/s]: the slow mean b_k of the 'disturbance' feedback (module docstring), zero in
+        'state' mode (the plan starts from the measurement there) or before any deviation.
+        A measured position minus its first row is where the plan's frame has it."""
+        if self.config.feedback_mode != 'disturbance' or self._deviation_bias is None:
+            return np.zeros((2, 2))
+        return self._deviation_bias.copy()
 
     def _diverged(self, notes: list) -> bool:
         """Whether the measured CoM is beyond `replan_divergence` from the planned one: the
@@ -378,6 +400,66 @@ class StateFeedback:
                      'state')
         return True
 
+    def catch_up(self, time: float) -> int:
+        """Carry the planner's own state along its last plan to the tick `time` [s].
+
+        The state the next tick compares with (`last_state`, r_(k+1)) is for t_k + delta. A
+        tick that comes later (the planner's process stalled, a timer that fell behind) has
+        missed ticks in between, during which the controller followed the last plan: the
+        whole-body node plays `walk/com_prediction`, the LIP plant the ZMP it was sent. So
+        the planner's state at t_(k+m) is the last plan's, eq. (4) applied with its own
+        controls u_(k+1), ..., u_(k+m-1) of the horizon, minus the e_k that tick took off
+        (0 in 'state' mode), as the reference of every tick is (`advance`):
+            s_(j+1|k) = A s_(j|k) + B u_j,  r_j = s_(j|k) - e_k,  j = k+1, ..., k+m,
+        which is the CoM the planner published as `walk/com_prediction` at tick k. Each of
+        these ticks enters the ZMP history (the delay compensation of a measurement stamped
+        in the gap) and the lagged states of the 'disturbance' feedback, as if the planner
+        had ticked with e_j = e_k. Beyond the horizon the whole-body node holds, and the
+        planner's own state is dropped (the next is the measured one). Without this a
+        stalled planner resumed from the state it had before the stall, `m delta` behind the
+        robot and its own footstep schedule (which runs on the clock), and re-planned a step
+        with the CoM where it was (a 0.3 s stall: 25 mm behind; the next steps 65 mm wide:
+        a fall).
+
+        Returns:
+            The number of ticks carried over (0: on time).
+        """
+        last, t = self.last_state, self._plan_time
+        if last is None or t is None or not isinstance(time, (int, float)) or \
+                not math.isfinite(time):
+            return 0
+        missed = int(round((time - t) / self.dt))
+        if missed <= 0:
+            return 0
+        controls = self._plan_controls
+        if missed > len(controls) + 1:
+            # beyond the last plan's horizon the controller held (whole_body holds the
+            # posture once the prediction ends): the planner's own state means nothing any
+            # more; the next state is the measured one (`state`), compared with nothing
+            self.last_state = None
+            self._plan_time = None
+            self._planned_states.clear()
+            self._deviation_bias = None
+            return missed
+        plan, offset = self._plan_state, self._plan_offset
+        disturbance = self.config.feedback_mode == 'disturbance'
+        for j in range(missed):
+            u = controls[j] if j < len(controls) else np.zeros(2)
+            if disturbance:
+                virtual = plan.copy()
+                virtual[:2] -= offset
+                self._planned_states.append(virtual)
+            self.history.record(t + j * self.dt, plan[2], u)
+            plan = self.model.integrate(plan, u, self.dt)
+        self._plan_controls = controls[missed:]
+        self._plan_time = t + missed * self.dt
+        self._plan_state = plan
+        state = plan.copy()
+        state[:2] -= offset
+        self.last_state = state
+        self.zmp = state[2].copy()
+        return missed
+
     def predicted_state(self) -> np.ndarray:
         """The planner's own state at this tick (before any: at rest over the ZMP)."""
         last = self.last_state
@@ -385,9 +467,10 @@ class StateFeedback:
             return np.stack([self.zmp, np.zeros(2), self.zmp])
         return last
 
-    def advance(self, time: float, state: np.ndarray, control) -> np.ndarray:
+    def advance(self, time: float, state: np.ndarray, control, controls=None) -> np.ndarray:
         """The planner's state at the next tick: from `state` at `time` [s] with the ZMP
-        velocity `control` [m/s] over delta (eq. (4)), re-anchored.
+        velocity `control` [m/s] over delta (eq. (4)), re-anchored. `controls`: the whole
+        plan's ZMP velocities (`control` first), kept for `catch_up` after missed ticks.
 
         In 'disturbance' mode the fed-back e_k is taken off again, r_(k+1) = s_(k+1|k) - e_k
         (module docstring), and the state planned from, minus e_k, is kept for the comparison
@@ -398,6 +481,8 @@ class StateFeedback:
         """
         nxt = self.model.integrate(state, control, self.dt)
         self.zmp = nxt[2].copy()
+        self._plan_state = nxt
+        self._plan_offset = self.offset.copy()
         if self.config.feedback_mode == 'disturbance':
             virtual = state.copy()
             virtual[:2] -= self.offset
@@ -405,11 +490,15 @@ class StateFeedback:
             nxt = nxt.copy()
             nxt[:2] -= self.offset
         self.last_state = nxt
+        self._plan_time = float(time) + self.dt
+        self._plan_controls = np.zeros((0, 2)) if controls is None else \
+            np.array(controls[1:], dtype=float).reshape(-1, 2)
         self.history.record(time, state[2], control)
         return nxt
 
     def hold(self, time) -> None:
         """The ZMP is held where it is from `time` [s] on (an emergency stop)."""
+        self._plan_controls = np.zeros((0, 2))  # the ZMP rests: no plan to follow
         if isinstance(time, (int, float)) and math.isfinite(time):
             self.history.record(time, np.asarray(self.zmp, dtype=float), np.zeros(2))
 

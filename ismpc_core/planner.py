@@ -48,6 +48,7 @@ yaw-rate correction towards the commanded heading (`HeadingFeedback`).
 """
 
 import copy
+import dataclasses
 from dataclasses import dataclass, field, fields
 import math
 import time as _time
@@ -97,6 +98,20 @@ TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 KINEMATIC_FRAMES = ('previous', 'midline')
 ANCHOR_NOTE = 0.01  # [m] a re-anchoring this large is reported (and the tick not OK)
+
+
+def _in_plan_frame(feet, offset):
+    """The measured feet moved by -offset (x, y) [m]: from the estimator's odometry to the
+    plan's frame (`StateFeedback.frame_offset`). None stays None."""
+    if feet is None or not (offset[0] or offset[1]):
+        return feet
+    dx, dy = float(offset[0]), float(offset[1])
+    try:
+        (lx, ly, lyaw), (rx, ry, ryaw) = feet.left, feet.right
+    except (TypeError, ValueError):
+        return feet  # misshaped: anchor() refuses it as it is
+    return dataclasses.replace(feet, left=(lx - dx, ly - dy, lyaw),
+                               right=(rx - dx, ry - dy, ryaw))
 
 
 def _param(default, description, minimum=None, maximum=None):
@@ -609,7 +624,8 @@ class GaitPlanner:
         planned = None if self._plan is None else self._plan.supports
         for steps in self.gait.commit(k, planned):
             self.velocity_integral.update(steps, ref, walk)
-        anchored = self.gait.anchor(k, getattr(observation, 'feet', None),
+        anchored = self.gait.anchor(k, _in_plan_frame(getattr(observation, 'feet', None),
+                                                      self.feedback.frame_offset()[0]),
                                     self.config.anchor_distance)
         if anchored is not None:
             self._support_divergence = anchored[1]
@@ -770,8 +786,11 @@ class GaitPlanner:
 
     def _output(self, k, time, state, controls, zmp_pred, future, status, result, residual,
                 notes, ref, start) -> PlannerOutput:
-        nxt = self.feedback.advance(time, state, controls[0])
-        com_pred = self._com_phi @ state + self._com_gamma @ controls
+        nxt = self.feedback.advance(time, state, controls[0], controls)
+        # the CoM the controller is to follow (the reference minus the fed-back e_k, as
+        # r_(k+1) = s_(k+1|k) - e_k): what a whole-body node plays through a planner stall,
+        # and what the planner's own state follows through missed ticks (feedback.catch_up)
+        com_pred = self._com_phi @ state + self._com_gamma @ controls - self.feedback.offset[0]
         h = self.config.com_height
         # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
         (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()

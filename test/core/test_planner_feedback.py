@@ -17,8 +17,9 @@ DISTURBANCE = dict(feedback_mode='disturbance', state_feedback_position=0.5,
 OFF = dict(state_feedback_position=0.0, state_feedback_velocity=0.0)
 
 
-def _walk(config, ticks, measure, start=0):
-    """Run the planner `ticks` ticks; measure(k, lagged_output) -> (com, vel) observed."""
+def _walk(config, ticks, measure, start=0, offsets=None):
+    """Run the planner `ticks` ticks; measure(k, lagged_output) -> (com, vel) observed.
+    `offsets`: a list that gets each tick's fed-back CoM offset e_k (position row)."""
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
     outputs = []
@@ -27,6 +28,8 @@ def _walk(config, ticks, measure, start=0):
         lagged = outputs[-4] if len(outputs) >= 4 else None
         com, vel = measure(k, lagged)
         outputs.append(planner.step(PlannerObservation(com, vel), WALK, k * DT))
+        if offsets is not None:
+            offsets.append(planner.feedback.offset[0].copy())
     return outputs
 
 
@@ -55,12 +58,15 @@ def test_a_lasting_displacement_moves_the_footsteps_but_not_the_tracked_referenc
     # chase it (it would push the robot further out), and the displacement is not integrated
     config = GaitPlannerConfig(**DISTURBANCE)
     shift = np.array([0.0, 0.01])
-    on = _walk(config, 110, _follow(60, shift))
+    offsets = []
+    on = _walk(config, 110, _follow(60, shift), offsets=offsets)
     off = _walk(config, 110, _follow())
     expected = 0.5 * (0.01 - 0.003)
     k = 60  # the first tick that sees the displacement
-    np.testing.assert_allclose(on[k].com_prediction[0, 1] - off[k].com_prediction[0, 1],
-                               expected, atol=2e-3)
+    np.testing.assert_allclose(offsets[k][1], expected, atol=2e-3)
+    # the QP planned from the displaced CoM; the CoM the controller is to follow over the
+    # horizon (walk/com_prediction) is that plan minus the offset, as the reference is
+    assert abs(on[k].com_prediction[0, 1] - off[k].com_prediction[0, 1]) < 2e-3
     moved = max(abs(a.footsteps[1].position[1] - b.footsteps[1].position[1])
                 for a, b in zip(on[61:90], off[61:90]))
     assert moved > 0.003

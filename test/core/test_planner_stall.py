@@ -1,0 +1,89 @@
+"""Missed planner ticks (a stalled planner process): the state follows the last plan."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ismpc_core.planner import GaitPlanner, GaitPlannerConfig
+from ismpc_core.types import PlannerObservation, VelocityReference
+
+DT = 0.01
+WALK = VelocityReference(0.1)
+MODES = ('state', 'disturbance')
+
+
+def _config(mode):
+    return dataclasses.replace(GaitPlannerConfig(), feedback_mode=mode)
+
+
+def _tick(planner, state, t):
+    return planner.step(PlannerObservation(state[0].copy(), state[1].copy()), WALK, t)
+
+
+def _next(out):
+    return np.stack([out.com_position[:2], out.com_velocity[:2], out.zmp])
+
+
+def _walk(planner, ticks, start=0.5):
+    """The planner closed on a plant that tracks its reference a feedback delay late (the
+    'disturbance' mode's model of a whole-body controller; in 'state' mode the delay is 0:
+    the exact LIP), `ticks` ticks from `start`. Returns the last output and the references
+    sent (newest last)."""
+    lag = planner.feedback.n_delay if planner.config.feedback_mode == 'disturbance' else 0
+    sent = [np.zeros((3, 2))] * (lag + 1)
+    out = None
+    for k in range(ticks):
+        out = _tick(planner, sent[-1 - lag], start + k * DT)
+        sent.append(_next(out))
+    return out, sent
+
+
+@pytest.mark.parametrize('mode', MODES)
+def test_after_missed_ticks_the_state_is_the_last_plans_prediction(mode):
+    planner = GaitPlanner(_config(mode))
+    last, _ = _walk(planner, 180)
+    missed = 30  # 0.3 s
+    t = last.time + (missed + 1) * DT
+    assert planner.feedback.catch_up(t) == missed
+    j = int(np.argmin(np.abs(last.prediction_times - t)))
+    assert last.prediction_times[j] == pytest.approx(t)
+    # what the whole-body node followed through the stall (walk/com_prediction)
+    np.testing.assert_allclose(planner.feedback.last_state[0], last.com_prediction[j], atol=1e-9)
+    np.testing.assert_allclose(planner.feedback.last_state[2], last.zmp_prediction[j], atol=1e-9)
+    assert planner.feedback.catch_up(t) == 0  # on time now
+
+
+@pytest.mark.parametrize('mode', MODES)
+def test_a_planner_that_missed_0_3_s_plans_as_one_that_did_not(mode):
+    # the plant followed the plan through the stall (the LIP plant, a whole-body node playing
+    # walk/com_prediction): the resumed planner's plan is the one it would have made on time
+    on_time, stalled = GaitPlanner(_config(mode)), GaitPlanner(_config(mode))
+    before, _ = _walk(stalled, 180)
+    reference, _ = _walk(on_time, 180 + 30)
+    t = reference.time
+    lag = stalled.feedback.n_delay if mode == 'disturbance' else 0
+    j = int(np.argmin(np.abs(before.prediction_times - (t - lag * DT))))
+    robot = np.stack([before.com_prediction[j], before.com_prediction[j],
+                      before.zmp_prediction[j]])
+    robot[1] = (before.com_prediction[j + 1] - before.com_prediction[j - 1]) / (2 * DT)
+    out = _tick(stalled, robot, t)
+    assert 'ticks missed' in out.message
+    assert np.linalg.norm(out.com_position[:2] - reference.com_position[:2]) < 1e-3
+    for a, b in zip(out.footsteps[:3], reference.footsteps[:3]):
+        assert a.side == b.side and a.touchdown == pytest.approx(b.touchdown)
+        assert np.linalg.norm(np.asarray(a.position)[:2] - np.asarray(b.position)[:2]) < 5e-3
+
+
+def test_beyond_the_horizon_it_plans_from_the_measured_state():
+    planner = GaitPlanner(_config('disturbance'))
+    last, sent = _walk(planner, 180)
+    state = sent[-1]
+    t = last.time + (planner.N + 10) * DT  # the controller held once the prediction ended
+    held = state.copy()
+    held[1] = 0.0
+    out = planner.step(PlannerObservation(held[0], held[1]), WALK, t)
+    assert planner.feedback.last_state is not None  # planning again
+    # planned from where the robot stands, not from a prediction that ran out
+    assert np.linalg.norm(out.com_position[:2] - held[0]) < 0.01
+    assert np.all(np.isfinite(out.com_prediction))
