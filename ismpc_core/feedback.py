@@ -228,6 +228,7 @@ class StateFeedback:
         self._deviation_bias = None
         self.divergence = 0.0  # [m] |measured - planned CoM| of the last tick (see state)
         self.replanned = False  # the last tick planned from the measured state
+        self._replan_reason = ''  # request_replan's, for the next tick
         # the last plan's remaining ZMP velocities, its state s_(k+1|k) at _plan_time, and the
         # e_k taken off it (catch_up)
         self._plan_controls = np.zeros((0, 2))
@@ -375,6 +376,12 @@ class StateFeedback:
         used[:2] = predicted[:2] + self.offset
         return used, notes
 
+    def request_replan(self, reason: str) -> None:
+        """Plan the next tick from the measured state whatever the divergence (the support
+        was re-anchored on a foot that is not where the plan had it: the CoM planned for
+        that step is not where the robot is either). `reason` goes into the notes."""
+        self._replan_reason = str(reason)
+
     def frame_offset(self) -> np.ndarray:
         """The measurement's offset from the plan's frame, rows (CoM position, velocity) [m,
         m/s]: the slow mean b_k of the 'disturbance' feedback (module docstring), zero in
@@ -391,6 +398,11 @@ class StateFeedback:
         controller that held while the plan went on). Until then the feedback's gain and
         dead band filter what a kinematic controller's tracking and the estimator's noise
         feed back. The next states are the planner's own again, from the measured one."""
+        reason, self._replan_reason = self._replan_reason, ''
+        if reason:
+            self.replanned = True
+            notes.append(f'{reason}: planned from the measured state')
+            return True
         bound = self.config.replan_divergence
         if bound <= 0.0 or not self.divergence > bound:
             return False

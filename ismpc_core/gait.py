@@ -426,6 +426,14 @@ class GaitSchedule:
         next step leaves from there. A measured foot farther than `max_distance` from the
         planned one (an estimator glitch) is not taken; the support stays as planned.
 
+        Which landing the measurement shows, when it carries the foot's touchdown time
+        (`MeasuredFeet.touchdown`, from the FSR): the landing foot of a STEP was to lift at
+        t_lift = t(T_j - n_ss) (n_ss the single support's samples). Down since after
+        t_lift - n_ss delta / 2: it landed from this step (early, late or on time): taken.
+        Down since before: it has not lifted yet; a late swing (its controller stalled) may
+        still lift, so it is taken as a step not taken only once half a single support has
+        passed after the planned touchdown T_j without a liftoff; until then it waits.
+
         Args:
             k: the tick [samples].
             feet: `ismpc_core.types.MeasuredFeet` (None: not measured, nothing done).
@@ -443,6 +451,14 @@ class GaitSchedule:
             [support.side, support.side.other()]
         if not all(feet.contact(side) for side in sides):
             return None  # not down yet (a late touchdown): the next ticks look again
+        if support.kind is SupportKind.STEP:
+            n_ss = self.n_step - self.n_ds
+            down = getattr(feet, 'touchdown', None)
+            down = down(support.side) if down is not None else math.nan
+            t_lift = self.t0 + (support.touchdown - n_ss) * self.dt
+            if math.isfinite(down) and down < t_lift - 0.5 * n_ss * self.dt and \
+                    k < support.touchdown + max(1, n_ss // 2):
+                return None  # not lifted yet: it may still (a late swing)
         measured = {}
         for side in sides:
             x, y, yaw = (float(v) for v in feet.sole(side))

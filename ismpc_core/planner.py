@@ -98,6 +98,7 @@ TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 KINEMATIC_FRAMES = ('previous', 'midline')
 ANCHOR_NOTE = 0.01  # [m] a re-anchoring this large is reported (and the tick not OK)
+ANCHOR_REPLAN = 0.02  # [m] a re-anchoring this large re-plans from the measured state
 
 
 def _in_plan_frame(feet, offset):
@@ -216,6 +217,10 @@ class GaitPlannerConfig:
                                       'means the plan no longer describes the robot: plan '
                                       'from the measured state this tick (0 = never) [m]',
                                       0.0, 1.0)
+    divergence_bound: float = _param(0.03, 'while the measured CoM is farther than this from '
+                                     'the planned one (com_divergence) the tick is never '
+                                     'OK: INACCURATE, saying so (0 = not checked) [m]',
+                                     0.0, 1.0)
     anchor_distance: float = _param(0.0, 'with measured feet in the observation, the support '
                                     'is re-anchored on the measured foot when it is nearer '
                                     'than this to the planned one (farther: an estimator '
@@ -618,12 +623,14 @@ class GaitPlanner:
         ref, notes = self._validate_reference(reference)
         if self._stopped:
             ref = VelocityReference()
-        state, state_notes = self.feedback.state(observation, time)
-        notes += state_notes
         walk = self.gait.walking(ref)
         planned = None if self._plan is None else self._plan.supports
         for steps in self.gait.commit(k, planned):
             self.velocity_integral.update(steps, ref, walk)
+        # the support on the measured foot (in the plan's frame: minus the feedback's bias)
+        # before the state: a foot that is not where the plan had it (a step not taken, a
+        # step cut short) means the CoM is not where the plan had it either: re-planned
+        # from the measured state this tick
         anchored = self.gait.anchor(k, _in_plan_frame(getattr(observation, 'feet', None),
                                                       self.feedback.frame_offset()[0]),
                                     self.config.anchor_distance)
@@ -632,6 +639,11 @@ class GaitPlanner:
             if anchored[1] > ANCHOR_NOTE:
                 notes.append(f're-anchored the {anchored[0].name.lower()} support foot on the '
                              f'measured one, {anchored[1] * 1e3:.0f} mm from the plan')
+            if anchored[1] > ANCHOR_REPLAN:
+                self.feedback.request_replan(f'support foot {anchored[1] * 1e3:.0f} mm from '
+                                             'the plan')
+        state, state_notes = self.feedback.state(observation, time)
+        notes += state_notes
         if not walk:
             self.velocity_integral.clear()
         command = ref
@@ -710,8 +722,13 @@ class GaitPlanner:
                 future = self._plan.supports
             residual = float('nan')
             status = PlannerStatus.STOPPED if self._stopped else PlannerStatus.FALLBACK
+        bound = self.config.divergence_bound
+        if bound > 0.0 and self.feedback.divergence > bound:
+            notes.append(f'the robot is {self.feedback.divergence * 1e3:.0f} mm from the plan '
+                         f'(> divergence_bound {bound * 1e3:.0f} mm)')
         if status is PlannerStatus.OK and (self.feedback.replanned or (
-                anchored is not None and anchored[1] > ANCHOR_NOTE)):
+                anchored is not None and anchored[1] > ANCHOR_NOTE) or (
+                bound > 0.0 and self.feedback.divergence > bound)):
             # the plan departed from the robot this tick: never reported as all well
             status = PlannerStatus.INACCURATE
         return self._output(k, time, state, controls, zmp_pred, future, status, result,

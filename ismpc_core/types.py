@@ -6,6 +6,7 @@ float arrays; positions are in the fixed `odom` frame, x forward, y left, z up.
 
 from dataclasses import KW_ONLY, dataclass, field
 import enum
+import math
 
 import numpy as np
 
@@ -62,6 +63,9 @@ class MeasuredFeet:
         left_contact: the left foot carries load (the estimator's FSR contact).
         right_contact: the right foot carries load.
         stamp: when they were measured [s], on the planner's clock.
+        left_touchdown: when the left foot last came down (its load rose) [s], for a foot on
+            the ground; NaN: in the air, or not known.
+        right_touchdown: the same for the right foot.
     """
 
     left: tuple[float, float, float]
@@ -69,12 +73,17 @@ class MeasuredFeet:
     left_contact: bool
     right_contact: bool
     stamp: float | None = None
+    left_touchdown: float = math.nan
+    right_touchdown: float = math.nan
 
     def sole(self, side: Side) -> tuple[float, float, float]:
         return self.left if side is Side.LEFT else self.right
 
     def contact(self, side: Side) -> bool:
         return self.left_contact if side is Side.LEFT else self.right_contact
+
+    def touchdown(self, side: Side) -> float:
+        return self.left_touchdown if side is Side.LEFT else self.right_touchdown
 
 
 @dataclass(frozen=True)

@@ -13,3 +13,5 @@ int32 iterations
 float64 cost                        # NaN: not computed (no plan this tick)
 float64 stability_residual          # [m] |lhs - rhs| of the stability constraint; NaN: not computed
 string message
+float64 com_divergence              # [m] measured CoM from the planned one (bias removed); NaN: not computed
+float64 support_divergence          # [m] measured support foot from the planned one at the last re-anchoring; NaN: not computed

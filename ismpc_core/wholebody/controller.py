@@ -227,6 +227,21 @@ class WholeBodyController:
         """Support phase of the last tracking step (None before the first one)."""
         return self._last_phase
 
+    def contacts(self) -> dict | None:
+        """Where the controller has the soles, in the plan's frame: {side: (position (x, y, z)
+        [m], yaw [rad], on the ground)}; None before it is anchored to a plan. A foot on the
+        ground is where it last landed (or where the anchoring put it); one in the air is
+        at its lift-off pose. What a planner needs to re-plan from the feet the controller
+        actually stands on after it refused a plan (a step that was not taken)."""
+        scheduler = self._scheduler
+        if not scheduler.initialised:
+            return None
+        result = {}
+        for side in (Side.LEFT, Side.RIGHT):
+            position, yaw = scheduler.contact_pose(side)
+            result[side] = (position, float(yaw), bool(scheduler.in_contact(side)))
+        return result
+
     def hold_posture(self, joint_positions) -> None:
         """Set the posture held when the controller cannot track (until its next command).
 

@@ -218,6 +218,12 @@ class GaitPlannerNode:
         if getattr(self.config, 'anchor_distance', 0.0) > 0.0:  # (read only then: no cost)
             node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/feet',
                                      self._on_feet, QOS_DEPTH)
+        # whole_body's walk/contacts: the soles it stands on while it refuses the plan (a
+        # step not taken); re-planned from at the next tick (`_replan_from_contacts`)
+        self._contacts = None
+        self._contacts_used = -math.inf  # [s] stamp of the last walk/contacts re-planned from
+        node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/contacts',
+                                 self._on_contacts, QOS_DEPTH)
         self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
         node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
                                  QOS_DEPTH)
@@ -300,6 +306,47 @@ class GaitPlannerNode:
         except (StateError, AttributeError, TypeError, ValueError) as exc:
             self._feet = None
             self._warn_throttled(f'ignoring walk/feet: {exc}')
+
+    def _on_contacts(self, msg) -> None:
+        try:
+            self._contacts = conversions.measured_feet_from_msg(msg)
+        except (StateError, AttributeError, TypeError, ValueError) as exc:
+            self._warn_throttled(f'ignoring walk/contacts: {exc}')
+
+    def _replan_from_contacts(self, now: float, observation) -> bool:
+        """A step the robot did not take: re-plan standing from the feet it stands on.
+
+        whole_body publishes `walk/contacts` (both soles where it has them, in the plan's
+        frame) while it refuses a plan whose grounded foot is elsewhere: the plan went on
+        while the robot did not (whole_body stalled in double support, a step held). The
+        plan then restarts standing on those soles, the CoM where the robot has it in the
+        plan's frame (the estimate minus the feedback's bias, `StateFeedback.frame_offset`;
+        without a fresh estimate, the planner's own), as at a start: the walk resumes with
+        the gait's first step if the command still asks for it. At most once per message.
+        """
+        contacts = self._contacts
+        if contacts is None or not self._started or contacts.stamp <= self._contacts_used or \
+                abs(now - contacts.stamp) > self.params.state_timeout or \
+                not (contacts.left_contact and contacts.right_contact):
+            return False
+        self._contacts_used = contacts.stamp
+        feedback = self.planner.feedback
+        if observation is not None:
+            com = np.asarray(observation.com_position, dtype=float)[:2] - \
+                feedback.frame_offset()[0]
+        else:
+            com = feedback.predicted_state()[0]
+        feet = (contacts.left[:2], contacts.right[:2])
+        try:
+            self.planner.reset(now, com, yaw=float(self.planner.heading), feet=feet)
+        except StateError as exc:
+            self._warn_throttled(f'ignoring walk/contacts: {exc}')
+            return False
+        self._log.warning(
+            f'whole_body stands on feet the plan does not have (a step not taken): '
+            f're-planned standing on left ({feet[0][0]:.3f}, {feet[0][1]:.3f}), right '
+            f'({feet[1][0]:.3f}, {feet[1][1]:.3f})')
+        return True
 
     def _measured_feet(self, now_ns: int):
         """The latest walk/feet if it is fresh (state_timeout), else None."""
@@ -482,7 +529,13 @@ class GaitPlannerNode:
                 self._log.info(f'reset: planning anew, standing at heading {yaw:.3f} rad')
         if predicting.startswith('stopping'):
             reference = VelocityReference()  # no estimate for long: a normal stop, in place
+        replanned = self._replan_from_contacts(now, observation)
         output = self.planner.step(observation, reference, now)
+        if replanned:
+            output = dataclasses.replace(
+                output, status=PlannerStatus(max(int(output.status), INACCURATE)),
+                message='; '.join(m for m in ('re-planned standing from walk/contacts (a step '
+                                              'not taken)', output.message) if m))
         if predicting:
             self._warn_throttled(predicting)
             output = dataclasses.replace(

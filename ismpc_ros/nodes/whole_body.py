@@ -282,6 +282,10 @@ class WholeBodyNode:
                                  self._on_com_prediction, QOS_DEPTH)
         self._reset_service = node.create_service(msgs.service('std_srvs/srv/Trigger'),
                                                   '~/reset', self._on_reset)
+        # the soles where the controller stands, published only while it refuses a plan
+        # that has a grounded foot elsewhere (module docstring: a step not taken)
+        self._pub_contacts = node.create_publisher(msgs.get('ismpc/msg/FootstepPlan'),
+                                                   'walk/contacts', QOS_DEPTH)
 
     def _controller_config(self) -> WholeBodyConfig:
         # the node checks the age itself (reference time = the older stamp), same limit
@@ -465,6 +469,8 @@ class WholeBodyNode:
         self.last_command = np.asarray(joints, dtype=float).copy()
         self._pub_stiffnesses.publish(self._walking_stiffnesses())
         self._pub_positions.publish(lola_positions_msg(joints))
+        if command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP:
+            self._publish_contacts(now)
         if command.status.holding:
             if not self._reference_reported:  # (a reference problem is said once, above)
                 self._report(command.status.name, f'holding the posture '
@@ -476,6 +482,20 @@ class WholeBodyNode:
             if command.status is WholeBodyStatus.TRACKING_ERROR:
                 self._log.warning(command.message, throttle_duration_sec=1.0,
                                   throttle_time_source_type=self._clock)
+
+    def _publish_contacts(self, now: float) -> None:
+        """walk/contacts: the soles where the controller has them (the plan's frame), both on
+        the ground, so that the planner re-plans from them (gait_planner: a step that was
+        not taken); nothing while a foot is in the air (the controller's own swing goes on)."""
+        contacts = self.controller.contacts()
+        if contacts is None or not all(grounded for _, _, grounded in contacts.values()):
+            return
+        soles = {side: (float(p[0]), float(p[1]), yaw) for side, (p, yaw, _) in contacts.items()}
+        since = {side: (now, math.inf) for side in contacts}
+        plan = self._footsteps  # (in the plan's frame: its frame id)
+        frame = getattr(getattr(plan, 'header', None), 'frame_id', '') or 'odom'
+        self._pub_contacts.publish(conversions.feet_msg(now, frame, int(Phase.DOUBLE_STANCE),
+                                                        soles, since))
 
     def _falling(self, now: float) -> bool:
         """Whether the IMU says the robot has fallen now (and latch it)."""

@@ -207,15 +207,20 @@ def measured_feet_from_msg(msg) -> MeasuredFeet:
         StateError: not one finite step per foot.
     """
     stamp = time_from_msg(msg.header.stamp)
-    soles, contacts = {}, {}
+    soles, contacts, touchdowns = {}, {}, {}
     for step in msg.steps:
         foot = footstep_from_msg(step)
         soles[foot.side] = _finite(np.array([*foot.position[:2], foot.yaw]), 'walk/feet sole')
         contacts[foot.side] = bool(foot.touchdown <= stamp < foot.liftoff)
+        # a foot on the ground carries the time it came down (0: not seen, e.g. since start)
+        touchdowns[foot.side] = float(foot.touchdown) if contacts[foot.side] and \
+            foot.touchdown > 0.0 else math.nan
     if len(soles) != 2:
         raise StateError(f'walk/feet has {len(msg.steps)} steps, not one per foot')
     return MeasuredFeet(tuple(soles[Side.LEFT].tolist()), tuple(soles[Side.RIGHT].tolist()),
-                        contacts[Side.LEFT], contacts[Side.RIGHT], stamp=stamp)
+                        contacts[Side.LEFT], contacts[Side.RIGHT], stamp=stamp,
+                        left_touchdown=touchdowns[Side.LEFT],
+                        right_touchdown=touchdowns[Side.RIGHT])
 
 
 def feet_msg(t: float, frame_id: str, phase: int, soles: dict, since: dict):
@@ -422,7 +427,8 @@ def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None
         _safe_float(output.solve_time),
         _safe_float(output.tick_time if tick_time is None else tick_time),
         int(output.iterations), _safe_float(output.cost),
-        _safe_float(output.stability_residual), str(output.message))
+        _safe_float(output.stability_residual), str(output.message),
+        _safe_float(output.com_divergence), _safe_float(output.support_divergence))
 
 
 def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.0,
@@ -438,6 +444,8 @@ def hold_status_msg(t: float, frame_id: str, message: str, tick_time: float = 0.
     msg.cost = math.nan
     msg.stability_residual = math.nan
     msg.message = message
+    msg.com_divergence = math.nan
+    msg.support_divergence = math.nan
     return msg
 
 
@@ -616,4 +624,5 @@ def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None
         int(PlannerStatus(output.status)), _safe_float(output.solve_time),
         _safe_float(output.tick_time if tick_time is None else tick_time),
         int(output.iterations), _safe_float(output.cost),
-        _safe_float(output.stability_residual), len(message) + 1, message)
+        _safe_float(output.stability_residual), len(message) + 1, message,
+        _safe_float(output.com_divergence), _safe_float(output.support_divergence))

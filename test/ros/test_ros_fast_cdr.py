@@ -209,7 +209,7 @@ def test_malformed_data_raises_rosbags_errors(store, codecs):
     status = msgs.get('ismpc/msg/MpcStatus')
     good = bytes(msgs.serialize(status(message='fine')))
     no_terminator = bytearray(good)
-    no_terminator[-1] = ord('!')
+    no_terminator[good.index(b'fine\x00') + 4] = ord('!')  # (the string's NUL)
     bad = [good[:-3], bytes(no_terminator), good + b'\x00' * 8, b'\x00', b'',
            b'\x00\x01\x00\x00' + b'\xff' * 12]
     for data in bad:

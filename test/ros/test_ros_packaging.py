@@ -25,7 +25,8 @@ EXPECTED_FIELDS = {
     'FootstepPlan': [('std_msgs/Header', 'header'), ('int32', 'phase'), ('Footstep[]', 'steps')],
     'MpcStatus': [('std_msgs/Header', 'header'), ('uint8', 'status'), ('float64', 'solve_time'),
                   ('float64', 'tick_time'), ('int32', 'iterations'), ('float64', 'cost'),
-                  ('float64', 'stability_residual'), ('string', 'message')],
+                  ('float64', 'stability_residual'), ('string', 'message'),
+                  ('float64', 'com_divergence'), ('float64', 'support_divergence')],
     'Push': [('std_msgs/Header', 'header'), ('string', 'link'),
              ('geometry_msgs/Vector3', 'force'), ('float64', 'duration')],
 }
