@@ -39,7 +39,9 @@ rosbag2_storage qos.cpp, rosbag2_storage_mcap):
   taken, the bag is closed (metadata.yaml written), exit code 0. rclpy's own signal handling
   is off (it would shut the context down under running callbacks): the handlers only set a
   flag that the spin loop reads at least every 0.1 s (the discovery timer wakes it), so a
-  second signal during the close changes nothing. An output directory that exists already is
+  second signal during the close changes nothing, and after the close they are ignored to
+  the end (the interpreter's finalisation puts the default handlers back, which a late
+  signal would end with -2). An output directory that exists already is
   refused with exit code 2 (`ros2 bag record` refuses it too).
 
 What differs:
@@ -460,6 +462,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f'{time.monotonic() - wall_start:.2f} s')
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+        if stop:  # the bag is closed: a later signal (a ^C to the group, then the walk's own)
+            for signum in STOP_SIGNALS:  # must not kill the interpreter's finalisation
+                signal.signal(signum, signal.SIG_IGN)
     return 0
 
 

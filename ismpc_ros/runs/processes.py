@@ -36,7 +36,6 @@ import resource
 import signal
 import subprocess
 import sys
-import threading
 import time
 import uuid
 
@@ -46,6 +45,7 @@ from ismpc_core.errors import IsmpcError
 from ismpc_ros.bags import reading
 from ismpc_ros.ros.adapter import CPU_REPORT_ENV, WINDOW_SIGNALS
 from ismpc_ros.ros.recorder import NODE_NAME as RECORDER_NODE
+from ismpc_ros.runs.children import parent_death_signal
 from ismpc_ros.runs.limits import check_memory
 from ismpc_ros.runs.standalone import (
     BAG,
@@ -54,8 +54,11 @@ from ismpc_ros.runs.standalone import (
     PLOTS,
     SUMMARY,
     WALK_OUTPUTS,
+    json_safe,
     open_run_dir,
+    short_summary,
 )
+from ismpc_ros.runtime.interrupt import Aborted, StopRequest
 from ismpc_ros.suite import description
 from ismpc_ros.wire import ros_env
 
@@ -68,6 +71,7 @@ RUN_ID_ENV = 'ISMPC_RUN_ID'
 _STATUS_NAMES = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE'}
 _FALL_LINE = re.compile(r'fell at t = ([-+0-9.eE]+) s')
 _STOP_TIMEOUT = 10.0  # [s] per process and signal before escalating
+_READY_TIMEOUT = 30.0  # [s] for the processes of a run stopped in its start-up to take signals
 
 
 class RosWalkError(IsmpcError):
@@ -88,8 +92,10 @@ class _Process:
         self._log = open(self.log_path, 'w', encoding='utf-8')  # noqa: SIM115 (closed in reap)
         if self.accounts:
             env = {**env, CPU_REPORT_ENV: str(self.cpu_report_path)}
+        # (started from the walk's main thread: the parent-death signal follows the thread)
         self.popen = subprocess.Popen(command, env=env, stdout=self._log,
-                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                      preexec_fn=parent_death_signal(os.getpid()))
         self.returncode = None
         self.cpu_seconds = None
 
@@ -448,6 +454,15 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
                    startup_timeout: float = 90.0) -> dict:
     """Walk a scenario with every node a real rclpy process; leave the run directory.
 
+    Signals as in `runs.standalone.run_walk`: SIGINT, SIGTERM or SIGHUP at any moment, from
+    the checks to the summary, only ask the walk to stop. No process starts after it; those
+    started are stopped (the plant first, the recorder last, once it can take the signal), so
+    the bag is closed with its metadata (an empty one, written here, when the recorder never
+    made it), no process of the run is left, and summary.json says `interrupted` (with the
+    first signal). The plots are then skipped. A second signal, while the bag is read for the
+    summary, skips the metrics (a short summary); while the processes stop or the summary is
+    written it is only counted, so the close finishes first.
+
     Args:
         scenario_path: the scenario file (`scenario_player` reads it; it is validated here
             first).
@@ -469,38 +484,48 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
     Raises:
         RosWalkError: rclpy or the ROS build is missing, a process failed to start or died.
         OutputDirError: DIR holds a previous run and overwrite is false, or other files.
+        MemoryLimitError: `ulimit -v` or `ulimit -d` leaves the walk too little memory.
         ScenarioError: a malformed scenario.
     """
-    from ismpc_core.scenario import load_scenario
-    if plant not in description.PLANTS:
-        raise RosWalkError(f'unknown plant {plant!r}; available: {list(description.PLANTS)}')
-    if layout not in LAYOUTS:
-        raise RosWalkError(f'unknown layout {layout!r}; available: {list(LAYOUTS)}')
-    scenario_path = Path(scenario_path)
-    scenario = load_scenario(scenario_path)
-    try:
-        import rclpy
-    except ImportError as exc:
-        raise RosWalkError("rclpy is not installed: pip install -e '.[ros]' && ismpc ros-build"
-                           ) from exc
-    from ismpc_ros.wire import msgs
-    msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
-    executables = _executable_dir()
-    check_memory(plant)  # the node processes inherit the limits
-    run_dir = _open_run_dir(Path(out_dir), overwrite)
-    try:
-        return _walk_rclpy(run_dir, rclpy, scenario, scenario_path, executables, plant=plant,
-                           layout=layout, seed=seed, plots=plots, domain_id=domain_id,
-                           progress=progress, progress_period=progress_period,
-                           real_time_factor=real_time_factor, startup_timeout=startup_timeout)
-    finally:
-        run_dir.close()
+    stop = StopRequest()
+    with stop:  # from here to the end: SIGINT, SIGTERM and SIGHUP only ask the walk to stop
+        from ismpc_core.scenario import load_scenario
+        if plant not in description.PLANTS:
+            raise RosWalkError(f'unknown plant {plant!r}; available: '
+                               f'{list(description.PLANTS)}')
+        if layout not in LAYOUTS:
+            raise RosWalkError(f'unknown layout {layout!r}; available: {list(LAYOUTS)}')
+        scenario_path = Path(scenario_path)
+        scenario = load_scenario(scenario_path)
+        try:
+            import rclpy
+        except ImportError as exc:
+            raise RosWalkError("rclpy is not installed: pip install -e '.[ros]' && ismpc "
+                               'ros-build') from exc
+        from ismpc_ros.wire import msgs
+        msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
+        executables = _executable_dir()
+        check_memory(plant)  # the node processes inherit the limits
+        run_dir = _open_run_dir(Path(out_dir), overwrite)
+        try:
+            return _walk_rclpy(run_dir, stop, rclpy, scenario, scenario_path, executables,
+                               plant=plant, layout=layout, seed=seed, plots=plots,
+                               domain_id=domain_id, progress=progress,
+                               progress_period=progress_period,
+                               real_time_factor=real_time_factor,
+                               startup_timeout=startup_timeout)
+        except Exception as exc:
+            if not isinstance(exc, IsmpcError):  # a defect of ours: its traceback beside the bag
+                exc.ismpc_error_log = run_dir.write_error_log(exc)
+            raise
+        finally:
+            run_dir.close()
 
 
-def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path, *, plant,
-                layout, seed, plots, domain_id, progress, progress_period, real_time_factor,
-                startup_timeout) -> dict:
-    """`run_walk_rclpy` in a locked run directory."""
+def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path,
+                executables: Path, *, plant, layout, seed, plots, domain_id, progress,
+                progress_period, real_time_factor, startup_timeout) -> dict:
+    """`run_walk_rclpy` in a locked run directory, its signals in `stop`."""
     out_dir = run_dir.path
     bag = run_dir.will_write(BAG)
     run_id = uuid.uuid4().hex
@@ -510,14 +535,15 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
                                          out_dir / 'params', executables, real_time_factor)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
 
-    stop = threading.Event()
-    received = {}
+    def stopping() -> bool:
+        return stop.signal is not None
 
-    def on_signal(number, frame):
-        received.setdefault('signal', number)
-        stop.set()
-    previous = {s: signal.signal(s, on_signal)
-                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    def first_dead() -> _Process | None:
+        """A child that exited by itself (not one a signal to the whole process group, a
+        terminal's ^C, ended together with this process: the handler has run by now)."""
+        dead = next((c for c in children if c.poll() is not None), None)
+        return None if stopping() else dead
+
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -529,14 +555,16 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
     cpu_start = cpu_end = None
     try:
         for name, command in processes[:-1]:
+            if stopping():
+                break
             command = [str(bag) if part == 'BAG' else part for part in command]
             children.append(_Process(name, command, env, out_dir / 'logs'))
         deadline = time.monotonic() + startup_timeout
         waiting = monitor.graph_ready(names, subscribed)
-        while waiting and not stop.is_set():
-            dead = [c for c in children if c.poll() is not None]
-            if dead:
-                failure = _died(dead[0])
+        while waiting and not stopping():
+            dead = first_dead()
+            if dead is not None:
+                failure = _died(dead)
                 break
             if time.monotonic() > deadline:
                 failure = f'the graph did not come up in {startup_timeout:.0f} s ({waiting})'
@@ -544,13 +572,13 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
             monitor.spin(0.1)
             waiting = monitor.graph_ready(names, subscribed)
         startup = time.perf_counter() - wall_start
-        if failure is None and not stop.is_set():
+        if failure is None and not stopping():
             plant_name, command = processes[-1]
             plant_process = _Process(plant_name, command, env, out_dir / 'logs')
             children.append(plant_process)
             plant_log = _FallWatch(plant_process.log_path)
             next_report = 0.0
-            while not stop.is_set():
+            while not stopping():
                 monitor.spin(0.05)
                 if cpu_start is None and monitor.clock.first is not None:  # the loop began
                     for child in children:
@@ -562,13 +590,13 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
                 fall_time = plant_log.fall_time()
                 if fall_time is not None:
                     break
-                dead = [c for c in children if c.poll() is not None]
-                if dead:
-                    failure = _died(dead[0])
+                dead = first_dead()
+                if dead is not None:
+                    failure = _died(dead)
                     break
                 if progress is not None and sim_duration >= next_report:
                     status = _STATUS_NAMES.get(monitor.last_status, 'NO_STATE')
-                    progress(f'  t = {sim_duration:5.1f} s   planner {status}')
+                    progress = _tell(progress, f'  t = {sim_duration:5.1f} s   planner {status}')
                     next_report += progress_period
             if cpu_start is not None:
                 for child in children:
@@ -577,10 +605,13 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
             if monitor.clock.first is not None:
                 loop_seconds = monitor.clock.last - monitor.clock.first
                 loop_sim = monitor.sim_time - monitor.first_clock_sim
-    finally:
+                sim_duration = monitor.sim_time
+    finally:  # closing the bag (signals only counted: the close is not cut short)
         exit_codes = {}
         # the plant first (sim time stops), the recorder last (it keeps what the others sent)
         order = sorted(children, key=lambda c: (c.name == 'recorder', c is not children[-1]))
+        if stopping():
+            _wait_ready(children, bag)
         for child in order:
             exit_codes[child.name] = child.stop()
         leftovers = leftover_processes(run_id)
@@ -591,61 +622,120 @@ def _walk_rclpy(run_dir, rclpy, scenario, scenario_path: Path, executables: Path
                 pass
         monitor.close()
         rclpy.try_shutdown(context=context)
-    try:  # a signal while the bag is read and the summary written only sets the flag
-        return _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children,
-                                monitor, received, exit_codes, leftovers, fall_time, failure,
-                                plots=plots, layout=layout, plant=plant, seed=seed,
-                                domain=domain, startup=startup, loop_seconds=loop_seconds,
-                                loop_sim=loop_sim, sim_duration=sim_duration,
-                                cpu_start=cpu_start, cpu_end=cpu_end)
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+    if stopping() and not bag.exists():  # stopped before the recorder made the bag
+        _empty_bag(bag)
+    return _summarize_rclpy(run_dir, stop, bag, scenario, scenario_path, processes, children,
+                            monitor, exit_codes, leftovers, fall_time, failure, plots=plots,
+                            layout=layout, plant=plant, seed=seed, domain=domain,
+                            startup=startup, loop_seconds=loop_seconds, loop_sim=loop_sim,
+                            sim_duration=sim_duration, cpu_start=cpu_start, cpu_end=cpu_end)
 
 
-def _summarize_rclpy(run_dir, bag, scenario, scenario_path, processes, children, monitor,
-                     received, exit_codes, leftovers, fall_time, failure, *, plots, layout,
-                     plant, seed, domain, startup, loop_seconds, loop_sim, sim_duration,
-                     cpu_start, cpu_end) -> dict:
+def _tell(progress, line: str):
+    """Give a progress line; a closed terminal (SIGHUP) ends the lines, not the walk."""
+    try:
+        progress(line)
+    except OSError:
+        return None
+    return progress
+
+
+def _wait_ready(children: list[_Process], bag: Path) -> None:
+    """Wait (at most `_READY_TIMEOUT` in all) until every child still running can take a stop
+    signal: a node process once its CPU report exists (`ros.adapter.run_nodes` writes it
+    after its handlers are in place), the recorder once the bag exists (made right after its
+    handlers, `ros.recorder.main`). A SIGINT in a child's interpreter start-up, before that,
+    would end it with a traceback (and the recorder without a bag)."""
+    def ready(child: _Process) -> bool:
+        if child.poll() is not None:
+            return True
+        return bag.exists() if child.name == 'recorder' else (
+            not child.accounts or child.cpu_report_path.is_file())
+    deadline = time.monotonic() + _READY_TIMEOUT
+    while not all(ready(c) for c in children) and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
+def _empty_bag(bag: Path) -> None:
+    """A closed bag of no messages (metadata.yaml and an MCAP file), as the recorder leaves
+    when it is stopped before the first message."""
+    from ismpc_ros.runtime.recorder import BagRecorder
+    from ismpc_ros.wire.typestore import build_typestore
+    BagRecorder(bag, build_typestore()).close()
+
+
+def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, processes,
+                     children, monitor, exit_codes, leftovers, fall_time, failure, *, plots,
+                     layout, plant, seed, domain, startup, loop_seconds, loop_sim,
+                     sim_duration, cpu_start, cpu_end) -> dict:
     """summary.json and the plots of an rclpy walk whose processes have all stopped."""
     out_dir = run_dir.path
     if fall_time is None:
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
         raise RosWalkError(failure)
-    run = reading.read_run(bag)
-    summary = reading.summarize(run, duration=sim_duration, fall_time=fall_time,
-                                 real_time_factor=(loop_sim / loop_seconds
-                                                   if loop_seconds > 0 else None))
-    status_topic = next((t for t in run.topics if t.name.endswith('walk/mpc_status')), None)
+    rtf = loop_sim / loop_seconds if loop_seconds > 0 else None
+    summary = short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
+    status_rate = None
+    plot_error = 'skipped: interrupted' if plots else None
+    try:
+        with stop.abortable():  # a second signal skips the metrics (reading the bag), plots
+            run = reading.read_run(bag)
+            summary = reading.summarize(run, duration=sim_duration, fall_time=fall_time,
+                                        real_time_factor=rtf)
+            status = next((t for t in run.topics if t.name.endswith('walk/mpc_status')), None)
+            status_rate = status.rate if status is not None else None
+            if plots and stop.signal is None:
+                from ismpc_ros.plots.walk import plot_run
+                for output in PLOTS:
+                    run_dir.will_write(output)
+                try:
+                    plot_run(run, out_dir, title=f'{_scenario_name(scenario, scenario_path)} '
+                                                 f'({plant} plant, rclpy)')
+                    plot_error = None
+                except (ValueError, OverflowError, FloatingPointError) as exc:
+                    plot_error = f'{type(exc).__name__}: {exc}'  # non-finite (a blown-up plant)
+            elif not plots:
+                plot_error = None
+    except Aborted:
+        pass
+    if stop.signal is not None and plot_error is not None and plot_error.startswith('skipped'):
+        plot_error = f'skipped: interrupted by {signal.Signals(stop.signal).name}'
     summary.update({
         'middleware': 'rclpy', 'layout': layout, 'plant': plant, 'seed': int(seed),
-        'scenario': getattr(scenario, 'name', '') or str(scenario_path),
+        'scenario': _scenario_name(scenario, scenario_path),
         'startup_seconds': float(startup),
         'loop_seconds': float(loop_seconds),
         **monitor.rates(),
         # in the bag (first to last message): the planner's ticks per simulated second
-        'mpc_status_per_sim_second': status_topic.rate if status_topic is not None else None,
+        'mpc_status_per_sim_second': status_rate,
         'cpu_seconds': {c.name: c.cpu_seconds for c in children},
         **_cpu_keys(children, cpu_start, cpu_end, summary['duration']),
         'exit_codes': exit_codes,
         'leftover_processes': len(leftovers),
-        'interrupted': 'signal' in received,
-        'signal': received.get('signal'),
         'failure': failure,
+        'plot_error': plot_error,
         'ros_domain_id': domain,
         'parent_cpu_seconds': _own_cpu(),
     })
-    run_dir.will_write(SUMMARY).write_text(json.dumps(summary, indent=2, allow_nan=False) + '\n',
-                                          encoding='utf-8')
-    if plots:
-        from ismpc_ros.plots.walk import plot_run
-        for output in PLOTS:
-            run_dir.will_write(output)
-        plot_run(run, out_dir, title=f"{summary['scenario']} ({plant} plant, rclpy)")
+    replaced = []
+    summary = json_safe(summary, replaced=replaced)
+    summary['non_finite'] = replaced  # values that were inf or NaN (null in the file)
+    seen = -1
+    while seen != stop.signal:  # a signal while it is written: written again, saying so
+        seen = stop.signal
+        summary['interrupted'] = seen is not None
+        summary['signal'] = seen
+        run_dir.will_write(SUMMARY).write_text(
+            json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
     if failure is not None:
         raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')
     return summary
+
+
+def _scenario_name(scenario, scenario_path) -> str:
+    """The scenario as summary.json names it."""
+    return getattr(scenario, 'name', '') or str(scenario_path)
 
 
 def _cpu_keys(children, start, end, duration) -> dict:

@@ -348,7 +348,7 @@ def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overri
     fall_time = getattr(plant_node, 'fall_time', None)
     rtf = sim_duration / loop if loop > 0 else None
     plot_error = 'skipped: interrupted' if plots else None
-    summary = _short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
+    summary = short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
     try:
         with stop.abortable():  # a second signal skips the metrics (reading the bag) and plots
             run = reading.read_run(bag)
@@ -397,7 +397,7 @@ def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overri
     return summary
 
 
-def _short_summary(duration: float, fall_time, real_time_factor) -> dict:
+def short_summary(duration: float, fall_time, real_time_factor) -> dict:
     """summary.json after a second signal: what is known without reading the bag."""
     keys = ('distance', 'displacement', 'velocity_error', 'cop_in_support', 'mpc_tick_p50',
             'mpc_tick_p99', 'mpc_tick_max', 'mpc_fallbacks', 'mpc_status_counts', 'topics')

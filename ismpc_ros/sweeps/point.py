@@ -34,6 +34,7 @@ import yaml
 
 from ismpc_core.errors import IsmpcError
 from ismpc_core.files import excerpt, finite_float
+from ismpc_ros.runs.children import parent_death_signal
 from ismpc_ros.runs.directory import wait_unlocked
 from ismpc_ros.sweeps.spec import METRICS, SweepError
 
@@ -277,23 +278,6 @@ class _Usage:
         return (self.peak / 2**20 if self.peak else None), (self.cpu if self.peak else None)
 
 
-def _parent_death_signal(parent: int):
-    """A `preexec_fn`: SIGTERM to this child when the thread that started it (the sweep's)
-    ends, however it ends (Linux prctl; elsewhere nothing)."""
-    try:
-        import ctypes
-        libc = ctypes.CDLL(None, use_errno=True)
-        prctl = libc.prctl
-    except (OSError, AttributeError):
-        return None
-
-    def setup():
-        prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
-        if os.getppid() != parent:  # the sweep died before the prctl: it is an orphan already
-            os.kill(os.getpid(), signal.SIGTERM)
-    return setup if sys.platform.startswith('linux') else None
-
-
 def _stop_walks(processes) -> None:
     """SIGTERM to every walk at once (each closes its bag), SIGKILL `STOP_GRACE` s later."""
     processes = [p for p in processes if p.poll() is None]
@@ -398,7 +382,7 @@ def run_point(task: dict) -> dict:
                     return {**row, 'status': INTERRUPTED, 'message': 'the sweep was stopping'}
                 process = subprocess.Popen(command, stdout=out, stderr=subprocess.STDOUT,
                                            stdin=subprocess.DEVNULL, env=env,
-                                           preexec_fn=_parent_death_signal(os.getpid()))
+                                           preexec_fn=parent_death_signal(os.getpid()))
                 _RUNNING.add(process)
             usage = _Usage(process.pid)
             try:

@@ -258,6 +258,88 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     assert run.status is not None and len(run.status.t) > 100
 
 
+SIGNAL_SCENARIO = 'duration: 3.0\ncommands: [{t: 0.0, vx: 0.05}]\n'
+
+
+def _signal_cases(tmp_path: Path, cases: list) -> list[dict]:
+    """test/ros/signal_phases.py's results of `ismpc walk --middleware rclpy --plant lip`
+    signalled in the given phases, run in a session of its own (a signal to the group there
+    reaches the walk and its processes, and nothing of this test)."""
+    import json
+    scenario = tmp_path / 'walk.yaml'
+    scenario.write_text(SIGNAL_SCENARIO)
+    done = subprocess.run([sys.executable, str(Path(__file__).parent / 'signal_phases.py'),
+                           str(tmp_path), str(scenario), json.dumps(cases), 'rclpy'],
+                          capture_output=True, text=True, env=process_env(), cwd=tmp_path,
+                          timeout=120 * len(cases), start_new_session=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def _check_interrupted(result: dict) -> dict:
+    """What every signalled walk leaves: the exit code of its first signal, the bag closed
+    with its metadata, summary.json saying interrupted, one line naming the bag, no lock and
+    no process of the walk left; its summary."""
+    (phase, name, count, *group), number = result['case'], int(getattr(signal,
+                                                                      result['case'][1]))
+    case = f'{name} x{count}{" to the group" if group else ""} in {phase}: {result}'
+    assert result['code'] == 128 + number, case
+    assert result['bag'] == ['bag.mcap', 'metadata.yaml'], case
+    summary = result['summary']
+    assert summary is not None and summary['interrupted'] and summary['signal'] == number, case
+    err = result['stderr'].strip()
+    assert len(err.splitlines()) == 1 and f'interrupted by {name}' in err, case
+    assert '/bag is closed' in err and 'Traceback' not in err, case
+    assert not result['lock'], case
+    assert result['alive'] == [] and summary['leftover_processes'] == 0, case
+    if not group:  # every process was stopped by the walk, once it could take the signal
+        assert set(summary['exit_codes'].values()) <= {0}, case
+    return summary
+
+
+def test_a_signal_in_every_phase_of_the_rclpy_walk_keeps_the_bag_and_the_summary(tmp_path):
+    """Issue 27, finding 2 on the rclpy route: a signal after the loop (while the bag was
+    read, the plots drawn) raised through the summary, one before the run directory or while
+    the nodes started left no bag; a node stopped in its start-up died with a traceback."""
+    phases = [('checks', 'SIGHUP'), ('startup', 'SIGTERM'), ('loop', 'SIGHUP'),
+              ('close', 'SIGTERM'), ('summary', 'SIGHUP'), ('plots', 'SIGTERM'),
+              ('write', 'SIGINT')]
+    for result in _signal_cases(tmp_path, [[phase, name, 1] for phase, name in phases]):
+        summary = _check_interrupted(result)
+        phase, case = result['case'][0], str(result)
+        assert 'metrics' not in summary, case  # one signal: the metrics were computed
+        if phase in ('checks', 'startup'):  # no process ran the loop
+            assert summary['duration'] == 0.0 and summary['loop_seconds'] == 0.0, case
+        elif phase == 'loop':
+            assert 0.0 < summary['duration'] < 3.0, case
+        else:  # the loop ran to its end (on a loaded machine the LIP can fall first)
+            assert summary['duration'] >= 3.0 - 0.05 or summary['fell'], case
+        # the plots are drawn when the signal came as they started, skipped when before
+        assert (result['plots'] == ['time_series.png', 'top_view.png']) == (phase == 'plots'), \
+            case
+
+
+def test_a_second_signal_to_the_rclpy_walk_finishes_the_close_then_exits(tmp_path):
+    """Issue 27, finding 10: after a second signal, no summary and no line saying where the
+    bag is. The close is finished (every process stopped, the bag closed), the metrics are
+    skipped."""
+    cases = [['loop', 'SIGTERM', 2], ['close', 'SIGINT', 2], ['summary', 'SIGHUP', 2]]
+    for result in _signal_cases(tmp_path, cases):
+        summary = _check_interrupted(result)
+        assert summary['metrics'].startswith('skipped after a second signal'), result
+        assert 'a second signal' in result['stderr'], result
+
+
+def test_a_signal_to_the_rclpy_walks_process_group_reaches_every_process(tmp_path):
+    """A terminal's ^C or hang-up reaches the walk and every node process at once: the nodes
+    stopping by themselves are no failure of the walk; the recorder killed in its start-up
+    leaves no bag, so the walk writes an empty one."""
+    cases = [['startup', 'SIGHUP', 1, 'group'], ['loop', 'SIGINT', 1, 'group']]
+    for result in _signal_cases(tmp_path, cases):
+        summary = _check_interrupted(result)
+        assert summary['failure'] is None, result
+
+
 def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
     # use_sim_time false: scenario times count from the player's start, not from the epoch
     # (where every command but the last would be long past)
