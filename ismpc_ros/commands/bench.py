@@ -35,6 +35,7 @@ compiled solver work that tick/solve counts as tick, not solve.
 
 import json
 import os
+from pathlib import Path
 import platform
 import time
 
@@ -42,11 +43,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from ismpc_core.baselines.standard import StandardMpc
+from ismpc_core.errors import IsmpcError
 from ismpc_core.footsteps import evenly_spaced_plan
 from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.types import PlannerObservation
 from ismpc_ros.commands import integer
 from ismpc_ros.commands.bench_parts import planner_reference, print_parts
+from ismpc_ros.runs.directory import Output
 
 MAX_HORIZON = 2000  # [samples] 20 s of horizon: the QP grows with it (100 is 1 s)
 
@@ -55,7 +58,10 @@ HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
 
 
 def add_arguments(parser):
-    parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
+    parser.add_argument('--json', metavar='FILE', type=Path,
+                        help='also write the numbers as JSON')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace a --json FILE that a previous bench wrote')
     parser.add_argument('--horizons', type=integer(1, MAX_HORIZON, ' samples'), nargs='+',
                         default=[60, 100, 150, 200],
                         help='horizon lengths in samples')
@@ -319,6 +325,22 @@ def _print_slope(label, points):
 
 
 def run(args) -> int:
+    """Run the benchmark; with --json FILE, FILE's directory is locked for the run, shared,
+    with its manifest (`runs.directory`): checked before the first tick, and FILE replaced
+    only when a previous bench wrote it and --overwrite is given, never a file no run
+    wrote."""
+    if not args.json:
+        return _bench(args, None)
+    from ismpc_ros.runs.directory import run_directory
+    if not args.json.name or args.json.name in ('.', '..') or args.json.is_dir():
+        raise IsmpcError(f'--json {args.json}: names a directory, not a file')
+    output = Output(args.json.name)
+    with run_directory(args.json.parent, (output,), overwrite=args.overwrite,
+                       command='ismpc bench', shared=True, option='--json') as run_dir:
+        return _bench(args, lambda: run_dir.will_write(output))
+
+
+def _bench(args, json_path) -> int:
     rows = []
     print(f'machine: {platform.machine()}, python {platform.python_version()}, load average '
           f'{_load()}')
@@ -366,11 +388,12 @@ def run(args) -> int:
     backends = _backends(args.horizons, args.replay_ticks) if args.backends else []
     parts = print_parts(args.horizons) if args.parts else []
     print(f'load average after the run: {_load()}')
-    if args.json:
-        with open(args.json, 'w') as f:
+    if json_path is not None:
+        path = json_path()
+        with open(path, 'w', encoding='utf-8') as f:
             json.dump({'ticks': rows, 'slopes': slopes, 'backends': backends, 'parts': parts,
                        'load_average': _load()}, f, indent=2)
-        print(f'wrote {args.json}')
+        print(f'wrote {path}')
     return 0
 
 

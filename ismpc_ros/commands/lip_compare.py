@@ -8,7 +8,6 @@ the same solver. Writes one PNG per horizon and metrics.json:
 """
 
 import json
-from pathlib import Path
 
 from ismpc_core.baselines.standard import StandardMpc
 from ismpc_core.errors import IsmpcError
@@ -17,6 +16,7 @@ from ismpc_core.mpc import IsMpc, IsMpcConfig
 from ismpc_core.sim.closed_loop import run_closed_loop, run_metrics
 from ismpc_core.solvers import make_solver
 from ismpc_ros.commands import output_directory, positive_float
+from ismpc_ros.runs.directory import Output
 
 NAME = 'lip-compare'
 HELP = 'IS-MPC vs standard (jerk) MPC on the LIP with assigned footsteps (paper Sect. IV)'
@@ -39,6 +39,8 @@ def add_arguments(parser):
     parser.add_argument('--no-tail-study', action='store_true',
                         help='skip the IS-MPC runs with the truncated and anticipative tails')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace what a previous lip-compare wrote in --out')
 
 
 def _plan(args):
@@ -59,12 +61,33 @@ def _run(scheme, tail, horizon, args):
     return metrics, log, plan
 
 
+def _png_name(horizon: float) -> str:
+    return f'lip_compare_Th{int(round(horizon * 100)):03d}.png'
+
+
 def run(args) -> int:
+    """Run the comparison into --out, a directory locked for the run with its manifest
+    (`runs.directory`: a previous run's files replaced only with --overwrite, a file no run
+    wrote never)."""
+    from ismpc_ros.runs.directory import ERROR_LOG, run_directory
     if not 0.0 <= args.transient < args.duration:
         raise IsmpcError(f'--transient {args.transient} s must be in [0, --duration '
                          f'{args.duration} s)')
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:  # an unknown or missing solver is refused before the directory is touched
+        make_solver(args.solver)
+    except ImportError as exc:
+        raise IsmpcError(f'--solver {args.solver}: its package is not installed ({exc})'
+                         ) from exc
+    outputs = [Output('metrics.json'), Output(ERROR_LOG)]
+    if not args.no_plots:
+        outputs += [Output(_png_name(h)) for h in args.horizons]
+    with run_directory(args.out, outputs, overwrite=args.overwrite,
+                       command='ismpc lip-compare') as run_dir:
+        return _compare(args, run_dir)
+
+
+def _compare(args, run_dir) -> int:
+    out = run_dir.path
     runs, study = [], []
     for horizon in args.horizons:
         pair = []
@@ -88,14 +111,14 @@ def run(args) -> int:
         if not args.no_plots:
             from ismpc_ros.plots.lip import plot_lip_pair  # noqa: PLC0415 (matplotlib is slow)
 
-            name = f'lip_compare_Th{int(round(horizon * 100)):03d}.png'
-            plot_lip_pair(out / name, pair, f'T_h = {horizon} s: IS-MPC (top) vs standard '
+            path = run_dir.will_write(Output(_png_name(horizon)))
+            plot_lip_pair(path, pair, f'T_h = {horizon} s: IS-MPC (top) vs standard '
                                             f'MPC (bottom)')
     setup = {'com_height': 0.26, 'sampling_period': 0.01, 'step_duration': 0.3,
              'double_support_duration': 0.1, 'zmp_box_size': 0.02, 'stride': args.stride,
              'width': args.width, 'duration': args.duration, 'transient': args.transient,
              'solver': args.solver}
-    (out / 'metrics.json').write_text(json.dumps(
+    run_dir.will_write(Output('metrics.json')).write_text(json.dumps(
         {'runs': runs, 'tail_study': study, 'setup': setup}, indent=2))
     print(f'wrote {out / "metrics.json"}')
     return 0

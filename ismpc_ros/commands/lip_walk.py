@@ -15,6 +15,7 @@ from ismpc_core.scenario import Command, Push, Scenario, load_scenario
 from ismpc_core.sim.lip_walk import DEFAULT_MASS, run_lip_walk, walk_metrics
 from ismpc_core.types import PlannerStatus, VelocityReference
 from ismpc_ros.commands import output_directory, positive_float
+from ismpc_ros.runs.directory import Output
 
 NAME = 'lip-walk'
 HELP = 'gait planner (automatic footsteps, turning, stopping, pushes) on the LIP (Sect. V)'
@@ -31,6 +32,8 @@ def add_arguments(parser):
     parser.add_argument('--push-duration', type=positive_float(' [s]'), default=0.1,
                         help='push duration [s]')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace what a previous lip-walk wrote in --out')
 
 
 def recovered(metrics: dict, reference: float = 0.08) -> bool:
@@ -63,33 +66,61 @@ def max_push(sign: float, duration: float, mass: float, high: float = 3.0, iters
 
 
 def run(args) -> int:
+    """The LIP walks (or the push bisection) into --out, a directory locked for the run with
+    its manifest (`runs.directory`: a previous run's files replaced only with --overwrite, a
+    file no run wrote never)."""
+    from ismpc_ros.runs.directory import ERROR_LOG, run_directory
     if args.max_push:
-        d = args.push_duration
-        results = {}
-        for label, sign in (('towards_swing_foot (-y, left stance)', -1.0),
-                            ('away_from_swing_foot (+y, left stance)', 1.0)):
-            impulse = max_push(sign, d, args.mass)
-            results[label] = impulse
-            print(f'largest recovered lateral push {label}: {impulse:.3f} N s '
-                  f'({impulse / d:.1f} N for {d} s; CoM velocity jump '
-                  f'{impulse / args.mass:.3f} m/s)')
-        if args.out:
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-            (Path(args.out) / 'max_push.json').write_text(json.dumps(
-                {'duration': d, 'mass': args.mass, 'impulse': results}, indent=2))
-        return 0
+        if not args.out:
+            return _max_push(args, None)
+        with run_directory(args.out, (Output(MAX_PUSH), Output(ERROR_LOG)),
+                           overwrite=args.overwrite, command='ismpc lip-walk --max-push'
+                           ) as run_dir:
+            return _max_push(args, run_dir)
     if not args.scenario or not args.out:
         raise IsmpcError('give --scenario FILE... and --out DIR (or --max-push)')
-    out = Path(args.out)
-    failed = 0
+    scenarios = {}  # every file is read (and refused) before the directory is touched
     for path in args.scenario:
-        scenario = load_scenario(path)
         name = Path(path).stem
+        if name in scenarios:
+            raise IsmpcError(f'{path}: a second scenario named {name!r} (its directory in '
+                             '--out): give each scenario once, under names of their own')
+        scenarios[name] = (path, load_scenario(path))
+    outputs = [Output(name, SCENARIO_FILES) for name in scenarios] + [Output(ERROR_LOG)]
+    with run_directory(args.out, outputs, overwrite=args.overwrite,
+                       command='ismpc lip-walk') as run_dir:
+        return _walks(args, run_dir, scenarios)
+
+
+MAX_PUSH = 'max_push.json'
+SCENARIO_FILES = ('metrics.json', 'top_view.png', 'time_series.png')  # in DIR/<scenario>/
+
+
+def _max_push(args, run_dir) -> int:
+    """The bisection of `max_push` both ways; max_push.json in run_dir (if any)."""
+    d = args.push_duration
+    results = {}
+    for label, sign in (('towards_swing_foot (-y, left stance)', -1.0),
+                        ('away_from_swing_foot (+y, left stance)', 1.0)):
+        impulse = max_push(sign, d, args.mass)
+        results[label] = impulse
+        print(f'largest recovered lateral push {label}: {impulse:.3f} N s '
+              f'({impulse / d:.1f} N for {d} s; CoM velocity jump '
+              f'{impulse / args.mass:.3f} m/s)')
+    if run_dir is not None:
+        run_dir.will_write(Output(MAX_PUSH)).write_text(json.dumps(
+            {'duration': d, 'mass': args.mass, 'impulse': results}, indent=2))
+    return 0
+
+
+def _walks(args, run_dir, scenarios: dict) -> int:
+    failed = 0
+    for name, (path, scenario) in scenarios.items():
         log = run_lip_walk(scenario, mass=args.mass)
         metrics = walk_metrics(log)
         metrics['scenario'] = str(path)
-        d = out / name
-        d.mkdir(parents=True, exist_ok=True)
+        d = run_dir.will_write(Output(name, SCENARIO_FILES))
+        d.mkdir(exist_ok=True)
         (d / 'metrics.json').write_text(json.dumps(metrics, indent=2))
         if not args.no_plots:
             from ismpc_ros.plots.lip_walk import plot_walk

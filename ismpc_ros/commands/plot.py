@@ -13,12 +13,22 @@ def add_arguments(parser) -> None:
     parser.add_argument('bag', type=Path, help='bag directory, or a run directory with bag/')
     parser.add_argument('--out', type=output_directory, default=None,
                         help='where to write the PNGs (default: the run directory)')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the PNGs a previous run wrote there (a walk, a plot)')
 
 
 def run(args) -> int:
-    """Write the plots and print their paths."""
+    """Write the plots and print their paths.
+
+    The output directory is locked and its manifest says what was written
+    (`runs.directory`, shared: a walk's bag and summary.json beside the PNGs stay as they
+    are); PNGs a previous run wrote there are replaced only with --overwrite, a file of that
+    name no run wrote never.
+    """
     from ismpc_ros.bags.reading import read_run
     from ismpc_ros.plots.walk import plot_run
+    from ismpc_ros.runs.directory import run_directory
+    from ismpc_ros.runs.standalone import PLOTS
 
     run_data = read_run(args.bag)
     if run_data.recovered:
@@ -28,6 +38,11 @@ def run(args) -> int:
     out = args.out
     if out is None:
         out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent
-    for path in plot_run(run_data, out):
+    with run_directory(out, PLOTS, overwrite=args.overwrite, command='ismpc plot',
+                       shared=True) as run_dir:
+        for output in PLOTS:
+            run_dir.will_write(output)
+        paths = plot_run(run_data, run_dir.path)
+    for path in paths:
         print(path)
     return 0

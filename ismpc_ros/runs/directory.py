@@ -1,4 +1,5 @@
-"""A run directory (`ismpc walk --out DIR`, `ismpc sweep --out DIR`): its lock and its manifest.
+"""A run directory (`ismpc walk --out DIR`, `ismpc sweep --out DIR`, and the directories that
+`plot`, `lip-compare`, `lip-walk` and `bench --json FILE` write into): its lock and its manifest.
 
 * The lock, `DIR/.ismpc.lock`: an advisory `flock` that the run holds from before it looks at
   the directory until it is done, with its pid, host and command in the file. A second run
@@ -10,7 +11,13 @@
   file, or a directory the run created with the patterns of the files it holds
   (`bag/`: `*.mcap`, `metadata.yaml`, `metadata.yaml.tmp`).
 
-`--overwrite` removes exactly what the previous run's manifest lists, and only when every
+A directory that several commands write into is opened `shared` (`ismpc plot` into a walk's
+run directory, `ismpc bench --json FILE` into any directory): the entries that previous runs
+recorded and this run does not write stay as they are (and stay in the manifest); only those
+this run writes count as a previous run.
+
+`--overwrite` removes exactly what the previous run's manifest lists (shared: of what this
+run writes), and only when every
 entry is what the manifest says (a regular file; a directory holding only files of its
 patterns) and can be removed; the entries are first moved aside together
 (`DIR/.ismpc-removing-<pid>/`, moved back if one move fails), then deleted, so a removal
@@ -19,6 +26,7 @@ never removed nor replaced, and a run refuses a directory where one of its outpu
 replace such a file.
 """
 
+import contextlib
 from dataclasses import dataclass
 import datetime
 import errno
@@ -107,8 +115,9 @@ class RunDirectory:
         previous: the entries a previous run left that this run keeps (a resumed sweep).
     """
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, option: str = '--out'):
         self.path = path
+        self.option = option  # the command's option naming the directory, for the messages
         self.created = False
         self.previous: dict = {}
         self._fd = None
@@ -116,7 +125,8 @@ class RunDirectory:
 
     @classmethod
     def open(cls, out_dir: Path | str, outputs, *, overwrite: bool = False,
-             resume: bool = False, command: str = '') -> 'RunDirectory':
+             resume: bool = False, command: str = '', shared: bool = False,
+             option: str = '--out') -> 'RunDirectory':
         """Lock the directory and make it ready for a run that writes `outputs`.
 
         Nothing is touched unless every check passes (but the lock and, for a directory that
@@ -128,6 +138,9 @@ class RunDirectory:
             overwrite: remove what the previous run's manifest lists.
             resume: keep what the previous run's manifest lists (a sweep that goes on).
             command: what runs (named by the lock file and the manifest).
+            shared: keep what previous runs recorded that this run does not write (see the
+                module docstring).
+            option: the option that names the directory (in the messages).
 
         Raises:
             OutputDirError: naming the directory (or the entry) and why.
@@ -135,7 +148,7 @@ class RunDirectory:
         out_dir = check_output_path(out_dir)
         if out_dir.exists() and not out_dir.is_dir():
             raise OutputDirError(f'{out_dir} exists and is not a directory: choose another '
-                                 '--out')
+                                 f'{option}')
         ancestor = out_dir
         while not ancestor.exists() and ancestor.parent != ancestor:
             ancestor = ancestor.parent
@@ -143,7 +156,7 @@ class RunDirectory:
             raise OutputDirError(f'{out_dir}: {ancestor} is a file, not a directory')
         if ancestor.exists() and not os.access(ancestor, os.W_OK | os.X_OK):
             raise OutputDirError(f'{out_dir}: {ancestor} is not writable (permission denied)')
-        run = cls(out_dir)
+        run = cls(out_dir, option)
         run.created = not out_dir.exists()
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -151,7 +164,7 @@ class RunDirectory:
             raise OutputDirError(f'{out_dir}: cannot create it: {exc.strerror}') from exc
         try:
             run._lock(command)
-            run._prepare({o.name: o for o in outputs}, overwrite, resume, command)
+            run._prepare({o.name: o for o in outputs}, overwrite, resume, command, shared)
         except BaseException:
             run._release(discard=True)
             raise
@@ -175,7 +188,8 @@ class RunDirectory:
                 os.close(fd)
                 raise OutputDirError(
                     f'{self.path} is in use by another run ({holder or "pid unknown"}): '
-                    'nothing was touched; wait for it, or choose another --out') from None
+                    f'nothing was touched; wait for it, or choose another {self.option}'
+                ) from None
             except OSError as exc:  # no flock here (a network file system): the pid decides
                 if exc.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS):
                     os.close(fd)
@@ -185,7 +199,7 @@ class RunDirectory:
                     os.close(fd)
                     raise OutputDirError(
                         f'{self.path} is in use by another run ({holder}): nothing was '
-                        'touched; wait for it, or choose another --out') from None
+                        f'touched; wait for it, or choose another {self.option}') from None
             try:
                 same = os.fstat(fd).st_ino == os.stat(path).st_ino
             except FileNotFoundError:
@@ -199,7 +213,7 @@ class RunDirectory:
                          f'since {_now()}\n'.encode())
             return
         raise OutputDirError(f'{self.path}: its lock keeps changing hands: choose another '
-                             '--out')
+                             f'{self.option}')
 
     @staticmethod
     def _holder(fd: int) -> str:
@@ -228,7 +242,8 @@ class RunDirectory:
 
     # the manifest
 
-    def _prepare(self, outputs: dict, overwrite: bool, resume: bool, command: str) -> None:
+    def _prepare(self, outputs: dict, overwrite: bool, resume: bool, command: str,
+                 shared: bool = False) -> None:
         previous = _read_manifest(self.path)
         entries = previous.get('entries', {}) if previous else {}
         ignored = {LOCK, MANIFEST}
@@ -258,18 +273,20 @@ class RunDirectory:
             raise OutputDirError(
                 f'{self.path} holds {_listing(blocked)}, where this run writes, and no run '
                 'recorded writing it: nothing was touched; move it away or choose another '
-                '--out')
+                f'{self.option}')
+        others = {n: p for n, p in ours.items() if n not in outputs} if shared else {}
+        ours = {n: p for n, p in ours.items() if n not in others}
         if ours and not (overwrite or resume):
             kept = _listing(name + ('/' if patterns is not None else '')
                             for name, patterns in ours.items())
             raise OutputDirError(f'{self.path} holds a previous run ({kept}): choose another '
-                                 '--out or pass --overwrite')
+                                 f'{self.option} or pass --overwrite')
         if overwrite:
             self._remove([self.path / n for n in ours] + removing)
             ours = {}
-        self.previous = dict(ours)
+        self.previous = {**others, **ours}
         self._manifest = {'command': command, 'pid': os.getpid(), 'started': _now(),
-                          'finished': None, 'entries': dict(ours)}
+                          'finished': None, 'entries': dict(self.previous)}
         self._write_manifest()
 
     def _remove(self, paths: list[Path]) -> None:
@@ -391,6 +408,28 @@ class RunDirectory:
 
 
 _OPEN: list[RunDirectory] = []  # the run directories this process holds
+
+
+@contextlib.contextmanager
+def run_directory(out_dir: Path | str, outputs, *, overwrite: bool = False, command: str = '',
+                  shared: bool = False, option: str = '--out'):
+    """A command's output directory for the block: `RunDirectory.open`, then `close`; an
+    internal error (not an `IsmpcError`) leaves its traceback as DIR/error.log where no such
+    file is (`write_error_log`; the CLI names it).
+
+    Raises:
+        OutputDirError: as `RunDirectory.open`.
+    """
+    run_dir = RunDirectory.open(out_dir, outputs, overwrite=overwrite, command=command,
+                                shared=shared, option=option)
+    try:
+        yield run_dir
+    except Exception as exc:
+        if not isinstance(exc, IsmpcError):  # a defect of ours: its traceback beside the output
+            exc.ismpc_error_log = run_dir.write_error_log(exc)
+        raise
+    finally:
+        run_dir.close()
 
 
 def _holder_pid(holder: str) -> int | None:

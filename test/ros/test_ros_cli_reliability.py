@@ -248,6 +248,107 @@ def test_an_internal_error_never_replaces_a_users_file(tmp_path, capsys, monkeyp
     assert (out / 'error.log').read_text() == 'my notes'
 
 
+def _command(name, out, short, walk):
+    """The argv of a quick run of `name` writing into directory `out`; the entry it writes."""
+    return {
+        'lip-compare': (['lip-compare', '--out', str(out), '--duration', '2.5', '--horizons',
+                         '0.6', '--no-tail-study', '--no-plots'], 'metrics.json'),
+        'lip-walk': (['lip-walk', '--scenario', str(short), '--out', str(out), '--no-plots'],
+                     'short/'),
+        'bench': (['bench', '--json', str(out / 'bench.json'), '--horizons', '20', '--ticks',
+                   '5', '--warmup', '1', '--rounds', '1', '--schemes', 'ismpc'], 'bench.json'),
+        'plot': (['plot', str(walk / 'bag'), '--out', str(out)], 'top_view.png'),
+    }[name]
+
+
+@pytest.mark.parametrize('name', ['lip-compare', 'lip-walk', 'bench', 'plot'])
+def test_every_commands_output_is_locked_and_manifested_like_a_walks(tmp_path, capsys, name):
+    """Issue 27, findings 3-5 for the other commands: `plot`, `lip-compare`, `lip-walk` and
+    `bench --json` wrote into their output over anything there (a user's file, a live run's
+    output), without a lock or a record of what they wrote."""
+    from ismpc_ros import cli
+    from ismpc_ros.runs.directory import MANIFEST, RunDirectory
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    walk = tmp_path / 'walk'
+    assert _walk(walk, short) == 0
+    capsys.readouterr()
+
+    def run(out, *extra):
+        argv, entry = _command(name, out, short, walk)
+        return cli.main([*argv, *extra]), entry
+    out = tmp_path / 'out'
+    code, entry = run(out)
+    assert code == 0, capsys.readouterr().err
+    entries = json.loads((out / MANIFEST).read_text())['entries']
+    assert entry.rstrip('/') in entries and not (out / '.ismpc.lock').exists()
+    before = (out / entry.rstrip('/')).stat().st_mtime_ns
+    capsys.readouterr()
+    assert run(out)[0] == 2  # a previous run's output: only with --overwrite
+    err = _error_line(capsys)
+    assert 'holds a previous run' in err and entry in err and '--overwrite' in err, err
+    assert (out / entry.rstrip('/')).stat().st_mtime_ns == before
+    assert run(out, '--overwrite')[0] == 0
+    capsys.readouterr()
+
+    users = tmp_path / 'users'  # a file of the output's name that no run wrote
+    users.mkdir()
+    mine = users / entry.rstrip('/')
+    if entry.endswith('/'):
+        mine.mkdir()
+        (mine / 'notes.txt').write_text('mine')
+    else:
+        mine.write_text('mine')
+    for extra in ((), ('--overwrite',)):
+        assert run(users, *extra)[0] == 2
+        err = _error_line(capsys)
+        assert 'no run recorded writing it' in err and 'nothing was touched' in err, err
+    assert sorted(p.name for p in users.rglob('*')) == sorted(
+        [mine.name] + (['notes.txt'] if entry.endswith('/') else []))
+    assert (mine / 'notes.txt' if entry.endswith('/') else mine).read_text() == 'mine'
+
+    held = RunDirectory.open(out, [], shared=True, command='a test')  # another run holds it
+    try:
+        assert run(out, '--overwrite')[0] == 2
+        assert 'in use by another run' in _error_line(capsys)
+    finally:
+        held.close()
+    if name in ('plot', 'bench'):  # shared: what other runs recorded there stays
+        other = walk if name == 'plot' else out
+        if name == 'plot':
+            assert cli.main(['plot', str(walk), '--overwrite']) == 0
+        kept = json.loads((other / MANIFEST).read_text())['entries']
+        assert all((other / n).exists() for n in kept)
+        if name == 'plot':
+            assert {'bag', 'summary.json', 'top_view.png'} <= set(kept)
+            assert (walk / 'bag' / 'metadata.yaml').is_file()
+
+
+def test_an_internal_error_of_any_command_never_replaces_a_users_file(tmp_path, capsys,
+                                                                    monkeypatch):
+    """Finding 4 for the other commands: the traceback goes to DIR/error.log only where no
+    such file is (and is recorded), else to a file under the temporary directory."""
+    from ismpc_ros import cli
+    from ismpc_ros.commands import lip_compare
+    from ismpc_ros.runs.directory import MANIFEST
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('something nobody foresaw')
+    monkeypatch.setattr(lip_compare, '_compare', broken)
+    argv, _ = _command('lip-compare', tmp_path / 'users', tmp_path, tmp_path)
+    (tmp_path / 'users').mkdir()
+    (tmp_path / 'users' / 'error.log').write_text('my notes')
+    assert cli.main(argv) == 3
+    err = _error_line(capsys)
+    assert 'internal error' in err and str(tmp_path / 'users' / 'error.log') not in err, err
+    assert (tmp_path / 'users' / 'error.log').read_text() == 'my notes'
+    argv, _ = _command('lip-compare', tmp_path / 'out', tmp_path, tmp_path)
+    assert cli.main(argv) == 3
+    log = tmp_path / 'out' / 'error.log'
+    assert str(log) in _error_line(capsys) and 'RuntimeError' in log.read_text()
+    assert 'error.log' in json.loads((tmp_path / 'out' / MANIFEST).read_text())['entries']
+
+
 @pytest.mark.parametrize('out', ['', '/'])
 def test_out_must_name_a_directory_of_its_own(tmp_path, capsys, monkeypatch, out):
     """Finding 10: --out '' wrote into the current directory, --out / was not refused."""
