@@ -52,6 +52,7 @@ from ismpc_ros.commands.bench_parts import planner_reference, print_parts
 from ismpc_ros.runs.directory import Output
 
 MAX_HORIZON = 2000  # [samples] 20 s of horizon: the QP grows with it (100 is 1 s)
+PLANNER_MAX_HORIZON = 1000  # [samples] the gait planner's longest (its horizon_duration 10 s)
 
 NAME = 'bench'
 HELP = 'per-tick time of the MPC schemes (p50/p99) for several horizons'
@@ -87,14 +88,16 @@ def add_arguments(parser):
                              'where the non-solve time goes)')
 
 
-def assigned_plan(ticks: int, warmup: int):
-    """The footsteps the IS-MPC loop walks: evenly spaced (Sect. IV), enough for every tick."""
-    return evenly_spaced_plan(int((ticks + warmup) * 0.01 / 0.3) + 10, start_time=0.3)
+def assigned_plan(ticks: int, warmup: int, horizon_steps: int = 0):
+    """The footsteps the IS-MPC loop walks: evenly spaced (Sect. IV), enough for every tick
+    and the horizon beyond the last (0.3 s steps)."""
+    return evenly_spaced_plan(int((ticks + warmup + horizon_steps) * 0.01 / 0.3) + 10,
+                              start_time=0.3)
 
 
 def _bench_assigned(scheme, horizon_steps, ticks, warmup):
     config = IsMpcConfig(horizon_duration=horizon_steps * 0.01)
-    plan = assigned_plan(ticks, warmup)
+    plan = assigned_plan(ticks, warmup, horizon_steps)
     mpc = (IsMpc if scheme == 'ismpc' else StandardMpc)(config, plan)
     state = np.zeros((3, 2))
     tick, solve, iters, cpu, update = [], [], [], [], []
@@ -329,6 +332,11 @@ def run(args) -> int:
     with its manifest (`runs.directory`): checked before the first tick, and FILE replaced
     only when a previous bench wrote it and --overwrite is given, never a file no run
     wrote."""
+    planner_horizons = args.backends or args.parts or 'planner' in args.schemes
+    if planner_horizons and max(args.horizons) > PLANNER_MAX_HORIZON:
+        raise IsmpcError(f'--horizons {max(args.horizons)}: the gait planner (--schemes planner, '
+                         f'--backends, --parts) plans at most {PLANNER_MAX_HORIZON} samples '
+                         f'(10 s); the assigned-footstep schemes go to {MAX_HORIZON}')
     if not args.json:
         return _bench(args, None)
     from ismpc_ros.runs.directory import run_directory

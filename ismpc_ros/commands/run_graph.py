@@ -23,6 +23,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """Build the graph, run it, print the topics and their message counts."""
     from ismpc_core.errors import IsmpcError
+    from ismpc_ros.runs.limits import check_memory
     from ismpc_ros.runtime import Runtime
     from ismpc_ros.suite.graph import build_graph, load_graph
 
@@ -32,6 +33,11 @@ def run(args) -> int:
     duration = spec.duration if args.duration is None else args.duration
     if not duration > 0:
         raise IsmpcError(f'{args.graph}: duration must be positive, got {duration}')
+    # the robot's nodes (PyBullet, the whole-body SVD) under a memory limit they cannot meet
+    # spin in OpenBLAS's allocator where no signal reaches them: refused first, as a walk
+    robot = any(n.executable in ('nao_sim_bridge', 'whole_body') for n in spec.nodes)
+    check_memory('pybullet' if robot else 'lip',
+                 f"the graph's nodes ({'the robot' if robot else 'no robot'})")
     with Runtime(seed=args.seed, record=args.record) as runtime:
         nodes = {}
         try:

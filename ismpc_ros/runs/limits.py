@@ -57,8 +57,9 @@ def blas_threads() -> int:
     return os.cpu_count() or 1
 
 
-def check_memory(plant: str) -> None:
-    """Refuse a walk on `plant` that the process's memory limits would starve.
+def check_memory(plant: str, what: str = '') -> None:
+    """Refuse a walk on `plant` that the process's memory limits would starve (`what`, such
+    as 'a graph with the robot's nodes', names the run in the message).
 
     Raises:
         MemoryLimitError: naming the limit, what is left of it and what the walk needs.
@@ -73,6 +74,7 @@ def check_memory(plant: str) -> None:
         if left < needed:
             raise MemoryLimitError(
                 f'{name} ({command} {soft // 1024}) leaves this process {max(left, 0) // MIB} '
-                f'MiB, and a walk on the {plant} plant needs about {needed // MIB} MiB more '
+                f'MiB, and {what or f"a walk on the {plant} plant"} needs about '
+                f'{needed // MIB} MiB more '
                 '(under a limit it cannot meet, OpenBLAS retries forever and no signal can '
                 f'stop it): raise it by {-(-(needed - left) // MIB)} MiB or more, or lift it')

@@ -27,6 +27,7 @@ import time
 
 from ismpc_core.files import read_capped
 from ismpc_ros.runs.directory import ANY, Output, RunDirectory
+from ismpc_ros.runs.limits import check_memory
 from ismpc_ros.sweeps.point import STATUSES, prepare_point
 from ismpc_ros.sweeps.spec import SweepError, metric_columns, point_id
 
@@ -202,7 +203,12 @@ def open_run(spec, out_dir, columns: list[str], *, executor, overwrite: bool = F
     Raises:
         OutputDirError: out_dir is in use, or holds files no sweep wrote where one writes.
         SweepError: out_dir holds a different sweep and overwrite is false.
+        MemoryLimitError: the local executor's walks would have too little memory
+            (`runs.limits.check_memory`).
     """
+    if getattr(executor, 'name', '') == 'local':  # its walks inherit this process's limits
+        # (each would be refused: the sweep is refused before any runs)
+        check_memory(spec.plant, f"each of the sweep's walks on the {spec.plant} plant")
     directory = RunDirectory.open(out_dir, SWEEP_OUTPUTS, overwrite=overwrite, resume=True,
                                   command='ismpc sweep')
     try:

@@ -464,6 +464,62 @@ def test_a_walk_under_a_memory_limit_it_cannot_meet_is_refused_before_it_starts(
         assert not out.exists()
 
 
+def _under_memory_limit(kib):
+    def apply():
+        resource.setrlimit(resource.RLIMIT_AS, (kib * 1024, kib * 1024))
+    return apply
+
+
+def test_the_robots_graph_and_sweep_under_a_memory_limit_are_refused_before_they_start(
+        tmp_path):
+    """Finding 8 beyond the walk: `run-graph` of the robot's graph under `ulimit -v 450000`
+    spun in OpenBLAS as the walk did (alive 10 s after SIGTERM); a sweep ran every walk to
+    be refused, one error row each, exit 1."""
+    spec = tmp_path / 'spec.yaml'
+    (tmp_path / 'base.yaml').write_text('duration: 1\ncommands: [{t: 0, vx: 0.05}]\n')
+    spec.write_text(f"scenario: {tmp_path / 'base.yaml'}\nplant: pybullet\n"
+                    'axes:\n  duration: {values: [5.0, 6.0]}\n')
+    for argv in (['run-graph', str(REPO / 'launch' / 'nao_sim.graph.yaml'), '--duration', '5'],
+                 ['sweep', str(spec), '--out', str(tmp_path / 'sweep')]):
+        done = subprocess.run([sys.executable, '-m', 'ismpc_ros.cli', *argv],
+                              capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                              timeout=120, preexec_fn=_under_memory_limit(450_000))
+        err = done.stderr.strip()
+        assert done.returncode == 2 and len(err.splitlines()) == 1, (argv, err)
+        assert 'ulimit -v 450000' in err and 'OpenBLAS' in err, err
+    assert not (tmp_path / 'sweep').exists()
+
+
+@pytest.mark.parametrize('argv, started', [
+    (['bench', '--schemes', 'ismpc', '--horizons', '2000', '--rounds', '1'], 'scheme'),
+    (['lip-compare', '--out', 'out', '--horizons', '20', '--duration', '30', '--no-plots'],
+     'out/.ismpc.lock')])
+def test_heavy_numerics_under_a_memory_limit_end_on_sigterm(tmp_path, argv, started):
+    """Finding 8 for the other heavy native paths: the largest bench horizon and a 20 s
+    lip-compare horizon under `ulimit -v 450000` (OSQP and numpy: a failed allocation is a
+    MemoryError, exit 2, not a spin) end on SIGTERM with 143 once they are computing."""
+    import signal
+    process = subprocess.Popen([sys.executable, '-m', 'ismpc_ros.cli', *argv],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**_env(), 'PYTHONUNBUFFERED': '1'}, cwd=tmp_path,
+                               preexec_fn=_under_memory_limit(450_000))
+    try:
+        if '/' in started:  # the run holds its directory: it computes from here
+            _wait(lambda: (tmp_path / started).exists() or process.poll() is not None, 120,
+                  'lip-compare did not start')
+        else:
+            for line in process.stdout:
+                if line.startswith(started):
+                    break
+        assert process.poll() is None, process.communicate()
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)  # a bound: a spin would never end
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 143 and 'interrupted by SIGTERM' in err, err
+
+
 def _sweep_spec(tmp_path, durations, timeout=900):
     base = tmp_path / 'base.yaml'
     base.write_text('duration: 1\ncommands: [{t: 0, vx: 0.05}]\n')
@@ -725,7 +781,12 @@ def test_absurd_numbers_are_bad_input_naming_the_option(tmp_path, capsys, monkey
         err = capsys.readouterr().err
         assert done.value.code == 2 and f'argument {option}:' in err, (argv, err)
         assert 'horizon_duration' not in err
+    # within argparse's range but past the planner's 10 s, or past the footsteps' plan
+    assert cli.main(['bench', '--horizons', '1500', '--schemes', 'planner']) == 2
+    err = _error_line(capsys)
+    assert '--horizons 1500' in err and 'horizon_duration' not in err, err
     import ismpc_ros.commands.bench as bench
+    assert bench.assigned_plan(5, 1, 2000).end_time >= (5 + 1 + 2000) * 0.01
 
     def greedy(args):
         raise MemoryError('Unable to allocate 2.98 GiB')
