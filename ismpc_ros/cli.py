@@ -4,7 +4,7 @@ Exit codes mean one thing each (`exit_codes_text`, printed by every `--help`): 0
 fell (or, for `lip-walk`, a scenario failed its checks), 2 bad input or usage (one line naming
 the file, the key or the value; also what the machine refused: a full disk, a permission, memory),
 3 a defect of ours only (one line on stderr, the traceback in a log file), 130 / 143 / 129
-interrupted by SIGINT / SIGTERM / SIGHUP.
+interrupted by SIGINT / SIGTERM / SIGHUP (but `ismpc suite`, a node process: 0).
 """
 
 import argparse
@@ -35,8 +35,13 @@ def version() -> str:
         return 'unknown'
 
 
-def exit_codes_text(fell: str = 'the robot fell') -> str:
-    """The exit-code table of `--help`; `fell` says what 1 means for the command."""
+INTERRUPTED = ('  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM; 129: by SIGHUP (the\n'
+               '       terminal closed)')
+
+
+def exit_codes_text(fell: str = 'the robot fell', stopped: str = INTERRUPTED) -> str:
+    """The exit-code table of `--help`; `fell` says what 1 means for the command, `stopped`
+    what a stop signal gives (a command's `EXIT_FELL` and `EXIT_STOPPED`)."""
     return ('exit codes:\n'
             '  0    ok\n'
             f'  1    {fell}\n'
@@ -45,8 +50,7 @@ def exit_codes_text(fell: str = 'the robot fell') -> str:
             f'  3    a defect of ours, an internal error (one line on stderr; the traceback\n'
             f'       in {ERROR_LOG} of the run directory, or in a file under the temporary\n'
             '       directory)\n'
-            '  130  interrupted by SIGINT (Ctrl-C); 143: by SIGTERM; 129: by SIGHUP (the\n'
-            '       terminal closed)')
+            f'{stopped}')
 
 
 class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -84,7 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP,
                            formatter_class=_HelpFormatter,
                            epilog=exit_codes_text(getattr(module, 'EXIT_FELL',
-                                                          'not used by this command')))
+                                                          'not used by this command'),
+                                                  getattr(module, 'EXIT_STOPPED', INTERRUPTED)))
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser

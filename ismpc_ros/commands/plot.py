@@ -26,7 +26,7 @@ def run(args) -> int:
     name no run wrote never.
     """
     from ismpc_ros.bags.reading import read_run
-    from ismpc_ros.plots.walk import plot_run
+    from ismpc_ros.plots.walk import run_trace, write_plots
     from ismpc_ros.runs.directory import run_directory
     from ismpc_ros.runs.standalone import PLOTS
 
@@ -35,6 +35,7 @@ def run(args) -> int:
         print(f'{args.bag}: {run_data.recovered}')
     for note in run_data.notes:
         print(f'{args.bag}: {note}')
+    trace = run_trace(run_data)  # a bag with nothing to plot is refused before the directory
     out = args.out
     if out is None:
         out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent
@@ -42,7 +43,7 @@ def run(args) -> int:
                        shared=True) as run_dir:
         for output in PLOTS:
             run_dir.will_write(output)
-        paths = plot_run(run_data, run_dir.path)
+        paths = write_plots(trace, run_dir.path)
     for path in paths:
         print(path)
     return 0

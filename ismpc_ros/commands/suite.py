@@ -8,6 +8,11 @@ HELP = ("run the suite's nodes (pybullet plant: state_estimator, gait_planner, w
         'one executor, as a component container would (needs rclpy: see `ismpc ros-build`)')
 
 
+# a node process (`ros2 launch`, the rclpy walk's composed layout, stop it with a signal)
+EXIT_STOPPED = ('  0    also when stopped by SIGINT, SIGTERM or SIGHUP (a node process: what\n'
+                '       ros2 launch expects of one)')
+
+
 def add_arguments(parser) -> None:
     """Arguments of `ismpc suite`."""
     parser.add_argument('--plant', choices=['pybullet', 'lip'], default='pybullet',
@@ -43,8 +48,11 @@ def specs(plant: str, scenario: str | None, use_sim_time: bool) -> tuple[list, l
 
 
 def run(args) -> int:
-    """Spin the composed suite until SIGINT/SIGTERM."""
+    """Spin the composed suite until SIGINT/SIGTERM/SIGHUP (then 0). A node that refuses to
+    start (a parameter out of range, a malformed scenario: logged as FATAL) is bad input, 2
+    (`run_nodes`' 1, the code of a node executable)."""
     from ismpc_ros.ros.adapter import run_nodes
     nodes, files = specs(args.plant, args.scenario, args.use_sim_time)
     ros_args = [item for f in files for item in ('--params-file', f)] + list(args.ros_args)
-    return run_nodes(nodes, ['ismpc-suite', '--ros-args', *ros_args])
+    code = run_nodes(nodes, ['ismpc-suite', '--ros-args', *ros_args])
+    return 2 if code == 1 else code

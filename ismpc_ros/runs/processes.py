@@ -75,7 +75,15 @@ _READY_TIMEOUT = 30.0  # [s] for the processes of a run stopped in its start-up 
 
 
 class RosWalkError(IsmpcError):
-    """The ROS walk cannot start or a process failed (names the process and its log)."""
+    """The ROS walk cannot start (rclpy or the ROS build is missing: exit 2)."""
+
+
+class RosWalkFailedError(RosWalkError):
+    """A process of the walk died, or the graph did not come up (names the process and its
+    log; the bag and summary.json are kept when the recorder closed the bag). `exit_code` 3:
+    not bad input, as the standalone walk's `WalkFailedError`."""
+
+    exit_code = 3
 
 
 class _Process:
@@ -482,7 +490,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         The summary (also written to DIR/summary.json).
 
     Raises:
-        RosWalkError: rclpy or the ROS build is missing, a process failed to start or died.
+        RosWalkError: rclpy or the ROS build is missing.
+        RosWalkFailedError: a process failed to start or died (exit 3).
         OutputDirError: DIR holds a previous run and overwrite is false, or other files.
         MemoryLimitError: `ulimit -v` or `ulimit -d` leaves the walk too little memory.
         ScenarioError: a malformed scenario.
@@ -673,7 +682,7 @@ def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, p
     if fall_time is None:
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
-        raise RosWalkError(failure)
+        raise RosWalkFailedError(failure)
     rtf = loop_sim / loop_seconds if loop_seconds > 0 else None
     summary = short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
     status_rate = None
@@ -729,7 +738,7 @@ def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, p
         run_dir.will_write(SUMMARY).write_text(
             json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
     if failure is not None:
-        raise RosWalkError(f'{failure} (the bag, {bag}, and summary.json were kept)')
+        raise RosWalkFailedError(f'{failure} (the bag, {bag}, and summary.json were kept)')
     return summary
 
 

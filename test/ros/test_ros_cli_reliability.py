@@ -796,3 +796,40 @@ def test_absurd_numbers_are_bad_input_naming_the_option(tmp_path, capsys, monkey
     err = _error_line(capsys)
     assert 'out of memory' in err and 'internal error' not in err
     assert not (tmp_path / 'c').exists() and not (tmp_path / 's').exists()
+
+
+def test_every_commands_help_states_the_exit_codes_and_bad_input_is_2(tmp_path):
+    """The README's exit codes true for every command (issue 27): each --help has the table
+    (with what 1 means for it, and `ismpc suite`'s 0 on a stop signal), and a bad input to
+    each is 2 with one line; `suite` answered 1 to a scenario it could not read."""
+    from ismpc_ros import cli
+    parser = cli.build_parser()
+    commands = next(a for a in parser._actions if a.dest == 'command').choices
+    readme = (REPO / 'README.md').read_text(encoding='utf-8')
+    for name, sub in commands.items():
+        epilog = sub.epilog
+        assert '2    bad input or usage' in epilog and '3    a defect of ours' in epilog, name
+        stopped = '130  interrupted by SIGINT' in epilog
+        assert stopped != (name == 'suite'), (name, epilog)
+        assert f'`ismpc {name}' in readme, name
+    assert '`ismpc suite` is a node process: 0' in readme
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('duration: [1\n')
+    (tmp_path / 'dir.json').mkdir()
+    cases = {'walk': ['walk', '--plant', 'lip', '--scenario', str(bad), '--out', 'w'],
+             'lip-compare': ['lip-compare', '--out', 'l', '--duration', '1', '--transient', '2'],
+             'lip-walk': ['lip-walk', '--scenario', str(bad), '--out', 'lw'],
+             'sweep': ['sweep', str(bad), '--out', 's'],
+             'bag-info': ['bag-info', str(bad)],
+             'plot': ['plot', str(tmp_path / 'nothing')],
+             'run-graph': ['run-graph', str(bad)],
+             'bench': ['bench', '--json', str(tmp_path / 'dir.json')],
+             'suite': ['suite', '--plant', 'lip', '--scenario', str(bad)]}
+    assert set(cases) | {'ros-build'} == set(commands)  # (ros-build would build)
+    results = run_cases(tmp_path, list(cases.values()))
+    for name, result in zip(cases, results):
+        if name == 'suite':  # (under rclpy the node's FATAL line comes with its log lines)
+            assert result[0] == 2, result
+        else:
+            assert_one_line(result, 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml', 'dir.json']
