@@ -1,5 +1,7 @@
 """`ismpc ros-build`: build the suite's ROS 2 messages with colcon for the pip route."""
 
+from pathlib import Path
+
 NAME = 'ros-build'
 HELP = ("build the suite's messages (and stand-ins for nao_lola_* / tf2_msgs, and "
         "composition_interfaces for launch_ros, where they are not installed) with colcon "
@@ -13,16 +15,47 @@ def add_arguments(parser) -> None:
     parser.add_argument('--prefix', default=None,
                         help=f'build folder (default: ${ros_env.PREFIX_ENV}, else '
                              f'{ros_env.prefix()})')
-    parser.add_argument('--clean', action='store_true', help='remove the folder first')
+    parser.add_argument('--clean', action='store_true',
+                        help='remove what an earlier ros-build wrote in the folder first')
+
+
+def _outputs():
+    """What a build writes in its prefix (`ros_env.build`): colcon's folders, whole, the log and
+    the setup script."""
+    from ismpc_ros.runs.directory import ANY, ERROR_LOG, Output
+    from ismpc_ros.wire import ros_env
+    return (*(Output(name, (ANY,)) for name in ('src', 'build', 'install', 'log')),
+            Output('build.log'), Output(ros_env.SETUP_SCRIPT), Output(ERROR_LOG))
 
 
 def run(args) -> int:
-    """Build, then check that the messages import in a fresh process."""
+    """Build, then check that the messages import in a fresh process.
+
+    The prefix is locked for the build with its manifest (`runs.directory`): an earlier build
+    there is built on (resumed) or, with --clean, removed first, exactly what it recorded;
+    anything else in the prefix (a user's `src/`) is never removed nor replaced. A prefix an
+    older ismpc built, without a manifest, is taken as an earlier build when it holds only a
+    build's folders and its install/ has the messages.
+    """
+    from ismpc_ros.runs.directory import run_directory
+    from ismpc_ros.wire import ros_env
+    ros_env.check_can_build()  # before the prefix is touched
+    base = ros_env.prefix() if args.prefix is None else Path(args.prefix)
+    outputs = _outputs()
+    with run_directory(base, outputs, overwrite=args.clean, resume=not args.clean,
+                       command='ismpc ros-build', option='--prefix',
+                       adopt=lambda path: ros_env.is_built(path / 'install')) as run_dir:
+        for output in outputs[:-1]:
+            run_dir.will_write(output)
+        install = ros_env.build(base)
+    return _check(install)
+
+
+def _check(install: Path) -> int:
     import subprocess
     import sys
 
     from ismpc_ros.wire import ros_env
-    install = ros_env.build(args.prefix, clean=args.clean)
     check = subprocess.run(
         [sys.executable, '-c', 'from ismpc_ros.wire import ros_env; import sys; '
          'sys.exit(0 if ros_env.activate() else 1)'],

@@ -126,7 +126,7 @@ class RunDirectory:
     @classmethod
     def open(cls, out_dir: Path | str, outputs, *, overwrite: bool = False,
              resume: bool = False, command: str = '', shared: bool = False,
-             option: str = '--out') -> 'RunDirectory':
+             option: str = '--out', adopt=None) -> 'RunDirectory':
         """Lock the directory and make it ready for a run that writes `outputs`.
 
         Nothing is touched unless every check passes (but the lock and, for a directory that
@@ -141,6 +141,9 @@ class RunDirectory:
             shared: keep what previous runs recorded that this run does not write (see the
                 module docstring).
             option: the option that names the directory (in the messages).
+            adopt: for a directory that an older ismpc wrote without a manifest: a callable
+                given the directory, true when its entries, all of them among `outputs`, are
+                that command's (they are then taken as a previous run's).
 
         Raises:
             OutputDirError: naming the directory (or the entry) and why.
@@ -164,7 +167,8 @@ class RunDirectory:
             raise OutputDirError(f'{out_dir}: cannot create it: {exc.strerror}') from exc
         try:
             run._lock(command)
-            run._prepare({o.name: o for o in outputs}, overwrite, resume, command, shared)
+            run._prepare({o.name: o for o in outputs}, overwrite, resume, command, shared,
+                         adopt)
         except BaseException:
             run._release(discard=True)
             raise
@@ -243,7 +247,7 @@ class RunDirectory:
     # the manifest
 
     def _prepare(self, outputs: dict, overwrite: bool, resume: bool, command: str,
-                 shared: bool = False) -> None:
+                 shared: bool = False, adopt=None) -> None:
         previous = _read_manifest(self.path)
         entries = previous.get('entries', {}) if previous else {}
         ignored = {LOCK, MANIFEST}
@@ -252,6 +256,11 @@ class RunDirectory:
             names = sorted(p.name for p in self.path.iterdir())
         except OSError as exc:
             raise OutputDirError(f'{self.path}: cannot list it: {exc.strerror}') from exc
+        present = [n for n in names if n not in ignored]
+        if previous is None and adopt is not None and present and \
+                all(n in outputs for n in present) and adopt(self.path):
+            entries = {n: list(outputs[n].patterns) if outputs[n].directory else None
+                       for n in present}  # an older ismpc's own, as its check says
         for name in names:
             path = self.path / name
             if name in ignored:
@@ -412,7 +421,8 @@ _OPEN: list[RunDirectory] = []  # the run directories this process holds
 
 @contextlib.contextmanager
 def run_directory(out_dir: Path | str, outputs, *, overwrite: bool = False, command: str = '',
-                  shared: bool = False, option: str = '--out'):
+                  shared: bool = False, option: str = '--out', resume: bool = False,
+                  adopt=None):
     """A command's output directory for the block: `RunDirectory.open`, then `close`; an
     internal error (not an `IsmpcError`) leaves its traceback as DIR/error.log where no such
     file is (`write_error_log`; the CLI names it).
@@ -421,7 +431,7 @@ def run_directory(out_dir: Path | str, outputs, *, overwrite: bool = False, comm
         OutputDirError: as `RunDirectory.open`.
     """
     run_dir = RunDirectory.open(out_dir, outputs, overwrite=overwrite, command=command,
-                                shared=shared, option=option)
+                                shared=shared, option=option, resume=resume, adopt=adopt)
     try:
         yield run_dir
     except Exception as exc:

@@ -620,7 +620,7 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path
         # the plant first (sim time stops), the recorder last (it keeps what the others sent)
         order = sorted(children, key=lambda c: (c.name == 'recorder', c is not children[-1]))
         if stopping():
-            _wait_ready(children, bag)
+            _wait_ready(children, bag, stop)
         for child in order:
             exit_codes[child.name] = child.stop()
         leftovers = leftover_processes(run_id)
@@ -649,19 +649,21 @@ def _tell(progress, line: str):
     return progress
 
 
-def _wait_ready(children: list[_Process], bag: Path) -> None:
-    """Wait (at most `_READY_TIMEOUT` in all) until every child still running can take a stop
-    signal: a node process once its CPU report exists (`ros.adapter.run_nodes` writes it
-    after its handlers are in place), the recorder once the bag exists (made right after its
-    handlers, `ros.recorder.main`). A SIGINT in a child's interpreter start-up, before that,
-    would end it with a traceback (and the recorder without a bag)."""
+def _wait_ready(children: list[_Process], bag: Path, stop: StopRequest) -> None:
+    """Wait (at most `_READY_TIMEOUT` in all, and no longer once a second signal came) until
+    every child still running can take a stop signal: a node process once its CPU report
+    exists (`ros.adapter.run_nodes` writes it after its handlers are in place), the recorder
+    once the bag exists (made right after its handlers, `ros.recorder.main`). A SIGINT in a
+    child's interpreter start-up, before that, would end it with a traceback (and the
+    recorder without a bag)."""
     def ready(child: _Process) -> bool:
         if child.poll() is not None:
             return True
         return bag.exists() if child.name == 'recorder' else (
             not child.accounts or child.cpu_report_path.is_file())
     deadline = time.monotonic() + _READY_TIMEOUT
-    while not all(ready(c) for c in children) and time.monotonic() < deadline:
+    while not all(ready(c) for c in children) and time.monotonic() < deadline \
+            and not stop.again:
         time.sleep(0.02)
 
 

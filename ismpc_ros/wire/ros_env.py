@@ -287,13 +287,12 @@ def colcon_command(base: Path, stand_ins: list[str]) -> list[str]:
             f'-DPython3_EXECUTABLE={sys.executable}']
 
 
-def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
-    """`ismpc ros-build`: fix the wheels, write the stand-ins, colcon-build; returns install/.
+def check_can_build() -> None:
+    """What `build` needs of this Python: a venv outside the source tree, rclpy and colcon.
 
     Raises:
-        RosEnvError: rclpy or colcon is missing, or the build fails (names the log).
+        RosEnvError: saying what is missing.
     """
-    base = prefix() if base is None else Path(base)
     venv = Path(sys.prefix).resolve()
     if venv == REPO or REPO in venv.parents:
         raise RosEnvError(f'the venv {venv} is inside the source tree {REPO}: CMake refuses the '
@@ -305,6 +304,16 @@ def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
         except ImportError as exc:
             raise RosEnvError(f"{module} is not installed in {sys.prefix}: run pip install "
                               f"-e '.[ros]' first ({exc})") from exc
+
+
+def build(base: Path | None = None, log=print, clean: bool = False) -> Path:
+    """`ismpc ros-build`: fix the wheels, write the stand-ins, colcon-build; returns install/.
+
+    Raises:
+        RosEnvError: rclpy or colcon is missing, or the build fails (names the log).
+    """
+    base = prefix() if base is None else Path(base)
+    check_can_build()
     if clean and base.exists():
         shutil.rmtree(base)
     fixed = fix_wheel_paths()

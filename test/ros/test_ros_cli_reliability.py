@@ -833,3 +833,50 @@ def test_every_commands_help_states_the_exit_codes_and_bad_input_is_2(tmp_path):
         else:
             assert_one_line(result, 2)
     assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml', 'dir.json']
+
+
+def test_ros_build_never_removes_what_it_did_not_build(tmp_path, capsys, monkeypatch):
+    """`ismpc ros-build --prefix DIR --clean` removed DIR whole (a user's directory), and every
+    build removed DIR/src: the prefix is a run directory now, resumed by a build, cleaned of
+    exactly what a build recorded; a prefix an older ismpc built is taken as a build."""
+    from ismpc_ros import cli
+    from ismpc_ros.commands import ros_build
+    from ismpc_ros.wire import ros_env
+    builds = []
+
+    def fake_build(base, log=print, clean=False):  # what colcon leaves, in seconds
+        builds.append(base)
+        for name in ('src/stand_in', 'build/ismpc', 'install/ismpc', 'log/latest'):
+            (base / name).mkdir(parents=True, exist_ok=True)
+        (base / 'build.log').write_text('built')
+        (base / 'setup.sh').write_text('export X=1')
+        return base / 'install'
+    monkeypatch.setattr(ros_env, 'check_can_build', lambda: None)
+    monkeypatch.setattr(ros_env, 'build', fake_build)
+    monkeypatch.setattr(ros_build, '_check', lambda install: 0)
+
+    users = tmp_path / 'users'
+    (users / 'src').mkdir(parents=True)
+    (users / 'src' / 'thesis.tex').write_text('mine')
+    for extra in ((), ('--clean',)):
+        assert cli.main(['ros-build', '--prefix', str(users), *extra]) == 2
+        err = _error_line(capsys)
+        assert 'src/ (holding thesis.tex)' in err and '--prefix' in err, err
+    assert builds == [] and (users / 'src' / 'thesis.tex').read_text() == 'mine'
+
+    prefix = tmp_path / 'prefix'
+    assert cli.main(['ros-build', '--prefix', str(prefix)]) == 0
+    (prefix / 'notes.txt').write_text('mine')  # beside a build: left alone
+    (prefix / 'install' / 'ismpc' / 'old').write_text('a file of the earlier build')
+    assert cli.main(['ros-build', '--prefix', str(prefix)]) == 0  # built on
+    assert (prefix / 'install' / 'ismpc' / 'old').is_file()
+    assert cli.main(['ros-build', '--prefix', str(prefix), '--clean']) == 0
+    assert not (prefix / 'install' / 'ismpc' / 'old').exists()
+    assert (prefix / 'notes.txt').read_text() == 'mine' and len(builds) == 3
+
+    older = tmp_path / 'older'  # an older ismpc's build, without a manifest
+    assert fake_build(older) == older / 'install'
+    (older / 'install' / 'ismpc' / 'old').write_text('x')
+    monkeypatch.setattr(ros_env, 'is_built', lambda install: install == older / 'install')
+    assert cli.main(['ros-build', '--prefix', str(older), '--clean']) == 0
+    assert not (older / 'install' / 'ismpc' / 'old').exists()

@@ -292,7 +292,8 @@ def _check_interrupted(result: dict) -> dict:
     assert '/bag is closed' in err and 'Traceback' not in err, case
     assert not result['lock'], case
     assert result['alive'] == [] and summary['leftover_processes'] == 0, case
-    if not group:  # every process was stopped by the walk, once it could take the signal
+    if not group and not (phase == 'startup' and count > 1):  # (a second signal: no wait)
+        # every process was stopped by the walk, once it could take the signal
         assert set(summary['exit_codes'].values()) <= {0}, case
     return summary
 
@@ -322,8 +323,9 @@ def test_a_signal_in_every_phase_of_the_rclpy_walk_keeps_the_bag_and_the_summary
 def test_a_second_signal_to_the_rclpy_walk_finishes_the_close_then_exits(tmp_path):
     """Issue 27, finding 10: after a second signal, no summary and no line saying where the
     bag is. The close is finished (every process stopped, the bag closed), the metrics are
-    skipped."""
-    cases = [['loop', 'SIGTERM', 2], ['close', 'SIGINT', 2], ['summary', 'SIGHUP', 2]]
+    skipped; in the start-up the processes are stopped without waiting for them to be ready."""
+    cases = [['startup', 'SIGHUP', 2], ['loop', 'SIGTERM', 2], ['close', 'SIGINT', 2],
+             ['summary', 'SIGHUP', 2]]
     for result in _signal_cases(tmp_path, cases):
         summary = _check_interrupted(result)
         assert summary['metrics'].startswith('skipped after a second signal'), result
