@@ -258,6 +258,31 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     assert run.status is not None and len(run.status.t) > 100
 
 
+def test_no_process_outlives_an_rclpy_walk_killed_with_sigkill(tmp_path):
+    """A walk killed with SIGKILL cannot stop its processes: each has a parent-death signal
+    (SIGTERM), so the nodes end and the recorder closes the bag."""
+    from signal_phases import CASE_ENV, _alive
+    marker = f'{CASE_ENV}=sigkill-{os.getpid()}'
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
+               '--out', str(tmp_path / 'run'), '--no-plots']
+    env = {**process_env(), CASE_ENV: marker.split('=', 1)[1]}
+    process = subprocess.Popen(command, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in process.stdout:   # bounded: the scenario lasts 60 s
+            if 't =   2.' in line or 't =   4.' in line:
+                break
+        assert len(_alive(marker)) > 2, 'the walk did not start its processes'
+        process.kill()
+        process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert wait_for(lambda: not _alive(marker), 60.0), _alive(marker)
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()  # the recorder closed it
+
+
 SIGNAL_SCENARIO = 'duration: 3.0\ncommands: [{t: 0.0, vx: 0.05}]\n'
 
 
