@@ -271,7 +271,7 @@ def test_no_process_outlives_an_rclpy_walk_killed_with_sigkill(tmp_path):
                                stderr=subprocess.STDOUT, text=True)
     try:
         for line in process.stdout:   # bounded: the scenario lasts 60 s
-            if 't =   2.' in line or 't =   4.' in line:
+            if 't = ' in line:  # the loop runs (the first line, before a loaded LIP can fall)
                 break
         assert len(_alive(marker)) > 2, 'the walk did not start its processes'
         process.kill()
@@ -281,6 +281,36 @@ def test_no_process_outlives_an_rclpy_walk_killed_with_sigkill(tmp_path):
             process.kill()
     assert wait_for(lambda: not _alive(marker), 60.0), _alive(marker)
     assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()  # the recorder closed it
+
+
+def test_a_node_process_that_dies_is_a_failure_of_the_walk_exit_3(tmp_path):
+    """A node process that dies by itself mid-walk is no bad input (it answered 2): exit 3,
+    the process and its log named, the bag closed and summary.json kept."""
+    from signal_phases import CASE_ENV, _alive
+    marker = f'{CASE_ENV}=dies-{os.getpid()}'
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
+               '--out', str(tmp_path / 'run'), '--no-plots']
+    env = {**process_env(), CASE_ENV: marker.split('=', 1)[1]}
+    process = subprocess.Popen(command, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stdout:   # bounded: the scenario lasts 60 s
+            if 't = ' in line:  # the loop runs (the first line, before a loaded LIP can fall)
+                break
+        planner = [pid for pid in _alive(marker)
+                   if b'gait_planner' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        assert len(planner) == 1, planner
+        os.kill(planner[0], signal.SIGKILL)
+        _, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 3, err
+    assert 'gait_planner exited with code -9' in err and 'gait_planner.log' in err, err
+    assert 'summary.json were kept' in err and 'Traceback' not in err, err
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()
+    assert _summary(tmp_path)['failure'].startswith('gait_planner exited')
 
 
 SIGNAL_SCENARIO = 'duration: 3.0\ncommands: [{t: 0.0, vx: 0.05}]\n'
