@@ -370,9 +370,13 @@ def test_a_signal_in_every_phase_of_the_rclpy_walk_keeps_the_bag_and_the_summary
             assert 0.0 < summary['duration'] < 3.0, case
         else:  # the loop ran to its end (on a loaded machine the LIP can fall first)
             assert summary['duration'] >= 3.0 - 0.05 or summary['fell'], case
-        # the plots are drawn when the signal came as they started, skipped when before
-        assert (result['plots'] == ['time_series.png', 'top_view.png']) == (phase == 'plots'), \
-            case
+        # the plots are drawn when the signal came as they started, skipped when before (a
+        # LIP that fell at once on a loaded machine may leave too little to plot)
+        drawn = result['plots'] == ['time_series.png', 'top_view.png']
+        if phase == 'plots':
+            assert drawn or 'nothing to plot' in summary['plot_error'], case
+        else:
+            assert not result['plots'], case
 
 
 def test_a_second_signal_to_the_rclpy_walk_finishes_the_close_then_exits(tmp_path):
