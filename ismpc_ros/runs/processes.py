@@ -16,10 +16,12 @@ every topic but /clock and writes the serialized bytes (rosbag2 is not pip-insta
 Order: the recorder and the suite start first; once the monitor (an rclpy node in this process)
 sees every node and their subscriptions in the graph, the plant starts, and with it sim time.
 The run ends at the scenario's duration in sim time, when the plant reports a fall (its log
-line), when a process dies, or on SIGINT/SIGTERM (the summary then says `interrupted`). Then
-the plant, the suite and last the recorder get SIGINT (SIGTERM, then SIGKILL, if one does not
-exit in time); a process of the run still alive after that (found by the run's id in its
-environment: the bridge's physics child included) is killed and reported.
+line), when a process dies (exit 3), or on SIGINT/SIGTERM/SIGHUP at any moment (the summary
+then says `interrupted`; `run_walk_rclpy` has the phases). Then the plant, the suite and last
+the recorder get SIGINT (SIGTERM, then SIGKILL, if one does not exit in time); a process of the
+run still alive after that (found by the run's id in its environment: the bridge's physics
+child included) is killed and reported. Every process has a parent-death signal
+(`runs.children`): a walk killed with SIGKILL leaves none behind.
 
 Isolation: every run gets its own `ROS_DOMAIN_ID` (unless given) and localhost-only
 discovery (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), so parallel runs and tests do not see
