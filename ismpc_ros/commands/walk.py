@@ -38,7 +38,7 @@ def add_arguments(parser) -> None:
                              "suite's nodes composed in one process (`ismpc suite`)")
     parser.add_argument('--domain-id', type=integer(0, 232), default=None,
                         help='with --middleware rclpy: ROS_DOMAIN_ID of the run (default: one '
-                             'of its own, from the process id)')
+                             'no one else is on, from the process id on)')
     parser.add_argument('--verbose', action='store_true', help='print every node log line')
 
 

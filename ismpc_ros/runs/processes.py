@@ -23,11 +23,11 @@ run still alive after that (found by the run's id in its environment: the bridge
 child included) is killed and reported. Every process has a parent-death signal
 (`runs.children`): a walk killed with SIGKILL leaves none behind.
 
-Isolation: every run gets its own `ROS_DOMAIN_ID` (unless given) and localhost-only
-discovery (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), so parallel runs and tests do not see
-each other. Each process's output goes to `DIR/logs/<process>.log`; the parameter files of the
-run (the scenario's planner overrides, the LIP plant's model from the planner file) to
-`DIR/params/`.
+Isolation: every run gets a `ROS_DOMAIN_ID` no one else is on (unless one is given;
+`_open_domain`) and localhost-only discovery (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), so
+parallel runs and tests do not see each other. Each process's output goes to
+`DIR/logs/<process>.log`; the parameter files of the run (the scenario's planner overrides,
+the LIP plant's model from the planner file) to `DIR/params/`.
 """
 
 import json
@@ -202,6 +202,49 @@ def run_environment(domain_id: int, run_id: str = '', **extra) -> dict:
 def _domain_id() -> int:
     """A domain of its own for this run: 1..100 from the process id (0 is the default's)."""
     return 1 + os.getpid() % 100
+
+
+_PROBE_SECONDS = 1.0  # [s] of DDS discovery to see what is on a domain already (localhost)
+_PROBE_DOMAINS = 10  # domains tried, from `_domain_id()` on, before asking for --domain-id
+
+
+def _open_domain(rclpy, domain_id: int | None, plant: str):
+    """The run's ROS domain, its rclpy context and the walk's monitor node on it.
+
+    A domain picked here (`domain_id` None) must be empty: another run or a `ros2 launch` on
+    it would mix its /clock and topics into this walk (a launch of the suite on the domain the
+    pid gave ended a walk at once: its /clock was 165 s). Up to `_PROBE_DOMAINS` are tried. On
+    a given domain, other nodes may watch (RViz, `ros2 topic echo`), but none of the suite's
+    names nor a /clock publisher may be there.
+
+    Raises:
+        RosWalkError: the given domain holds a suite or a clock, or no domain tried is empty.
+    """
+    ours = {n.name for n in description.suite(plant, scenario=True, viewers=True)}
+    ours.add(RECORDER_NODE)
+    candidates = [int(domain_id)] if domain_id is not None else [
+        1 + (_domain_id() - 1 + k) % 100 for k in range(_PROBE_DOMAINS)]
+    busy = []
+    for domain in candidates:
+        # this process discovers as its children do (`run_environment`): localhost only
+        os.environ.update({'ROS_DOMAIN_ID': str(domain),
+                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        monitor = _Monitor(context, *PLANT_OUTPUT[plant])
+        given = domain_id is not None
+        found = monitor.others(_PROBE_SECONDS, ours if given else None)
+        if not found:
+            return domain, context, monitor
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        if given:
+            raise RosWalkError(f'ROS domain {domain} (--domain-id) has {found} already: this '
+                               "walk's nodes and /clock would mix with them; choose another "
+                               '--domain-id, or leave it out (a free one is picked)')
+        busy.append(f'{domain} ({found})')
+    raise RosWalkError(f'ROS domains {", ".join(busy)} are in use: pass a free --domain-id')
 
 
 def _open_run_dir(out_dir: Path, overwrite: bool):
@@ -397,6 +440,24 @@ class _Monitor:
                 return f'{topic}: {have} of {count} subscribers'
         return ''
 
+    def others(self, seconds: float, names: set | None = None) -> str:
+        """What else is on the domain, looked for during `seconds` of discovery ('' when
+        nothing): other nodes (only those of `names`, when given) or a /clock publisher."""
+        deadline = time.monotonic() + seconds
+        while True:
+            present = {name for name, _ in self.node.get_node_names_and_namespaces()}
+            present.discard(self.node.get_name())
+            if names is not None:
+                present &= names
+            clocks = self.node.count_publishers('/clock')
+            if present or clocks:
+                what = sorted(present)[:4]
+                return ', '.join([*(f'node {n}' for n in what),
+                                  *(['a /clock publisher'] if clocks else [])])
+            if time.monotonic() >= deadline:
+                return ''
+            self.spin(0.05)
+
     def close(self) -> None:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
@@ -482,7 +543,8 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         seed: the plant's noise seed.
         plots: write the PNG plots.
         overwrite: replace a previous run's bag, logs and parameters.
-        domain_id: ROS_DOMAIN_ID of the run (default: one of its own, see `_domain_id`).
+        domain_id: ROS_DOMAIN_ID of the run (default: one no one else is on,
+            `_open_domain`).
         progress: optional callable given a progress line every `progress_period` sim s.
         progress_period: [s] sim time.
         real_time_factor: the bridge's pacing (sim seconds per wall second).
@@ -517,11 +579,17 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
         msgs.select_backend('rclpy')  # raises, with the advice, without the suite's messages
         executables = _executable_dir()
         check_memory(plant)  # the node processes inherit the limits
-        run_dir = _open_run_dir(Path(out_dir), overwrite)
+        domain, context, monitor = _open_domain(rclpy, domain_id, plant)
         try:
-            return _walk_rclpy(run_dir, stop, rclpy, scenario, scenario_path, executables,
-                               plant=plant, layout=layout, seed=seed, plots=plots,
-                               domain_id=domain_id, progress=progress,
+            run_dir = _open_run_dir(Path(out_dir), overwrite)
+        except BaseException:
+            monitor.close()
+            rclpy.try_shutdown(context=context)
+            raise
+        try:
+            return _walk_rclpy(run_dir, stop, rclpy, context, monitor, domain, scenario,
+                               scenario_path, executables, plant=plant, layout=layout,
+                               seed=seed, plots=plots, progress=progress,
                                progress_period=progress_period,
                                real_time_factor=real_time_factor,
                                startup_timeout=startup_timeout)
@@ -533,17 +601,23 @@ def run_walk_rclpy(scenario_path, out_dir, *, plant: str = 'pybullet',
             run_dir.close()
 
 
-def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path,
-                executables: Path, *, plant, layout, seed, plots, domain_id, progress,
-                progress_period, real_time_factor, startup_timeout) -> dict:
-    """`run_walk_rclpy` in a locked run directory, its signals in `stop`."""
+def _walk_rclpy(run_dir, stop: StopRequest, rclpy, context, monitor, domain: int, scenario,
+                scenario_path: Path, executables: Path, *, plant, layout, seed, plots,
+                progress, progress_period, real_time_factor, startup_timeout) -> dict:
+    """`run_walk_rclpy` in a locked run directory, on its domain (the monitor's), its
+    signals in `stop`; shuts the context down."""
     out_dir = run_dir.path
-    bag = run_dir.will_write(BAG)
+    try:
+        bag = run_dir.will_write(BAG)
+        processes, names, subscribed = _plan(scenario, scenario_path, plant, layout, seed,
+                                             out_dir / 'params', executables,
+                                             real_time_factor)
+    except BaseException:
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        raise
     run_id = uuid.uuid4().hex
-    domain = _domain_id() if domain_id is None else int(domain_id)
     env = run_environment(domain, run_id)
-    processes, names, subscribed = _plan(scenario, scenario_path, plant, layout, seed,
-                                         out_dir / 'params', executables, real_time_factor)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
 
     def stopping() -> bool:
@@ -555,12 +629,9 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path
         dead = next((c for c in children if c.poll() is not None), None)
         return None if stopping() else dead
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain,
-               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    monitor = _Monitor(context, *PLANT_OUTPUT[plant])
     children: list[_Process] = []
     fall_time, failure, sim_duration, loop_sim, startup = None, None, 0.0, 0.0, 0.0
+    failure_cls = RosWalkFailedError  # (a process died: exit 3)
     wall_start = time.perf_counter()
     loop_seconds = 0.0
     cpu_start = cpu_end = None
@@ -572,10 +643,18 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path
             children.append(_Process(name, command, env, out_dir / 'logs'))
         deadline = time.monotonic() + startup_timeout
         waiting = monitor.graph_ready(names, subscribed)
-        while waiting and not stopping():
+        while not stopping():
             dead = first_dead()
             if dead is not None:
                 failure = _died(dead)
+                break
+            if monitor.node.count_publishers('/clock'):  # before our plant: someone else's
+                failure = (f'ROS domain {domain}: a /clock publisher of another run or launch '
+                           'appeared on it (discovery had not shown it yet): pass a free '
+                           '--domain-id')
+                failure_cls = RosWalkError  # not a defect: the domain is taken
+                break
+            if not waiting:
                 break
             if time.monotonic() > deadline:
                 failure = f'the graph did not come up in {startup_timeout:.0f} s ({waiting})'
@@ -621,7 +700,7 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path
         exit_codes = {}
         # the plant first (sim time stops), the recorder last (it keeps what the others sent)
         order = sorted(children, key=lambda c: (c.name == 'recorder', c is not children[-1]))
-        if stopping():
+        if stopping() or failure is not None:  # (maybe still in their start-up)
             _wait_ready(children, bag, stop)
         for child in order:
             exit_codes[child.name] = child.stop()
@@ -636,7 +715,8 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, scenario, scenario_path: Path
     if stopping() and not bag.exists():  # stopped before the recorder made the bag
         _empty_bag(bag)
     return _summarize_rclpy(run_dir, stop, bag, scenario, scenario_path, processes, children,
-                            monitor, exit_codes, leftovers, fall_time, failure, plots=plots,
+                            monitor, exit_codes, leftovers, fall_time, failure, failure_cls,
+                            plots=plots,
                             layout=layout, plant=plant, seed=seed, domain=domain,
                             startup=startup, loop_seconds=loop_seconds, loop_sim=loop_sim,
                             sim_duration=sim_duration, cpu_start=cpu_start, cpu_end=cpu_end)
@@ -678,7 +758,8 @@ def _empty_bag(bag: Path) -> None:
 
 
 def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, processes,
-                     children, monitor, exit_codes, leftovers, fall_time, failure, *, plots,
+                     children, monitor, exit_codes, leftovers, fall_time, failure,
+                     failure_cls=RosWalkFailedError, *, plots,
                      layout, plant, seed, domain, startup, loop_seconds, loop_sim,
                      sim_duration, cpu_start, cpu_end) -> dict:
     """summary.json and the plots of an rclpy walk whose processes have all stopped."""
@@ -686,7 +767,7 @@ def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, p
     if fall_time is None:
         fall_time = _FallWatch(out_dir / 'logs' / f'{processes[-1][0]}.log').fall_time()
     if failure is not None and not (bag / 'metadata.yaml').is_file():
-        raise RosWalkFailedError(failure)
+        raise failure_cls(failure)
     rtf = loop_sim / loop_seconds if loop_seconds > 0 else None
     summary = short_summary(sim_duration, fall_time, rtf)  # what a second signal leaves
     status_rate = None
@@ -742,7 +823,7 @@ def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, p
         run_dir.will_write(SUMMARY).write_text(
             json.dumps(summary, indent=2, allow_nan=False) + '\n', encoding='utf-8')
     if failure is not None:
-        raise RosWalkFailedError(f'{failure} (the bag, {bag}, and summary.json were kept)')
+        raise failure_cls(f'{failure} (the bag, {bag}, and summary.json were kept)')
     return summary
 
 

@@ -313,6 +313,61 @@ def test_a_node_process_that_dies_is_a_failure_of_the_walk_exit_3(tmp_path):
     assert _summary(tmp_path)['failure'].startswith('gait_planner exited')
 
 
+def test_the_walk_takes_a_domain_no_one_else_is_on(monkeypatch):
+    """The domain a walk took from its pid held another engineer's `ros2 launch` of the suite:
+    its /clock (165 s) ended the walk at once. A picked domain must be empty; a given one may
+    hold watchers, not a clock nor the suite's nodes."""
+    from rosgraph_msgs.msg import Clock
+
+    from ismpc_ros.runs import processes
+    env = process_env()
+    taken = int(env['ROS_DOMAIN_ID']) % 100 + 1  # (the walk picks in 1..100)
+    env['ROS_DOMAIN_ID'] = str(taken)
+    probe = Probe(env)  # a node of someone else's on the domain
+    # discovery on a loaded machine can take more than the walk's 1 s (the start-up then
+    # sees a foreign /clock before the plant starts, and refuses): here it must not decide
+    monkeypatch.setattr(processes, '_PROBE_SECONDS', 5.0)
+    try:
+        monkeypatch.setattr(processes, '_domain_id', lambda: taken)
+        domain, context, monitor = processes._open_domain(rclpy, None, 'lip')
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        assert domain != taken
+        domain, context, monitor = processes._open_domain(rclpy, taken, 'lip')  # a watcher
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        assert domain == taken
+        probe.node.create_publisher(Clock, '/clock', 10)
+        with pytest.raises(processes.RosWalkError, match='a /clock publisher'):
+            processes._open_domain(rclpy, taken, 'lip')
+    finally:
+        probe.close()
+
+
+def test_a_clock_that_discovery_showed_late_stops_the_start_up_as_bad_input(tmp_path,
+                                                                             monkeypatch):
+    """Where discovery is slower than the walk's look at its domain, a foreign /clock seen
+    before the plant starts refuses the walk (exit 2, the domain named), never a walk on
+    another run's clock."""
+    from rosgraph_msgs.msg import Clock
+
+    from ismpc_ros.runs import processes
+    env = process_env()
+    probe = Probe(env)
+    probe.node.create_publisher(Clock, '/clock', 10)
+    monkeypatch.setattr(processes._Monitor, 'others', lambda self, *args: '')  # missed it
+    try:
+        with pytest.raises(processes.RosWalkError, match='a /clock publisher') as raised:
+            processes.run_walk_rclpy(_scenario(tmp_path, 5.0, 0.0), tmp_path / 'run',
+                                     plant='lip', plots=False,
+                                     domain_id=int(env['ROS_DOMAIN_ID']))
+    finally:
+        probe.close()
+    assert not isinstance(raised.value, processes.RosWalkFailedError)  # exit 2, not 3
+    assert f"ROS domain {env['ROS_DOMAIN_ID']}" in str(raised.value)
+    assert (tmp_path / 'run' / 'logs' / 'lip_plant.log').exists() is False  # never started
+
+
 SIGNAL_SCENARIO = 'duration: 3.0\ncommands: [{t: 0.0, vx: 0.05}]\n'
 
 
