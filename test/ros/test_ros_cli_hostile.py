@@ -46,7 +46,10 @@ def test_version_and_every_help_gives_defaults_and_exit_codes(capsys):
     commands = parser._subparsers._group_actions[0].choices
     for name, sub in commands.items():
         text = sub.format_help()
-        assert 'exit codes:' in text and '130' in text and '143' in text, name
+        if name == 'suite':  # a node process: 0 on a stop signal, as ros2 launch expects
+            assert 'exit codes:' in text and 'also when stopped by SIGINT' in text, name
+        else:
+            assert 'exit codes:' in text and '130' in text and '143' in text, name
     assert '(default: pybullet)' in commands['walk'].format_help()
     assert '(default: 8.0)' in commands['lip-compare'].format_help()
 
