@@ -248,6 +248,107 @@ def test_an_internal_error_never_replaces_a_users_file(tmp_path, capsys, monkeyp
     assert (out / 'error.log').read_text() == 'my notes'
 
 
+def _command(name, out, short, walk):
+    """The argv of a quick run of `name` writing into directory `out`; the entry it writes."""
+    return {
+        'lip-compare': (['lip-compare', '--out', str(out), '--duration', '2.5', '--horizons',
+                         '0.6', '--no-tail-study', '--no-plots'], 'metrics.json'),
+        'lip-walk': (['lip-walk', '--scenario', str(short), '--out', str(out), '--no-plots'],
+                     'short/'),
+        'bench': (['bench', '--json', str(out / 'bench.json'), '--horizons', '20', '--ticks',
+                   '5', '--warmup', '1', '--rounds', '1', '--schemes', 'ismpc'], 'bench.json'),
+        'plot': (['plot', str(walk / 'bag'), '--out', str(out)], 'top_view.png'),
+    }[name]
+
+
+@pytest.mark.parametrize('name', ['lip-compare', 'lip-walk', 'bench', 'plot'])
+def test_every_commands_output_is_locked_and_manifested_like_a_walks(tmp_path, capsys, name):
+    """Issue 27, findings 3-5 for the other commands: `plot`, `lip-compare`, `lip-walk` and
+    `bench --json` wrote into their output over anything there (a user's file, a live run's
+    output), without a lock or a record of what they wrote."""
+    from ismpc_ros import cli
+    from ismpc_ros.runs.directory import MANIFEST, RunDirectory
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    walk = tmp_path / 'walk'
+    assert _walk(walk, short) == 0
+    capsys.readouterr()
+
+    def run(out, *extra):
+        argv, entry = _command(name, out, short, walk)
+        return cli.main([*argv, *extra]), entry
+    out = tmp_path / 'out'
+    code, entry = run(out)
+    assert code == 0, capsys.readouterr().err
+    entries = json.loads((out / MANIFEST).read_text())['entries']
+    assert entry.rstrip('/') in entries and not (out / '.ismpc.lock').exists()
+    before = (out / entry.rstrip('/')).stat().st_mtime_ns
+    capsys.readouterr()
+    assert run(out)[0] == 2  # a previous run's output: only with --overwrite
+    err = _error_line(capsys)
+    assert 'holds a previous run' in err and entry in err and '--overwrite' in err, err
+    assert (out / entry.rstrip('/')).stat().st_mtime_ns == before
+    assert run(out, '--overwrite')[0] == 0
+    capsys.readouterr()
+
+    users = tmp_path / 'users'  # a file of the output's name that no run wrote
+    users.mkdir()
+    mine = users / entry.rstrip('/')
+    if entry.endswith('/'):
+        mine.mkdir()
+        (mine / 'notes.txt').write_text('mine')
+    else:
+        mine.write_text('mine')
+    for extra in ((), ('--overwrite',)):
+        assert run(users, *extra)[0] == 2
+        err = _error_line(capsys)
+        assert 'no run recorded writing it' in err and 'nothing was touched' in err, err
+    assert sorted(p.name for p in users.rglob('*')) == sorted(
+        [mine.name] + (['notes.txt'] if entry.endswith('/') else []))
+    assert (mine / 'notes.txt' if entry.endswith('/') else mine).read_text() == 'mine'
+
+    held = RunDirectory.open(out, [], shared=True, command='a test')  # another run holds it
+    try:
+        assert run(out, '--overwrite')[0] == 2
+        assert 'in use by another run' in _error_line(capsys)
+    finally:
+        held.close()
+    if name in ('plot', 'bench'):  # shared: what other runs recorded there stays
+        other = walk if name == 'plot' else out
+        if name == 'plot':
+            assert cli.main(['plot', str(walk), '--overwrite']) == 0
+        kept = json.loads((other / MANIFEST).read_text())['entries']
+        assert all((other / n).exists() for n in kept)
+        if name == 'plot':
+            assert {'bag', 'summary.json', 'top_view.png'} <= set(kept)
+            assert (walk / 'bag' / 'metadata.yaml').is_file()
+
+
+def test_an_internal_error_of_any_command_never_replaces_a_users_file(tmp_path, capsys,
+                                                                    monkeypatch):
+    """Finding 4 for the other commands: the traceback goes to DIR/error.log only where no
+    such file is (and is recorded), else to a file under the temporary directory."""
+    from ismpc_ros import cli
+    from ismpc_ros.commands import lip_compare
+    from ismpc_ros.runs.directory import MANIFEST
+
+    def broken(*args, **kwargs):
+        raise RuntimeError('something nobody foresaw')
+    monkeypatch.setattr(lip_compare, '_compare', broken)
+    argv, _ = _command('lip-compare', tmp_path / 'users', tmp_path, tmp_path)
+    (tmp_path / 'users').mkdir()
+    (tmp_path / 'users' / 'error.log').write_text('my notes')
+    assert cli.main(argv) == 3
+    err = _error_line(capsys)
+    assert 'internal error' in err and str(tmp_path / 'users' / 'error.log') not in err, err
+    assert (tmp_path / 'users' / 'error.log').read_text() == 'my notes'
+    argv, _ = _command('lip-compare', tmp_path / 'out', tmp_path, tmp_path)
+    assert cli.main(argv) == 3
+    log = tmp_path / 'out' / 'error.log'
+    assert str(log) in _error_line(capsys) and 'RuntimeError' in log.read_text()
+    assert 'error.log' in json.loads((tmp_path / 'out' / MANIFEST).read_text())['entries']
+
+
 @pytest.mark.parametrize('out', ['', '/'])
 def test_out_must_name_a_directory_of_its_own(tmp_path, capsys, monkeypatch, out):
     """Finding 10: --out '' wrote into the current directory, --out / was not refused."""
@@ -361,6 +462,62 @@ def test_a_walk_under_a_memory_limit_it_cannot_meet_is_refused_before_it_starts(
         for word in words:
             assert word in err, err
         assert not out.exists()
+
+
+def _under_memory_limit(kib):
+    def apply():
+        resource.setrlimit(resource.RLIMIT_AS, (kib * 1024, kib * 1024))
+    return apply
+
+
+def test_the_robots_graph_and_sweep_under_a_memory_limit_are_refused_before_they_start(
+        tmp_path):
+    """Finding 8 beyond the walk: `run-graph` of the robot's graph under `ulimit -v 450000`
+    spun in OpenBLAS as the walk did (alive 10 s after SIGTERM); a sweep ran every walk to
+    be refused, one error row each, exit 1."""
+    spec = tmp_path / 'spec.yaml'
+    (tmp_path / 'base.yaml').write_text('duration: 1\ncommands: [{t: 0, vx: 0.05}]\n')
+    spec.write_text(f"scenario: {tmp_path / 'base.yaml'}\nplant: pybullet\n"
+                    'axes:\n  duration: {values: [5.0, 6.0]}\n')
+    for argv in (['run-graph', str(REPO / 'launch' / 'nao_sim.graph.yaml'), '--duration', '5'],
+                 ['sweep', str(spec), '--out', str(tmp_path / 'sweep')]):
+        done = subprocess.run([sys.executable, '-m', 'ismpc_ros.cli', *argv],
+                              capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                              timeout=120, preexec_fn=_under_memory_limit(450_000))
+        err = done.stderr.strip()
+        assert done.returncode == 2 and len(err.splitlines()) == 1, (argv, err)
+        assert 'ulimit -v 450000' in err and 'OpenBLAS' in err, err
+    assert not (tmp_path / 'sweep').exists()
+
+
+@pytest.mark.parametrize('argv, started', [
+    (['bench', '--schemes', 'ismpc', '--horizons', '2000', '--rounds', '1'], 'scheme'),
+    (['lip-compare', '--out', 'out', '--horizons', '20', '--duration', '30', '--no-plots'],
+     'out/.ismpc.lock')])
+def test_heavy_numerics_under_a_memory_limit_end_on_sigterm(tmp_path, argv, started):
+    """Finding 8 for the other heavy native paths: the largest bench horizon and a 20 s
+    lip-compare horizon under `ulimit -v 450000` (OSQP and numpy: a failed allocation is a
+    MemoryError, exit 2, not a spin) end on SIGTERM with 143 once they are computing."""
+    import signal
+    process = subprocess.Popen([sys.executable, '-m', 'ismpc_ros.cli', *argv],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**_env(), 'PYTHONUNBUFFERED': '1'}, cwd=tmp_path,
+                               preexec_fn=_under_memory_limit(450_000))
+    try:
+        if '/' in started:  # the run holds its directory: it computes from here
+            _wait(lambda: (tmp_path / started).exists() or process.poll() is not None, 120,
+                  'lip-compare did not start')
+        else:
+            for line in process.stdout:
+                if line.startswith(started):
+                    break
+        assert process.poll() is None, process.communicate()
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)  # a bound: a spin would never end
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 143 and 'interrupted by SIGTERM' in err, err
 
 
 def _sweep_spec(tmp_path, durations, timeout=900):
@@ -624,7 +781,12 @@ def test_absurd_numbers_are_bad_input_naming_the_option(tmp_path, capsys, monkey
         err = capsys.readouterr().err
         assert done.value.code == 2 and f'argument {option}:' in err, (argv, err)
         assert 'horizon_duration' not in err
+    # within argparse's range but past the planner's 10 s, or past the footsteps' plan
+    assert cli.main(['bench', '--horizons', '1500', '--schemes', 'planner']) == 2
+    err = _error_line(capsys)
+    assert '--horizons 1500' in err and 'horizon_duration' not in err, err
     import ismpc_ros.commands.bench as bench
+    assert bench.assigned_plan(5, 1, 2000).end_time >= (5 + 1 + 2000) * 0.01
 
     def greedy(args):
         raise MemoryError('Unable to allocate 2.98 GiB')
@@ -634,3 +796,87 @@ def test_absurd_numbers_are_bad_input_naming_the_option(tmp_path, capsys, monkey
     err = _error_line(capsys)
     assert 'out of memory' in err and 'internal error' not in err
     assert not (tmp_path / 'c').exists() and not (tmp_path / 's').exists()
+
+
+def test_every_commands_help_states_the_exit_codes_and_bad_input_is_2(tmp_path):
+    """The README's exit codes true for every command (issue 27): each --help has the table
+    (with what 1 means for it, and `ismpc suite`'s 0 on a stop signal), and a bad input to
+    each is 2 with one line; `suite` answered 1 to a scenario it could not read."""
+    from ismpc_ros import cli
+    parser = cli.build_parser()
+    commands = next(a for a in parser._actions if a.dest == 'command').choices
+    readme = (REPO / 'README.md').read_text(encoding='utf-8')
+    for name, sub in commands.items():
+        epilog = sub.epilog
+        assert '2    bad input or usage' in epilog and '3    a defect of ours' in epilog, name
+        stopped = '130  interrupted by SIGINT' in epilog
+        assert stopped != (name == 'suite'), (name, epilog)
+        assert f'`ismpc {name}' in readme, name
+    assert '`ismpc suite` is a node process: 0' in readme
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('duration: [1\n')
+    (tmp_path / 'dir.json').mkdir()
+    cases = {'walk': ['walk', '--plant', 'lip', '--scenario', str(bad), '--out', 'w'],
+             'lip-compare': ['lip-compare', '--out', 'l', '--duration', '1', '--transient', '2'],
+             'lip-walk': ['lip-walk', '--scenario', str(bad), '--out', 'lw'],
+             'sweep': ['sweep', str(bad), '--out', 's'],
+             'bag-info': ['bag-info', str(bad)],
+             'plot': ['plot', str(tmp_path / 'nothing')],
+             'run-graph': ['run-graph', str(bad)],
+             'bench': ['bench', '--json', str(tmp_path / 'dir.json')],
+             'suite': ['suite', '--plant', 'lip', '--scenario', str(bad)]}
+    assert set(cases) | {'ros-build'} == set(commands)  # (ros-build would build)
+    results = run_cases(tmp_path, list(cases.values()))
+    for name, result in zip(cases, results):
+        if name == 'suite':  # (under rclpy the node's FATAL line comes with its log lines)
+            assert result[0] == 2, result
+        else:
+            assert_one_line(result, 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml', 'dir.json']
+
+
+def test_ros_build_never_removes_what_it_did_not_build(tmp_path, capsys, monkeypatch):
+    """`ismpc ros-build --prefix DIR --clean` removed DIR whole (a user's directory), and every
+    build removed DIR/src: the prefix is a run directory now, resumed by a build, cleaned of
+    exactly what a build recorded; a prefix an older ismpc built is taken as a build."""
+    from ismpc_ros import cli
+    from ismpc_ros.commands import ros_build
+    from ismpc_ros.wire import ros_env
+    builds = []
+
+    def fake_build(base, log=print, clean=False):  # what colcon leaves, in seconds
+        builds.append(base)
+        for name in ('src/stand_in', 'build/ismpc', 'install/ismpc', 'log/latest'):
+            (base / name).mkdir(parents=True, exist_ok=True)
+        (base / 'build.log').write_text('built')
+        (base / 'setup.sh').write_text('export X=1')
+        return base / 'install'
+    monkeypatch.setattr(ros_env, 'check_can_build', lambda: None)
+    monkeypatch.setattr(ros_env, 'build', fake_build)
+    monkeypatch.setattr(ros_build, '_check', lambda install: 0)
+
+    users = tmp_path / 'users'
+    (users / 'src').mkdir(parents=True)
+    (users / 'src' / 'thesis.tex').write_text('mine')
+    for extra in ((), ('--clean',)):
+        assert cli.main(['ros-build', '--prefix', str(users), *extra]) == 2
+        err = _error_line(capsys)
+        assert 'src/ (holding thesis.tex)' in err and '--prefix' in err, err
+    assert builds == [] and (users / 'src' / 'thesis.tex').read_text() == 'mine'
+
+    prefix = tmp_path / 'prefix'
+    assert cli.main(['ros-build', '--prefix', str(prefix)]) == 0
+    (prefix / 'notes.txt').write_text('mine')  # beside a build: left alone
+    (prefix / 'install' / 'ismpc' / 'old').write_text('a file of the earlier build')
+    assert cli.main(['ros-build', '--prefix', str(prefix)]) == 0  # built on
+    assert (prefix / 'install' / 'ismpc' / 'old').is_file()
+    assert cli.main(['ros-build', '--prefix', str(prefix), '--clean']) == 0
+    assert not (prefix / 'install' / 'ismpc' / 'old').exists()
+    assert (prefix / 'notes.txt').read_text() == 'mine' and len(builds) == 3
+
+    older = tmp_path / 'older'  # an older ismpc's build, without a manifest
+    assert fake_build(older) == older / 'install'
+    (older / 'install' / 'ismpc' / 'old').write_text('x')
+    monkeypatch.setattr(ros_env, 'is_built', lambda install: install == older / 'install')
+    assert cli.main(['ros-build', '--prefix', str(older), '--clean']) == 0
+    assert not (older / 'install' / 'ismpc' / 'old').exists()

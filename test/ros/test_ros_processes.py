@@ -258,6 +258,204 @@ def test_sigint_to_the_ros_walk_keeps_the_bag_and_leaves_no_process(tmp_path):
     assert run.status is not None and len(run.status.t) > 100
 
 
+def test_no_process_outlives_an_rclpy_walk_killed_with_sigkill(tmp_path):
+    """A walk killed with SIGKILL cannot stop its processes: each has a parent-death signal
+    (SIGTERM), so the nodes end and the recorder closes the bag."""
+    from signal_phases import CASE_ENV, _alive
+    marker = f'{CASE_ENV}=sigkill-{os.getpid()}'
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
+               '--out', str(tmp_path / 'run'), '--no-plots']
+    env = {**process_env(), CASE_ENV: marker.split('=', 1)[1]}
+    process = subprocess.Popen(command, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in process.stdout:   # bounded: the scenario lasts 60 s
+            if 't = ' in line:  # the loop runs (the first line, before a loaded LIP can fall)
+                break
+        assert len(_alive(marker)) > 2, 'the walk did not start its processes'
+        process.kill()
+        process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert wait_for(lambda: not _alive(marker), 60.0), _alive(marker)
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()  # the recorder closed it
+
+
+def test_a_node_process_that_dies_is_a_failure_of_the_walk_exit_3(tmp_path):
+    """A node process that dies by itself mid-walk is no bad input (it answered 2): exit 3,
+    the process and its log named, the bag closed and summary.json kept."""
+    from signal_phases import CASE_ENV, _alive
+    marker = f'{CASE_ENV}=dies-{os.getpid()}'
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--plant', 'lip', '--scenario', str(_scenario(tmp_path, 60.0, 0.05)),
+               '--out', str(tmp_path / 'run'), '--no-plots']
+    env = {**process_env(), CASE_ENV: marker.split('=', 1)[1]}
+    process = subprocess.Popen(command, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stdout:   # bounded: the scenario lasts 60 s
+            if 't = ' in line:  # the loop runs (the first line, before a loaded LIP can fall)
+                break
+        planner = [pid for pid in _alive(marker)
+                   if b'gait_planner' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        assert len(planner) == 1, planner
+        os.kill(planner[0], signal.SIGKILL)
+        _, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 3, err
+    assert 'gait_planner exited with code -9' in err and 'gait_planner.log' in err, err
+    assert 'summary.json were kept' in err and 'Traceback' not in err, err
+    assert (tmp_path / 'run' / 'bag' / 'metadata.yaml').is_file()
+    assert _summary(tmp_path)['failure'].startswith('gait_planner exited')
+
+
+def test_the_walk_takes_a_domain_no_one_else_is_on(monkeypatch):
+    """The domain a walk took from its pid held another engineer's `ros2 launch` of the suite:
+    its /clock (165 s) ended the walk at once. A picked domain must be empty; a given one may
+    hold watchers, not a clock nor the suite's nodes."""
+    from rosgraph_msgs.msg import Clock
+
+    from ismpc_ros.runs import processes
+    env = process_env()
+    taken = int(env['ROS_DOMAIN_ID']) % 100 + 1  # (the walk picks in 1..100)
+    env['ROS_DOMAIN_ID'] = str(taken)
+    probe = Probe(env)  # a node of someone else's on the domain
+    # discovery on a loaded machine can take more than the walk's 1 s (the start-up then
+    # sees a foreign /clock before the plant starts, and refuses): here it must not decide
+    monkeypatch.setattr(processes, '_PROBE_SECONDS', 5.0)
+    try:
+        monkeypatch.setattr(processes, '_domain_id', lambda: taken)
+        domain, context, monitor = processes._open_domain(rclpy, None, 'lip')
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        assert domain != taken
+        domain, context, monitor = processes._open_domain(rclpy, taken, 'lip')  # a watcher
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        assert domain == taken
+        probe.node.create_publisher(Clock, '/clock', 10)
+        with pytest.raises(processes.RosWalkError, match='a /clock publisher'):
+            processes._open_domain(rclpy, taken, 'lip')
+    finally:
+        probe.close()
+
+
+def test_a_clock_that_discovery_showed_late_stops_the_start_up_as_bad_input(tmp_path,
+                                                                             monkeypatch):
+    """Where discovery is slower than the walk's look at its domain, a foreign /clock seen
+    before the plant starts refuses the walk (exit 2, the domain named), never a walk on
+    another run's clock."""
+    from rosgraph_msgs.msg import Clock
+
+    from ismpc_ros.runs import processes
+    env = process_env()
+    probe = Probe(env)
+    probe.node.create_publisher(Clock, '/clock', 10)
+    monkeypatch.setattr(processes._Monitor, 'others', lambda self, *args: '')  # missed it
+    try:
+        with pytest.raises(processes.RosWalkError, match='a /clock publisher') as raised:
+            processes.run_walk_rclpy(_scenario(tmp_path, 5.0, 0.0), tmp_path / 'run',
+                                     plant='lip', plots=False,
+                                     domain_id=int(env['ROS_DOMAIN_ID']))
+    finally:
+        probe.close()
+    assert not isinstance(raised.value, processes.RosWalkFailedError)  # exit 2, not 3
+    assert f"ROS domain {env['ROS_DOMAIN_ID']}" in str(raised.value)
+    assert (tmp_path / 'run' / 'logs' / 'lip_plant.log').exists() is False  # never started
+
+
+SIGNAL_SCENARIO = 'duration: 3.0\ncommands: [{t: 0.0, vx: 0.05}]\n'
+
+
+def _signal_cases(tmp_path: Path, cases: list) -> list[dict]:
+    """test/ros/signal_phases.py's results of `ismpc walk --middleware rclpy --plant lip`
+    signalled in the given phases, run in a session of its own (a signal to the group there
+    reaches the walk and its processes, and nothing of this test)."""
+    import json
+    scenario = tmp_path / 'walk.yaml'
+    scenario.write_text(SIGNAL_SCENARIO)
+    done = subprocess.run([sys.executable, str(Path(__file__).parent / 'signal_phases.py'),
+                           str(tmp_path), str(scenario), json.dumps(cases), 'rclpy'],
+                          capture_output=True, text=True, env=process_env(), cwd=tmp_path,
+                          timeout=120 * len(cases), start_new_session=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def _check_interrupted(result: dict) -> dict:
+    """What every signalled walk leaves: the exit code of its first signal, the bag closed
+    with its metadata, summary.json saying interrupted, one line naming the bag, no lock and
+    no process of the walk left; its summary."""
+    (phase, name, count, *group), number = result['case'], int(getattr(signal,
+                                                                      result['case'][1]))
+    case = f'{name} x{count}{" to the group" if group else ""} in {phase}: {result}'
+    assert result['code'] == 128 + number, case
+    assert result['bag'] == ['bag.mcap', 'metadata.yaml'], case
+    summary = result['summary']
+    assert summary is not None and summary['interrupted'] and summary['signal'] == number, case
+    err = result['stderr'].strip()
+    assert len(err.splitlines()) == 1 and f'interrupted by {name}' in err, case
+    assert '/bag is closed' in err and 'Traceback' not in err, case
+    assert not result['lock'], case
+    assert result['alive'] == [] and summary['leftover_processes'] == 0, case
+    if not group and not (phase == 'startup' and count > 1):  # (a second signal: no wait)
+        # every process was stopped by the walk, once it could take the signal
+        assert set(summary['exit_codes'].values()) <= {0}, case
+    return summary
+
+
+def test_a_signal_in_every_phase_of_the_rclpy_walk_keeps_the_bag_and_the_summary(tmp_path):
+    """Issue 27, finding 2 on the rclpy route: a signal after the loop (while the bag was
+    read, the plots drawn) raised through the summary, one before the run directory or while
+    the nodes started left no bag; a node stopped in its start-up died with a traceback."""
+    phases = [('checks', 'SIGHUP'), ('startup', 'SIGTERM'), ('loop', 'SIGHUP'),
+              ('close', 'SIGTERM'), ('summary', 'SIGHUP'), ('plots', 'SIGTERM'),
+              ('write', 'SIGINT')]
+    for result in _signal_cases(tmp_path, [[phase, name, 1] for phase, name in phases]):
+        summary = _check_interrupted(result)
+        phase, case = result['case'][0], str(result)
+        assert 'metrics' not in summary, case  # one signal: the metrics were computed
+        if phase in ('checks', 'startup'):  # no process ran the loop
+            assert summary['duration'] == 0.0 and summary['loop_seconds'] == 0.0, case
+        elif phase == 'loop':
+            assert 0.0 < summary['duration'] < 3.0, case
+        else:  # the loop ran to its end (on a loaded machine the LIP can fall first)
+            assert summary['duration'] >= 3.0 - 0.05 or summary['fell'], case
+        # the plots are drawn when the signal came as they started, skipped when before (a
+        # LIP that fell at once on a loaded machine may leave too little to plot)
+        drawn = result['plots'] == ['time_series.png', 'top_view.png']
+        if phase == 'plots':
+            assert drawn or 'nothing to plot' in summary['plot_error'], case
+        else:
+            assert not result['plots'], case
+
+
+def test_a_second_signal_to_the_rclpy_walk_finishes_the_close_then_exits(tmp_path):
+    """Issue 27, finding 10: after a second signal, no summary and no line saying where the
+    bag is. The close is finished (every process stopped, the bag closed), the metrics are
+    skipped; in the start-up the processes are stopped without waiting for them to be ready."""
+    cases = [['startup', 'SIGHUP', 2], ['loop', 'SIGTERM', 2], ['close', 'SIGINT', 2],
+             ['summary', 'SIGHUP', 2]]
+    for result in _signal_cases(tmp_path, cases):
+        summary = _check_interrupted(result)
+        assert summary['metrics'].startswith('skipped after a second signal'), result
+        assert 'a second signal' in result['stderr'], result
+
+
+def test_a_signal_to_the_rclpy_walks_process_group_reaches_every_process(tmp_path):
+    """A terminal's ^C or hang-up reaches the walk and every node process at once: the nodes
+    stopping by themselves are no failure of the walk; the recorder killed in its start-up
+    leaves no bag, so the walk writes an empty one."""
+    cases = [['startup', 'SIGHUP', 1, 'group'], ['loop', 'SIGINT', 1, 'group']]
+    for result in _signal_cases(tmp_path, cases):
+        summary = _check_interrupted(result)
+        assert summary['failure'] is None, result
+
+
 def test_scenario_player_on_the_wall_clock_counts_from_its_start(tmp_path):
     # use_sim_time false: scenario times count from the player's start, not from the epoch
     # (where every command but the last would be long past)
