@@ -2,7 +2,9 @@
 
 Subscribes `cmd_vel` (geometry_msgs/Twist), `walk/com_state` (ismpc/CoMState), `walk/feet`
 (ismpc/FootstepPlan, the estimator's measured feet: with `planner.anchor_distance` the support
-is re-anchored on them, `ismpc_core.gait.GaitSchedule.anchor`), `odom` (nav_msgs/Odometry, the
+is re-anchored on them, `ismpc_core.gait.GaitSchedule.anchor`), `walk/contacts`
+(ismpc/FootstepPlan, whole_body's soles while it refuses a plan: re-planned standing on them,
+`_replan_from_contacts`), `odom` (nav_msgs/Odometry, the
 estimator's torso pose) and `sensors/angle` (nao_lola_sensor_msgs/Angle, the IMU's torso roll
 and pitch); a timer of
 `planner.sampling_period` on the node clock runs one planner step and publishes `walk/com_ref`,

@@ -47,6 +47,11 @@ any, the measured joints) is published and the reason logged, each reason kind a
 second (sim time; a cause the node finds in the reference is not reported again as the
 controller's hold).
 
+A step not taken: a plan that puts a foot the controller has on the ground elsewhere (the plan
+went on while this node stalled in double support) is refused (HOLD_UNREACHABLE_FOOTSTEP); while
+it is, the node publishes `walk/contacts` (ismpc/FootstepPlan: both soles where it has them, in
+the plan's frame), from which the planner restarts standing; the next plan fits the feet.
+
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
 
