@@ -6,8 +6,9 @@
 
 Each run is `ismpc walk --middleware rclpy` (every node its own process, the PyBullet NAO,
 real time) of a `--duration` s walk at 0.1 m/s from 1 s. From 3 s on, every `--every` s
-(jittered by up to half of it, seeded), one node process drawn at random is stopped with
-SIGSTOP for `--stall` s and continued with SIGCONT, as the operating system would stall it.
+of simulated time (the walk's /clock; jittered by up to half of it, seeded), one node process
+drawn at random is stopped with SIGSTOP for `--stall` s (wall time) and continued with SIGCONT,
+as the operating system would stall it.
 `--load`: one busy loop per core beside the walk (a robot's loaded computer). Outcome per run:
 `fell` (the bridge's fall detection), `deadlock` (not fallen, but the torso moved less than
 40 % of the commanded distance over the last 4 s of walking), else `walks`. Prints the
@@ -71,6 +72,45 @@ def _node_pids(root: int) -> dict[str, int]:
     return found
 
 
+class SimClock:
+    """The walk's simulated time, from its /clock (a watcher node on the walk's domain, spun
+    in a thread of its own): stalls are placed in sim time, since a loaded machine starts the
+    walk late and runs it slower than the wall clock. Needs rclpy."""
+
+    def __init__(self, domain_id: int):
+        import threading
+
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id))
+        self.node = rclpy.create_node('stall_clock', context=self.context)
+        self.now = -1.0  # [s] the last /clock (-1: none yet)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(Clock, '/clock', self._on_clock, qos)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on_clock(self, msg) -> None:
+        self.now = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # noqa: BLE001 (the context shut down under the spin)
+            pass
+
+    def close(self) -> None:
+        self._rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+
+
 def _busy_loops() -> list[subprocess.Popen]:
     return [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(os.cpu_count() or 1)]
@@ -79,38 +119,40 @@ def _busy_loops() -> list[subprocess.Popen]:
 def run_one(index: int, args, out: Path) -> dict:
     rng = random.Random(args.seed * 1000 + index)
     directory = out / f'run{index:02d}'
-    with tempfile.TemporaryDirectory() as tmp:
-        scenario = _scenario(Path(tmp), args.duration)
-        command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
-                   '--plant', 'pybullet', '--scenario', str(scenario), '--out', str(directory),
-                   '--overwrite', '--no-plots']
-        walk = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
-        stalls, pids, started = [], {}, time.monotonic()
-        next_stall = 3.0 + rng.uniform(0.0, args.every)
-        while walk.poll() is None:
-            time.sleep(0.02)
-            if len(pids) < len(args.nodes):
-                pids = {n: p for n, p in _node_pids(walk.pid).items() if n in args.nodes}
-                if len(pids) == len(args.nodes) and 'walking' not in stalls:
-                    started = time.monotonic()  # the nodes are up: stall times from here
-                    stalls.append('walking')
-                continue
-            elapsed = time.monotonic() - started
-            if elapsed >= next_stall and elapsed < args.duration - WINDOW:
-                node = rng.choice(list(args.nodes))
-                try:
-                    os.kill(pids[node], signal.SIGSTOP)
-                    time.sleep(args.stall)
-                    os.kill(pids[node], signal.SIGCONT)
-                except ProcessLookupError:
-                    break
-                stalls.append((round(elapsed, 2), node))
-                next_stall = elapsed + args.every * rng.uniform(0.5, 1.5)
-        log = walk.stdout.read() if walk.stdout else ''
+    domain = 100 + (os.getpid() + index) % 100
+    clock = SimClock(domain)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            scenario = _scenario(Path(tmp), args.duration)
+            command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+                       '--plant', 'pybullet', '--scenario', str(scenario), '--out',
+                       str(directory), '--overwrite', '--no-plots', '--domain-id', str(domain)]
+            walk = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True)
+            stalls, pids = [], {}
+            next_stall = 3.0 + rng.uniform(0.0, args.every)  # [s] sim time
+            while walk.poll() is None:
+                time.sleep(0.01)
+                if len(pids) < len(args.nodes):
+                    pids = {n: p for n, p in _node_pids(walk.pid).items() if n in args.nodes}
+                    continue
+                now = clock.now
+                if now >= next_stall and now < args.duration - WINDOW:
+                    node = rng.choice(list(args.nodes))
+                    try:
+                        os.kill(pids[node], signal.SIGSTOP)
+                        time.sleep(args.stall)
+                        os.kill(pids[node], signal.SIGCONT)
+                    except ProcessLookupError:
+                        break
+                    stalls.append((round(now, 2), node))
+                    next_stall = now + args.every * rng.uniform(0.5, 1.5)
+            log = walk.stdout.read() if walk.stdout else ''
+    finally:
+        clock.close()
     summary_path = directory / 'summary.json'
     if not summary_path.is_file():
-        return {'run': index, 'outcome': 'error', 'stalls': stalls[1:], 'log': log[-1500:]}
+        return {'run': index, 'outcome': 'error', 'stalls': stalls, 'log': log[-1500:]}
     summary = json.loads(summary_path.read_text())
     from ismpc_ros.bags import reading
     data = reading.read_run(directory)
@@ -123,7 +165,7 @@ def run_one(index: int, args, out: Path) -> dict:
     outcome = 'fell' if summary.get('fell') else (
         'deadlock' if moved < 0.4 * SPEED * WINDOW else 'walks')
     return {'run': index, 'outcome': outcome, 'moved_last': moved,
-            'fall_time': summary.get('fall_time'), 'stalls': stalls[1:],
+            'fall_time': summary.get('fall_time'), 'stalls': stalls,
             'status_counts': summary.get('mpc_status_counts')}
 
 

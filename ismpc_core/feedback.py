@@ -321,6 +321,9 @@ class StateFeedback:
         measured[0], measured[1], measured[2] = com, vel, zmp
         predicted = self.last_state
         if predicted is None:
+            # nothing planned to compare with (the start, or a gap beyond the last plan):
+            # the measured state, in the plan's frame (minus the bias, if one was learnt)
+            measured[:2] -= self.frame_offset()
             return measured, notes
         # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
         # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
@@ -426,12 +429,12 @@ class StateFeedback:
         which is the CoM the planner published as `walk/com_prediction` at tick k. Each of
         these ticks enters the ZMP history (the delay compensation of a measurement stamped
         in the gap) and the lagged states of the 'disturbance' feedback, as if the planner
-        had ticked with e_j = e_k. Beyond the horizon the whole-body node holds, and the
-        planner's own state is dropped (the next is the measured one). Without this a
-        stalled planner resumed from the state it had before the stall, `m delta` behind the
-        robot and its own footstep schedule (which runs on the clock), and re-planned a step
-        with the CoM where it was (a 0.3 s stall: 25 mm behind; the next steps 65 mm wide:
-        a fall).
+        had ticked with e_j = e_k. Beyond the horizon the whole-body node holds the posture
+        the prediction ended in: the state is that end, at rest, the ZMP under the CoM.
+        Without this a stalled planner resumed from the state it had before the stall,
+        `m delta` behind the robot and its own footstep schedule (which runs on the clock),
+        and re-planned a step with the CoM where it was (a 0.3 s stall: 25 mm behind; the
+        next steps 65 mm wide: a fall).
 
         Returns:
             The number of ticks carried over (0: on time).
@@ -444,18 +447,10 @@ class StateFeedback:
         if missed <= 0:
             return 0
         controls = self._plan_controls
-        if missed > len(controls) + 1:
-            # beyond the last plan's horizon the controller held (whole_body holds the
-            # posture once the prediction ends): the planner's own state means nothing any
-            # more; the next state is the measured one (`state`), compared with nothing
-            self.last_state = None
-            self._plan_time = None
-            self._planned_states.clear()
-            self._deviation_bias = None
-            return missed
+        beyond = missed > len(controls) + 1
         plan, offset = self._plan_state, self._plan_offset
         disturbance = self.config.feedback_mode == 'disturbance'
-        for j in range(missed):
+        for j in range(min(missed, len(controls) + 1)):
             u = controls[j] if j < len(controls) else np.zeros(2)
             if disturbance:
                 virtual = plan.copy()
@@ -463,6 +458,16 @@ class StateFeedback:
                 self._planned_states.append(virtual)
             self.history.record(t + j * self.dt, plan[2], u)
             plan = self.model.integrate(plan, u, self.dt)
+        if beyond:
+            # beyond the last plan's horizon the controller held the posture the plan ended
+            # in (whole_body holds once the prediction ends): standing there, at rest, the
+            # ZMP under the CoM; a fresh estimate then corrects it, a step that went on in
+            # the schedule meanwhile is re-planned from whole_body's walk/contacts
+            plan = plan.copy()
+            plan[1] = 0.0
+            plan[2] = plan[0]
+            self._planned_states.clear()
+            self.history.record(t + missed * self.dt - self.dt, plan[2], np.zeros(2))
         self._plan_controls = controls[missed:]
         self._plan_time = t + missed * self.dt
         self._plan_state = plan

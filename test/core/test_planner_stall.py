@@ -75,15 +75,19 @@ def test_a_planner_that_missed_0_3_s_plans_as_one_that_did_not(mode):
         assert np.linalg.norm(np.asarray(a.position)[:2] - np.asarray(b.position)[:2]) < 5e-3
 
 
-def test_beyond_the_horizon_it_plans_from_the_measured_state():
+@pytest.mark.parametrize('observed', [False, True])
+def test_beyond_the_horizon_it_plans_from_where_the_prediction_ended_at_rest(observed):
+    # the whole-body node held the posture the prediction ended in; the resumed planner's
+    # first tick may have no fresh estimate (its timer runs before its queue is read)
     planner = GaitPlanner(_config('disturbance'))
-    last, sent = _walk(planner, 180)
-    state = sent[-1]
-    t = last.time + (planner.N + 10) * DT  # the controller held once the prediction ended
-    held = state.copy()
-    held[1] = 0.0
-    out = planner.step(PlannerObservation(held[0], held[1]), WALK, t)
-    assert planner.feedback.last_state is not None  # planning again
-    # planned from where the robot stands, not from a prediction that ran out
-    assert np.linalg.norm(out.com_position[:2] - held[0]) < 0.01
-    assert np.all(np.isfinite(out.com_prediction))
+    last, _ = _walk(planner, 180)
+    t = last.time + (planner.N + 10) * DT
+    end = last.com_prediction[-1]
+    observation = PlannerObservation(end.copy(), np.zeros(2)) if observed else None
+    out = planner.step(observation, WALK, t)
+    state = planner.feedback.last_state  # the state after this tick
+    # planned from the end of the prediction, at rest: not from the stale state before the
+    # stall, nor from the standing ZMP
+    assert np.linalg.norm(out.com_position[:2] - end) < 0.005
+    assert np.linalg.norm(out.com_velocity[:2]) < 0.05
+    assert np.all(np.isfinite(out.com_prediction)) and np.all(np.isfinite(state))
