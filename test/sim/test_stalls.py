@@ -2,8 +2,9 @@
 goes on. The cases are benchmarks/stalls.py's (docs/stalls.md has its whole table); these are
 the ones the suite must keep walking through: an estimator stalled up to 1 s (the planner
 plans on from its own prediction, the estimator anchors a support switch it did not see at
-the planner's footstep), a planner stalled 0.3-0.5 s (whole_body follows the last plan's
-prediction; the planner resumes on that plan, `StateFeedback.catch_up`), and a whole-body
+the planner's footstep), a planner stalled 0.3-1.0 s (whole_body follows the last plan's
+prediction, then holds where it ended; the planner resumes on that plan,
+`StateFeedback.catch_up`), and a whole-body
 controller stalled 0.3-0.5 s: late in single support, and in double support, where the plan's
 step went on without the robot (whole_body refuses it and publishes `walk/contacts`; the
 planner re-plans standing from them)."""
@@ -21,6 +22,7 @@ _spec.loader.exec_module(stalls)
 CASES = [('state_estimator', 0.3, 'double'), ('state_estimator', 0.3, 'late_single'),
          ('state_estimator', 1.0, 'early_single'), ('gait_planner', 0.3, 'double'),
          ('gait_planner', 0.3, 'early_single'), ('gait_planner', 0.5, 'late_single'),
+         ('gait_planner', 1.0, 'late_single'),
          ('whole_body', 0.3, 'double'), ('whole_body', 0.5, 'double'),
          ('whole_body', 0.3, 'late_single')]
 
