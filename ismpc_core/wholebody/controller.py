@@ -197,6 +197,8 @@ class WholeBodyController:
         self._scheduler = FootScheduler(cfg.swing_apex_height, cfg.ground_height,
                                         cfg.min_swing_duration)
         self._q: np.ndarray | None = None
+        # the last step refused a plan with a grounded foot elsewhere (see contacts)
+        self.step_not_taken = False
         self._last_command: np.ndarray | None = None
         self._last_phase: Phase | None = None
         self._tilt = np.zeros(2)
@@ -226,6 +228,29 @@ class WholeBodyController:
     def phase(self) -> Phase | None:
         """Support phase of the last tracking step (None before the first one)."""
         return self._last_phase
+
+    def ground_feet(self) -> bool:
+        """Take a sole that is in the air as down where it is: its pose in the internal
+        configuration, flattened onto the ground (the next tracking steps lower it there).
+        For a step not taken in single support (this controller stalled with a foot in the
+        air while the plan went on): the foot lands where it is, and a plan re-made standing
+        on both soles (`contacts`) fits. Returns whether the controller is anchored."""
+        scheduler = self._scheduler
+        if self._q is None or not scheduler.initialised:
+            return False
+        model = self.model
+        pin.framesForwardKinematics(model.model, model.data, self._q)
+        poses = {}
+        for side, frame in ((Side.LEFT, model.left_sole), (Side.RIGHT, model.right_sole)):
+            if scheduler.in_contact(side):
+                poses[side] = scheduler.contact_pose(side)
+                continue
+            world = model.data.oMf[frame].homogeneous
+            poses[side] = (np.array([world[0, 3], world[1, 3], self.config.ground_height]),
+                           rotation_yaw(world[0:3, 0:3]))
+        scheduler.reset(poses[Side.LEFT][0], poses[Side.LEFT][1], poses[Side.RIGHT][0],
+                        poses[Side.RIGHT][1])
+        return True
 
     def contacts(self) -> dict | None:
         """Where the controller has the soles, in the plan's frame: {side: (position (x, y, z)
@@ -261,6 +286,7 @@ class WholeBodyController:
 
     def reset(self) -> None:
         """Forget the internal state: the next valid step re-anchors to the measured joints."""
+        self.step_not_taken = False
         self._q = None
         self._last_command = None
         self._last_phase = None
@@ -342,10 +368,12 @@ class WholeBodyController:
 
         dt = cfg.control_period
         target_time = time + dt
-        problem = (self._unreachable_step(reference.footsteps, target_time)
-                   or self._contact_mismatch(reference.footsteps, target_time))
-        if problem:
-            return self._hold(measured, WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP, problem)
+        problem = self._unreachable_step(reference.footsteps, target_time)
+        mismatch = '' if problem else self._contact_mismatch(reference.footsteps, target_time)
+        self.step_not_taken = bool(mismatch)
+        if problem or mismatch:
+            return self._hold(measured, WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP,
+                              problem or mismatch)
         targets, phase, message = self._scheduler.update(list(reference.footsteps), target_time)
         if phase is None:
             return self._hold(measured, WholeBodyStatus.HOLD_INVALID_REFERENCE, message)

@@ -474,7 +474,8 @@ class WholeBodyNode:
         self.last_command = np.asarray(joints, dtype=float).copy()
         self._pub_stiffnesses.publish(self._walking_stiffnesses())
         self._pub_positions.publish(lola_positions_msg(joints))
-        if command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP:
+        if command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP and \
+                self.controller.step_not_taken:
             self._publish_contacts(now)
         if command.status.holding:
             if not self._reference_reported:  # (a reference problem is said once, above)
@@ -491,9 +492,13 @@ class WholeBodyNode:
     def _publish_contacts(self, now: float) -> None:
         """walk/contacts: the soles where the controller has them (the plan's frame), both on
         the ground, so that the planner re-plans from them (gait_planner: a step that was
-        not taken); nothing while a foot is in the air (the controller's own swing goes on)."""
+        not taken). A foot in the air (this node stalled mid-swing while the plan went on)
+        is put down where it is first (`WholeBodyController.ground_feet`)."""
         contacts = self.controller.contacts()
-        if contacts is None or not all(grounded for _, _, grounded in contacts.values()):
+        if contacts is not None and not all(grounded for _, _, grounded in contacts.values()):
+            self.controller.ground_feet()
+            contacts = self.controller.contacts()
+        if contacts is None:
             return
         soles = {side: (float(p[0]), float(p[1]), yaw) for side, (p, yaw, _) in contacts.items()}
         since = {side: (now, math.inf) for side in contacts}

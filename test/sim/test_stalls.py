@@ -5,9 +5,9 @@ plans on from its own prediction, the estimator anchors a support switch it did 
 the planner's footstep), a planner stalled 0.3-1.0 s (whole_body follows the last plan's
 prediction, then holds where it ended; the planner resumes on that plan,
 `StateFeedback.catch_up`), and a whole-body
-controller stalled 0.3-0.5 s: late in single support, and in double support, where the plan's
-step went on without the robot (whole_body refuses it and publishes `walk/contacts`; the
-planner re-plans standing from them)."""
+controller stalled 0.3-1.0 s: in single support, and in double support, where the plan's step
+went on without the robot (whole_body refuses it, puts a foot in the air down where it is, and
+publishes `walk/contacts`; the planner re-plans standing from them)."""
 
 import importlib.util
 from pathlib import Path
@@ -24,7 +24,7 @@ CASES = [('state_estimator', 0.3, 'double'), ('state_estimator', 0.3, 'late_sing
          ('gait_planner', 0.3, 'early_single'), ('gait_planner', 0.5, 'late_single'),
          ('gait_planner', 1.0, 'late_single'),
          ('whole_body', 0.3, 'double'), ('whole_body', 0.5, 'double'),
-         ('whole_body', 0.3, 'late_single')]
+         ('whole_body', 0.3, 'late_single'), ('whole_body', 1.0, 'early_single')]
 
 
 @pytest.mark.parametrize('node, length, phase', CASES)
