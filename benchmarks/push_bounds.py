@@ -7,7 +7,8 @@ in the planner's kinematic box: (a) on the fixed schedule, (b) with every single
 duration free in [T_min, T_max], each with and without the ankle-torque limit on the CoP.
 Printed beside the measured margins (feedback on / off) as a fraction of the bound.
 
-    python benchmarks/push_bounds.py [--measured robot_limits.json] [--t-max 0.4] [--json FILE]
+    python benchmarks/push_bounds.py [--measured robot_limits.json] [--t-max 0.4]
+        [--t-min-from liftoff|push] [--first-landing free|frozen] [--json FILE]
 
 numpy only (and the planner's configuration, config/gait_planner.yaml, read through
 ismpc_core.planner.GaitPlannerConfig); no simulator, no asserts.
@@ -57,15 +58,14 @@ r' = r - d. In the double support that follows, the CoP interval relative to c' 
 the convex hull of both soles, projected on the axis: [lo_ds(d), hi_ds(d)] = [lo + min(0, -d),
 hi + max(0, -d)]; with the ankle limit it is the best over the load split f + (W - f) = W =
 m g, each sole's moment about its own ankle f_i (p_i - ankle_i) within its sole and
-+-tau_max: W p = f_new a_new + f_old a_old + M_new + M_old, concave (hi) / convex (lo)
-piecewise linear in f, so its extremes are among f in {0, W} and the kinks (where
-f_i x (edge - ankle) = tau_max). hi_ds is convex in d and lo_ds concave (a maximum / minimum
-of functions linear in d), so the new interval's ends, maxima of convex functions of d, are
++-tau_max: W p = f_new a_new + f_old a_old + M_new + M_old, concave (hi) / convex (lo) piecewise
+linear in f, so its extremes are among f in {0, W} and the kinks (where f_i x (edge - ankle) =
+tau_max). hi_ds is convex in d and lo_ds concave (a maximum / minimum of functions linear in d), so
+the new interval's ends (the maximum of a convex function of d, the minimum of a concave one) are
 at d_lo or d_hi: the reachable set after a step and its double support is again an interval,
-computed from both ends of the box. At a touchdown (push over) the interval relative to the
-old foot meets the union over d of the hulls relative to it, [min_d lo_ds(d) + d,
-max_d hi_ds(d) + d], again at the box's ends; a push ending within a double support is
-checked on a grid of d.
+computed from both ends of the box. At a touchdown (push over) the interval relative to the old
+foot meets the union over d of the hulls relative to it, [min_d lo_ds(d) + d, max_d hi_ds(d) + d],
+again at the box's ends; a push ending within a double support is checked on a grid of d.
 
 Timing: the push starts at the cell's time (robot_limits.PHASES: 0.05 s into the 0.2 s single
 support in both single-support cells, 0.175 s into it in `double`, 0.025 s before the landing
@@ -73,8 +73,12 @@ that starts that double support; its centre is in the double support). Fixed: ev
 support 0.2 s, every double support 0.05 s (config/gait_planner.yaml). Free: the current single
 support ends (the swing foot lands) at a total duration T_1 in [T_min, T_max] (not before the
 push starts), the two after it last T_2, T_3 in [T_min, T_max]; double supports stay 0.05 s;
-swept on a 0.01 s grid. The two axes share the timing and must be captured at the same
-touchdown; the unpushed one starts on the nominal gait.
+swept on a 0.01 s grid (`--t-min-from push`: T_1 counted from the push's start instead, the
+convention of issue 29's figures; it leaves the `double` cell's fixed 0.025 s out of its grid).
+`--first-landing frozen` holds the first footstep at its nominal place when the push starts
+within the planner's freeze_time of its touchdown (the `double` cell). The two axes share the
+timing and must be captured at the same touchdown; the unpushed one starts on the nominal
+gait.
 
 The nominal state at the push: the periodic LIP gait of walking at 0.08 m/s on the schedule
 (0.02 m steps, sole centres foot_separation = 0.111 m apart), the ZMP at the support sole's
