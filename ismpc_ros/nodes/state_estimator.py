@@ -335,6 +335,30 @@ class StateEstimatorNode:
                                  self._on_footsteps, QOS_DEPTH)
         if p.driver_timeout > 0.0:
             self._driver_timer = node.create_timer(p.driver_timeout, self._check_driver)
+        self._reset_service = node.create_service(msgs.service('std_srvs/srv/Trigger'),
+                                                  '~/reset', self._on_reset)
+
+    def _on_reset(self, request, response):
+        """`~/reset` (std_srvs/Trigger): restart the filters from the next joint state, odom
+        kept where the last estimate had the torso (position and heading), as the estimator
+        starts. After a fall its anchors, tilt and velocity filters are whatever the fall left
+        (a robot put back on its feet was estimated 9 cm and 5 cm off and drifting sideways);
+        call it with the planner's and whole_body's `~/reset` once the robot stands."""
+        last = self.last_output
+        xy, yaw = None, None
+        if last is not None:
+            position = np.asarray(last.torso_position, dtype=float)
+            rotation = rotation_of_quaternion(last.torso_orientation)
+            heading = math.atan2(rotation[1, 0], rotation[0, 0])
+            if np.all(np.isfinite(position)) and math.isfinite(heading):
+                xy, yaw = (float(position[0]), float(position[1])), heading
+        self.estimator.reset(xy, yaw)
+        self.last_output = None
+        self._since = {side: (0.0, math.inf) for side in Side}
+        self._log.info('reset: the estimate restarts from the next joint state')
+        response.success = True
+        response.message = 'the estimate restarts from the next joint state'
+        return response
 
     def _topic(self, name: str) -> str:
         """A relative topic as the node resolves it (its namespace)."""

@@ -11,8 +11,10 @@ so at 2.16 s). `ismpc walk` ends a walk at a fall; here the graph runs on, as a 
   turn every cycle, 88 lines a second here, and the planner's reference diverged);
 - nothing non-finite is on any recorded topic (walk/mpc_status's cost and stability residual
   are NaN by definition on ticks that computed none, ismpc/MpcStatus);
-- then sim/reset puts the robot back on its feet with the whole_body and gait_planner
-  `~/reset` services called at the same time: the robot walks on at 0.08 m/s, no new fall.
+- then sim/reset puts the robot back on its feet with the state_estimator, whole_body and
+  gait_planner `~/reset` services called at the same time: the robot walks on at 0.08 m/s, no
+  new fall, every tick OK (without the estimator's reset its estimate stayed 9 cm and 5 cm off
+  and the plan drifted sideways from the robot, 40-70 mm: walk/mpc_status INACCURATE).
 """
 
 import dataclasses
@@ -33,7 +35,9 @@ from ismpc_ros.wire import msgs
 FALLEN = 5
 RESET_AT = 4.0  # [s]
 END = 8.0  # [s]
-NOT_COMPUTED = {('ismpc/msg/MpcStatus', 'cost'), ('ismpc/msg/MpcStatus', 'stability_residual')}
+NOT_COMPUTED = {('ismpc/msg/MpcStatus', 'cost'), ('ismpc/msg/MpcStatus', 'stability_residual'),
+                ('ismpc/msg/MpcStatus', 'com_divergence'),
+                ('ismpc/msg/MpcStatus', 'support_divergence')}
 
 
 def _non_finite(obj, path=()):
@@ -54,7 +58,8 @@ def test_the_finiteness_check_finds_what_it_looks_for():
     from ismpc_ros.wire import conversions
     msgs.prefer_backend('rosbags')
     status = conversions.hold_status_msg(1.0, 'odom', 'x')
-    assert sorted(_non_finite(status)) == [('cost',), ('stability_residual',)]
+    assert sorted(_non_finite(status)) == [('com_divergence',), ('cost',), ('stability_residual',),
+                                           ('support_divergence',)]
     path = conversions.path_msg(0.0, 'odom', [0.0, 0.01], [[0.0, 0.0], [math.inf, 0.0]])
     assert _non_finite(path) == [('poses', 1, 'pose', 'position', 'x')]
 
@@ -86,7 +91,7 @@ def fall_and_back(tmp_path_factory):
         sim_reset = operator.create_publisher(msgs.get('std_msgs/msg/Empty'), 'sim/reset', 1)
         trigger = msgs.service('std_srvs/srv/Trigger')
         clients = [operator.create_client(trigger, f'/{name}/reset')
-                   for name in ('whole_body', 'gait_planner')]
+                   for name in ('state_estimator', 'whole_body', 'gait_planner')]
         runtime.run(until=RESET_AT)
         fall_time = bridge.fall_time
         sim_reset.publish(msgs.get('std_msgs/msg/Empty')())  # at the next cycle
