@@ -121,6 +121,12 @@ class NaoSimBridgeParameters:
         "lola_cycle / clock_steps; 6 = 2 ms, on which both the 12 ms cycle and the planner's "
         '10 ms timer fall, so that timers on sim time fire on time)', minimum=1, maximum=120,
         read_only=True)
+    clock_timer_period: float = parameter(
+        0.01, 'with publish_clock: /clock is published at each LoLA cycle and at the steps on '
+        "which this period falls (the nodes' timers on sim time: the planner's 10 ms, the "
+        "scenario player's 10 and 50 ms), not at the steps between: 167 instead of 500 "
+        'messages a second, each of which every node on sim time receives; 0 = every step',
+        minimum=0.0, maximum=10.0, read_only=True)
     wait_for_clock_subscribers: int = parameter(
         0, 'with publish_clock: hold sim time at 0 and publish nothing until /clock has this '
         'many subscribers (the nodes on sim time), so that none misses the first samples',
@@ -626,6 +632,11 @@ class NaoSimBridgeNode:
             raise ParameterError(f'{where}: clock_steps {steps} does not divide the LoLA cycle '
                                  f'({self._cycle_ns} ns) into whole nanoseconds')
         self._clock_step = 0  # with publish_clock: /clock steps since the last cycle
+        # with publish_clock: /clock only on the steps where a cycle or a timer falls
+        self._clock_timer_ns = int(round(p.clock_timer_period * _NS)) if p.publish_clock else 0
+        if self._clock_timer_ns and self._clock_timer_ns % self._clock_step_ns:
+            raise ParameterError(f'{where}: clock_timer_period {p.clock_timer_period} is not a '
+                                 f'multiple of the clock step ({self._clock_step_ns} ns)')
         period = self.config.lola_cycle / steps / (p.real_time_factor if p.publish_clock
                                                    else 1.0)
         self._pacer = (WallClockPacer(self._pub_clock, p.wait_for_clock_subscribers, self._log,
@@ -706,13 +717,18 @@ class NaoSimBridgeNode:
         if not self.params.publish_clock:
             self._cycle()
             return
+        timer_ns = self._clock_timer_ns
         for _ in range(self._pacer.steps()):
             self._sim_time_ns += self._clock_step_ns
-            clock = msgs.get('rosgraph_msgs/msg/Clock')()
-            clock.clock = time_msg_ns(self._sim_time_ns)
-            self._pub_clock.publish(clock)
             self._clock_step += 1
-            if self._clock_step == self.params.clock_steps:
+            cycle = self._clock_step == self.params.clock_steps
+            if cycle or not timer_ns or self._sim_time_ns % timer_ns == 0:
+                # the steps between would wake every node on sim time for nothing: no timer
+                # is due there, and the sensors come with the cycles
+                clock = msgs.get('rosgraph_msgs/msg/Clock')()
+                clock.clock = time_msg_ns(self._sim_time_ns)
+                self._pub_clock.publish(clock)
+            if cycle:
                 self._clock_step = 0
                 self._cycle()
 

@@ -50,6 +50,7 @@ summary.json). The timing costs about 1 us a callback (`benchmarks/ros_transport
 is always on.
 """
 
+import gc
 import json
 import os
 import signal
@@ -240,6 +241,7 @@ class CpuAccounts:
         self._foreign = [0, 0, 0]  # cpu_ns, wall_ns, calls of callbacks on other threads
         self._outside = 0  # callbacks run outside the window
         self._previous = {}  # the signal handlers that listen() replaced
+        self._gc = [0, 0, None]  # collections, cpu_ns in the window; thread CPU at a start
 
     def listen(self) -> None:
         """Open the window on SIGUSR1 and close it on SIGUSR2 (call it on the main thread,
@@ -249,10 +251,12 @@ class CpuAccounts:
             self._previous[number] = signal.signal(number, lambda n, frame, a=action: a())
 
     def restore(self) -> None:
-        """The signal handlers from before `listen()`."""
+        """The signal handlers from before `listen()`; the collector without our callback."""
         for number, handler in self._previous.items():
             signal.signal(number, handler)
         self._previous.clear()
+        if self._on_gc in gc.callbacks:
+            gc.callbacks.remove(self._on_gc)
 
     def open(self) -> None:
         """Open the window (once)."""
@@ -260,6 +264,18 @@ class CpuAccounts:
             self._thread = threading.get_ident()
             self._start = (time.perf_counter_ns(), time.thread_time_ns(),
                            time.process_time_ns())
+            gc.callbacks.append(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        """Python's collections in the window and their CPU (of the thread that collects)."""
+        if self._end is not None:
+            return
+        if phase == 'start':
+            self._gc[2] = time.thread_time_ns()
+        elif self._gc[2] is not None:
+            self._gc[0] += 1
+            self._gc[1] += time.thread_time_ns() - self._gc[2]
+            self._gc[2] = None
 
     def close(self) -> None:
         """End the window (once; on the executor's thread, for its CPU)."""
@@ -310,7 +326,8 @@ class CpuAccounts:
                'process_cpu_seconds': None, 'other_cpu_seconds': None,
                'startup_cpu_seconds': None, 'executor_cpu_seconds': None,
                'wall_seconds': None, 'idle_fraction': None,
-               'foreign_thread_calls': self._foreign[2], 'calls_outside_window': self._outside}
+               'foreign_thread_calls': self._foreign[2], 'calls_outside_window': self._outside,
+               'gc_collections': self._gc[0], 'gc_cpu_seconds': self._gc[1] * 1e-9}
         if self._start is None or self._end is None:
             return out
         start_wall, start_thread, start_process = self._start
@@ -640,6 +657,11 @@ def run_nodes(specs, args=None) -> int:
                     break
             executor.add_node(node)
         if code == 0:
+            # the start-up's objects (modules, rclpy's, the nodes' set-up) live to the end:
+            # out of the collector's generations, a collection in the loop scans only what
+            # the callbacks made (few objects: numpy arrays are not tracked)
+            gc.collect()
+            gc.freeze()
             spin_until_stopped(executor, context, stop.event)
     finally:
         accounts.close()  # if still open: before the nodes' closing

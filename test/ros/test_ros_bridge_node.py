@@ -44,7 +44,11 @@ HEAD_YAW, HEAD_PITCH = model.LOLA_INDEX['HeadYaw'], model.LOLA_INDEX['HeadPitch'
 
 
 def _ns(header) -> int:
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+    return _ns_of(header.stamp)
+
+
+def _ns_of(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 @pytest.fixture
@@ -62,6 +66,14 @@ def _collect(probe, topic, type_name):
     received = []
     probe.create_subscription(msgs.get(type_name), topic, received.append, 100)
     return received
+
+
+def _published(publisher):
+    """The messages `publisher` is given from now on (the bridge's own, not the runtime's)."""
+    sent = []
+    publish = publisher.publish
+    publisher.publish = lambda msg: (sent.append(msg), publish(msg))[1]
+    return sent
 
 
 def _at(runtime, probe, t, action):
@@ -297,10 +309,40 @@ def test_publish_clock_mode_keeps_its_own_time_and_publishes_clock():
     states = _collect(probe, '/joint_states', 'sensor_msgs/msg/JointState')
     try:
         runtime.run(until=0.12)  # here the runtime's clock plays the wall clock
-        # a cycle per 6 ms, /clock in 6 steps of each
-        assert runtime.topic_message_counts()['/clock'] == 20 * bridge.params.clock_steps
+        # a cycle per 6 ms, /clock on the steps of the cycles (12 ms) and of the 10 ms timers
+        # over 0.24 s of sim time: 20 + 24 - 4 (at 60 ms, 120 ms, 180 ms, 240 ms both)
+        assert runtime.topic_message_counts()['/clock'] == 40
         assert [_ns(m.header) for m in states] == [CYCLE_NS * (k + 1) for k in range(20)]
         assert bridge.sim.time == pytest.approx(0.24)
+    finally:
+        runtime.close()
+        bridge.close()
+
+
+def test_publish_clock_on_every_step_when_clock_timer_period_is_0():
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'publish_clock': True, 'use_sim_time': False, 'real_time_factor': 2.0,
+        'clock_timer_period': 0.0}))
+    clocks = _published(bridge._pub_clock)
+    try:
+        runtime.run(until=0.12)
+        assert [_ns_of(m.clock) for m in clocks] == [2_000_000 * (k + 1) for k in range(120)]
+    finally:
+        runtime.close()
+        bridge.close()
+
+
+def test_publish_clock_thinned_keeps_every_timer_instant():
+    runtime = Runtime()
+    bridge = NaoSimBridgeNode(runtime.create_node('nao_sim_bridge', parameter_overrides={
+        'publish_clock': True, 'use_sim_time': False, 'real_time_factor': 2.0}))
+    clocks = _published(bridge._pub_clock)
+    try:
+        runtime.run(until=0.12)
+        stamps = [_ns_of(m.clock) for m in clocks]
+        wanted = sorted({k * CYCLE_NS for k in range(1, 21)} | {k * 10**7 for k in range(1, 25)})
+        assert stamps == wanted
     finally:
         runtime.close()
         bridge.close()
