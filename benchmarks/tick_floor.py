@@ -62,7 +62,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from ismpc_core.mpc import IsMpc, IsMpcConfig, MpcStep  # noqa: E402
-from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: E402
+from ismpc_core.planner import GaitPlanner  # noqa: E402
 from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus  # noqa: E402
 from ismpc_core.types import (  # noqa: E402
     Phase,
@@ -144,7 +144,7 @@ def _loop(scheme, N, ticks, warmup, solver=None, on_solver=None, warm=None):
         tick, the landed footsteps (planner; (0, 2) for IS-MPC) in touchdown order).
     """
     if scheme == 'planner':
-        owner = GaitPlanner(GaitPlannerConfig(horizon_duration=N * 0.01), solver=solver)
+        owner = GaitPlanner(bench.planner_config(N), solver=solver)
         owner.reset(0.0, np.zeros(2))
     else:
         config = IsMpcConfig(horizon_duration=N * 0.01)
@@ -334,7 +334,7 @@ def _path_loop(scheme, N, ticks, warmup, warm, extra):
     """`_loop` on one solver path (OSQP with the scheme's settings and `extra`): (iterations,
     CoM, landed footsteps)."""
     if scheme == 'planner':
-        config = GaitPlannerConfig(horizon_duration=N * 0.01)
+        config = bench.planner_config(N)
         settings = OsqpSettings(max_iter=config.osqp_max_iter, eps_abs=config.osqp_tolerance,
                                 eps_rel=config.osqp_tolerance)
     else:

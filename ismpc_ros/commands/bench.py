@@ -112,10 +112,20 @@ def _bench_assigned(scheme, horizon_steps, ticks, warmup):
     return tick, solve, iters, cpu, update
 
 
-def _bench_planner(horizon_steps, ticks, warmup):
-    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
+def planner_config(horizon_steps: int):
+    """The benchmarks' gait planner at a horizon: the defaults (the paper's timing), with the
+    velocity average (nu of cost (15), one 60-sample gait period) cut to the horizon below 60
+    samples, as the robot's 50-sample horizon has it (config/gait_planner.yaml)."""
+    from ismpc_core.planner import GaitPlannerConfig  # noqa: PLC0415
 
-    config = GaitPlannerConfig(horizon_duration=horizon_steps * 0.01)
+    return GaitPlannerConfig(horizon_duration=horizon_steps * 0.01,
+                             velocity_average_samples=min(60, horizon_steps))
+
+
+def _bench_planner(horizon_steps, ticks, warmup):
+    from ismpc_core.planner import GaitPlanner  # noqa: PLC0415
+
+    config = planner_config(horizon_steps)
     planner = GaitPlanner(config)
     planner.reset(0.0, np.zeros(2))
     tick, solve, iters, cpu, update = [], [], [], [], []
@@ -145,9 +155,9 @@ def _update_time(solver) -> float:
 
 def _planner_qps(horizon_steps, ticks):
     """The nominal QPs of a planner closed loop, as given to the solver, and the planner."""
-    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
+    from ismpc_core.planner import GaitPlanner  # noqa: PLC0415
 
-    planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
+    planner = GaitPlanner(planner_config(horizon_steps))
     planner.reset(0.0, np.zeros(2))
     com, vel = np.zeros(2), np.zeros(2)
     qps = []

@@ -40,11 +40,12 @@ def _time(fn, calls: int = 10, repeats: int = 200) -> float:
 
 def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float]]:
     """(piece, time [s]) of a steady walking tick of the planner at this horizon."""
-    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
+    from ismpc_core.planner import GaitPlanner  # noqa: PLC0415
     from ismpc_core.solvers import SolverResult, SolveStatus  # noqa: PLC0415
     from ismpc_core.types import PlannerObservation, VelocityReference  # noqa: PLC0415
+    from ismpc_ros.commands.bench import planner_config  # noqa: PLC0415
 
-    planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
+    planner = GaitPlanner(planner_config(horizon_steps))
     planner.reset(0.0, np.zeros(2))
     captured = {}
     solve = planner.qp.solve
@@ -115,10 +116,11 @@ _LOOP_PIECES = [('reference check', '', '_validate_reference', True),
 def loop_parts(horizon_steps: int, ticks: int = 600, warmup: int = 100) -> dict[str, float]:
     """Median time per tick [s] of each piece inside the bench's closed loop, the tick's, and
     the rest of the tick (what the top-level pieces do not cover)."""
-    from ismpc_core.planner import GaitPlanner, GaitPlannerConfig  # noqa: PLC0415
+    from ismpc_core.planner import GaitPlanner  # noqa: PLC0415
     from ismpc_core.types import PlannerObservation  # noqa: PLC0415
+    from ismpc_ros.commands.bench import planner_config  # noqa: PLC0415
 
-    planner = GaitPlanner(GaitPlannerConfig(horizon_duration=horizon_steps * 0.01))
+    planner = GaitPlanner(planner_config(horizon_steps))
     planner.reset(0.0, np.zeros(2))
     spent = collections.defaultdict(float)
     clock = time.perf_counter

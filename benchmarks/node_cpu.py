@@ -1,0 +1,125 @@
+"""CPU per node process of the robot walk under real rclpy: the suite's share of one core.
+
+Issue 28's third target: the state estimator, the gait planner and the whole-body controller
+(each its own process, as on the robot) within 0.20 of one core together at 100 Hz, on a
+20 s walk of the simulated NAO under `ismpc walk --middleware rclpy`. Printed, never asserted.
+
+    python benchmarks/node_cpu.py [--runs 1] [--layout processes|composed] [--tree DIR]
+        [--json FILE]
+
+Run it with the ROS venv's python (`ismpc ros-build`). Each run walks `SCENARIO` (0.08 m/s
+from t = 1 s to 20 s) on the wall clock and reads, per process, the CPU seconds over the closed
+loop (`/proc`, summary.json's `loop_cpu_per_sim_second`) and the process's own CPU report
+(DIR/logs/<process>.cpu.json, `ros.adapter.CpuAccounts`): its nodes' callbacks, rclpy's /clock
+time source, the rest (`other`: the executor's dispatch and the DDS threads), and Python's
+collections in the loop (count, CPU). Per simulated second (what 100 Hz costs, whatever the
+pace of the run) and per wall second (the share of a core the run took), the sum of the three
+suite processes beside the 0.20 of the target, the real-time factor the run reached, the load
+average before and after (this VM is shared: a busy machine slows every process, and a run
+below real time spends more CPU per simulated second on waiting and catching up).
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+
+REPO = Path(__file__).resolve().parents[1]
+SUITE = ('state_estimator', 'gait_planner', 'whole_body')
+SCENARIO = """description: 0.08 m/s straight for benchmarks/node_cpu.py
+duration: 20.0
+commands:
+  - {t: 0.0, vx: 0.0}
+  - {t: 1.0, vx: 0.08}
+"""
+
+
+def _load() -> str:
+    return ' '.join(f'{x:.2f}' for x in os.getloadavg())
+
+
+def run(layout: str, out: Path, tree: Path = REPO) -> dict:
+    """One rclpy walk; its summary and the processes' CPU reports."""
+    scenario = out / 'walk20.yaml'
+    scenario.write_text(SCENARIO, encoding='utf-8')
+    directory = out / f'{layout}_run'
+    command = [sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware', 'rclpy',
+               '--layout', layout, '--scenario', str(scenario), '--out', str(directory),
+               '--overwrite', '--no-plots']
+    load_before = _load()
+    env = {**os.environ, 'PYTHONPATH': str(tree)}
+    result = subprocess.run(command, capture_output=True, text=True, cwd=tree, env=env,
+                            check=False)
+    summary_path = directory / 'summary.json'
+    if not summary_path.is_file():
+        print(result.stdout[-2000:], result.stderr[-2000:], file=sys.stderr)
+        return {}
+    summary = json.loads(summary_path.read_text(encoding='utf-8'))
+    reports = {}
+    for path in sorted((directory / 'logs').glob('*.cpu.json')):
+        reports[path.name[:-len('.cpu.json')]] = json.loads(path.read_text(encoding='utf-8'))
+    return {'summary': summary, 'reports': reports, 'load_before': load_before,
+            'load_after': _load()}
+
+
+def show(r: dict) -> dict:
+    s = r['summary']
+    loop = s.get('loop_cpu_per_sim_second') or {}
+    rtf = s.get('real_time_factor') or float('nan')
+    sim = s.get('duration') or float('nan')
+    print(f"load average {r['load_before']} -> {r['load_after']}; {sim:.1f} s simulated, "
+          f"real-time factor {rtf:.2f}, fell: {s.get('fell')}, layout {s.get('layout')}")
+    print('process            CPU s/sim s  CPU s/wall s | callbacks  /clock   other | '
+          'gc collections, CPU ms')
+    total_sim = 0.0
+    for name, per_sim in loop.items():
+        if per_sim is None:
+            continue
+        rep = r['reports'].get(name, {})
+        nodes = rep.get('nodes', {})
+        callbacks = sum(v['cpu_seconds'] for k, v in nodes.items() if k != '/clock')
+        clock = nodes.get('/clock', {}).get('cpu_seconds', 0.0)
+        other = rep.get('other_cpu_seconds')
+        parts = (f'{callbacks / sim:9.3f} {clock / sim:7.3f} {other / sim:7.3f}'
+                 if other is not None else ' ' * 25)
+        gc_text = (f"{rep.get('gc_collections')}, {1e3 * rep.get('gc_cpu_seconds', 0.0):.1f}"
+                   if 'gc_collections' in rep else '')
+        print(f'{name:18s} {per_sim:11.3f} {per_sim * rtf:12.3f} | {parts} | {gc_text}')
+        if name in SUITE:
+            total_sim += per_sim
+    if s.get('layout') == 'composed':  # one process: its share is the suite's (and more)
+        total_sim = sum(v for k, v in loop.items() if k not in ('recorder', 'walk',
+                                                                'nao_sim_bridge') and v)
+    print(f'suite ({" + ".join(SUITE)}): {total_sim:.3f} CPU s per simulated second, '
+          f'{total_sim * rtf:.3f} of a core at this real-time factor (target: 0.20 of a core '
+          'at 100 Hz, real time)')
+    return {'suite_cpu_per_sim_second': total_sim, 'real_time_factor': rtf,
+            'load_before': r['load_before'], 'load_after': r['load_after'],
+            'loop_cpu_per_sim_second': loop}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--runs', type=int, default=1)
+    parser.add_argument('--layout', choices=('processes', 'composed'), default='processes')
+    parser.add_argument('--tree', type=Path, default=REPO,
+                        help='the ismpc checkout to run (default: this one), to compare trees')
+    parser.add_argument('--json', help='also write the numbers as JSON')
+    args = parser.parse_args()
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(max(1, args.runs)):
+            r = run(args.layout, Path(tmp), args.tree.resolve())
+            if not r:
+                return 1
+            results.append(show(r))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2), encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
