@@ -497,6 +497,11 @@ class StateEstimatorNode:
                 self._since[side] = (t, math.inf)  # a touchdown
             elif not contact and not liftoff <= t:
                 self._since[side] = (0.0, t)  # a liftoff
+        if self._pub_feet.get_subscription_count() == 0:
+            # nothing listens by default (the planner subscribes only with anchor_distance >
+            # 0): the message is 30-70 us of building and DDS a cycle on the robot's CPU; the
+            # touchdowns and liftoffs above are tracked all the same
+            return
         soles = {Side.LEFT: estimate.left_sole, Side.RIGHT: estimate.right_sole}
         self._pub_feet.publish(conversions.feet_msg(t, self.params.frame_id, int(estimate.phase),
                                                     soles, self._since))

@@ -117,6 +117,21 @@ def test_estimate_follows_the_ground_truth_standing_and_swaying(simulated):
     assert last.transform.translation.x == odom[stamps[-1]].pose.pose.position.x
 
 
+def test_walk_feet_is_published_only_while_subscribed(simulated):
+    runtime, bridge, probe = simulated
+    estimator = StateEstimatorNode(runtime.create_node('state_estimator'))
+    published = []
+    publish = estimator._pub_feet.publish
+    estimator._pub_feet.publish = lambda msg: (published.append(msg), publish(msg))[1]
+    runtime.run(until=0.5)
+    assert estimator.last_output is not None and published == []  # estimating, unheard
+    feet = _by_stamp(probe, '/walk/feet', 'ismpc/msg/FootstepPlan')
+    runtime.run(until=1.0)
+    assert len(feet) == len(published) > 0.4 / CYCLE
+    last = feet[max(feet)]
+    assert [step.side for step in last.steps] == [0, 1]  # one per foot, left first
+
+
 def test_use_ground_truth_republishes_the_simulator_truth(simulated):
     runtime, _, probe = simulated
     node = StateEstimatorNode(runtime.create_node(
