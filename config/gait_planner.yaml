@@ -20,6 +20,14 @@
       double_support_duration: 0.05  # [s]
       horizon_duration: 0.5    # [s] T_h = 2 T_step, S = 2 footsteps (as the paper)
       velocity_average_samples: 50  # nu of cost (15): one gait period
+      # OSQP stops the nominal QP after 200 iterations (default 4000): the worst tick of a
+      # 60 s walk needed 575 (3.4 ms here, ~14 ms on the robot's Atom), the p99 175. A stop
+      # leaves a nearly feasible iterate (primal residual <= 1 mm: used, status INACCURATE)
+      # or goes down the ladder: the recovery QP (osqp_recovery_max_iter stays 4000: after a
+      # push a stop there was a fall on the LIP), then the shifted previous plan. 37 of a
+      # 60 s walk's 5999 ticks stop at 200 (benchmarks/worst_tick.py, docs/performance.md;
+      # the bounds: test/core/test_iteration_cap.py)
+      osqp_max_iter: 200
       tail: periodic           # periodic (the paper), anticipative or truncated
       # the NAO's sole (ismpc_sim_bridge/model/table.py): 160 x 88.8 mm, its centre 30 mm
       # ahead of and 5.62 mm outward of the ankle; standing with the ankles under the hips

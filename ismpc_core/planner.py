@@ -215,7 +215,10 @@ class GaitPlannerConfig:
     sole_width: float = _param(0.088, 'sole width, for the recovery plan [m]', 0.01, 1.0)
     recovery_margin: float = _param(0.01, 'margin inside the sole edges in the recovery plan '
                                     '[m]', 0.0, 0.5)
-    osqp_max_iter: int = _param(4000, 'OSQP iteration limit', 10, 1000000)
+    osqp_max_iter: int = _param(4000, 'OSQP iteration limit of the nominal QP', 10, 1000000)
+    osqp_recovery_max_iter: int = _param(4000, 'OSQP iteration limit of the recovery QP (a '
+                                         'push: the QPs are hard, a stop there is a fall)',
+                                         10, 1000000)
     osqp_tolerance: float = _param(1e-4, 'OSQP eps_abs = eps_rel (1e-4: ZMP bounds met to '
                                    '~1e-5 m)', 1e-9, 1e-2)
 
@@ -371,10 +374,10 @@ class GaitPlanner:
         # have their own assembler (same constraints, this cost added) and solver.
         centre = ZmpCentreCostWithFootsteps(N, S)
 
-        def make(extra_costs, qp_solver):
+        def make(extra_costs, qp_solver, max_iter):
             if qp_solver is None:
                 if config.solver == 'osqp':
-                    qp_solver = OsqpSolver(OsqpSettings(max_iter=config.osqp_max_iter,
+                    qp_solver = OsqpSolver(OsqpSettings(max_iter=max_iter,
                                                         eps_abs=config.osqp_tolerance,
                                                         eps_rel=config.osqp_tolerance))
                 else:
@@ -387,8 +390,9 @@ class GaitPlanner:
 
         # an injected solver (tests) is copied for the recovery QP before either is set up
         recovery_solver = None if solver is None else copy.deepcopy(solver)
-        self.qp = make([centre] if config.zmp_centre_weight > 0.0 else [], solver)
-        self.recovery_qp = make([centre], recovery_solver)
+        self.qp = make([centre] if config.zmp_centre_weight > 0.0 else [], solver,
+                       config.osqp_max_iter)
+        self.recovery_qp = make([centre], recovery_solver, config.osqp_recovery_max_iter)
         half = config.zmp_box_size / 2.0
         self._step_half = np.array([half, half])
         self._stand_half = np.array([half, half + config.lateral_distance_min / 2.0])
