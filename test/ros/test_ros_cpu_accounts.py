@@ -4,6 +4,7 @@ Every assertion is on CPU clocks and counts measured around known work, never on
 time against a limit.
 """
 
+import gc
 import json
 import os
 import signal
@@ -107,3 +108,18 @@ def test_no_window_no_figures():
     report = accounts.report()
     assert report['nodes']['node']['calls'] == 0
     assert report['idle_fraction'] is None and report['process_cpu_seconds'] is None
+
+
+def test_the_collections_in_the_window_are_counted_with_their_cpu():
+    accounts = CpuAccounts()
+    gc.collect()                     # before the window: not counted
+    tick = accounts.wrap('node', gc.collect)
+    tick()                           # opens the window, then collects once
+    tick()
+    accounts.close()
+    gc.collect()                     # after it: not counted
+    report = accounts.report()
+    accounts.restore()
+    assert report['gc_collections'] == 2
+    assert 0.0 < report['gc_cpu_seconds'] <= report['nodes']['node']['cpu_seconds']
+    assert accounts._on_gc not in gc.callbacks   # restore() took the callback out
