@@ -11,8 +11,10 @@ Run it with the ROS venv's python (`ismpc ros-build`). Each run walks `SCENARIO`
 from t = 1 s to 20 s) on the wall clock and reads, per process, the CPU seconds over the closed
 loop (`/proc`, summary.json's `loop_cpu_per_sim_second`) and the process's own CPU report
 (DIR/logs/<process>.cpu.json, `ros.adapter.CpuAccounts`): its nodes' callbacks, rclpy's /clock
-time source, the rest (`other`: the executor's dispatch and the DDS threads), and Python's
-collections in the loop (count, CPU). Per simulated second (what 100 Hz costs, whatever the
+time source, the rest (`other`: the executor's dispatch and the DDS threads); inside the
+callbacks, what the cdr transport spent writing CDR bytes, in rclpy's publish and reading
+received bytes (and the publish's CPU per message); Python's collections in the loop (count,
+CPU). Per simulated second (what 100 Hz costs, whatever the
 pace of the run) and per wall second (the share of a core the run took), the sum of the three
 suite processes beside the 0.20 of the target, the real-time factor the run reached, the load
 average before and after (this VM is shared: a busy machine slows every process, and a run
@@ -73,7 +75,7 @@ def show(r: dict) -> dict:
     print(f"load average {r['load_before']} -> {r['load_after']}; {sim:.1f} s simulated, "
           f"real-time factor {rtf:.2f}, fell: {s.get('fell')}, layout {s.get('layout')}")
     print('process            CPU s/sim s  CPU s/wall s | callbacks  /clock   other | '
-          'gc collections, CPU ms')
+          'write publish   read | us a publish | gc collections, CPU ms')
     total_sim = 0.0
     for name, per_sim in loop.items():
         if per_sim is None:
@@ -87,7 +89,16 @@ def show(r: dict) -> dict:
                  if other is not None else ' ' * 25)
         gc_text = (f"{rep.get('gc_collections')}, {1e3 * rep.get('gc_cpu_seconds', 0.0):.1f}"
                    if 'gc_collections' in rep else '')
-        print(f'{name:18s} {per_sim:11.3f} {per_sim * rtf:12.3f} | {parts} | {gc_text}')
+        if rep.get('publishes') is not None:  # the cdr transport's share of the callbacks
+            count = max(rep['publishes'], 1)
+            wire = (f"{rep['serialise_cpu_seconds'] / sim:5.3f} "
+                    f"{rep['publish_cpu_seconds'] / sim:7.3f} "
+                    f"{rep['deserialise_cpu_seconds'] / sim:6.3f} | "
+                    f"{1e6 * rep['publish_cpu_seconds'] / count:12.1f}")
+        else:
+            wire = ' ' * 20 + ' | ' + ' ' * 12
+        print(f'{name:18s} {per_sim:11.3f} {per_sim * rtf:12.3f} | {parts} | {wire} | '
+              f'{gc_text}')
         if name in SUITE:
             total_sim += per_sim
     if s.get('layout') == 'composed':  # one process: its share is the suite's (and more)

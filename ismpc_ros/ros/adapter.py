@@ -226,6 +226,12 @@ class CpuAccounts:
       machine; a preemption between callbacks (in the executor's dispatch, microseconds a
       callback) would count as idle.
 
+    With the `cdr` transport, the thread CPU of writing the CDR bytes, of rclpy's publish and of
+    reading received bytes (all inside the callbacks' CPU), and their counts, are tallied in
+    the window too (`transport`; `serialise_cpu_seconds`, `publish_cpu_seconds`,
+    `deserialise_cpu_seconds`, `publishes`, `messages_read`), and so are Python's collections
+    (`gc_collections`, `gc_cpu_seconds`: those of the thread that collects).
+
     Callbacks that run on another thread than the executor's (the one that opened the window)
     are counted (`foreign_thread_calls`; 0 with our executors, which run every callback on the
     thread that spins) and left out of the busy time.
@@ -242,6 +248,9 @@ class CpuAccounts:
         self._outside = 0  # callbacks run outside the window
         self._previous = {}  # the signal handlers that listen() replaced
         self._gc = [0, 0, None]  # collections, cpu_ns in the window; thread CPU at a start
+        # the cdr transport's work in the window (inside the callbacks' CPU): writing the CDR
+        # bytes, rclpy's publish, reading received bytes [ns], and their counts
+        self.transport = [0, 0, 0, 0, 0]  # write_ns, publish_ns, publishes, read_ns, reads
 
     def listen(self) -> None:
         """Open the window on SIGUSR1 and close it on SIGUSR2 (call it on the main thread,
@@ -265,6 +274,10 @@ class CpuAccounts:
             self._start = (time.perf_counter_ns(), time.thread_time_ns(),
                            time.process_time_ns())
             gc.callbacks.append(self._on_gc)
+
+    def counting(self) -> bool:
+        """Whether the window is open (the transport counts its work only then)."""
+        return self._start is not None and self._end is None
 
     def _on_gc(self, phase: str, info: dict) -> None:
         """Python's collections in the window and their CPU (of the thread that collects)."""
@@ -327,7 +340,12 @@ class CpuAccounts:
                'startup_cpu_seconds': None, 'executor_cpu_seconds': None,
                'wall_seconds': None, 'idle_fraction': None,
                'foreign_thread_calls': self._foreign[2], 'calls_outside_window': self._outside,
-               'gc_collections': self._gc[0], 'gc_cpu_seconds': self._gc[1] * 1e-9}
+               'gc_collections': self._gc[0], 'gc_cpu_seconds': self._gc[1] * 1e-9,
+               'serialise_cpu_seconds': self.transport[0] * 1e-9,
+               'publish_cpu_seconds': self.transport[1] * 1e-9,
+               'publishes': self.transport[2],
+               'deserialise_cpu_seconds': self.transport[3] * 1e-9,
+               'messages_read': self.transport[4]}
         if self._start is None or self._end is None:
             return out
         start_wall, start_thread, start_process = self._start
@@ -381,15 +399,32 @@ class AccountedNode:
 
 
 class _RawPublisher:
-    """An rclpy publisher of a rosidl type that is given our messages and sends their CDR."""
+    """An rclpy publisher of a rosidl type that is given our messages and sends their CDR.
 
-    def __init__(self, publisher, write):
+    With `accounts`, the thread CPU of writing the bytes and of rclpy's publish go into its
+    transport tallies while its window is open (`CpuAccounts.transport`).
+    """
+
+    def __init__(self, publisher, write, accounts: CpuAccounts | None = None):
         self._publisher = publisher
         self._write = write
+        self._accounts = accounts
 
     def publish(self, msg) -> None:
-        # bytes (given, or written here): rclpy publishes them as-is
-        self._publisher.publish(msg if type(msg) is bytes else bytes(self._write(msg)))
+        accounts = self._accounts
+        if accounts is None or not accounts.counting():
+            # bytes (given, or written here): rclpy publishes them as-is
+            self._publisher.publish(msg if type(msg) is bytes else bytes(self._write(msg)))
+            return
+        cpu = time.thread_time_ns
+        start = cpu()
+        data = msg if type(msg) is bytes else bytes(self._write(msg))
+        written = cpu()
+        self._publisher.publish(data)
+        tally = accounts.transport
+        tally[0] += written - start
+        tally[1] += cpu() - written
+        tally[2] += 1
 
     def __getattr__(self, name):
         return getattr(self._publisher, name)
@@ -402,8 +437,9 @@ class FastTransportNode:
     `create_client` is the rclpy node's own.
     """
 
-    def __init__(self, node):
+    def __init__(self, node, accounts: CpuAccounts | None = None):
         self._node = node
+        self._accounts = accounts  # the transport's tallies (None: not counted)
 
     def __getattr__(self, name):
         return getattr(self._node, name)
@@ -418,7 +454,7 @@ class FastTransportNode:
         from ismpc_ros.wire import msgs
         name = msgs.type_name(msg_type)
         publisher = self._node.create_publisher(msgs.rclpy_class(name), topic, qos, **kwargs)
-        return _RawPublisher(publisher, msgs.serializer(name))
+        return _RawPublisher(publisher, msgs.serializer(name), self._accounts)
 
     def create_service(self, srv_type, srv_name, callback, **kwargs):
         """rclpy's service of the rosidl class of `srv_type` (the callback gets rosidl's
@@ -441,11 +477,24 @@ class FastTransportNode:
         name = msgs.type_name(msg_type)
         if raw:  # the caller reads the bytes itself (rclpy's raw subscription)
             on_data = callback
-        else:
+        elif self._accounts is None:
             read = msgs.deserializer(msg_type)
 
             def on_data(data):
                 callback(read(data))
+        else:
+            read, accounts, cpu = msgs.deserializer(msg_type), self._accounts, time.thread_time_ns
+
+            def on_data(data):
+                if not accounts.counting():
+                    callback(read(data))
+                    return
+                start = cpu()
+                msg = read(data)
+                tally = accounts.transport
+                tally[3] += cpu() - start
+                tally[4] += 1
+                callback(msg)
         return self._node.create_subscription(msgs.rclpy_class(name), topic, on_data, qos,
                                               raw=True, **kwargs)
 
@@ -455,7 +504,7 @@ def _handle(node, accounts: CpuAccounts | None = None):
     `cdr` transport the reading of the bytes included: it is the node's conversion)."""
     if accounts is not None:
         node = AccountedNode(node, accounts, node.get_name())
-    return FastTransportNode(node) if transport() == 'cdr' else node
+    return FastTransportNode(node, accounts) if transport() == 'cdr' else node
 
 
 def _init(args):

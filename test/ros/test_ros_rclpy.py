@@ -121,16 +121,18 @@ def test_cdr_transport_carries_the_same_messages_as_rosidl(context):
     # rosidl publisher on the other side see and send the very same messages.
     import numpy as np
 
-    from ismpc_ros.ros.adapter import FastTransportNode
+    from ismpc_ros.ros.adapter import CpuAccounts, FastTransportNode
     from ismpc_ros.wire import conversions
     ours, theirs = _node(context, 'ours'), _node(context, 'theirs')
+    accounts = CpuAccounts()
+    accounts.open()  # the transport counts its writes, publishes and reads in the window
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(ours)
     executor.add_node(theirs)
     received_rosidl, received_ours = [], []
     try:
         msgs.select_backend('rosbags')
-        fast = FastTransportNode(ours)
+        fast = FastTransportNode(ours, accounts)
         path_cls = msgs.get('nav_msgs/msg/Path')
         publisher = fast.create_publisher(path_cls, 'paths', 10)
         fast.create_subscription(path_cls, 'back', received_ours.append, 10)
@@ -155,6 +157,11 @@ def test_cdr_transport_carries_the_same_messages_as_rosidl(context):
             [p.pose.position.y for p in sent.poses])
         assert type(received_ours[0]) is path_cls      # read back into our classes
         assert msgs.serialize(received_ours[0]) == msgs.serialize(sent)
+        accounts.close()
+        report = accounts.report()
+        assert report['publishes'] == 1 and report['messages_read'] == len(received_ours)
+        assert report['serialise_cpu_seconds'] > 0.0 and report['publish_cpu_seconds'] > 0.0
+        assert report['deserialise_cpu_seconds'] > 0.0
     finally:
         msgs.select_backend('rclpy')
         ours.destroy_node()
