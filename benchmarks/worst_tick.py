@@ -4,7 +4,7 @@ Issue 28's first target: the largest gait-planner tick of a 60 s walk of the sim
 within 2.5 ms on a quiet machine here (about 10 ms on the robot's Atom E3845, 4x slower per
 core). Printed, never asserted.
 
-    python benchmarks/worst_tick.py [--record FILE] [--rounds 5] [--json FILE]
+    python benchmarks/worst_tick.py [--record FILE] [--rounds 5] [--max-iter N] [--json FILE]
 
 The walk (`SCENARIO` below: 60 s of forward, diagonal, turning, backward and sideways walking
 with stops between, at the shipped parameters, config/gait_planner.yaml: N = 50) runs once on
@@ -21,6 +21,12 @@ wall clock (`time.perf_counter`) and the thread's CPU time around `step()`, and 
   whatever the machine did meanwhile;
 * the ticks whose smallest time is the largest, with their iterations: whether they are
   OSQP's (iterations) or the planner's (a rebuilt window, a recovery plan).
+
+`--max-iter N` replays the recording with another `osqp_max_iter` (the robot's configuration
+stops OSQP's nominal QP at 200; a recording made before that, replayed with 200, shows the cap
+alone on the same observations). The replay freezes the collector's generations first, as the
+node processes do after their start-up: otherwise a full collection over the recording's
+objects lands in some tick.
 
 With the load average before and after: this VM's speed drifts and other users share it.
 """
@@ -120,8 +126,7 @@ def main() -> int:
     rounds = []
     for _ in range(max(1, args.rounds)):
         planner, ticks = _replay(calls, args.max_iter)
-        horizon = planner.config.horizon_steps if hasattr(planner.config, 'horizon_steps') \
-            else int(round(planner.config.horizon_duration / planner.config.sampling_period))
+        horizon = planner.config.horizon_steps
         rounds.append(ticks)
     wall = np.array([[t[0] for t in ticks] for ticks in rounds])  # rounds x ticks
     used = np.array([[t[1] for t in ticks] for ticks in rounds])
