@@ -112,7 +112,8 @@ def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride
         'com_height': float(config.com_height), 'reference_period': dt,
         'integration_period': dt}))
     node = GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides={
-        'prediction_stride': stride}), config_cls=config_cls, planner_cls=planner_cls)
+        'prediction_stride': stride, 'wait_for_ready': False}),  # (no whole_body on the LIP)
+        config_cls=config_cls, planner_cls=planner_cls)
     step_times, tick_times, statuses = [], [], []
     original_tick, original_step = node._tick, node.planner.step
 

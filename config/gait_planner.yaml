@@ -9,6 +9,8 @@
     state_timeout: 0.05        # [s] an older walk/com_state is stale: hold, do not plan
     prediction_stride: 5       # publish every n-th predicted sample (and the last) on
                                # walk/*_prediction: 1 = all, 5 = every 50 ms
+    wait_for_ready: true       # walk on cmd_vel only once whole_body stands the robot up
+                               # (walk/ready); until then plan standing, status STANDING_UP
     planner:
       sampling_period: 0.01    # [s] the node's timer period
       com_height: 0.25         # [m] the PyBullet NAO: 0.26-0.28 m saturates knee and hip

@@ -1,6 +1,6 @@
 # ros__parameters of the gait_planner node closed on the LIP plant (plant:=lip, ismpc walk
 # --plant lip, launch/lip_sim.graph.yaml; ismpc_ros.suite.config.planner_file('lip')). Same format
-# and keys as gait_planner.yaml (the robot's); it differs in three places, all the paper's loop
+# and keys as gait_planner.yaml (the robot's); it differs in four places, three the paper's loop
 # (and in the sole: the robot's file has the measured NAO sole, 88.8 mm wide, its centres
 # 111 mm apart standing; here the planner's defaults, 88 mm and 100 mm):
 # - state feedback 1: the LIP plant is the planner's own model, exactly, so the measured state
@@ -18,6 +18,7 @@
 #   LIP walks the box's corners, and the paper's experiments (docs/paper.md) are steps. The
 #   robot's file keeps the node defaults, which the PyBullet NAO needs
 #   (docs/commands-and-recovery.md); cmd_vel_timeout is the same.
+# - wait_for_ready false: the LIP plant has no whole-body node to stand a robot up (walk/ready).
 # `ros2 param describe /gait_planner <name>` shows each parameter's range and unit.
 /**/gait_planner:  # any namespace (rcl wildcard), so namespace:=NS keeps these values
   ros__parameters:
@@ -30,6 +31,7 @@
     max_angular_acceleration: 0.0
     max_angular_deceleration: 0.0
     velocity_limit_exponent: 0.0     # each axis saturated alone
+    wait_for_ready: false      # no whole_body node publishes walk/ready on the LIP plant
     planner:
       sampling_period: 0.01    # [s] the node's timer period (and the LIP plant's steps)
       com_height: 0.26         # [m] the paper's NAO (the LIP plant's height too)

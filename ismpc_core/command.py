@@ -50,6 +50,13 @@ velocity reference the gait planner is given every tick, in three stages:
    inside it; the growing components' increments are then scaled down to stay on its
    surface (`_within`), which only slows them: the reference stays walkable all along.
 
+4. Hold (`CommandShaper.hold`). While the robot cannot walk yet (the whole-body controller
+   below the planner is still standing it up, `ReadyGate`), the target is zero whatever
+   arrives: the reference slows down to zero at the deceleration limits (from rest it stays
+   at rest). Commands are still received and their timeout still runs; once released, the
+   reference accelerates from where it is towards the last command at the acceleration
+   limits, as from any stand.
+
 So a step from standing to any command reaches the saturated command after at most
 max_i |g_i| / a_i, a zero command is reached max_i |u_i| / d_i after it arrives, and a
 silent teleop's robot is given a zero reference `timeout` after its last command; the
@@ -233,6 +240,7 @@ class CommandShaper:
         self._received = None      # [s] when it arrived (None: never)
         self._output = ZERO        # the reference of the last update
         self._time = None          # [s] of the last update
+        self._held = False         # the target is zero whatever arrives (`hold`)
 
     def configure(self, limits: CommandLimits | None = None,
                   timeout: float | None = None) -> None:
@@ -265,6 +273,17 @@ class CommandShaper:
             return True  # (before the command: the clock jumped back, the command is stale)
         return self.timeout > 0.0 and time - self._received > self.timeout
 
+    def hold(self, held: bool) -> None:
+        """Whether the target is zero from now on, whatever command arrives (step 4 of the
+        module docstring: the robot is not standing yet); the last command is kept and its
+        timeout runs, so that on release the reference ramps up towards it."""
+        self._held = bool(held)
+
+    @property
+    def held(self) -> bool:
+        """Whether the target is held at zero (`hold`)."""
+        return self._held
+
     @property
     def target(self) -> VelocityReference:
         """The last accepted command, saturated (whether or not it has timed out)."""
@@ -282,7 +301,7 @@ class CommandShaper:
         if self.timed_out(time):
             self._output = ZERO  # a stop at once (module docstring)
             return
-        target, u, lim = self._target, self._output, self.limits
+        target, u, lim = ZERO if self._held else self._target, self._output, self.limits
         now = (u.vx, u.vy, u.wz)
         moved = (
             approach(u.vx, target.vx, lim.linear_acceleration, lim.linear_deceleration, dt),
@@ -300,3 +319,54 @@ class CommandShaper:
         again from rest towards the last command if that has not timed out."""
         self._output = ZERO
         self._time = None
+
+
+class ReadyGate:
+    """Whether the planner may walk on the command: only once the robot stands.
+
+    The whole-body controller stands the robot up before it can walk (on the real NAO from
+    the limp posture nao_lola_client starts it in: the stiffness ramp, then the CoM height
+    to the walking height) and says when it is done on `walk/ready` (std_msgs/Bool, latched):
+    false while it ramps, after a fall, after a reset or deactivation, true once it tracks
+    the planner at the walking height. Until then the planner plans standing (a zero command
+    through `CommandShaper.hold`, so that on readiness the acceleration limits apply) and
+    reports why (`reason`). Without a whole-body controller (the LIP plant) `wait` is false:
+    always ready.
+
+    Args:
+        wait: whether to wait for readiness at all.
+    """
+
+    def __init__(self, wait: bool):
+        self.wait = bool(wait)
+        self._ready = None  # the latest walk/ready (None: none received)
+        self._said = None   # the reason last returned by `change` (None: nothing said yet)
+
+    def receive(self, ready: bool) -> None:
+        """A walk/ready arrived."""
+        self._ready = bool(ready)
+
+    @property
+    def ready(self) -> bool:
+        """Whether the planner may walk on the command."""
+        return not self.wait or bool(self._ready)
+
+    def reason(self) -> str:
+        """Why the planner plans standing ('' = it walks on the command)."""
+        if self.ready:
+            return ''
+        if self._ready is None:
+            return ('waiting for whole_body to stand the robot up (no walk/ready received '
+                    'yet): planning standing, cmd_vel is not walked on')
+        return ('whole_body is standing the robot up (walk/ready false): planning standing, '
+                'cmd_vel is not walked on')
+
+    def change(self) -> str | None:
+        """The reason when it differs from the last call's, '' when the wait has just ended;
+        None when nothing changed (and before any wait: a planner that is ready from the
+        start has nothing to say). Logged, it says the wait once and its end once."""
+        reason = self.reason()
+        if reason == self._said or (self._said is None and not reason):
+            return None
+        self._said = reason
+        return reason

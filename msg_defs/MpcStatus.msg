@@ -5,6 +5,7 @@ uint8 FALLBACK=2                    # QP failed: the shifted previous plan was u
 uint8 STOPPED=3                     # cannot continue safely: coming to rest
 uint8 NO_STATE=4                    # no fresh state estimate: holding, not planning
 uint8 FALLEN=5                      # the robot has fallen (torso tilt): not planning until ~/reset
+uint8 STANDING_UP=6                 # planned standing: whole_body is not standing the robot yet (walk/ready)
 std_msgs/Header header
 uint8 status
 float64 solve_time                  # [s] solver only

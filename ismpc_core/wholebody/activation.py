@@ -38,6 +38,11 @@ class HeightBlend:
         """Begin at `time` [s] from the measured CoM height [m]."""
         self._start_time, self._start_height = float(time), float(height)
 
+    def done(self, time: float) -> bool:
+        """True once started and the blend is over at `time` [s] (the height is the
+        reference's from then on)."""
+        return self._start_time is not None and time - self._start_time >= self.duration
+
     def apply(self, time: float, position: np.ndarray, velocity: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
         """The CoM reference with its height (and vertical rate) blended at `time`.

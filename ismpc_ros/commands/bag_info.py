@@ -39,7 +39,7 @@ def run(args) -> int:
         status = run_data.status.values['status'].astype(int)
         ticks = run_data.status.values['tick_time'][~np.isin(status, HOLDS)]
         names = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE',
-                 5: 'FALLEN'}
+                 5: 'FALLEN', 6: 'STANDING_UP'}
         counts = ', '.join(f'{names.get(int(k), k)} {int(n)}'
                            for k, n in zip(*np.unique(status, return_counts=True)))
         print(f'mpc_status: {counts}')

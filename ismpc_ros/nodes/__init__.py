@@ -8,6 +8,23 @@ Each module defines a class taking a node handle (`rclpy.node.Node` or
 QOS_DEPTH = 10
 
 
+class _LatchedQos:
+    """The runtime's stand-in for rclpy's QoSProfile(depth=1, TRANSIENT_LOCAL)."""
+
+    depth = 1
+    durability = 'transient_local'
+
+
+def latched_qos(node):
+    """Reliable, keep-last 1, transient local (a late subscriber gets the last message), for
+    rclpy or the standalone runtime: /robot_description, walk/ready."""
+    from ismpc_ros.runtime import Node as RuntimeNode
+    if isinstance(node, RuntimeNode):
+        return _LatchedQos()
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
 
 class WallClockPacer:
     """How a plant that publishes /clock keeps sim time on the wall clock.

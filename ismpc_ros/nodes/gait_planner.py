@@ -52,6 +52,15 @@ from rest (it ramps to the teleop's command again if that is still being sent) a
 latch is cleared (if the robot still lies, the next tick detects the fall again). Nothing is
 published until then but the status.
 
+Start-up (`wait_for_ready`, true by default: on the robot): until the whole-body node says
+on `walk/ready` (std_msgs/Bool, latched) that the robot stands (its stiffness ramp and the
+CoM height blend done, tracking the plan), the planner plans standing: the command is held at
+zero (`ismpc_core.command.ReadyGate`, `CommandShaper.hold`: cmd_vel is received but not
+walked on, and on readiness the reference ramps up at the acceleration limits), the status is
+STANDING_UP (an INACCURATE, FALLBACK or STOPPED stays so; the message says it), and the wait
+is logged once, its end too. The LIP plant has no whole-body node: its planner file sets
+`wait_for_ready` false.
+
 A fresh estimate is planned from at its stamp: the planner predicts it to the tick time with
 the ZMP it commanded since (`planner.delay_compensation`), so the loop delay of a middleware
 (one or two samples under rclpy) is not mistaken for the state of now.
@@ -68,10 +77,10 @@ import time
 
 import numpy as np
 
-from ismpc_core.command import CommandLimits, CommandShaper
+from ismpc_core.command import CommandLimits, CommandShaper, ReadyGate
 from ismpc_core.errors import StateError
 from ismpc_core.types import PlannerStatus, VelocityReference
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, latched_qos
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -87,6 +96,7 @@ PLANNER_PREFIX = 'planner.'
 FALLEN = 5  # ismpc/MpcStatus.FALLEN (a literal: an older build of the messages lacks it)
 STOPPED = 3  # ismpc/MpcStatus.STOPPED
 INACCURATE = 1  # ismpc/MpcStatus.INACCURATE
+STANDING_UP = 6  # ismpc/MpcStatus.STANDING_UP
 
 
 @dataclass(frozen=True)
@@ -146,6 +156,10 @@ class GaitPlannerNodeParameters:
         0.1, 'after ~/reset, plan anew from the first fresh walk/com_state this slow (an '
         'estimate settles within 0.15 s of the robot being put back) [m/s]', minimum=0.001,
         maximum=10.0)
+    wait_for_ready: bool = parameter(
+        True, 'walk on cmd_vel only once whole_body says the robot stands (walk/ready); until '
+        'then plan standing, status STANDING_UP (false: no whole-body node, as on the LIP '
+        'plant)')
 
     def __post_init__(self):
         if 0.0 < self.velocity_limit_exponent < 1.0:
@@ -230,6 +244,9 @@ class GaitPlannerNode:
         # where the messages are the runtime's (the standalone runtime, rclpy's 'cdr'
         # transport); on rclpy's own classes (the 'rosidl' transport), message objects
         self._cdr = msgs.packs_cdr()
+        self.ready = ReadyGate(self.params.wait_for_ready)  # walk/ready: the robot stands
+        node.create_subscription(msgs.get('std_msgs/msg/Bool'), 'walk/ready',
+                                 lambda msg: self.ready.receive(msg.data), latched_qos(node))
         self._timer = node.create_timer(float(self.config.sampling_period), self._tick)
 
     def _command_limits(self, params: GaitPlannerNodeParameters) -> CommandLimits:
@@ -244,6 +261,7 @@ class GaitPlannerNode:
 
     def _apply(self, params: GaitPlannerNodeParameters) -> None:
         self.params = params
+        self.ready.wait = params.wait_for_ready
         self.shaper.configure(self._command_limits(params), params.cmd_vel_timeout)
 
     def _warn_throttled(self, text: str) -> None:
@@ -423,6 +441,10 @@ class GaitPlannerNode:
             self._first_tick = now
         if self._reset_requested:
             self._resync()
+        standing = self.ready.reason()  # '' once the robot stands: walk on cmd_vel
+        if self.ready.change() is not None:
+            self._log.info(standing or 'whole_body stands (walk/ready): walking on cmd_vel')
+        self.shaper.hold(bool(standing))
         reference = self._shape(now)
         frame = self.params.frame_id
         tilt = self._fresh_tilt(now_ns)
@@ -500,6 +522,11 @@ class GaitPlannerNode:
                 time.perf_counter() - start, status=STOPPED))
             return
         self.last_output = output
+        status = None  # (the output's)
+        if standing:
+            status = STANDING_UP if int(output.status) == 0 else None  # (else: worse)
+            output = dataclasses.replace(output, message='; '.join(
+                m for m in ('standing up: ' + standing, output.message) if m))
         stride = self.params.prediction_stride
         cdr = self._cdr  # packed bytes or message objects (see __init__)
         self._pub_com_ref.publish(conversions.com_ref_cdr(output, frame) if cdr else
@@ -516,7 +543,8 @@ class GaitPlannerNode:
             self._warn_throttled(f'planner status {int(output.status)}: {output.message}')
         self._pub_status.publish((conversions.mpc_status_cdr if cdr else
                                   conversions.mpc_status_msg)(output, frame,
-                                                              time.perf_counter() - start))
+                                                              time.perf_counter() - start,
+                                                              status=status))
 
 
     def _resync(self) -> None:

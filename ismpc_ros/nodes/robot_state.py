@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, latched_qos
 from ismpc_ros.nodes.urdf_tree import PoseSolver, UrdfError, UrdfTree
 from ismpc_ros.params.declaration import ParameterError, declare_parameters, parameter
 from ismpc_ros.wire import fast_cdr, msgs
@@ -43,23 +43,6 @@ class RobotStateParameters:
                                     minimum=1.0, maximum=200.0, read_only=True)
     root_frame: str = parameter('base_link', 'link the tree hangs from (the child of the '
                                 "estimator's odom -> base_link)", read_only=True)
-
-
-class _LatchedQos:
-    """The runtime's stand-in for rclpy's QoSProfile(depth=1, TRANSIENT_LOCAL)."""
-
-    depth = 1
-    durability = 'transient_local'
-
-
-def latched_qos(node):
-    """Reliable, keep-last 1, transient local, for rclpy or the standalone runtime."""
-    from ismpc_ros.runtime import Node as RuntimeNode
-    if isinstance(node, RuntimeNode):
-        return _LatchedQos()
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                      reliability=ReliabilityPolicy.RELIABLE)
 
 
 def read_description(urdf: str) -> str:

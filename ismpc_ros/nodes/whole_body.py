@@ -24,6 +24,12 @@ managed (lifecycle) node, see `ismpc_ros.ros.adapter.run_lifecycle_node`: config
 activate arms the ramp (started as above), deactivate stops commanding; with `autostart` true
 it configures itself and takes the activate transition when the robot is measured.
 
+Readiness: `walk/ready` (std_msgs/Bool, reliable, transient local: a late subscriber gets the
+last value) is true once the start-up is done (the ramp, then the height blend over, and a
+tracking step that does not hold), false before, after a fall and after `~/reset`,
+deactivate or activate until the robot stands again; published on each change (false at
+start). The gait planner walks on cmd_vel only while it is true (its `wait_for_ready`).
+
 `~/reset` (std_srvs/Trigger) re-synchronises the node with the measured robot without a
 restart: any hold and the fall latch are dropped, the controller forgets its internal
 configuration and foot schedule (the next tracking step re-anchors to the measured joints and
@@ -76,7 +82,7 @@ from ismpc_core.wholebody import (
     WholeBodyReference,
     WholeBodyStatus,
 )
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, latched_qos
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -282,6 +288,20 @@ class WholeBodyNode:
                                  self._on_com_prediction, QOS_DEPTH)
         self._reset_service = node.create_service(msgs.service('std_srvs/srv/Trigger'),
                                                   '~/reset', self._on_reset)
+        self._ready_msg = msgs.get('std_msgs/msg/Bool')
+        self._pub_ready = node.create_publisher(self._ready_msg, 'walk/ready', latched_qos(node))
+        self.ready = None
+        self._set_ready(False)
+
+    def _set_ready(self, ready: bool) -> None:
+        """walk/ready on a change (module docstring)."""
+        if ready == self.ready:
+            return
+        self.ready = ready
+        self._pub_ready.publish(self._ready_msg(data=ready))
+        if ready:
+            self._log.info('standing at the walking height, tracking the plan: ready to walk '
+                           '(walk/ready true)')
 
     def _controller_config(self) -> WholeBodyConfig:
         # the node checks the age itself (reference time = the older stamp), same limit
@@ -378,6 +398,7 @@ class WholeBodyNode:
         self._reported.clear()
         self.fallen = ''
         self._prediction = None  # a plan from before the reset is not followed
+        self._set_ready(False)
 
     def _on_reset(self, request, response):
         del request
@@ -473,6 +494,8 @@ class WholeBodyNode:
             if self._holding_kind is not None:
                 self._log.info('tracking the planner again')
                 self._holding_kind = None
+            if not self.ready and self.height.done(reference.time):
+                self._set_ready(True)
             if command.status is WholeBodyStatus.TRACKING_ERROR:
                 self._log.warning(command.message, throttle_duration_sec=1.0,
                                   throttle_time_source_type=self._clock)
@@ -488,6 +511,7 @@ class WholeBodyNode:
         self.fallen = f'torso tilt {tilt:.2f} rad > fall_tilt {self.params.fall_tilt:.2f} rad'
         self._log.error(f'the robot has fallen ({self.fallen}): stiffness '
                         f'{self.params.fall_stiffness:.2f} until ~/reset')
+        self._set_ready(False)
         return True
 
     def _command_fallen(self, measured) -> None:

@@ -44,8 +44,8 @@ from ismpc_ros.bags.reading import (  # noqa: E402
 
 CONTROL_PERIOD_MS = 10.0  # the planner's sampling period: a tick must end within it
 STATUS_NAMES = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE',
-                5: 'FALLEN'}
-STATUS_COLOURS = {1: 'gold', 2: 'tab:red', 3: 'black', 4: 'tab:grey'}
+                5: 'FALLEN', 6: 'STANDING_UP'}
+STATUS_COLOURS = {1: 'gold', 2: 'tab:red', 3: 'black', 4: 'tab:grey', 6: 'tab:cyan'}
 MAX_NUMBERS = 16  # footstep labels on the top view at most
 
 

@@ -65,7 +65,8 @@ PLANT_OUTPUT = {'pybullet': ('/joint_states', 'sensor_msgs/msg/JointState'),
                 'lip': ('/walk/com_state', 'ismpc/msg/CoMState')}
 NOMINAL_PLANT_RATE = {'pybullet': 1.0 / 0.012, 'lip': 100.0}  # [Hz] LoLA cycle, LIP period
 RUN_ID_ENV = 'ISMPC_RUN_ID'
-_STATUS_NAMES = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE'}
+_STATUS_NAMES = {0: 'OK', 1: 'INACCURATE', 2: 'FALLBACK', 3: 'STOPPED', 4: 'NO_STATE',
+                 5: 'FALLEN', 6: 'STANDING_UP'}
 _FALL_LINE = re.compile(r'fell at t = ([-+0-9.eE]+) s')
 _STOP_TIMEOUT = 10.0  # [s] per process and signal before escalating
 

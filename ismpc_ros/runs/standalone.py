@@ -176,6 +176,10 @@ class Progress:
         xy = _position(self._plant)
         output = getattr(self._planner, 'last_output', None)
         status = output.status.name if output is not None else 'NO_STATE'
+        ready = getattr(self._planner, 'ready', None)  # (a ReadyGate: the robot stands)
+        if output is not None and ready is not None and not ready.ready and \
+                output.status.name in ('OK', 'INACCURATE'):
+            status = 'STANDING_UP'
         walked = speed = 'n/a'
         if xy is not None and np.all(np.isfinite(xy)):
             if self._start is None:

@@ -26,7 +26,11 @@ LIP plant's pendulum (com_height, reference_period, integration_period) is alway
 that very file with the scenario's `planner:` overrides applied (`lip_plant_overrides`), so
 the plant and the planner's model cannot disagree. A scenario's `bridge:` section (`startup`,
 `accelerometer`: how the simulated NAO's driver behaves) is the nao_sim_bridge's parameters of
-those names (`bridge_parameters`), so every launcher gives the bridge the same.
+those names (`bridge_parameters`), so every launcher gives the bridge the same. The gait
+planner walks on cmd_vel only once the whole-body node says the robot stands (its
+`wait_for_ready`): true in the robot's file (simulated or real), false in the LIP's, whose
+suite has no whole-body node; being in the plant's file, every launcher and `ros2 run ...
+--params-file` get it the same.
 """
 
 import argparse

@@ -409,16 +409,20 @@ def _safe_float(value) -> float:
     return value if math.isfinite(value) else math.nan
 
 
-def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None = None):
+def mpc_status_msg(output: PlannerOutput, frame_id: str, tick_time: float | None = None,
+                   status: int | None = None):
     """walk/mpc_status (ismpc/MpcStatus) of a planner tick.
 
     Args:
         output: the tick's result.
         frame_id: header frame.
         tick_time: the whole tick as the node measured it [s] (None: the planner's own).
+        status: the node's status instead of the planner's (STANDING_UP; None: the
+            output's).
     """
     return msgs.constructor('ismpc/msg/MpcStatus')(
-        header(output.time, frame_id), int(PlannerStatus(output.status)),
+        header(output.time, frame_id),
+        int(PlannerStatus(output.status)) if status is None else int(status),
         _safe_float(output.solve_time),
         _safe_float(output.tick_time if tick_time is None else tick_time),
         int(output.iterations), _safe_float(output.cost),
@@ -606,14 +610,16 @@ def odometry_cdr(t_ns: int, frame_id: str, child_frame_id: str, position, orient
         *xyz_floats(linear), *xyz_floats(angular), ZERO_COVARIANCE_CDR)
 
 
-def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None = None) -> bytes:
-    """The CDR of `mpc_status_msg(output, frame_id, tick_time)`."""
+def mpc_status_cdr(output: PlannerOutput, frame_id: str, tick_time: float | None = None,
+                   status: int | None = None) -> bytes:
+    """The CDR of `mpc_status_msg(output, frame_id, tick_time, status)`."""
     sec, nanosec = _sec_nanosec(float(output.time))
     length, frame = _frame(frame_id)
     message = str(output.message).encode()
     return msgs.packer('ismpc/msg/MpcStatus', (length, len(message))).pack(
         fast_cdr.CDR_LE_HEADER, sec, nanosec, length + 1, frame,
-        int(PlannerStatus(output.status)), _safe_float(output.solve_time),
+        int(PlannerStatus(output.status)) if status is None else int(status),
+        _safe_float(output.solve_time),
         _safe_float(output.tick_time if tick_time is None else tick_time),
         int(output.iterations), _safe_float(output.cost),
         _safe_float(output.stability_residual), len(message) + 1, message)

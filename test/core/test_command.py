@@ -4,7 +4,14 @@ import math
 
 import pytest
 
-from ismpc_core.command import CommandLimits, CommandShaper, approach, norm, saturate
+from ismpc_core.command import (
+    CommandLimits,
+    CommandShaper,
+    ReadyGate,
+    approach,
+    norm,
+    saturate,
+)
 from ismpc_core.types import VelocityReference as V
 
 hypothesis = pytest.importorskip('hypothesis')
@@ -263,3 +270,39 @@ def test_between_two_walkable_commands_the_reference_stays_in_the_p_ball():
     assert max(independent) > 1.005  # what the check guards against
     assert max(sizes) <= 1.0 + 1e-12
     assert shaper.reference == V(0.0, 0.1, 0.0)
+
+
+def test_a_hold_stands_the_reference_and_its_release_ramps_up_from_rest():
+    shaper = _shaper(exponent=0.0)
+    shaper.hold(True)
+    refs = []
+    for k in range(0, 101):
+        t = 0.01 * k
+        if k % 5 == 0:  # a teleop at 20 Hz, from t = 0
+            assert shaper.receive(V(0.1, 0.0, 0.0), t) == ''
+        if k == 50:
+            shaper.hold(False)  # the robot stands at 0.5 s
+        refs.append(shaper.update(t))
+    assert all(r == V() for r in refs[:50])  # received, not walked on
+    assert shaper.target == V(0.1, 0.0, 0.0)  # kept: the release ramps up towards it
+    # released at 0.5 s: 0.5 m/s^2 from rest, 0.1 m/s at 0.7 s
+    assert refs[60].vx == pytest.approx(0.05) and refs[70].vx == pytest.approx(0.1)
+    # held again while walking: down at the deceleration limit (1 m/s^2), not at once
+    shaper.hold(True)
+    assert shaper.update(1.05).vx == pytest.approx(0.05)
+    assert shaper.update(1.2) == V()
+
+
+def test_the_ready_gate_says_the_wait_once_and_its_end_once():
+    gate = ReadyGate(wait=True)
+    assert not gate.ready and 'no walk/ready received yet' in gate.reason()
+    said = [gate.change() for _ in range(3)]
+    assert said[0] == gate.reason() and said[1:] == [None, None]
+    gate.receive(False)
+    assert 'walk/ready false' in gate.change() and gate.change() is None
+    gate.receive(True)
+    assert gate.ready and gate.reason() == '' and gate.change() == '' and gate.change() is None
+    gate.receive(False)  # a fall, a reset: waiting again
+    assert gate.change() == gate.reason() != ''
+    not_waiting = ReadyGate(wait=False)  # the LIP plant: ready from the start, nothing said
+    assert not_waiting.ready and not_waiting.reason() == '' and not_waiting.change() is None

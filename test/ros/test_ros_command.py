@@ -59,6 +59,8 @@ def _estimator(runtime, tilt=lambda t: 0.0, yaw=0.0, speed=lambda t: 0.0):
 
 
 def _planner(runtime, **overrides):
+    # no whole_body here: walk on cmd_vel at once unless a test waits for walk/ready
+    overrides = {'wait_for_ready': False, **overrides}
     node = runtime.create_node('gait_planner', parameter_overrides=overrides)
     return GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
 
@@ -275,3 +277,95 @@ def test_a_non_finite_output_is_withheld(runtime, caplog):
     assert len(warned) == 2  # once a second
     assert all(math.isfinite(m.velocity.x) for m in refs)
     planner.planner.status = PlannerStatus.OK
+
+
+class _WholeBody:
+    """walk/ready as the whole_body node publishes it (latched, on each change)."""
+
+    def __init__(self, runtime, ready=False):
+        from ismpc_ros.nodes import latched_qos
+        self.node = runtime.create_node('whole_body')
+        self.publisher = self.node.create_publisher(msgs.get('std_msgs/msg/Bool'), 'walk/ready',
+                                                    latched_qos(self.node))
+        self.set(ready)
+
+    def set(self, ready):
+        self.publisher.publish(msgs.get('std_msgs/msg/Bool')(data=ready))
+
+
+def _statuses(runtime):
+    status = []
+    probe = runtime.create_node('status_probe')
+    probe.create_subscription(msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status',
+                              status.append, 1000)
+    return status
+
+
+def _codes(status, start=0.0, end=math.inf):
+    return {s.status for s in status
+            if start <= conversions.time_from_msg(s.header.stamp) <= end}
+
+
+def test_by_default_cmd_vel_is_not_walked_on_without_walk_ready(runtime, caplog):
+    # `ros2 run ismpc gait_planner` on the robot without whole_body (or before it stands):
+    # the robot is never walked, and the status says why
+    _estimator(runtime)
+    _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime, wait_for_ready=True)
+    status = _statuses(runtime)
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=2.0)
+    refs = _references(planner)
+    assert len(refs) > 150 and np.all(refs[:, 1:] == 0.0)  # planned, standing
+    assert _codes(status, 0.02) == {6}  # STANDING_UP
+    assert 'no walk/ready received yet' in status[-1].message
+    said = [r.getMessage() for r in caplog.records if 'walk/ready' in r.getMessage()]
+    assert len(said) == 1 and 'planning standing' in said[0]
+
+
+def test_the_default_waits_for_ready():
+    from ismpc_ros.nodes.gait_planner import GaitPlannerNodeParameters
+    assert GaitPlannerNodeParameters().wait_for_ready is True
+
+
+def test_cmd_vel_is_walked_on_once_whole_body_is_ready_from_rest(runtime, caplog):
+    _estimator(runtime)
+    _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime, wait_for_ready=True)
+    whole_body = _WholeBody(runtime, ready=False)
+    status = _statuses(runtime)
+    whole_body.node.create_timer(1.0, lambda: whole_body.set(True))  # ready at 1.0 s
+    with caplog.at_level(logging.INFO, logger='ismpc'):
+        runtime.run(until=1.0)
+        assert np.all(_references(planner)[:, 1:] == 0.0)
+        assert _codes(status, 0.02, 0.99) == {6}
+        assert 'whole_body is standing the robot up (walk/ready false)' in status[-1].message
+        runtime.run(until=1.9)
+    refs = _references(planner, 1.0)
+    # ready at 1.0 s: the reference ramps from rest at max_linear_acceleration (0.5 m/s^2),
+    # 0.1 m/s after 0.2 s, never a step
+    assert np.diff(refs[:, 1]).max() == pytest.approx(0.5 * 0.01)
+    assert refs[refs[:, 0] < 1.19, 1].max() < 0.1 and refs[-1, 1] == pytest.approx(0.1)
+    assert _codes(status, 1.02, 1.9) == {0}
+    said = [r.getMessage() for r in caplog.records if 'walk/ready' in r.getMessage()]
+    assert len(said) == 2 and 'walking on cmd_vel' in said[1]
+
+
+def test_readiness_lost_stands_the_plan_at_the_deceleration_limit(runtime):
+    _estimator(runtime)
+    _Teleop(runtime, (0.1, 0.0, 0.0))
+    planner = _planner(runtime, wait_for_ready=True)
+    whole_body = _WholeBody(runtime, ready=True)
+    status = _statuses(runtime)
+    runtime.run(until=1.0)
+    assert _references(planner)[-1, 1] == pytest.approx(0.1)
+    whole_body.set(False)  # a reset of whole_body: it ramps again
+    runtime.run(until=2.0)
+    refs = _references(planner, 1.0)
+    assert np.diff(refs[:, 1]).min() == pytest.approx(-1.0 * 0.01)  # max_linear_deceleration
+    assert np.all(refs[refs[:, 0] > 1.12, 1] == 0.0)
+    assert _codes(status, 1.02, 2.0) == {6}
+    # live: a planner told not to wait walks again
+    planner.node.set_parameters([Parameter('wait_for_ready', value=False)])
+    runtime.run(until=2.5)
+    assert _references(planner)[-1, 1] == pytest.approx(0.1)

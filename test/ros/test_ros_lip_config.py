@@ -32,6 +32,8 @@ def _planner_config(parameters: dict) -> GaitPlannerConfig:
 SHAPING_OFF = {'max_linear_acceleration': 0.0, 'max_linear_deceleration': 0.0,
                'max_angular_acceleration': 0.0, 'max_angular_deceleration': 0.0,
                'velocity_limit_exponent': 0.0}
+# and the wait for walk/ready: the LIP plant has no whole_body node to stand a robot up
+NO_WHOLE_BODY = {'wait_for_ready': False}
 
 
 def _node_values(parameters: dict) -> dict:
@@ -49,7 +51,8 @@ def test_the_lip_planner_file_is_the_papers_loop_and_otherwise_the_robots(repo):
     differ = {f.name for f in dataclasses.fields(GaitPlannerConfig)
               if getattr(lip_config, f.name) != getattr(robot_config, f.name)}
     assert differ == LIP_KEYS
-    assert _node_values(lip) == {**_node_values(robot), **SHAPING_OFF}
+    assert _node_values(lip) == {**_node_values(robot), **SHAPING_OFF, **NO_WHOLE_BODY}
+    assert robot['wait_for_ready'] is True  # the robot's (simulated or real) waits
 
 
 def test_the_lip_planner_file_is_what_ismpc_walk_plant_lip_ran_with_before_it(repo):
@@ -57,7 +60,8 @@ def test_the_lip_planner_file_is_what_ismpc_walk_plant_lip_ran_with_before_it(re
     # plans the same (every scenario of config/scenarios walks the same to the last digit)
     lip = load_ros_parameters(description.planner_file('lip'), 'gait_planner')
     assert _planner_config(lip) == GaitPlannerConfig()
-    defaults = dataclasses.replace(GaitPlannerNodeParameters(), **SHAPING_OFF)
+    defaults = dataclasses.replace(GaitPlannerNodeParameters(), **SHAPING_OFF,
+                                   **NO_WHOLE_BODY)
     assert all(getattr(defaults, k) == v for k, v in _node_values(lip).items())
     plant = load_ros_parameters(repo / 'config' / 'lip_plant.yaml', 'lip_plant')
     overrides = description.lip_plant_overrides(lip)

@@ -19,6 +19,8 @@ PLANNER_TOPICS = ['/walk/com_ref', '/walk/zmp_ref', '/walk/footsteps', '/walk/co
 
 
 def _planner(runtime, **overrides):
+    # no whole_body here: walk on cmd_vel at once unless a test waits for walk/ready
+    overrides = {'wait_for_ready': False, **overrides}
     node = runtime.create_node('gait_planner', parameter_overrides=overrides)
     return GaitPlannerNode(node, config_cls=FakeConfig, planner_cls=FakePlanner)
 

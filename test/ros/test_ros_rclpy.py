@@ -91,7 +91,7 @@ def test_real_planner_closes_the_loop_on_the_lip_plant_in_rclpy(context):
     pytest.importorskip('ismpc_core.planner')
     from ismpc_ros.nodes.lip_plant import LipPlantNode
     plant_node = _node(context, 'lip_plant')
-    planner_node = _node(context, 'gait_planner')
+    planner_node = _node(context, 'gait_planner', wait_for_ready=False)  # (no whole_body)
     probe = _node(context, 'probe')
     received = {'walk/mpc_status': [], 'walk/footsteps': [], 'walk/com_prediction': []}
     types = {'walk/mpc_status': 'ismpc/msg/MpcStatus', 'walk/footsteps': 'ismpc/msg/FootstepPlan',

@@ -35,7 +35,8 @@ def _planner_and_teleop(context, handle):
     that publishes walk/com_state every 10 ms and cmd_vel every 50 ms while `teleop['on']`."""
     from rclpy.parameter import Parameter
     planner_node = rclpy.create_node('gait_planner', context=context, parameter_overrides=[
-        Parameter('max_linear_acceleration', value=0.0)])  # the command as it comes
+        Parameter('max_linear_acceleration', value=0.0),  # the command as it comes
+        Parameter('wait_for_ready', value=False)])  # (no whole_body here)
     shell = GaitPlannerNode(handle(planner_node), config_cls=FakeConfig,
                             planner_cls=FakePlanner)
     other = rclpy.create_node('teleop', context=context)

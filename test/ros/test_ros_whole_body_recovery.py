@@ -5,7 +5,7 @@ import logging
 
 import numpy as np
 import pytest
-from test_ros_whole_body_node import PERIOD, Robot, _collect, _node, _start
+from test_ros_whole_body_node import PERIOD, RAMP, Robot, _collect, _node, _start
 
 from ismpc_core.wholebody import RobotModel, WholeBodyStatus
 from ismpc_ros.wire import conversions, msgs
@@ -193,3 +193,37 @@ def test_the_fall_parameters_are_checked(runtime, robot):
     assert node.params.fall_stiffness == 0.1
     assert conversions.tilt_of_roll_pitch(0.3, 0.4) == pytest.approx(
         np.arccos(np.cos(0.3) * np.cos(0.4)))
+
+
+def test_walk_ready_is_true_once_standing_false_after_a_fall_a_reset_or_deactivate(
+        runtime, robot, stand):
+    # the gait planner walks on cmd_vel only while walk/ready is true (its wait_for_ready)
+    ready = []
+    probe = runtime.create_node('ready_probe')  # (before the node: the runtime does not latch)
+    probe.create_subscription(msgs.get('std_msgs/msg/Bool'), 'walk/ready',
+                              lambda m: ready.append((runtime.now_ns * 1e-9, m.data)), 10)
+    node = _node(runtime, robot, height_settle_duration=0.2)
+    _start(runtime, robot, stand)
+    tilt = {'pitch': 0.0}
+    _imu(runtime, lambda: tilt['pitch'])
+    ramp = (1.0 - 0.2) * RAMP  # from initial_stiffness 0.2, from the first joint state
+    runtime.run(until=0.25)
+    assert [r for _, r in ready] == [False]  # the ramp, then the blend (0.2 s)
+    runtime.run(until=0.5)
+    assert [r for _, r in ready] == [False, True]
+    # at the first tracking step after the ramp and the blend
+    assert PERIOD + ramp + 0.2 <= ready[1][0] <= PERIOD + ramp + 0.2 + 2 * PERIOD
+    tilt['pitch'] = 1.2  # a fall
+    runtime.run(until=0.7)
+    assert [r for _, r in ready] == [False, True, False] and node.fallen
+    tilt['pitch'] = 0.0
+    runtime.run(until=0.8)
+    assert len(ready) == 3  # still fallen: not ready until ~/reset
+    assert _reset(runtime).success
+    runtime.run(until=0.9)
+    assert len(ready) == 3  # ramping again
+    runtime.run(until=1.3)
+    assert [r for _, r in ready][3:] == [True] and ready[3][0] >= 0.8 + ramp + 0.2
+    node.deactivate()
+    runtime.run(until=1.4)
+    assert [r for _, r in ready][4:] == [False]

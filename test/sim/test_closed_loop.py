@@ -199,25 +199,46 @@ def test_the_ankle_roll_damper_walks_off_the_rocking_a_push_leaves(tmp_path, mon
                                     {'startup': 'limp', 'accelerometer': 'lola'}])
 def test_the_real_drivers_conventions_walk_in_the_closed_loop(tmp_path, bridge):
     # the accelerometer with LoLA's sign and no imu orientation (the estimator finds the sign
-    # standing, takes sensors/angle); the limp start held upright until the legs are stiff
-    scenario = Scenario(duration=8.0, commands=(Command(0.0, VelocityReference()),
-                                                Command(3.0, VelocityReference(vx=WALK))),
+    # standing, takes sensors/angle); the limp start held upright until the legs are stiff.
+    # Walking is commanded from t = 0: the planner plans standing (STANDING_UP) until
+    # whole_body says the robot stands (walk/ready: its stiffness ramp, 1 s from limp, and
+    # the CoM height blend, 1 s, done), then walks
+    scenario = Scenario(duration=8.0, commands=(Command(0.0, VelocityReference(vx=WALK)),),
                         bridge=dict(bridge), name='lola')
     summary = run_walk(scenario, tmp_path / 'lola', plots=False)
     assert not summary['fell']
     from rosbags.highlevel import AnyReader
 
     from ismpc_ros.wire import msgs
-    first = {}
+    first, ready = {}, []
     with AnyReader([tmp_path / 'lola' / 'bag'], default_typestore=msgs.typestore()) as reader:
-        wanted = ('/sensors/accelerometer', '/sensors/joint_stiffnesses')
+        wanted = ('/sensors/accelerometer', '/sensors/joint_stiffnesses', '/walk/ready')
         connections = [c for c in reader.connections if c.topic in wanted]
-        for connection, _, raw in reader.messages(connections=connections):
-            if connection.topic not in first:
-                first[connection.topic] = reader.deserialize(raw, connection.msgtype)
+        for connection, stamp, raw in reader.messages(connections=connections):
+            message = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == '/walk/ready':
+                ready.append((stamp * 1e-9, message.data))
+            elif connection.topic not in first:
+                first[connection.topic] = message
     assert first['/sensors/accelerometer'].z < -9.0  # what the estimator got: LoLA's sign
     if 'startup' in bridge:  # limp until commanded
         assert max(first['/sensors/joint_stiffnesses'].stiffnesses) == 0.0
-    # it walked on the estimate (walk/com_state: the estimator's, from joints, imu and FSR)
-    com = reading.read_run(tmp_path / 'lola' / 'bag').com_state.values['position']
-    assert com[-1, 0] - com[0, 0] > 0.25
+    assert [r for _, r in ready] == [False, True]  # ready once, never lost
+    t_ready = ready[1][0]
+    # the ramp from limp (1 s) and the height blend (1 s), or the blend alone from standing;
+    # 2.03 s and 1.03 s measured
+    assert t_ready >= (2.0 if 'startup' in bridge else 1.0) and t_ready < 4.0
+    run = reading.read_run(tmp_path / 'lola' / 'bag')
+    t, status = run.status.t, run.status.values['status'].astype(int)
+    planned = status[(t < t_ready) & (status != 4)]  # (4: NO_STATE, no estimate yet)
+    assert planned.size > 50 and set(planned.tolist()) == {6}  # STANDING_UP: not walking
+    assert 6 not in status[t > t_ready + 0.05].tolist()
+    # cmd_vel before readiness did not move the robot: the true torso stayed within 2 cm
+    # (without the wait it walked 0.09 m by 2 s)
+    torso = run.true_yaw.values['position']
+    before = torso[run.true_yaw.t <= t_ready, :2]
+    assert np.abs(before[:, 0] - before[0, 0]).max() < 0.02  # (7.9 mm: the collapse, the hold)
+    # then it walked on the estimate (walk/com_state: the estimator's, from joints, imu and
+    # FSR): 0.08 m/s from rest at the acceleration limit (0.45 m from limp measured)
+    com = run.com_state.values['position']
+    assert com[-1, 0] - com[run.com_state.t <= t_ready][-1, 0] > 0.3
