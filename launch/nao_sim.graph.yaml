@@ -3,6 +3,9 @@
 # plant:=pybullet for the standalone runtime: `ismpc run-graph launch/nao_sim.graph.yaml`.
 # The runtime's clock replaces the plant's /clock; add a scenario_player (or use
 # `ismpc walk`) to drive cmd_vel.
+# The NAO as the real driver starts it: a copy of this file with `parameters:
+# {startup: limp, accelerometer: lola}` on nao_sim_bridge (as sim.launch.py bridge_startup:=limp
+# bridge_accelerometer:=lola).
 duration: 5.0
 namespace: ''
 nodes:

@@ -1,6 +1,7 @@
 """Simulation: a simulated plant (it publishes /clock) and the walking nodes, on sim time.
 
     ros2 launch ismpc sim.launch.py [plant:=pybullet|lip] [scenario:=FILE]
+        [bridge_startup:=standing|limp] [bridge_accelerometer:=sim|lola]
         [record:=true [bag:=DIR]] [namespace:=NS]
 
 plant:=pybullet (default): nao_sim_bridge, the PyBullet NAO behind nao_lola_client's topics,
@@ -9,8 +10,13 @@ whole_body). plant:=lip: lip_plant and gait_planner (gait_planner_lip.yaml) only
 `ismpc walk --plant lip`: the LIP plant publishes walk/com_state itself, and its com_height and
 periods are read from the planner's file. With scenario:=FILE the scenario_player plays its
 cmd_vel and pushes (and its `planner:` section overrides the planner's parameters); otherwise
-send Twist on cmd_vel. An unknown plant, a scenario that does not load or record:=true without
-`ros2` stops the launch with an error before any node starts (ismpc_ros.suite.launch).
+send Twist on cmd_vel. bridge_startup:=limp bridge_accelerometer:=lola make the simulated NAO
+start as the real driver does (limp, held upright until the legs are stiff) and report LoLA's
+accelerometer sign (a scenario's `bridge:` section sets the same; an argument wins); the
+planner walks on cmd_vel once whole_body has stood the robot up (walk/ready). An unknown
+plant or bridge value, a bridge argument with plant:=lip, a scenario that does not load or
+record:=true without rosbag2 stops the launch with an error before any node starts
+(ismpc_ros.suite.launch).
 """
 
 from launch.actions import OpaqueFunction

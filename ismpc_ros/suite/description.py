@@ -306,6 +306,10 @@ def graph_text(plant: str, repository: Path) -> str:
              "# The runtime's clock replaces the plant's /clock; add a scenario_player (or use",
              '# `ismpc walk`) to drive cmd_vel.'
              + (" The lip_plant's pendulum is the gait_planner's." if plant == 'lip' else ''),
+             *(['# The NAO as the real driver starts it: a copy of this file with `parameters:',
+                '# {startup: limp, accelerometer: lola}` on nao_sim_bridge (as sim.launch.py '
+                'bridge_startup:=limp',
+                '# bridge_accelerometer:=lola).'] if plant == 'pybullet' else []),
              'duration: 5.0', "namespace: ''", 'nodes:']
     for n in suite(plant):
         lines.append(f'  - executable: {n.executable}')

@@ -22,6 +22,11 @@ arguments' values, and returns the nodes:
   after a joint state and the reported `sensors/joint_stiffnesses` (its own rule, on the
   robot as in simulation), so no launch file overrides its initial stiffness or its
   activation.
+- sim.launch.py's bridge_startup:= and bridge_accelerometer:= are the simulated NAO's driver
+  behaviour (`nao_sim_bridge`'s `startup`, standing | limp, and `accelerometer`, sim | lola,
+  as a scenario's `bridge:` section sets them; docs/real-nao-v6.md): an argument given wins
+  over the scenario's key, an empty one leaves it (or the bridge's default). A value not
+  among those, or either argument with plant:=lip (no NAO there), is refused.
 - record:=true runs `ros2 bag record` (every topic but /clock, MCAP) and watches it: if it
   exits with an error while the launch runs, the launch stops (exit code 1) with a message
   saying why, so a run never goes on without the bag that was asked for.
@@ -45,6 +50,7 @@ from launch.event_handlers import OnProcessExit
 from launch_ros.actions import Node
 
 from ismpc_core.errors import IsmpcError, ScenarioError
+from ismpc_core.scenario import BRIDGE_OPTIONS
 from ismpc_ros.suite import description
 
 PACKAGE = 'ismpc'
@@ -100,6 +106,25 @@ def declare_scenario() -> DeclareLaunchArgument:
                     'cmd_vel yourself)')
 
 
+def bridge_argument(key: str) -> str:
+    """The launch argument of a nao_sim_bridge option (`startup` -> `bridge_startup`)."""
+    return f'bridge_{key}'
+
+
+def declare_bridge() -> list:
+    """bridge_startup, bridge_accelerometer: the keys of a scenario's `bridge:` section."""
+    what = {'startup': 'the simulated NAO at start: limp = stiffness 0 until the first '
+                       'command, as nao_lola_client starts the real robot (held upright until '
+                       'the legs are stiff)',
+            'accelerometer': "the bridge's accelerometer sign: lola = LoLA's raw one (z about "
+                             '-9.8 upright) and no imu orientation, as on the real robot'}
+    return [DeclareLaunchArgument(
+        bridge_argument(key), default_value='',
+        description=f'{" | ".join(values)}: {what[key]} (empty: the scenario\'s bridge: '
+                    f'{key}, else {values[0]}; plant:=pybullet only)')
+        for key, values in BRIDGE_OPTIONS.items()]
+
+
 def declare_use_sim_time() -> DeclareLaunchArgument:
     return DeclareLaunchArgument(
         'use_sim_time', default_value='false',
@@ -107,8 +132,8 @@ def declare_use_sim_time() -> DeclareLaunchArgument:
 
 
 def sim_arguments() -> list:
-    return [declare_plant(), declare_scenario(), declare_namespace(), declare_record(),
-            declare_bag()]
+    return [declare_plant(), declare_scenario(), *declare_bridge(), declare_namespace(),
+            declare_record(), declare_bag()]
 
 
 def robot_arguments() -> list:
@@ -162,6 +187,29 @@ def scenario_file(value: str) -> tuple[str, dict, dict]:
     except ScenarioError as exc:
         raise LaunchArgumentError(f'scenario:={value}: {exc}') from exc
     return str(path), overrides, dict(scenario.bridge)
+
+
+def bridge_arguments(context, plant: str, scenario_bridge: dict) -> dict:
+    """The nao_sim_bridge's `startup` and `accelerometer`: the scenario's `bridge:` section
+    with the bridge_*:= arguments given on top (empty: not given).
+
+    Raises:
+        LaunchArgumentError: a value not among the options, or an argument with a plant
+            that has no NAO bridge.
+    """
+    bridge = dict(scenario_bridge)
+    for key, values in BRIDGE_OPTIONS.items():
+        name = bridge_argument(key)
+        value = argument(context, name).strip()
+        if not value:
+            continue
+        if value not in values:
+            raise LaunchArgumentError(f'{name}:={value} is not one of {list(values)}')
+        if plant != 'pybullet':
+            raise LaunchArgumentError(f'{name}:={value} is for the simulated NAO (plant:='
+                                      f'pybullet); plant:={plant} has no NAO bridge')
+        bridge[key] = value
+    return bridge
 
 
 ROSBAG_CHECK = ['ros2', 'bag', 'record', '--help']  # what check_recording runs
@@ -326,6 +374,7 @@ def sim_actions(context) -> list:
         scenario, overrides, bridge = scenario_file(argument(context, 'scenario'))
     if plant not in PLANTS:  # launch checks its choices, but not for every caller
         raise LaunchArgumentError(f'plant:={plant} is not one of {list(PLANTS)}')
+    bridge = bridge_arguments(context, plant, bridge)
     if record:
         check_recording(bag)
     nodes = _suite(plant, namespace, overrides, scenario=bool(scenario), bridge=bridge)

@@ -31,7 +31,8 @@ LAUNCH_MODULES = {
     'launch_ros.actions': ['Node'],
 }
 EXPECTED_ARGUMENTS = {
-    'sim.launch.py': ['plant', 'scenario', 'namespace', 'record', 'bag'],
+    'sim.launch.py': ['plant', 'scenario', 'bridge_startup', 'bridge_accelerometer', 'namespace',
+                      'record', 'bag'],
     'robot.launch.py': ['namespace', 'record', 'bag'],
     'suite.launch.py': ['use_sim_time', 'namespace', 'record', 'bag'],
 }
@@ -506,3 +507,40 @@ def test_a_scenarios_bridge_section_reaches_the_bridge(stubs, tmp_path):
     assert overrides['publish_clock'] is True
     nodes = nodes_of(actions_of(load('sim.launch.py'), scenario=str(scenario), plant='lip'))
     assert 'startup' not in parameters(nodes['lip_plant'])[1]
+
+
+def test_the_bridge_options_are_launch_arguments_of_the_bridge_node(stubs, tmp_path):
+    # ros2 launch ismpc sim.launch.py bridge_startup:=limp bridge_accelerometer:=lola
+    arguments = declared(load('sim.launch.py'))
+    for key in ('startup', 'accelerometer'):
+        assert arguments[f'bridge_{key}']['default_value'] == ''  # not given: unchanged
+    nodes = nodes_of(actions_of(load('sim.launch.py'), bridge_startup='limp',
+                                bridge_accelerometer='lola'))
+    overrides = parameters(nodes['nao_sim_bridge'])[1]
+    assert (overrides['startup'], overrides['accelerometer']) == ('limp', 'lola')
+    assert overrides['publish_clock'] is True
+    # they are the bridge's own parameters of those names
+    from ismpc_ros.nodes.nao_sim_bridge import NaoSimBridgeParameters
+    fields = NaoSimBridgeParameters.__dataclass_fields__
+    assert fields['startup'].default == 'standing' and fields['accelerometer'].default == 'sim'
+    # not given: the bridge's file and defaults (nothing overridden)
+    overrides = parameters(nodes_of(actions_of(load('sim.launch.py')))['nao_sim_bridge'])[1]
+    assert 'startup' not in overrides and 'accelerometer' not in overrides
+    # over a scenario's bridge: section, an argument given wins, an empty one leaves it
+    scenario = tmp_path / 'limp.yaml'
+    scenario.write_text('duration: 2.0\nbridge: {startup: limp, accelerometer: lola}\n')
+    nodes = nodes_of(actions_of(load('sim.launch.py'), scenario=str(scenario),
+                                bridge_accelerometer='sim'))
+    overrides = parameters(nodes['nao_sim_bridge'])[1]
+    assert (overrides['startup'], overrides['accelerometer']) == ('limp', 'sim')
+
+
+@pytest.mark.parametrize('arguments, refusal', [
+    ({'bridge_startup': 'floppy'}, r"bridge_startup:=floppy is not one of \['standing', 'limp'\]"),
+    ({'bridge_accelerometer': 'LOLA'}, r'bridge_accelerometer:=LOLA is not one of'),
+    ({'bridge_startup': 'limp', 'plant': 'lip'}, r'bridge_startup:=limp is for the simulated NAO'),
+])
+def test_a_bridge_argument_that_cannot_be_honoured_is_refused_before_any_node(stubs, arguments,
+                                                                             refusal):
+    with pytest.raises(stubs.LaunchArgumentError, match=refusal):
+        actions_of(load('sim.launch.py'), **arguments)
