@@ -358,8 +358,8 @@ class ReadyGate:
         if self._ready is None:
             return ('waiting for whole_body to stand the robot up (no walk/ready received '
                     'yet): planning standing, cmd_vel is not walked on')
-        return ('whole_body is standing the robot up (walk/ready false): planning standing, '
-                'cmd_vel is not walked on')
+        return ('whole_body does not stand the robot (walk/ready false: starting up, or after a '
+                'fall or a reset): planning standing, cmd_vel is not walked on')
 
     def change(self) -> str | None:
         """The reason when it differs from the last call's, '' when the wait has just ended;

@@ -339,7 +339,7 @@ def test_cmd_vel_is_walked_on_once_whole_body_is_ready_from_rest(runtime, caplog
         runtime.run(until=1.0)
         assert np.all(_references(planner)[:, 1:] == 0.0)
         assert _codes(status, 0.02, 0.99) == {6}
-        assert 'whole_body is standing the robot up (walk/ready false)' in status[-1].message
+        assert 'whole_body does not stand the robot (walk/ready false' in status[-1].message
         runtime.run(until=1.9)
     refs = _references(planner, 1.0)
     # ready at 1.0 s: the reference ramps from rest at max_linear_acceleration (0.5 m/s^2),

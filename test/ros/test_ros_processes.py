@@ -204,6 +204,53 @@ def test_the_robot_walks_8_seconds_under_rclpy(tmp_path, layout):
     check_cpu_split(summary, ROBOT_NODES[layout])
 
 
+def test_a_limp_robot_commanded_from_the_start_stands_up_then_walks_under_rclpy(tmp_path):
+    # the real driver's start (limp, LoLA's accelerometer sign) and a teleop that sends
+    # 0.08 m/s from the first instant: the planner plans standing (STANDING_UP) until
+    # whole_body says the robot stands (walk/ready), then walks
+    import numpy as np
+
+    from ismpc_ros.bags import reading
+    scenario = tmp_path / 'limp_from_zero.yaml'
+    scenario.write_text('duration: 7.0\ncommands:\n  - {t: 0.0, vx: 0.08}\n'
+                        'bridge: {startup: limp, accelerometer: lola}\n', encoding='utf-8')
+    result = _walk(tmp_path, scenario)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = _summary(tmp_path)
+    assert not summary['fell'], summary
+    assert set(summary['exit_codes'].values()) == {0}, summary['exit_codes']
+    bag = tmp_path / 'run' / 'bag'
+    ready = _messages(bag, '/walk/ready')
+    # latched: the recorder got whole_body's first false although it may have started later
+    assert [m.data for _, m in ready] == [False, True]
+    t_ready = ready[1][0]
+    assert t_ready >= 2.0  # the ramp from limp (1 s), then the height blend (1 s)
+    run = reading.read_run(bag)
+    t, status = run.status.t, run.status.values['status'].astype(int)
+    before = status[(t < t_ready) & (status != 4)]  # (NO_STATE: no estimate yet)
+    assert before.size > 50 and set(before.tolist()) == {6}
+    standing = [m for _, m in _messages(bag, '/walk/mpc_status') if m.status == 6]
+    assert 'does not stand the robot (walk/ready false' in standing[0].message  # says why
+    assert 6 not in status[t > t_ready + 0.1].tolist()
+    torso = run.true_yaw.values['position']
+    still = torso[run.true_yaw.t <= t_ready, 0]
+    assert np.abs(still - still[0]).max() < 0.02  # cmd_vel before readiness: not walked on
+    assert torso[-1, 0] - still[-1] > 0.2  # then walked (0.08 m/s, ~4.5 s)
+
+
+def _messages(bag: Path, topic: str) -> list:
+    """(bag time [s], message) of one topic."""
+    from rosbags.highlevel import AnyReader
+
+    from ismpc_ros.wire import msgs
+    out = []
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        for connection, stamp, raw in reader.messages(connections=connections):
+            out.append((stamp * 1e-9, reader.deserialize(raw, connection.msgtype)))
+    return out
+
+
 def check_cpu_split(summary: dict, expected: dict) -> None:
     """summary.json's CPU split (docs/outputs.md): every node of every node process charged,
     the nodes' sum within the process's CPU, the idle fractions fractions."""
