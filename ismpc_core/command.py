@@ -3,7 +3,8 @@
 A teleop (a joystick, a navigation stack) publishes `geometry_msgs/Twist` at its own rate and
 may send anything: a step from 0 to `linear.x: 100`, three saturated axes at once, or nothing
 at all when it crashes or its network link drops. `CommandShaper` turns that stream into the
-velocity reference the gait planner is given every tick, in three stages:
+velocity reference the gait planner is given every tick, in three stages, and a fourth, a
+hold while the robot cannot walk yet:
 
 1. Saturation (`saturate`). Each component is normalised by its limit in its direction,
    r = (vx / Vx, vy / Vy, wz / Wz) with Vx the forward limit for vx >= 0 and the backward one

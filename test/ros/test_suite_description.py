@@ -41,6 +41,15 @@ def test_the_lip_plant_takes_its_pendulum_from_the_planners_file_and_overrides()
         (config.config_dir() / 'gait_planner.yaml',)
 
 
+@pytest.mark.parametrize('plant', [*description.PLANTS, None])
+def test_the_planner_waits_for_walk_ready_exactly_where_a_whole_body_node_runs(plant):
+    # whole_body publishes walk/ready; a planner that waited without one would never walk,
+    # one that did not wait beside one would walk a robot still limp
+    nodes = {n.executable: n for n in description.suite(plant)}
+    assert nodes['gait_planner'].values()['wait_for_ready'] is ('whole_body' in nodes)
+    assert ('whole_body' in nodes) is (plant != 'lip')
+
+
 def test_an_unknown_plant_is_refused():
     with pytest.raises(config.ConfigFileError, match='gazebo'):
         description.suite('gazebo')
