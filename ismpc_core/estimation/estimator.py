@@ -489,10 +489,17 @@ class StateEstimator:
                                last.torso_angular_velocity, last.support, last.phase,
                                last.left_load, last.right_load, False, message, config_error)
 
-    def _check_convention(self, accel, gyro, support, sole_in_torso) -> tuple[str, bool]:
+    def _check_convention(self, accel, gyro, support, sole_in_torso,
+                          angle=None) -> tuple[str, bool]:
         """Find (`auto`) or check the accelerometer's sign while the robot stands still on both
         feet: gravity must lie along the legs' kinematic vertical. `accel`: as measured (before
-        the sign). ('', False) when fine, else (why, whether a parameter is to blame)."""
+        the sign). ('', False) when fine, else (why, whether a parameter is to blame).
+
+        A known sign is checked only while the feet carry the robot (not lifted: at least
+        `min_total_load`) and, with the IMU's `angle`, the torso is upright (within
+        `max_tilt`): a fallen robot lying still with its feet touching the ground (0.4 kg
+        each, simulated) has gravity across its legs, no evidence against the sign (it
+        latched an error until a restart)."""
         cfg = self.config
         norm = float(np.linalg.norm(accel))
         still = (support.left_contact and support.right_contact
@@ -505,6 +512,10 @@ class StateEstimator:
                 return ('accelerometer convention not known yet (estimator.accelerometer auto): '
                         'waiting for the robot to stand still and upright on both feet'), False
             return '', False
+        if self._accel_sign is not None and (
+                support.support is None
+                or angle is not None and float(np.abs(angle).max()) > cfg.max_tilt):
+            return '', False  # lying, not standing: nothing to check (docstring)
         vertical = sole_in_torso[0:3, 2]  # the support sole's z axis in the torso frame
         cosine = float(accel @ vertical) / norm
         tolerance = math.cos(cfg.gravity_angle_tolerance)
@@ -585,7 +596,8 @@ class StateEstimator:
             joints)
         soles = {Side.LEFT: left_in_torso, Side.RIGHT: right_in_torso}
         side = self._anchor.side if self._anchor is not None else (support.support or Side.LEFT)
-        problem, config_error = self._check_convention(accel, gyro, support, soles[side])
+        problem, config_error = self._check_convention(accel, gyro, support, soles[side],
+                                                       angle)
         if self._accel_sign is None:
             self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
             return self._invalid(time, problem)

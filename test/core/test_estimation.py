@@ -414,6 +414,25 @@ def test_auto_waits_for_the_robot_to_stand_still(robot, walk):
     assert estimator.update(samples[0], 3 * DT).valid
 
 
+def test_a_fallen_robot_lying_still_is_no_convention_mismatch(robot, walk):
+    # lying on its side after a fall, still, its feet touching the ground (0.4 kg each in
+    # PyBullet): gravity across the legs is no evidence against the sign found standing; it
+    # latched "mismatch ... until a restart", and the robot put back on its feet never got a
+    # valid estimate again
+    samples, _, _, _, _ = walk
+    lying = dict(accelerometer=np.array([0.0, GRAVITY, 0.0]), fsr=np.full(8, 0.1),
+                 gyroscope=np.zeros(3))
+    for angle in (np.array([-1.6, 0.7]), None):  # the IMU's angle, or none (then: the load)
+        estimator = StateEstimator(robot)
+        assert estimator.update(samples[0], 0.0).valid  # the sign found standing
+        lain = [estimator.update(dataclasses.replace(samples[0], angle=angle, **lying), k * DT)
+                for k in range(1, 20)]
+        assert not any(o.config_error or 'mismatch' in o.message for o in lain)
+        assert not lain[-1].valid  # (implausible: tilted, or lifted)
+        back = [estimator.update(samples[0], k * DT) for k in range(20, 120)]  # on its feet
+        assert not any(o.config_error for o in back) and back[-1].valid
+
+
 @pytest.mark.parametrize('change, config, message', [
     ({'angle': np.array([0.9, 0.0])}, {}, 'torso roll 52 deg'),
     ({'angle': np.array([0.0, -0.7])}, {}, 'pitch -40 deg'),
