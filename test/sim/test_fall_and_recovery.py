@@ -12,7 +12,10 @@ so at 2.16 s). `ismpc walk` ends a walk at a fall; here the graph runs on, as a 
 - nothing non-finite is on any recorded topic (walk/mpc_status's cost and stability residual
   are NaN by definition on ticks that computed none, ismpc/MpcStatus);
 - then sim/reset puts the robot back on its feet with the whole_body and gait_planner
-  `~/reset` services called at the same time: the robot walks on at 0.08 m/s, no new fall.
+  `~/reset` services called at the same time: whole_body ramps its stiffness from the one
+  reported (the bridge's reset restores it: no ramp) and blends the CoM height over 1 s, the
+  planner plans standing meanwhile (STANDING_UP: walk/ready is false from the fall until
+  whole_body stands the robot again), then the robot walks on at 0.08 m/s, no new fall.
 """
 
 import dataclasses
@@ -32,7 +35,7 @@ from ismpc_ros.wire import msgs
 
 FALLEN = 5
 RESET_AT = 4.0  # [s]
-END = 8.0  # [s]
+END = 9.0  # [s] (standing up again takes 1 s after the reset)
 NOT_COMPUTED = {('ismpc/msg/MpcStatus', 'cost'), ('ismpc/msg/MpcStatus', 'stability_residual')}
 
 
@@ -153,14 +156,27 @@ def test_nothing_non_finite_on_any_recorded_topic(fall_and_back):
     assert counted > 10000 and not bad, bad  # (every message of the 8 s)
 
 
-def test_after_sim_reset_and_the_resets_the_robot_walks_on(fall_and_back):
-    _, fell_again, records, _, run = fall_and_back
+def test_after_sim_reset_and_the_resets_the_robot_stands_up_and_walks_on(fall_and_back):
+    fall_time, fell_again, records, bag, run = fall_and_back
     assert fell_again is None  # (the bridge's fall time is cleared by its reset)
+    with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+        connections = [c for c in reader.connections if c.topic == '/walk/ready']
+        ready = [(ts * 1e-9, reader.deserialize(raw, c.msgtype).data)
+                 for c, ts, raw in reader.messages(connections=connections)]
+    # standing at the start, not after the fall, standing again after the reset
+    assert [r for _, r in ready] == [False, True, False, True]
+    assert abs(ready[2][0] - fall_time) <= 0.05
+    t_ready = ready[3][0]
+    # the CoM height blend (1 s) from the first joint state after the reset (the stiffness
+    # the bridge reports after its reset is the full one: no ramp); 5.016 s measured
+    assert RESET_AT + 1.0 <= t_ready <= RESET_AT + 1.2
     t, status = run.status.t, run.status.values['status'].astype(int)
-    after = status[t > RESET_AT + 0.5]
-    assert np.all(after == 0)  # planning, OK
+    assert set(status[(t > RESET_AT + 0.5) & (t < t_ready)].tolist()) == {6}  # STANDING_UP
+    assert np.all(status[t > t_ready + 0.05] == 0)  # walking, OK
     xy, tt = run.true_yaw.values['position'][:, :2], run.true_yaw.t
-    start, end = np.searchsorted(tt, RESET_AT + 1.0), len(tt) - 1
+    still = xy[(tt > RESET_AT + 0.5) & (tt <= t_ready)]
+    assert float(np.hypot(*(still[-1] - still[0]))) < 0.02  # not walked while standing up
+    start, end = np.searchsorted(tt, t_ready + 1.0), len(tt) - 1
     walked = xy[end] - xy[start]
     assert 0.2 <= float(np.hypot(*walked)) <= 0.4  # 0.08 m/s for 3 s
     planned = [r for r in records if r[1] == 'gait_planner' and 'planning anew' in r[3]]

@@ -29,7 +29,10 @@ from ismpc_ros.runs.standalone import WalkFailedError, run_walk
 from ismpc_ros.wire import msgs
 
 FAULT_TIME = 2.0  # [s]
-NO_STATE, OK, INACCURATE, STOPPED = 4, 0, 1, 3
+NO_STATE, OK, INACCURATE, STOPPED, STANDING_UP = 4, 0, 1, 3, 6
+# [s] by then whole_body stands the robot (from standing: its 1 s CoM height blend) and the
+# planner walks on cmd_vel (walk/ready); before, it plans standing (STANDING_UP)
+READY = 1.1
 COUNT_LINES = []  # printed at the end of the run (test/conftest.py)
 SCENARIO = Scenario(duration=3.5, commands=(Command(0.0, VelocityReference()),
                                             Command(0.3, VelocityReference(0.08))),
@@ -173,7 +176,8 @@ def test_planner_tick_stalled_50_ms_shows_in_the_tick_time_and_nothing_else(tmp_
     _report('planner tick stalled 50 ms', summary, run)
     assert summary['mpc_tick_max'] >= 0.05  # reported, in walk/mpc_status and summary.json
     assert not summary['fell']
-    assert set(_statuses(run, 0.1, 99.0)) == {OK}
+    assert set(_statuses(run, 0.1, 1.0)) == {STANDING_UP}
+    assert set(_statuses(run, READY, 99.0)) == {OK}
 
 
 def test_a_clock_jump_either_way_costs_one_estimate_not_a_latch(tmp_path):
