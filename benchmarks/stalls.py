@@ -1,15 +1,18 @@
 """A node that stalls mid-walk (`Runtime.stall`): fall, deadlock or walk on? A benchmark.
 
-The robot (`ismpc walk --plant pybullet`'s graph, the standalone runtime) walks at 0.1 m/s
-from 0.5 s; its first touchdown is at 0.6 s and a step lasts 0.25 s (0.05 s double support,
-config/gait_planner.yaml), so touchdowns are at 0.6 + 0.25 k s. One node stalls for D s
+The robot (`ismpc walk --plant pybullet`'s graph, the standalone runtime) is commanded
+0.1 m/s from 0.5 s and walks once whole_body stands it (walk/ready at 1.03 s: its CoM height
+blend); its first touchdown is at 1.14 s and a step lasts 0.25 s (0.05 s double support,
+config/gait_planner.yaml), so touchdowns are at 1.14 + 0.25 k s. One node stalls for D s
 (its timers do not fire and it receives nothing, while the physics and every other node go
 on; its queues keep what their QoS depth keeps) from a gait phase of the step that starts at
-3.1 s:
+3.64 s, the 11th touchdown (before the planner waited for walk/ready the walk started at
+0.5 s, first touchdown 0.61 s, and this step was the one at 3.11 s: the same step of the
+walk, the same phases):
 
-- `double`: 3.125 s, mid double support;
-- `early_single`: 3.18 s, 0.03 s into single support (the swing foot has just lifted);
-- `late_single`: 3.32 s, 0.03 s before the planned touchdown.
+- `double`: 3.665 s, mid double support;
+- `early_single`: 3.72 s, 0.03 s into single support (the swing foot has just lifted);
+- `late_single`: 3.86 s, 0.03 s before the planned touchdown.
 
 The walk goes on for 3 s after the stall ends. Outcome: `fell` (the bridge's fall detection),
 `deadlock` (not fallen, but the torso moved less than 40 % of the commanded 0.1 m/s over the
@@ -31,7 +34,7 @@ import numpy as np
 
 SPEED = 0.1  # [m/s]
 START = 0.5  # [s] the command starts
-TOUCHDOWN = 3.1  # [s] the step the stalls start in
+TOUCHDOWN = 3.64  # [s] the step the stalls start in: the 11th touchdown, 1.14 + 0.25 k s
 PHASES = {'double': TOUCHDOWN + 0.025, 'early_single': TOUCHDOWN + 0.08,
           'late_single': TOUCHDOWN + 0.22}
 NODES = ('state_estimator', 'gait_planner', 'whole_body')
