@@ -218,14 +218,19 @@ class StateFeedback:
         self._planned_states = collections.deque(maxlen=max(self.n_delay, 1))
         self.reset(np.zeros(2))
 
-    def reset(self, zmp) -> None:
-        """Standing, the ZMP at `zmp` (x, y) [m]; nothing observed or planned yet."""
+    def reset(self, zmp, keep_frame: bool = False) -> None:
+        """Standing, the ZMP at `zmp` (x, y) [m]; nothing observed or planned yet.
+        `keep_frame`: keep the learnt offset of the measurement from the plan's frame
+        (`frame_offset`): a restart in the same frame (from the feet whole_body stands on),
+        whose first measured state is then taken in the plan's frame, not the odometry's."""
+        bias = self._deviation_bias if keep_frame and hasattr(self, '_deviation_bias') \
+            else None
         self.zmp = np.array(zmp, dtype=float)  # the commanded ZMP at the next tick [m]
         self.last_state = None  # the planner's own state at the next tick (see advance)
         self.history.clear()
         self._planned_states.clear()
         self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
-        self._deviation_bias = None
+        self._deviation_bias = bias
         self.divergence = 0.0  # [m] |measured - planned CoM| of the last tick (see state)
         self.replanned = False  # the last tick planned from the measured state
         self._replan_reason = ''  # request_replan's, for the next tick

@@ -435,7 +435,8 @@ class GaitPlanner:
 
     # ------------------------------------------------------------------ state
 
-    def reset(self, time: float, com_position_xy, yaw: float = 0.0, feet=None) -> None:
+    def reset(self, time: float, com_position_xy, yaw: float = 0.0, feet=None,
+              keep_frame: bool = False) -> None:
         """Start standing at `time`: feet side by side around the CoM (or at `feet`).
 
         Args:
@@ -443,6 +444,8 @@ class GaitPlanner:
             com_position_xy: CoM (x, y) [m]; the ZMP starts under it.
             yaw: heading of both feet [rad].
             feet: optional ((left x, y), (right x, y)) sole centres [m].
+            keep_frame: keep the feedback's offset of the measurement from the plan's
+                frame (`StateFeedback.reset`): a restart from the feet whole_body stands on.
 
         Raises:
             StateError: non-finite arguments.
@@ -457,7 +460,7 @@ class GaitPlanner:
         else:
             left, right = (np.asarray(f, dtype=float).reshape(2) for f in feet)
         self.gait.reset(time, left, right, yaw)
-        self.feedback.reset(com)
+        self.feedback.reset(com, keep_frame=keep_frame)
         self.heading_feedback.reset(yaw)
         self.velocity_integral.clear()
         self._plan: _Plan | None = None

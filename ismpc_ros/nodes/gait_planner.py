@@ -358,7 +358,8 @@ class GaitPlannerNode:
             com = feedback.predicted_state()[0]
         feet = (contacts.left[:2], contacts.right[:2])
         try:
-            self.planner.reset(now, com, yaw=float(self.planner.heading), feet=feet)
+            self.planner.reset(now, com, yaw=float(self.planner.heading), feet=feet,
+                               keep_frame=True)
         except StateError as exc:
             self._warn_throttled(f'ignoring walk/contacts: {exc}')
             return False

@@ -91,3 +91,32 @@ def test_beyond_the_horizon_it_plans_from_where_the_prediction_ended_at_rest(obs
     assert np.linalg.norm(out.com_position[:2] - end) < 0.005
     assert np.linalg.norm(out.com_velocity[:2]) < 0.05
     assert np.all(np.isfinite(out.com_prediction)) and np.all(np.isfinite(state))
+
+
+@pytest.mark.parametrize('keep_frame', [True, False])
+def test_a_restart_in_the_plans_frame_keeps_the_measurements_offset(keep_frame):
+    # the estimator's odometry 5 cm off the plan's frame (a drift the feedback's bias has
+    # learnt): a restart standing from whole_body's contacts (the plan's frame) with
+    # keep_frame plans from the estimate minus that offset; a fresh start (keep_frame False,
+    # `~/reset` after a fall) from the estimate itself
+    planner = GaitPlanner(dataclasses.replace(_config('disturbance'),
+                                              feedback_bias_time_constant=1.0))
+    lag = planner.feedback.n_delay
+    offset = np.array([0.05, 0.0])
+    sent = [np.zeros((3, 2))] * (lag + 1)
+    out = None
+    for k in range(400):  # 4 s: several bias time constants
+        measured = sent[-1 - lag]
+        out = planner.step(PlannerObservation(measured[0] + offset, measured[1].copy()), WALK,
+                           0.5 + k * DT)
+        sent.append(_next(out))
+    np.testing.assert_allclose(planner.feedback.frame_offset()[0], offset, atol=0.01)
+    com = out.com_position[:2].copy()  # where the plan has the robot
+    t = out.time + DT
+    planner.reset(t, com, feet=None, keep_frame=keep_frame)
+    after = planner.step(PlannerObservation(com + offset, np.zeros(2)), VelocityReference(), t)
+    jump = np.linalg.norm(after.com_position[:2] - com)
+    if keep_frame:
+        assert jump < 0.01
+    else:
+        assert jump > 0.04  # the odometry's frame: the reference would jump by the offset
