@@ -218,13 +218,19 @@ class StateFeedback:
         self._planned_states = collections.deque(maxlen=max(self.n_delay, 1))
         self.reset(np.zeros(2))
 
-    def reset(self, zmp, keep_frame: bool = False) -> None:
+    def reset(self, zmp, keep_frame: bool = False, frame_offset=None) -> None:
         """Standing, the ZMP at `zmp` (x, y) [m]; nothing observed or planned yet.
         `keep_frame`: keep the learnt offset of the measurement from the plan's frame
         (`frame_offset`): a restart in the same frame (from the feet whole_body stands on),
-        whose first measured state is then taken in the plan's frame, not the odometry's."""
+        whose first measured state is then taken in the plan's frame, not the odometry's.
+        `frame_offset`: that offset as it is now, rows (CoM position, velocity), when the
+        caller knows it (the measured CoM minus where whole_body has it): it replaces the
+        learnt one, which a stall of the controller has pulled towards the plan's runaway."""
         bias = self._deviation_bias if keep_frame and hasattr(self, '_deviation_bias') \
             else None
+        if frame_offset is not None:
+            given = np.array(frame_offset, dtype=float).reshape(2, 2)
+            bias = given if np.all(np.isfinite(given)) else bias
         self.zmp = np.array(zmp, dtype=float)  # the commanded ZMP at the next tick [m]
         self.last_state = None  # the planner's own state at the next tick (see advance)
         self.history.clear()

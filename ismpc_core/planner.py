@@ -436,7 +436,7 @@ class GaitPlanner:
     # ------------------------------------------------------------------ state
 
     def reset(self, time: float, com_position_xy, yaw: float = 0.0, feet=None,
-              keep_frame: bool = False) -> None:
+              keep_frame: bool = False, frame_offset=None) -> None:
         """Start standing at `time`: feet side by side around the CoM (or at `feet`).
 
         Args:
@@ -446,6 +446,7 @@ class GaitPlanner:
             feet: optional ((left x, y), (right x, y)) sole centres [m].
             keep_frame: keep the feedback's offset of the measurement from the plan's
                 frame (`StateFeedback.reset`): a restart from the feet whole_body stands on.
+            frame_offset: that offset, (2, 2) rows (CoM position, velocity), when known.
 
         Raises:
             StateError: non-finite arguments.
@@ -460,7 +461,7 @@ class GaitPlanner:
         else:
             left, right = (np.asarray(f, dtype=float).reshape(2) for f in feet)
         self.gait.reset(time, left, right, yaw)
-        self.feedback.reset(com, keep_frame=keep_frame)
+        self.feedback.reset(com, keep_frame=keep_frame, frame_offset=frame_offset)
         self.heading_feedback.reset(yaw)
         self.velocity_integral.clear()
         self._plan: _Plan | None = None

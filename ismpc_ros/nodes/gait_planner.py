@@ -240,6 +240,9 @@ class GaitPlannerNode:
         self._contacts_used = -math.inf  # [s] stamp of the last walk/contacts re-planned from
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/contacts',
                                  self._on_contacts, QOS_DEPTH)
+        self._contacts_com = None  # (stamp [s], CoM (x, y)) of whole_body's walk/contacts_com
+        node.create_subscription(com_state, 'walk/contacts_com', self._on_contacts_com,
+                                 QOS_DEPTH)
         self._odom = None  # (stamp [ns], yaw [rad]) of the latest odom
         node.create_subscription(msgs.get('nav_msgs/msg/Odometry'), 'odom', self._on_odom,
                                  QOS_DEPTH)
@@ -333,6 +336,16 @@ class GaitPlannerNode:
         except (StateError, AttributeError, TypeError, ValueError) as exc:
             self._warn_throttled(f'ignoring walk/contacts: {exc}')
 
+    def _on_contacts_com(self, msg) -> None:
+        try:
+            stamp = conversions.time_from_msg(msg.header.stamp)
+            xy = np.array([msg.position.x, msg.position.y], dtype=float)
+        except (AttributeError, TypeError, ValueError) as exc:
+            self._warn_throttled(f'ignoring walk/contacts_com: {exc}')
+            return
+        if math.isfinite(stamp) and np.all(np.isfinite(xy)):
+            self._contacts_com = (stamp, xy)
+
     def _replan_from_contacts(self, now: float, observation) -> bool:
         """A step the robot did not take: re-plan standing from the feet it stands on.
 
@@ -351,7 +364,18 @@ class GaitPlannerNode:
             return False
         self._contacts_used = contacts.stamp
         feedback = self.planner.feedback
-        if observation is not None:
+        held = self._contacts_com
+        offset = None
+        if held is not None and abs(held[0] - contacts.stamp) <= self.params.state_timeout:
+            # whole_body's CoM, in the plan's frame, at rest: exact; the estimate's offset
+            # from it is the frame offset of now (the learnt one has followed the plan that
+            # ran on while the robot stood)
+            com = held[1]
+            if observation is not None:
+                offset = np.zeros((2, 2))
+                offset[0] = np.asarray(observation.com_position, dtype=float)[:2] - com
+                offset[1] = np.asarray(observation.com_velocity, dtype=float)[:2]
+        elif observation is not None:
             com = np.asarray(observation.com_position, dtype=float)[:2] - \
                 feedback.frame_offset()[0]
         else:
@@ -359,7 +383,7 @@ class GaitPlannerNode:
         feet = (contacts.left[:2], contacts.right[:2])
         try:
             self.planner.reset(now, com, yaw=float(self.planner.heading), feet=feet,
-                               keep_frame=True)
+                               keep_frame=True, frame_offset=offset)
         except StateError as exc:
             self._warn_throttled(f'ignoring walk/contacts: {exc}')
             return False

@@ -297,6 +297,9 @@ class WholeBodyNode:
         # that has a grounded foot elsewhere (module docstring: a step not taken)
         self._pub_contacts = node.create_publisher(msgs.get('ismpc/msg/FootstepPlan'),
                                                    'walk/contacts', QOS_DEPTH)
+        # and the CoM of the posture it holds there, in the same frame
+        self._pub_contacts_com = node.create_publisher(msgs.get('ismpc/msg/CoMState'),
+                                                       'walk/contacts_com', QOS_DEPTH)
         self._ready_msg = msgs.get('std_msgs/msg/Bool')
         self._pub_ready = node.create_publisher(self._ready_msg, 'walk/ready', latched_qos(node))
         self.ready = None
@@ -497,7 +500,7 @@ class WholeBodyNode:
         self._pub_positions.publish(lola_positions_msg(joints))
         if command.status is WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP and \
                 self.controller.step_not_taken:
-            self._publish_contacts(now)
+            self._publish_contacts(now, command.com_position)
         if command.status.holding:
             if not self._reference_reported:  # (a reference problem is said once, above)
                 self._report(command.status.name, f'holding the posture '
@@ -512,7 +515,7 @@ class WholeBodyNode:
                 self._log.warning(command.message, throttle_duration_sec=1.0,
                                   throttle_time_source_type=self._clock)
 
-    def _publish_contacts(self, now: float) -> None:
+    def _publish_contacts(self, now: float, com) -> None:
         """walk/contacts: the soles where the controller has them (the plan's frame), both on
         the ground, so that the planner re-plans from them (gait_planner: a step that was
         not taken). A foot in the air (this node stalled mid-swing while the plan went on)
@@ -529,6 +532,10 @@ class WholeBodyNode:
         frame = getattr(getattr(plan, 'header', None), 'frame_id', '') or 'odom'
         self._pub_contacts.publish(conversions.feet_msg(now, frame, int(Phase.DOUBLE_STANCE),
                                                         soles, since))
+        com = np.asarray(com, dtype=float).reshape(-1)
+        if com.size == 3 and np.all(np.isfinite(com)):  # the held posture's CoM, at rest
+            self._pub_contacts_com.publish(conversions.com_state_msg(now, frame, com,
+                                                                     [0.0, 0.0, 0.0]))
 
     def _falling(self, now: float) -> bool:
         """Whether the IMU says the robot has fallen now (and latch it)."""
