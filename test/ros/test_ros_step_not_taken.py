@@ -26,6 +26,9 @@ def test_whole_body_refusing_a_step_not_taken_publishes_where_it_stands(runtime)
     node = _node(runtime, robot)
     _, _, _, planner = _start(runtime, robot, stand)
     received = _contacts(runtime)
+    coms = []
+    runtime.create_node('com_probe').create_subscription(
+        msgs.get('ismpc/msg/CoMState'), 'walk/contacts_com', coms.append, 10)
     runtime.run(until=1.0)
     assert node.last_status is not WholeBodyStatus.HOLD_UNREACHABLE_FOOTSTEP and not received
     right = planner.right.copy()
@@ -38,6 +41,10 @@ def test_whole_body_refusing_a_step_not_taken_publishes_where_it_stands(runtime)
     # where the soles stand, not where the plan has them
     np.testing.assert_allclose(feet.right[:2], right, atol=0.005)
     np.testing.assert_allclose(feet.left[:2], planner.left, atol=0.005)
+    # with the CoM of the posture it holds, in the same frame, at rest: between the soles
+    com = coms[-1]
+    assert min(planner.left[1], right[1]) < com.position.y < max(planner.left[1], right[1])
+    assert abs(com.position.x - planner.com[0]) < 0.02 and com.velocity.x == 0.0
     # a plan that fits the feet again is tracked, and nothing more is published
     planner.right = right
     count = len(received)
@@ -70,19 +77,29 @@ def test_the_planner_re_plans_standing_on_the_contacts(runtime):
     state = estimator.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/com_state', 10)
     estimator.create_timer(0.01, lambda: state.publish(conversions.com_state_msg(
         runtime.now_ns * 1e-9, 'odom', [0.02, 0.0, 0.26], [0.0, 0.0, 0.0])))
-    planner = GaitPlannerNode(runtime.create_node('gait_planner'))
+    # the robot's feedback mode (config/gait_planner.yaml): the plan's own state, fed back
+    # against the estimate, whose slow offset is the frame offset
+    planner = GaitPlannerNode(runtime.create_node('gait_planner', parameter_overrides={
+        'planner.feedback_mode': 'disturbance', 'planner.feedback_bias_time_constant': 1.0}))
     statuses = []
     runtime.create_node('status_probe').create_subscription(
         msgs.get('ismpc/msg/MpcStatus'), 'walk/mpc_status', statuses.append, 10)
-    contacts = runtime.create_node('whole_body_stand_in').create_publisher(
-        msgs.get('ismpc/msg/FootstepPlan'), 'walk/contacts', 10)
+    stand_in = runtime.create_node('whole_body_stand_in')
+    contacts = stand_in.create_publisher(msgs.get('ismpc/msg/FootstepPlan'), 'walk/contacts', 10)
+    held = stand_in.create_publisher(msgs.get('ismpc/msg/CoMState'), 'walk/contacts_com', 10)
     runtime.run(until=1.0)
     assert planner.last_output is not None
     t = runtime.now_ns * 1e-9
     soles = {Side.LEFT: (0.06, 0.05, 0.0), Side.RIGHT: (0.0, -0.05, 0.0)}
+    # whole_body has the CoM 10 mm ahead of the estimate (the estimate's frame is off)
+    held.publish(conversions.com_state_msg(t, 'odom', [0.03, 0.0, 0.26], [0.0, 0.0, 0.0]))
     contacts.publish(conversions.feet_msg(t, 'odom', 2, soles,
                                           {side: (t, float('inf')) for side in soles}))
     runtime.run(until=t + 0.015)
+    # planned from whole_body's CoM, in the plan's frame, not from the estimate (0.02)
+    assert abs(planner.last_output.com_position[0] - 0.03) < 0.003
+    np.testing.assert_allclose(planner.planner.feedback.frame_offset()[0], [-0.01, 0.0],
+                               atol=1e-9)
     steps = {s.side: s for s in planner.last_output.footsteps
              if s.touchdown <= planner.last_output.time < s.liftoff}
     for side, (x, y, _) in soles.items():
