@@ -56,7 +56,8 @@ controller's hold).
 A step not taken: a plan that puts a foot the controller has on the ground elsewhere (the plan
 went on while this node stalled in double support) is refused (HOLD_UNREACHABLE_FOOTSTEP); while
 it is, the node publishes `walk/contacts` (ismpc/FootstepPlan: both soles where it has them, in
-the plan's frame), from which the planner restarts standing; the next plan fits the feet.
+the plan's frame; a foot in the air is put down where it is) and `walk/contacts_com` (the held
+posture's CoM there, at rest), from which the planner restarts standing; the next plan fits.
 
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
