@@ -98,6 +98,7 @@ PLANNER_PREFIX = 'planner.'
 FALLEN = 5  # ismpc/MpcStatus.FALLEN (a literal: an older build of the messages lacks it)
 STOPPED = 3  # ismpc/MpcStatus.STOPPED
 INACCURATE = 1  # ismpc/MpcStatus.INACCURATE
+CONTACTS_REPEAT = 0.5  # [s] walk/contacts with the same feet this soon after a re-plan: ignored
 STANDING_UP = 6  # ismpc/MpcStatus.STANDING_UP
 
 
@@ -238,6 +239,7 @@ class GaitPlannerNode:
         # step not taken); re-planned from at the next tick (`_replan_from_contacts`)
         self._contacts = None
         self._contacts_used = -math.inf  # [s] stamp of the last walk/contacts re-planned from
+        self._replanned_on = None  # (node time [s], (left, right) soles) of the last re-plan
         node.create_subscription(msgs.get('ismpc/msg/FootstepPlan'), 'walk/contacts',
                                  self._on_contacts, QOS_DEPTH)
         self._contacts_com = None  # (stamp [s], CoM (x, y)) of whole_body's walk/contacts_com
@@ -363,6 +365,13 @@ class GaitPlannerNode:
                 not (contacts.left_contact and contacts.right_contact):
             return False
         self._contacts_used = contacts.stamp
+        feet = (contacts.left[:2], contacts.right[:2])
+        last = self._replanned_on
+        if last is not None and now - last[0] <= CONTACTS_REPEAT and max(
+                math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(feet, last[1])) <= 0.005:
+            # whole_body goes on publishing until the re-made plan reaches it (a few cycles
+            # of middleware latency): the same feet are re-planned once, not every message
+            return False
         feedback = self.planner.feedback
         held = self._contacts_com
         offset = None
@@ -380,13 +389,13 @@ class GaitPlannerNode:
                 feedback.frame_offset()[0]
         else:
             com = feedback.predicted_state()[0]
-        feet = (contacts.left[:2], contacts.right[:2])
         try:
             self.planner.reset(now, com, yaw=float(self.planner.heading), feet=feet,
                                keep_frame=True, frame_offset=offset)
         except StateError as exc:
             self._warn_throttled(f'ignoring walk/contacts: {exc}')
             return False
+        self._replanned_on = (now, feet)
         self._log.warning(
             f'whole_body stands on feet the plan does not have (a step not taken): '
             f're-planned standing on left ({feet[0][0]:.3f}, {feet[0][1]:.3f}), right '

@@ -107,6 +107,14 @@ def test_the_planner_re_plans_standing_on_the_contacts(runtime):
         np.testing.assert_allclose(np.asarray(steps[side].position)[:2], (x, y), atol=1e-9)
     assert 're-planned standing from walk/contacts' in statuses[-1].message
     assert statuses[-1].status == int(PlannerStatus.INACCURATE)
-    # once per message: the next ticks plan on
+    # whole_body goes on publishing the same feet until the new plan reaches it: re-planned
+    # once, not at every message (each would restart the gait)
+    count = sum('walk/contacts' in m.message for m in statuses)
+    for dt in (0.02, 0.04):
+        held.publish(conversions.com_state_msg(t + dt, 'odom', [0.03, 0.0, 0.26], [0.0] * 3))
+        contacts.publish(conversions.feet_msg(t + dt, 'odom', 2, soles,
+                                              {side: (t + dt, float('inf')) for side in soles}))
+        runtime.run(until=t + dt + 0.015)
     runtime.run(until=t + 0.1)
+    assert sum('walk/contacts' in m.message for m in statuses) == count
     assert 'walk/contacts' not in statuses[-1].message
