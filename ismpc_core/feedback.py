@@ -519,8 +519,9 @@ class StateFeedback:
             nxt[:2] -= self.offset
         self.last_state = nxt
         self._plan_time = float(time) + self.dt
+        # (a view: each tick's controls are a fresh array the planner does not write again)
         self._plan_controls = np.zeros((0, 2)) if controls is None else \
-            np.array(controls[1:], dtype=float).reshape(-1, 2)
+            np.asarray(controls, dtype=float).reshape(-1, 2)[1:]
         self.history.record(time, state[2], control)
         return nxt
 
