@@ -402,6 +402,9 @@ def run_point(task: dict) -> dict:
         elif code in _SIGNALLED or _STOPPING.is_set() and code not in (0, 1):
             row['status'] = INTERRUPTED  # not a result: a resume runs it again
             row['message'] = f'the walk was interrupted (exit code {code})'
+            # the signal that stopped it (128 + N, or -N): a ^C to the terminal's group
+            # reaches the walk before the sweep sees its own, and the sweep exits as it would
+            row['signal'] = code - 128 if code > 128 else (-code if code < 0 else None)
         elif summary_path.is_file() and code in (0, 1):
             summary = json.loads(summary_path.read_text(encoding='utf-8'))
             row.update(metrics_of(summary, task['metrics']))

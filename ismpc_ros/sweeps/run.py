@@ -43,10 +43,17 @@ TEXT_COLUMNS = frozenset({'point', 'status', 'variant', 'run_dir', 'message'})
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """A walk of the sweep was interrupted by a signal the sweep did not send (exit 143:
-    finished points are kept, and rerunning the sweep resumes it)."""
+    """A walk of the sweep was interrupted by a signal the sweep did not send: exit 128 + that
+    signal (a ^C to the terminal's process group reaches a walk before the sweep handles its
+    own: 130, as the sweep's own SIGINT; else 143); finished points are kept, and rerunning
+    the sweep resumes it."""
 
     signal = 15
+
+    def __init__(self, message: str, signum: int | None = None):
+        super().__init__(message)
+        if signum in (2, 1, 15):  # SIGINT, SIGHUP, SIGTERM: the walk's, as the sweep's own
+            self.signal = int(signum)
 
 
 def _cell(value) -> str:
@@ -186,7 +193,8 @@ class SweepRun:
             try:
                 for row in rows:
                     if row['status'] not in STATUSES:  # not a result: never recorded
-                        raise SweepInterrupted(f'point {row["point"]}: {row["message"]}')
+                        raise SweepInterrupted(f'point {row["point"]}: {row["message"]}',
+                                               row.get('signal'))
                     self.table.append(row)
                     progress.update(row)
             finally:

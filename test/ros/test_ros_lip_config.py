@@ -19,7 +19,10 @@ LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
             'max_lateral_velocity', 'step_length_forward',
             'step_length_backward', 'feedback_mode', 'feedback_delay',
             'feedback_deadband_position', 'feedback_bias_time_constant',
-            'heading_feedback_gain'}
+            'heading_feedback_gain',
+            # the robot's OSQP cap (200 iterations, issue 28's worst tick); the LIP walk keeps
+            # the core default, the paper's results to the last digit
+            'osqp_max_iter'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:
