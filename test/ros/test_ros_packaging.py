@@ -252,7 +252,8 @@ def test_launch_descriptions_build_when_launch_is_installed(launch_file):
     assert description.entities
     # what `ros2 launch --show-args` lists: the file's own arguments, nothing included
     listed = [a.name for a in description.get_launch_arguments()]
-    expected = {'sim': ['plant', 'scenario', 'namespace', 'record', 'bag'],
+    expected = {'sim': ['plant', 'scenario', 'bridge_startup', 'bridge_accelerometer',
+                        'namespace', 'record', 'bag'],
                 'robot': ['namespace', 'record', 'bag'],
                 'suite': ['use_sim_time', 'namespace', 'record', 'bag']}
     assert listed == expected[launch_file.name.split('.')[0]]
@@ -266,8 +267,9 @@ def test_launch_actions_build_on_the_real_launch_api():
     from ismpc_ros.suite import description
     from ismpc_ros.suite import launch as suite_launch
     base = {'namespace': 'robot', 'record': 'false', 'bag': 'b', 'scenario': ''}
+    bridge = {'bridge_startup': '', 'bridge_accelerometer': ''}  # (empty: as the scenario)
     for plant in ('pybullet', 'lip'):  # every node of the suite (its viewers too), no player
-        actions = suite_launch.sim_actions(_real_launch_context(**base, plant=plant))
+        actions = suite_launch.sim_actions(_real_launch_context(**base, **bridge, plant=plant))
         assert len(actions) == len(description.suite(plant))
         assert all(isinstance(a, Node) for a in actions)
     actions = suite_launch.suite_actions(_real_launch_context(**base,
