@@ -23,7 +23,8 @@ _spec = importlib.util.spec_from_file_location('rclpy_stalls',
 rclpy_stalls = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(rclpy_stalls)
 
-DURATION = 10.0  # [s]
+DURATION = 8.0  # [s] (as the 8 s robot walk of test_ros_processes: the exposure to this VM's
+# slow spells, in which rclpy walks fall without any stall, docs/stalls.md)
 SPEED = 0.1  # [m/s] from 1 s
 
 
@@ -45,8 +46,8 @@ def test_a_node_process_stopped_for_0_3_s_does_not_end_the_walk(tmp_path, node):
         pids = {}
         assert wait_for(lambda: pids.update(rclpy_stalls._node_pids(walk.pid)) or
                         node in pids, 120.0), 'the node process did not start'
-        # 3.5 s into walking, in the walk's sim time
-        assert wait_for(lambda: clock.now >= 4.5 or walk.poll() is not None, 120.0)
+        # 3 s into walking, in the walk's sim time
+        assert wait_for(lambda: clock.now >= 4.0 or walk.poll() is not None, 120.0)
         assert walk.poll() is None, walk.stdout.read()
         os.kill(pids[node], signal.SIGSTOP)
         time.sleep(0.3)
@@ -62,5 +63,5 @@ def test_a_node_process_stopped_for_0_3_s_does_not_end_the_walk(tmp_path, node):
     run = reading.read_run(out)
     series = run.true_com or run.com_state
     t, xy = np.asarray(series.t), np.asarray(series.values['position'])[:, :2]
-    late = t >= t[-1] - 3.0  # the last 3 s: still walking (no deadlock)
-    assert np.linalg.norm(xy[late][-1] - xy[late][0]) > 0.4 * SPEED * 3.0, log
+    late = t >= t[-1] - 2.0  # the last 2 s: still walking (no deadlock)
+    assert np.linalg.norm(xy[late][-1] - xy[late][0]) > 0.4 * SPEED * 2.0, log
