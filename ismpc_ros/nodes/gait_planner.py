@@ -341,7 +341,7 @@ class GaitPlannerNode:
     def _on_contacts_com(self, msg) -> None:
         try:
             stamp = conversions.time_from_msg(msg.header.stamp)
-            xy = np.array([msg.position.x, msg.position.y], dtype=float)
+            xy = conversions.com_state_arrays(msg)[0][:2].astype(float)
         except (AttributeError, TypeError, ValueError) as exc:
             self._warn_throttled(f'ignoring walk/contacts_com: {exc}')
             return

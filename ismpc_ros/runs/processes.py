@@ -53,11 +53,11 @@ from ismpc_ros.runs.standalone import (
     BAG,
     LOGS,
     PARAMS,
-    PLOTS,
     SUMMARY,
     WALK_OUTPUTS,
     json_safe,
     open_run_dir,
+    plot_walk,
     short_summary,
 )
 from ismpc_ros.runtime.interrupt import Aborted, StopRequest
@@ -781,15 +781,9 @@ def _summarize_rclpy(run_dir, stop: StopRequest, bag, scenario, scenario_path, p
             status = next((t for t in run.topics if t.name.endswith('walk/mpc_status')), None)
             status_rate = status.rate if status is not None else None
             if plots and stop.signal is None:
-                from ismpc_ros.plots.walk import plot_run
-                for output in PLOTS:
-                    run_dir.will_write(output)
-                try:
-                    plot_run(run, out_dir, title=f'{_scenario_name(scenario, scenario_path)} '
-                                                 f'({plant} plant, rclpy)')
-                    plot_error = None
-                except (ValueError, OverflowError, FloatingPointError) as exc:
-                    plot_error = f'{type(exc).__name__}: {exc}'  # non-finite (a blown-up plant)
+                plot_error = plot_walk(run, out_dir, run_dir,
+                                       f'{_scenario_name(scenario, scenario_path)} '
+                                       f'({plant} plant, rclpy)')
             elif not plots:
                 plot_error = None
     except Aborted:

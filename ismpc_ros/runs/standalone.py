@@ -361,14 +361,7 @@ def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overri
             summary = reading.summarize(run, duration=sim_duration, fall_time=fall_time,
                                         real_time_factor=rtf)
             if plots and stop.signal is None:
-                from ismpc_ros.plots.walk import plot_run
-                for output in PLOTS:
-                    run_dir.will_write(output)
-                try:
-                    plot_run(run, out_dir, title=f'{where} ({plant} plant)')
-                    plot_error = None
-                except (ValueError, OverflowError, FloatingPointError) as exc:
-                    plot_error = f'{type(exc).__name__}: {exc}'  # non-finite (a blown-up plant)
+                plot_error = plot_walk(run, out_dir, run_dir, f'{where} ({plant} plant)')
             elif not plots:
                 plot_error = None
     except Aborted:
@@ -399,6 +392,20 @@ def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overri
         raise WalkFailedError(f'the walk stopped {failure}; the bag and summary.json are kept in '
                               f'{out_dir}')
     return summary
+
+
+def plot_walk(run, out_dir: Path, run_dir, title: str) -> str | None:
+    """The walk's plots (`PLOTS`, recorded in the run directory's manifest first) into
+    `out_dir`; returns None, or why they could not be drawn (the plot_error of summary.json:
+    a non-finite series, a blown-up plant)."""
+    from ismpc_ros.plots.walk import plot_run
+    for output in PLOTS:
+        run_dir.will_write(output)
+    try:
+        plot_run(run, out_dir, title=title)
+    except (ValueError, OverflowError, FloatingPointError) as exc:
+        return f'{type(exc).__name__}: {exc}'
+    return None
 
 
 def short_summary(duration: float, fall_time, real_time_factor) -> dict:
