@@ -34,11 +34,14 @@ parameter is to blame):
   sign (the specific force negated: -g upright, what nao_lola_client forwards); `auto`
   (default) finds it on the first sample at which the robot stands still on both feet (FSR),
   from the side of the legs' kinematic vertical (the support sole's z axis in the torso frame)
-  that gravity is on, and no estimate is valid before. On every such sample the measured
-  gravity must lie within `gravity_angle_tolerance` of that vertical, else no estimate is
-  valid from then on (the error is latched until a restart: a parameter is wrong) and the
-  message names `estimator.accelerometer` (a convention set wrong, or an accelerometer
-  mounted otherwise);
+  that gravity is on (a question of 180 deg), and no estimate is valid before. On every such
+  sample the measured gravity must lie within `gravity_angle_tolerance` of that vertical,
+  else that estimate is not valid; when the mismatch lasts `gyro_still_time` of standing
+  still, no estimate is valid from then on (the error is latched until a restart: a parameter
+  is wrong) and the message names `estimator.accelerometer` (a convention set wrong, or an
+  accelerometer mounted otherwise). Latched on one sample, a walk's double support (0.05 s,
+  the gyro quiet) with a foot still landing on a loaded machine latched a false mismatch
+  (gravity 31 deg off) that stopped the walk for good; a wrong sign stays 180 deg off;
 - plausibility: an estimate whose torso roll or pitch exceeds `max_tilt`, whose CoM height
   above the ground is outside [`min_com_height`, `max_com_height`] (the model's: its CoM
   with the legs straight, plus 2 cm, unless set), or whose low-passed accelerometer
@@ -393,6 +396,7 @@ class StateEstimator:
         # the accelerometer's sign (a sensor property: kept across reset()); None: not found yet
         self._accel_sign = ACCELEROMETER_SIGNS.get(self.config.accelerometer)
         self._convention_error = ''  # a mismatch seen standing: latched (a parameter is wrong)
+        self._mismatch_time = 0.0  # [s] standing still with gravity off the vertical this long
         self._gravity_filter: np.ndarray | None = None  # low-passed specific force [m/s^2]
         self._com_range = (cfg.min_com_height, cfg.max_com_height or self._model_com_height())
         self._priors: dict = {}  # side -> (x, y, yaw) of `set_support_prior`
@@ -489,11 +493,13 @@ class StateEstimator:
                                last.torso_angular_velocity, last.support, last.phase,
                                last.left_load, last.right_load, False, message, config_error)
 
-    def _check_convention(self, accel, gyro, support, sole_in_torso,
-                          angle=None) -> tuple[str, bool]:
+    def _check_convention(self, accel, gyro, support, sole_in_torso, angle=None,
+                          dt: float = 0.0) -> tuple[str, bool]:
         """Find (`auto`) or check the accelerometer's sign while the robot stands still on both
-        feet: gravity must lie along the legs' kinematic vertical. `accel`: as measured (before
-        the sign). ('', False) when fine, else (why, whether a parameter is to blame).
+        feet: gravity must lie along the legs' kinematic vertical (a mismatch is latched once
+        it lasts `gyro_still_time`: `dt` is this sample's step [s]). `accel`: as measured
+        (before the sign). ('', False) when fine, else (why, whether a parameter is to
+        blame: the latched mismatch).
 
         A known sign is checked only while the feet carry the robot (not lifted: at least
         `min_total_load`) and, with the IMU's `angle`, the torso is upright (within
@@ -508,6 +514,7 @@ class StateEstimator:
         if self._convention_error:
             return self._convention_error, True
         if not still:
+            self._mismatch_time = 0.0
             if self._accel_sign is None:
                 return ('accelerometer convention not known yet (estimator.accelerometer auto): '
                         'waiting for the robot to stand still and upright on both feet'), False
@@ -534,12 +541,20 @@ class StateEstimator:
             flipped = angle > 180.0 - math.degrees(cfg.gravity_angle_tolerance)
             hint = (f'set estimator.accelerometer to {other} (or auto)' if flipped
                     else 'is the accelerometer read in another frame?')
+            # (the first mismatching sample counts: a robot standing so from the start)
+            self._mismatch_time += dt if self._mismatch_time > 0.0 else 1e-9
+            if self._mismatch_time < cfg.gyro_still_time:
+                return (f"gravity {angle:.0f} deg off the legs' kinematic vertical, the robot "
+                        f'still on both feet for {self._mismatch_time:.2f} s (a convention '
+                        f'mismatch of estimator.accelerometer {name!r} once it lasts '
+                        f'gyro_still_time {cfg.gyro_still_time} s: {hint})'), False
             self._convention_error = (
                 f'accelerometer convention mismatch: estimator.accelerometer is {name!r} '
                 f'({"+" if self._accel_sign > 0 else "-"}g on z upright), but the measured '
                 f"gravity was {angle:.0f} deg off the legs' kinematic vertical while the robot "
                 f'stood still on both feet: {hint}; no estimate is valid until a restart')
             return self._convention_error, True
+        self._mismatch_time = 0.0
         return '', False
 
     def _implausible(self, roll: float, pitch: float, com: np.ndarray, accel, dt: float) -> str:
@@ -597,7 +612,7 @@ class StateEstimator:
         soles = {Side.LEFT: left_in_torso, Side.RIGHT: right_in_torso}
         side = self._anchor.side if self._anchor is not None else (support.support or Side.LEFT)
         problem, config_error = self._check_convention(accel, gyro, support, soles[side],
-                                                       angle)
+                                                       angle, dt if not restart else 0.0)
         if self._accel_sign is None:
             self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
             return self._invalid(time, problem)

@@ -391,14 +391,46 @@ def test_an_upside_down_reading_is_never_valid(robot, walk):
     # LoLA's sign taken for the specific force: it used to give roll 180 deg, CoM z -0.26 m,
     # valid; now an error naming the parameter, whether the tilt comes from it or the angle
     samples, _, _, torso_truth, _ = walk
+    # the walk after 0.36 s of standing still (the check needs gyro_still_time 0.3 s of it)
+    samples = [samples[0]] * 30 + list(samples)
     for use_angle in (False, True):
         outputs = _estimate(robot, _negated(samples), torso_truth,
                             EstimatorConfig(accelerometer='sim', use_angle=use_angle))
         assert not any(o.valid for o in outputs)
-        still = [o for o in outputs if 'mismatch' in o.message]
-        assert still and all(o.config_error for o in still)
-        assert 'estimator.accelerometer' in still[0].message and 'lola' in still[0].message
-        assert all(o.config_error or 'implausible' in o.message for o in outputs)
+        latched = [o for o in outputs if o.config_error]
+        assert latched and all('convention mismatch:' in o.message for o in latched)
+        assert 'estimator.accelerometer' in latched[0].message and 'lola' in latched[0].message
+        # before it is latched (0.3 s standing), each still sample says so, not valid
+        assert all(o.config_error or 'implausible' in o.message or
+                   "off the legs' kinematic vertical" in o.message for o in outputs)
+
+
+def test_a_still_double_support_is_no_convention_evidence_until_it_lasts(robot, walk):
+    # on a loaded machine a walk's double support (0.05 s, both feet loaded, the gyro quiet)
+    # with gravity 31 deg off the support sole's vertical (a foot still landing) latched
+    # "convention mismatch ... until a restart": the walk never went on. Evidence is only a
+    # robot that has stood still for gyro_still_time
+    samples, _, _, _, _ = walk
+    still = samples[0]
+    tilt = math.radians(31.0)
+    off = dataclasses.replace(still, accelerometer=GRAVITY * np.array(
+        [math.sin(tilt), 0.0, math.cos(tilt)]), gyroscope=np.zeros(3), angle=None)
+    config = EstimatorConfig(accelerometer='sim', use_angle=False)
+    estimator = StateEstimator(robot, config)
+    k = 0
+    for sample in [still] * 40 + [off] * 4 + [still] * 10:  # 0.048 s of it
+        out = estimator.update(sample, k * DT)
+        k += 1
+        assert not out.config_error
+        assert out.valid == (sample is still), out.message  # (those samples are not valid)
+    assert out.valid
+    latched = []
+    for sample in [off] * 40:  # 0.48 s standing like that: evidence
+        latched.append(estimator.update(sample, k * DT))
+        k += 1
+    assert not latched[20].config_error  # (0.25 s in: not yet)
+    assert latched[-1].config_error and 'mismatch' in latched[-1].message
+    assert not estimator.update(still, k * DT).valid  # latched until a restart
 
 
 def test_auto_waits_for_the_robot_to_stand_still(robot, walk):
