@@ -23,6 +23,10 @@ run still alive after that (found by the run's id in its environment: the bridge
 child included) is killed and reported. Every process has a parent-death signal
 (`runs.children`): a walk killed with SIGKILL leaves none behind.
 
+Priorities: the plant runs at +5 niceness, the recorder and the scenario player at +10, the
+control nodes at this process's (`description.NICENESS`): on a machine that is short of CPU
+the kernel slows the simulated world rather than the controllers.
+
 Isolation: every run gets a `ROS_DOMAIN_ID` no one else is on (unless one is given;
 `_open_domain`) and localhost-only discovery (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`), so
 parallel runs and tests do not see each other. Each process's output goes to
@@ -89,10 +93,24 @@ class RosWalkFailedError(RosWalkError):
     exit_code = 3
 
 
+def _child_setup(parent: int, nice: int):
+    """The `preexec_fn` of a child: its parent-death signal, then `nice` added to its
+    niceness (description.NICENESS: raising it needs no privilege)."""
+    death = parent_death_signal(parent)
+
+    def setup():
+        if death is not None:
+            death()
+        if nice:
+            os.nice(nice)
+    return setup if death is not None or nice else None
+
+
 class _Process:
     """A child process of the run, its log file and its resource usage once reaped."""
 
-    def __init__(self, name: str, command: list[str], env: dict, log_dir: Path):
+    def __init__(self, name: str, command: list[str], env: dict, log_dir: Path,
+                 nice: int = 0):
         self.name = name
         self.command = command
         self.log_path = log_dir / f'{name}.log'
@@ -106,7 +124,8 @@ class _Process:
         # (started from the walk's main thread: the parent-death signal follows the thread)
         self.popen = subprocess.Popen(command, env=env, stdout=self._log,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      preexec_fn=parent_death_signal(os.getpid()))
+                                      preexec_fn=_child_setup(os.getpid(), nice))
+        self.nice = nice
         self.returncode = None
         self.cpu_seconds = None
 
@@ -494,6 +513,9 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
     sim = ['-p', 'use_sim_time:=true']
     processes = [('recorder', [python, '-m', 'ismpc_ros.ros.recorder', '--output', 'BAG',
                                '--ros-args', *sim])]
+    roles = description.NICENESS
+    nice = {'recorder': description.RECORDER_NICENESS, player.name: roles[description.PLAYER],
+            plant_node.name: roles[description.PLANT]}
     if layout == 'composed':
         planner, = (n for n in suite if n.executable == 'gait_planner')
         processes.append(('suite', [python, '-m', 'ismpc_ros.cli', 'suite', '--plant', plant,
@@ -516,6 +538,8 @@ def _plan(scenario, scenario_path: Path, plant: str, layout: str, seed: int, par
         subscribed.update({'/joint_states': 2, '/walk/com_ref': 1})
     else:
         subscribed['/walk/zmp_ref'] = 0
+    processes = [(name, cmd, nice.get(name, roles[description.SUITE]))
+                 for name, cmd in processes]
     return processes, names, subscribed
 
 
@@ -637,11 +661,11 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, context, monitor, domain: int
     loop_seconds = 0.0
     cpu_start = cpu_end = None
     try:
-        for name, command in processes[:-1]:
+        for name, command, nice in processes[:-1]:
             if stopping():
                 break
             command = [str(bag) if part == 'BAG' else part for part in command]
-            children.append(_Process(name, command, env, out_dir / 'logs'))
+            children.append(_Process(name, command, env, out_dir / 'logs', nice))
         deadline = time.monotonic() + startup_timeout
         waiting = monitor.graph_ready(names, subscribed)
         while not stopping():
@@ -664,8 +688,8 @@ def _walk_rclpy(run_dir, stop: StopRequest, rclpy, context, monitor, domain: int
             waiting = monitor.graph_ready(names, subscribed)
         startup = time.perf_counter() - wall_start
         if failure is None and not stopping():
-            plant_name, command = processes[-1]
-            plant_process = _Process(plant_name, command, env, out_dir / 'logs')
+            plant_name, command, nice = processes[-1]
+            plant_process = _Process(plant_name, command, env, out_dir / 'logs', nice)
             children.append(plant_process)
             plant_log = _FallWatch(plant_process.log_path)
             next_report = 0.0

@@ -50,6 +50,17 @@ PLANNER_FILES = {'pybullet': 'gait_planner.yaml', 'lip': 'gait_planner_lip.yaml'
 ROBOT_PLANNER_PLANT = 'pybullet'  # the NAO's planner file, simulated or real
 # roles of the nodes of a suite
 PLAYER, PLANT, SUITE, VIEWER = 'player', 'plant', 'suite', 'viewer'
+# Niceness added to a simulated run's processes by role (`ismpc walk --middleware rclpy`,
+# sim.launch.py), the recorder's RECORDER_NICENESS; the control nodes (SUITE) keep the
+# caller's. On two cores the walk under rclpy uses most of both; when the machine is short,
+# the kernel then delays the simulated plant, not the controllers: sim time (the plant's
+# /clock) slows and the controllers keep up with it, where at equal priority they came late
+# against a plant that went on, missed ticks and joint commands, and fell (docs/stalls.md).
+# The plant's physics is the simulation's cost, not the robot's: a real NAO's world does not
+# share its CPU. Logging and the scenario's cmd_vel wait for spare time. On the real robot
+# (robot.launch.py) the driver keeps its priority; only the recorder is lowered.
+NICENESS = {PLANT: 5, PLAYER: 10, VIEWER: 10, SUITE: 0}
+RECORDER_NICENESS = 10
 # the graph files generated from the suite (for `ismpc run-graph`), relative to the repository
 GRAPH_FILES = {'pybullet': 'nao_sim.graph.yaml', 'lip': 'lip_sim.graph.yaml'}
 

@@ -285,20 +285,31 @@ def _suite(plant: str | None, namespace: str, planner: dict | None = None,
         raise LaunchArgumentError(str(exc)) from exc
 
 
-def launch_node(node: description.SuiteNode, parameters: dict) -> Node:
+def launch_node(node: description.SuiteNode, parameters: dict, nice: int = 0) -> Node:
     """A suite node as launch_ros starts it: its files, then its overrides and `parameters`
-    (what the launch file adds: the clock, the scenario) in one dict."""
+    (what the launch file adds: the clock, the scenario) in one dict; `nice` > 0 starts it
+    under `nice -n` (a simulated run's plant and player: description.NICENESS)."""
     return Node(package=PACKAGE, executable=node.executable, name=node.name,
                 namespace=node.namespace, output='screen', emulate_tty=True,
-                parameters=[*(str(f) for f in node.files), {**node.parameters, **parameters}])
+                parameters=[*(str(f) for f in node.files), {**node.parameters, **parameters}],
+                **({'prefix': f'nice -n {int(nice)}'} if nice > 0 else {}))
 
 
 def started_nodes(nodes: tuple, use_sim_time: bool, scenario: str = '') -> list:
     """The launch_ros Nodes of a suite's nodes but its plant, the scenario_player last."""
-    suite = [launch_node(n, {'use_sim_time': use_sim_time}) for n in nodes
-             if n.role in (description.SUITE, description.VIEWER)]
-    return suite + [launch_node(n, {'use_sim_time': use_sim_time, 'scenario': scenario})
+    suite = [launch_node(n, {'use_sim_time': use_sim_time}, _nice(n, use_sim_time))
+             for n in nodes if n.role in (description.SUITE, description.VIEWER)]
+    return suite + [launch_node(n, {'use_sim_time': use_sim_time, 'scenario': scenario},
+                                _nice(n, use_sim_time))
                     for n in nodes if n.role == description.PLAYER]
+
+
+def _nice(node: description.SuiteNode, simulated: bool) -> int:
+    """The niceness a node starts with: its role's in a simulation (description.NICENESS),
+    none on the robot (wall time) but the viewer's."""
+    if simulated or node.role == description.VIEWER:
+        return description.NICENESS.get(node.role, 0)
+    return 0
 
 
 def plant_nodes(nodes: tuple, clock_subscribers: int) -> list:
@@ -310,7 +321,8 @@ def plant_nodes(nodes: tuple, clock_subscribers: int) -> list:
             the launch starts on sim time), so none misses the first samples.
     """
     return [launch_node(n, {'use_sim_time': False, 'publish_clock': True,
-                            'wait_for_clock_subscribers': int(clock_subscribers)})
+                            'wait_for_clock_subscribers': int(clock_subscribers)},
+                        description.NICENESS[description.PLANT])
             for n in nodes if n.role == description.PLANT]
 
 
@@ -322,7 +334,8 @@ def recorder_actions(bag: str, use_sim_time: bool) -> list:
     """
     recorder = ExecuteProcess(
         cmd=[*RECORD_COMMAND, bag, *(['--use-sim-time'] if use_sim_time else [])],
-        name=RECORDER_NAME, output='screen')
+        name=RECORDER_NAME, output='screen',
+        prefix=f'nice -n {description.RECORDER_NICENESS}')
 
     def exited(event, context):
         return recorder_exited(event.returncode, context.is_shutdown, bag)

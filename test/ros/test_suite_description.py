@@ -78,13 +78,19 @@ def test_the_process_walk_starts_the_description(plant, layout, tmp_path):
     nodes = description.suite(plant, scenario=True, viewers=False)
     assert sorted(names[1:]) == sorted(_names(nodes, (description.SUITE, description.PLAYER)))
     assert processes[-1][0] == _names(nodes, (description.PLANT,))[0]
+    # the simulated world and the logging below the controllers (description.NICENESS)
+    nice = {name: n for name, _, n in processes}
+    assert nice['recorder'] == description.RECORDER_NICENESS > 0
+    assert nice[processes[-1][0]] == description.NICENESS[description.PLANT] > 0
     if layout == 'processes':
-        started = {name for name, _ in processes[1:]}
+        started = {name for name, _, _ in processes[1:]}
         assert started == {n.name for n in nodes}
         for node in nodes:
-            (command,) = [c for name, c in processes if name == node.name]
+            (command,) = [c for name, c, _ in processes if name == node.name]
             given = [command[i + 1] for i, a in enumerate(command) if a == '--params-file']
             assert given[:len(node.files)] == [str(f) for f in node.files]
+            assert nice[node.name] == description.NICENESS[node.role]
+        assert {nice[n.name] for n in nodes if n.role == description.SUITE} == {0}
 
 
 @pytest.mark.parametrize('plant', description.PLANTS)
@@ -145,7 +151,7 @@ def test_the_bridge_section_reaches_the_bridge_in_every_launcher(tmp_path):
     from ismpc_ros.runs.processes import _plan
     processes, _, _ = _plan(scenario, path, 'pybullet', 'processes', 0, tmp_path, Path('/bin'),
                             1.0)
-    command = dict(processes)['nao_sim_bridge']
+    command = {name: cmd for name, cmd, _ in processes}['nao_sim_bridge']
     given = [command[i + 1] for i, a in enumerate(command) if a == '--params-file']
     values = yaml.safe_load(Path(given[-1]).read_text())['/**/nao_sim_bridge']['ros__parameters']
     assert values == LIMP
