@@ -62,6 +62,12 @@ posture's CoM there, at rest), from which the planner restarts standing; the nex
 Timing: `walk/com_ref` carries the CoM for stamp + `reference_lead` (the planner's t_k + delta);
 the controller extrapolates it with its velocity to each control instant.
 
+A late controller (its process stalled or starved; the joint states came on): the joint state
+that triggers a control cycle is subscribed with depth 1 (`JOINT_QOS_DEPTH`), so the node
+commands once from the newest measurement. With the suite's depth 10 it ran a control cycle,
+an IK solve of ~2 ms each, for every queued one, each aimed at the same instant, and came later
+still.
+
 Through a stall of the planner (or of the estimator it plans from) the node follows the last
 plan: when `walk/com_ref` is older than `max_reference_age` but the planner's
 `walk/com_prediction` (nav_msgs/Path, the CoM over its horizon, 0.5 s) published with it
@@ -101,6 +107,7 @@ NODE_NAME = 'whole_body'
 CONTROLLER_PREFIX = 'controller.'
 NUM_JOINTS = len(LOLA_JOINT_NAMES)
 REPORT_PERIOD = 1.0  # [s] repeated hold reasons are logged at most this often
+JOINT_QOS_DEPTH = 1  # the joint state that triggers a cycle: the newest only (docstring)
 _INDEXES = np.arange(NUM_JOINTS, dtype=np.uint8)
 _LOLA_NAMES = list(LOLA_JOINT_NAMES)
 _LOLA_INDEX = {name: k for k, name in enumerate(LOLA_JOINT_NAMES)}
@@ -275,11 +282,11 @@ class WholeBodyNode:
             'effectors/joint_stiffnesses', QOS_DEPTH)
         if self.params.joint_input == 'joint_states':
             node.create_subscription(msgs.get('sensor_msgs/msg/JointState'), 'joint_states',
-                                     self._on_joint_state, QOS_DEPTH)
+                                     self._on_joint_state, JOINT_QOS_DEPTH)
         else:
             node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/JointPositions'),
                                      'sensors/joint_positions', self._on_lola_positions,
-                                     QOS_DEPTH)
+                                     JOINT_QOS_DEPTH)
         node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/JointStiffnesses'),
                                  'sensors/joint_stiffnesses', self._on_stiffnesses, QOS_DEPTH)
         node.create_subscription(msgs.get('nao_lola_sensor_msgs/msg/Angle'), 'sensors/angle',
