@@ -64,6 +64,8 @@ _SPIN_PERIOD = 0.05  # [s] the longest a stop request waits for the spin loop
 TRANSPORT_ENV = 'ISMPC_ROS_TRANSPORT'  # 'cdr' (default) or 'rosidl', see the module docstring
 EXECUTOR_ENV = 'ISMPC_EXECUTOR'  # 'events' (default) or 'single'
 CPU_REPORT_ENV = 'ISMPC_CPU_REPORT'  # where run_nodes writes its CPU accounts (JSON), if set
+# a niceness increment for the process (launch files: suite.description.NICENESS)
+NICENESS_ENV = 'ISMPC_NICENESS'
 WINDOW_SIGNALS = (signal.SIGUSR1, signal.SIGUSR2)  # open, close the CpuAccounts window
 
 
@@ -663,6 +665,7 @@ def run_nodes(specs, args=None) -> int:
             _EARLY_STOP.restore()
             _EARLY_STOP = None
         return 0
+    _lower_priority(os.environ.get(NICENESS_ENV))
     accounts = CpuAccounts()
     report = os.environ.get(CPU_REPORT_ENV)
     if report and threading.current_thread() is threading.main_thread():
@@ -726,6 +729,22 @@ def run_nodes(specs, args=None) -> int:
         stop.restore()
         accounts.restore()
     return code
+
+
+def _lower_priority(value) -> None:
+    """`$ISMPC_NICENESS` (a launch file's, suite.description.NICENESS): that much added to
+    the process's niceness, as `nice -n` would without renaming the launch's process. Not a
+    positive integer: said on stderr and ignored."""
+    if not value:
+        return
+    try:
+        increment = int(value)
+        if increment < 0:
+            raise ValueError
+        os.nice(increment)
+    except (ValueError, OSError) as exc:
+        print(f'[ismpc] {NICENESS_ENV}={value!r} ignored: not a niceness increment >= 0 '
+              f'({exc or "negative"})', file=sys.stderr)
 
 
 def run_node(node_class, node_name: str, args=None) -> int:

@@ -51,6 +51,7 @@ from launch_ros.actions import Node
 
 from ismpc_core.errors import IsmpcError, ScenarioError
 from ismpc_core.scenario import BRIDGE_OPTIONS
+from ismpc_ros.ros.adapter import NICENESS_ENV
 from ismpc_ros.suite import description
 
 PACKAGE = 'ismpc'
@@ -287,12 +288,13 @@ def _suite(plant: str | None, namespace: str, planner: dict | None = None,
 
 def launch_node(node: description.SuiteNode, parameters: dict, nice: int = 0) -> Node:
     """A suite node as launch_ros starts it: its files, then its overrides and `parameters`
-    (what the launch file adds: the clock, the scenario) in one dict; `nice` > 0 starts it
-    under `nice -n` (a simulated run's plant and player: description.NICENESS)."""
+    (what the launch file adds: the clock, the scenario) in one dict; `nice` > 0 is added to
+    its niceness (a simulated run's plant and player: description.NICENESS), by the process
+    itself (`$ISMPC_NICENESS`: a `nice -n` prefix would label its output `[nice-1]`)."""
     return Node(package=PACKAGE, executable=node.executable, name=node.name,
                 namespace=node.namespace, output='screen', emulate_tty=True,
                 parameters=[*(str(f) for f in node.files), {**node.parameters, **parameters}],
-                **({'prefix': f'nice -n {int(nice)}'} if nice > 0 else {}))
+                **({'additional_env': {NICENESS_ENV: str(int(nice))}} if nice > 0 else {}))
 
 
 def started_nodes(nodes: tuple, use_sim_time: bool, scenario: str = '') -> list:

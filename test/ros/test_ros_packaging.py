@@ -268,10 +268,22 @@ def test_launch_actions_build_on_the_real_launch_api():
     from ismpc_ros.suite import launch as suite_launch
     base = {'namespace': 'robot', 'record': 'false', 'bag': 'b', 'scenario': ''}
     bridge = {'bridge_startup': '', 'bridge_accelerometer': ''}  # (empty: as the scenario)
+    from launch.utilities import perform_substitutions
+
+    from ismpc_ros.ros.adapter import NICENESS_ENV
     for plant in ('pybullet', 'lip'):  # every node of the suite (its viewers too), no player
-        actions = suite_launch.sim_actions(_real_launch_context(**base, **bridge, plant=plant))
+        context = _real_launch_context(**base, **bridge, plant=plant)
+        actions = suite_launch.sim_actions(context)
         assert len(actions) == len(description.suite(plant))
         assert all(isinstance(a, Node) for a in actions)
+        # the simulated world and the viewers below the controllers (description.NICENESS),
+        # set by each process itself: the launch's output keeps the executables' names
+        nice = {a.node_executable: dict(
+            (perform_substitutions(context, k), perform_substitutions(context, v))
+            for k, v in (a.additional_env or [])).get(NICENESS_ENV) for a in actions}
+        wanted = {n.executable: description.NICENESS[n.role] for n in description.suite(plant)}
+        assert nice == {k: (str(v) if v else None) for k, v in wanted.items()}, nice
+        assert nice['gait_planner'] is None and int(nice[actions[0].node_executable]) > 0
     actions = suite_launch.suite_actions(_real_launch_context(**base,
                                                                     use_sim_time='true'))
     assert len(actions) == len(description.suite(None))
