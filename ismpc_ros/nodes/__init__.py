@@ -6,6 +6,11 @@ Each module defines a class taking a node handle (`rclpy.node.Node` or
 
 # reliable, keep-last 10, volatile: docs/interface.md's default for the suite's topics
 QOS_DEPTH = 10
+# On sim time, a node's clock can read up to this far behind the sensor data it is handed:
+# after a stall of its process the data (reliable) come before the next /clock (best effort,
+# depth 1: the ones sent meanwhile are lost), with the clock still at the stall's start. A
+# stamp ahead by more is not a stale clock (a simulation restarted from 0 s).
+STALE_CLOCK_LIMIT_NS = 1_000_000_000
 
 
 class _LatchedQos:

@@ -55,7 +55,7 @@ from ismpc_core.estimation import (
     rpy_of,
 )
 from ismpc_core.types import Side
-from ismpc_ros.nodes import QOS_DEPTH
+from ismpc_ros.nodes import QOS_DEPTH, STALE_CLOCK_LIMIT_NS
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -447,8 +447,15 @@ class StateEstimatorNode:
         t_ns = stamp_ns(msg.header)
         now_ns = self._clock.now().nanoseconds
         ahead_ns = t_ns - now_ns
-        # (a node clock at 0 has not received /clock yet: nothing to compare with)
-        if now_ns > 0 and ahead_ns > round(self.params.future_stamp_tolerance * _NS):
+        # (a node clock at 0 has not received /clock yet: nothing to compare with. On sim
+        # time a stamp up to STALE_CLOCK_LIMIT_NS ahead is this node's stale clock, not an
+        # offset: after a stall of this process the joint states (reliable) come before the
+        # next /clock (best effort, depth 1), and the clock reads the time the stall began;
+        # each such sample was dropped, the estimate held and the planner predicted on)
+        stale = 0 < ahead_ns <= STALE_CLOCK_LIMIT_NS and getattr(
+            self._clock, 'ros_time_is_active', False)
+        if now_ns > 0 and ahead_ns > round(self.params.future_stamp_tolerance * _NS) and \
+                not stale:
             # estimating from it would move the estimator's time ahead and hold every later
             # sample until the clock caught up
             raise ClockOffsetError(

@@ -94,7 +94,7 @@ from ismpc_core.wholebody import (
     WholeBodyReference,
     WholeBodyStatus,
 )
-from ismpc_ros.nodes import QOS_DEPTH, latched_qos
+from ismpc_ros.nodes import QOS_DEPTH, STALE_CLOCK_LIMIT_NS, latched_qos
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -265,6 +265,7 @@ class WholeBodyNode:
         self._ramp_started = False
         self._ramp_finished = False
         self._first_measured = None     # [s] node time of the first valid joint state
+        self._sample_ns = 0             # the newest joint_states stamp [ns] (see _now)
         self.activation_request = None  # lifecycle: called instead of activate() (autostart)
         self._holding_kind = None
         self._reported = {}             # reason kind -> [s] node time it was last logged
@@ -372,6 +373,10 @@ class WholeBodyNode:
         return sample[0]
 
     def _on_joint_state(self, msg) -> None:
+        try:
+            self._sample_ns = conversions.stamp_ns(msg.header)
+        except (AttributeError, TypeError, ValueError, OverflowError):
+            pass  # (a malformed stamp: the joints' own check reports the message)
         self._control(joint_positions_from_joint_state(msg))
 
     def _on_lola_positions(self, msg) -> None:
@@ -448,7 +453,20 @@ class WholeBodyNode:
                        f'over {self.params.ramp_duration:.2f} s, holding the measured posture')
 
     def _now(self) -> float:
-        return self._clock.now().nanoseconds * 1e-9
+        """The node's time [s]. On sim time, at least the last joint state's stamp: after a
+        stall of this process the joint states (reliable) are delivered before the next
+        /clock (best effort, depth 1: those sent meanwhile are lost), and the clock still
+        read the time the stall began (0.3 s old): the controller aimed at a past instant
+        and took the fresh plan for one from the future (`future_stamp_tolerance`: held).
+        The plant stamps each joint state with the sim time it was measured at, so the
+        stamp is never ahead of sim time; one more than `STALE_CLOCK_LIMIT_NS` ahead is not this
+        (a simulation restarted from 0 s). On the wall clock (the robot) the clock alone."""
+        now = self._clock.now().nanoseconds
+        ahead = self._sample_ns - now
+        if 0 < ahead <= STALE_CLOCK_LIMIT_NS and getattr(self._clock, 'ros_time_is_active',
+                                                         False):
+            now = self._sample_ns
+        return now * 1e-9
 
     # --- control ---------------------------------------------------------------------------------
     def _control(self, measured: np.ndarray) -> None:

@@ -531,6 +531,28 @@ def test_a_clock_offset_is_an_error_naming_time_sync(caplog):
     assert estimate and not [e for e in errors if 'time sync' in e]
 
 
+def test_on_sim_time_a_stamp_ahead_of_a_stale_clock_is_no_clock_offset(caplog):
+    # after a SIGSTOP under rclpy the joint states come before the next /clock: the node's
+    # clock reads the stall's start, up to a stall behind the stamps. Each such sample was
+    # dropped as a clock offset ("time sync") and the estimate held; on sim time the stamps
+    # and the clock are one clock, so up to STALE_CLOCK_LIMIT_NS ahead is a stale clock
+    from ismpc_ros.nodes import STALE_CLOCK_LIMIT_NS
+    for ahead, offset in ((0.5, False), (STALE_CLOCK_LIMIT_NS * 1e-9 + 0.5, True)):
+        caplog.clear()
+        runtime = Runtime()
+        SyntheticRobot(runtime, {}, ahead=ahead)
+        node = StateEstimatorNode(runtime.create_node('state_estimator'))
+        node._clock.ros_time_is_active = True
+        probe = runtime.create_node('probe')
+        estimate = _by_stamp(probe, '/walk/com_state', 'ismpc/msg/CoMState')
+        with caplog.at_level(logging.WARNING, logger='ismpc'):
+            runtime.run(until=1.0)
+        runtime.close()
+        errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+        assert bool([e for e in errors if 'time sync' in e]) == offset, (ahead, errors)
+        assert bool(estimate) != offset, ahead
+
+
 @pytest.mark.parametrize('convention', ['sim', 'lola'])
 def test_the_estimate_of_the_simulated_robot_in_either_convention(convention):
     pytest.importorskip('pybullet')

@@ -492,3 +492,23 @@ def _torso_rotation(robot, q):
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q)
     return data.oMf[robot.torso].rotation
+
+
+def test_on_sim_time_a_stale_clock_reads_the_last_joint_states_stamp(robot, stand):
+    # after a SIGSTOP under rclpy the joint states (reliable) came before the next /clock
+    # (best effort, depth 1): the node clock still read the stall's start, 0.3 s back, and
+    # the controller held on a plan "stamped 0.204 s after the node clock"
+    from ismpc_ros.runtime import Runtime
+    runtime = Runtime()
+    Robot(runtime, stand)
+    node = _node(runtime, robot)
+    runtime.run(until=0.5)
+    clock = node._clock.now().nanoseconds
+    assert 0 < clock - node._sample_ns <= PERIOD * 1e9  # (the last cycle's stamp)
+    node._sample_ns = clock + 300_000_000  # a stamp 0.3 s ahead of this node's clock
+    assert node._now() == pytest.approx(clock * 1e-9)  # wall clock (the robot): the clock
+    node._clock.ros_time_is_active = True  # on sim time: the clock is stale
+    assert node._now() == pytest.approx(clock * 1e-9 + 0.3)
+    node._sample_ns = clock + 2_000_000_000  # 2 s ahead: a restarted simulation, not this
+    assert node._now() == pytest.approx(clock * 1e-9)
+    runtime.close()
