@@ -453,11 +453,37 @@ class StateEstimator:
         support, where both are down (the new one's pose is the mean of its kinematic poses
         then). A switch to a foot that was never seen on the ground before (the samples of
         its landing were missed: the node stalled, the queues dropped them) cannot be carried
-        so: the old support has lifted since. The new support sole is then anchored at this
-        prior, when one is set, instead of at the kinematics through the lifted foot (which
-        put the estimate a step behind the robot after a 0.3 s stall)."""
+        so: the old support has lifted since. The new support sole is then anchored by the
+        priors, when set (the planned step from the old support's prior to the new one's,
+        from where the odometry has the old support: `_prior_anchor`), instead of at the
+        kinematics through the lifted foot (which put the estimate a step behind the robot
+        after a 0.3 s stall)."""
         if all(math.isfinite(float(v)) for v in (x, y, yaw)):
             self._priors[Side(side)] = (float(x), float(y), float(yaw))
+
+    def _prior_anchor(self, side: Side) -> '_Anchor':
+        """The new support sole `side` from its prior (`set_support_prior`), in the odometry.
+
+        The priors are the planner's footsteps, in the plan's frame, which is not the
+        odometry's: the feet land a little off the plan, step after step, and after 15 s the
+        two were 95 mm apart under rclpy; anchored at the prior itself the estimate jumped
+        those 95 mm and the robot fell. What the plan says is the step: with the old
+        support's prior (p_o, psi_o) and estimated anchor (a, psi_a), the new sole is
+            psi_n' = psi_a + (psi_n - psi_o),   p_n' = a + R(psi_a - psi_o) (p_n - p_o),
+        the planned step carried from where the odometry has the old support (the frames'
+        offset cancels; their yaw difference is the rotation). Without the old support's
+        prior, the prior itself."""
+        x, y, yaw = self._priors[side]
+        ground = self.config.ground_height
+        old = self._priors.get(self._anchor.side) if self._anchor is not None else None
+        if old is None:
+            return _Anchor(side, np.array([x, y, ground]), yaw)
+        turn = self._anchor.yaw - old[2]
+        c, s = math.cos(turn), math.sin(turn)
+        dx, dy = x - old[0], y - old[1]
+        a = self._anchor.position
+        return _Anchor(side, np.array([a[0] + c * dx - s * dy, a[1] + s * dx + c * dy,
+                                       ground]), yaw + turn)
 
     def _make_filters(self) -> None:
         cfg = self.config
@@ -643,9 +669,7 @@ class StateEstimator:
                                        / self._other_count)
             elif support.support in self._priors and dt > cfg.unseen_switch_gap:
                 # its landing unseen, samples missed: see set_support_prior
-                x, y, yaw = self._priors[support.support]
-                self._anchor = _Anchor(support.support, np.array([x, y, cfg.ground_height]),
-                                       yaw)
+                self._anchor = self._prior_anchor(support.support)
             else:
                 rotation = self._rotation(tilt, soles[self._anchor.side], gyro, dt)
                 torso = self._anchor.position - rotation @ soles[self._anchor.side][0:3, 3]

@@ -499,3 +499,38 @@ def test_the_models_com_range():
         EstimatorConfig(accelerometer='naoqi')
     with pytest.raises(ConfigError, match='max_com_height'):
         EstimatorConfig(min_com_height=0.2, max_com_height=0.1)
+
+
+def test_an_unseen_support_switch_is_anchored_by_the_planned_step_not_the_plans_frame(robot):
+    # the priors are the planner's footsteps, in the plan's frame; the odometry's frame is
+    # another (after 15 s under rclpy 95 mm apart): anchored at the prior itself the estimate
+    # jumped by that offset. Whatever rigid transform separates the frames, the new sole is
+    # where the planned step from the old support puts it in the odometry
+    from ismpc_core.estimation.estimator import _Anchor
+    rng = np.random.default_rng(4)
+    estimator = StateEstimator(robot)
+    for _ in range(20):
+        old_xy, old_yaw = rng.uniform(-2, 2, 2), rng.uniform(-3, 3)
+        step = rng.uniform([-0.05, 0.08], [0.1, 0.12])  # in the old sole's frame
+        turn_step = rng.uniform(-0.3, 0.3)
+        c, s = math.cos(old_yaw), math.sin(old_yaw)
+        new_xy = old_xy + np.array([c * step[0] - s * step[1], s * step[0] + c * step[1]])
+        new_yaw = old_yaw + turn_step
+        # the plan's frame: rotated by phi and shifted by t against the odometry
+        phi, t = rng.uniform(-0.5, 0.5), rng.uniform(-0.2, 0.2, 2)
+        cp, sp = math.cos(phi), math.sin(phi)
+
+        def planned(xy, yaw, cp=cp, sp=sp, t=t, phi=phi):
+            return (cp * xy[0] - sp * xy[1] + t[0], sp * xy[0] + cp * xy[1] + t[1], yaw + phi)
+        estimator._anchor = _Anchor(Side.LEFT, np.array([*old_xy, 0.0]), old_yaw)
+        estimator._priors = {}
+        estimator.set_support_prior(Side.LEFT, *planned(old_xy, old_yaw))
+        estimator.set_support_prior(Side.RIGHT, *planned(new_xy, new_yaw))
+        anchor = estimator._prior_anchor(Side.RIGHT)
+        np.testing.assert_allclose(anchor.position[:2], new_xy, atol=1e-12)
+        assert anchor.yaw == pytest.approx(new_yaw, abs=1e-12)
+    # without the old support's prior: the prior itself (as before)
+    estimator._priors = {}
+    estimator.set_support_prior(Side.RIGHT, 0.3, -0.1, 0.2)
+    anchor = estimator._prior_anchor(Side.RIGHT)
+    assert anchor.position[:2].tolist() == [0.3, -0.1] and anchor.yaw == 0.2
