@@ -376,14 +376,17 @@ class GaitPlannerNode:
         held = self._contacts_com
         offset = None
         if held is not None and abs(held[0] - contacts.stamp) <= self.params.state_timeout:
-            # whole_body's CoM, in the plan's frame, at rest: exact; the estimate's offset
-            # from it is the frame offset of now (the learnt one has followed the plan that
-            # ran on while the robot stood)
+            # whole_body's CoM, in the plan's frame: exact; the estimate's offset from it is
+            # the frame offset of now (the learnt one has followed the plan that ran on
+            # while the robot stood). Its velocity row stays the learnt one (two frames do
+            # not move apart): whole_body's posture is at rest, the robot need not be (a
+            # freeze mid-sway leaves it rocking), and the plan starts from the measured
+            # velocity. Taken as offset too, the robot's momentum was planned as rest and it
+            # fell 0.9 s after the re-plan (under rclpy)
             com = held[1]
             if observation is not None:
-                offset = np.zeros((2, 2))
+                offset = feedback.frame_offset()
                 offset[0] = np.asarray(observation.com_position, dtype=float)[:2] - com
-                offset[1] = np.asarray(observation.com_velocity, dtype=float)[:2]
         elif observation is not None:
             com = np.asarray(observation.com_position, dtype=float)[:2] - \
                 feedback.frame_offset()[0]
