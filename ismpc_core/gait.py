@@ -82,6 +82,8 @@ class Support:
         foot_slot: see foot_c0.
         anchored: the landed foot (both, for a STAND) has been replaced by the measured one
             (`GaitSchedule.anchor`).
+        staggered: a closing STAND that may land up to `stop_stagger` along the other foot
+            instead of `stop_tolerance` (the planner's second attempt at a stop).
     """
 
     kind: SupportKind
@@ -96,6 +98,7 @@ class Support:
     foot_c0: np.ndarray | None = None
     foot_slot: int = -1
     anchored: bool = False
+    staggered: bool = False  # a closing STAND whose along box is stop_stagger (see box)
 
 
 def plan_yaws(previous_yaw: float, count: int, yaw_rate: float, step_duration: float,
@@ -337,9 +340,11 @@ class GaitSchedule:
         self._boxes = {}
         for kind in SupportKind:
             for side in Side:
-                lo, hi = self.box(Support(kind, side, 0, 0.0, np.zeros(2)))
-                lo.flags.writeable = hi.flags.writeable = False
-                self._boxes[kind, side] = (lo, hi)
+                for staggered in (False, True):
+                    lo, hi = self.box(Support(kind, side, 0, 0.0, np.zeros(2),
+                                              staggered=staggered))
+                    lo.flags.writeable = hi.flags.writeable = False
+                    self._boxes[kind, side, staggered] = (lo, hi)
         self._origin2 = np.zeros(2)
         self._origin2.flags.writeable = False
         self._chains = {}
@@ -485,7 +490,7 @@ class GaitSchedule:
         return support.side, distance
 
     def schedule(self, k: int, ref: VelocityReference, planned, stop_delay: int,
-                 step_towards: float | None = None):
+                 step_towards: float | None = None, staggered: bool = False):
         """Future supports from the committed ones, with slots and candidates.
 
         Args:
@@ -496,6 +501,7 @@ class GaitSchedule:
             stop_delay: with a zero reference, the number of steps before the closing one.
             step_towards: when standing, take a step anyway (a recovery step) with the foot on
                 this side of the heading (lateral offset sign) even with a zero reference.
+            staggered: the closing step's along box is `stop_stagger` (`Support.staggered`).
 
         Returns:
             (supports for the regions, future supports, candidate positions of the future).
@@ -522,19 +528,20 @@ class GaitSchedule:
             last = start
         end = k + self.N + self.n_tail
         count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
-        chain = self.last_chain = self.chain(last, count, ref, walk, stop_delay)
+        chain = self.last_chain = self.chain(last, count, ref, walk, stop_delay, staggered)
         future, candidates = [], []
         old = {s.touchdown: s for s in (planned or [])}
         for kind, side, touchdown, yaw, cand in chain:
             previous = old.get(touchdown)
             position = previous.position if (previous is not None and previous.side is side) \
                 else cand
-            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float)))
+            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float),
+                                  staggered=staggered and kind is SupportKind.STAND))
             candidates.append(cand)
         return list(self.committed[-3:]) + future, future, candidates
 
     def chain(self, last: Support, count: int, ref: VelocityReference, walk: bool,
-              stop_delay: int) -> list:
+              stop_delay: int, staggered: bool = False) -> list:
         """(kind, side, touchdown, yaw, candidate) of the next `count` supports after `last`.
 
         A function of its arguments alone (`last`'s side, yaw, position and touchdown), so
@@ -542,7 +549,8 @@ class GaitSchedule:
         of a step. The candidates are read-only.
         """
         key = (last.touchdown, last.side, last.yaw, float(last.position[0]),
-               float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay)
+               float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay,
+               staggered)
         found = self._chains.get(key)
         if found is not None:
             return found
@@ -572,7 +580,7 @@ class GaitSchedule:
                                            offsets[side], yaw, advance)
             # candidates are kept kinematically feasible: the offset is clipped to the box,
             # in the frame the QP's kinematic rows use (kinematic_yaw)
-            lo, hi = self._boxes[kind, side]
+            lo, hi = self._boxes[kind, side, staggered and closing]
             Rk = rotation(self.kinematic_yaw(previous_yaw, yaw)) if self._midline else R
             cand = previous_pos + Rk @ np.clip(Rk.T @ offset, lo, hi)
             cand.flags.writeable = False
@@ -608,7 +616,7 @@ class GaitSchedule:
                 last_cand = cand
                 targets[last_slot] = cand
                 yaws[last_slot] = self.kinematic_yaw(previous.yaw, s.yaw)
-                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side]
+                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side, s.staggered]
             elif last_slot >= 0:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand - last_cand, last_slot
@@ -654,7 +662,8 @@ class GaitSchedule:
         kinematic_yaw (the previous foot's, or the midline) [m]."""
         c = self.config
         if s.kind is SupportKind.STAND:
-            along = (-c.stop_tolerance, c.stop_tolerance)
+            reach = c.stop_stagger if s.staggered else c.stop_tolerance
+            along = (-reach, reach)
         else:
             along = (-c.step_length_backward, c.step_length_forward)
         if s.side is Side.LEFT:

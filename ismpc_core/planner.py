@@ -156,6 +156,9 @@ class GaitPlannerConfig:
                                 0.0, 5.0)
     stop_tolerance: float = _param(0.01, 'closing step: |along| distance to the other foot [m]',
                                    0.0, 0.5)
+    stop_stagger: float = _param(0.0, 'closing step when the side-by-side one is infeasible '
+                                 '(a fast walk): |along| up to this, before the stop is put '
+                                 'off by one step; 0 = never [m]', 0.0, 0.5)
     start_delay: float = _param(0.1, 'from the first walk command to the first touchdown [s]',
                                 0.0, 5.0)
     max_fallbacks: int = _param(10, 'consecutive QP failures before STOPPED', 0, 100000)
@@ -676,15 +679,21 @@ class GaitPlanner:
             if self.config.recovery:
                 attempts += [(0, True, None), (1, True, lateral)]
         elif not walk:
-            attempts = [(0, False, None), (1, False, None)] + \
-                ([(1, True, None)] if self.config.recovery else [])
+            # closing: beside the other foot; else (a fast walk: the CoM's momentum does
+            # not fit over a side-by-side stance) staggered along the heading by up to
+            # stop_stagger; only then one step later
+            attempts = [(0, False, None)] + \
+                ([(0, False, None, True)] if self.config.stop_stagger > 0.0 else []) + \
+                [(1, False, None)] + ([(1, True, None)] if self.config.recovery else [])
         else:
             attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
         committed = list(gait.committed)
-        for i, (stop_delay, wide, towards) in enumerate(attempts):
+        for i, (stop_delay, wide, towards, *stagger) in enumerate(attempts):
+            staggered = bool(stagger and stagger[0])
             gait.committed = list(committed)  # a start is committed only by its own attempt
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
-                                                         step_towards=towards)
+                                                         step_towards=towards,
+                                                         staggered=staggered)
             ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
             qp = self.recovery_qp if wide else self.qp
             sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
@@ -697,6 +706,8 @@ class GaitPlanner:
             notes.append('pushed beyond what standing holds: recovery step')
         elif sol.x is not None and stop_delay > 0:
             notes.append('stop put off by one step (closing step infeasible now)')
+        elif sol.x is not None and staggered:
+            notes.append('closing step staggered (side by side infeasible now)')
         if recovery:
             zmp_excess = self._excess(ctx, sol.x)
             notes.append(f'nominal QP infeasible: recovery plan with the ZMP up to '

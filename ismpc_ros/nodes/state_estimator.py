@@ -30,7 +30,9 @@ Errors a user must act on are logged as errors (throttled), not warnings, and sa
   (`missing_driver_topics`);
 - a clock offset: a joint state stamped more than `future_stamp_tolerance` after the node
   clock comes from a clock that is ahead of this computer's (the robot's, off-board without
-  time synchronisation): the error says to synchronise the clocks;
+  time synchronisation): the error says to synchronise the clocks. On sim time a stamp up to
+  `STALE_CLOCK_LIMIT_NS` (1 s) ahead is this node's clock lagging after a stall of its
+  process, not an offset: the sample is used;
 - the accelerometer convention (`estimator.accelerometer`) disagreeing with the legs'
   kinematics while the robot stands still (`ismpc_core.estimation`'s module docstring).
 Implausible estimates (roll, pitch, CoM height, gravity) are held like bad input.

@@ -265,7 +265,7 @@ class WholeBodyNode:
         self._ramp_started = False
         self._ramp_finished = False
         self._first_measured = None     # [s] node time of the first valid joint state
-        self._sample_ns = 0             # the newest joint_states stamp [ns] (see _now)
+        self._sample_ns = 0             # the last joint_states stamp [ns] (see _now)
         self.activation_request = None  # lifecycle: called instead of activate() (autostart)
         self._holding_kind = None
         self._reported = {}             # reason kind -> [s] node time it was last logged

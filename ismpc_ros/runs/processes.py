@@ -125,7 +125,6 @@ class _Process:
         self.popen = subprocess.Popen(command, env=env, stdout=self._log,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                       preexec_fn=_child_setup(os.getpid(), nice))
-        self.nice = nice
         self.returncode = None
         self.cpu_seconds = None
 

@@ -5,8 +5,9 @@
   rate limit (ismpc_core.command, docs/commands-and-recovery.md); without the joint
   saturation, the box's corner falls (what the saturation is for);
 - a teleop that goes silent (a scenario `silent` entry: no cmd_vel, no zero either) stops the
-  robot after the planner's `cmd_vel_timeout`: at a slow walk within the timeout and one step,
-  at full speed within the timeout and two (the planner puts its closing step off by one).
+  robot after the planner's `cmd_vel_timeout`, within the timeout and one step: at full speed
+  the closing step lands staggered (`stop_stagger`) where beside the other foot is infeasible
+  (before, the planner put it off by one step: the timeout and two).
 """
 
 import numpy as np
@@ -97,7 +98,7 @@ def _standing_from(run):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('name, command, steps', [('slow', 0.08, 1), ('full_speed', 100.0, 2)])
+@pytest.mark.parametrize('name, command, steps', [('slow', 0.08, 1), ('full_speed', 100.0, 1)])
 def test_a_silent_teleop_stops_the_robot_after_the_timeout(tmp_path, name, command, steps):
     summary, run = _walk(tmp_path, f'silent_{name}', [
         {'t': 0.0}, {'t': START, 'vx': command}, {'t': 3.0, 'silent': True}], 5.0)
@@ -106,7 +107,7 @@ def test_a_silent_teleop_stops_the_robot_after_the_timeout(tmp_path, name, comma
     assert last_command == pytest.approx(2.95)  # 20 Hz until the silence, no zero sent
     standing = _standing_from(run)
     assert standing is not None, 'never stood'
-    # the timeout, then the step in progress closes the gait (slow) or it and one more
+    # the timeout, then the step in progress closes the gait
     assert standing <= last_command + TIMEOUT + steps * STEP + 2 * TICK
     # and it was walking until the timeout: no stop before it
     assert standing > last_command + TIMEOUT
