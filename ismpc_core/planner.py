@@ -473,6 +473,7 @@ class GaitPlanner:
         self._stopped = False
         self._previous_slots = {}
         self._support_divergence = 0.0  # [m] at the last re-anchoring (GaitSchedule.anchor)
+        self._staggered = None  # touchdown [samples] of the staggered closing step planned
 
     @property
     def stopped(self) -> bool:
@@ -681,15 +682,24 @@ class GaitPlanner:
         elif not walk:
             # closing: beside the other foot; else (a fast walk: the CoM's momentum does
             # not fit over a side-by-side stance) staggered along the heading by up to
-            # stop_stagger; only then one step later
-            attempts = [(0, False, None)] + \
-                ([(0, False, None, True)] if self.config.stop_stagger > 0.0 else []) + \
+            # stop_stagger, while the closing step is at least half a step from landing (a
+            # swing foot's target moved later than that is not followed: straight.yaml's
+            # stop took it 0.06 s before touchdown for one tick and the CoP left the sole);
+            # only then one step later. Once planned, the staggered step stays the plan until
+            # it lands (else the late rule put the stop off at the next tick, moving the
+            # target back)
+            closing = last.touchdown + gait.n_step
+            late = (closing - k) * self.dt < 0.5 * self.config.step_duration
+            going_on = self._staggered == closing
+            stagger = self.config.stop_stagger > 0.0 and (going_on or not late)
+            attempts = ([] if going_on else [(0, False, None)]) + \
+                ([(0, False, None, True)] if stagger else []) + \
                 [(1, False, None)] + ([(1, True, None)] if self.config.recovery else [])
         else:
             attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
         committed = list(gait.committed)
-        for i, (stop_delay, wide, towards, *stagger) in enumerate(attempts):
-            staggered = bool(stagger and stagger[0])
+        for i, (stop_delay, wide, towards, *extra) in enumerate(attempts):
+            staggered = bool(extra and extra[0])
             gait.committed = list(committed)  # a start is committed only by its own attempt
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
                                                          step_towards=towards,
@@ -708,6 +718,8 @@ class GaitPlanner:
             notes.append('stop put off by one step (closing step infeasible now)')
         elif sol.x is not None and staggered:
             notes.append('closing step staggered (side by side infeasible now)')
+        self._staggered = last.touchdown + gait.n_step if (
+            sol.x is not None and staggered) else None
         if recovery:
             zmp_excess = self._excess(ctx, sol.x)
             notes.append(f'nominal QP infeasible: recovery plan with the ZMP up to '
