@@ -22,10 +22,7 @@ LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
             'heading_feedback_gain',
             # the robot's OSQP cap (200 iterations, issue 28's worst tick); the LIP walk keeps
             # the core default, the paper's results to the last digit
-            'osqp_max_iter',
-            # the robot's staggered closing step from a fast walk (the LIP stops side by side,
-            # as the paper's)
-            'stop_stagger'}
+            'osqp_max_iter'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:

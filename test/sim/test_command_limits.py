@@ -5,9 +5,9 @@
   rate limit (ismpc_core.command, docs/commands-and-recovery.md); without the joint
   saturation, the box's corner falls (what the saturation is for);
 - a teleop that goes silent (a scenario `silent` entry: no cmd_vel, no zero either) stops the
-  robot after the planner's `cmd_vel_timeout`, within the timeout and one step: at full speed
-  the closing step lands staggered (`stop_stagger`) where beside the other foot is infeasible
-  (before, the planner put it off by one step: the timeout and two).
+  robot after the planner's `cmd_vel_timeout`: at a slow walk within the timeout and one step,
+  at full speed within the timeout and two (the planner puts its closing step off by one),
+  and within one with `stop_stagger` (the closing step lands staggered along the heading).
 """
 
 import numpy as np
@@ -24,8 +24,9 @@ STEP = 0.25  # [s] config/gait_planner.yaml's step_duration
 TICK = 0.01  # [s]
 
 
-def _walk(tmp_path, name, commands, duration, on_start=None):
-    scenario = parse_scenario({'duration': duration, 'commands': commands}, name)
+def _walk(tmp_path, name, commands, duration, on_start=None, planner=None):
+    scenario = parse_scenario({'duration': duration, 'commands': commands,
+                               **({'planner': planner} if planner else {})}, name)
     out = tmp_path / name
     summary = run_walk(scenario, out, plots=False, physics_process=False, on_start=on_start)
     return summary, reading.read_run(out)
@@ -98,16 +99,19 @@ def _standing_from(run):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('name, command, steps', [('slow', 0.08, 1), ('full_speed', 100.0, 1)])
-def test_a_silent_teleop_stops_the_robot_after_the_timeout(tmp_path, name, command, steps):
+@pytest.mark.parametrize('name, command, steps, stagger', [
+    ('slow', 0.08, 1, None), ('full_speed', 100.0, 2, None), ('staggered', 100.0, 1, 0.06)])
+def test_a_silent_teleop_stops_the_robot_after_the_timeout(tmp_path, name, command, steps,
+                                                           stagger):
     summary, run = _walk(tmp_path, f'silent_{name}', [
-        {'t': 0.0}, {'t': START, 'vx': command}, {'t': 3.0, 'silent': True}], 5.0)
+        {'t': 0.0}, {'t': START, 'vx': command}, {'t': 3.0, 'silent': True}], 5.0,
+        planner=None if stagger is None else {'stop_stagger': stagger})
     assert not summary['fell']
     last_command = run.cmd_vel.t.max()
     assert last_command == pytest.approx(2.95)  # 20 Hz until the silence, no zero sent
     standing = _standing_from(run)
     assert standing is not None, 'never stood'
-    # the timeout, then the step in progress closes the gait
+    # the timeout, then the step in progress closes the gait (or it and one more)
     assert standing <= last_command + TIMEOUT + steps * STEP + 2 * TICK
     # and it was walking until the timeout: no stop before it
     assert standing > last_command + TIMEOUT
