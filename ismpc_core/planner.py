@@ -718,8 +718,8 @@ class GaitPlanner:
             notes.append('stop put off by one step (closing step infeasible now)')
         elif sol.x is not None and staggered:
             notes.append('closing step staggered (side by side infeasible now)')
-        self._staggered = last.touchdown + gait.n_step if (
-            sol.x is not None and staggered) else None
+        # (staggered only in the closing branch above, which set `closing`)
+        self._staggered = closing if sol.x is not None and staggered else None
         if recovery:
             zmp_excess = self._excess(ctx, sol.x)
             notes.append(f'nominal QP infeasible: recovery plan with the ZMP up to '

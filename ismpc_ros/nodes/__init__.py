@@ -13,6 +13,14 @@ QOS_DEPTH = 10
 STALE_CLOCK_LIMIT_NS = 1_000_000_000
 
 
+def clock_lags(clock, ahead_ns: int) -> bool:
+    """Whether data stamped `ahead_ns` after `clock` (a node's clock) mean that the clock
+    lags (sim time, at most STALE_CLOCK_LIMIT_NS behind), not that the stamps' clock is
+    ahead (an offset): on the wall clock never."""
+    return 0 < ahead_ns <= STALE_CLOCK_LIMIT_NS and bool(
+        getattr(clock, 'ros_time_is_active', False))
+
+
 class _LatchedQos:
     """The runtime's stand-in for rclpy's QoSProfile(depth=1, TRANSIENT_LOCAL)."""
 

@@ -57,7 +57,7 @@ from ismpc_core.estimation import (
     rpy_of,
 )
 from ismpc_core.types import Side
-from ismpc_ros.nodes import QOS_DEPTH, STALE_CLOCK_LIMIT_NS
+from ismpc_ros.nodes import QOS_DEPTH, clock_lags
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -454,10 +454,8 @@ class StateEstimatorNode:
         # offset: after a stall of this process the joint states (reliable) come before the
         # next /clock (best effort, depth 1), and the clock reads the time the stall began;
         # each such sample was dropped, the estimate held and the planner predicted on)
-        stale = 0 < ahead_ns <= STALE_CLOCK_LIMIT_NS and getattr(
-            self._clock, 'ros_time_is_active', False)
         if now_ns > 0 and ahead_ns > round(self.params.future_stamp_tolerance * _NS) and \
-                not stale:
+                not clock_lags(self._clock, ahead_ns):
             # estimating from it would move the estimator's time ahead and hold every later
             # sample until the clock caught up
             raise ClockOffsetError(

@@ -94,7 +94,7 @@ from ismpc_core.wholebody import (
     WholeBodyReference,
     WholeBodyStatus,
 )
-from ismpc_ros.nodes import QOS_DEPTH, STALE_CLOCK_LIMIT_NS, latched_qos
+from ismpc_ros.nodes import QOS_DEPTH, clock_lags, latched_qos
 from ismpc_ros.params.declaration import (
     declare_config_parameters,
     declare_parameters,
@@ -462,9 +462,7 @@ class WholeBodyNode:
         stamp is never ahead of sim time; one more than `STALE_CLOCK_LIMIT_NS` ahead is not this
         (a simulation restarted from 0 s). On the wall clock (the robot) the clock alone."""
         now = self._clock.now().nanoseconds
-        ahead = self._sample_ns - now
-        if 0 < ahead <= STALE_CLOCK_LIMIT_NS and getattr(self._clock, 'ros_time_is_active',
-                                                         False):
+        if clock_lags(self._clock, self._sample_ns - now):
             now = self._sample_ns
         return now * 1e-9
 

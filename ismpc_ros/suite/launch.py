@@ -324,7 +324,7 @@ def plant_nodes(nodes: tuple, clock_subscribers: int) -> list:
     """
     return [launch_node(n, {'use_sim_time': False, 'publish_clock': True,
                             'wait_for_clock_subscribers': int(clock_subscribers)},
-                        description.NICENESS[description.PLANT])
+                        _nice(n, True))
             for n in nodes if n.role == description.PLANT]
 
 
