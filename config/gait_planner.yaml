@@ -48,10 +48,12 @@
       # A stop from 0.15 m/s and more: the closing step beside the other foot is infeasible
       # (the CoM's momentum does not fit over that stance) and the stop is put off by one
       # step. stop_stagger > 0 lets it land up to that far ahead or behind first: with 0.06 a
-      # silent teleop at 0.15-0.2 m/s stands 0.69 s after the last cmd_vel instead of 0.94,
-      # but the stop of the 0.2 m/s limit walk saturates the ankle pitch (CoP in support
-      # 94.8 % instead of 99.5 %): not the default (docs/commands-and-recovery.md)
-      stop_stagger: 0.0            # [m]
+      # silent teleop at 0.15-0.2 m/s stands 0.69 s after the last cmd_vel instead of 0.94.
+      # Only the urgent stops do (stagger_stops: the cmd_vel timeout, a lost estimate): for a
+      # zero command the stop of the 0.2 m/s limit walk then saturates the ankle pitch (CoP in
+      # support 94.8 % instead of 99.5 %; docs/commands-and-recovery.md)
+      stop_stagger: 0.06           # [m]
+      stagger_stops: urgent
       # State feedback from walk/com_state (the estimator), as a disturbance: the measured CoM
       # against the CoM the planner sent feedback_delay earlier (the kinematic whole-body
       # controller's tracking lag, measured 0.04 s), minus its slow mean (estimator drift),

@@ -34,7 +34,9 @@ hold while the robot cannot walk yet:
    once: the stop should not wait for a teleop that is gone, and the planner's stop (its
    closing step) is walkable from every walkable command (each limit scenario stops from its
    command in one step), so the robot stands within the timeout plus the step in progress
-   and the closing step.
+   and the closing step; the planner node passes the timeout's stop as urgent
+   (`GaitPlanner.step`), which lands the step in progress staggered when a closing step beside
+   the other foot is infeasible (`stop_stagger`): within the timeout plus one step.
 
 3. Rate limit. The reference u moves towards the target g at bounded rates per component:
    while |u| grows (speeding up, from rest or on the same side of zero) at most the

@@ -97,6 +97,7 @@ from ismpc_core.types import (
 TAILS = ('periodic', 'truncated', 'anticipative')
 FEEDBACK_MODES = ('state', 'disturbance')
 KINEMATIC_FRAMES = ('previous', 'midline')
+STAGGER_STOPS = ('urgent', 'all')  # which stops may take a staggered closing step
 ANCHOR_NOTE = 0.01  # [m] a re-anchoring this large is reported (and the tick not OK)
 ANCHOR_REPLAN = 0.02  # [m] a re-anchoring this large re-plans from the measured state
 
@@ -159,6 +160,10 @@ class GaitPlannerConfig:
     stop_stagger: float = _param(0.0, 'closing step when the side-by-side one is infeasible '
                                  '(a fast walk): |along| up to this, before the stop is put '
                                  'off by one step; 0 = never [m]', 0.0, 0.5)
+    stagger_stops: str = _param('urgent', 'which stops may stagger their closing step '
+                                '(stop_stagger): urgent (a step() called with urgent=True: '
+                                'the cmd_vel timeout, a lost estimate) or all (a zero '
+                                'command too)')
     start_delay: float = _param(0.1, 'from the first walk command to the first touchdown [s]',
                                 0.0, 5.0)
     max_fallbacks: int = _param(10, 'consecutive QP failures before STOPPED', 0, 100000)
@@ -286,6 +291,9 @@ class GaitPlannerConfig:
         if self.kinematic_frame not in KINEMATIC_FRAMES:
             raise ConfigError('kinematic_frame', f'unknown frame {self.kinematic_frame!r}; use '
                                                  f'one of {KINEMATIC_FRAMES}')
+        if self.stagger_stops not in STAGGER_STOPS:
+            raise ConfigError('stagger_stops', f'unknown choice {self.stagger_stops!r}; use '
+                                               f'one of {STAGGER_STOPS}')
         if self.solver not in SOLVER_NAMES:
             raise ConfigError('solver', f'unknown solver {self.solver!r}; use one of '
                                         f'{SOLVER_NAMES}')
@@ -473,6 +481,7 @@ class GaitPlanner:
         self._stopped = False
         self._previous_slots = {}
         self._support_divergence = 0.0  # [m] at the last re-anchoring (GaitSchedule.anchor)
+        self._urgent = False  # this tick's stop is a safety stop (step's urgent)
         self._staggered = None  # touchdown [samples] of the staggered closing step planned
 
     @property
@@ -615,7 +624,7 @@ class GaitPlanner:
         return regions, (regions if self.n_tail == 0 else cut(start + self.N))
 
     def step(self, observation: PlannerObservation, reference: VelocityReference,
-             time: float) -> PlannerOutput:
+             time: float, urgent: bool = False) -> PlannerOutput:
         """One control step at `time` [s]: plan and return the references. Never raises.
 
         Args:
@@ -623,8 +632,12 @@ class GaitPlanner:
                 None: nothing measured this tick, the plan goes on from its own prediction.
             reference: the velocity command (held when malformed, saturated to the limits).
             time: the tick's time t_k [s].
+            urgent: the zero reference is a safety stop (the teleop went silent, the
+                estimate was lost), not a command: with `stagger_stops` 'urgent' only such
+                a stop may take a staggered closing step (`stop_stagger`), to stand sooner.
         """
         start = _time.perf_counter()
+        self._urgent = bool(urgent)
         try:
             return self._step(observation, reference, time, start)
         except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
@@ -691,7 +704,8 @@ class GaitPlanner:
             closing = last.touchdown + gait.n_step
             late = (closing - k) * self.dt < 0.5 * self.config.step_duration
             going_on = self._staggered == closing
-            stagger = self.config.stop_stagger > 0.0 and (going_on or not late)
+            allowed = self._urgent or going_on or self.config.stagger_stops == 'all'
+            stagger = self.config.stop_stagger > 0.0 and allowed and (going_on or not late)
             attempts = ([] if going_on else [(0, False, None)]) + \
                 ([(0, False, None, True)] if stagger else []) + \
                 [(1, False, None)] + ([(1, True, None)] if self.config.recovery else [])

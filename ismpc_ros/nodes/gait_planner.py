@@ -19,7 +19,9 @@ estimator starts after it). Once it has planned, an estimate that is only late (
 `state_timeout`, not older than `prediction_timeout`: a stalled estimator) is planned through:
 the QP runs from the planner's own prediction, status INACCURATE ("predicting"), so the
 controller keeps a plan; beyond `prediction_timeout` it stops in place (a zero command, the
-normal stop, status STOPPED) until estimates return (docs/stalls.md).
+normal stop, status STOPPED) until estimates return (docs/stalls.md). Both that stop and the
+cmd_vel timeout's are urgent (`GaitPlanner.step(..., urgent=True)`): their closing step may
+land staggered (`planner.stop_stagger`, `planner.stagger_stops`) to stand a step sooner.
 
 The command (docs/commands-and-recovery.md): `cmd_vel` is saturated by the planner's limits
 (`planner.max_*_velocity`, `planner.max_yaw_rate`) jointly (`velocity_limit_exponent`: the
@@ -27,7 +29,7 @@ corners of the per-axis box are not walkable), and the reference of each tick mo
 it within `max_linear_acceleration`, `max_angular_acceleration` (speeding up) and
 `max_linear_deceleration`, `max_angular_deceleration` (slowing down; 0 = no limit). After
 `cmd_vel_timeout` without a valid cmd_vel (a silent or crashed teleop) the command is zero:
-the planner's normal stop. A cmd_vel with a NaN or infinite component is ignored (it does not
+the planner's stop (an urgent one, above). A cmd_vel with a NaN or infinite component is ignored (it does not
 count as a command). `ismpc_core.command.CommandShaper` does all this.
 
 The heading the planner corrects towards the command (`planner.heading_feedback_gain`) is the
@@ -588,10 +590,12 @@ class GaitPlannerNode:
             self._started = True
             if self._start_yaw is not None:
                 self._log.info(f'reset: planning anew, standing at heading {yaw:.3f} rad')
+        urgent = self._commanded and self.shaper.timed_out(now)  # a silent teleop
         if predicting.startswith('stopping'):
-            reference = VelocityReference()  # no estimate for long: a normal stop, in place
+            reference = VelocityReference()  # no estimate for long: a stop, in place
+            urgent = True
         replanned = self._replan_from_contacts(now, observation)
-        output = self.planner.step(observation, reference, now)
+        output = self.planner.step(observation, reference, now, urgent=urgent)
         if replanned:
             output = dataclasses.replace(
                 output, status=PlannerStatus(max(int(output.status), INACCURATE)),

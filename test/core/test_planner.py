@@ -137,6 +137,43 @@ def test_lateral_push_in_single_support_is_recovered_by_replanning_footsteps():
     assert min(b - a for a, b in zip(after[:n], before[:n])) > 0.01
 
 
+STAGGER_TIMING = dict(step_duration=0.25, double_support_duration=0.05, horizon_duration=0.5,
+                      velocity_average_samples=50, com_height=0.25, max_forward_velocity=0.2,
+                      step_length_forward=0.08, stop_stagger=0.06)
+
+
+def _stop_notes(urgent: bool, stagger_stops: str) -> set:
+    """What the planner says while it stops from 0.2 m/s at 3.15 s (the robot's timing, on
+    its own prediction); the zero reference urgent (a silent teleop) or a command."""
+    planner = GaitPlanner(GaitPlannerConfig(**STAGGER_TIMING, stagger_stops=stagger_stops))
+    planner.reset(0.0, np.zeros(2))
+    notes = set()
+    for k in range(500):
+        t, stop = k * 0.01, k >= 315
+        out = planner.step(None, VelocityReference(0.0 if stop else 0.2), t,
+                           urgent=urgent and stop)
+        if stop:
+            notes.update(out.message.split('; '))
+    return notes
+
+
+@pytest.mark.parametrize('urgent, stagger_stops, staggered', [
+    (True, 'urgent', True), (False, 'urgent', False), (False, 'all', True)])
+def test_only_an_urgent_stop_staggers_its_closing_step_unless_all_may(urgent, stagger_stops,
+                                                                       staggered):
+    """From 0.2 m/s the closing step beside the other foot is infeasible: the stop either
+    lands it staggered (stop_stagger) or puts it off by one step (stagger_stops decides which
+    stops may stagger: the urgent ones, or all)."""
+    notes = _stop_notes(urgent, stagger_stops)
+    assert ('closing step staggered (side by side infeasible now)' in notes) is staggered
+    assert ('stop put off by one step (closing step infeasible now)' in notes) is not staggered
+
+
+def test_config_rejects_an_unknown_stagger_choice():
+    with pytest.raises(ConfigError, match='stagger_stops'):
+        GaitPlannerConfig(stagger_stops='commanded')
+
+
 def test_frozen_footstep_does_not_move_before_touchdown():
     config = GaitPlannerConfig()
     planner = GaitPlanner(config)

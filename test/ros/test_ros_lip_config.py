@@ -22,7 +22,10 @@ LIP_KEYS = {'com_height', 'state_feedback_position', 'state_feedback_velocity',
             'heading_feedback_gain',
             # the robot's OSQP cap (200 iterations, issue 28's worst tick); the LIP walk keeps
             # the core default, the paper's results to the last digit
-            'osqp_max_iter'}
+            'osqp_max_iter',
+            # the robot's staggered closing step of an urgent stop (a silent teleop stands a
+            # step sooner); the LIP walk has no such stop in its scenarios' results
+            'stop_stagger'}
 
 
 def _planner_config(parameters: dict) -> GaitPlannerConfig:

@@ -5,9 +5,11 @@
   rate limit (ismpc_core.command, docs/commands-and-recovery.md); without the joint
   saturation, the box's corner falls (what the saturation is for);
 - a teleop that goes silent (a scenario `silent` entry: no cmd_vel, no zero either) stops the
-  robot after the planner's `cmd_vel_timeout`: at a slow walk within the timeout and one step,
-  at full speed within the timeout and two (the planner puts its closing step off by one),
-  and within one with `stop_stagger` (the closing step lands staggered along the heading).
+  robot after the planner's `cmd_vel_timeout`, within the timeout and one step: at a slow
+  walk the step in progress closes the gait; at full speed, where a closing step beside the
+  other foot is infeasible, it lands staggered along the heading (the shipped `stop_stagger`
+  for urgent stops); without the stagger (`stop_stagger: 0`) the planner puts it off by one
+  step: the timeout and two.
 """
 
 import numpy as np
@@ -100,7 +102,7 @@ def _standing_from(run):
 
 @pytest.mark.slow
 @pytest.mark.parametrize('name, command, steps, stagger', [
-    ('slow', 0.08, 1, None), ('full_speed', 100.0, 2, None), ('staggered', 100.0, 1, 0.06)])
+    ('slow', 0.08, 1, None), ('full_speed', 100.0, 1, None), ('unstaggered', 100.0, 2, 0.0)])
 def test_a_silent_teleop_stops_the_robot_after_the_timeout(tmp_path, name, command, steps,
                                                            stagger):
     summary, run = _walk(tmp_path, f'silent_{name}', [
