@@ -117,9 +117,9 @@ def _in_runtime(config_cls, planner_cls, config, scenario, workdir: Path, stride
     step_times, tick_times, statuses = [], [], []
     original_tick, original_step = node._tick, node.planner.step
 
-    def timed_step(observation, reference, t):
+    def timed_step(observation, reference, t, **kwargs):
         start = CLOCK()
-        output = original_step(observation, reference, t)
+        output = original_step(observation, reference, t, **kwargs)
         step_times.append(CLOCK() - start)
         statuses.append(int(output.status))
         return output

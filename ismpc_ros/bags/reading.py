@@ -281,6 +281,47 @@ def _extract(infos, times, samples, notes) -> RunData:
     return run
 
 
+PREDICTION_TOPICS = {'com': 'walk/com_prediction', 'zmp': 'walk/zmp_prediction'}
+
+
+def read_predictions(path: Path | str, t0: float, t1: float) -> dict[str, list]:
+    """The planner's predictions (walk/com_prediction, walk/zmp_prediction) received in
+    [t0, t1] [s]: {'com': [...], 'zmp': [...]}, each a list of (receive time, header stamp,
+    pose stamps (n,), xy (n, 2)), in order.
+
+    Separate from `read_run`, which does not read them (two nav_msgs/Path of 50 poses a tick
+    would double its time): a plot of a push reads the window around it only. A bag that is
+    cut short, a message that does not deserialise or a path that is not a prediction
+    (`conversions.path_samples` refuses it) gives none, not an error.
+    """
+    from ismpc_ros.wire.conversions import path_samples
+    out = {key: [] for key in PREDICTION_TOPICS}
+    bag = _bag_path(path)
+    if not (bag / 'metadata.yaml').is_file():
+        return out
+    try:
+        with AnyReader([bag], default_typestore=msgs.typestore()) as reader:
+            keys = {}
+            for key, relative in PREDICTION_TOPICS.items():
+                for c in _match(reader.connections, relative):
+                    if c.msgtype == 'nav_msgs/msg/Path':
+                        keys[c.topic] = key
+            connections = [c for c in reader.connections if c.topic in keys]
+            if not connections:
+                return out
+            for c, timestamp, raw in reader.messages(connections=connections,
+                                                     start=int(t0 * 1e9),
+                                                     stop=int(t1 * 1e9) + 1):
+                try:
+                    stamp, times, xy = path_samples(reader.deserialize(raw, c.msgtype))
+                except Exception:  # noqa: BLE001 (damaged or not a prediction: left out)
+                    continue
+                out[keys[c.topic]].append((timestamp * 1e-9, stamp, times, xy))
+    except Exception:  # noqa: BLE001 (rosbags' errors on a damaged bag: nothing to add)
+        return {key: [] for key in PREDICTION_TOPICS}
+    return out
+
+
 def _series(samples, extract) -> Series:
     t = np.array([s[0] for s in samples])
     rows = [extract(m) for _, m in samples]

@@ -1,4 +1,5 @@
-"""`ismpc plot DIR`: top-view and time-series PNGs of a suite bag."""
+"""`ismpc plot DIR`: top-view and time-series PNGs of a suite bag (and, when it was pushed,
+the plan before and after each push: push_response.png)."""
 
 from pathlib import Path
 
@@ -28,7 +29,8 @@ def run(args) -> int:
     from ismpc_ros.bags.reading import read_run
     from ismpc_ros.plots.walk import run_trace, write_plots
     from ismpc_ros.runs.directory import run_directory
-    from ismpc_ros.runs.standalone import PLOTS
+    from ismpc_ros.plots.push import plot_push_response
+    from ismpc_ros.runs.standalone import PLOTS, PUSH_PLOT
 
     run_data = read_run(args.bag)
     if run_data.recovered:
@@ -39,11 +41,15 @@ def run(args) -> int:
     out = args.out
     if out is None:
         out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent
-    with run_directory(out, PLOTS, overwrite=args.overwrite, command='ismpc plot',
+    outputs = PLOTS + ((PUSH_PLOT,) if run_data.pushes else ())
+    with run_directory(out, outputs, overwrite=args.overwrite, command='ismpc plot',
                        shared=True) as run_dir:
-        for output in PLOTS:
+        for output in outputs:
             run_dir.will_write(output)
         paths = write_plots(trace, run_dir.path)
+        if run_data.pushes:  # the plan before and after each push (the paper's Fig. 7)
+            pushed = plot_push_response(run_data, args.bag, run_dir.path / PUSH_PLOT.name)
+            paths += [pushed] if pushed is not None else []
     for path in paths:
         print(path)
     return 0

@@ -43,9 +43,10 @@ SEED_LIMIT = 2**32  # seeds are in [0, 2**32), numpy's and PyBullet's range
 BAG = Output('bag', ('*.mcap', 'metadata.yaml', 'metadata.yaml.tmp'))
 SUMMARY = Output('summary.json')
 PLOTS = (Output('top_view.png'), Output('time_series.png'))
+PUSH_PLOT = Output('push_response.png')  # only when the run was pushed (plots.push)
 LOGS = Output('logs', ('*.log', '*.cpu.json'))
 PARAMS = Output('params', ('*.yaml',))
-WALK_OUTPUTS = (BAG, SUMMARY, *PLOTS, Output(ERROR_LOG))
+WALK_OUTPUTS = (BAG, SUMMARY, *PLOTS, PUSH_PLOT, Output(ERROR_LOG))
 
 
 class WalkFailedError(IsmpcError):
@@ -395,14 +396,17 @@ def _walk(run_dir: RunDirectory, stop: StopRequest, scenario, where: str, overri
 
 
 def plot_walk(run, out_dir: Path, run_dir, title: str) -> str | None:
-    """The walk's plots (`PLOTS`, recorded in the run directory's manifest first) into
-    `out_dir`; returns None, or why they could not be drawn (the plot_error of summary.json:
-    a non-finite series, a blown-up plant)."""
+    """The walk's plots (`PLOTS`, and `PUSH_PLOT` when it was pushed; recorded in the run
+    directory's manifest first) into `out_dir`; returns None, or why they could not be drawn
+    (the plot_error of summary.json: a non-finite series, a blown-up plant)."""
+    from ismpc_ros.plots.push import plot_push_response
     from ismpc_ros.plots.walk import plot_run
-    for output in PLOTS:
+    for output in PLOTS + ((PUSH_PLOT,) if run.pushes else ()):
         run_dir.will_write(output)
     try:
         plot_run(run, out_dir, title=title)
+        if run.pushes:
+            plot_push_response(run, out_dir / BAG.name, out_dir / PUSH_PLOT.name)
     except (ValueError, OverflowError, FloatingPointError) as exc:
         return f'{type(exc).__name__}: {exc}'
     return None

@@ -55,14 +55,16 @@ class FakePlanner:
         self.resets = []
         self.steps = []
         self.references = []
+        self.urgent = []  # step()'s urgent per tick (a silent teleop, a lost estimate)
         self.status = PlannerStatus.OK
 
     def reset(self, time, com_position_xy, yaw=0.0):
         self.resets.append((time, np.array(com_position_xy, dtype=float), yaw))
 
-    def step(self, observation, reference, time):
+    def step(self, observation, reference, time, urgent=False):
         self.steps.append((time, observation))
         self.references.append(reference)
+        self.urgent.append(bool(urgent))
         dt = self.config.sampling_period
         ref = reference
         velocity = np.array([ref.vx, ref.vy])

@@ -118,11 +118,16 @@ def test_a_silent_teleop_stops_the_robot_after_the_timeout(runtime, caplog):
     warnings = [r.getMessage() for r in caplog.records if 'no cmd_vel' in r.getMessage()]
     assert warnings == ['[WARN] [1.510] [gait_planner]: no cmd_vel for 0.50 s (cmd_vel_timeout): '
                         'the command is zero, stopping']
+    # the timeout's stop is an urgent one (its closing step may stagger), only after it
+    times = np.array([t for t, _ in planner.planner.steps])
+    urgent = np.array(planner.planner.urgent)
+    assert not urgent[times <= 1.5 + 1e-6].any() and urgent[times > 1.5 + 1e-6].all()
     teleop.command = (0.1, 0.0, 0.0)
     with caplog.at_level(logging.INFO, logger='ismpc'):
         runtime.run(until=4.0)
     assert _references(planner)[-1, 1] == pytest.approx(0.1)
     assert len([r for r in caplog.records if 'cmd_vel again' in r.getMessage()]) == 1
+    assert not planner.planner.urgent[-1]
 
 
 def test_a_zero_command_decelerates_at_its_limit_the_timeout_at_once(runtime):
@@ -137,6 +142,7 @@ def test_a_zero_command_decelerates_at_its_limit_the_timeout_at_once(runtime):
     assert refs[refs[:, 0] < 1.35 - 0.011, 1].min() > 0.0
     assert np.all(refs[refs[:, 0] > 1.35 + 0.011, 1] == 0.0)
     assert np.diff(refs[:, 1]).min() == pytest.approx(-0.5 * 0.01)
+    assert not any(planner.planner.urgent)  # a zero command is a command: not an urgent stop
     teleop.command = (0.15, 0.0, 0.0)
     runtime.run(until=3.0)
     teleop.command = None  # the last cmd_vel at 3.0 s
@@ -263,8 +269,8 @@ def test_a_non_finite_output_is_withheld(runtime, caplog):
     runtime.run(until=0.5)
     step = planner.planner.step
 
-    def diverged(observation, reference, time):
-        output = step(observation, reference, time)
+    def diverged(observation, reference, time, urgent=False):
+        output = step(observation, reference, time, urgent=urgent)
         output.com_velocity = np.array([math.inf, 0.0, 0.0])
         return output
     planner.planner.step = diverged

@@ -62,3 +62,34 @@ def test_per_step_velocity_is_the_gait_cycle_mean():
     assert np.allclose(values[:, 0], 0.1, atol=1e-3)   # vx
     assert np.allclose(values[:, 1], 0.0, atol=1e-3)   # the sway cancels over a cycle
     assert np.allclose(values[:, 2], 0.0)
+
+
+def test_a_pushed_walk_draws_the_plan_before_and_after_each_push(tmp_path):
+    """The paper's Fig. 7 from a recorded run (`ismpc_ros.plots.push`): a lateral push on the
+    LIP plant's walk moves the footsteps planned after it, and the walk's run directory, like
+    `ismpc plot`, gets push_response.png; a walk without a push gets none."""
+    from ismpc_ros.bags.reading import read_run
+    from ismpc_ros.cli import main
+    from ismpc_ros.plots.push import moved_footsteps, push_responses
+    from ismpc_ros.runs.standalone import run_walk
+    scenario = dataclasses.replace(load_scenario(SCENARIOS[0].parent / 'lateral_push.yaml'),
+                                   duration=5.0)
+    assert scenario.pushes and scenario.pushes[0].t < 4.5
+    out = tmp_path / 'pushed'
+    run_walk(scenario, out, plant='lip')
+    _check_png(out / 'push_response.png', minimum_size=(300, 400))
+    run = read_run(out)
+    responses = push_responses(run, out)
+    assert len(responses) == len(run.pushes) >= 1
+    first = responses[0]
+    end = first.time + first.duration
+    assert first.before.time <= first.time + 1e-6 and end - 1e-6 <= first.after.time < end + 0.05
+    assert first.before.com is not None and first.after.zmp is not None
+    moved = moved_footsteps(first)
+    assert moved and max(d for _t, d in moved) > 0.005  # the plan answered the push
+    (out / 'push_response.png').unlink()
+    assert main(['plot', str(out), '--overwrite']) == 0
+    _check_png(out / 'push_response.png', minimum_size=(300, 400))
+    calm = tmp_path / 'calm'
+    run_walk(dataclasses.replace(scenario, pushes=()), calm, plant='lip')
+    assert (calm / 'top_view.png').is_file() and not (calm / 'push_response.png').exists()

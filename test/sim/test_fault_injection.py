@@ -173,10 +173,10 @@ def test_planner_tick_stalled_50_ms_shows_in_the_tick_time_and_nothing_else(tmp_
         planner = nodes['gait_planner'].planner
         step = planner.step
 
-        def stalled(observation, reference, now):
+        def stalled(observation, reference, now, urgent=False):
             if FAULT_TIME <= now < FAULT_TIME + 0.005:
                 time.sleep(0.05)  # [s] wall clock; the simulated clock waits for it
-            return step(observation, reference, now)
+            return step(observation, reference, now, urgent=urgent)
         planner.step = stalled
     summary, run = _walk(tmp_path, inject)
     _report('planner tick stalled 50 ms', summary, run)
