@@ -27,9 +27,9 @@ def run(args) -> int:
     name no run wrote never.
     """
     from ismpc_ros.bags.reading import read_run
+    from ismpc_ros.plots.push import plot_push_response
     from ismpc_ros.plots.walk import run_trace, write_plots
     from ismpc_ros.runs.directory import run_directory
-    from ismpc_ros.plots.push import plot_push_response
     from ismpc_ros.runs.standalone import PLOTS, PUSH_PLOT
 
     run_data = read_run(args.bag)

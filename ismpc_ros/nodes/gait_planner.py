@@ -29,8 +29,8 @@ corners of the per-axis box are not walkable), and the reference of each tick mo
 it within `max_linear_acceleration`, `max_angular_acceleration` (speeding up) and
 `max_linear_deceleration`, `max_angular_deceleration` (slowing down; 0 = no limit). After
 `cmd_vel_timeout` without a valid cmd_vel (a silent or crashed teleop) the command is zero:
-the planner's stop (an urgent one, above). A cmd_vel with a NaN or infinite component is ignored (it does not
-count as a command). `ismpc_core.command.CommandShaper` does all this.
+the planner's stop (an urgent one, above). A cmd_vel with a NaN or infinite component is
+ignored (it does not count as a command). `ismpc_core.command.CommandShaper` does all this.
 
 The heading the planner corrects towards the command (`planner.heading_feedback_gain`) is the
 torso yaw of the estimator's `odom` (nav_msgs/Odometry), when one no older than `state_timeout`

@@ -12,9 +12,9 @@ panel per push (at most `MAX_PUSHES`), in the planner's frame (the odom of walk/
   estimator and the feedback);
 - the footsteps that land after the push's start as soles (left blue, right red; the
   feet on the ground at the push grey), with how far each moved from the plan before to the
-  plan after, the ZMP and CoM predictions over the planner's horizon, the estimated CoM (walk/com_state) from 0.3 s before the push to 1.5 s
-  after it (thin grey), and the push as an arrow at the CoM (its direction; the length grows
-  with the force).
+  plan after; the ZMP and CoM predictions over the planner's horizon; the estimated CoM
+  (walk/com_state) from 0.3 s before the push to 1.5 s after it (thin grey); the push as an
+  arrow at the CoM (its direction; the length grows with the force).
 
 `ismpc walk` writes it beside the other plots when its scenario pushes, `ismpc plot DIR`
 for any bag with pushes; a push the bag holds no plan or prediction for is left out (said in
