@@ -142,6 +142,10 @@ class EstimatorConfig:
             sample after a gap longer than this (samples missed: a stall), is anchored at the
             planner's footstep (`StateEstimator.set_support_prior`), not at the kinematics
             through the lifted foot [s].
+        unseen_switch_predict_gap: such a switch after a gap up to this long is anchored by
+            the torso predicted through the gap and the kinematics from there
+            (`StateEstimator._predicted_anchor`); after a longer one at the planner's
+            footstep [s].
     """
 
     yaw_source: str = 'kinematics'
@@ -173,6 +177,7 @@ class EstimatorConfig:
     max_gravity_deviation: float = 2.0
     gravity_time_constant: float = 0.2
     unseen_switch_gap: float = 0.05
+    unseen_switch_predict_gap: float = 0.2
 
     def __post_init__(self):
         if self.velocity_model not in ('lip', 'constant_velocity'):
@@ -204,7 +209,7 @@ class EstimatorConfig:
         for name in ('ground_height', 'initial_yaw'):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(name, 'must be finite')
-        for name in ('gyro_bias_time_constant', 'gyro_still_time'):
+        for name in ('gyro_bias_time_constant', 'gyro_still_time', 'unseen_switch_predict_gap'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 raise ConfigError(name, f'must be a finite number >= 0, got {value!r}')
@@ -485,6 +490,34 @@ class StateEstimator:
         return _Anchor(side, np.array([a[0] + c * dx - s * dy, a[1] + s * dx + c * dy,
                                        ground]), yaw + turn)
 
+    def _predictable(self, dt: float) -> bool:
+        """Whether a gap of `dt` [s] is short enough (`unseen_switch_predict_gap`) to carry
+        the torso through it from the last estimate (which must be finite)."""
+        last = self._last
+        return (dt <= self.config.unseen_switch_predict_gap and last is not None and
+                all(map(math.isfinite, (*last.torso_position.tolist(),
+                                        *last.torso_linear_velocity.tolist()))))
+
+    def _predicted_anchor(self, side: Side, tilt, soles, gyro, dt: float) -> '_Anchor':
+        """The new support sole `side` after a short gap of samples (its landing unseen),
+        from the torso carried through the gap.
+
+        Neither sole can carry the odometry across such a switch: the old support lifted
+        during the gap (through it the estimate lands where that foot is now, up to a step
+        behind), and the new one was never seen on the ground. The torso's last estimate
+        (p, v) is predicted over the gap at constant velocity, p' = p + v dt (the torso
+        filter's own model), and the new sole placed by the kinematics from there:
+        s = p' + R s_torso, R the tilt with the yaw through the old sole. Its error is the
+        prediction's, about a dt^2 / 2 with the sway's a ~ omega^2 y ~ 1.2 m/s^2 (13 mm at
+        0.15 s), where the planner's step (`_prior_anchor`) is off by however far the foot
+        landed from its plan (50 mm after many stalls of every node, benchmarks/jitter.py:
+        the walks that fell with it walked with this). For longer gaps the prediction's
+        error grows as dt^2 and the prior is used."""
+        last = self._last
+        rotation = self._rotation(tilt, soles[self._anchor.side], gyro, dt)
+        torso = last.torso_position + last.torso_linear_velocity * dt
+        return self._flat_anchor(side, torso, rotation, soles[side])
+
     def _make_filters(self) -> None:
         cfg = self.config
         variance = cfg.com_measurement_std ** 2
@@ -667,8 +700,11 @@ class StateEstimator:
                                        np.array([position[0], position[1], cfg.ground_height]),
                                        self._other_yaw_ref + self._other_yaw_sum
                                        / self._other_count)
+            elif dt > cfg.unseen_switch_gap and self._predictable(dt):
+                # its landing unseen, a short gap: the torso carried through it
+                self._anchor = self._predicted_anchor(support.support, tilt, soles, gyro, dt)
             elif support.support in self._priors and dt > cfg.unseen_switch_gap:
-                # its landing unseen, samples missed: see set_support_prior
+                # its landing unseen, a long gap: see set_support_prior
                 self._anchor = self._prior_anchor(support.support)
             else:
                 rotation = self._rotation(tilt, soles[self._anchor.side], gyro, dt)

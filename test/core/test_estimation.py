@@ -534,3 +534,31 @@ def test_an_unseen_support_switch_is_anchored_by_the_planned_step_not_the_plans_
     estimator.set_support_prior(Side.RIGHT, 0.3, -0.1, 0.2)
     anchor = estimator._prior_anchor(Side.RIGHT)
     assert anchor.position[:2].tolist() == [0.3, -0.1] and anchor.yaw == 0.2
+
+
+def test_an_unseen_switch_after_a_short_gap_carries_the_torso_through_it(robot, walk):
+    # after a gap of samples up to unseen_switch_predict_gap the new sole is placed by the
+    # kinematics from the torso predicted at constant velocity: p + v dt + R s, whatever the
+    # planner's footsteps say (a foot that landed off its plan); after a longer gap, or
+    # without a finite last estimate, the prior
+    from ismpc_core.estimation.estimator import _Anchor
+    estimator = StateEstimator(robot)
+    estimator.update(walk[0][0], 0.0)  # a last estimate
+    last = estimator.output
+    soles = {side: np.eye(4) for side in Side}
+    soles[Side.LEFT][0:3, 3] = [0.0, 0.05, -0.3]
+    soles[Side.RIGHT][0:3, 3] = [0.01, -0.05, -0.3]
+    estimator._anchor = _Anchor(Side.LEFT, np.array([0.2, 0.1, 0.0]), 0.0)
+    estimator.set_support_prior(Side.RIGHT, 5.0, 5.0, 0.0)  # far off: must not be used
+    velocity = np.array([0.1, -0.2, 0.0])
+    estimator._last = dataclasses.replace(last, torso_linear_velocity=velocity)
+    dt = 0.15
+    assert estimator._predictable(dt) and not estimator._predictable(0.25)
+    anchor = estimator._predicted_anchor(Side.RIGHT, np.eye(3), soles, np.zeros(3), dt)
+    expected = last.torso_position + velocity * dt + np.array([0.01, -0.05, -0.3])
+    np.testing.assert_allclose(anchor.position[:2], expected[:2], atol=1e-12)
+    assert anchor.side is Side.RIGHT and anchor.position[2] == 0.0 and anchor.yaw == 0.0
+    estimator._last = dataclasses.replace(last, torso_linear_velocity=np.full(3, np.nan))
+    assert not estimator._predictable(dt)
+    with pytest.raises(ConfigError, match='unseen_switch_predict_gap'):
+        EstimatorConfig(unseen_switch_predict_gap=-0.1)

@@ -72,3 +72,14 @@ def test_the_walk_goes_on_through_many_short_whole_body_stalls():
     result = jitter.run_one(('whole_body',), 1, 10.0, 0.02, 0.08, 0.1, 12.0)
     print(f'\n{result}')
     assert result['outcome'] == 'walks' and result['walked'] > 0.8, result
+
+
+def test_the_walk_goes_on_when_all_three_nodes_stall_often_for_up_to_150_ms():
+    # benchmarks/jitter.py, every control node stalled 3 times a second for 50-150 ms (58
+    # stalls in 10 s, seed 0). A support switch the estimator did not see (its samples
+    # missed) was anchored by the planner's step from the old support: 50 mm off where the
+    # foot had landed after the stalls, and the robot fell at 9.7 s. With the torso carried
+    # through such a short gap (`StateEstimator._predicted_anchor`) it walks
+    result = jitter.run_one(jitter.NODES, 0, 3.0, 0.05, 0.15, 0.1, 12.0)
+    print(f'\n{result}')
+    assert result['outcome'] == 'walks' and result['walked'] > 0.7, result
