@@ -358,6 +358,15 @@ class GaitSchedule:
                         committed=True, other_position=left.copy(), other_yaw=float(yaw))
         self.committed = [stand]
         self.last_chain = None   # the chain of the last schedule()
+        # the step timing adaptation's plan (ismpc_core.timing): (the touchdown of the
+        # committed support it follows, the shift of the next touchdown [samples]), or None
+        self.timing = None
+
+    def shift_after(self, last: Support) -> int:
+        """The planned shift of the touchdown after `last` [samples] (ismpc_core.timing):
+        the adapted one while `last` is the support it was planned after, else 0."""
+        timing = self.timing
+        return timing[1] if timing is not None and timing[0] == last.touchdown else 0
 
     def walking(self, ref: VelocityReference) -> bool:
         """The reference asks for walking (`velocity_deadband`)."""
@@ -408,7 +417,8 @@ class GaitSchedule:
                 break
         landed = [committed[max(0, i - 2):i + 1] for i in range(count, len(committed))]
         last = committed[-1]
-        if last.kind is SupportKind.STEP and last.touchdown + self.n_step <= k:
+        if last.kind is SupportKind.STEP and \
+                last.touchdown + self.n_step + self.shift_after(last) <= k:
             side = last.side.other()
             position, yaw = self.feet[side]
             other_position, other_yaw = self.feet[last.side]
@@ -490,7 +500,8 @@ class GaitSchedule:
         return support.side, distance
 
     def schedule(self, k: int, ref: VelocityReference, planned, stop_delay: int,
-                 step_towards: float | None = None, staggered: bool = False):
+                 step_towards: float | None = None, staggered: bool = False,
+                 timing: int | None = None):
         """Future supports from the committed ones, with slots and candidates.
 
         Args:
@@ -502,6 +513,8 @@ class GaitSchedule:
             step_towards: when standing, take a step anyway (a recovery step) with the foot on
                 this side of the heading (lateral offset sign) even with a zero reference.
             staggered: the closing step's along box is `stop_stagger` (`Support.staggered`).
+            timing: the shift [samples] of the next touchdown to plan with (a candidate of
+                ismpc_core.timing); None: the planned one (`shift_after`).
 
         Returns:
             (supports for the regions, future supports, candidate positions of the future).
@@ -528,7 +541,9 @@ class GaitSchedule:
             last = start
         end = k + self.N + self.n_tail
         count = max(0, int(math.ceil((end - last.touchdown) / self.n_step)))
-        chain = self.last_chain = self.chain(last, count, ref, walk, stop_delay, staggered)
+        shift = self.shift_after(last) if timing is None else int(timing)
+        chain = self.last_chain = self.chain(last, count, ref, walk, stop_delay, staggered,
+                                             shift)
         future, candidates = [], []
         old = {s.touchdown: s for s in (planned or [])}
         for kind, side, touchdown, yaw, cand in chain:
@@ -541,8 +556,11 @@ class GaitSchedule:
         return list(self.committed[-3:]) + future, future, candidates
 
     def chain(self, last: Support, count: int, ref: VelocityReference, walk: bool,
-              stop_delay: int, staggered: bool = False) -> list:
+              stop_delay: int, staggered: bool = False, shift: int = 0) -> list:
         """(kind, side, touchdown, yaw, candidate) of the next `count` supports after `last`.
+
+        The touchdowns are last.touchdown + j n_step + shift, j = 1..count (`shift` the step
+        timing adaptation's, ismpc_core.timing; 0 the fixed timing).
 
         A function of its arguments alone (`last`'s side, yaw, position and touchdown), so
         it is kept per argument set: with a steady reference it is the same for every tick
@@ -550,7 +568,7 @@ class GaitSchedule:
         """
         key = (last.touchdown, last.side, last.yaw, float(last.position[0]),
                float(last.position[1]), count, ref.vx, ref.vy, ref.wz, walk, stop_delay,
-               staggered)
+               staggered, shift)
         found = self._chains.get(key)
         if found is not None:
             return found
@@ -571,7 +589,7 @@ class GaitSchedule:
         R = rotation(previous_yaw)
         for j in range(count):
             side = previous_side.other()
-            touchdown = last.touchdown + (j + 1) * self.n_step
+            touchdown = last.touchdown + (j + 1) * self.n_step + shift
             closing = (not walk) and j == stop_delay
             kind = SupportKind.STAND if closing else SupportKind.STEP
             yaw = previous_yaw if closing else float(yaws[j])

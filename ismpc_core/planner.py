@@ -49,6 +49,7 @@ yaw-rate correction towards the commanded heading (`HeadingFeedback`).
 
 import copy
 import dataclasses
+import itertools
 from dataclasses import dataclass, field, fields
 import math
 import time as _time
@@ -85,6 +86,7 @@ from ismpc_core.solvers import (
     make_solver,
 )
 from ismpc_core.stability import AnticipativeTail, PeriodicTail, StabilityConstraint, lambda_of
+from ismpc_core.timing import StepTiming, validate_timing
 from ismpc_core.types import (
     Phase,
     PlannedFootstep,
@@ -249,6 +251,18 @@ class GaitPlannerConfig:
                                          10, 1000000)
     osqp_tolerance: float = _param(1e-4, 'OSQP eps_abs = eps_rel (1e-4: ZMP bounds met to '
                                    '~1e-5 m)', 1e-9, 1e-2)
+    step_timing_adaptation: bool = _param(False, 'when the nominal QP is infeasible (a push), '
+                                          'first try other durations of the current step, '
+                                          'the smallest change first, before the recovery '
+                                          'plan (ismpc_core.timing; False: the fixed timing)')
+    single_support_min: float = _param(0.15, 'T_min: the shortest single support the timing '
+                                       'adaptation may plan (lift-off to touchdown) [s]',
+                                       0.0, 5.0)
+    single_support_max: float = _param(0.4, 'T_max: the longest single support the timing '
+                                       'adaptation may plan [s]', 0.0, 5.0)
+    timing_resolution: float = _param(0.02, 'spacing of the durations the timing adaptation '
+                                      'tries, from the planned one both ways (the bounds '
+                                      'T_min and T_max are tried too) [s]', 0.0, 5.0)
 
     def __post_init__(self):
         for f in fields(self):
@@ -297,6 +311,7 @@ class GaitPlannerConfig:
         if self.solver not in SOLVER_NAMES:
             raise ConfigError('solver', f'unknown solver {self.solver!r}; use one of '
                                         f'{SOLVER_NAMES}')
+        validate_timing(self)
 
     @classmethod
     def from_dict(cls, values: dict) -> 'GaitPlannerConfig':
@@ -371,6 +386,7 @@ class GaitPlanner:
         self.n_tail = int(math.ceil(math.log(1e-6) / math.log(self.lam))) \
             if config.tail == 'anticipative' else 0
         self.gait = GaitSchedule(config, self.n_tail)
+        self.timing = StepTiming(config) if config.step_timing_adaptation else None
         self.layout = VariableLayout([('ux', N), ('zx', N), ('uy', N), ('zy', N),
                                       ('fx', S), ('fy', S), ('v', 2)])
         self.stability = StabilityConstraint(self.omega, dt, N, AnticipativeTail(),
@@ -701,7 +717,7 @@ class GaitPlanner:
             # only then one step later. Once planned, the staggered step stays the plan until
             # it lands (else the late rule put the stop off at the next tick, moving the
             # target back)
-            closing = last.touchdown + gait.n_step
+            closing = last.touchdown + gait.n_step + gait.shift_after(last)
             late = (closing - k) * self.dt < 0.5 * self.config.step_duration
             going_on = self._staggered == closing
             allowed = self._urgent or going_on or self.config.stagger_stops == 'all'
@@ -709,15 +725,19 @@ class GaitPlanner:
             attempts = ([] if going_on else [(0, False, None)]) + \
                 ([(0, False, None, True)] if stagger else []) + \
                 [(1, False, None)] + ([(1, True, None)] if self.config.recovery else [])
+            attempts = self._with_timing(attempts, k, last, 1)
         else:
-            attempts = [(0, False, None)] + ([(0, True, None)] if self.config.recovery else [])
+            attempts = self._with_timing([(0, False, None)] + ([(0, True, None)] if
+                                                               self.config.recovery else []),
+                                         k, last, 0)
         committed = list(gait.committed)
         for i, (stop_delay, wide, towards, *extra) in enumerate(attempts):
             staggered = bool(extra and extra[0])
+            shift = extra[1] if len(extra) > 1 else None  # a step timing candidate
             gait.committed = list(committed)  # a start is committed only by its own attempt
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
                                                          step_towards=towards,
-                                                         staggered=staggered)
+                                                         staggered=staggered, timing=shift)
             ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
             qp = self.recovery_qp if wide else self.qp
             sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
@@ -732,6 +752,8 @@ class GaitPlanner:
             notes.append('stop put off by one step (closing step infeasible now)')
         elif sol.x is not None and staggered:
             notes.append('closing step staggered (side by side infeasible now)')
+        if sol.x is not None and shift is not None:
+            notes.append(self._adapt_timing(last, shift))
         # (staggered only in the closing branch above, which set `closing`)
         self._staggered = closing if sol.x is not None and staggered else None
         if recovery:
@@ -778,6 +800,37 @@ class GaitPlanner:
             status = PlannerStatus.INACCURATE
         return self._output(k, time, state, controls, zmp_pred, future, status, result,
                             residual, notes, command, start)
+
+    def _with_timing(self, attempts, k, last, stop_delay):
+        """The ladder `attempts` (nominal regions first, then, with `recovery`, the wide ones)
+        with the step timing candidates (ismpc_core.timing) after each of its nominal and
+        wide parts: (stop_delay, wide, None, False, shift) per shift. Unchanged with the
+        adaptation off or from a stand; otherwise an iterator whose candidates are computed
+        only when the ladder reaches them (never on a tick whose nominal QP solves)."""
+        if self.timing is None or last.kind is SupportKind.STAND:
+            return attempts
+        nominal = [a for a in attempts if not a[1]]
+        wide = [a for a in attempts if a[1]]
+
+        def candidates(wide_regions):
+            current = self.gait.shift_after(last)
+            for d in self.timing.candidates(k, last.touchdown, current):
+                yield (stop_delay, wide_regions, None, False, d)
+
+        parts = [nominal, candidates(False)]
+        if wide:
+            parts += [wide, candidates(True)]
+        return itertools.chain(*parts)
+
+    def _adapt_timing(self, last, shift) -> str:
+        """Make a solved timing candidate the plan; the note of walk/mpc_status."""
+        before = self.gait.shift_after(last)
+        self.gait.timing = (last.touchdown, shift)
+        nominal = self.timing.single_support(0)
+        return (f'step timing adapted: single support {self.timing.single_support(shift):.2f}'
+                f' s (planned {self.timing.single_support(before):.2f}, nominal '
+                f'{nominal:.2f}), touchdown at '
+                f'{self.gait.time(last.touchdown + self.n_step + shift):.3f} s')
 
     def _excess(self, ctx, x) -> float:
         """Largest distance of the planned ZMP outside the nominal regions [m]."""

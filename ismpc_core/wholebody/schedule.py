@@ -8,7 +8,9 @@ small memory per foot so that
   never moves);
 - a swing starts from where the foot actually left the ground and ends on the current plan's next
   footstep of that side (re-planned footsteps move the end point, not the start);
-- the swing lift-off time is the one the plan announced while the foot was still on the ground.
+- the swing lift-off time is the one the plan announced while the foot was still on the ground;
+- a touch-down time the plan moves during the swing (the planner's step timing adaptation) retimes
+  the rest of the swing continuously (`SwingTrajectory.retime`): no jump, bounded velocity.
 """
 
 from dataclasses import dataclass
@@ -193,6 +195,12 @@ class FootScheduler:
         if (end.tolist() == swing.end.tolist() and float(step.yaw) == swing.end_yaw
                 and touchdown == swing.touchdown):
             return
+        if touchdown != swing.touchdown:
+            # a touch-down moved during the swing (the planner's step timing adaptation):
+            # the foot goes on from where it is, at its speed (SwingTrajectory.retime),
+            # instead of jumping to where the new time law has it
+            swing = swing.retime(time, touchdown)
         memory.swing = SwingTrajectory(
             start=swing.start, start_yaw=swing.start_yaw, end=end, end_yaw=float(step.yaw),
-            liftoff=swing.liftoff, touchdown=touchdown, apex_height=swing.apex_height)
+            liftoff=swing.liftoff, touchdown=touchdown, apex_height=swing.apex_height,
+            retimed=swing.retimed)

@@ -88,6 +88,9 @@ class SwingTrajectory:
         liftoff: lift-off time [s].
         touchdown: touch-down time [s]; must exceed liftoff.
         apex_height: lift at mid-swing above the start-end line [m], >= 0.
+        retimed: None, or (t_r, tau_r, rate_r) when the touch-down was moved during the swing
+            (`retime`): from t_r on, tau follows the cubic Hermite from (t_r, tau_r, rate_r)
+            to (touchdown, 1, 0) instead of the straight law [s, -, 1/s].
     """
 
     start: np.ndarray
@@ -97,6 +100,7 @@ class SwingTrajectory:
     liftoff: float
     touchdown: float
     apex_height: float
+    retimed: tuple | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.liftoff) and math.isfinite(self.touchdown)):
@@ -129,8 +133,12 @@ class SwingTrajectory:
         Returns:
             The sole state in odom.
         """
-        duration = self.duration
-        tau = (time - self.liftoff) / duration
+        if self.retimed is not None:
+            tau, rate = self.phase(time)
+            duration = 1.0 / rate if rate > 0.0 else math.inf
+        else:
+            duration = self.duration
+            tau = (time - self.liftoff) / duration
         inside = 0.0 < tau < 1.0
         s, ds = quintic_blend(tau)
         b, db = bell(tau)
@@ -146,3 +154,64 @@ class SwingTrajectory:
             velocity = np.zeros(3)
             yaw_rate = 0.0
         return SoleState(position, wrap_angle(self.start_yaw + delta_yaw * s), velocity, yaw_rate)
+
+    def phase(self, time: float) -> tuple[float, float]:
+        """(tau, dtau/dt [1/s]) at `time`: the normalised swing time and its rate.
+
+        Straight: tau = (t - liftoff) / duration. Retimed at t_r (`retime`), for t >= t_r the
+        cubic Hermite on u = (t - t_r) / D, D = touchdown - t_r,
+
+            tau = h00(u) tau_r + h10(u) D r_r + h01(u),  h00 = 2u^3 - 3u^2 + 1,
+            h10 = u^3 - 2u^2 + u, h01 = -2u^3 + 3u^2,
+
+        which starts at the old law's tau_r with its rate r_r and reaches 1 with rate 0 at the
+        new touch-down (the foot's velocity, delta s'(tau) dtau/dt, is continuous at t_r and
+        zero at touch-down, where s' = 0 too). It rises monotonically when r_r <= 3 m, m = (1
+        - tau_r) / D its mean slope (Fritsch and Carlson, SIAM J. Numer. Anal. 1980: the end
+        slopes over the secant within 3), which `retime` ensures. Before t_r: tau_r + r_r (t
+        - t_r), clipped at 0 (not sampled in use: time goes forward).
+        """
+        if self.retimed is None:
+            duration = self.duration
+            return (time - self.liftoff) / duration, 1.0 / duration
+        t_r, tau_r, rate_r = self.retimed
+        if time <= t_r:
+            return max(0.0, tau_r + rate_r * (time - t_r)), rate_r
+        span = self.touchdown - t_r
+        u = min((time - t_r) / span, 1.0)
+        if u >= 1.0:
+            return 1.0 + (time - self.touchdown) / span, 0.0
+        u2, u3 = u * u, u * u * u
+        tau = (2 * u3 - 3 * u2 + 1) * tau_r + (u3 - 2 * u2 + u) * span * rate_r + (-2 * u3 + 3 * u2)
+        rate = ((6 * u2 - 6 * u) * tau_r + (3 * u2 - 4 * u + 1) * span * rate_r
+                + (-6 * u2 + 6 * u)) / span
+        return tau, rate
+
+    def retime(self, time: float, touchdown: float) -> 'SwingTrajectory':
+        """This swing with its touch-down moved to `touchdown` at `time` (the planner's step
+        timing adaptation, ismpc_core.timing), without a jump: the same path, tau and its
+        rate continuous at `time` (`phase`), the foot landing at the new time with zero
+        velocity.
+
+        The rate at `time` is capped at 3 m (m = (1 - tau) / (touchdown - time)) so that tau
+        stays monotone (`phase`): a touch-down put off a lot slows the foot down at once (a
+        velocity step, to a lower speed) instead of overshooting the landing. Before lift-off
+        or at or after the old touch-down, and for a new touch-down not after `time`, there is
+        no running swing to keep continuous: the swing is rebuilt on its straight law from
+        lift-off (as a swing made now would be).
+
+        Args:
+            time: now [s].
+            touchdown: the new touch-down time [s].
+        """
+        if not (self.liftoff < time < self.touchdown and touchdown > time):
+            return SwingTrajectory(self.start, self.start_yaw, self.end, self.end_yaw,
+                                   self.liftoff, touchdown, self.apex_height)
+        tau, rate = self.phase(time)
+        if tau >= 1.0:
+            return SwingTrajectory(self.start, self.start_yaw, self.end, self.end_yaw,
+                                   self.liftoff, touchdown, self.apex_height)
+        rate = min(rate, 3.0 * (1.0 - tau) / (touchdown - time))
+        return SwingTrajectory(self.start, self.start_yaw, self.end, self.end_yaw,
+                               self.liftoff, touchdown, self.apex_height,
+                               (float(time), float(tau), float(rate)))
