@@ -1,8 +1,10 @@
 """Velocity-driven gait schedule: timing, orientation and candidates of the footsteps (Sect. V).
 
 The gait is a sequence of supports on a fixed time grid (one touchdown every T_step, all times
-in integer samples of delta). Support j begins at its touchdown T_j: the ZMP region slides in
-T_ds from support j-1 to support j (the double-support box moving between the feet, linear in
+in integer samples of delta; with the planner's step timing adaptation, ismpc_core.timing, the
+touchdown after the last committed support may be shifted, and the grid goes on from it).
+Support j begins at its touchdown T_j: the ZMP region slides in T_ds from support j-1 to
+support j (the double-support box moving between the feet, linear in
 the footstep positions because the timing is fixed), then stays on support j until T_(j+1).
 Two kinds of support:
 

@@ -32,12 +32,14 @@ push, the stop is put off by one step). A footstep within `freeze_time` of its t
 frozen.
 
 When the nominal QP is infeasible (a push): from standing, a recovery step (one step, then
-stand); else a recovery plan on the same pattern whose ZMP regions are the real soles minus
-`recovery_margin`, with a ZMP-to-centre cost that brings the CoM back over the nominal squares
-(status INACCURATE, the excess in the message). When that fails too, the shifted previous
-plan (FALLBACK); after `max_fallbacks` consecutive failures the planner comes to rest
-(STOPPED, latched until reset()). `step()` never raises: bad references are held or saturated
-and reported in `PlannerOutput.message`.
+stand); else, with `step_timing_adaptation`, the same QP with other durations of the current
+step, the smallest change first (ismpc_core.timing; again with the wide regions below when
+those fail too); else a recovery plan on the same pattern whose ZMP regions are the real
+soles minus `recovery_margin`, with a ZMP-to-centre cost that brings the CoM back over the
+nominal squares (status INACCURATE, the excess in the message). When that fails too, the
+shifted previous plan (FALLBACK); after `max_fallbacks` consecutive failures the planner comes
+to rest (STOPPED, latched until reset()). `step()` never raises: bad references are held or
+saturated and reported in `PlannerOutput.message`.
 
 Two additions to the paper's loop, both parameters: integral action per step on the velocity
 error (`velocity_integral_gain`), and how the measured state enters (`feedback_mode` 'state',
@@ -49,8 +51,8 @@ yaw-rate correction towards the commanded heading (`HeadingFeedback`).
 
 import copy
 import dataclasses
-import itertools
 from dataclasses import dataclass, field, fields
+import itertools
 import math
 import time as _time
 

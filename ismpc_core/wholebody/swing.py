@@ -182,7 +182,8 @@ class SwingTrajectory:
         if u >= 1.0:
             return 1.0 + (time - self.touchdown) / span, 0.0
         u2, u3 = u * u, u * u * u
-        tau = (2 * u3 - 3 * u2 + 1) * tau_r + (u3 - 2 * u2 + u) * span * rate_r + (-2 * u3 + 3 * u2)
+        tau = ((2 * u3 - 3 * u2 + 1) * tau_r + (u3 - 2 * u2 + u) * span * rate_r
+               + (-2 * u3 + 3 * u2))
         rate = ((6 * u2 - 6 * u) * tau_r + (3 * u2 - 4 * u + 1) * span * rate_r
                 + (-6 * u2 + 6 * u)) / span
         return tau, rate
