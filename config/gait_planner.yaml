@@ -84,3 +84,12 @@
       # max_yaw_rate); 1.5/s brings a diagonal 18 N push's 0.3 rad back within 2 s, without
       # overshoot (config/scenarios/diagonal_push.yaml; 1/s: 2.5 s; 2/s overshoots)
       heading_feedback_gain: 1.5         # [1/s] yaw rate per radian of heading error
+      # Step timing adaptation (ismpc_core/timing.py: when a push makes the nominal QP
+      # infeasible, the current step's single support anywhere in [0.15, 0.4] s, the smallest
+      # change that solves) is off here: on the robot the QP stays feasible until the robot
+      # falls (the disturbance feedback passes 0.3 of the deviation beyond its dead band, 0.04 s
+      # late), so it never acted and the push margins of single support were the same with it
+      # (away / toward the swing foot, forward: 20.2 / 20.2 / 18.0 N either way) and the
+      # unpushed walks identical (docs/push-recovery.md#step-timing-adaptation). On the LIP,
+      # which feeds the full state back, it widens the single-support margins by 3-6 N.
+      step_timing_adaptation: false

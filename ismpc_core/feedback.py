@@ -609,7 +609,8 @@ class VelocityIntegral:
     """Integral action per step on the velocity error (`velocity_integral_gain`; 0 = off).
 
     With the footsteps a, b, c of three consecutive STEPs, the gait's midline moved by
-    (c - a) / 2 in one step: v_step = R(psi)' (c - a) / (2 T_step) in the heading frame.
+    (c - a) / 2 in one step: v_step = R(psi)' (c - a) / (2 T_step) in the heading frame (over
+    the steps' own time from a's touchdown to c's when the step timing adaptation changed it).
     I += gain (v_ref - v_step), and the planner tracks v_ref + I. Cost (15) alone leaves a
     steady-state error (the plan keeps promising the velocity later in the horizon, most
     visibly sideways: 0.0137 of 0.02 m/s on the LIP); the integral removes it. I is
@@ -623,6 +624,8 @@ class VelocityIntegral:
     def __init__(self, config):
         self.gain = config.velocity_integral_gain
         self.step_duration = config.step_duration
+        self.step_samples = config.step_samples
+        self.dt = config.sampling_period
         self.value = np.zeros(2)  # I, in the heading frame [m/s]
 
     def clear(self) -> None:
@@ -638,8 +641,12 @@ class VelocityIntegral:
         if any(s.kind is not SupportKind.STEP for s in steps[-3:]):
             return
         psi = c.yaw + float(wrap_angle(a.yaw - c.yaw)) / 2.0
-        v_step = rotation(psi).T @ (np.asarray(c.position) - np.asarray(a.position)) / (
-            2.0 * self.step_duration)
+        # two steps of T_step; an adapted step (ismpc_core.timing) took its own time
+        elapsed = c.touchdown - a.touchdown
+        duration = 2.0 * self.step_duration if elapsed == 2 * self.step_samples else \
+            elapsed * self.dt
+        v_step = rotation(psi).T @ (np.asarray(c.position) - np.asarray(a.position)) / \
+            duration
         command = np.array([ref.vx, ref.vy])
         bound = 0.5 * np.abs(command) + 0.01
         self.value = np.clip(self.value + gain * (command - v_step), -bound, bound)
