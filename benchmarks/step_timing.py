@@ -11,9 +11,12 @@ by bisection in [0, 80] N to 1.25 N (the lower end of the last bracket), with
 `--set key=value`).
 
     python benchmarks/step_timing.py [--time 3.95] [--directions away toward forward backward]
-        [--set single_support_min=0.15 ...]
+        [--set single_support_min=0.15 ...] [--cost toward=20 away=15]
 
-About 3.5 min for the four directions (two bisections of 6 walks each). Prints; no asserts.
+About 3.5 min for the four directions (two bisections of 6 walks each). `--cost` walks the
+given pushes once with the adaptation on instead and prints what it costs: the ticks that
+solved more than one QP, the QPs and OSQP iterations of the worst tick (counted, not timed).
+Prints; no asserts.
 """
 
 import argparse
@@ -62,6 +65,36 @@ def largest(direction, start: float, adapt: bool, overrides: dict) -> float:
     return low
 
 
+def cost(direction, force: float, start: float, overrides: dict) -> str:
+    """QPs and OSQP iterations per tick of one adapted walk (OsqpSolver.solve counted)."""
+    from ismpc_core import planner as planner_module
+    from ismpc_core.solvers import OsqpSolver
+    counts, iterations = [], []
+    solve, step = OsqpSolver.solve, planner_module.GaitPlanner.step
+
+    def counted_solve(self):
+        result = solve(self)
+        counts[-1] += 1
+        iterations[-1] += result.iterations
+        return result
+
+    def counted_step(self, *args, **kwargs):
+        counts.append(0)
+        iterations.append(0)
+        return step(self, *args, **kwargs)
+    OsqpSolver.solve, planner_module.GaitPlanner.step = counted_solve, counted_step
+    try:
+        ok = survives(force, direction, start, True, overrides)
+    finally:
+        OsqpSolver.solve, planner_module.GaitPlanner.step = solve, step
+    c, it = np.array(counts), np.array(iterations)
+    many = c > 1
+    return (f'{"survived" if ok else "fell or FALLBACK/STOPPED"}; {int(many.sum())} ticks '
+            f'solved more than one QP (median {np.median(c[many]) if many.any() else 0:.0f}, '
+            f'at most {int(c.max())}); at most {int(it.max())} OSQP iterations in a tick '
+            f'(median tick {np.median(it):.0f})')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--time', type=float, default=3.95, help='push start [s]')
@@ -69,11 +102,19 @@ def main() -> int:
                         default=list(DIRECTIONS))
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='a planner parameter (YAML value), both columns')
+    parser.add_argument('--cost', nargs='+', metavar='DIRECTION=FORCE',
+                        help='instead: the QPs per tick of these adapted walks')
     args = parser.parse_args()
     overrides = {}
     for item in args.set:
         key, _, value = item.partition('=')
         overrides[key.strip()] = yaml.safe_load(value)
+    if args.cost:
+        for item in args.cost:
+            name, _, force = item.partition('=')
+            print(f'{name} {float(force):.1f} N from {args.time} s, adapted: '
+                  f'{cost(DIRECTIONS[name], float(force), args.time, overrides)}', flush=True)
+        return 0
     print(f'LIP push margins [N], 0.1 s from {args.time} s, walking 0.08 m/s, robot timing'
           f'{", " + str(overrides) if overrides else ""}:')
     print('| direction | fixed timing | adapted |')

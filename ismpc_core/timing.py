@@ -23,14 +23,19 @@ sample, which is set by the touchdowns: within the current single support it sta
 support foot's square, and only from the next touchdown T_1 on may it go to the landing foot.
 A push moves x_u by dv / omega; x_u* can follow only as far as the regions let the weighted
 average move, and the current support's region carries the weight 1 - exp(-omega (T_1 -
-t_k)) of it. When x_u leaves the reachable set (the kinematic box holds the landing foot
-within reach of the support foot, so a push away from the swing foot, or a large one towards
-it, cannot be caught by the landing foot's square alone) the QP is infeasible. Moving T_1
-earlier by d moves weight exp(-omega (T_1 - t_k)) (exp(omega d) - 1) from the support foot's
-square to the landing foot's and to the steps after it, which the boxes let go further: the
-ZMP region gets under the DCM sooner. Moving it later gives the support foot's square more
-weight, which is what restores feasibility when x_u is still over that foot but the landing
-foot (and every later one, held in their boxes) is too far. Either way only T_1 and the
+t_k)) of it, the landing foot's and the later ones (each within its kinematic box from the
+one before) the rest. When no placement of the footsteps in their boxes brings that average
+to x_u, the QP is infeasible. Moving T_1 earlier by d moves weight exp(-omega (T_1 - t_k))
+(exp(omega d) - 1) from the support foot's region to the landing foot's and to the steps
+after it: when the DCM has gone past the support foot towards where the landing foot can go
+(a push towards the swing foot, or along the walk), the ZMP region gets under it sooner.
+Moving T_1 later gives the support foot's region more weight: when the DCM is pushed out over
+the support foot's outer edge (a push away from the swing foot), the landing foot, held
+inside by the box (`lateral_distance_min`, no crossing), can only pull the average the wrong
+way, and the support foot's sole (the recovery plan's wide region) is what holds it, until
+the step after, the support foot again, can land outside. On the LIP (benchmarks/
+step_timing.py) the first solved candidates are indeed shorter for the push towards the
+swing foot and longer for the push away from it. Either way only T_1 and the
 touchdowns after it, all shifted by d, change: the footsteps stay the decision variables.
 
 Which touchdown moves. The gait's touchdowns are T_j = T_0 + j n_step (samples, n_step = T_step
@@ -123,8 +128,9 @@ class StepTiming:
         """Shifts to try at tick k, after the plan's own (`current`) failed, in order.
 
         Every `timing_resolution` from the current shift both ways, plus the bounds
-        themselves; the smallest change first, on a tie the shorter step (it brings the next
-        support under the DCM sooner, the usual cure of a push).
+        themselves; the smallest change first, on a tie the shorter step (the cure of a push
+        towards the swing foot or along the walk; away from it, a longer one: module
+        docstring).
         """
         lowest, highest = self.bounds(k, last_touchdown)
         if lowest > highest:
