@@ -90,6 +90,8 @@
       # falls (the disturbance feedback passes 0.3 of the deviation beyond its dead band, 0.04 s
       # late), so it never acted and the push margins of single support were the same with it
       # (away / toward the swing foot, forward: 20.2 / 20.2 / 18.0 N either way) and the
-      # unpushed walks identical (docs/push-recovery.md#step-timing-adaptation). On the LIP,
-      # which feeds the full state back, it widens the single-support margins by 3-6 N.
+      # unpushed walks identical (docs/push-recovery.md#step-timing-adaptation). With the
+      # position fed back in full it does act, and the push toward the swing foot falls sooner
+      # (15.8 N instead of 20.2: long stances, fast short swings). On the LIP, which feeds the
+      # full state back, it widens the single-support margins by 2.5-6 N.
       step_timing_adaptation: false
