@@ -30,8 +30,11 @@
       switch_fraction: 0.6     # fraction of the total load that takes over support
       com_measurement_std: 0.001      # [m]
       com_acceleration_density: 1.0   # [m^2/s^3]
-      tilt_fusion_time_constant: 0.03 # [s] a sole rolling over its edge under a push shows
-                                      # in the CoM estimate within ~30 ms (0.3 s: 16 mm of
-                                      # the true 24 mm missing 0.15 s after an 18 N push)
+      tilt_fusion: gyro        # gyro (the gyro's rates, pulled toward the IMU angle: a sole
+                               # rolling over its edge under a push is seen at once) or
+                               # kinematics (support sole flat + the low-passed IMU offset,
+                               # which lags a rolling sole: docs/push-recovery.md)
+      tilt_fusion_time_constant: 0.1  # [s] of that pull (IMU noise in, x gyro bias out)
+      pivot_on_cop: true       # the support sole turns about its FSR centre of pressure
       initial_torso_xy: [0.0, 0.0]    # [m] torso in odom at the first sample
       initial_yaw: 0.0                # [rad]

@@ -2,9 +2,10 @@
 
 Kinematic odometry anchored at the support foot:
 
-- torso orientation R = Rz(psi) Ry(theta) Rx(phi): roll phi and pitch theta from the legs'
-  kinematics (support sole flat) corrected by the low-passed difference to the IMU (the LoLA
-  `angle` when given, else a complementary filter of gyro and accelerometer); yaw psi
+- torso orientation R = Rz(psi) Ry(theta) Rx(phi): roll phi and pitch theta (`tilt_fusion`)
+  either from the legs' kinematics (support sole flat) corrected by the low-passed difference
+  to the IMU (the LoLA `angle` when given, else a complementary filter of gyro and
+  accelerometer), or from the gyro pulled toward the IMU angle (`_fuse_tilt`); yaw psi
   from the kinematics (default: the support sole keeps its anchored yaw, psi = psi_anchor -
   yaw(Ry(theta) Rx(phi) R_sole_in_torso), exact since a left factor Rz adds to the yaw) or
   integrated from the gyro (which sees a sole turning under a push, the kinematics cannot);
@@ -14,7 +15,9 @@ Kinematic odometry anchored at the support foot:
   sway), so b_k = b_(k-1) + a (w_k - b_(k-1)), a = dt / (tau + dt)
   (`gyro_bias_time_constant` tau); every use of the gyro takes w - b. Walking, b is held: a
   walk's double support is far shorter than `gyro_still_time`, and its rates are not bias;
-- torso position p = p_anchor - R p_sole_in_torso (the support sole does not move);
+- torso position p = p_anchor - R p_sole_in_torso (the support sole does not slip; with
+  `pivot_on_cop` it turns about its FSR centre of pressure, which moves its centre, the
+  anchor: `_pivot_anchor`);
 - CoM c = p + R c_in_torso (whole-body CoM from the joint positions);
 - when the FSR support detection switches foot, the new support sole's pose is computed from the
   kinematics (with the old anchor), flattened onto the ground (z = ground height,
@@ -73,6 +76,7 @@ GRAVITY = 9.80665  # [m/s^2], standard
 # EstimatorConfig.accelerometer: the sign of the specific force each convention reports
 ACCELEROMETER_SIGNS = {'sim': 1.0, 'lola': -1.0}
 ACCELEROMETER_CONVENTIONS = ('auto', *ACCELEROMETER_SIGNS)
+TILT_FUSIONS = ('kinematics', 'gyro')  # EstimatorConfig.tilt_fusion
 STILL_RATE = 0.2  # [rad/s] a robot turning slower than this stands still (the convention check)
 COM_HEIGHT_MARGIN = 0.02  # [m] above the model's straight-leg CoM height: max_com_height 0
 # NAO FSR cell positions in the sole frames (x, y) [m]: the published positions in the ankle
@@ -115,8 +119,13 @@ class EstimatorConfig:
         velocity_model: 'lip' (CoM filter with the LIP and the FSR centre of pressure as input,
             little lag) or 'constant_velocity' (model-free).
         gravity: [m/s^2].
-        tilt_fusion_time_constant: torso roll/pitch = kinematic tilt (support sole flat) plus
-            the IMU - kinematic offset low-passed with this time constant [s]; 0 = IMU only.
+        tilt_fusion: how the torso's roll and pitch are fused (`StateEstimator._fuse_tilt`):
+            'kinematics' (the legs' kinematic tilt, support sole flat, plus the IMU - kinematic
+            offset low-passed) or 'gyro' (the gyro's rates integrated, pulled toward the IMU
+            angle: sees a sole rolling over its edge at once).
+        tilt_fusion_time_constant: the time constant of either fusion [s]; 0 = IMU only.
+        pivot_on_cop: the support sole turns about its centre of pressure (the FSR's, on that
+            sole), not about its centre: the anchor follows (`StateEstimator._pivot_anchor`).
         fsr_cells_in_sole: (x, y) of the 8 FSR cells in their sole frames [m], FSR field order
             (left front-left, front-right, back-left, back-right, then right).
         gyro_bias_time_constant: the gyro bias is the gyro low-passed with this time constant
@@ -160,7 +169,9 @@ class EstimatorConfig:
     initial_yaw: float = 0.0
     max_time_gap: float = 0.1
     gravity: float = GRAVITY
+    tilt_fusion: str = 'kinematics'
     tilt_fusion_time_constant: float = 0.3
+    pivot_on_cop: bool = True
     fsr_cells_in_sole: tuple[tuple[float, float], ...] = NAO_FSR_CELLS_IN_SOLE
     gyro_bias_time_constant: float = 1.0
     gyro_still_time: float = 0.3
@@ -181,6 +192,9 @@ class EstimatorConfig:
         cells = np.asarray(self.fsr_cells_in_sole, dtype=float)
         if cells.shape != (8, 2) or not np.all(np.isfinite(cells)):
             raise ConfigError('fsr_cells_in_sole', 'must be 8 finite (x, y) pairs')
+        if self.tilt_fusion not in TILT_FUSIONS:
+            raise ConfigError('tilt_fusion', f'must be one of {list(TILT_FUSIONS)}, got '
+                              f'{self.tilt_fusion!r}')
         if not (math.isfinite(self.tilt_fusion_time_constant)
                 and self.tilt_fusion_time_constant >= 0.0):
             raise ConfigError('tilt_fusion_time_constant', 'must be finite and >= 0')
@@ -389,6 +403,9 @@ class StateEstimator:
         self._other_yaw_sum = 0.0  # [rad]
         self._other_count = 0
         self._tilt_offset: np.ndarray | None = None  # IMU - kinematic (roll, pitch) [rad]
+        self._fused_tilt: np.ndarray | None = None  # 'gyro' fusion's (roll, pitch) [rad]
+        self._angle_given = False  # this sample came with the IMU's angle
+        self._sole_world: np.ndarray | None = None  # support sole's odom rotation, last sample
         # the gyro's bias (a sensor property: kept across reset()) and how long the robot
         # has stood still
         self._gyro_bias = np.zeros(3)  # [rad/s]
@@ -442,6 +459,8 @@ class StateEstimator:
         self._last = None
         self._other_count = 0
         self._tilt_offset = None
+        self._fused_tilt = None
+        self._sole_world = None
         self._support.reset()
         self._make_filters()
 
@@ -646,7 +665,7 @@ class StateEstimator:
         self._update_tilt(accel, gyro, angle, dt if not restart else 0.0)
         self._calibrate_gyro(raw_gyro, support, dt if not restart else 0.0)
         roll, pitch = self._fuse_tilt(None if self._anchor is None else soles[self._anchor.side],
-                                      dt, restart)
+                                      dt, restart, gyro)
         tilt = rotation_rpy(roll, pitch, 0.0)
 
         if self._anchor is None:
@@ -658,6 +677,7 @@ class StateEstimator:
             torso[2] += cfg.ground_height - sole_world[2]
             self._anchor = self._flat_anchor(side, torso, rotation, sole)
         elif support.support is not None and support.support is not self._anchor.side:
+            old_side = self._anchor.side
             # switch: the new support sole's pose from the kinematics, then fixed; the mean over
             # the double support (the sole was already down) when there is one, which averages
             # the joint noise out of the odometry's random walk
@@ -676,6 +696,8 @@ class StateEstimator:
                 self._anchor = self._flat_anchor(support.support, torso, rotation,
                                                  soles[support.support])
             self._other_count = 0
+            self._rebase_tilt_offset(soles[old_side], soles[support.support])
+            self._sole_world = None
 
         sole = soles[self._anchor.side]
         if cfg.yaw_source == 'kinematics':
@@ -685,6 +707,8 @@ class StateEstimator:
         elif not restart:
             self._yaw += dt * self._yaw_rate(gyro)
         rotation = rotation_rpy(roll, pitch, self._yaw)
+        if cfg.pivot_on_cop:
+            self._pivot_anchor(rotation @ sole[0:3, 0:3], fsr, restart)
         torso = self._anchor.position - rotation @ sole[0:3, 3]
         com = torso + rotation @ com_in_torso
         self._accumulate_other_sole(support, soles, torso, rotation)
@@ -767,18 +791,44 @@ class StateEstimator:
             yaw = self._yaw + dt * self._yaw_rate(gyro)
         return rotation_rpy(0.0, 0.0, yaw) @ tilt
 
-    def _fuse_tilt(self, sole_in_torso: np.ndarray | None, dt: float, restart: bool
-                   ) -> tuple[float, float]:
-        """Torso roll and pitch: kinematic tilt plus the low-passed IMU - kinematics offset.
+    def _fuse_tilt(self, sole_in_torso: np.ndarray | None, dt: float, restart: bool,
+                   gyro: np.ndarray | None = None) -> tuple[float, float]:
+        """Torso roll and pitch (`tilt_fusion`) from the IMU's (`_update_tilt`: its angle, or
+        the complementary filter without one) and the kinematics or the gyro.
 
-        With the support sole flat on the ground, R_torso = Rz(psi_sole) R_sole_in_torso^T,
-        whose roll and pitch do not depend on psi_sole (a left Rz leaves the last row alone):
-        the kinematic tilt, as precise as the joint encoders. The IMU - kinematic difference is
-        the support sole's own tilt (0 when flat, slow when the foot rolls over an edge): it is
-        low-passed with time constant tau (alpha = dt / (tau + dt)) and added back, so the IMU's
-        white noise is filtered out while a real foot rotation still comes through.
+        'kinematics': with the support sole flat on the ground, R_torso = Rz(psi_sole)
+        R_sole_in_torso^T, whose roll and pitch do not depend on psi_sole (a left Rz leaves the
+        last row alone): the kinematic tilt, as precise as the joint encoders. The IMU -
+        kinematic difference is the support sole's own tilt (0 when flat): it is low-passed
+        with time constant tau (alpha = dt / (tau + dt)) and added back, so the IMU's white
+        noise is filtered out. A sole rolling over its edge is seen only after ~tau (the
+        offset lags), and at a support switch the offset is carried to the new sole
+        (`_rebase_tilt_offset`).
+
+        'gyro': a complementary filter of the gyro and the IMU angle, theta_k = theta^-_k +
+        alpha (theta_imu - theta^-_k), theta^- the last estimate moved on by the Z-Y-X Euler
+        rates of the body rates (`_update_tilt`'s phi_dot, theta_dot) over dt. Its error
+        to the true tilt obeys e_dot = w_gyro - e / tau: the IMU's white noise enters
+        low-passed (variance times alpha / (2 - alpha)), a gyro bias b as b tau, and a sole
+        rolling over its edge (the torso turning with it) comes through at once: the gyro
+        sees the torso turn whatever the feet do. The kinematics are not used: they cannot
+        tell a rolling sole from a flat one. Without the IMU's angle `_update_tilt` is
+        already such a filter (of the gyro and the accelerometer): it is used as is.
         """
         tau = self.config.tilt_fusion_time_constant
+        measured = np.array([self._roll, self._pitch])
+        if self.config.tilt_fusion == 'gyro':
+            if restart or self._fused_tilt is None or tau <= 0.0 or gyro is None \
+                    or not self._angle_given:
+                self._fused_tilt = measured
+                return self._roll, self._pitch
+            roll, pitch = self._fused_tilt
+            s, c = math.sin(roll), math.cos(roll)
+            predicted = np.array([
+                roll + dt * (gyro[0] + math.tan(pitch) * (s * gyro[1] + c * gyro[2])),
+                pitch + dt * (c * gyro[1] - s * gyro[2])])
+            self._fused_tilt = predicted + dt / (tau + dt) * (measured - predicted)
+            return float(self._fused_tilt[0]), float(self._fused_tilt[1])
         if sole_in_torso is None or tau <= 0.0:
             return self._roll, self._pitch
         kinematic = rpy_of(sole_in_torso[0:3, 0:3].T)
@@ -788,6 +838,52 @@ class StateEstimator:
         else:
             self._tilt_offset = self._tilt_offset + dt / (tau + dt) * (offset - self._tilt_offset)
         return kinematic[0] + self._tilt_offset[0], kinematic[1] + self._tilt_offset[1]
+
+    def _rebase_tilt_offset(self, old_sole_in_torso: np.ndarray,
+                            new_sole_in_torso: np.ndarray) -> None:
+        """At a support switch ('kinematics' fusion): the fused tilt kin_old + o stays what it
+        was, o' = o + kin_old - kin_new, kin_* the kinematic tilt through either sole now.
+
+        The kinematic tilt comes from the new sole from the next sample on, while the offset o
+        still holds the old sole's roll over its edge (a push: the old sole rolled, the new one
+        lands flat or on its heel): kin_new + o stepped the tilt, and the estimated CoM moved
+        16 mm in one sample (-0.75 m/s). Rebased, the tilt is continuous and the offset then
+        relaxes to the new sole's IMU - kinematic difference with its time constant."""
+        if self.config.tilt_fusion != 'kinematics' or self._tilt_offset is None:
+            return
+        old = rpy_of(old_sole_in_torso[0:3, 0:3].T)
+        new = rpy_of(new_sole_in_torso[0:3, 0:3].T)
+        self._tilt_offset = self._tilt_offset + np.array([old[0] - new[0], old[1] - new[1]])
+
+    def _pivot_anchor(self, sole_world: np.ndarray, fsr: np.ndarray, restart: bool) -> None:
+        """Turn the support sole about its centre of pressure (`pivot_on_cop`).
+
+        The anchor a is the support sole's centre, taken as fixed. A sole that turns while it
+        carries the robot (rolling over its toe or outer edge, spinning on its toe: a push)
+        turns about the points it stands on, not about its centre: the point of the sole at
+        its centre of pressure q (sole frame, from that sole's FSR cells, on the sole plane
+        z = 0) stays where it is, a + W_(k-1) q = a' + W_k q, W the sole's rotation in odom
+        (R_torso R_sole_in_torso), so
+            a' = a + (W_(k-1) - W_k) q.
+        A sole spinning 0.22 rad on its toe 80 mm ahead of its centre moved that centre 18 mm
+        sideways, which a fixed anchor put into the CoM estimate. Flat and still, W_k =
+        W_(k-1) up to the sensors' noise (IMU and joint noise of ~1 mrad times |q| <= 0.1 m: a
+        random walk of ~0.1 mm over a step). A sole without load (< contact_load) has no
+        centre of pressure: the anchor is held. The anchor may leave the ground plane (a sole
+        on its toe); the next support sole is anchored on it again (`_flat_anchor`)."""
+        previous, self._sole_world = self._sole_world, sole_world
+        if previous is None or restart:
+            return
+        offset = 0 if self._anchor.side is Side.LEFT else 4
+        loads = np.maximum(fsr[offset:offset + 4], 0.0)
+        total = float(loads.sum())
+        if total < self.config.contact_load:
+            return
+        cop = loads @ self._cells[offset:offset + 4] / total
+        point = np.array([cop[0], cop[1], 0.0])
+        self._anchor = _Anchor(self._anchor.side,
+                               self._anchor.position + (previous - sole_world) @ point,
+                               self._anchor.yaw)
 
     def _flat_anchor(self, side: Side, torso: np.ndarray, rotation: np.ndarray,
                      sole_in_torso: np.ndarray) -> _Anchor:
@@ -827,6 +923,7 @@ class StateEstimator:
         specific force is R^T (0, 0, g)): phi = atan2(a_y, a_z),
         theta = atan2(-a_x, sqrt(a_y^2 + a_z^2)).
         """
+        self._angle_given = angle is not None
         if angle is not None:
             self._roll, self._pitch = float(angle[0]), float(angle[1])
             return

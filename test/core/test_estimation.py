@@ -534,3 +534,114 @@ def test_an_unseen_support_switch_is_anchored_by_the_planned_step_not_the_plans_
     estimator.set_support_prior(Side.RIGHT, 0.3, -0.1, 0.2)
     anchor = estimator._prior_anchor(Side.RIGHT)
     assert anchor.position[:2].tolist() == [0.3, -0.1] and anchor.yaw == 0.2
+
+
+# --- a push: the support sole turning under the robot (docs/push-recovery.md, "The estimate
+# after a push"), on a rigid two-legged body whose joints do not move --------------------------
+class _RigidLegs:
+    """Kinematics of a rigid body: the soles' pitch relative to the torso from joints[0]
+    (left) and joints[1] (right), else fixed; soles 0.3 m below the torso, CoM 0.25 m above
+    the soles."""
+
+    def soles_and_com_in_torso(self, joints):
+        soles = []
+        for side, y in ((0, 0.05), (1, -0.05)):
+            sole = np.eye(4)
+            sole[0:3, 0:3] = rotation_rpy(0.0, float(joints[side]), 0.0)
+            sole[0:3, 3] = (0.0, y, -0.3)
+            soles.append(sole)
+        return soles[0], soles[1], np.array([0.0, 0.0, -0.05])
+
+
+def _front_loads(side: Side, total: float = 5.3) -> np.ndarray:
+    """All the load on one sole's two front cells (a sole on its toe)."""
+    fsr = np.zeros(8)
+    offset = 0 if side is Side.LEFT else 4
+    fsr[offset:offset + 2] = total / 2
+    return fsr
+
+
+def _turn_about(pivot, rotation, point):
+    return pivot + rotation @ (np.asarray(point) - pivot)
+
+
+def _rigid_turn(axis: str, angle_of_t, times, pivot):
+    """Samples and the true CoM of the rigid body (upright, left sole centred at (0, 0.05, 0))
+    turned by angle_of_t(t) about `axis` ('y' pitch, 'z' yaw) through the world point `pivot`,
+    the left sole on its toe; gyro = the body rate (one axis: exact), IMU angle = the tilt."""
+    samples, com, previous = [], [], None
+    for t in times:
+        angle = angle_of_t(t)
+        rotation = rotation_rpy(0.0, angle, 0.0) if axis == 'y' else rotation_rpy(0, 0, angle)
+        rate = 0.0 if previous is None else (angle - previous[1]) / (t - previous[0])
+        previous = (t, angle)
+        gyro = np.array([0.0, rate, 0.0]) if axis == 'y' else np.array([0.0, 0.0, rate])
+        roll, pitch, _ = rpy_of(rotation)
+        samples.append(EstimatorInput(np.zeros(25), rotation.T @ np.array([0.0, 0.0, GRAVITY]),
+                                      gyro, _front_loads(Side.LEFT), np.array([roll, pitch])))
+        com.append(_turn_about(pivot, rotation, (0.0, 0.0, 0.25)))
+    return samples, np.array(com)
+
+
+def _rigid_errors(samples, truth, times, **config):
+    estimator = StateEstimator(_RigidLegs(), EstimatorConfig(accelerometer='sim', **config))
+    outputs = [estimator.update(s, t) for s, t in zip(samples, times)]
+    assert all(o.valid for o in outputs), [o.message for o in outputs if not o.valid][:1]
+    estimate = np.array([o.com_position for o in outputs])
+    return np.linalg.norm(estimate[:, :2] - truth[:, :2], axis=1)
+
+
+# the left sole's centre of pressure on its two front cells (NAO_FSR_CELLS_IN_SOLE)
+_TOE = np.array([0.05025, 0.05 + (0.0299 - 0.0231) / 2, 0.0])
+
+
+def test_a_sole_rolling_over_its_toe_is_in_the_gyro_fused_tilt_at_once():
+    # 0.1 rad in 0.1 s about the front edge (an 18 N forward push rolls the sole so): the
+    # kinematic fusion's offset lags (tau 0.03 s: the CoM 0.25 m above the sole ~7 mm
+    # behind), the gyro's does not
+    times = np.arange(0.0, 0.7, DT)
+    samples, truth = _rigid_turn('y', lambda t: float(np.clip(t - 0.3, 0.0, 0.1)), times, _TOE)
+    lagging = _rigid_errors(samples, truth, times, tilt_fusion='kinematics',
+                            tilt_fusion_time_constant=0.03)
+    gyro = _rigid_errors(samples, truth, times, tilt_fusion='gyro',
+                         tilt_fusion_time_constant=0.1)
+    assert lagging.max() > 5e-3
+    assert gyro.max() < 1.5e-3  # (the CoM filter's own lag behind the turn)
+
+
+def test_a_sole_spinning_on_its_toe_moves_the_anchor_about_the_centre_of_pressure():
+    # 0.2 rad of yaw in 0.2 s about the toe, 50 mm ahead of the sole's centre: a fixed anchor
+    # (the centre) puts |(Rz - I)(centre - toe)| = 10 mm into the CoM estimate
+    times = np.arange(0.0, 0.8, DT)
+    samples, truth = _rigid_turn('z', lambda t: float(np.clip(t - 0.3, 0.0, 0.2)), times, _TOE)
+    fixed = _rigid_errors(samples, truth, times, yaw_source='gyro', tilt_fusion='gyro',
+                          pivot_on_cop=False)
+    pivoting = _rigid_errors(samples, truth, times, yaw_source='gyro', tilt_fusion='gyro')
+    assert fixed[-1] > 8e-3
+    assert pivoting.max() < 0.5e-3
+
+
+def test_the_kinematic_tilt_fusion_is_continuous_across_a_support_switch():
+    # the left sole rolled 0.05 rad onto its toe (the torso upright: the kinematic tilt through
+    # it is -0.05, the IMU - kinematic offset +0.05), then the right one lands flat and takes
+    # the load: the tilt through it is 0, and the offset of the rolled sole added to it
+    # stepped the tilt by 0.05 rad, the CoM estimate by 0.05 x 0.25 m in one sample
+    config = EstimatorConfig(accelerometer='sim', tilt_fusion='kinematics',
+                             tilt_fusion_time_constant=0.03, pivot_on_cop=False)
+    estimator = StateEstimator(_RigidLegs(), config)
+    upright = (np.array([0.0, 0.0, GRAVITY]), np.zeros(3), np.zeros(2))
+    positions = []
+    for k in range(80):
+        right_loaded = k >= 50
+        joints = np.zeros(25)
+        joints[0] = 0.05  # the left sole pitched down at the front: on its toe
+        fsr = _front_loads(Side.RIGHT) if right_loaded else _front_loads(Side.LEFT)
+        if right_loaded:
+            fsr[4:8] = 5.3 / 4  # flat: all four cells
+        out = estimator.update(EstimatorInput(joints, upright[0], upright[1], fsr, upright[2]),
+                               k * DT)
+        assert out.valid, out.message
+        assert out.support is (Side.RIGHT if right_loaded else Side.LEFT)
+        positions.append(out.com_position)
+    steps = np.linalg.norm(np.diff(np.array(positions)[:, :2], axis=0), axis=1)
+    assert steps[45:].max() < 1e-3
