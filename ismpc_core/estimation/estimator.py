@@ -867,10 +867,12 @@ class StateEstimator:
             a' = a + (W_(k-1) - W_k) q.
         A sole spinning 0.22 rad on its toe 80 mm ahead of its centre moved that centre 18 mm
         sideways, which a fixed anchor put into the CoM estimate. Flat and still, W_k =
-        W_(k-1) up to the sensors' noise (IMU and joint noise of ~1 mrad times |q| <= 0.1 m: a
-        random walk of ~0.1 mm over a step). A sole without load (< contact_load) has no
-        centre of pressure: the anchor is held. The anchor may leave the ground plane (a sole
-        on its toe); the next support sole is anchored on it again (`_flat_anchor`)."""
+        W_(k-1) up to the sensors' noise, and while q holds the sum telescopes, a_k = a_0 +
+        (W_0 - W_k) q: the noise (IMU and joints, ~1 mrad times |q| <= 0.1 m) stays ~0.1 mm
+        instead of adding up (only q's changes, times it, do). A sole without load
+        (< contact_load) has no centre of pressure: the anchor is held. The anchor may leave
+        the ground plane (a sole on its toe); the next support sole is anchored on it again
+        (`_flat_anchor`)."""
         previous, self._sole_world = self._sole_world, sole_world
         if previous is None or restart:
             return
