@@ -30,8 +30,17 @@
       switch_fraction: 0.6     # fraction of the total load that takes over support
       com_measurement_std: 0.001      # [m]
       com_acceleration_density: 1.0   # [m^2/s^3]
-      tilt_fusion_time_constant: 0.03 # [s] a sole rolling over its edge under a push shows
-                                      # in the CoM estimate within ~30 ms (0.3 s: 16 mm of
-                                      # the true 24 mm missing 0.15 s after an 18 N push)
+      # The torso's tilt: kinematics (support sole flat + the low-passed IMU offset, 0.03 s:
+      # a sole rolling over its edge under a push shows in the CoM estimate within ~30 ms) or
+      # gyro (the gyro's rates pulled toward the IMU angle). tilt_fusion gyro with 0.1 s,
+      # pivot_on_cop (the support sole turns about its FSR centre of pressure) and the offset
+      # carried over at a support switch take the DCM error after pushes from 14.5-51 mm rms
+      # to 3.7-11.8 (python benchmarks/dcm_estimate.py), but with the planner's feedback tuned
+      # on the old estimate 4 of that benchmark's 12 pushes then fall and the push margins
+      # move both ways (docs/push-recovery.md#the-estimate-after-a-push): not on the robot yet
+      tilt_fusion: kinematics
+      tilt_fusion_time_constant: 0.03 # [s]
+      pivot_on_cop: false
+      rebase_tilt_offset: false
       initial_torso_xy: [0.0, 0.0]    # [m] torso in odom at the first sample
       initial_yaw: 0.0                # [rad]
