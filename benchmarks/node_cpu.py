@@ -5,7 +5,7 @@ Issue 28's third target: the state estimator, the gait planner and the whole-bod
 20 s walk of the simulated NAO under `ismpc walk --middleware rclpy`. Printed, never asserted.
 
     python benchmarks/node_cpu.py [--runs 1] [--layout processes|composed] [--tree DIR]
-        [--json FILE]
+        [--callbacks] [--json FILE]
 
 Run it with the ROS venv's python (`ismpc ros-build`). Each run walks `SCENARIO` (0.08 m/s
 from t = 1 s to 20 s) on the wall clock and reads, per process, the CPU seconds over the closed
@@ -14,7 +14,9 @@ loop (`/proc`, summary.json's `loop_cpu_per_sim_second`) and the process's own C
 time source, the rest (`other`: the executor's dispatch and the DDS threads); inside the
 callbacks, what the cdr transport spent writing CDR bytes, in rclpy's publish and reading
 received bytes (and the publish's CPU per message); Python's collections in the loop (count,
-CPU). Per simulated second (what 100 Hz costs, whatever the
+CPU); with `--callbacks`, each callback's calls and CPU per simulated second and its CPU per
+call (timers by their method, subscriptions by their topic). Per simulated second (what 100 Hz
+costs, whatever the
 pace of the run) and per wall second (the share of a core the run took), the sum of the three
 suite processes beside the 0.20 of the target, the real-time factor the run reached, the load
 average before and after (this VM is shared: a busy machine slows every process, and a run
@@ -67,7 +69,24 @@ def run(layout: str, out: Path, tree: Path = REPO) -> dict:
             'load_after': _load()}
 
 
-def show(r: dict) -> dict:
+def show_callbacks(r: dict) -> None:
+    """Per callback of the suite's processes: calls and CPU per simulated second, CPU a call
+    (the thread's, its reading of the bytes and its publishing included)."""
+    sim = r['summary'].get('duration') or float('nan')
+    print('process: node       callback                           calls/sim s  ms/sim s  '
+          'us a call')
+    for name, rep in r['reports'].items():
+        if name not in SUITE and r['summary'].get('layout') != 'composed':
+            continue
+        for node, callbacks in (rep.get('callbacks') or {}).items():
+            for label, v in sorted(callbacks.items(), key=lambda kv: -kv[1]['cpu_seconds']):
+                where = name if node == name else f'{name}: {node}'
+                print(f"{where:19.19s} {label:34.34s} {v['calls'] / sim:11.1f} "
+                      f"{1e3 * v['cpu_seconds'] / sim:9.1f} "
+                      f"{1e6 * v['cpu_seconds'] / max(v['calls'], 1):10.1f}")
+
+
+def show(r: dict, per_callback: bool = False) -> dict:
     s = r['summary']
     loop = s.get('loop_cpu_per_sim_second') or {}
     rtf = s.get('real_time_factor') or float('nan')
@@ -104,6 +123,8 @@ def show(r: dict) -> dict:
     if s.get('layout') == 'composed':  # one process: its share is the suite's (and more)
         total_sim = sum(v for k, v in loop.items() if k not in ('recorder', 'walk',
                                                                 'nao_sim_bridge') and v)
+    if per_callback:
+        show_callbacks(r)
     print(f'suite ({" + ".join(SUITE)}): {total_sim:.3f} CPU s per simulated second, '
           f'{total_sim * rtf:.3f} of a core at this real-time factor (target: 0.20 of a core '
           'at 100 Hz, real time)')
@@ -118,6 +139,8 @@ def main() -> int:
     parser.add_argument('--layout', choices=('processes', 'composed'), default='processes')
     parser.add_argument('--tree', type=Path, default=REPO,
                         help='the ismpc checkout to run (default: this one), to compare trees')
+    parser.add_argument('--callbacks', action='store_true',
+                        help="also print each callback's calls and CPU (the suite's processes)")
     parser.add_argument('--json', help='also write the numbers as JSON')
     args = parser.parse_args()
     results = []
@@ -126,7 +149,7 @@ def main() -> int:
             r = run(args.layout, Path(tmp), args.tree.resolve())
             if not r:
                 return 1
-            results.append(show(r))
+            results.append(show(r, args.callbacks))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2), encoding='utf-8')
     return 0

@@ -39,7 +39,8 @@ the type support: from a sourced workspace or an `ismpc ros-build` prefix
 (`ismpc_ros.wire.ros_env.activate`).
 
 CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
-through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
+through its handle is timed, per node (and per callback within it), with the thread CPU clock
+and the wall clock, and so are
 rclpy's `/clock` subscriptions (one per node on sim time); the process CPU that no callback
 accounts for is the executor's, DDS's threads' and rclpy's other callbacks' (parameter and
 lifecycle services).
@@ -242,6 +243,8 @@ class CpuAccounts:
     def __init__(self):
         # node -> [cpu_ns, wall_ns, calls, first start, last end (perf_counter_ns)]
         self._nodes: dict[str, list] = {}
+        # (node, callback label) -> [cpu_ns, calls]: the same split per callback
+        self._callbacks: dict[tuple[str, str], list] = {}
         self._listening = False  # the window is opened and closed by signals
         self._start = None  # (wall_ns, thread_cpu_ns, process_cpu_ns) at open()
         self._end = None    # (wall_ns, thread_cpu_ns or None, process_cpu_ns) at close()
@@ -299,9 +302,13 @@ class CpuAccounts:
             self._end = (time.perf_counter_ns(), time.thread_time_ns() if same else None,
                          time.process_time_ns())
 
-    def wrap(self, node_name: str, callback):
-        """`callback` timed into `node_name`'s account (same arguments, same result)."""
+    def wrap(self, node_name: str, callback, label: str | None = None):
+        """`callback` timed into `node_name`'s account (same arguments, same result), and
+        into its own under `label` (default: the callback's name) within the node's."""
         account = self._nodes.setdefault(node_name, [0, 0, 0, None, None])
+        if label is None:
+            label = getattr(callback, '__name__', None) or type(callback).__name__
+        own = self._callbacks.setdefault((node_name, label), [0, 0])
         thread_ns, wall_ns, ident = time.thread_time_ns, time.perf_counter_ns, threading.get_ident
 
         def timed(*args, **kwargs):
@@ -318,6 +325,8 @@ class CpuAccounts:
                 account[0] += cpu_used
                 account[1] += end - wall
                 account[2] += 1
+                own[0] += cpu_used
+                own[1] += 1
                 if account[3] is None:
                     account[3] = wall
                 account[4] = end
@@ -337,7 +346,13 @@ class CpuAccounts:
         nodes = {name: {'cpu_seconds': cpu * 1e-9, 'wall_seconds': wall * 1e-9, 'calls': calls,
                         'first_call': since(first), 'last_return': since(last)}
                  for name, (cpu, wall, calls, first, last) in self._nodes.items()}
-        out = {'nodes': nodes, 'window': 'signals' if self._listening else 'callbacks',
+        callbacks = {}
+        for (node, label), (cpu, calls) in self._callbacks.items():
+            if calls:
+                callbacks.setdefault(node, {})[label] = {'cpu_seconds': cpu * 1e-9,
+                                                         'calls': calls}
+        out = {'nodes': nodes, 'callbacks': callbacks,
+               'window': 'signals' if self._listening else 'callbacks',
                'process_cpu_seconds': None, 'other_cpu_seconds': None,
                'startup_cpu_seconds': None, 'executor_cpu_seconds': None,
                'wall_seconds': None, 'idle_fraction': None,
@@ -392,12 +407,14 @@ class AccountedNode:
         return getattr(self._node, name)
 
     def create_timer(self, period, callback, *args, **kwargs):
-        return self._node.create_timer(period, self._accounts.wrap(self._name, callback),
-                                       *args, **kwargs)
+        label = f"timer {getattr(callback, '__name__', '?')} {period:g} s"
+        return self._node.create_timer(
+            period, self._accounts.wrap(self._name, callback, label), *args, **kwargs)
 
     def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
         return self._node.create_subscription(
-            msg_type, topic, self._accounts.wrap(self._name, callback), qos, **kwargs)
+            msg_type, topic, self._accounts.wrap(self._name, callback, f'sub {topic}'), qos,
+            **kwargs)
 
 
 class _RawPublisher:

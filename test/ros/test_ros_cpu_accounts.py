@@ -46,6 +46,27 @@ def test_each_node_is_charged_its_callbacks_cpu_and_the_rest_is_other():
     assert report['foreign_thread_calls'] == 0 and report['calls_outside_window'] == 0
 
 
+def test_each_callback_of_a_node_has_its_own_account_within_the_node():
+    accounts = CpuAccounts()
+
+    def tick():
+        burn(0.02)
+    fast = accounts.wrap('node', lambda: None, 'sub topic')
+    slow = accounts.wrap('node', tick)  # labelled by its name
+    for _ in range(4):
+        fast()
+    slow()
+    accounts.close()
+    report = accounts.report()
+    own = report['callbacks']['node']
+    assert set(own) == {'sub topic', 'tick'}
+    assert own['sub topic']['calls'] == 4 and own['tick']['calls'] == 1
+    assert own['tick']['cpu_seconds'] >= 0.02 * 0.9
+    assert sum(v['cpu_seconds'] for v in own.values()) == pytest.approx(
+        report['nodes']['node']['cpu_seconds'])
+    assert sum(v['calls'] for v in own.values()) == report['nodes']['node']['calls']
+
+
 def test_a_callback_that_raises_is_still_charged():
     accounts = CpuAccounts()
 
