@@ -6,6 +6,7 @@ Issue 28's third target: the state estimator, the gait planner and the whole-bod
 
     python benchmarks/node_cpu.py [--runs 1] [--layout processes|composed] [--tree DIR]
         [--callbacks] [--json FILE]
+    python benchmarks/node_cpu.py --standalone [--tree DIR]
 
 Run it with the ROS venv's python (`ismpc ros-build`). Each run walks `SCENARIO` (0.08 m/s
 from t = 1 s to 20 s) on the wall clock and reads, per process, the CPU seconds over the closed
@@ -133,6 +134,136 @@ def show(r: dict, per_callback: bool = False) -> dict:
             'loop_cpu_per_sim_second': loop}
 
 
+STANDALONE_NODES = {
+    'state_estimator': ('ismpc_ros.nodes.state_estimator', 'StateEstimatorNode'),
+    'gait_planner': ('ismpc_ros.nodes.gait_planner', 'GaitPlannerNode'),
+    'whole_body': ('ismpc_ros.nodes.whole_body', 'WholeBodyNode'),
+}
+READ_TOPICS = ('/joint_states', '/walk/com_prediction', '/walk/footsteps', '/imu')
+
+
+def _evict(buffer, objects) -> None:
+    """What the other processes do to this one's caches between two of its callbacks, here in
+    one thread: a sweep over `buffer` (more than the 2 MB L2 of a core, most of the 32 MB L3)
+    and over Python objects (the interpreter's data of another program)."""
+    buffer.sum()
+    total = 0
+    for item in objects[::3]:
+        total += item['k']
+
+
+def standalone(out: Path, tree: Path) -> int:
+    """The same walk in the standalone runtime (one process, the nodes back to back): each
+    callback's calls and thread CPU (the node's method; the runtime's reading of the bytes not
+    included), then the same work warm and cold: the planner's recorded ticks replayed in a
+    fresh planner, and received messages read back from the run's bag, each once back to back
+    and once with `_evict` between two calls (no other process involved)."""
+    import collections
+    import functools
+    import gc
+    import importlib
+    import time
+
+    import numpy as np
+
+    sys.path.insert(0, str(tree))
+    from ismpc_core import planner as planner_module
+    from ismpc_core.scenario import load_scenario
+    from ismpc_ros.runs import standalone as runs
+
+    totals = collections.defaultdict(lambda: [0, 0])
+    depth = collections.Counter()
+    for node, (module, class_name) in STANDALONE_NODES.items():
+        cls = getattr(importlib.import_module(module), class_name)
+        for name in list(vars(cls)):
+            if not (name.startswith('_on_') or name in ('_tick', '_check_driver')):
+                continue
+            method = getattr(cls, name)
+
+            def timed(self, *args, _method=method, _key=(node, name), **kwargs):
+                if depth[_key[0]]:  # a callback calling another: counted once, outside
+                    return _method(self, *args, **kwargs)
+                depth[_key[0]] += 1
+                start = time.thread_time_ns()
+                try:
+                    return _method(self, *args, **kwargs)
+                finally:
+                    totals[_key][0] += time.thread_time_ns() - start
+                    totals[_key][1] += 1
+                    depth[_key[0]] -= 1
+            setattr(cls, name, functools.wraps(method)(timed))
+    calls = []
+    original = {name: getattr(planner_module.GaitPlanner, name) for name in ('__init__', 'step')}
+
+    def recorded(name):
+        def wrapper(self, *args, **kwargs):
+            calls.append((name, args, kwargs))
+            return original[name](self, *args, **kwargs)
+        return wrapper
+    for name in original:
+        setattr(planner_module.GaitPlanner, name, recorded(name))
+    scenario = out / 'walk20.yaml'
+    scenario.write_text(SCENARIO, encoding='utf-8')
+    load_before = _load()
+    summary = runs.run_walk(load_scenario(scenario), out / 'standalone_run', plots=False,
+                            overwrite=True)
+    for name, method in original.items():
+        setattr(planner_module.GaitPlanner, name, method)
+    sim = summary['duration']
+    print(f"load average {load_before} -> {_load()}; standalone, {sim:.1f} s simulated, "
+          f"real-time factor {summary['real_time_factor']:.2f}, fell: {summary['fell']}")
+    print('node               callback                 calls/sim s  ms/sim s  us a call')
+    per_node = collections.Counter()
+    for (node, name), (cpu, count) in sorted(totals.items(), key=lambda kv: -kv[1][0]):
+        per_node[node] += cpu
+        print(f'{node:18s} {name:24s} {count / sim:11.1f} {1e-6 * cpu / sim:9.1f} '
+              f'{1e-3 * cpu / max(count, 1):10.1f}')
+    print('callbacks per node, CPU s per sim s: ' + ', '.join(
+        f'{n} {1e-9 * c / sim:.3f}' for n, c in per_node.items())
+        + f'; together {1e-9 * sum(per_node.values()) / sim:.3f}')
+
+    buffer = np.ones(3 * 1024 * 1024)  # 24 MB
+    objects = [{'k': i, 'v': [i] * 8} for i in range(60000)]
+    gc.collect()
+    gc.freeze()
+    for mode in ('warm', 'cold', 'warm', 'cold'):
+        ticks = []
+        for name, args, kwargs in calls:
+            if name == '__init__':  # (the class's own methods are back)
+                planner = planner_module.GaitPlanner(*args, **kwargs)
+                continue
+            if mode == 'cold':
+                _evict(buffer, objects)
+            start = time.thread_time_ns()
+            planner.step(*args, **kwargs)
+            ticks.append(time.thread_time_ns() - start)
+        ticks.sort()
+        print(f'planner ticks replayed {mode}: mean {1e-3 * sum(ticks) / len(ticks):7.1f} us, '
+              f'p50 {1e-3 * ticks[len(ticks) // 2]:7.1f} us ({len(ticks)} ticks)')
+    from rosbags.rosbag2 import Reader
+
+    from ismpc_ros.wire import msgs
+    data = collections.defaultdict(list)
+    with Reader(out / 'standalone_run' / 'bag') as reader:
+        for connection, _, raw in reader.messages():
+            if connection.topic in READ_TOPICS and len(data[connection.topic]) < 200:
+                data[connection.topic].append((connection.msgtype, bytes(raw)))
+    for topic, items in data.items():
+        read = msgs.deserializer(msgs.get(items[0][0]))
+        spent = {}
+        for mode in ('warm', 'cold'):
+            spent[mode] = 0
+            for _, raw in items:
+                if mode == 'cold':
+                    _evict(buffer, objects)
+                start = time.thread_time_ns()
+                read(raw)
+                spent[mode] += time.thread_time_ns() - start
+        print(f'reading {topic:22s} warm {1e-3 * spent["warm"] / len(items):6.1f} us, '
+              f'cold {1e-3 * spent["cold"] / len(items):6.1f} us a message')
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=1)
@@ -141,8 +272,14 @@ def main() -> int:
                         help='the ismpc checkout to run (default: this one), to compare trees')
     parser.add_argument('--callbacks', action='store_true',
                         help="also print each callback's calls and CPU (the suite's processes)")
+    parser.add_argument('--standalone', action='store_true',
+                        help='the same walk in the standalone runtime, per callback, and the '
+                        'same work warm and cold (any python)')
     parser.add_argument('--json', help='also write the numbers as JSON')
     args = parser.parse_args()
+    if args.standalone:
+        with tempfile.TemporaryDirectory() as tmp:
+            return standalone(Path(tmp), args.tree.resolve())
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(max(1, args.runs)):
