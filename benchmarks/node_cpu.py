@@ -7,6 +7,7 @@ Issue 28's third target: the state estimator, the gait planner and the whole-bod
     python benchmarks/node_cpu.py [--runs 1] [--layout processes|composed] [--tree DIR]
         [--callbacks] [--json FILE]
     python benchmarks/node_cpu.py --standalone [--tree DIR]
+    python benchmarks/node_cpu.py --receive PAIRS
 
 Run it with the ROS venv's python (`ismpc ros-build`). Each run walks `SCENARIO` (0.08 m/s
 from t = 1 s to 20 s) on the wall clock and reads, per process, the CPU seconds over the closed
@@ -264,6 +265,76 @@ def standalone(out: Path, tree: Path) -> int:
     return 0
 
 
+PUBLISHER = """
+import sys, time, rclpy
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Header
+rclpy.init()
+node = rclpy.create_node('node_cpu_publisher')
+publishers = [node.create_publisher(Header, f'node_cpu/t{i}', QoSProfile(depth=10))
+              for i in range(4)]
+data = serialize_message(Header(frame_id='x' * 40))
+rate, seconds = float(sys.argv[1]), float(sys.argv[2])
+start, k = time.perf_counter(), 0
+while time.perf_counter() - start < seconds:
+    for publisher in publishers:
+        publisher.publish(data)
+    k += 1
+    time.sleep(max(0.0, start + k / rate - time.perf_counter()))
+"""
+
+
+def receive(pairs: int, seconds: float = 6.0) -> int:
+    """What a received message costs a node process under rclpy, in isolation, per spin loop:
+    another process publishes 4 topics at 100 Hz (raw std_msgs/Header bytes); this one
+    subscribes them raw on the EventsExecutor and spins with `spin_once` (one callback a turn,
+    the loop before) and with `ros.adapter._spin_turn` (a turn of `_SPIN_PERIOD` in C++),
+    alternated `pairs` times; the executor thread's and the process's CPU a message."""
+    import time
+
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import Header
+
+    from ismpc_ros.ros import adapter
+    print(f'load average {_load()}')
+    for _ in range(pairs):
+        for loop in ('spin_once', '_spin_turn'):
+            context = rclpy.Context()
+            rclpy.init(context=context)
+            node = rclpy.create_node('node_cpu_subscriber', context=context)
+            count = [0]
+
+            def count_one(data, count=count):
+                count[0] += 1
+            for i in range(4):
+                node.create_subscription(Header, f'node_cpu/t{i}', count_one,
+                                         QoSProfile(depth=10), raw=True)
+            executor = adapter.make_executor(context)
+            executor.add_node(node)
+            publisher = subprocess.Popen([sys.executable, '-c', PUBLISHER, '100',
+                                          str(seconds + 4.0)])
+            while count[0] == 0:  # matched and flowing
+                executor.spin_once(timeout_sec=0.05)
+            turn = (adapter._spin_turn(executor) if loop == '_spin_turn' else
+                    lambda executor=executor: executor.spin_once(timeout_sec=0.05))
+            thread, process, first = time.thread_time(), time.process_time(), count[0]
+            start = time.perf_counter()
+            while time.perf_counter() - start < seconds:
+                turn()
+            messages = count[0] - first
+            thread, process = time.thread_time() - thread, time.process_time() - process
+            publisher.wait()
+            executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            print(f'{loop:10s}: {messages} messages, {1e6 * thread / messages:6.1f} us of the '
+                  f'executor thread, {1e6 * process / messages:6.1f} us of the process a message')
+    print(f'load average {_load()}')
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=1)
@@ -275,8 +346,18 @@ def main() -> int:
     parser.add_argument('--standalone', action='store_true',
                         help='the same walk in the standalone runtime, per callback, and the '
                         'same work warm and cold (any python)')
+    parser.add_argument('--receive', type=int, metavar='PAIRS', default=0,
+                        help='what a received message costs, spin_once against the spin '
+                        "loop's turn, PAIRS alternated pairs (ROS venv)")
     parser.add_argument('--json', help='also write the numbers as JSON')
     args = parser.parse_args()
+    if args.receive:
+        from ismpc_ros.wire import ros_env
+        if not ros_env.activate():
+            print("the suite's ROS messages are not built: run `ismpc ros-build`",
+                  file=sys.stderr)
+            return 2
+        return receive(args.receive)
     if args.standalone:
         with tempfile.TemporaryDirectory() as tmp:
             return standalone(Path(tmp), args.tree.resolve())
