@@ -39,7 +39,8 @@ the type support: from a sourced workspace or an `ismpc ros-build` prefix
 (`ismpc_ros.wire.ros_env.activate`).
 
 CPU accounts (`CpuAccounts`): every timer and subscription callback that a node class creates
-through its handle is timed, per node, with the thread CPU clock and the wall clock, and so are
+through its handle is timed, per node (and per callback within it), with the thread CPU clock
+and the wall clock, and so are
 rclpy's `/clock` subscriptions (one per node on sim time); the process CPU that no callback
 accounts for is the executor's, DDS's threads' and rclpy's other callbacks' (parameter and
 lifecycle services).
@@ -242,6 +243,8 @@ class CpuAccounts:
     def __init__(self):
         # node -> [cpu_ns, wall_ns, calls, first start, last end (perf_counter_ns)]
         self._nodes: dict[str, list] = {}
+        # (node, callback label) -> [cpu_ns, calls]: the same split per callback
+        self._callbacks: dict[tuple[str, str], list] = {}
         self._listening = False  # the window is opened and closed by signals
         self._start = None  # (wall_ns, thread_cpu_ns, process_cpu_ns) at open()
         self._end = None    # (wall_ns, thread_cpu_ns or None, process_cpu_ns) at close()
@@ -299,9 +302,13 @@ class CpuAccounts:
             self._end = (time.perf_counter_ns(), time.thread_time_ns() if same else None,
                          time.process_time_ns())
 
-    def wrap(self, node_name: str, callback):
-        """`callback` timed into `node_name`'s account (same arguments, same result)."""
+    def wrap(self, node_name: str, callback, label: str | None = None):
+        """`callback` timed into `node_name`'s account (same arguments, same result), and
+        into its own under `label` (default: the callback's name) within the node's."""
         account = self._nodes.setdefault(node_name, [0, 0, 0, None, None])
+        if label is None:
+            label = getattr(callback, '__name__', None) or type(callback).__name__
+        own = self._callbacks.setdefault((node_name, label), [0, 0])
         thread_ns, wall_ns, ident = time.thread_time_ns, time.perf_counter_ns, threading.get_ident
 
         def timed(*args, **kwargs):
@@ -318,6 +325,8 @@ class CpuAccounts:
                 account[0] += cpu_used
                 account[1] += end - wall
                 account[2] += 1
+                own[0] += cpu_used
+                own[1] += 1
                 if account[3] is None:
                     account[3] = wall
                 account[4] = end
@@ -337,7 +346,13 @@ class CpuAccounts:
         nodes = {name: {'cpu_seconds': cpu * 1e-9, 'wall_seconds': wall * 1e-9, 'calls': calls,
                         'first_call': since(first), 'last_return': since(last)}
                  for name, (cpu, wall, calls, first, last) in self._nodes.items()}
-        out = {'nodes': nodes, 'window': 'signals' if self._listening else 'callbacks',
+        callbacks = {}
+        for (node, label), (cpu, calls) in self._callbacks.items():
+            if calls:
+                callbacks.setdefault(node, {})[label] = {'cpu_seconds': cpu * 1e-9,
+                                                         'calls': calls}
+        out = {'nodes': nodes, 'callbacks': callbacks,
+               'window': 'signals' if self._listening else 'callbacks',
                'process_cpu_seconds': None, 'other_cpu_seconds': None,
                'startup_cpu_seconds': None, 'executor_cpu_seconds': None,
                'wall_seconds': None, 'idle_fraction': None,
@@ -392,12 +407,14 @@ class AccountedNode:
         return getattr(self._node, name)
 
     def create_timer(self, period, callback, *args, **kwargs):
-        return self._node.create_timer(period, self._accounts.wrap(self._name, callback),
-                                       *args, **kwargs)
+        label = f"timer {getattr(callback, '__name__', '?')} {period:g} s"
+        return self._node.create_timer(
+            period, self._accounts.wrap(self._name, callback, label), *args, **kwargs)
 
     def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
         return self._node.create_subscription(
-            msg_type, topic, self._accounts.wrap(self._name, callback), qos, **kwargs)
+            msg_type, topic, self._accounts.wrap(self._name, callback, f'sub {topic}'), qos,
+            **kwargs)
 
 
 class _RawPublisher:
@@ -525,6 +542,29 @@ def _init(args):
                signal_handler_options=SignalHandlerOptions.NO)
 
 
+def _spin_turn(executor):
+    """One turn of the spin loop: the callbacks that fall within the next `_SPIN_PERIOD`.
+
+    rclpy's EventsExecutor (C++) has no `spin(timeout)` in Jazzy, and its `spin_once` runs one
+    callback and comes back to Python: the loop then paid a return to Python, a `stop` and a
+    `context.ok()` check and a new `spin_once` (its spin lock, releasing the GIL) for every
+    message and timer, about 10 us each here, several hundred times a second in a node of the
+    suite. Its `spin_until_future_complete(future, timeout_sec)` runs every callback of that
+    period in C++ (asio's `run_for`): with a future that is never done it is `spin` for one
+    period. A stop request still waits at most `_SPIN_PERIOD`, as with `spin_once`, since the
+    stop handlers only set `stop` (Python signal handlers run between callbacks). Other
+    executors (the classic one, whose `spin_once` is Python already) keep `spin_once`.
+    """
+    if type(executor).__module__.startswith('rclpy._rclpy') and hasattr(
+            executor, 'spin_until_future_complete'):
+        from rclpy.task import Future
+
+        def turn():
+            executor.spin_until_future_complete(Future(), timeout_sec=_SPIN_PERIOD)
+        return turn
+    return lambda: executor.spin_once(timeout_sec=_SPIN_PERIOD)
+
+
 def spin_until_stopped(executor, context, stop: threading.Event) -> None:
     """Spin until `stop` is set or the context is shut down.
 
@@ -532,9 +572,10 @@ def spin_until_stopped(executor, context, stop: threading.Event) -> None:
     loop quietly; any other error propagates.
     """
     from rclpy.executors import ExternalShutdownException
+    turn = _spin_turn(executor)
     while not stop.is_set() and context.ok():
         try:
-            executor.spin_once(timeout_sec=_SPIN_PERIOD)
+            turn()
         except ExternalShutdownException:
             return
         except Exception:
