@@ -542,29 +542,6 @@ def _init(args):
                signal_handler_options=SignalHandlerOptions.NO)
 
 
-def _spin_turn(executor):
-    """One turn of the spin loop: the callbacks that fall within the next `_SPIN_PERIOD`.
-
-    rclpy's EventsExecutor (C++) has no `spin(timeout)` in Jazzy, and its `spin_once` runs one
-    callback and comes back to Python: the loop then paid a return to Python, a `stop` and a
-    `context.ok()` check and a new `spin_once` (its spin lock, releasing the GIL) for every
-    message and timer, about 10 us each here, several hundred times a second in a node of the
-    suite. Its `spin_until_future_complete(future, timeout_sec)` runs every callback of that
-    period in C++ (asio's `run_for`): with a future that is never done it is `spin` for one
-    period. A stop request still waits at most `_SPIN_PERIOD`, as with `spin_once`, since the
-    stop handlers only set `stop` (Python signal handlers run between callbacks). Other
-    executors (the classic one, whose `spin_once` is Python already) keep `spin_once`.
-    """
-    if type(executor).__module__.startswith('rclpy._rclpy') and hasattr(
-            executor, 'spin_until_future_complete'):
-        from rclpy.task import Future
-
-        def turn():
-            executor.spin_until_future_complete(Future(), timeout_sec=_SPIN_PERIOD)
-        return turn
-    return lambda: executor.spin_once(timeout_sec=_SPIN_PERIOD)
-
-
 def spin_until_stopped(executor, context, stop: threading.Event) -> None:
     """Spin until `stop` is set or the context is shut down.
 
@@ -572,10 +549,9 @@ def spin_until_stopped(executor, context, stop: threading.Event) -> None:
     loop quietly; any other error propagates.
     """
     from rclpy.executors import ExternalShutdownException
-    turn = _spin_turn(executor)
     while not stop.is_set() and context.ok():
         try:
-            turn()
+            executor.spin_once(timeout_sec=_SPIN_PERIOD)
         except ExternalShutdownException:
             return
         except Exception:

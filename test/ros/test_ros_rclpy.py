@@ -166,32 +166,3 @@ def test_cdr_transport_carries_the_same_messages_as_rosidl(context):
         msgs.select_backend('rclpy')
         ours.destroy_node()
         theirs.destroy_node()
-
-
-def test_the_spin_loop_runs_callbacks_in_turns_and_stops_on_request(context):
-    """`spin_until_stopped` on each executor: the EventsExecutor's turn runs the callbacks in
-    C++ for a period (`_spin_turn`), the classic one's spin_once; a stop set by another thread
-    (as the signal handlers do) ends the loop, and every callback ran on the spinning thread."""
-    import threading
-
-    from ismpc_ros.ros import adapter
-    for choice in ('events', 'single'):
-        executor = (adapter.make_executor(context) if choice == 'events' else
-                    rclpy.executors.SingleThreadedExecutor(context=context))
-        node = _node(context, f'spin_{choice}')
-        executor.add_node(node)
-        threads, stop = [], threading.Event()
-
-        def tick(threads=threads, stop=stop):
-            threads.append(threading.get_ident())
-            if len(threads) == 20:
-                threading.Thread(target=stop.set).start()
-        node.create_timer(0.001, tick)
-        backstop = threading.Timer(30.0, stop.set)  # callbacks that never run: fail, not hang
-        backstop.start()
-        adapter.spin_until_stopped(executor, context, stop)
-        backstop.cancel()
-        assert len(threads) >= 20
-        assert set(threads) == {threading.get_ident()}
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
