@@ -60,6 +60,12 @@ from ismpc_core.gait import SupportKind, rotation, wrap_float
 from ismpc_core.lip import lip_transition
 from ismpc_core.types import VelocityReference
 
+# e_k = 0, shared: the offset of every tick that feeds nothing back ('state' mode, or before
+# the disturbance feedback starts). Read-only; `StateFeedback.offset is NO_OFFSET` tells its
+# readers that subtracting it would change nothing (x - (+0.0) is x for every float)
+NO_OFFSET = np.zeros((2, 2))
+NO_OFFSET.flags.writeable = False
+
 
 def dead_zone(x, band: float) -> np.ndarray:
     """dz_beta(x) = sign(x) max(|x| - beta, 0), per component."""
@@ -205,6 +211,7 @@ class StateFeedback:
         # K of the 'state' feedback per row (CoM position, CoM velocity), see state
         self._state_gains = np.array([[config.state_feedback_position],
                                       [config.state_feedback_velocity]])
+        self._state_gains_list = self._state_gains[:, 0].tolist()  # (K_position, K_velocity)
         # the 'disturbance' feedback's gains and dead bands per row, the same columns
         self._feedback_gains = self._state_gains
         self._feedback_bands = np.array([[config.feedback_deadband_position],
@@ -289,7 +296,7 @@ class StateFeedback:
         Until a full delay of planned states exists (after a reset), nothing is fed back.
         """
         notes = []
-        self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
+        self.offset = NO_OFFSET  # e_k: (position, velocity) rows
         self.replanned = False
         gap = self.catch_up(time)
         if gap:
@@ -309,8 +316,9 @@ class StateFeedback:
                     notes.append('observed ZMP not finite: using the planned one')
         except (AttributeError, TypeError, ValueError):
             com = vel = np.full(2, np.nan)
+        com_list, vel_list = com.tolist(), vel.tolist()
         if com.size != 2 or vel.size != 2 or not all(
-                math.isfinite(v) for v in com.tolist() + vel.tolist()):
+                math.isfinite(v) for v in com_list + vel_list):
             predicted = self.predicted_state()
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')
@@ -328,9 +336,25 @@ class StateFeedback:
             com, vel = late[0], late[1]
             if observed_zmp is not None:
                 zmp = late[2]
+        predicted = self.last_state
+        c = self.config
+        if c.feedback_mode == 'state' and predicted is not None and age == 0.0 and \
+                predicted.shape == (3, 2):
+            # the paper's loop, in Python floats: the same IEEE operations, element by
+            # element, as the array code below (which a delayed observation takes), at a
+            # third of the numpy calls
+            (mx, my), (mvx, mvy) = com_list, vel_list
+            (px, py), (pvx, pvy), _ = predicted.tolist()
+            self.divergence = math.hypot(mx - px, my - py)
+            if self._diverged(notes):
+                return np.array([com_list, vel_list, np.asarray(zmp, dtype=float).tolist()]), \
+                    notes
+            kp, kv = self._state_gains_list
+            return np.array([[px + kp * (mx - px), py + kp * (my - py)],
+                             [pvx + kv * (mvx - pvx), pvy + kv * (mvy - pvy)],
+                             np.asarray(zmp, dtype=float).tolist()]), notes
         measured = np.empty((3, 2))  # (np.stack costs three times as much)
         measured[0], measured[1], measured[2] = com, vel, zmp
-        predicted = self.last_state
         if predicted is None:
             # nothing planned to compare with (the start, or a gap beyond the last plan):
             # the measured state, in the plan's frame (minus the bias, if one was learnt)
@@ -339,7 +363,6 @@ class StateFeedback:
         # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
         # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
         # controller's tracking error and a noisy estimator feed back into the plan
-        c = self.config
         used = measured
         if c.feedback_mode == 'state':
             self.divergence = math.hypot(*(measured[0] - predicted[0]).tolist())
@@ -510,7 +533,8 @@ class StateFeedback:
         nxt = self.model.integrate(state, control, self.dt)
         self.zmp = nxt[2].copy()
         self._plan_state = nxt
-        self._plan_offset = self.offset.copy()
+        # (NO_OFFSET is read-only: kept as it is)
+        self._plan_offset = self.offset if self.offset is NO_OFFSET else self.offset.copy()
         if self.config.feedback_mode == 'disturbance':
             virtual = state.copy()
             virtual[:2] -= self.offset
@@ -520,8 +544,13 @@ class StateFeedback:
         self.last_state = nxt
         self._plan_time = float(time) + self.dt
         # (a view: each tick's controls are a fresh array the planner does not write again)
-        self._plan_controls = np.zeros((0, 2)) if controls is None else \
-            np.asarray(controls, dtype=float).reshape(-1, 2)[1:]
+        if controls is None:
+            self._plan_controls = np.zeros((0, 2))
+        elif type(controls) is np.ndarray and controls.dtype == np.float64 and \
+                controls.ndim == 2 and controls.shape[1] == 2:
+            self._plan_controls = controls[1:]  # (the planner's (N, 2) controls: a view)
+        else:
+            self._plan_controls = np.asarray(controls, dtype=float).reshape(-1, 2)[1:]
         self.history.record(time, state[2], control)
         return nxt
 

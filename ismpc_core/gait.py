@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from ismpc_core.footsteps import wrap_angle
-from ismpc_core.types import Phase, PlannedFootstep, Side, VelocityReference
+from ismpc_core.types import Phase, PlannedFootstep, Side, VelocityReference, planned_footstep
 
 
 class SupportKind(enum.IntEnum):
@@ -680,8 +680,9 @@ class GaitSchedule:
 
     def phase(self, k: int) -> Phase:
         """The support phase at tick k."""
-        landed = [s for s in self.committed if s.touchdown <= k]
-        cur = landed[-1] if landed else self.committed[0]
+        # the last committed support landed by k (the first one when none has)
+        cur = next((s for s in reversed(self.committed) if s.touchdown <= k),
+                   self.committed[0])
         if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
             return Phase.DOUBLE_STANCE
         return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE
@@ -693,51 +694,62 @@ class GaitSchedule:
 
     def footsteps(self, k: int, future) -> list[PlannedFootstep]:
         """Current contact(s) first (the one lifting first), then the planned steps."""
-        t = self.time
-        chain = list(self.committed) + [s for s in future if not s.committed]
-        landed = [i for i, s in enumerate(chain) if s.touchdown <= k]
-        i = landed[-1] if landed else 0
+        t0, dt = self.t0, self.dt   # (the time of sample n is t0 + n dt, as `time`)
+        chain = self.committed + [s for s in future if not s.committed]
+        # the last support landed by k (the first one when none has)
+        i = len(chain) - 1
+        while i >= 0 and not chain[i].touchdown <= k:
+            i -= 1
+        i = max(i, 0)
         cur = chain[i]
         nxt = chain[i + 1] if i + 1 < len(chain) else None
         steps = []
+        feet = self.feet
 
         def foot(side, touchdown, liftoff):
-            pos, yaw = self.feet[side]
-            return PlannedFootstep(side, np.array(pos, dtype=float), float(yaw), touchdown,
-                                   liftoff)
+            pos, yaw = feet[side]
+            return planned_footstep(side, _float_copy(pos), float(yaw), touchdown, liftoff)
 
-        before = t(chain[i - 1].touchdown) if i > 0 else t(cur.touchdown)
+        before = t0 + chain[i - 1].touchdown * dt if i > 0 else t0 + cur.touchdown * dt
         if cur.kind is SupportKind.STAND:
             # both feet down; when walking resumes, nxt is the support foot and the other
             # one lifts first, at the end of nxt's double support
             if nxt is None:
                 steps += [foot(cur.side.other(), before, math.inf),
-                          foot(cur.side, t(cur.touchdown), math.inf)]
+                          foot(cur.side, t0 + cur.touchdown * dt, math.inf)]
             else:
                 lifting = nxt.side.other()
-                touch = {cur.side: t(cur.touchdown), cur.side.other(): before}
-                steps += [foot(lifting, touch[lifting], t(nxt.touchdown + self.n_ds)),
+                touch = {cur.side: t0 + cur.touchdown * dt, cur.side.other(): before}
+                steps += [foot(lifting, touch[lifting], t0 + (nxt.touchdown + self.n_ds) * dt),
                           foot(nxt.side, touch[nxt.side],
                                self._liftoff(nxt, chain[i + 2] if i + 2 < len(chain) else None))]
                 i += 1  # nxt is already listed as a contact
         else:
             if k < cur.touchdown + self.n_ds and i > 0:
                 prev = chain[i - 1]
-                lift = t(cur.touchdown + self.n_ds)
+                lift = t0 + (cur.touchdown + self.n_ds) * dt
                 if prev.kind is SupportKind.STEP:
-                    steps.append(PlannedFootstep(prev.side, np.array(prev.position, float),
-                                                 float(prev.yaw), t(prev.touchdown), lift))
+                    steps.append(planned_footstep(prev.side, _float_copy(prev.position),
+                                                  float(prev.yaw), t0 + prev.touchdown * dt,
+                                                  lift))
                 else:
-                    steps.append(foot(cur.side.other(), t(prev.touchdown), lift))
-            steps.append(PlannedFootstep(cur.side, np.array(cur.position, dtype=float),
-                                         float(cur.yaw), t(cur.touchdown),
-                                         self._liftoff(cur, nxt)))
+                    steps.append(foot(cur.side.other(), t0 + prev.touchdown * dt, lift))
+            steps.append(planned_footstep(cur.side, _float_copy(cur.position), float(cur.yaw),
+                                          t0 + cur.touchdown * dt, self._liftoff(cur, nxt)))
         for j in range(i + 1, min(len(chain), i + 2 + self.S)):
             s = chain[j]
             after = chain[j + 1] if j + 1 < len(chain) else None
-            steps.append(PlannedFootstep(s.side, np.array(s.position, dtype=float),
-                                         float(s.yaw), t(s.touchdown), self._liftoff(s, after)))
+            steps.append(planned_footstep(s.side, _float_copy(s.position), float(s.yaw),
+                                          t0 + s.touchdown * dt, self._liftoff(s, after)))
         return steps
+
+
+def _float_copy(position) -> np.ndarray:
+    """np.array(position, dtype=float): a float array's copy() (the same array, a third of the
+    cost), anything else converted."""
+    if type(position) is np.ndarray and position.dtype == np.float64:
+        return position.copy()
+    return np.array(position, dtype=float)
 
 
 def _stand_yaw(support: Support) -> float:

@@ -65,7 +65,7 @@ from ismpc_core.costs import (
     ZmpCentreCostWithFootsteps,
 )
 from ismpc_core.errors import ConfigError
-from ismpc_core.feedback import HeadingFeedback, StateFeedback, VelocityIntegral
+from ismpc_core.feedback import NO_OFFSET, HeadingFeedback, StateFeedback, VelocityIntegral
 from ismpc_core.gait import (
     GaitSchedule,
     RegionBlend,
@@ -432,9 +432,7 @@ class GaitPlanner:
         self._wide_step_half = np.maximum(wide, self._step_half)
         self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
                                           config.lateral_distance_min / 2.0])
-        self._no_tail = (np.zeros(S), np.zeros(2))  # s_beyond = 0: (coefficients, constant)
-        for a in self._no_tail:
-            a.flags.writeable = False
+        self._no_tail_constants = [0.0, 0.0]  # s_beyond = 0: its constant per axis (_context)
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
@@ -505,8 +503,16 @@ class GaitPlanner:
     # -------------------------------------------------------------- references
 
     def _validate_reference(self, ref) -> tuple[VelocityReference, list[str]]:
-        notes = []
         c = self.config
+        if type(ref) is VelocityReference and type(ref.vx) is type(ref.vy) is \
+                type(ref.wz) is float and -c.max_backward_velocity <= ref.vx <= \
+                c.max_forward_velocity and -c.max_lateral_velocity <= ref.vy <= \
+                c.max_lateral_velocity and -c.max_yaw_rate <= ref.wz <= c.max_yaw_rate:
+            # a reference of floats within the bounds (NaN compares False, infinities are
+            # beyond them): kept as it is, what the checks below conclude for it
+            self._reference = ref
+            return ref, []
+        notes = []
         try:
             values = [float(ref.vx), float(ref.vy), float(ref.wz)]
         except (AttributeError, TypeError, ValueError):
@@ -545,19 +551,20 @@ class GaitPlanner:
         state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
         N = self.N
         stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
-        coeffs, constant = self._no_tail
+        # s_beyond = 0 without the anticipative tail: no coefficients (the stability rows'
+        # values are then zeros on the footsteps, as gain * 0 gives), a zero constant
+        coeffs, constants = None, self._no_tail_constants
         if self.config.tail == 'anticipative':
             weights = self._truncated_weights
             w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
             dW = np.diff(regions.weights[N - 1:], axis=0)      # u^(k+i), i >= N
             dC = np.diff(regions.centres[N - 1:], axis=0)
             coeffs = w @ dW
-            constant = w @ dC
+            constants = np.asarray(w @ dC, dtype=float).tolist()  # read four times a tick
         elif self.config.tail == 'truncated' or stands:
             weights = self._truncated_weights
         else:
             weights = self._periodic_weights
-        constants = np.asarray(constant, dtype=float).tolist()  # read four times a tick
         heading = self.gait.heading()
         if self.gait.walking(ref):
             key = (heading, ref.vx, ref.vy)
@@ -656,9 +663,9 @@ class GaitPlanner:
         # before the state: a foot that is not where the plan had it (a step not taken, a
         # step cut short) means the CoM is not where the plan had it either: re-planned
         # from the measured state this tick
-        anchored = self.gait.anchor(k, _in_plan_frame(getattr(observation, 'feet', None),
-                                                      self.feedback.frame_offset()[0]),
-                                    self.config.anchor_distance)
+        feet = getattr(observation, 'feet', None)  # (none measured: anchor() does nothing)
+        anchored = None if feet is None else self.gait.anchor(
+            k, _in_plan_frame(feet, self.feedback.frame_offset()[0]), self.config.anchor_distance)
         if anchored is not None:
             self._support_divergence = anchored[1]
             if anchored[1] > ANCHOR_NOTE:
@@ -852,7 +859,9 @@ class GaitPlanner:
         # the CoM the controller is to follow (the reference minus the fed-back e_k, as
         # r_(k+1) = s_(k+1|k) - e_k): what a whole-body node plays through a planner stall,
         # and what the planner's own state follows through missed ticks (feedback.catch_up)
-        com_pred = self._com_phi @ state + self._com_gamma @ controls - self.feedback.offset[0]
+        com_pred = self._com_phi @ state + self._com_gamma @ controls
+        if self.feedback.offset is not NO_OFFSET:  # (minus +0.0 changes no float)
+            com_pred -= self.feedback.offset[0]
         h = self.config.com_height
         # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
         (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()

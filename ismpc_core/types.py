@@ -135,6 +135,21 @@ class PlannedFootstep:
     liftoff: float
 
 
+def planned_footstep(side: Side, position: np.ndarray, yaw: float, touchdown: float,
+                     liftoff: float) -> PlannedFootstep:
+    """PlannedFootstep(side, position, yaw, touchdown, liftoff), field for field the same
+    object, without the frozen dataclass's __init__ (one object.__setattr__ per field: half
+    the cost of the footsteps a planner tick reports, up to S + 2 of them). The arguments are
+    taken as they are (the caller gives the types of the fields)."""
+    step = _new_object(PlannedFootstep)
+    step.__dict__.update(side=side, position=position, yaw=yaw, touchdown=touchdown,
+                         liftoff=liftoff)
+    return step
+
+
+_new_object = object.__new__
+
+
 @dataclass
 class PlannerOutput:
     """Everything one planner tick produces.
