@@ -108,6 +108,7 @@ class VelocityTargetCost(CostTerm):
     """
 
     constant_values = True
+    linear_is_fresh = True  # (a new q every call)
 
     def __init__(self, weight: float, block: str = 'v', name: str = 'velocity'):
         self.block = block
@@ -116,6 +117,7 @@ class VelocityTargetCost(CostTerm):
 
     def structure(self, layout: VariableLayout):
         self._layout = layout
+        self._slice = layout[self.block]
         idx = layout.index(self.block)
         self._n = idx.size
         return idx, idx
@@ -125,8 +127,7 @@ class VelocityTargetCost(CostTerm):
 
     def linear(self, ctx: QpContext):
         q = np.zeros(self._layout.size)
-        q[self._layout[self.block]] = -2.0 * self.weight * np.asarray(ctx.velocity_reference,
-                                                                       dtype=float)
+        q[self._slice] = -2.0 * self.weight * np.asarray(ctx.velocity_reference, dtype=float)
         return q
 
 

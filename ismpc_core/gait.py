@@ -156,6 +156,9 @@ class Regions:
         half_sizes: box half sides along its own axes (n, 2) [m].
         box_values: optional ismpc_core.constraints.zmp.box_rows values of these samples.
         box_mid: the box centres in their own axes that come with box_values (n, 2) [m].
+        inside_band: the weights are known to lie inside the sparsity band of
+            ismpc_core.constraints.ZmpRegion (checked for the window they were cut from,
+            `ZmpRegion.outside_band`), so that its values() need not check them again.
     """
 
     centres: np.ndarray
@@ -164,6 +167,7 @@ class Regions:
     half_sizes: np.ndarray
     box_values: np.ndarray | None = None
     box_mid: np.ndarray | None = None
+    inside_band: bool = False
 
     def evaluate(self, footsteps) -> np.ndarray:
         """Actual centres (n, 2) for footstep slot values (S, 2)."""
@@ -535,7 +539,7 @@ class GaitSchedule:
             previous = old.get(touchdown)
             position = previous.position if (previous is not None and previous.side is side) \
                 else cand
-            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float),
+            future.append(Support(kind, side, touchdown, yaw, _float_copy(position),
                                   staggered=staggered and kind is SupportKind.STAND))
             candidates.append(cand)
         return list(self.committed[-3:]) + future, future, candidates

@@ -575,10 +575,13 @@ class GaitPlanner:
             v_ref = self._v_ref[1]
         else:
             v_ref = np.zeros(2)
-        ctx = QpContext(
+        ctx = QpContext.of(
             state=state, regions=horizon, tail_beyond=lambda axis: (coeffs, constants[axis]),
-            stability_weights=weights, kinematics=FootstepBoxes(yaws, lower, upper, anchor - o),
-            footstep_targets=targets - o, velocity_state_term=self._vel_a @ state,
+            stability_weights=weights,
+            kinematics=FootstepBoxes.of(yaws, lower, upper, anchor - o),
+            # (the candidates only a footstep cost reads)
+            footstep_targets=targets - o if self.config.footstep_weight > 0.0 else None,
+            velocity_state_term=self._vel_a @ state,
             velocity_reference=v_ref,
             zmp_centre_weight=self.config.recovery_centre_weight if wide else
             self.config.zmp_centre_weight, origin=o)
@@ -616,19 +619,25 @@ class GaitPlanner:
             reg.box_values, reg.box_mid = box_rows(reg.centres, reg.weights, reg.yaws)
             for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid):
                 a.flags.writeable = False   # slices go out every tick: never written
+            # per horizon start, whether its weights lie in the ZMP rows' pattern (checked
+            # here once, not by ZmpRegion.values every tick)
+            inside = np.logical_not(self.region.outside_band(
+                reg.weights, reg.yaws.shape[0] - self.N + 1)).tolist()
             # (the supports and chain are kept so that the ids in the key stay theirs)
-            window = (key, k + 1, reg, list(supports), self.gait.last_chain)
+            window = (key, k + 1, reg, list(supports), self.gait.last_chain, inside)
             self._windows[wide] = window
         reg = window[2]
         start = k + 1 - window[1]
 
-        def cut(stop):
+        def cut(stop, inside=False):
             return Regions(reg.centres[start:stop], reg.weights[start:stop],
                            reg.yaws[start:stop], reg.half_sizes[start:stop],
-                           reg.box_values[start:stop], reg.box_mid[start:stop])
+                           reg.box_values[start:stop], reg.box_mid[start:stop], inside)
 
-        regions = cut(start + n)
-        return regions, (regions if self.n_tail == 0 else cut(start + self.N))
+        if self.n_tail == 0:
+            regions = cut(start + n, window[5][start])
+            return regions, regions
+        return cut(start + n), cut(start + self.N, window[5][start])
 
     def step(self, observation: PlannerObservation, reference: VelocityReference,
              time: float, urgent: bool = False) -> PlannerOutput:

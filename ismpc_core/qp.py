@@ -16,7 +16,7 @@ The pieces:
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import time
 from typing import Protocol
 
@@ -58,6 +58,17 @@ class FootstepBoxes:
     upper: np.ndarray   # (S, 2) [m]
     anchor: np.ndarray  # slot 0's constant predecessor, the last committed foot, (2,) [m]
 
+    @classmethod
+    def of(cls, yaws, lower, upper, anchor) -> 'FootstepBoxes':
+        """FootstepBoxes(yaws, lower, upper, anchor), field for field, written into its slots
+        directly (the frozen dataclass's __init__ sets each through object.__setattr__)."""
+        boxes = _new_object(cls)
+        _BOX_SLOTS[0](boxes, yaws)
+        _BOX_SLOTS[1](boxes, lower)
+        _BOX_SLOTS[2](boxes, upper)
+        _BOX_SLOTS[3](boxes, anchor)
+        return boxes
+
 
 @dataclass(frozen=True, slots=True)
 class QpContext:
@@ -93,6 +104,35 @@ class QpContext:
     velocity_reference: np.ndarray | None = None  # v_c,ref in the world frame, (2,) [m/s]
     zmp_centre_weight: float = 0.0  # beta_t of the ZMP-to-centre term with footsteps (0: off)
     origin: np.ndarray | None = None  # o, (2,) [m]: the QP's positions are relative to it
+
+    @classmethod
+    def of(cls, state, regions, tail_beyond=None, stability_weights=None, kinematics=None,
+           footstep_targets=None, velocity_state_term=None, velocity_reference=None,
+           zmp_centre_weight=0.0, origin=None) -> 'QpContext':
+        """QpContext(...) with the same arguments, field for field, written into its slots
+        directly: the frozen dataclass's __init__ sets each field through
+        object.__setattr__, about 2 us of a planner tick."""
+        ctx = _new_object(cls)
+        (set_state, set_regions, set_tail, set_weights, set_kinematics, set_targets,
+         set_velocity_term, set_velocity_reference, set_centre_weight, set_origin) = \
+            _CONTEXT_SLOTS
+        set_state(ctx, state)
+        set_regions(ctx, regions)
+        set_tail(ctx, tail_beyond)
+        set_weights(ctx, stability_weights)
+        set_kinematics(ctx, kinematics)
+        set_targets(ctx, footstep_targets)
+        set_velocity_term(ctx, velocity_state_term)
+        set_velocity_reference(ctx, velocity_reference)
+        set_centre_weight(ctx, zmp_centre_weight)
+        set_origin(ctx, origin)
+        return ctx
+
+
+_new_object = object.__new__
+# the slots' descriptors in field order (`of` writes them as __init__ would)
+_BOX_SLOTS = tuple(FootstepBoxes.__dict__[f.name].__set__ for f in fields(FootstepBoxes))
+_CONTEXT_SLOTS = tuple(QpContext.__dict__[f.name].__set__ for f in fields(QpContext))
 
 
 class VariableLayout:
@@ -182,6 +222,8 @@ class CostTerm:
 
     name = 'cost'
     constant_values = False
+    # `linear` returns a new float array (n,) every call, which the caller may keep and write
+    linear_is_fresh = False
 
     def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices (row <= col) of the P entries this term touches."""
@@ -334,7 +376,10 @@ class QpAssembler:
             for term in self.costs:
                 qt = term.linear(ctx)
                 if qt is not None:
-                    q = np.array(qt, dtype=float) if q is None else q + qt
+                    if q is None:  # (a term's fresh float array is kept, not copied)
+                        q = qt if term.linear_is_fresh else np.array(qt, dtype=float)
+                    else:
+                        q = q + qt
             q = np.zeros(n) if q is None else q
             Px = self._Px_cache
         else:

@@ -190,7 +190,7 @@ class StabilityConstraint(Constraint):
     def values(self, ctx: QpContext):
         rhs = self._rhs_list(ctx.state)
         weights = self.weights_at(ctx)
-        beyond = [self.tail.beyond(ctx, axis) for axis in range(2)]
+        beyond = (self.tail.beyond(ctx, 0), self.tail.beyond(ctx, 1))
         for axis in range(2):
             constant = beyond[axis][1]
             if constant != 0.0 or math.copysign(1.0, constant) < 0.0:  # x - (+0.0) is x

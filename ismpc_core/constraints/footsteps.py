@@ -71,16 +71,17 @@ class FootstepKinematics(Constraint):
             vals.flags.writeable = False
             self._last = (key, vals, float(cs[0]), float(cs[self.S]))
         _, vals, c, s = self._last
-        lower = np.array(kin.lower, dtype=float).reshape(-1)
-        upper = np.array(kin.upper, dtype=float).reshape(-1)
+        # (in Python floats: the same additions as on the arrays' entries, fewer calls)
+        lower = np.asarray(kin.lower, dtype=float).reshape(-1).tolist()
+        upper = np.asarray(kin.upper, dtype=float).reshape(-1).tolist()
         # slot 0: the predecessor is a constant, moved to the bounds: R(theta_0)' anchor
-        ax, ay = (float(v) for v in kin.anchor)
+        ax, ay = np.asarray(kin.anchor, dtype=float).reshape(2).tolist()
         along, across = c * ax + s * ay, -s * ax + c * ay
         lower[0] += along
         lower[1] += across
         upper[0] += along
         upper[1] += across
-        return vals, lower, upper
+        return vals, np.array(lower), np.array(upper)
 
     def violation(self, ctx: QpContext, footsteps: np.ndarray) -> float:
         """Largest violation of the boxes by footstep values (S, 2) [m]."""

@@ -130,6 +130,7 @@ class ZmpRegion(Constraint):
         self.f_blocks = f_blocks
         N, S = self.N, self.S
         # band[i, m]: slot m may weigh on sample i + 1 (i = 0..N-1)
+        self._period = None if slot_period is None else int(slot_period)
         if slot_period is None:
             self._band = np.ones((N, S), dtype=bool)
         else:
@@ -178,7 +179,8 @@ class ZmpRegion(Constraint):
         reg = ctx.regions
         full = reg.box_values
         if full is not None:
-            if self.S and not self._full_band and np.count_nonzero(reg.weights[self._outside]):
+            if self.S and not self._full_band and not reg.inside_band and \
+                    np.count_nonzero(reg.weights[self._outside]):
                 raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
                                 'by its sample (outside the sparsity pattern)')
             mid = reg.box_mid
@@ -217,6 +219,34 @@ class ZmpRegion(Constraint):
         lower = mid - reg.half_sizes
         upper = mid + reg.half_sizes
         return vals, lower.reshape(-1), upper.reshape(-1)
+
+    def outside_band(self, weights, starts: int) -> np.ndarray:
+        """Per start s = 0 .. starts - 1, whether the horizon weights[s:s + N] put a weight
+        outside the band of the pattern (what values() refuses), for a caller that cuts its
+        horizons from one longer run of samples (GaitPlanner's region window).
+
+        Row i of a horizon may weigh slot m when m <= i // P, i.e. i >= m P (the class); so
+        start s is outside iff a row r in [s, s + L_m), L_m = min(m P, N), has W_rm != 0 for
+        some m: with C[r, m] the number of such rows before r, iff C[s + L_m, m] > C[s, m].
+
+        Args:
+            weights: W of the run of samples (R, S), R >= starts - 1 + N.
+            starts: the number of horizon starts.
+
+        Returns:
+            shape (starts,) bool.
+        """
+        if not self.S or self._full_band:
+            return np.zeros(starts, dtype=bool)
+        W = np.asarray(weights, dtype=float).reshape(-1, self.S)
+        if W.shape[0] < starts - 1 + self.N:
+            raise ValueError(f'{W.shape[0]} rows hold no {starts} horizons of {self.N}')
+        counts = np.zeros((W.shape[0] + 1, self.S), dtype=np.int64)
+        np.cumsum(W != 0.0, axis=0, out=counts[1:])  # (NaN != 0: counted, as count_nonzero)
+        m = np.arange(self.S)[None, :]
+        s = np.arange(starts)[:, None]
+        lengths = np.minimum(m * self._period, self.N)
+        return np.count_nonzero(counts[s + lengths, m] > counts[s, m], axis=1) > 0
 
     def row_shift(self, n_rows):
         return shifted(n_rows, per_sample=2)
