@@ -108,7 +108,7 @@ class VelocityTargetCost(CostTerm):
     """
 
     constant_values = True
-    linear_is_fresh = True  # (a new q every call)
+    linear_kept = True  # (q is read-only, kept per v_ref: see linear)
 
     def __init__(self, weight: float, block: str = 'v', name: str = 'velocity'):
         self.block = block
@@ -118,6 +118,7 @@ class VelocityTargetCost(CostTerm):
     def structure(self, layout: VariableLayout):
         self._layout = layout
         self._slice = layout[self.block]
+        self._last = None  # (v_ref's bytes and the weight, q) of linear()
         idx = layout.index(self.block)
         self._n = idx.size
         return idx, idx
@@ -126,9 +127,16 @@ class VelocityTargetCost(CostTerm):
         return np.full(self._n, 2.0 * self.weight), self.linear(ctx)
 
     def linear(self, ctx: QpContext):
-        q = np.zeros(self._layout.size)
-        q[self._slice] = -2.0 * self.weight * np.asarray(ctx.velocity_reference, dtype=float)
-        return q
+        # -2 w v_ref on v; the reference changes at touchdowns and command changes only: q
+        # (read-only) is kept while the same v_ref, bit for bit, and weight come back
+        v_ref = np.asarray(ctx.velocity_reference, dtype=float)
+        key = (v_ref.tobytes(), self.weight)
+        if self._last is None or self._last[0] != key:
+            q = np.zeros(self._layout.size)
+            q[self._slice] = -2.0 * self.weight * v_ref
+            q.flags.writeable = False
+            self._last = (key, q)
+        return self._last[1]
 
 
 class ZmpCentreCostWithFootsteps(CostTerm):

@@ -72,6 +72,14 @@ def dead_zone(x, band: float) -> np.ndarray:
     return np.sign(x) * np.maximum(np.abs(x) - band, 0.0)
 
 
+def _copy2(values) -> np.ndarray:
+    """np.array(values, dtype=float).reshape(2): for a float (2,) array its copy() (the same
+    array, a third of the calls)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (2,):
+        return values.copy()
+    return np.array(values, dtype=float).reshape(2)
+
+
 class ZmpHistory:
     """The ZMP trajectory the planner commanded, to predict a late measurement to the tick time.
 
@@ -111,8 +119,7 @@ class ZmpHistory:
         """
         while self._ticks and self._ticks[-1][0] >= time:
             self._ticks.pop()
-        self._ticks.append((float(time), np.array(zmp, dtype=float).reshape(2),
-                            np.array(zmp_velocity, dtype=float).reshape(2)))
+        self._ticks.append((float(time), _copy2(zmp), _copy2(zmp_velocity)))
 
     def zmp_at(self, t: float, default) -> np.ndarray:
         """The commanded ZMP at time t [s] (`default` when nothing is recorded)."""

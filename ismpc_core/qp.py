@@ -222,8 +222,9 @@ class CostTerm:
 
     name = 'cost'
     constant_values = False
-    # `linear` returns a new float array (n,) every call, which the caller may keep and write
-    linear_is_fresh = False
+    # `linear` returns a float array (n,) the caller may keep as it is: a new one every call,
+    # or a read-only one that nothing writes (the assembler copies any other)
+    linear_kept = False
 
     def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices (row <= col) of the P entries this term touches."""
@@ -376,8 +377,8 @@ class QpAssembler:
             for term in self.costs:
                 qt = term.linear(ctx)
                 if qt is not None:
-                    if q is None:  # (a term's fresh float array is kept, not copied)
-                        q = qt if term.linear_is_fresh else np.array(qt, dtype=float)
+                    if q is None:  # (see CostTerm.linear_kept)
+                        q = qt if term.linear_kept else np.array(qt, dtype=float)
                     else:
                         q = q + qt
             q = np.zeros(n) if q is None else q
@@ -439,7 +440,7 @@ class QpAssembler:
         # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False);
         # the values are checked as the solver gets them, scaled (finite unscaled values
         # below ~1e300 stay finite), so that the solver need not check them again
-        bounds_ok = all_true(lo <= up + 1e-12)
+        bounds_ok = all_true(lo <= up) or all_true(lo <= up + 1e-12)  # (exact: one call less)
         if not ((cached_P or all_finite(sPx)) and all_finite(sq) and all_finite(sAx)
                 and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
