@@ -72,6 +72,14 @@ def dead_zone(x, band: float) -> np.ndarray:
     return np.sign(x) * np.maximum(np.abs(x) - band, 0.0)
 
 
+def _xy(values) -> np.ndarray:
+    """np.asarray(values, dtype=float).reshape(-1)[:2]: a float (2,) array itself (never
+    written: its values are copied wherever they go)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (2,):
+        return values
+    return np.asarray(values, dtype=float).reshape(-1)[:2]
+
+
 def _copy2(values) -> np.ndarray:
     """np.array(values, dtype=float).reshape(2): for a float (2,) array its copy() (the same
     array, a third of the calls)."""
@@ -313,8 +321,7 @@ class StateFeedback:
         zmp = self.zmp
         observed_zmp = None
         try:
-            com = np.asarray(observation.com_position, dtype=float).reshape(-1)[:2]
-            vel = np.asarray(observation.com_velocity, dtype=float).reshape(-1)[:2]
+            com, vel = _xy(observation.com_position), _xy(observation.com_velocity)
             if observation.zmp is not None:
                 measured = np.asarray(observation.zmp, dtype=float).reshape(-1)[:2]
                 if np.all(np.isfinite(measured)):

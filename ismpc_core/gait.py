@@ -349,6 +349,9 @@ class GaitSchedule:
                                               staggered=staggered))
                     lo.flags.writeable = hi.flags.writeable = False
                     self._boxes[kind, side, staggered] = (lo, hi)
+        # the same boxes as tuples of floats (assign's rows)
+        self._box_rows = {key: (tuple(lo.tolist()), tuple(hi.tolist()))
+                          for key, (lo, hi) in self._boxes.items()}
         self._origin2 = np.zeros(2)
         self._origin2.flags.writeable = False
         self._chains = {}
@@ -607,7 +610,8 @@ class GaitSchedule:
         """
         S = self.S
         last_slot, last_cand = -1, None
-        yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+        # the boxes' rows as lists, made arrays once (unused slots: zero rows)
+        yaws, lower, upper = [0.0] * S, [(0.0, 0.0)] * S, [(0.0, 0.0)] * S
         anchor = np.asarray(self.committed[-1].position, dtype=float)
         targets = np.zeros((S, 2))
         previous = self.committed[-1]
@@ -620,7 +624,7 @@ class GaitSchedule:
                 last_cand = cand
                 targets[last_slot] = cand
                 yaws[last_slot] = self.kinematic_yaw(previous.yaw, s.yaw)
-                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side, s.staggered]
+                lower[last_slot], upper[last_slot] = self._box_rows[s.kind, s.side, s.staggered]
             elif last_slot >= 0:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand - last_cand, last_slot
@@ -631,7 +635,8 @@ class GaitSchedule:
         # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
         for m in range(last_slot + 1, S):
             targets[m] = targets[m - 1] if m > 0 else anchor
-        return (yaws, lower, upper, anchor), targets, last_slot + 1
+        return (np.array(yaws, dtype=float), np.array(lower, dtype=float),
+                np.array(upper, dtype=float), anchor), targets, last_slot + 1
 
     def kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
         """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].

@@ -4,7 +4,10 @@ Issue 12 made a tick cheaper by evaluating things once and reusing them: the pla
 regions for a window of ticks (GaitPlanner._regions), the assigned plan's support table
 (SupportSequence.regions), the ZMP rows from precomputed box rows (ZmpRegion), the stability
 values while the same weight arrays come back. Each is compared here, bit for bit, with the
-direct evaluation it replaces.
+direct evaluation it replaces. Issue 28's round added more (the band of the ZMP rows once per
+region window, the 'state' feedback and the kinematic bounds in floats, the slots of the
+frozen tick data written directly, the velocity cost kept per reference, the reference
+check's fast path, no zero tail coefficients): below, each against what it replaces.
 """
 
 import math
@@ -127,3 +130,176 @@ def test_stability_values_follow_a_new_weight_array():
     second[:] = 0.0
     assert np.array_equal(con.values(Ctx)[0], 2.0 * first)
 
+
+
+def test_band_of_every_window_start_matches_the_direct_check():
+    # GaitPlanner checks the ZMP rows' band once per region window (ZmpRegion.outside_band)
+    # instead of every tick: per horizon start, the direct check of values()
+    rng = np.random.default_rng(5)
+    for N, S, P in [(50, 2, 30), (60, 2, 30), (100, 4, 30), (40, 3, 15), (20, 2, 30)]:
+        region = ZmpRegion(N, S, slot_period=P)
+        for trial in range(40):
+            rows = N + int(rng.integers(0, 40))
+            starts = rows - N + 1
+            # weights mostly inside the band of start 0, a few stray entries (NaN too)
+            weights = rng.uniform(0.0, 1.0, (rows, S)) * (rng.random((rows, S)) < 0.5)
+            weights[:, 1:] *= rng.random((rows, S - 1)) < 0.3
+            if trial % 3 == 0:
+                weights[rng.integers(0, rows), rng.integers(0, S)] = np.nan
+            flags = region.outside_band(weights, starts)
+            direct = [bool(np.count_nonzero(weights[s:s + N][region._outside]))
+                      for s in range(starts)]
+            assert flags.tolist() == direct
+    # no slots, or a band that covers every row: never outside
+    assert not ZmpRegion(10, 0, slot_period=5).outside_band(np.zeros((12, 0)), 3).any()
+    assert not ZmpRegion(10, 2).outside_band(np.ones((12, 2)), 3).any()
+
+
+def test_state_feedback_in_floats_matches_the_array_path():
+    # 'state' mode plans from s_pred + K (s_meas - s_pred), computed in floats: the array
+    # expression it replaces, bit for bit (signed zeros included), and the diverged case
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        gains = dict(state_feedback_position=float(rng.choice([1.0, 0.0, rng.random()])),
+                     state_feedback_velocity=float(rng.choice([1.0, 0.3, rng.random()])),
+                     replan_divergence=float(rng.choice([0.0, 0.01])))
+        planner = GaitPlanner(GaitPlannerConfig(**gains))
+        feedback = planner.feedback
+        predicted = rng.normal(0.0, 0.02, (3, 2))
+        predicted[rng.random((3, 2)) < 0.2] = -0.0
+        feedback.last_state = predicted
+        com, vel = predicted[0] + rng.normal(0.0, 0.01, 2), predicted[1] + rng.normal(0, 0.1, 2)
+        com[rng.random(2) < 0.2] = -0.0
+        measured = np.stack([com, vel, feedback.zmp])
+        used, notes = feedback.state(PlannerObservation(com, vel), 0.0)
+        if feedback.replanned:
+            expected = measured
+        else:
+            expected = measured.copy()
+            expected[:2] = predicted[:2] + feedback._state_gains * (measured[:2] - predicted[:2])
+        assert used.tobytes() == expected.tobytes()
+        assert feedback.divergence == math.hypot(*(measured[0] - predicted[0]).tolist())
+
+
+def test_fast_constructors_give_the_dataclasses():
+    import dataclasses
+
+    from ismpc_core.qp import FootstepBoxes, QpContext
+    from ismpc_core.types import PlannedFootstep, Side, planned_footstep
+
+    a, b, c, d = (np.arange(2.0) + i for i in range(4))
+    fields = dict(state=a, regions=b, tail_beyond=len, stability_weights=c, kinematics=d,
+                  footstep_targets=a, velocity_state_term=b, velocity_reference=c,
+                  zmp_centre_weight=2.5, origin=d)
+    for kwargs in (fields, dict(state=a, regions=b)):
+        fast, direct = QpContext.of(**kwargs), QpContext(**kwargs)
+        for f in dataclasses.fields(QpContext):
+            assert getattr(fast, f.name) is getattr(direct, f.name)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            fast.state = b
+    fast, direct = FootstepBoxes.of(a, b, c, d), FootstepBoxes(a, b, c, d)
+    assert all(getattr(fast, f.name) is getattr(direct, f.name)
+               for f in dataclasses.fields(FootstepBoxes))
+    fast = planned_footstep(Side.RIGHT, a, 0.5, 1.0, math.inf)
+    direct = PlannedFootstep(Side.RIGHT, a, 0.5, 1.0, math.inf)
+    assert vars(fast) == vars(direct) and list(vars(fast)) == list(vars(direct))
+    assert repr(fast) == repr(direct)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.yaw = 0.0
+
+
+def test_velocity_cost_kept_per_reference():
+    from ismpc_core.costs import VelocityTargetCost
+    from ismpc_core.qp import VariableLayout
+
+    layout = VariableLayout([('u', 4), ('v', 2)])
+    cost = VelocityTargetCost(3.0)
+    cost.structure(layout)
+
+    class Ctx:
+        velocity_reference = None
+
+    for v in ([0.1, 0.0], [0.1, -0.0], [0.1, -0.0], [-0.0, 0.0], [0.2, 0.05], [0.1, 0.0]):
+        Ctx.velocity_reference = np.array(v)
+        q = cost.linear(Ctx)
+        direct = np.zeros(layout.size)
+        direct[layout['v']] = -2.0 * cost.weight * np.array(v)
+        assert q.tobytes() == direct.tobytes() and not q.flags.writeable
+    cost.weight = 5.0
+    assert cost.linear(Ctx)[-2] == -10.0 * 0.1
+
+
+def test_reference_check_fast_path_matches_the_full_check():
+    planner = GaitPlanner(GaitPlannerConfig(max_backward_velocity=0.0))
+
+    class Ref:  # not a VelocityReference: always the full check
+        def __init__(self, vx, vy, wz):
+            self.vx, self.vy, self.wz = vx, vy, wz
+
+    c = planner.config
+    values = [0.0, -0.0, 0.05, -0.05, c.max_forward_velocity, c.max_lateral_velocity,
+              -c.max_lateral_velocity, c.max_yaw_rate, -c.max_yaw_rate, 0.2, -1.0, math.nan,
+              math.inf]
+    for vx in values:
+        for vy in values[:6]:
+            for wz in values[::3]:
+                fast, fast_notes = planner._validate_reference(VelocityReference(vx, vy, wz))
+                full, full_notes = planner._validate_reference(Ref(vx, vy, wz))
+                assert fast_notes == full_notes
+                assert (fast.vx, fast.vy, fast.wz) == (full.vx, full.vy, full.wz) or \
+                    math.isnan(vx)
+                assert [math.copysign(1.0, x) for x in (fast.vx, fast.vy, fast.wz)] == \
+                    [math.copysign(1.0, x) for x in (full.vx, full.vy, full.wz)]
+
+
+def test_stability_rows_without_tail_coefficients_match_zero_ones():
+    # the planner gives no coefficients (None) where s_beyond = 0 instead of zero arrays: the
+    # same values, bounds and residual
+    from ismpc_core.qp import VariableLayout
+
+    rng = np.random.default_rng(11)
+    N, S = 8, 2
+    layout = VariableLayout([('ux', N), ('uy', N), ('fx', S), ('fy', S)])
+    for _ in range(50):
+        zero, none = (StabilityConstraint(6.1, 0.01, N, AnticipativeTail(),
+                                          f_blocks=('fx', 'fy')) for _ in range(2))
+        zero.structure(layout)
+        none.structure(layout)
+        class Zero:
+            state = rng.normal(0.0, 0.05, (3, 2))
+            stability_weights = rng.uniform(0.0, 1.0, N)
+            tail_beyond = staticmethod(lambda axis: (np.zeros(S), 0.0))
+
+        class NoCoeffs(Zero):
+            tail_beyond = staticmethod(lambda axis: (None, 0.0))
+
+        for a, b in zip(zero.values(Zero), none.values(NoCoeffs)):
+            assert a.tobytes() == b.tobytes()
+        x = rng.normal(0.0, 0.1, layout.size)
+        x[rng.random(layout.size) < 0.2] = -0.0
+        assert zero.residual(Zero, x, layout) == none.residual(NoCoeffs, x, layout)
+
+
+def test_kinematic_bounds_in_floats_match_the_array_expression():
+    from ismpc_core.constraints.footsteps import FootstepKinematics
+    from ismpc_core.qp import FootstepBoxes, VariableLayout
+
+    rng = np.random.default_rng(13)
+    S = 3
+    con = FootstepKinematics(S)
+    con.structure(VariableLayout([('fx', S), ('fy', S)]))
+    for _ in range(50):
+        yaws = rng.uniform(-3.0, 3.0, S)
+        lower, upper = rng.normal(0.0, 0.1, (S, 2)), rng.normal(0.0, 0.1, (S, 2))
+        anchor = rng.normal(0.0, 1.0, 2)
+
+        class Ctx:
+            kinematics = FootstepBoxes(yaws, lower, upper, anchor)
+
+        _, lo, up = con.values(Ctx)
+        c, s = math.cos(yaws[0]), math.sin(yaws[0])
+        shift = np.array([c * anchor[0] + s * anchor[1], -s * anchor[0] + c * anchor[1]])
+        for got, box in ((lo, lower), (up, upper)):
+            expected = box.reshape(-1).copy()
+            expected[:2] += shift
+            assert got.tobytes() == expected.tobytes()
