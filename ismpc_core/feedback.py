@@ -364,9 +364,13 @@ class StateFeedback:
                 return np.array([com_list, vel_list, np.asarray(zmp, dtype=float).tolist()]), \
                     notes
             kp, kv = self._state_gains_list
-            return np.array([[px + kp * (mx - px), py + kp * (my - py)],
-                             [pvx + kv * (mvx - pvx), pvy + kv * (mvy - pvy)],
-                             np.asarray(zmp, dtype=float).tolist()]), notes
+            used = np.empty((3, 2))  # (entry by entry: a third of np.array's cost)
+            used[0, 0] = px + kp * (mx - px)
+            used[0, 1] = py + kp * (my - py)
+            used[1, 0] = pvx + kv * (mvx - pvx)
+            used[1, 1] = pvy + kv * (mvy - pvy)
+            used[2] = zmp
+            return used, notes
         measured = np.empty((3, 2))  # (np.stack costs three times as much)
         measured[0], measured[1], measured[2] = com, vel, zmp
         if predicted is None:

@@ -349,12 +349,10 @@ class GaitSchedule:
                                               staggered=staggered))
                     lo.flags.writeable = hi.flags.writeable = False
                     self._boxes[kind, side, staggered] = (lo, hi)
-        # the same boxes as tuples of floats (assign's rows)
-        self._box_rows = {key: (tuple(lo.tolist()), tuple(hi.tolist()))
-                          for key, (lo, hi) in self._boxes.items()}
         self._origin2 = np.zeros(2)
         self._origin2.flags.writeable = False
         self._chains = {}
+        self._slot_boxes = {}  # assign's boxes per slot tuple
         self.reset(0.0, np.zeros(2), np.zeros(2), 0.0)
 
     def reset(self, time: float, left, right, yaw: float) -> None:
@@ -600,31 +598,38 @@ class GaitSchedule:
         self._chains[key] = chain
         return chain
 
-    def assign(self, k: int, future, candidates):
+    def assign(self, k: int, future, candidates, with_targets: bool = True):
         """Slots for the footsteps inside the horizon; the rest relative to the last slot.
+
+        The boxes depend on the slots' (kinematic yaw, kind, side, staggered) alone, which
+        change at touchdowns and with the reference: they are kept per such tuple, read-only
+        (the same arrays tick after tick, which FootstepKinematics then reads as it did).
+
+        Args:
+            with_targets: also the candidate per slot (else None: for a QP without a
+                footstep cost).
 
         Returns:
             ((yaws (S,), lower (S, 2), upper (S, 2), anchor (2,)) of the slots' kinematic
             boxes (ismpc_core.qp.FootstepBoxes, in world positions), the candidate per slot
-            (S, 2), the number of slots used).
+            (S, 2) or None, the number of slots used).
         """
         S = self.S
         last_slot, last_cand = -1, None
-        # the boxes' rows as lists, made arrays once (unused slots: zero rows)
-        yaws, lower, upper = [0.0] * S, [(0.0, 0.0)] * S, [(0.0, 0.0)] * S
         anchor = np.asarray(self.committed[-1].position, dtype=float)
-        targets = np.zeros((S, 2))
         previous = self.committed[-1]
         horizon_end = k + self.N
+        slots, slot_candidates = [], []  # per slot used: its box's key; its candidate
         for s, cand in zip(future, candidates):
             if s.touchdown <= horizon_end and last_slot + 1 < S:
                 last_slot += 1
                 s.slot = last_slot
                 s.foot_c0, s.foot_slot = self._origin2, last_slot
                 last_cand = cand
-                targets[last_slot] = cand
-                yaws[last_slot] = self.kinematic_yaw(previous.yaw, s.yaw)
-                lower[last_slot], upper[last_slot] = self._box_rows[s.kind, s.side, s.staggered]
+                slot_candidates.append(cand)
+                yaw = self.kinematic_yaw(previous.yaw, s.yaw)
+                # (the yaw's sign too: 0.0 == -0.0, but their sines differ in sign)
+                slots.append((yaw, math.copysign(1.0, yaw), s.kind, s.side, s.staggered))
             elif last_slot >= 0:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand - last_cand, last_slot
@@ -632,11 +637,27 @@ class GaitSchedule:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand, -1
             previous = s
-        # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
-        for m in range(last_slot + 1, S):
-            targets[m] = targets[m - 1] if m > 0 else anchor
-        return (np.array(yaws, dtype=float), np.array(lower, dtype=float),
-                np.array(upper, dtype=float), anchor), targets, last_slot + 1
+        key = tuple(slots)
+        boxes = self._slot_boxes.get(key)
+        if boxes is None:
+            yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+            for m, (yaw, _, kind, side, staggered) in enumerate(slots):
+                yaws[m] = yaw
+                lower[m], upper[m] = self._boxes[kind, side, staggered]
+            for a in (yaws, lower, upper):
+                a.flags.writeable = False
+            if len(self._slot_boxes) >= 64:
+                self._slot_boxes.clear()
+            boxes = self._slot_boxes[key] = (yaws, lower, upper)
+        targets = None
+        if with_targets:
+            targets = np.zeros((S, 2))
+            for m, cand in enumerate(slot_candidates):
+                targets[m] = cand
+            # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
+            for m in range(last_slot + 1, S):
+                targets[m] = targets[m - 1] if m > 0 else anchor
+        return (*boxes, anchor), targets, last_slot + 1
 
     def kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
         """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].

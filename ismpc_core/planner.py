@@ -545,7 +545,8 @@ class GaitPlanner:
         centres c = c0 + W f beyond the horizon (n_tail terms, until lambda^i < 1e-6): linear
         in f, coefficients and a constant.
         """
-        (yaws, lower, upper, anchor), targets, used = self.gait.assign(k, future, candidates)
+        (yaws, lower, upper, anchor), targets, used = self.gait.assign(
+            k, future, candidates, with_targets=self.config.footstep_weight > 0.0)
         o = np.array(self.gait.committed[-1].position, dtype=float)
         regions, horizon = self._regions(k, supports, future, o, wide)
         state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
@@ -580,7 +581,7 @@ class GaitPlanner:
             stability_weights=weights,
             kinematics=FootstepBoxes.of(yaws, lower, upper, anchor - o),
             # (the candidates only a footstep cost reads)
-            footstep_targets=targets - o if self.config.footstep_weight > 0.0 else None,
+            footstep_targets=None if targets is None else targets - o,
             velocity_state_term=self._vel_a @ state,
             velocity_reference=v_ref,
             zmp_centre_weight=self.config.recovery_centre_weight if wide else

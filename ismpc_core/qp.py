@@ -353,6 +353,11 @@ class QpAssembler:
         # that can be told so does not check them again
         self._update_options = {'checked_finite': True} if getattr(
             self.solver, 'accepts_checked_finite', False) else {}
+        # the scaled matrix values go to the solver fresh every tick and are never written
+        # afterwards: a solver that can be told so keeps them instead of a copy
+        if getattr(self.solver, 'accepts_kept_values', False):
+            self._update_options['kept_values'] = True
+        self._scaled_q = (None, None)  # (q, q scaled) of the last accepted update
         self._sent_Px = None
         self._sent_Ax = None
         self.last_Px = None
@@ -436,12 +441,15 @@ class QpAssembler:
         cached_P = Px is self._Px_cache and self._sent_Px is not None
         # a cached (constant) P was scaled, checked and sent before: the same array goes again
         sPx = self._sent_Px if cached_P else Px * self._p_scale
-        sq, sAx = q * self.scale, Ax * self._a_scale
+        # a q that cannot have changed (the same read-only array that owns its data, e.g. a
+        # velocity cost's kept q) was scaled and checked before: the same scaled one again
+        same_q = q is self._scaled_q[0] and not q.flags.writeable and q.base is None
+        sq, sAx = self._scaled_q[1] if same_q else q * self.scale, Ax * self._a_scale
         # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False);
         # the values are checked as the solver gets them, scaled (finite unscaled values
         # below ~1e300 stay finite), so that the solver need not check them again
         bounds_ok = all_true(lo <= up) or all_true(lo <= up + 1e-12)  # (exact: one call less)
-        if not ((cached_P or all_finite(sPx)) and all_finite(sq) and all_finite(sAx)
+        if not ((cached_P or all_finite(sPx)) and (same_q or all_finite(sq)) and all_finite(sAx)
                 and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
@@ -474,10 +482,12 @@ class QpAssembler:
             # refused data is never solved, and the previous solution is not returned: the
             # tick reports REJECTED; the next tick re-sends everything
             self._sent_Px = self._sent_Ax = None
+            self._scaled_q = (None, None)
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), str(exc))
             return QpSolution(result, None, build_time, self.rows)
         self._sent_Px, self._sent_Ax = sPx, sAx
+        self._scaled_q = (q, sq)  # (q kept with it: its id cannot be reused meanwhile)
         if self._shifts_warm_start:
             x_shift, y_shift = (self._x_shift, self._y_shift) if shift is None else shift
             self.solver.shift_warm_start(x_shift, y_shift)

@@ -188,10 +188,13 @@ class OsqpSolver(_CopiedBeforeSetup):
             self._core = None
         self._rejected = None
 
-    # update() takes checked_finite (QpAssembler passes it when the solver says so here)
+    # update() takes checked_finite and kept_values (QpAssembler passes them when the solver
+    # says so here)
     accepts_checked_finite = True
+    accepts_kept_values = True
 
-    def update(self, q, lower, upper, Px=None, Ax=None, checked_finite=False) -> None:
+    def update(self, q, lower, upper, Px=None, Ax=None, checked_finite=False,
+               kept_values=False) -> None:
         """Update vectors and (optionally) matrix values, keeping the pattern.
 
         Args:
@@ -199,6 +202,8 @@ class OsqpSolver(_CopiedBeforeSetup):
             Px, Ax: new matrix values (None: unchanged).
             checked_finite: the caller has already checked that q, Px and Ax are finite (the
                 assembler does, every tick): only the bounds are checked again.
+            kept_values: Px and Ax are float arrays the caller never writes again: kept as
+                they are (for a later setup afresh) instead of copied.
 
         Raises:
             QpDataError: the data is refused (by the checks of `_bounds` or by OSQP's exit
@@ -209,9 +214,9 @@ class OsqpSolver(_CopiedBeforeSetup):
         lo, up = self._bounds(q, np.asarray(lower, float), np.asarray(upper, float), Px, Ax,
                               checked_finite)
         if Px is not None:
-            self._P.data = np.array(Px, dtype=float)
+            self._P.data = Px if kept_values else np.array(Px, dtype=float)
         if Ax is not None:
-            self._A.data = np.array(Ax, dtype=float)
+            self._A.data = Ax if kept_values else np.array(Ax, dtype=float)
         if self._solver is None:
             # after a refusal: set up afresh from the pattern and the last accepted values
             self.setup(self._P, q, self._A, lo, up)

@@ -12,6 +12,8 @@ the landing foot. A slot the schedule does not use gets lower = upper = 0 (it re
 predecessor), so the pattern of the QP is the same in every tick.
 """
 
+import math
+
 import numpy as np
 
 from ismpc_core.qp import Constraint, QpContext, VariableLayout
@@ -36,6 +38,7 @@ class FootstepKinematics(Constraint):
         self.S = int(n_slots)
         self.f_blocks = f_blocks
         self._last = None  # (yaws' bytes, values, cos and sin of slot 0's predecessor)
+        self._last_bounds = None  # (box lower, upper, anchor key, lower, upper) of values()
 
     def structure(self, layout: VariableLayout):
         fx, fy = (layout.index(b) for b in self.f_blocks)
@@ -71,17 +74,29 @@ class FootstepKinematics(Constraint):
             vals.flags.writeable = False
             self._last = (key, vals, float(cs[0]), float(cs[self.S]))
         _, vals, c, s = self._last
+        ax, ay = np.asarray(kin.anchor, dtype=float).reshape(2).tolist()
+        # the bounds change with the boxes and the anchor: kept (read-only) while the same
+        # read-only box arrays (GaitSchedule.assign keeps them) and anchor come back
+        # (with the signs: 0.0 == -0.0, but a signed zero can decide a sum's sign)
+        bounds_key = (ax, ay, c, s) + tuple(math.copysign(1.0, v) for v in (ax, ay, c, s))
+        kept = self._last_bounds
+        if kept is not None and kept[0] is kin.lower and kept[1] is kin.upper and \
+                kept[2] == bounds_key and _immutable(kin.lower) and _immutable(kin.upper):
+            return vals, kept[3], kept[4]
         # (in Python floats: the same additions as on the arrays' entries, fewer calls)
         lower = np.asarray(kin.lower, dtype=float).reshape(-1).tolist()
         upper = np.asarray(kin.upper, dtype=float).reshape(-1).tolist()
         # slot 0: the predecessor is a constant, moved to the bounds: R(theta_0)' anchor
-        ax, ay = np.asarray(kin.anchor, dtype=float).reshape(2).tolist()
         along, across = c * ax + s * ay, -s * ax + c * ay
         lower[0] += along
         lower[1] += across
         upper[0] += along
         upper[1] += across
-        return vals, np.array(lower), np.array(upper)
+        lower, upper = np.array(lower), np.array(upper)
+        lower.flags.writeable = upper.flags.writeable = False
+        # (the box arrays are kept with the bounds: their ids cannot be reused meanwhile)
+        self._last_bounds = (kin.lower, kin.upper, bounds_key, lower, upper)
+        return vals, lower, upper
 
     def violation(self, ctx: QpContext, footsteps: np.ndarray) -> float:
         """Largest violation of the boxes by footstep values (S, 2) [m]."""
@@ -94,6 +109,11 @@ class FootstepKinematics(Constraint):
                         float(np.max(local - kin.upper[m])))
             prev = footsteps[m]
         return max(worst, 0.0)
+
+
+def _immutable(a) -> bool:
+    """A read-only array that owns its data (no writeable array behind it)."""
+    return isinstance(a, np.ndarray) and not a.flags.writeable and a.base is None
 
 
 def rotation_t(yaw: float) -> np.ndarray:
