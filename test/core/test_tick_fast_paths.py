@@ -303,3 +303,68 @@ def test_kinematic_bounds_in_floats_match_the_array_expression():
             expected = box.reshape(-1).copy()
             expected[:2] += shift
             assert got.tobytes() == expected.tobytes()
+
+
+def test_kept_slot_boxes_are_those_of_each_tick():
+    # GaitSchedule.assign keeps the kinematic boxes per slot tuple: each tick's against the
+    # boxes built afresh from its slots
+    planner = GaitPlanner(GaitPlannerConfig(kinematic_frame='midline'))
+    planner.reset(0.0, np.zeros(2))
+    gait = planner.gait
+    original = gait.assign
+    checked = [0]
+
+    def assign(k, future, candidates, with_targets=True):
+        (yaws, lower, upper, anchor), targets, used = original(k, future, candidates,
+                                                               with_targets)
+        S = gait.S
+        fresh_yaws, fresh_lower, fresh_upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+        previous = gait.committed[-1]
+        for s in future:
+            if s.slot >= 0:
+                fresh_yaws[s.slot] = gait.kinematic_yaw(previous.yaw, s.yaw)
+                fresh_lower[s.slot], fresh_upper[s.slot] = gait.box(s)
+            previous = s
+        for got, fresh in ((yaws, fresh_yaws), (lower, fresh_lower), (upper, fresh_upper)):
+            assert got.tobytes() == fresh.tobytes() and not got.flags.writeable
+        checked[0] += 1
+        return (yaws, lower, upper, anchor), targets, used
+
+    gait.assign = assign
+    com, vel = np.zeros(2), np.zeros(2)
+    for k in range(300):
+        ref = (VelocityReference() if k < 20 else VelocityReference(0.1, 0.02, 0.4) if k < 150
+               else VelocityReference(0.0, 0.0, -0.5) if k < 220 else VelocityReference())
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
+        assert 'planner error' not in out.message
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+    assert checked[0] >= 300
+
+
+def test_kept_kinematic_bounds_follow_the_anchor():
+    from ismpc_core.constraints.footsteps import FootstepKinematics
+    from ismpc_core.qp import FootstepBoxes, VariableLayout
+
+    rng = np.random.default_rng(17)
+    S = 2
+    con = FootstepKinematics(S)
+    con.structure(VariableLayout([('fx', S), ('fy', S)]))
+    yaws, lower, upper = (np.array(a, dtype=float) for a in
+                          (rng.uniform(-3.0, 3.0, S), rng.normal(0.0, 0.1, (S, 2)),
+                           rng.normal(0.0, 0.1, (S, 2))))
+    for a in (yaws, lower, upper):
+        a.flags.writeable = False  # as GaitSchedule.assign keeps them
+    for anchor in ([0.0, 0.0], [0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [0.1, -0.2],
+                   [0.1, -0.2], [0.0, 0.0]):
+        anchor = np.array(anchor)
+
+        class Ctx:
+            kinematics = FootstepBoxes(yaws, lower, upper, anchor)
+
+        _, lo, up = con.values(Ctx)
+        c, s = math.cos(yaws[0]), math.sin(yaws[0])
+        shift = np.array([c * anchor[0] + s * anchor[1], -s * anchor[0] + c * anchor[1]])
+        for got, box in ((lo, lower), (up, upper)):
+            expected = box.reshape(-1).copy()
+            expected[:2] += shift
+            assert got.tobytes() == expected.tobytes()
