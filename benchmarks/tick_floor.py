@@ -66,12 +66,12 @@ from ismpc_core.planner import GaitPlanner  # noqa: E402
 from ismpc_core.solvers import OsqpSettings, OsqpSolver, SolveStatus  # noqa: E402
 from ismpc_core.types import (  # noqa: E402
     Phase,
-    PlannedFootstep,
     PlannerObservation,
     PlannerOutput,
     PlannerStatus,
     Side,
     VelocityReference,
+    planned_footstep,
 )
 from ismpc_ros.commands import bench  # noqa: E402
 
@@ -229,7 +229,8 @@ def _replay(scheme, owner, problem, recorded, warmup):
         com_pred = com_phi @ state + com_gamma @ controls
         if planner:
             f = v[f_cols] + origin
-            footsteps = [PlannedFootstep(Side(j % 2), f[j].copy(), 0.0, k * dt, k * dt + 0.25)
+            # (as the planner builds its footsteps: ismpc_core.types.planned_footstep)
+            footsteps = [planned_footstep(Side(j % 2), f[j].copy(), 0.0, k * dt, k * dt + 0.25)
                          for j in range(min(S, 4))]
             (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()
             w2 = owner.omega ** 2

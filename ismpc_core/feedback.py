@@ -331,8 +331,9 @@ class StateFeedback:
         except (AttributeError, TypeError, ValueError):
             com = vel = np.full(2, np.nan)
         com_list, vel_list = com.tolist(), vel.tolist()
-        if com.size != 2 or vel.size != 2 or not all(
-                math.isfinite(v) for v in com_list + vel_list):
+        if com.size != 2 or vel.size != 2 or not (
+                math.isfinite(sum(com_list) + sum(vel_list))  # (a finite sum: all finite)
+                or all(math.isfinite(v) for v in com_list + vel_list)):
             predicted = self.predicted_state()
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')

@@ -436,6 +436,7 @@ class GaitPlanner:
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
+        self._origin = (None, None, None)  # (bytes, o, o on the position rows) of _context
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self.feedback = StateFeedback(config, self.model)
         self.heading_feedback = HeadingFeedback(config)
@@ -547,9 +548,15 @@ class GaitPlanner:
         """
         (yaws, lower, upper, anchor), targets, used = self.gait.assign(
             k, future, candidates, with_targets=self.config.footstep_weight > 0.0)
-        o = np.array(self.gait.committed[-1].position, dtype=float)
+        # o (read-only) and its rows of the state, kept while the same position comes back
+        position = np.asarray(self.gait.committed[-1].position, dtype=float)
+        if self._origin[0] != position.tobytes():
+            o = np.array(position)
+            o.flags.writeable = False
+            self._origin = (o.tobytes(), o, self._position_rows * o)
+        _, o, o_rows = self._origin
         regions, horizon = self._regions(k, supports, future, o, wide)
-        state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
+        state = state - o_rows  # CoM and ZMP relative to o, not the velocity
         N = self.N
         stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
         # s_beyond = 0 without the anticipative tail: no coefficients (the stability rows'
