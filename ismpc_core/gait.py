@@ -159,6 +159,8 @@ class Regions:
         inside_band: the weights are known to lie inside the sparsity band of
             ismpc_core.constraints.ZmpRegion (checked for the window they were cut from,
             `ZmpRegion.outside_band`), so that its values() need not check them again.
+        box_bounds: optional (box_mid - half_sizes, box_mid + half_sizes), (n, 2) each [m],
+            computed beforehand with box_values.
     """
 
     centres: np.ndarray
@@ -168,6 +170,7 @@ class Regions:
     box_values: np.ndarray | None = None
     box_mid: np.ndarray | None = None
     inside_band: bool = False
+    box_bounds: tuple | None = None
 
     def evaluate(self, footsteps) -> np.ndarray:
         """Actual centres (n, 2) for footstep slot values (S, 2)."""
@@ -711,8 +714,11 @@ class GaitSchedule:
     def phase(self, k: int) -> Phase:
         """The support phase at tick k."""
         # the last committed support landed by k (the first one when none has)
-        cur = next((s for s in reversed(self.committed) if s.touchdown <= k),
-                   self.committed[0])
+        cur = self.committed[0]
+        for s in reversed(self.committed):
+            if s.touchdown <= k:
+                cur = s
+                break
         if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
             return Phase.DOUBLE_STANCE
         return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE

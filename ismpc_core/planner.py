@@ -436,7 +436,8 @@ class GaitPlanner:
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
-        self._origin = (None, None, None)  # (bytes, o, o on the position rows) of _context
+        # (bytes, o, o on the position rows, anchor - o) of _context
+        self._origin = (None, None, None, None)
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self.feedback = StateFeedback(config, self.model)
         self.heading_feedback = HeadingFeedback(config)
@@ -553,8 +554,10 @@ class GaitPlanner:
         if self._origin[0] != position.tobytes():
             o = np.array(position)
             o.flags.writeable = False
-            self._origin = (o.tobytes(), o, self._position_rows * o)
-        _, o, o_rows = self._origin
+            zero = o - o  # the kinematic anchor relative to o (anchor is this position)
+            zero.flags.writeable = False
+            self._origin = (o.tobytes(), o, self._position_rows * o, zero)
+        _, o, o_rows, anchor_o = self._origin
         regions, horizon = self._regions(k, supports, future, o, wide)
         state = state - o_rows  # CoM and ZMP relative to o, not the velocity
         N = self.N
@@ -586,7 +589,7 @@ class GaitPlanner:
         ctx = QpContext.of(
             state=state, regions=horizon, tail_beyond=lambda axis: (coeffs, constants[axis]),
             stability_weights=weights,
-            kinematics=FootstepBoxes.of(yaws, lower, upper, anchor - o),
+            kinematics=FootstepBoxes.of(yaws, lower, upper, anchor_o),
             # (the candidates only a footstep cost reads)
             footstep_targets=None if targets is None else targets - o,
             velocity_state_term=self._vel_a @ state,
@@ -625,7 +628,9 @@ class GaitPlanner:
             reg = self._blend.regions(supports, table, k + 1, n + self.n_step)
             reg.centres += (reg.weights.sum(axis=1) - 1.0)[:, None] * origin
             reg.box_values, reg.box_mid = box_rows(reg.centres, reg.weights, reg.yaws)
-            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid):
+            # the rows' bounds (ZmpRegion.values: box_mid -+ half sizes), once per window
+            reg.box_bounds = (reg.box_mid - reg.half_sizes, reg.box_mid + reg.half_sizes)
+            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid, *reg.box_bounds):
                 a.flags.writeable = False   # slices go out every tick: never written
             # per horizon start, whether its weights lie in the ZMP rows' pattern (checked
             # here once, not by ZmpRegion.values every tick)
@@ -638,9 +643,11 @@ class GaitPlanner:
         start = k + 1 - window[1]
 
         def cut(stop, inside=False):
+            lower, upper = reg.box_bounds
             return Regions(reg.centres[start:stop], reg.weights[start:stop],
                            reg.yaws[start:stop], reg.half_sizes[start:stop],
-                           reg.box_values[start:stop], reg.box_mid[start:stop], inside)
+                           reg.box_values[start:stop], reg.box_mid[start:stop], inside,
+                           (lower[start:stop], upper[start:stop]))
 
         if self.n_tail == 0:
             regions = cut(start + n, window[5][start])

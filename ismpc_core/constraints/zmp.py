@@ -102,7 +102,9 @@ class ZmpRegion(Constraint):
     Reads ctx.regions (ismpc_core.qp.ZmpRegions): `centres` (N, 2), `yaws` (N,), `weights`
     (N, S) or None, `half_sizes` (N, 2) (box half sides along its own x and y) [m], and
     `box_values`/`box_mid`, the `box_rows` of those samples computed beforehand (a caller
-    that evaluates them once for a run of ticks, see GaitPlanner), or None.
+    that evaluates them once for a run of ticks, see GaitPlanner), or None; with footstep
+    variables (S > 0: ismpc_core.gait.Regions) also `box_bounds`, the bounds box_mid -+
+    half_sizes computed beforehand, or None, and `inside_band`.
 
     Sparsity: row j couples z_j with every slot m that can carry sample j's region. Slot m
     lands at the earliest at sample 1 + m P (P = `slot_period`, the samples per step: slot 0 is
@@ -183,6 +185,11 @@ class ZmpRegion(Constraint):
                     np.count_nonzero(reg.weights[self._outside]):
                 raise PlanError('ZMP region weight on a footstep slot that cannot have landed '
                                 'by its sample (outside the sparsity pattern)')
+            # (the bounds computed beforehand too: gait.Regions, footsteps as variables)
+            bounds = reg.box_bounds if self.S else None
+            if bounds is not None:
+                return full.reshape(-1)[self._keep], bounds[0].reshape(-1), \
+                    bounds[1].reshape(-1)
             mid = reg.box_mid
             return full.reshape(-1)[self._keep], (mid - reg.half_sizes).reshape(-1), \
                 (mid + reg.half_sizes).reshape(-1)

@@ -368,3 +368,40 @@ def test_kept_kinematic_bounds_follow_the_anchor():
             expected = box.reshape(-1).copy()
             expected[:2] += shift
             assert got.tobytes() == expected.tobytes()
+
+
+def test_window_bounds_and_band_give_the_region_values_of_each_tick():
+    # the horizon cut from the region window carries its rows' bounds and band check: the
+    # ZMP values with them against the values evaluated from the same regions without
+    from dataclasses import replace
+
+    planner = GaitPlanner(GaitPlannerConfig())
+    planner.reset(0.0, np.zeros(2))
+    original = planner._regions
+    checked = [0]
+
+    def regions(k, supports, future, origin, wide):
+        full, horizon = original(k, supports, future, origin, wide)
+        assert horizon.box_bounds is not None and horizon.inside_band
+
+        class With:
+            regions = horizon
+
+        class Without:
+            regions = replace(horizon, box_bounds=None, inside_band=False)
+
+        for a, b in zip(planner.region.values(With), planner.region.values(Without)):
+            assert a.tobytes() == b.tobytes()
+        checked[0] += 1
+        return full, horizon
+
+    planner._regions = regions
+    com, vel = np.zeros(2), np.zeros(2)
+    for k in range(250):
+        ref = VelocityReference() if k < 20 else VelocityReference(0.12, -0.03, 0.3)
+        out = planner.step(PlannerObservation(com, vel), ref, k * 0.01)
+        assert 'planner error' not in out.message
+        com, vel = out.com_position[:2], out.com_velocity[:2]
+        if k == 150:
+            vel = vel + np.array([0.0, 0.2])  # a push: the recovery (wide) regions too
+    assert checked[0] >= 250
