@@ -356,6 +356,7 @@ class GaitSchedule:
         self._origin2.flags.writeable = False
         self._chains = {}
         self._slot_boxes = {}  # assign's boxes per slot tuple
+        self._walking = (None, False)  # (the last reference, walking) of walking()
         self.reset(0.0, np.zeros(2), np.zeros(2), 0.0)
 
     def reset(self, time: float, left, right, yaw: float) -> None:
@@ -369,7 +370,12 @@ class GaitSchedule:
 
     def walking(self, ref: VelocityReference) -> bool:
         """The reference asks for walking (`velocity_deadband`)."""
-        return walking_requested(ref, self.config.velocity_deadband)
+        if ref is self._walking[0]:  # (asked up to three times a tick of the same reference)
+            return self._walking[1]
+        walk = walking_requested(ref, self.config.velocity_deadband)
+        if type(ref) is VelocityReference:  # (frozen: the answer cannot change)
+            self._walking = (ref, walk)
+        return walk
 
     def stand_centre(self) -> np.ndarray:
         """Midpoint of the two feet [m]."""

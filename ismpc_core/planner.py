@@ -835,6 +835,8 @@ class GaitPlanner:
         slots = {s.touchdown: s.slot for s in future if s.slot >= 0}
         previous = self._previous_slots
         self._previous_slots = slots
+        if slots == previous:  # (every footstep kept its slot: nothing moved)
+            return None
         moved = {m: previous[t] for t, m in slots.items() if t in previous}
         if all(m == j for m, j in moved.items()):
             return None
