@@ -561,7 +561,11 @@ class GaitPlanner:
         regions, horizon = self._regions(k, supports, future, o, wide)
         state = state - o_rows  # CoM and ZMP relative to o, not the velocity
         N = self.N
-        stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
+        stands = False  # a stand inside the horizon
+        for s in supports:
+            if s.touchdown <= k + N and s.kind is SupportKind.STAND:
+                stands = True
+                break
         # s_beyond = 0 without the anticipative tail: no coefficients (the stability rows'
         # values are then zeros on the footsteps, as gain * 0 gives), a zero constant
         coeffs, constants = None, self._no_tail_constants
@@ -617,8 +621,8 @@ class GaitPlanner:
             (regions of the N + n_tail samples, regions of the N horizon samples).
         """
         n = self.N + self.n_tail
-        key = (wide, tuple(id(s) for s in supports if s.committed), id(self.gait.last_chain),
-               tuple(s.slot for s in future))
+        key = (wide, tuple([id(s) for s in supports if s.committed]),
+               id(self.gait.last_chain), tuple([s.slot for s in future]))
         window = self._windows.get(wide)
         if window is None or window[0] != key or not \
                 (window[1] <= k + 1 and k + 1 + n <= window[1] + window[2].yaws.shape[0]):
