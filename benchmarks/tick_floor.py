@@ -34,6 +34,10 @@ Per scheme and horizon it prints, best of --rounds (lowest p50), all in microsec
   the warm start, the output), the p50 of tick - solve;
 * `left`: allowed - interface, the budget for everything the planner computes itself;
 * `planner`: what the real tick spends on that now, bench (tick - solve) p50 - interface;
+* `planner (tick min)`: the same from the minimum over the rounds of each tick's tick - solve
+  (the real loop's and the replay's): both loops are deterministic, so tick i does the same
+  work in every round, and its least disturbed round is the figure a busy machine (other
+  jobs preempting the run) moves least; the p50 over the ticks of those minima;
 * `solve p99/p50` and `best p99/p50`: the solve's own spread, and the smallest tick p99/p50
   a tick at exactly the target ratio can have. A tick contains its solve, so its p99 is at
   least the solve's p99: a tick of target x solve p50 has p99/p50 >= solve p99 / (target x
@@ -279,14 +283,18 @@ def recorded_loop(scheme, N, ticks, warmup):
 def _case(scheme, N, ticks, warmup, rounds):
     owner, problem, recorded = recorded_loop(scheme, N, ticks, warmup)
     floor = None
+    floor_own = []  # per round, tick - solve of every tick
     for _ in range(rounds):
         trial = _replay(scheme, owner, problem, recorded, warmup)
+        floor_own.append(np.array(trial[0]) - np.array(trial[1]))
         if floor is None or np.median(trial[0]) < np.median(floor[0]):
             floor = trial[:3]
     real = None
+    real_own = []
     for _ in range(rounds):
         trial = bench._bench_planner(N, ticks, warmup) if scheme == 'planner' else \
             bench._bench_assigned('ismpc', N, ticks, warmup)
+        real_own.append(np.array(trial[0]) - np.array(trial[1]))
         if real is None or np.median(trial[0]) < np.median(real[0]):
             real = trial
     f_tick, f_solve, mismatches = (np.array(floor[0]), np.array(floor[1]), floor[2])
@@ -306,6 +314,11 @@ def _case(scheme, N, ticks, warmup, rounds):
         'bench_over_solve': float(np.median(r_tick) / np.median(r_solve)),
         'allowed': allowed, 'interface': interface, 'left': allowed - interface,
         'planner': float(np.median(r_tick - r_solve)) - interface,
+        # the same from each tick's least disturbed round (the loops are deterministic: tick
+        # i of every round does the same work), a figure that a busy machine moves less
+        'interface_tick_min': float(np.median(np.min(floor_own, axis=0))),
+        'planner_tick_min': float(np.median(np.min(real_own, axis=0))
+                                  - np.median(np.min(floor_own, axis=0))),
         'solve_p99_over_p50': float(np.percentile(f_solve, 99)) / solve_p50,
         'best_p99_over_p50': float(np.percentile(f_solve, 99)) / (target * solve_p50),
         'iteration_mismatches': mismatches,
@@ -376,7 +389,7 @@ def main(argv=None) -> int:
     header = (f'{"scheme":8s} {"N":>4s} {"solve":>6s} {"floor tick":>10s} {"floor/solve":>11s} '
               f'{"bench tick":>10s} {"bench/solve":>11s} {"allowed":>7s} {"interface":>9s} '
               f'{"left":>6s} {"planner":>7s} {"solve p99/p50":>13s} {"best p99/p50":>12s} '
-              f'{"iter mismatch":>13s}')
+              f'{"iter mismatch":>13s} {"planner (tick min)":>18s}')
     print(header)
     rows = []
     for scheme in ('ismpc', 'planner'):
@@ -389,7 +402,7 @@ def main(argv=None) -> int:
                   f'{r["allowed"] * 1e6:7.0f} {r["interface"] * 1e6:9.0f} '
                   f'{r["left"] * 1e6:6.0f} {r["planner"] * 1e6:7.0f} '
                   f'{r["solve_p99_over_p50"]:13.2f} {r["best_p99_over_p50"]:12.2f} '
-                  f'{r["iteration_mismatches"]:13d}')
+                  f'{r["iteration_mismatches"]:13d} {r["planner_tick_min"] * 1e6:18.0f}')
     paths = []
     if args.solver_paths:
         print(f'\nother solver paths (largest differences from the default path over the '

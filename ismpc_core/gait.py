@@ -778,11 +778,15 @@ class GaitSchedule:
                     steps.append(foot(cur.side.other(), t0 + prev.touchdown * dt, lift))
             steps.append(planned_footstep(cur.side, _float_copy(cur.position), float(cur.yaw),
                                           t0 + cur.touchdown * dt, self._liftoff(cur, nxt)))
-        for j in range(i + 1, min(len(chain), i + 2 + self.S)):
+        n_ds, count = self.n_ds, len(chain)
+        for j in range(i + 1, min(count, i + 2 + self.S)):
             s = chain[j]
-            after = chain[j + 1] if j + 1 < len(chain) else None
+            after = chain[j + 1] if j + 1 < count else None
+            # (_liftoff, inline)
+            liftoff = math.inf if s.kind is SupportKind.STAND or after is None or \
+                after.kind is SupportKind.STAND else t0 + (after.touchdown + n_ds) * dt
             steps.append(planned_footstep(s.side, _float_copy(s.position), float(s.yaw),
-                                          t0 + s.touchdown * dt, self._liftoff(s, after)))
+                                          t0 + s.touchdown * dt, liftoff))
         return steps
 
 

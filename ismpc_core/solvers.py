@@ -292,8 +292,7 @@ class OsqpSolver(_CopiedBeforeSetup):
             infeasible = 'infeasible' in detail.lower()
             status = SolveStatus.INFEASIBLE if infeasible else SolveStatus.FAILED
             objective = float('nan')
-        return SolverResult(x=x, status=status, iterations=int(info.iter), solve_time=elapsed,
-                            objective=objective, detail=detail)
+        return SolverResult(x, status, int(info.iter), elapsed, objective, detail)
 
     def shift_warm_start(self, x_index: np.ndarray, y_index: np.ndarray) -> None:
         """Permute the stored warm start (primal by x_index, dual by y_index)."""
