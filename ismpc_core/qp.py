@@ -402,6 +402,26 @@ class QpAssembler:
                 self._Px_cache = Px
         if not self.constraints:
             return Px, q, np.zeros(0), np.zeros(0), np.zeros(0)
+        if self._a_unique and self._Ax_base is not None:
+            # the steady tick: the bounds stacked in two calls (not two slice writes per
+            # constraint); bounds of another length take the slice writes below, which
+            # refuse them as before
+            Ax = self._Ax_base.copy()
+            lows, ups = [], []
+            for con, slots in zip(self.constraints, self._a_slots):
+                if con.constant_values:
+                    lo, up = con.bounds(ctx)
+                else:
+                    v, lo, up = con.values(ctx)
+                    Ax[slots] = v
+                lows.append(lo)
+                ups.append(up)
+            try:
+                lower, upper = np.concatenate(lows, dtype=float), np.concatenate(ups, dtype=float)
+            except ValueError:
+                lower = upper = None
+            if lower is not None and lower.shape == upper.shape == (self.m,):
+                return Px, q, Ax, lower, upper
         lower, upper = np.empty(self.m), np.empty(self.m)
         if self._a_unique:
             first = self._Ax_base is None

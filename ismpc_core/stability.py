@@ -222,9 +222,10 @@ class StabilityConstraint(Constraint):
         weights = self.weights_at(ctx)
         for axis, ub in enumerate(self.u_blocks):
             coeffs, constant = self.tail.beyond(ctx, axis)
-            lhs = self.gain * (float(weights @ x[layout[ub]]) + constant)
+            # (ndarray.dot: the BLAS dot product that @ calls on two vectors, fewer layers)
+            lhs = self.gain * (float(np.asarray(weights).dot(x[layout[ub]])) + constant)
             if self.f_blocks is not None and coeffs is not None:
-                lhs += self.gain * float(coeffs @ x[layout[self.f_blocks[axis]]])
+                lhs += self.gain * float(np.asarray(coeffs).dot(x[layout[self.f_blocks[axis]]]))
             worst = max(worst, abs(lhs - bound[axis]))
         return worst
 
