@@ -60,10 +60,32 @@ from ismpc_core.gait import SupportKind, rotation, wrap_float
 from ismpc_core.lip import lip_transition
 from ismpc_core.types import VelocityReference
 
+# e_k = 0, shared: the offset of every tick that feeds nothing back ('state' mode, or before
+# the disturbance feedback starts). Read-only; `StateFeedback.offset is NO_OFFSET` tells its
+# readers that subtracting it would change nothing (x - (+0.0) is x for every float)
+NO_OFFSET = np.zeros((2, 2))
+NO_OFFSET.flags.writeable = False
+
 
 def dead_zone(x, band: float) -> np.ndarray:
     """dz_beta(x) = sign(x) max(|x| - beta, 0), per component."""
     return np.sign(x) * np.maximum(np.abs(x) - band, 0.0)
+
+
+def _xy(values) -> np.ndarray:
+    """np.asarray(values, dtype=float).reshape(-1)[:2]: a float (2,) array itself (never
+    written: its values are copied wherever they go)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (2,):
+        return values
+    return np.asarray(values, dtype=float).reshape(-1)[:2]
+
+
+def _copy2(values) -> np.ndarray:
+    """np.array(values, dtype=float).reshape(2): for a float (2,) array its copy() (the same
+    array, a third of the calls)."""
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.shape == (2,):
+        return values.copy()
+    return np.array(values, dtype=float).reshape(2)
 
 
 class ZmpHistory:
@@ -105,8 +127,7 @@ class ZmpHistory:
         """
         while self._ticks and self._ticks[-1][0] >= time:
             self._ticks.pop()
-        self._ticks.append((float(time), np.array(zmp, dtype=float).reshape(2),
-                            np.array(zmp_velocity, dtype=float).reshape(2)))
+        self._ticks.append((float(time), _copy2(zmp), _copy2(zmp_velocity)))
 
     def zmp_at(self, t: float, default) -> np.ndarray:
         """The commanded ZMP at time t [s] (`default` when nothing is recorded)."""
@@ -205,6 +226,7 @@ class StateFeedback:
         # K of the 'state' feedback per row (CoM position, CoM velocity), see state
         self._state_gains = np.array([[config.state_feedback_position],
                                       [config.state_feedback_velocity]])
+        self._state_gains_list = self._state_gains[:, 0].tolist()  # (K_position, K_velocity)
         # the 'disturbance' feedback's gains and dead bands per row, the same columns
         self._feedback_gains = self._state_gains
         self._feedback_bands = np.array([[config.feedback_deadband_position],
@@ -289,7 +311,7 @@ class StateFeedback:
         Until a full delay of planned states exists (after a reset), nothing is fed back.
         """
         notes = []
-        self.offset = np.zeros((2, 2))  # e_k: (position, velocity) rows
+        self.offset = NO_OFFSET  # e_k: (position, velocity) rows
         self.replanned = False
         gap = self.catch_up(time)
         if gap:
@@ -299,8 +321,7 @@ class StateFeedback:
         zmp = self.zmp
         observed_zmp = None
         try:
-            com = np.asarray(observation.com_position, dtype=float).reshape(-1)[:2]
-            vel = np.asarray(observation.com_velocity, dtype=float).reshape(-1)[:2]
+            com, vel = _xy(observation.com_position), _xy(observation.com_velocity)
             if observation.zmp is not None:
                 measured = np.asarray(observation.zmp, dtype=float).reshape(-1)[:2]
                 if np.all(np.isfinite(measured)):
@@ -309,8 +330,10 @@ class StateFeedback:
                     notes.append('observed ZMP not finite: using the planned one')
         except (AttributeError, TypeError, ValueError):
             com = vel = np.full(2, np.nan)
-        if com.size != 2 or vel.size != 2 or not all(
-                math.isfinite(v) for v in com.tolist() + vel.tolist()):
+        com_list, vel_list = com.tolist(), vel.tolist()
+        if com.size != 2 or vel.size != 2 or not (
+                math.isfinite(sum(com_list) + sum(vel_list))  # (a finite sum: all finite)
+                or all(math.isfinite(v) for v in com_list + vel_list)):
             predicted = self.predicted_state()
             notes.append('observation not usable (non-finite or misshaped): planning from the '
                          'predicted state')
@@ -328,9 +351,29 @@ class StateFeedback:
             com, vel = late[0], late[1]
             if observed_zmp is not None:
                 zmp = late[2]
+        predicted = self.last_state
+        c = self.config
+        if c.feedback_mode == 'state' and predicted is not None and age == 0.0 and \
+                predicted.shape == (3, 2):
+            # the paper's loop, in Python floats: the same IEEE operations, element by
+            # element, as the array code below (which a delayed observation takes), at a
+            # third of the numpy calls
+            (mx, my), (mvx, mvy) = com_list, vel_list
+            (px, py), (pvx, pvy), _ = predicted.tolist()
+            self.divergence = math.hypot(mx - px, my - py)
+            if self._diverged(notes):
+                return np.array([com_list, vel_list, np.asarray(zmp, dtype=float).tolist()]), \
+                    notes
+            kp, kv = self._state_gains_list
+            used = np.empty((3, 2))  # (entry by entry: a third of np.array's cost)
+            used[0, 0] = px + kp * (mx - px)
+            used[0, 1] = py + kp * (my - py)
+            used[1, 0] = pvx + kv * (mvx - pvx)
+            used[1, 1] = pvy + kv * (mvy - pvy)
+            used[2] = zmp
+            return used, notes
         measured = np.empty((3, 2))  # (np.stack costs three times as much)
         measured[0], measured[1], measured[2] = com, vel, zmp
-        predicted = self.last_state
         if predicted is None:
             # nothing planned to compare with (the start, or a gap beyond the last plan):
             # the measured state, in the plan's frame (minus the bias, if one was learnt)
@@ -339,7 +382,6 @@ class StateFeedback:
         # s = s_pred + K (s_meas - s_pred) on the CoM position and velocity: K = 1 is the
         # paper's loop (the state is measured every tick); K < 1 filters what a kinematic
         # controller's tracking error and a noisy estimator feed back into the plan
-        c = self.config
         used = measured
         if c.feedback_mode == 'state':
             self.divergence = math.hypot(*(measured[0] - predicted[0]).tolist())
@@ -510,7 +552,8 @@ class StateFeedback:
         nxt = self.model.integrate(state, control, self.dt)
         self.zmp = nxt[2].copy()
         self._plan_state = nxt
-        self._plan_offset = self.offset.copy()
+        # (NO_OFFSET is read-only: kept as it is)
+        self._plan_offset = self.offset if self.offset is NO_OFFSET else self.offset.copy()
         if self.config.feedback_mode == 'disturbance':
             virtual = state.copy()
             virtual[:2] -= self.offset
@@ -520,8 +563,13 @@ class StateFeedback:
         self.last_state = nxt
         self._plan_time = float(time) + self.dt
         # (a view: each tick's controls are a fresh array the planner does not write again)
-        self._plan_controls = np.zeros((0, 2)) if controls is None else \
-            np.asarray(controls, dtype=float).reshape(-1, 2)[1:]
+        if controls is None:
+            self._plan_controls = np.zeros((0, 2))
+        elif type(controls) is np.ndarray and controls.dtype == np.float64 and \
+                controls.ndim == 2 and controls.shape[1] == 2:
+            self._plan_controls = controls[1:]  # (the planner's (N, 2) controls: a view)
+        else:
+            self._plan_controls = np.asarray(controls, dtype=float).reshape(-1, 2)[1:]
         self.history.record(time, state[2], control)
         return nxt
 

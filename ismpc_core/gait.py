@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from ismpc_core.footsteps import wrap_angle
-from ismpc_core.types import Phase, PlannedFootstep, Side, VelocityReference
+from ismpc_core.types import Phase, PlannedFootstep, Side, VelocityReference, planned_footstep
 
 
 class SupportKind(enum.IntEnum):
@@ -158,6 +158,11 @@ class Regions:
         half_sizes: box half sides along its own axes (n, 2) [m].
         box_values: optional ismpc_core.constraints.zmp.box_rows values of these samples.
         box_mid: the box centres in their own axes that come with box_values (n, 2) [m].
+        inside_band: the weights are known to lie inside the sparsity band of
+            ismpc_core.constraints.ZmpRegion (checked for the window they were cut from,
+            `ZmpRegion.outside_band`), so that its values() need not check them again.
+        box_bounds: optional (box_mid - half_sizes, box_mid + half_sizes), (n, 2) each [m],
+            computed beforehand with box_values.
     """
 
     centres: np.ndarray
@@ -166,6 +171,8 @@ class Regions:
     half_sizes: np.ndarray
     box_values: np.ndarray | None = None
     box_mid: np.ndarray | None = None
+    inside_band: bool = False
+    box_bounds: tuple | None = None
 
     def evaluate(self, footsteps) -> np.ndarray:
         """Actual centres (n, 2) for footstep slot values (S, 2)."""
@@ -350,6 +357,8 @@ class GaitSchedule:
         self._origin2 = np.zeros(2)
         self._origin2.flags.writeable = False
         self._chains = {}
+        self._slot_boxes = {}  # assign's boxes per slot tuple
+        self._walking = (None, False)  # (the last reference, walking) of walking()
         self.reset(0.0, np.zeros(2), np.zeros(2), 0.0)
 
     def reset(self, time: float, left, right, yaw: float) -> None:
@@ -372,7 +381,12 @@ class GaitSchedule:
 
     def walking(self, ref: VelocityReference) -> bool:
         """The reference asks for walking (`velocity_deadband`)."""
-        return walking_requested(ref, self.config.velocity_deadband)
+        if ref is self._walking[0]:  # (asked up to three times a tick of the same reference)
+            return self._walking[1]
+        walk = walking_requested(ref, self.config.velocity_deadband)
+        if type(ref) is VelocityReference:  # (frozen: the answer cannot change)
+            self._walking = (ref, walk)
+        return walk
 
     def stand_centre(self) -> np.ndarray:
         """Midpoint of the two feet [m]."""
@@ -552,7 +566,7 @@ class GaitSchedule:
             previous = old.get(touchdown)
             position = previous.position if (previous is not None and previous.side is side) \
                 else cand
-            future.append(Support(kind, side, touchdown, yaw, np.array(position, dtype=float),
+            future.append(Support(kind, side, touchdown, yaw, _float_copy(position),
                                   staggered=staggered and kind is SupportKind.STAND))
             candidates.append(cand)
         return list(self.committed[-3:]) + future, future, candidates
@@ -613,30 +627,38 @@ class GaitSchedule:
         self._chains[key] = chain
         return chain
 
-    def assign(self, k: int, future, candidates):
+    def assign(self, k: int, future, candidates, with_targets: bool = True):
         """Slots for the footsteps inside the horizon; the rest relative to the last slot.
+
+        The boxes depend on the slots' (kinematic yaw, kind, side, staggered) alone, which
+        change at touchdowns and with the reference: they are kept per such tuple, read-only
+        (the same arrays tick after tick, which FootstepKinematics then reads as it did).
+
+        Args:
+            with_targets: also the candidate per slot (else None: for a QP without a
+                footstep cost).
 
         Returns:
             ((yaws (S,), lower (S, 2), upper (S, 2), anchor (2,)) of the slots' kinematic
             boxes (ismpc_core.qp.FootstepBoxes, in world positions), the candidate per slot
-            (S, 2), the number of slots used).
+            (S, 2) or None, the number of slots used).
         """
         S = self.S
         last_slot, last_cand = -1, None
-        yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
         anchor = np.asarray(self.committed[-1].position, dtype=float)
-        targets = np.zeros((S, 2))
         previous = self.committed[-1]
         horizon_end = k + self.N
+        slots, slot_candidates = [], []  # per slot used: its box's key; its candidate
         for s, cand in zip(future, candidates):
             if s.touchdown <= horizon_end and last_slot + 1 < S:
                 last_slot += 1
                 s.slot = last_slot
                 s.foot_c0, s.foot_slot = self._origin2, last_slot
                 last_cand = cand
-                targets[last_slot] = cand
-                yaws[last_slot] = self.kinematic_yaw(previous.yaw, s.yaw)
-                lower[last_slot], upper[last_slot] = self._boxes[s.kind, s.side, s.staggered]
+                slot_candidates.append(cand)
+                yaw = self.kinematic_yaw(previous.yaw, s.yaw)
+                # (the yaw's sign too: 0.0 == -0.0, but their sines differ in sign)
+                slots.append((yaw, math.copysign(1.0, yaw), s.kind, s.side, s.staggered))
             elif last_slot >= 0:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand - last_cand, last_slot
@@ -644,10 +666,27 @@ class GaitSchedule:
                 s.slot = -1
                 s.foot_c0, s.foot_slot = cand, -1
             previous = s
-        # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
-        for m in range(last_slot + 1, S):
-            targets[m] = targets[m - 1] if m > 0 else anchor
-        return (yaws, lower, upper, anchor), targets, last_slot + 1
+        key = tuple(slots)
+        boxes = self._slot_boxes.get(key)
+        if boxes is None:
+            yaws, lower, upper = np.zeros(S), np.zeros((S, 2)), np.zeros((S, 2))
+            for m, (yaw, _, kind, side, staggered) in enumerate(slots):
+                yaws[m] = yaw
+                lower[m], upper[m] = self._boxes[kind, side, staggered]
+            for a in (yaws, lower, upper):
+                a.flags.writeable = False
+            if len(self._slot_boxes) >= 64:
+                self._slot_boxes.clear()
+            boxes = self._slot_boxes[key] = (yaws, lower, upper)
+        targets = None
+        if with_targets:
+            targets = np.zeros((S, 2))
+            for m, cand in enumerate(slot_candidates):
+                targets[m] = cand
+            # unused slots repeat their predecessor (rows with zero bounds), pattern unchanged
+            for m in range(last_slot + 1, S):
+                targets[m] = targets[m - 1] if m > 0 else anchor
+        return (*boxes, anchor), targets, last_slot + 1
 
     def kinematic_yaw(self, previous_yaw: float, yaw: float) -> float:
         """Yaw of the frame of a landing foot's kinematic box (`kinematic_frame`) [rad].
@@ -700,8 +739,12 @@ class GaitSchedule:
 
     def phase(self, k: int) -> Phase:
         """The support phase at tick k."""
-        landed = [s for s in self.committed if s.touchdown <= k]
-        cur = landed[-1] if landed else self.committed[0]
+        # the last committed support landed by k (the first one when none has)
+        cur = self.committed[0]
+        for s in reversed(self.committed):
+            if s.touchdown <= k:
+                cur = s
+                break
         if cur.kind is SupportKind.STAND or k < cur.touchdown + self.n_ds:
             return Phase.DOUBLE_STANCE
         return Phase.LEFT_STANCE if cur.side is Side.LEFT else Phase.RIGHT_STANCE
@@ -713,51 +756,66 @@ class GaitSchedule:
 
     def footsteps(self, k: int, future) -> list[PlannedFootstep]:
         """Current contact(s) first (the one lifting first), then the planned steps."""
-        t = self.time
-        chain = list(self.committed) + [s for s in future if not s.committed]
-        landed = [i for i, s in enumerate(chain) if s.touchdown <= k]
-        i = landed[-1] if landed else 0
+        t0, dt = self.t0, self.dt   # (the time of sample n is t0 + n dt, as `time`)
+        chain = self.committed + [s for s in future if not s.committed]
+        # the last support landed by k (the first one when none has)
+        i = len(chain) - 1
+        while i >= 0 and not chain[i].touchdown <= k:
+            i -= 1
+        i = max(i, 0)
         cur = chain[i]
         nxt = chain[i + 1] if i + 1 < len(chain) else None
         steps = []
+        feet = self.feet
 
         def foot(side, touchdown, liftoff):
-            pos, yaw = self.feet[side]
-            return PlannedFootstep(side, np.array(pos, dtype=float), float(yaw), touchdown,
-                                   liftoff)
+            pos, yaw = feet[side]
+            return planned_footstep(side, _float_copy(pos), float(yaw), touchdown, liftoff)
 
-        before = t(chain[i - 1].touchdown) if i > 0 else t(cur.touchdown)
+        before = t0 + chain[i - 1].touchdown * dt if i > 0 else t0 + cur.touchdown * dt
         if cur.kind is SupportKind.STAND:
             # both feet down; when walking resumes, nxt is the support foot and the other
             # one lifts first, at the end of nxt's double support
             if nxt is None:
                 steps += [foot(cur.side.other(), before, math.inf),
-                          foot(cur.side, t(cur.touchdown), math.inf)]
+                          foot(cur.side, t0 + cur.touchdown * dt, math.inf)]
             else:
                 lifting = nxt.side.other()
-                touch = {cur.side: t(cur.touchdown), cur.side.other(): before}
-                steps += [foot(lifting, touch[lifting], t(nxt.touchdown + self.n_ds)),
+                touch = {cur.side: t0 + cur.touchdown * dt, cur.side.other(): before}
+                steps += [foot(lifting, touch[lifting], t0 + (nxt.touchdown + self.n_ds) * dt),
                           foot(nxt.side, touch[nxt.side],
                                self._liftoff(nxt, chain[i + 2] if i + 2 < len(chain) else None))]
                 i += 1  # nxt is already listed as a contact
         else:
             if k < cur.touchdown + self.n_ds and i > 0:
                 prev = chain[i - 1]
-                lift = t(cur.touchdown + self.n_ds)
+                lift = t0 + (cur.touchdown + self.n_ds) * dt
                 if prev.kind is SupportKind.STEP:
-                    steps.append(PlannedFootstep(prev.side, np.array(prev.position, float),
-                                                 float(prev.yaw), t(prev.touchdown), lift))
+                    steps.append(planned_footstep(prev.side, _float_copy(prev.position),
+                                                  float(prev.yaw), t0 + prev.touchdown * dt,
+                                                  lift))
                 else:
-                    steps.append(foot(cur.side.other(), t(prev.touchdown), lift))
-            steps.append(PlannedFootstep(cur.side, np.array(cur.position, dtype=float),
-                                         float(cur.yaw), t(cur.touchdown),
-                                         self._liftoff(cur, nxt)))
-        for j in range(i + 1, min(len(chain), i + 2 + self.S)):
+                    steps.append(foot(cur.side.other(), t0 + prev.touchdown * dt, lift))
+            steps.append(planned_footstep(cur.side, _float_copy(cur.position), float(cur.yaw),
+                                          t0 + cur.touchdown * dt, self._liftoff(cur, nxt)))
+        n_ds, count = self.n_ds, len(chain)
+        for j in range(i + 1, min(count, i + 2 + self.S)):
             s = chain[j]
-            after = chain[j + 1] if j + 1 < len(chain) else None
-            steps.append(PlannedFootstep(s.side, np.array(s.position, dtype=float),
-                                         float(s.yaw), t(s.touchdown), self._liftoff(s, after)))
+            after = chain[j + 1] if j + 1 < count else None
+            # (_liftoff, inline)
+            liftoff = math.inf if s.kind is SupportKind.STAND or after is None or \
+                after.kind is SupportKind.STAND else t0 + (after.touchdown + n_ds) * dt
+            steps.append(planned_footstep(s.side, _float_copy(s.position), float(s.yaw),
+                                          t0 + s.touchdown * dt, liftoff))
         return steps
+
+
+def _float_copy(position) -> np.ndarray:
+    """np.array(position, dtype=float): a float array's copy() (the same array, a third of the
+    cost), anything else converted."""
+    if type(position) is np.ndarray and position.dtype == np.float64:
+        return position.copy()
+    return np.array(position, dtype=float)
 
 
 def _stand_yaw(support: Support) -> float:

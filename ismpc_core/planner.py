@@ -68,7 +68,7 @@ from ismpc_core.costs import (
     ZmpCentreCostWithFootsteps,
 )
 from ismpc_core.errors import ConfigError
-from ismpc_core.feedback import HeadingFeedback, StateFeedback, VelocityIntegral
+from ismpc_core.feedback import NO_OFFSET, HeadingFeedback, StateFeedback, VelocityIntegral
 from ismpc_core.gait import (
     GaitSchedule,
     RegionBlend,
@@ -450,12 +450,12 @@ class GaitPlanner:
         self._wide_step_half = np.maximum(wide, self._step_half)
         self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
                                           config.lateral_distance_min / 2.0])
-        self._no_tail = (np.zeros(S), np.zeros(2))  # s_beyond = 0: (coefficients, constant)
-        for a in self._no_tail:
-            a.flags.writeable = False
+        self._no_tail_constants = [0.0, 0.0]  # s_beyond = 0: its constant per axis (_context)
         self._blend = RegionBlend(self.n_ds, S)
         self._windows = {}        # wide -> the region window of _regions
         self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
+        # (bytes, o, o on the position rows, anchor - o) of _context
+        self._origin = (None, None, None, None)
         self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
         self.feedback = StateFeedback(config, self.model)
         self.heading_feedback = HeadingFeedback(config)
@@ -523,8 +523,16 @@ class GaitPlanner:
     # -------------------------------------------------------------- references
 
     def _validate_reference(self, ref) -> tuple[VelocityReference, list[str]]:
-        notes = []
         c = self.config
+        if type(ref) is VelocityReference and type(ref.vx) is type(ref.vy) is \
+                type(ref.wz) is float and -c.max_backward_velocity <= ref.vx <= \
+                c.max_forward_velocity and -c.max_lateral_velocity <= ref.vy <= \
+                c.max_lateral_velocity and -c.max_yaw_rate <= ref.wz <= c.max_yaw_rate:
+            # a reference of floats within the bounds (NaN compares False, infinities are
+            # beyond them): kept as it is, what the checks below conclude for it
+            self._reference = ref
+            return ref, []
+        notes = []
         try:
             values = [float(ref.vx), float(ref.vy), float(ref.wz)]
         except (AttributeError, TypeError, ValueError):
@@ -557,25 +565,39 @@ class GaitPlanner:
         centres c = c0 + W f beyond the horizon (n_tail terms, until lambda^i < 1e-6): linear
         in f, coefficients and a constant.
         """
-        (yaws, lower, upper, anchor), targets, used = self.gait.assign(k, future, candidates)
-        o = np.array(self.gait.committed[-1].position, dtype=float)
+        (yaws, lower, upper, anchor), targets, used = self.gait.assign(
+            k, future, candidates, with_targets=self.config.footstep_weight > 0.0)
+        # o (read-only) and its rows of the state, kept while the same position comes back
+        position = np.asarray(self.gait.committed[-1].position, dtype=float)
+        if self._origin[0] != position.tobytes():
+            o = np.array(position)
+            o.flags.writeable = False
+            zero = o - o  # the kinematic anchor relative to o (anchor is this position)
+            zero.flags.writeable = False
+            self._origin = (o.tobytes(), o, self._position_rows * o, zero)
+        _, o, o_rows, anchor_o = self._origin
         regions, horizon = self._regions(k, supports, future, o, wide)
-        state = state - self._position_rows * o  # CoM and ZMP relative to o, not the velocity
+        state = state - o_rows  # CoM and ZMP relative to o, not the velocity
         N = self.N
-        stands = any(s.kind is SupportKind.STAND for s in supports if s.touchdown <= k + N)
-        coeffs, constant = self._no_tail
+        stands = False  # a stand inside the horizon
+        for s in supports:
+            if s.touchdown <= k + N and s.kind is SupportKind.STAND:
+                stands = True
+                break
+        # s_beyond = 0 without the anticipative tail: no coefficients (the stability rows'
+        # values are then zeros on the footsteps, as gain * 0 gives), a zero constant
+        coeffs, constants = None, self._no_tail_constants
         if self.config.tail == 'anticipative':
             weights = self._truncated_weights
             w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
             dW = np.diff(regions.weights[N - 1:], axis=0)      # u^(k+i), i >= N
             dC = np.diff(regions.centres[N - 1:], axis=0)
             coeffs = w @ dW
-            constant = w @ dC
+            constants = np.asarray(w @ dC, dtype=float).tolist()  # read four times a tick
         elif self.config.tail == 'truncated' or stands:
             weights = self._truncated_weights
         else:
             weights = self._periodic_weights
-        constants = np.asarray(constant, dtype=float).tolist()  # read four times a tick
         heading = self.gait.heading()
         if self.gait.walking(ref):
             key = (heading, ref.vx, ref.vy)
@@ -586,10 +608,13 @@ class GaitPlanner:
             v_ref = self._v_ref[1]
         else:
             v_ref = np.zeros(2)
-        ctx = QpContext(
+        ctx = QpContext.of(
             state=state, regions=horizon, tail_beyond=lambda axis: (coeffs, constants[axis]),
-            stability_weights=weights, kinematics=FootstepBoxes(yaws, lower, upper, anchor - o),
-            footstep_targets=targets - o, velocity_state_term=self._vel_a @ state,
+            stability_weights=weights,
+            kinematics=FootstepBoxes.of(yaws, lower, upper, anchor_o),
+            # (the candidates only a footstep cost reads)
+            footstep_targets=None if targets is None else targets - o,
+            velocity_state_term=self._vel_a @ state,
             velocity_reference=v_ref,
             zmp_centre_weight=self.config.recovery_centre_weight if wide else
             self.config.zmp_centre_weight, origin=o)
@@ -614,8 +639,8 @@ class GaitPlanner:
             (regions of the N + n_tail samples, regions of the N horizon samples).
         """
         n = self.N + self.n_tail
-        key = (wide, tuple(id(s) for s in supports if s.committed), id(self.gait.last_chain),
-               tuple(s.slot for s in future))
+        key = (wide, tuple([id(s) for s in supports if s.committed]),
+               id(self.gait.last_chain), tuple([s.slot for s in future]))
         window = self._windows.get(wide)
         if window is None or window[0] != key or not \
                 (window[1] <= k + 1 and k + 1 + n <= window[1] + window[2].yaws.shape[0]):
@@ -625,21 +650,31 @@ class GaitPlanner:
             reg = self._blend.regions(supports, table, k + 1, n + self.n_step)
             reg.centres += (reg.weights.sum(axis=1) - 1.0)[:, None] * origin
             reg.box_values, reg.box_mid = box_rows(reg.centres, reg.weights, reg.yaws)
-            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid):
+            # the rows' bounds (ZmpRegion.values: box_mid -+ half sizes), once per window
+            reg.box_bounds = (reg.box_mid - reg.half_sizes, reg.box_mid + reg.half_sizes)
+            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid, *reg.box_bounds):
                 a.flags.writeable = False   # slices go out every tick: never written
+            # per horizon start, whether its weights lie in the ZMP rows' pattern (checked
+            # here once, not by ZmpRegion.values every tick)
+            inside = np.logical_not(self.region.outside_band(
+                reg.weights, reg.yaws.shape[0] - self.N + 1)).tolist()
             # (the supports and chain are kept so that the ids in the key stay theirs)
-            window = (key, k + 1, reg, list(supports), self.gait.last_chain)
+            window = (key, k + 1, reg, list(supports), self.gait.last_chain, inside)
             self._windows[wide] = window
         reg = window[2]
         start = k + 1 - window[1]
 
-        def cut(stop):
+        def cut(stop, inside=False):
+            lower, upper = reg.box_bounds
             return Regions(reg.centres[start:stop], reg.weights[start:stop],
                            reg.yaws[start:stop], reg.half_sizes[start:stop],
-                           reg.box_values[start:stop], reg.box_mid[start:stop])
+                           reg.box_values[start:stop], reg.box_mid[start:stop], inside,
+                           (lower[start:stop], upper[start:stop]))
 
-        regions = cut(start + n)
-        return regions, (regions if self.n_tail == 0 else cut(start + self.N))
+        if self.n_tail == 0:
+            regions = cut(start + n, window[5][start])
+            return regions, regions
+        return cut(start + n), cut(start + self.N, window[5][start])
 
     def step(self, observation: PlannerObservation, reference: VelocityReference,
              time: float, urgent: bool = False) -> PlannerOutput:
@@ -674,9 +709,9 @@ class GaitPlanner:
         # before the state: a foot that is not where the plan had it (a step not taken, a
         # step cut short) means the CoM is not where the plan had it either: re-planned
         # from the measured state this tick
-        anchored = self.gait.anchor(k, _in_plan_frame(getattr(observation, 'feet', None),
-                                                      self.feedback.frame_offset()[0]),
-                                    self.config.anchor_distance)
+        feet = getattr(observation, 'feet', None)  # (none measured: anchor() does nothing)
+        anchored = None if feet is None else self.gait.anchor(
+            k, _in_plan_frame(feet, self.feedback.frame_offset()[0]), self.config.anchor_distance)
         if anchored is not None:
             self._support_divergence = anchored[1]
             if anchored[1] > ANCHOR_NOTE:
@@ -859,6 +894,8 @@ class GaitPlanner:
         slots = {s.touchdown: s.slot for s in future if s.slot >= 0}
         previous = self._previous_slots
         self._previous_slots = slots
+        if slots == previous:  # (every footstep kept its slot: nothing moved)
+            return None
         moved = {m: previous[t] for t, m in slots.items() if t in previous}
         if all(m == j for m, j in moved.items()):
             return None
@@ -907,7 +944,9 @@ class GaitPlanner:
         # the CoM the controller is to follow (the reference minus the fed-back e_k, as
         # r_(k+1) = s_(k+1|k) - e_k): what a whole-body node plays through a planner stall,
         # and what the planner's own state follows through missed ticks (feedback.catch_up)
-        com_pred = self._com_phi @ state + self._com_gamma @ controls - self.feedback.offset[0]
+        com_pred = self._com_phi @ state + self._com_gamma @ controls
+        if self.feedback.offset is not NO_OFFSET:  # (minus +0.0 changes no float)
+            com_pred -= self.feedback.offset[0]
         h = self.config.com_height
         # the six entries as floats (the same IEEE operations as on the rows, fewer calls)
         (cx, cy), (vx, vy), (zx, zy) = nxt.tolist()

@@ -16,7 +16,7 @@ The pieces:
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 import time
 from typing import Protocol
 
@@ -58,6 +58,17 @@ class FootstepBoxes:
     upper: np.ndarray   # (S, 2) [m]
     anchor: np.ndarray  # slot 0's constant predecessor, the last committed foot, (2,) [m]
 
+    @classmethod
+    def of(cls, yaws, lower, upper, anchor) -> 'FootstepBoxes':
+        """FootstepBoxes(yaws, lower, upper, anchor), field for field, written into its slots
+        directly (the frozen dataclass's __init__ sets each through object.__setattr__)."""
+        boxes = _new_object(cls)
+        _BOX_SLOTS[0](boxes, yaws)
+        _BOX_SLOTS[1](boxes, lower)
+        _BOX_SLOTS[2](boxes, upper)
+        _BOX_SLOTS[3](boxes, anchor)
+        return boxes
+
 
 @dataclass(frozen=True, slots=True)
 class QpContext:
@@ -93,6 +104,35 @@ class QpContext:
     velocity_reference: np.ndarray | None = None  # v_c,ref in the world frame, (2,) [m/s]
     zmp_centre_weight: float = 0.0  # beta_t of the ZMP-to-centre term with footsteps (0: off)
     origin: np.ndarray | None = None  # o, (2,) [m]: the QP's positions are relative to it
+
+    @classmethod
+    def of(cls, state, regions, tail_beyond=None, stability_weights=None, kinematics=None,
+           footstep_targets=None, velocity_state_term=None, velocity_reference=None,
+           zmp_centre_weight=0.0, origin=None) -> 'QpContext':
+        """QpContext(...) with the same arguments, field for field, written into its slots
+        directly: the frozen dataclass's __init__ sets each field through
+        object.__setattr__, about 2 us of a planner tick."""
+        ctx = _new_object(cls)
+        (set_state, set_regions, set_tail, set_weights, set_kinematics, set_targets,
+         set_velocity_term, set_velocity_reference, set_centre_weight, set_origin) = \
+            _CONTEXT_SLOTS
+        set_state(ctx, state)
+        set_regions(ctx, regions)
+        set_tail(ctx, tail_beyond)
+        set_weights(ctx, stability_weights)
+        set_kinematics(ctx, kinematics)
+        set_targets(ctx, footstep_targets)
+        set_velocity_term(ctx, velocity_state_term)
+        set_velocity_reference(ctx, velocity_reference)
+        set_centre_weight(ctx, zmp_centre_weight)
+        set_origin(ctx, origin)
+        return ctx
+
+
+_new_object = object.__new__
+# the slots' descriptors in field order (`of` writes them as __init__ would)
+_BOX_SLOTS = tuple(FootstepBoxes.__dict__[f.name].__set__ for f in fields(FootstepBoxes))
+_CONTEXT_SLOTS = tuple(QpContext.__dict__[f.name].__set__ for f in fields(QpContext))
 
 
 class VariableLayout:
@@ -182,6 +222,9 @@ class CostTerm:
 
     name = 'cost'
     constant_values = False
+    # `linear` returns a float array (n,) the caller may keep as it is: a new one every call,
+    # or a read-only one that nothing writes (the assembler copies any other)
+    linear_kept = False
 
     def structure(self, layout: VariableLayout) -> tuple[np.ndarray, np.ndarray]:
         """Row and column indices (row <= col) of the P entries this term touches."""
@@ -310,6 +353,11 @@ class QpAssembler:
         # that can be told so does not check them again
         self._update_options = {'checked_finite': True} if getattr(
             self.solver, 'accepts_checked_finite', False) else {}
+        # the scaled matrix values go to the solver fresh every tick and are never written
+        # afterwards: a solver that can be told so keeps them instead of a copy
+        if getattr(self.solver, 'accepts_kept_values', False):
+            self._update_options['kept_values'] = True
+        self._scaled_q = (None, None)  # (q, q scaled) of the last accepted update
         self._sent_Px = None
         self._sent_Ax = None
         self.last_Px = None
@@ -334,7 +382,10 @@ class QpAssembler:
             for term in self.costs:
                 qt = term.linear(ctx)
                 if qt is not None:
-                    q = np.array(qt, dtype=float) if q is None else q + qt
+                    if q is None:  # (see CostTerm.linear_kept)
+                        q = qt if term.linear_kept else np.array(qt, dtype=float)
+                    else:
+                        q = q + qt
             q = np.zeros(n) if q is None else q
             Px = self._Px_cache
         else:
@@ -351,6 +402,26 @@ class QpAssembler:
                 self._Px_cache = Px
         if not self.constraints:
             return Px, q, np.zeros(0), np.zeros(0), np.zeros(0)
+        if self._a_unique and self._Ax_base is not None:
+            # the steady tick: the bounds stacked in two calls (not two slice writes per
+            # constraint); bounds of another length take the slice writes below, which
+            # refuse them as before
+            Ax = self._Ax_base.copy()
+            lows, ups = [], []
+            for con, slots in zip(self.constraints, self._a_slots):
+                if con.constant_values:
+                    lo, up = con.bounds(ctx)
+                else:
+                    v, lo, up = con.values(ctx)
+                    Ax[slots] = v
+                lows.append(lo)
+                ups.append(up)
+            try:
+                lower, upper = np.concatenate(lows, dtype=float), np.concatenate(ups, dtype=float)
+            except ValueError:
+                lower = upper = None
+            if lower is not None and lower.shape == upper.shape == (self.m,):
+                return Px, q, Ax, lower, upper
         lower, upper = np.empty(self.m), np.empty(self.m)
         if self._a_unique:
             first = self._Ax_base is None
@@ -390,12 +461,15 @@ class QpAssembler:
         cached_P = Px is self._Px_cache and self._sent_Px is not None
         # a cached (constant) P was scaled, checked and sent before: the same array goes again
         sPx = self._sent_Px if cached_P else Px * self._p_scale
-        sq, sAx = q * self.scale, Ax * self._a_scale
+        # a q that cannot have changed (the same read-only array that owns its data, e.g. a
+        # velocity cost's kept q) was scaled and checked before: the same scaled one again
+        same_q = q is self._scaled_q[0] and not q.flags.writeable and q.base is None
+        sq, sAx = self._scaled_q[1] if same_q else q * self.scale, Ax * self._a_scale
         # lo <= up + 1e-12 everywhere also says that no bound is NaN (NaN compares False);
         # the values are checked as the solver gets them, scaled (finite unscaled values
         # below ~1e300 stay finite), so that the solver need not check them again
-        bounds_ok = all_true(lo <= up + 1e-12)
-        if not ((cached_P or all_finite(sPx)) and all_finite(sq) and all_finite(sAx)
+        bounds_ok = all_true(lo <= up) or all_true(lo <= up + 1e-12)  # (exact: one call less)
+        if not ((cached_P or all_finite(sPx)) and (same_q or all_finite(sq)) and all_finite(sAx)
                 and (bounds_ok or not (any_nan(lo) or any_nan(up)))):
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'),
@@ -428,10 +502,12 @@ class QpAssembler:
             # refused data is never solved, and the previous solution is not returned: the
             # tick reports REJECTED; the next tick re-sends everything
             self._sent_Px = self._sent_Ax = None
+            self._scaled_q = (None, None)
             build_time = time.perf_counter() - start
             result = SolverResult(None, SolveStatus.REJECTED, 0, 0.0, float('nan'), str(exc))
             return QpSolution(result, None, build_time, self.rows)
         self._sent_Px, self._sent_Ax = sPx, sAx
+        self._scaled_q = (q, sq)  # (q kept with it: its id cannot be reused meanwhile)
         if self._shifts_warm_start:
             x_shift, y_shift = (self._x_shift, self._y_shift) if shift is None else shift
             self.solver.shift_warm_start(x_shift, y_shift)
