@@ -93,5 +93,5 @@
       # unpushed walks identical (docs/push-recovery.md#step-timing-adaptation). With the
       # position fed back in full it does act, and the push toward the swing foot falls sooner
       # (15.8 N instead of 20.2: long stances, fast short swings). On the LIP, which feeds the
-      # full state back, it widens the single-support margins by 2.5-6 N.
+      # full state back, it widens the single-support margins by 2.5-6.3 N.
       step_timing_adaptation: false
