@@ -499,7 +499,6 @@ class GaitPlanner:
         self._stopped = False
         self._previous_slots = {}
         self._support_divergence = 0.0  # [m] at the last re-anchoring (GaitSchedule.anchor)
-        self._urgent = False  # this tick's stop is a safety stop (step's urgent)
         self._staggered = None  # touchdown [samples] of the staggered closing step planned
 
     @property
@@ -690,13 +689,12 @@ class GaitPlanner:
                 a stop may take a staggered closing step (`stop_stagger`), to stand sooner.
         """
         start = _time.perf_counter()
-        self._urgent = bool(urgent)
         try:
-            return self._step(observation, reference, time, start)
+            return self._step(observation, reference, time, start, bool(urgent))
         except Exception as exc:  # noqa: BLE001 - the control loop must survive anything
             return self._emergency(time, start, f'planner error: {type(exc).__name__}: {exc}')
 
-    def _step(self, observation, reference, time, start) -> PlannerOutput:
+    def _step(self, observation, reference, time, start, urgent) -> PlannerOutput:
         k = self._k(time)
         ref, notes = self._validate_reference(reference)
         if self._stopped:
@@ -757,7 +755,7 @@ class GaitPlanner:
             closing = last.touchdown + gait.n_step + gait.shift_after(last)
             late = (closing - k) * self.dt < 0.5 * self.config.step_duration
             going_on = self._staggered == closing
-            allowed = self._urgent or going_on or self.config.stagger_stops == 'all'
+            allowed = urgent or going_on or self.config.stagger_stops == 'all'
             stagger = self.config.stop_stagger > 0.0 and allowed and (going_on or not late)
             attempts = ([] if going_on else [(0, False, None)]) + \
                 ([(0, False, None, True)] if stagger else []) + \

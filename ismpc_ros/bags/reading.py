@@ -363,11 +363,17 @@ def in_support_polygon(point, feet, tolerance: float = 1e-3) -> bool:
     return polygon_violation(point, hull) <= tolerance
 
 
-def _plan_at(run: RunData, t: float):
+def plan_times(run: RunData) -> np.ndarray:
+    """The receive times of `run.plans` [s], built once per run (not per lookup)."""
     times = getattr(run, '_plan_times', None)
-    if times is None or len(times) != len(run.plans):  # once per run, not per sample
+    if times is None or len(times) != len(run.plans):
         times = np.array([p[0] for p in run.plans], dtype=float)
         run._plan_times = times
+    return times
+
+
+def _plan_at(run: RunData, t: float):
+    times = plan_times(run)
     i = int(np.searchsorted(times, t + 1e-9, side='right')) - 1
     return run.plans[i] if i >= 0 else None
 

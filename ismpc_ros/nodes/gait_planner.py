@@ -205,7 +205,7 @@ class GaitPlannerNode:
         self._clock = node.get_clock()
         self.shaper = CommandShaper(self._command_limits(self.params),
                                     self.params.cmd_vel_timeout)
-        self._silent = False      # a timeout was said (see _shape)
+        self._silent = False      # the cmd_vel timeout is on, after a command (see _shape)
         self._commanded = False   # a cmd_vel was accepted once
         self._fallen = ''         # why the robot is taken as fallen ('' = it is not)
         self._reset_requested = False
@@ -590,7 +590,7 @@ class GaitPlannerNode:
             self._started = True
             if self._start_yaw is not None:
                 self._log.info(f'reset: planning anew, standing at heading {yaw:.3f} rad')
-        urgent = self._commanded and self.shaper.timed_out(now)  # a silent teleop
+        urgent = self._silent  # a silent teleop (this tick's _shape)
         if predicting.startswith('stopping'):
             reference = VelocityReference()  # no estimate for long: a stop, in place
             urgent = True

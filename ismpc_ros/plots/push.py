@@ -36,6 +36,7 @@ from ismpc_ros.bags.reading import (  # noqa: E402
     FOOT_LENGTH,
     FOOT_WIDTH,
     RunData,
+    plan_times,
     read_predictions,
 )
 
@@ -75,7 +76,7 @@ class PushResponse:
 
 def _plan_at(run: RunData, predictions: dict, t: float, after: bool) -> PlanAt | None:
     """The last plan received at or before `t` (`after` False) or the first at or after it."""
-    times = np.array([p[0] for p in run.plans], dtype=float)
+    times = plan_times(run)
     if times.size == 0:
         return None
     if after:

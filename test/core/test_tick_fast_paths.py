@@ -296,13 +296,19 @@ def test_kinematic_bounds_in_floats_match_the_array_expression():
         class Ctx:
             kinematics = FootstepBoxes(yaws, lower, upper, anchor)
 
-        _, lo, up = con.values(Ctx)
-        c, s = math.cos(yaws[0]), math.sin(yaws[0])
-        shift = np.array([c * anchor[0] + s * anchor[1], -s * anchor[0] + c * anchor[1]])
-        for got, box in ((lo, lower), (up, upper)):
-            expected = box.reshape(-1).copy()
-            expected[:2] += shift
-            assert got.tobytes() == expected.tobytes()
+        _assert_kinematic_bounds(con.values(Ctx), yaws, lower, upper, anchor)
+
+
+def _assert_kinematic_bounds(values, yaws, lower, upper, anchor):
+    """FootstepKinematics.values' bounds: the boxes, the first slot's shifted by the anchor in
+    that slot's frame, bit for bit."""
+    _, lo, up = values
+    c, s = math.cos(yaws[0]), math.sin(yaws[0])
+    shift = np.array([c * anchor[0] + s * anchor[1], -s * anchor[0] + c * anchor[1]])
+    for got, box in ((lo, lower), (up, upper)):
+        expected = box.reshape(-1).copy()
+        expected[:2] += shift
+        assert got.tobytes() == expected.tobytes()
 
 
 def test_kept_slot_boxes_are_those_of_each_tick():
@@ -361,13 +367,7 @@ def test_kept_kinematic_bounds_follow_the_anchor():
         class Ctx:
             kinematics = FootstepBoxes(yaws, lower, upper, anchor)
 
-        _, lo, up = con.values(Ctx)
-        c, s = math.cos(yaws[0]), math.sin(yaws[0])
-        shift = np.array([c * anchor[0] + s * anchor[1], -s * anchor[0] + c * anchor[1]])
-        for got, box in ((lo, lower), (up, upper)):
-            expected = box.reshape(-1).copy()
-            expected[:2] += shift
-            assert got.tobytes() == expected.tobytes()
+        _assert_kinematic_bounds(con.values(Ctx), yaws, lower, upper, anchor)
 
 
 def test_window_bounds_and_band_give_the_region_values_of_each_tick():
