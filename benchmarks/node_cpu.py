@@ -285,11 +285,26 @@ while time.perf_counter() - start < seconds:
 """
 
 
+def _spin_turn(executor, period: float):
+    """One turn of a spin loop run in C++: the callbacks that fall within the next `period`
+    (the candidate `receive` measures against the node processes' `spin_once` loop).
+
+    rclpy's EventsExecutor (C++) has no `spin(timeout)` in Jazzy, and its `spin_once` runs one
+    callback and comes back to Python: a loop of it pays a return to Python, a stop check and a
+    new `spin_once` for every message and timer. Its `spin_until_future_complete(future,
+    timeout_sec)` runs every callback of that period in C++: with a future that is never done
+    it is `spin` for one period. Measured, it saves a few us of the executor thread's CPU a
+    message and nothing visible in the walk (docs/performance.md), so `ros.adapter`'s loop
+    keeps `spin_once`."""
+    from rclpy.task import Future
+    return lambda: executor.spin_until_future_complete(Future(), timeout_sec=period)
+
+
 def receive(pairs: int, seconds: float = 6.0) -> int:
     """What a received message costs a node process under rclpy, in isolation, per spin loop:
     another process publishes 4 topics at 100 Hz (raw std_msgs/Header bytes); this one
     subscribes them raw on the EventsExecutor and spins with `spin_once` (one callback a turn,
-    the loop before) and with `ros.adapter._spin_turn` (a turn of `_SPIN_PERIOD` in C++),
+    the node processes' loop) and with `_spin_turn` (a turn of 50 ms in C++),
     alternated `pairs` times; the executor thread's and the process's CPU a message."""
     import time
 
@@ -317,7 +332,7 @@ def receive(pairs: int, seconds: float = 6.0) -> int:
                                           str(seconds + 4.0)])
             while count[0] == 0:  # matched and flowing
                 executor.spin_once(timeout_sec=0.05)
-            turn = (adapter._spin_turn(executor) if loop == '_spin_turn' else
+            turn = (_spin_turn(executor, 0.05) if loop == '_spin_turn' else
                     lambda executor=executor: executor.spin_once(timeout_sec=0.05))
             thread, process, first = time.thread_time(), time.process_time(), count[0]
             start = time.perf_counter()

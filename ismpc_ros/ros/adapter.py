@@ -542,29 +542,6 @@ def _init(args):
                signal_handler_options=SignalHandlerOptions.NO)
 
 
-def _spin_turn(executor):
-    """One turn of a spin loop run in C++: the callbacks that fall within the next
-    `_SPIN_PERIOD` (a candidate, not used by `spin_until_stopped`; `benchmarks/node_cpu.py
-    --receive` measures it against `spin_once`).
-
-    rclpy's EventsExecutor (C++) has no `spin(timeout)` in Jazzy, and its `spin_once` runs one
-    callback and comes back to Python: the loop pays a return to Python, a `stop` and a
-    `context.ok()` check and a new `spin_once` for every message and timer. Its
-    `spin_until_future_complete(future, timeout_sec)` runs every callback of that period in
-    C++: with a future that is never done it is `spin` for one period. Measured, it saves a
-    few us of the executor thread's CPU a message and nothing visible in the walk
-    (docs/performance.md), so the loop keeps `spin_once`. Other executors: `spin_once`.
-    """
-    if type(executor).__module__.startswith('rclpy._rclpy') and hasattr(
-            executor, 'spin_until_future_complete'):
-        from rclpy.task import Future
-
-        def turn():
-            executor.spin_until_future_complete(Future(), timeout_sec=_SPIN_PERIOD)
-        return turn
-    return lambda: executor.spin_once(timeout_sec=_SPIN_PERIOD)
-
-
 def spin_until_stopped(executor, context, stop: threading.Event) -> None:
     """Spin until `stop` is set or the context is shut down.
 
