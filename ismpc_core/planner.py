@@ -60,7 +60,7 @@ import numpy as np
 
 from ismpc_core.constraints import FootstepKinematics, ZmpIntegration, ZmpRegion
 from ismpc_core.constraints.velocity import VelocityAverage
-from ismpc_core.constraints.zmp import box_rows
+from ismpc_core.context import QpContextBuilder
 from ismpc_core.costs import (
     FootstepRegularization,
     SquaredNorm,
@@ -71,15 +71,12 @@ from ismpc_core.errors import ConfigError
 from ismpc_core.feedback import NO_OFFSET, HeadingFeedback, StateFeedback, VelocityIntegral
 from ismpc_core.gait import (
     GaitSchedule,
-    RegionBlend,
-    Regions,
     SupportKind,
     rotation,
-    support_table,
 )
 from ismpc_core.lip import GRAVITY, LipModel
 from ismpc_core.mpc import prediction_matrices, steps_of
-from ismpc_core.qp import FootstepBoxes, QpAssembler, QpContext, VariableLayout
+from ismpc_core.qp import QpAssembler, VariableLayout
 from ismpc_core.solvers import (
     SOLVER_NAMES,
     OsqpSettings,
@@ -87,7 +84,7 @@ from ismpc_core.solvers import (
     SolveStatus,
     make_solver,
 )
-from ismpc_core.stability import AnticipativeTail, PeriodicTail, StabilityConstraint, lambda_of
+from ismpc_core.stability import AnticipativeTail, StabilityConstraint, lambda_of
 from ismpc_core.timing import StepTiming, validate_timing
 from ismpc_core.types import (
     Phase,
@@ -393,8 +390,6 @@ class GaitPlanner:
                                       ('fx', S), ('fy', S), ('v', 2)])
         self.stability = StabilityConstraint(self.omega, dt, N, AnticipativeTail(),
                                              f_blocks=('fx', 'fy'))
-        self._truncated_weights = self.lam ** np.arange(N)
-        self._periodic_weights = PeriodicTail(2 * self.n_step).horizon_weights(N, self.lam)
         phi, gamma = prediction_matrices(*self.model.transition(dt), N)
         self._phi, self._gamma = phi, gamma
         # the CoM rows, contiguous: com_(k+j) = phi_j[0] s_k + gamma_j[0] U
@@ -402,7 +397,6 @@ class GaitPlanner:
         self._com_gamma = np.ascontiguousarray(gamma[:, 0, :])
         self._prediction_offsets = dt * np.arange(1, N + 1)  # [s]
         nu = config.velocity_average_samples
-        self._vel_a = phi[:nu, 1, :].mean(axis=0)        # (3,) on (x_c, xdot_c, x_z)
         self._vel_g = gamma[:nu, 1, :].mean(axis=0)      # (N,)
         self.region = ZmpRegion(N, S, slot_period=self.n_step)
         # (n, 2) gathers of the solution: columns (x, y) of the ZMP velocities, the ZMP
@@ -442,21 +436,9 @@ class GaitPlanner:
         self.qp = make([centre] if config.zmp_centre_weight > 0.0 else [], solver,
                        config.osqp_max_iter)
         self.recovery_qp = make([centre], recovery_solver, config.osqp_recovery_max_iter)
-        half = config.zmp_box_size / 2.0
-        self._step_half = np.array([half, half])
-        self._stand_half = np.array([half, half + config.lateral_distance_min / 2.0])
-        wide = np.array([config.sole_length / 2.0, config.sole_width / 2.0]) - \
-            config.recovery_margin
-        self._wide_step_half = np.maximum(wide, self._step_half)
-        self._wide_stand_half = np.array([self._wide_step_half[0], self._wide_step_half[1] +
-                                          config.lateral_distance_min / 2.0])
-        self._no_tail_constants = [0.0, 0.0]  # s_beyond = 0: its constant per axis (_context)
-        self._blend = RegionBlend(self.n_ds, S)
-        self._windows = {}        # wide -> the region window of _regions
-        self._position_rows = np.array([[1.0], [0.0], [1.0]])  # rows of a state that are positions
-        # (bytes, o, o on the position rows, anchor - o) of _context
-        self._origin = (None, None, None, None)
-        self._v_ref = (None, None)  # ((heading, vx, vy), v_ref in the world frame) of _context
+        self.contexts = QpContextBuilder(config, self.gait, self.region, self.lam, dt, N, S,
+                                         self.n_tail, self.n_step, self.n_ds,
+                                         phi[:nu, 1, :].mean(axis=0))
         self.feedback = StateFeedback(config, self.model)
         self.heading_feedback = HeadingFeedback(config)
         self.velocity_integral = VelocityIntegral(config)
@@ -554,126 +536,6 @@ class GaitPlanner:
         return result, notes
 
     # ------------------------------------------------------------------ a tick
-
-    def _context(self, k, state, ref, supports, future, candidates, wide=False):
-        """The QP's data at tick k (ismpc_core.qp.QpContext), and the number of slots used.
-
-        Positions relative to the origin o, the last committed footstep (see _regions). The
-        anticipative tail's s_beyond = sum_(i>=N) lambda^i u^(k+i) (ismpc_core.stability)
-        takes the ZMP velocities u^(k+i) = (c_(k+i+1) - c_(k+i)) / delta of the region
-        centres c = c0 + W f beyond the horizon (n_tail terms, until lambda^i < 1e-6): linear
-        in f, coefficients and a constant.
-        """
-        (yaws, lower, upper, anchor), targets, used = self.gait.assign(
-            k, future, candidates, with_targets=self.config.footstep_weight > 0.0)
-        # o (read-only) and its rows of the state, kept while the same position comes back
-        position = np.asarray(self.gait.committed[-1].position, dtype=float)
-        if self._origin[0] != position.tobytes():
-            o = np.array(position)
-            o.flags.writeable = False
-            zero = o - o  # the kinematic anchor relative to o (anchor is this position)
-            zero.flags.writeable = False
-            self._origin = (o.tobytes(), o, self._position_rows * o, zero)
-        _, o, o_rows, anchor_o = self._origin
-        regions, horizon = self._regions(k, supports, future, o, wide)
-        state = state - o_rows  # CoM and ZMP relative to o, not the velocity
-        N = self.N
-        stands = False  # a stand inside the horizon
-        for s in supports:
-            if s.touchdown <= k + N and s.kind is SupportKind.STAND:
-                stands = True
-                break
-        # s_beyond = 0 without the anticipative tail: no coefficients (the stability rows'
-        # values are then zeros on the footsteps, as gain * 0 gives), a zero constant
-        coeffs, constants = None, self._no_tail_constants
-        if self.config.tail == 'anticipative':
-            weights = self._truncated_weights
-            w = self.lam ** (N + np.arange(self.n_tail)) / self.dt
-            dW = np.diff(regions.weights[N - 1:], axis=0)      # u^(k+i), i >= N
-            dC = np.diff(regions.centres[N - 1:], axis=0)
-            coeffs = w @ dW
-            constants = np.asarray(w @ dC, dtype=float).tolist()  # read four times a tick
-        elif self.config.tail == 'truncated' or stands:
-            weights = self._truncated_weights
-        else:
-            weights = self._periodic_weights
-        heading = self.gait.heading()
-        if self.gait.walking(ref):
-            key = (heading, ref.vx, ref.vy)
-            if self._v_ref[0] != key:   # the heading changes at touchdowns only
-                v_ref = rotation(heading) @ np.array([ref.vx, ref.vy])
-                v_ref.flags.writeable = False
-                self._v_ref = (key, v_ref)
-            v_ref = self._v_ref[1]
-        else:
-            v_ref = np.zeros(2)
-        ctx = QpContext.of(
-            state=state, regions=horizon, tail_beyond=lambda axis: (coeffs, constants[axis]),
-            stability_weights=weights,
-            kinematics=FootstepBoxes.of(yaws, lower, upper, anchor_o),
-            # (the candidates only a footstep cost reads)
-            footstep_targets=None if targets is None else targets - o,
-            velocity_state_term=self._vel_a @ state,
-            velocity_reference=v_ref,
-            zmp_centre_weight=self.config.recovery_centre_weight if wide else
-            self.config.zmp_centre_weight, origin=o)
-        return ctx, used
-
-    def _regions(self, k, supports, future, origin, wide):
-        """ZMP regions of samples k+1 .. k+N+n_tail relative to the origin, and of the horizon.
-
-        The QP works relative to an origin o (the last landed/frozen footstep): positions stay
-        small far from the odom origin, so OSQP's relative tolerance keeps meaning
-        millimetres. With f = f' + o a centre c0 + W f becomes c0 + (sum(W) - 1) o + W f'.
-
-        The region of a sample depends only on the supports that shape it (the timing is
-        fixed): the committed ones (by identity: their positions are final), the chain the
-        future ones come from (`_chain`, kept per argument set) and the slots they take. So
-        the regions, and their rows of the ZMP constraint (box_rows), are evaluated once for a
-        window of samples reaching a step past the horizon, and every tick with the same
-        supports reads its slice of the window: bit for bit what evaluating them at that tick
-        gives, at the cost of a few views.
-
-        Returns:
-            (regions of the N + n_tail samples, regions of the N horizon samples).
-        """
-        n = self.N + self.n_tail
-        key = (wide, tuple([id(s) for s in supports if s.committed]),
-               id(self.gait.last_chain), tuple([s.slot for s in future]))
-        window = self._windows.get(wide)
-        if window is None or window[0] != key or not \
-                (window[1] <= k + 1 and k + 1 + n <= window[1] + window[2].yaws.shape[0]):
-            step_half, stand_half = (self._wide_step_half, self._wide_stand_half) if wide \
-                else (self._step_half, self._stand_half)
-            table = support_table(supports, self.S, step_half, stand_half)
-            reg = self._blend.regions(supports, table, k + 1, n + self.n_step)
-            reg.centres += (reg.weights.sum(axis=1) - 1.0)[:, None] * origin
-            reg.box_values, reg.box_mid = box_rows(reg.centres, reg.weights, reg.yaws)
-            # the rows' bounds (ZmpRegion.values: box_mid -+ half sizes), once per window
-            reg.box_bounds = (reg.box_mid - reg.half_sizes, reg.box_mid + reg.half_sizes)
-            for a in (reg.centres, reg.yaws, reg.box_values, reg.box_mid, *reg.box_bounds):
-                a.flags.writeable = False   # slices go out every tick: never written
-            # per horizon start, whether its weights lie in the ZMP rows' pattern (checked
-            # here once, not by ZmpRegion.values every tick)
-            inside = np.logical_not(self.region.outside_band(
-                reg.weights, reg.yaws.shape[0] - self.N + 1)).tolist()
-            # (the supports and chain are kept so that the ids in the key stay theirs)
-            window = (key, k + 1, reg, list(supports), self.gait.last_chain, inside)
-            self._windows[wide] = window
-        reg = window[2]
-        start = k + 1 - window[1]
-
-        def cut(stop, inside=False):
-            lower, upper = reg.box_bounds
-            return Regions(reg.centres[start:stop], reg.weights[start:stop],
-                           reg.yaws[start:stop], reg.half_sizes[start:stop],
-                           reg.box_values[start:stop], reg.box_mid[start:stop], inside,
-                           (lower[start:stop], upper[start:stop]))
-
-        if self.n_tail == 0:
-            regions = cut(start + n, window[5][start])
-            return regions, regions
-        return cut(start + n), cut(start + self.N, window[5][start])
 
     def step(self, observation: PlannerObservation, reference: VelocityReference,
              time: float, urgent: bool = False) -> PlannerOutput:
@@ -773,7 +635,8 @@ class GaitPlanner:
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
                                                          step_towards=towards,
                                                          staggered=staggered, timing=shift)
-            ctx, used = self._context(k, state, ref, supports, future, candidates, wide)
+            ctx, used = self.contexts.build(k, state, ref, supports, future, candidates,
+                                                   wide)
             qp = self.recovery_qp if wide else self.qp
             sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
             if sol.x is not None:
@@ -878,8 +741,9 @@ class GaitPlanner:
         c, s = np.cos(reg.yaws), np.sin(reg.yaws)
         d = z - centres
         local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-        half = np.where(reg.half_sizes > self._step_half + 1e-12,
-                        reg.half_sizes - (self._wide_step_half - self._step_half),
+        contexts = self.contexts
+        half = np.where(reg.half_sizes > contexts.step_half + 1e-12,
+                        reg.half_sizes - (contexts.wide_step_half - contexts.step_half),
                         reg.half_sizes)
         return float(max(0.0, np.max(np.abs(local) - half)))
 

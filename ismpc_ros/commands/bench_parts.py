@@ -72,8 +72,8 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
     parts = [('reference check', lambda: planner._validate_reference(ref)),
              ('state (feedback.state)', lambda: planner.feedback.state(obs, t)),
              ('schedule (gait.schedule)', lambda: planner.gait.schedule(k, ref, planned, 0)),
-             ('QP data (_context)', lambda: planner._context(k, state, ref, supports, future,
-                                                            candidates)),
+             ('QP data (contexts.build)', lambda: planner.contexts.build(
+                 k, state, ref, supports, future, candidates)),
              ('QP values and bounds (build)', lambda: qp.build(ctx))]
     for con in qp.constraints:
         if not con.constant_values:
@@ -104,7 +104,7 @@ def planner_parts(horizon_steps: int, ticks: int = 215) -> list[tuple[str, float
 _LOOP_PIECES = [('reference check', '', '_validate_reference', True),
                 ('state (feedback.state)', 'feedback', 'state', True),
                 ('schedule (gait.schedule)', 'gait', 'schedule', True),
-                ('QP data (_context)', '', '_context', True),
+                ('QP data (contexts.build)', 'contexts', 'build', True),
                 ('QP values and bounds (build)', 'qp', 'build', True),
                 ('OSQP update of q, l, u and A (refactors)', 'qp.solver', 'update', True),
                 ('OSQP solve (wrapper, shifted own warm start)', 'qp.solver', 'solve', True),

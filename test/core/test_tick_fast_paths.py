@@ -1,7 +1,7 @@
 """The per-tick shortcuts of the QP assembly give what evaluating everything afresh gives.
 
 Issue 12 made a tick cheaper by evaluating things once and reusing them: the planner's ZMP
-regions for a window of ticks (GaitPlanner._regions), the assigned plan's support table
+regions for a window of ticks (QpContextBuilder.regions), the assigned plan's support table
 (SupportSequence.regions), the ZMP rows from precomputed box rows (ZmpRegion), the stability
 values while the same weight arrays come back. Each is compared here, bit for bit, with the
 direct evaluation it replaces. Issue 28's round added more (the band of the ZMP rows once per
@@ -25,10 +25,11 @@ from ismpc_core.types import PlannerObservation, VelocityReference
 
 def _fresh_regions(planner, k, supports, origin, wide):
     """The regions of samples k+1 .. k+N+n_tail evaluated at this tick alone."""
-    step_half, stand_half = (planner._wide_step_half, planner._wide_stand_half) if wide \
-        else (planner._step_half, planner._stand_half)
+    contexts = planner.contexts
+    step_half, stand_half = (contexts.wide_step_half, contexts.wide_stand_half) if wide \
+        else (contexts.step_half, contexts.stand_half)
     table = support_table(supports, planner.S, step_half, stand_half)
-    reg = planner._blend.regions(supports, table, k + 1, planner.N + planner.n_tail)
+    reg = contexts.blend.regions(supports, table, k + 1, planner.N + planner.n_tail)
     reg.centres += (reg.weights.sum(axis=1) - 1.0)[:, None] * origin
     return reg
 
@@ -38,12 +39,12 @@ def test_region_window_gives_the_regions_of_each_tick(tail):
     planner = GaitPlanner(GaitPlannerConfig(tail=tail))
     planner.reset(0.0, np.zeros(2))
     window_reads, builds = [0], [0]
-    original = planner._regions
+    original = planner.contexts.regions
 
     def checked(k, supports, future, origin, wide):
-        before = planner._windows.get(wide)
+        before = planner.contexts.windows.get(wide)
         regions, horizon = original(k, supports, future, origin, wide)
-        builds[0] += planner._windows.get(wide) is not before
+        builds[0] += planner.contexts.windows.get(wide) is not before
         window_reads[0] += 1
         fresh = _fresh_regions(planner, k, supports, origin, wide)
         for name in ('centres', 'weights', 'yaws', 'half_sizes'):
@@ -55,7 +56,7 @@ def test_region_window_gives_the_regions_of_each_tick(tail):
         assert np.array_equal(horizon.centres, fresh.centres[:planner.N])
         return regions, horizon
 
-    planner._regions = checked
+    planner.contexts.regions = checked
     com, vel = np.zeros(2), np.zeros(2)
     # start, walk and turn, change direction, stop, start again sideways
     for k in range(420):
@@ -70,7 +71,7 @@ def test_region_window_gives_the_regions_of_each_tick(tail):
     # the window is read far more often than it is built (else nothing was reused), and the
     # recovery plans had theirs
     assert window_reads[0] >= 420 and builds[0] < window_reads[0] / 4
-    assert True in planner._windows
+    assert True in planner.contexts.windows
 
 
 def test_precomputed_box_rows_give_the_same_region_values():
@@ -377,7 +378,7 @@ def test_window_bounds_and_band_give_the_region_values_of_each_tick():
 
     planner = GaitPlanner(GaitPlannerConfig())
     planner.reset(0.0, np.zeros(2))
-    original = planner._regions
+    original = planner.contexts.regions
     checked = [0]
 
     def regions(k, supports, future, origin, wide):
@@ -395,7 +396,7 @@ def test_window_bounds_and_band_give_the_region_values_of_each_tick():
         checked[0] += 1
         return full, horizon
 
-    planner._regions = regions
+    planner.contexts.regions = regions
     com, vel = np.zeros(2), np.zeros(2)
     for k in range(250):
         ref = VelocityReference() if k < 20 else VelocityReference(0.12, -0.03, 0.3)
