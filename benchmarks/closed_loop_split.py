@@ -32,10 +32,13 @@ import functools
 import json
 import os
 from pathlib import Path
+import sys
 import tempfile
 import time
 
-from ismpc_core.scenario import load_scenario
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from ismpc_core.scenario import load_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -25,9 +25,12 @@ from concurrent.futures import ProcessPoolExecutor
 import json
 import os
 from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
 NODES = ('state_estimator', 'gait_planner', 'whole_body')
 START = 1.0  # [s] the command starts (the walk starts once whole_body stands the robot)

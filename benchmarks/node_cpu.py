@@ -33,6 +33,8 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
 REPO = Path(__file__).resolve().parents[1]
 SUITE = ('state_estimator', 'gait_planner', 'whole_body')
 SCENARIO = """description: 0.08 m/s straight for benchmarks/node_cpu.py

@@ -35,6 +35,8 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
 REPO = Path(__file__).resolve().parents[1]
 OUTPUT_FIELDS = ('time', 'com_position', 'com_velocity', 'com_acceleration', 'zmp', 'phase',
                  'prediction_times', 'com_prediction', 'zmp_prediction', 'status', 'iterations',

@@ -103,11 +103,14 @@ import itertools
 import json
 import math
 from pathlib import Path
+import sys
 
 import numpy as np
 import yaml
 
-from ismpc_core.planner import GaitPlannerConfig
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from ismpc_core.planner import GaitPlannerConfig  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 PLANNER_YAML = REPO / 'config' / 'gait_planner.yaml'

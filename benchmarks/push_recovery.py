@@ -29,14 +29,18 @@ Prints; no asserts. The walks are deterministic: the numbers do not depend on th
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 import math
+from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np
 
-from ismpc_core.scenario import Command, Push, Scenario
-from ismpc_core.types import VelocityReference
-from ismpc_ros.bags import reading
-from ismpc_ros.runs.standalone import run_walk
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from ismpc_core.scenario import Command, Push, Scenario  # noqa: E402
+from ismpc_core.types import VelocityReference  # noqa: E402
+from ismpc_ros.bags import reading  # noqa: E402
+from ismpc_ros.runs.standalone import run_walk  # noqa: E402
 
 WALK = (0.08, 0.0, 0.0)  # [m/s, m/s, rad/s]
 PUSH_TIME = 4.0  # [s] the left foot's single support (touchdown 3.85 s, 0.05 s DS)

@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
 REPO = Path(__file__).resolve().parents[1]
 SPEED = 0.1  # [m/s]
 START = 1.0  # [s] the command starts

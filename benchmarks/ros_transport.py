@@ -17,8 +17,11 @@ average:
 
 import argparse
 import os
+from pathlib import Path
 import sys
 import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
 
 def per_call(function, count: int) -> float:

@@ -24,6 +24,8 @@ from pathlib import Path
 import subprocess
 import sys
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
 REPO = Path(__file__).resolve().parents[1]
 ROBOT_SCENARIOS = ('straight', 'direction_change', 'speed_ramp', 'lateral_push',
                    'turn_in_place', 'circle', 'walk_and_stop', 'backwards_sideways')

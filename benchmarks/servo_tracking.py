@@ -15,13 +15,16 @@ before. Prints; no asserts.
 import argparse
 import json
 from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np
 
-from ismpc_core.scenario import load_scenario
-from ismpc_ros.runs import standalone
-from ismpc_sim_bridge import model, physics
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from ismpc_core.scenario import load_scenario  # noqa: E402
+from ismpc_ros.runs import standalone  # noqa: E402
+from ismpc_sim_bridge import model, physics  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SETTLE = 2.0  # [s] left out: standing up and the first step

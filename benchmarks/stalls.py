@@ -28,9 +28,12 @@ from concurrent.futures import ProcessPoolExecutor
 import json
 import os
 from pathlib import Path
+import sys
 import tempfile
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
 SPEED = 0.1  # [m/s]
 START = 0.5  # [s] the command starts

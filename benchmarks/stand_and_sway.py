@@ -17,9 +17,13 @@ errors and the per-cycle cost of controller and estimator (no asserts: a benchma
 import argparse
 import json
 import math
+from pathlib import Path
+import sys
 import time
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
 from ismpc_core.estimation import (
     EstimatorConfig,
@@ -27,18 +31,18 @@ from ismpc_core.estimation import (
     StateEstimator,
     rotation_of_quaternion,
     rpy_of,
-)
-from ismpc_core.types import PlannedFootstep, Side
+)  # noqa: E402
+from ismpc_core.types import PlannedFootstep, Side  # noqa: E402
 from ismpc_core.wholebody import (
     RobotModel,
     StiffnessRamp,
     WholeBodyConfig,
     WholeBodyController,
     WholeBodyReference,
-)
-from ismpc_core.wholebody.scripted import ScriptedGait
-from ismpc_sim_bridge import model as nao
-from ismpc_sim_bridge.physics import NaoSim
+)  # noqa: E402
+from ismpc_core.wholebody.scripted import ScriptedGait  # noqa: E402
+from ismpc_sim_bridge import model as nao  # noqa: E402
+from ismpc_sim_bridge.physics import NaoSim  # noqa: E402
 
 
 class SwayThenStep:

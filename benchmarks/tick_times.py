@@ -15,12 +15,15 @@ the per-tick median CPU time; no asserts.
 
 import argparse
 from pathlib import Path
+import sys
 import tempfile
 import time
 
 import numpy as np
 
-from ismpc_core.scenario import load_scenario
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from ismpc_core.scenario import load_scenario  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 BUDGET = 0.010  # [s] the planner's sampling period
