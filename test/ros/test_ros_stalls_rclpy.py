@@ -6,9 +6,11 @@ import importlib.util
 import json
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -57,11 +59,24 @@ def test_a_node_process_stopped_for_0_3_s_does_not_end_the_walk(tmp_path, node):
         clock.close()
         if walk.poll() is None:
             walk.kill()
-    assert walk.returncode == 0, log
+    assert walk.returncode == 0, f'{log}\nthe run is kept in {_keep(out, node)}'
     summary = json.loads((out / 'summary.json').read_text())
-    assert not summary['fell'], summary
+    assert not summary['fell'], f'{summary}\nthe run is kept in {_keep(out, node)}'
     run = reading.read_run(out)
     series = run.true_com or run.com_state
     t, xy = np.asarray(series.t), np.asarray(series.values['position'])[:, :2]
     late = t >= t[-1] - 2.0  # the last 2 s: still walking (no deadlock)
-    assert np.linalg.norm(xy[late][-1] - xy[late][0]) > 0.4 * SPEED * 2.0, log
+    assert np.linalg.norm(xy[late][-1] - xy[late][0]) > 0.4 * SPEED * 2.0, \
+        f'{log}\nthe run is kept in {_keep(out, node)}'
+
+
+def _keep(out: Path, node: str) -> Path:
+    """A failed run's directory (bag, logs, summary) copied where pytest's rotation of its
+    temporary directories does not delete it (it keeps the last three): $ISMPC_FAILED_RUNS, or
+    ismpc-failed-runs in the temporary directory. A rare fall is diagnosed from its bag."""
+    root = Path(os.environ.get('ISMPC_FAILED_RUNS') or
+                Path(tempfile.gettempdir()) / 'ismpc-failed-runs')
+    root.mkdir(parents=True, exist_ok=True)
+    keep = Path(tempfile.mkdtemp(prefix=f'stall-{node}-', dir=root))
+    shutil.copytree(out, keep / 'run', dirs_exist_ok=True)
+    return keep / 'run'
