@@ -38,7 +38,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.scenario import load_scenario  # noqa: E402
+from ismpc_core.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -110,7 +110,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.planner import GaitPlannerConfig  # noqa: E402
+from ismpc_core.planner import GaitPlannerConfig
 
 REPO = Path(__file__).resolve().parents[1]
 PLANNER_YAML = REPO / 'config' / 'gait_planner.yaml'

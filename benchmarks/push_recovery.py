@@ -37,10 +37,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.scenario import Command, Push, Scenario  # noqa: E402
-from ismpc_core.types import VelocityReference  # noqa: E402
-from ismpc_ros.bags import reading  # noqa: E402
-from ismpc_ros.runs.standalone import run_walk  # noqa: E402
+from ismpc_core.scenario import Command, Push, Scenario
+from ismpc_core.types import VelocityReference
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
 
 WALK = (0.08, 0.0, 0.0)  # [m/s, m/s, rad/s]
 PUSH_TIME = 4.0  # [s] the left foot's single support (touchdown 3.85 s, 0.05 s DS)

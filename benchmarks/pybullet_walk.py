@@ -60,10 +60,10 @@ from ismpc_core.estimation import (
     StateEstimator,
     rotation_of_quaternion,
     rpy_of,
-)  # noqa: E402
-from ismpc_core.footsteps import SupportSequence  # noqa: E402
-from ismpc_core.mpc import IsMpc, IsMpcConfig  # noqa: E402
-from ismpc_core.types import PlannedFootstep, PlannerObservation, Side, VelocityReference  # noqa: E402
+)
+from ismpc_core.footsteps import SupportSequence
+from ismpc_core.mpc import IsMpc, IsMpcConfig
+from ismpc_core.types import PlannedFootstep, PlannerObservation, Side, VelocityReference
 from ismpc_core.wholebody import (
     HeightBlend,
     RobotModel,
@@ -71,9 +71,9 @@ from ismpc_core.wholebody import (
     WholeBodyConfig,
     WholeBodyController,
     WholeBodyReference,
-)  # noqa: E402
-from ismpc_sim_bridge import model as nao  # noqa: E402
-from ismpc_sim_bridge.physics import NaoSim  # noqa: E402
+)
+from ismpc_sim_bridge import model as nao
+from ismpc_sim_bridge.physics import NaoSim
 
 
 def straight_plan(n_steps: int, stride: float, width: float, step_duration: float,

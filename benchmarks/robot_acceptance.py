@@ -23,9 +23,9 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.scenario import load_scenario  # noqa: E402
-from ismpc_ros.runs.standalone import run_walk  # noqa: E402
-from ismpc_ros.suite import config  # noqa: E402
+from ismpc_core.scenario import load_scenario
+from ismpc_ros.runs.standalone import run_walk
+from ismpc_ros.suite import config
 
 SCENARIOS = Path(__file__).resolve().parent.parent / 'config' / 'scenarios'
 

@@ -51,15 +51,15 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.geometry import convex_hull  # noqa: E402
-from ismpc_core.scenario import Command, Push, Scenario  # noqa: E402
-from ismpc_core.types import PlannerStatus, VelocityReference  # noqa: E402
-from ismpc_ros.bags import reading  # noqa: E402
-from ismpc_ros.runs.standalone import run_walk  # noqa: E402
-from ismpc_ros.sweeps.push_map import PushCell, bisect_limits  # noqa: E402
-from ismpc_ros.wire import msgs  # noqa: E402
-from ismpc_sim_bridge import model  # noqa: E402
-from ismpc_sim_bridge.physics import NaoSimConfig, dc_motor_torque_limit  # noqa: E402
+from ismpc_core.geometry import convex_hull
+from ismpc_core.scenario import Command, Push, Scenario
+from ismpc_core.types import PlannerStatus, VelocityReference
+from ismpc_ros.bags import reading
+from ismpc_ros.runs.standalone import run_walk
+from ismpc_ros.sweeps.push_map import PushCell, bisect_limits
+from ismpc_ros.wire import msgs
+from ismpc_sim_bridge import model
+from ismpc_sim_bridge.physics import NaoSimConfig, dc_motor_torque_limit
 
 PUSH_DURATION = 0.1  # [s]
 WALK_SPEED = 0.08  # [m/s] during the pushes

@@ -34,14 +34,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.lip import LipModel  # noqa: E402
-from ismpc_core.scenario import parse_scenario  # noqa: E402
-from ismpc_core.types import PlannerObservation  # noqa: E402
-from ismpc_ros.nodes.gait_planner import GaitPlannerNode  # noqa: E402
-from ismpc_ros.nodes.lip_plant import LipPlantNode  # noqa: E402
-from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode  # noqa: E402
-from ismpc_ros.runtime import Runtime  # noqa: E402
-from ismpc_ros.wire import conversions, msgs  # noqa: E402
+from ismpc_core.lip import LipModel
+from ismpc_core.scenario import parse_scenario
+from ismpc_core.types import PlannerObservation
+from ismpc_ros.nodes.gait_planner import GaitPlannerNode
+from ismpc_ros.nodes.lip_plant import LipPlantNode
+from ismpc_ros.nodes.scenario_player import ScenarioPlayerNode
+from ismpc_ros.runtime import Runtime
+from ismpc_ros.wire import conversions, msgs
 
 REPO = Path(__file__).resolve().parents[1]
 CLOCK = time.perf_counter  # --cpu: time.thread_time (immune to other processes' load)

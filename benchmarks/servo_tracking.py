@@ -22,9 +22,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.scenario import load_scenario  # noqa: E402
-from ismpc_ros.runs import standalone  # noqa: E402
-from ismpc_sim_bridge import model, physics  # noqa: E402
+from ismpc_core.scenario import load_scenario
+from ismpc_ros.runs import standalone
+from ismpc_sim_bridge import model, physics
 
 REPO = Path(__file__).resolve().parents[1]
 SETTLE = 2.0  # [s] left out: standing up and the first step

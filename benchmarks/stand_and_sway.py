@@ -31,18 +31,18 @@ from ismpc_core.estimation import (
     StateEstimator,
     rotation_of_quaternion,
     rpy_of,
-)  # noqa: E402
-from ismpc_core.types import PlannedFootstep, Side  # noqa: E402
+)
+from ismpc_core.types import PlannedFootstep, Side
 from ismpc_core.wholebody import (
     RobotModel,
     StiffnessRamp,
     WholeBodyConfig,
     WholeBodyController,
     WholeBodyReference,
-)  # noqa: E402
-from ismpc_core.wholebody.scripted import ScriptedGait  # noqa: E402
-from ismpc_sim_bridge import model as nao  # noqa: E402
-from ismpc_sim_bridge.physics import NaoSim  # noqa: E402
+)
+from ismpc_core.wholebody.scripted import ScriptedGait
+from ismpc_sim_bridge import model as nao
+from ismpc_sim_bridge.physics import NaoSim
 
 
 class SwayThenStep:

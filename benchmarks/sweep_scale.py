@@ -22,9 +22,9 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_ros.sweeps.executors import LocalExecutor, RayExecutor, default_workers  # noqa: E402
-from ismpc_ros.sweeps.run import run_sweep  # noqa: E402
-from ismpc_ros.sweeps.spec import parse_spec  # noqa: E402
+from ismpc_ros.sweeps.executors import LocalExecutor, RayExecutor, default_workers
+from ismpc_ros.sweeps.run import run_sweep
+from ismpc_ros.sweeps.spec import parse_spec
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from ismpc_core.scenario import load_scenario  # noqa: E402
+from ismpc_core.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 BUDGET = 0.010  # [s] the planner's sampling period
