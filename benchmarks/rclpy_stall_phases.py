@@ -35,13 +35,13 @@ DURATION = 8.0  # [s] as test/ros/test_ros_stalls_rclpy.py
 SPEED = 0.1  # [m/s] from 1 s
 
 
-def run_one(tree: Path, at: float, args, directory: Path) -> dict:
+def run_one(tree: Path, at: float, args, directory: Path, index: int = 0) -> dict:
     """One walk in `tree` with `args.node` stopped at sim time `at`; its summary's outcome."""
     directory.mkdir(parents=True, exist_ok=True)
     scenario = directory / 'walk.yaml'
     scenario.write_text(f'duration: {DURATION}\ncommands:\n  - {{t: 0.0, vx: 0.0}}\n'
                         f'  - {{t: 1.0, vx: {SPEED}}}\n', encoding='utf-8')
-    domain = 100 + os.getpid() % 100
+    domain = 100 + (os.getpid() + index) % 100  # a domain per run: no talk with a late exit
     clock = rclpy_stalls.SimClock(domain)
     try:
         walk = subprocess.Popen([sys.executable, '-m', 'ismpc_ros.cli', 'walk', '--middleware',
@@ -89,7 +89,8 @@ def main() -> None:
     try:
         for i, at in enumerate(args.at):
             for k, tree in enumerate(trees):
-                r = run_one(tree, at, args, out / f'tree{k}' / f'{i:02d}_{at:.2f}')
+                r = run_one(tree, at, args, out / f'tree{k}' / f'{i:02d}_{at:.2f}',
+                            i * len(trees) + k)
                 results.append(r)
                 outcome = f'FELL at {r["fall_time"]:.2f} s' if r['fell'] else 'walks'
                 print(f'{tree.name:16s} stop at {at:5.2f} s ({r["stopped_at"] or 0.0:.3f}): '
