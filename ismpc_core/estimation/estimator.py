@@ -337,6 +337,15 @@ def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
             math.atan2(rotation[1, 0], rotation[0, 0]))
 
 
+def _euler_step(roll: float, pitch: float, gyro, dt: float) -> tuple[float, float]:
+    """Roll and pitch moved on over dt [s] by the body rates `gyro` (w_x, w_y, w_z) [rad/s]:
+    the Z-Y-X Euler rates phi_dot = w_x + tan(theta) (sin(phi) w_y + cos(phi) w_z), theta_dot
+    = cos(phi) w_y - sin(phi) w_z, one explicit Euler step [rad]."""
+    s, c = math.sin(roll), math.cos(roll)
+    return (roll + dt * (gyro[0] + math.tan(pitch) * (s * gyro[1] + c * gyro[2])),
+            pitch + dt * (c * gyro[1] - s * gyro[2]))
+
+
 def rotation_of_quaternion(xyzw) -> np.ndarray:
     """Rotation matrix of a unit quaternion (x, y, z, w), the inverse of `quaternion_of`."""
     if type(xyzw) is np.ndarray and xyzw.dtype == np.float64 and xyzw.shape == (4,):
@@ -847,7 +856,7 @@ class StateEstimator:
 
         'gyro': a complementary filter of the gyro and the IMU angle, theta_k = theta^-_k +
         alpha (theta_imu - theta^-_k), theta^- the last estimate moved on by the Z-Y-X Euler
-        rates of the body rates (`_update_tilt`'s phi_dot, theta_dot) over dt. Its error
+        rates of the body rates over dt (`_euler_step`). Its error
         to the true tilt obeys e_dot = w_gyro - e / tau: the IMU's white noise enters
         low-passed (variance times alpha / (2 - alpha)), a gyro bias b as b tau, and a sole
         rolling over its edge (the torso turning with it) comes through at once: the gyro
@@ -862,11 +871,7 @@ class StateEstimator:
                     or not self._angle_given:
                 self._fused_tilt = measured
                 return self._roll, self._pitch
-            roll, pitch = self._fused_tilt
-            s, c = math.sin(roll), math.cos(roll)
-            predicted = np.array([
-                roll + dt * (gyro[0] + math.tan(pitch) * (s * gyro[1] + c * gyro[2])),
-                pitch + dt * (c * gyro[1] - s * gyro[2])])
+            predicted = np.array(_euler_step(*self._fused_tilt, gyro, dt))
             self._fused_tilt = predicted + dt / (tau + dt) * (measured - predicted)
             return float(self._fused_tilt[0]), float(self._fused_tilt[1])
         if sole_in_torso is None or tau <= 0.0:
@@ -961,9 +966,8 @@ class StateEstimator:
     def _update_tilt(self, accel, gyro, angle, dt) -> None:
         """Roll and pitch: the IMU angle, else gyro integration blended with the accel tilt.
 
-        Euler rates of Z-Y-X angles from body rates: phi_dot = w_x + tan(theta) (sin(phi) w_y +
-        cos(phi) w_z), theta_dot = cos(phi) w_y - sin(phi) w_z. Accelerometer tilt (at rest the
-        specific force is R^T (0, 0, g)): phi = atan2(a_y, a_z),
+        The gyro by the Z-Y-X Euler rates of the body rates (`_euler_step`). Accelerometer tilt
+        (at rest the specific force is R^T (0, 0, g)): phi = atan2(a_y, a_z),
         theta = atan2(-a_x, sqrt(a_y^2 + a_z^2)).
         """
         self._angle_given = angle is not None
@@ -978,9 +982,7 @@ class StateEstimator:
             if accel_ok:
                 self._roll, self._pitch = roll_acc, pitch_acc
             return
-        s, c = math.sin(self._roll), math.cos(self._roll)
-        roll = self._roll + dt * (gyro[0] + math.tan(self._pitch) * (s * gyro[1] + c * gyro[2]))
-        pitch = self._pitch + dt * (c * gyro[1] - s * gyro[2])
+        roll, pitch = _euler_step(self._roll, self._pitch, gyro, dt)
         if accel_ok:
             blend = min(1.0, self.config.tilt_gain * dt)
             roll += blend * (roll_acc - roll)
