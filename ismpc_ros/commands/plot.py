@@ -30,7 +30,7 @@ def run(args) -> int:
     from ismpc_ros.plots.push import plot_push_response
     from ismpc_ros.plots.walk import run_trace, write_plots
     from ismpc_ros.runs.directory import run_directory
-    from ismpc_ros.runs.standalone import PLOTS, PUSH_PLOT
+    from ismpc_ros.runs.standalone import PUSH_PLOT, plot_outputs
 
     run_data = read_run(args.bag)
     if run_data.recovered:
@@ -41,7 +41,7 @@ def run(args) -> int:
     out = args.out
     if out is None:
         out = args.bag if (args.bag / 'bag').is_dir() else args.bag.parent
-    outputs = PLOTS + ((PUSH_PLOT,) if run_data.pushes else ())
+    outputs = plot_outputs(run_data)
     with run_directory(out, outputs, overwrite=args.overwrite, command='ismpc plot',
                        shared=True) as run_dir:
         for output in outputs:

@@ -49,6 +49,11 @@ PARAMS = Output('params', ('*.yaml',))
 WALK_OUTPUTS = (BAG, SUMMARY, *PLOTS, PUSH_PLOT, Output(ERROR_LOG))
 
 
+def plot_outputs(run) -> tuple:
+    """The plots a run gets: `PLOTS`, and `PUSH_PLOT` when it was pushed."""
+    return PLOTS + ((PUSH_PLOT,) if run.pushes else ())
+
+
 class WalkFailedError(IsmpcError):
     """The closed loop could not go on (the physics process died); the bag and summary.json
     were kept. `exit_code` 3: an internal failure, not bad input."""
@@ -401,7 +406,7 @@ def plot_walk(run, out_dir: Path, run_dir, title: str) -> str | None:
     (the plot_error of summary.json: a non-finite series, a blown-up plant)."""
     from ismpc_ros.plots.push import plot_push_response
     from ismpc_ros.plots.walk import plot_run
-    for output in PLOTS + ((PUSH_PLOT,) if run.pushes else ()):
+    for output in plot_outputs(run):
         run_dir.will_write(output)
     try:
         plot_run(run, out_dir, title=title)
