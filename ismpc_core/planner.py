@@ -635,8 +635,7 @@ class GaitPlanner:
             supports, future, candidates = gait.schedule(k, ref, planned, stop_delay=stop_delay,
                                                          step_towards=towards,
                                                          staggered=staggered, timing=shift)
-            ctx, used = self.contexts.build(k, state, ref, supports, future, candidates,
-                                                   wide)
+            ctx, used = self.contexts.build(k, state, ref, supports, future, candidates, wide)
             qp = self.recovery_qp if wide else self.qp
             sol = qp.solve(ctx, shift=self._slot_shift(future) if i == 0 else None)
             if sol.x is not None:
